@@ -1,0 +1,73 @@
+"""Fixed-step integration for real-time stepping, and exact discretisation of linear models.
+
+The nodes and the batch engine call these same functions once per lockstep step, so a
+trajectory does not depend on where the model runs. Both are deterministic: no adaptive
+step, no tolerance-driven branching.
+
+* :func:`rk4_step` — classic 4th-order Runge–Kutta for ``x' = f(x, u)`` with ``u`` held
+  constant over the step (zero-order hold, the lockstep contract).
+* :func:`zoh_discretise` — the exact discretisation ``x[k+1] = Ad x[k] + Bd u[k]`` of
+  ``x' = A x + B u`` under a zero-order hold, via one matrix exponential of the augmented
+  matrix (Van Loan). Cheaper than RK4 per step and exact for any dt.
+"""
+from __future__ import annotations
+
+from typing import Callable, Sequence, TypeVar
+
+import numpy as np
+from scipy.linalg import expm
+
+Vec = TypeVar("Vec")
+
+
+def rk4_step(f: Callable[..., Vec], x: Vec, dt: float, *args: object) -> Vec:
+    """One RK4 step of ``x' = f(x, *args)`` with ``args`` held over the step.
+
+    ``x`` may be a numpy array or anything ``f`` accepts that supports ``+`` and scalar
+    ``*`` (numpy arrays are the usual case).
+    """
+    k1 = f(x, *args)
+    k2 = f(x + (0.5 * dt) * k1, *args)  # type: ignore[operator]
+    k3 = f(x + (0.5 * dt) * k2, *args)  # type: ignore[operator]
+    k4 = f(x + dt * k3, *args)  # type: ignore[operator]
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)  # type: ignore[operator]
+
+
+def rk4_substeps(f: Callable[..., Vec], x: Vec, dt: float, substeps: int, *args: object) -> Vec:
+    """``substeps`` RK4 steps of ``dt / substeps`` (stiff motor electrics inside one lockstep step)."""
+    h = dt / substeps
+    for _ in range(substeps):
+        x = rk4_step(f, x, h, *args)
+    return x
+
+
+def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH discretisation: ``Ad = e^{A dt}``, ``Bd = (∫_0^dt e^{A s} ds) B``."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if b.ndim == 1:
+        b = b[:, None]
+    n, m = a.shape[0], b.shape[1]
+    if a.shape != (n, n) or b.shape[0] != n:
+        raise ValueError(f"shape mismatch: A {a.shape}, B {b.shape}")
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0 s (got {dt!r})")
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = a
+    aug[:n, n:] = b
+    phi = expm(aug * dt)
+    return phi[:n, :n].copy(), phi[:n, n:].copy()
+
+
+def simulate_zoh(ad: np.ndarray, bd: np.ndarray, x0: Sequence[float], inputs: np.ndarray) -> np.ndarray:
+    """States x[0..N] of ``x[k+1] = Ad x[k] + Bd u[k]`` for an input array of shape (N, m)."""
+    u = np.atleast_2d(np.asarray(inputs, dtype=float))
+    if u.shape[0] == 1 and bd.shape[1] != 1:
+        u = u.reshape(-1, bd.shape[1])
+    if bd.shape[1] == 1 and u.shape[1] != 1:
+        u = u.reshape(-1, 1)
+    x = np.empty((u.shape[0] + 1, ad.shape[0]))
+    x[0] = x0
+    for k in range(u.shape[0]):
+        x[k + 1] = ad @ x[k] + bd @ u[k]
+    return x

@@ -1,0 +1,211 @@
+"""The vehicle parameter set: body, axle tyres, roll kinematics, suspension, steering.
+
+One YAML file under ``config/vehicles/`` holds one car. Its top-level sections map to the
+dataclasses below. Conventions (see docs/MODEL.md): ISO 8855 axes (x forward, y left,
+z up), SI units, axle quantities (both tyres of an axle together) unless a name says
+``per_tyre``; ``a`` is the CG-to-front-axle distance and ``b`` CG-to-rear (000 §2, NOTES.md).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import ParameterError
+from .schema import choice, load_section, quantity, section, text
+from .yamlfile import read_yaml
+
+
+
+@dataclass(frozen=True, kw_only=True)
+class BodyParams:
+    """Rigid-body properties (000 eq. 7–10, 21–23; 001 eq. 1.1–1.2)."""
+
+    mass: float = quantity("kg", "total vehicle mass M (000 eq. 21; m in 001 eq. 1.1)", gt=0)
+    yaw_inertia: float = quantity("kg*m^2", "yaw moment of inertia I_z about the CG (000 eq. 8)", gt=0)
+    cg_to_front_axle: float = quantity("m", "a: CG to front axle (000 §2; L1 in 001)", gt=0)
+    cg_to_rear_axle: float = quantity("m", "b: CG to rear axle (000 §2; L2 in 001)", gt=0)
+    sprung_mass: float = quantity("kg", "sprung mass m_s (000 eq. 23)", gt=0)
+    roll_inertia: float = quantity("kg*m^2", "sprung-mass roll inertia I_sx about the roll axis (000 eq. 23)", gt=0)
+    cg_height: float = quantity("m", "h1: sprung-mass CG height above ground (000 §1.3)", ge=0)
+    roll_axis_height: float = quantity("m", "h2: roll-axis height under the CG (000 §1.3)", ge=0)
+    track_width: float = quantity("m", "track width T (000 eq. 5–6)", gt=0)
+    gravity: float = quantity("m/s^2", "gravitational acceleration g (000 uses 9.807)", gt=0,
+                              default=9.80665)
+
+    def validate(self) -> None:
+        if self.sprung_mass > self.mass:
+            raise ValueError(f"sprung_mass ({self.sprung_mass:g} kg) exceeds mass ({self.mass:g} kg)")
+        if self.roll_axis_height > self.cg_height:
+            raise ValueError("roll_axis_height above cg_height: the roll arm h' = h1 - h2 would be negative")
+
+    @property
+    def wheelbase(self) -> float:
+        """l = a + b."""
+        return self.cg_to_front_axle + self.cg_to_rear_axle
+
+    @property
+    def roll_arm(self) -> float:
+        """h' = h1 - h2, the CG height above the roll axis (000 §1.3, eq. 23)."""
+        return self.cg_height - self.roll_axis_height
+
+    def static_axle_loads(self) -> tuple[float, float]:
+        """Static vertical loads (front, rear) in N: F_zf = M g b / l, F_zr = M g a / l."""
+        w = self.mass * self.gravity / self.wheelbase
+        return w * self.cg_to_rear_axle, w * self.cg_to_front_axle
+
+
+@dataclass(frozen=True, kw_only=True)
+class AxleTyreParams:
+    """Tyre properties of the two axles, lumped per axle (000 eq. 11–12, 19, 24, 29)."""
+
+    model: str = choice(("linear", "brush", "magic_formula"), "tyre model used by the nonlinear vehicle models")
+    front_cornering_stiffness: float = quantity("N/rad", "C_aF: front axle cornering stiffness (000 eq. 11, 19)", gt=0)
+    rear_cornering_stiffness: float = quantity("N/rad", "C_aR: rear axle cornering stiffness (000 eq. 12, 19)", gt=0)
+    front_camber_stiffness: float = quantity("N/rad", "C_gf: front axle camber stiffness (000 eq. 24)", ge=0, default=0.0)
+    rear_camber_stiffness: float = quantity("N/rad", "C_gr: rear axle camber stiffness (000 eq. 29)", ge=0, default=0.0)
+    friction_coefficient: float = quantity("1", "mu: road friction coefficient (brush tyre, 001 §1.2)", gt=0, le=3.0,
+                                           default=1.0)
+    contact_half_length: float = quantity("m", "a_c: contact-patch half-length (brush tyre, 001 §1.2)", gt=0,
+                                          default=0.1)
+    pneumatic_trail: float = quantity("m", "t_p: pneumatic trail of the linear tyre (M_z = -t_p F_y)", ge=0,
+                                      default=0.03)
+    front_mechanical_trail: float = quantity("m", "t_m: caster (mechanical) trail of the front wheels", ge=0,
+                                             default=0.0)
+    magic_formula_file: str = text("Magic Formula coefficient file (relative to the vehicle file or config/)",
+                                   default="tyres/passenger_205_55r16.yaml")
+
+    def validate(self) -> None:
+        if self.model == "magic_formula" and not self.magic_formula_file:
+            raise ValueError("model magic_formula needs magic_formula_file")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RollKinematicsParams:
+    """Roll steer and roll camber coefficients (000 eq. 25–33).
+
+    Signs follow the seed's coefficients: positive ``roll_steer_*`` and ``roll_camber_*``
+    reduce that axle's lateral force in a steady turn (at the front: roll understeer; at the
+    rear: roll oversteer), as the same-sign sums of 000 eq. 42 and 50 imply. With ISO roll angle
+    phi (positive right side down, i.e. positive in a left turn) the model applies
+    ``delta_roll = -roll_steer * phi`` (docs/MODEL.md, "roll sign").
+    """
+
+    roll_steer_front: float = quantity("rad/rad", "K_SBR,f: front steer by roll (000 eq. 26)", default=0.0)
+    roll_steer_rear: float = quantity("rad/rad", "K_SBR,r: rear steer by roll (000 eq. 31)", default=0.0)
+    roll_camber_front: float = quantity("rad/rad", "K_CBR,f: front camber by roll (000 eq. 27)", default=0.0)
+    roll_camber_rear: float = quantity("rad/rad", "K_CBR,r: rear camber by roll (000 eq. 32)", default=0.0)
+    roll_lateral_front: float = quantity("m/rad", "K_SCBR,f: front contact-patch lateral travel per roll angle "
+                                                  "(000 eq. 25, multiplies roll rate)", default=0.0)
+    roll_lateral_rear: float = quantity("m/rad", "K_SCBR,r: rear contact-patch lateral travel per roll angle "
+                                                 "(000 eq. 30)", default=0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SuspensionParams:
+    """Suspension inputs from which roll stiffness and damping follow (000 §1, eq. 1–6).
+
+    Give either ``roll_gradient`` (the front anti-roll bar is then sized to reach it, as
+    000 §1.3 does) or ``front_anti_roll_bar``; ``roll_stiffness`` / ``roll_damping`` given
+    directly override the derivation.
+    """
+
+    front_ride_frequency: float = quantity("Hz", "f_n front, undamped corner ride frequency (000 eq. 2)", gt=0)
+    rear_ride_frequency: float = quantity("Hz", "f_n rear (000 eq. 2)", gt=0)
+    tyre_vertical_stiffness: float = quantity("N/m", "K_t tyre vertical stiffness per tyre (000 eq. 1)", gt=0)
+    spring_track: float = quantity("m", "T_s: lateral spacing of the springs (000 eq. 5)", gt=0)
+    damper_track: float = quantity("m", "T_CS: lateral spacing of the dampers (000 eq. 6)", gt=0)
+    front_damping: float = quantity("N*s/m", "c_s|f: front damper rate per corner (000 eq. 6)", ge=0)
+    rear_damping: float = quantity("N*s/m", "c_s|r: rear damper rate per corner (000 eq. 6)", ge=0)
+    rear_anti_roll_bar: float = quantity("N*m/rad", "k_t,ARB,r (000 eq. 5)", ge=0, default=0.0)
+    roll_gradient: float = quantity("deg/g", "target roll gradient phi' (000 §1.3); sizes the front bar",
+                                    gt=0, default=math.nan)
+    front_anti_roll_bar: float = quantity("N*m/rad", "k_t,ARB,f (000 eq. 5), used when roll_gradient is absent",
+                                          ge=0, default=math.nan)
+
+    def validate(self) -> None:
+        has_gradient = not math.isnan(self.roll_gradient)
+        has_bar = not math.isnan(self.front_anti_roll_bar)
+        if has_gradient == has_bar:
+            raise ValueError("give exactly one of roll_gradient and front_anti_roll_bar")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RollParams:
+    """Roll stiffness and damping of the sprung mass (000 eq. 23)."""
+
+    roll_stiffness: float = quantity("N*m/rad", "K_t total roll stiffness (000 eq. 5, 23)", gt=0)
+    roll_damping: float = quantity("N*m*s/rad", "C_t total roll damping (000 eq. 6, 23)", ge=0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SteeringParams:
+    """Handwheel, torsion bar, column, assist motor and rack (001 §1.3–1.4).
+
+    Frame (docs/MODEL.md, "motor coupling"): the motor turns at theta_m = G_a * theta_c and
+    puts G_a * (its shaft torque) on the column; the front road wheels turn at
+    delta = theta_c / G_b.
+    """
+
+    handwheel_inertia: float = quantity("kg*m^2", "J_h (001 §1.4)", gt=0)
+    handwheel_damping: float = quantity("N*m*s/rad", "B_h (001 §1.4)", ge=0)
+    torsion_bar_stiffness: float = quantity("N*m/rad", "K_s torque-sensor stiffness (001 §1.4; printed N*m*s/rad)", gt=0)
+    column_inertia: float = quantity("kg*m^2", "J_c: column + rack + wheels, reflected to the column (001 §1.4)", gt=0)
+    column_damping: float = quantity("N*m*s/rad", "B_c reflected to the column (001 §1.4)", ge=0)
+    motor_inertia: float = quantity("kg*m^2", "J_m rotor inertia (001 §1.4)", ge=0)
+    motor_damping: float = quantity("N*m*s/rad", "B_m rotor damping (001 §1.4)", ge=0)
+    motor_gear_ratio: float = quantity("1", "G_a motor-to-column reduction (001 §1.4)", gt=0)
+    steering_ratio: float = quantity("1", "G_b column-to-road-wheel ratio (001 §1.4)", gt=0)
+    motor_resistance: float = quantity("ohm", "R armature resistance (001 §1.3)", gt=0)
+    motor_inductance: float = quantity("H", "L armature inductance; 0 neglects it as 001 §1.3 does", ge=0,
+                                       default=0.0)
+    motor_back_emf_constant: float = quantity("V*s/rad", "K_e (001 §1.3)", ge=0)
+    motor_torque_constant: float = quantity("N*m/A", "K_a (001 §1.3)", gt=0)
+    column_coulomb_friction: float = quantity("N*m", "Coulomb friction torque on the column (optional)", ge=0,
+                                              default=0.0)
+    friction_velocity_scale: float = quantity("rad/s", "velocity over which Coulomb friction builds up (tanh)",
+                                              gt=0, default=0.01)
+
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleParams:
+    """A whole car as one parameter set."""
+
+    name: str = text("short identifier of this car")
+    description: str = text("where the numbers come from", default="-")
+    body: BodyParams = section(BodyParams, "rigid body")
+    tyres: AxleTyreParams = section(AxleTyreParams, "axle tyres")
+    roll_kinematics: RollKinematicsParams = section(RollKinematicsParams, "roll steer / camber", optional=True)
+    suspension: SuspensionParams = section(SuspensionParams, "suspension inputs for roll", optional=True)
+    roll: RollParams = section(RollParams, "roll stiffness and damping given directly", optional=True)
+    steering: SteeringParams = section(SteeringParams, "column EPS mechanics and motor")
+
+    def validate(self) -> None:
+        if self.suspension is None and self.roll is None:
+            raise ValueError("needs a 'suspension' section or a 'roll' section (roll stiffness and damping)")
+
+    @property
+    def kinematics(self) -> RollKinematicsParams:
+        return self.roll_kinematics if self.roll_kinematics is not None else RollKinematicsParams()
+
+
+def load_vehicle(path: str | Path) -> VehicleParams:
+    """Read and validate a vehicle file; raises :class:`ParameterError` naming file, key and reason."""
+    data = read_yaml(path)
+    if isinstance(data, dict):
+        data = {k: v for k, v in data.items() if k != "format"}
+    params = load_section(VehicleParams, data, path)
+    return params
+
+
+def vehicle_from_mapping(data: dict[str, Any], origin: str = "<mapping>") -> VehicleParams:
+    """Build a vehicle from an in-memory mapping (tests, ROS parameter overrides)."""
+    return load_section(VehicleParams, data, origin)
+
+
+__all__ = [
+    "AxleTyreParams", "BodyParams", "ParameterError", "RollKinematicsParams", "RollParams",
+    "SteeringParams", "SuspensionParams", "VehicleParams", "load_vehicle", "vehicle_from_mapping",
+]
