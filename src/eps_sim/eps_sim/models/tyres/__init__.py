@@ -1,0 +1,57 @@
+"""Axle tyre models: linear (000 eq. 11–12, 24, 29), brush / Fiala (001 §1.2), Magic Formula 5.2.
+
+Every model implements :class:`AxleTyre` (base.py): ``lateral(alpha, F_z, gamma) -> (F_y, M_z)``
+of one whole axle in eps_sim's signs, and ``cornering_stiffness(F_z)``.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ...params.vehicle import VehicleParams
+from .base import AxleTyre
+from .brush import BrushAxleTyre
+from .linear import LinearAxleTyre
+from .magic_formula import (MagicFormulaAxleTyre, MagicFormulaCoefficients, load_magic_formula,
+                            load_tyre_coefficients, read_tir)
+
+
+def magic_formula_path(vehicle: VehicleParams, config_dir: Path) -> Path:
+    """The vehicle's Magic Formula file: ``tyres.magic_formula_file``, relative to ``config_dir`` unless absolute."""
+    path = Path(vehicle.tyres.magic_formula_file)
+    return path if path.is_absolute() else Path(config_dir) / path
+
+
+def make_axle_tyres(vehicle: VehicleParams, config_dir: Path) -> tuple[AxleTyre, AxleTyre]:
+    """The (front, rear) axle tyres of ``vehicle`` per ``vehicle.tyres.model``.
+
+    * ``linear``: :class:`LinearAxleTyre` with the axle's cornering and camber stiffness and the
+      common ``pneumatic_trail``.
+    * ``brush``: :class:`BrushAxleTyre` with the axle's cornering and camber stiffness,
+      ``friction_coefficient`` and ``contact_half_length``.
+    * ``magic_formula``: :class:`MagicFormulaAxleTyre` (two tyres per axle) on both axles, from
+      ``tyres.magic_formula_file`` (YAML, or a ``.tir`` file) resolved against ``config_dir``.
+      The tyre then comes entirely from its coefficients: the vehicle's cornering and camber
+      stiffness, friction coefficient, contact half-length and pneumatic trail are NOT used
+      (the linear models of the same car still use the vehicle's cornering stiffness).
+
+    Raises :class:`~eps_sim.params.ParameterError` for an unreadable or invalid coefficient file.
+    """
+    tyres = vehicle.tyres
+    if tyres.model == "linear":
+        return (LinearAxleTyre(tyres.front_cornering_stiffness, tyres.front_camber_stiffness, tyres.pneumatic_trail),
+                LinearAxleTyre(tyres.rear_cornering_stiffness, tyres.rear_camber_stiffness, tyres.pneumatic_trail))
+    if tyres.model == "brush":
+        return (BrushAxleTyre(tyres.front_cornering_stiffness, tyres.friction_coefficient,
+                              tyres.contact_half_length, tyres.front_camber_stiffness),
+                BrushAxleTyre(tyres.rear_cornering_stiffness, tyres.friction_coefficient,
+                              tyres.contact_half_length, tyres.rear_camber_stiffness))
+    if tyres.model == "magic_formula":
+        coefficients = load_tyre_coefficients(magic_formula_path(vehicle, config_dir))
+        return MagicFormulaAxleTyre(coefficients), MagicFormulaAxleTyre(coefficients)
+    raise ValueError(f"unknown tyre model {tyres.model!r}")
+
+
+__all__ = [
+    "AxleTyre", "BrushAxleTyre", "LinearAxleTyre", "MagicFormulaAxleTyre", "MagicFormulaCoefficients",
+    "load_magic_formula", "load_tyre_coefficients", "magic_formula_path", "make_axle_tyres", "read_tir",
+]

@@ -1,0 +1,391 @@
+"""Tests of the axle tyre models (eps_sim.models.tyres).
+
+Expected numbers are computed here from the closed-form equations (seed 000 eq. 11–14, 24, 29;
+the brush formulas of 001 §1.2; Pacejka MF 5.2), not from the code under test.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from eps_sim.params import ParameterError, load_vehicle
+from eps_sim.models.tyres import (AxleTyre, BrushAxleTyre, LinearAxleTyre, MagicFormulaAxleTyre,
+                                  MagicFormulaCoefficients, load_magic_formula, make_axle_tyres, read_tir)
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "config"
+MF_FILE = CONFIG / "tyres" / "passenger_205_55r16.yaml"
+SEED000 = CONFIG / "vehicles" / "seed000_luo2020.yaml"
+
+
+def grid(start: float, stop: float, count: int) -> list[float]:
+    return [start + (stop - start) * i / (count - 1) for i in range(count)]
+
+
+# ----------------------------------------------------------------------------------- linear
+
+
+def test_linear_force_and_moment_values() -> None:
+    tyre = LinearAxleTyre(cornering_stiffness=50000.0, camber_stiffness=5000.0, pneumatic_trail=0.025)
+    fy, mz = tyre.lateral(0.02, 4000.0, 0.01)
+    assert fy == pytest.approx(50000.0 * 0.02 + 5000.0 * 0.01)  # 1050 N
+    assert mz == pytest.approx(-0.025 * 50000.0 * 0.02)  # -25 N*m, camber adds no moment
+    assert tyre.lateral(-0.02, 9000.0) == pytest.approx((-1000.0, 25.0))  # load-independent, odd
+    assert tyre.cornering_stiffness(1000.0) == tyre.cornering_stiffness(9000.0) == 50000.0
+    assert isinstance(tyre, AxleTyre)
+
+
+@pytest.mark.parametrize("kwargs", [dict(cornering_stiffness=0.0), dict(cornering_stiffness=1e4, camber_stiffness=-1.0),
+                                    dict(cornering_stiffness=1e4, pneumatic_trail=-0.01)])
+def test_linear_rejects_impossible_parameters(kwargs: dict) -> None:
+    with pytest.raises(ValueError):
+        LinearAxleTyre(**kwargs)
+
+
+# ------------------------------------------------------------------------------------ brush
+
+C_BRUSH, MU_BRUSH, A_BRUSH, FZ_BRUSH = 60000.0, 0.9, 0.09, 8000.0
+#: full sliding from tan(alpha) = 3 mu F_z / C = 0.36 on (19.8 deg)
+ALPHA_SLIDE = math.atan(3.0 * MU_BRUSH * FZ_BRUSH / C_BRUSH)
+
+
+@pytest.fixture
+def brush() -> BrushAxleTyre:
+    return BrushAxleTyre(C_BRUSH, MU_BRUSH, A_BRUSH)
+
+
+def test_brush_matches_linear_at_small_slip(brush: BrushAxleTyre) -> None:
+    alpha = 1e-4
+    fy, mz = brush.lateral(alpha, FZ_BRUSH)
+    assert fy == pytest.approx(C_BRUSH * alpha, rel=1e-3)
+    assert mz == pytest.approx(-(A_BRUSH / 3.0) * C_BRUSH * alpha, rel=1e-3)  # t_p = a/3
+    # the trail falls at first order, t_p = (a/3)(1 - 3 theta alpha + ...): check that term too
+    theta = C_BRUSH / (3.0 * MU_BRUSH * FZ_BRUSH)
+    assert mz == pytest.approx(-(A_BRUSH / 3.0) * C_BRUSH * alpha * (1.0 - 3.0 * theta * alpha), rel=1e-6)
+    linear = LinearAxleTyre(C_BRUSH, pneumatic_trail=A_BRUSH / 3.0)
+    assert brush.lateral(alpha, FZ_BRUSH) == pytest.approx(linear.lateral(alpha, FZ_BRUSH), rel=1e-3)
+
+
+def test_brush_half_way_to_sliding(brush: BrushAxleTyre) -> None:
+    # theta sigma = 1/2: F_y = mu F_z (3/2 - 3/4 + 1/8) = 0.875 mu F_z; M_z = -mu F_z a (1/2)(1/2)^3
+    alpha = math.atan(0.5 * 3.0 * MU_BRUSH * FZ_BRUSH / C_BRUSH)
+    fy, mz = brush.lateral(alpha, FZ_BRUSH)
+    assert fy == pytest.approx(0.875 * MU_BRUSH * FZ_BRUSH, rel=1e-12)
+    assert mz == pytest.approx(-MU_BRUSH * FZ_BRUSH * A_BRUSH / 16.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("degrees", [30.0, 80.0])
+def test_brush_saturates_to_mu_fz(brush: BrushAxleTyre, degrees: float) -> None:
+    alpha = math.radians(degrees)
+    assert brush.lateral(alpha, FZ_BRUSH) == (MU_BRUSH * FZ_BRUSH, 0.0)
+    assert brush.lateral(-alpha, FZ_BRUSH) == (-MU_BRUSH * FZ_BRUSH, 0.0)
+
+
+def test_brush_is_odd_in_slip(brush: BrushAxleTyre) -> None:
+    for alpha in grid(0.0, 1.55, 157):
+        fy_pos, mz_pos = brush.lateral(alpha, FZ_BRUSH)
+        fy_neg, mz_neg = brush.lateral(-alpha, FZ_BRUSH)
+        assert fy_neg == pytest.approx(-fy_pos, abs=1e-9)
+        assert mz_neg == pytest.approx(-mz_pos, abs=1e-12)
+
+
+def test_brush_aligning_moment_keeps_sign_until_full_sliding(brush: BrushAxleTyre) -> None:
+    for alpha in grid(1e-5, ALPHA_SLIDE * (1.0 - 1e-6), 400):
+        assert brush.lateral(alpha, FZ_BRUSH)[1] < 0.0  # restoring, no sign change before sliding
+    for alpha in grid(ALPHA_SLIDE * (1.0 + 1e-9), 1.5, 100):
+        assert brush.lateral(alpha, FZ_BRUSH)[1] == 0.0
+    assert brush.sliding_slip_angle(FZ_BRUSH) == pytest.approx(ALPHA_SLIDE, rel=1e-12)
+
+
+def test_brush_force_rises_monotonically_to_saturation(brush: BrushAxleTyre) -> None:
+    forces = [brush.lateral(alpha, FZ_BRUSH)[0] for alpha in grid(0.0, ALPHA_SLIDE * (1.0 - 1e-6), 500)]
+    assert all(b > a for a, b in zip(forces, forces[1:]))
+    assert forces[-1] < MU_BRUSH * FZ_BRUSH
+    assert forces[-1] == pytest.approx(MU_BRUSH * FZ_BRUSH, rel=1e-9)  # continuous at the sliding point
+
+
+@pytest.mark.parametrize("load", [0.0, -250.0])
+def test_brush_lifted_axle_gives_no_force(brush: BrushAxleTyre, load: float) -> None:
+    assert brush.lateral(0.1, load, 0.05) == (0.0, 0.0)
+    assert brush.cornering_stiffness(load) == 0.0
+    assert brush.cornering_stiffness(FZ_BRUSH) == C_BRUSH
+
+
+def test_brush_beyond_ninety_degrees_is_full_sliding(brush: BrushAxleTyre) -> None:
+    assert brush.lateral(math.pi / 2, FZ_BRUSH) == (MU_BRUSH * FZ_BRUSH, 0.0)
+    assert brush.lateral(2.0, FZ_BRUSH) == (MU_BRUSH * FZ_BRUSH, 0.0)  # sin(2) > 0: wheel rolling backwards
+    assert brush.lateral(-2.5, FZ_BRUSH) == (-MU_BRUSH * FZ_BRUSH, 0.0)
+
+
+def test_brush_camber_thrust_is_linear_then_saturates() -> None:
+    camber_stiffness = 30000.0  # equivalent slip C_g / C_a = 0.5 per rad of camber
+    tyre = BrushAxleTyre(C_BRUSH, MU_BRUSH, A_BRUSH, camber_stiffness)
+    fy, mz = tyre.lateral(0.0, FZ_BRUSH, 1e-4)
+    assert fy == pytest.approx(camber_stiffness * 1e-4, rel=1e-3)  # 000 eq. 24
+    assert mz == 0.0  # camber thrust acts at the contact centre
+    assert tyre.lateral(0.0, FZ_BRUSH, 1.0)[0] == MU_BRUSH * FZ_BRUSH  # sigma_eff = 0.5 > 0.36: sliding
+    # slip and camber share the friction limit: tan(alpha) = 0.25 and 0.5 * 0.3 = 0.15 each adhere
+    # partly on their own, together (0.40 > 0.36) they slide
+    alpha = math.atan(0.25)
+    assert 0.0 < tyre.lateral(alpha, FZ_BRUSH)[0] < MU_BRUSH * FZ_BRUSH
+    assert 0.0 < tyre.lateral(0.0, FZ_BRUSH, 0.3)[0] < MU_BRUSH * FZ_BRUSH
+    assert tyre.lateral(alpha, FZ_BRUSH, 0.3) == (MU_BRUSH * FZ_BRUSH, 0.0)
+    assert tyre.sliding_slip_angle(FZ_BRUSH, 0.3) == pytest.approx(math.atan(0.36 - 0.15), rel=1e-12)
+
+
+def test_brush_axle_equals_two_half_tyres(brush: BrushAxleTyre) -> None:
+    half = BrushAxleTyre(C_BRUSH / 2, MU_BRUSH, A_BRUSH)
+    for alpha in (0.01, 0.1, 0.4):
+        fy_half, mz_half = half.lateral(alpha, FZ_BRUSH / 2)
+        assert brush.lateral(alpha, FZ_BRUSH) == pytest.approx((2 * fy_half, 2 * mz_half), rel=1e-12)
+
+
+# ---------------------------------------------------------------------------- magic formula
+
+
+@pytest.fixture(scope="module")
+def shipped() -> MagicFormulaCoefficients:
+    return load_magic_formula(MF_FILE)
+
+
+@pytest.fixture(scope="module")
+def symmetric(shipped: MagicFormulaCoefficients) -> MagicFormulaCoefficients:
+    """The shipped set with every shift and asymmetry term zeroed."""
+    lateral = dataclasses.replace(shipped.lateral, PHY1=0.0, PHY2=0.0, PHY3=0.0, PVY1=0.0, PVY2=0.0, PVY3=0.0,
+                                  PVY4=0.0, PEY3=0.0, PEY4=0.0)
+    aligning = dataclasses.replace(shipped.aligning, QHZ1=0.0, QHZ2=0.0, QHZ3=0.0, QHZ4=0.0, QDZ6=0.0, QDZ7=0.0,
+                                   QDZ8=0.0, QDZ9=0.0, QEZ4=0.0, QEZ5=0.0, QBZ4=0.0)
+    return dataclasses.replace(shipped, lateral=lateral, aligning=aligning)
+
+
+def test_shipped_file_loads(shipped: MagicFormulaCoefficients) -> None:
+    assert shipped.vertical.FNOMIN == 4000.0
+    assert shipped.dimension.UNLOADED_RADIUS == 0.313
+    assert shipped.lateral.PKY1 == -14.95 and shipped.lateral.PDY1 == 0.990
+    assert shipped.aligning.QBZ1 == 8.964 and shipped.aligning.QDZ4 == 13.05
+    assert dataclasses.astuple(shipped.scaling) == (1.0,) * 11
+
+
+def test_mf_matches_hand_formula_at_nominal_load(symmetric: MagicFormulaCoefficients) -> None:
+    lat, alg = symmetric.lateral, symmetric.aligning
+    fz0 = 4000.0  # per tyre, dfz = 0
+    peak = lat.PDY1 * fz0
+    stiffness = -lat.PKY1 * fz0 * math.sin(2.0 * math.atan(1.0 / lat.PKY2))  # |K_y|, eps_sim sign
+    b, c, e = stiffness / (lat.PCY1 * peak), lat.PCY1, lat.PEY1
+    trail_peak = alg.QDZ1 * symmetric.dimension.UNLOADED_RADIUS  # D_t = F_z QDZ1 R0 / F_z0
+    tyre = MagicFormulaAxleTyre(symmetric)
+    for alpha in (0.01, 0.05, 0.15, -0.3):
+        x = b * alpha
+        fy = 2.0 * peak * math.sin(c * math.atan(x - e * (x - math.atan(x))))
+        xt = alg.QBZ1 * abs(alpha)
+        trail = trail_peak * math.cos(alg.QCZ1 * math.atan(xt - alg.QEZ1 * (xt - math.atan(xt)))) * math.cos(alpha)
+        assert tyre.lateral(alpha, 2.0 * fz0) == pytest.approx((fy, -trail * fy), rel=1e-12)
+
+
+def test_mf_symmetric_set_is_odd_in_slip(symmetric: MagicFormulaCoefficients) -> None:
+    tyre = MagicFormulaAxleTyre(symmetric)
+    for load in (3000.0, 8000.0, 13000.0):
+        for alpha in grid(0.0, 1.2, 61):
+            fy_pos, mz_pos = tyre.lateral(alpha, load)
+            fy_neg, mz_neg = tyre.lateral(-alpha, load)
+            assert fy_neg == pytest.approx(-fy_pos, abs=1e-9)
+            assert mz_neg == pytest.approx(-mz_pos, abs=1e-9)
+
+
+@pytest.mark.parametrize("tyre_load", [2000.0, 4000.0, 6000.0])
+def test_mf_peak_force_is_mu_y_fz(shipped: MagicFormulaCoefficients, symmetric: MagicFormulaCoefficients,
+                                  tyre_load: float) -> None:
+    dfz = (tyre_load - 4000.0) / 4000.0
+    peak_axle = 2.0 * (0.990 + 0.145 * dfz) * tyre_load  # D = mu_y F_z, mu_y = PDY1 + PDY2 dfz
+    alphas = grid(-0.6, 0.6, 2401)
+    forces = [MagicFormulaAxleTyre(symmetric).lateral(a, 2.0 * tyre_load)[0] for a in alphas]
+    assert max(forces) == pytest.approx(peak_axle, rel=1e-3)
+    assert -min(forces) == pytest.approx(peak_axle, rel=1e-3)
+    # the shipped set's vertical shift S_Vy = F_z (PVY1 + PVY2 dfz) > 0, a leftward force offset in
+    # both sign conventions (same y axis), moves both peaks: +-D + S_Vy
+    shift_axle = 2.0 * (0.045 - 0.024 * dfz) * tyre_load
+    forces = [MagicFormulaAxleTyre(shipped).lateral(a, 2.0 * tyre_load)[0] for a in alphas]
+    assert max(forces) == pytest.approx(peak_axle + shift_axle, rel=1e-3)
+    assert min(forces) == pytest.approx(-peak_axle + shift_axle, rel=1e-3)
+    assert max(forces) == pytest.approx(peak_axle, rel=0.08)  # within a few % of D
+
+
+@pytest.mark.parametrize("axle_load", [3000.0, 8000.0, 12000.0])
+def test_mf_cornering_stiffness_is_the_slope_at_zero(shipped: MagicFormulaCoefficients,
+                                                     symmetric: MagicFormulaCoefficients, axle_load: float) -> None:
+    h = 1e-6
+    for coefficients in (shipped, symmetric):
+        tyre = MagicFormulaAxleTyre(coefficients)
+        slope = (tyre.lateral(h, axle_load)[0] - tyre.lateral(-h, axle_load)[0]) / (2.0 * h)
+        assert tyre.cornering_stiffness(axle_load) == pytest.approx(slope, rel=1e-6)
+    # without shifts: -n K_y = -2 PKY1 F_z0 sin(2 atan(F_z / (PKY2 F_z0)))
+    expected = -2.0 * -14.95 * 4000.0 * math.sin(2.0 * math.atan(axle_load / 2.0 / (2.130 * 4000.0)))
+    assert MagicFormulaAxleTyre(symmetric).cornering_stiffness(axle_load) == pytest.approx(expected, rel=1e-12)
+    assert MagicFormulaAxleTyre(shipped).cornering_stiffness(axle_load) > 0.0
+
+
+def test_mf_aligning_moment_is_restoring(shipped: MagicFormulaCoefficients,
+                                         symmetric: MagicFormulaCoefficients) -> None:
+    sym = MagicFormulaAxleTyre(symmetric)
+    assert sym.lateral(0.02, 8000.0)[1] < 0.0 < sym.lateral(-0.02, 8000.0)[1]
+    tyre = MagicFormulaAxleTyre(shipped)
+    h = 1e-5
+    slope = (tyre.lateral(h, 8000.0)[1] - tyre.lateral(-h, 8000.0)[1]) / (2 * h)
+    # about -t_0 C_alpha with t_0 = QDZ1 R0 at the nominal load (the shifts move it a little)
+    assert slope == pytest.approx(-0.100 * 0.313 * tyre.cornering_stiffness(8000.0), rel=0.15)
+    for alpha in (0.01, 0.03, 0.08):
+        assert tyre.lateral(alpha, 8000.0)[1] < 0.0 < tyre.lateral(-alpha, 8000.0)[1]
+
+
+def test_mf_camber_thrust_is_leftward_for_positive_camber(shipped: MagicFormulaCoefficients) -> None:
+    tyre = MagicFormulaAxleTyre(shipped)
+    gamma = 0.005
+    thrust_stiffness = (tyre.lateral(0.0, 8000.0, gamma)[0] - tyre.lateral(0.0, 8000.0, -gamma)[0]) / (2 * gamma)
+    # the book's K_ygamma0 = F_z0 PKY6 = -3680 N/rad per tyre in ISO signs -> +7360 N/rad per axle here
+    assert thrust_stiffness == pytest.approx(2 * 3680.0, rel=0.03)
+
+
+def test_mf_lifted_axle_and_tyre_count(shipped: MagicFormulaCoefficients) -> None:
+    tyre = MagicFormulaAxleTyre(shipped)
+    assert tyre.lateral(0.1, 0.0) == (0.0, 0.0)
+    assert tyre.lateral(0.1, -100.0, 0.02) == (0.0, 0.0)
+    assert tyre.cornering_stiffness(0.0) == 0.0
+    single = MagicFormulaAxleTyre(shipped, tyres_per_axle=1)
+    fy1, mz1 = single.lateral(0.07, 4500.0, 0.01)
+    assert tyre.lateral(0.07, 9000.0, 0.01) == pytest.approx((2 * fy1, 2 * mz1), rel=1e-12)
+    with pytest.raises(ValueError):
+        MagicFormulaAxleTyre(shipped, tyres_per_axle=0)
+
+
+# -------------------------------------------------------------------- coefficient file errors
+
+
+def write_modified(tmp_path: Path, edit) -> Path:
+    data = yaml.safe_load(MF_FILE.read_text())
+    edit(data)
+    path = tmp_path / "bad_tyre.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _delete_pdy1(d: dict) -> None:
+    del d["lateral"]["PDY1"]
+
+
+@pytest.mark.parametrize("edit, key", [
+    (_delete_pdy1, "lateral.PDY1"),
+    (lambda d: d["lateral"].update(PDY9=1.0), "lateral.PDY9"),
+    (lambda d: d["lateral"].update(PKY1="-14.95 per rad"), "lateral.PKY1"),
+    (lambda d: d["aligning"].update(QBZ1=float("nan")), "aligning.QBZ1"),
+    (lambda d: d["vertical"].update(FNOMIN=0.0), "vertical.FNOMIN"),
+    (lambda d: d["dimension"].update(UNLOADED_RADIUS={"value": -0.3, "unit": "m"}), "dimension.UNLOADED_RADIUS"),
+    (lambda d: d["lateral"].update(PDY1=-0.99), "lateral.PDY1"),
+    (lambda d: d["lateral"].update(PCY1=0.0), "lateral.PCY1"),
+    (lambda d: d["lateral"].update(PKY1=14.95), "lateral.PKY1"),  # wrong (non-ISO) sign
+    (lambda d: d["vertical"].update(FNOMIN={"value": 4.0, "unit": "kN"}), "vertical.FNOMIN"),
+    (lambda d: d.update(format="eps_sim/vehicle/1"), "format"),
+])
+def test_bad_coefficient_files_name_file_and_key(tmp_path: Path, edit, key: str) -> None:
+    path = write_modified(tmp_path, edit)
+    with pytest.raises(ParameterError) as info:
+        load_magic_formula(path)
+    assert info.value.key == key
+    assert str(path) in str(info.value) and key in str(info.value)
+
+
+def test_nan_written_as_yaml_nan_is_refused(tmp_path: Path) -> None:
+    text = MF_FILE.read_text().replace("  PEY2: -0.537", "  PEY2: .nan")
+    path = tmp_path / "nan_tyre.yaml"
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=r"lateral\.PEY2: not finite"):
+        load_magic_formula(path)
+
+
+def test_missing_file_is_a_parameter_error(tmp_path: Path) -> None:
+    with pytest.raises(ParameterError, match="no such file"):
+        load_magic_formula(tmp_path / "none.yaml")
+
+
+# ------------------------------------------------------------------------------ .tir reader
+
+
+def write_tir(coefficients: MagicFormulaCoefficients, path: Path, fittyp: int = 52) -> None:
+    sections = {"DIMENSION": coefficients.dimension, "VERTICAL": coefficients.vertical,
+                "SCALING_COEFFICIENTS": coefficients.scaling, "LATERAL_COEFFICIENTS": coefficients.lateral,
+                "ALIGNING_COEFFICIENTS": coefficients.aligning}
+    lines = ["[MDI_HEADER]", "FILE_TYPE ='tir'", "$---------------------------------model", "[MODEL]",
+             f"FITTYP = {fittyp}   $Magic Formula version", "TYRESIDE = 'LEFT'", "[SHAPE]", "{radial width}",
+             " 1.0    0.0"]
+    for name, block in sections.items():
+        lines.append(f"$------------------------------------------------{name.lower()}")
+        lines.append(f"[{name}]")
+        for field in dataclasses.fields(block):
+            lines.append(f"{field.name:<24} = {getattr(block, field.name)!r:<20} $ {field.name} comment")
+        lines.append("PTY1                     = 2.1439    $not used by pure lateral slip")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_read_tir_round_trip(tmp_path: Path, shipped: MagicFormulaCoefficients) -> None:
+    path = tmp_path / "example.tir"
+    write_tir(shipped, path)
+    read = read_tir(path)
+    for part in ("dimension", "vertical", "scaling", "lateral", "aligning"):
+        assert getattr(read, part) == getattr(shipped, part)
+    assert read.name == "example"
+
+
+def test_read_tir_refuses_mf61_and_bad_values(tmp_path: Path, shipped: MagicFormulaCoefficients) -> None:
+    path = tmp_path / "mf61.tir"
+    write_tir(shipped, path, fittyp=61)
+    with pytest.raises(ParameterError, match="MODEL.FITTYP"):
+        read_tir(path)
+    bad = tmp_path / "bad.tir"
+    write_tir(shipped, bad)
+    bad.write_text(bad.read_text().replace("PCY1                     = 1.193", "PCY1                     = 'x'"))
+    with pytest.raises(ParameterError) as info:
+        read_tir(bad)
+    assert info.value.key == "LATERAL_COEFFICIENTS.PCY1" and str(bad) in str(info.value)
+
+
+# ------------------------------------------------------------------------------ make_axle_tyres
+
+
+def vehicle_with(model: str, **tyre_changes):
+    vehicle = load_vehicle(SEED000)
+    return dataclasses.replace(vehicle, tyres=dataclasses.replace(vehicle.tyres, model=model, **tyre_changes))
+
+
+def test_make_linear_axle_tyres_for_seed000() -> None:
+    front, rear = make_axle_tyres(vehicle_with("linear"), CONFIG)
+    assert isinstance(front, LinearAxleTyre) and isinstance(rear, LinearAxleTyre)
+    # seed000: C_aF = C_aR = 50000 N/rad, C_g = 5000 N/rad, t_p = 0.025 m
+    assert front.lateral(0.01, 5000.0, 0.02) == pytest.approx((500.0 + 100.0, -0.025 * 500.0))
+    assert rear.cornering_stiffness(4700.0) == 50000.0
+
+
+def test_make_brush_axle_tyres_for_seed000() -> None:
+    front, rear = make_axle_tyres(vehicle_with("brush"), CONFIG)
+    assert isinstance(front, BrushAxleTyre) and isinstance(rear, BrushAxleTyre)
+    fy, mz = front.lateral(1e-4, 5100.0)
+    assert fy == pytest.approx(50000.0 * 1e-4, rel=1e-3)
+    assert mz == pytest.approx(-(0.075 / 3.0) * 50000.0 * 1e-4, rel=1e-3)
+    assert rear.lateral(math.radians(40.0), 4700.0) == (1.0 * 4700.0, 0.0)  # mu = 1
+
+
+def test_make_magic_formula_axle_tyres_for_seed000(tmp_path: Path, shipped: MagicFormulaCoefficients) -> None:
+    front, rear = make_axle_tyres(vehicle_with("magic_formula"), CONFIG)
+    assert isinstance(front, MagicFormulaAxleTyre) and isinstance(rear, MagicFormulaAxleTyre)
+    assert front.coefficients == shipped
+    reference = MagicFormulaAxleTyre(shipped)
+    assert front.lateral(0.05, 5100.0, 0.01) == reference.lateral(0.05, 5100.0, 0.01)
+    # an absolute path is used as it is; a .tir file is read with the .tir reader
+    tir = tmp_path / "mine.tir"
+    write_tir(shipped, tir)
+    front, _ = make_axle_tyres(vehicle_with("magic_formula", magic_formula_file=str(tir)), CONFIG)
+    assert front.lateral(0.05, 5100.0) == reference.lateral(0.05, 5100.0)
+    with pytest.raises(ParameterError, match="no such file"):
+        make_axle_tyres(vehicle_with("magic_formula", magic_formula_file="tyres/none.yaml"), CONFIG)
