@@ -63,8 +63,7 @@ steering:
   column_inertia:          {value: 0.0044, unit: "kg*m^2", source: "001 §2 (J_c)", chosen: true}
   column_damping:          {value: 0.3, unit: "N*m*s/rad", source: "001 §2 (B_c)", chosen: true}
   motor_inertia:           {value: 0.00005, unit: "kg*m^2", source: "001 §2 (J_m)", chosen: true}
-  motor_damping:           {value: 0.001, unit: "N*m*s/rad", source: "chosen", chosen: true,
-                            note: "001 prints 0.02, which G_a^2 = 900 turns into 18 N*m*s/rad at the column (60x B_c); 0.001 is typical of an EPS motor"}
+  motor_damping:           {value: 0.02, unit: "N*m*s/rad", source: "001 §2 (B_m)", chosen: true}
   motor_gear_ratio:        {value: 30.0, unit: "1", source: "001 §2 (G_a)", chosen: true}
   steering_ratio:          {value: 15.0, unit: "1", source: "001 §2 (G_b)", chosen: true}
   motor_resistance:        {value: 0.15, unit: ohm, source: "001 §2 (R)", chosen: true}

@@ -1,0 +1,292 @@
+"""Lookup tables of the assist law: the boost curve (2-D) and speed schedules (1-D).
+
+The scalar parameters of a controller go through :mod:`eps_sim.params.schema`; that schema
+knows numbers, not tables, so the table entries are parsed and validated here with the
+same conventions: SI units, an entry is either a bare list or a mapping
+``{value: [...], unit: ..., source: ..., note: ..., chosen: ...}`` whose ``unit`` must equal
+the expected unit exactly, and every error is a :class:`ParameterError` naming file, key
+and reason.
+
+The lookups run every controller step (1 ms, and far more often in batch runs), so the
+breakpoints and values are stored as tuples, the interval is found with :mod:`bisect`, and
+no lookup allocates a container.
+"""
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from ..params.errors import ParameterError
+from ..params.schema import DOC_KEYS, Bounds, parse_quantity
+
+#: Units of the table axes and values.
+TORQUE_UNIT = "N*m"
+SPEED_UNIT = "m/s"
+
+
+class TableError(ValueError):
+    """A table is inconsistent; ``key`` is the offending entry relative to the table."""
+
+    def __init__(self, key: str, reason: str) -> None:
+        self.key = key
+        self.reason = reason
+        super().__init__(f"{key}: {reason}")
+
+
+def _check_breakpoints(values: Sequence[float], key: str, unit: str, minimum_count: int) -> None:
+    """Breakpoints: enough of them, finite, >= 0, strictly increasing."""
+    if len(values) < minimum_count:
+        raise TableError(key, f"needs at least {minimum_count} breakpoint(s) (got {len(values)})")
+    for index, value in enumerate(values):
+        if not math.isfinite(value):
+            raise TableError(key, f"entry {index} is not finite ({value!r})")
+        if value < 0.0:
+            raise TableError(key, f"entry {index} must be >= 0 {unit} (got {value:g})")
+        if index and value <= values[index - 1]:
+            raise TableError(key, f"breakpoints must be strictly increasing: entry {index} "
+                                  f"({value:g} {unit}) <= entry {index - 1} ({values[index - 1]:g} {unit})")
+
+
+@dataclass(frozen=True)
+class BoostCurve:
+    """Speed-sensitive boost curve: assist torque at the column from torsion-bar torque and speed.
+
+    ``assist[i][j]`` is the assist torque (N*m, at the column, >= 0) for vehicle speed
+    ``speed_breakpoints[i]`` and torsion-bar torque ``torque_breakpoints[j]``; rows are speeds,
+    columns are torques. Between breakpoints the curve is bilinear; beyond the ends it is
+    clamped (held at the edge value). It is applied odd-symmetrically: a torque to the right
+    (negative) gets the mirrored, negative assist.
+
+    The deadband acts as an implicit breakpoint ``(deadband, 0)`` that replaces the table below
+    it: no assist for ``|torque| <= deadband``, then a straight ramp from zero at the deadband
+    to the next torque breakpoint, so the curve stays continuous whatever the deadband. Table
+    values at breakpoints inside the deadband would be ignored, so they must be zero.
+    Along each row the assist must not decrease with torque: a falling boost curve would
+    make more driver effort give less help (a reversal of the steering feel).
+    """
+
+    torque_breakpoints: tuple[float, ...]
+    speed_breakpoints: tuple[float, ...]
+    assist: tuple[tuple[float, ...], ...]
+    deadband: float = 0.0
+    #: The table the lookup uses: the deadband prepended as (deadband, 0), breakpoints inside it dropped.
+    _torques: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _rows: tuple[tuple[float, ...], ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "torque_breakpoints", tuple(float(x) for x in self.torque_breakpoints))
+        object.__setattr__(self, "speed_breakpoints", tuple(float(x) for x in self.speed_breakpoints))
+        object.__setattr__(self, "assist", tuple(tuple(float(x) for x in row) for row in self.assist))
+        object.__setattr__(self, "deadband", float(self.deadband))
+        self._validate()
+        keep = [j for j, t in enumerate(self.torque_breakpoints) if t > self.deadband]
+        object.__setattr__(self, "_torques", (self.deadband,) + tuple(self.torque_breakpoints[j] for j in keep))
+        object.__setattr__(self, "_rows", tuple((0.0,) + tuple(row[j] for j in keep) for row in self.assist))
+
+    def _validate(self) -> None:
+        torques, speeds = self.torque_breakpoints, self.speed_breakpoints
+        _check_breakpoints(torques, "torque_breakpoints", TORQUE_UNIT, 2)
+        _check_breakpoints(speeds, "speed_breakpoints", SPEED_UNIT, 1)
+        if len(self.assist) != len(speeds):
+            raise TableError("assist_torque", f"has {len(self.assist)} row(s); needs one per speed breakpoint "
+                                              f"({len(speeds)}): rows = speeds, columns = torques")
+        for i, row in enumerate(self.assist):
+            where = f"row {i} (speed {speeds[i]:g} m/s)"
+            if len(row) != len(torques):
+                raise TableError("assist_torque", f"{where} has {len(row)} value(s); needs one per torque "
+                                                  f"breakpoint ({len(torques)})")
+            for j, value in enumerate(row):
+                if not math.isfinite(value):
+                    raise TableError("assist_torque", f"{where}, column {j}: not finite ({value!r})")
+                if value < 0.0:
+                    raise TableError("assist_torque", f"{where}, column {j} (torque {torques[j]:g} N*m): "
+                                                      f"assist must be >= 0 N*m (got {value:g}); the curve is "
+                                                      "applied odd-symmetrically")
+                if j and value < row[j - 1]:
+                    raise TableError("assist_torque", f"{where}: assist decreases with torque between columns "
+                                                      f"{j - 1} and {j} ({row[j - 1]:g} -> {value:g} N*m)")
+        if not math.isfinite(self.deadband) or self.deadband < 0.0:
+            raise TableError("deadband", f"must be a finite number >= 0 N*m (got {self.deadband!r})")
+        if self.deadband >= torques[-1]:
+            raise TableError("deadband", f"({self.deadband:g} N*m) must be below the last torque breakpoint "
+                                         f"({torques[-1]:g} N*m)")
+        for i, row in enumerate(self.assist):
+            for j, (t, value) in enumerate(zip(torques, row)):
+                if t <= self.deadband and value != 0.0:
+                    raise TableError("assist_torque", f"row {i} (speed {speeds[i]:g} m/s), column {j} (torque "
+                                                      f"{t:g} N*m): inside the deadband ({self.deadband:g} N*m) the "
+                                                      f"assist must be 0 (got {value:g}); it would be ignored")
+
+    def assist_torque(self, torque: float, speed: float) -> float:
+        """Assist torque at the column (N*m) for a torsion-bar torque (N*m) and a speed (m/s).
+
+        Bilinear between breakpoints, clamped beyond them, odd in ``torque``; ``speed`` below
+        the first breakpoint (e.g. negative) is clamped to it, so pass ``|speed|``.
+        """
+        magnitude = -torque if torque < 0.0 else torque
+        torques = self._torques
+        if magnitude <= torques[0]:  # inside the deadband (torques[0] is the deadband)
+            return 0.0
+        if magnitude >= torques[-1]:
+            j = len(torques) - 2
+            wt = 1.0
+        else:
+            j = bisect_right(torques, magnitude) - 1
+            wt = (magnitude - torques[j]) / (torques[j + 1] - torques[j])
+        rows = self._rows
+        speeds = self.speed_breakpoints
+        if speed <= speeds[0]:
+            row = rows[0]
+            value = row[j] + wt * (row[j + 1] - row[j])
+        elif speed >= speeds[-1]:
+            row = rows[-1]
+            value = row[j] + wt * (row[j + 1] - row[j])
+        else:
+            i = bisect_right(speeds, speed) - 1
+            ws = (speed - speeds[i]) / (speeds[i + 1] - speeds[i])
+            low, high = rows[i], rows[i + 1]
+            at_low = low[j] + wt * (low[j + 1] - low[j])
+            at_high = high[j] + wt * (high[j + 1] - high[j])
+            value = at_low + ws * (at_high - at_low)
+        return value if torque >= 0.0 else -value
+
+
+@dataclass(frozen=True)
+class SpeedSchedule:
+    """A gain scheduled on vehicle speed: piecewise linear between breakpoints, clamped beyond."""
+
+    speed_breakpoints: tuple[float, ...]
+    values: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "speed_breakpoints", tuple(float(x) for x in self.speed_breakpoints))
+        object.__setattr__(self, "values", tuple(float(x) for x in self.values))
+        _check_breakpoints(self.speed_breakpoints, "speed_breakpoints", SPEED_UNIT, 1)
+        if len(self.values) != len(self.speed_breakpoints):
+            raise TableError("gain", f"has {len(self.values)} value(s); needs one per speed breakpoint "
+                                     f"({len(self.speed_breakpoints)})")
+        for index, value in enumerate(self.values):
+            if not math.isfinite(value):
+                raise TableError("gain", f"entry {index} is not finite ({value!r})")
+
+    def value(self, speed: float) -> float:
+        """The scheduled value at ``speed`` (m/s); below the first breakpoint it is clamped."""
+        speeds = self.speed_breakpoints
+        values = self.values
+        if speed <= speeds[0]:
+            return values[0]
+        if speed >= speeds[-1]:
+            return values[-1]
+        i = bisect_right(speeds, speed) - 1
+        return values[i] + (speed - speeds[i]) / (speeds[i + 1] - speeds[i]) * (values[i + 1] - values[i])
+
+
+# --------------------------------------------------------------------------------------------
+# YAML parsing
+# --------------------------------------------------------------------------------------------
+
+def _entry_value(raw: Any, unit: str, file: Path | str, key: str) -> Any:
+    """The ``value`` of a table entry, after checking its documentation keys and unit."""
+    if isinstance(raw, Mapping):
+        extra = set(raw) - DOC_KEYS - {"value"}
+        if extra:
+            raise ParameterError(file, key, f"unknown entry field(s) {sorted(extra)}; "
+                                            f"allowed: value, {', '.join(sorted(DOC_KEYS))}")
+        if "value" not in raw:
+            raise ParameterError(file, key, "mapping entry has no 'value'")
+        given_unit = raw.get("unit", unit)
+        if str(given_unit) != unit:
+            raise ParameterError(file, key, f"unit is {given_unit!r}, expected {unit!r}")
+        return raw["value"]
+    return raw
+
+
+def _number(raw: Any, file: Path | str, key: str, where: str) -> float:
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+        raise ParameterError(file, key, f"{where}: not a number: {raw!r}")
+    value = float(raw)
+    if not math.isfinite(value):
+        raise ParameterError(file, key, f"{where}: not finite: {value!r}")
+    return value
+
+
+def parse_number_list(raw: Any, unit: str, file: Path | str, key: str) -> tuple[float, ...]:
+    """A YAML list of numbers in ``unit`` (bare, or as ``{value: [...], unit: ...}``)."""
+    values = _entry_value(raw, unit, file, key)
+    if not isinstance(values, list):
+        raise ParameterError(file, key, f"expected a list of numbers in {unit}, got {type(values).__name__}")
+    return tuple(_number(v, file, key, f"entry {index}") for index, v in enumerate(values))
+
+
+def parse_number_rows(raw: Any, unit: str, file: Path | str, key: str) -> tuple[tuple[float, ...], ...]:
+    """A YAML list of lists of numbers in ``unit`` (a 2-D table, one inner list per row)."""
+    rows = _entry_value(raw, unit, file, key)
+    if not isinstance(rows, list) or not all(isinstance(row, list) for row in rows):
+        raise ParameterError(file, key, f"expected a list of rows (lists of numbers in {unit})")
+    return tuple(tuple(_number(v, file, key, f"row {i}, column {j}") for j, v in enumerate(row))
+                 for i, row in enumerate(rows))
+
+
+def _check_keys(raw: Any, required: set[str], optional: set[str], file: Path | str, key: str) -> Mapping[str, Any]:
+    if not isinstance(raw, Mapping):
+        raise ParameterError(file, key, f"expected a mapping, got {type(raw).__name__}")
+    unknown = sorted(set(raw) - required - optional)
+    if unknown:
+        raise ParameterError(file, f"{key}.{unknown[0]}",
+                             f"unknown key; known keys: {', '.join(sorted(required | optional))}")
+    for name in sorted(required):
+        if name not in raw:
+            raise ParameterError(file, f"{key}.{name}", "missing")
+    return raw
+
+
+def parse_boost_curve(raw: Any, file: Path | str, key: str = "boost_curve") -> BoostCurve:
+    """Parse and validate a boost-curve section::
+
+        boost_curve:
+          torque_breakpoints: {value: [0.0, 0.3, 1.0, ...], unit: "N*m", source: ...}
+          speed_breakpoints:  {value: [0, 5, 10, ...], unit: m/s, source: ...}
+          assist_torque:      {value: [[...], [...], ...], unit: "N*m", source: ...}  # rows = speeds
+          deadband:           {value: 0.3, unit: "N*m", source: ...}                 # optional, 0
+    """
+    data = _check_keys(raw, {"torque_breakpoints", "speed_breakpoints", "assist_torque"}, {"deadband"}, file, key)
+    torques = parse_number_list(data["torque_breakpoints"], TORQUE_UNIT, file, f"{key}.torque_breakpoints")
+    speeds = parse_number_list(data["speed_breakpoints"], SPEED_UNIT, file, f"{key}.speed_breakpoints")
+    assist = parse_number_rows(data["assist_torque"], TORQUE_UNIT, file, f"{key}.assist_torque")
+    deadband = 0.0
+    if "deadband" in data:
+        deadband = parse_quantity(data["deadband"], TORQUE_UNIT, Bounds(low=0.0), file, f"{key}.deadband")
+    try:
+        return BoostCurve(torques, speeds, assist, deadband)
+    except TableError as exc:
+        raise ParameterError(file, f"{key}.{exc.key}", exc.reason) from None
+
+
+def parse_speed_schedule(raw: Any, file: Path | str, key: str, value_unit: str,
+                         minimum: float = -math.inf) -> SpeedSchedule:
+    """Parse a speed-scheduled gain::
+
+        damping:
+          speed_breakpoints: {value: [0, 10, 20], unit: m/s, source: ...}
+          gain:              {value: [0.1, 0.2, 0.4], unit: "N*m*s/rad", source: ...}
+
+    ``minimum`` is the smallest admissible gain (0 for a damping that must not go negative).
+    """
+    data = _check_keys(raw, {"speed_breakpoints", "gain"}, set(), file, key)
+    speeds = parse_number_list(data["speed_breakpoints"], SPEED_UNIT, file, f"{key}.speed_breakpoints")
+    gains = parse_number_list(data["gain"], value_unit, file, f"{key}.gain")
+    for index, gain in enumerate(gains):
+        if gain < minimum:
+            raise ParameterError(file, f"{key}.gain", f"entry {index} must be >= {minimum:g} {value_unit} "
+                                                      f"(got {gain:g})")
+    try:
+        return SpeedSchedule(speeds, gains)
+    except TableError as exc:
+        raise ParameterError(file, f"{key}.{exc.key}", exc.reason) from None
+
+
+__all__ = ["BoostCurve", "SpeedSchedule", "TableError", "parse_boost_curve", "parse_number_list",
+           "parse_number_rows", "parse_speed_schedule"]

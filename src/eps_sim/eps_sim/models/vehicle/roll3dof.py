@@ -1,0 +1,186 @@
+"""Lateral/yaw/roll ("3-DOF") model with roll steer and roll camber, linear and nonlinear (000 eq. 21–51).
+
+State layout (ISO 8855, SI)::
+
+    x = [v, r, phi, phi_dot]
+        v        lateral velocity of the CG (m/s, +left)
+        r        yaw rate (rad/s, +left turn)
+        phi      sprung-mass roll angle about the roll axis (rad, ISO: + = right side down,
+                 which is the roll of a LEFT turn)
+        phi_dot  roll rate (rad/s)
+    u = [delta, speed]   front road-wheel angle (rad, +left), longitudinal speed (m/s, > 0)
+
+Equations as implemented (ISO phi; the seed's phi_s = -phi, see below)::
+
+    M (v' + u r)      = F_yf + F_yr                                       (000 eq. 21, 36)
+    I_z r'            = a F_yf - b F_yr                                   (000 eq. 22, 37)
+    I_sx phi'' + C_t phi' + (K_t - m_s g h') phi = + m_s h' (v' + u r)    (000 eq. 23, 38)
+    delta_f,total = delta - K_SBR,f phi,  delta_r,total = -K_SBR,r phi    (000 eq. 26, 31)
+    gamma_f = -K_CBR,f phi,  gamma_r = -K_CBR,r phi                       (000 eq. 27, 32)
+    alpha_f = delta_f,total - (v + a r - K_SCBR,f phi') / u               (000 eq. 25)
+    alpha_r = delta_r,total - (v - b r - K_SCBR,r phi') / u               (000 eq. 30)
+    F_yf = C_F alpha_f + C_gF gamma_f,  F_yr = C_R alpha_r + C_gR gamma_r (000 eq. 24, 29)
+
+with AXLE stiffnesses C_F = 2 C_af of the seed's per-tyre eq. 36–51 (NOTES.md). The seed's
+coefficients keep their meaning: positive K_SBR / K_CBR / K_SCBR reduce that axle's lateral
+force in a turn. Eq. 25 prints phi where eq. 30, 36–37, 43, 47 use phi_dot; a length
+K_SCBR (m/rad) times phi_dot is a velocity, so phi_dot is used.
+
+As in the seed, the lateral equation (21) omits the sprung-mass term -m_s h' phi'' (the CG
+above the roll axis accelerates by -h' phi'' relative to the axis) and the roll/yaw product
+of inertia: they change transients only, not any steady state.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ...params.vehicle import AxleTyreParams, BodyParams, RollKinematicsParams, RollParams
+from .bicycle import AxleTyre, require_positive_speed
+
+
+def roll3dof_matrices(body: BodyParams, tyres: AxleTyreParams, kinematics: RollKinematicsParams,
+                      roll: RollParams, speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """Linear 3-DOF ``x' = A x + B delta``, x = [v, r, phi, phi_dot], ISO phi (000 eq. 39–51).
+
+    Built from the axle force / moment sensitivities (derivation in the module docstring):
+    the total lateral force is Y = Y_v v + Y_r r + Y_phi phi + Y_phid phi' + C_F delta and the
+    yaw moment N likewise; then v' = Y/M - u r, r' = N/I_z and
+    phi'' = (m_s h' Y/M - C_t phi' - (K_t - m_s g h') phi)/I_sx. Compared with the printed
+    eq. 40–51, rows/columns of phi and phi' change sign (A = S A_seed S, B = S B_seed with
+    S = diag(1, 1, -1, -1)) and 2 C_af -> C_F.
+    """
+    require_positive_speed(speed)
+    m, iz = body.mass, body.yaw_inertia
+    a, b = body.cg_to_front_axle, body.cg_to_rear_axle
+    ms, h, g = body.sprung_mass, body.roll_arm, body.gravity
+    isx, kt, ct = body.roll_inertia, roll.roll_stiffness, roll.roll_damping
+    cf, cr = tyres.front_cornering_stiffness, tyres.rear_cornering_stiffness
+    cgf, cgr = tyres.front_camber_stiffness, tyres.rear_camber_stiffness
+    k = kinematics
+    u = speed
+
+    # Per-axle force per unit roll angle lost to roll steer + roll camber (000 eq. 28, 33).
+    front_roll_loss = cf * k.roll_steer_front + cgf * k.roll_camber_front
+    rear_roll_loss = cr * k.roll_steer_rear + cgr * k.roll_camber_rear
+    # Per-axle force per unit roll rate from the contact-patch lateral velocity (000 eq. 25, 30).
+    front_roll_rate_gain = cf * k.roll_lateral_front / u
+    rear_roll_rate_gain = cr * k.roll_lateral_rear / u
+
+    force = np.array([
+        -(cf + cr) / u,                                 # Y_v
+        -(a * cf - b * cr) / u,                         # Y_r
+        -(front_roll_loss + rear_roll_loss),            # Y_phi
+        front_roll_rate_gain + rear_roll_rate_gain,     # Y_phid
+    ])
+    moment = np.array([
+        -(a * cf - b * cr) / u,                         # N_v
+        -(a * a * cf + b * b * cr) / u,                 # N_r
+        -(a * front_roll_loss - b * rear_roll_loss),    # N_phi
+        a * front_roll_rate_gain - b * rear_roll_rate_gain,  # N_phid
+    ])
+    roll_moment = (ms * h / m) * force                  # m_s h' a_y through the tyre forces
+    roll_moment[2] -= kt - ms * g * h                   # -(K_t - m_s g h') phi
+    roll_moment[3] -= ct                                # -C_t phi'
+
+    a_matrix = np.zeros((4, 4))
+    a_matrix[0] = force / m                             # 000 eq. 40–43
+    a_matrix[0, 1] -= u
+    a_matrix[1] = moment / iz                           # 000 eq. 44–47
+    a_matrix[2, 3] = 1.0
+    a_matrix[3] = roll_moment / isx                     # 000 eq. 48–51
+    b_vector = np.array([cf / m, a * cf / iz, 0.0, ms * h * cf / (m * isx)])  # 000 eq. 39
+    return a_matrix, b_vector
+
+
+def roll3dof_linear_dynamics(x: Sequence[float], u: Sequence[float], body: BodyParams, tyres: AxleTyreParams,
+                             kinematics: RollKinematicsParams, roll: RollParams) -> np.ndarray:
+    """f(x, u) = A(speed) x + B(speed) delta; x = [v, r, phi, phi_dot], u = [delta, speed]."""
+    a_matrix, b_vector = roll3dof_matrices(body, tyres, kinematics, roll, float(u[1]))
+    return a_matrix @ np.asarray(x, dtype=float) + b_vector * float(u[0])
+
+
+def steady_roll_angle(body: BodyParams, roll: RollParams, lateral_acceleration: float) -> float:
+    """phi_ss = m_s h' a_y / (K_t - m_s g h') (000 eq. 23 with phi'' = phi' = 0, ISO sign)."""
+    return body.sprung_mass * body.roll_arm * lateral_acceleration / (
+        roll.roll_stiffness - body.sprung_mass * body.gravity * body.roll_arm)
+
+
+@dataclass(frozen=True, slots=True)
+class NonlinearRoll3dof:
+    """Constants of the nonlinear 3-DOF model: the ``p`` of :func:`roll3dof_nonlinear_dynamics`."""
+
+    mass: float
+    yaw_inertia: float
+    cg_to_front_axle: float
+    cg_to_rear_axle: float
+    sprung_mass_roll_arm: float          # m_s h'
+    overturning_stiffness: float         # m_s g h'
+    roll_inertia: float
+    roll_stiffness: float
+    roll_damping: float
+    roll_steer_front: float
+    roll_steer_rear: float
+    roll_camber_front: float
+    roll_camber_rear: float
+    roll_lateral_front: float
+    roll_lateral_rear: float
+    front_tyre: AxleTyre
+    rear_tyre: AxleTyre
+    front_axle_load: float
+    rear_axle_load: float
+
+    @classmethod
+    def from_parts(cls, body: BodyParams, kinematics: RollKinematicsParams, roll: RollParams,
+                   front_tyre: AxleTyre, rear_tyre: AxleTyre) -> "NonlinearRoll3dof":
+        front_load, rear_load = body.static_axle_loads()
+        k = kinematics
+        return cls(body.mass, body.yaw_inertia, body.cg_to_front_axle, body.cg_to_rear_axle,
+                   body.sprung_mass * body.roll_arm, body.sprung_mass * body.gravity * body.roll_arm,
+                   body.roll_inertia, roll.roll_stiffness, roll.roll_damping,
+                   k.roll_steer_front, k.roll_steer_rear, k.roll_camber_front, k.roll_camber_rear,
+                   k.roll_lateral_front, k.roll_lateral_rear, front_tyre, rear_tyre, front_load, rear_load)
+
+
+def roll3dof_rates(v: float, r: float, phi: float, phi_dot: float, delta: float, speed: float,
+                   p: NonlinearRoll3dof) -> tuple[float, ...]:
+    """Nonlinear 3-DOF, plain floats.
+
+    Returns (v', r', phi', phi'', a_y, alpha_f, alpha_r, F_yf, M_zf, F_yr, M_zr, delta_f,total).
+    Slips use atan2 of the contact-patch velocities; the axle forces act along the (roll-)steered
+    wheels, F_y cos(delta_total) on the body; the roll balance keeps the pendulum geometry,
+    I_sx phi'' + C_t phi' + K_t phi - m_s g h' sin(phi) = m_s h' a_y cos(phi), which is
+    000 eq. 23 (ISO sign) for small phi.
+    """
+    front_steer = delta - p.roll_steer_front * phi                                     # 000 eq. 26
+    rear_steer = -p.roll_steer_rear * phi                                              # 000 eq. 31
+    alpha_f = front_steer - math.atan2(v + p.cg_to_front_axle * r - p.roll_lateral_front * phi_dot, speed)  # eq. 25
+    alpha_r = rear_steer - math.atan2(v - p.cg_to_rear_axle * r - p.roll_lateral_rear * phi_dot, speed)    # eq. 30
+    fyf, mzf = p.front_tyre.lateral(alpha_f, p.front_axle_load, -p.roll_camber_front * phi)  # eq. 24, 27
+    fyr, mzr = p.rear_tyre.lateral(alpha_r, p.rear_axle_load, -p.roll_camber_rear * phi)    # eq. 29, 32
+    fyf_body = fyf * math.cos(front_steer)
+    fyr_body = fyr * math.cos(rear_steer)
+    lateral_acceleration = (fyf_body + fyr_body) / p.mass                              # 000 eq. 21
+    r_dot = (p.cg_to_front_axle * fyf_body - p.cg_to_rear_axle * fyr_body) / p.yaw_inertia  # 000 eq. 22
+    phi_ddot = (p.sprung_mass_roll_arm * lateral_acceleration * math.cos(phi)
+                + p.overturning_stiffness * math.sin(phi)
+                - p.roll_stiffness * phi - p.roll_damping * phi_dot) / p.roll_inertia  # 000 eq. 23
+    return (lateral_acceleration - speed * r, r_dot, phi_dot, phi_ddot, lateral_acceleration,
+            alpha_f, alpha_r, fyf, mzf, fyr, mzr, front_steer)
+
+
+def roll3dof_nonlinear_dynamics(x: Sequence[float], u: Sequence[float], p: NonlinearRoll3dof) -> np.ndarray:
+    """f(x, u, p); x = [v, r, phi, phi_dot], u = [delta, speed]; returns [v', r', phi', phi'']."""
+    speed = float(u[1])
+    require_positive_speed(speed)
+    rates = roll3dof_rates(float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(u[0]), speed, p)
+    return np.array(rates[:4])
+
+
+__all__ = [
+    "NonlinearRoll3dof", "roll3dof_linear_dynamics", "roll3dof_matrices", "roll3dof_nonlinear_dynamics",
+    "roll3dof_rates", "steady_roll_angle",
+]
