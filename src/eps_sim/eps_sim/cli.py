@@ -1,7 +1,80 @@
-"""The `eps-sim` command line (placeholder while the subcommands land)."""
+"""The `eps-sim` command line.
+
+    eps-sim quickstart [--out DIR]          default step steer: key results + plot
+    eps-sim batch SCENARIO.yaml --out DIR   run a scenario in one process without ROS
+"""
+from __future__ import annotations
+
+import argparse
 import sys
+from pathlib import Path
+from typing import Callable
+
+from .params.errors import ParameterError
+
+DEFAULT_SCENARIO = "scenarios/step_steer.yaml"
 
 
-def main(argv=None) -> int:
-    print("eps-sim", file=sys.stderr)
+class CliError(RuntimeError):
+    """A user-facing error: printed without a traceback, exit status 2."""
+
+
+def _scenario_path(name: str) -> Path:
+    from . import paths
+    path = Path(name)
+    if path.exists():
+        return path
+    resolved = paths.config_dir() / name
+    if resolved.exists():
+        return resolved
+    raise CliError(f"scenario file not found: {name}")
+
+
+def cmd_quickstart(args: argparse.Namespace) -> int:
+    from .quickstart import run_quickstart
+    run_quickstart(_scenario_path(args.scenario), Path(args.out))
     return 0
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    from .batch.engine import run_batch
+    from .scenario import load_scenario
+    scenario = load_scenario(_scenario_path(args.scenario))
+    traj = run_batch(scenario, Path(args.out))
+    print(f"{scenario.name}: {len(traj.time) - 1} steps of {scenario.timing.dt * 1e3:g} ms "
+          f"in {traj.wall_time_s:.2f} s wall ({traj.real_time_factor:.0f}x real time) -> {args.out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="eps-sim", description="EPS + vehicle dynamics simulator (ROS 2 Jazzy)")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("quickstart", help="run the default scenario, print key results, write a plot")
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO, help="scenario file (default: %(default)s)")
+    p.add_argument("--out", default="out/quickstart", help="output directory (default: %(default)s)")
+    p.set_defaults(func=cmd_quickstart)
+
+    p = sub.add_parser("batch", help="run a scenario in one process without ROS")
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--out", required=True, help="output directory")
+    p.set_defaults(func=cmd_batch)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except (ParameterError, CliError) as exc:
+        print(f"eps-sim: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("eps-sim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,203 @@
+"""The driver: the scenario's ``driver:`` mapping -> one handwheel and speed command per step.
+
+A scenario's driver is open loop (a ``manoeuvre:``, eps_sim.driver.manoeuvres) or closed loop
+(a ``path:``, the ISO 3888-1 double lane change, eps_sim.driver.lane_change), in one of two
+handwheel modes: ``angle`` (a steering robot prescribes the handwheel angle and rate; the
+column model computes the reaction torque) or ``torque`` (the driver applies a handwheel
+torque; the column model computes the angle). Format::
+
+    driver:
+      mode: angle                    # angle | torque
+      speed: {type: constant, value: {value: 22.222, unit: m/s}}   # eps_sim.driver.speed
+      manoeuvre: {type: step, amplitude: {value: 0.5236, unit: rad}, start_time: 1.0}
+      # or, instead of manoeuvre:
+      # path: {type: double_lane_change, vehicle_width: 1.8, wheelbase: 2.6, start_x: 30.0}
+
+Lockstep contract (eps_sim.parts): ``Driver.step(k, obs)`` computes the step-k command from
+the step-(k-1) observation; time is ``t = k * dt`` from the integer step, never accumulated.
+It is a pure function of (k, obs, internal state): the open-loop driver has no state and
+ignores ``obs``; the path driver's only state is its rate-limited handwheel angle. Same
+inputs, same floats, bit for bit, in the batch engine and the ROS nodes.
+
+Command fields a mode does not command are NaN, never a plausible-looking 0: the torque in
+angle mode, the angle and rate in open-loop torque mode. In closed-loop torque mode the
+angle and rate are the driver's intended (desired, rate-limited) handwheel angle and rate.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from ..params.errors import ParameterError
+from .lane_change import DoubleLaneChangeCourse, DoubleLaneChangeParams, PathFollowingDriver, make_path_params
+from .manoeuvres import MODE_UNITS, Manoeuvre, make_manoeuvre
+from .speed import SpeedProfile, make_speed_profile
+
+MODES = ("angle", "torque")
+DRIVER_KEYS = ("manoeuvre", "mode", "path", "speed")
+
+
+@dataclass(frozen=True)
+class DriverConfig:
+    """A validated ``driver:`` mapping: the mode, the speed profile and one steering source."""
+
+    mode: str
+    speed: SpeedProfile
+    manoeuvre: Manoeuvre | None = None
+    path: DoubleLaneChangeParams | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES} (got {self.mode!r})")
+        if (self.manoeuvre is None) == (self.path is None):
+            raise ValueError("give exactly one of manoeuvre (open loop) and path (closed loop)")
+
+    @property
+    def closed_loop(self) -> bool:
+        return self.path is not None
+
+
+def make_driver_config(mapping: Mapping[str, Any], file: str = "<mapping>", *,
+                       prefix: str = "driver.") -> DriverConfig:
+    """Validate a scenario's ``driver:`` mapping; :class:`ParameterError` names file, key and reason."""
+    where = prefix.rstrip(".") or "<driver>"
+    if not isinstance(mapping, Mapping):
+        raise ParameterError(file, where, f"expected a mapping, got {type(mapping).__name__}")
+    unknown = sorted(set(mapping) - set(DRIVER_KEYS))
+    if unknown:
+        raise ParameterError(file, f"{prefix}{unknown[0]}", f"unknown key; known keys: {', '.join(DRIVER_KEYS)}")
+    for key in ("mode", "speed"):
+        if key not in mapping:
+            raise ParameterError(file, f"{prefix}{key}", "missing")
+    mode = mapping["mode"]
+    if mode not in MODES:
+        raise ParameterError(file, f"{prefix}mode", f"must be one of {list(MODES)} (got {mode!r})")
+    has_manoeuvre = mapping.get("manoeuvre") is not None
+    has_path = mapping.get("path") is not None
+    if has_manoeuvre == has_path:
+        raise ParameterError(file, where, "give exactly one of 'manoeuvre' (open loop) and 'path' (closed loop)")
+    speed = make_speed_profile(mapping["speed"], file, prefix=f"{prefix}speed.")
+    if has_manoeuvre:
+        manoeuvre = make_manoeuvre(mapping["manoeuvre"], file, mode, prefix=f"{prefix}manoeuvre.")
+        return DriverConfig(mode=mode, speed=speed, manoeuvre=manoeuvre)
+    path = make_path_params(mapping["path"], file, prefix=f"{prefix}path.")
+    return DriverConfig(mode=mode, speed=speed, path=path)
+
+
+class DriverObservation:
+    """What the driver sees: step k-1 values, filled by the lockstep gather (ISO 8855, SI).
+
+    x, y [m], psi [rad]: earth-fixed position of the vehicle reference point (CG) and yaw
+    angle; v [m/s] lateral velocity, r [rad/s] yaw rate, speed [m/s] longitudinal speed u;
+    handwheel_angle [rad], handwheel_rate [rad/s]: measured at the handwheel.
+    """
+
+    __slots__ = ("x", "y", "psi", "v", "r", "speed", "handwheel_angle", "handwheel_rate")
+
+    def __init__(self, x: float = 0.0, y: float = 0.0, psi: float = 0.0, v: float = 0.0, r: float = 0.0,
+                 speed: float = 0.0, handwheel_angle: float = 0.0, handwheel_rate: float = 0.0) -> None:
+        self.x = x
+        self.y = y
+        self.psi = psi
+        self.v = v
+        self.r = r
+        self.speed = speed
+        self.handwheel_angle = handwheel_angle
+        self.handwheel_rate = handwheel_rate
+
+    def __repr__(self) -> str:
+        return "DriverObservation(" + ", ".join(f"{n}={getattr(self, n)!r}" for n in self.__slots__) + ")"
+
+
+class DriverCommand:
+    """The driver's step-k output: handwheel angle [rad], rate [rad/s], torque [N*m]; speed [m/s], dspeed/dt [m/s^2].
+
+    Fields a mode does not command are NaN (see the module docstring).
+    """
+
+    __slots__ = ("handwheel_angle", "handwheel_rate", "handwheel_torque", "speed", "speed_rate")
+
+    def __init__(self, handwheel_angle: float = math.nan, handwheel_rate: float = math.nan,
+                 handwheel_torque: float = math.nan, speed: float = math.nan, speed_rate: float = math.nan) -> None:
+        self.handwheel_angle = handwheel_angle
+        self.handwheel_rate = handwheel_rate
+        self.handwheel_torque = handwheel_torque
+        self.speed = speed
+        self.speed_rate = speed_rate
+
+    def as_tuple(self) -> tuple[float, float, float, float, float]:
+        return (self.handwheel_angle, self.handwheel_rate, self.handwheel_torque, self.speed, self.speed_rate)
+
+    def __repr__(self) -> str:
+        return "DriverCommand(" + ", ".join(f"{n}={getattr(self, n)!r}" for n in self.__slots__) + ")"
+
+
+class Driver:
+    """Steps a :class:`DriverConfig`: ``step(k, obs) -> DriverCommand`` at t = k * dt.
+
+    ``steering_ratio`` is the vehicle's G_b (column angle per road-wheel angle); the path driver
+    turns its road-wheel angle into a handwheel angle with it. ``dt`` is the lockstep step [s].
+    """
+
+    def __init__(self, config: DriverConfig, steering_ratio: float, dt: float) -> None:
+        if not dt > 0.0:
+            raise ValueError(f"dt must be > 0 s (got {dt!r})")
+        if not steering_ratio > 0.0:
+            raise ValueError(f"steering_ratio must be > 0 (got {steering_ratio!r})")
+        self.config = config
+        self.mode = config.mode
+        self.units = MODE_UNITS[config.mode]
+        self.dt = dt
+        self.steering_ratio = steering_ratio
+        self._speed = config.speed.speed
+        self._acceleration = config.speed.acceleration
+        self.path_driver: PathFollowingDriver | None = None
+        if config.path is not None:
+            self.path_driver = PathFollowingDriver(config.path, steering_ratio, dt, config.mode)
+            self._steer = self._steer_closed_loop
+        else:
+            assert config.manoeuvre is not None
+            self._value = config.manoeuvre.value
+            self._rate = config.manoeuvre.rate
+            self._steer = self._steer_angle if config.mode == "angle" else self._steer_torque
+
+    @property
+    def manoeuvre(self) -> Manoeuvre | None:
+        return self.config.manoeuvre
+
+    @property
+    def course(self) -> DoubleLaneChangeCourse | None:
+        """The double lane change course of a closed-loop driver (None for a manoeuvre)."""
+        return self.path_driver.course if self.path_driver is not None else None
+
+    @property
+    def completion_time(self) -> float | None:
+        """The manoeuvre's completion time [s] (None for a path or an endless input)."""
+        return self.config.manoeuvre.completion_time if self.config.manoeuvre is not None else None
+
+    def reset(self) -> None:
+        """Back to the state before step 0 (the path driver's command history)."""
+        if self.path_driver is not None:
+            self.path_driver.reset()
+
+    def step(self, k: int, obs: DriverObservation) -> DriverCommand:
+        """The step-k command from the step-(k-1) observation ``obs``."""
+        t = k * self.dt
+        command = DriverCommand(math.nan, math.nan, math.nan, self._speed(t), self._acceleration(t))
+        self._steer(k, t, obs, command)
+        return command
+
+    def _steer_angle(self, k: int, t: float, obs: DriverObservation, command: DriverCommand) -> None:
+        command.handwheel_angle = self._value(t)
+        command.handwheel_rate = self._rate(t)
+
+    def _steer_torque(self, k: int, t: float, obs: DriverObservation, command: DriverCommand) -> None:
+        command.handwheel_torque = self._value(t)
+
+    def _steer_closed_loop(self, k: int, t: float, obs: DriverObservation, command: DriverCommand) -> None:
+        self.path_driver.steer(k, obs, command)  # type: ignore[union-attr]
+
+
+__all__ = ["DRIVER_KEYS", "MODES", "Driver", "DriverCommand", "DriverConfig", "DriverObservation",
+           "make_driver_config"]

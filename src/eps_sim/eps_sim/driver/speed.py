@@ -1,0 +1,166 @@
+"""The driver's speed profile: the longitudinal speed u(t) the vehicle models are given.
+
+The lateral models divide by u (slip angles), so every speed must be > 0; the loader rejects
+a zero or negative speed instead of letting a run fail mid-way. Two forms::
+
+    speed: {type: constant, value: {value: 22.222, unit: m/s, note: "80 km/h"}}
+
+    speed:                       # piecewise linear between breakpoints, held before and after
+      type: table
+      time:  {value: [0.0, 2.0, 10.0], unit: s}      # or a bare list, in s
+      speed: {value: [15.0, 22.222, 22.222], unit: m/s}
+
+``acceleration(t)`` is the exact derivative of ``speed(t)``: the segment slope (right-continuous
+at a breakpoint) and zero outside the table.
+"""
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from bisect import bisect_right
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+from ..params.errors import ParameterError
+from ..params.schema import Bounds, load_section, quantity
+
+SPEED_TYPES = ("constant", "table")
+_POSITIVE = Bounds(low=0.0, low_inclusive=False)
+_NON_NEGATIVE = Bounds(low=0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ConstantSpeedParams:
+    """A constant longitudinal speed."""
+
+    value: float = quantity("m/s", "longitudinal speed u (> 0: the lateral models divide by it)", gt=0)
+
+
+class SpeedProfile(ABC):
+    """u(t) [m/s] and du/dt [m/s^2]; a pure function of t."""
+
+    @abstractmethod
+    def speed(self, t: float) -> float:
+        """Speed at time ``t`` [s], > 0."""
+
+    @abstractmethod
+    def acceleration(self, t: float) -> float:
+        """d speed / dt at ``t``."""
+
+
+class ConstantSpeed(SpeedProfile):
+    """u(t) = value."""
+
+    def __init__(self, value: float) -> None:
+        if not value > 0.0:
+            raise ValueError(f"speed must be > 0 m/s (got {value!r})")
+        self.value = float(value)
+
+    def speed(self, t: float) -> float:
+        return self.value
+
+    def acceleration(self, t: float) -> float:
+        return 0.0
+
+    def __repr__(self) -> str:
+        return f"ConstantSpeed({self.value!r})"
+
+
+class SpeedTable(SpeedProfile):
+    """Piecewise-linear u(t) through (time, speed) breakpoints, held before the first and after the last."""
+
+    def __init__(self, times: Sequence[float], speeds: Sequence[float]) -> None:
+        times = tuple(float(t) for t in times)
+        speeds = tuple(float(v) for v in speeds)
+        if len(times) != len(speeds) or len(times) < 2:
+            raise ValueError("need at least two (time, speed) breakpoints of equal count")
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise ValueError("breakpoint times must increase strictly")
+        if not all(v > 0.0 for v in speeds):
+            raise ValueError("every speed must be > 0 m/s")
+        self.times = times
+        self.speeds = speeds
+        self._slopes = tuple((v1 - v0) / (t1 - t0) for t0, t1, v0, v1 in zip(times, times[1:], speeds, speeds[1:]))
+        self._last = len(times) - 1
+
+    def _segment(self, t: float) -> int:
+        """Index i of the segment [t_i, t_{i+1}) holding t, or -1 before / last index after."""
+        return bisect_right(self.times, t) - 1
+
+    def speed(self, t: float) -> float:
+        i = self._segment(t)
+        if i < 0:
+            return self.speeds[0]
+        if i >= self._last:
+            return self.speeds[-1]
+        return self.speeds[i] + self._slopes[i] * (t - self.times[i])
+
+    def acceleration(self, t: float) -> float:
+        i = self._segment(t)
+        if i < 0 or i >= self._last:
+            return 0.0
+        return self._slopes[i]
+
+    def __repr__(self) -> str:
+        return f"SpeedTable(times={self.times!r}, speeds={self.speeds!r})"
+
+
+def make_speed_profile(mapping: Any, file: str, *, prefix: str = "") -> SpeedProfile:
+    """Build a speed profile from its YAML mapping; errors are :class:`ParameterError` naming the key."""
+    where = prefix.rstrip(".") or "<speed>"
+    if not isinstance(mapping, Mapping):
+        raise ParameterError(file, where, f"expected a mapping with 'type: constant' or 'type: table', "
+                                          f"got {type(mapping).__name__}")
+    kind = mapping.get("type")
+    if kind not in SPEED_TYPES:
+        reason = "missing" if kind is None else f"unknown speed profile type {kind!r}"
+        raise ParameterError(file, f"{prefix}type", f"{reason}; known: {', '.join(SPEED_TYPES)}")
+    data = {key: value for key, value in mapping.items() if key != "type"}
+    if kind == "constant":
+        return ConstantSpeed(load_section(ConstantSpeedParams, data, file, prefix).value)
+    unknown = sorted(set(data) - {"time", "speed"})
+    if unknown:
+        raise ParameterError(file, f"{prefix}{unknown[0]}", "unknown key; known keys: speed, time, type")
+    for key in ("time", "speed"):
+        if key not in data:
+            raise ParameterError(file, f"{prefix}{key}", "missing")
+    times = parse_quantity_list(data["time"], "s", _NON_NEGATIVE, file, f"{prefix}time")
+    speeds = parse_quantity_list(data["speed"], "m/s", _POSITIVE, file, f"{prefix}speed")
+    if len(times) != len(speeds):
+        raise ParameterError(file, f"{prefix}speed", f"has {len(speeds)} entries, time has {len(times)}")
+    if len(times) < 2:
+        raise ParameterError(file, f"{prefix}time", "needs at least two breakpoints (use type: constant)")
+    for i in range(1, len(times)):
+        if times[i] <= times[i - 1]:
+            raise ParameterError(file, f"{prefix}time[{i}]",
+                                 f"must be > the previous breakpoint {times[i - 1]:g} s (got {times[i]:g})")
+    return SpeedTable(times, speeds)
+
+
+def parse_quantity_list(raw: Any, unit: str, bounds: Bounds, file: str, key: str) -> list[float]:
+    """A YAML list of numbers in ``unit``: a bare list (SI) or ``{value: [...], unit: ...}``."""
+    if isinstance(raw, Mapping):
+        extra = set(raw) - {"value", "unit", "source", "note", "chosen"}
+        if extra:
+            raise ParameterError(file, key, f"unknown entry field(s) {sorted(extra)}")
+        if "value" not in raw:
+            raise ParameterError(file, key, "mapping entry has no 'value'")
+        given_unit = str(raw.get("unit", unit))
+        if given_unit != unit:
+            raise ParameterError(file, key, f"unit is {given_unit!r}, expected {unit!r}")
+        raw = raw["value"]
+    if not isinstance(raw, (list, tuple)):
+        raise ParameterError(file, key, f"expected a list of numbers, got {type(raw).__name__}")
+    values: list[float] = []
+    for i, item in enumerate(raw):
+        if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
+            raise ParameterError(file, f"{key}[{i}]", f"not a finite number: {item!r}")
+        why = bounds.violation(float(item))
+        if why:
+            raise ParameterError(file, f"{key}[{i}]", f"{why} {unit} (got {item:g})")
+        values.append(float(item))
+    return values
+
+
+__all__ = ["ConstantSpeed", "ConstantSpeedParams", "SPEED_TYPES", "SpeedProfile", "SpeedTable",
+           "make_speed_profile", "parse_quantity_list"]

@@ -1,0 +1,48 @@
+"""The EPS controller as a lockstep part: sensors -> motor current (or voltage) command."""
+from __future__ import annotations
+
+from .. import paths
+from ..control import AssistController, load_assist_params
+from ..scenario import Scenario
+
+
+MANUAL_CONTROLLER = "controllers/manual.yaml"  # what `controller: none` means
+
+
+class ControllerPart:
+    """Inputs (step k-1): torsion-bar torque, vehicle speed, column angle/rate, motor current.
+
+    Outputs: ``motor_command`` (A, or V when the controller outputs voltage) and the assist
+    telemetry of the controller (``assist_torque``, its components, ``saturated``).
+    """
+
+    OUTPUTS = ("motor_command", "assist_torque", "boost_component", "damping_component", "return_component",
+               "inertia_component")
+
+    def __init__(self, scenario: Scenario) -> None:
+        path = scenario.controller_path or paths.config_dir() / MANUAL_CONTROLLER
+        params = load_assist_params(path)
+        self.output_mode = params.output
+        self.controller = AssistController(params, scenario.vehicle.steering, scenario.timing.dt)
+        # input slots
+        self.torsion_bar_torque = 0.0
+        self.vehicle_speed = 0.0
+        self.column_angle = 0.0
+        self.column_rate = 0.0
+        self.motor_current = 0.0
+        self.motor_command = 0.0
+        self._telemetry()
+
+    def _telemetry(self) -> None:
+        c = self.controller
+        self.assist_torque = c.assist_torque_column
+        self.boost_component = c.boost_component
+        self.damping_component = c.damping_component
+        self.return_component = c.return_component
+        self.inertia_component = c.inertia_component
+        self.saturated = c.saturated
+
+    def step(self, k: int) -> None:
+        self.motor_command = self.controller.step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
+                                                  self.column_rate, self.motor_current)
+        self._telemetry()

@@ -1,0 +1,29 @@
+"""The steering column / assist motor plant as a lockstep part."""
+from __future__ import annotations
+
+from ..models.steering import SteeringColumn
+from ..scenario import Scenario
+
+
+class PlantPart:
+    """Inputs (step k-1): handwheel command (torque, or angle and rate), motor command,
+    steering-axis moment from the vehicle.
+
+    Outputs: the column's angles, rates and torques (attributes of ``column``).
+    """
+
+    OUTPUTS = ("theta_h", "omega_h", "theta_c", "omega_c", "theta_m", "omega_m", "road_wheel_angle",
+               "road_wheel_rate", "torsion_bar_torque", "handwheel_torque", "motor_current", "motor_voltage",
+               "motor_torque", "assist_torque_column")
+
+    def __init__(self, scenario: Scenario, handwheel_mode: str, motor_mode: str) -> None:
+        self.column = SteeringColumn(scenario.vehicle.steering, scenario.timing.dt,
+                                     handwheel_mode=handwheel_mode, motor_mode=motor_mode)
+        # input slots
+        self.handwheel_input = 0.0
+        self.handwheel_rate = 0.0
+        self.motor_input = 0.0
+        self.steering_axis_moment = 0.0
+
+    def step(self, k: int) -> None:
+        self.column.step(self.handwheel_input, self.handwheel_rate, self.motor_input, self.steering_axis_moment)

@@ -1,0 +1,136 @@
+"""Scenario files: which car, which models, which controller, which manoeuvre, how long.
+
+A scenario YAML (``config/scenarios/*.yaml``) names its vehicle and controller files and
+carries the driver's manoeuvre; `eps-sim batch`, `eps-sim run` and the nodes all read the
+same file, so a run is reproducible from it alone. Format::
+
+    format: eps_sim/scenario/1
+    name: step_steer
+    vehicle: vehicles/seed000_luo2020.yaml       # relative to this file or to config/
+    controller: controllers/column_eps_default.yaml
+    model: {dof: roll3dof, linear: false, tyre_model: brush}   # tyre_model optional
+    timing: {dt: 0.001, duration: 6.0}
+    driver: {mode: angle, speed: {...}, manoeuvre: {...}}     # see eps_sim.driver
+    lockstep: {timeout: 10.0, on_timeout: error}
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import paths
+from .params.errors import ParameterError
+from .params.schema import choice, flag, load_section, quantity
+from .params.vehicle import VehicleParams, load_vehicle
+from .params.yamlfile import read_yaml
+
+SCENARIO_FORMAT = "eps_sim/scenario/1"
+TOP_LEVEL_KEYS = {"format", "name", "description", "vehicle", "controller", "model", "timing", "driver",
+                  "lockstep", "record"}
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModelChoice:
+    """Which vehicle model the body runs."""
+
+    dof: str = choice(("bicycle", "roll3dof"), "2-DOF bicycle or 3-DOF lateral/yaw/roll", default="roll3dof")
+    linear: bool = flag("linear model (exact discretisation, linear tyres) or nonlinear (RK4, any tyre)",
+                        default=True)
+    tyre_model: str = choice(("vehicle", "linear", "brush", "magic_formula"),
+                             "tyre model of the nonlinear body; 'vehicle' = the vehicle file's choice",
+                             default="vehicle")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Timing:
+    """The lockstep clock."""
+
+    dt: float = quantity("s", "lockstep step (sim time per /clock tick)", gt=0, le=0.1, default=0.001)
+    duration: float = quantity("s", "simulated time to run", gt=0, le=3600.0)
+
+    @property
+    def dt_ns(self) -> int:
+        """dt in integer nanoseconds; all step times are k * dt_ns, never accumulated floats."""
+        return round(self.dt * 1e9)
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+
+@dataclass(frozen=True, kw_only=True)
+class LockstepOptions:
+    """How sim_clock waits for the participants."""
+
+    timeout: float = quantity("s", "wall time to wait for a participant's step output", gt=0, default=10.0)
+    on_timeout: str = choice(("error", "wait"), "stop with an error, or report and keep waiting", default="error")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A loaded, validated scenario with its resolved files."""
+
+    path: Path
+    name: str
+    description: str
+    vehicle_path: Path
+    vehicle: VehicleParams
+    controller_path: Path | None
+    model: ModelChoice
+    timing: Timing
+    driver: dict[str, Any]
+    lockstep: LockstepOptions
+    record: dict[str, Any] = field(default_factory=dict)
+    raw: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def tyre_model(self) -> str:
+        if self.model.linear:
+            return "linear"
+        return self.vehicle.tyres.model if self.model.tyre_model == "vehicle" else self.model.tyre_model
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file and the vehicle file it names."""
+    path = Path(path)
+    data = read_yaml(path)
+    if not isinstance(data, dict):
+        raise ParameterError(path, "<top level>", "expected a mapping")
+    unknown = sorted(set(data) - TOP_LEVEL_KEYS)
+    if unknown:
+        raise ParameterError(path, unknown[0], f"unknown key; known keys: {', '.join(sorted(TOP_LEVEL_KEYS))}")
+    fmt = data.get("format", SCENARIO_FORMAT)
+    if fmt != SCENARIO_FORMAT:
+        raise ParameterError(path, "format", f"unsupported format {fmt!r}, expected {SCENARIO_FORMAT!r}")
+    for key in ("name", "vehicle", "timing", "driver"):
+        if key not in data:
+            raise ParameterError(path, key, "missing")
+    vehicle_path = paths.resolve(_text(data, "vehicle", path), path)
+    vehicle = load_vehicle(vehicle_path)
+    controller_path = None
+    if data.get("controller") not in (None, "none"):
+        controller_path = paths.resolve(_text(data, "controller", path), path)
+        if not controller_path.exists():
+            raise ParameterError(path, "controller", f"no such file {controller_path}")
+    model = load_section(ModelChoice, data.get("model", {}) or {}, path, "model.")
+    timing = load_section(Timing, data["timing"], path, "timing.")
+    if abs(timing.dt_ns - timing.dt * 1e9) > 1e-3:
+        raise ParameterError(path, "timing.dt", "must be a whole number of nanoseconds")
+    lockstep = load_section(LockstepOptions, data.get("lockstep", {}) or {}, path, "lockstep.")
+    driver = data["driver"]
+    if not isinstance(driver, dict):
+        raise ParameterError(path, "driver", "expected a mapping")
+    record = data.get("record", {}) or {}
+    if not isinstance(record, dict):
+        raise ParameterError(path, "record", "expected a mapping")
+    return Scenario(path=path, name=_text(data, "name", path), description=str(data.get("description", "")),
+                    vehicle_path=vehicle_path, vehicle=vehicle, controller_path=controller_path, model=model,
+                    timing=timing, driver=driver, lockstep=lockstep, record=record, raw=data)
+
+
+def _text(data: dict[str, Any], key: str, path: Path) -> str:
+    value = data[key]
+    if not isinstance(value, str) or not value:
+        raise ParameterError(path, key, f"must be a non-empty string (got {value!r})")
+    return value
