@@ -25,6 +25,11 @@ def config_data_files():
 
 NODES = {
     # executable name: module:function   (installed to lib/eps_sim for `ros2 run eps_sim <name>`)
+    "sim_clock": "eps_sim.nodes.sim_clock:main",
+    "driver_input": "eps_sim.nodes.driver_input:main",
+    "eps_controller": "eps_sim.nodes.eps_controller:main",
+    "steering_plant": "eps_sim.nodes.steering_plant:main",
+    "vehicle_body": "eps_sim.nodes.vehicle_body:main",
 }
 
 os.chdir(HERE)

@@ -2,6 +2,7 @@
 
     eps-sim quickstart [--out DIR]          default step steer: key results + plot
     eps-sim batch SCENARIO.yaml --out DIR   run a scenario in one process without ROS
+    eps-sim run SCENARIO.yaml --out DIR     run it with every node as its own ROS 2 process
 """
 from __future__ import annotations
 
@@ -46,6 +47,22 @@ def cmd_batch(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    from .runner import run_scenario
+    from .scenario import load_scenario
+    scenario = load_scenario(_scenario_path(args.scenario))
+    out = Path(args.out)
+    result = run_scenario(scenario, out, wall_timeout_s=args.wall_timeout)
+    if result.returncode != 0:
+        print(f"eps-sim run: {result.message}", file=sys.stderr)
+        return result.returncode
+    s = result.stats
+    print(f"{scenario.name}: {s.get('step', 0)} lockstep steps of {scenario.timing.dt * 1e3:g} ms, every node its own "
+          f"process; {s.get('us_per_step', float('nan')):.0f} us/step = {s.get('rtf', float('nan')):.2f}x real time "
+          f"-> {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="eps-sim", description="EPS + vehicle dynamics simulator (ROS 2 Jazzy)")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -59,6 +76,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--out", required=True, help="output directory")
     p.set_defaults(func=cmd_batch)
+
+    p = sub.add_parser("run", help="run a scenario with every node as its own process (ROS 2 lockstep)")
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--out", required=True, help="output directory (logs, run.json)")
+    p.add_argument("--wall-timeout", type=float, default=None, help="give up after this many wall seconds")
+    p.set_defaults(func=cmd_run)
     return parser
 
 

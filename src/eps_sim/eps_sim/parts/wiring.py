@@ -4,11 +4,14 @@ Each row is ``(destination part, input slot, source part, output)``. The batch e
 compiles this table into one straight-line gather function; the ROS nodes map the same
 rows onto topics and message fields (eps_sim.nodes.topics). Source outputs live on the
 part (driver, controller) or on its model (``plant.column``, ``vehicle.body``); the
-driver's input slots are on ``driver.obs``.
+driver's input slots are on ``driver.obs``. ``psi@quaternion`` is the yaw as a subscriber of
+/vehicle/odom reads it back from the orientation quaternion (eps_sim.parts.frames).
 """
 from __future__ import annotations
 
 from typing import Callable
+
+from .frames import yaw_through_quaternion
 
 #: Where each part's outputs and input slots live, relative to the part object.
 OUTPUT_HOLDER = {"driver": "", "controller": "", "plant": ".column", "vehicle": ".body"}
@@ -19,7 +22,7 @@ INPUT_HOLDER = {"driver": ".obs", "controller": "", "plant": "", "vehicle": ""}
 WIRING: tuple[tuple[str, str, str, str], ...] = (
     ("driver", "x", "vehicle", "x"),
     ("driver", "y", "vehicle", "y"),
-    ("driver", "psi", "vehicle", "psi"),
+    ("driver", "psi", "vehicle", "psi@quaternion"),
     ("driver", "v", "vehicle", "v"),
     ("driver", "r", "vehicle", "r"),
     ("driver", "speed", "vehicle", "speed"),
@@ -55,9 +58,13 @@ def compile_gather(handwheel_mode: str) -> Callable[[object, object, object, obj
     """
     reads, writes = [], []
     for i, (dst, slot, src, attr) in enumerate(WIRING):
-        reads.append(f"    s{i} = {src}{OUTPUT_HOLDER[src]}.{source_output(attr, handwheel_mode)}")
+        holder = f"{src}{OUTPUT_HOLDER[src]}"
+        if attr == "psi@quaternion":
+            reads.append(f"    s{i} = yaw_through_quaternion({holder}.phi, {holder}.psi)")
+        else:
+            reads.append(f"    s{i} = {holder}.{source_output(attr, handwheel_mode)}")
         writes.append(f"    {dst}{INPUT_HOLDER[dst]}.{slot} = s{i}")
     code = "def gather(driver, controller, plant, vehicle):\n" + "\n".join(reads + writes) + "\n"
-    namespace: dict[str, object] = {}
+    namespace: dict[str, object] = {"yaw_through_quaternion": yaw_through_quaternion}
     exec(compile(code, "<eps_sim.parts.wiring.gather>", "exec"), namespace)  # noqa: S102 - generated from WIRING
     return namespace["gather"]  # type: ignore[return-value]
