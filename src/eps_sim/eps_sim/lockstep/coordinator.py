@@ -1,0 +1,414 @@
+"""The sim_clock core: the only /clock publisher and the lockstep barrier.
+
+Lockstep (default, deterministic):
+
+1. *discovery* -- wait until every required topic has a matched publisher (its message type is
+   read from the ROS graph when not configured), at most ``discovery_timeout_s``;
+2. *handshake* -- publish ``/clock 0`` and repeat it every ``handshake_period_s`` until every
+   required topic has arrived stamped 0 (participants answer with their initial outputs);
+3. *run* -- when every required topic due at step k has arrived stamped k, publish
+   ``/clock k+1`` (immediately, from the subscription callback that completed the step).
+
+A required topic missing for ``timeout_s`` is reported (:class:`LockstepTimeout`, message names
+the topics, the step, and whether any publisher is matched at all): ``on_timeout="error"``
+raises it out of ``loop.spin()``, ``"warn"`` logs it and keeps waiting (reported again every
+``timeout_s``), or pass a callable ``f(report)``.
+
+Pause / resume / step-N: :meth:`pause`, :meth:`resume`, :meth:`step` (also as std_srvs/Trigger
+services ``~/pause``, ``~/resume``, ``~/step`` -- the last advances ``step_n`` steps, an integer
+parameter of the node, default 1 -- and std_srvs/SetBool ``~/set_paused``).  Pausing takes
+effect at the next step boundary: the barrier of the current step completes, the next tick is
+not published until resumed.
+
+Free-run (``mode="free_run"``, NOT deterministic): ticks are published on a wall-clock schedule,
+``dt / rate`` apart, without waiting for anybody; participants compute with the newest values
+they have.  For interactive use only.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
+
+from . import protocol
+from .loop import LeanLoop
+
+__all__ = ["Coordinator", "LockstepTimeout", "TimeoutReport", "DiscoveryTimeout"]
+
+
+@dataclass
+class TimeoutReport:
+    step: int
+    stamp_ns: int
+    missing: List[str]
+    waited_s: float
+    matched_publishers: Dict[str, int] = field(default_factory=dict)
+
+    def __str__(self) -> str:
+        parts = []
+        for t in self.missing:
+            n = self.matched_publishers.get(t, -1)
+            parts.append(f"{t} ({'no matched publisher' if n == 0 else f'{n} publisher(s)'})")
+        return (f"lockstep stalled at step {self.step} (t={self.stamp_ns / 1e9:.6f} s): "
+                f"no sample stamped {self.step} after {self.waited_s:.3f} s from "
+                + ", ".join(parts))
+
+
+class LockstepTimeout(RuntimeError):
+    def __init__(self, report: TimeoutReport):
+        super().__init__(str(report))
+        self.report = report
+        self.step = report.step
+        self.topics = list(report.missing)
+
+
+class DiscoveryTimeout(RuntimeError):
+    pass
+
+
+class Coordinator:
+    """sim_clock's core.  ``required`` items: ``"/topic"``, ``"/topic:period"``,
+    ``"/topic:period:pkg/msg/Type"`` or tuples ``(topic, period[, type])``.
+
+    :param types: optional ``{topic: message class or 'pkg/msg/Type'}``; topics without a type
+        get it from the graph during discovery.
+    :param max_steps: stop (``loop.stop()``) once step ``max_steps`` is complete.
+    :param start_paused: hold after the handshake (step 0) until resumed/stepped.
+    :param on_step: optional ``f(k)`` called when step k completes (not on the fast path when
+        None).
+    """
+
+    def __init__(self, node: Node, loop: LeanLoop, required: Sequence[Any], *,
+                 dt_ns: int = protocol.DEFAULT_DT_NS,
+                 types: Optional[Mapping[str, Any]] = None,
+                 timeout_s: float = 5.0,
+                 on_timeout: Union[str, Callable[[TimeoutReport], Any]] = "error",
+                 max_steps: Optional[int] = None,
+                 start_paused: bool = False,
+                 mode: str = "lockstep",
+                 rate: float = 1.0,
+                 handshake_period_s: float = 0.05,
+                 discovery_timeout_s: float = 30.0,
+                 discovery_period_s: float = 0.02,
+                 services: bool = True,
+                 on_step: Optional[Callable[[int], Any]] = None):
+        if mode not in ("lockstep", "free_run"):
+            raise ValueError(f"mode must be 'lockstep' or 'free_run', not {mode!r}")
+        if not (isinstance(on_timeout, str) and on_timeout in ("error", "warn")) \
+                and not callable(on_timeout):
+            raise ValueError("on_timeout must be 'error', 'warn' or a callable")
+        if rate <= 0:
+            raise ValueError("rate must be > 0")
+        self.node = node
+        self.loop = loop
+        self.dt_ns = dt_ns
+        self.grid = protocol.StepGrid(dt_ns)
+        self.mode = mode
+        self.rate = float(rate)
+        self.timeout_s = float(timeout_s)
+        self.on_timeout = on_timeout
+        self.max_steps = max_steps
+        self.handshake_period_s = handshake_period_s
+        self.discovery_timeout_s = discovery_timeout_s
+        self.on_step = on_step
+        topics, periods, type_names = protocol.parse_required(required)
+        for t, v in (types or {}).items():
+            type_names[t if t.startswith("/") else "/" + t] = v
+        self.required = protocol.RequiredTopics(topics, periods)
+        self._types: Dict[str, Any] = {}
+        for t, v in type_names.items():
+            if t not in self.required.index:
+                raise ValueError(f"type given for {t}, which is not required")
+            self._types[t] = protocol.message_type_from_name(v) if isinstance(v, str) else v
+        self._subs: Dict[str, Any] = {}
+        self._pub = node.create_publisher(_clock_type(), protocol.CLOCK_TOPIC,
+                                          protocol.qos_lockstep_writer())
+        self._pub_raw = self._pub.handle.publish_raw
+        self._set_sim_time = LeanLoop.sim_time_setter(node)
+        self.state = "discovery"
+        self.k = -1                  # newest tick published
+        self.completed = -1          # newest step whose barrier completed
+        self.paused = bool(start_paused)
+        self._budget: Optional[int] = None     # steps left of a step(n) request
+        self._waiting_release = False          # barrier done, next tick held (pause/budget)
+        self._t_tick = 0
+        self._t_first = None
+        self._t_last = None
+        self.timeouts = 0
+        self.ticks_published = 0
+        self._discovery_t0 = time.monotonic()
+        self._hook = loop.add_periodic(discovery_period_s, self._discover, first_delay_s=0.0)
+        self._watchdog = None
+        self._free_hook = None
+        if services:
+            self._make_services()
+        for t in topics:
+            if t in self._types:
+                self._subscribe(t)
+
+    # ------------------------------------------------------------------ setup
+    def _subscribe(self, topic: str) -> None:
+        msg_type = self._types[topic]
+        protocol.check_stamped_type(msg_type)
+        i = self.required.index[topic]
+        self._subs[topic] = self.loop.add_subscription(
+            self.node, msg_type, topic, self._make_ack(i, msg_type),
+            protocol.qos_coordinator_reader(), raw=True)
+
+    def _make_ack(self, i: int, msg_type):
+        required = self.required
+        arrived = required.arrived
+        dt_ns = self.dt_ns
+        peek = protocol.peek_stamp_ns
+        advance = self._advance
+
+        def on_ack(raw):
+            ns = peek(raw)
+            if ns is None:
+                st = deserialize_message(raw, msg_type).header.stamp
+                ns = st.sec * protocol.NS_PER_S + st.nanosec
+            s, rem = divmod(ns, dt_ns)
+            if rem:
+                required.off_grid(i)
+                return
+            if arrived(i, s):
+                advance()
+        return on_ack
+
+    def _discover(self) -> None:
+        """Periodic during discovery: types from the graph, matched publishers, then start."""
+        if self.state != "discovery":
+            return
+        missing = []
+        for t in self.required.topics:
+            if t not in self._subs:
+                infos = self.node.get_publishers_info_by_topic(t)
+                if infos:
+                    self._types[t] = protocol.message_type_from_name(infos[0].topic_type)
+                    self._subscribe(t)
+                missing.append(t)
+            elif self._subs[t].get_publisher_count() < 1:
+                missing.append(t)
+        if missing:
+            if time.monotonic() - self._discovery_t0 > self.discovery_timeout_s:
+                raise DiscoveryTimeout(
+                    f"required topics without a matched publisher after "
+                    f"{self.discovery_timeout_s:.1f} s: {', '.join(missing)}")
+            return
+        self._hook.cancel()
+        self._start()
+
+    def _start(self) -> None:
+        if self.mode == "free_run":
+            self.state = "running"
+            self._publish_tick(0)
+            self._t_free0 = time.monotonic_ns()
+            self._free_hook = self.loop.add_periodic(
+                self.dt_ns / self.rate / 1e9, self._free_tick)
+            return
+        self.state = "handshake"
+        self._watchdog = self.loop.add_periodic(min(self.timeout_s / 20.0, 0.05),
+                                                self._check_timeout)
+        self._hook = self.loop.add_periodic(self.handshake_period_s, self._repeat_tick0)
+        self.required.begin(0)
+        self._publish_tick(0)
+        if self.required.complete:
+            self._advance()
+
+    def _repeat_tick0(self) -> None:
+        if self.state == "handshake" and not self.required.complete:
+            self._pub_raw(protocol.clock_cdr(0))
+        else:
+            self._hook.cancel()
+
+    # ------------------------------------------------------------------ the fast path
+    def _publish_tick(self, k: int) -> None:
+        ns = k * self.dt_ns
+        self.k = k
+        self._set_sim_time(ns)
+        self._t_tick = time.monotonic_ns()
+        self._pub_raw(protocol.clock_cdr(ns))
+        self.ticks_published += 1
+
+    def _advance(self) -> None:
+        """Called when the barrier of step self.k is complete: publish the next tick(s)."""
+        required = self.required
+        while True:
+            k = self.k
+            self.completed = k
+            if k == 0 and self.state == "handshake":
+                self.state = "running"
+                self._t_first = time.perf_counter()
+            if self.on_step is not None:
+                self.on_step(k)
+            if self.max_steps is not None and k >= self.max_steps:
+                self._t_last = time.perf_counter()
+                self.state = "done"
+                self.loop.stop()
+                return
+            if self._budget is not None:
+                if self._budget <= 0:
+                    self._budget = None
+                    self.paused = True
+                else:
+                    self._budget -= 1
+            if self.paused:
+                self._waiting_release = True
+                return
+            k += 1
+            if required.begin(k):
+                self._publish_tick(k)
+                return
+            self._publish_tick(k)       # nothing due at k: complete at once
+
+    def _free_tick(self) -> None:
+        if self.paused or self.state != "running":
+            return
+        k = self.k + 1
+        self._publish_tick(k)
+        self.completed = k
+        if self._t_first is None:
+            self._t_first = time.perf_counter()
+        if self.on_step is not None:
+            self.on_step(k)
+        if self.max_steps is not None and k >= self.max_steps:
+            self._t_last = time.perf_counter()
+            self.state = "done"
+            self.loop.stop()
+        elif self._budget is not None:
+            self._budget -= 1
+            if self._budget <= 0:
+                self._budget = None
+                self.paused = True
+
+    # ------------------------------------------------------------------ watchdog
+    def _check_timeout(self) -> None:
+        if self.state not in ("handshake", "running") or self._waiting_release:
+            return
+        if self.required.complete:
+            return
+        waited_ns = time.monotonic_ns() - self._t_tick
+        if waited_ns < self.timeout_s * 1e9:
+            return
+        report = self.timeout_report(waited_ns / 1e9)
+        self.timeouts += 1
+        self._t_tick = time.monotonic_ns()       # report again after another timeout
+        if self.on_timeout == "error":
+            self.state = "failed"
+            raise LockstepTimeout(report)
+        if self.on_timeout == "warn":
+            self.node.get_logger().error(str(report))
+        else:
+            self.on_timeout(report)
+
+    def timeout_report(self, waited_s: float = 0.0) -> TimeoutReport:
+        missing = self.required.missing()
+        matched = {}
+        for t in missing:
+            sub = self._subs.get(t)
+            matched[t] = sub.get_publisher_count() if sub is not None else 0
+        return TimeoutReport(self.k, self.k * self.dt_ns, missing, waited_s, matched)
+
+    # ------------------------------------------------------------------ control
+    def pause(self) -> None:
+        self.paused = True
+
+    def resume(self) -> None:
+        self._budget = None
+        self._release()
+
+    def step(self, n: int = 1) -> None:
+        """Advance n more steps, then pause."""
+        if n < 1:
+            return
+        self._budget = n - 1 if self.mode == "lockstep" else n
+        self._release()
+
+    def _release(self) -> None:
+        self.paused = False
+        if self._waiting_release and self.state == "running":
+            self._waiting_release = False
+            self._t_tick = time.monotonic_ns()
+            k = self.k + 1
+            if self.required.begin(k):
+                self._publish_tick(k)
+            else:
+                self._publish_tick(k)
+                self._advance()
+
+    def _make_services(self) -> None:
+        from std_srvs.srv import SetBool, Trigger
+        node = self.node
+        if not node.has_parameter("step_n"):
+            node.declare_parameter("step_n", 1)
+
+        def on_pause(req, resp):
+            self.pause()
+            resp.success = True
+            resp.message = f"pausing after step {self.k}"
+            return resp
+
+        def on_resume(req, resp):
+            self.resume()
+            resp.success = True
+            resp.message = f"running from step {self.k}"
+            return resp
+
+        def on_step(req, resp):
+            n = int(node.get_parameter("step_n").value or 1)
+            self.step(n)
+            resp.success = True
+            resp.message = f"stepping {n} from step {self.k}"
+            return resp
+
+        def on_set_paused(req, resp):
+            if req.data:
+                self.pause()
+            else:
+                self.resume()
+            resp.success = True
+            resp.message = f"paused={self.paused} at step {self.k}"
+            return resp
+
+        self.loop.add_service(node, Trigger, "~/pause", on_pause)
+        self.loop.add_service(node, Trigger, "~/resume", on_resume)
+        self.loop.add_service(node, Trigger, "~/step", on_step)
+        self.loop.add_service(node, SetBool, "~/set_paused", on_set_paused)
+
+    # ------------------------------------------------------------------ running / stats
+    def run(self, timeout_s: Optional[float] = None) -> str:
+        """Spin the loop until max_steps, stop(), Ctrl-C or shutdown."""
+        return self.loop.spin(timeout_s=timeout_s)
+
+    @property
+    def done(self) -> bool:
+        return self.state == "done"
+
+    def wall_time_s(self) -> Optional[float]:
+        """Wall time from the end of the handshake (step 0) to the last completed step."""
+        if self._t_first is None:
+            return None
+        end = self._t_last if self._t_last is not None else time.perf_counter()
+        return end - self._t_first
+
+    def stats(self) -> Dict[str, Any]:
+        wall = self.wall_time_s()
+        steps = max(self.completed, 0)
+        out = {"state": self.state, "step": self.completed, "ticks": self.ticks_published,
+               "timeouts": self.timeouts, "rejected": self.required.rejected_counts()}
+        if wall and steps:
+            out["us_per_step"] = wall / steps * 1e6
+            out["rtf"] = steps * self.dt_ns / 1e9 / wall
+        return out
+
+
+def _clock_type():
+    from rosgraph_msgs.msg import Clock
+    return Clock
+
+
+_ = Parameter  # re-exported for users building parameter overrides

@@ -1,0 +1,491 @@
+"""A lean, single-threaded replacement for rclpy's executor, for lockstep nodes.
+
+Why not ``rclpy``'s executors: ``SingleThreadedExecutor.spin_once`` rebuilds its entity lists,
+a fresh ``WaitSet`` and a timeout ``Timer``, filters callback groups, wraps every callback in a
+coroutine ``Task`` and takes ONE message per wake -- a few hundred microseconds of Python per
+message.  The ``EventsExecutor`` (experimental in Jazzy) busy-spins.
+
+What :class:`LeanLoop` does instead, per wake:
+
+1. ``clear_entities`` + ``add_*`` on ONE ``_rclpy.WaitSet`` created when the entity set changes
+   (``rcl_wait`` nulls the entries that are not ready, so the entries have to be re-added on
+   every wait; creating the wait set is what is done once);
+2. ``wait_set.wait(timeout_ns)`` -- blocks in C with the GIL released;
+3. ``get_ready_entities`` and, for every ready subscription, ``take_message`` until it is empty
+   (one wake drains every queued message), calling the plain callback with the message
+   (or the serialized ``bytes`` for ``raw`` subscriptions);
+4. serves ready services (``service_take_request``/``service_send_response``), rcl timers,
+   and wall-clock periodic hooks whose deadline passed.
+
+Shutdown: a guard condition registered with rclpy's SIGINT handler wakes the wait on Ctrl-C,
+another one is triggered by :meth:`stop` (thread-safe) and by the context's on-shutdown
+callback.  ``spin`` returns a reason string instead of raising on KeyboardInterrupt,
+``ExternalShutdownException`` or a shut-down context.
+
+Sim time: :meth:`use_sim_time` subscribes the node to ``/clock`` (reliable, raw), reads the stamp
+straight from the CDR bytes and sets the ROS-time override of the node's clock(s) itself; the
+node's own ``TimeSource`` subscription (best-effort, depth 1, never taken by this loop) is
+destroyed so that it does not cost a second DDS reader per node.
+
+Not supported (on purpose): callback groups, coroutines/futures, service *clients*, QoS event
+waitables (incompatible-QoS warnings are not printed; a topic with no matched publisher is
+reported by the coordinator's timeout instead).  Entities must not be destroyed while the loop
+runs (it holds their handles; destruction is deferred until :meth:`close`).
+"""
+from __future__ import annotations
+
+import time
+from contextlib import ExitStack
+from typing import Any, Callable, Dict, List, Optional, Sequence
+
+from rclpy.clock_type import ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerGuardCondition
+
+from . import protocol
+
+__all__ = ["LeanLoop", "StopReason", "PeriodicHook"]
+
+_ROS_TIME = int(ClockType.ROS_TIME)
+_take_clock = None  # rosgraph_msgs.msg.Clock, imported lazily
+
+
+class StopReason:
+    STOPPED = "stopped"            # stop() was called
+    CONDITION = "condition"        # the until() predicate became true
+    TIMEOUT = "timeout"            # spin(timeout_s=...) elapsed
+    SHUTDOWN = "shutdown"          # the rclpy context was shut down
+    INTERRUPT = "interrupt"        # KeyboardInterrupt (Ctrl-C)
+
+
+class PeriodicHook:
+    """A wall-clock (monotonic) periodic callback served by the loop; drift-free, skips missed
+    periods instead of bursting."""
+
+    __slots__ = ("period_ns", "deadline_ns", "callback", "active")
+
+    def __init__(self, period_ns: int, callback: Callable[[], Any], first_ns: int):
+        self.period_ns = period_ns
+        self.deadline_ns = first_ns
+        self.callback = callback
+        self.active = True
+
+    def cancel(self) -> None:
+        self.active = False
+
+    def reset(self, delay_s: Optional[float] = None) -> None:
+        """Next call one period (or ``delay_s``) from now."""
+        d = self.period_ns if delay_s is None else int(delay_s * 1e9)
+        self.deadline_ns = time.monotonic_ns() + d
+
+
+class _Sub:
+    __slots__ = ("sub", "handle", "msg_type", "raw", "callback")
+
+    def __init__(self, sub, msg_type, raw, callback):
+        self.sub = sub
+        self.handle = sub.handle
+        self.msg_type = msg_type
+        self.raw = raw
+        self.callback = callback
+
+
+class _Srv:
+    __slots__ = ("srv", "handle", "request_type", "response_type", "callback")
+
+    def __init__(self, srv, callback):
+        self.srv = srv
+        self.handle = srv.handle
+        self.request_type = srv.srv_type.Request
+        self.response_type = srv.srv_type.Response
+        self.callback = callback
+
+
+class _Tmr:
+    __slots__ = ("timer", "handle", "callback")
+
+    def __init__(self, timer, callback):
+        self.timer = timer
+        self.handle = timer.handle
+        self.callback = callback
+
+
+class LeanLoop:
+    """Single-threaded wait/dispatch loop on one rcl wait set.
+
+    ``LeanLoop(node)`` serves ``node`` (more nodes of the same context: :meth:`add_node`).
+    Subscriptions, services and timers to be served are registered explicitly (``add_*``) or,
+    for services the node already has (parameter services, type description), automatically
+    when ``serve_node_services`` is true.
+    """
+
+    def __init__(self, node: Node, *, serve_node_services: bool = True):
+        self._context = node.context
+        self._ctx_handle = node.context.handle
+        self._nodes: List[Node] = []
+        self._subs: List[_Sub] = []
+        self._srvs: List[_Srv] = []
+        self._tmrs: List[_Tmr] = []
+        self._periodic: List[PeriodicHook] = []
+        self._serve_node_services = serve_node_services
+        self._dirty = True
+        self._ws = None
+        self._sub_by_ptr: Dict[int, _Sub] = {}
+        self._srv_by_ptr: Dict[int, _Srv] = {}
+        self._tmr_by_ptr: Dict[int, _Tmr] = {}
+        self._pins = ExitStack()
+        self._stop_requested = False
+        self._closed = False
+        with self._ctx_handle:
+            self._wake_gc = _rclpy.GuardCondition(self._ctx_handle)
+        self._sigint_gc = SignalHandlerGuardCondition(self._context)
+        self._context.on_shutdown(self._on_context_shutdown)
+        #: wakes (wait returns) and dispatched entities, for diagnostics
+        self.wakes = 0
+        self.dispatched = 0
+        self.add_node(node)
+
+    # ------------------------------------------------------------------ registration
+    @property
+    def context(self):
+        return self._context
+
+    @property
+    def nodes(self) -> Sequence[Node]:
+        return tuple(self._nodes)
+
+    def add_node(self, node: Node) -> None:
+        if node.context is not self._context:
+            raise ValueError("all nodes of a LeanLoop must share one context")
+        if node in self._nodes:
+            return
+        self._nodes.append(node)
+        if self._serve_node_services:
+            for srv in node.services:
+                self.attach_service(srv)
+
+    def add_subscription(self, node: Node, msg_type, topic: str, callback: Callable[[Any], Any],
+                         qos: QoSProfile, *, raw: bool = False):
+        """Create a subscription on ``node`` served by this loop.  ``callback(msg)`` gets the
+        message, or the serialized ``bytes`` if ``raw``.  Returns the rclpy Subscription."""
+        sub = node.create_subscription(msg_type, topic, callback, qos, raw=raw)
+        self.attach_subscription(sub, callback, raw=raw)
+        return sub
+
+    def attach_subscription(self, sub, callback: Optional[Callable[[Any], Any]] = None, *,
+                            raw: Optional[bool] = None) -> None:
+        """Serve an existing rclpy Subscription (its own callback unless one is given)."""
+        for s in self._subs:
+            if s.sub is sub:
+                return
+        self._subs.append(_Sub(sub, sub.msg_type, sub.raw if raw is None else raw,
+                               callback or sub.callback))
+        self._dirty = True
+
+    def add_service(self, node: Node, srv_type, name: str,
+                    callback: Callable[[Any, Any], Any]):
+        """Create a service on ``node``; ``callback(request, response) -> response``."""
+        srv = node.create_service(srv_type, name, callback)
+        self.attach_service(srv)
+        return srv
+
+    def attach_service(self, srv, callback: Optional[Callable[[Any, Any], Any]] = None) -> None:
+        for s in self._srvs:
+            if s.srv is srv:
+                return
+        self._srvs.append(_Srv(srv, callback or srv.callback))
+        self._dirty = True
+
+    def attach_timer(self, timer, callback: Optional[Callable[[], Any]] = None) -> None:
+        """Serve an rcl timer made with ``node.create_timer`` (on the node's clock: with sim
+        time it fires on sim time, never before the first /clock)."""
+        self._tmrs.append(_Tmr(timer, callback or timer.callback))
+        self._dirty = True
+
+    def add_periodic(self, period_s: float, callback: Callable[[], Any], *,
+                     first_delay_s: Optional[float] = None) -> PeriodicHook:
+        """Wall-clock periodic hook (for watchdogs, pacing, diagnostics)."""
+        period_ns = max(1, int(period_s * 1e9))
+        first = period_ns if first_delay_s is None else int(first_delay_s * 1e9)
+        hook = PeriodicHook(period_ns, callback, time.monotonic_ns() + first)
+        self._periodic.append(hook)
+        return hook
+
+    # ------------------------------------------------------------------ sim time
+    def use_sim_time(self, node: Node, on_tick: Optional[Callable[[int], Any]] = None, *,
+                     qos: Optional[QoSProfile] = None):
+        """Make ``node``'s clock follow ``/clock`` through this loop.
+
+        Sets ``use_sim_time`` to True (so the clock reads 0 and timers are frozen until the
+        first tick), replaces the node's TimeSource subscription by a reliable raw one served
+        here, and on every tick sets the ROS-time override of the node's clocks and calls
+        ``on_tick(ns)``.  Returns the subscription."""
+        if not node.has_parameter("use_sim_time"):
+            node.declare_parameter("use_sim_time", True)
+        if not node.get_parameter("use_sim_time").value:
+            node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        self._drop_time_source_subscription(node)
+        setter = _SimTimeSetter(node)
+        global _take_clock
+        if _take_clock is None:
+            from rosgraph_msgs.msg import Clock as _take_clock_cls
+            _take_clock = _take_clock_cls
+        peek = protocol.peek_stamp_ns
+        set_ns = setter.set_ns
+
+        if on_tick is None:
+            def cb(raw):
+                ns = peek(raw)
+                if ns is None:
+                    ns = _deserialized_clock_ns(raw)
+                set_ns(ns)
+        else:
+            def cb(raw):
+                ns = peek(raw)
+                if ns is None:
+                    ns = _deserialized_clock_ns(raw)
+                set_ns(ns)
+                on_tick(ns)
+        return self.add_subscription(node, _take_clock, protocol.CLOCK_TOPIC, cb,
+                                     qos or protocol.qos_lockstep_reader(), raw=True)
+
+    @staticmethod
+    def _drop_time_source_subscription(node: Node) -> None:
+        ts = getattr(node, "_time_source", None)
+        sub = getattr(ts, "_clock_sub", None)
+        if sub is not None:
+            node.destroy_subscription(sub)
+            ts._clock_sub = None
+
+    @staticmethod
+    def sim_time_setter(node: Node) -> Callable[[int], None]:
+        """``set_ns(ns)`` that sets the ROS-time override of ``node``'s clocks (for a node that
+        publishes /clock itself and so must not subscribe to it)."""
+        if not node.has_parameter("use_sim_time"):
+            node.declare_parameter("use_sim_time", True)
+        if not node.get_parameter("use_sim_time").value:
+            node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        LeanLoop._drop_time_source_subscription(node)
+        return _SimTimeSetter(node).set_ns
+
+    # ------------------------------------------------------------------ control
+    def stop(self) -> None:
+        """Make spin() return (thread-safe; also from callbacks)."""
+        self._stop_requested = True
+        try:
+            self._wake_gc.trigger_guard_condition()
+        except Exception:  # noqa: BLE001 - already destroyed
+            pass
+
+    def _on_context_shutdown(self) -> None:
+        try:
+            self._wake_gc.trigger_guard_condition()
+        except Exception:  # noqa: BLE001
+            pass
+
+    @property
+    def ok(self) -> bool:
+        return not self._closed and self._ctx_handle.ok()
+
+    # ------------------------------------------------------------------ waiting
+    def _rebuild(self) -> None:
+        self._pins.close()
+        self._pins = ExitStack()
+        if self._serve_node_services:
+            for node in self._nodes:
+                for srv in node.services:
+                    if not any(s.srv is srv for s in self._srvs):
+                        self._srvs.append(_Srv(srv, srv.callback))
+        for group in (self._subs, self._srvs, self._tmrs):
+            for e in group:
+                self._pins.enter_context(e.handle)
+        self._pins.enter_context(self._ctx_handle)
+        self._ws = _rclpy.WaitSet(len(self._subs), 2, len(self._tmrs), 0, len(self._srvs), 0,
+                                  self._ctx_handle)
+        self._sub_by_ptr = {s.handle.pointer: s for s in self._subs}
+        self._srv_by_ptr = {s.handle.pointer: s for s in self._srvs}
+        self._tmr_by_ptr = {t.handle.pointer: t for t in self._tmrs}
+        self._sub_handles = tuple(s.handle for s in self._subs)
+        self._srv_handles = tuple(s.handle for s in self._srvs)
+        self._tmr_handles = tuple(t.handle for t in self._tmrs)
+        self._dirty = False
+
+    def spin_once(self, timeout_s: Optional[float] = None) -> int:
+        """Wait up to ``timeout_s`` (None: until something happens) and dispatch everything
+        ready.  Returns the number of entities dispatched.  Raises ExternalShutdownException
+        when the context is shut down."""
+        if timeout_s is None:
+            return self._spin_once_ns(-1)
+        return self._spin_once_ns(max(0, int(timeout_s * 1e9)))
+
+    def _spin_once_ns(self, timeout_ns: int) -> int:
+        if self._dirty:
+            self._rebuild()
+        periodic = self._periodic
+        if periodic:
+            now = time.monotonic_ns()
+            nxt = min(h.deadline_ns for h in periodic)
+            until = nxt - now
+            if until <= 0:
+                return self._run_periodic(now)
+            if timeout_ns < 0 or until < timeout_ns:
+                timeout_ns = until
+        ws = self._ws
+        ws.clear_entities()
+        for h in self._sub_handles:
+            ws.add_subscription(h)
+        for h in self._srv_handles:
+            ws.add_service(h)
+        for h in self._tmr_handles:
+            ws.add_timer(h)
+        ws.add_guard_condition(self._wake_gc)
+        ws.add_guard_condition(self._sigint_gc.handle)
+        ws.wait(timeout_ns)
+        self.wakes += 1
+        if not self._ctx_handle.ok():
+            raise ExternalShutdownException()
+        n = 0
+        ready = ws.get_ready_entities("subscription")
+        if ready:
+            by_ptr = self._sub_by_ptr
+            for ptr in ready:
+                s = by_ptr[ptr]
+                take = s.handle.take_message
+                msg_type = s.msg_type
+                raw = s.raw
+                cb = s.callback
+                while True:
+                    m = take(msg_type, raw)
+                    if m is None:
+                        break
+                    cb(m[0])
+                    n += 1
+        if self._srv_handles:
+            ready = ws.get_ready_entities("service")
+            for ptr in ready:
+                n += self._serve(self._srv_by_ptr[ptr])
+        if self._tmr_handles:
+            ready = ws.get_ready_entities("timer")
+            for ptr in ready:
+                t = self._tmr_by_ptr[ptr]
+                if t.handle.is_timer_ready():
+                    t.handle.call_timer()
+                    t.callback()
+                    n += 1
+        if periodic:
+            n += self._run_periodic(time.monotonic_ns())
+        self.dispatched += n
+        return n
+
+    @staticmethod
+    def _serve(s: _Srv) -> int:
+        n = 0
+        while True:
+            request, header = s.handle.service_take_request(s.request_type)
+            if header is None:
+                return n
+            response = s.callback(request, s.response_type())
+            s.handle.service_send_response(response, header.request_id)
+            n += 1
+
+    def _run_periodic(self, now: int) -> int:
+        n = 0
+        for h in tuple(self._periodic):
+            if not h.active:
+                self._periodic.remove(h)
+                continue
+            if h.deadline_ns <= now:
+                h.deadline_ns += h.period_ns
+                if h.deadline_ns <= now:            # missed periods: skip, don't burst
+                    h.deadline_ns = now + h.period_ns
+                h.callback()
+                n += 1
+        return n
+
+    def spin(self, until: Optional[Callable[[], bool]] = None,
+             timeout_s: Optional[float] = None) -> str:
+        """Dispatch until stop(), ``until()`` is true (checked after every wake), ``timeout_s``
+        elapsed, Ctrl-C, or context shutdown.  Returns a :class:`StopReason` value; exceptions
+        raised by callbacks propagate."""
+        self._stop_requested = False
+        deadline = None if timeout_s is None else time.monotonic_ns() + int(timeout_s * 1e9)
+        try:
+            while True:
+                if self._stop_requested:
+                    return StopReason.STOPPED
+                if until is not None and until():
+                    return StopReason.CONDITION
+                if deadline is None:
+                    self._spin_once_ns(-1)
+                else:
+                    left = deadline - time.monotonic_ns()
+                    if left <= 0:
+                        return StopReason.TIMEOUT
+                    self._spin_once_ns(left)
+        except KeyboardInterrupt:
+            return StopReason.INTERRUPT
+        except ExternalShutdownException:
+            return StopReason.SHUTDOWN
+        finally:
+            self._stop_requested = False
+
+    # ------------------------------------------------------------------ teardown
+    def close(self) -> None:
+        """Release the handles and guard conditions (the nodes stay; destroy them after)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._pins.close()
+        self._ws = None
+        try:
+            self._sigint_gc.destroy()
+        except Exception:  # noqa: BLE001
+            pass
+        try:
+            self._wake_gc.destroy_when_not_in_use()
+        except Exception:  # noqa: BLE001
+            pass
+
+    def __enter__(self) -> "LeanLoop":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class _SimTimeSetter:
+    """Sets the ROS-time override of a node's clock(s) from integer ns, cheaply."""
+
+    __slots__ = ("_node", "_assoc", "_n", "_handles")
+
+    def __init__(self, node: Node):
+        self._node = node
+        ts = getattr(node, "_time_source", None)
+        self._assoc = getattr(ts, "_associated_clocks", None)
+        self._n = -1
+        self._handles: tuple = ()
+        self._refresh()
+
+    def _refresh(self) -> None:
+        clocks = {self._node.get_clock()}
+        if self._assoc is not None:
+            clocks.update(self._assoc)
+        self._handles = tuple(c.handle for c in clocks)
+        self._n = -1 if self._assoc is None else len(self._assoc)
+
+    def set_ns(self, ns: int) -> None:
+        if self._assoc is not None and len(self._assoc) != self._n:
+            self._refresh()
+        tp = _rclpy.rcl_time_point_t(ns, _ROS_TIME)
+        for h in self._handles:
+            h.set_ros_time_override(tp)
+
+
+def _deserialized_clock_ns(raw: bytes) -> int:
+    from rclpy.serialization import deserialize_message
+    msg = deserialize_message(raw, _take_clock)
+    return msg.clock.sec * protocol.NS_PER_S + msg.clock.nanosec

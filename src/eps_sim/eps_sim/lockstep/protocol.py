@@ -1,0 +1,401 @@
+"""The lockstep protocol: step/stamp arithmetic, the stamping rule, QoS, required-topic bookkeeping.
+
+Contract (one place, everything else in this package implements it):
+
+* ``sim_clock`` is the only ``/clock`` publisher.  Step ``k`` is announced as ``/clock = k*dt``
+  (``dt`` an integer number of nanoseconds, default 1 ms).  All arithmetic is done on integer
+  nanoseconds -- never on float seconds -- so step ``k`` maps to exactly one stamp and back.
+* **Step 0 is the handshake.**  ``sim_clock`` publishes ``/clock 0``; every participant answers
+  with its *initial* outputs stamped 0 (computed from its initial state only; there are no inputs
+  yet).  While any required step-0 output is missing, ``sim_clock`` repeats ``/clock 0`` every
+  ``handshake_period``; a participant that has already answered republishes the same step-0
+  bytes (so late DDS matching during start-up cannot lose the first sample).  Consumers ignore
+  the repeated step-0 copies silently.
+* **Step k >= 1.**  A participant computes step ``k`` only when it holds BOTH ``/clock k`` AND
+  every input at the step the rule below names; the outputs are stamped ``k*dt``.  Inputs may
+  arrive before or after the tick; the result does not depend on arrival order.
+* **Multi-rate.**  A topic produced with period ``n`` (in steps) is computed and published only
+  at steps ``k`` with ``k % n == 0``; its value *holds* in between.  A consumer computing step
+  ``k`` uses the sample of a period-``n`` input stamped ``input_step(k, n) = ((k-1)//n)*n``, the
+  latest step ``<= k-1`` at which the producer published (``k-1`` for ``n == 1``).  A participant
+  with period ``m`` computes at ``k % m == 0`` only, from inputs stamped ``input_step(k, n)``.
+  ``sim_clock`` requires a period-``n`` topic only at steps with ``k % n == 0``.
+* ``sim_clock`` publishes ``/clock k+1`` only when every required topic due at ``k`` has arrived
+  stamped ``k``.  A required topic missing for longer than the timeout is reported with its name
+  and the step (then error or keep waiting, as configured).
+
+Nothing here imports the simulator's physics.
+"""
+from __future__ import annotations
+
+import importlib
+import math
+import struct
+from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+from builtin_interfaces.msg import Time as TimeMsg
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+NS_PER_S = 1_000_000_000
+DEFAULT_DT_NS = 1_000_000          # 1 ms
+CLOCK_TOPIC = "/clock"
+
+__all__ = [
+    "NS_PER_S", "DEFAULT_DT_NS", "CLOCK_TOPIC", "OffGridError",
+    "dt_ns_from_seconds", "step_to_ns", "ns_to_step", "stamp_to_ns", "ns_to_stamp",
+    "step_to_stamp", "stamp_to_step", "is_due", "input_step", "StepGrid",
+    "peek_stamp_ns", "clock_cdr", "check_stamped_type", "message_type_from_name",
+    "type_name_of", "qos_lockstep_writer", "qos_lockstep_reader", "qos_coordinator_reader",
+    "qos_recorder_reader", "qos_free_run", "LOCKSTEP_DEPTH", "RECORDER_DEPTH",
+    "RequiredTopics", "REJECT_KINDS",
+]
+
+
+class OffGridError(ValueError):
+    """A stamp that is not an integer multiple of dt (or of a topic's period)."""
+
+
+# --------------------------------------------------------------------------------------------
+# step <-> stamp arithmetic (exact integer nanoseconds)
+# --------------------------------------------------------------------------------------------
+def dt_ns_from_seconds(dt_s: float) -> int:
+    """Convert a configured dt in seconds to integer nanoseconds; refuses sub-ns dt."""
+    ns = round(float(dt_s) * NS_PER_S)
+    if ns <= 0 or not math.isclose(ns, float(dt_s) * NS_PER_S, rel_tol=1e-9, abs_tol=1e-3):
+        raise ValueError(f"dt={dt_s!r} s is not a positive whole number of nanoseconds")
+    return ns
+
+
+def step_to_ns(k: int, dt_ns: int = DEFAULT_DT_NS) -> int:
+    return k * dt_ns
+
+
+def ns_to_step(ns: int, dt_ns: int = DEFAULT_DT_NS) -> int:
+    """Exact inverse of :func:`step_to_ns`; raises :class:`OffGridError` if ns is off the grid."""
+    k, rem = divmod(ns, dt_ns)
+    if rem:
+        raise OffGridError(f"{ns} ns is not a multiple of dt={dt_ns} ns")
+    return k
+
+
+def stamp_to_ns(stamp) -> int:
+    """builtin_interfaces/Time (or anything with sec/nanosec) -> integer nanoseconds."""
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def ns_to_stamp(ns: int, out: Optional[TimeMsg] = None) -> TimeMsg:
+    """Integer nanoseconds -> builtin_interfaces/Time; fills ``out`` in place when given."""
+    if ns < 0:
+        raise ValueError("negative sim time")
+    t = TimeMsg() if out is None else out
+    t.sec, t.nanosec = divmod(ns, NS_PER_S)
+    return t
+
+
+def step_to_stamp(k: int, dt_ns: int = DEFAULT_DT_NS, out: Optional[TimeMsg] = None) -> TimeMsg:
+    return ns_to_stamp(k * dt_ns, out)
+
+
+def stamp_to_step(stamp, dt_ns: int = DEFAULT_DT_NS) -> int:
+    return ns_to_step(stamp.sec * NS_PER_S + stamp.nanosec, dt_ns)
+
+
+def is_due(k: int, period: int) -> bool:
+    """Does a participant/topic with ``period`` (steps) compute/publish at step ``k``?"""
+    return k % period == 0
+
+
+def input_step(k: int, period: int = 1) -> int:
+    """The stamp (as a step) of the input sample a consumer uses when computing step ``k >= 1``.
+
+    For a producer of period ``n`` this is the latest step ``<= k-1`` that is a multiple of ``n``.
+    """
+    if k < 1:
+        raise ValueError("inputs exist only for k >= 1 (step 0 has none)")
+    return ((k - 1) // period) * period
+
+
+class StepGrid:
+    """``dt`` bound once: the same arithmetic as the free functions, without repeating ``dt``."""
+
+    __slots__ = ("dt_ns",)
+
+    def __init__(self, dt_ns: int = DEFAULT_DT_NS):
+        if not isinstance(dt_ns, int) or dt_ns <= 0:
+            raise ValueError("dt_ns must be a positive int")
+        self.dt_ns = dt_ns
+
+    def ns(self, k: int) -> int:
+        return k * self.dt_ns
+
+    def step(self, ns: int) -> int:
+        return ns_to_step(ns, self.dt_ns)
+
+    def stamp(self, k: int, out: Optional[TimeMsg] = None) -> TimeMsg:
+        return ns_to_stamp(k * self.dt_ns, out)
+
+    def step_of(self, stamp) -> int:
+        return ns_to_step(stamp.sec * NS_PER_S + stamp.nanosec, self.dt_ns)
+
+    def seconds(self, k: int) -> float:
+        """For display only (float)."""
+        return k * self.dt_ns / NS_PER_S
+
+    def __repr__(self) -> str:
+        return f"StepGrid(dt_ns={self.dt_ns})"
+
+
+# --------------------------------------------------------------------------------------------
+# serialized (CDR) helpers: read header.stamp without deserializing; build /clock bytes
+# --------------------------------------------------------------------------------------------
+_LE_STAMP = struct.Struct("<iI")
+_BE_STAMP = struct.Struct(">iI")
+_CLOCK_LE = struct.Struct("<4siI")
+_CDR_LE_HDR = b"\x00\x01\x00\x00"
+
+
+def peek_stamp_ns(raw: bytes) -> Optional[int]:
+    """Stamp (ns) of a serialized message whose first field is ``std_msgs/Header`` (or of a
+    ``rosgraph_msgs/Clock``): both start with ``int32 sec, uint32 nanosec``.
+
+    Handles plain CDR / XCDR2-plain, little and big endian (encapsulation ids 0x0000/0x0001,
+    0x0006/0x0007).  Returns ``None`` for other encapsulations (caller deserializes instead).
+    """
+    if len(raw) < 12 or raw[0] != 0:
+        return None
+    kind = raw[1]
+    if kind == 1 or kind == 7:
+        sec, nsec = _LE_STAMP.unpack_from(raw, 4)
+    elif kind == 0 or kind == 6:
+        sec, nsec = _BE_STAMP.unpack_from(raw, 4)
+    else:
+        return None
+    return sec * NS_PER_S + nsec
+
+
+def clock_cdr(ns: int) -> bytes:
+    """The serialized (CDR, little endian) ``rosgraph_msgs/Clock`` for sim time ``ns``."""
+    sec, nsec = divmod(ns, NS_PER_S)
+    return _CLOCK_LE.pack(_CDR_LE_HDR, sec, nsec)
+
+
+def type_name_of(msg_type) -> str:
+    """'pkg/msg/Name' for a generated message class."""
+    mod = msg_type.__module__.split(".")
+    return f"{mod[0]}/{mod[1]}/{msg_type.__name__}"
+
+
+def message_type_from_name(name: str):
+    """'pkg/msg/Name' (or 'pkg/Name') -> the generated Python class."""
+    parts = name.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise ValueError(f"not a message type name: {name!r}")
+    return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
+
+
+def check_stamped_type(msg_type) -> None:
+    """Lockstep topics must carry ``std_msgs/Header header`` as their FIRST field (the stamp is
+    read there, also from raw bytes)."""
+    fields = msg_type.get_fields_and_field_types()
+    first = next(iter(fields.items()), (None, None))
+    if first != ("header", "std_msgs/Header"):
+        raise TypeError(
+            f"{type_name_of(msg_type)} cannot carry a lockstep stamp: its first field must be "
+            f"'std_msgs/Header header' (got {first[0]!r}: {first[1]!r})")
+
+
+# --------------------------------------------------------------------------------------------
+# QoS: the one place the simulator's profiles are defined
+# --------------------------------------------------------------------------------------------
+#: keep-last depth of lockstep topics.  In lockstep at most ~2 samples per topic are in flight;
+#: the depth is the slack a non-required, lagging reader (e.g. the recorder) gets before the
+#: writer's KEEP_LAST history overwrites samples it has not acknowledged yet.
+LOCKSTEP_DEPTH = 1000
+RECORDER_DEPTH = 1000
+
+
+def qos_lockstep_writer(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
+    """Publishers of /clock and of every lockstep topic: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST.
+
+    Reliable = lossless.  Transient-local writers match every reader (volatile or not) and hand
+    the history to transient-local readers that match late (start-up races)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def qos_lockstep_reader(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
+    """Participants' /clock and input subscriptions: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST.
+
+    Needs a reliable + transient-local writer (every writer made with
+    :func:`qos_lockstep_writer` is)."""
+    return qos_lockstep_writer(depth)
+
+
+def qos_coordinator_reader(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
+    """sim_clock's subscriptions to required topics: RELIABLE but VOLATILE, so that an external
+    node with a plain reliable (volatile) publisher also matches; start-up races are covered by
+    the step-0 handshake's repetition instead of by durability."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def qos_recorder_reader(depth: int = RECORDER_DEPTH) -> QoSProfile:
+    """The recorder: reliable, volatile (matches any writer), deep queue."""
+    return qos_coordinator_reader(depth)
+
+
+def qos_free_run(depth: int = 10) -> QoSProfile:
+    """Free-run (latest-value) mode uses the same reliable profiles; a shallow depth is enough
+    for readers that only want the newest sample."""
+    return qos_lockstep_writer(depth)
+
+
+# --------------------------------------------------------------------------------------------
+# required-topic bookkeeping (the coordinator's barrier)
+# --------------------------------------------------------------------------------------------
+REJECT_KINDS = ("duplicate", "stale", "future", "off_grid", "invalid")
+
+
+class RequiredTopics:
+    """Which required topics are still missing at the current step.
+
+    Topics are indexed 0..n-1 in the configured order.  :meth:`begin` arms step ``k``;
+    :meth:`arrived` books one sample and returns True when the step is complete.  No allocation
+    per step: the due-lists of multi-rate configurations are precomputed per residue class.
+
+    Arrival classification for topic ``i`` at current step ``k``, sample step ``s``:
+      * ``s == k`` and due and not yet booked -> counts;
+      * ``s`` equal to the topic's last booked step -> duplicate;
+      * ``s < k`` otherwise -> stale;   ``s > k`` or ``s == k`` while not due -> future.
+    Extra copies of step 0 (the handshake repeats it) are not counted.
+    """
+
+    __slots__ = ("topics", "periods", "index", "last", "k", "pending", "_due_lists", "_lcm",
+                 "_due_now", "rejected", "accepted")
+
+    def __init__(self, topics: Sequence[str], periods: Optional[Mapping[str, int]] = None):
+        topics = tuple(topics)
+        if len(set(topics)) != len(topics):
+            raise ValueError(f"duplicate required topics in {topics}")
+        periods = dict(periods or {})
+        unknown = set(periods) - set(topics)
+        if unknown:
+            raise ValueError(f"periods given for topics that are not required: {sorted(unknown)}")
+        self.topics: Tuple[str, ...] = topics
+        self.periods: Tuple[int, ...] = tuple(int(periods.get(t, 1)) for t in topics)
+        if any(p < 1 for p in self.periods):
+            raise ValueError("periods must be >= 1")
+        self.index: Dict[str, int] = {t: i for i, t in enumerate(topics)}
+        self.last: List[int] = [-1] * len(topics)      # last booked step per topic
+        self.accepted: List[int] = [0] * len(topics)
+        self.rejected: Dict[str, List[int]] = {kind: [0] * len(topics) for kind in REJECT_KINDS}
+        lcm = 1
+        for p in self.periods:
+            lcm = lcm * p // math.gcd(lcm, p)
+        self._lcm = lcm
+        if lcm <= 4096:
+            self._due_lists: Optional[Tuple[Tuple[int, ...], ...]] = tuple(
+                tuple(i for i, p in enumerate(self.periods) if r % p == 0) for r in range(lcm))
+        else:
+            self._due_lists = None
+        self._due_now: Tuple[int, ...] = ()
+        self.k = -1
+        self.pending = 0
+
+    def __len__(self) -> int:
+        return len(self.topics)
+
+    def due_at(self, k: int) -> Tuple[int, ...]:
+        if self._due_lists is not None:
+            return self._due_lists[k % self._lcm]
+        return tuple(i for i, p in enumerate(self.periods) if k % p == 0)
+
+    def begin(self, k: int) -> int:
+        """Arm step k; returns the number of topics still missing (0 -> nothing due)."""
+        self.k = k
+        due = self.due_at(k)
+        self._due_now = due
+        last = self.last
+        pending = 0
+        for i in due:
+            if last[i] != k:
+                pending += 1
+        self.pending = pending
+        return pending
+
+    def arrived(self, i: int, s: int) -> bool:
+        """Book a sample of topic i stamped at step s.  True iff it completed the current step."""
+        k = self.k
+        if s == k and self.last[i] != k and k % self.periods[i] == 0:
+            self.last[i] = k
+            self.accepted[i] += 1
+            self.pending -= 1
+            return self.pending == 0
+        self._reject(i, s)
+        return False
+
+    def _reject(self, i: int, s: int) -> None:
+        if s == 0:
+            return            # handshake copies of step 0 are expected (see module doc)
+        if s == self.last[i]:
+            self.rejected["duplicate"][i] += 1
+        elif s < self.k:
+            self.rejected["stale"][i] += 1
+        else:                 # ahead of the barrier, or at k while the topic is not due
+            self.rejected["future"][i] += 1
+
+    def off_grid(self, i: int) -> None:
+        self.rejected["off_grid"][i] += 1
+
+    @property
+    def complete(self) -> bool:
+        return self.pending == 0
+
+    def missing(self) -> List[str]:
+        """Names of the topics due at the current step that have not arrived."""
+        k = self.k
+        return [self.topics[i] for i in self._due_now if self.last[i] != k]
+
+    def rejected_counts(self) -> Dict[str, Dict[str, int]]:
+        """{kind: {topic: count}} with zero entries left out."""
+        out: Dict[str, Dict[str, int]] = {}
+        for kind, counts in self.rejected.items():
+            d = {self.topics[i]: c for i, c in enumerate(counts) if c}
+            if d:
+                out[kind] = d
+        return out
+
+    def total_rejected(self) -> int:
+        return sum(sum(v) for v in self.rejected.values())
+
+
+def parse_required(spec: Iterable) -> Tuple[List[str], Dict[str, int], Dict[str, str]]:
+    """Parse a configured list of required topics.
+
+    Items are ``"/topic"``, ``"/topic:period"`` or ``"/topic:period:pkg/msg/Type"`` strings, or
+    ``(topic, period[, type_name])`` tuples.  Returns (topics, periods, type_names)."""
+    topics: List[str] = []
+    periods: Dict[str, int] = {}
+    types: Dict[str, str] = {}
+    for item in spec:
+        if isinstance(item, str):
+            parts = item.split(":")
+        else:
+            parts = list(item)
+        topic = str(parts[0])
+        if not topic.startswith("/"):
+            topic = "/" + topic
+        topics.append(topic)
+        if len(parts) > 1 and parts[1] not in ("", None):
+            periods[topic] = int(parts[1])
+        if len(parts) > 2 and parts[2]:
+            t = parts[2]
+            types[topic] = t if isinstance(t, str) else type_name_of(t)
+    return topics, periods, types
+
+
+__all__.append("parse_required")
