@@ -1,0 +1,133 @@
+"""Test harness for lockstep nodes, in-process, without launch_testing.
+
+:func:`isolated_context` gives a test its own rclpy Context on its own domain id with
+localhost-only discovery, always shut down. :class:`StepHarness` plays sim_clock and the other
+participants for one node under test: it publishes ``/clock k`` and stamped inputs, collects
+the node's outputs, and waits with a wall-clock deadline that fails with a message naming what
+did not arrive (no hanging tests).
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import time
+from collections import defaultdict
+from contextlib import contextmanager
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence
+
+import rclpy
+from rclpy.node import Node
+
+from ..lockstep import protocol
+from ..lockstep.loop import LeanLoop
+
+_counter = itertools.count()
+DOMAIN_ID_RANGE = (1, 100)  # ids whose Fast DDS ports are valid on Linux
+
+
+class HarnessTimeout(AssertionError):
+    """A wait ran past its wall-clock deadline; the message says what was missing."""
+
+
+def next_domain_id() -> int:
+    """A domain id unique within this process and unlikely to collide with a parallel run."""
+    lo, hi = DOMAIN_ID_RANGE
+    span = hi - lo + 1
+    return lo + (os.getpid() * 7 + next(_counter)) % span
+
+
+@contextmanager
+def isolated_context(domain_id: Optional[int] = None) -> Iterator[rclpy.context.Context]:
+    """An initialised rclpy Context on its own domain id; shut down even if the test fails."""
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=next_domain_id() if domain_id is None else domain_id)
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def stamped(msg: Any, k: int, dt_ns: int) -> Any:
+    """Set ``msg.header.stamp`` to step k."""
+    sec, nsec = divmod(k * dt_ns, protocol.NS_PER_S)
+    msg.header.stamp.sec = sec
+    msg.header.stamp.nanosec = nsec
+    return msg
+
+
+class StepHarness:
+    """Drive one lockstep node: ``tick(k)``, ``publish(topic, msg, k)``, ``wait_for(topic, k)``."""
+
+    def __init__(self, loop: LeanLoop, dt_ns: int, *, outputs: Sequence[tuple[Any, str]] = (),
+                 inputs: Sequence[tuple[Any, str]] = (), name: str = "step_harness") -> None:
+        self.loop = loop
+        self.dt_ns = dt_ns
+        self.node = Node(name, context=loop.context)
+        loop.add_node(self.node)
+        self._clock_type = _clock_type()
+        self._clock_pub = self.node.create_publisher(self._clock_type, protocol.CLOCK_TOPIC,
+                                                     protocol.qos_lockstep_writer())
+        self._pubs = {topic: self.node.create_publisher(t, topic, protocol.qos_lockstep_writer())
+                      for t, topic in inputs}
+        self.received: Dict[str, List[Any]] = defaultdict(list)
+        for msg_type, topic in outputs:
+            loop.add_subscription(self.node, msg_type, topic,
+                                  (lambda m, t=topic: self.received[t].append(m)), protocol.qos_lockstep_reader())
+
+    # ------------------------------------------------------------------ waiting
+    def spin_until(self, predicate: Callable[[], bool], timeout_s: float, what: Callable[[], str]) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise HarnessTimeout(f"not within {timeout_s:g} s: {what()}")
+            self.loop.spin_once(min(left, 0.05))
+
+    def wait_matched(self, timeout_s: float = 10.0) -> None:
+        """Wait until every input publisher and /clock has a subscriber and every output a publisher."""
+        def ready() -> bool:
+            if self._clock_pub.get_subscription_count() == 0:
+                return False
+            if any(p.get_subscription_count() == 0 for p in self._pubs.values()):
+                return False
+            return all(self.node.count_publishers(t) > 0 for t in self.received_topics)
+        self.spin_until(ready, timeout_s, lambda: f"discovery incomplete: clock subs "
+                        f"{self._clock_pub.get_subscription_count()}, inputs "
+                        f"{ {t: p.get_subscription_count() for t, p in self._pubs.items()} }, outputs "
+                        f"{ {t: self.node.count_publishers(t) for t in self.received_topics} }")
+
+    @property
+    def received_topics(self) -> List[str]:
+        return [s.topic_name for s in self.node.subscriptions if s.topic_name != protocol.CLOCK_TOPIC]
+
+    def stamp_steps(self, topic: str) -> List[int]:
+        return [protocol.ns_to_step(m.header.stamp.sec * protocol.NS_PER_S + m.header.stamp.nanosec, self.dt_ns)
+                for m in self.received[topic]]
+
+    def wait_for(self, topic: str, k: int, timeout_s: float = 5.0) -> Any:
+        """The first message on ``topic`` stamped k (waits for it)."""
+        def found() -> bool:
+            return k in self.stamp_steps(topic)
+        self.spin_until(found, timeout_s, lambda: f"no message on {topic} stamped step {k} "
+                        f"(got steps {self.stamp_steps(topic)[-5:]})")
+        return self.received[topic][self.stamp_steps(topic).index(k)]
+
+    # ------------------------------------------------------------------ driving
+    def tick(self, k: int) -> None:
+        msg = self._clock_type()
+        sec, nsec = divmod(k * self.dt_ns, protocol.NS_PER_S)
+        msg.clock.sec = sec
+        msg.clock.nanosec = nsec
+        self._clock_pub.publish(msg)
+
+    def publish(self, topic: str, msg: Any, k: int) -> None:
+        self._pubs[topic].publish(stamped(msg, k, self.dt_ns))
+
+    def close(self) -> None:
+        self.node.destroy_node()
+
+
+def _clock_type():
+    from rosgraph_msgs.msg import Clock
+    return Clock
