@@ -30,6 +30,7 @@ NODES = {
     "eps_controller": "eps_sim.nodes.eps_controller:main",
     "steering_plant": "eps_sim.nodes.steering_plant:main",
     "vehicle_body": "eps_sim.nodes.vehicle_body:main",
+    "recorder": "eps_sim.recorder.node:main",
 }
 
 os.chdir(HERE)

@@ -66,10 +66,27 @@ def node_command(name: str, scenario_path: Path, extra_params: Sequence[str] = (
     return cmd
 
 
+def required_topics(participants: Sequence[str], extra: Sequence[str] = (), record: bool = True) -> list[str]:
+    """sim_clock's required list: each built-in participant's last topic, the extras, the recorder's ack."""
+    from .nodes.topics import PARTICIPANT_TOPICS
+    from .recorder.node import ACK_TOPIC
+    req = [PARTICIPANT_TOPICS[p] for p in participants if p in PARTICIPANT_TOPICS] + list(extra)
+    return req + ([ACK_TOPIC] if record else [])
+
+
+def yaml_list(items: Sequence[str]) -> str:
+    return "[" + ", ".join(f"'{i}'" for i in items) + "]"
+
+
 def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] = PARTICIPANTS,
-                 extra_nodes: Sequence[tuple[str, list[str]]] = (), env: Optional[dict] = None,
+                 extra_nodes: Sequence[tuple[str, list[str]]] = (), extra_required: Sequence[str] = (),
+                 record: bool = True, record_topics: Optional[Sequence[str]] = None,
+                 overwrite: bool = False, env: Optional[dict] = None,
                  wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = ()) -> RunResult:
-    """Run the scenario's nodes as processes; ``extra_nodes`` are (name, argv) of other processes."""
+    """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
+
+    ``extra_nodes`` are (name, argv) of other processes (e.g. an external controller) and
+    ``extra_required`` the topics sim_clock must wait for from them."""
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
@@ -105,8 +122,15 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
             start(name, node_command(name, scenario.path))
         for name, cmd in extra_nodes:
             start(name, cmd)
+        if record:
+            rec = [f"out:={(out / 'bag').resolve()}", f"overwrite:={'true' if overwrite else 'false'}"]
+            if record_topics is not None:
+                rec.append(f"topics:={yaml_list(record_topics)}")
+            start("recorder", node_command("recorder", scenario.path, rec))
+        required = required_topics(participants, extra_required, record)
         clock = start("sim_clock", node_command("sim_clock", scenario.path,
-                                                [f"stats_file:={stats_file}", *sim_clock_params]))
+                                                [f"stats_file:={stats_file}", f"required_topics:={yaml_list(required)}",
+                                                 *sim_clock_params]))
         clock.expected_exit = True
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
         while True:
