@@ -1,0 +1,176 @@
+"""The whole simulator as separate OS processes: lossless recording, determinism, lockstep ≡ batch,
+failures reported by name."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eps_sim.bag import read_bag, read_messages
+from eps_sim.bag.reader import deserialize, typestore_for
+from eps_sim.batch.engine import BatchEngine
+from eps_sim.nodes import topics
+from eps_sim.runner import run_scenario
+from eps_sim.scenario import load_scenario
+from eps_sim.testing.harness import next_domain_id
+
+DATA = Path(__file__).parent / "data"
+
+
+def isolated_env() -> dict:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(next_domain_id())
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return env
+
+
+def run(scenario_file: str, out: Path, **kwargs):
+    scenario = load_scenario(DATA / scenario_file)
+    result = run_scenario(scenario, out, env=isolated_env(), wall_timeout_s=120, **kwargs)
+    return scenario, result
+
+
+@pytest.fixture(scope="module")
+def step_runs(tmp_path_factory):
+    """The short step steer run twice as processes (recorded), and once in the batch engine."""
+    runs = []
+    for i in range(2):
+        out = tmp_path_factory.mktemp(f"run{i}")
+        scenario, result = run("short_step.yaml", out)
+        assert result.returncode == 0, result.message
+        runs.append(out)
+    return scenario, runs, BatchEngine(scenario).run()
+
+
+def by_topic(bag: Path, canonical: bool = False) -> dict[str, list[tuple[int, bytes]]]:
+    """Messages per topic; ``canonical`` re-serializes them with zeroed CDR padding.
+
+    Fast CDR (the RMW's serializer) leaves the alignment padding bytes of a message
+    uninitialised, so two runs with identical field values can differ in those bytes only.
+    """
+    store = typestore_for(bag) if canonical else None
+    out: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
+    for topic, t, msgtype, data in read_bag(bag):
+        data = bytes(data)
+        if store is not None:
+            data = bytes(store.serialize_cdr(deserialize(store, data, msgtype), msgtype))
+        out[topic].append((t, data))
+    return out
+
+
+def test_bag_holds_exactly_one_message_per_topic_per_step(step_runs):
+    scenario, runs, _ = step_runs
+    n = scenario.timing.steps + 1
+    messages = by_topic(runs[0] / "bag")
+    assert sorted(messages) == sorted(t for t, _, _ in topics.ALL_TOPICS)
+    for topic, items in messages.items():
+        stamps = [t for t, _ in items]
+        assert stamps == [k * scenario.timing.dt_ns for k in range(n)], topic
+
+
+def test_two_runs_give_identical_bags(step_runs):
+    _, runs, _ = step_runs
+    a, b = by_topic(runs[0] / "bag", canonical=True), by_topic(runs[1] / "bag", canonical=True)
+    assert a.keys() == b.keys()
+    for topic in a:
+        assert a[topic] == b[topic], f"{topic} differs between two runs"
+
+
+def signals_from_bag(bag: Path) -> dict[str, np.ndarray]:
+    s: dict[str, list[float]] = defaultdict(list)
+    for topic, _t, msg in read_messages(bag, [topics.ODOM, topics.STEERING_JOINTS, topics.MOTOR_COMMAND,
+                                              topics.STEERING_AXIS_MOMENT, topics.HANDWHEEL_COMMAND]):
+        if topic == topics.ODOM:
+            s["vehicle.r"].append(msg.twist.twist.angular.z)
+            s["vehicle.v"].append(msg.twist.twist.linear.y)
+            s["vehicle.y"].append(msg.pose.pose.position.y)
+        elif topic == topics.STEERING_JOINTS:
+            s["plant.theta_h"].append(msg.position[0])
+            s["plant.theta_c"].append(msg.position[1])
+            s["plant.road_wheel_angle"].append(msg.position[3])
+            s["plant.torsion_bar_torque"].append(msg.effort[1])
+        elif topic == topics.MOTOR_COMMAND:
+            s["controller.motor_command"].append(msg.effort[0])
+        elif topic == topics.STEERING_AXIS_MOMENT:
+            s["vehicle.steering_axis_moment"].append(msg.wrench.torque.z)
+    return {k: np.asarray(v) for k, v in s.items()}
+
+
+def assert_equal_to_batch(bag_signals, traj, tolerance=0.0):
+    for name, values in bag_signals.items():
+        ref = traj[name]
+        assert values.shape == ref.shape, name
+        err = float(np.max(np.abs(values - ref)))
+        assert err <= tolerance, f"{name}: lockstep and batch differ by {err:g}"
+
+
+def test_lockstep_equals_batch_bit_for_bit(step_runs):
+    _, runs, traj = step_runs
+    sig = signals_from_bag(runs[0] / "bag")
+    assert np.max(np.abs(sig["vehicle.r"])) > 0.05  # the car really turned
+    assert_equal_to_batch(sig, traj)
+
+
+def test_lockstep_equals_batch_torque_mode_nonlinear_brush(tmp_path):
+    scenario, result = run("short_torque_brush.yaml", tmp_path)
+    assert result.returncode == 0, result.message
+    sig = signals_from_bag(tmp_path / "bag")
+    traj = BatchEngine(scenario).run()
+    assert np.max(np.abs(sig["plant.theta_h"])) > 0.01
+    assert_equal_to_batch(sig, traj)
+
+
+def test_cli_run_prints_real_time_factor(tmp_path):
+    env = isolated_env()
+    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "run", str(DATA / "short_step.yaml"), "--out",
+                           str(tmp_path)], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "lockstep steps of 1 ms" in proc.stdout and "real time" in proc.stdout
+    assert (tmp_path / "bag" / "metadata.yaml").exists()
+
+
+def test_killed_node_is_reported_by_name(tmp_path):
+    scenario = load_scenario(DATA / "short_step.yaml")
+    scenario = type(scenario)(**{**scenario.__dict__, "timing": type(scenario.timing)(dt=0.001, duration=30.0)})
+    holder = {}
+
+    def killer():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            pids = subprocess.run(["pgrep", "-f", f"vehicle_body.*{scenario.path.name}"], capture_output=True,
+                                  text=True).stdout.split()
+            log = tmp_path / "logs" / "sim_clock.log"
+            if pids and log.exists() and (tmp_path / "bag").exists():
+                time.sleep(1.5)
+                for pid in pids:
+                    os.kill(int(pid), signal.SIGKILL)
+                holder["killed"] = True
+                return
+            time.sleep(0.1)
+
+    t = threading.Thread(target=killer)
+    t.start()
+    result = run_scenario(scenario, tmp_path, env=isolated_env(), wall_timeout_s=120)
+    t.join()
+    assert holder.get("killed")
+    assert result.returncode != 0
+    assert "vehicle_body" in result.failed and "vehicle_body" in result.message
+
+
+def test_hung_participant_times_out_naming_topic_and_step(tmp_path):
+    scenario = load_scenario(DATA / "short_step.yaml")
+    # the eps_controller is not started: sim_clock must report its topic, not continue silently
+    result = run_scenario(scenario, tmp_path, participants=("driver_input", "steering_plant", "vehicle_body"),
+                          extra_required=[topics.MOTOR_COMMAND], record=False, env=isolated_env(),
+                          wall_timeout_s=120, sim_clock_params=["discovery_timeout:=3.0"])
+    assert result.returncode != 0
+    assert "sim_clock" in result.failed
+    assert topics.MOTOR_COMMAND in result.message
