@@ -1,0 +1,101 @@
+"""The package builds with colcon (executables where `ros2 run` finds them), installs with pip, and the
+docker files name real executables and config files."""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+EXECUTABLES = ["sim_clock", "driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder", "eps-sim"]
+
+
+def setup_py_nodes() -> set[str]:
+    text = (REPO / "src/eps_sim/setup.py").read_text()
+    return set(re.findall(r'^\s+"(\w+)": "eps_sim\.[\w.]+:main",$', text, re.M))
+
+
+@pytest.fixture(scope="module")
+def colcon_install(tmp_path_factory):
+    base = tmp_path_factory.mktemp("colcon")
+    colcon = Path(sys.executable).parent / "colcon"
+    proc = subprocess.run([str(colcon), "build", "--base-paths", str(REPO / "src"), "--build-base",
+                           str(base / "build"), "--install-base", str(base / "install")],
+                          cwd=base, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return base / "install"
+
+
+def test_colcon_build_puts_every_executable_where_ros2_run_finds_it(colcon_install, monkeypatch):
+    from ament_index_python.packages import get_package_prefix, get_package_share_directory
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(colcon_install / "eps_sim"))
+    prefix = Path(get_package_prefix("eps_sim"))
+    for exe in EXECUTABLES:
+        path = prefix / "lib" / "eps_sim" / exe
+        assert path.is_file() and os.access(path, os.X_OK), path
+    share = Path(get_package_share_directory("eps_sim"))
+    assert (share / "package.xml").is_file()
+    for rel in ["vehicles/seed000_luo2020.yaml", "vehicles/seed001_ning2013.yaml", "scenarios/step_steer.yaml",
+                "controllers/column_eps_default.yaml", "ros/sim_clock.yaml", "tyres/passenger_205_55r16.yaml"]:
+        assert (share / "config" / rel).read_bytes() == (REPO / "config" / rel).read_bytes(), rel
+
+
+def test_installed_executable_runs_and_reports_a_bad_parameter(colcon_install):
+    site = next((colcon_install / "eps_sim" / "lib").glob("python3*/site-packages"))
+    env = dict(os.environ, PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(colcon_install / "eps_sim"),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    exe = colcon_install / "eps_sim" / "lib" / "eps_sim" / "vehicle_body"
+    proc = subprocess.run([sys.executable, str(exe), "--ros-args", "-p", "vehicle.body.mass:=-1.0"],
+                          env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "vehicle.body.mass" in proc.stderr and "(0, inf]" in proc.stderr
+
+
+def test_installed_package_finds_its_config_through_the_ament_index(colcon_install, tmp_path):
+    site = next((colcon_install / "eps_sim" / "lib").glob("python3*/site-packages"))
+    copy = tmp_path / "site"
+    shutil.copytree(site / "eps_sim", copy / "eps_sim", ignore=shutil.ignore_patterns("config"))
+    env = dict(os.environ, PYTHONPATH=str(copy), AMENT_PREFIX_PATH=str(colcon_install / "eps_sim"))
+    env.pop("EPS_SIM_CONFIG_DIR", None)
+    proc = subprocess.run([sys.executable, "-c", "import eps_sim.paths as p; print(p.config_dir())"],
+                          env=env, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert Path(proc.stdout.strip()) == colcon_install / "eps_sim" / "share" / "eps_sim" / "config"
+
+
+def test_pip_install_ships_the_config_as_package_data(tmp_path):
+    target = tmp_path / "target"
+    proc = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
+                           "--target", str(target), str(REPO / "src" / "eps_sim")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert (target / "eps_sim" / "config" / "vehicles" / "seed000_luo2020.yaml").is_file()
+    assert not (target / "eps_sim" / "config").is_symlink()
+    for exe in EXECUTABLES:
+        assert (target / "bin" / exe).exists(), exe
+
+
+def test_setup_py_registers_every_node():
+    assert setup_py_nodes() == set(EXECUTABLES) - {"eps-sim"}
+
+
+def test_docker_compose_services_name_existing_executables_and_config_files():
+    compose = yaml.safe_load((REPO / "docker" / "compose.yaml").read_text())
+    services = compose["services"]
+    assert set(services) == setup_py_nodes()
+    for name, service in services.items():
+        cmd = service["command"]
+        assert cmd[:3] == ["ros2", "run", "eps_sim"], name
+        assert cmd[3] in setup_py_nodes(), name
+        params = cmd[cmd.index("--params-file") + 1]
+        assert params.startswith("/ws/config/")
+        assert (REPO / "config" / params.removeprefix("/ws/config/")).is_file(), params
+        assert yaml.safe_load((REPO / "config" / params.removeprefix("/ws/config/")).read_text())[cmd[3]]
+    dockerfile = (REPO / "docker" / "Dockerfile").read_text()
+    assert dockerfile.startswith("# ") and "FROM ros:jazzy" in dockerfile and "colcon build" in dockerfile
