@@ -139,28 +139,24 @@ def test_cli_run_prints_real_time_factor(tmp_path):
 
 def test_killed_node_is_reported_by_name(tmp_path):
     scenario = load_scenario(DATA / "short_step.yaml")
-    scenario = type(scenario)(**{**scenario.__dict__, "timing": type(scenario.timing)(dt=0.001, duration=30.0)})
-    holder = {}
+    scenario = type(scenario)(**{**scenario.__dict__, "timing": type(scenario.timing)(dt=0.001, duration=60.0)})
+    killed = threading.Event()
 
-    def killer():
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            pids = subprocess.run(["pgrep", "-f", f"vehicle_body.*{scenario.path.name}"], capture_output=True,
-                                  text=True).stdout.split()
-            log = tmp_path / "logs" / "sim_clock.log"
-            if pids and log.exists() and (tmp_path / "bag").exists():
-                time.sleep(1.5)
-                for pid in pids:
-                    os.kill(int(pid), signal.SIGKILL)
-                holder["killed"] = True
-                return
-            time.sleep(0.1)
+    def kill_vehicle_body_soon(procs):
+        def kill():
+            stats = tmp_path / "bag" / "metadata.yaml"
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and not (tmp_path / "bag").exists():
+                time.sleep(0.05)
+            time.sleep(2.0)  # well into the run
+            procs["vehicle_body"].send_signal(signal.SIGKILL)
+            killed.set()
+            _ = stats
+        threading.Thread(target=kill, daemon=True).start()
 
-    t = threading.Thread(target=killer)
-    t.start()
-    result = run_scenario(scenario, tmp_path, env=isolated_env(), wall_timeout_s=120)
-    t.join()
-    assert holder.get("killed")
+    result = run_scenario(scenario, tmp_path, env=isolated_env(), wall_timeout_s=120,
+                          on_started=kill_vehicle_body_soon)
+    assert killed.is_set()
     assert result.returncode != 0
     assert "vehicle_body" in result.failed and "vehicle_body" in result.message
 

@@ -3,6 +3,7 @@
     eps-sim quickstart [--out DIR]          default step steer: key results + plot
     eps-sim batch SCENARIO.yaml --out DIR   run a scenario in one process without ROS
     eps-sim run SCENARIO.yaml --out DIR     run it with every node as its own ROS 2 process
+    eps-sim bag info|recover DIR            inspect a bag / rebuild one after a crash
 """
 from __future__ import annotations
 
@@ -82,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output directory (logs, run.json)")
     p.add_argument("--wall-timeout", type=float, default=None, help="give up after this many wall seconds")
     p.set_defaults(func=cmd_run)
+
+    from .bag.cli import add_bag_parser
+    add_bag_parser(sub)
     return parser
 
 

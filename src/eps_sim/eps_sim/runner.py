@@ -16,7 +16,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 from . import paths
 from .scenario import Scenario
@@ -82,11 +82,13 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                  extra_nodes: Sequence[tuple[str, list[str]]] = (), extra_required: Sequence[str] = (),
                  record: bool = True, record_topics: Optional[Sequence[str]] = None,
                  overwrite: bool = False, env: Optional[dict] = None,
-                 wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = ()) -> RunResult:
+                 wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = (),
+                 on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None) -> RunResult:
     """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
 
     ``extra_nodes`` are (name, argv) of other processes (e.g. an external controller) and
-    ``extra_required`` the topics sim_clock must wait for from them."""
+    ``extra_required`` the topics sim_clock must wait for from them; ``on_started`` receives the
+    processes by node name once all are started (tests use it to kill one)."""
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
@@ -132,6 +134,8 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                                                 [f"stats_file:={stats_file}", f"required_topics:={yaml_list(required)}",
                                                  *sim_clock_params]))
         clock.expected_exit = True
+        if on_started is not None:
+            on_started({p.name: p.popen for p in procs})
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
         while True:
             if interrupted:
