@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""Benchmark: real-time factor of the default scenario at dt = 1 ms.
+
+* lockstep: every node its own OS process (sim_clock, driver_input, eps_controller,
+  steering_plant, vehicle_body), without and with the recorder (lossless, all topics);
+* batch: the same models and coupling in one process.
+
+Prints µs per step and the real-time factor, and the recorder's throughput in messages/s.
+A benchmark, not a test: numbers depend on the machine (2 cores here).
+
+    .venv/bin/python scripts/bench_lockstep.py [--scenario config/scenarios/step_steer.yaml] [--repeat 2]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import tempfile
+from pathlib import Path
+
+from eps_sim.bag import bag_summary
+from eps_sim.batch.engine import BatchEngine
+from eps_sim.runner import run_scenario
+from eps_sim.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def lockstep(scenario, record: bool, domain: int) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        result = run_scenario(scenario, Path(tmp), record=record, env=env, wall_timeout_s=600)
+        if result.returncode != 0:
+            raise SystemExit(f"run failed: {result.message}")
+        stats = dict(result.stats)
+        if record:
+            summary = bag_summary(Path(tmp) / "bag")
+            wall = stats["us_per_step"] * stats["step"] * 1e-6
+            stats["messages"] = summary.message_count
+            stats["messages_per_s"] = summary.message_count / wall
+        return stats
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default=str(REPO / "config/scenarios/step_steer.yaml"))
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--json", help="also write the figures to this file")
+    a = ap.parse_args()
+    scenario = load_scenario(a.scenario)
+    out: dict[str, object] = {"scenario": scenario.name, "steps": scenario.timing.steps,
+                              "dt_ms": scenario.timing.dt * 1e3}
+    batch = [BatchEngine(scenario).run().real_time_factor for _ in range(max(3, a.repeat))]
+    out["batch_rtf"] = max(batch)
+    print(f"batch engine:            {1e6 * scenario.timing.dt / max(batch):7.1f} us/step   RTF {max(batch):7.1f}x")
+    for record in (False, True):
+        runs = [lockstep(scenario, record, 60 + 2 * i + record) for i in range(a.repeat)]
+        us = statistics.median(r["us_per_step"] for r in runs)
+        rtf = statistics.median(r["rtf"] for r in runs)
+        label = "lockstep + recorder:" if record else "lockstep (5 processes):"
+        line = f"{label:<24} {us:7.1f} us/step   RTF {rtf:7.2f}x"
+        if record:
+            mps = statistics.median(r["messages_per_s"] for r in runs)
+            line += f"   recorder {mps:,.0f} msg/s ({runs[0]['messages']} messages)"
+            out["recorder_messages_per_s"] = mps
+        out["lockstep_recorder_rtf" if record else "lockstep_rtf"] = rtf
+        print(line)
+    if a.json:
+        Path(a.json).write_text(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
