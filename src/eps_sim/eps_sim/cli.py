@@ -4,6 +4,7 @@
     eps-sim batch SCENARIO.yaml --out DIR   run a scenario in one process without ROS
     eps-sim run SCENARIO.yaml --out DIR     run it with every node as its own ROS 2 process
     eps-sim bag info|recover DIR            inspect a bag / rebuild one after a crash
+    eps-sim stability --vehicle FILE ...    eigenvalues, critical speed, Lyapunov, stability maps
 """
 from __future__ import annotations
 
@@ -85,7 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     from .bag.cli import add_bag_parser
+    from .stability.cli import add_stability_parser
     add_bag_parser(sub)
+    add_stability_parser(sub)
     return parser
 
 
