@@ -31,6 +31,7 @@ NODES = {
     "steering_plant": "eps_sim.nodes.steering_plant:main",
     "vehicle_body": "eps_sim.nodes.vehicle_body:main",
     "recorder": "eps_sim.recorder.node:main",
+    "bag_player": "eps_sim.player.node:main",
 }
 
 os.chdir(HERE)
@@ -52,6 +53,6 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": ["eps-sim = eps_sim.cli:main"] + [f"{k} = {v}" for k, v in NODES.items()],
-        "pytest11": [],
+        "pytest11": ["eps_sim = eps_sim.testing.plugin"],
     },
 )

@@ -60,7 +60,7 @@ def node_command(name: str, scenario_path: Path, extra_params: Sequence[str] = (
     cmd = base + ["--ros-args"]
     if params_file.exists():
         cmd += ["--params-file", str(params_file)]
-    cmd += ["-p", f"scenario_file:={scenario_path.resolve()}"]
+    cmd += ["-p", f"scenario_file:={paths.resolve(scenario_path).resolve()}"]
     for p in extra_params:
         cmd += ["-p", p]
     return cmd

@@ -1,0 +1,128 @@
+"""The pytest toolkit itself (eps_sim.testing, the `pytest11` plugin): deadlines, clean-up, isolation."""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+from geometry_msgs.msg import TwistStamped
+from rclpy.node import Node
+from std_msgs.msg import Header
+
+from eps_sim.testing.clock import SteppedClock
+from eps_sim.testing.harness import HarnessTimeout, isolated_context
+
+pytest_plugins = ["pytester"]
+
+
+def test_plugin_is_registered_through_the_entry_point(pytestconfig):
+    assert pytestconfig.pluginmanager.has_plugin("eps_sim")
+
+
+def test_a_hung_participant_fails_within_the_deadline_naming_the_topic(sim_clock):
+    sim_clock.watch(TwistStamped, "/nobody/publishes/this")
+    t0 = time.monotonic()
+    with pytest.raises(HarnessTimeout, match=r"step 0: .*?/nobody/publishes/this"):
+        sim_clock.advance(timeout_s=0.5)
+    assert time.monotonic() - t0 < 3.0
+
+
+def test_stepped_clock_advances_a_participant_step_by_step(ros_context, ros_node, ros_executor):
+    """A minimal participant (answers each tick with a PointStamped stamped k) driven by the clock."""
+    from geometry_msgs.msg import PointStamped
+    from rosgraph_msgs.msg import Clock
+    answer = Node("answer", context=ros_context)
+    pub = answer.create_publisher(PointStamped, "/answer", 10)
+
+    def on_tick(m):
+        out = PointStamped()
+        out.header.stamp = m.clock
+        out.point.x = m.clock.nanosec * 1e-9
+        pub.publish(out)
+    answer.create_subscription(Clock, "/clock", on_tick, 10)
+    ros_executor.add_node(answer)
+    ros_executor.add_node(ros_node)
+    clock = SteppedClock(ros_node, ros_executor, [(PointStamped, "/answer")], dt=0.001)
+    clock.wait_for_subscribers()
+    assert clock.advance() == 0
+    assert clock.advance(5) == 5
+    assert clock.latest["/answer"].point.x == pytest.approx(0.005)
+    k = clock.advance_until(lambda: clock.latest["/answer"].point.x >= 0.0095)
+    assert k == 10
+    answer.destroy_node()
+
+
+def test_two_tests_do_not_see_each_others_topics():
+    with isolated_context() as a, isolated_context() as b:
+        assert a.get_domain_id() != b.get_domain_id()
+        na, nb = Node("a", context=a), Node("b", context=b)
+        na.create_publisher(Header, "/shared_name", 10)
+        time.sleep(0.5)
+        assert nb.count_publishers("/shared_name") == 0
+        assert na.count_publishers("/shared_name") == 1
+        na.destroy_node()
+        nb.destroy_node()
+
+
+INNER_TEST = '''
+import os, time
+from pathlib import Path
+
+def test_inner_fails(ros_context, sim_nodes, ros_node):
+    nodes = sim_nodes("scenarios/step_steer.yaml", names=("vehicle_body", "steering_plant"), mode="process")
+    Path(os.environ["EPS_SIM_TEST_OUT"], "pids").write_text(" ".join(str(p.pid) for p in nodes.procs.values()))
+    Path(os.environ["EPS_SIM_TEST_OUT"], "domain").write_text(str(ros_context.get_domain_id()))
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and ros_node.count_publishers("/vehicle/odom") == 0:
+        time.sleep(0.1)
+    assert ros_node.count_publishers("/vehicle/odom") == 1
+    assert False, "this test fails on purpose"
+'''
+
+
+def test_a_failing_test_still_cleans_up_processes_nodes_and_context(pytester, tmp_path, monkeypatch):
+    monkeypatch.setenv("EPS_SIM_TEST_OUT", str(tmp_path))
+    pytester.makepyfile(test_inner=INNER_TEST)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider")
+    result.assert_outcomes(failed=1)
+    pids = [int(p) for p in (tmp_path / "pids").read_text().split()]
+    assert len(pids) == 2
+    for pid in pids:  # reaped: gone from the process table
+        assert not Path(f"/proc/{pid}").exists(), f"process {pid} leaked"
+    domain = int((tmp_path / "domain").read_text())
+    with isolated_context(domain) as ctx:
+        probe = Node("probe", context=ctx)
+        time.sleep(1.0)
+        names = {n for n, _ns in probe.get_node_names_and_namespaces()} - {"probe"}
+        probe.destroy_node()
+    assert names == set(), f"nodes left on the graph: {names}"
+
+
+def test_capture_is_kept_as_a_bag_for_a_failing_test(pytester, tmp_path, monkeypatch):
+    monkeypatch.setenv("EPS_SIM_TEST_OUT", str(tmp_path))
+    pytester.makepyfile(test_capture='''
+import os, time
+from pathlib import Path
+from geometry_msgs.msg import Vector3Stamped
+
+def test_capture_fails(ros_node, topic_capture, ros_executor, tmp_path):
+    cap = topic_capture([(Vector3Stamped, "/probe")])
+    pub = ros_node.create_publisher(Vector3Stamped, "/probe", 10)
+    deadline = time.monotonic() + 5
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        ros_executor.spin_once(timeout_sec=0.05)
+    pub.publish(Vector3Stamped())
+    while not cap["/probe"] and time.monotonic() < deadline:
+        ros_executor.spin_once(timeout_sec=0.05)
+    Path(os.environ["EPS_SIM_TEST_OUT"], "tmp").write_text(str(tmp_path))
+    assert False
+''')
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-s")
+    result.assert_outcomes(failed=1)
+    inner_tmp = Path((tmp_path / "tmp").read_text())
+    assert (inner_tmp / "capture_0" / "metadata.yaml").exists()
+    result.stdout.fnmatch_lines(["*kept the captured topics as a bag*"])
+
+
+_ = os
