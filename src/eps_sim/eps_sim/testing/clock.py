@@ -113,6 +113,19 @@ class SteppedClock:
             self.k = k
         return self.k
 
+    def catch_up(self, capture: Any, timeout_s: Optional[float] = None) -> None:
+        """Spin until every topic of a :class:`~eps_sim.testing.capture.TopicCapture` holds step k.
+
+        The clock's own watchers and a capture are separate subscriptions: right after
+        :meth:`advance` returns, a capture may still be one callback behind.
+        """
+        target = self.now_ns
+
+        def caught_up() -> bool:
+            return all(s and s[-1] >= target for s in (capture.stamps(t) for t in capture.types))
+        self.spin_until(caught_up, timeout_s, lambda: f"capture behind step {self.k}: " + ", ".join(
+            f"{t} at {(capture.stamps(t) or [None])[-1]}" for t in capture.types))
+
     def advance_until(self, predicate: Callable[[], bool], max_steps: int = 100_000,
                       timeout_s: Optional[float] = None) -> int:
         """Advance until ``predicate()`` holds (checked after each step) within a wall deadline."""
