@@ -1,0 +1,152 @@
+"""``analyze``: a run (bag or trajectory.npz) -> metrics.json and PNG plots.
+
+The manoeuvre (from the scenario the run carries, or ``manoeuvre=``) picks the metric family;
+EPS metrics are added whenever the steering signals are there. Metric families and their
+standards: :mod:`.step` (ISO 7401 step), :mod:`.frequency` (ISO 7401 frequency response),
+:mod:`.steady_state` (ISO 4138), :mod:`.weave` (ISO 13674-1), :mod:`.swd` (FMVSS 126),
+:mod:`.eps`.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+from . import plots
+from ._numeric import window
+from .eps import eps_metrics
+from .errors import AnalysisError
+from .frequency import FrequencyResponse, frequency_response_metrics
+from .manoeuvre import ManoeuvreInfo, manoeuvre_info
+from .signals import RunSignals, load_signals
+from .steady_state import speed_sweep_metrics, steady_point_metrics, steady_state_metrics
+from .step import step_steer_metrics
+from .swd import sine_with_dwell_metrics
+from .weave import weave_metrics
+
+STEADY_WINDOW_S = 0.5
+SPEED_SWEEP_STANDARD = "ISO 4138:2021 constant steer angle, stepped speed"
+
+
+def compute_metrics(run: RunSignals, info: ManoeuvreInfo) -> tuple[dict[str, Any], dict[str, FrequencyResponse]]:
+    """{family: metrics} for the run's manoeuvre (+ 'eps', + 'speed_sweep' for a stepped speed table)."""
+    metrics: dict[str, Any] = {}
+    responses: dict[str, FrequencyResponse] = {}
+    family = info.family
+    if len(info.speed_plateaus) >= 2 and info.type in ("step", "constant"):
+        # constant steer at stepped speeds (ISO 4138 constant steer angle): not an ISO 7401 step
+        metrics["speed_sweep"] = speed_sweep_metrics(run, info)
+        family = "speed_sweep"
+    elif family == "step_steer":
+        metrics[family] = step_steer_metrics(run, STEADY_WINDOW_S)
+    elif family == "frequency_response":
+        metrics[family], responses = frequency_response_metrics(run, info)
+    elif family == "steady_state":
+        metrics[family] = steady_state_metrics(run, info)
+    elif family == "weave":
+        metrics[family] = weave_metrics(run, info)
+    elif family == "sine_with_dwell":
+        metrics[family] = sine_with_dwell_metrics(run)
+    elif family == "steady_state_point":
+        metrics[family] = steady_point_metrics(run, STEADY_WINDOW_S)
+    steady = STEADY_WINDOW_S if family in ("step_steer", "steady_state_point") else None
+    if "plant.torsion_bar_torque" in run and "plant.motor_current" in run:
+        metrics["eps"] = eps_metrics(run, steady, fit_gradient=family in ("steady_state", "weave"))
+    if not metrics:
+        raise AnalysisError(f"{run.source}: nothing to analyse for manoeuvre {info.type!r} (no metric family, "
+                            f"no EPS signals)")
+    return metrics, responses
+
+
+def analyze(path: str | Path, out: Optional[str | Path] = None, *, manoeuvre: Optional[str] = None,
+            scenario: Optional[str | Path] = None, make_plots: bool = True) -> dict[str, Any]:
+    """Analyse the run at ``path``; with ``out``, write ``metrics.json`` and the PNGs there.
+
+    Returns the metrics document: source, scenario, manoeuvre, standard, time base, and
+    ``metrics`` = {family: {...}} (keys carry their units). Raises AnalysisError / BagError.
+    """
+    run = load_signals(path, scenario)
+    info = manoeuvre_info(run, manoeuvre)
+    metrics, responses = compute_metrics(run, info)
+    doc: dict[str, Any] = {
+        "source": run.source, "source_kind": run.kind, "scenario": run.name, "scenario_file": run.scenario_path,
+        "manoeuvre": info.type, "manoeuvre_source": info.source,
+        "standard": SPEED_SWEEP_STANDARD if "speed_sweep" in metrics else info.standard,
+        "mode": info.mode, "dt_s": run.dt, "steps": int(len(run.time) - 1), "duration_s": float(run.time[-1]),
+        "interpolated_samples": run.interpolated, "metrics": metrics, "plots": [],
+    }
+    if out is not None:
+        out = Path(out)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise AnalysisError(f"{out}: cannot create the output directory ({exc.strerror or exc})") from None
+        if make_plots:
+            doc["plots"] = [p.name for p in write_plots(run, info, metrics, responses, out)]
+        (out / "metrics.json").write_text(json.dumps(to_json(doc), indent=2, allow_nan=False))
+    return to_json(doc)
+
+
+def write_plots(run: RunSignals, info: ManoeuvreInfo, metrics: dict[str, Any],
+                responses: dict[str, FrequencyResponse], out: Path) -> list[Path]:
+    """The overview plus one plot per metric family present."""
+    files = [plots.plot_overview(run, out / "time_histories.png")]
+    if "step_steer" in metrics:
+        files.append(plots.plot_step(run, metrics["step_steer"], out / "step_response.png"))
+    if responses:
+        files.append(plots.plot_frequency(responses, out / "frequency_response.png"))
+    if "steady_state" in metrics:
+        m = metrics["steady_state"]
+        mask = window(run.time, *m["window_s"])
+        sign = 1.0 if m["direction"] == "left" else -1.0
+        ay = sign * run.signals["vehicle.a_y"][mask]
+        us = sign * (run.signals["vehicle.understeer_angle"][mask] if "vehicle.understeer_angle" in run
+                     else run.signals["plant.road_wheel_angle"][mask] - run.wheelbase * run.signals["vehicle.r"][mask]
+                     / run.signals["vehicle.speed"][mask])
+        fit = m["understeer_gradient"]
+        files.append(plots.plot_xy([(ay, np.degrees(us), "understeer angle δ − l r/u")],
+                                   out / "understeer.png", "lateral acceleration [m/s²]", "understeer angle [deg]",
+                                   f"ISO 4138: understeer gradient {fit['deg_per_g']:.3f} deg/g",
+                                   [(ay, np.degrees(fit["rad_per_mps2"] * ay + fit["intercept_rad"]), "fit")]))
+    if "weave" in metrics:
+        m = metrics["weave"]
+        mask = window(run.time, *m["window_s"])
+        files.append(plots.plot_xy([(run.signals["vehicle.a_y"][mask], run.signals[m["torque_signal"]][mask],
+                                     m["torque_signal"])], out / "weave.png", "lateral acceleration [m/s²]",
+                                   "torque [N·m]", "ISO 13674-1 weave: torque vs a_y"))
+    if "sine_with_dwell" in metrics:
+        files.append(plots.plot_swd(run, metrics["sine_with_dwell"], out / "sine_with_dwell.png"))
+    if "speed_sweep" in metrics:
+        pts = metrics["speed_sweep"]["points"]
+        files.append(plots.plot_xy([(np.array([p["speed_mps"] for p in pts]),
+                                     np.array([p.get("yaw_rate_gain_road_wheel_1_s", math.nan) for p in pts]),
+                                     "r/δ (steady plateaus)")], out / "yaw_rate_gain.png", "speed [m/s]",
+                                   "yaw-rate gain r/δ [1/s]", "steady-state yaw-rate gain vs speed"))
+    if "eps" in metrics and "vehicle.a_y" in run:
+        series = [(run.signals["vehicle.a_y"], run.signals["plant.torsion_bar_torque"], "torsion-bar torque")]
+        name = metrics["eps"]["assist_signal"]
+        series.append((run.signals["vehicle.a_y"], run.signals[name], f"assist ({name})"))
+        files.append(plots.plot_xy(series, out / "eps.png", "lateral acceleration [m/s²]", "torque [N·m]",
+                                   "EPS: column torques vs lateral acceleration"))
+    return files
+
+
+def to_json(value: Any) -> Any:
+    """Plain JSON data: numpy scalars to floats, NaN/inf to None, tuples to lists."""
+    if isinstance(value, dict):
+        return {str(k): to_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_json(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, np.ndarray):
+        return to_json(value.tolist())
+    return value

@@ -1,0 +1,70 @@
+"""``eps-sim analyze RUN --out DIR``: hook into eps_sim/cli.py with :func:`add_analyze_parser`.
+
+    from eps_sim.analysis.cli import add_analyze_parser
+    add_analyze_parser(sub)          # sub = parser.add_subparsers(...)
+
+Exit status 0 on success; 2 with a one-line message (no traceback) when the input is not a
+bag, is truncated or empty, lacks the topics the metrics need, or cannot be analysed.
+Standalone (before it is wired into ``eps-sim``): ``python -m eps_sim.analysis.cli BAG --out DIR``.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..bag.errors import BagError
+from ..params.errors import ParameterError
+from .errors import AnalysisError
+from .manoeuvre import MANOEUVRE_CHOICES
+
+
+def _summary(doc: dict) -> str:
+    lines = [f"{doc['scenario']}: {doc['manoeuvre']} ({doc['standard']}), {doc['steps']} steps of "
+             f"{doc['dt_s'] * 1e3:g} ms"]
+    for family, values in doc["metrics"].items():
+        flat = [f"{k}={v:.4g}" for k, v in values.items() if isinstance(v, float)][:6]
+        flat += [f"{k}: {len(v)}" for k, v in values.items() if isinstance(v, list) and k == "points"]
+        lines.append(f"  {family}: " + ", ".join(flat))
+    return "\n".join(lines)
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from .analyze import analyze
+    try:
+        doc = analyze(args.run, args.out, manoeuvre=args.manoeuvre, scenario=args.scenario,
+                      make_plots=not args.no_plots)
+    except (AnalysisError, BagError, ParameterError) as exc:
+        message = " ".join(str(exc).split())
+        print(f"eps-sim analyze: error: {message}", file=sys.stderr)
+        return 2
+    print(_summary(doc))
+    print(f"-> {args.out}/metrics.json" + (f" and {len(doc['plots'])} plot(s)" if doc["plots"] else ""))
+    return 0
+
+
+def add_analyze_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``analyze``; returns its parser."""
+    p = subparsers.add_parser("analyze", help="metrics (JSON) and plots (PNG) of a recorded run",
+                              description="Analyse a bag the recorder wrote (or a batch trajectory.npz): "
+                                          "ISO 7401 step / frequency response, ISO 4138, ISO 13674-1, "
+                                          "FMVSS 126 and EPS metrics, chosen by the run's manoeuvre.")
+    p.add_argument("run", metavar="BAG", help="bag directory (or its .mcap file, or a trajectory.npz)")
+    p.add_argument("--out", required=True, help="output directory for metrics.json and the PNGs")
+    p.add_argument("--manoeuvre", choices=MANOEUVRE_CHOICES, default=None,
+                   help="analyse as this manoeuvre type (default: the run's scenario says)")
+    p.add_argument("--scenario", default=None, help="scenario YAML to use instead of the one the run carries")
+    p.add_argument("--no-plots", action="store_true", help="write metrics.json only")
+    p.set_defaults(func=cmd_analyze)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m eps_sim.analysis.cli BAG --out DIR``: the analyze command on its own."""
+    parser = argparse.ArgumentParser(prog="eps-sim")
+    add_analyze_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["analyze", *(sys.argv[1:] if argv is None else argv)])
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
