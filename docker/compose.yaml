@@ -25,6 +25,11 @@ services:
     <<: *node
     volumes: ["../bags:/bags"]
     command: ["ros2", "run", "eps_sim", "recorder", "--ros-args", "--params-file", "/ws/config/ros/recorder.yaml"]
+  bag_player:
+    <<: *node
+    profiles: ["replay"]
+    volumes: ["../bags:/bags"]
+    command: ["ros2", "run", "eps_sim", "bag_player", "/bags/step_steer", "--ros-args", "--params-file", "/ws/config/ros/bag_player.yaml"]
   sim_clock:
     <<: *node
     depends_on: [driver_input, eps_controller, steering_plant, vehicle_body, recorder]

@@ -13,7 +13,8 @@ import pytest
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = ["sim_clock", "driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder", "eps-sim"]
+EXECUTABLES = ["sim_clock", "driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder", "bag_player",
+               "eps-sim"]
 
 
 def setup_py_nodes() -> set[str]:

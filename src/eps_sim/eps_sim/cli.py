@@ -4,6 +4,7 @@
     eps-sim batch SCENARIO.yaml --out DIR   run a scenario in one process without ROS
     eps-sim run SCENARIO.yaml --out DIR     run it with every node as its own ROS 2 process
     eps-sim bag info|recover DIR            inspect a bag / rebuild one after a crash
+    eps-sim replay BAG [--lockstep] ...     publish a bag's messages (and /clock) again
     eps-sim analyze BAG --out DIR           ISO 7401/4138/13674-1, FMVSS 126 and EPS metrics + plots
     eps-sim report --out DIR                seed 000's Figs. 1-8 from recorded bags, claims checked
     eps-sim stability --vehicle FILE ...    eigenvalues, critical speed, Lyapunov, stability maps
@@ -89,9 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .analysis.cli import add_analyze_parser
     from .bag.cli import add_bag_parser
+    from .player.cli import add_replay_parser
     from .report.cli import add_report_parser
     from .stability.cli import add_stability_parser
     add_bag_parser(sub)
+    add_replay_parser(sub)
     add_analyze_parser(sub)
     add_report_parser(sub)
     add_stability_parser(sub)
