@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..params.errors import ParameterError
-from ..params.schema import DOC_KEYS, Bounds, parse_quantity
+from ..params.schema import Bounds, entry_value, parse_quantity
 
 #: Units of the table axes and values.
 TORQUE_UNIT = "N*m"
@@ -190,18 +190,7 @@ class SpeedSchedule:
 
 def _entry_value(raw: Any, unit: str, file: Path | str, key: str) -> Any:
     """The ``value`` of a table entry, after checking its documentation keys and unit."""
-    if isinstance(raw, Mapping):
-        extra = set(raw) - DOC_KEYS - {"value"}
-        if extra:
-            raise ParameterError(file, key, f"unknown entry field(s) {sorted(extra)}; "
-                                            f"allowed: value, {', '.join(sorted(DOC_KEYS))}")
-        if "value" not in raw:
-            raise ParameterError(file, key, "mapping entry has no 'value'")
-        given_unit = raw.get("unit", unit)
-        if str(given_unit) != unit:
-            raise ParameterError(file, key, f"unit is {given_unit!r}, expected {unit!r}")
-        return raw["value"]
-    return raw
+    return entry_value(raw, unit, file, key)
 
 
 def _number(raw: Any, file: Path | str, key: str, where: str) -> float:

@@ -99,8 +99,8 @@ def _is_required(f: dataclasses.Field) -> bool:
     return f.default is MISSING and f.default_factory is MISSING  # type: ignore[misc]
 
 
-def parse_quantity(raw: Any, unit: str, bounds: Bounds, file: Path | str, key: str) -> float:
-    """Validate one YAML quantity entry and return its value in SI units."""
+def entry_value(raw: Any, unit: str, file: Path | str, key: str) -> Any:
+    """The value of an entry: a bare value, or the ``value`` of a mapping whose unit is checked."""
     if isinstance(raw, Mapping):
         extra = set(raw) - DOC_KEYS - {"value"}
         if extra:
@@ -111,7 +111,13 @@ def parse_quantity(raw: Any, unit: str, bounds: Bounds, file: Path | str, key: s
         given_unit = raw.get("unit", unit)
         if str(given_unit) != unit:
             raise ParameterError(file, key, f"unit is {given_unit!r}, expected {unit!r}")
-        raw = raw["value"]
+        return raw["value"]
+    return raw
+
+
+def parse_quantity(raw: Any, unit: str, bounds: Bounds, file: Path | str, key: str) -> float:
+    """Validate one YAML quantity entry and return its value in SI units."""
+    raw = entry_value(raw, unit, file, key)
     if isinstance(raw, bool) or not isinstance(raw, (int, float)):
         raise ParameterError(file, key, f"not a number: {raw!r}")
     value = float(raw)
