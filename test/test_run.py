@@ -78,7 +78,7 @@ def test_bag_holds_exactly_one_message_per_topic_per_step(step_runs):
 
 def test_two_runs_give_identical_bags(step_runs):
     _, runs, _ = step_runs
-    a, b = by_topic(runs[0] / "bag", canonical=True), by_topic(runs[1] / "bag", canonical=True)
+    a, b = by_topic(runs[0] / "bag"), by_topic(runs[1] / "bag")  # raw bytes: our encoders zero the padding
     assert a.keys() == b.keys()
     for topic in a:
         assert a[topic] == b[topic], f"{topic} differs between two runs"

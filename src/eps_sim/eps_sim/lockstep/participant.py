@@ -18,18 +18,26 @@ next step this participant can compute -- impossible for a required participant,
 foreign or broken publisher; check disabled with ``check_future=False`` for participants the
 coordinator does not wait for).  Rejected samples are dropped and counted in :attr:`rejected`.
 
+Wake-ups: the /clock subscription always wakes the loop; the input subscriptions are *passive*
+(see :class:`~.loop.SubscriptionEntry`) until the tick of the next step is here and an input is
+still missing.  sim_clock publishes tick k only after every required output of k-1 was
+published, so the inputs are normally already queued when the tick wakes the process and are
+taken in the same wake: ~1 wake-up per step instead of one per sample (each saves ~40-50 us of
+CPU on this VM).  Results never depend on this; it only decides who wakes the loop.
+
 ``mode="free_run"`` (for the coordinator's free-run mode): compute on every tick due, with the
 newest sample of each input (``None`` until one arrived); documented non-deterministic.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 from . import protocol
 from .loop import LeanLoop
@@ -37,6 +45,8 @@ from .loop import LeanLoop
 __all__ = ["InputSpec", "LockstepParticipant", "LockstepPublisher"]
 
 NS = protocol.NS_PER_S
+#: passive inputs (see _arm); EPS_SIM_LOCKSTEP_PASSIVE=0 turns the optimisation off (A/B runs)
+PASSIVE_INPUTS = os.environ.get("EPS_SIM_LOCKSTEP_PASSIVE", "1") not in ("0", "false", "no")
 
 
 @dataclass(frozen=True)
@@ -48,11 +58,15 @@ class InputSpec:
     topic: str
     period: int = 1
     validate: Optional[Callable[[Any], Optional[str]]] = None
+    #: take the sample serialized: ``compute`` (and ``validate``) get the CDR ``bytes``, the stamp
+    #: is read from the bytes -- ~2 us per take instead of ~13 us for a Vector3Stamped-sized
+    #: message object; decode what you need yourself (e.g. ``struct``).
+    raw: bool = False
 
 
 class _Input:
     __slots__ = ("spec", "topic", "period", "period_ns", "need", "have", "value", "held",
-                 "buf", "last", "sub")
+                 "buf", "last", "sub", "entry")
 
     def __init__(self, spec: InputSpec, dt_ns: int):
         self.spec = spec
@@ -68,6 +82,7 @@ class _Input:
         self.buf: Dict[int, Any] = {}   # early samples (stamp > need), by step
         self.last = -1          # newest step accepted
         self.sub = None
+        self.entry = None       # the loop's SubscriptionEntry (active/passive)
 
 
 class LockstepPublisher:
@@ -94,6 +109,12 @@ class LockstepPublisher:
         if p.k == 0:
             self._step0 = serialize_message(msg)
 
+    def publish_serialized(self, data: bytes) -> None:
+        """Publish CDR bytes the caller encoded with the current step's stamp (see ``stamp_sec_nsec``)."""
+        self._h.publish_raw(data)
+        if self._p.k == 0:
+            self._step0 = data
+
     def _republish_step0(self) -> None:
         if self._step0 is not None:
             self._h.publish_raw(self._step0)
@@ -113,12 +134,14 @@ class LockstepParticipant:
     :param check_future: reject samples stamped beyond the next computable step (default True,
         right for participants the coordinator waits for).
     :param input_qos: QoS of the input and /clock subscriptions.
+    :param clock_topic: for test isolation only (the contract is ``/clock``).
     """
 
     def __init__(self, node: Node, loop: LeanLoop, inputs: Sequence[InputSpec],
                  compute: Callable[[int, List[Any]], Any], *, period: int = 1,
                  dt_ns: int = protocol.DEFAULT_DT_NS, mode: str = "lockstep",
-                 check_future: bool = True, input_qos: Optional[QoSProfile] = None):
+                 check_future: bool = True, input_qos: Optional[QoSProfile] = None,
+                 clock_topic: str = protocol.CLOCK_TOPIC):
         if mode not in ("lockstep", "free_run"):
             raise ValueError(f"mode must be 'lockstep' or 'free_run', not {mode!r}")
         if period < 1:
@@ -152,8 +175,10 @@ class LockstepParticipant:
         for i, inp in enumerate(self._inputs):
             protocol.check_stamped_type(inp.spec.msg_type)
             inp.sub = loop.add_subscription(node, inp.spec.msg_type, inp.topic,
-                                            self._make_input_callback(i), qos)
-        self._clock_sub = loop.use_sim_time(node, self._on_tick, qos=qos)
+                                            self._make_input_callback(i), qos, raw=inp.spec.raw,
+                                            passive=(mode == "lockstep" and PASSIVE_INPUTS))
+            inp.entry = loop.entry(inp.sub)
+        self._clock_sub = loop.use_sim_time(node, self._on_tick, qos=qos, clock_topic=clock_topic)
         self._arm(0)
 
     # ------------------------------------------------------------------ outputs
@@ -165,6 +190,11 @@ class LockstepParticipant:
         lp = LockstepPublisher(self, pub, autostamp)
         self._publishers.append(lp)
         return lp
+
+    @property
+    def stamp_sec_nsec(self) -> tuple[int, int]:
+        """(sec, nanosec) of the current step, for outputs encoded by the caller."""
+        return self._sec, self._nsec
 
     @property
     def stamp_ns(self) -> int:
@@ -220,20 +250,35 @@ class LockstepParticipant:
                         continue
                 inp.have = False
                 missing += 1
+            # Inputs wake the loop only while the tick is here and they are missing; before the
+            # tick they are drained on the tick's wake (sim_clock publishes tick k only after
+            # every required output of k-1 was published): ~1 wake per step, not 1 per sample.
+            if PASSIVE_INPUTS:
+                tick_here = self.tick >= k
+                for inp in self._inputs:
+                    inp.entry.active = tick_here and not inp.have
         self._missing = missing
 
     def _make_input_callback(self, i: int):
         inp = self._inputs[i]
         dt_ns = self.dt_ns
-
+        raw = inp.spec.raw
+        peek = protocol.peek_stamp_ns
+        msg_type = inp.spec.msg_type
         validate = inp.spec.validate
 
         def on_input(msg):
             if validate is not None and validate(msg) is not None:
                 self._reject(inp, "invalid")
                 return
-            st = msg.header.stamp
-            ns = st.sec * NS + st.nanosec
+            if raw:
+                ns = peek(msg)
+                if ns is None:
+                    st = deserialize_message(msg, msg_type).header.stamp
+                    ns = st.sec * NS + st.nanosec
+            else:
+                st = msg.header.stamp
+                ns = st.sec * NS + st.nanosec
             s, rem = divmod(ns, dt_ns)
             if rem or s % inp.period:
                 self._reject(inp, "off_grid")
@@ -257,6 +302,8 @@ class LockstepParticipant:
                 inp.value = msg
                 inp.held = s
                 inp.have = True
+                if PASSIVE_INPUTS:
+                    inp.entry.active = False
                 self._missing -= 1
                 if self._missing == 0 and self.tick >= self.next_k:
                     self._run()
@@ -285,8 +332,13 @@ class LockstepParticipant:
             return
         self.tick = s
         if self.mode == "lockstep":
-            if self._missing == 0 and s >= self.next_k:
-                self._run()
+            if s >= self.next_k:
+                if self._missing == 0:
+                    self._run()
+                else:
+                    for inp in self._inputs:
+                        if not inp.have:
+                            inp.entry.active = True
         else:
             self._run_free(s)
 

@@ -9,14 +9,9 @@ from __future__ import annotations
 
 from typing import Any, List
 
-from geometry_msgs.msg import TwistStamped
-from nav_msgs.msg import Odometry
-from sensor_msgs.msg import JointState
-
-from ..lockstep.participant import InputSpec
 from ..parts import DriverPart
 from ..parts.frames import yaw_from_quaternion
-from . import topics
+from . import codecs
 from .common import run_node
 from .participant_node import ParticipantNode
 
@@ -26,43 +21,32 @@ class DriverInputNode(ParticipantNode):
         super().__init__("driver_input", **kwargs)
         self.part = DriverPart(self.scenario)
         self.closed_loop = self.part.driver.config.closed_loop
-        inputs = []
-        if self.closed_loop:
-            inputs = [InputSpec(Odometry, topics.ODOM, validate=topics.odometry_validator),
-                      InputSpec(JointState, topics.STEERING_JOINTS, validate=topics.joint_state_validator(
-                          topics.STEERING_JOINT_NAMES, ("position", "velocity", "effort")))]
-        self.start(inputs)
-        self.pub_handwheel = self.output(JointState, topics.HANDWHEEL_COMMAND)
-        self.pub_speed = self.output(TwistStamped, topics.SPEED_COMMAND)
-        self.msg_handwheel = JointState()
-        self.msg_handwheel.name = list(topics.HANDWHEEL_JOINT)
-        self.msg_speed = TwistStamped()
-        self.msg_speed.header.frame_id = topics.BASE_FRAME
         self.angle_mode = self.part.mode == "angle"
+        self.c_odom, self.c_joints = codecs.odom(), codecs.steering_joints()
+        self.start([self.raw_input(self.c_odom), self.raw_input(self.c_joints)] if self.closed_loop else [])
+        self.c_handwheel, self.c_speed = codecs.handwheel_command(self.part.mode), codecs.speed_command()
+        self.pub_handwheel = self.raw_output(self.c_handwheel)
+        self.pub_speed = self.raw_output(self.c_speed)  # last: the topic sim_clock waits for
 
     def compute(self, k: int, inputs: List[Any]) -> None:
         part = self.part
         if k > 0:
             if self.closed_loop:
-                odom, joints = inputs
+                odom = self.c_odom.decode(inputs[0])
+                joints = self.c_joints.decode(inputs[1])
                 o = part.obs
-                pose = odom.pose.pose
-                q = pose.orientation
-                o.x, o.y = pose.position.x, pose.position.y
-                o.psi = yaw_from_quaternion(q.x, q.y, q.z, q.w)
-                twist = odom.twist.twist
-                o.speed, o.v, o.r = twist.linear.x, twist.linear.y, twist.angular.z
-                o.handwheel_angle, o.handwheel_rate = joints.position[0], joints.velocity[0]
+                o.x, o.y = odom[2], odom[3]
+                o.psi = yaw_from_quaternion(odom[5], odom[6], odom[7], odom[8])
+                o.speed, o.v, o.r = odom[9], odom[10], odom[14]
+                o.handwheel_angle, o.handwheel_rate = joints[2], joints[6]
             part.step(k)
-        m = self.msg_handwheel
+        sec, nsec = self.lockstep.stamp_sec_nsec
         if self.angle_mode:
-            m.position = [part.handwheel_angle]
-            m.velocity = [part.handwheel_rate]
+            data = self.c_handwheel.encode(sec, nsec, part.handwheel_angle, part.handwheel_rate)
         else:
-            m.effort = [part.handwheel_torque]
-        self.pub_handwheel.publish(m)
-        self.msg_speed.twist.linear.x = part.speed
-        self.pub_speed.publish(self.msg_speed)
+            data = self.c_handwheel.encode(sec, nsec, part.handwheel_torque)
+        self.pub_handwheel.publish_serialized(data)
+        self.pub_speed.publish_serialized(self.c_speed.encode(sec, nsec, part.speed, 0.0, 0.0, 0.0, 0.0, 0.0))
 
 
 def main(args=None) -> int:

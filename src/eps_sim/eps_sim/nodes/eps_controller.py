@@ -10,13 +10,8 @@ from __future__ import annotations
 
 from typing import Any, List
 
-from geometry_msgs.msg import Vector3Stamped
-from nav_msgs.msg import Odometry
-from sensor_msgs.msg import JointState
-
-from ..lockstep.participant import InputSpec
 from ..parts import ControllerPart
-from . import topics
+from . import codecs
 from .common import run_node
 from .participant_node import ParticipantNode
 
@@ -26,35 +21,27 @@ class EpsControllerNode(ParticipantNode):
         super().__init__("eps_controller", **kwargs)
         self.part = ControllerPart(self.scenario)
         self.declare_parameter("output", self.part.output_mode)  # read-only information: current | voltage
-        self.start([
-            InputSpec(JointState, topics.STEERING_JOINTS, validate=topics.joint_state_validator(
-                topics.STEERING_JOINT_NAMES, ("position", "velocity", "effort"))),
-            InputSpec(Vector3Stamped, topics.MOTOR_STATE, validate=topics.vector3_validator),
-            InputSpec(Odometry, topics.ODOM, validate=topics.odometry_validator),
-        ])
-        self.pub_assist = self.output(JointState, topics.ASSIST_TORQUE)
-        self.pub_command = self.output(JointState, topics.MOTOR_COMMAND)
-        self.msg_assist = JointState()
-        self.msg_assist.name = list(topics.ASSIST_COMPONENTS)
-        self.msg_command = JointState()
-        self.msg_command.name = list(topics.MOTOR_JOINT)
+        self.c_joints, self.c_motor, self.c_odom = codecs.steering_joints(), codecs.motor_state(), codecs.odom()
+        self.start([self.raw_input(self.c_joints), self.raw_input(self.c_motor), self.raw_input(self.c_odom)])
+        self.c_assist, self.c_command = codecs.assist_torque(), codecs.motor_command()
+        self.pub_assist = self.raw_output(self.c_assist)
+        self.pub_command = self.raw_output(self.c_command)  # last: the topic sim_clock waits for
 
     def compute(self, k: int, inputs: List[Any]) -> None:
         part = self.part
         if k > 0:
-            joints, motor, odom = inputs
-            part.torsion_bar_torque = joints.effort[1]
-            part.column_angle = joints.position[1]
-            part.column_rate = joints.velocity[1]
-            part.motor_current = motor.vector.x
-            part.vehicle_speed = odom.twist.twist.linear.x
+            joints = self.c_joints.decode(inputs[0])
+            part.column_angle = joints[3]          # position of joint column
+            part.column_rate = joints[7]           # velocity of joint column
+            part.torsion_bar_torque = joints[11]   # effort of joint column = torsion-bar torque
+            part.motor_current = self.c_motor.decode(inputs[1])[2]
+            part.vehicle_speed = self.c_odom.decode(inputs[2])[9]  # twist.linear.x
             part.step(k)
-        m = self.msg_assist
-        m.effort = [part.assist_torque, part.boost_component, part.damping_component, part.return_component,
-                    part.inertia_component]
-        self.pub_assist.publish(m)
-        self.msg_command.effort = [part.motor_command]
-        self.pub_command.publish(self.msg_command)
+        sec, nsec = self.lockstep.stamp_sec_nsec
+        self.pub_assist.publish_serialized(self.c_assist.encode(
+            sec, nsec, part.assist_torque, part.boost_component, part.damping_component, part.return_component,
+            part.inertia_component))
+        self.pub_command.publish_serialized(self.c_command.encode(sec, nsec, part.motor_command))
 
 
 def main(args=None) -> int:

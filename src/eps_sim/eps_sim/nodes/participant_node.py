@@ -40,6 +40,15 @@ class ParticipantNode(Node):
         """A lockstep publisher (stamped with the step time on publish)."""
         return self.lockstep.create_publisher(msg_type, topic)
 
+    @staticmethod
+    def raw_input(codec: Any) -> InputSpec:
+        """An input taken as CDR bytes, checked by the topic's codec (eps_sim.nodes.codecs)."""
+        return InputSpec(codec.msg_type, codec.topic, raw=True, validate=codec.validate)
+
+    def raw_output(self, codec: Any):
+        """A lockstep publisher for bytes the node encodes with the codec (``publish_serialized``)."""
+        return self.lockstep.create_publisher(codec.msg_type, codec.topic, autostamp=False)
+
     def compute(self, k: int, inputs: List[Any]) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 

@@ -9,14 +9,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, List
 
-from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
-from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu, JointState
-
-from ..lockstep.participant import InputSpec
 from ..parts import VehiclePart
 from ..parts.frames import quaternion_from_roll_yaw
-from . import topics
+from . import codecs
 from .common import declare_quantities, run_node
 from .participant_node import ParticipantNode
 
@@ -43,82 +38,41 @@ class VehicleBodyNode(ParticipantNode):
         self.body = self.part.body
         self.axle_loads = scenario.vehicle.body.static_axle_loads()
         self.gravity = scenario.vehicle.body.gravity
-        self.start([
-            InputSpec(JointState, topics.STEERING_JOINTS, validate=topics.joint_state_validator(
-                topics.STEERING_JOINT_NAMES, ("position", "velocity", "effort"))),
-            InputSpec(TwistStamped, topics.SPEED_COMMAND, validate=topics.speed_command_validator),
-        ])
-        self.pub_imu = self.output(Imu, topics.IMU)
-        self.pub_front = self.output(WrenchStamped, topics.FRONT_AXLE_WRENCH)
-        self.pub_rear = self.output(WrenchStamped, topics.REAR_AXLE_WRENCH)
-        self.pub_moment = self.output(WrenchStamped, topics.STEERING_AXIS_MOMENT)
-        self.pub_slip = self.output(Vector3Stamped, topics.SLIP)
-        self.pub_understeer = self.output(Vector3Stamped, topics.UNDERSTEER)
-        self.pub_odom = self.output(Odometry, topics.ODOM)
-        self.msg_odom = Odometry()
-        self.msg_odom.header.frame_id = topics.ODOM_FRAME
-        self.msg_odom.child_frame_id = topics.BASE_FRAME
-        self.msg_imu = Imu()
-        self.msg_imu.header.frame_id = topics.BASE_FRAME
-        self.msg_front = WrenchStamped()
-        self.msg_front.header.frame_id = "front_axle"
-        self.msg_rear = WrenchStamped()
-        self.msg_rear.header.frame_id = "rear_axle"
-        self.msg_moment = WrenchStamped()
-        self.msg_moment.header.frame_id = "front_axle"
-        self.msg_slip = Vector3Stamped()
-        self.msg_slip.header.frame_id = topics.BASE_FRAME
-        self.msg_understeer = Vector3Stamped()
-        self.msg_understeer.header.frame_id = topics.BASE_FRAME
+        self.c_joints, self.c_speed = codecs.steering_joints(), codecs.speed_command()
+        self.start([self.raw_input(self.c_joints), self.raw_input(self.c_speed)])
+        self.c_imu, self.c_front, self.c_rear = codecs.vehicle_imu(), codecs.axle_wrench(True), codecs.axle_wrench(False)
+        self.c_moment, self.c_slip, self.c_understeer = codecs.steering_axis_moment(), codecs.slip(), codecs.understeer()
+        self.c_odom = codecs.odom()
+        self.pub_imu = self.raw_output(self.c_imu)
+        self.pub_front = self.raw_output(self.c_front)
+        self.pub_rear = self.raw_output(self.c_rear)
+        self.pub_moment = self.raw_output(self.c_moment)
+        self.pub_slip = self.raw_output(self.c_slip)
+        self.pub_understeer = self.raw_output(self.c_understeer)
+        self.pub_odom = self.raw_output(self.c_odom)  # last: the topic sim_clock waits for
 
     def compute(self, k: int, inputs: List[Any]) -> None:
         part = self.part
         if k > 0:
-            joints, speed = inputs
-            part.road_wheel_angle = joints.position[3]
-            part.speed = speed.twist.linear.x
+            joints = self.c_joints.decode(inputs[0])
+            part.road_wheel_angle = joints[5]          # position of joint road_wheel
+            part.speed = self.c_speed.decode(inputs[1])[2]
             part.step(k)
         b = self.body
+        sec, nsec = self.lockstep.stamp_sec_nsec
         qx, qy, qz, qw = quaternion_from_roll_yaw(b.phi, b.psi)
-
-        m = self.msg_imu
-        q = m.orientation
-        q.x, q.y, q.z, q.w = qx, qy, qz, qw
-        w = m.angular_velocity
-        w.x, w.y, w.z = b.phi_dot, 0.0, b.r
-        a = m.linear_acceleration
-        a.x, a.y, a.z = 0.0, b.a_y, self.gravity
-        self.pub_imu.publish(m)
-
-        for msg, fy, fz, mz, pub in ((self.msg_front, b.F_yf, self.axle_loads[0], b.M_zf, self.pub_front),
-                                     (self.msg_rear, b.F_yr, self.axle_loads[1], b.M_zr, self.pub_rear)):
-            f = msg.wrench.force
-            f.y, f.z = fy, fz
-            msg.wrench.torque.z = mz
-            pub.publish(msg)
-
-        m = self.msg_moment
-        m.wrench.force.y = b.F_yf
-        m.wrench.torque.z = b.steering_axis_moment
-        self.pub_moment.publish(m)
-
-        v = self.msg_slip.vector
-        v.x, v.y, v.z = b.alpha_f, b.alpha_r, b.beta
-        self.pub_slip.publish(self.msg_slip)
-
-        v = self.msg_understeer.vector
-        v.x, v.y, v.z = b.understeer_angle, b.road_wheel_angle, b.road_wheel_angle - b.understeer_angle
-        self.pub_understeer.publish(self.msg_understeer)
-
-        o = self.msg_odom
-        p = o.pose.pose
-        p.position.x, p.position.y = b.x, b.y
-        q = p.orientation
-        q.x, q.y, q.z, q.w = qx, qy, qz, qw
-        t = o.twist.twist
-        t.linear.x, t.linear.y = b.speed, b.v
-        t.angular.x, t.angular.z = b.phi_dot, b.r
-        self.pub_odom.publish(o)
+        self.pub_imu.publish_serialized(self.c_imu.encode(
+            sec, nsec, qx, qy, qz, qw, b.phi_dot, 0.0, b.r, 0.0, b.a_y, self.gravity))
+        fz_front, fz_rear = self.axle_loads
+        self.pub_front.publish_serialized(self.c_front.encode(sec, nsec, 0.0, b.F_yf, fz_front, 0.0, 0.0, b.M_zf))
+        self.pub_rear.publish_serialized(self.c_rear.encode(sec, nsec, 0.0, b.F_yr, fz_rear, 0.0, 0.0, b.M_zr))
+        self.pub_moment.publish_serialized(self.c_moment.encode(
+            sec, nsec, 0.0, b.F_yf, 0.0, 0.0, 0.0, b.steering_axis_moment))
+        self.pub_slip.publish_serialized(self.c_slip.encode(sec, nsec, b.alpha_f, b.alpha_r, b.beta))
+        self.pub_understeer.publish_serialized(self.c_understeer.encode(
+            sec, nsec, b.understeer_angle, b.road_wheel_angle, b.road_wheel_angle - b.understeer_angle))
+        self.pub_odom.publish_serialized(self.c_odom.encode(
+            sec, nsec, b.x, b.y, 0.0, qx, qy, qz, qw, b.speed, b.v, 0.0, b.phi_dot, 0.0, b.r))
 
 
 def main(args=None) -> int:
