@@ -9,6 +9,11 @@ Lockstep (default, deterministic):
 3. *run* -- when every required topic due at step k has arrived stamped k, publish
    ``/clock k+1`` (immediately, from the subscription callback that completed the step).
 
+Wake-ups: per step sim_clock waits on ONE required topic -- the one that completed the previous
+step, usually the slowest again -- and takes the others (passive subscriptions) on that wake;
+an early arrival of another topic re-activates all missing ones.  ~1.5-2 wake-ups per step
+instead of one per participant; the barrier itself is unchanged.
+
 A required topic missing for ``timeout_s`` is reported (:class:`LockstepTimeout`, message names
 the topics, the step, and whether any publisher is matched at all): ``on_timeout="error"``
 raises it out of ``loop.spin()``, ``"warn"`` logs it and keeps waiting (reported again every
@@ -26,6 +31,7 @@ they have.  For interactive use only.
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
@@ -38,6 +44,9 @@ from . import protocol
 from .loop import LeanLoop
 
 __all__ = ["Coordinator", "LockstepTimeout", "TimeoutReport", "DiscoveryTimeout"]
+
+#: wake on the predicted last topic only (see _arm_acks); EPS_SIM_LOCKSTEP_PASSIVE=0: off
+PREDICT_LAST = os.environ.get("EPS_SIM_LOCKSTEP_PASSIVE", "1") not in ("0", "false", "no")
 
 
 @dataclass
@@ -80,6 +89,7 @@ class Coordinator:
     :param start_paused: hold after the handshake (step 0) until resumed/stepped.
     :param on_step: optional ``f(k)`` called when step k completes (not on the fast path when
         None).
+    :param clock_topic: for test isolation only (the contract is ``/clock``).
     """
 
     def __init__(self, node: Node, loop: LeanLoop, required: Sequence[Any], *,
@@ -95,7 +105,8 @@ class Coordinator:
                  discovery_timeout_s: float = 30.0,
                  discovery_period_s: float = 0.02,
                  services: bool = True,
-                 on_step: Optional[Callable[[int], Any]] = None):
+                 on_step: Optional[Callable[[int], Any]] = None,
+                 clock_topic: str = protocol.CLOCK_TOPIC):
         if mode not in ("lockstep", "free_run"):
             raise ValueError(f"mode must be 'lockstep' or 'free_run', not {mode!r}")
         if not (isinstance(on_timeout, str) and on_timeout in ("error", "warn")) \
@@ -125,7 +136,10 @@ class Coordinator:
                 raise ValueError(f"type given for {t}, which is not required")
             self._types[t] = protocol.message_type_from_name(v) if isinstance(v, str) else v
         self._subs: Dict[str, Any] = {}
-        self._pub = node.create_publisher(_clock_type(), protocol.CLOCK_TOPIC,
+        self._entries: List[Any] = [None] * len(self.required)
+        self._last_i = -1            # the topic that completed the previous step
+        self._acks_all_active = True
+        self._pub = node.create_publisher(_clock_type(), clock_topic,
                                           protocol.qos_lockstep_writer())
         self._pub_raw = self._pub.handle.publish_raw
         self._set_sim_time = LeanLoop.sim_time_setter(node)
@@ -155,9 +169,11 @@ class Coordinator:
         msg_type = self._types[topic]
         protocol.check_stamped_type(msg_type)
         i = self.required.index[topic]
+        # free-run waits for nobody: the subscription only serves discovery (matched count)
+        cb = self._make_ack(i, msg_type) if self.mode == "lockstep" else _ignore
         self._subs[topic] = self.loop.add_subscription(
-            self.node, msg_type, topic, self._make_ack(i, msg_type),
-            protocol.qos_coordinator_reader(), raw=True)
+            self.node, msg_type, topic, cb, protocol.qos_coordinator_reader(), raw=True)
+        self._entries[i] = self.loop.entry(self._subs[topic])
 
     def _make_ack(self, i: int, msg_type):
         required = self.required
@@ -176,8 +192,36 @@ class Coordinator:
                 required.off_grid(i)
                 return
             if arrived(i, s):
+                self._last_i = i
                 advance()
+            elif not self._acks_all_active:
+                self._activate_missing_acks()
         return on_ack
+
+    def _arm_acks(self) -> None:
+        """Wake on ONE required topic only -- the one that completed the previous step (usually
+        the slowest again); the others are drained on that wake.  Any other arrival before it
+        makes every missing topic wake the loop again.  Saves a wake-up (~40-50 us CPU here)
+        per participant and step; arrival order never changes results, only who wakes us."""
+        p = self._last_i
+        entries = self._entries
+        if not PREDICT_LAST or p < 0 or entries[p] is None or self.required.last[p] == self.k \
+                or p not in self.required._due_now:
+            self._activate_missing_acks()
+            return
+        for e in entries:
+            if e is not None:
+                e.active = False
+        entries[p].active = True
+        self._acks_all_active = False
+
+    def _activate_missing_acks(self) -> None:
+        entries = self._entries
+        for j in self.required._due_now:
+            e = entries[j]
+            if e is not None:
+                e.active = True
+        self._acks_all_active = True
 
     def _discover(self) -> None:
         """Periodic during discovery: types from the graph, matched publishers, then start."""
@@ -261,6 +305,8 @@ class Coordinator:
                 return
             k += 1
             if required.begin(k):
+                self.k = k
+                self._arm_acks()
                 self._publish_tick(k)
                 return
             self._publish_tick(k)       # nothing due at k: complete at once
@@ -335,6 +381,8 @@ class Coordinator:
             self._t_tick = time.monotonic_ns()
             k = self.k + 1
             if self.required.begin(k):
+                self.k = k
+                self._arm_acks()
                 self._publish_tick(k)
             else:
                 self._publish_tick(k)
@@ -404,6 +452,10 @@ class Coordinator:
             out["us_per_step"] = wall / steps * 1e6
             out["rtf"] = steps * self.dt_ns / 1e9 / wall
         return out
+
+
+def _ignore(_raw) -> None:
+    pass
 
 
 def _clock_type():

@@ -1,31 +1,48 @@
 """A lean, single-threaded replacement for rclpy's executor, for lockstep nodes.
 
 Why not ``rclpy``'s executors: ``SingleThreadedExecutor.spin_once`` rebuilds its entity lists,
-a fresh ``WaitSet`` and a timeout ``Timer``, filters callback groups, wraps every callback in a
-coroutine ``Task`` and takes ONE message per wake -- a few hundred microseconds of Python per
-message.  The ``EventsExecutor`` (experimental in Jazzy) busy-spins.
+a fresh ``WaitSet`` and a timeout ``Timer`` on every call, filters callback groups, wraps every
+callback in a coroutine ``Task`` and takes ONE message per wake -- a few hundred microseconds of
+Python per message.  The ``EventsExecutor`` (experimental in Jazzy) busy-spins.
 
 What :class:`LeanLoop` does instead, per wake:
 
-1. ``clear_entities`` + ``add_*`` on ONE ``_rclpy.WaitSet`` created when the entity set changes
-   (``rcl_wait`` nulls the entries that are not ready, so the entries have to be re-added on
-   every wait; creating the wait set is what is done once);
-2. ``wait_set.wait(timeout_ns)`` -- blocks in C with the GIL released;
+1. ``clear_entities`` + ``add_*`` on ONE ``_rclpy.WaitSet``, allocated again only when the set of
+   entities changes (``rcl_wait`` nulls the entries that are not ready, so entries have to be
+   re-added before every wait; the allocation is what is done once).  Only *active*
+   subscriptions are added (see :class:`SubscriptionEntry`);
+2. ``wait_set.wait(timeout_ns)`` -- blocks in C with the GIL released.  Never ``wait(0)``: a
+   zero-timeout poll costs 50-90 us on this VM (timer slack);
 3. ``get_ready_entities`` and, for every ready subscription, ``take_message`` until it is empty
-   (one wake drains every queued message), calling the plain callback with the message
-   (or the serialized ``bytes`` for ``raw`` subscriptions);
-4. serves ready services (``service_take_request``/``service_send_response``), rcl timers,
-   and wall-clock periodic hooks whose deadline passed.
+   (one wake drains every queued sample), calling the plain callback with the message (or the
+   serialized ``bytes`` for ``raw`` subscriptions); then every *passive* subscription is
+   drained the same way;
+4. serves ready services (``service_take_request``/``service_send_response``), rcl timers, and
+   wall-clock periodic hooks whose deadline passed.
 
-Shutdown: a guard condition registered with rclpy's SIGINT handler wakes the wait on Ctrl-C,
-another one is triggered by :meth:`stop` (thread-safe) and by the context's on-shutdown
-callback.  ``spin`` returns a reason string instead of raising on KeyboardInterrupt,
-``ExternalShutdownException`` or a shut-down context.
+Shutdown: a guard condition registered with rclpy's SIGINT handler wakes the wait on Ctrl-C /
+SIGTERM, another one is triggered by :meth:`stop` (thread-safe) and by the context's
+on-shutdown callback.  ``spin`` returns a :class:`StopReason` instead of raising on
+KeyboardInterrupt, ``ExternalShutdownException`` or a shut-down context.
 
 Sim time: :meth:`use_sim_time` subscribes the node to ``/clock`` (reliable, raw), reads the stamp
 straight from the CDR bytes and sets the ROS-time override of the node's clock(s) itself; the
 node's own ``TimeSource`` subscription (best-effort, depth 1, never taken by this loop) is
 destroyed so that it does not cost a second DDS reader per node.
+
+Process-level knobs (all opt-in except the first):
+
+* ``gc_freeze=True`` (default): ``gc.freeze()`` at ``spin`` -- collections triggered by the
+  per-step message objects never traverse the start-up heap.
+* CPU affinity (``cpus=`` / ``EPS_SIM_CPUS=1``): pins ALL threads of the process (main and DDS
+  threads).  One CPU per process, round-robin over the cores, keeps each process's DDS
+  listener -> main-thread hand-off on one CPU: measured -22 % (ack) / -27 % (mesh) wall time
+  per step on the 2-core box.  The launcher picks the CPUs.
+* ``sched_batch`` (``EPS_SIM_SCHED_BATCH=1``): every thread to ``SCHED_BATCH``.  With more
+  runnable threads than cores each DDS wake-up preempts the *publishing* thread in the middle of
+  ``publish``; SCHED_BATCH tasks do not preempt on wake-up.  Simulator alone on the box: 4-6x
+  faster publishes, ~25-35 % shorter steps, ~40 % less CPU.  Against foreign CPU-bound load it
+  is 2-3x SLOWER (the simulator never preempts those either), hence opt-in for dedicated runs.
 
 Not supported (on purpose): callback groups, coroutines/futures, service *clients*, QoS event
 waitables (incompatible-QoS warnings are not printed; a topic with no matched publisher is
@@ -34,9 +51,11 @@ runs (it holds their handles; destruction is deferred until :meth:`close`).
 """
 from __future__ import annotations
 
+import gc
+import os
 import time
 from contextlib import ExitStack
-from typing import Any, Callable, Dict, List, Optional, Sequence
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from rclpy.clock_type import ClockType
 from rclpy.executors import ExternalShutdownException
@@ -48,7 +67,8 @@ from rclpy.signals import SignalHandlerGuardCondition
 
 from . import protocol
 
-__all__ = ["LeanLoop", "StopReason", "PeriodicHook"]
+__all__ = ["LeanLoop", "StopReason", "PeriodicHook", "SubscriptionEntry",
+           "set_process_sched_batch", "set_process_affinity", "parse_cpus"]
 
 _ROS_TIME = int(ClockType.ROS_TIME)
 _take_clock = None  # rosgraph_msgs.msg.Clock, imported lazily
@@ -66,32 +86,51 @@ class PeriodicHook:
     """A wall-clock (monotonic) periodic callback served by the loop; drift-free, skips missed
     periods instead of bursting."""
 
-    __slots__ = ("period_ns", "deadline_ns", "callback", "active")
+    __slots__ = ("period_ns", "deadline_ns", "callback", "active", "_loop")
 
-    def __init__(self, period_ns: int, callback: Callable[[], Any], first_ns: int):
+    def __init__(self, period_ns: int, callback: Callable[[], Any], first_ns: int, loop=None):
         self.period_ns = period_ns
         self.deadline_ns = first_ns
         self.callback = callback
         self.active = True
+        self._loop = loop
 
     def cancel(self) -> None:
         self.active = False
+        if self._loop is not None:
+            self._loop._update_next_deadline()
 
     def reset(self, delay_s: Optional[float] = None) -> None:
         """Next call one period (or ``delay_s``) from now."""
         d = self.period_ns if delay_s is None else int(delay_s * 1e9)
         self.deadline_ns = time.monotonic_ns() + d
+        if self._loop is not None:
+            self._loop._update_next_deadline()
 
 
-class _Sub:
-    __slots__ = ("sub", "handle", "msg_type", "raw", "callback")
+class SubscriptionEntry:
+    """A subscription served by the loop.  ``active`` (settable at any time, takes effect at
+    the next wait): an active subscription is in the wait set and wakes the loop; a passive one
+    is not -- it is drained (taken until empty) after every wake caused by something else.
 
-    def __init__(self, sub, msg_type, raw, callback):
+    Passive is for samples that are only needed once some other event has happened, e.g. a
+    participant's inputs before its /clock tick (the tick is published only after all of them
+    were), or a recorder draining on a periodic hook: each avoided wake saves ~40-50 us of CPU
+    here (futex wake-up + context switch in this VM), more than taking the sample itself."""
+
+    __slots__ = ("sub", "handle", "msg_type", "raw", "callback", "active", "_in_ws")
+
+    def __init__(self, sub, msg_type, raw, callback, active=True):
         self.sub = sub
         self.handle = sub.handle
         self.msg_type = msg_type
         self.raw = raw
         self.callback = callback
+        self.active = active
+        self._in_ws = False
+
+
+_Sub = SubscriptionEntry
 
 
 class _Srv:
@@ -123,7 +162,20 @@ class LeanLoop:
     when ``serve_node_services`` is true.
     """
 
-    def __init__(self, node: Node, *, serve_node_services: bool = True):
+    def __init__(self, node: Node, *, serve_node_services: bool = True,
+                 sched_batch: Optional[bool] = None, gc_freeze: bool = True,
+                 cpus: Optional[Sequence[int]] = None):
+        if sched_batch is None:
+            sched_batch = os.environ.get("EPS_SIM_SCHED_BATCH", "0") not in ("0", "false", "no", "")
+        if cpus is None:
+            cpus = parse_cpus(os.environ.get("EPS_SIM_CPUS", ""))
+        self._sched_batch = sched_batch
+        self._gc_freeze = gc_freeze
+        self._cpus = tuple(cpus) if cpus else ()
+        if sched_batch:
+            set_process_sched_batch()
+        if self._cpus:
+            set_process_affinity(self._cpus)
         self._context = node.context
         self._ctx_handle = node.context.handle
         self._nodes: List[Node] = []
@@ -131,6 +183,7 @@ class LeanLoop:
         self._srvs: List[_Srv] = []
         self._tmrs: List[_Tmr] = []
         self._periodic: List[PeriodicHook] = []
+        self._next_deadline = 0
         self._serve_node_services = serve_node_services
         self._dirty = True
         self._ws = None
@@ -169,22 +222,34 @@ class LeanLoop:
                 self.attach_service(srv)
 
     def add_subscription(self, node: Node, msg_type, topic: str, callback: Callable[[Any], Any],
-                         qos: QoSProfile, *, raw: bool = False):
+                         qos: QoSProfile, *, raw: bool = False, passive: bool = False):
         """Create a subscription on ``node`` served by this loop.  ``callback(msg)`` gets the
-        message, or the serialized ``bytes`` if ``raw``.  Returns the rclpy Subscription."""
+        message, or the serialized ``bytes`` if ``raw``; ``passive``: see
+        :class:`SubscriptionEntry`.  Returns the rclpy Subscription (its loop entry:
+        :meth:`entry`)."""
         sub = node.create_subscription(msg_type, topic, callback, qos, raw=raw)
-        self.attach_subscription(sub, callback, raw=raw)
+        self.attach_subscription(sub, callback, raw=raw, passive=passive)
         return sub
 
     def attach_subscription(self, sub, callback: Optional[Callable[[Any], Any]] = None, *,
-                            raw: Optional[bool] = None) -> None:
+                            raw: Optional[bool] = None,
+                            passive: bool = False) -> SubscriptionEntry:
         """Serve an existing rclpy Subscription (its own callback unless one is given)."""
         for s in self._subs:
             if s.sub is sub:
-                return
-        self._subs.append(_Sub(sub, sub.msg_type, sub.raw if raw is None else raw,
-                               callback or sub.callback))
+                return s
+        e = SubscriptionEntry(sub, sub.msg_type, sub.raw if raw is None else raw,
+                              callback or sub.callback, active=not passive)
+        self._subs.append(e)
         self._dirty = True
+        return e
+
+    def entry(self, sub) -> SubscriptionEntry:
+        """The loop's entry of a served subscription (to switch it active/passive)."""
+        for s in self._subs:
+            if s.sub is sub:
+                return s
+        raise KeyError(f"subscription {sub.topic_name} is not served by this loop")
 
     def add_service(self, node: Node, srv_type, name: str,
                     callback: Callable[[Any, Any], Any]):
@@ -211,19 +276,21 @@ class LeanLoop:
         """Wall-clock periodic hook (for watchdogs, pacing, diagnostics)."""
         period_ns = max(1, int(period_s * 1e9))
         first = period_ns if first_delay_s is None else int(first_delay_s * 1e9)
-        hook = PeriodicHook(period_ns, callback, time.monotonic_ns() + first)
+        hook = PeriodicHook(period_ns, callback, time.monotonic_ns() + first, self)
         self._periodic.append(hook)
+        self._update_next_deadline()
         return hook
 
     # ------------------------------------------------------------------ sim time
     def use_sim_time(self, node: Node, on_tick: Optional[Callable[[int], Any]] = None, *,
-                     qos: Optional[QoSProfile] = None):
+                     qos: Optional[QoSProfile] = None, clock_topic: str = protocol.CLOCK_TOPIC):
         """Make ``node``'s clock follow ``/clock`` through this loop.
 
         Sets ``use_sim_time`` to True (so the clock reads 0 and timers are frozen until the
         first tick), replaces the node's TimeSource subscription by a reliable raw one served
         here, and on every tick sets the ROS-time override of the node's clocks and calls
-        ``on_tick(ns)``.  Returns the subscription."""
+        ``on_tick(ns)``.  ``clock_topic`` exists for test isolation only (the contract is
+        ``/clock``).  Returns the subscription."""
         if not node.has_parameter("use_sim_time"):
             node.declare_parameter("use_sim_time", True)
         if not node.get_parameter("use_sim_time").value:
@@ -250,7 +317,7 @@ class LeanLoop:
                     ns = _deserialized_clock_ns(raw)
                 set_ns(ns)
                 on_tick(ns)
-        return self.add_subscription(node, _take_clock, protocol.CLOCK_TOPIC, cb,
+        return self.add_subscription(node, _take_clock, clock_topic, cb,
                                      qos or protocol.qos_lockstep_reader(), raw=True)
 
     @staticmethod
@@ -309,7 +376,7 @@ class LeanLoop:
         self._sub_by_ptr = {s.handle.pointer: s for s in self._subs}
         self._srv_by_ptr = {s.handle.pointer: s for s in self._srvs}
         self._tmr_by_ptr = {t.handle.pointer: t for t in self._tmrs}
-        self._sub_handles = tuple(s.handle for s in self._subs)
+        self._sub_entries = tuple(self._subs)
         self._srv_handles = tuple(s.handle for s in self._srvs)
         self._tmr_handles = tuple(t.handle for t in self._tmrs)
         self._dirty = False
@@ -318,6 +385,8 @@ class LeanLoop:
         """Wait up to ``timeout_s`` (None: until something happens) and dispatch everything
         ready.  Returns the number of entities dispatched.  Raises ExternalShutdownException
         when the context is shut down."""
+        if self._closed:
+            raise RuntimeError("LeanLoop is closed")
         if timeout_s is None:
             return self._spin_once_ns(-1)
         return self._spin_once_ns(max(0, int(timeout_s * 1e9)))
@@ -328,16 +397,24 @@ class LeanLoop:
         periodic = self._periodic
         if periodic:
             now = time.monotonic_ns()
-            nxt = min(h.deadline_ns for h in periodic)
-            until = nxt - now
-            if until <= 0:
-                return self._run_periodic(now)
+            until = self._next_deadline - now
+            if until <= 0:                      # no wait(0): it costs ~50-90 us here
+                n = self._drain_passive()           # first: hooks see the drained state
+                n += self._run_periodic(now)
+                self.dispatched += n
+                return n
             if timeout_ns < 0 or until < timeout_ns:
                 timeout_ns = until
         ws = self._ws
         ws.clear_entities()
-        for h in self._sub_handles:
-            ws.add_subscription(h)
+        passive = False
+        for e in self._sub_entries:
+            if e.active:
+                ws.add_subscription(e.handle)
+                e._in_ws = True
+            else:
+                e._in_ws = False
+                passive = True
         for h in self._srv_handles:
             ws.add_service(h)
         for h in self._tmr_handles:
@@ -364,6 +441,8 @@ class LeanLoop:
                         break
                     cb(m[0])
                     n += 1
+        if passive:                      # drain what was not waited on (state at wait time)
+            n += self._drain_passive(True)
         if self._srv_handles:
             ready = ws.get_ready_entities("service")
             for ptr in ready:
@@ -377,8 +456,28 @@ class LeanLoop:
                     t.callback()
                     n += 1
         if periodic:
-            n += self._run_periodic(time.monotonic_ns())
+            now = time.monotonic_ns()
+            if now >= self._next_deadline:
+                n += self._run_periodic(now)
         self.dispatched += n
+        return n
+
+    def _drain_passive(self, marked: bool = False) -> int:
+        """Take everything queued on passive subscriptions (``marked``: those left out of the
+        last wait, whatever their flag is now)."""
+        n = 0
+        for s in self._sub_entries:
+            if (not s._in_ws) if marked else (not s.active):
+                take = s.handle.take_message
+                msg_type = s.msg_type
+                raw = s.raw
+                cb = s.callback
+                while True:
+                    m = take(msg_type, raw)
+                    if m is None:
+                        break
+                    cb(m[0])
+                    n += 1
         return n
 
     @staticmethod
@@ -394,25 +493,44 @@ class LeanLoop:
 
     def _run_periodic(self, now: int) -> int:
         n = 0
-        for h in tuple(self._periodic):
-            if not h.active:
-                self._periodic.remove(h)
-                continue
-            if h.deadline_ns <= now:
-                h.deadline_ns += h.period_ns
-                if h.deadline_ns <= now:            # missed periods: skip, don't burst
-                    h.deadline_ns = now + h.period_ns
-                h.callback()
-                n += 1
+        try:
+            for h in tuple(self._periodic):
+                if not h.active:
+                    self._periodic.remove(h)
+                    continue
+                if h.deadline_ns <= now:
+                    h.deadline_ns += h.period_ns
+                    if h.deadline_ns <= now:            # missed periods: skip, don't burst
+                        h.deadline_ns = now + h.period_ns
+                    h.callback()
+                    n += 1
+        finally:
+            self._update_next_deadline()
         return n
 
+    def _update_next_deadline(self) -> None:
+        live = [h.deadline_ns for h in self._periodic if h.active]
+        if len(live) != len(self._periodic):
+            self._periodic[:] = [h for h in self._periodic if h.active]
+        self._next_deadline = min(live) if live else 0
+
     def spin(self, until: Optional[Callable[[], bool]] = None,
-             timeout_s: Optional[float] = None) -> str:
-        """Dispatch until stop(), ``until()`` is true (checked after every wake), ``timeout_s``
+             timeout_s: Optional[float] = None, poll_s: Optional[float] = None) -> str:
+        """Dispatch until stop(), ``until()`` is true (checked after every wake, and at least
+        every ``poll_s`` if given -- for conditions that other threads change), ``timeout_s``
         elapsed, Ctrl-C, or context shutdown.  Returns a :class:`StopReason` value; exceptions
         raised by callbacks propagate."""
+        if self._closed:
+            raise RuntimeError("LeanLoop is closed")
+        poll_ns = None if poll_s is None else max(1, int(poll_s * 1e9))
         self._stop_requested = False
         deadline = None if timeout_s is None else time.monotonic_ns() + int(timeout_s * 1e9)
+        if self._sched_batch:
+            set_process_sched_batch()       # threads created since __init__
+        if self._cpus:
+            set_process_affinity(self._cpus)
+        if self._gc_freeze:
+            gc.freeze()
         try:
             while True:
                 if self._stop_requested:
@@ -420,12 +538,12 @@ class LeanLoop:
                 if until is not None and until():
                     return StopReason.CONDITION
                 if deadline is None:
-                    self._spin_once_ns(-1)
+                    self._spin_once_ns(-1 if poll_ns is None else poll_ns)
                 else:
                     left = deadline - time.monotonic_ns()
                     if left <= 0:
                         return StopReason.TIMEOUT
-                    self._spin_once_ns(left)
+                    self._spin_once_ns(left if poll_ns is None else min(left, poll_ns))
         except KeyboardInterrupt:
             return StopReason.INTERRUPT
         except ExternalShutdownException:
@@ -445,6 +563,9 @@ class LeanLoop:
             self._sigint_gc.destroy()
         except Exception:  # noqa: BLE001
             pass
+        # drop it now: its __del__ destroys again, which fails harmlessly only while the
+        # interpreter is not shutting down
+        self._sigint_gc = None
         try:
             self._wake_gc.destroy_when_not_in_use()
         except Exception:  # noqa: BLE001
@@ -455,6 +576,63 @@ class LeanLoop:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def parse_cpus(text: str) -> Tuple[int, ...]:
+    """'1' / '0,1' / '0-1' -> (cpu, ...); '' -> ()."""
+    out: List[int] = []
+    for part in filter(None, (p.strip() for p in str(text).split(","))):
+        if "-" in part:
+            a, b = part.split("-", 1)
+            out.extend(range(int(a), int(b) + 1))
+        else:
+            out.append(int(part))
+    return tuple(out)
+
+
+def set_process_affinity(cpus: Sequence[int]) -> int:
+    """Pin every thread of this process (main thread AND the DDS threads) to ``cpus``.
+
+    One CPU per process, assigned round-robin by the launcher (``EPS_SIM_CPUS``), keeps a
+    process's DDS listener -> main-thread hand-off on one CPU (no cross-CPU wake-up, no
+    migration): measured -22 % (ack) / -27 % (mesh) wall time per step on the 2-core box."""
+    if not hasattr(os, "sched_setaffinity"):
+        return 0
+    cpus = set(int(c) for c in cpus)
+    n = 0
+    try:
+        tids = os.listdir("/proc/self/task")
+    except OSError:
+        tids = ["0"]
+    for t in tids:
+        try:
+            os.sched_setaffinity(int(t), cpus)
+            n += 1
+        except (OSError, ValueError):
+            pass
+    return n
+
+
+def set_process_sched_batch() -> int:
+    """Put every SCHED_OTHER thread of this process in SCHED_BATCH (see module doc).  Threads
+    created afterwards by these threads inherit it.  Returns the number of threads changed."""
+    if not hasattr(os, "SCHED_BATCH"):
+        return 0
+    n = 0
+    try:
+        tids = os.listdir("/proc/self/task")
+    except OSError:
+        tids = [str(os.getpid())]
+    param = os.sched_param(0)
+    for t in tids:
+        try:
+            tid = int(t)
+            if os.sched_getscheduler(tid) == os.SCHED_OTHER:
+                os.sched_setscheduler(tid, os.SCHED_BATCH, param)
+                n += 1
+        except (OSError, ValueError):
+            pass
+    return n
 
 
 class _SimTimeSetter:

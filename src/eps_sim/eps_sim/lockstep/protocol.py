@@ -244,8 +244,14 @@ def qos_coordinator_reader(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
 
 
 def qos_recorder_reader(depth: int = RECORDER_DEPTH) -> QoSProfile:
-    """The recorder: reliable, volatile (matches any writer), deep queue."""
-    return qos_coordinator_reader(depth)
+    """A recorder of lockstep topics: reliable, TRANSIENT_LOCAL, deep queue.
+
+    Transient-local on purpose: a reader sees its publisher matched (``get_publisher_count``)
+    before the *writer* has matched the reader; a volatile reader loses what the writer wrote
+    in between (measured: 3 of 10005 samples in one start-up).  Against the transient-local
+    lockstep writers the late match replays the history instead.  (A plain volatile publisher
+    of an external node needs :func:`qos_coordinator_reader` to match at all.)"""
+    return qos_lockstep_reader(depth)
 
 
 def qos_free_run(depth: int = 10) -> QoSProfile:
@@ -275,6 +281,7 @@ class RequiredTopics:
     """
 
     __slots__ = ("topics", "periods", "index", "last", "k", "pending", "_due_lists", "_lcm",
+                 "_distinct", "_by_mask",
                  "_due_now", "rejected", "accepted")
 
     def __init__(self, topics: Sequence[str], periods: Optional[Mapping[str, int]] = None):
@@ -297,6 +304,10 @@ class RequiredTopics:
         for p in self.periods:
             lcm = lcm * p // math.gcd(lcm, p)
         self._lcm = lcm
+        # due lists without per-step allocation: a table per residue of the lcm, or (lcm too
+        # large) one cached tuple per combination of "period p is due" bits
+        self._distinct = tuple(sorted(set(self.periods)))
+        self._by_mask: Dict[int, Tuple[int, ...]] = {}
         if lcm <= 4096:
             self._due_lists: Optional[Tuple[Tuple[int, ...], ...]] = tuple(
                 tuple(i for i, p in enumerate(self.periods) if r % p == 0) for r in range(lcm))
@@ -312,7 +323,15 @@ class RequiredTopics:
     def due_at(self, k: int) -> Tuple[int, ...]:
         if self._due_lists is not None:
             return self._due_lists[k % self._lcm]
-        return tuple(i for i, p in enumerate(self.periods) if k % p == 0)
+        mask = 0
+        for j, p in enumerate(self._distinct):
+            if k % p == 0:
+                mask |= 1 << j
+        due = self._by_mask.get(mask)
+        if due is None:
+            due = tuple(i for i, p in enumerate(self.periods) if k % p == 0)
+            self._by_mask[mask] = due
+        return due
 
     def begin(self, k: int) -> int:
         """Arm step k; returns the number of topics still missing (0 -> nothing due)."""

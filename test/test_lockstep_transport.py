@@ -1,0 +1,617 @@
+"""Tests of the lean lockstep transport (eps_sim.lockstep): protocol arithmetic, the loop, the
+participant helper and the coordinator, in one process (every node on one LeanLoop).
+
+Isolation: each test has its own rclpy Context on its own domain id and its own topic prefix
+(also for /clock: the classes take ``clock_topic`` for this), localhost-only discovery.
+"""
+import itertools
+import math
+import os
+import threading
+import time
+
+import pytest
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+import rclpy  # noqa: E402
+import rclpy.parameter  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from geometry_msgs.msg import Vector3Stamped  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from builtin_interfaces.msg import Time as TimeMsg  # noqa: E402
+
+from eps_sim.lockstep import protocol  # noqa: E402
+from eps_sim.lockstep.coordinator import (  # noqa: E402
+    Coordinator, DiscoveryTimeout, LockstepTimeout)
+from eps_sim.lockstep.loop import LeanLoop, StopReason  # noqa: E402
+from eps_sim.lockstep.participant import InputSpec, LockstepParticipant  # noqa: E402
+
+DT = 1_000_000
+_seq = itertools.count()
+
+
+class Ros:
+    """One test's ROS world: a context on a private domain, a topic prefix, a loop."""
+
+    def __init__(self):
+        n = next(_seq)
+        self.domain = 1 + (os.getpid() * 13 + n * 29) % 100
+        self.uid = f"t{os.getpid()}x{n}"
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=self.domain)
+        self.nodes = []
+        self.loop = None
+
+    def t(self, topic):
+        return f"/{self.uid}{topic}"
+
+    @property
+    def clock(self):
+        return self.t("/clock")
+
+    def node(self, name):
+        node = rclpy.create_node(f"{name}_{self.uid}", context=self.ctx)
+        self.nodes.append(node)
+        if self.loop is None:
+            self.loop = LeanLoop(node)
+        else:
+            self.loop.add_node(node)
+        return node
+
+    def close(self):
+        if self.loop is not None:
+            self.loop.close()
+        for node in self.nodes:
+            node.destroy_node()
+        self.ctx.try_shutdown()
+
+
+@pytest.fixture
+def ros():
+    r = Ros()
+    try:
+        yield r
+    finally:
+        r.close()
+
+
+class Recorder:
+    """Raw subscriptions on the test loop: every sample of the given topics, as (step, msg)."""
+
+    def __init__(self, ros, topics):
+        self.node = ros.node("rec")
+        self.samples = {t: [] for t in topics}
+        self.subs = []
+        for t in topics:
+            self.subs.append(ros.loop.add_subscription(
+                self.node, Vector3Stamped, t, self._cb(t), protocol.qos_lockstep_reader(),
+                raw=True))
+
+    def _cb(self, topic):
+        def cb(raw):
+            ns = protocol.peek_stamp_ns(raw)
+            self.samples[topic].append((ns, deserialize_message(raw, Vector3Stamped)))
+        return cb
+
+    def by_step(self, topic):
+        """{step: x}; the repeated step-0 handshake copies are folded (must be equal)."""
+        out = {}
+        for ns, m in self.samples[topic]:
+            assert ns % DT == 0, f"{topic}: off-grid stamp {ns}"
+            k = ns // DT
+            if k in out:
+                assert k == 0 and out[k] == m.vector.x, f"{topic}: step {k} published twice"
+            out[k] = m.vector.x
+        return out
+
+
+def spin_until(ros, cond, timeout_s=10.0):
+    reason = ros.loop.spin(until=cond, timeout_s=timeout_s, poll_s=0.01)
+    assert reason == StopReason.CONDITION, f"condition not reached ({reason})"
+
+
+def make_participant(ros, name, inputs, fn, *, period=1, out_topic=None):
+    """A participant whose compute publishes one Vector3Stamped with x = fn(k, inputs)."""
+    node = ros.node(name)
+    msg = Vector3Stamped()
+    holder = {}
+
+    def compute(k, values):
+        msg.vector.x = float(fn(k, values))
+        holder["pub"].publish(msg)
+
+    part = LockstepParticipant(node, ros.loop, inputs, compute, period=period, dt_ns=DT,
+                               clock_topic=ros.clock)
+    holder["pub"] = part.create_publisher(Vector3Stamped, out_topic or ros.t(f"/{name}/out"))
+    return part
+
+
+# =============================================================================== protocol
+def test_step_stamp_arithmetic_is_exact():
+    for dt in (1_000_000, 250_000, 1_000_000_007, 333_333):
+        for k in (0, 1, 2, 999, 1000, 1001, 10**6 + 7, 3 * 10**9 + 11):
+            ns = protocol.step_to_ns(k, dt)
+            assert ns == k * dt
+            assert protocol.ns_to_step(ns, dt) == k
+            st = protocol.step_to_stamp(k, dt)
+            assert st.sec * protocol.NS_PER_S + st.nanosec == ns and st.nanosec < protocol.NS_PER_S
+            assert protocol.stamp_to_step(st, dt) == k
+            assert protocol.stamp_to_ns(st) == ns
+    # float accumulation would drift here; integer ns does not
+    k = 123_456_789
+    assert protocol.step_to_stamp(k).sec == 123_456 and protocol.step_to_stamp(k).nanosec == 789_000_000
+    with pytest.raises(protocol.OffGridError):
+        protocol.ns_to_step(1_000_001, DT)
+    out = TimeMsg()
+    assert protocol.ns_to_stamp(2_500_000_000, out) is out and (out.sec, out.nanosec) == (2, 500_000_000)
+    with pytest.raises(ValueError):
+        protocol.ns_to_stamp(-1)
+    assert protocol.dt_ns_from_seconds(0.001) == 1_000_000
+    assert protocol.dt_ns_from_seconds(2.5e-4) == 250_000
+    with pytest.raises(ValueError):
+        protocol.dt_ns_from_seconds(1e-10)
+    g = protocol.StepGrid(DT)
+    assert g.ns(7) == 7_000_000 and g.step(7_000_000) == 7 and g.step_of(g.stamp(7)) == 7
+
+
+def test_stamping_rule_and_multirate_helpers():
+    assert [protocol.input_step(k) for k in (1, 2, 3)] == [0, 1, 2]
+    # a period-5 producer holds its value: consumer at k uses the latest multiple of 5 <= k-1
+    assert [protocol.input_step(k, 5) for k in range(1, 13)] == [0, 0, 0, 0, 0, 5, 5, 5, 5, 5, 10, 10]
+    assert protocol.is_due(10, 5) and not protocol.is_due(11, 5) and protocol.is_due(0, 7)
+    with pytest.raises(ValueError):
+        protocol.input_step(0)
+
+
+def test_cdr_stamp_peek_and_clock_bytes():
+    m = Vector3Stamped()
+    m.header.stamp.sec, m.header.stamp.nanosec = 12, 345_678_000
+    m.header.frame_id = "base_link"
+    raw = serialize_message(m)
+    assert protocol.peek_stamp_ns(raw) == 12_345_678_000
+    c = deserialize_message(protocol.clock_cdr(7_000_123_456), Clock)
+    assert (c.clock.sec, c.clock.nanosec) == (7, 123_456)
+    assert protocol.clock_cdr(5 * DT) == serialize_message(Clock(clock=protocol.step_to_stamp(5)))
+    assert protocol.peek_stamp_ns(b"\x00\x01") is None and protocol.peek_stamp_ns(b"\x00\x0b" + bytes(12)) is None
+    protocol.check_stamped_type(Vector3Stamped)
+    with pytest.raises(TypeError):
+        protocol.check_stamped_type(Clock)
+    assert protocol.type_name_of(Vector3Stamped) == "geometry_msgs/msg/Vector3Stamped"
+    assert protocol.message_type_from_name("geometry_msgs/msg/Vector3Stamped") is Vector3Stamped
+
+
+def test_required_topics_bookkeeping():
+    topics, periods, types = protocol.parse_required(["/a", "/b:2", ("c", 3, "geometry_msgs/msg/Vector3Stamped")])
+    assert topics == ["/a", "/b", "/c"] and periods == {"/b": 2, "/c": 3}
+    assert types == {"/c": "geometry_msgs/msg/Vector3Stamped"}
+    r = protocol.RequiredTopics(topics, periods)
+    assert r.begin(0) == 3
+    assert not r.arrived(0, 0) and not r.arrived(1, 0) and r.arrived(2, 0)
+    assert r.begin(1) == 1 and r.missing() == ["/a"]           # b (2) and c (3) not due
+    assert not r.arrived(1, 1)                                  # /b at 1: not due -> future
+    assert r.arrived(0, 1)
+    assert r.begin(2) == 2 and sorted(r.missing()) == ["/a", "/b"]
+    assert not r.arrived(0, 1)                                  # duplicate of step 1
+    assert not r.arrived(0, 5)                                  # future
+    assert not r.arrived(0, 0)                                  # late handshake copy: ignored
+    assert not r.arrived(0, 2) and not r.arrived(0, 2)          # ok, then duplicate
+    assert r.arrived(1, 2)
+    assert r.begin(3) == 2
+    assert not r.arrived(1, 1)                                  # stale
+    c = r.rejected_counts()
+    assert c == {"duplicate": {"/a": 2}, "future": {"/a": 1, "/b": 1}, "stale": {"/b": 1}}
+    with pytest.raises(ValueError):
+        protocol.RequiredTopics(["/a", "/a"])
+    big = protocol.RequiredTopics(["/a", "/gate", "/c"], {"/gate": 100_001, "/c": 7})   # lcm > table
+    assert [big.due_at(k) for k in (0, 1, 7, 100_001, 700_007)] == [(0, 1, 2), (0,), (0, 2), (0, 1), (0, 1, 2)]
+    assert big.begin(100_001) == 2 and sorted(big.missing()) == ["/a", "/gate"]
+
+
+# =============================================================================== loop
+def test_loop_sim_time_timers_services_and_shutdown(ros):
+    from std_srvs.srv import Trigger
+    node = ros.node("timekeeper")
+    clock_pub = node.create_publisher(Clock, ros.clock, protocol.qos_lockstep_writer())
+    ticks = []
+    sub = ros.loop.use_sim_time(node, ticks.append, clock_topic=ros.clock)
+    assert node.get_parameter("use_sim_time").value is True
+    assert node.get_clock().now().nanoseconds == 0           # before the first /clock: 0
+    assert [s.topic_name for s in node.subscriptions] == [ros.clock]   # TimeSource's one is gone
+    fired = []
+    timer = node.create_timer(0.005, lambda: fired.append(node.get_clock().now().nanoseconds))
+    ros.loop.attach_timer(timer)
+    served = []
+
+    def on_ping(req, resp):
+        served.append(1)
+        resp.success, resp.message = True, "pong"
+        return resp
+    ros.loop.add_service(node, Trigger, "~/ping", on_ping)
+    ros.loop.spin(timeout_s=0.05)
+    assert not fired                                          # sim time frozen at 0
+    spin_until(ros, lambda: sub.get_publisher_count() >= 1)
+    for k in range(0, 11):
+        clock_pub.publish(Clock(clock=protocol.step_to_stamp(k)))
+    spin_until(ros, lambda: len(ticks) == 11)
+    assert ticks == [k * DT for k in range(11)]
+    assert node.get_clock().now().nanoseconds == 10 * DT
+    ros.loop.spin(timeout_s=0.05)
+    assert fired and all(t % DT == 0 and t > 0 for t in fired)
+
+    # a passive subscription never wakes the loop; it is drained when something else does
+    got = []
+    probe = ros.loop.add_subscription(node, Vector3Stamped, ros.t("/probe"), got.append,
+                                      protocol.qos_lockstep_reader(), passive=True)
+    probe_pub = node.create_publisher(Vector3Stamped, ros.t("/probe"), protocol.qos_lockstep_writer())
+    spin_until(ros, lambda: probe.get_publisher_count() >= 1 and probe_pub.get_subscription_count() >= 1)
+    probe_pub.publish(Vector3Stamped())
+    probe_pub.publish(Vector3Stamped())
+    time.sleep(0.05)
+    t0 = time.monotonic()
+    ros.loop.spin_once(timeout_s=0.3)
+    assert time.monotonic() - t0 >= 0.25                # queued samples did not wake the loop
+    spin_until(ros, lambda: len(got) == 2)              # ... but were taken after the wake
+    ros.loop.entry(probe).active = True
+    probe_pub.publish(Vector3Stamped())
+    t0 = time.monotonic()
+    assert ros.loop.spin_once(timeout_s=5.0) == 1 and time.monotonic() - t0 < 2.0   # now it wakes
+    from eps_sim.lockstep.loop import parse_cpus
+    assert parse_cpus("") == () and parse_cpus("1") == (1,) and parse_cpus("0-2,5") == (0, 1, 2, 5)
+
+    # a service call from another context, served by the loop
+    result = {}
+
+    def client():
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=ros.domain)
+        cn = rclpy.create_node(f"client_{ros.uid}", context=ctx)
+        try:
+            cli = cn.create_client(Trigger, f"/{node.get_name()}/ping")
+            from rclpy.executors import SingleThreadedExecutor
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(cn)
+            assert cli.wait_for_service(timeout_sec=10.0)
+            fut = cli.call_async(Trigger.Request())
+            ex.spin_until_future_complete(fut, timeout_sec=10.0)
+            result["resp"] = fut.result()
+        finally:
+            cn.destroy_node()
+            ctx.try_shutdown()
+    th = threading.Thread(target=client)
+    th.start()
+    spin_until(ros, lambda: bool(served) and not th.is_alive(), 20.0)
+    th.join()
+    assert result["resp"].success and result["resp"].message == "pong"
+
+    # stop() from another thread, then context shutdown from another thread
+    threading.Timer(0.1, ros.loop.stop).start()
+    assert ros.loop.spin(timeout_s=5.0) == StopReason.STOPPED
+    threading.Timer(0.1, ros.ctx.try_shutdown).start()
+    t0 = time.monotonic()
+    assert ros.loop.spin(timeout_s=5.0) == StopReason.SHUTDOWN
+    assert time.monotonic() - t0 < 2.0
+
+
+# =============================================================================== lockstep
+def run_counter_pair(ros, steps=200):
+    """Coordinator + A (counter) + B (A's step k-1 value + 1); returns (recorder, coord, a, b)."""
+    a_topic, b_topic = ros.t("/a/out"), ros.t("/b/out")
+    seen_b = []
+
+    def fb(k, v):
+        if k == 0:
+            return -1.0
+        seen_b.append((k, protocol.stamp_to_ns(v[0].header.stamp)))
+        return v[0].vector.x + 1
+    a = make_participant(ros, "a", [], lambda k, v: k)
+    b = make_participant(ros, "b", [InputSpec(Vector3Stamped, a_topic)], fb)
+    rec = Recorder(ros, [a_topic, b_topic])
+    cn = ros.node("sim_clock")
+    coord = Coordinator(cn, ros.loop, [a_topic, b_topic], dt_ns=DT, max_steps=steps,
+                        timeout_s=5.0, clock_topic=ros.clock,
+                        types={a_topic: Vector3Stamped})     # /b/out: type from the graph
+    assert ros.loop.spin(timeout_s=30.0) == StopReason.STOPPED
+    spin_until(ros, lambda: all(len(rec.by_step(t)) == steps + 1 for t in (a_topic, b_topic)))
+    return rec, coord, a, b, seen_b
+
+
+def test_coordinator_and_two_participants_200_steps(ros):
+    steps = 200
+    rec, coord, a, b, seen_b = run_counter_pair(ros, steps)
+    assert coord.done and coord.completed == steps and coord.stats()["step"] == steps
+    av, bv = rec.by_step(ros.t("/a/out")), rec.by_step(ros.t("/b/out"))
+    assert sorted(av) == list(range(steps + 1)) == sorted(bv)     # every step, stamped k*dt
+    assert all(av[k] == k for k in av)
+    assert bv[0] == -1.0 and all(bv[k] == av[k - 1] + 1 for k in range(1, steps + 1))
+    assert seen_b == [(k, (k - 1) * DT) for k in range(1, steps + 1)]   # inputs stamped k-1
+    assert a.steps_computed == b.steps_computed == steps + 1
+    assert sum(a.rejected.values()) == sum(b.rejected.values()) == 0
+    assert coord.required.total_rejected() == 0
+    node_b = b.node
+    assert node_b.get_clock().now().nanoseconds == steps * DT     # node clock on sim time
+
+
+def _dynamics(steps):
+    """Reference replay of the three-participant system of test_deterministic_..."""
+    A, B, C = {0: 0.5}, {0: -0.25}, {0: 1.0}
+    for k in range(1, steps + 1):
+        c_held = C[((k - 1) // 3) * 3]
+        A[k] = math.sin(A[k - 1] * 1.7 + B[k - 1]) + 0.1 * c_held
+        B[k] = math.cos(A[k - 1] - 0.3 * B[k - 1]) * 0.9
+        if k % 3 == 0:
+            C[k] = 0.5 * C[k - 3] + math.tanh(A[k - 1])
+    return A, B, C
+
+
+def run_three(ros, steps):
+    ta, tb, tc = ros.t("/a/out"), ros.t("/b/out"), ros.t("/c/out")
+
+    def fa(k, v):
+        if k == 0:
+            return 0.5
+        return math.sin(v[0].vector.x * 1.7 + v[1].vector.x) + 0.1 * v[2].vector.x
+
+    def fb(k, v):
+        return -0.25 if k == 0 else math.cos(v[0].vector.x - 0.3 * v[1].vector.x) * 0.9
+
+    c_state = {"c": 1.0}
+
+    def fc(k, v):
+        if k > 0:
+            c_state["c"] = 0.5 * c_state["c"] + math.tanh(v[0].vector.x)
+        return c_state["c"]
+    make_participant(ros, "a", [InputSpec(Vector3Stamped, ta), InputSpec(Vector3Stamped, tb),
+                                InputSpec(Vector3Stamped, tc, period=3)], fa)
+    make_participant(ros, "b", [InputSpec(Vector3Stamped, ta), InputSpec(Vector3Stamped, tb)], fb)
+    c = make_participant(ros, "c", [InputSpec(Vector3Stamped, ta)], fc, period=3)
+    rec = Recorder(ros, [ta, tb, tc])
+    coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta, tb, f"{tc}:3"], dt_ns=DT,
+                        max_steps=steps, timeout_s=5.0, clock_topic=ros.clock)
+    assert ros.loop.spin(timeout_s=30.0) == StopReason.STOPPED
+    n_c = steps // 3 + 1
+    spin_until(ros, lambda: len(rec.by_step(ta)) == steps + 1 and len(rec.by_step(tb)) == steps + 1
+               and len(rec.by_step(tc)) == n_c)
+    assert coord.required.total_rejected() == 0 and c.steps_computed == n_c
+    return rec.by_step(ta), rec.by_step(tb), rec.by_step(tc)
+
+
+def test_deterministic_across_runs_with_a_multirate_participant():
+    steps = 150
+    runs = []
+    for _ in range(2):
+        r = Ros()
+        try:
+            runs.append(run_three(r, steps))
+        finally:
+            r.close()
+    assert runs[0] == runs[1]                           # bit for bit
+    A, B, C = _dynamics(steps)
+    a, b, c = runs[0]
+    assert a == A and b == B                           # computed from step k-1 inputs exactly
+    assert c == C and sorted(c) == list(range(0, steps + 1, 3))   # period 3: k % 3 == 0 only
+
+
+def test_missing_participant_reported_with_topic_and_step(ros):
+    ta, tg = ros.t("/a/out"), ros.t("/ghost/out")
+    make_participant(ros, "a", [], lambda k, v: k)
+    ghost = ros.node("ghost")
+    ghost.create_publisher(Vector3Stamped, tg, protocol.qos_lockstep_writer())   # never answers
+    coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta, tg], dt_ns=DT, timeout_s=0.4,
+                        on_timeout="error", clock_topic=ros.clock)
+    t0 = time.monotonic()
+    with pytest.raises(LockstepTimeout) as ei:
+        ros.loop.spin(timeout_s=10.0)
+    waited = time.monotonic() - t0
+    assert ei.value.step == 0 and ei.value.topics == [tg]
+    assert tg in str(ei.value) and "step 0" in str(ei.value) and ta not in str(ei.value)
+    assert 0.4 <= ei.value.report.waited_s < 1.5 and waited < 5.0
+    assert coord.state == "failed"
+
+
+def test_participant_stopping_mid_run_is_reported_and_waiting_continues(ros):
+    ta, tb = ros.t("/a/out"), ros.t("/b/out")
+    node = ros.node("a")
+    msg = Vector3Stamped()
+
+    def compute(k, v):
+        if k <= 50:                                   # then a goes silent
+            pub.publish(msg)
+    part = LockstepParticipant(node, ros.loop, [], compute, dt_ns=DT, clock_topic=ros.clock)
+    pub = part.create_publisher(Vector3Stamped, ta)
+    make_participant(ros, "b", [InputSpec(Vector3Stamped, ta)], lambda k, v: k)
+    reports = []
+
+    def on_timeout(rep):
+        reports.append(rep)
+        if len(reports) == 2:
+            ros.loop.stop()
+    coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta, tb], dt_ns=DT, timeout_s=0.25,
+                        on_timeout=on_timeout, clock_topic=ros.clock)
+    assert ros.loop.spin(timeout_s=10.0) == StopReason.STOPPED
+    assert [r.step for r in reports] == [51, 51]          # kept waiting, reported again
+    assert all(r.missing == [ta] and r.matched_publishers[ta] == 1 for r in reports)
+    assert coord.completed == 50 and coord.state == "running"
+
+
+def test_discovery_timeout_names_the_topic(ros):
+    tn = ros.t("/nobody/out")
+    Coordinator(ros.node("sim_clock"), ros.loop, [tn], dt_ns=DT, discovery_timeout_s=0.3,
+                clock_topic=ros.clock)
+    with pytest.raises(DiscoveryTimeout, match=tn):
+        ros.loop.spin(timeout_s=5.0)
+
+
+def test_rejects_duplicate_stale_future_and_off_grid_inputs(ros):
+    """Drive a participant by hand: ticks and input samples from the test, outputs recorded."""
+    tx, tb = ros.t("/x"), ros.t("/b/out")
+    drv = ros.node("driver")
+    clock_pub = drv.create_publisher(Clock, ros.clock, protocol.qos_lockstep_writer())
+    x_pub = drv.create_publisher(Vector3Stamped, tx, protocol.qos_lockstep_writer())
+    b = make_participant(ros, "b", [InputSpec(Vector3Stamped, tx)],
+                         lambda k, v: -1.0 if k == 0 else v[0].vector.x + 1)
+    rec = Recorder(ros, [tb])
+    spin_until(ros, lambda: clock_pub.get_subscription_count() >= 1
+               and x_pub.get_subscription_count() >= 1 and rec.subs[0].get_publisher_count() >= 1)
+
+    def tick(k):
+        clock_pub.publish(Clock(clock=protocol.step_to_stamp(k)))
+
+    def x(ns, value):
+        m = Vector3Stamped()
+        m.header.stamp = protocol.ns_to_stamp(ns)
+        m.vector.x = float(value)
+        x_pub.publish(m)
+
+    def outputs(n):
+        spin_until(ros, lambda: len(rec.by_step(tb)) >= n)
+        return rec.by_step(tb)
+
+    tick(0)
+    assert outputs(1) == {0: -1.0}
+    x(0, 10)
+    tick(1)
+    assert outputs(2)[1] == 11.0
+    x(1 * DT, 20)
+    x(1 * DT, 99)                                    # duplicate: dropped
+    tick(2)
+    assert outputs(3)[2] == 21.0
+    x(2 * DT, 30)
+    x(1 * DT, 98)                                    # stale
+    x(10 * DT, 97)                                   # future: b can compute at most step 3
+    x(2 * DT + 1, 96)                                # off the dt grid
+    tick(3)
+    tick(3)                                          # duplicate tick: no recomputation
+    assert outputs(4)[3] == 31.0
+    spin_until(ros, lambda: sum(b.rejected.values()) == 4 and b.clock_rejected == 1)
+    assert b.rejected == {"duplicate": 1, "stale": 1, "future": 1, "off_grid": 1, "invalid": 0}
+    assert b.rejected_by_topic == {tx: {"duplicate": 1, "stale": 1, "future": 1, "off_grid": 1}}
+    ros.loop.spin(timeout_s=0.05)
+    assert rec.by_step(tb) == {0: -1.0, 1: 11.0, 2: 21.0, 3: 31.0} and b.steps_computed == 4
+
+
+def test_coordinator_counts_duplicate_outputs(ros):
+    ta = ros.t("/a/out")
+    node = ros.node("a")
+    msg = Vector3Stamped()
+
+    def compute(k, v):
+        pub.publish(msg)
+        pub.publish(msg)                               # the same step twice
+    part = LockstepParticipant(node, ros.loop, [], compute, dt_ns=DT, clock_topic=ros.clock)
+    pub = part.create_publisher(Vector3Stamped, ta)
+    coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta], dt_ns=DT, max_steps=30,
+                        timeout_s=5.0, clock_topic=ros.clock)
+    assert ros.loop.spin(timeout_s=10.0) == StopReason.STOPPED
+    spin_until(ros, lambda: coord.required.rejected_counts().get("duplicate", {}).get(ta, 0) >= 29)
+    ros.loop.spin(timeout_s=0.05)
+    # step 0's copy is a handshake repeat (not counted); steps 1..29 (30 ends the run, its copy
+    # may come after) are duplicates
+    assert coord.required.rejected_counts()["duplicate"][ta] in (29, 30)
+    assert coord.completed == 30
+
+
+def test_pause_resume_and_step_n(ros):
+    ta = ros.t("/a/out")
+    a = make_participant(ros, "a", [], lambda k, v: k)
+    cn = ros.node("sim_clock")
+    coord = Coordinator(cn, ros.loop, [ta], dt_ns=DT, max_steps=40, timeout_s=5.0,
+                        start_paused=True, clock_topic=ros.clock)
+    spin_until(ros, lambda: coord.state == "running" and coord.completed == 0)
+    ros.loop.spin(timeout_s=0.1)
+    assert coord.completed == 0 and a.steps_computed == 1        # held after the handshake
+    coord.step(5)
+    spin_until(ros, lambda: coord.completed == 5)
+    ros.loop.spin(timeout_s=0.1)
+    assert coord.completed == 5 and coord.paused and coord.k == 5
+    # the same through the services (called from another context)
+    from std_srvs.srv import Trigger
+    cn.set_parameters([rclpy.parameter.Parameter("step_n", value=7)])
+    result = {}
+
+    def client():
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=ros.domain)
+        n = rclpy.create_node(f"client_{ros.uid}", context=ctx)
+        try:
+            from rclpy.executors import SingleThreadedExecutor
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(n)
+            cli = n.create_client(Trigger, f"/{cn.get_name()}/step")
+            assert cli.wait_for_service(timeout_sec=10.0)
+            fut = cli.call_async(Trigger.Request())
+            ex.spin_until_future_complete(fut, timeout_sec=10.0)
+            result["step"] = fut.result()
+        finally:
+            n.destroy_node()
+            ctx.try_shutdown()
+    th = threading.Thread(target=client)
+    th.start()
+    spin_until(ros, lambda: coord.completed == 12 and not th.is_alive(), 20.0)
+    th.join()
+    assert result["step"].success
+    ros.loop.spin(timeout_s=0.1)
+    assert coord.completed == 12 and coord.paused
+    coord.pause()
+    coord.resume()
+    assert ros.loop.spin(timeout_s=10.0) == StopReason.STOPPED and coord.completed == 40
+    assert a.steps_computed == 41
+
+
+def test_free_run_paces_ticks_and_participants_follow(ros):
+    ta, tb = ros.t("/a/out"), ros.t("/b/out")
+    make_participant(ros, "a", [], lambda k, v: k)
+    node = ros.node("b")
+    got = []
+    msg = Vector3Stamped()
+
+    def compute(k, v):
+        got.append((k, None if v[0] is None else protocol.stamp_to_ns(v[0].header.stamp)))
+        pub.publish(msg)
+    part = LockstepParticipant(node, ros.loop, [InputSpec(Vector3Stamped, ta)], compute,
+                               dt_ns=DT, mode="free_run", clock_topic=ros.clock)
+    pub = part.create_publisher(Vector3Stamped, tb)
+    coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta, tb], dt_ns=DT, max_steps=60,
+                        mode="free_run", rate=2.0, clock_topic=ros.clock)
+    t0 = time.monotonic()
+    assert ros.loop.spin(timeout_s=20.0) == StopReason.STOPPED
+    assert coord.completed == 60
+    # 60 ticks at 2x real time of 1 ms: >= ~30 ms of pacing after start-up
+    assert time.monotonic() - t0 >= 0.025
+    ks = [k for k, _ in got]
+    assert ks == sorted(set(ks)) and ks[0] == 0
+    assert all(s is None or s % DT == 0 for _, s in got)
+
+
+_SIGNAL_SCRIPT = r"""
+import os, signal, sys, threading, time
+import rclpy
+from eps_sim.lockstep.loop import LeanLoop
+rclpy.init(domain_id=int(sys.argv[2]))
+node = rclpy.create_node("sig_" + sys.argv[3])
+loop = LeanLoop(node)
+sig = getattr(signal, sys.argv[1])
+threading.Timer(0.2, lambda: os.kill(os.getpid(), sig)).start()
+t0 = time.monotonic()
+reason = loop.spin()
+print(reason, round(time.monotonic() - t0, 2))
+loop.close()
+node.destroy_node()
+rclpy.try_shutdown()
+"""
+
+
+@pytest.mark.parametrize("sig, reason", [("SIGINT", StopReason.INTERRUPT),
+                                         ("SIGTERM", StopReason.SHUTDOWN)])
+def test_signals_end_spin_cleanly(sig, reason):
+    import subprocess
+    import sys
+    n = next(_seq)
+    domain = 1 + (os.getpid() * 13 + n * 29) % 100
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    proc = subprocess.run([sys.executable, "-c", _SIGNAL_SCRIPT, sig, str(domain), f"{os.getpid()}x{n}"],
+                          capture_output=True, text=True, timeout=60, env=env)
+    assert proc.returncode == 0, proc.stderr
+    got, waited = proc.stdout.split()
+    assert got == reason and float(waited) < 5.0
