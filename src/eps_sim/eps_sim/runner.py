@@ -83,12 +83,14 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                  record: bool = True, record_topics: Optional[Sequence[str]] = None,
                  overwrite: bool = False, env: Optional[dict] = None,
                  wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = (),
-                 on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None) -> RunResult:
+                 on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None,
+                 pin_cpus: bool = True) -> RunResult:
     """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
 
     ``extra_nodes`` are (name, argv) of other processes (e.g. an external controller) and
     ``extra_required`` the topics sim_clock must wait for from them; ``on_started`` receives the
-    processes by node name once all are started (tests use it to kill one)."""
+    processes by node name once all are started (tests use it to kill one). ``pin_cpus`` pins each
+    process to one CPU, round-robin (unless ``EPS_SIM_CPUS`` is set already)."""
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
@@ -100,10 +102,16 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
     environment.setdefault("PYTHONUNBUFFERED", "1")
     procs: list[NodeProcess] = []
 
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    pin = pin_cpus and len(cpus) > 1 and "EPS_SIM_CPUS" not in environment
+
     def start(name: str, cmd: list[str]) -> NodeProcess:
         log_path = logs / f"{name}.log"
         log = open(log_path, "wb")
-        popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=environment,
+        env_node = environment
+        if pin:  # one CPU per process, round-robin (eps_sim.lockstep.loop: -22 % step time measured)
+            env_node = dict(environment, EPS_SIM_CPUS=str(cpus[len(procs) % len(cpus)]))
+        popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env_node,
                                  start_new_session=True)
         log.close()
         proc = NodeProcess(name, popen, log_path)
