@@ -84,13 +84,14 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                  overwrite: bool = False, env: Optional[dict] = None,
                  wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = (),
                  on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None,
-                 pin_cpus: bool = True) -> RunResult:
+                 pin_cpus: bool = False) -> RunResult:
     """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
 
     ``extra_nodes`` are (name, argv) of other processes (e.g. an external controller) and
     ``extra_required`` the topics sim_clock must wait for from them; ``on_started`` receives the
     processes by node name once all are started (tests use it to kill one). ``pin_cpus`` pins each
-    process to one CPU, round-robin (unless ``EPS_SIM_CPUS`` is set already)."""
+    process to one CPU, round-robin (unless ``EPS_SIM_CPUS`` is set already); off by default: with
+    six processes on two cores it measured slower here (0.57x vs 0.81x real time)."""
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)

@@ -8,17 +8,44 @@ from __future__ import annotations
 
 import json
 import operator
+import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from ..parts import ControllerPart, DriverPart, PlantPart, VehiclePart
-from ..parts.wiring import compile_gather
+from ..parts.wiring import OUTPUT_HOLDER, compile_gather
 from ..scenario import Scenario
 
 PARTS = ("driver", "controller", "plant", "vehicle")
+PART_CLASSES = (DriverPart, ControllerPart, PlantPart, VehiclePart)
+
+
+def output_holder(name: str, part: object) -> object:
+    """The object holding the OUTPUTS of part ``name``: the part or its model (wiring.OUTPUT_HOLDER)."""
+    path = OUTPUT_HOLDER[name].lstrip(".")
+    return operator.attrgetter(path)(part) if path else part
+
+
+def compile_recorder(outputs: tuple[tuple[str, ...], ...]) -> tuple[int, Callable[..., None]]:
+    """(row size in bytes, ``record(buffer, offset, holder_0, holder_1, ...)``) for one step's log row.
+
+    ``record`` packs ``outputs[i]`` read from ``holder_i``, all parts in one row, as native
+    float64 into ``buffer`` at byte ``offset``: ``pack_into(buffer, offset, h0.handwheel_angle,
+    ..., h3.understeer_angle)``. The log is one preallocated buffer, so logging keeps no Python
+    float alive (no memory growth, nothing for the garbage collector) and the trajectory is a
+    zero-copy view of it.
+    """
+    args = [f"h{i}" for i in range(len(outputs))]
+    values = [f"{arg}.{name}" for arg, names in zip(args, outputs) for name in names]
+    row = struct.Struct(f"{len(values)}d")
+    code = f"def record(buffer, offset, {', '.join(args)}):\n    pack_into(buffer, offset, {', '.join(values)})\n"
+    namespace: dict[str, object] = {"pack_into": row.pack_into}
+    exec(compile(code, "<eps_sim.batch.engine.record>", "exec"), namespace)  # noqa: S102 - from the OUTPUTS
+    return row.size, namespace["record"]  # type: ignore[return-value]
 
 
 @dataclass
@@ -60,22 +87,20 @@ class BatchEngine:
         self.controller = ControllerPart(scenario)
         self.plant = PlantPart(scenario, handwheel_mode=self.driver.mode, motor_mode=self.controller.output_mode)
         self.vehicle = VehiclePart(scenario, initial_speed=self.driver.speed)
-        self._gather = compile_gather(self.driver.mode)
-        self._getters = (
-            ("driver", DriverPart.OUTPUTS, operator.attrgetter(*DriverPart.OUTPUTS), self.driver),
-            ("controller", ControllerPart.OUTPUTS, operator.attrgetter(*ControllerPart.OUTPUTS), self.controller),
-            ("plant", PlantPart.OUTPUTS, operator.attrgetter(*PlantPart.OUTPUTS), self.plant.column),
-            ("vehicle", VehiclePart.OUTPUTS, operator.attrgetter(*VehiclePart.OUTPUTS), self.vehicle.body),
-        )
+        self._gather = compile_gather(self.driver.mode, unread={"driver": self.driver.unread_inputs})
+        parts = (self.driver, self.controller, self.plant, self.vehicle)
+        self._holders = tuple(output_holder(name, part) for name, part in zip(PARTS, parts))
+        self._row_size, self._record = compile_recorder(tuple(cls.OUTPUTS for cls in PART_CLASSES))
 
     def run(self, steps: int | None = None) -> Trajectory:
         """Run ``steps`` steps (default: the scenario's duration) and return steps 0..N."""
         n = self.scenario.timing.steps if steps is None else steps
-        gather = self._gather
+        gather, record, row_size = self._gather, self._record, self._row_size
         d, c, p, v = self.driver, self.controller, self.plant, self.vehicle
-        (_, _, get_d, src_d), (_, _, get_c, src_c), (_, _, get_p, src_p), (_, _, get_v, src_v) = self._getters
-        log_d, log_c, log_p, log_v = [get_d(src_d)], [get_c(src_c)], [get_p(src_p)], [get_v(src_v)]
-        add_d, add_c, add_p, add_v = log_d.append, log_c.append, log_p.append, log_v.append
+        hd, hc, hp, hv = self._holders
+        log = bytearray(row_size * (n + 1))  # rows 0..n, allocated (and zeroed) before the clock starts
+        record(log, 0, hd, hc, hp, hv)
+        offset = row_size
         step_d, step_c, step_p, step_v = d.step, c.step, p.step, v.step
         t0 = time.perf_counter()
         for k in range(1, n + 1):
@@ -84,16 +109,16 @@ class BatchEngine:
             step_c(k)
             step_p(k)
             step_v(k)
-            add_d(get_d(src_d))
-            add_c(get_c(src_c))
-            add_p(get_p(src_p))
-            add_v(get_v(src_v))
+            record(log, offset, hd, hc, hp, hv)
+            offset += row_size
         wall = time.perf_counter() - t0
+        table = np.frombuffer(log, dtype=np.float64).reshape(n + 1, -1)
         signals: dict[str, np.ndarray] = {}
-        for (part, names, _, _), log in zip(self._getters, (log_d, log_c, log_p, log_v)):
-            table = np.asarray(log, dtype=float)
-            for j, name in enumerate(names):
-                signals[f"{part}.{name}"] = table[:, j]
+        column = 0
+        for part, cls in zip(PARTS, PART_CLASSES):
+            for name in cls.OUTPUTS:
+                signals[f"{part}.{name}"] = table[:, column]
+                column += 1
         dt_ns = self.scenario.timing.dt_ns
         t = np.arange(n + 1, dtype=np.int64) * dt_ns * 1e-9
         return Trajectory(self.scenario.name, self.scenario.timing.dt, t, signals, wall)

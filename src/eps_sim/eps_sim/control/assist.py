@@ -197,6 +197,8 @@ class AssistController:
         "_assist_limit", "_current_limit", "_voltage_limit", "_torque_per_amp", "_amps_per_torque",
         "_resistance", "_back_emf_per_column_rate",
         "_filtered_torque", "_previous_column_rate", "_acceleration", "_primed",
+        "_has_damping", "_scheduled_speed", "_negative_damping_gain", "_return_speed_fade",
+        "_negative_return_gain",
         "assist_torque_column", "boost_component", "damping_component", "return_component",
         "inertia_component", "current_command", "voltage_command", "filtered_torque",
         "column_acceleration", "saturated",
@@ -218,11 +220,13 @@ class AssistController:
         # Mode "none" needs nothing else; neutral values keep the attributes defined.
         self._boost = params.boost_curve
         self._damping = params.damping
+        self._has_damping = params.damping is not None
         self._torque_filter_gain = 1.0
         self._assist_limit = math.inf
         self._current_limit = math.inf
         self._has_return = False
         self._return_gain = self._return_speed_start = self._return_speed_inverse_span = 0.0
+        self._negative_return_gain = -0.0
         self._return_torque_threshold = self._return_torque_inverse_width = self._return_limit = 0.0
         self._has_inertia = False
         self._inertia_gain = 0.0
@@ -235,6 +239,7 @@ class AssistController:
             if ret is not None and ret.gain > 0.0:
                 self._has_return = True
                 self._return_gain = ret.gain
+                self._negative_return_gain = -ret.gain
                 self._return_speed_start = ret.fade_in_start_speed
                 self._return_speed_inverse_span = 1.0 / (ret.fade_in_full_speed - ret.fade_in_start_speed)
                 self._return_torque_threshold = ret.torque_threshold
@@ -258,6 +263,9 @@ class AssistController:
         self._previous_column_rate = 0.0
         self._acceleration = 0.0
         self._primed = False
+        self._scheduled_speed = math.nan  # the speed _negative_damping_gain and _return_speed_fade are for
+        self._negative_damping_gain = 0.0
+        self._return_speed_fade = 0.0
         self.assist_torque_column = 0.0
         self.boost_component = 0.0
         self.damping_component = 0.0
@@ -281,34 +289,37 @@ class AssistController:
         if self._manual:
             return self._zero_current_command(column_rate)
         speed = -vehicle_speed if vehicle_speed < 0.0 else vehicle_speed
+        if speed != self._scheduled_speed:  # the speed-scheduled terms change with the speed only
+            self._schedule(speed)
 
         torque = self._filtered_torque + self._torque_filter_gain * (torsion_bar_torque - self._filtered_torque)
         self._filtered_torque = torque
         boost = self._boost.assist_torque(torque, speed)  # type: ignore[union-attr]
 
         damping = 0.0
-        if self._damping is not None:
-            damping = -self._damping.value(speed) * column_rate
+        if self._has_damping:
+            damping = self._negative_damping_gain * column_rate  # -B(|u|) * column rate
 
         centring = 0.0
         if self._has_return:
-            speed_fade = (speed - self._return_speed_start) * self._return_speed_inverse_span
             magnitude = -torque if torque < 0.0 else torque
             torque_fade = 1.0 - (magnitude - self._return_torque_threshold) * self._return_torque_inverse_width
-            speed_fade = 0.0 if speed_fade < 0.0 else (1.0 if speed_fade > 1.0 else speed_fade)
             torque_fade = 0.0 if torque_fade < 0.0 else (1.0 if torque_fade > 1.0 else torque_fade)
-            centring = -self._return_gain * column_angle * speed_fade * torque_fade
+            centring = self._negative_return_gain * column_angle * self._return_speed_fade * torque_fade
             limit = self._return_limit
             centring = -limit if centring < -limit else (limit if centring > limit else centring)
 
         inertia = 0.0
+        acceleration = self._acceleration
         if self._has_inertia:
             if self._primed:
                 raw = (column_rate - self._previous_column_rate) * self._inverse_dt
-                self._acceleration += self._acceleration_filter_gain * (raw - self._acceleration)
+                acceleration += self._acceleration_filter_gain * (raw - acceleration)
+                self._acceleration = acceleration
+            else:
+                self._primed = True
             self._previous_column_rate = column_rate
-            self._primed = True
-            inertia = self._inertia_gain * self._acceleration
+            inertia = self._inertia_gain * acceleration
 
         requested = boost + damping + centring + inertia
         limit = self._assist_limit
@@ -322,7 +333,7 @@ class AssistController:
             saturated = True
 
         self.filtered_torque = torque
-        self.column_acceleration = self._acceleration
+        self.column_acceleration = acceleration
         self.boost_component = boost
         self.damping_component = damping
         self.return_component = centring
@@ -333,6 +344,16 @@ class AssistController:
         if self._voltage_output:
             return self._voltage_command(current, column_rate)
         return current
+
+    def _schedule(self, speed: float) -> None:
+        """The terms that depend on |speed| alone: the damping gain and the return's speed fade."""
+        if self._has_damping:
+            self._negative_damping_gain = -self._damping.value(speed)  # type: ignore[union-attr]
+        speed_fade = (speed - self._return_speed_start) * self._return_speed_inverse_span
+        self._return_speed_fade = 0.0 if speed_fade < 0.0 else (1.0 if speed_fade > 1.0 else speed_fade)
+        # NaN (never equal to itself) marks "not cached": a NaN speed is rescheduled every step, and
+        # so is a zero speed, whose sign can matter (-0.0 == 0.0) to the speed fade
+        self._scheduled_speed = speed if speed != 0.0 else math.nan
 
     def _voltage_command(self, current: float, column_rate: float) -> float:
         """U = R i_cmd + K_e G_a w_c (inductance-free motor, 001 §1.3), clamped to the voltage limit."""

@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from ..params.errors import ParameterError
 from .lane_change import DoubleLaneChangeCourse, DoubleLaneChangeParams, PathFollowingDriver, make_path_params
 from .manoeuvres import MODE_UNITS, Manoeuvre, make_manoeuvre
-from .speed import SpeedProfile, make_speed_profile
+from .speed import ConstantSpeed, SpeedProfile, make_speed_profile
 
 MODES = ("angle", "torque")
 DRIVER_KEYS = ("manoeuvre", "mode", "path", "speed")
@@ -138,6 +138,10 @@ class Driver:
 
     ``steering_ratio`` is the vehicle's G_b (column angle per road-wheel angle); the path driver
     turns its road-wheel angle into a handwheel angle with it. ``dt`` is the lockstep step [s].
+
+    ``step_into(k, obs, out)`` is ``step`` writing the five command fields into ``out`` (any
+    object with those attributes, e.g. eps_sim.parts.DriverPart) instead of a new
+    :class:`DriverCommand`: the per-step form, bound to the variant of the configuration.
     """
 
     def __init__(self, config: DriverConfig, steering_ratio: float, dt: float) -> None:
@@ -152,15 +156,20 @@ class Driver:
         self.steering_ratio = steering_ratio
         self._speed = config.speed.speed
         self._acceleration = config.speed.acceleration
+        # a constant speed (the common case) is written directly, without the two calls
+        self._speed_is_constant = type(config.speed) is ConstantSpeed
+        self._constant_speed = config.speed.value if self._speed_is_constant else math.nan  # type: ignore[attr-defined]
         self.path_driver: PathFollowingDriver | None = None
+        self.step_into: Callable[[int, DriverObservation, Any], None]
         if config.path is not None:
             self.path_driver = PathFollowingDriver(config.path, steering_ratio, dt, config.mode)
-            self._steer = self._steer_closed_loop
+            self._path_steer = self.path_driver.steer
+            self.step_into = self._step_closed_loop
         else:
             assert config.manoeuvre is not None
             self._value = config.manoeuvre.value
             self._rate = config.manoeuvre.rate
-            self._steer = self._steer_angle if config.mode == "angle" else self._steer_torque
+            self.step_into = self._step_angle if config.mode == "angle" else self._step_torque
 
     @property
     def manoeuvre(self) -> Manoeuvre | None:
@@ -183,20 +192,44 @@ class Driver:
 
     def step(self, k: int, obs: DriverObservation) -> DriverCommand:
         """The step-k command from the step-(k-1) observation ``obs``."""
-        t = k * self.dt
-        command = DriverCommand(math.nan, math.nan, math.nan, self._speed(t), self._acceleration(t))
-        self._steer(k, t, obs, command)
+        command = DriverCommand()
+        self.step_into(k, obs, command)
         return command
 
-    def _steer_angle(self, k: int, t: float, obs: DriverObservation, command: DriverCommand) -> None:
-        command.handwheel_angle = self._value(t)
-        command.handwheel_rate = self._rate(t)
+    # step_into variants: every one writes all five fields (NaN where the mode does not command)
+    def _step_angle(self, k: int, obs: DriverObservation, out: Any) -> None:
+        t = k * self.dt
+        out.handwheel_angle = self._value(t)
+        out.handwheel_rate = self._rate(t)
+        out.handwheel_torque = math.nan
+        if self._speed_is_constant:  # ConstantSpeed: speed(t) = value, acceleration(t) = 0.0
+            out.speed = self._constant_speed
+            out.speed_rate = 0.0
+        else:
+            out.speed = self._speed(t)
+            out.speed_rate = self._acceleration(t)
 
-    def _steer_torque(self, k: int, t: float, obs: DriverObservation, command: DriverCommand) -> None:
-        command.handwheel_torque = self._value(t)
+    def _step_torque(self, k: int, obs: DriverObservation, out: Any) -> None:
+        t = k * self.dt
+        out.handwheel_angle = math.nan
+        out.handwheel_rate = math.nan
+        out.handwheel_torque = self._value(t)
+        if self._speed_is_constant:
+            out.speed = self._constant_speed
+            out.speed_rate = 0.0
+        else:
+            out.speed = self._speed(t)
+            out.speed_rate = self._acceleration(t)
 
-    def _steer_closed_loop(self, k: int, t: float, obs: DriverObservation, command: DriverCommand) -> None:
-        self.path_driver.steer(k, obs, command)  # type: ignore[union-attr]
+    def _step_closed_loop(self, k: int, obs: DriverObservation, out: Any) -> None:
+        t = k * self.dt
+        if self._speed_is_constant:
+            out.speed = self._constant_speed
+            out.speed_rate = 0.0
+        else:
+            out.speed = self._speed(t)
+            out.speed_rate = self._acceleration(t)
+        self._path_steer(k, obs, out)  # writes handwheel_angle, handwheel_rate, handwheel_torque
 
 
 __all__ = ["DRIVER_KEYS", "MODES", "Driver", "DriverCommand", "DriverConfig", "DriverObservation",

@@ -24,6 +24,7 @@ class ControllerPart:
         params = load_assist_params(path)
         self.output_mode = params.output
         self.controller = AssistController(params, scenario.vehicle.steering, scenario.timing.dt)
+        self._controller_step = self.controller.step
         # input slots
         self.torsion_bar_torque = 0.0
         self.vehicle_speed = 0.0
@@ -43,6 +44,13 @@ class ControllerPart:
         self.saturated = c.saturated
 
     def step(self, k: int) -> None:
-        self.motor_command = self.controller.step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
-                                                  self.column_rate, self.motor_current)
-        self._telemetry()
+        self.motor_command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
+                                                   self.column_rate, self.motor_current)
+        # the telemetry, as _telemetry() (inline: this runs every step)
+        c = self.controller
+        self.assist_torque = c.assist_torque_column
+        self.boost_component = c.boost_component
+        self.damping_component = c.damping_component
+        self.return_component = c.return_component
+        self.inertia_component = c.inertia_component
+        self.saturated = c.saturated

@@ -19,14 +19,16 @@ class DriverPart:
         self.mode = config.mode
         self.driver = Driver(config, scenario.vehicle.steering.steering_ratio, scenario.timing.dt)
         self.obs = DriverObservation()  # input slots, filled by the gather phase
-        self._take(self.driver.step(0, self.obs))
+        # the part is its own command: Driver.step_into writes the five OUTPUTS onto it
+        self._step_into = self.driver.step_into
+        self._step_into(0, self.obs, self)
 
-    def _take(self, cmd) -> None:
-        self.handwheel_angle = cmd.handwheel_angle
-        self.handwheel_rate = cmd.handwheel_rate
-        self.handwheel_torque = cmd.handwheel_torque
-        self.speed = cmd.speed
-        self.speed_rate = cmd.speed_rate
+    @property
+    def unread_inputs(self) -> tuple[str, ...]:
+        """Input slots (on ``obs``) ``step`` never reads: all of them for an open-loop manoeuvre,
+        which ignores the observation (its ROS node subscribes to no input either); none for a
+        path-following driver. The batch engine's gather leaves these rows out."""
+        return () if self.driver.config.closed_loop else DriverObservation.__slots__
 
     def step(self, k: int) -> None:
-        self._take(self.driver.step(k, self.obs))
+        self._step_into(k, self.obs, self)

@@ -19,6 +19,7 @@ class PlantPart:
     def __init__(self, scenario: Scenario, handwheel_mode: str, motor_mode: str) -> None:
         self.column = SteeringColumn(scenario.vehicle.steering, scenario.timing.dt,
                                      handwheel_mode=handwheel_mode, motor_mode=motor_mode)
+        self._column_step = self.column.stepper  # the column's bound step variant
         # input slots
         self.handwheel_input = 0.0
         self.handwheel_rate = 0.0
@@ -26,4 +27,4 @@ class PlantPart:
         self.steering_axis_moment = 0.0
 
     def step(self, k: int) -> None:
-        self.column.step(self.handwheel_input, self.handwheel_rate, self.motor_input, self.steering_axis_moment)
+        self._column_step(self.handwheel_input, self.handwheel_rate, self.motor_input, self.steering_axis_moment)

@@ -33,6 +33,8 @@ class VehiclePart:
         self.speed = initial_speed
         self.body.reset()
         self.body.speed = initial_speed  # step-0 output: the driver's initial speed
+        self._body_step = self.body.stepper  # the body's bound step variant
+        self.body.prepare(initial_speed)  # the first step's set-up (discretisation at this speed), done now
 
     def step(self, k: int) -> None:
-        self.body.step(self.road_wheel_angle, self.speed)
+        self._body_step(self.road_wheel_angle, self.speed)

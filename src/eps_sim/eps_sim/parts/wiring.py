@@ -9,7 +9,7 @@ driver's input slots are on ``driver.obs``. ``psi@quaternion`` is the yaw as a s
 """
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Collection, Mapping
 
 from .frames import yaw_through_quaternion
 
@@ -50,21 +50,53 @@ def source_output(src_attr: str, handwheel_mode: str) -> str:
     return src_attr
 
 
-def compile_gather(handwheel_mode: str) -> Callable[[object, object, object, object], None]:
+def compile_gather(handwheel_mode: str, unread: Mapping[str, Collection[str]] | None = None,
+                   ) -> Callable[[object, object, object, object], None]:
     """A function ``gather(driver, controller, plant, vehicle)`` doing every row of WIRING.
 
-    It reads all sources into locals first and only then writes the slots, so the order of
-    the rows cannot leak a step-k value into another part's step-k input.
+    No row may see a slot another row wrote in the same gather, so the order of the rows
+    cannot leak a step-k value into another part's step-k input: when some slot is also a
+    source of the gather, all sources are read into locals before any slot is written;
+    otherwise (WIRING as it stands: slots and outputs are different attributes or live on
+    different objects) each row is one straight copy. The holders (``plant.column``,
+    ``driver.obs`` ...) are looked up once, into locals.
+
+    ``unread`` maps a destination part to input slots its ``step`` never reads (e.g.
+    :attr:`DriverPart.unread_inputs <eps_sim.parts.DriverPart.unread_inputs>`: an open-loop
+    driver ignores its observation, and its ROS node subscribes to nothing); those rows are
+    left out, which cannot change any output.
     """
-    reads, writes = [], []
-    for i, (dst, slot, src, attr) in enumerate(WIRING):
-        holder = f"{src}{OUTPUT_HOLDER[src]}"
+    unread = unread or {}
+    holders: dict[str, str] = {}  # local name -> holder expression
+
+    def holder(part: str, relative: str) -> str:
+        if not relative:
+            return part
+        name = f"{part}{relative}".replace(".", "_")
+        holders[name] = f"{part}{relative}"
+        return name
+
+    rows = []  # (slot holder, slot, value expression) of the kept rows
+    sources = set()  # (holder, attribute) the kept rows read
+    for dst, slot, src, attr in WIRING:
+        if slot in unread.get(dst, ()):
+            continue
+        source = holder(src, OUTPUT_HOLDER[src])
         if attr == "psi@quaternion":
-            reads.append(f"    s{i} = yaw_through_quaternion({holder}.phi, {holder}.psi)")
+            value = f"yaw_through_quaternion({source}.phi, {source}.psi)"
+            sources.update({(source, "phi"), (source, "psi")})
         else:
-            reads.append(f"    s{i} = {holder}.{source_output(attr, handwheel_mode)}")
-        writes.append(f"    {dst}{INPUT_HOLDER[dst]}.{slot} = s{i}")
-    code = "def gather(driver, controller, plant, vehicle):\n" + "\n".join(reads + writes) + "\n"
+            output = source_output(attr, handwheel_mode)
+            value = f"{source}.{output}"
+            sources.add((source, output))
+        rows.append((holder(dst, INPUT_HOLDER[dst]), slot, value))
+    lookups = [f"    {name} = {expression}" for name, expression in holders.items()]
+    if any((target, slot) in sources for target, slot, _ in rows):  # reads first, then writes
+        body = [f"    s{i} = {value}" for i, (_, _, value) in enumerate(rows)]
+        body += [f"    {target}.{slot} = s{i}" for i, (target, slot, _) in enumerate(rows)]
+    else:
+        body = [f"    {target}.{slot} = {value}" for target, slot, value in rows]
+    code = "def gather(driver, controller, plant, vehicle):\n" + "\n".join(lookups + body or ["    pass"]) + "\n"
     namespace: dict[str, object] = {"yaw_through_quaternion": yaw_through_quaternion}
     exec(compile(code, "<eps_sim.parts.wiring.gather>", "exec"), namespace)  # noqa: S102 - generated from WIRING
     return namespace["gather"]  # type: ignore[return-value]

@@ -88,7 +88,7 @@ class RecorderNode(Node):
         except (BagExistsError, BagWriteError) as exc:
             raise StartupError(f"parameter 'out' = {out!r}: {exc}") from None
         self.loop = LeanLoop(self)
-        self.loop.use_sim_time(self)
+        self.loop.use_sim_time(self, self._on_tick)
         self.known_types = {t: protocol.type_name_of(c) for t, c, _ in topics.ALL_TOPICS}
         self.wanted: List[str] = list(self.get_parameter("topics").value or [])
         self.recorded: Dict[str, int] = {}    # topic -> newest step recorded
@@ -165,6 +165,12 @@ class RecorderNode(Node):
                     if n == len(self.wanted) and not self.pending:
                         self._ack(step)
         return on_message
+
+    def _on_tick(self, ns: int) -> None:
+        """sim_clock repeats /clock 0 until every required topic answered: repeat the step-0 ack,
+        which sim_clock's (volatile) reader may have missed if it matched after it was sent."""
+        if ns == 0 and self.acked == 0:
+            self.ack_pub.publish(self._ack_msg)
 
     def _ack(self, step: int) -> None:
         for s in [s for s in self.step_arrivals if s <= step]:

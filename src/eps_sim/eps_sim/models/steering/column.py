@@ -66,7 +66,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -274,11 +274,13 @@ def _flat(matrix: np.ndarray) -> tuple[float, ...]:
 class SteeringColumn:
     """Column EPS mechanics and assist motor, stepped at a fixed lockstep ``dt`` (001 §1.3–1.4).
 
-    Outputs are plain attributes (``theta_h``, ``omega_h``, ``theta_c``, ``omega_c``,
-    ``motor_current``, ``motor_voltage``, ``handwheel_torque``) or cheap properties derived from
-    them (``theta_m``, ``omega_m``, ``torsion_bar_torque``, ``road_wheel_angle``,
-    ``road_wheel_rate``, ``motor_torque``, ``assist_torque_column``), all at the end of the
-    last step. Read them, do not assign them; use :meth:`reset` to set a state.
+    Outputs are plain attributes, all at the end of the last step: the state-like ones
+    (``theta_h``, ``omega_h``, ``theta_c``, ``omega_c``, ``motor_current``, ``motor_voltage``,
+    ``handwheel_torque``) and the ones derived from them (``theta_m``, ``omega_m``,
+    ``torsion_bar_torque``, ``road_wheel_angle``, ``road_wheel_rate``, ``motor_torque``,
+    ``assist_torque_column``), which every step variant and :meth:`reset` update (they are read
+    every step by the lockstep exchange and the logs, so they are stored, not properties).
+    Read them, do not assign them; use :meth:`reset` to set a state.
     """
 
     theta_h: float  #: handwheel angle [rad]
@@ -288,6 +290,27 @@ class SteeringColumn:
     motor_current: float  #: armature current i [A]
     motor_voltage: float  #: terminal voltage U [V] (input in voltage mode, needed voltage in current mode)
     handwheel_torque: float  #: T_h [N*m] (input in torque mode, robot reaction torque in angle mode)
+    theta_m: float  #: motor angle theta_m = G_a theta_c [rad]
+    omega_m: float  #: motor speed theta_m' = G_a theta_c' [rad/s]
+    torsion_bar_torque: float  #: torque-sensor torque K_s (theta_h - theta_c) [N*m] (001 §1.4)
+    road_wheel_angle: float  #: front road-wheel steer angle delta = theta_c / G_b [rad], positive to the left
+    road_wheel_rate: float  #: delta' = theta_c' / G_b [rad/s]
+    motor_torque: float  #: electromagnetic motor torque T_m = K_a i [N*m] (001 §1.3)
+    assist_torque_column: float  #: assist torque on the column G_a K_a i [N*m] (frame of the module docstring)
+
+    __slots__ = (
+        "params", "dt", "handwheel_mode", "motor_mode", "consts", "state_names", "input_names", "has_friction",
+        "substeps", "theta_h", "omega_h", "theta_c", "omega_c", "motor_current", "motor_voltage",
+        "handwheel_torque", "theta_m", "omega_m", "torsion_bar_torque", "road_wheel_angle", "road_wheel_rate",
+        "motor_torque", "assist_torque_column",
+        # step code constants and the bound step variant
+        "_step_variant", "_dt", "_inv_dt", "_current_mode", "_has_current_state", "_jh", "_bh", "_ks", "_r", "_l",
+        "_inv_r", "_keg", "_g_a", "_inv_g_b", "_ka", "_ga_ka", "_voltage_per_input",
+        "_voltage_per_previous_current", "_voltage_per_omega_c", "_current_per_input", "_current_per_omega_c",
+        "_ad", "_bd",
+        # RK4 friction variants (_prepare_friction)
+        "_h", "_inv_jh", "_inv_jeq", "_bc", "_fc", "_inv_vs", "_motor_gain", "_state_current_gain", "_inv_l",
+    )
 
     def __init__(self, params: SteeringParams, dt: float, handwheel_mode: str = "torque",
                  motor_mode: str = "current", substeps: int | None = None) -> None:
@@ -323,6 +346,7 @@ class SteeringColumn:
         self._g_a = c.motor_gear_ratio
         self._inv_g_b = 1.0 / c.steering_ratio
         self._ka = c.motor_torque_constant
+        self._ga_ka = self._g_a * self._ka  # assist_torque_column per ampere
         # end-of-step motor outputs when i is not a state, eq. (E):
         # U = v_u u + v_p i_k-1 + v_w omega_c and i = c_u u + c_w omega_c
         if self._current_mode:  # U = (R + L/dt) i_cmd - (L/dt) i_k-1 + K_e G_a omega_c; i = i_cmd
@@ -362,8 +386,6 @@ class SteeringColumn:
             self._ad = _flat(np.hstack([ad_aug[:n, :n + 1], bd_aug[:n, :]]))
             step = self._step_angle_linear_3 if c.has_current_state else self._step_angle_linear_2
         self._step_variant = step
-        # the variant shadows the class method on the instance: one call, no dispatch, per step
-        self.step = step  # type: ignore[method-assign]
         self.reset()
 
     # ------------------------------------------------------------------ public API
@@ -375,9 +397,15 @@ class SteeringColumn:
         handwheel_rate: prescribed omega_h [rad/s] (angle mode only; ignored in torque mode);
         motor_input: i_cmd [A] (current mode) or U [V] (voltage mode);
         steering_axis_moment: M_sa [N*m], front-axle moment about the steering axes, z-up.
-        (``__init__`` binds the variant for the configuration directly as ``self.step``.)
+        (Per-step callers can call :attr:`stepper` instead: the same, without this dispatch.)
         """
         self._step_variant(handwheel_input, handwheel_rate, motor_input, steering_axis_moment)
+
+    @property
+    def stepper(self) -> Callable[[float, float, float, float], None]:
+        """The bound step variant of this configuration: ``stepper(...)`` is ``step(...)`` without the
+        dispatch call (for per-step callers such as eps_sim.parts.PlantPart)."""
+        return self._step_variant
 
     def reset(self, theta_h: float = 0.0, omega_h: float = 0.0, theta_c: float = 0.0,
               omega_c: float = 0.0, motor_current: float = 0.0, handwheel_torque: float = 0.0) -> None:
@@ -400,6 +428,7 @@ class SteeringColumn:
             self.handwheel_torque = self._bh * self.omega_h + self._ks * (self.theta_h - self.theta_c)
         else:
             self.handwheel_torque = float(handwheel_torque)
+        self._derive_outputs()
 
     @property
     def state(self) -> tuple[float, ...]:
@@ -415,40 +444,21 @@ class SteeringColumn:
         """(A, B, state_names, input_names) of the linear part (Coulomb friction excluded)."""
         return continuous_matrices(self.consts)
 
-    @property
-    def theta_m(self) -> float:
-        """Motor angle theta_m = G_a theta_c [rad]."""
-        return self._g_a * self.theta_c
+    def _derive_outputs(self) -> None:
+        """Update the derived outputs from the state attributes (see the attribute list above).
 
-    @property
-    def omega_m(self) -> float:
-        """Motor speed theta_m' = G_a theta_c' [rad/s]."""
-        return self._g_a * self.omega_c
-
-    @property
-    def torsion_bar_torque(self) -> float:
-        """Torque-sensor torque K_s (theta_h - theta_c) [N*m] (001 §1.4)."""
-        return self._ks * (self.theta_h - self.theta_c)
-
-    @property
-    def road_wheel_angle(self) -> float:
-        """Front road-wheel steer angle delta = theta_c / G_b [rad], positive to the left."""
-        return self.theta_c * self._inv_g_b
-
-    @property
-    def road_wheel_rate(self) -> float:
-        """delta' = theta_c' / G_b [rad/s]."""
-        return self.omega_c * self._inv_g_b
-
-    @property
-    def motor_torque(self) -> float:
-        """Electromagnetic motor torque T_m = K_a i [N*m] (001 §1.3)."""
-        return self._ka * self.motor_current
-
-    @property
-    def assist_torque_column(self) -> float:
-        """Assist torque on the column G_a K_a i [N*m] (frame of the module docstring)."""
-        return self._g_a * self._ka * self.motor_current
+        The two plain ZOH variants compute the same expressions inline, from their locals.
+        """
+        theta_c = self.theta_c
+        omega_c = self.omega_c
+        current = self.motor_current
+        self.theta_m = self._g_a * theta_c
+        self.omega_m = self._g_a * omega_c
+        self.torsion_bar_torque = self._ks * (self.theta_h - theta_c)
+        self.road_wheel_angle = theta_c * self._inv_g_b
+        self.road_wheel_rate = omega_c * self._inv_g_b
+        self.motor_torque = self._ka * current
+        self.assist_torque_column = self._ga_ka * current
 
     # ------------------------------------------------------------------ exact ZOH variants
     def _step_torque_linear_4(self, handwheel_input: float, handwheel_rate: float, motor_input: float,
@@ -464,15 +474,27 @@ class SteeringColumn:
         u1 = motor_input
         u2 = steering_axis_moment
         omega_c = a30 * x0 + a31 * x1 + a32 * x2 + a33 * x3 + b30 * u0 + b31 * u1 + b32 * u2
-        self.theta_h = a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3 + b00 * u0 + b01 * u1 + b02 * u2
+        theta_h = a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3 + b00 * u0 + b01 * u1 + b02 * u2
+        theta_c = a20 * x0 + a21 * x1 + a22 * x2 + a23 * x3 + b20 * u0 + b21 * u1 + b22 * u2
+        self.theta_h = theta_h
         self.omega_h = a10 * x0 + a11 * x1 + a12 * x2 + a13 * x3 + b10 * u0 + b11 * u1 + b12 * u2
-        self.theta_c = a20 * x0 + a21 * x1 + a22 * x2 + a23 * x3 + b20 * u0 + b21 * u1 + b22 * u2
+        self.theta_c = theta_c
         self.omega_c = omega_c
         self.handwheel_torque = u0
         # motor outputs at the step end, eq. (E) (see _update_motor_outputs; branch-free form)
+        current = self._current_per_input * u1 + self._current_per_omega_c * omega_c
         self.motor_voltage = self._voltage_per_input * u1 + self._voltage_per_previous_current * self.motor_current \
             + self._voltage_per_omega_c * omega_c
-        self.motor_current = self._current_per_input * u1 + self._current_per_omega_c * omega_c
+        self.motor_current = current
+        # derived outputs (_derive_outputs, inline)
+        g_a = self._g_a
+        self.theta_m = g_a * theta_c
+        self.omega_m = g_a * omega_c
+        self.torsion_bar_torque = self._ks * (theta_h - theta_c)
+        self.road_wheel_angle = theta_c * self._inv_g_b
+        self.road_wheel_rate = omega_c * self._inv_g_b
+        self.motor_torque = self._ka * current
+        self.assist_torque_column = self._ga_ka * current
 
     def _step_torque_linear_5(self, handwheel_input: float, handwheel_rate: float, motor_input: float,
                               steering_axis_moment: float) -> None:
@@ -495,6 +517,7 @@ class SteeringColumn:
         self.motor_current = a40 * x0 + a41 * x1 + a42 * x2 + a43 * x3 + a44 * x4 + b40 * u0 + b41 * u1 + b42 * u2
         self.motor_voltage = u1
         self.handwheel_torque = u0
+        self._derive_outputs()
 
     def _step_angle_linear_2(self, handwheel_input: float, handwheel_rate: float, motor_input: float,
                              steering_axis_moment: float) -> None:
@@ -510,16 +533,26 @@ class SteeringColumn:
         omega_c = a10 * x0 + a11 * x1 + p1 * theta_h0 + r1 * rate + b11 * u1 + b12 * u2
         # handwheel at the step end and its reaction torque (see _finish_angle_step)
         theta_h = theta_h0 + rate * self._dt
-        self.handwheel_torque = (self._jh * (rate - self.omega_h) * self._inv_dt + self._bh * rate
-                                 + self._ks * (theta_h - theta_c))
+        torsion = self._ks * (theta_h - theta_c)
+        self.handwheel_torque = self._jh * (rate - self.omega_h) * self._inv_dt + self._bh * rate + torsion
         self.theta_h = theta_h
         self.omega_h = rate
         self.theta_c = theta_c
         self.omega_c = omega_c
         # motor outputs at the step end, eq. (E) (see _update_motor_outputs; branch-free form)
+        current = self._current_per_input * u1 + self._current_per_omega_c * omega_c
         self.motor_voltage = self._voltage_per_input * u1 + self._voltage_per_previous_current * self.motor_current \
             + self._voltage_per_omega_c * omega_c
-        self.motor_current = self._current_per_input * u1 + self._current_per_omega_c * omega_c
+        self.motor_current = current
+        # derived outputs (_derive_outputs, inline)
+        g_a = self._g_a
+        self.theta_m = g_a * theta_c
+        self.omega_m = g_a * omega_c
+        self.torsion_bar_torque = torsion
+        self.road_wheel_angle = theta_c * self._inv_g_b
+        self.road_wheel_rate = omega_c * self._inv_g_b
+        self.motor_torque = self._ka * current
+        self.assist_torque_column = self._ga_ka * current
 
     def _step_angle_linear_3(self, handwheel_input: float, handwheel_rate: float, motor_input: float,
                              steering_axis_moment: float) -> None:
@@ -538,6 +571,7 @@ class SteeringColumn:
         self.motor_current = a20 * x0 + a21 * x1 + a22 * x2 + p2 * theta_h0 + r2 * rate + b21 * u1 + b22 * u2
         self.motor_voltage = u1
         self._finish_angle_step(theta_h0, rate, theta_c, omega_c)
+        self._derive_outputs()
 
     # ------------------------------------------------------------------ shared output updates
     def _finish_angle_step(self, theta_h0: float, rate: float, theta_c: float, omega_c: float) -> None:
@@ -678,6 +712,7 @@ class SteeringColumn:
             self.motor_voltage = motor_input
         else:
             self._update_motor_outputs(motor_input, wc)
+        self._derive_outputs()
 
     def _step_angle_friction(self, handwheel_input: float, handwheel_rate: float, motor_input: float,
                              steering_axis_moment: float) -> None:
@@ -748,6 +783,7 @@ class SteeringColumn:
         else:
             self._finish_angle_step(theta_h0, rate, tc, wc)
             self._update_motor_outputs(motor_input, wc)
+        self._derive_outputs()
 
 
 __all__ = [

@@ -66,6 +66,7 @@ class VehicleBody:
         "x", "y", "psi", "_vehicle", "_roll", "_model", "_cache", "_selected_speed", "_coefficients",
         "_substeps", "_step_impl", "_a", "_b", "_l", "_cf", "_cr", "_cgf", "_cgr", "_tp", "_tm",
         "_tpcf", "_tpcr", "_ksf", "_ksr", "_kcf", "_kcr", "_klf", "_klr",
+        "_mz_per_alpha_f", "_mz_per_alpha_r", "_fy_per_phi_f", "_fy_per_phi_r", "_rear_steer_per_phi",
     )
 
     def __init__(self, vehicle: VehicleParams, dof: str = "bicycle", linear: bool = True,
@@ -90,6 +91,11 @@ class VehicleBody:
         self._ksf, self._ksr = kin.roll_steer_front, kin.roll_steer_rear
         self._kcf, self._kcr = kin.roll_camber_front, kin.roll_camber_rear
         self._klf, self._klr = kin.roll_lateral_front, kin.roll_lateral_rear
+        # products and negations of the linear steppers, folded once (same floats as in the formulas)
+        self._mz_per_alpha_f, self._mz_per_alpha_r = -self._tpcf, -self._tpcr    # M_z = -t_p C alpha
+        self._fy_per_phi_f = self._cgf * self._kcf                               # camber thrust per roll angle
+        self._fy_per_phi_r = self._cgr * self._kcr
+        self._rear_steer_per_phi = -self._ksr                                    # rear roll steer
         self._cache: dict[float, tuple[float, ...]] = {}
         self._coefficients: tuple[float, ...] = ()
         self._substeps = 1
@@ -150,6 +156,19 @@ class VehicleBody:
         """Advance by dt with ``road_wheel_angle`` (rad, +left) and ``speed`` (m/s) held (ZOH)."""
         self._step_impl(road_wheel_angle, speed)
 
+    def prepare(self, speed: float) -> None:
+        """Do the set-up for ``speed`` now (the linear models' discretisation at that speed, the
+        nonlinear ones' RK4 sub-step count), so that the first step at it does none; no effect on
+        the results. A speed the models refuse is left for :meth:`step` to report."""
+        if speed >= self.MINIMUM_SPEED and speed != self._selected_speed:
+            self._select_speed(speed)
+
+    @property
+    def stepper(self) -> Callable[[float, float], None]:
+        """The bound step variant of this configuration: ``stepper(delta, u)`` is ``step(delta, u)``
+        without the dispatch call (for per-step callers such as eps_sim.parts.VehiclePart)."""
+        return self._step_impl
+
     # ------------------------------------------------------------------ per-speed setup
     def _select_speed(self, speed: float) -> None:
         if not speed >= self.MINIMUM_SPEED:  # also catches NaN
@@ -203,6 +222,7 @@ class VehicleBody:
 
     # ------------------------------------------------------------------ steppers (hot path)
     def _advance_pose(self, psi_new: float, v_old: float, v_new: float, speed: float) -> None:
+        """Midpoint-rule x, y update and the new psi (the linear steppers have this inline)."""
         psi_mid = 0.5 * (self.psi + psi_new)
         v_mid = 0.5 * (v_old + v_new)
         c, s = math.cos(psi_mid), math.sin(psi_mid)
@@ -215,18 +235,33 @@ class VehicleBody:
         if speed != self._selected_speed:
             self._select_speed(speed)
         (a00, a01, a10, a11, b0, b1, pv, pr, pd, yv, yr, yd, inv_u) = self._coefficients
-        v0, r0 = self.v, self.r
+        v0, r0, psi0 = self.v, self.r, self.psi
         v = a00 * v0 + a01 * r0 + b0 * delta
         r = a10 * v0 + a11 * r0 + b1 * delta
-        self._advance_pose(self.psi + pv * v0 + pr * r0 + pd * delta, v0, v, speed)
-        self.v, self.r, self.speed, self.road_wheel_angle = v, r, speed, delta
+        psi = psi0 + pv * v0 + pr * r0 + pd * delta
+        # _advance_pose, inline
+        psi_mid = 0.5 * (psi0 + psi)
+        v_mid = 0.5 * (v0 + v)
+        c, s = math.cos(psi_mid), math.sin(psi_mid)
+        dt = self.dt
+        self.x += dt * (speed * c - v_mid * s)
+        self.y += dt * (speed * s + v_mid * c)
+        self.psi = psi
+        self.v = v
+        self.r = r
+        self.speed = speed
+        self.road_wheel_angle = delta
         alpha_f = delta - (v + self._a * r) * inv_u          # 000 eq. 13
         alpha_r = (self._b * r - v) * inv_u                  # 000 eq. 14
         fyf = self._cf * alpha_f                             # 000 eq. 11
         fyr = self._cr * alpha_r                             # 000 eq. 12
-        mzf = -self._tpcf * alpha_f
-        self.alpha_f, self.alpha_r, self.F_yf, self.F_yr = alpha_f, alpha_r, fyf, fyr
-        self.M_zf, self.M_zr = mzf, -self._tpcr * alpha_r
+        mzf = self._mz_per_alpha_f * alpha_f
+        self.alpha_f = alpha_f
+        self.alpha_r = alpha_r
+        self.F_yf = fyf
+        self.F_yr = fyr
+        self.M_zf = mzf
+        self.M_zr = self._mz_per_alpha_r * alpha_r
         self.steering_axis_moment = mzf - self._tm * fyf
         self.a_y = yv * v + yr * r + yd * delta
         self.beta = math.atan2(v, speed)
@@ -237,21 +272,37 @@ class VehicleBody:
             self._select_speed(speed)
         (a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23, a30, a31, a32, a33,
          b0, b1, b2, b3, pv, pr, pp, pq, pd, yv, yr, yp, yq, yd, inv_u) = self._coefficients
-        v0, r0, p0, q0 = self.v, self.r, self.phi, self.phi_dot
+        v0, r0, p0, q0, psi0 = self.v, self.r, self.phi, self.phi_dot, self.psi
         v = a00 * v0 + a01 * r0 + a02 * p0 + a03 * q0 + b0 * delta
         r = a10 * v0 + a11 * r0 + a12 * p0 + a13 * q0 + b1 * delta
         phi = a20 * v0 + a21 * r0 + a22 * p0 + a23 * q0 + b2 * delta
         phi_dot = a30 * v0 + a31 * r0 + a32 * p0 + a33 * q0 + b3 * delta
-        self._advance_pose(self.psi + pv * v0 + pr * r0 + pp * p0 + pq * q0 + pd * delta, v0, v, speed)
-        self.v, self.r, self.phi, self.phi_dot = v, r, phi, phi_dot
-        self.speed, self.road_wheel_angle = speed, delta
+        psi = psi0 + pv * v0 + pr * r0 + pp * p0 + pq * q0 + pd * delta
+        # _advance_pose, inline
+        psi_mid = 0.5 * (psi0 + psi)
+        v_mid = 0.5 * (v0 + v)
+        c, s = math.cos(psi_mid), math.sin(psi_mid)
+        dt = self.dt
+        self.x += dt * (speed * c - v_mid * s)
+        self.y += dt * (speed * s + v_mid * c)
+        self.psi = psi
+        self.v = v
+        self.r = r
+        self.phi = phi
+        self.phi_dot = phi_dot
+        self.speed = speed
+        self.road_wheel_angle = delta
         alpha_f = delta - self._ksf * phi - (v + self._a * r - self._klf * phi_dot) * inv_u   # 000 eq. 25–26
-        alpha_r = -self._ksr * phi - (v - self._b * r - self._klr * phi_dot) * inv_u          # 000 eq. 30–31
-        fyf = self._cf * alpha_f - self._cgf * self._kcf * phi                                # 000 eq. 24, 27
-        fyr = self._cr * alpha_r - self._cgr * self._kcr * phi                                # 000 eq. 29, 32
-        mzf = -self._tpcf * alpha_f
-        self.alpha_f, self.alpha_r, self.F_yf, self.F_yr = alpha_f, alpha_r, fyf, fyr
-        self.M_zf, self.M_zr = mzf, -self._tpcr * alpha_r
+        alpha_r = self._rear_steer_per_phi * phi - (v - self._b * r - self._klr * phi_dot) * inv_u  # 000 eq. 30–31
+        fyf = self._cf * alpha_f - self._fy_per_phi_f * phi                                   # 000 eq. 24, 27
+        fyr = self._cr * alpha_r - self._fy_per_phi_r * phi                                   # 000 eq. 29, 32
+        mzf = self._mz_per_alpha_f * alpha_f
+        self.alpha_f = alpha_f
+        self.alpha_r = alpha_r
+        self.F_yf = fyf
+        self.F_yr = fyr
+        self.M_zf = mzf
+        self.M_zr = self._mz_per_alpha_r * alpha_r
         self.steering_axis_moment = mzf - self._tm * fyf
         self.a_y = yv * v + yr * r + yp * phi + yq * phi_dot + yd * delta
         self.beta = math.atan2(v, speed)

@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""Benchmark the batch engine (eps_sim.batch): microseconds per step and real-time factor.
+
+Three variants of the default scenario (config/scenarios/step_steer.yaml), built in memory:
+
+  default   as in the file: linear 3-DOF body, linear column, default assist law, angle-mode step
+  brush     model {dof: roll3dof, linear: false, tyre_model: brush} (RK4 body, brush tyres)
+  torque    driver mode torque (a 3 N*m handwheel-torque step instead of the 0.4 rad angle step)
+
+Each variant is run ``--repeat`` times (fresh engine each time); the first, best and median
+wall time of ``BatchEngine.run``'s step loop (gather, the four parts' steps and the logging, as
+``Trajectory.wall_time_s``) are reported per step, with the real-time factor at the scenario's
+dt. Wall times on a shared machine vary a lot; compare best-of-N figures. A benchmark, not a test:
+
+    .venv/bin/python scripts/bench_batch.py
+    .venv/bin/python scripts/bench_batch.py --repeat 20 --variant default
+    .venv/bin/python scripts/bench_batch.py --save DIR     # also write DIR/<variant>.npz
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import os
+import statistics
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "src", "eps_sim"))
+
+from eps_sim import paths  # noqa: E402
+from eps_sim.batch.engine import BatchEngine  # noqa: E402
+from eps_sim.scenario import ModelChoice, Scenario, load_scenario  # noqa: E402
+
+VARIANTS = ("default", "brush", "torque")
+
+
+def make_variant(base: Scenario, variant: str) -> Scenario:
+    """The default scenario, or one of its benchmark variants."""
+    if variant == "default":
+        return base
+    if variant == "brush":
+        return dataclasses.replace(base, name=f"{base.name}_brush",
+                                   model=ModelChoice(dof="roll3dof", linear=False, tyre_model="brush"))
+    if variant == "torque":
+        driver = copy.deepcopy(base.driver)
+        driver["mode"] = "torque"
+        driver["manoeuvre"]["amplitude"] = {"value": 3.0, "unit": "N*m"}
+        return dataclasses.replace(base, name=f"{base.name}_torque", driver=driver)
+    raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenario", default=str(paths.config_dir() / "scenarios" / "step_steer.yaml"))
+    parser.add_argument("--variant", choices=VARIANTS, action="append", help="default: all three")
+    parser.add_argument("--repeat", type=int, default=7, help="runs per variant (default: %(default)s)")
+    parser.add_argument("--save", metavar="DIR", help="write each variant's trajectory to DIR/<variant>.npz")
+    args = parser.parse_args(argv)
+    base = load_scenario(args.scenario)
+    print(f"{'variant':<10} {'steps':>6} {'first us/step':>14} {'best us/step':>13} {'median us/step':>15} "
+          f"{'best RTF':>9} {'median RTF':>11}")
+    for variant in args.variant or VARIANTS:
+        scenario = make_variant(base, variant)
+        walls = []
+        traj = None
+        for _ in range(max(1, args.repeat)):
+            traj = BatchEngine(scenario).run()
+            walls.append(traj.wall_time_s)
+        assert traj is not None
+        steps = len(traj.time) - 1
+        sim_time = steps * scenario.timing.dt
+        best, median = min(walls), statistics.median(walls)
+        print(f"{variant:<10} {steps:>6} {walls[0] / steps * 1e6:>14.2f} {best / steps * 1e6:>13.2f} "
+              f"{median / steps * 1e6:>15.2f} {sim_time / best:>8.0f}x {sim_time / median:>10.0f}x")
+        if args.save:
+            os.makedirs(args.save, exist_ok=True)
+            traj.save(os.path.join(args.save, f"{variant}.npz"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
