@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from .params.errors import ParameterError
+from .runner import RunError
 
 DEFAULT_SCENARIO = "scenarios/step_steer.yaml"
 
@@ -107,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)
-    except (ParameterError, CliError) as exc:
+    except (ParameterError, CliError, RunError) as exc:
         print(f"eps-sim: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

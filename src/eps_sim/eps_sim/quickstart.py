@@ -1,4 +1,6 @@
-"""The quick start's main job: run the default step steer, print the key results, write a plot."""
+"""The quick start's main job: the default step steer through the ROS 2 nodes (every node its own
+process, recorded to a bag), its key results next to the linear model's analytic values and the
+batch engine's, and a plot."""
 from __future__ import annotations
 
 import json
@@ -19,7 +21,7 @@ def steady_window(traj: Trajectory, seconds: float = 0.5) -> slice:
     return slice(len(traj.time) - n, len(traj.time))
 
 
-def key_results(scenario: Scenario, traj: Trajectory) -> dict[str, float]:
+def key_results(scenario: Scenario, traj: Trajectory, real_time_factor: float) -> dict[str, float]:
     """Steady-state values of the step steer next to the linear model's analytic gains."""
     w = steady_window(traj)
     mean = {name: float(np.mean(values[w])) for name, values in traj.signals.items()}
@@ -47,7 +49,7 @@ def key_results(scenario: Scenario, traj: Trajectory) -> dict[str, float]:
         "assist_torque_Nm": mean["controller.assist_torque"],
         "motor_current_A": mean["plant.motor_current"],
         "understeer_gradient_deg_per_g": handling.to_deg_per_g(k_us, vehicle.body.gravity),
-        "real_time_factor": traj.real_time_factor,
+        "real_time_factor": real_time_factor,
     }
 
 
@@ -89,13 +91,24 @@ def plot_step_steer(traj: Trajectory, path: Path, title: str) -> Path:
 
 
 def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
+    from .analysis.signals import load_signals
+    from .runner import RunError, run_scenario
     scenario = load_scenario(scenario_path)
-    traj = run_batch(scenario, out)
-    results = key_results(scenario, traj)
-    plot = plot_step_steer(traj, out / "step_steer.png", f"{scenario.name}: {scenario.vehicle.name}")
+    result = run_scenario(scenario, out, overwrite=True)
+    if result.returncode != 0:
+        raise RunError(result.message)
+    run = load_signals(out / "bag")
+    batch = run_batch(scenario, out / "batch")
+    results = key_results(scenario, run, result.stats.get("rtf", float("nan")))
+    shared = [k for k in batch.signals if k in run.signals]
+    difference = max(float(np.max(np.abs(run.signals[k] - batch.signals[k]))) for k in shared)
+    results["lockstep_vs_batch_max_abs_difference"] = difference
+    results["batch_real_time_factor"] = batch.real_time_factor
+    plot = plot_step_steer(run, out / "step_steer.png", f"{scenario.name}: {scenario.vehicle.name} (recorded bag)")
     (out / "key_results.json").write_text(json.dumps(results, indent=2))
     print(f"eps_sim quick start: {scenario.name} ({scenario.vehicle.name}, {scenario.model.dof}, "
-          f"{'linear' if scenario.model.linear else scenario.tyre_model} tyres)")
+          f"{'linear' if scenario.model.linear else scenario.tyre_model} tyres), "
+          f"{scenario.timing.steps} lockstep steps of {scenario.timing.dt * 1e3:g} ms, every node its own process")
     rows = [
         ("speed", results["speed_mps"], "m/s", None),
         ("handwheel angle", results["handwheel_angle_deg"], "deg", None),
@@ -109,11 +122,14 @@ def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
         ("torsion-bar torque", results["torsion_bar_torque_Nm"], "N*m", None),
         ("assist torque (column)", results["assist_torque_Nm"], "N*m", None),
         ("motor current", results["motor_current_A"], "A", None),
-        ("understeer gradient", results["understeer_gradient_deg_per_g"], "deg/g", None),
+        ("understeer gradient (2-DOF)", results["understeer_gradient_deg_per_g"], "deg/g", None),
     ]
     print("steady state (last 0.5 s)            simulated      analytic (linear model)")
     for name, value, unit, analytic in rows:
         extra = f"{analytic:12.4f}" if analytic is not None else ""
         print(f"  {name:<24} {value:12.4f} {unit:<6} {extra}")
-    print(f"batch engine: {results['real_time_factor']:.0f}x real time; plot: {plot}")
+    print(f"lockstep: {results['real_time_factor']:.2f}x real time; batch engine: "
+          f"{results['batch_real_time_factor']:.0f}x; lockstep vs batch: max |difference| "
+          f"{difference:.1e} over {len(shared)} signals")
+    print(f"bag: {out / 'bag'}; plot: {plot}")
     return results
