@@ -10,6 +10,9 @@ stamp_have="$(cat "$VENV/.eps_sim_stamp" 2>/dev/null || true)"
 if [ ! -x "$VENV/bin/python" ] || [ "$stamp_want" != "$stamp_have" ]; then
   echo "[eps_sim] setting up $VENV from requirements.txt (first run only) ..." >&2
   [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
+  # a pip that does PEP 660 editable installs (console scripts in .venv/bin; Python 3.11's own pip 23.2
+  # would fall back to `setup.py develop`, which puts them where colcon wants them: lib/eps_sim)
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$(grep "^pip==" "$REPO/requirements.txt")" >&2
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$REPO/requirements.txt" >&2
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
       -e "$REPO/src/eps_sim" >&2

@@ -16,7 +16,7 @@ from eps_sim.nodes.steering_plant import SteeringPlantNode
 from eps_sim.nodes.vehicle_body import VehicleBodyNode
 from eps_sim.parts import ControllerPart, PlantPart, VehiclePart
 from eps_sim.scenario import load_scenario
-from eps_sim.testing.harness import HarnessTimeout, StepHarness, isolated_context
+from eps_sim.testing.harness import HarnessTimeout, StepHarness
 from eps_sim import paths
 
 SCENARIO = "scenarios/step_steer.yaml"
@@ -43,9 +43,9 @@ def speed_command(speed: float = SPEED) -> TwistStamped:
 
 
 @pytest.fixture
-def ctx():
-    with isolated_context() as context:
-        yield context
+def ctx(ros_context):
+    """The toolkit's isolated Context (eps_sim pytest plugin)."""
+    return ros_context
 
 
 def make_vehicle(ctx, **overrides):

@@ -22,6 +22,8 @@ from . import paths
 from .scenario import Scenario
 
 PARTICIPANTS = ("driver_input", "eps_controller", "steering_plant", "vehicle_body")
+#: modules of the executables that do not live in eps_sim.nodes (for running without the console scripts)
+NODE_MODULES = {"recorder": "eps_sim.recorder.node", "bag_player": "eps_sim.player.node"}
 STOP_GRACE_S = 5.0
 
 
@@ -55,7 +57,8 @@ class RunResult:
 def node_command(name: str, scenario_path: Path, extra_params: Sequence[str] = ()) -> list[str]:
     """The command line of one node: the console script in this Python's bin, else ``-m``."""
     exe = Path(sys.executable).parent / name
-    base = [str(exe)] if exe.exists() else [sys.executable, "-m", f"eps_sim.nodes.{name}"]
+    module = NODE_MODULES.get(name, f"eps_sim.nodes.{name}")
+    base = [str(exe)] if exe.exists() else [sys.executable, "-m", module]
     params_file = paths.config_dir() / "ros" / f"{name}.yaml"
     cmd = base + ["--ros-args"]
     if params_file.exists():

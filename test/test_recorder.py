@@ -1,0 +1,81 @@
+"""The recorder node mid-run: SIGKILL (then `eps-sim bag recover`) and SIGINT leave a valid bag."""
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import defaultdict
+
+from eps_sim.bag import read_bag, recover_bag
+from eps_sim.runner import run_scenario
+from eps_sim.scenario import load_scenario
+
+from test_run import DATA, isolated_env
+
+
+def long_scenario():
+    s = load_scenario(DATA / "short_step.yaml")
+    return type(s)(**{**s.__dict__, "timing": type(s.timing)(dt=0.001, duration=60.0)})
+
+
+def signal_recorder_midrun(tmp_path, sig):
+    done = threading.Event()
+
+    def on_started(procs):
+        def later():
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and not (tmp_path / "bag").exists():
+                time.sleep(0.05)
+            time.sleep(2.5)
+            procs["recorder"].send_signal(sig)
+            done.set()
+        threading.Thread(target=later, daemon=True).start()
+    result = run_scenario(long_scenario(), tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started)
+    assert done.is_set()
+    return result
+
+
+def steps_per_topic(bag):
+    stamps = defaultdict(list)
+    for topic, t, _type, _data in read_bag(bag):
+        stamps[topic].append(t)
+    return stamps
+
+
+def assert_contiguous_from_zero(stamps, dt_ns=1_000_000):
+    assert len(stamps) == 13
+    for topic, ts in stamps.items():
+        assert ts == [k * dt_ns for k in range(len(ts))], topic
+        assert len(ts) > 100, topic
+
+
+def test_sigkill_mid_run_then_recover_keeps_every_message_up_to_the_lost_tail(tmp_path):
+    result = signal_recorder_midrun(tmp_path, signal.SIGKILL)
+    assert result.returncode != 0 and "recorder" in result.message  # the run reports the dead node
+    assert not (tmp_path / "bag" / "metadata.yaml").exists()
+    report = recover_bag(tmp_path / "bag")
+    assert (tmp_path / "bag" / "metadata.yaml").exists()
+    stamps = steps_per_topic(tmp_path / "bag")
+    assert_contiguous_from_zero(stamps)
+    assert sum(len(v) for v in stamps.values()) == sum(report.messages_per_topic.values())
+    info = subprocess.run([sys.executable, "-m", "eps_sim.cli", "bag", "info", str(tmp_path / "bag")],
+                          capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0 and "/vehicle/odom" in info.stdout
+
+
+def test_sigint_mid_run_closes_the_bag_cleanly(tmp_path):
+    result = signal_recorder_midrun(tmp_path, signal.SIGINT)
+    assert result.returncode != 0  # sim_clock can no longer complete a step: reported, not silent
+    assert (tmp_path / "bag" / "metadata.yaml").exists()
+    assert_contiguous_from_zero(steps_per_topic(tmp_path / "bag"))
+
+
+def test_recorder_refuses_to_overwrite_an_existing_bag(tmp_path):
+    (tmp_path / "bag").mkdir()
+    (tmp_path / "bag" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    s = load_scenario(DATA / "short_step.yaml")
+    result = run_scenario(s, tmp_path, env=isolated_env(), wall_timeout_s=60)
+    assert result.returncode != 0 and "recorder" in result.failed
+    assert "exist" in result.message
