@@ -25,10 +25,10 @@ def signal_recorder_midrun(tmp_path, sig):
 
     def on_started(procs):
         def later():
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline and not (tmp_path / "bag").exists():
-                time.sleep(0.05)
-            time.sleep(2.5)
+            mcap = tmp_path / "bag" / "bag_0.mcap"
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not (mcap.exists() and mcap.stat().st_size > 300_000):
+                time.sleep(0.05)  # well into the run: several chunks on disk
             procs["recorder"].send_signal(sig)
             done.set()
         threading.Thread(target=later, daemon=True).start()
