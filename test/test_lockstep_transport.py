@@ -410,6 +410,20 @@ def test_missing_participant_reported_with_topic_and_step(ros):
     assert coord.state == "failed"
 
 
+def test_the_step0_handshake_has_its_own_longer_timeout(ros):
+    """Start-up may include late DDS discovery: step 0 waits handshake_timeout_s, later steps timeout_s."""
+    ta, tg = ros.t("/a/out"), ros.t("/ghost/out")
+    make_participant(ros, "a", [], lambda k, v: k)
+    ghost = ros.node("ghost")
+    ghost.create_publisher(Vector3Stamped, tg, protocol.qos_lockstep_writer())   # never answers
+    Coordinator(ros.node("sim_clock"), ros.loop, [ta, tg], dt_ns=DT, timeout_s=0.2, handshake_timeout_s=1.2,
+                on_timeout="error", clock_topic=ros.clock)
+    with pytest.raises(LockstepTimeout) as ei:
+        ros.loop.spin(timeout_s=10.0)
+    assert ei.value.step == 0 and ei.value.topics == [tg]
+    assert 1.2 <= ei.value.report.waited_s < 3.0
+
+
 def test_participant_stopping_mid_run_is_reported_and_waiting_continues(ros):
     ta, tb = ros.t("/a/out"), ros.t("/b/out")
     node = ros.node("a")

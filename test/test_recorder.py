@@ -79,3 +79,33 @@ def test_recorder_refuses_to_overwrite_an_existing_bag(tmp_path):
     result = run_scenario(s, tmp_path, env=isolated_env(), wall_timeout_s=60)
     assert result.returncode != 0 and "recorder" in result.failed
     assert "exist" in result.message
+
+
+def test_recorder_joins_the_lockstep_only_once_every_topic_is_subscribed(ros_context, ros_node, tmp_path):
+    """The ack publisher appears only when every listed topic has a publisher and is subscribed, so
+    sim_clock's discovery phase waits for a recorder whose DDS discovery is slow (no step-0 stall)."""
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.parameter import Parameter
+
+    from eps_sim.lockstep import protocol
+    from eps_sim.recorder.node import ACK_TOPIC, RecorderNode
+
+    topics = ["/eps_sim_test/rec_a", "/eps_sim_test/rec_b"]
+    params = [Parameter("scenario_file", value="scenarios/step_steer.yaml"),
+              Parameter("out", value=str(tmp_path / "bag")), Parameter("topics", value=topics)]
+    recorder = RecorderNode(context=ros_context, parameter_overrides=params)
+    try:
+        pub_a = ros_node.create_publisher(Vector3Stamped, topics[0], protocol.qos_lockstep_writer())
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:         # one of two topics has a publisher: not ready
+            recorder.loop.spin_once(0.02)
+        assert topics[0] in recorder.recorded and topics[1] in recorder.pending
+        assert recorder.ack_pub is None and ros_node.count_publishers(ACK_TOPIC) == 0
+        pub_b = ros_node.create_publisher(Vector3Stamped, topics[1], protocol.qos_lockstep_writer())
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline and ros_node.count_publishers(ACK_TOPIC) == 0:
+            recorder.loop.spin_once(0.02)
+        assert ros_node.count_publishers(ACK_TOPIC) == 1 and not recorder.pending
+        _ = (pub_a, pub_b)
+    finally:
+        recorder.close()

@@ -11,7 +11,7 @@ same file, so a run is reproducible from it alone. Format::
     model: {dof: roll3dof, linear: false, tyre_model: brush}   # tyre_model optional
     timing: {dt: 0.001, duration: 6.0}
     driver: {mode: angle, speed: {...}, manoeuvre: {...}}     # see eps_sim.driver
-    lockstep: {timeout: 10.0, on_timeout: error}
+    lockstep: {timeout: 10.0, startup_timeout: 30.0, on_timeout: error}
 """
 from __future__ import annotations
 
@@ -64,6 +64,9 @@ class LockstepOptions:
     """How sim_clock waits for the participants."""
 
     timeout: float = quantity("s", "wall time to wait for a participant's step output", gt=0, default=10.0)
+    startup_timeout: float = quantity(
+        "s", "wall time to wait for the step-0 handshake (it includes late DDS discovery between nodes that "
+        "just started; the effective limit is the larger of this and timeout)", gt=0, default=30.0)
     on_timeout: str = choice(("error", "wait"), "stop with an error, or report and keep waiting", default="error")
 
 

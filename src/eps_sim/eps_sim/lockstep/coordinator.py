@@ -14,7 +14,7 @@ step, usually the slowest again -- and takes the others (passive subscriptions) 
 an early arrival of another topic re-activates all missing ones.  ~1.5-2 wake-ups per step
 instead of one per participant; the barrier itself is unchanged.
 
-A required topic missing for ``timeout_s`` is reported (:class:`LockstepTimeout`, message names
+A required topic missing for ``timeout_s`` (``handshake_timeout_s`` at step 0) is reported (:class:`LockstepTimeout`, message names
 the topics, the step, and whether any publisher is matched at all): ``on_timeout="error"``
 raises it out of ``loop.spin()``, ``"warn"`` logs it and keeps waiting (reported again every
 ``timeout_s``), or pass a callable ``f(report)``.
@@ -83,6 +83,10 @@ class Coordinator:
     """sim_clock's core.  ``required`` items: ``"/topic"``, ``"/topic:period"``,
     ``"/topic:period:pkg/msg/Type"`` or tuples ``(topic, period[, type])``.
 
+    :param timeout_s: wall seconds a step k >= 1 may wait for its required topics.
+    :param handshake_timeout_s: the same for the step-0 handshake (default ``timeout_s``; never
+        less): nodes that have just started may still be discovering each other (Fast DDS
+        re-announces a participant every few seconds if its first announcements were missed).
     :param types: optional ``{topic: message class or 'pkg/msg/Type'}``; topics without a type
         get it from the graph during discovery.
     :param max_steps: stop (``loop.stop()``) once step ``max_steps`` is complete.
@@ -96,6 +100,7 @@ class Coordinator:
                  dt_ns: int = protocol.DEFAULT_DT_NS,
                  types: Optional[Mapping[str, Any]] = None,
                  timeout_s: float = 5.0,
+                 handshake_timeout_s: Optional[float] = None,
                  on_timeout: Union[str, Callable[[TimeoutReport], Any]] = "error",
                  max_steps: Optional[int] = None,
                  start_paused: bool = False,
@@ -121,6 +126,8 @@ class Coordinator:
         self.mode = mode
         self.rate = float(rate)
         self.timeout_s = float(timeout_s)
+        self.handshake_timeout_s = self.timeout_s if handshake_timeout_s is None else max(
+            self.timeout_s, float(handshake_timeout_s))
         self.on_timeout = on_timeout
         self.max_steps = max_steps
         self.handshake_period_s = handshake_period_s
@@ -338,7 +345,8 @@ class Coordinator:
         if self.required.complete:
             return
         waited_ns = time.monotonic_ns() - self._t_tick
-        if waited_ns < self.timeout_s * 1e9:
+        limit_s = self.handshake_timeout_s if self.state == "handshake" else self.timeout_s
+        if waited_ns < limit_s * 1e9:
             return
         report = self.timeout_report(waited_ns / 1e9)
         self.timeouts += 1

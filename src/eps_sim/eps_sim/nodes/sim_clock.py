@@ -52,6 +52,7 @@ class SimClockNode(Node):
         self.loop = LeanLoop(self)
         self.coordinator = Coordinator(
             self, self.loop, required, dt_ns=scenario.timing.dt_ns, timeout_s=scenario.lockstep.timeout,
+            handshake_timeout_s=scenario.lockstep.startup_timeout,
             on_timeout=on_timeout, max_steps=scenario.timing.steps, mode=mode,
             rate=float(self.get_parameter("rate_factor").value),
             start_paused=bool(self.get_parameter("start_paused").value),

@@ -7,9 +7,14 @@ on the graph whose name matches ``topic_regex`` (external nodes), discovered as 
 
 Lossless in lockstep (``lockstep: true``): the recorder takes part in the lockstep. It
 publishes ``/recorder/ack`` (sensor_msgs/TimeReference) stamped k once it holds step k of
-every recorded topic, and sim_clock lists that topic among its required ones; so sim_clock
+every topic of ``topics``, and sim_clock lists that topic among its required ones; so sim_clock
 never runs ahead of the recording and the bag holds exactly one message per topic per step.
-Repeated step-0 samples of the start-up handshake are recorded once.
+The ack publisher is created only once every topic of ``topics`` has a publisher and is
+subscribed: sim_clock's discovery phase (which waits for a publisher of every required topic)
+thereby also waits for the recorder to be ready, however slow DDS discovery is at start-up.
+Repeated step-0 samples of the start-up handshake are recorded once. The topics of
+``topic_regex`` are recorded as they come but are not part of the ack (they need not publish
+every step); ``topics`` must publish at every step.
 
 Crash bound: the bag writer flushes a chunk every ``flush_interval_messages`` messages or
 ``flush_interval_seconds`` (default 2000 messages / 0.5 s); a SIGKILL loses at most that open
@@ -22,6 +27,7 @@ import importlib
 import json
 import re
 import sys
+import time
 from typing import Any, Dict, List, Optional
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -39,6 +45,8 @@ from ..params.schema import to_plain
 ACK_TOPIC = "/recorder/ack"
 DEFAULT_FLUSH_MESSAGES = 2000
 DEFAULT_FLUSH_SECONDS = 0.5
+#: how often the log says which topics the recorder still waits for at start-up [s]
+WAITING_REPORT_S = 5.0
 #: Topics never recorded: /clock is implied by the stamps (rosbag2 --use-sim-time style) and
 #: the recorder's own ack is bookkeeping.
 NEVER = {ACK_TOPIC, "/rosout", "/parameter_events"}
@@ -97,19 +105,21 @@ class RecorderNode(Node):
         self.step_arrivals: Dict[int, int] = {}
         self.acked = -1
         self.write_error: Optional[str] = None
-        self.ack_pub = self.create_publisher(message_class("sensor_msgs/msg/TimeReference"), ACK_TOPIC,
-                                             protocol.qos_lockstep_writer())
+        self.ack_pub = None   # created once every topic of `topics` is subscribed (see module doc)
+        self._waiting_since = time.monotonic()
         self._ack_msg = message_class("sensor_msgs/msg/TimeReference")()
         self._ack_msg.source = "recorder"
+        self.wanted = list(dict.fromkeys(t for t in self.wanted if t not in NEVER))
         for topic in self.wanted:
-            if topic in NEVER:
-                continue
             self.pending[topic] = self.known_types.get(topic, "")
-        self.loop.add_periodic(0.02, self._discover, first_delay_s=0.0)
+        self._discovery = self.loop.add_periodic(0.02, self._discover, first_delay_s=0.0)
         self.loop.add_periodic(0.1, self._poll)
 
     # ------------------------------------------------------------------ topics
     def _discover(self) -> None:
+        if not self.pending and self.regex is None:
+            self._discovery.cancel()   # everything subscribed, nothing more to look for
+            return
         graph = dict(self.get_topic_names_and_types())
         if self.regex is not None:
             for topic, types in graph.items():
@@ -130,6 +140,14 @@ class RecorderNode(Node):
             self.loop.add_subscription(self, message_class(type_name), topic, self._make_callback(topic),
                                        protocol.qos_lockstep_reader(), raw=True)
             del self.pending[topic]
+        if self.ack_pub is None and self.lockstep:
+            if not any(t in self.pending for t in self.wanted):
+                self.ack_pub = self.create_publisher(message_class("sensor_msgs/msg/TimeReference"), ACK_TOPIC,
+                                                     protocol.qos_lockstep_writer())
+            elif time.monotonic() - self._waiting_since > WAITING_REPORT_S:
+                self._waiting_since = time.monotonic()
+                self.get_logger().warning(
+                    f"waiting for publishers of: {', '.join(t for t in self.wanted if t in self.pending)}")
 
     def _make_callback(self, topic: str):
         peek = protocol.peek_stamp_ns
@@ -138,6 +156,8 @@ class RecorderNode(Node):
         recorded = self.recorded
         counts = self.counts
         arrivals = self.step_arrivals
+        in_ack = self.lockstep and topic in self.wanted
+        n_ack = len(self.wanted)
 
         def on_message(raw: bytes) -> None:
             ns = peek(raw)
@@ -159,17 +179,17 @@ class RecorderNode(Node):
             counts[topic] += 1
             if step is not None:
                 recorded[topic] = step
-                if self.lockstep:
+                if in_ack:
                     n = arrivals.get(step, 0) + 1
                     arrivals[step] = n
-                    if n == len(self.wanted) and not self.pending:
+                    if n == n_ack:
                         self._ack(step)
         return on_message
 
     def _on_tick(self, ns: int) -> None:
         """sim_clock repeats /clock 0 until every required topic answered: repeat the step-0 ack,
         which sim_clock's (volatile) reader may have missed if it matched after it was sent."""
-        if ns == 0 and self.acked == 0:
+        if ns == 0 and self.acked == 0 and self.ack_pub is not None:
             self.ack_pub.publish(self._ack_msg)
 
     def _ack(self, step: int) -> None:
