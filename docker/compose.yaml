@@ -34,4 +34,4 @@ services:
     <<: *node
     depends_on: [driver_input, eps_controller, steering_plant, vehicle_body, recorder]
     command: ["ros2", "run", "eps_sim", "sim_clock", "--ros-args", "--params-file", "/ws/config/ros/sim_clock.yaml",
-              "-p", "required_topics:=['/driver/speed_command', '/eps/motor_command', '/steering/joint_states', '/vehicle/odom', '/recorder/ack']"]
+              "-p", "required_topics:=['/driver/speed_command', '/eps/motor_command', '/steering/joint_states', '/vehicle/odom', '/recorder/ack:lag=200']"]

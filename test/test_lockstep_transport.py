@@ -183,7 +183,7 @@ def test_cdr_stamp_peek_and_clock_bytes():
 
 
 def test_required_topics_bookkeeping():
-    topics, periods, types = protocol.parse_required(["/a", "/b:2", ("c", 3, "geometry_msgs/msg/Vector3Stamped")])
+    topics, periods, types, lags = protocol.parse_required(["/a", "/b:2", ("c", 3, "geometry_msgs/msg/Vector3Stamped")])
     assert topics == ["/a", "/b", "/c"] and periods == {"/b": 2, "/c": 3}
     assert types == {"/c": "geometry_msgs/msg/Vector3Stamped"}
     r = protocol.RequiredTopics(topics, periods)
@@ -208,6 +208,28 @@ def test_required_topics_bookkeeping():
     assert [big.due_at(k) for k in (0, 1, 7, 100_001, 700_007)] == [(0, 1, 2), (0,), (0, 2), (0, 1), (0, 1, 2)]
     assert big.begin(100_001) == 2 and sorted(big.missing()) == ["/a", "/gate"]
 
+
+
+def test_a_lagged_cumulative_ack_may_run_behind_by_its_lag_only():
+    topics, periods, types, lags = protocol.parse_required(["/a", "/ack:lag=3"])
+    assert topics == ["/a", "/ack"] and lags == {"/ack": 3} and periods == {}
+    with pytest.raises(ValueError, match="lag must be an integer"):
+        protocol.parse_required(["/ack:lag=x"])
+    with pytest.raises(ValueError, match="period 1"):
+        protocol.RequiredTopics(["/ack"], {"/ack": 2}, {"/ack": 3})
+    r = protocol.RequiredTopics(topics, periods, lags)
+    assert r.begin(0) == 2                                      # the handshake needs the ack of 0 exactly
+    assert not r.arrived(0, 0) and r.arrived(1, 0)
+    for k in (1, 2, 3):                                         # ack of 0 covers steps up to 0 + 3
+        assert r.begin(k) == 1 and r.missing() == ["/a"] and r.arrived(0, k)
+    assert r.begin(4) == 2 and r.missing() == ["/a", "/ack"]    # now it holds step 4 up
+    assert not r.arrived(1, 0)                                  # a repeat does not count
+    assert not r.arrived(1, 1)                                  # newer: accepted, still needed for /a
+    assert r.missing() == ["/a"] and r.arrived(0, 4)
+    assert r.begin(5) == 2 and not r.arrived(1, 6)              # cannot ack a step not yet ticked
+    assert r.rejected_counts() == {"future": {"/ack": 1}}
+    assert not r.arrived(1, 3) and r.arrived(0, 5)              # acks may skip steps (cumulative)
+    assert r.begin(6) == 1 and not r.needs(1) and r.needs(0)
 
 # =============================================================================== loop
 def test_loop_sim_time_timers_services_and_shutdown(ros):

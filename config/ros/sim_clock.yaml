@@ -5,5 +5,6 @@ sim_clock:
   ros__parameters:
     scenario_file: scenarios/step_steer.yaml
     # One topic per participant, the one it publishes last in a step; an external node joins the
-    # lockstep by being listed here ("/topic" or "/topic:period" for a participant at period*dt).
+    # lockstep by being listed here ("/topic" or "/topic:period" for a participant at period*dt;
+    # "/recorder/ack:lag=200" for the recorder, whose cumulative ack may lag 200 steps).
     required_topics: ["/driver/speed_command", "/eps/motor_command", "/steering/joint_states", "/vehicle/odom"]

@@ -70,11 +70,12 @@ def node_command(name: str, scenario_path: Path, extra_params: Sequence[str] = (
 
 
 def required_topics(participants: Sequence[str], extra: Sequence[str] = (), record: bool = True) -> list[str]:
-    """sim_clock's required list: each built-in participant's last topic, the extras, the recorder's ack."""
+    """sim_clock's required list: each built-in participant's last topic, the extras, the recorder's
+    ack (allowed to lag, see eps_sim.recorder.node.ACK_LAG_STEPS)."""
     from .nodes.topics import PARTICIPANT_TOPICS
-    from .recorder.node import ACK_TOPIC
+    from .recorder.node import ACK_REQUIREMENT
     req = [PARTICIPANT_TOPICS[p] for p in participants if p in PARTICIPANT_TOPICS] + list(extra)
-    return req + ([ACK_TOPIC] if record else [])
+    return req + ([ACK_REQUIREMENT] if record else [])
 
 
 def yaml_list(items: Sequence[str]) -> str:

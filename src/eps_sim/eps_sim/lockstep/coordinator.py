@@ -133,10 +133,10 @@ class Coordinator:
         self.handshake_period_s = handshake_period_s
         self.discovery_timeout_s = discovery_timeout_s
         self.on_step = on_step
-        topics, periods, type_names = protocol.parse_required(required)
+        topics, periods, type_names, lags = protocol.parse_required(required)
         for t, v in (types or {}).items():
             type_names[t if t.startswith("/") else "/" + t] = v
-        self.required = protocol.RequiredTopics(topics, periods)
+        self.required = protocol.RequiredTopics(topics, periods, lags)
         self._types: Dict[str, Any] = {}
         for t, v in type_names.items():
             if t not in self.required.index:
@@ -212,8 +212,9 @@ class Coordinator:
         per participant and step; arrival order never changes results, only who wakes us."""
         p = self._last_i
         entries = self._entries
-        if not PREDICT_LAST or p < 0 or entries[p] is None or self.required.last[p] == self.k \
-                or p not in self.required._due_now:
+        required = self.required
+        if not PREDICT_LAST or p < 0 or entries[p] is None or required.lags[p] or required.last[p] == self.k \
+                or p not in required._due_now:
             self._activate_missing_acks()
             return
         for e in entries:
@@ -224,10 +225,12 @@ class Coordinator:
 
     def _activate_missing_acks(self) -> None:
         entries = self._entries
-        for j in self.required._due_now:
+        required = self.required
+        for j in required._due_now:
             e = entries[j]
             if e is not None:
-                e.active = True
+                # a lagged (cumulative) topic wakes us only while it holds the step up
+                e.active = not required.lags[j] or required.needs(j)
         self._acks_all_active = True
 
     def _discover(self) -> None:

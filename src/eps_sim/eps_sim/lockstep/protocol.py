@@ -278,13 +278,20 @@ class RequiredTopics:
       * ``s`` equal to the topic's last booked step -> duplicate;
       * ``s < k`` otherwise -> stale;   ``s > k`` or ``s == k`` while not due -> future.
     Extra copies of step 0 (the handshake repeats it) are not counted.
+
+    A topic with a *lag* L (``lags``, period 1) is a cumulative acknowledgement, like the
+    recorder's ``/recorder/ack`` ("I hold every step up to s"): step k needs a sample stamped
+    at least ``max(0, k - L)`` -- exactly 0 at the handshake -- so its publisher may run up to
+    L steps behind the barrier without holding it up; a newer sample (s <= k) counts, an older
+    or repeated one is a duplicate/stale rejection.
     """
 
-    __slots__ = ("topics", "periods", "index", "last", "k", "pending", "_due_lists", "_lcm",
-                 "_distinct", "_by_mask",
+    __slots__ = ("topics", "periods", "lags", "index", "last", "k", "pending", "_due_lists", "_lcm",
+                 "_distinct", "_by_mask", "_lagged",
                  "_due_now", "rejected", "accepted")
 
-    def __init__(self, topics: Sequence[str], periods: Optional[Mapping[str, int]] = None):
+    def __init__(self, topics: Sequence[str], periods: Optional[Mapping[str, int]] = None,
+                 lags: Optional[Mapping[str, int]] = None):
         topics = tuple(topics)
         if len(set(topics)) != len(topics):
             raise ValueError(f"duplicate required topics in {topics}")
@@ -296,6 +303,17 @@ class RequiredTopics:
         self.periods: Tuple[int, ...] = tuple(int(periods.get(t, 1)) for t in topics)
         if any(p < 1 for p in self.periods):
             raise ValueError("periods must be >= 1")
+        lags = dict(lags or {})
+        unknown = set(lags) - set(topics)
+        if unknown:
+            raise ValueError(f"lags given for topics that are not required: {sorted(unknown)}")
+        self.lags: Tuple[int, ...] = tuple(int(lags.get(t, 0)) for t in topics)
+        for t, lag, period in zip(topics, self.lags, self.periods):
+            if lag < 0:
+                raise ValueError(f"{t}: lag must be >= 0, not {lag}")
+            if lag and period != 1:
+                raise ValueError(f"{t}: a lagged (cumulative) topic must have period 1, not {period}")
+        self._lagged: Tuple[Tuple[int, int], ...] = tuple((i, lag) for i, lag in enumerate(self.lags) if lag)
         self.index: Dict[str, int] = {t: i for i, t in enumerate(topics)}
         self.last: List[int] = [-1] * len(topics)      # last booked step per topic
         self.accepted: List[int] = [0] * len(topics)
@@ -343,17 +361,44 @@ class RequiredTopics:
         for i in due:
             if last[i] != k:
                 pending += 1
+        for i, lag in self._lagged:       # counted above unless stamped k; recount by the lag
+            if last[i] != k and last[i] >= k - lag and k > 0:
+                pending -= 1
         self.pending = pending
         return pending
+
+    def needs(self, i: int) -> bool:
+        """Whether topic i still holds up the current step."""
+        k = self.k
+        lag = self.lags[i]
+        if lag:
+            return self.last[i] < max(0, k - lag)
+        return self.last[i] != k and k % self.periods[i] == 0
 
     def arrived(self, i: int, s: int) -> bool:
         """Book a sample of topic i stamped at step s.  True iff it completed the current step."""
         k = self.k
+        if self.lags[i]:
+            return self._arrived_lagged(i, s)
         if s == k and self.last[i] != k and k % self.periods[i] == 0:
             self.last[i] = k
             self.accepted[i] += 1
             self.pending -= 1
             return self.pending == 0
+        self._reject(i, s)
+        return False
+
+    def _arrived_lagged(self, i: int, s: int) -> bool:
+        k = self.k
+        last = self.last[i]
+        if last < s <= k:
+            need = max(0, k - self.lags[i])
+            self.last[i] = s
+            self.accepted[i] += 1
+            if last < need <= s:
+                self.pending -= 1
+                return self.pending == 0
+            return False
         self._reject(i, s)
         return False
 
@@ -376,8 +421,7 @@ class RequiredTopics:
 
     def missing(self) -> List[str]:
         """Names of the topics due at the current step that have not arrived."""
-        k = self.k
-        return [self.topics[i] for i in self._due_now if self.last[i] != k]
+        return [self.topics[i] for i in self._due_now if self.needs(i)]
 
     def rejected_counts(self) -> Dict[str, Dict[str, int]]:
         """{kind: {topic: count}} with zero entries left out."""
@@ -396,13 +440,24 @@ def parse_required(spec: Iterable) -> Tuple[List[str], Dict[str, int], Dict[str,
     """Parse a configured list of required topics.
 
     Items are ``"/topic"``, ``"/topic:period"`` or ``"/topic:period:pkg/msg/Type"`` strings, or
-    ``(topic, period[, type_name])`` tuples.  Returns (topics, periods, type_names)."""
+    ``(topic, period[, type_name])`` tuples; a string may end in ``":lag=L"`` (a cumulative
+    acknowledgement allowed to run L steps behind, see :class:`RequiredTopics`), e.g.
+    ``"/recorder/ack:lag=200"``.  Returns (topics, periods, type_names, lags)."""
     topics: List[str] = []
     periods: Dict[str, int] = {}
     types: Dict[str, str] = {}
+    lags: Dict[str, int] = {}
     for item in spec:
+        lag = None
         if isinstance(item, str):
             parts = item.split(":")
+            if len(parts) > 1 and parts[-1].startswith("lag="):
+                text = parts.pop()[4:]
+                try:
+                    lag = int(text)
+                except ValueError:
+                    raise ValueError(f"required topic {item!r}: lag must be an integer number of steps, "
+                                     f"not {text!r}") from None
         else:
             parts = list(item)
         topic = str(parts[0])
@@ -414,7 +469,9 @@ def parse_required(spec: Iterable) -> Tuple[List[str], Dict[str, int], Dict[str,
         if len(parts) > 2 and parts[2]:
             t = parts[2]
             types[topic] = t if isinstance(t, str) else type_name_of(t)
-    return topics, periods, types
+        if lag is not None:
+            lags[topic] = lag
+    return topics, periods, types, lags
 
 
 __all__.append("parse_required")

@@ -7,8 +7,14 @@ on the graph whose name matches ``topic_regex`` (external nodes), discovered as 
 
 Lossless in lockstep (``lockstep: true``): the recorder takes part in the lockstep. It
 publishes ``/recorder/ack`` (sensor_msgs/TimeReference) stamped k once it holds step k of
-every topic of ``topics``, and sim_clock lists that topic among its required ones; so sim_clock
-never runs ahead of the recording and the bag holds exactly one message per topic per step.
+every topic of ``topics`` (cumulative: it holds every step up to k), and sim_clock lists that
+topic among its required ones, normally as ``/recorder/ack:lag=200`` (:data:`ACK_REQUIREMENT`):
+sim_clock never runs more than 200 steps ahead of the recording, the lockstep writers and the
+recorder's readers keep 1000 samples per topic, so nothing is overwritten before it is taken and
+the bag holds exactly one message per topic per step -- and within the lag the recorder is off
+the critical path of a step. (Listed without the lag, every step waits for the recorder.)
+Wake-ups: the recorder waits on one topic only, the one that completed the previous step; the
+others are taken on that wake (like sim_clock, see eps_sim.lockstep.coordinator).
 The ack publisher is created only once every topic of ``topics`` has a publisher and is
 subscribed: sim_clock's discovery phase (which waits for a publisher of every required topic)
 thereby also waits for the recorder to be ready, however slow DDS discovery is at start-up.
@@ -37,12 +43,20 @@ from .. import __version__
 from ..bag import BagExistsError, BagWriteError, BagWriter
 from ..bag.qos import offered_qos_from_graph
 from ..lockstep import protocol
-from ..lockstep.loop import LeanLoop
+from ..lockstep.loop import LeanLoop, SubscriptionEntry
 from ..nodes import topics
+from ..nodes.cdr import TimeReferenceLayout
 from ..nodes.common import StartupError, declare_scenario, run_node
 from ..params.schema import to_plain
 
 ACK_TOPIC = "/recorder/ack"
+#: how many steps sim_clock may run ahead of the recorder's ack (sim_clock's required entry
+#: ``/recorder/ack:lag=N``): the recorder is then off the critical path of a step. Lossless as
+#: long as N is below the depth of the lockstep writers' and the recorder's KEEP_LAST queues
+#: (protocol.LOCKSTEP_DEPTH): at most N + 1 samples per topic are ever waiting to be taken.
+ACK_LAG_STEPS = 200
+ACK_REQUIREMENT = f"{ACK_TOPIC}:lag={ACK_LAG_STEPS}"
+assert ACK_LAG_STEPS + 1 < protocol.LOCKSTEP_DEPTH
 DEFAULT_FLUSH_MESSAGES = 2000
 DEFAULT_FLUSH_SECONDS = 0.5
 #: how often the log says which topics the recorder still waits for at start-up [s]
@@ -96,7 +110,7 @@ class RecorderNode(Node):
         except (BagExistsError, BagWriteError) as exc:
             raise StartupError(f"parameter 'out' = {out!r}: {exc}") from None
         self.loop = LeanLoop(self)
-        self.loop.use_sim_time(self, self._on_tick)
+        self._clock_entry = self.loop.entry(self.loop.use_sim_time(self, self._on_tick))
         self.known_types = {t: protocol.type_name_of(c) for t, c, _ in topics.ALL_TOPICS}
         self.wanted: List[str] = list(self.get_parameter("topics").value or [])
         self.recorded: Dict[str, int] = {}    # topic -> newest step recorded
@@ -106,9 +120,15 @@ class RecorderNode(Node):
         self.acked = -1
         self.write_error: Optional[str] = None
         self.ack_pub = None   # created once every topic of `topics` is subscribed (see module doc)
+        self._publish_ack = None
+        self._ack_layout = TimeReferenceLayout(frame_id="", source="recorder")
+        self._ack_raw = self._ack_layout.encode(0, 0, 0, 0)
         self._waiting_since = time.monotonic()
-        self._ack_msg = message_class("sensor_msgs/msg/TimeReference")()
-        self._ack_msg.source = "recorder"
+        #: wake-up prediction (lockstep): the loop entry of each topic of `topics`, and the
+        #: topic whose sample completed the newest acked step
+        self._entries: Dict[str, SubscriptionEntry] = {}
+        self._trigger: Optional[str] = None
+        self._all_active = True
         self.wanted = list(dict.fromkeys(t for t in self.wanted if t not in NEVER))
         for topic in self.wanted:
             self.pending[topic] = self.known_types.get(topic, "")
@@ -137,13 +157,16 @@ class RecorderNode(Node):
             self.writer.add_topic(topic, type_name, qos=qos)
             self.recorded[topic] = -1
             self.counts[topic] = 0
-            self.loop.add_subscription(self, message_class(type_name), topic, self._make_callback(topic),
-                                       protocol.qos_lockstep_reader(), raw=True)
+            sub = self.loop.add_subscription(self, message_class(type_name), topic, self._make_callback(topic),
+                                             protocol.qos_lockstep_reader(), raw=True)
+            if topic in self.wanted:
+                self._entries[topic] = self.loop.entry(sub)
             del self.pending[topic]
         if self.ack_pub is None and self.lockstep:
             if not any(t in self.pending for t in self.wanted):
                 self.ack_pub = self.create_publisher(message_class("sensor_msgs/msg/TimeReference"), ACK_TOPIC,
                                                      protocol.qos_lockstep_writer())
+                self._publish_ack = self.ack_pub.handle.publish_raw
             elif time.monotonic() - self._waiting_since > WAITING_REPORT_S:
                 self._waiting_since = time.monotonic()
                 self.get_logger().warning(
@@ -170,6 +193,15 @@ class RecorderNode(Node):
                     step = None
                 elif step <= recorded[topic]:
                     return  # a handshake repeat of a sample already recorded
+            if step is not None:
+                recorded[topic] = step
+                if in_ack:
+                    n = arrivals.get(step, 0) + 1
+                    arrivals[step] = n
+                    if n == n_ack:           # the step is complete: ack first (it is in hand), then write
+                        self._ack(step, topic)
+                    elif not self._all_active:
+                        self._wake_on_all()
             try:
                 write(topic, ns, raw)
             except BagWriteError as exc:
@@ -177,30 +209,57 @@ class RecorderNode(Node):
                 self.loop.stop()
                 return
             counts[topic] += 1
-            if step is not None:
-                recorded[topic] = step
-                if in_ack:
-                    n = arrivals.get(step, 0) + 1
-                    arrivals[step] = n
-                    if n == n_ack:
-                        self._ack(step)
         return on_message
+
+    def _wake_on_all(self) -> None:
+        """A sample arrived that did not complete its step: every topic wakes the loop again."""
+        for e in self._entries.values():
+            e.active = True
+        self._all_active = True
+
+    def _arm(self) -> None:
+        """Wake on ONE topic only -- the one whose sample completed the previous step, usually
+        the last to arrive again -- and take the others (passive) on that wake: ~1-2 wake-ups
+        per step instead of one per topic (each ~40-50 us of CPU here). Which topic wakes the
+        loop never changes what is recorded, only when it is taken."""
+        trigger = self._entries.get(self._trigger) if self._trigger is not None else None
+        if trigger is None:
+            return
+        for e in self._entries.values():
+            e.active = False
+        trigger.active = True
+        self._all_active = False
 
     def _on_tick(self, ns: int) -> None:
         """sim_clock repeats /clock 0 until every required topic answered: repeat the step-0 ack,
         which sim_clock's (volatile) reader may have missed if it matched after it was sent."""
-        if ns == 0 and self.acked == 0 and self.ack_pub is not None:
-            self.ack_pub.publish(self._ack_msg)
+        if ns == 0 and self.acked == 0 and self._publish_ack is not None:
+            self._publish_ack(self._ack_raw)
 
-    def _ack(self, step: int) -> None:
-        for s in [s for s in self.step_arrivals if s <= step]:
-            del self.step_arrivals[s]
+    def _ack(self, step: int, completed_by: str) -> None:
+        """Publish ``/recorder/ack`` stamped ``step``: every topic of ``topics`` is held up to it."""
+        arrivals = self.step_arrivals
+        if len(arrivals) == 1:
+            arrivals.clear()
+        else:
+            for s in [s for s in arrivals if s <= step]:
+                del arrivals[s]
+        first = self.acked < 0
         self.acked = step
         sec, nsec = divmod(step * self.dt_ns, protocol.NS_PER_S)
-        m = self._ack_msg
-        m.header.stamp.sec = m.time_ref.sec = sec
-        m.header.stamp.nanosec = m.time_ref.nanosec = nsec
-        self.ack_pub.publish(m)
+        self._ack_raw = self._ack_layout.encode(sec, nsec, sec, nsec)
+        self._publish_ack(self._ack_raw)
+        if first:
+            # /clock only matters for the handshake's repeats now (and for the sim time of
+            # header-less messages): take it on the wakes the topics cause
+            self._clock_entry.active = False
+        # the next trigger: the topic whose arrival woke us (a sample taken passively on that
+        # wake was there before it, so it does not tell who came last)
+        entry = self._entries.get(completed_by)
+        trigger = completed_by if entry is not None and entry._in_ws else self._trigger
+        if trigger != self._trigger or self._all_active:
+            self._trigger = trigger
+            self._arm()
 
     def _poll(self) -> None:
         try:
@@ -220,7 +279,7 @@ class RecorderNode(Node):
         try:
             meta = self.writer.close()
             print(f"[recorder] wrote {self.writer.path}: {sum(self.counts.values())} messages on "
-                  f"{len(self.counts)} topics", file=sys.stderr)
+                  f"{len(self.counts)} topics ({self.loop.wakes} wake-ups)", file=sys.stderr)
             _ = meta
         finally:
             self.loop.close()
