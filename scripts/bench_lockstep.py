@@ -9,6 +9,7 @@ Prints µs per step and the real-time factor, and the recorder's throughput in m
 A benchmark, not a test: numbers depend on the machine (2 cores here).
 
     .venv/bin/python scripts/bench_lockstep.py [--scenario config/scenarios/step_steer.yaml] [--repeat 2]
+    .venv/bin/python scripts/bench_lockstep.py --repeat 5 --skeleton   # with the bare-rclpy floor
 """
 from __future__ import annotations
 
@@ -16,8 +17,10 @@ import argparse
 import json
 import os
 import statistics
+import sys
 import tempfile
 from pathlib import Path
+from typing import Optional
 
 from eps_sim.bag import bag_summary
 from eps_sim.batch.engine import BatchEngine
@@ -42,10 +45,20 @@ def lockstep(scenario, record: bool, domain: int) -> dict:
         return stats
 
 
+def skeleton(steps: int) -> Optional[float]:
+    """us/step of the bare-rclpy floor (../shared/bench/lockstep_skeleton.py, 4 processes), if present."""
+    sys.path.insert(0, str(REPO / "scripts"))
+    from bench_transport import run_skeleton  # noqa: E402 - a sibling script
+    result = run_skeleton(4, steps)
+    return None if result is None else result[0]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(REPO / "config/scenarios/step_steer.yaml"))
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--skeleton", action="store_true",
+                    help="also run the bare-rclpy skeleton (the floor the nodes issue quotes) in the same rounds")
     ap.add_argument("--json", help="also write the figures to this file")
     a = ap.parse_args()
     scenario = load_scenario(a.scenario)
@@ -54,18 +67,32 @@ def main() -> None:
     batch = [BatchEngine(scenario).run().real_time_factor for _ in range(max(3, a.repeat))]
     out["batch_rtf"] = max(batch)
     print(f"batch engine:            {1e6 * scenario.timing.dt / max(batch):7.1f} us/step   RTF {max(batch):7.1f}x")
-    for record in (False, True):
-        runs = [lockstep(scenario, record, 60 + 2 * i + record) for i in range(a.repeat)]
-        us = statistics.median(r["us_per_step"] for r in runs)
-        rtf = statistics.median(r["rtf"] for r in runs)
-        label = "lockstep + recorder:" if record else "lockstep (5 processes):"
-        line = f"{label:<24} {us:7.1f} us/step   RTF {rtf:7.2f}x"
-        if record:
-            mps = statistics.median(r["messages_per_s"] for r in runs)
-            line += f"   recorder {mps:,.0f} msg/s ({runs[0]['messages']} messages)"
+    # interleaved rounds: the machine is shared and its speed drifts, so each round runs every
+    # configuration once and the figures are medians (and best) over the rounds
+    runs: dict[str, list] = {"lockstep": [], "recorder": [], "skeleton": []}
+    for i in range(a.repeat):
+        runs["lockstep"].append(lockstep(scenario, False, 60 + 2 * i))
+        runs["recorder"].append(lockstep(scenario, True, 61 + 2 * i))
+        if a.skeleton:
+            us = skeleton(3000)
+            if us is not None:
+                runs["skeleton"].append(us)
+    dt_us = scenario.timing.dt * 1e6
+    for key, label in (("lockstep", "lockstep (5 processes):"), ("recorder", "lockstep + recorder:")):
+        us_all = [r["us_per_step"] for r in runs[key]]
+        us = statistics.median(us_all)
+        line = f"{label:<24} {us:7.1f} us/step   RTF {dt_us / us:7.2f}x   (best {dt_us / min(us_all):.2f}x)"
+        if key == "recorder":
+            mps = statistics.median(r["messages_per_s"] for r in runs[key])
+            line += f"   recorder {mps:,.0f} msg/s ({runs[key][0]['messages']} messages)"
             out["recorder_messages_per_s"] = mps
-        out["lockstep_recorder_rtf" if record else "lockstep_rtf"] = rtf
+        out["lockstep_recorder_rtf" if key == "recorder" else "lockstep_rtf"] = dt_us / us
         print(line)
+    if runs["skeleton"]:
+        us = statistics.median(runs["skeleton"])
+        out["skeleton_us_per_step"] = us
+        print(f"{'bare-rclpy skeleton:':<24} {us:7.1f} us/step   RTF {1000.0 / us:7.2f}x   "
+              f"(4 processes, no physics, the floor to beat)")
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=2))
 
