@@ -3,49 +3,113 @@
 Same models, same coupling (eps_sim.parts.wiring), same step arithmetic as the ROS lockstep,
 so a batch trajectory equals the lockstep one. Used by `eps-sim batch`, by the quick start,
 by the analysis and stability tools, and by tests.
+
+The step loop is generated code (:func:`compile_steps`): the gather of the wiring table, the
+parts' ``step`` bodies (their ``step_code``) and the logging, inline in one function, so that a
+step makes no Python call but the models' own steppers and the packing of the log row.
 """
 from __future__ import annotations
 
 import json
-import operator
 import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Collection, Mapping
 
 import numpy as np
 
 from ..parts import ControllerPart, DriverPart, PlantPart, VehiclePart
-from ..parts.wiring import OUTPUT_HOLDER, compile_gather
+from ..parts.frames import yaw_through_quaternion
+from ..parts.wiring import OUTPUT_HOLDER, gather_code, holder_local
 from ..scenario import Scenario
 
 PARTS = ("driver", "controller", "plant", "vehicle")
 PART_CLASSES = (DriverPart, ControllerPart, PlantPart, VehiclePart)
 
 
-def output_holder(name: str, part: object) -> object:
-    """The object holding the OUTPUTS of part ``name``: the part or its model (wiring.OUTPUT_HOLDER)."""
-    path = OUTPUT_HOLDER[name].lstrip(".")
-    return operator.attrgetter(path)(part) if path else part
+#: Values per generated ``pack_into`` call: with at most 30 arguments CPython compiles a plain
+#: call; beyond that it builds the arguments as a list first (compile.c, STACK_USE_GUIDELINE).
+RECORD_CHUNK = 28
+#: Bytes per logged value (native float64).
+ITEM_SIZE = struct.calcsize("d")
 
 
-def compile_recorder(outputs: tuple[tuple[str, ...], ...]) -> tuple[int, Callable[..., None]]:
-    """(row size in bytes, ``record(buffer, offset, holder_0, holder_1, ...)``) for one step's log row.
+def record_code(outputs: tuple[tuple[str, ...], ...]) -> tuple[int, list[str], dict[str, object]]:
+    """(row size in bytes, statements, namespace) that log one step's row of every part's OUTPUTS.
 
-    ``record`` packs ``outputs[i]`` read from ``holder_i``, all parts in one row, as native
-    float64 into ``buffer`` at byte ``offset``: ``pack_into(buffer, offset, h0.handwheel_angle,
-    ..., h3.understeer_angle)``. The log is one preallocated buffer, so logging keeps no Python
-    float alive (no memory growth, nothing for the garbage collector) and the trajectory is a
+    ``outputs[i]`` are the OUTPUTS of ``PARTS[i]``, read from its holder (local name
+    :func:`~eps_sim.parts.wiring.holder_local`: ``driver``, ``plant_column`` ...). The statements
+    pack them, all parts in one row, as native float64 into the buffer ``log`` at byte
+    ``offset``: ``pack_0(log, offset, driver.handwheel_angle, ...)``, ``pack_1(log, offset + 224,
+    ...)`` for the next :data:`RECORD_CHUNK` values, and so on; ``namespace`` holds the
+    ``pack_*`` functions. The log is one preallocated buffer, so logging keeps no Python float
+    alive (no memory growth, nothing for the garbage collector) and the trajectory is a
     zero-copy view of it.
     """
-    args = [f"h{i}" for i in range(len(outputs))]
-    values = [f"{arg}.{name}" for arg, names in zip(args, outputs) for name in names]
-    row = struct.Struct(f"{len(values)}d")
-    code = f"def record(buffer, offset, {', '.join(args)}):\n    pack_into(buffer, offset, {', '.join(values)})\n"
-    namespace: dict[str, object] = {"pack_into": row.pack_into}
-    exec(compile(code, "<eps_sim.batch.engine.record>", "exec"), namespace)  # noqa: S102 - from the OUTPUTS
-    return row.size, namespace["record"]  # type: ignore[return-value]
+    holders = [holder_local(name, OUTPUT_HOLDER[name]) for name in PARTS]
+    values = [f"{holder}.{output}" for holder, names in zip(holders, outputs) for output in names]
+    namespace: dict[str, object] = {}
+    statements = []
+    for index, start in enumerate(range(0, len(values), RECORD_CHUNK)):
+        chunk = values[start:start + RECORD_CHUNK]
+        namespace[f"pack_{index}"] = struct.Struct(f"{len(chunk)}d").pack_into
+        where = f"offset + {ITEM_SIZE * start}" if start else "offset"
+        statements.append(f"pack_{index}(log, {where}, {', '.join(chunk)})")
+    return ITEM_SIZE * len(values), statements, namespace
+
+
+def compile_steps(handwheel_mode: str, unread: Mapping[str, Collection[str]] | None = None,
+                  ) -> tuple[int, Callable[..., None], Callable[..., None]]:
+    """(row size in bytes, ``record``, ``steps``): the batch engine's generated step loop.
+
+    ``record(driver, controller, plant, vehicle, log, offset)`` logs the parts' outputs as one
+    row at byte ``offset`` of ``log`` (:func:`record_code`); ``steps(driver, controller, plant,
+    vehicle, log, first, last)`` runs steps ``first..last``, each one the gather of
+    :func:`~eps_sim.parts.wiring.gather_code` (``handwheel_mode``, ``unread`` as there), the four
+    parts' ``step(k)`` in the order of PARTS, as their ``step_code`` (eps_sim.parts), and the
+    record of row ``k``; e.g. in angle mode with an open-loop driver::
+
+        for k in range(first, last + 1):
+            controller.torsion_bar_torque = plant_column.torsion_bar_torque   # ... every row of WIRING
+            ...
+            driver_step_into(k, driver_obs, driver)                           # driver.step(k)
+            controller.motor_command = controller_law_step(...)               # controller.step(k) ...
+            ...
+            pack_0(log, offset, driver.handwheel_angle, ...)                  # row k
+            ...
+            offset += 344
+
+    One function with everything inline: per step, Python calls only the models' steppers and
+    the packing, and the holders (``plant.column`` ...) and bound steppers are looked up once
+    per run, not per step (a part keeps its models).
+    """
+    gather_holders, gather = gather_code(handwheel_mode, unread)
+    row_size, record, namespace = record_code(tuple(cls.OUTPUTS for cls in PART_CLASSES))
+    holders = dict(gather_holders)  # local name -> expression, bound once per call of record or steps
+    for name in PARTS:
+        if OUTPUT_HOLDER[name]:
+            holders[holder_local(name, OUTPUT_HOLDER[name])] = f"{name}{OUTPUT_HOLDER[name]}"
+    bindings = dict(holders)
+    compute: list[str] = []
+    for name, cls in zip(PARTS, PART_CLASSES):
+        part_bindings, statements = cls.step_code(name)
+        for local, expression in part_bindings.items():
+            if bindings.setdefault(local, expression) != expression:
+                raise ValueError(f"{cls.__name__}.step_code binds {local!r}, which is already {bindings[local]!r}")
+        compute += statements
+    parts = ", ".join(PARTS)
+    code = (f"def record({parts}, log, offset):\n"
+            + "".join(f"    {local} = {expression}\n" for local, expression in holders.items())
+            + "".join(f"    {line}\n" for line in record)
+            + f"\n\ndef steps({parts}, log, first, last):\n"
+            + "".join(f"    {local} = {expression}\n" for local, expression in bindings.items())
+            + f"    offset = first * {row_size}\n"
+            + "    for k in range(first, last + 1):\n"
+            + "".join(f"        {line}\n" for line in gather + compute + record + [f"offset += {row_size}"]))
+    namespace["yaw_through_quaternion"] = yaw_through_quaternion
+    exec(compile(code, "<eps_sim.batch.engine.steps>", "exec"), namespace)  # noqa: S102 - from WIRING and the parts
+    return row_size, namespace["record"], namespace["steps"]  # type: ignore[return-value]
 
 
 @dataclass
@@ -87,30 +151,18 @@ class BatchEngine:
         self.controller = ControllerPart(scenario)
         self.plant = PlantPart(scenario, handwheel_mode=self.driver.mode, motor_mode=self.controller.output_mode)
         self.vehicle = VehiclePart(scenario, initial_speed=self.driver.speed)
-        self._gather = compile_gather(self.driver.mode, unread={"driver": self.driver.unread_inputs})
-        parts = (self.driver, self.controller, self.plant, self.vehicle)
-        self._holders = tuple(output_holder(name, part) for name, part in zip(PARTS, parts))
-        self._row_size, self._record = compile_recorder(tuple(cls.OUTPUTS for cls in PART_CLASSES))
+        self._row_size, self._record, self._steps = compile_steps(
+            self.driver.mode, unread={"driver": self.driver.unread_inputs})
 
     def run(self, steps: int | None = None) -> Trajectory:
         """Run ``steps`` steps (default: the scenario's duration) and return steps 0..N."""
         n = self.scenario.timing.steps if steps is None else steps
-        gather, record, row_size = self._gather, self._record, self._row_size
-        d, c, p, v = self.driver, self.controller, self.plant, self.vehicle
-        hd, hc, hp, hv = self._holders
-        log = bytearray(row_size * (n + 1))  # rows 0..n, allocated (and zeroed) before the clock starts
-        record(log, 0, hd, hc, hp, hv)
-        offset = row_size
-        step_d, step_c, step_p, step_v = d.step, c.step, p.step, v.step
+        parts = (self.driver, self.controller, self.plant, self.vehicle)
+        log = bytearray(self._row_size * (n + 1))  # rows 0..n, allocated (and zeroed) before the clock starts
+        self._record(*parts, log, 0)
+        run_steps = self._steps
         t0 = time.perf_counter()
-        for k in range(1, n + 1):
-            gather(d, c, p, v)
-            step_d(k)
-            step_c(k)
-            step_p(k)
-            step_v(k)
-            record(log, offset, hd, hc, hp, hv)
-            offset += row_size
+        run_steps(*parts, log, 1, n)
         wall = time.perf_counter() - t0
         table = np.frombuffer(log, dtype=np.float64).reshape(n + 1, -1)
         signals: dict[str, np.ndarray] = {}

@@ -198,7 +198,7 @@ class AssistController:
         "_resistance", "_back_emf_per_column_rate",
         "_filtered_torque", "_previous_column_rate", "_acceleration", "_primed",
         "_has_damping", "_scheduled_speed", "_negative_damping_gain", "_return_speed_fade",
-        "_negative_return_gain",
+        "_negative_return_gain", "_negative_return_limit", "_negative_assist_limit", "_negative_current_limit",
         "assist_torque_column", "boost_component", "damping_component", "return_component",
         "inertia_component", "current_command", "voltage_command", "filtered_torque",
         "column_acceleration", "saturated",
@@ -255,6 +255,10 @@ class AssistController:
                 self._has_inertia = True
                 self._inertia_gain = inertia.gain
                 self._acceleration_filter_gain = first_order_gain(inertia.acceleration_filter_cutoff, dt)
+        # the lower clamps, -limit (negation is exact: the same floats as negating in each step)
+        self._negative_return_limit = -self._return_limit
+        self._negative_assist_limit = -self._assist_limit
+        self._negative_current_limit = -self._current_limit
         self.reset()
 
     def reset(self) -> None:
@@ -292,7 +296,8 @@ class AssistController:
         if speed != self._scheduled_speed:  # the speed-scheduled terms change with the speed only
             self._schedule(speed)
 
-        torque = self._filtered_torque + self._torque_filter_gain * (torsion_bar_torque - self._filtered_torque)
+        filtered = self._filtered_torque
+        torque = filtered + self._torque_filter_gain * (torsion_bar_torque - filtered)
         self._filtered_torque = torque
         boost = self._boost.assist_torque(torque, speed)  # type: ignore[union-attr]
 
@@ -306,8 +311,9 @@ class AssistController:
             torque_fade = 1.0 - (magnitude - self._return_torque_threshold) * self._return_torque_inverse_width
             torque_fade = 0.0 if torque_fade < 0.0 else (1.0 if torque_fade > 1.0 else torque_fade)
             centring = self._negative_return_gain * column_angle * self._return_speed_fade * torque_fade
-            limit = self._return_limit
-            centring = -limit if centring < -limit else (limit if centring > limit else centring)
+            low = self._negative_return_limit
+            high = self._return_limit
+            centring = low if centring < low else (high if centring > high else centring)
 
         inertia = 0.0
         acceleration = self._acceleration
@@ -323,13 +329,15 @@ class AssistController:
 
         requested = boost + damping + centring + inertia
         limit = self._assist_limit
-        saturated = requested > limit or requested < -limit
+        low = self._negative_assist_limit
+        saturated = requested > limit or requested < low
         if saturated:
-            requested = limit if requested > 0.0 else -limit
+            requested = limit if requested > 0.0 else low
         current = requested * self._amps_per_torque
         limit = self._current_limit
-        if current > limit or current < -limit:
-            current = limit if current > 0.0 else -limit
+        low = self._negative_current_limit
+        if current > limit or current < low:
+            current = limit if current > 0.0 else low
             saturated = True
 
         self.filtered_torque = torque

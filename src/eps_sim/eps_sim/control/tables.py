@@ -9,7 +9,9 @@ and reason.
 
 The lookups run every controller step (1 ms, and far more often in batch runs), so the
 breakpoints and values are stored as tuples, the interval is found with :mod:`bisect`, and
-no lookup allocates a container.
+no lookup allocates a container. The boost curve also keeps the differences between
+neighbouring breakpoints and table values (the same floats the interpolation formulas
+subtract) and the speed half of its bilinear lookup for the last speed it saw.
 """
 from __future__ import annotations
 
@@ -75,6 +77,12 @@ class BoostCurve:
     #: The table the lookup uses: the deadband prepended as (deadband, 0), breakpoints inside it dropped.
     _torques: tuple[float, ...] = field(init=False, repr=False, compare=False)
     _rows: tuple[tuple[float, ...], ...] = field(init=False, repr=False, compare=False)
+    #: ``_torques[j + 1] - _torques[j]`` and, per row, ``row[j + 1] - row[j]``: the differences the
+    #: interpolation takes, computed once (the very same floats).
+    _torque_spans: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _row_steps: tuple[tuple[float, ...], ...] = field(init=False, repr=False, compare=False)
+    #: The speed half of the lookup for the last speed seen (see :meth:`_select_speed`); NaN: none yet.
+    _speed_selection: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "torque_breakpoints", tuple(float(x) for x in self.torque_breakpoints))
@@ -83,8 +91,14 @@ class BoostCurve:
         object.__setattr__(self, "deadband", float(self.deadband))
         self._validate()
         keep = [j for j, t in enumerate(self.torque_breakpoints) if t > self.deadband]
-        object.__setattr__(self, "_torques", (self.deadband,) + tuple(self.torque_breakpoints[j] for j in keep))
-        object.__setattr__(self, "_rows", tuple((0.0,) + tuple(row[j] for j in keep) for row in self.assist))
+        torques = (self.deadband,) + tuple(self.torque_breakpoints[j] for j in keep)
+        rows = tuple((0.0,) + tuple(row[j] for j in keep) for row in self.assist)
+        object.__setattr__(self, "_torques", torques)
+        object.__setattr__(self, "_rows", rows)
+        object.__setattr__(self, "_torque_spans", tuple(high - low for low, high in zip(torques, torques[1:])))
+        object.__setattr__(self, "_row_steps", tuple(tuple(high - low for low, high in zip(row, row[1:]))
+                                                     for row in rows))
+        object.__setattr__(self, "_speed_selection", (math.nan,))
 
     def _validate(self) -> None:
         torques, speeds = self.torque_breakpoints, self.speed_breakpoints
@@ -125,6 +139,11 @@ class BoostCurve:
 
         Bilinear between breakpoints, clamped beyond them, odd in ``torque``; ``speed`` below
         the first breakpoint (e.g. negative) is clamped to it, so pass ``|speed|``.
+
+        Along the torque axis, ``at(row) = row[j] + wt * (row[j + 1] - row[j])``; with two speed
+        rows (``low``, ``high``) the value is ``at(low) + ws * (at(high) - at(low))``. The speed
+        half (the rows, ``ws``) is kept for the last speed value (:meth:`_select_speed`): the speed
+        changes far more slowly than the torque, and is often constant.
         """
         magnitude = -torque if torque < 0.0 else torque
         torques = self._torques
@@ -135,23 +154,37 @@ class BoostCurve:
             wt = 1.0
         else:
             j = bisect_right(torques, magnitude) - 1
-            wt = (magnitude - torques[j]) / (torques[j + 1] - torques[j])
+            wt = (magnitude - torques[j]) / self._torque_spans[j]
+        selection = self._speed_selection
+        if speed != selection[0]:  # exact key: any other speed (and NaN, never equal) selects anew
+            selection = self._select_speed(speed)
+        _, low, low_steps, high, high_steps, ws = selection
+        value = low[j] + wt * low_steps[j]
+        if high is not None:  # between two speed rows
+            value += ws * (high[j] + wt * high_steps[j] - value)
+        return value if torque >= 0.0 else -value
+
+    def _select_speed(self, speed: float) -> tuple:
+        """``(speed, low, low_steps, high, high_steps, ws)`` for :meth:`assist_torque`, and keep it.
+
+        ``low``/``high`` are the table rows of the speed breakpoints around ``speed`` and
+        ``*_steps`` their differences, ``ws = (speed - speeds[i]) / (speeds[i + 1] - speeds[i])``;
+        ``high`` and ``high_steps`` are None (and ``ws`` 0) when the speed is clamped to the first
+        or last row. Replacing one tuple keeps the kept selection consistent.
+        """
         rows = self._rows
+        steps = self._row_steps
         speeds = self.speed_breakpoints
         if speed <= speeds[0]:
-            row = rows[0]
-            value = row[j] + wt * (row[j + 1] - row[j])
+            selection = (speed, rows[0], steps[0], None, None, 0.0)
         elif speed >= speeds[-1]:
-            row = rows[-1]
-            value = row[j] + wt * (row[j + 1] - row[j])
+            selection = (speed, rows[-1], steps[-1], None, None, 0.0)
         else:
             i = bisect_right(speeds, speed) - 1
             ws = (speed - speeds[i]) / (speeds[i + 1] - speeds[i])
-            low, high = rows[i], rows[i + 1]
-            at_low = low[j] + wt * (low[j + 1] - low[j])
-            at_high = high[j] + wt * (high[j + 1] - high[j])
-            value = at_low + ws * (at_high - at_low)
-        return value if torque >= 0.0 else -value
+            selection = (speed, rows[i], steps[i], rows[i + 1], steps[i + 1], ws)
+        object.__setattr__(self, "_speed_selection", selection)
+        return selection
 
 
 @dataclass(frozen=True)

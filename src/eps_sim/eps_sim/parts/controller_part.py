@@ -18,6 +18,10 @@ class ControllerPart:
 
     OUTPUTS = ("motor_command", "assist_torque", "boost_component", "damping_component", "return_component",
                "inertia_component")
+    #: (part attribute, AssistController attribute) of the telemetry copied after each step.
+    TELEMETRY = (("assist_torque", "assist_torque_column"), ("boost_component", "boost_component"),
+                 ("damping_component", "damping_component"), ("return_component", "return_component"),
+                 ("inertia_component", "inertia_component"), ("saturated", "saturated"))
 
     def __init__(self, scenario: Scenario) -> None:
         path = scenario.controller_path or paths.config_dir() / MANUAL_CONTROLLER
@@ -35,6 +39,13 @@ class ControllerPart:
         self._telemetry()
 
     def _telemetry(self) -> None:
+        for attribute, source in self.TELEMETRY:
+            setattr(self, attribute, getattr(self.controller, source))
+
+    def step(self, k: int) -> None:
+        self.motor_command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
+                                                   self.column_rate, self.motor_current)
+        # the TELEMETRY, as _telemetry() (inline: this runs every step)
         c = self.controller
         self.assist_torque = c.assist_torque_column
         self.boost_component = c.boost_component
@@ -43,14 +54,11 @@ class ControllerPart:
         self.inertia_component = c.inertia_component
         self.saturated = c.saturated
 
-    def step(self, k: int) -> None:
-        self.motor_command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
-                                                   self.column_rate, self.motor_current)
-        # the telemetry, as _telemetry() (inline: this runs every step)
-        c = self.controller
-        self.assist_torque = c.assist_torque_column
-        self.boost_component = c.boost_component
-        self.damping_component = c.damping_component
-        self.return_component = c.return_component
-        self.inertia_component = c.inertia_component
-        self.saturated = c.saturated
+    @classmethod
+    def step_code(cls, name: str) -> tuple[dict[str, str], list[str]]:
+        """:meth:`step` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
+        law_step, law = f"{name}_law_step", f"{name}_law"
+        statements = [f"{name}.motor_command = {law_step}({name}.torsion_bar_torque, {name}.vehicle_speed, "
+                      f"{name}.column_angle, {name}.column_rate, {name}.motor_current)"]
+        statements += [f"{name}.{attribute} = {law}.{source}" for attribute, source in cls.TELEMETRY]
+        return {law_step: f"{name}._controller_step", law: f"{name}.controller"}, statements

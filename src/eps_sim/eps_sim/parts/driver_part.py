@@ -32,3 +32,10 @@ class DriverPart:
 
     def step(self, k: int) -> None:
         self._step_into(k, self.obs, self)
+
+    @staticmethod
+    def step_code(name: str) -> tuple[dict[str, str], list[str]]:
+        """:meth:`step` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
+        step_into, observation = f"{name}_step_into", f"{name}_obs"
+        return ({step_into: f"{name}._step_into", observation: f"{name}.obs"},
+                [f"{step_into}(k, {observation}, {name})"])

@@ -28,3 +28,11 @@ class PlantPart:
 
     def step(self, k: int) -> None:
         self._column_step(self.handwheel_input, self.handwheel_rate, self.motor_input, self.steering_axis_moment)
+
+    @staticmethod
+    def step_code(name: str) -> tuple[dict[str, str], list[str]]:
+        """:meth:`step` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
+        column_step = f"{name}_column_step"
+        return ({column_step: f"{name}._column_step"},
+                [f"{column_step}({name}.handwheel_input, {name}.handwheel_rate, {name}.motor_input, "
+                 f"{name}.steering_axis_moment)"])

@@ -38,3 +38,9 @@ class VehiclePart:
 
     def step(self, k: int) -> None:
         self._body_step(self.road_wheel_angle, self.speed)
+
+    @staticmethod
+    def step_code(name: str) -> tuple[dict[str, str], list[str]]:
+        """:meth:`step` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
+        body_step = f"{name}_body_step"
+        return {body_step: f"{name}._body_step"}, [f"{body_step}({name}.road_wheel_angle, {name}.speed)"]

@@ -1,8 +1,9 @@
 """Who feeds whom: the one table of the one-step exchange between the four parts.
 
-Each row is ``(destination part, input slot, source part, output)``. The batch engine
-compiles this table into one straight-line gather function; the ROS nodes map the same
-rows onto topics and message fields (eps_sim.nodes.topics). Source outputs live on the
+Each row is ``(destination part, input slot, source part, output)``. :func:`gather_code`
+turns this table into straight-line copies, which the batch engine puts in its generated
+step loop (:func:`compile_gather` makes them a function of their own); the ROS nodes map the
+same rows onto topics and message fields (eps_sim.nodes.topics). Source outputs live on the
 part (driver, controller) or on its model (``plant.column``, ``vehicle.body``); the
 driver's input slots are on ``driver.obs``. ``psi@quaternion`` is the yaw as a subscriber of
 /vehicle/odom reads it back from the orientation quaternion (eps_sim.parts.frames).
@@ -50,30 +51,40 @@ def source_output(src_attr: str, handwheel_mode: str) -> str:
     return src_attr
 
 
-def compile_gather(handwheel_mode: str, unread: Mapping[str, Collection[str]] | None = None,
-                   ) -> Callable[[object, object, object, object], None]:
-    """A function ``gather(driver, controller, plant, vehicle)`` doing every row of WIRING.
+def holder_local(part: str, relative: str) -> str:
+    """The local name generated code gives a holder: ``plant`` for the part itself (``relative``
+    empty), ``plant_column`` for ``plant.column``."""
+    return f"{part}{relative}".replace(".", "_")
+
+
+def gather_code(handwheel_mode: str, unread: Mapping[str, Collection[str]] | None = None,
+                ) -> tuple[dict[str, str], list[str]]:
+    """The source of one gather over the part objects ``driver``, ``controller``, ``plant``, ``vehicle``.
+
+    Returns ``(holders, statements)``: ``holders`` maps a local name to the holder it stands for
+    (``plant_column`` -> ``plant.column``, ``driver_obs`` -> ``driver.obs`` ...), to be bound
+    before ``statements`` run (once: a part keeps its model and its observation); ``statements``
+    are the copies of the rows of WIRING, one line each, without indentation.
 
     No row may see a slot another row wrote in the same gather, so the order of the rows
     cannot leak a step-k value into another part's step-k input: when some slot is also a
     source of the gather, all sources are read into locals before any slot is written;
     otherwise (WIRING as it stands: slots and outputs are different attributes or live on
-    different objects) each row is one straight copy. The holders (``plant.column``,
-    ``driver.obs`` ...) are looked up once, into locals.
+    different objects) each row is one straight copy.
 
     ``unread`` maps a destination part to input slots its ``step`` never reads (e.g.
     :attr:`DriverPart.unread_inputs <eps_sim.parts.DriverPart.unread_inputs>`: an open-loop
     driver ignores its observation, and its ROS node subscribes to nothing); those rows are
-    left out, which cannot change any output.
+    left out, which cannot change any output. The code calls ``yaw_through_quaternion``
+    (eps_sim.parts.frames), which the namespace it runs in must provide.
     """
     unread = unread or {}
     holders: dict[str, str] = {}  # local name -> holder expression
 
     def holder(part: str, relative: str) -> str:
-        if not relative:
-            return part
-        name = f"{part}{relative}".replace(".", "_")
-        holders[name] = f"{part}{relative}"
+        name = holder_local(part, relative)
+        if name != part:
+            holders[name] = f"{part}{relative}"
         return name
 
     rows = []  # (slot holder, slot, value expression) of the kept rows
@@ -90,13 +101,25 @@ def compile_gather(handwheel_mode: str, unread: Mapping[str, Collection[str]] | 
             value = f"{source}.{output}"
             sources.add((source, output))
         rows.append((holder(dst, INPUT_HOLDER[dst]), slot, value))
-    lookups = [f"    {name} = {expression}" for name, expression in holders.items()]
     if any((target, slot) in sources for target, slot, _ in rows):  # reads first, then writes
-        body = [f"    s{i} = {value}" for i, (_, _, value) in enumerate(rows)]
-        body += [f"    {target}.{slot} = s{i}" for i, (target, slot, _) in enumerate(rows)]
+        statements = [f"s{i} = {value}" for i, (_, _, value) in enumerate(rows)]
+        statements += [f"{target}.{slot} = s{i}" for i, (target, slot, _) in enumerate(rows)]
     else:
-        body = [f"    {target}.{slot} = {value}" for target, slot, value in rows]
-    code = "def gather(driver, controller, plant, vehicle):\n" + "\n".join(lookups + body or ["    pass"]) + "\n"
+        statements = [f"{target}.{slot} = {value}" for target, slot, value in rows]
+    return holders, statements
+
+
+def compile_gather(handwheel_mode: str, unread: Mapping[str, Collection[str]] | None = None,
+                   ) -> Callable[[object, object, object, object], None]:
+    """A function ``gather(driver, controller, plant, vehicle)`` doing every row of WIRING.
+
+    The straight-line code of :func:`gather_code`; the holders (``plant.column``,
+    ``driver.obs`` ...) are looked up on each call, into locals. (The batch engine puts the
+    same code in its step loop instead, eps_sim.batch.engine.compile_steps.)
+    """
+    holders, statements = gather_code(handwheel_mode, unread)
+    lines = [f"{name} = {expression}" for name, expression in holders.items()] + statements
+    code = "def gather(driver, controller, plant, vehicle):\n" + "".join(f"    {line}\n" for line in lines or ["pass"])
     namespace: dict[str, object] = {"yaw_through_quaternion": yaw_through_quaternion}
     exec(compile(code, "<eps_sim.parts.wiring.gather>", "exec"), namespace)  # noqa: S102 - generated from WIRING
     return namespace["gather"]  # type: ignore[return-value]

@@ -34,6 +34,8 @@ import math
 
 from .base import HALF_PI
 
+_MINUS_HALF_PI = -HALF_PI
+
 
 class BrushAxleTyre:
     """Brush-model axle tyre: saturating F_y and M_z, load-dependent through theta = C/(3 mu F_z)."""
@@ -67,7 +69,8 @@ class BrushAxleTyre:
         if vertical_load <= 0.0:  # lifted axle (also avoids theta = C/(3 mu * 0))
             return 0.0, 0.0
         sliding_force = self._friction_coefficient * vertical_load  # mu F_z
-        if abs(slip_angle) >= HALF_PI:  # sideways / backwards: full sliding (NaN falls through)
+        # |alpha| >= pi/2, as two comparisons (no call): sideways / backwards, full sliding (NaN falls through)
+        if slip_angle >= HALF_PI or slip_angle <= _MINUS_HALF_PI:
             sine = math.sin(slip_angle)
             return (math.copysign(sliding_force, sine) if sine != 0.0 else 0.0), 0.0
         slip = math.tan(slip_angle)  # sigma = tan(alpha)

@@ -272,7 +272,11 @@ class VehicleBody:
             self._select_speed(speed)
         (a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23, a30, a31, a32, a33,
          b0, b1, b2, b3, pv, pr, pp, pq, pd, yv, yr, yp, yq, yd, inv_u) = self._coefficients
-        v0, r0, p0, q0, psi0 = self.v, self.r, self.phi, self.phi_dot, self.psi
+        v0 = self.v  # one name a line: a tuple assignment of more than three builds a tuple
+        r0 = self.r
+        p0 = self.phi
+        q0 = self.phi_dot
+        psi0 = self.psi
         v = a00 * v0 + a01 * r0 + a02 * p0 + a03 * q0 + b0 * delta
         r = a10 * v0 + a11 * r0 + a12 * p0 + a13 * q0 + b1 * delta
         phi = a20 * v0 + a21 * r0 + a22 * p0 + a23 * q0 + b2 * delta
@@ -331,10 +335,16 @@ class VehicleBody:
             v += h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
             r += h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
         self._advance_pose(psi, v0, v, speed)
-        self.v, self.r, self.speed, self.road_wheel_angle = v, r, speed, delta
+        self.v = v
+        self.r = r
+        self.speed = speed
+        self.road_wheel_angle = delta
         _, _, a_y, alpha_f, alpha_r, fyf, mzf, fyr, mzr = rates(v, r, delta, speed, p)  # type: ignore[arg-type]
         self.a_y, self.alpha_f, self.alpha_r = a_y, alpha_f, alpha_r
-        self.F_yf, self.M_zf, self.F_yr, self.M_zr = fyf, mzf, fyr, mzr
+        self.F_yf = fyf
+        self.M_zf = mzf
+        self.F_yr = fyr
+        self.M_zr = mzr
         self.steering_axis_moment = mzf - self._tm * fyf
         self.beta = math.atan2(v, speed)
         self.understeer_angle = delta - self._l * r / speed
@@ -364,11 +374,17 @@ class VehicleBody:
             phi += h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
             q += h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
         self._advance_pose(psi, v0, v, speed)
-        self.v, self.r, self.phi, self.phi_dot = v, r, phi, q
+        self.v = v
+        self.r = r
+        self.phi = phi
+        self.phi_dot = q
         self.speed, self.road_wheel_angle = speed, delta
         out = rates(v, r, phi, q, delta, speed, p)  # type: ignore[arg-type]
         self.a_y, self.alpha_f, self.alpha_r = out[4], out[5], out[6]
-        self.F_yf, self.M_zf, self.F_yr, self.M_zr = out[7], out[8], out[9], out[10]
+        self.F_yf = out[7]
+        self.M_zf = out[8]
+        self.F_yr = out[9]
+        self.M_zr = out[10]
         self.steering_axis_moment = out[8] - self._tm * out[7]
         self.beta = math.atan2(v, speed)
         self.understeer_angle = delta - self._l * r / speed

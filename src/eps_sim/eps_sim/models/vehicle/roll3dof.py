@@ -33,7 +33,7 @@ of inertia: they change transients only, not any steady state.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -132,6 +132,15 @@ class NonlinearRoll3dof:
     rear_tyre: AxleTyre
     front_axle_load: float
     rear_axle_load: float
+    # derived, for roll3dof_rates: the negated coefficients of 000 eq. 27, 31, 32 (negation is exact)
+    rear_steer_per_roll: float = field(init=False, repr=False, compare=False)     # -K_SBR,r
+    front_camber_per_roll: float = field(init=False, repr=False, compare=False)   # -K_CBR,f
+    rear_camber_per_roll: float = field(init=False, repr=False, compare=False)    # -K_CBR,r
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rear_steer_per_roll", -self.roll_steer_rear)
+        object.__setattr__(self, "front_camber_per_roll", -self.roll_camber_front)
+        object.__setattr__(self, "rear_camber_per_roll", -self.roll_camber_rear)
 
     @classmethod
     def from_parts(cls, body: BodyParams, kinematics: RollKinematicsParams, roll: RollParams,
@@ -156,11 +165,11 @@ def roll3dof_rates(v: float, r: float, phi: float, phi_dot: float, delta: float,
     000 eq. 23 (ISO sign) for small phi.
     """
     front_steer = delta - p.roll_steer_front * phi                                     # 000 eq. 26
-    rear_steer = -p.roll_steer_rear * phi                                              # 000 eq. 31
+    rear_steer = p.rear_steer_per_roll * phi                                           # 000 eq. 31
     alpha_f = front_steer - math.atan2(v + p.cg_to_front_axle * r - p.roll_lateral_front * phi_dot, speed)  # eq. 25
     alpha_r = rear_steer - math.atan2(v - p.cg_to_rear_axle * r - p.roll_lateral_rear * phi_dot, speed)    # eq. 30
-    fyf, mzf = p.front_tyre.lateral(alpha_f, p.front_axle_load, -p.roll_camber_front * phi)  # eq. 24, 27
-    fyr, mzr = p.rear_tyre.lateral(alpha_r, p.rear_axle_load, -p.roll_camber_rear * phi)    # eq. 29, 32
+    fyf, mzf = p.front_tyre.lateral(alpha_f, p.front_axle_load, p.front_camber_per_roll * phi)  # eq. 24, 27
+    fyr, mzr = p.rear_tyre.lateral(alpha_r, p.rear_axle_load, p.rear_camber_per_roll * phi)    # eq. 29, 32
     fyf_body = fyf * math.cos(front_steer)
     fyr_body = fyr * math.cos(rear_steer)
     lateral_acceleration = (fyf_body + fyr_body) / p.mass                              # 000 eq. 21
