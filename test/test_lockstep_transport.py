@@ -446,6 +446,25 @@ def test_the_step0_handshake_has_its_own_longer_timeout(ros):
     assert 1.2 <= ei.value.report.waited_s < 3.0
 
 
+def test_a_lagged_ack_holds_the_barrier_only_beyond_its_lag_and_is_reported_as_such(ros):
+    ta, tack = ros.t("/a/out"), ros.t("/acker/ack")
+    make_participant(ros, "a", [], lambda k, v: k)
+    node = ros.node("acker")
+    msg = Vector3Stamped()
+
+    def compute(k, v):
+        if k <= 2:                                    # acks steps 0..2, then stops
+            pub.publish(msg)
+    part = LockstepParticipant(node, ros.loop, [], compute, dt_ns=DT, clock_topic=ros.clock)
+    pub = part.create_publisher(Vector3Stamped, tack)
+    coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta, f"{tack}:lag=5"], dt_ns=DT, timeout_s=0.3,
+                        on_timeout="error", clock_topic=ros.clock)
+    with pytest.raises(LockstepTimeout) as ei:
+        ros.loop.spin(timeout_s=10.0)
+    assert coord.completed == 7 and ei.value.step == 8 and ei.value.topics == [tack]   # 2 + 5 steps ahead
+    assert "cumulative: needs stamp >= step 3" in str(ei.value)
+
+
 def test_participant_stopping_mid_run_is_reported_and_waiting_continues(ros):
     ta, tb = ros.t("/a/out"), ros.t("/b/out")
     node = ros.node("a")

@@ -109,3 +109,38 @@ def test_recorder_joins_the_lockstep_only_once_every_topic_is_subscribed(ros_con
         _ = (pub_a, pub_b)
     finally:
         recorder.close()
+
+
+def test_a_stalled_recorder_holds_sim_clock_within_the_lag_and_loses_nothing(tmp_path):
+    """SIGSTOP the recorder mid-run for 2 s: sim_clock may run at most ACK_LAG_STEPS ahead of it, so it
+    waits (the run takes longer than the stop) and, once the recorder continues, the bag is complete."""
+    from eps_sim.recorder.node import ACK_LAG_STEPS
+    # a stopped process's SHM queue overflows: the reliable writers repair it on their next heartbeat
+    # (Fast DDS default period 3 s), so give the step timeout room for that
+    text = (DATA / "short_step.yaml").read_text().replace("timeout: 3.0", "timeout: 15.0")
+    assert "timeout: 15.0" in text
+    (tmp_path / "scenario.yaml").write_text(text)
+    scenario = load_scenario(tmp_path / "scenario.yaml")
+    steps = scenario.timing.steps
+    assert steps > 3 * ACK_LAG_STEPS
+    stopped = threading.Event()
+
+    def on_started(procs):
+        def later():
+            mcap = tmp_path / "bag" / "bag_0.mcap"
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not (mcap.exists() and mcap.stat().st_size > 50_000):
+                time.sleep(0.005)                             # a first chunk (2000 messages) is on disk
+            procs["recorder"].send_signal(signal.SIGSTOP)
+            stopped.set()
+            time.sleep(2.0)
+            procs["recorder"].send_signal(signal.SIGCONT)
+        threading.Thread(target=later, daemon=True).start()
+    result = run_scenario(scenario, tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started)
+    assert stopped.is_set() and result.returncode == 0, result.message
+    stepping_wall_s = result.stats["us_per_step"] * result.stats["step"] * 1e-6
+    assert stepping_wall_s > 1.9            # sim_clock was held by the stopped recorder
+    stamps = steps_per_topic(tmp_path / "bag")
+    assert len(stamps) == 13
+    for topic, ts in stamps.items():
+        assert ts == [k * 1_000_000 for k in range(steps + 1)], topic

@@ -56,12 +56,15 @@ class TimeoutReport:
     missing: List[str]
     waited_s: float
     matched_publishers: Dict[str, int] = field(default_factory=dict)
+    #: lag of each missing cumulative (``:lag=L``) topic: it needs a stamp >= step - lag
+    lags: Dict[str, int] = field(default_factory=dict)
 
     def __str__(self) -> str:
         parts = []
         for t in self.missing:
             n = self.matched_publishers.get(t, -1)
-            parts.append(f"{t} ({'no matched publisher' if n == 0 else f'{n} publisher(s)'})")
+            need = f", cumulative: needs stamp >= step {max(0, self.step - self.lags[t])}" if t in self.lags else ""
+            parts.append(f"{t} ({'no matched publisher' if n == 0 else f'{n} publisher(s)'}{need})")
         return (f"lockstep stalled at step {self.step} (t={self.stamp_ns / 1e9:.6f} s): "
                 f"no sample stamped {self.step} after {self.waited_s:.3f} s from "
                 + ", ".join(parts))
@@ -368,7 +371,9 @@ class Coordinator:
         for t in missing:
             sub = self._subs.get(t)
             matched[t] = sub.get_publisher_count() if sub is not None else 0
-        return TimeoutReport(self.k, self.k * self.dt_ns, missing, waited_s, matched)
+        lags = {t: self.required.lags[self.required.index[t]] for t in missing
+                if self.required.lags[self.required.index[t]]}
+        return TimeoutReport(self.k, self.k * self.dt_ns, missing, waited_s, matched, lags)
 
     # ------------------------------------------------------------------ control
     def pause(self) -> None:
