@@ -20,18 +20,26 @@ def long_scenario():
     return type(s)(**{**s.__dict__, "timing": type(s.timing)(dt=0.001, duration=60.0)})
 
 
-def signal_recorder_midrun(tmp_path, sig):
+def when_bag_reaches(tmp_path, size_bytes, action):
+    """An ``on_started`` for run_scenario: ``action(procs)`` in a thread once the bag file has
+    ``size_bytes`` on disk (chunks are written whole, so: that far into the run); returns
+    (on_started, done event)."""
     done = threading.Event()
 
     def on_started(procs):
         def later():
             mcap = tmp_path / "bag" / "bag_0.mcap"
             deadline = time.monotonic() + 60
-            while time.monotonic() < deadline and not (mcap.exists() and mcap.stat().st_size > 300_000):
-                time.sleep(0.05)  # well into the run: several chunks on disk
-            procs["recorder"].send_signal(sig)
+            while time.monotonic() < deadline and not (mcap.exists() and mcap.stat().st_size > size_bytes):
+                time.sleep(0.005)
             done.set()
+            action(procs)
         threading.Thread(target=later, daemon=True).start()
+    return on_started, done
+
+
+def signal_recorder_midrun(tmp_path, sig):
+    on_started, done = when_bag_reaches(tmp_path, 300_000, lambda procs: procs["recorder"].send_signal(sig))
     result = run_scenario(long_scenario(), tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started)
     assert done.is_set()
     return result
@@ -123,19 +131,12 @@ def test_a_stalled_recorder_holds_sim_clock_within_the_lag_and_loses_nothing(tmp
     scenario = load_scenario(tmp_path / "scenario.yaml")
     steps = scenario.timing.steps
     assert steps > 3 * ACK_LAG_STEPS
-    stopped = threading.Event()
 
-    def on_started(procs):
-        def later():
-            mcap = tmp_path / "bag" / "bag_0.mcap"
-            deadline = time.monotonic() + 60
-            while time.monotonic() < deadline and not (mcap.exists() and mcap.stat().st_size > 50_000):
-                time.sleep(0.005)                             # a first chunk (2000 messages) is on disk
-            procs["recorder"].send_signal(signal.SIGSTOP)
-            stopped.set()
-            time.sleep(2.0)
-            procs["recorder"].send_signal(signal.SIGCONT)
-        threading.Thread(target=later, daemon=True).start()
+    def stop_for_2_s(procs):
+        procs["recorder"].send_signal(signal.SIGSTOP)
+        time.sleep(2.0)
+        procs["recorder"].send_signal(signal.SIGCONT)
+    on_started, stopped = when_bag_reaches(tmp_path, 50_000, stop_for_2_s)   # a first chunk is on disk
     result = run_scenario(scenario, tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started)
     assert stopped.is_set() and result.returncode == 0, result.message
     stepping_wall_s = result.stats["us_per_step"] * result.stats["step"] * 1e-6
