@@ -371,8 +371,8 @@ class Coordinator:
         for t in missing:
             sub = self._subs.get(t)
             matched[t] = sub.get_publisher_count() if sub is not None else 0
-        lags = {t: self.required.lags[self.required.index[t]] for t in missing
-                if self.required.lags[self.required.index[t]]}
+        lag_of = dict(zip(self.required.topics, self.required.lags))
+        lags = {t: lag_of[t] for t in missing if lag_of[t]}
         return TimeoutReport(self.k, self.k * self.dt_ns, missing, waited_s, matched, lags)
 
     # ------------------------------------------------------------------ control

@@ -287,7 +287,7 @@ class RequiredTopics:
     """
 
     __slots__ = ("topics", "periods", "lags", "index", "last", "k", "pending", "_due_lists", "_lcm",
-                 "_distinct", "_by_mask", "_lagged",
+                 "_distinct", "_by_mask",
                  "_due_now", "rejected", "accepted")
 
     def __init__(self, topics: Sequence[str], periods: Optional[Mapping[str, int]] = None,
@@ -313,7 +313,6 @@ class RequiredTopics:
                 raise ValueError(f"{t}: lag must be >= 0, not {lag}")
             if lag and period != 1:
                 raise ValueError(f"{t}: a lagged (cumulative) topic must have period 1, not {period}")
-        self._lagged: Tuple[Tuple[int, int], ...] = tuple((i, lag) for i, lag in enumerate(self.lags) if lag)
         self.index: Dict[str, int] = {t: i for i, t in enumerate(topics)}
         self.last: List[int] = [-1] * len(topics)      # last booked step per topic
         self.accepted: List[int] = [0] * len(topics)
@@ -357,23 +356,19 @@ class RequiredTopics:
         due = self.due_at(k)
         self._due_now = due
         last = self.last
+        lags = self.lags
         pending = 0
-        for i in due:
-            if last[i] != k:
+        for i in due:                     # topic i needs a sample stamped >= max(0, k - lag)
+            if last[i] < (k - lags[i] if k > lags[i] else 0):
                 pending += 1
-        for i, lag in self._lagged:       # counted above unless stamped k; recount by the lag
-            if last[i] != k and last[i] >= k - lag and k > 0:
-                pending -= 1
         self.pending = pending
         return pending
 
     def needs(self, i: int) -> bool:
-        """Whether topic i still holds up the current step."""
+        """Whether topic i still holds up the current step: due, and its newest sample older than
+        ``max(0, k - lag)`` (lag 0: not stamped k)."""
         k = self.k
-        lag = self.lags[i]
-        if lag:
-            return self.last[i] < max(0, k - lag)
-        return self.last[i] != k and k % self.periods[i] == 0
+        return k % self.periods[i] == 0 and self.last[i] < max(0, k - self.lags[i])
 
     def arrived(self, i: int, s: int) -> bool:
         """Book a sample of topic i stamped at step s.  True iff it completed the current step."""

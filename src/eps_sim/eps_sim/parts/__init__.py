@@ -16,8 +16,9 @@ same floats travel either way (float64 message fields), so the trajectories are 
 engine's generated step loop, which inlines it (saving a Python call per part and step):
 ``(bindings, statements)``, where ``bindings`` maps local names to the expressions (on the
 part bound to ``name``: its bound model steppers, its observation ...) to evaluate once before
-the loop, and ``statements`` are the body of ``step(k)`` with ``k`` the step. It must do
-exactly what ``step`` does; the batch tests compare the two bit for bit.
+the loop, and ``statements`` are the body of ``step(k)`` with ``k`` the step. It is the one
+definition of a step: the part's ``step`` method, which the ROS nodes call, is compiled from it
+(:mod:`.stepcode`).
 
 Step 0 is the initial condition: each part's outputs right after construction.
 """

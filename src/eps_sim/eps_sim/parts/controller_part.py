@@ -4,11 +4,13 @@ from __future__ import annotations
 from .. import paths
 from ..control import AssistController, load_assist_params
 from ..scenario import Scenario
+from .stepcode import step_from_code
 
 
 MANUAL_CONTROLLER = "controllers/manual.yaml"  # what `controller: none` means
 
 
+@step_from_code
 class ControllerPart:
     """Inputs (step k-1): torsion-bar torque, vehicle speed, column angle/rate, motor current.
 
@@ -42,21 +44,10 @@ class ControllerPart:
         for attribute, source in self.TELEMETRY:
             setattr(self, attribute, getattr(self.controller, source))
 
-    def step(self, k: int) -> None:
-        self.motor_command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
-                                                   self.column_rate, self.motor_current)
-        # the TELEMETRY, as _telemetry() (inline: this runs every step)
-        c = self.controller
-        self.assist_torque = c.assist_torque_column
-        self.boost_component = c.boost_component
-        self.damping_component = c.damping_component
-        self.return_component = c.return_component
-        self.inertia_component = c.inertia_component
-        self.saturated = c.saturated
-
     @classmethod
     def step_code(cls, name: str) -> tuple[dict[str, str], list[str]]:
-        """:meth:`step` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
+        """``step(k)`` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`): the
+        assist law's step, then the TELEMETRY copied from the law (as :meth:`_telemetry`, inline)."""
         law_step, law = f"{name}_law_step", f"{name}_law"
         statements = [f"{name}.motor_command = {law_step}({name}.torsion_bar_torque, {name}.vehicle_speed, "
                       f"{name}.column_angle, {name}.column_rate, {name}.motor_current)"]

@@ -3,8 +3,10 @@ from __future__ import annotations
 
 from ..driver import Driver, DriverObservation, make_driver_config
 from ..scenario import Scenario
+from .stepcode import step_from_code
 
 
+@step_from_code
 class DriverPart:
     """Inputs (step k-1): vehicle pose/velocities and the measured handwheel angle/rate.
 
@@ -30,12 +32,9 @@ class DriverPart:
         path-following driver. The batch engine's gather leaves these rows out."""
         return () if self.driver.config.closed_loop else DriverObservation.__slots__
 
-    def step(self, k: int) -> None:
-        self._step_into(k, self.obs, self)
-
     @staticmethod
     def step_code(name: str) -> tuple[dict[str, str], list[str]]:
-        """:meth:`step` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
+        """``step(k)`` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
         step_into, observation = f"{name}_step_into", f"{name}_obs"
         return ({step_into: f"{name}._step_into", observation: f"{name}.obs"},
                 [f"{step_into}(k, {observation}, {name})"])

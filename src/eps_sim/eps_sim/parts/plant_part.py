@@ -3,8 +3,10 @@ from __future__ import annotations
 
 from ..models.steering import SteeringColumn
 from ..scenario import Scenario
+from .stepcode import step_from_code
 
 
+@step_from_code
 class PlantPart:
     """Inputs (step k-1): handwheel command (torque, or angle and rate), motor command,
     steering-axis moment from the vehicle.
@@ -26,12 +28,9 @@ class PlantPart:
         self.motor_input = 0.0
         self.steering_axis_moment = 0.0
 
-    def step(self, k: int) -> None:
-        self._column_step(self.handwheel_input, self.handwheel_rate, self.motor_input, self.steering_axis_moment)
-
     @staticmethod
     def step_code(name: str) -> tuple[dict[str, str], list[str]]:
-        """:meth:`step` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
+        """``step(k)`` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
         column_step = f"{name}_column_step"
         return ({column_step: f"{name}._column_step"},
                 [f"{column_step}({name}.handwheel_input, {name}.handwheel_rate, {name}.motor_input, "

@@ -6,6 +6,7 @@ from ..models.tyres import LinearAxleTyre, make_axle_tyres
 from ..models.vehicle import VehicleBody
 from ..params.vehicle import VehicleParams
 from ..scenario import Scenario
+from .stepcode import step_from_code
 
 
 def build_tyres(vehicle: VehicleParams, tyre_model: str):
@@ -19,6 +20,7 @@ def build_tyres(vehicle: VehicleParams, tyre_model: str):
     return make_axle_tyres(chosen, paths.config_dir())
 
 
+@step_from_code
 class VehiclePart:
     """Inputs (step k-1): road-wheel angle (plant) and speed (driver). Outputs: attributes of ``body``."""
 
@@ -36,11 +38,8 @@ class VehiclePart:
         self._body_step = self.body.stepper  # the body's bound step variant
         self.body.prepare(initial_speed)  # the first step's set-up (discretisation at this speed), done now
 
-    def step(self, k: int) -> None:
-        self._body_step(self.road_wheel_angle, self.speed)
-
     @staticmethod
     def step_code(name: str) -> tuple[dict[str, str], list[str]]:
-        """:meth:`step` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
+        """``step(k)`` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
         body_step = f"{name}_body_step"
         return {body_step: f"{name}._body_step"}, [f"{body_step}({name}.road_wheel_angle, {name}.speed)"]
