@@ -9,7 +9,9 @@ lockstep's stamping rule:
 * on /clock 0 it publishes its initial output stamped 0 (again on every repeated /clock 0:
   sim_clock repeats tick 0 until every participant has answered);
 * for step k >= 1 it waits until it has both /clock k and the joint states stamped k-1, then
-  publishes the command computed from them, stamped k.
+  publishes the command computed from them, stamped k;
+* on a repeated /clock k (sim_clock repeats a tick whose step stays incomplete: a sample was lost
+  on its way) it publishes its last two commands again, unchanged, and computes nothing.
 
 Nothing else is needed to join the lockstep: list /eps/motor_command in sim_clock's
 ``required_topics`` (it is there by default) and do not start the built-in eps_controller.
@@ -45,6 +47,7 @@ class ExternalEpsController(Node):
         self.next_step = 0      # the step this controller computes next
         self.joints = {}        # step -> torsion-bar torque of that step
         self.step0 = None
+        self.recent = []        # the last two commands published (re-sent on a repeated tick)
 
     def step_of(self, stamp) -> int:
         return (stamp.sec * NS + stamp.nanosec) // self.dt_ns
@@ -53,13 +56,18 @@ class ExternalEpsController(Node):
         k = self.step_of(msg.clock)
         if k == 0 and self.step0 is not None:
             self.pub.publish(self.step0)  # handshake: repeat the step-0 answer
+        elif 0 < k <= self.tick:
+            for out in self.recent:       # repair: what may have been lost, again
+                self.pub.publish(out)
         self.tick = max(self.tick, k)
         self.try_compute()
 
     def on_joints(self, msg: JointState):
         if list(msg.name[:2]) != ["handwheel", "column"] or len(msg.effort) < 2:
             return  # not what we expect: ignore it
-        self.joints[self.step_of(msg.header.stamp)] = msg.effort[1]
+        step = self.step_of(msg.header.stamp)
+        if step >= self.next_step - 1:  # re-sent copies of used steps are ignored
+            self.joints[step] = msg.effort[1]
         self.try_compute()
 
     def try_compute(self):
@@ -78,6 +86,7 @@ class ExternalEpsController(Node):
             self.pub.publish(out)
             if k == 0:
                 self.step0 = out
+            self.recent = self.recent[-1:] + [out]
             self.next_step = k + 1
 
 

@@ -95,14 +95,15 @@ class Recorder:
             self.samples[topic].append((ns, deserialize_message(raw, Vector3Stamped)))
         return cb
 
-    def by_step(self, topic):
-        """{step: x}; the repeated step-0 handshake copies are folded (must be equal)."""
+    def by_step(self, topic, resends=False):
+        """{step: x}; the repeated step-0 handshake copies are folded (must be equal), and with
+        ``resends`` the repair's re-sent copies of any step too (must be equal as well)."""
         out = {}
         for ns, m in self.samples[topic]:
             assert ns % DT == 0, f"{topic}: off-grid stamp {ns}"
             k = ns // DT
             if k in out:
-                assert k == 0 and out[k] == m.vector.x, f"{topic}: step {k} published twice"
+                assert (k == 0 or resends) and out[k] == m.vector.x, f"{topic}: step {k} published twice"
             out[k] = m.vector.x
         return out
 
@@ -112,7 +113,7 @@ def spin_until(ros, cond, timeout_s=10.0):
     assert reason == StopReason.CONDITION, f"condition not reached ({reason})"
 
 
-def make_participant(ros, name, inputs, fn, *, period=1, out_topic=None):
+def make_participant(ros, name, inputs, fn, *, period=1, out_topic=None, transport="reliable"):
     """A participant whose compute publishes one Vector3Stamped with x = fn(k, inputs)."""
     node = ros.node(name)
     msg = Vector3Stamped()
@@ -123,7 +124,7 @@ def make_participant(ros, name, inputs, fn, *, period=1, out_topic=None):
         holder["pub"].publish(msg)
 
     part = LockstepParticipant(node, ros.loop, inputs, compute, period=period, dt_ns=DT,
-                               clock_topic=ros.clock)
+                               clock_topic=ros.clock, transport=transport)
     holder["pub"] = part.create_publisher(Vector3Stamped, out_topic or ros.t(f"/{name}/out"))
     return part
 
@@ -498,14 +499,15 @@ def test_discovery_timeout_names_the_topic(ros):
         ros.loop.spin(timeout_s=5.0)
 
 
-def test_rejects_duplicate_stale_future_and_off_grid_inputs(ros):
-    """Drive a participant by hand: ticks and input samples from the test, outputs recorded."""
+def hand_driven(ros, transport="reliable"):
+    """Participant b (x of step k-1 plus 1) on input /x, driven by hand: returns (b, its output
+    topic, a recorder of it, tick(k), x(stamp_ns, value))."""
     tx, tb = ros.t("/x"), ros.t("/b/out")
     drv = ros.node("driver")
     clock_pub = drv.create_publisher(Clock, ros.clock, protocol.qos_lockstep_writer())
     x_pub = drv.create_publisher(Vector3Stamped, tx, protocol.qos_lockstep_writer())
     b = make_participant(ros, "b", [InputSpec(Vector3Stamped, tx)],
-                         lambda k, v: -1.0 if k == 0 else v[0].vector.x + 1)
+                         lambda k, v: -1.0 if k == 0 else v[0].vector.x + 1, transport=transport)
     rec = Recorder(ros, [tb])
     spin_until(ros, lambda: clock_pub.get_subscription_count() >= 1
                and x_pub.get_subscription_count() >= 1 and rec.subs[0].get_publisher_count() >= 1)
@@ -518,6 +520,13 @@ def test_rejects_duplicate_stale_future_and_off_grid_inputs(ros):
         m.header.stamp = protocol.ns_to_stamp(ns)
         m.vector.x = float(value)
         x_pub.publish(m)
+    return b, tb, rec, tick, x
+
+
+def test_rejects_duplicate_stale_future_and_off_grid_inputs(ros):
+    """Drive a participant by hand: ticks and input samples from the test, outputs recorded."""
+    tx = ros.t("/x")
+    b, tb, rec, tick, x = hand_driven(ros)
 
     def outputs(n):
         spin_until(ros, lambda: len(rec.by_step(tb)) >= n)
@@ -670,3 +679,113 @@ def test_signals_end_spin_cleanly(sig, reason):
     assert proc.returncode == 0, proc.stderr
     got, waited = proc.stdout.split()
     assert got == reason and float(waited) < 5.0
+
+
+# =============================================================================== repair (best effort)
+class Lossy:
+    """Stands in for a publisher handle and loses the first sample of each listed step, as a
+    best-effort link may: the repair protocol has to bring it back."""
+
+    def __init__(self, publish_raw, steps):
+        self.forward = publish_raw
+        self.lose = set(steps)
+        self.lost = []
+
+    def publish_raw(self, data):
+        k = protocol.peek_stamp_ns(data) // DT
+        if k in self.lose:
+            self.lose.discard(k)
+            self.lost.append(k)
+            return
+        self.forward(data)
+
+
+def test_best_effort_lockstep_repairs_lost_outputs_and_a_lost_tick(ros):
+    """A's outputs of steps 50 and 51 and the tick of step 120 never arrive: sim_clock repeats the
+    stalled ticks, A re-sends, and the run ends with exactly the reliable run's values, every step
+    computed once, nothing counted as a rejection."""
+    steps = 200
+    a_topic, b_topic = ros.t("/a/out"), ros.t("/b/out")
+    a = make_participant(ros, "a", [], lambda k, v: k, transport="best_effort")
+    b = make_participant(ros, "b", [InputSpec(Vector3Stamped, a_topic)],
+                         lambda k, v: -1.0 if k == 0 else v[0].vector.x + 1, transport="best_effort")
+    lossy_a = a._publishers[0]._h = Lossy(a._publishers[0]._h.publish_raw, [50, 51])
+    rec = Recorder(ros, [a_topic, b_topic])
+    coord = Coordinator(ros.node("sim_clock"), ros.loop, [a_topic, b_topic], dt_ns=DT, max_steps=steps,
+                        timeout_s=5.0, clock_topic=ros.clock, types={a_topic: Vector3Stamped,
+                                                                      b_topic: Vector3Stamped},
+                        transport="best_effort", repair_after_s=0.02)
+    lossy_clock = Lossy(coord._pub_raw, [120])
+    coord._pub_raw = lossy_clock.publish_raw
+    assert ros.loop.spin(timeout_s=30.0) == StopReason.STOPPED
+    spin_until(ros, lambda: all(len(rec.by_step(t, resends=True)) == steps + 1 for t in (a_topic, b_topic)))
+    assert lossy_a.lost == [50, 51] and lossy_clock.lost == [120]
+    av, bv = rec.by_step(a_topic, resends=True), rec.by_step(b_topic, resends=True)
+    assert all(av[k] == k for k in range(steps + 1))
+    assert bv[0] == -1.0 and all(bv[k] == av[k - 1] + 1 for k in range(1, steps + 1))
+    assert a.steps_computed == b.steps_computed == steps + 1          # nothing computed twice
+    stats = coord.stats()
+    assert stats["repairs"] >= 3 and stats["transport"] == "best_effort"   # steps 50, 51, 120
+    # a repeated tick 50 / 51 is a repeat for both (they re-send); the repeated tick 120 is the
+    # first tick 120 they see (the original was lost): they compute, nothing to re-send
+    assert a.resends >= 2 and b.resends >= 2
+    assert sum(a.rejected.values()) == sum(b.rejected.values()) == 0
+    assert coord.required.total_rejected() == 0
+    assert b.resent >= 1                                  # A's re-sent step-49/50 copies, dropped silently
+
+
+def test_best_effort_participant_answers_a_repeated_tick_and_still_rejects_conflicts(ros):
+    """Drive a best-effort participant by hand: an identical re-send of an input is dropped
+    silently, a different sample with the same stamp is a duplicate; a repeated tick makes it
+    re-send its last two steps' outputs, unchanged, without computing again."""
+    b, tb, rec, tick, x = hand_driven(ros, "best_effort")
+    tick(0)
+    spin_until(ros, lambda: len(rec.samples[tb]) >= 1)
+    x(0, 10)
+    tick(1)
+    x(1 * DT, 20)
+    spin_until(ros, lambda: len(rec.samples[tb]) >= 2)
+    x(1 * DT, 20)                                     # identical re-send: dropped silently
+    x(1 * DT, 99)                                     # same stamp, other content: a duplicate
+    tick(2)
+    spin_until(ros, lambda: len(rec.samples[tb]) >= 3)
+    tick(2)                                           # repeated tick: re-send steps 1 and 2
+    spin_until(ros, lambda: len(rec.samples[tb]) >= 5)
+    ros.loop.spin(timeout_s=0.05)
+    assert [ns // DT for ns, _ in rec.samples[tb]] == [0, 1, 2, 1, 2]
+    assert rec.by_step(tb, resends=True) == {0: -1.0, 1: 11.0, 2: 21.0}
+    assert b.steps_computed == 3 and b.resends == 1 and b.resent == 1 and b.clock_rejected == 0
+    assert b.rejected == {"duplicate": 1, "stale": 0, "future": 0, "off_grid": 0, "invalid": 0}
+
+
+def test_best_effort_participant_answers_tick0_only_once_its_inputs_have_a_publisher(ros):
+    """Best-effort readers are volatile: a step-0 sample published before the reader matched is
+    gone, so the first /clock 0 waits for a matched publisher on every input (the handshake
+    repeats /clock 0 meanwhile)."""
+    tx, tb = ros.t("/x"), ros.t("/b/out")
+    b = make_participant(ros, "b", [InputSpec(Vector3Stamped, tx)],
+                         lambda k, v: -1.0 if k == 0 else v[0].vector.x + 1, transport="best_effort")
+    rec = Recorder(ros, [tb])
+    drv = ros.node("driver")
+    clock_pub = drv.create_publisher(Clock, ros.clock, protocol.qos_lockstep_writer())
+    spin_until(ros, lambda: clock_pub.get_subscription_count() >= 1 and rec.subs[0].get_publisher_count() >= 1)
+    for _ in range(3):
+        clock_pub.publish(Clock(clock=protocol.step_to_stamp(0)))
+        ros.loop.spin(timeout_s=0.05)
+    assert b.deferred >= 1 and b.steps_computed == 0 and rec.samples[tb] == []
+    x_pub = drv.create_publisher(Vector3Stamped, tx, protocol.qos_lockstep_writer())
+    spin_until(ros, lambda: b.subscription_of(tx).get_publisher_count() >= 1)
+    clock_pub.publish(Clock(clock=protocol.step_to_stamp(0)))
+    spin_until(ros, lambda: len(rec.samples[tb]) >= 1)
+    assert b.steps_computed == 1 and rec.by_step(tb) == {0: -1.0}
+    _ = x_pub
+
+
+def test_an_unknown_transport_is_refused(ros):
+    node = ros.node("p")
+    with pytest.raises(ValueError, match="transport must be one of"):
+        LockstepParticipant(node, ros.loop, [], lambda k, v: None, dt_ns=DT, clock_topic=ros.clock,
+                            transport="fast")
+    with pytest.raises(ValueError, match="transport must be one of"):
+        Coordinator(ros.node("sim_clock"), ros.loop, [ros.t("/a")], dt_ns=DT, clock_topic=ros.clock,
+                    transport="fast")

@@ -66,6 +66,44 @@ def by_topic(bag: Path, canonical: bool = False) -> dict[str, list[tuple[int, by
     return out
 
 
+def test_the_lockstep_shares_one_cpu_and_the_recorder_gets_the_others(step_runs, tmp_path):
+    """lockstep.cpu: auto (the default): sim_clock and the participants on the launcher's last
+    CPU under SCHED_BATCH, the recorder elsewhere; a variable set by the user wins."""
+    import json
+    from eps_sim.runner import placement
+    scenario, runs, _ = step_runs
+    cpus = sorted(os.sched_getaffinity(0))
+    ran = json.loads((runs[0] / "run.json").read_text())["sim_clock"]["placement"]
+    if len(cpus) >= 2:
+        assert ran == {"cpus": cpus[-1:], "sched_batch": True}
+    assert placement("vehicle_body", scenario, [0, 1], {}) == {"EPS_SIM_CPUS": "1", "EPS_SIM_SCHED_BATCH": "1"}
+    assert placement("recorder", scenario, [0, 1, 2], {}) == {"EPS_SIM_CPUS": "0,1"}
+    assert placement("sim_clock", scenario, [0], {}) == {"EPS_SIM_SCHED_BATCH": "1"}
+    assert placement("sim_clock", scenario, [0, 1], {"EPS_SIM_CPUS": "0", "EPS_SIM_SCHED_BATCH": "0"}) == {}
+    manual = load_scenario(write_variant(tmp_path, "short_step.yaml", cpu="none", sched_batch=False))
+    assert placement("sim_clock", manual, [0, 1], {}) == {}
+
+
+def write_variant(tmp_path: Path, name: str, **lockstep) -> Path:
+    """A copy of a test scenario with some lockstep keys changed."""
+    import yaml
+    data = yaml.safe_load((DATA / name).read_text())       # its vehicle/controller: found in config/
+    data.setdefault("lockstep", {}).update(lockstep)
+    path = tmp_path / f"variant_{name}"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_bad_lockstep_keys_name_the_file_and_key(tmp_path):
+    from eps_sim.params.errors import ParameterError
+    for key, value, why in [("transport", "udp", "must be one of"), ("cpu", 3, "must be one of"),
+                            ("repair_after", 0, "must be > 0"), ("sched_batch", "yes", "true or false")]:
+        path = write_variant(tmp_path, "short_step.yaml", **{key: value})
+        with pytest.raises(ParameterError, match=why) as err:
+            load_scenario(path)
+        assert f"lockstep.{key}" in str(err.value) and path.name in str(err.value)
+
+
 def test_bag_holds_exactly_one_message_per_topic_per_step(step_runs):
     scenario, runs, _ = step_runs
     n = scenario.timing.steps + 1

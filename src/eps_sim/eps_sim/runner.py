@@ -16,7 +16,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional, Sequence
+from typing import Callable, Mapping, Optional, Sequence
 
 from . import paths
 from .scenario import Scenario
@@ -78,6 +78,31 @@ def required_topics(participants: Sequence[str], extra: Sequence[str] = (), reco
     return req + ([ACK_REQUIREMENT] if record else [])
 
 
+#: nodes that are not on the lockstep's critical path (the recorder acks with a lag)
+OFF_CRITICAL_PATH = ("recorder",)
+
+
+def placement(name: str, scenario: Scenario, cpus: Sequence[int], environment: Mapping[str, str]) -> dict[str, str]:
+    """Environment additions that place node ``name`` (read by eps_sim.lockstep.loop.LeanLoop).
+
+    Measured on the 2-vCPU VM this was developed on: a wake-up of a thread on the *other* CPU costs
+    ~50 us (inter-processor interrupt, halted vCPU), one on the same CPU ~3 us; a lockstep step is a
+    chain of such wake-ups. So with ``lockstep.cpu: auto`` and at least two CPUs, sim_clock and every
+    participant (external ones included) share ONE CPU -- the last the launcher may use -- and the
+    recorder, which acks with a lag and is off the critical path, gets the others. ``lockstep.
+    sched_batch`` puts the lockstep processes under SCHED_BATCH. Variables already set in the
+    environment (``EPS_SIM_CPUS``, ``EPS_SIM_SCHED_BATCH``) are the user's choice and win."""
+    options = scenario.lockstep
+    lockstep_node = name not in OFF_CRITICAL_PATH
+    out: dict[str, str] = {}
+    if options.cpu == "auto" and len(cpus) >= 2 and "EPS_SIM_CPUS" not in environment:
+        chosen = cpus[-1:] if lockstep_node else cpus[:-1]
+        out["EPS_SIM_CPUS"] = ",".join(str(c) for c in chosen)
+    if options.sched_batch and lockstep_node and "EPS_SIM_SCHED_BATCH" not in environment:
+        out["EPS_SIM_SCHED_BATCH"] = "1"
+    return out
+
+
 def yaml_list(items: Sequence[str]) -> str:
     return "[" + ", ".join(f"'{i}'" for i in items) + "]"
 
@@ -87,15 +112,13 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                  record: bool = True, record_topics: Optional[Sequence[str]] = None,
                  overwrite: bool = False, env: Optional[dict] = None,
                  wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = (),
-                 on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None,
-                 pin_cpus: bool = False) -> RunResult:
+                 on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None) -> RunResult:
     """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
 
     ``extra_nodes`` are (name, argv) of other processes (e.g. an external controller) and
     ``extra_required`` the topics sim_clock must wait for from them; ``on_started`` receives the
-    processes by node name once all are started (tests use it to kill one). ``pin_cpus`` pins each
-    process to one CPU, round-robin (unless ``EPS_SIM_CPUS`` is set already); off by default: with
-    six processes on two cores it measured slower here (0.57x vs 0.81x real time)."""
+    processes by node name once all are started (tests use it to kill one). Where the processes
+    run is the scenario's ``lockstep.cpu`` / ``lockstep.sched_batch`` (see :func:`placement`)."""
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
@@ -108,14 +131,11 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
     procs: list[NodeProcess] = []
 
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    pin = pin_cpus and len(cpus) > 1 and "EPS_SIM_CPUS" not in environment
 
     def start(name: str, cmd: list[str]) -> NodeProcess:
         log_path = logs / f"{name}.log"
         log = open(log_path, "wb")
-        env_node = environment
-        if pin:  # one CPU per process, round-robin (eps_sim.lockstep.loop: -22 % step time measured)
-            env_node = dict(environment, EPS_SIM_CPUS=str(cpus[len(procs) % len(cpus)]))
+        env_node = dict(environment, **placement(name, scenario, cpus, environment))
         popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env_node,
                                  start_new_session=True)
         log.close()

@@ -68,6 +68,24 @@ class LockstepOptions:
         "s", "wall time to wait for the step-0 handshake (it includes late DDS discovery between nodes that "
         "just started; the effective limit is the larger of this and timeout)", gt=0, default=30.0)
     on_timeout: str = choice(("error", "wait"), "stop with an error, or report and keep waiting", default="error")
+    transport: str = choice(
+        ("best_effort", "reliable"),
+        "how lockstep samples reach participants and sim_clock: best_effort readers, a lost sample repaired by "
+        "sim_clock repeating the stalled tick (every participant must answer a repeated tick by re-sending its "
+        "last two steps' outputs; eps_sim's nodes do), or reliable readers everywhere (for participants that "
+        "cannot answer repeated ticks; slower)", default="best_effort")
+    repair_after: float = quantity(
+        "s", "best_effort transport: wall time a step may stay incomplete before sim_clock repeats its tick "
+        "(again every repair_after while it stays incomplete)", gt=0, default=0.05)
+    cpu: str = choice(
+        ("auto", "none"),
+        "eps-sim run: 'auto' puts sim_clock and every participant on ONE CPU (the last one the launcher may use) "
+        "and the recorder on the others, when there are at least two; 'none' leaves placement to the OS "
+        "scheduler. The environment variable EPS_SIM_CPUS (a CPU list), if set, wins", default="auto")
+    sched_batch: bool = flag(
+        "eps-sim run: run sim_clock and the participants under SCHED_BATCH (no wake-up preemption: a publish "
+        "is not interrupted by the reader it wakes). Faster on a machine the simulator has to itself, slower "
+        "against other CPU-bound work on the same CPU", default=True)
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,12 @@ step, usually the slowest again -- and takes the others (passive subscriptions) 
 an early arrival of another topic re-activates all missing ones.  ~1.5-2 wake-ups per step
 instead of one per participant; the barrier itself is unchanged.
 
+Repair (``transport="best_effort"``): the required topics are read best-effort, and the
+participants' inputs too (see :mod:`.participant`); a step still incomplete ``repair_after_s``
+after its tick gets the tick again (every ``repair_after_s`` while it stays incomplete), which
+makes every participant re-send its last two steps' outputs -- a lost tick, input or output
+arrives again.  Cumulative (``:lag=``) topics stay reliable.  Counted in ``stats()["repairs"]``.
+
 A required topic missing for ``timeout_s`` (``handshake_timeout_s`` at step 0) is reported (:class:`LockstepTimeout`, message names
 the topics, the step, and whether any publisher is matched at all): ``on_timeout="error"``
 raises it out of ``loop.spin()``, ``"warn"`` logs it and keeps waiting (reported again every
@@ -96,6 +102,10 @@ class Coordinator:
     :param start_paused: hold after the handshake (step 0) until resumed/stepped.
     :param on_step: optional ``f(k)`` called when step k completes (not on the fast path when
         None).
+    :param transport: ``"reliable"`` (default) or ``"best_effort"`` (with the repair above; the
+        participants must use the same transport).
+    :param repair_after_s: best-effort transport: how long a step may stay incomplete before its
+        tick is repeated.
     :param clock_topic: for test isolation only (the contract is ``/clock``).
     """
 
@@ -114,6 +124,8 @@ class Coordinator:
                  discovery_period_s: float = 0.02,
                  services: bool = True,
                  on_step: Optional[Callable[[int], Any]] = None,
+                 transport: str = "reliable",
+                 repair_after_s: float = 0.05,
                  clock_topic: str = protocol.CLOCK_TOPIC):
         if mode not in ("lockstep", "free_run"):
             raise ValueError(f"mode must be 'lockstep' or 'free_run', not {mode!r}")
@@ -122,6 +134,10 @@ class Coordinator:
             raise ValueError("on_timeout must be 'error', 'warn' or a callable")
         if rate <= 0:
             raise ValueError("rate must be > 0")
+        if transport not in protocol.TRANSPORTS:
+            raise ValueError(f"transport must be one of {protocol.TRANSPORTS}, not {transport!r}")
+        if repair_after_s <= 0:
+            raise ValueError("repair_after_s must be > 0")
         self.node = node
         self.loop = loop
         self.dt_ns = dt_ns
@@ -136,6 +152,11 @@ class Coordinator:
         self.handshake_period_s = handshake_period_s
         self.discovery_timeout_s = discovery_timeout_s
         self.on_step = on_step
+        self.transport = transport
+        self.repair = transport == "best_effort" and mode == "lockstep"
+        self._repair_ns = int(repair_after_s * 1e9)
+        self._repeats = 0            # repetitions of the current tick
+        self.repairs = 0
         topics, periods, type_names, lags = protocol.parse_required(required)
         for t, v in (types or {}).items():
             type_names[t if t.startswith("/") else "/" + t] = v
@@ -181,8 +202,10 @@ class Coordinator:
         i = self.required.index[topic]
         # free-run waits for nobody: the subscription only serves discovery (matched count)
         cb = self._make_ack(i, msg_type) if self.mode == "lockstep" else _ignore
+        # cumulative acks stay reliable: their publisher (the recorder) does not take part in repair
+        transport = "best_effort" if self.repair and not self.required.lags[i] else "reliable"
         self._subs[topic] = self.loop.add_subscription(
-            self.node, msg_type, topic, cb, protocol.qos_coordinator_reader(), raw=True)
+            self.node, msg_type, topic, cb, protocol.qos_coordinator_reader(transport=transport), raw=True)
         self._entries[i] = self.loop.entry(self._subs[topic])
 
     def _make_ack(self, i: int, msg_type):
@@ -268,8 +291,10 @@ class Coordinator:
                 self.dt_ns / self.rate / 1e9, self._free_tick)
             return
         self.state = "handshake"
-        self._watchdog = self.loop.add_periodic(min(self.timeout_s / 20.0, 0.05),
-                                                self._check_timeout)
+        period = min(self.timeout_s / 20.0, 0.05)
+        if self.repair:
+            period = min(period, self._repair_ns / 2e9)
+        self._watchdog = self.loop.add_periodic(period, self._check_timeout)
         self._hook = self.loop.add_periodic(self.handshake_period_s, self._repeat_tick0)
         self.required.begin(0)
         self._publish_tick(0)
@@ -288,6 +313,7 @@ class Coordinator:
         self.k = k
         self._set_sim_time(ns)
         self._t_tick = time.monotonic_ns()
+        self._repeats = 0
         self._pub_raw(protocol.clock_cdr(ns))
         self.ticks_published += 1
 
@@ -351,12 +377,16 @@ class Coordinator:
         if self.required.complete:
             return
         waited_ns = time.monotonic_ns() - self._t_tick
+        if self.repair and self.state == "running" and waited_ns >= (self._repeats + 1) * self._repair_ns \
+                and self._held_by_participants():
+            self._repeat_tick()
         limit_s = self.handshake_timeout_s if self.state == "handshake" else self.timeout_s
         if waited_ns < limit_s * 1e9:
             return
         report = self.timeout_report(waited_ns / 1e9)
         self.timeouts += 1
         self._t_tick = time.monotonic_ns()       # report again after another timeout
+        self._repeats = 0
         if self.on_timeout == "error":
             self.state = "failed"
             raise LockstepTimeout(report)
@@ -364,6 +394,19 @@ class Coordinator:
             self.node.get_logger().error(str(report))
         else:
             self.on_timeout(report)
+
+    def _held_by_participants(self) -> bool:
+        """A non-cumulative topic holds the step up (a lagging recorder ack is not repaired)."""
+        required = self.required
+        return any(not required.lags[i] and required.needs(i) for i in required._due_now)
+
+    def _repeat_tick(self) -> None:
+        """Repair: publish the stalled step's tick again; the participants answer with re-sends."""
+        self._repeats += 1
+        self.repairs += 1
+        self.required.expect_resends()
+        self._activate_missing_acks()
+        self._pub_raw(protocol.clock_cdr(self.k * self.dt_ns))
 
     def timeout_report(self, waited_s: float = 0.0) -> TimeoutReport:
         missing = self.required.missing()
@@ -463,7 +506,8 @@ class Coordinator:
         wall = self.wall_time_s()
         steps = max(self.completed, 0)
         out = {"state": self.state, "step": self.completed, "ticks": self.ticks_published,
-               "timeouts": self.timeouts, "rejected": self.required.rejected_counts()}
+               "timeouts": self.timeouts, "rejected": self.required.rejected_counts(),
+               "transport": self.transport, "repairs": self.repairs, "resent": sum(self.required.resent)}
         if wall and steps:
             out["us_per_step"] = wall / steps * 1e6
             out["rtf"] = steps * self.dt_ns / 1e9 / wall

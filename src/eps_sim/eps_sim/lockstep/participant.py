@@ -25,6 +25,17 @@ published, so the inputs are normally already queued when the tick wakes the pro
 taken in the same wake: ~1 wake-up per step instead of one per sample (each saves ~40-50 us of
 CPU on this VM).  Results never depend on this; it only decides who wakes the loop.
 
+Repair (``transport="best_effort"``): inputs and ``/clock`` are read best-effort (no DDS
+acknowledgements: ~25 % less CPU per step here), and a lost sample is repaired by the protocol
+instead: sim_clock repeats a tick whose step stays incomplete, and on a repeated tick ``k > 0``
+every participant re-sends, unchanged, what it published in its last two computed steps
+(:meth:`LockstepPublisher.resend`) -- whatever was lost (a tick, an input of k-1, an output of k)
+arrives again.  ``compute`` never runs twice for a step; a re-sent sample identical to one of the
+last two accepted on its topic is dropped silently (counted in :attr:`resent`, not a rejection).
+The first ``/clock 0`` is answered only once every input subscription has a matched publisher
+(the handshake repeats ``/clock 0`` until then).  ``transport="reliable"``: reliable,
+transient-local readers, no repair needed.
+
 ``mode="free_run"`` (for the coordinator's free-run mode): compute on every tick due, with the
 newest sample of each input (``None`` until one arrived); documented non-deterministic.
 """
@@ -66,7 +77,7 @@ class InputSpec:
 
 class _Input:
     __slots__ = ("spec", "topic", "period", "period_ns", "need", "have", "value", "held",
-                 "buf", "last", "sub", "entry")
+                 "buf", "last", "sub", "entry", "last_sample", "prev_step", "prev_sample")
 
     def __init__(self, spec: InputSpec, dt_ns: int):
         self.spec = spec
@@ -81,23 +92,30 @@ class _Input:
         self.held = -1          # step of self.value
         self.buf: Dict[int, Any] = {}   # early samples (stamp > need), by step
         self.last = -1          # newest step accepted
+        self.last_sample = None  # ... and its sample; the one accepted before (for re-send checks):
+        self.prev_step = -1
+        self.prev_sample = None
         self.sub = None
         self.entry = None       # the loop's SubscriptionEntry (active/passive)
 
 
 class LockstepPublisher:
     """Publisher of a lockstep output: stamps ``header.stamp`` with the participant's current
-    step on publish (``autostamp``) and keeps the serialized step-0 sample for the handshake."""
+    step on publish (``autostamp``), keeps the serialized step-0 sample for the handshake and,
+    with repair on, the serialized samples of the last two steps (:meth:`resend`)."""
 
-    __slots__ = ("_p", "_h", "publisher", "topic", "autostamp", "_step0")
+    __slots__ = ("_p", "_h", "publisher", "topic", "autostamp", "_step0", "_keep", "_last", "_prev")
 
-    def __init__(self, participant: "LockstepParticipant", publisher, autostamp: bool):
+    def __init__(self, participant: "LockstepParticipant", publisher, autostamp: bool, keep: bool):
         self._p = participant
         self.publisher = publisher
         self._h = publisher.handle
         self.topic = publisher.topic_name
         self.autostamp = autostamp
         self._step0: Optional[bytes] = None
+        self._keep = keep                       # repair on: remember the last two samples
+        self._last: Optional[bytes] = None
+        self._prev: Optional[bytes] = None
 
     def publish(self, msg) -> None:
         p = self._p
@@ -105,15 +123,28 @@ class LockstepPublisher:
             st = msg.header.stamp
             st.sec = p._sec
             st.nanosec = p._nsec
-        self._h.publish(msg)
-        if p.k == 0:
-            self._step0 = serialize_message(msg)
+        if self._keep or p.k == 0:
+            self.publish_serialized(serialize_message(msg))
+        else:
+            self._h.publish(msg)
 
     def publish_serialized(self, data: bytes) -> None:
         """Publish CDR bytes the caller encoded with the current step's stamp (see ``stamp_sec_nsec``)."""
         self._h.publish_raw(data)
+        if self._keep:
+            self._prev = self._last
+            self._last = data
         if self._p.k == 0:
             self._step0 = data
+
+    def resend(self) -> int:
+        """Publish the samples of the last two steps again, unchanged (answer to a repeated tick)."""
+        n = 0
+        for data in (self._prev, self._last):
+            if data is not None:
+                self._h.publish_raw(data)
+                n += 1
+        return n
 
     def _republish_step0(self) -> None:
         if self._step0 is not None:
@@ -133,17 +164,22 @@ class LockstepParticipant:
     :param mode: ``"lockstep"`` (default) or ``"free_run"``.
     :param check_future: reject samples stamped beyond the next computable step (default True,
         right for participants the coordinator waits for).
-    :param input_qos: QoS of the input and /clock subscriptions.
+    :param transport: ``"reliable"`` (default) or ``"best_effort"`` (best-effort readers, lost
+        samples repaired through repeated ticks -- the coordinator must repair too; see module doc).
+    :param input_qos: QoS of the input and /clock subscriptions (default: from ``transport``).
     :param clock_topic: for test isolation only (the contract is ``/clock``).
     """
 
     def __init__(self, node: Node, loop: LeanLoop, inputs: Sequence[InputSpec],
                  compute: Callable[[int, List[Any]], Any], *, period: int = 1,
                  dt_ns: int = protocol.DEFAULT_DT_NS, mode: str = "lockstep",
-                 check_future: bool = True, input_qos: Optional[QoSProfile] = None,
+                 check_future: bool = True, transport: str = "reliable",
+                 input_qos: Optional[QoSProfile] = None,
                  clock_topic: str = protocol.CLOCK_TOPIC):
         if mode not in ("lockstep", "free_run"):
             raise ValueError(f"mode must be 'lockstep' or 'free_run', not {mode!r}")
+        if transport not in protocol.TRANSPORTS:
+            raise ValueError(f"transport must be one of {protocol.TRANSPORTS}, not {transport!r}")
         if period < 1:
             raise ValueError("period must be >= 1")
         self.node = node
@@ -153,6 +189,9 @@ class LockstepParticipant:
         self.period = int(period)
         self.mode = mode
         self.check_future = check_future
+        self.transport = transport
+        #: repair protocol on (best-effort readers): re-send on repeated ticks, drop identical re-sends
+        self.repair = transport == "best_effort" and mode == "lockstep"
         self._compute = compute
         self._inputs: List[_Input] = [_Input(s, dt_ns) for s in inputs]
         self._values: List[Any] = [None] * len(self._inputs)
@@ -171,7 +210,12 @@ class LockstepParticipant:
         self.rejected_by_topic: Dict[str, Dict[str, int]] = {}
         self.superseded = 0
         self.clock_rejected = 0
-        qos = input_qos or protocol.qos_lockstep_reader()
+        #: repeated ticks answered (re-sends) / identical re-sent input samples dropped
+        self.resends = 0
+        self.resent = 0
+        #: first /clock 0 ticks left unanswered because an input had no matched publisher yet
+        self.deferred = 0
+        qos = input_qos or protocol.qos_lockstep_reader(transport=transport if mode == "lockstep" else "reliable")
         for i, inp in enumerate(self._inputs):
             protocol.check_stamped_type(inp.spec.msg_type)
             inp.sub = loop.add_subscription(node, inp.spec.msg_type, inp.topic,
@@ -187,7 +231,7 @@ class LockstepParticipant:
         """Publisher for a lockstep output (type must start with ``std_msgs/Header header``)."""
         protocol.check_stamped_type(msg_type)
         pub = self.node.create_publisher(msg_type, topic, qos or protocol.qos_lockstep_writer())
-        lp = LockstepPublisher(self, pub, autostamp)
+        lp = LockstepPublisher(self, pub, autostamp, keep=self.repair)
         self._publishers.append(lp)
         return lp
 
@@ -286,6 +330,10 @@ class LockstepParticipant:
             if s <= inp.last:
                 if s == 0:
                     return                        # handshake copy of step 0
+                if self.repair and ((s == inp.last and msg == inp.last_sample)
+                                    or (s == inp.prev_step and msg == inp.prev_sample)):
+                    self.resent += 1              # a re-send answering a repeated tick
+                    return
                 self._reject(inp, "duplicate" if s == inp.last else "stale")
                 return
             if self.mode != "lockstep":
@@ -296,7 +344,10 @@ class LockstepParticipant:
             if self.check_future and s > self.next_k:
                 self._reject(inp, "future")
                 return
+            inp.prev_step = inp.last
+            inp.prev_sample = inp.last_sample
             inp.last = s
+            inp.last_sample = msg
             need = inp.need
             if s == need and not inp.have:
                 inp.value = msg
@@ -327,8 +378,15 @@ class LockstepParticipant:
             if s == 0 and self.tick == 0 and self.k == 0:
                 for p in self._publishers:          # handshake: repeat step-0 outputs
                     p._republish_step0()
+            elif s == self.tick and self.repair and s > 0:
+                self.resends += 1                   # repair: what may have been lost, again
+                for p in self._publishers:
+                    p.resend()
             else:
                 self.clock_rejected += 1
+            return
+        if s == 0 and self.repair and not self._inputs_matched():
+            self.deferred += 1                      # answered on a later /clock 0 (handshake repeats it)
             return
         self.tick = s
         if self.mode == "lockstep":
@@ -369,6 +427,14 @@ class LockstepParticipant:
             values[j] = inp.value if s > 0 else None
         self._compute(s, values)
         self.steps_computed += 1
+
+    def _inputs_matched(self) -> bool:
+        """Every input subscription has a matched publisher (best-effort readers are volatile:
+        answering /clock 0 before would let a producer's step-0 sample go by unseen)."""
+        unmatched = [inp.topic for inp in self._inputs if inp.sub.get_publisher_count() < 1]
+        if unmatched and self.deferred % 100 == 0:
+            self.node.get_logger().info(f"/clock 0: waiting for a publisher on {', '.join(unmatched)}")
+        return not unmatched
 
     # ------------------------------------------------------------------ diagnostics
     def waiting_for(self) -> List[str]:

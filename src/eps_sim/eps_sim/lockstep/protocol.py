@@ -46,6 +46,7 @@ __all__ = [
     "step_to_stamp", "stamp_to_step", "is_due", "input_step", "StepGrid",
     "peek_stamp_ns", "clock_cdr", "check_stamped_type", "message_type_from_name",
     "type_name_of", "qos_lockstep_writer", "qos_lockstep_reader", "qos_coordinator_reader",
+    "qos_best_effort_reader", "TRANSPORTS",
     "qos_recorder_reader", "qos_free_run", "LOCKSTEP_DEPTH", "RECORDER_DEPTH",
     "RequiredTopics", "REJECT_KINDS",
 ]
@@ -214,6 +215,18 @@ def check_stamped_type(msg_type) -> None:
 #: writer's KEEP_LAST history overwrites samples it has not acknowledged yet.
 LOCKSTEP_DEPTH = 1000
 RECORDER_DEPTH = 1000
+#: how lockstep samples travel (scenario ``lockstep.transport``): best-effort readers with the
+#: repeated-tick repair (see eps_sim.lockstep.participant), or reliable readers
+TRANSPORTS = ("best_effort", "reliable")
+
+
+def qos_best_effort_reader(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
+    """BEST_EFFORT, VOLATILE, KEEP_LAST: matches every writer (reliable or not, any durability)
+    and costs no DDS acknowledgements (no heartbeat/ACKNACK traffic, no writer-side repair timers
+    per sample); losses are the lockstep protocol's to repair (repeated ticks)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def qos_lockstep_writer(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
@@ -226,18 +239,22 @@ def qos_lockstep_writer(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def qos_lockstep_reader(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
-    """Participants' /clock and input subscriptions: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST.
-
-    Needs a reliable + transient-local writer (every writer made with
-    :func:`qos_lockstep_writer` is)."""
+def qos_lockstep_reader(depth: int = LOCKSTEP_DEPTH, transport: str = "reliable") -> QoSProfile:
+    """Participants' /clock and input subscriptions: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST
+    (needs a reliable + transient-local writer: every writer made with :func:`qos_lockstep_writer`
+    is), or :func:`qos_best_effort_reader` for ``transport="best_effort"``."""
+    if transport == "best_effort":
+        return qos_best_effort_reader(depth)
     return qos_lockstep_writer(depth)
 
 
-def qos_coordinator_reader(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
+def qos_coordinator_reader(depth: int = LOCKSTEP_DEPTH, transport: str = "reliable") -> QoSProfile:
     """sim_clock's subscriptions to required topics: RELIABLE but VOLATILE, so that an external
     node with a plain reliable (volatile) publisher also matches; start-up races are covered by
-    the step-0 handshake's repetition instead of by durability."""
+    the step-0 handshake's repetition instead of by durability.  ``transport="best_effort"``:
+    :func:`qos_best_effort_reader`."""
+    if transport == "best_effort":
+        return qos_best_effort_reader(depth)
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
@@ -288,7 +305,7 @@ class RequiredTopics:
 
     __slots__ = ("topics", "periods", "lags", "index", "last", "k", "pending", "_due_lists", "_lcm",
                  "_distinct", "_by_mask",
-                 "_due_now", "rejected", "accepted")
+                 "_due_now", "rejected", "accepted", "resent", "resend_from", "resend_to")
 
     def __init__(self, topics: Sequence[str], periods: Optional[Mapping[str, int]] = None,
                  lags: Optional[Mapping[str, int]] = None):
@@ -317,6 +334,9 @@ class RequiredTopics:
         self.last: List[int] = [-1] * len(topics)      # last booked step per topic
         self.accepted: List[int] = [0] * len(topics)
         self.rejected: Dict[str, List[int]] = {kind: [0] * len(topics) for kind in REJECT_KINDS}
+        #: re-sent copies answering a repeated tick (see :meth:`expect_resends`), not rejections
+        self.resent: List[int] = [0] * len(topics)
+        self.resend_from = self.resend_to = -1
         lcm = 1
         for p in self.periods:
             lcm = lcm * p // math.gcd(lcm, p)
@@ -397,9 +417,18 @@ class RequiredTopics:
         self._reject(i, s)
         return False
 
+    def expect_resends(self) -> None:
+        """The current tick was repeated: copies of steps k-2..k (what the participants published
+        in their last two steps) are re-sends, counted in :attr:`resent`, not rejected."""
+        self.resend_from = self.k - 2
+        self.resend_to = self.k
+
     def _reject(self, i: int, s: int) -> None:
         if s == 0:
             return            # handshake copies of step 0 are expected (see module doc)
+        if self.resend_from <= s <= self.resend_to and s <= self.last[i] and self.k <= self.resend_to + 2:
+            self.resent[i] += 1
+            return
         if s == self.last[i]:
             self.rejected["duplicate"][i] += 1
         elif s < self.k:

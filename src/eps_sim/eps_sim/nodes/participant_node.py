@@ -32,7 +32,7 @@ class ParticipantNode(Node):
 
     def start(self, inputs: Sequence[InputSpec]) -> None:
         self.lockstep = LockstepParticipant(self, self.loop, list(inputs), self.compute, period=self.period,
-                                            dt_ns=self.dt_ns)
+                                            dt_ns=self.dt_ns, transport=self.scenario.lockstep.transport)
         self.reporter = RejectionReporter(self, lambda: self.lockstep.rejected_by_topic)
         self.loop.add_periodic(1.0, self.reporter.check)
 

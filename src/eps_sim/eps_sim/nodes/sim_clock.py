@@ -10,6 +10,7 @@ Services: ``~/pause``, ``~/resume``, ``~/step`` (std_srvs/Trigger; ``step_n`` st
 """
 from __future__ import annotations
 
+import os
 import sys
 from typing import Any
 
@@ -56,7 +57,8 @@ class SimClockNode(Node):
             on_timeout=on_timeout, max_steps=scenario.timing.steps, mode=mode,
             rate=float(self.get_parameter("rate_factor").value),
             start_paused=bool(self.get_parameter("start_paused").value),
-            discovery_timeout_s=float(self.get_parameter("discovery_timeout").value))
+            discovery_timeout_s=float(self.get_parameter("discovery_timeout").value),
+            transport=scenario.lockstep.transport, repair_after_s=scenario.lockstep.repair_after)
 
     def spin(self) -> str:
         try:
@@ -65,6 +67,7 @@ class SimClockNode(Node):
             print(f"[sim_clock] error: {exc}", file=sys.stderr)
             raise SystemExit(EXIT_TIMEOUT) from None
         stats = self.coordinator.stats()
+        stats["placement"] = process_placement()
         self.get_logger().info(f"done: {stats}")
         path = self.get_parameter("stats_file").value
         if path:
@@ -76,6 +79,16 @@ class SimClockNode(Node):
     def close(self) -> None:
         self.loop.close()
         self.destroy_node()
+
+
+def process_placement() -> dict:
+    """Where this process ran: its CPUs and whether it was under SCHED_BATCH (see lockstep.cpu)."""
+    out: dict = {}
+    if hasattr(os, "sched_getaffinity"):
+        out["cpus"] = sorted(os.sched_getaffinity(0))
+    if hasattr(os, "SCHED_BATCH"):
+        out["sched_batch"] = os.sched_getscheduler(0) == os.SCHED_BATCH
+    return out
 
 
 def main(args=None) -> int:

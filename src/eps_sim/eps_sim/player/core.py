@@ -4,7 +4,8 @@ Three modes (``plan.mode``), see :mod:`eps_sim.player` for who owns the clock in
 
 * ``free`` -- wall-paced at ``rate`` (0 = as fast as possible), ``/clock`` from bag time;
 * ``lockstep`` -- a lockstep participant of a live sim_clock: on ``/clock k`` publish the bag's
-  step-k messages (stamped k*dt); repeat the step-0 bytes on every repeated ``/clock 0``;
+  step-k messages (stamped k*dt); repeat the step-0 bytes on every repeated ``/clock 0``, and
+  the last two steps' bytes on a repeated ``/clock k`` (sim_clock's repair, best-effort transport);
 * ``own_clock`` -- the player is sim_clock (an :class:`~eps_sim.lockstep.Coordinator` on its
   node): it publishes the bag's step-k messages, then ``/clock k``, and waits until every
   required topic of the live nodes has arrived stamped k before step k+1.
@@ -90,6 +91,8 @@ class BagPlayer:
         self._hook = None
         self._exhausted_logged = False
         self.clock_rejected = 0
+        self.resends = 0
+        self._recent: Tuple[List, List] = ([], [])     # the last two steps published (repair re-sends)
 
     # ------------------------------------------------------------------ public
     def describe(self) -> str:
@@ -238,6 +241,7 @@ class BagPlayer:
         while self._next is not None and self._next[0] <= k:
             step, msgs = self._next
             self._publish(msgs, self._step0 if step == 0 else None)
+            self._recent = (self._recent[1], msgs)
             self._next = next(self._iter, None)
         self.k = max(self.k, k)
         if self._next is None and not self._exhausted_logged:
@@ -253,6 +257,11 @@ class BagPlayer:
         if k <= self.k:
             if k == 0 and self.k == 0:
                 self._republish_step0()         # handshake: same bytes again
+            elif k == self.k:
+                self.resends += 1               # a repeated tick (repair): the last two steps again
+                for msgs in self._recent:
+                    for topic, data in msgs:
+                        self._raw[topic.index](data)
             else:
                 self.clock_rejected += 1
             return
