@@ -10,6 +10,10 @@ A benchmark, not a test: numbers depend on the machine (2 cores here).
 
     .venv/bin/python scripts/bench_lockstep.py [--scenario config/scenarios/step_steer.yaml] [--repeat 2]
     .venv/bin/python scripts/bench_lockstep.py --repeat 5 --skeleton   # with the bare-rclpy floor
+    .venv/bin/python scripts/bench_lockstep.py --repeat 5 --compare    # and the pre-repair configuration
+
+``--compare`` also runs the scenario with ``lockstep: {transport: reliable, cpu: none,
+sched_batch: false}`` (reliable readers, the OS scheduler's placement) in the same rounds.
 """
 from __future__ import annotations
 
@@ -45,6 +49,17 @@ def lockstep(scenario, record: bool, domain: int) -> dict:
         return stats
 
 
+def variant(scenario_path: Path, tmp: Path, **lockstep) -> Path:
+    """A copy of the scenario file with some ``lockstep`` keys changed (its vehicle and controller
+    are found through config/)."""
+    import yaml
+    data = yaml.safe_load(Path(scenario_path).read_text())
+    data.setdefault("lockstep", {}).update(lockstep)
+    path = tmp / f"{Path(scenario_path).stem}_{'_'.join(f'{k}-{v}' for k, v in lockstep.items())}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
 def skeleton(steps: int) -> Optional[float]:
     """us/step of the bare-rclpy floor (../shared/bench/lockstep_skeleton.py, 4 processes), if present."""
     sys.path.insert(0, str(REPO / "scripts"))
@@ -59,6 +74,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--skeleton", action="store_true",
                     help="also run the bare-rclpy skeleton (the floor the nodes issue quotes) in the same rounds")
+    ap.add_argument("--compare", action="store_true",
+                    help="also run the scenario with reliable readers and no CPU placement (the configuration "
+                         "before the repair protocol) in the same rounds")
     ap.add_argument("--json", help="also write the figures to this file")
     a = ap.parse_args()
     scenario = load_scenario(a.scenario)
@@ -69,16 +87,24 @@ def main() -> None:
     print(f"batch engine:            {1e6 * scenario.timing.dt / max(batch):7.1f} us/step   RTF {max(batch):7.1f}x")
     # interleaved rounds: the machine is shared and its speed drifts, so each round runs every
     # configuration once and the figures are medians (and best) over the rounds
-    runs: dict[str, list] = {"lockstep": [], "recorder": [], "skeleton": []}
+    runs: dict[str, list] = {"lockstep": [], "recorder": [], "reliable": [], "skeleton": []}
+    tmp = Path(tempfile.mkdtemp(prefix="bench_lockstep_"))
+    reliable = load_scenario(variant(scenario.path, tmp, transport="reliable", cpu="none", sched_batch=False)) \
+        if a.compare else None
     for i in range(a.repeat):
-        runs["lockstep"].append(lockstep(scenario, False, 60 + 2 * i))
-        runs["recorder"].append(lockstep(scenario, True, 61 + 2 * i))
+        runs["lockstep"].append(lockstep(scenario, False, 60 + 3 * i))
+        runs["recorder"].append(lockstep(scenario, True, 61 + 3 * i))
+        if reliable is not None:
+            runs["reliable"].append(lockstep(reliable, False, 62 + 3 * i))
         if a.skeleton:
             us = skeleton(3000)
             if us is not None:
                 runs["skeleton"].append(us)
     dt_us = scenario.timing.dt * 1e6
-    for key, label in (("lockstep", "lockstep (5 processes):"), ("recorder", "lockstep + recorder:")):
+    for key, label in (("lockstep", "lockstep (5 processes):"), ("recorder", "lockstep + recorder:"),
+                       ("reliable", "lockstep, before:")):
+        if not runs[key]:
+            continue
         us_all = [r["us_per_step"] for r in runs[key]]
         us = statistics.median(us_all)
         line = f"{label:<24} {us:7.1f} us/step   RTF {dt_us / us:7.2f}x   (best {dt_us / min(us_all):.2f}x)"
@@ -86,7 +112,9 @@ def main() -> None:
             mps = statistics.median(r["messages_per_s"] for r in runs[key])
             line += f"   recorder {mps:,.0f} msg/s ({runs[key][0]['messages']} messages)"
             out["recorder_messages_per_s"] = mps
-        out["lockstep_recorder_rtf" if key == "recorder" else "lockstep_rtf"] = dt_us / us
+        if key == "reliable":
+            line += "   (reliable readers, cpu: none, sched_batch: false)"
+        out[{"recorder": "lockstep_recorder_rtf", "reliable": "lockstep_before_rtf"}.get(key, "lockstep_rtf")] = dt_us / us
         print(line)
     if runs["skeleton"]:
         us = statistics.median(runs["skeleton"])

@@ -656,7 +656,10 @@ rclpy.init(domain_id=int(sys.argv[2]))
 node = rclpy.create_node("sig_" + sys.argv[3])
 loop = LeanLoop(node)
 sig = getattr(signal, sys.argv[1])
-threading.Timer(0.2, lambda: os.kill(os.getpid(), sig)).start()
+# the signal comes from another thread 0.2 s after spin() started (not a timer started before:
+# on a loaded machine it could fire before spin() is entered)
+loop.add_periodic(3600.0, lambda: threading.Thread(target=os.kill, args=(os.getpid(), sig)).start(),
+                  first_delay_s=0.2)
 t0 = time.monotonic()
 reason = loop.spin()
 print(reason, round(time.monotonic() - t0, 2))

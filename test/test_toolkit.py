@@ -53,6 +53,35 @@ def test_stepped_clock_advances_a_participant_step_by_step(ros_context, ros_node
     answer.destroy_node()
 
 
+def test_stepped_clock_repeats_a_stalled_tick_like_sim_clock(ros_context, ros_node, ros_executor):
+    """A participant that never sees the first tick 3 (lost on a best-effort link): the clock
+    repeats it after repair_after_s and the run goes on; without repair the step times out."""
+    from geometry_msgs.msg import PointStamped
+    from rosgraph_msgs.msg import Clock
+    answer = Node("lossy", context=ros_context)
+    pub = answer.create_publisher(PointStamped, "/answer", 10)
+    lost = []
+
+    def on_tick(m):
+        k = round(m.clock.nanosec * 1e-6)
+        if k in (3, 7) and k not in lost:
+            lost.append(k)
+            return
+        out = PointStamped()
+        out.header.stamp = m.clock
+        pub.publish(out)
+    answer.create_subscription(Clock, "/clock", on_tick, 10)
+    ros_executor.add_node(answer)
+    ros_executor.add_node(ros_node)
+    clock = SteppedClock(ros_node, ros_executor, [(PointStamped, "/answer")], dt=0.001, repair_after_s=0.02)
+    clock.wait_for_subscribers()
+    assert clock.advance(5) == 4 and lost == [3] and clock.repeated >= 1
+    clock.repair_after_s = None
+    with pytest.raises(HarnessTimeout, match=r"step 7: no sample stamped 7 on /answer"):
+        clock.advance(5, timeout_s=0.3)
+    answer.destroy_node()
+
+
 def test_two_tests_do_not_see_each_others_topics():
     with isolated_context() as a, isolated_context() as b:
         assert a.get_domain_id() != b.get_domain_id()

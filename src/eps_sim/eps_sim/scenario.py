@@ -76,7 +76,7 @@ class LockstepOptions:
         "cannot answer repeated ticks; slower)", default="best_effort")
     repair_after: float = quantity(
         "s", "best_effort transport: wall time a step may stay incomplete before sim_clock repeats its tick "
-        "(again every repair_after while it stays incomplete)", gt=0, default=0.05)
+        "(again every repair_after while it stays incomplete)", gt=0, default=0.1)
     cpu: str = choice(
         ("auto", "none"),
         "eps-sim run: 'auto' puts sim_clock and every participant on ONE CPU (the last one the launcher may use) "

@@ -125,7 +125,7 @@ class Coordinator:
                  services: bool = True,
                  on_step: Optional[Callable[[int], Any]] = None,
                  transport: str = "reliable",
-                 repair_after_s: float = 0.05,
+                 repair_after_s: float = 0.1,
                  clock_topic: str = protocol.CLOCK_TOPIC):
         if mode not in ("lockstep", "free_run"):
             raise ValueError(f"mode must be 'lockstep' or 'free_run', not {mode!r}")

@@ -35,14 +35,14 @@ Process-level knobs (all opt-in except the first):
 * ``gc_freeze=True`` (default): ``gc.freeze()`` at ``spin`` -- collections triggered by the
   per-step message objects never traverse the start-up heap.
 * CPU affinity (``cpus=`` / ``EPS_SIM_CPUS=1``): pins ALL threads of the process (main and DDS
-  threads).  One CPU per process, round-robin over the cores, keeps each process's DDS
-  listener -> main-thread hand-off on one CPU: measured -22 % (ack) / -27 % (mesh) wall time
-  per step on the 2-core box.  The launcher picks the CPUs.
+  threads).  ``eps-sim run`` (scenario ``lockstep.cpu: auto``) gives sim_clock and every
+  participant the same ONE CPU: a wake-up across vCPUs costs ~50 us on the VM this was measured
+  on, ~3 us on the same CPU, and a lockstep step is a chain of wake-ups.
 * ``sched_batch`` (``EPS_SIM_SCHED_BATCH=1``): every thread to ``SCHED_BATCH``.  With more
   runnable threads than cores each DDS wake-up preempts the *publishing* thread in the middle of
-  ``publish``; SCHED_BATCH tasks do not preempt on wake-up.  Simulator alone on the box: 4-6x
-  faster publishes, ~25-35 % shorter steps, ~40 % less CPU.  Against foreign CPU-bound load it
-  is 2-3x SLOWER (the simulator never preempts those either), hence opt-in for dedicated runs.
+  ``publish``; SCHED_BATCH tasks do not preempt on wake-up.  With the one-CPU placement: 1167 vs
+  1727 us/step (reliable readers).  Against foreign CPU-bound load on the same CPU it is 2-3x
+  SLOWER (the simulator never preempts those either): ``lockstep.sched_batch: false`` then.
 
 Not supported (on purpose): callback groups, coroutines/futures, service *clients*, QoS event
 waitables (incompatible-QoS warnings are not printed; a topic with no matched publisher is
@@ -593,9 +593,8 @@ def parse_cpus(text: str) -> Tuple[int, ...]:
 def set_process_affinity(cpus: Sequence[int]) -> int:
     """Pin every thread of this process (main thread AND the DDS threads) to ``cpus``.
 
-    One CPU per process, assigned round-robin by the launcher (``EPS_SIM_CPUS``), keeps a
-    process's DDS listener -> main-thread hand-off on one CPU (no cross-CPU wake-up, no
-    migration): measured -22 % (ack) / -27 % (mesh) wall time per step on the 2-core box."""
+    The launcher (``eps-sim run``, eps_sim.runner.placement) gives all lockstep processes the
+    same CPU: no cross-CPU wake-up on the step's critical path (see the module doc)."""
     if not hasattr(os, "sched_setaffinity"):
         return 0
     cpus = set(int(c) for c in cpus)

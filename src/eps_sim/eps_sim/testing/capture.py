@@ -14,9 +14,10 @@ from ..lockstep import protocol
 class TopicCapture:
     """Subscribe (reliable, deep history) to ``topics`` and keep every message in order.
 
-    A message stamped like the one before it on the same topic is a repeat of the lockstep's
-    start-up handshake (participants re-send step 0 until everyone answered): it is counted in
-    ``repeats`` and not kept, so ``messages[topic]`` holds one message per step.
+    A message stamped no later than the newest one kept on the same topic is a repeat -- of the
+    lockstep's start-up handshake (participants re-send step 0 until everyone answered) or of a
+    repair (on a repeated tick they re-send their last two steps): it is counted in ``repeats``
+    and not kept, so ``messages[topic]`` holds one message per step.
     """
 
     def __init__(self, node: Node, topics: Iterable[tuple[Any, str]]) -> None:
@@ -31,11 +32,15 @@ class TopicCapture:
 
     def _make_callback(self, topic: str):
         kept = self.messages[topic]
+        newest = [-1]
 
         def on_message(msg: Any) -> None:
-            if kept and kept[-1].header.stamp == msg.header.stamp:
+            st = msg.header.stamp
+            ns = st.sec * protocol.NS_PER_S + st.nanosec
+            if ns <= newest[0]:
                 self.repeats[topic] += 1
                 return
+            newest[0] = ns
             kept.append(msg)
         return on_message
 

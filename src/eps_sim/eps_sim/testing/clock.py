@@ -2,7 +2,9 @@
 
 :class:`SteppedClock` publishes ``/clock`` and, after each tick, spins the test's executor until
 every required topic has a message stamped with that step; past a wall-clock deadline it fails
-the test with a message naming the topic and the step, instead of hanging.
+the test with a message naming the topic and the step, instead of hanging.  Like sim_clock it
+repeats ``/clock 0`` until every topic answered, and repeats a tick k >= 1 whose step stays
+incomplete for ``repair_after_s`` (the best-effort transport's repair, see eps_sim.lockstep).
 """
 from __future__ import annotations
 
@@ -25,17 +27,21 @@ class SteppedClock:
     :param dt: step in seconds.
     :param spin: optional ``spin(timeout_s)`` to call instead of ``executor.spin_once`` (for nodes
         running on eps_sim's LeanLoop).
+    :param repair_after_s: repeat a tick k >= 1 whose step is incomplete after this long (None: never).
     """
 
     def __init__(self, node: Node, executor: Optional[Executor], required: Iterable[tuple[Any, str]] = (),
                  dt: float = 0.001, *, timeout_s: float = 10.0,
-                 spin: Optional[Callable[[float], Any]] = None) -> None:
+                 spin: Optional[Callable[[float], Any]] = None,
+                 repair_after_s: Optional[float] = 0.1) -> None:
         from rosgraph_msgs.msg import Clock
         self.node = node
         self.executor = executor
         self.dt_ns = protocol.dt_ns_from_seconds(dt)
         self.timeout_s = timeout_s
         self._spin = spin
+        self.repair_after_s = repair_after_s
+        self.repeated = 0
         self._clock_msg = Clock
         self._pub = node.create_publisher(Clock, protocol.CLOCK_TOPIC, protocol.qos_lockstep_writer())
         self.k = -1
@@ -99,17 +105,21 @@ class SteppedClock:
         for _ in range(n):
             k = self.k + 1
             self.tick(k)
-            if k == 0:  # the start-up handshake: repeat /clock 0 until every participant answered
-                deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
-                while self.missing(0):
-                    if time.monotonic() > deadline:
-                        raise HarnessTimeout(f"step 0: no sample stamped 0 on {', '.join(self.missing(0))}")
-                    self.spin_once(0.05)
-                    if self.missing(0):
-                        self.tick(0)
-            else:
-                self.spin_until(lambda: not self.missing(k), timeout_s,
-                                lambda: f"step {k}: no sample stamped {k} on {', '.join(self.missing(k))}")
+            # step 0: the start-up handshake repeats /clock 0 until every participant answered;
+            # k >= 1: the repair repeats a stalled tick (participants re-send their last two steps)
+            every = 0.05 if k == 0 else self.repair_after_s
+            deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
+            repeat_at = None if every is None else time.monotonic() + every
+            while self.missing(k):
+                now = time.monotonic()
+                if now > deadline:
+                    raise HarnessTimeout(f"step {k}: no sample stamped {k} on {', '.join(self.missing(k))}")
+                if repeat_at is not None and now >= repeat_at:
+                    self.tick(k)
+                    self.repeated += 1
+                    repeat_at = now + every
+                wake = min(deadline, now + 0.05) if repeat_at is None else min(deadline, repeat_at)
+                self.spin_once(max(0.0, wake - now))
             self.k = k
         return self.k
 
