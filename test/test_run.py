@@ -122,6 +122,21 @@ def test_two_runs_give_identical_bags(step_runs):
         assert a[topic] == b[topic], f"{topic} differs between two runs"
 
 
+def test_the_reliable_transport_without_placement_gives_the_same_bag(step_runs, tmp_path):
+    """lockstep.transport: reliable (no repair: for participants that cannot answer repeated
+    ticks), cpu: none, sched_batch: false -- the same bag byte for byte as the defaults."""
+    _, runs, _ = step_runs
+    variant = write_variant(tmp_path, "short_step.yaml", transport="reliable", cpu="none", sched_batch=False)
+    result = run_scenario(load_scenario(variant), tmp_path / "out", env=isolated_env(), wall_timeout_s=120)
+    assert result.returncode == 0, result.message
+    assert result.stats["transport"] == "reliable" and result.stats["repairs"] == 0
+    assert result.stats["placement"]["sched_batch"] is False
+    a, b = by_topic(runs[0] / "bag"), by_topic(tmp_path / "out" / "bag")
+    assert a.keys() == b.keys()
+    for topic in a:
+        assert a[topic] == b[topic], f"{topic} differs between the transports"
+
+
 def signals_from_bag(bag: Path) -> dict[str, np.ndarray]:
     s: dict[str, list[float]] = defaultdict(list)
     for topic, _t, msg in read_messages(bag, [topics.ODOM, topics.STEERING_JOINTS, topics.MOTOR_COMMAND,
