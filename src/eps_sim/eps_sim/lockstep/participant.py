@@ -26,7 +26,7 @@ taken in the same wake: ~1 wake-up per step instead of one per sample (each save
 CPU on this VM).  Results never depend on this; it only decides who wakes the loop.
 
 Repair (``transport="best_effort"``): inputs and ``/clock`` are read best-effort (no DDS
-acknowledgements: ~25 % less CPU per step here), and a lost sample is repaired by the protocol
+acknowledgements: ~20 % less CPU per step here), and a lost sample is repaired by the protocol
 instead: sim_clock repeats a tick whose step stays incomplete, and on a repeated tick ``k > 0``
 every participant re-sends, unchanged, what it published in its last two computed steps
 (:meth:`LockstepPublisher.resend`) -- whatever was lost (a tick, an input of k-1, an output of k)
