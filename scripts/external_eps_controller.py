@@ -27,7 +27,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 NS = 1_000_000_000
-QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# reliable + transient-local; a history of 1000: the recorder may read up to 200 steps behind, and a
+# KEEP_LAST writer drops what a slower reader has not received yet once its history is full
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class ExternalEpsController(Node):

@@ -649,20 +649,19 @@ def test_free_run_paces_ticks_and_participants_follow(ros):
 
 
 _SIGNAL_SCRIPT = r"""
-import os, signal, sys, threading, time
+import sys, time
 import rclpy
 from eps_sim.lockstep.loop import LeanLoop
-rclpy.init(domain_id=int(sys.argv[2]))
-node = rclpy.create_node("sig_" + sys.argv[3])
+rclpy.init(domain_id=int(sys.argv[1]))
+node = rclpy.create_node("sig_" + sys.argv[2])
 loop = LeanLoop(node)
-sig = getattr(signal, sys.argv[1])
-# the signal comes from another thread 0.2 s after spin() started (not a timer started before:
-# on a loaded machine it could fire before spin() is entered)
-loop.add_periodic(3600.0, lambda: threading.Thread(target=os.kill, args=(os.getpid(), sig)).start(),
-                  first_delay_s=0.2)
-t0 = time.monotonic()
+t0 = [0.0]
+def spinning():
+    t0[0] = time.monotonic()
+    print("spinning", flush=True)        # the test sends the signal once it reads this
+loop.add_periodic(3600.0, spinning, first_delay_s=0.1)
 reason = loop.spin()
-print(reason, round(time.monotonic() - t0, 2))
+print(reason, round(time.monotonic() - t0[0], 2), flush=True)
 loop.close()
 node.destroy_node()
 rclpy.try_shutdown()
@@ -672,15 +671,24 @@ rclpy.try_shutdown()
 @pytest.mark.parametrize("sig, reason", [("SIGINT", StopReason.INTERRUPT),
                                          ("SIGTERM", StopReason.SHUTDOWN)])
 def test_signals_end_spin_cleanly(sig, reason):
+    """A signal from outside (as Ctrl-C or `kill` send it) while spin() waits ends it at once."""
+    import signal
     import subprocess
     import sys
     n = next(_seq)
     domain = 1 + (os.getpid() * 13 + n * 29) % 100
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    proc = subprocess.run([sys.executable, "-c", _SIGNAL_SCRIPT, sig, str(domain), f"{os.getpid()}x{n}"],
-                          capture_output=True, text=True, timeout=60, env=env)
-    assert proc.returncode == 0, proc.stderr
-    got, waited = proc.stdout.split()
+    proc = subprocess.Popen([sys.executable, "-c", _SIGNAL_SCRIPT, str(domain), f"{os.getpid()}x{n}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        assert proc.stdout.readline().strip() == "spinning"
+        proc.send_signal(getattr(signal, sig))
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    got, waited = out.split()
     assert got == reason and float(waited) < 5.0
 
 

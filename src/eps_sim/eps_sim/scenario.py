@@ -11,7 +11,8 @@ same file, so a run is reproducible from it alone. Format::
     model: {dof: roll3dof, linear: false, tyre_model: brush}   # tyre_model optional
     timing: {dt: 0.001, duration: 6.0}
     driver: {mode: angle, speed: {...}, manoeuvre: {...}}     # see eps_sim.driver
-    lockstep: {timeout: 10.0, startup_timeout: 30.0, on_timeout: error}
+    lockstep: {timeout: 10.0, startup_timeout: 30.0, on_timeout: error,     # the defaults
+               transport: best_effort, repair_after: 0.1, cpu: auto, sched_batch: true}
 """
 from __future__ import annotations
 

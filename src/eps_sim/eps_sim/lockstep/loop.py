@@ -538,12 +538,13 @@ class LeanLoop:
                 if until is not None and until():
                     return StopReason.CONDITION
                 if deadline is None:
-                    self._spin_once_ns(-1 if poll_ns is None else poll_ns)
+                    self._spin_once_ns(SHUTDOWN_POLL_NS if poll_ns is None else min(poll_ns, SHUTDOWN_POLL_NS))
                 else:
                     left = deadline - time.monotonic_ns()
                     if left <= 0:
                         return StopReason.TIMEOUT
-                    self._spin_once_ns(left if poll_ns is None else min(left, poll_ns))
+                    self._spin_once_ns(min(left, SHUTDOWN_POLL_NS) if poll_ns is None
+                                       else min(left, poll_ns, SHUTDOWN_POLL_NS))
         except KeyboardInterrupt:
             return StopReason.INTERRUPT
         except ExternalShutdownException:
@@ -576,6 +577,14 @@ class LeanLoop:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+#: longest single wait inside spin() [ns].  On SIGTERM rclpy triggers the signal guard condition and
+#: shuts the context down; measured here, in about 1 of 4 cases the wait wakes for the guard
+#: condition while the context is still up, and nothing wakes it again afterwards: spin() would
+#: hang.  So spin() never waits longer than this before it looks at the context again (an idle
+#: loop wakes 4 times a second; a running lockstep, every ms anyway, never notices).
+SHUTDOWN_POLL_NS = 250_000_000
 
 
 def parse_cpus(text: str) -> Tuple[int, ...]:
