@@ -29,7 +29,7 @@ from typing import Optional
 from eps_sim.bag import bag_summary
 from eps_sim.batch.engine import BatchEngine
 from eps_sim.runner import run_scenario
-from eps_sim.scenario import load_scenario
+from eps_sim.scenario import load_scenario, write_variant
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -47,17 +47,6 @@ def lockstep(scenario, record: bool, domain: int) -> dict:
             stats["messages"] = summary.message_count
             stats["messages_per_s"] = summary.message_count / wall
         return stats
-
-
-def variant(scenario_path: Path, tmp: Path, **lockstep) -> Path:
-    """A copy of the scenario file with some ``lockstep`` keys changed (its vehicle and controller
-    are found through config/)."""
-    import yaml
-    data = yaml.safe_load(Path(scenario_path).read_text())
-    data.setdefault("lockstep", {}).update(lockstep)
-    path = tmp / f"{Path(scenario_path).stem}_{'_'.join(f'{k}-{v}' for k, v in lockstep.items())}.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
 
 
 def skeleton(steps: int) -> Optional[float]:
@@ -89,8 +78,8 @@ def main() -> None:
     # configuration once and the figures are medians (and best) over the rounds
     runs: dict[str, list] = {"lockstep": [], "recorder": [], "reliable": [], "skeleton": []}
     tmp = Path(tempfile.mkdtemp(prefix="bench_lockstep_"))
-    reliable = load_scenario(variant(scenario.path, tmp, transport="reliable", cpu="none", sched_batch=False)) \
-        if a.compare else None
+    reliable = load_scenario(write_variant(scenario.path, tmp, lockstep=dict(
+        transport="reliable", cpu="none", sched_batch=False))) if a.compare else None
     for i in range(a.repeat):
         runs["lockstep"].append(lockstep(scenario, False, 60 + 3 * i))
         runs["recorder"].append(lockstep(scenario, True, 61 + 3 * i))

@@ -19,7 +19,7 @@ from eps_sim.bag.reader import deserialize, typestore_for
 from eps_sim.batch.engine import BatchEngine
 from eps_sim.nodes import topics
 from eps_sim.runner import run_scenario
-from eps_sim.scenario import load_scenario
+from eps_sim.scenario import load_scenario, write_variant
 from eps_sim.testing.harness import next_domain_id
 
 DATA = Path(__file__).parent / "data"
@@ -80,25 +80,16 @@ def test_the_lockstep_shares_one_cpu_and_the_recorder_gets_the_others(step_runs,
     assert placement("recorder", scenario, [0, 1, 2], {}) == {"EPS_SIM_CPUS": "0,1"}
     assert placement("sim_clock", scenario, [0], {}) == {"EPS_SIM_SCHED_BATCH": "1"}
     assert placement("sim_clock", scenario, [0, 1], {"EPS_SIM_CPUS": "0", "EPS_SIM_SCHED_BATCH": "0"}) == {}
-    manual = load_scenario(write_variant(tmp_path, "short_step.yaml", cpu="none", sched_batch=False))
+    manual = load_scenario(write_variant(DATA / "short_step.yaml", tmp_path,
+                                         lockstep=dict(cpu="none", sched_batch=False)))
     assert placement("sim_clock", manual, [0, 1], {}) == {}
-
-
-def write_variant(tmp_path: Path, name: str, **lockstep) -> Path:
-    """A copy of a test scenario with some lockstep keys changed."""
-    import yaml
-    data = yaml.safe_load((DATA / name).read_text())       # its vehicle/controller: found in config/
-    data.setdefault("lockstep", {}).update(lockstep)
-    path = tmp_path / f"variant_{name}"
-    path.write_text(yaml.safe_dump(data))
-    return path
 
 
 def test_bad_lockstep_keys_name_the_file_and_key(tmp_path):
     from eps_sim.params.errors import ParameterError
     for key, value, why in [("transport", "udp", "must be one of"), ("cpu", 3, "must be one of"),
                             ("repair_after", 0, "must be > 0"), ("sched_batch", "yes", "true or false")]:
-        path = write_variant(tmp_path, "short_step.yaml", **{key: value})
+        path = write_variant(DATA / "short_step.yaml", tmp_path, lockstep={key: value})
         with pytest.raises(ParameterError, match=why) as err:
             load_scenario(path)
         assert f"lockstep.{key}" in str(err.value) and path.name in str(err.value)
@@ -126,7 +117,8 @@ def test_the_reliable_transport_without_placement_gives_the_same_bag(step_runs, 
     """lockstep.transport: reliable (no repair: for participants that cannot answer repeated
     ticks), cpu: none, sched_batch: false -- the same bag byte for byte as the defaults."""
     _, runs, _ = step_runs
-    variant = write_variant(tmp_path, "short_step.yaml", transport="reliable", cpu="none", sched_batch=False)
+    variant = write_variant(DATA / "short_step.yaml", tmp_path, lockstep=dict(
+        transport="reliable", cpu="none", sched_batch=False))
     result = run_scenario(load_scenario(variant), tmp_path / "out", env=isolated_env(), wall_timeout_s=120)
     assert result.returncode == 0, result.message
     assert result.stats["transport"] == "reliable" and result.stats["repairs"] == 0

@@ -113,6 +113,25 @@ class Scenario:
         return self.vehicle.tyres.model if self.model.tyre_model == "vehicle" else self.model.tyre_model
 
 
+def write_variant(path: str | Path, directory: str | Path, **sections: dict[str, Any]) -> Path:
+    """Write a copy of scenario ``path`` into ``directory`` with keys of some sections changed,
+    e.g. ``write_variant(p, tmp, lockstep={"transport": "reliable"})``; the vehicle and controller
+    it names are written as resolved paths, so the copy loads from anywhere. Returns its path."""
+    import yaml
+    path = Path(path)
+    data = read_yaml(path)
+    for key in ("vehicle", "controller"):
+        if isinstance(data.get(key), str) and data[key] != "none":
+            data[key] = str(paths.resolve(data[key], path).resolve())
+    tag = []
+    for name, changes in sections.items():
+        data.setdefault(name, {}).update(changes)
+        tag += [f"{k}-{v}" for k, v in changes.items()]
+    out = Path(directory) / f"{path.stem}{''.join('_' + t for t in tag)}.yaml"
+    out.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return out
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file and the vehicle file it names."""
     path = Path(path)

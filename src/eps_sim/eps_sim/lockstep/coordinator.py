@@ -377,8 +377,9 @@ class Coordinator:
         if self.required.complete:
             return
         waited_ns = time.monotonic_ns() - self._t_tick
+        # repair: repeat the tick of a step held up by a participant (not by a lagging recorder ack)
         if self.repair and self.state == "running" and waited_ns >= (self._repeats + 1) * self._repair_ns \
-                and self._held_by_participants():
+                and self.required.held_by_exact_topic():
             self._repeat_tick()
         limit_s = self.handshake_timeout_s if self.state == "handshake" else self.timeout_s
         if waited_ns < limit_s * 1e9:
@@ -394,11 +395,6 @@ class Coordinator:
             self.node.get_logger().error(str(report))
         else:
             self.on_timeout(report)
-
-    def _held_by_participants(self) -> bool:
-        """A non-cumulative topic holds the step up (a lagging recorder ack is not repaired)."""
-        required = self.required
-        return any(not required.lags[i] and required.needs(i) for i in required._due_now)
 
     def _repeat_tick(self) -> None:
         """Repair: publish the stalled step's tick again; the participants answer with re-sends."""

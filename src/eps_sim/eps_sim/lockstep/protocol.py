@@ -305,7 +305,7 @@ class RequiredTopics:
 
     __slots__ = ("topics", "periods", "lags", "index", "last", "k", "pending", "_due_lists", "_lcm",
                  "_distinct", "_by_mask",
-                 "_due_now", "rejected", "accepted", "resent", "resend_from", "resend_to")
+                 "_due_now", "rejected", "accepted", "resent", "repeated_at")
 
     def __init__(self, topics: Sequence[str], periods: Optional[Mapping[str, int]] = None,
                  lags: Optional[Mapping[str, int]] = None):
@@ -336,7 +336,7 @@ class RequiredTopics:
         self.rejected: Dict[str, List[int]] = {kind: [0] * len(topics) for kind in REJECT_KINDS}
         #: re-sent copies answering a repeated tick (see :meth:`expect_resends`), not rejections
         self.resent: List[int] = [0] * len(topics)
-        self.resend_from = self.resend_to = -1
+        self.repeated_at = -1       # newest step whose tick was repeated
         lcm = 1
         for p in self.periods:
             lcm = lcm * p // math.gcd(lcm, p)
@@ -418,15 +418,21 @@ class RequiredTopics:
         return False
 
     def expect_resends(self) -> None:
-        """The current tick was repeated: copies of steps k-2..k (what the participants published
-        in their last two steps) are re-sends, counted in :attr:`resent`, not rejected."""
-        self.resend_from = self.k - 2
-        self.resend_to = self.k
+        """The current tick was repeated: until step k+2, copies of steps k-2..k (what the
+        participants published in their last two steps) are re-sends, counted in :attr:`resent`,
+        not rejected."""
+        self.repeated_at = self.k
+
+    def held_by_exact_topic(self) -> bool:
+        """A topic without a lag holds the current step up (a lagging cumulative ack alone does not)."""
+        lags = self.lags
+        return any(not lags[i] and self.needs(i) for i in self._due_now)
 
     def _reject(self, i: int, s: int) -> None:
         if s == 0:
             return            # handshake copies of step 0 are expected (see module doc)
-        if self.resend_from <= s <= self.resend_to and s <= self.last[i] and self.k <= self.resend_to + 2:
+        r = self.repeated_at
+        if r - 2 <= s <= r and s <= self.last[i] and self.k <= r + 2:
             self.resent[i] += 1
             return
         if s == self.last[i]:
