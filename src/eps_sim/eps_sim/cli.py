@@ -12,12 +12,14 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Callable
 
+from .outdir import OutputDirError
 from .params.errors import ParameterError
-from .runner import RunError
+from .runner import EXIT_STATUSES, RunError
 
 DEFAULT_SCENARIO = "scenarios/step_steer.yaml"
 
@@ -37,6 +39,24 @@ def _scenario_path(name: str) -> Path:
     raise CliError(f"scenario file not found: {name}")
 
 
+def wall_seconds(text: str) -> float:
+    """argparse type of --wall-timeout: a finite number of seconds > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0 (got {text!r})")
+    return value
+
+
+def run_epilog() -> str:
+    lines = [f"  {code:>5}  {what}" for code, what in EXIT_STATUSES]
+    return ("SIGINT, SIGTERM and SIGHUP stop every node and close the bag; the nodes of a\n"
+            "killed eps-sim run (SIGKILL) get SIGTERM from the kernel and stop too.\n\n"
+            "exit status:\n" + "\n".join(lines))
+
+
 def cmd_quickstart(args: argparse.Namespace) -> int:
     from .quickstart import run_quickstart
     run_quickstart(_scenario_path(args.scenario), Path(args.out))
@@ -45,8 +65,13 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
 
 def cmd_batch(args: argparse.Namespace) -> int:
     from .batch.engine import run_batch
+    from .outdir import check_out_dir
     from .scenario import load_scenario
     scenario = load_scenario(_scenario_path(args.scenario))
+    try:
+        check_out_dir(Path(args.out))
+    except OutputDirError as exc:
+        raise CliError(f"--out {exc}") from None
     traj = run_batch(scenario, Path(args.out))
     print(f"{scenario.name}: {len(traj.time) - 1} steps of {scenario.timing.dt * 1e3:g} ms "
           f"in {traj.wall_time_s:.2f} s wall ({traj.real_time_factor:.0f}x real time) -> {args.out}")
@@ -58,15 +83,26 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
     scenario = load_scenario(_scenario_path(args.scenario))
     out = Path(args.out)
-    result = run_scenario(scenario, out, wall_timeout_s=args.wall_timeout)
+    try:
+        result = run_scenario(scenario, out, wall_timeout_s=args.wall_timeout, overwrite=args.overwrite)
+    except OutputDirError as exc:
+        raise CliError(f"--out {exc}") from None
     if result.returncode != 0:
-        print(f"eps-sim run: {result.message}", file=sys.stderr)
+        _report(f"eps-sim run: {result.message}", sys.stderr)
         return result.returncode
     s = result.stats
-    print(f"{scenario.name}: {s.get('step', 0)} lockstep steps of {scenario.timing.dt * 1e3:g} ms, every node its own "
-          f"process; {s.get('us_per_step', float('nan')):.0f} us/step = {s.get('rtf', float('nan')):.2f}x real time "
-          f"-> {out}")
+    _report(f"{scenario.name}: {s.get('step', 0)} lockstep steps of {scenario.timing.dt * 1e3:g} ms, every node "
+            f"its own process; {s.get('us_per_step', float('nan')):.0f} us/step = {s.get('rtf', float('nan')):.2f}x "
+            f"real time -> {out}", sys.stdout)
     return 0
+
+
+def _report(line: str, stream) -> None:
+    """Print the run's outcome; a terminal already gone (SIGHUP) must not turn it into a traceback."""
+    try:
+        print(line, file=stream, flush=True)
+    except OSError:
+        pass
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -83,10 +119,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output directory")
     p.set_defaults(func=cmd_batch)
 
-    p = sub.add_parser("run", help="run a scenario with every node as its own process (ROS 2 lockstep)")
+    p = sub.add_parser("run", help="run a scenario with every node as its own process (ROS 2 lockstep)",
+                       epilog=run_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scenario", help="scenario YAML file")
-    p.add_argument("--out", required=True, help="output directory (logs, run.json)")
-    p.add_argument("--wall-timeout", type=float, default=None, help="give up after this many wall seconds")
+    p.add_argument("--out", required=True, help="output directory (bag, logs, stats, run.json); created if missing")
+    p.add_argument("--overwrite", action="store_true", help="replace a previous run's outputs in OUT")
+    p.add_argument("--wall-timeout", type=wall_seconds, default=None, metavar="SECONDS",
+                   help="give up after this many wall seconds (exit 124)")
     p.set_defaults(func=cmd_run)
 
     from .analysis.cli import add_analyze_parser

@@ -3,32 +3,65 @@
 Each node is started with its ROS parameter file from config/ros/ and the scenario as
 ``scenario_file``; sim_clock ends the run after the scenario's duration and exits 0. Then the
 participants get SIGINT (then SIGTERM, then SIGKILL if they hang). A node that exits non-zero
-or dies early fails the run, and the error names it. Ctrl-C stops everything the same way.
-Logs go to ``OUT/logs/<node>.log``; sim_clock's statistics to ``OUT/run.json``.
+or dies early fails the run, and the error names it. SIGINT, SIGTERM and SIGHUP to the runner
+stop everything the same way (exit status 128 + the signal); the nodes are tied to the runner
+(eps_sim.procs), so even a SIGKILLed runner leaves no node behind. Logs go to
+``OUT/logs/<node>.log``; sim_clock's statistics, the nodes' (``OUT/stats/<node>.json``,
+eps_sim.nodestats) and the outcome to ``OUT/run.json``. Exit statuses: :data:`EXIT_STATUSES`.
 """
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import FrameType
 from typing import Callable, Mapping, Optional, Sequence
 
 from . import paths
+from .nodestats import read_node_stats, summarise
+from .outdir import prepare_run_dir
+from .procs import spawn_child, stop_children
 from .scenario import Scenario
 
 PARTICIPANTS = ("driver_input", "eps_controller", "steering_plant", "vehicle_body")
 #: modules of the executables that do not live in eps_sim.nodes (for running without the console scripts)
 NODE_MODULES = {"recorder": "eps_sim.recorder.node", "bag_player": "eps_sim.player.node"}
-STOP_GRACE_S = 5.0
+
+EXIT_OK = 0
+EXIT_NODE_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_LOCKSTEP_TIMEOUT = 3
+EXIT_INTEGRITY = 4
+EXIT_WALL_TIMEOUT = 124
+#: a node exiting with one of these means the same for the run (sim_clock's 3, a refused parameter's 2)
+PASSED_THROUGH = (EXIT_BAD_INPUT, EXIT_LOCKSTEP_TIMEOUT, EXIT_INTEGRITY)
+#: (status, meaning) for `eps-sim run --help` and the README
+EXIT_STATUSES = (
+    (str(EXIT_OK), "the scenario ran to its end"),
+    (str(EXIT_NODE_FAILED), "a node failed (named, with its log)"),
+    (str(EXIT_BAD_INPUT), "bad input: arguments, scenario or parameter files, output directory"),
+    (str(EXIT_LOCKSTEP_TIMEOUT), "lockstep timeout: a required topic missing for lockstep.timeout (sim_clock)"),
+    (str(EXIT_INTEGRITY), "lockstep integrity violation: a foreign publisher, or rejected samples"),
+    (str(EXIT_WALL_TIMEOUT), "--wall-timeout reached"),
+    ("128+N", "stopped by signal N: 130 SIGINT, 143 SIGTERM, 129 SIGHUP"),
+)
+#: signals that stop a run cleanly (every node stopped, the bag closed)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: what a run writes into OUT (all of it is replaced by an overwrite)
+OUTPUTS = ("bag", "logs", "stats", "run.json", "sim_clock_stats.json")
+#: start of the log line a node exiting with EXIT_INTEGRITY writes
+INTEGRITY_MARK = "lockstep integrity:"
 
 
 class RunError(RuntimeError):
-    """A node failed; the message names it and points at its log."""
+    """A run could not be done; the message says why."""
 
 
 @dataclass
@@ -36,14 +69,22 @@ class NodeProcess:
     name: str
     popen: subprocess.Popen
     log_path: Path
-    expected_exit: bool = False
 
     def tail(self, lines: int = 8) -> str:
+        return "\n".join(self.log_lines()[-lines:])
+
+    def log_lines(self) -> list[str]:
         try:
-            text = self.log_path.read_text(errors="replace").strip().splitlines()
+            return self.log_path.read_text(errors="replace").strip().splitlines()
         except OSError:
-            return ""
-        return "\n".join(text[-lines:])
+            return []
+
+    def integrity_line(self) -> str:
+        """The newest log line from :data:`INTEGRITY_MARK` on ("" if none)."""
+        for line in reversed(self.log_lines()):
+            if INTEGRITY_MARK in line:
+                return line[line.index(INTEGRITY_MARK):].strip()
+        return ""
 
 
 @dataclass
@@ -52,6 +93,8 @@ class RunResult:
     stats: dict = field(default_factory=dict)
     failed: list[str] = field(default_factory=list)
     message: str = ""
+    nodes: dict = field(default_factory=dict)       # OUT/stats/<node>.json by node name
+    stopped_by: Optional[int] = None                 # the signal that stopped the run
 
 
 def node_command(name: str, scenario_path: Path, extra_params: Sequence[str] = ()) -> list[str]:
@@ -107,6 +150,54 @@ def yaml_list(items: Sequence[str]) -> str:
     return "[" + ", ".join(f"'{i}'" for i in items) + "]"
 
 
+class StopSignals:
+    """While active (``with``), SIGINT/SIGTERM/SIGHUP only record themselves (``received``, the
+    first one) for the run loop to stop every node; the previous handlers come back at the end.
+    Handlers can only be set from the main thread: elsewhere the caller owns the signals."""
+
+    def __init__(self) -> None:
+        self.received: Optional[int] = None
+        self._previous: dict[int, object] = {}
+
+    def _on_signal(self, signum: int, frame: Optional[FrameType]) -> None:  # noqa: ARG002 - handler signature
+        if self.received is None:
+            self.received = signum
+
+    def __enter__(self) -> "StopSignals":
+        if threading.current_thread() is threading.main_thread():
+            for sig in STOP_SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def describe_exit(code: int) -> str:
+    return f"killed by {signal.Signals(-code).name}" if code < 0 else f"exit {code}"
+
+
+def node_failure(p: NodeProcess, code: int, when: str) -> tuple[int, str]:
+    """(run exit status, message) for node ``p`` that ended with ``code``; ``when`` says when."""
+    if code == EXIT_INTEGRITY:
+        line = p.integrity_line() or f"{INTEGRITY_MARK} node {p.name} exited with status {code}, no reason in its log"
+        return EXIT_INTEGRITY, f"{line} (node {p.name}; log {p.log_path})"
+    status = code if code in PASSED_THROUGH else EXIT_NODE_FAILED
+    return status, f"node {p.name} {when} ({describe_exit(code)}); log {p.log_path}:\n{p.tail()}"
+
+
+def check_wall_timeout(seconds: Optional[float]) -> None:
+    if seconds is not None and not (math.isfinite(seconds) and seconds > 0):
+        raise RunError(f"wall timeout must be a finite number of seconds > 0 (got {seconds!r})")
+
+
+def write_json_atomically(path: Path, data: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2), encoding="utf-8")
+    os.replace(tmp, path)
+
+
 def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] = PARTICIPANTS,
                  extra_nodes: Sequence[tuple[str, list[str]]] = (), extra_required: Sequence[str] = (),
                  record: bool = True, record_topics: Optional[Sequence[str]] = None,
@@ -115,16 +206,34 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                  on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None) -> RunResult:
     """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
 
-    ``extra_nodes`` are (name, argv) of other processes (e.g. an external controller) and
-    ``extra_required`` the topics sim_clock must wait for from them; ``on_started`` receives the
-    processes by node name once all are started (tests use it to kill one). Where the processes
-    run is the scenario's ``lockstep.cpu`` / ``lockstep.sched_batch`` (see :func:`placement`)."""
-    out.mkdir(parents=True, exist_ok=True)
+    ``OUT`` is checked before anything starts (eps_sim.outdir: :class:`~eps_sim.outdir.OutputDirError`);
+    a previous run's outputs in it (:data:`OUTPUTS`) are refused unless ``overwrite``, which
+    replaces them all. ``extra_nodes`` are (name, argv) of other processes (e.g. an external
+    controller) and ``extra_required`` the topics sim_clock must wait for from them; ``on_started``
+    receives the processes by node name once all are started (tests use it to kill one). Where the
+    processes run is the scenario's ``lockstep.cpu`` / ``lockstep.sched_batch`` (see :func:`placement`).
+    Call it from the main thread: it handles SIGINT/SIGTERM/SIGHUP there (:class:`StopSignals`), and
+    the nodes are tied to the thread that started them (eps_sim.procs)."""
+    check_wall_timeout(wall_timeout_s)
+    with StopSignals() as stop:
+        prepare_run_dir(out, OUTPUTS, overwrite)
+        result = _run(scenario, out, stop, participants=participants, extra_nodes=extra_nodes,
+                      extra_required=extra_required, record=record, record_topics=record_topics, env=env,
+                      wall_timeout_s=wall_timeout_s, sim_clock_params=sim_clock_params, on_started=on_started)
+    return result
+
+
+def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequence[str],
+         extra_nodes: Sequence[tuple[str, list[str]]], extra_required: Sequence[str], record: bool,
+         record_topics: Optional[Sequence[str]], env: Optional[dict], wall_timeout_s: Optional[float],
+         sim_clock_params: Sequence[str],
+         on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]]) -> RunResult:
     logs = out / "logs"
-    logs.mkdir(exist_ok=True)
+    stats_dir = out / "stats"
+    logs.mkdir()
+    stats_dir.mkdir()
     stats_file = out / "sim_clock_stats.json"
-    if stats_file.exists():
-        stats_file.unlink()
+    bag = out / "bag"
     environment = dict(os.environ if env is None else env)
     environment.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     environment.setdefault("PYTHONUNBUFFERED", "1")
@@ -132,100 +241,93 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
 
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
 
-    def start(name: str, cmd: list[str]) -> NodeProcess:
+    def start(name: str, cmd: list[str]) -> Optional[NodeProcess]:
+        if stop.received is not None:
+            return None
         log_path = logs / f"{name}.log"
-        log = open(log_path, "wb")
         env_node = dict(environment, **placement(name, scenario, cpus, environment))
-        popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env_node,
-                                 start_new_session=True)
-        log.close()
-        proc = NodeProcess(name, popen, log_path)
+        proc = NodeProcess(name, spawn_child(cmd, env=env_node, log_path=log_path), log_path)
         procs.append(proc)
         return proc
 
-    interrupted = False
-    previous = signal.getsignal(signal.SIGINT)
+    def own_stats(name: str) -> str:
+        return f"stats_file:={(stats_dir / f'{name}.json').resolve()}"
 
-    def on_sigint(signum, frame):  # noqa: ARG001 - signal handler signature
-        nonlocal interrupted
-        interrupted = True
-
-    signal.signal(signal.SIGINT, on_sigint)
-    result = RunResult(returncode=0)
+    result = RunResult(returncode=EXIT_OK)
+    clock: Optional[NodeProcess] = None
     try:
         for name in participants:
-            start(name, node_command(name, scenario.path))
+            start(name, node_command(name, scenario.path, [own_stats(name)]))
         for name, cmd in extra_nodes:
             start(name, cmd)
         if record:
-            rec = [f"out:={(out / 'bag').resolve()}", f"overwrite:={'true' if overwrite else 'false'}"]
+            rec = [f"out:={bag.resolve()}", "overwrite:=false", own_stats("recorder")]
             if record_topics is not None:
                 rec.append(f"topics:={yaml_list(record_topics)}")
             start("recorder", node_command("recorder", scenario.path, rec))
         required = required_topics(participants, extra_required, record)
         clock = start("sim_clock", node_command("sim_clock", scenario.path,
-                                                [f"stats_file:={stats_file}", f"required_topics:={yaml_list(required)}",
-                                                 *sim_clock_params]))
-        clock.expected_exit = True
-        if on_started is not None:
+                                                [f"stats_file:={stats_file.resolve()}",
+                                                 f"required_topics:={yaml_list(required)}", *sim_clock_params]))
+        if clock is not None and on_started is not None:
             on_started({p.name: p.popen for p in procs})
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
-        while True:
-            if interrupted:
-                result.returncode, result.message = 130, "interrupted (Ctrl-C): stopped every node"
-                break
-            code = clock.popen.poll()
-            if code is not None:
-                if code != 0:
-                    result.failed.append("sim_clock")
-                    result.returncode = code
-                    result.message = f"node sim_clock failed (exit {code}); log {clock.log_path}:\n{clock.tail()}"
-                break
-            dead = [p for p in procs if p is not clock and p.popen.poll() is not None]
-            if dead:
-                p = dead[0]
+        while stop.received is None:
+            exited = [(p, code) for p in procs if (code := p.popen.poll()) is not None]
+            integrity = [(p, code) for p, code in exited if code == EXIT_INTEGRITY]
+            clock_code = clock.popen.returncode if clock is not None else None
+            if integrity or (clock_code is not None and clock_code != 0):
+                p, code = integrity[0] if integrity else (clock, clock_code)
                 result.failed.append(p.name)
-                result.returncode = 1
-                result.message = (f"node {p.name} exited early (exit {p.popen.returncode}); "
-                                  f"log {p.log_path}:\n{p.tail()}")
+                result.returncode, result.message = node_failure(p, code, "failed" if p is clock else "exited early")
+                break
+            if clock_code == 0:
+                break
+            if exited:
+                p, code = exited[0]
+                result.failed.append(p.name)
+                result.returncode, result.message = node_failure(p, code, "exited early")
                 break
             if deadline is not None and time.monotonic() > deadline:
-                result.returncode, result.message = 124, f"wall-clock timeout after {wall_timeout_s} s"
+                result.returncode, result.message = EXIT_WALL_TIMEOUT, f"wall-clock timeout after {wall_timeout_s} s"
                 break
             time.sleep(0.05)
+        # a signal stopped the run (not one after its end, nor one during the stop below)
+        ended = result.returncode != EXIT_OK or (clock is not None and clock.popen.returncode == 0)
+        stopped_by = None if ended else stop.received
     finally:
         stop_all(procs)
-        signal.signal(signal.SIGINT, previous)
+    if stopped_by is not None:
+        result.stopped_by = stopped_by
+        result.returncode = 128 + stopped_by
+        closed = "" if not record else (f"; bag closed: {bag}" if (bag / "metadata.yaml").exists()
+                                        else f"; the bag is incomplete, `eps-sim bag recover {bag}` rebuilds it")
+        result.message = f"stopped by {signal.Signals(stopped_by).name}: every node stopped{closed}"
     for p in procs:
-        if p.name in result.failed or p is procs[-1]:
-            continue
         code = p.popen.returncode
-        if result.returncode == 0 and code not in (0, -signal.SIGINT, -signal.SIGTERM):
+        if result.returncode == EXIT_OK and p is not clock and code not in (0, -signal.SIGINT, -signal.SIGTERM):
             result.failed.append(p.name)
-            result.returncode = 1
-            result.message = f"node {p.name} failed at shutdown (exit {code}); log {p.log_path}:\n{p.tail()}"
+            result.returncode, result.message = node_failure(p, code, "failed at shutdown")
+    node_stats = read_node_stats(stats_dir)
     if stats_file.exists():
-        result.stats = json.loads(stats_file.read_text())
-    (out / "run.json").write_text(json.dumps({
+        try:
+            result.stats = json.loads(stats_file.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            node_stats.errors.append(f"{stats_file}: unreadable sim_clock statistics ({exc})")
+    result.nodes = node_stats.nodes
+    summary = summarise(node_stats.nodes)
+    if result.returncode == EXIT_OK and node_stats.errors:
+        result.returncode, result.message = EXIT_NODE_FAILED, node_stats.errors[0]
+    if result.returncode == EXIT_OK and not summary.clean:
+        result.returncode, result.message = EXIT_INTEGRITY, f"{INTEGRITY_MARK} {summary.message}"
+    write_json_atomically(out / "run.json", {
         "scenario": scenario.name, "scenario_file": str(scenario.path), "returncode": result.returncode,
-        "failed": result.failed, "message": result.message, "sim_clock": result.stats}, indent=2))
+        "failed": result.failed, "message": result.message, "sim_clock": result.stats, "nodes": result.nodes,
+        "rejections": summary.rejections, "integrity": summary.integrity,
+        "stats_errors": node_stats.errors})
     return result
 
 
 def stop_all(procs: Sequence[NodeProcess]) -> None:
     """SIGINT every live process, then SIGTERM, then SIGKILL, each after a grace period."""
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        alive = [p for p in procs if p.popen.poll() is None]
-        if not alive:
-            return
-        for p in alive:
-            try:
-                os.killpg(p.popen.pid, sig)
-            except ProcessLookupError:
-                pass
-        deadline = time.monotonic() + STOP_GRACE_S
-        for p in alive:
-            try:
-                p.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                pass
+    stop_children([p.popen for p in procs])

@@ -3,7 +3,8 @@ ROS nodes with the recorder (``engine='ros'``, default: each figure from a recor
 the batch engine (``engine='batch'``, no ROS, same numbers bit for bit).
 
 ROS runs go through :func:`eps_sim.runner.run_scenario`, each in its own worker process (the
-runner handles SIGINT, so it must own a main thread) with its own random ROS_DOMAIN_ID and
+runner handles SIGINT/SIGTERM/SIGHUP, so it must own a main thread; a worker dies with the report,
+eps_sim.procs.die_with_parent, and its nodes with it) with its own random ROS_DOMAIN_ID and
 localhost-only discovery; up to ``jobs`` of them at once. Domain ids are shared by everything
 on the host, so each bag is checked against the batch engine (they are equal bit for bit) and a
 run that failed or does not match is repeated on other ids.
@@ -24,6 +25,7 @@ from typing import Any, Optional, Sequence
 import yaml
 
 from .. import paths
+from ..procs import die_of, die_with_parent
 
 SWEEP_SPEEDS = (5.0, 10.0, 20.0, 30.0, 40.0, 50.0, 55.9017, 65.0, 80.0, 100.0)
 QUICK_SWEEP_SPEEDS = (10.0, 30.0, 55.9017, 80.0)
@@ -102,6 +104,8 @@ def _run_ros(scenario_path: str, out: str, domain_id: int, wall_timeout_s: float
     t0 = time.monotonic()
     result = run_scenario(load_scenario(scenario_path), Path(out), env=env, overwrite=True,
                           wall_timeout_s=wall_timeout_s)
+    if result.stopped_by is not None:   # told to stop (the report died or was interrupted): no next task
+        die_of(result.stopped_by)
     return {"returncode": result.returncode, "message": result.message, "stats": result.stats,
             "wall_s": time.monotonic() - t0, "path": str(Path(out) / "bag"), "domain_id": domain_id}
 
@@ -140,7 +144,8 @@ def check_against_batch(bag: str, scenario_path: str) -> float:
 def _attempt(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, jobs: int,
              wall_timeout_s: float) -> dict[str, dict[str, Any]]:
     ids = domain_ids(len(specs))
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=die_with_parent,
+                             initargs=(os.getpid(),)) as pool:
         futures = {s.name: pool.submit(_run_ros, str(scenarios[s.name]), str(out / s.name), dom, wall_timeout_s)
                    for s, dom in zip(specs, ids)}
         return {name: fut.result() for name, fut in futures.items()}

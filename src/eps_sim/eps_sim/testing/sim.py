@@ -1,21 +1,21 @@
 """The simulator's nodes for a user's test: in-process (threads) or as processes, test-owned clock.
 
 Neither starts sim_clock: the test drives time with :class:`eps_sim.testing.clock.SteppedClock`.
-Both clean up completely (loops stopped, threads joined, nodes destroyed, processes killed and
-reaped), also when the test fails.
+Both clean up completely (loops stopped, threads joined, nodes destroyed, processes stopped and
+reaped), also when the test fails; the processes are tied to the test process (eps_sim.procs), so a
+killed pytest leaves none behind.
 """
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
-import sys
 import threading
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
 from rclpy.parameter import Parameter
 
+from ..procs import spawn_child, stop_children
 from ..runner import node_command
 
 PARTICIPANTS = ("driver_input", "eps_controller", "steering_plant", "vehicle_body")
@@ -94,11 +94,9 @@ class NodeProcesses:
         self.procs: Dict[str, subprocess.Popen] = {}
         self.log_dir = log_dir
         for name in names:
-            out = open(log_dir / f"{name}.log", "wb") if log_dir else subprocess.DEVNULL
-            self.procs[name] = subprocess.Popen(node_command(name, Path(scenario_file)), env=env, stdout=out,
-                                                stderr=subprocess.STDOUT, start_new_session=True)
-            if log_dir:
-                out.close()
+            self.procs[name] = spawn_child(node_command(name, Path(scenario_file)), env=env,
+                                           log_path=log_dir / f"{name}.log" if log_dir else None,
+                                           stdout=subprocess.DEVNULL)
 
     def check(self) -> None:
         for name, p in self.procs.items():
@@ -106,19 +104,5 @@ class NodeProcesses:
                 raise AssertionError(f"simulator node {name} exited with status {p.returncode}")
 
     def close(self) -> None:
-        for sig in (signal.SIGINT, signal.SIGKILL):
-            for p in self.procs.values():
-                if p.poll() is None:
-                    try:
-                        os.killpg(p.pid, sig)
-                    except ProcessLookupError:
-                        pass
-            for p in self.procs.values():
-                try:
-                    p.wait(timeout=5.0)
-                except subprocess.TimeoutExpired:
-                    pass
+        stop_children(list(self.procs.values()))
         self.procs.clear()
-
-
-_ = sys
