@@ -179,7 +179,7 @@ def test_stale_duplicate_and_future_stamps_are_rejected(ctx):
 
 
 def test_out_of_range_parameter_stops_the_node_naming_it_and_its_range(ctx):
-    with pytest.raises(StartupError, match=r"vehicle\.body\.mass.*\(0, inf\]"):
+    with pytest.raises(StartupError, match=r"vehicle\.body\.mass: must be > 0 kg \(got -5\)"):
         make_vehicle(ctx, **{"vehicle.body.mass": -5.0})
 
 

@@ -16,17 +16,29 @@ same file, so a run is reproducible from it alone. Format::
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import dataclasses
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Mapping, TypeVar
 
 from . import paths
+from .control.assist import (INERTIA_GAIN_KEY, AssistParams, AssistSettings, assist_params_from_mapping,
+                             inertia_compensation_violation, load_assist_params)
+from .driver.driver import make_driver_config, parameter_sets as driver_parameter_sets
+from .params import overrides
 from .params.errors import ParameterError
+from .params.references import referenced_file
 from .params.schema import choice, flag, load_section, quantity
-from .params.vehicle import VehicleParams, load_vehicle
+from .params.vehicle import VehicleParams, load_vehicle, vehicle_from_mapping, with_magic_formula_file
 from .params.yamlfile import read_yaml
 
+T = TypeVar("T")
+
 SCENARIO_FORMAT = "eps_sim/scenario/1"
+#: What ``controller: none`` means.
+MANUAL_CONTROLLER = "controllers/manual.yaml"
+#: The parameter-name prefixes of the files' values (see :func:`load_scenario`).
+OVERRIDE_PREFIXES = ("vehicle.", "controller.", "driver.")
 TOP_LEVEL_KEYS = {"format", "name", "description", "vehicle", "controller", "model", "timing", "driver",
                   "lockstep", "record"}
 
@@ -91,7 +103,12 @@ class LockstepOptions:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A loaded, validated scenario with its resolved files."""
+    """A loaded, validated scenario with its resolved files.
+
+    ``overrides`` are the parameter overrides it was loaded with (full names, e.g.
+    ``vehicle.body.mass``), already applied to ``vehicle`` and ``driver`` and applied to the
+    controller file by :meth:`controller_params`.
+    """
 
     path: Path
     name: str
@@ -105,12 +122,34 @@ class Scenario:
     lockstep: LockstepOptions
     record: dict[str, Any] = field(default_factory=dict)
     raw: dict[str, Any] = field(default_factory=dict)
+    overrides: dict[str, Any] = field(default_factory=dict)
 
     @property
     def tyre_model(self) -> str:
         if self.model.linear:
             return "linear"
         return self.vehicle.tyres.model if self.model.tyre_model == "vehicle" else self.model.tyre_model
+
+    @property
+    def controller_file(self) -> Path:
+        """The controller file the run uses (``controllers/manual.yaml`` for ``controller: none``)."""
+        return self.controller_path or paths.config_dir() / MANUAL_CONTROLLER
+
+    def controller_params(self) -> AssistParams:
+        """The controller's parameter set: its file with the ``controller.*`` overrides."""
+        return _load_overridden_file(assist_params_from_mapping, self.controller_file,
+                                     overrides.under(self.overrides, "controller."), "controller.")
+
+    def parameter_sets(self) -> dict[str, Any]:
+        """Every numeric parameter set of the run by the prefix of its parameter names:
+        ``vehicle.body`` ... ``vehicle.steering`` (the sections the car has), ``controller``,
+        ``driver.manoeuvre`` / ``driver.speed`` / ``driver.path`` (those the driver has)."""
+        sets: dict[str, Any] = {f"vehicle.{f.name}": getattr(self.vehicle, f.name) for f in fields(VehicleParams)
+                                if f.metadata.get("kind") == "section" and getattr(self.vehicle, f.name) is not None}
+        sets["controller"] = self.controller_params()
+        config = make_driver_config(self.driver, str(self.path))
+        sets.update({f"driver.{name}": params for name, params in driver_parameter_sets(config).items()})
+        return sets
 
 
 def write_variant(path: str | Path, directory: str | Path, **sections: dict[str, Any]) -> Path:
@@ -132,8 +171,13 @@ def write_variant(path: str | Path, directory: str | Path, **sections: dict[str,
     return out
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file and the vehicle file it names."""
+def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Read and validate a scenario file, the vehicle and controller files it names and its driver.
+
+    ``parameter_overrides`` (full names under :data:`OVERRIDE_PREFIXES`, e.g. a node's
+    ``vehicle.body.mass``) replace file values and go through the same loaders, cross-field
+    checks included; a name that is no quantity of the run is refused.
+    """
     path = Path(path)
     data = read_yaml(path)
     if not isinstance(data, dict):
@@ -147,17 +191,16 @@ def load_scenario(path: str | Path) -> Scenario:
     for key in ("name", "vehicle", "timing", "driver"):
         if key not in data:
             raise ParameterError(path, key, "missing")
-    vehicle_path = paths.resolve(_text(data, "vehicle", path), path)
-    vehicle = load_vehicle(vehicle_path)
+    given = dict(parameter_overrides or {})
+    vehicle_path = referenced_file(_text(data, "vehicle", path), path, "vehicle")
     controller_path = None
     if data.get("controller") not in (None, "none"):
-        controller_path = paths.resolve(_text(data, "controller", path), path)
-        if not controller_path.exists():
-            raise ParameterError(path, "controller", f"no such file {controller_path}")
+        controller_path = referenced_file(_text(data, "controller", path), path, "controller")
     model = load_section(ModelChoice, data.get("model", {}) or {}, path, "model.")
     timing = load_section(Timing, data["timing"], path, "timing.")
     if abs(timing.dt_ns - timing.dt * 1e9) > 1e-3:
         raise ParameterError(path, "timing.dt", "must be a whole number of nanoseconds")
+    _check_whole_steps(timing, path)
     lockstep = load_section(LockstepOptions, data.get("lockstep", {}) or {}, path, "lockstep.")
     driver = data["driver"]
     if not isinstance(driver, dict):
@@ -165,9 +208,81 @@ def load_scenario(path: str | Path) -> Scenario:
     record = data.get("record", {}) or {}
     if not isinstance(record, dict):
         raise ParameterError(path, "record", "expected a mapping")
-    return Scenario(path=path, name=_text(data, "name", path), description=str(data.get("description", "")),
-                    vehicle_path=vehicle_path, vehicle=vehicle, controller_path=controller_path, model=model,
-                    timing=timing, driver=driver, lockstep=lockstep, record=record, raw=data)
+
+    vehicle = load_vehicle(vehicle_path)
+    scenario = Scenario(path=path, name=_text(data, "name", path), description=str(data.get("description", "")),
+                        vehicle_path=vehicle_path, vehicle=vehicle, controller_path=controller_path, model=model,
+                        timing=timing, driver=driver, lockstep=lockstep, record=record, raw=data)
+    controller = load_assist_params(scenario.controller_file)
+    plain_driver = make_driver_config(driver, str(path))
+    overrides.check_names(given, overrides.quantity_names({
+        "vehicle.": VehicleParams, "controller.": AssistSettings,
+        **{f"driver.{name}.": type(params) for name, params in driver_parameter_sets(plain_driver).items()}}))
+    if given:
+        vehicle_updates = overrides.under(given, "vehicle.")
+        if vehicle_updates:
+            vehicle = overrides.load_overridden(vehicle_from_mapping, read_yaml(vehicle_path), vehicle_path,
+                                                vehicle_updates, "vehicle.", "vehicle.")
+        driver_updates = overrides.under(given, "driver.")
+        overrides.load_overridden(lambda d, f: make_driver_config(d, str(f)), driver, path, driver_updates,
+                                  "", "driver.")
+        driver = overrides.apply(driver, driver_updates)
+        scenario = dataclasses.replace(scenario, vehicle=vehicle, driver=driver, overrides=given)
+        controller = scenario.controller_params()
+    if scenario.tyre_model == "magic_formula":
+        scenario = dataclasses.replace(scenario, vehicle=with_magic_formula_file(vehicle, vehicle_path, required=True))
+    _check_controller_fits_steering(scenario, controller)
+    _check_manoeuvre_starts_in_time(scenario)
+    return scenario
+
+
+def _load_overridden_file(build: Callable[[Any, Path], T], file: Path, updates: Mapping[str, Any],
+                          name_prefix: str) -> T:
+    """``build(data of file, file)``, then again with ``updates`` (keyed as in the file), if any.
+
+    The plain build first, so that an error of the file itself names the file, not a parameter.
+    """
+    data = read_yaml(file)
+    plain = build(data, file)
+    if not updates:
+        return plain
+    return overrides.load_overridden(build, data, file, updates, name_prefix, name_prefix)
+
+
+def _check_whole_steps(timing: Timing, path: Path) -> None:
+    """The duration must be a whole number of steps (within 1e-9 relative): no silent rounding."""
+    steps = timing.duration / timing.dt
+    if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * steps:
+        raise ParameterError(path, "timing.duration", f"{timing.duration:g} s is not a whole number of steps of "
+                                                      f"timing.dt = {timing.dt:g} s ({steps:.6g} steps)")
+
+
+def _refuse(scenario: Scenario, file: Path, key: str, reason: str, name: str, *prefixes: str) -> ParameterError:
+    """A cross-check failure: of ``file`` and ``key``; or, when overrides under ``prefixes`` took
+    part, of those parameters, keyed by the parameter ``name``."""
+    given = {k: v for k, v in scenario.overrides.items() if k.startswith(prefixes)}
+    if not given:
+        return ParameterError(file, key, reason)
+    if list(given) != [name]:
+        reason += " (given: " + ", ".join(f"{k}:={v!r}" for k, v in sorted(given.items())) + ")"
+    return ParameterError(f"{overrides.SOURCE} over {file}", name, reason)
+
+
+def _check_controller_fits_steering(scenario: Scenario, controller: AssistParams) -> None:
+    why = inertia_compensation_violation(controller, scenario.vehicle.steering)
+    if why:
+        raise _refuse(scenario, scenario.controller_file, INERTIA_GAIN_KEY,
+                      f"{why} (steering of {scenario.vehicle_path})", f"controller.{INERTIA_GAIN_KEY}",
+                      "controller.", "vehicle.steering.")
+
+
+def _check_manoeuvre_starts_in_time(scenario: Scenario) -> None:
+    manoeuvre = make_driver_config(scenario.driver, str(scenario.path)).manoeuvre
+    start = getattr(manoeuvre.params, "start_time", None) if manoeuvre is not None else None
+    if start is not None and start >= scenario.timing.duration:
+        raise _refuse(scenario, scenario.path, "driver.manoeuvre.start_time",
+                      f"{start:g} s is not before the end of the run (timing.duration = "
+                      f"{scenario.timing.duration:g} s)", "driver.manoeuvre.start_time", "driver.manoeuvre.start_time")
 
 
 def _text(data: dict[str, Any], key: str, path: Path) -> str:

@@ -166,6 +166,26 @@ def load_assist_params(path: str | Path) -> AssistParams:
     return assist_params_from_mapping(read_yaml(path), path)
 
 
+#: The controller key :func:`inertia_compensation_violation` is about.
+INERTIA_GAIN_KEY = "inertia_compensation.gain"
+
+
+def inertia_compensation_violation(params: AssistParams, steering: SteeringParams) -> str | None:
+    """Why the inertia-compensation gain does not suit the steering column, or None.
+
+    J_comp must stay below the column's inertia J_c + G_a^2 J_m: positive acceleration feedback
+    beyond it is unstable. A cross-check of the controller file against the vehicle's.
+    """
+    inertia = params.inertia_compensation
+    if params.mode != "assist" or inertia is None or not inertia.gain > 0.0:
+        return None
+    reflected = steering.column_inertia + steering.motor_gear_ratio ** 2 * steering.motor_inertia
+    if inertia.gain < reflected:
+        return None
+    return (f"{inertia.gain:g} kg*m^2 must be below the column's inertia J_c + G_a^2 J_m ({reflected:g} kg*m^2): "
+            "positive acceleration feedback beyond it is unstable")
+
+
 def first_order_gain(cutoff_frequency: float, dt: float) -> float:
     """Gain a of ``y += a (u - y)``: the exact (zero-order-hold) discretisation of a first-order
     low-pass with corner ``cutoff_frequency`` (Hz) for the step ``dt`` (s): a = 1 - exp(-2 pi f dt).
@@ -247,11 +267,9 @@ class AssistController:
                 self._return_limit = ret.torque_limit
             inertia = params.inertia_compensation
             if inertia is not None and inertia.gain > 0.0:
-                reflected = steering.column_inertia + steering.motor_gear_ratio ** 2 * steering.motor_inertia
-                if inertia.gain >= reflected:
-                    raise ValueError(f"inertia_compensation.gain ({inertia.gain:g} kg*m^2) must be below the "
-                                     f"column's inertia J_c + G_a^2 J_m ({reflected:g} kg*m^2): positive "
-                                     "acceleration feedback beyond it is unstable")
+                why = inertia_compensation_violation(params, steering)
+                if why:
+                    raise ValueError(f"{INERTIA_GAIN_KEY}: {why}")
                 self._has_inertia = True
                 self._inertia_gain = inertia.gain
                 self._acceleration_filter_gain = first_order_gain(inertia.acceleration_filter_cutoff, dt)
@@ -382,4 +400,5 @@ class AssistController:
 
 
 __all__ = ["ActiveReturnParams", "AssistController", "AssistParams", "AssistSettings", "CONTROLLER_FORMAT",
-           "InertiaCompensationParams", "assist_params_from_mapping", "first_order_gain", "load_assist_params"]
+           "INERTIA_GAIN_KEY", "InertiaCompensationParams", "assist_params_from_mapping", "first_order_gain",
+           "inertia_compensation_violation", "load_assist_params"]

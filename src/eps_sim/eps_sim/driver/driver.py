@@ -32,7 +32,7 @@ from typing import Any, Callable, Mapping
 from ..params.errors import ParameterError
 from .lane_change import DoubleLaneChangeCourse, DoubleLaneChangeParams, PathFollowingDriver, make_path_params
 from .manoeuvres import MODE_UNITS, Manoeuvre, make_manoeuvre
-from .speed import ConstantSpeed, SpeedProfile, make_speed_profile
+from .speed import ConstantSpeed, ConstantSpeedParams, SpeedProfile, make_speed_profile
 
 MODES = ("angle", "torque")
 DRIVER_KEYS = ("manoeuvre", "mode", "path", "speed")
@@ -83,6 +83,21 @@ def make_driver_config(mapping: Mapping[str, Any], file: str = "<mapping>", *,
         return DriverConfig(mode=mode, speed=speed, manoeuvre=manoeuvre)
     path = make_path_params(mapping["path"], file, prefix=f"{prefix}path.")
     return DriverConfig(mode=mode, speed=speed, path=path)
+
+
+def parameter_sets(config: DriverConfig) -> dict[str, Any]:
+    """The driver's numeric parameter sets by section (``manoeuvre``, ``speed``, ``path``; those it has).
+
+    A speed table has none (its breakpoints are lists); a constant speed is its ``value``.
+    """
+    sets: dict[str, Any] = {}
+    if config.manoeuvre is not None:
+        sets["manoeuvre"] = config.manoeuvre.params
+    if isinstance(config.speed, ConstantSpeed):
+        sets["speed"] = ConstantSpeedParams(value=config.speed.value)
+    if config.path is not None:
+        sets["path"] = config.path
+    return sets
 
 
 class DriverObservation:
@@ -233,4 +248,4 @@ class Driver:
 
 
 __all__ = ["DRIVER_KEYS", "MODES", "Driver", "DriverCommand", "DriverConfig", "DriverObservation",
-           "make_driver_config"]
+           "make_driver_config", "parameter_sets"]

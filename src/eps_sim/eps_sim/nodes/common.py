@@ -1,96 +1,136 @@
 """What every eps_sim node shares: parameters from the scenario, start-up errors, diagnostics, main().
 
 Parameters: a node declares ``scenario_file`` (the one file a run is made of) and then every
-physical quantity its model uses as a ROS parameter named after the parameter set
-(``vehicle.body.mass``, ``steering.torsion_bar_stiffness`` ...). The default of each is the
-value in the vehicle/controller file the scenario names, and its descriptor carries the
-schema's unit, description and range: one source of truth, overridable from a
-``--params-file`` or ``-p``. An override outside the range stops the node at start with a
-message naming the parameter and the range.
+physical quantity its models use as a ROS parameter named after its parameter set
+(``vehicle.body.mass``, ``vehicle.steering.torsion_bar_stiffness``, ``controller.current_limit``,
+``driver.manoeuvre.amplitude`` ...), whose value is the one in the file the scenario names and
+whose descriptor carries the schema's unit, description and range. Overrides
+(``--params-file`` or ``-p``) of names under ``vehicle.``, ``controller.`` and ``driver.`` are
+applied to the files' data and the scenario is loaded again through the same loader, cross-field
+checks included (:func:`eps_sim.scenario.load_scenario`); so a bad value or an unknown name stops
+the node at start with one line naming the parameter, the key and the reason (exit status 2).
+Every parameter is read-only: nothing here can be applied to a running lockstep.
 """
 from __future__ import annotations
 
 import math
+import os
+import re
 import sys
 import time
-from typing import Any, Callable, Optional, TypeVar
+from typing import Any, Callable, Iterable, Optional
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterUninitializedException)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from .. import paths
 from ..params.errors import ParameterError
-from ..params.schema import iter_quantities, replace_quantities
-from ..scenario import Scenario, load_scenario
+from ..params.schema import iter_quantities
+from ..params.yamlfile import read_yaml
+from ..scenario import OVERRIDE_PREFIXES, Scenario, load_scenario
 
-T = TypeVar("T")
 _BIG = sys.float_info.max
+#: What a hand-started node discovers when ROS_AUTOMATIC_DISCOVERY_RANGE is unset.
+DEFAULT_DISCOVERY_RANGE = "LOCALHOST"
 
 
 class StartupError(RuntimeError):
     """A node cannot start: bad or missing parameter, unreadable file. Printed, exit status 2."""
 
 
+def read_only(description: str, **fields: Any) -> ParameterDescriptor:
+    """A parameter descriptor that refuses runtime changes (the value is used at start only)."""
+    return ParameterDescriptor(description=description, read_only=True, **fields)
+
+
+def declare_checked(node: Node, name: str, default: Any, descriptor: ParameterDescriptor,
+                    allowed: str = "") -> Any:
+    """Declare a parameter; a wrong type or a value outside the descriptor's range (``allowed``,
+    for the message) is a StartupError.
+
+    An integer given for a float parameter is taken as that float (as the YAML loader does).
+    """
+    override = node._parameter_overrides.get(name)  # rclpy keeps the overrides here (no public API)
+    if isinstance(default, float) and override is not None and type(override.value) is int:
+        node._parameter_overrides[name] = override = Parameter(name, value=float(override.value))
+    try:
+        node.declare_parameter(name, default, descriptor)
+        return node.get_parameter(name).value
+    except InvalidParameterTypeException:
+        why = f"must be of type {Parameter.Type.from_parameter_value(default).name.lower()}"
+    except InvalidParameterValueException:
+        why = f"outside the allowed range {allowed}".rstrip()
+    raise StartupError(f"parameter '{name}' = {override.value!r}: {why}" if override is not None
+                       else f"parameter '{name}': {why}")
+
+
 def declare_scenario(node: Node) -> Scenario:
-    """Declare ``scenario_file`` and load the scenario (vehicle file included)."""
-    node.declare_parameter("scenario_file", "scenarios/step_steer.yaml", ParameterDescriptor(
-        description="scenario YAML (absolute, or relative to the working directory or to eps_sim's config/)"))
-    name = node.get_parameter("scenario_file").value
+    """Declare ``scenario_file`` and load the scenario with the node's overrides of file values.
+
+    Every override under :data:`~eps_sim.scenario.OVERRIDE_PREFIXES` is applied (and must name a
+    quantity of the run), also those of quantities this node does not use: every node that is
+    given the same ``-p`` loads the same scenario.
+    """
+    name = declare_checked(node, "scenario_file", "scenarios/step_steer.yaml", read_only(
+        "scenario YAML (absolute, or relative to the working directory or to eps_sim's config/)"))
     if not isinstance(name, str) or not name:
         raise StartupError("parameter 'scenario_file': must be a non-empty string")
+    given = {key: p.value for key, p in node._parameter_overrides.items() if key.startswith(OVERRIDE_PREFIXES)}
     try:
-        return load_scenario(paths.resolve(name))
+        load_scenario(paths.resolve(name))
     except ParameterError as exc:
         raise StartupError(f"parameter 'scenario_file' = {name!r}: {exc}") from None
+    try:
+        return load_scenario(paths.resolve(name), given)
+    except ParameterError as exc:
+        raise StartupError(str(exc)) from None
 
 
-def declare_quantities(node: Node, prefix: str, params: T) -> T:
-    """Declare every quantity of ``params`` as ``prefix.<name>`` and return the overridden copy."""
-    updates: dict[str, float] = {}
+def declare_parameter_sets(node: Node, scenario: Scenario, prefixes: Iterable[str]) -> None:
+    """Declare, read-only, every quantity of the scenario's parameter sets under ``prefixes``
+    (``vehicle.steering``, ``controller``, ``driver`` ...) with the value the scenario holds."""
+    wanted = tuple(prefixes)
+    for prefix, params in scenario.parameter_sets().items():
+        if prefix in wanted or prefix.startswith(tuple(f"{w}." for w in wanted)):
+            declare_quantities(node, prefix, params)
+
+
+def declare_quantities(node: Node, prefix: str, params: Any) -> None:
+    """Declare every set quantity of ``params`` as the read-only ``prefix.<name>`` with its value."""
     for info, value in iter_quantities(params):
         if value is None or math.isnan(value):
             continue  # an optional quantity left unset (e.g. the alternative of a derived value)
-        name = f"{prefix}.{info.name}"
         b = info.bounds
-        rng = FloatingPointRange(from_value=max(b.low, -_BIG), to_value=min(b.high, _BIG), step=0.0)
-        descriptor = ParameterDescriptor(description=f"{info.doc} [{info.unit}] range {b.describe()}",
-                                         floating_point_range=[rng])
-        try:
-            node.declare_parameter(name, float(value), descriptor)
-            got = node.get_parameter(name).value
-        except (InvalidParameterValueException, InvalidParameterTypeException,
-                ParameterUninitializedException) as exc:
-            raise StartupError(f"parameter '{name}': {exc}; allowed range {b.describe()} {info.unit}") from None
-        if isinstance(got, int) and not isinstance(got, bool):
-            got = float(got)
-        if not isinstance(got, float):
-            raise StartupError(f"parameter '{name}': must be a number [{info.unit}], got {got!r}")
-        why = b.violation(got)
-        if why:
-            raise StartupError(f"parameter '{name}' = {got:g}: {why} {info.unit} (allowed range {b.describe()})")
-        if got != value:
-            updates[info.name] = got
-    if not updates:
-        return params
-    try:
-        return replace_quantities(params, updates)
-    except (ValueError, ParameterError) as exc:
-        raise StartupError(f"parameters '{prefix}.*': {exc}") from None
+        extra = {}
+        if math.isfinite(value):
+            extra["floating_point_range"] = [FloatingPointRange(from_value=max(b.low, -_BIG),
+                                                                to_value=min(b.high, _BIG), step=0.0)]
+        descriptor = read_only(f"{info.doc} [{info.unit}] range {b.describe()}", **extra)
+        # the value is the validated one (overrides applied by load_scenario): the override itself
+        # (perhaps an integer for this float) is not applied again
+        node.declare_parameter(f"{prefix}.{info.name}", float(value), descriptor, ignore_override=True)
+
+
+def declare_in_range(node: Node, name: str, default: float, low: float, high: float, doc: str) -> float:
+    """Declare a read-only int (``default`` an int) or float parameter in [low, high]; a value
+    outside stops the node naming the range."""
+    if isinstance(default, int):
+        bounds = {"integer_range": [IntegerRange(from_value=int(low), to_value=int(high), step=1)]}
+    else:
+        bounds = {"floating_point_range": [FloatingPointRange(from_value=float(low), to_value=float(high),
+                                                              step=0.0)]}
+    allowed = f"[{low:g}, {high:g}]"
+    value = declare_checked(node, name, default, read_only(f"{doc} range {allowed}", **bounds), allowed)
+    return type(default)(value)
 
 
 def declare_int(node: Node, name: str, default: int, low: int, high: int, doc: str) -> int:
-    """Declare an integer parameter with a range; out of range stops the node with the range."""
-    descriptor = ParameterDescriptor(description=f"{doc} range [{low}, {high}]",
-                                     integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
-    try:
-        node.declare_parameter(name, default, descriptor)
-    except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-        raise StartupError(f"parameter '{name}': {exc}; allowed range [{low}, {high}]") from None
-    return int(node.get_parameter(name).value)
+    """:func:`declare_in_range` for an integer."""
+    return int(declare_in_range(node, name, default, low, high, doc))
 
 
 class RejectionReporter:
@@ -138,16 +178,48 @@ class RejectionReporter:
         self._pub.publish(array)
 
 
+def node_label(factory: Callable[[], Any]) -> str:
+    """``VehicleBodyNode`` -> ``vehicle_body`` (the prefix of a node's one-line start-up error)."""
+    name = getattr(factory, "__name__", "node").removesuffix("Node")
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
+
+
+def check_params_files(args: list[str]) -> None:
+    """Every ``--params-file`` of the ROS arguments must be a readable YAML file (rcl's own error
+    is a C trace over several lines)."""
+    ros = False
+    for i, arg in enumerate(args):
+        if arg == "--ros-args":
+            ros = True
+        elif arg == "--":
+            ros = False
+        elif ros and arg == "--params-file" and i + 1 < len(args):
+            try:
+                read_yaml(args[i + 1])
+            except ParameterError as exc:
+                raise StartupError(f"--params-file {exc}") from None
+
+
 def run_node(factory: Callable[[], Any], args: Optional[list[str]] = None) -> int:
-    """The ros2/examples main(): init, build, spin, handle Ctrl-C / external shutdown."""
-    rclpy.init(args=args)
+    """The ros2/examples main(): init, build, spin, handle Ctrl-C / external shutdown.
+
+    A node started by hand discovers on this host only unless ROS_AUTOMATIC_DISCOVERY_RANGE says
+    otherwise. Any start-up error is one line on stderr and exit status 2.
+    """
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DEFAULT_DISCOVERY_RANGE)
+    label = node_label(factory)
     node = None
     try:
+        check_params_files(sys.argv if args is None else args)
+        try:
+            rclpy.init(args=args)
+        except RuntimeError as exc:  # rclpy's RCLError: a malformed -p, remap or log option
+            raise StartupError(f"bad ROS arguments: {str(exc).split(', at /')[0]}") from None
         node = factory()
-        reason = node.spin()
-        return 0 if reason in (None, "stopped", "condition", "shutdown", "keyboard_interrupt", "interrupted") else 0
-    except StartupError as exc:
-        print(f"[{getattr(factory, '__name__', 'node')}] error: {exc}", file=sys.stderr)
+        node.spin()
+        return 0
+    except (StartupError, ParameterError) as exc:
+        print(f"[{label}] error: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0

@@ -12,13 +12,14 @@ from typing import Any, List
 from ..parts import DriverPart
 from ..parts.frames import yaw_from_quaternion
 from . import codecs
-from .common import run_node
+from .common import declare_parameter_sets, run_node
 from .participant_node import ParticipantNode
 
 
 class DriverInputNode(ParticipantNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("driver_input", **kwargs)
+        declare_parameter_sets(self, self.scenario, ("vehicle.steering", "driver"))
         self.part = DriverPart(self.scenario)
         self.closed_loop = self.part.driver.config.closed_loop
         self.angle_mode = self.part.mode == "angle"

@@ -12,15 +12,17 @@ from typing import Any, List
 
 from ..parts import ControllerPart
 from . import codecs
-from .common import run_node
+from .common import declare_checked, declare_parameter_sets, read_only, run_node
 from .participant_node import ParticipantNode
 
 
 class EpsControllerNode(ParticipantNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("eps_controller", **kwargs)
+        declare_parameter_sets(self, self.scenario, ("vehicle.steering", "controller"))
         self.part = ControllerPart(self.scenario)
-        self.declare_parameter("output", self.part.output_mode)  # read-only information: current | voltage
+        declare_checked(self, "output", self.part.output_mode, read_only(
+            "information: the controller file's motor command, current | voltage"))
         self.c_joints, self.c_motor, self.c_odom = codecs.steering_joints(), codecs.motor_state(), codecs.odom()
         self.start([self.raw_input(self.c_joints), self.raw_input(self.c_motor), self.raw_input(self.c_odom)])
         self.c_assist, self.c_command = codecs.assist_torque(), codecs.motor_command()

@@ -14,13 +14,13 @@ import os
 import sys
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 
+from ..lockstep import protocol
 from ..lockstep.coordinator import Coordinator, DiscoveryTimeout, LockstepTimeout
 from ..lockstep.loop import LeanLoop
 from . import topics
-from .common import StartupError, declare_scenario, run_node
+from .common import StartupError, declare_checked, declare_in_range, declare_scenario, read_only, run_node
 
 DEFAULT_REQUIRED = [topics.PARTICIPANT_TOPICS[n] for n in ("driver_input", "eps_controller", "steering_plant",
                                                           "vehicle_body")]
@@ -32,21 +32,23 @@ class SimClockNode(Node):
         super().__init__("sim_clock", **kwargs)
         scenario = declare_scenario(self)
         self.scenario = scenario
-        self.declare_parameter("required_topics", DEFAULT_REQUIRED, ParameterDescriptor(
-            description="topics whose step-k sample completes step k ('/topic' or '/topic:period')"))
-        self.declare_parameter("mode", "lockstep", ParameterDescriptor(description="lockstep | free_run"))
-        self.declare_parameter("rate_factor", 1.0, ParameterDescriptor(
-            description="free-run pacing: sim seconds per wall second", floating_point_range=[
-                FloatingPointRange(from_value=1e-3, to_value=1e3, step=0.0)]))
-        self.declare_parameter("start_paused", False)
-        self.declare_parameter("stats_file", "", ParameterDescriptor(
-            description="write the run's statistics (steps, wall time, RTF) as JSON here at the end"))
-        self.declare_parameter("discovery_timeout", 60.0, ParameterDescriptor(
-            description="wall seconds to wait for every required topic's publisher [s]"))
-        required = list(self.get_parameter("required_topics").value or [])
+        required = list(declare_checked(self, "required_topics", DEFAULT_REQUIRED, read_only(
+            "topics whose step-k sample completes step k ('/topic', '/topic:period' or '/topic:lag=L')")) or [])
+        mode = declare_checked(self, "mode", "lockstep", read_only("lockstep | free_run"))
+        rate = declare_in_range(self, "rate_factor", 1.0, 1e-3, 1e3, "free-run pacing: sim seconds per wall second")
+        start_paused = declare_checked(self, "start_paused", False, read_only(
+            "start paused (resume with ~/resume or ~/step)"))
+        declare_checked(self, "stats_file", "", read_only(
+            "write the run's statistics (steps, wall time, RTF) as JSON here at the end"))
+        discovery_timeout = declare_in_range(self, "discovery_timeout", 60.0, 1e-3, 1e6,
+                                          "wall seconds to wait for every required topic's publisher [s]")
         if not required:
             raise StartupError("parameter 'required_topics': empty; at least one participant topic is needed")
-        mode = self.get_parameter("mode").value
+        try:
+            names, periods, _, lags = protocol.parse_required(required)
+            protocol.RequiredTopics(names, periods, lags)
+        except ValueError as exc:
+            raise StartupError(f"parameter 'required_topics' = {required}: {exc}") from None
         if mode not in ("lockstep", "free_run"):
             raise StartupError(f"parameter 'mode' = {mode!r}: must be 'lockstep' or 'free_run'")
         on_timeout = "error" if scenario.lockstep.on_timeout == "error" else "warn"
@@ -55,9 +57,7 @@ class SimClockNode(Node):
             self, self.loop, required, dt_ns=scenario.timing.dt_ns, timeout_s=scenario.lockstep.timeout,
             handshake_timeout_s=scenario.lockstep.startup_timeout,
             on_timeout=on_timeout, max_steps=scenario.timing.steps, mode=mode,
-            rate=float(self.get_parameter("rate_factor").value),
-            start_paused=bool(self.get_parameter("start_paused").value),
-            discovery_timeout_s=float(self.get_parameter("discovery_timeout").value),
+            rate=rate, start_paused=bool(start_paused), discovery_timeout_s=discovery_timeout,
             transport=scenario.lockstep.transport, repair_after_s=scenario.lockstep.repair_after)
 
     def spin(self) -> str:

@@ -6,28 +6,23 @@ for). ``ros2 run eps_sim steering_plant``.
 """
 from __future__ import annotations
 
-import dataclasses
 from typing import Any, List
 
-from ..control import load_assist_params
-from ..parts import PlantPart
-from ..parts.controller_part import MANUAL_CONTROLLER
-from .. import paths
 from ..driver import make_driver_config
+from ..parts import PlantPart
 from . import codecs
-from .common import declare_quantities, run_node
+from .common import declare_parameter_sets, run_node
 from .participant_node import ParticipantNode
 
 
 class SteeringPlantNode(ParticipantNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("steering_plant", **kwargs)
-        vehicle = self.scenario.vehicle
-        steering = declare_quantities(self, "vehicle.steering", vehicle.steering)
-        scenario = dataclasses.replace(self.scenario, vehicle=dataclasses.replace(vehicle, steering=steering))
+        scenario = self.scenario
+        declare_parameter_sets(self, scenario, ("vehicle.steering",))
         self.handwheel_mode = make_driver_config(scenario.driver, str(scenario.path)).mode
-        controller = load_assist_params(scenario.controller_path or paths.config_dir() / MANUAL_CONTROLLER)
-        self.part = PlantPart(scenario, handwheel_mode=self.handwheel_mode, motor_mode=controller.output)
+        motor_mode = scenario.controller_params().output
+        self.part = PlantPart(scenario, handwheel_mode=self.handwheel_mode, motor_mode=motor_mode)
         self.column = self.part.column
         self.c_handwheel, self.c_motor = codecs.handwheel_command(self.handwheel_mode), codecs.motor_command()
         self.c_moment = codecs.steering_axis_moment()

@@ -6,33 +6,25 @@ last /vehicle/odom (the topic sim_clock waits for). ``ros2 run eps_sim vehicle_b
 """
 from __future__ import annotations
 
-import dataclasses
 from typing import Any, List
 
+from ..driver import make_driver_config
 from ..parts import VehiclePart
 from ..parts.frames import quaternion_from_roll_yaw
 from . import codecs
-from .common import declare_quantities, run_node
+from .common import declare_parameter_sets, run_node
 from .participant_node import ParticipantNode
 
-VEHICLE_SECTIONS = ("body", "tyres", "roll_kinematics", "suspension", "roll")
-
-
-def declare_vehicle(node, vehicle):
-    """Declare the body/tyre/roll quantities of ``vehicle`` as ROS parameters ``vehicle.<section>.<name>``."""
-    changes = {}
-    for section in VEHICLE_SECTIONS:
-        value = getattr(vehicle, section)
-        if value is not None:
-            changes[section] = declare_quantities(node, f"vehicle.{section}", value)
-    return dataclasses.replace(vehicle, **changes)
+#: The parameter sets the body uses: the car but its steering, and the driver's speed (the initial speed).
+PARAMETER_SETS = ("vehicle.body", "vehicle.tyres", "vehicle.roll_kinematics", "vehicle.suspension", "vehicle.roll",
+                  "driver.speed")
 
 
 class VehicleBodyNode(ParticipantNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("vehicle_body", **kwargs)
-        scenario = dataclasses.replace(self.scenario, vehicle=declare_vehicle(self, self.scenario.vehicle))
-        from ..driver import make_driver_config
+        scenario = self.scenario
+        declare_parameter_sets(self, scenario, PARAMETER_SETS)
         initial_speed = make_driver_config(scenario.driver, str(scenario.path)).speed.speed(0.0)
         self.part = VehiclePart(scenario, initial_speed)
         self.body = self.part.body

@@ -134,7 +134,7 @@ T = typing.TypeVar("T")
 
 def load_section(cls: type[T], data: Any, file: Path | str, prefix: str = "") -> T:
     """Build the parameter dataclass ``cls`` from a YAML mapping, validating every entry."""
-    where = prefix or "<top level>"
+    where = prefix.rstrip(".") or "<top level>"
     if not isinstance(data, Mapping):
         raise ParameterError(file, where, f"expected a mapping, got {type(data).__name__}")
     known = {f.name: f for f in fields(cls)}  # type: ignore[arg-type]
@@ -212,21 +212,6 @@ def iter_quantities(cls_or_obj: Any, prefix: str = "") -> Iterator[tuple[Quantit
             child = f.metadata["cls"] if obj is None else getattr(obj, f.name)
             if child is not None:
                 yield from iter_quantities(child, f"{name}.")
-
-
-def replace_quantities(obj: T, updates: Mapping[str, float]) -> T:
-    """Return a copy of ``obj`` with dotted-name quantities replaced (for ROS overrides)."""
-    top: dict[str, Any] = {}
-    nested: dict[str, dict[str, float]] = {}
-    for key, value in updates.items():
-        head, _, rest = key.partition(".")
-        if rest:
-            nested.setdefault(head, {})[rest] = value
-        else:
-            top[head] = value
-    for head, sub in nested.items():
-        top[head] = replace_quantities(getattr(obj, head), sub)
-    return dataclasses.replace(obj, **top)  # type: ignore[type-var]
 
 
 def to_plain(obj: Any) -> Any:

@@ -7,12 +7,14 @@ z up), SI units, axle quantities (both tyres of an axle together) unless a name 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from .errors import ParameterError
+from .references import referenced_file
 from .schema import choice, load_section, quantity, section, text
 from .yamlfile import read_yaml
 
@@ -185,27 +187,55 @@ class VehicleParams:
     def validate(self) -> None:
         if self.suspension is None and self.roll is None:
             raise ValueError("needs a 'suspension' section or a 'roll' section (roll stiffness and damping)")
+        if self.roll is None:
+            from ..models.suspension import derived_roll_parameters  # the models import this module
+            try:
+                derived_roll_parameters(self.body, self.suspension)
+            except ValueError as exc:
+                raise ValueError(f"suspension: {exc}") from None
 
     @property
     def kinematics(self) -> RollKinematicsParams:
         return self.roll_kinematics if self.roll_kinematics is not None else RollKinematicsParams()
 
 
+MAGIC_FORMULA_KEY = "tyres.magic_formula_file"
+
+
 def load_vehicle(path: str | Path) -> VehicleParams:
-    """Read and validate a vehicle file; raises :class:`ParameterError` naming file, key and reason."""
-    data = read_yaml(path)
+    """Read and validate a vehicle file; raises :class:`ParameterError` naming file, key and reason.
+
+    ``tyres.magic_formula_file`` comes back resolved (next to the vehicle file, else under
+    config/); a tyre model ``magic_formula`` needs it to exist.
+    """
+    path = Path(path)
+    return vehicle_from_mapping(read_yaml(path), path)
+
+
+def vehicle_from_mapping(data: Any, origin: Path | str = "<mapping>") -> VehicleParams:
+    """Build a vehicle from the data of a vehicle file named ``origin`` (tests, parameter overrides)."""
     if isinstance(data, dict):
         data = {k: v for k, v in data.items() if k != "format"}
-    params = load_section(VehicleParams, data, path)
-    return params
+    vehicle = load_section(VehicleParams, data, origin)
+    return with_magic_formula_file(vehicle, Path(origin), required=vehicle.tyres.model == "magic_formula")
 
 
-def vehicle_from_mapping(data: dict[str, Any], origin: str = "<mapping>") -> VehicleParams:
-    """Build a vehicle from an in-memory mapping (tests, ROS parameter overrides)."""
-    return load_section(VehicleParams, data, origin)
+def with_magic_formula_file(vehicle: VehicleParams, origin: Path, *, required: bool) -> VehicleParams:
+    """``vehicle`` with its Magic Formula file resolved against ``origin`` (the vehicle file), then config/.
+
+    Not found: an error naming ``origin`` and the key when ``required``, else left as written.
+    """
+    try:
+        found = referenced_file(vehicle.tyres.magic_formula_file, origin, MAGIC_FORMULA_KEY)
+    except ParameterError:
+        if required:
+            raise
+        return vehicle
+    return dataclasses.replace(vehicle, tyres=dataclasses.replace(vehicle.tyres, magic_formula_file=str(found)))
 
 
 __all__ = [
     "AxleTyreParams", "BodyParams", "ParameterError", "RollKinematicsParams", "RollParams",
     "SteeringParams", "SuspensionParams", "VehicleParams", "load_vehicle", "vehicle_from_mapping",
+    "with_magic_formula_file",
 ]

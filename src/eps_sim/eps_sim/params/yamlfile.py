@@ -1,12 +1,44 @@
-"""Reading YAML files with errors that name the file."""
+"""Reading YAML files with errors that name the file, and numbers as a person writes them.
+
+PyYAML follows YAML 1.1, which reads ``1e9`` and ``2.5E-3`` (no dot, or no exponent sign) as
+strings; :class:`NumberLoader` reads them as floats, as YAML 1.2 does (everything else is the
+safe loader's). Every config file of eps_sim is read through it.
+"""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from .errors import ParameterError
+
+FLOAT_TAG = "tag:yaml.org,2002:float"
+#: YAML 1.2 floats (a dot or an exponent, the exponent's sign optional), YAML 1.1's sexagesimal
+#: and special values; a plain integer never matches (the int resolver takes it).
+FLOAT_PATTERN = re.compile(r"""^(?:
+     [-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+
+    |[-+]?(?:[0-9][0-9_]*)\.[0-9_]*
+    |[-+]?\.[0-9][0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\.[0-9_]*
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""", re.VERBOSE)
+
+
+class NumberLoader(yaml.SafeLoader):
+    """The safe loader with YAML 1.2's floats (``1e9``, ``1.5E-3``, ``-2e+5``)."""
+
+
+NumberLoader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != FLOAT_TAG]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+NumberLoader.add_implicit_resolver(FLOAT_TAG, FLOAT_PATTERN, list("-+0123456789."))
+
+
+def parse_yaml(text: str) -> Any:
+    """YAML text -> data, with :class:`NumberLoader` (raises ``yaml.YAMLError``)."""
+    return yaml.load(text, Loader=NumberLoader)  # noqa: S506 - a SafeLoader subclass
 
 
 def read_yaml(path: str | Path) -> Any:
@@ -18,8 +50,10 @@ def read_yaml(path: str | Path) -> Any:
         raise ParameterError(p, "<file>", "no such file") from None
     except OSError as exc:
         raise ParameterError(p, "<file>", f"cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(p, "<file>", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "<file>"

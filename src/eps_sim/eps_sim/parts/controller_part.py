@@ -1,13 +1,9 @@
 """The EPS controller as a lockstep part: sensors -> motor current (or voltage) command."""
 from __future__ import annotations
 
-from .. import paths
-from ..control import AssistController, load_assist_params
+from ..control import AssistController
 from ..scenario import Scenario
 from .stepcode import step_from_code
-
-
-MANUAL_CONTROLLER = "controllers/manual.yaml"  # what `controller: none` means
 
 
 @step_from_code
@@ -26,8 +22,7 @@ class ControllerPart:
                  ("inertia_component", "inertia_component"), ("saturated", "saturated"))
 
     def __init__(self, scenario: Scenario) -> None:
-        path = scenario.controller_path or paths.config_dir() / MANUAL_CONTROLLER
-        params = load_assist_params(path)
+        params = scenario.controller_params()
         self.output_mode = params.output
         self.controller = AssistController(params, scenario.vehicle.steering, scenario.timing.dt)
         self._controller_step = self.controller.step
