@@ -83,10 +83,11 @@ def test_sigint_mid_run_closes_the_bag_cleanly(tmp_path):
 def test_recorder_refuses_to_overwrite_an_existing_bag(tmp_path):
     (tmp_path / "bag").mkdir()
     (tmp_path / "bag" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
-    s = load_scenario(DATA / "short_step.yaml")
-    result = run_scenario(s, tmp_path, env=isolated_env(), wall_timeout_s=60)
-    assert result.returncode != 0 and "recorder" in result.failed
-    assert "exist" in result.message
+    # the recorder itself (`eps-sim run` refuses an OUT holding a bag before it starts any node)
+    from eps_sim.runner import node_command
+    cmd = node_command("recorder", DATA / "short_step.yaml", [f"out:={tmp_path / 'bag'}"])
+    proc = subprocess.run(cmd, env=isolated_env(), capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "exist" in proc.stdout + proc.stderr
 
 
 def test_recorder_joins_the_lockstep_only_once_every_topic_is_subscribed(ros_context, ros_node, tmp_path):
