@@ -121,7 +121,9 @@ def test_vehicle_body_computes_step_k_only_from_inputs_stamped_k_minus_1(ctx):
     (lambda m: setattr(m, "name", ["handwheel", "column", "assist_motor", "front_left_wheel"]), "invalid"),
 ])
 def test_bad_messages_are_rejected_counted_and_change_nothing(ctx, bad, kind):
-    node = make_vehicle(ctx)
+    """With ``strict:=false`` a bad sample is only rejected and counted (the default stops the
+    node: see test_a_bad_sample_stops_a_strict_node)."""
+    node = make_vehicle(ctx, strict=False)
     h = vehicle_harness(node)
     try:
         h.wait_matched()
@@ -146,8 +148,29 @@ def test_bad_messages_are_rejected_counted_and_change_nothing(ctx, bad, kind):
         node.close()
 
 
+def test_a_bad_sample_stops_a_strict_node_naming_topic_step_and_publishers(ctx):
+    from eps_sim.lockstep.protocol import LockstepIntegrityError
+    node = make_vehicle(ctx)                                     # strict by default
+    h = vehicle_harness(node)
+    try:
+        h.wait_matched()
+        h.tick(0)
+        h.wait_for(topics.ODOM, 0)
+        msg = joint_states(0.5)
+        msg.position = [0.0, 0.0, 0.0, math.nan]
+        h.publish(topics.STEERING_JOINTS, msg, 0)
+        with pytest.raises(LockstepIntegrityError, match=r"vehicle_body: invalid sample on /steering/joint_states "
+                                                         r"at step 1: non-finite value; 1 publisher\(s\): /\w+"):
+            h.spin_until(lambda: False, 5.0, lambda: "no integrity error")
+        assert node.lockstep.rejected_by_topic == {topics.STEERING_JOINTS: {"invalid": 1}}
+        assert node.lockstep.steps_computed == 1                  # step 0 only: nothing computed from it
+    finally:
+        h.close()
+        node.close()
+
+
 def test_stale_duplicate_and_future_stamps_are_rejected(ctx):
-    node = make_vehicle(ctx)
+    node = make_vehicle(ctx, strict=False)
     h = vehicle_harness(node)
     try:
         h.wait_matched()
@@ -158,13 +181,14 @@ def test_stale_duplicate_and_future_stamps_are_rejected(ctx):
             h.publish(topics.SPEED_COMMAND, speed_command(), k - 1)
             h.tick(k)
             h.wait_for(topics.ODOM, k)
-        h.publish(topics.STEERING_JOINTS, joint_states(0.9), 2)   # duplicate of step 2
-        h.publish(topics.STEERING_JOINTS, joint_states(0.9), 1)   # stale (step-0 copies are the handshake's)
+        h.publish(topics.STEERING_JOINTS, joint_states(0.9), 2)   # another sample of step 2: duplicate
+        h.publish(topics.STEERING_JOINTS, joint_states(0.9), 1)   # ... and of step 1
+        h.publish(topics.STEERING_JOINTS, joint_states(0.01), 1)  # the same sample again: a re-send, dropped
         h.publish(topics.STEERING_JOINTS, joint_states(0.9), 50)  # from the future
         h.spin_until(lambda: sum(node.lockstep.rejected_by_topic.get(topics.STEERING_JOINTS, {}).values()) >= 3,
                      5.0, lambda: f"rejections {node.lockstep.rejected_by_topic}")
         counts = node.lockstep.rejected_by_topic[topics.STEERING_JOINTS]
-        assert counts == {"duplicate": 1, "stale": 1, "future": 1}
+        assert counts == {"duplicate": 2, "future": 1}
         ref = reference_vehicle()
         for k in (1, 2, 3, 4):
             ref.road_wheel_angle, ref.speed = 0.01, SPEED

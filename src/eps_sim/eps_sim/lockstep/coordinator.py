@@ -107,6 +107,11 @@ class Coordinator:
     :param repair_after_s: best-effort transport: how long a step may stay incomplete before its
         tick is repeated.
     :param clock_topic: for test isolation only (the contract is ``/clock``).
+    :param strict: a rejected sample on a required topic (a different sample at a booked step,
+        a stale, future or off-grid stamp) raises :class:`~.protocol.LockstepIntegrityError` out
+        of ``loop.spin()``, naming the topic, the step and the topic's publishers; otherwise it
+        is only counted.  sim_clock runs strict: such a sample means a second publisher or a
+        broken one, and the run would not be the deterministic one.
     """
 
     def __init__(self, node: Node, loop: LeanLoop, required: Sequence[Any], *,
@@ -126,7 +131,8 @@ class Coordinator:
                  on_step: Optional[Callable[[int], Any]] = None,
                  transport: str = "reliable",
                  repair_after_s: float = 0.1,
-                 clock_topic: str = protocol.CLOCK_TOPIC):
+                 clock_topic: str = protocol.CLOCK_TOPIC,
+                 strict: bool = False):
         if mode not in ("lockstep", "free_run"):
             raise ValueError(f"mode must be 'lockstep' or 'free_run', not {mode!r}")
         if not (isinstance(on_timeout, str) and on_timeout in ("error", "warn")) \
@@ -161,6 +167,8 @@ class Coordinator:
         for t, v in (types or {}).items():
             type_names[t if t.startswith("/") else "/" + t] = v
         self.required = protocol.RequiredTopics(topics, periods, lags)
+        if strict:
+            self.required.on_reject = self._integrity_violation
         self._types: Dict[str, Any] = {}
         for t, v in type_names.items():
             if t not in self.required.index:
@@ -222,9 +230,9 @@ class Coordinator:
                 ns = st.sec * protocol.NS_PER_S + st.nanosec
             s, rem = divmod(ns, dt_ns)
             if rem:
-                required.off_grid(i)
+                required.off_grid(i, ns)
                 return
-            if arrived(i, s):
+            if arrived(i, s, raw):
                 self._last_i = i
                 advance()
             elif not self._acks_all_active:
@@ -400,9 +408,18 @@ class Coordinator:
         """Repair: publish the stalled step's tick again; the participants answer with re-sends."""
         self._repeats += 1
         self.repairs += 1
-        self.required.expect_resends()
         self._activate_missing_acks()
         self._pub_raw(protocol.clock_cdr(self.k * self.dt_ns))
+
+    def _integrity_violation(self, i: int, s: int, kind: str) -> None:
+        topic = self.required.topics[i]
+        detail = {"duplicate": f"a sample stamped step {s} differs from the one already taken",
+                  "stale": f"stamped step {s}, older than any step the lockstep still needs",
+                  "future": f"stamped step {s}, ahead of the lockstep (no participant can have computed it)",
+                  "off_grid": f"stamped {s} ns, not a multiple of dt = {self.dt_ns} ns"}[kind]
+        self.state = "failed"
+        raise protocol.LockstepIntegrityError(self.node.get_name(), topic, self.k, kind, detail,
+                                              protocol.describe_publishers(self.node, topic))
 
     def timeout_report(self, waited_s: float = 0.0) -> TimeoutReport:
         missing = self.required.missing()

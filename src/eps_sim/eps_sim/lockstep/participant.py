@@ -12,11 +12,21 @@ input topic, buffers inputs by step index and calls ``compute(k, inputs)`` exact
   producer.  Anything published through :meth:`create_publisher` publishers is stamped ``k``.
 * off-period steps (``k % period != 0``): nothing is computed or published; the outputs hold.
 
-Input samples are classified on arrival: off-grid (not a multiple of ``dt`` or of the producer's
-period), duplicate (same step as the newest sample taken), stale (older), future (ahead of the
-next step this participant can compute -- impossible for a required participant, so a sign of a
-foreign or broken publisher; check disabled with ``check_future=False`` for participants the
-coordinator does not wait for).  Rejected samples are dropped and counted in :attr:`rejected`.
+Input samples are classified on arrival.  Every sample taken is remembered, byte for byte, for
+:data:`~.protocol.MEMORY_STEPS` steps (:class:`~.protocol.SampleMemory`): a later copy of a
+remembered step is dropped silently when identical (a re-send, however late) and rejected as a
+*duplicate* when it differs (a second publisher).  A sample of a step not taken yet is used if it
+is the one needed, kept if it is for a later step -- whatever arrived before it -- and rejected
+as *future* when it is ahead of the next step this participant can compute (impossible for a
+required participant, so a sign of a foreign or broken publisher; check disabled with
+``check_future=False`` for participants the coordinator does not wait for); one older than the
+step needed that this participant would have had to take is *stale* (an older step it never
+needs, e.g. between the steps of a slower consumer, is *superseded*, not a rejection).  Off-grid
+stamps (not a multiple of ``dt`` or of the producer's period) and contents ``validate`` refuses
+(*invalid*) are rejected.  Rejected samples are dropped and counted in :attr:`rejected`; with
+``strict=True`` a rejection -- or a ``/clock`` tick sim_clock cannot have published -- raises
+:class:`~.protocol.LockstepIntegrityError` out of ``loop.spin()`` instead, naming the topic,
+the step and the topic's publishers: the run would not be the deterministic one.
 
 Wake-ups: the /clock subscription always wakes the loop; the input subscriptions are *passive*
 (see :class:`~.loop.SubscriptionEntry`) until the tick of the next step is here and an input is
@@ -30,8 +40,9 @@ acknowledgements: ~20 % less CPU per step here), and a lost sample is repaired b
 instead: sim_clock repeats a tick whose step stays incomplete, and on a repeated tick ``k > 0``
 every participant re-sends, unchanged, what it published in its last two computed steps
 (:meth:`LockstepPublisher.resend`) -- whatever was lost (a tick, an input of k-1, an output of k)
-arrives again.  ``compute`` never runs twice for a step; a re-sent sample identical to one of the
-last two accepted on its topic is dropped silently (counted in :attr:`resent`, not a rejection).
+arrives again, also to a participant that was stopped (SIGSTOP, a debugger) while it was sent.
+``compute`` never runs twice for a step; a re-sent sample identical to the one taken at its step
+is dropped silently (counted in :attr:`resent`, not a rejection).
 The first ``/clock 0`` is answered only once every input subscription has a matched publisher
 (the handshake repeats ``/clock 0`` until then).  ``transport="reliable"``: reliable,
 transient-local readers, no repair needed.
@@ -77,7 +88,7 @@ class InputSpec:
 
 class _Input:
     __slots__ = ("spec", "topic", "period", "period_ns", "need", "have", "value", "held",
-                 "buf", "last", "sub", "entry", "last_sample", "prev_step", "prev_sample")
+                 "buf", "last", "sub", "entry", "memory")
 
     def __init__(self, spec: InputSpec, dt_ns: int):
         self.spec = spec
@@ -91,10 +102,8 @@ class _Input:
         self.value = None       # the sample used (held between a slow producer's steps)
         self.held = -1          # step of self.value
         self.buf: Dict[int, Any] = {}   # early samples (stamp > need), by step
-        self.last = -1          # newest step accepted
-        self.last_sample = None  # ... and its sample; the one accepted before (for re-send checks):
-        self.prev_step = -1
-        self.prev_sample = None
+        self.last = -1          # newest step accepted (free-run mode)
+        self.memory = protocol.SampleMemory()   # every sample taken, by step (re-send checks)
         self.sub = None
         self.entry = None       # the loop's SubscriptionEntry (active/passive)
 
@@ -168,6 +177,8 @@ class LockstepParticipant:
         samples repaired through repeated ticks -- the coordinator must repair too; see module doc).
     :param input_qos: QoS of the input and /clock subscriptions (default: from ``transport``).
     :param clock_topic: for test isolation only (the contract is ``/clock``).
+    :param strict: raise :class:`~.protocol.LockstepIntegrityError` on a rejection instead of
+        only counting it (what the simulator's nodes do; see module doc).
     """
 
     def __init__(self, node: Node, loop: LeanLoop, inputs: Sequence[InputSpec],
@@ -175,7 +186,7 @@ class LockstepParticipant:
                  dt_ns: int = protocol.DEFAULT_DT_NS, mode: str = "lockstep",
                  check_future: bool = True, transport: str = "reliable",
                  input_qos: Optional[QoSProfile] = None,
-                 clock_topic: str = protocol.CLOCK_TOPIC):
+                 clock_topic: str = protocol.CLOCK_TOPIC, strict: bool = False):
         if mode not in ("lockstep", "free_run"):
             raise ValueError(f"mode must be 'lockstep' or 'free_run', not {mode!r}")
         if transport not in protocol.TRANSPORTS:
@@ -189,6 +200,8 @@ class LockstepParticipant:
         self.period = int(period)
         self.mode = mode
         self.check_future = check_future
+        self.strict = strict
+        self.clock_topic = clock_topic
         self.transport = transport
         #: repair protocol on (best-effort readers): re-send on repeated ticks, drop identical re-sends
         self.repair = transport == "best_effort" and mode == "lockstep"
@@ -209,6 +222,7 @@ class LockstepParticipant:
         self.rejected: Dict[str, int] = {kind: 0 for kind in protocol.REJECT_KINDS}
         self.rejected_by_topic: Dict[str, Dict[str, int]] = {}
         self.superseded = 0
+        #: /clock ticks sim_clock cannot have published (counted under "/clock" too)
         self.clock_rejected = 0
         #: repeated ticks answered (re-sends) / identical re-sent input samples dropped
         self.resends = 0
@@ -313,7 +327,7 @@ class LockstepParticipant:
 
         def on_input(msg):
             if validate is not None and validate(msg) is not None:
-                self._reject(inp, "invalid")
+                self._reject(inp, "invalid", -1, validate(msg))
                 return
             if raw:
                 ns = peek(msg)
@@ -325,31 +339,33 @@ class LockstepParticipant:
                 ns = st.sec * NS + st.nanosec
             s, rem = divmod(ns, dt_ns)
             if rem or s % inp.period:
-                self._reject(inp, "off_grid")
-                return
-            if s <= inp.last:
-                if s == 0:
-                    return                        # handshake copy of step 0
-                if self.repair and ((s == inp.last and msg == inp.last_sample)
-                                    or (s == inp.prev_step and msg == inp.prev_sample)):
-                    self.resent += 1              # a re-send answering a repeated tick
-                    return
-                self._reject(inp, "duplicate" if s == inp.last else "stale")
+                self._reject(inp, "off_grid", s, f"stamped {ns} ns, not a multiple of {inp.period_ns} ns")
                 return
             if self.mode != "lockstep":
-                inp.last = s
-                inp.value = msg
-                inp.held = s
+                if s > inp.last:
+                    inp.last = s
+                    inp.value = msg
+                    inp.held = s
+                return
+            seen = inp.memory.seen(s, msg)
+            if seen is not None:
+                if seen:
+                    self.resent += 1              # a re-send (or a handshake copy of step 0)
+                else:
+                    self._reject(inp, "duplicate", s, "differs from the sample already taken at that step")
+                return
+            need = inp.need
+            if s < need or (s == need and inp.have):
+                if self._needed(inp, s):
+                    self._reject(inp, "stale", s, f"older than step {need}, the one needed now")
+                else:
+                    self.superseded += 1          # a step this participant never uses
                 return
             if self.check_future and s > self.next_k:
-                self._reject(inp, "future")
+                self._reject(inp, "future", s, f"ahead of step {self.next_k}, the next this node computes")
                 return
-            inp.prev_step = inp.last
-            inp.prev_sample = inp.last_sample
-            inp.last = s
-            inp.last_sample = msg
-            need = inp.need
-            if s == need and not inp.have:
+            inp.memory.take(s, msg)
+            if s == need:
                 inp.value = msg
                 inp.held = s
                 inp.have = True
@@ -358,32 +374,61 @@ class LockstepParticipant:
                 self._missing -= 1
                 if self._missing == 0 and self.tick >= self.next_k:
                     self._run()
-            elif s > need:
-                inp.buf[s] = msg
             else:
-                self.superseded += 1                # slower consumer: not needed
+                inp.buf[s] = msg
         return on_input
 
-    def _reject(self, inp: _Input, kind: str) -> None:
+    def _needed(self, inp: _Input, s: int) -> bool:
+        """Whether this participant takes input step ``s`` for some step it computes: a step k
+        (a multiple of ``period``) with ``input_step(k, inp.period) == s``."""
+        if s == 0:
+            return False                          # step 0 is the handshake's (copies expected)
+        p_in, p = inp.period, self.period
+        return s % p_in == 0 and (s + p_in) // p >= -(-(s + 1) // p)
+
+    def _reject(self, inp: _Input, kind: str, s: int, detail: str) -> None:
+        self._count(inp.topic, kind)
         self.rejected[kind] += 1
-        d = self.rejected_by_topic.setdefault(inp.topic, {})
+        if self.strict:
+            self._violation(inp.topic, kind, s, detail)
+
+    def _count(self, topic: str, kind: str) -> None:
+        d = self.rejected_by_topic.setdefault(topic, {})
         d[kind] = d.get(kind, 0) + 1
+
+    def _violation(self, topic: str, kind: str, s: int, detail: str) -> None:
+        where = f"stamped step {s}, " if s >= 0 else ""
+        raise protocol.LockstepIntegrityError(
+            self.node.get_name(), topic, self.next_k, kind, where + detail,
+            protocol.describe_publishers(self.node, topic))
+
+    def _reject_tick(self, s: int, detail: str) -> None:
+        self.clock_rejected += 1
+        self._count(self.clock_topic, "tick")
+        if self.strict:
+            self._violation(self.clock_topic, "foreign tick", s, detail)
 
     def _on_tick(self, ns: int) -> None:
         s, rem = divmod(ns, self.dt_ns)
         if rem:
-            self.clock_rejected += 1
+            self._reject_tick(s, f"/clock {ns} ns is not a multiple of dt = {self.dt_ns} ns")
             return
         if s <= self.tick:
-            if s == 0 and self.tick == 0 and self.k == 0:
+            if s == 0 and self.tick == 0:
                 for p in self._publishers:          # handshake: repeat step-0 outputs
                     p._republish_step0()
-            elif s == self.tick and self.repair and s > 0:
-                self.resends += 1                   # repair: what may have been lost, again
-                for p in self._publishers:
-                    p.resend()
+            elif s == self.tick and s > 0:
+                if self.repair:
+                    self.resends += 1               # repair: what may have been lost, again
+                    for p in self._publishers:
+                        p.resend()
             else:
-                self.clock_rejected += 1
+                self._reject_tick(s, f"older than tick {self.tick} (sim_clock never goes back)")
+            return
+        if self.check_future and self.mode == "lockstep" and s > self.next_k:
+            # sim_clock publishes tick k+1 only once this participant's output of its next step
+            # (next_k) is in: a newer tick is not sim_clock's
+            self._reject_tick(s, f"ahead of step {self.next_k}, which this node has not computed yet")
             return
         if s == 0 and self.repair and not self._inputs_matched():
             self.deferred += 1                      # answered on a later /clock 0 (handshake repeats it)

@@ -31,7 +31,7 @@ from __future__ import annotations
 import importlib
 import math
 import struct
-from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -48,7 +48,8 @@ __all__ = [
     "type_name_of", "qos_lockstep_writer", "qos_lockstep_reader", "qos_coordinator_reader",
     "qos_best_effort_reader", "TRANSPORTS",
     "qos_recorder_reader", "qos_free_run", "LOCKSTEP_DEPTH", "RECORDER_DEPTH",
-    "RequiredTopics", "REJECT_KINDS",
+    "RequiredTopics", "REJECT_KINDS", "SampleMemory", "LockstepIntegrityError", "describe_publishers",
+    "EXIT_INTEGRITY",
 ]
 
 
@@ -278,9 +279,76 @@ def qos_free_run(depth: int = 10) -> QoSProfile:
 
 
 # --------------------------------------------------------------------------------------------
-# required-topic bookkeeping (the coordinator's barrier)
+# integrity: what a reader remembers of the samples it took, and how a violation is reported
 # --------------------------------------------------------------------------------------------
 REJECT_KINDS = ("duplicate", "stale", "future", "off_grid", "invalid")
+#: exit status of a node (and of ``eps-sim run``) that stopped on a lockstep integrity violation
+EXIT_INTEGRITY = 4
+#: steps a reader remembers the bytes of every sample it took, per topic (a power of two).  A copy
+#: of a remembered step is either identical (a re-send answering a repeated tick: dropped silently)
+#: or a foreign/broken sample (rejected).  A participant that was paused answers every repeated
+#: tick it slept through on resuming; its copies arrive at most a few hundred steps late, far less
+#: than this.
+MEMORY_STEPS = 1024
+
+
+class SampleMemory:
+    """The bytes of the samples taken on one topic over the last :data:`MEMORY_STEPS` steps.
+
+    ``seen(s, data)`` answers: ``None`` (step ``s`` never taken), ``True`` (taken, and ``data``
+    is identical -- a re-sent copy), ``False`` (taken, but ``data`` differs -- two publishers, or
+    one that changed its mind).  O(1), no allocation: a ring indexed by ``s % MEMORY_STEPS``."""
+
+    __slots__ = ("steps", "data")
+
+    def __init__(self) -> None:
+        self.steps: List[int] = [-1] * MEMORY_STEPS
+        self.data: List[object] = [None] * MEMORY_STEPS
+
+    def seen(self, s: int, data) -> Optional[bool]:
+        j = s & (MEMORY_STEPS - 1)
+        if self.steps[j] != s:
+            return None
+        return data == self.data[j]
+
+    def take(self, s: int, data) -> None:
+        j = s & (MEMORY_STEPS - 1)
+        self.steps[j] = s
+        self.data[j] = data
+
+
+def describe_publishers(node, topic: str) -> str:
+    """Every publisher of ``topic`` on the graph, by node name and endpoint gid (for reports)."""
+    try:
+        infos = node.get_publishers_info_by_topic(topic)
+    except Exception:  # noqa: BLE001 - the context may be going down
+        return "publishers unknown"
+    if not infos:
+        return "no publisher on the graph now"
+    names = []
+    for info in infos:
+        ns = info.node_namespace.rstrip("/")
+        gid = "".join(f"{b:02x}" for b in bytes(info.endpoint_gid)[:16])
+        names.append(f"{ns}/{info.node_name} (gid {gid})")
+    return f"{len(infos)} publisher(s): " + ", ".join(names)
+
+
+class LockstepIntegrityError(RuntimeError):
+    """A sample that would make the run differ from the deterministic one: a second publisher's
+    sample on a lockstep topic or on ``/clock``, a stamp no participant can have published (off
+    the grid, ahead of the lockstep), a content the consumers reject, or a lost sample the
+    protocol cannot repair.  Carries the topic, the step and a one-line reason."""
+
+    def __init__(self, who: str, topic: str, step: int, kind: str, detail: str, publishers: str = ""):
+        self.who, self.topic, self.step, self.kind, self.detail = who, topic, step, kind, detail
+        self.publishers = publishers
+        text = f"lockstep integrity: {who}: {kind} sample on {topic} at step {step}: {detail}"
+        super().__init__(text + (f"; {publishers}" if publishers else ""))
+
+
+# --------------------------------------------------------------------------------------------
+# required-topic bookkeeping (the coordinator's barrier)
+# --------------------------------------------------------------------------------------------
 
 
 class RequiredTopics:
@@ -294,7 +362,10 @@ class RequiredTopics:
       * ``s == k`` and due and not yet booked -> counts;
       * ``s`` equal to the topic's last booked step -> duplicate;
       * ``s < k`` otherwise -> stale;   ``s > k`` or ``s == k`` while not due -> future.
-    Extra copies of step 0 (the handshake repeats it) are not counted.
+    Extra copies of step 0 (the handshake repeats it) are not counted, nor is a copy identical,
+    byte for byte, to the sample booked at its step (a re-send answering a repeated tick, however
+    late it arrives: see :class:`SampleMemory`); a *different* sample at a booked step is a
+    duplicate.
 
     A topic with a *lag* L (``lags``, period 1) is a cumulative acknowledgement, like the
     recorder's ``/recorder/ack`` ("I hold every step up to s"): step k needs a sample stamped
@@ -305,7 +376,7 @@ class RequiredTopics:
 
     __slots__ = ("topics", "periods", "lags", "index", "last", "k", "pending", "_due_lists", "_lcm",
                  "_distinct", "_by_mask",
-                 "_due_now", "rejected", "accepted", "resent", "repeated_at")
+                 "_due_now", "rejected", "accepted", "resent", "memory", "on_reject")
 
     def __init__(self, topics: Sequence[str], periods: Optional[Mapping[str, int]] = None,
                  lags: Optional[Mapping[str, int]] = None):
@@ -334,9 +405,11 @@ class RequiredTopics:
         self.last: List[int] = [-1] * len(topics)      # last booked step per topic
         self.accepted: List[int] = [0] * len(topics)
         self.rejected: Dict[str, List[int]] = {kind: [0] * len(topics) for kind in REJECT_KINDS}
-        #: re-sent copies answering a repeated tick (see :meth:`expect_resends`), not rejections
+        #: identical re-sent copies (answers to repeated ticks), not rejections
         self.resent: List[int] = [0] * len(topics)
-        self.repeated_at = -1       # newest step whose tick was repeated
+        self.memory: List[SampleMemory] = [SampleMemory() for _ in topics]
+        #: called as ``on_reject(i, s, kind)`` after a rejection is counted (e.g. to fail the run)
+        self.on_reject: Optional[Callable[[int, int, str], None]] = None
         lcm = 1
         for p in self.periods:
             lcm = lcm * p // math.gcd(lcm, p)
@@ -390,60 +463,65 @@ class RequiredTopics:
         k = self.k
         return k % self.periods[i] == 0 and self.last[i] < max(0, k - self.lags[i])
 
-    def arrived(self, i: int, s: int) -> bool:
-        """Book a sample of topic i stamped at step s.  True iff it completed the current step."""
+    def arrived(self, i: int, s: int, data=None) -> bool:
+        """Book a sample (``data``: its bytes) of topic i stamped at step s.  True iff it completed
+        the current step."""
         k = self.k
         if self.lags[i]:
-            return self._arrived_lagged(i, s)
+            return self._arrived_lagged(i, s, data)
         if s == k and self.last[i] != k and k % self.periods[i] == 0:
             self.last[i] = k
+            self.memory[i].take(s, data)
             self.accepted[i] += 1
             self.pending -= 1
             return self.pending == 0
-        self._reject(i, s)
+        self._reject(i, s, data)
         return False
 
-    def _arrived_lagged(self, i: int, s: int) -> bool:
+    def _arrived_lagged(self, i: int, s: int, data) -> bool:
         k = self.k
         last = self.last[i]
         if last < s <= k:
             need = max(0, k - self.lags[i])
             self.last[i] = s
+            self.memory[i].take(s, data)
             self.accepted[i] += 1
             if last < need <= s:
                 self.pending -= 1
                 return self.pending == 0
             return False
-        self._reject(i, s)
+        self._reject(i, s, data)
         return False
-
-    def expect_resends(self) -> None:
-        """The current tick was repeated: until step k+2, copies of steps k-2..k (what the
-        participants published in their last two steps) are re-sends, counted in :attr:`resent`,
-        not rejected."""
-        self.repeated_at = self.k
 
     def held_by_exact_topic(self) -> bool:
         """A topic without a lag holds the current step up (a lagging cumulative ack alone does not)."""
         lags = self.lags
         return any(not lags[i] and self.needs(i) for i in self._due_now)
 
-    def _reject(self, i: int, s: int) -> None:
-        if s == 0:
-            return            # handshake copies of step 0 are expected (see module doc)
-        r = self.repeated_at
-        if r - 2 <= s <= r and s <= self.last[i] and self.k <= r + 2:
-            self.resent[i] += 1
+    def _reject(self, i: int, s: int, data) -> None:
+        seen = self.memory[i].seen(s, data)
+        if seen:
+            self.resent[i] += 1   # an identical copy: a re-send, or a handshake repeat of step 0
             return
-        if s == self.last[i]:
-            self.rejected["duplicate"][i] += 1
-        elif s < self.k:
-            self.rejected["stale"][i] += 1
-        else:                 # ahead of the barrier, or at k while the topic is not due
-            self.rejected["future"][i] += 1
+        if s == 0 and seen is None:
+            return                # a step-0 copy the handshake repeated before step 0 was booked
+        kind = self.kind_of(i, s, seen)
+        self.rejected[kind][i] += 1
+        if self.on_reject is not None:
+            self.on_reject(i, s, kind)
 
-    def off_grid(self, i: int) -> None:
+    def kind_of(self, i: int, s: int, seen: Optional[bool]) -> str:
+        """How a sample at step s that is not booked is rejected (``seen``: see SampleMemory)."""
+        if seen is False or s == self.last[i]:
+            return "duplicate"
+        if s < self.k:
+            return "stale"
+        return "future"           # ahead of the barrier, or at k while the topic is not due
+
+    def off_grid(self, i: int, ns: int = -1) -> None:
         self.rejected["off_grid"][i] += 1
+        if self.on_reject is not None:
+            self.on_reject(i, ns, "off_grid")
 
     @property
     def complete(self) -> bool:

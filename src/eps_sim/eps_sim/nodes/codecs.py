@@ -166,3 +166,14 @@ def slip() -> TopicCodec:
 
 def understeer() -> TopicCodec:
     return vector3(topics.UNDERSTEER, topics.BASE_FRAME)
+
+
+def every_topic(handwheel_mode: str) -> dict[str, TopicCodec]:
+    """The codec of every simulator topic (topics.ALL_TOPICS), by name: what a reader that must
+    accept exactly what the participants accept -- the recorder -- checks each sample with."""
+    codecs = [handwheel_command(handwheel_mode), speed_command(), motor_command(), assist_torque(),
+              steering_joints(), motor_state(), odom(), vehicle_imu(), axle_wrench(True), axle_wrench(False),
+              steering_axis_moment(), slip(), understeer()]
+    by_topic = {c.topic: c for c in codecs}
+    assert set(by_topic) == {t for t, _, _ in topics.ALL_TOPICS}, "a topic of ALL_TOPICS has no codec here"
+    return by_topic

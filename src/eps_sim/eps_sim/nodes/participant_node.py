@@ -1,8 +1,11 @@
 """Base class of the four lockstep participant nodes: scenario, lean loop, lockstep, diagnostics."""
 from __future__ import annotations
 
+import json
+import sys
 from typing import Any, List, Optional, Sequence
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from ..lockstep import protocol
@@ -19,12 +22,27 @@ class ParticipantNode(Node):
     ``compute(k, inputs)`` copies the step-(k-1) input messages into the part's input slots,
     calls ``part.step(k)`` (k > 0) and publishes the outputs through publishers made by
     :meth:`output`. The topic sim_clock waits for must be published last.
+
+    Integrity: the lockstep runs ``strict`` -- a sample that would make the run differ from the
+    deterministic one (a second publisher's, a stamp off the grid or ahead of the lockstep, a
+    content the node rejects, a /clock tick sim_clock cannot have sent) stops the node with one
+    line "lockstep integrity: ..." naming the topic, the step and the topic's publishers, exit
+    status 4 (:data:`~eps_sim.lockstep.protocol.EXIT_INTEGRITY`); parameter ``strict:=false`` only
+    rejects and counts such samples (for interactive use). ``stats_file`` (parameter):
+    the node's counts as JSON at its end, whatever the end (``eps-sim run`` puts them in run.json).
     """
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self.scenario: Scenario = declare_scenario(self)
         self.period = declare_int(self, "period", 1, 1, 1000, "compute every `period` lockstep steps")
+        self.declare_parameter("stats_file", "", ParameterDescriptor(
+            description="write the node's lockstep counts (rejections, re-sends) as JSON here at its end",
+            read_only=True))
+        self.declare_parameter("strict", True, ParameterDescriptor(
+            description="stop with exit status 4 on a lockstep integrity violation (a foreign or broken "
+                        "sample); false: reject and count it only", read_only=True))
+        self.integrity: List[str] = []
         self.dt_ns = self.scenario.timing.dt_ns
         self.loop = LeanLoop(self)
         self.lockstep: Optional[LockstepParticipant] = None
@@ -32,7 +50,8 @@ class ParticipantNode(Node):
 
     def start(self, inputs: Sequence[InputSpec]) -> None:
         self.lockstep = LockstepParticipant(self, self.loop, list(inputs), self.compute, period=self.period,
-                                            dt_ns=self.dt_ns, transport=self.scenario.lockstep.transport)
+                                            dt_ns=self.dt_ns, transport=self.scenario.lockstep.transport,
+                                            strict=bool(self.get_parameter("strict").value))
         self.reporter = RejectionReporter(self, lambda: self.lockstep.rejected_by_topic)
         self.loop.add_periodic(1.0, self.reporter.check)
 
@@ -53,7 +72,30 @@ class ParticipantNode(Node):
         raise NotImplementedError
 
     def spin(self) -> str:
-        return self.loop.spin()
+        try:
+            return self.loop.spin()
+        except protocol.LockstepIntegrityError as exc:
+            self.integrity.append(str(exc))
+            print(f"[{self.get_name()}] {exc}", file=sys.stderr)
+            raise SystemExit(protocol.EXIT_INTEGRITY) from None
+        finally:
+            self.write_stats()
+
+    def stats(self) -> dict:
+        ls = self.lockstep
+        return {"node": self.get_name(), "steps_computed": ls.steps_computed, "last_step": ls.k,
+                "rejected": ls.rejected_by_topic, "resent": ls.resent, "resends": ls.resends,
+                "superseded": ls.superseded, "integrity": self.integrity}
+
+    def write_stats(self) -> None:
+        path = self.get_parameter("stats_file").value
+        if path and self.lockstep is not None:
+            try:
+                with open(path, "w", encoding="utf-8") as f:
+                    json.dump(self.stats(), f, indent=2)
+            except OSError as exc:
+                print(f"[{self.get_name()}] cannot write parameter 'stats_file' = {path!r}: {exc.strerror}",
+                      file=sys.stderr)
 
     def close(self) -> None:
         if self.reporter is not None:
@@ -69,5 +111,3 @@ def header_frame(msg: Any, frame: str) -> Any:
     msg.header.frame_id = frame
     return msg
 
-
-_ = protocol  # the QoS profiles used by the lockstep publishers live in lockstep.protocol

@@ -19,6 +19,7 @@ from rclpy.node import Node
 from ..lockstep import protocol
 from ..lockstep.coordinator import Coordinator, DiscoveryTimeout, LockstepTimeout
 from ..lockstep.loop import LeanLoop
+from ..lockstep.protocol import EXIT_INTEGRITY, LockstepIntegrityError
 from . import topics
 from .common import StartupError, declare_checked, declare_in_range, declare_scenario, read_only, run_node
 
@@ -58,22 +59,30 @@ class SimClockNode(Node):
             handshake_timeout_s=scenario.lockstep.startup_timeout,
             on_timeout=on_timeout, max_steps=scenario.timing.steps, mode=mode,
             rate=rate, start_paused=bool(start_paused), discovery_timeout_s=discovery_timeout,
-            transport=scenario.lockstep.transport, repair_after_s=scenario.lockstep.repair_after)
+            transport=scenario.lockstep.transport, repair_after_s=scenario.lockstep.repair_after, strict=True)
 
     def spin(self) -> str:
+        integrity = []
         try:
             reason = self.loop.spin()
         except (LockstepTimeout, DiscoveryTimeout) as exc:
             print(f"[sim_clock] error: {exc}", file=sys.stderr)
             raise SystemExit(EXIT_TIMEOUT) from None
+        except LockstepIntegrityError as exc:
+            integrity.append(str(exc))
+            print(f"[sim_clock] {exc}", file=sys.stderr)
+            reason = "integrity"
         stats = self.coordinator.stats()
         stats["placement"] = process_placement()
+        stats["integrity"] = integrity
         self.get_logger().info(f"done: {stats}")
         path = self.get_parameter("stats_file").value
         if path:
             import json
             with open(path, "w", encoding="utf-8") as f:
                 json.dump(stats, f, indent=2)
+        if integrity:
+            raise SystemExit(EXIT_INTEGRITY)
         return reason
 
     def close(self) -> None:

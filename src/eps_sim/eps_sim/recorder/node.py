@@ -22,6 +22,16 @@ Repeated step-0 samples of the start-up handshake are recorded once. The topics 
 ``topic_regex`` are recorded as they come but are not part of the ack (they need not publish
 every step); ``topics`` must publish at every step.
 
+Integrity (lockstep): the bag holds exactly what the participants used. A sample of a topic of
+``topics`` is recorded only if it is stamped on the grid, at the step after the last one recorded,
+and passes the content check the consuming participant applies (eps_sim.nodes.codecs); a copy
+identical to a recorded sample (a re-send answering a repeated tick, a handshake repeat) is
+dropped silently. Anything else -- a different sample at a recorded step (a second publisher),
+an off-grid stamp, a content the participants reject, a stamp ahead of what the lockstep can
+have reached, a gap (a lost sample) -- stops the recorder with one line "lockstep integrity:
+..." naming the topic, the step and the topic's publishers, the bag closed with everything
+recorded before it, exit status 4. ``stats_file``: the recorder's counts as JSON at its end.
+
 Crash bound: the bag writer flushes a chunk every ``flush_interval_messages`` messages or
 ``flush_interval_seconds`` (default 2000 messages / 0.5 s); a SIGKILL loses at most that open
 chunk and ``eps-sim bag recover`` rebuilds the rest. SIGINT/SIGTERM close the bag cleanly.
@@ -38,15 +48,17 @@ from typing import Any, Dict, List, Optional
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from .. import __version__
 from ..bag import BagExistsError, BagWriteError, BagWriter
 from ..bag.qos import offered_qos_from_graph
 from ..lockstep import protocol
 from ..lockstep.loop import LeanLoop, SubscriptionEntry
-from ..nodes import topics
+from ..nodes import codecs, topics
 from ..nodes.cdr import TimeReferenceLayout
 from ..nodes.common import StartupError, declare_scenario, run_node
+from ..driver.driver import make_driver_config
 from ..params.schema import to_plain
 
 ACK_TOPIC = "/recorder/ack"
@@ -87,6 +99,8 @@ class RecorderNode(Node):
         self.declare_parameter("overwrite", False)
         self.declare_parameter("flush_interval_messages", DEFAULT_FLUSH_MESSAGES)
         self.declare_parameter("flush_interval_seconds", DEFAULT_FLUSH_SECONDS)
+        self.declare_parameter("stats_file", "", ParameterDescriptor(
+            description="write the recorder's counts (messages, rejections) as JSON here at its end"))
         out = self.get_parameter("out").value
         if not out:
             raise StartupError("parameter 'out': required (the bag directory to write)")
@@ -119,6 +133,11 @@ class RecorderNode(Node):
         self.step_arrivals: Dict[int, int] = {}
         self.acked = -1
         self.write_error: Optional[str] = None
+        #: the participants' content checks, per topic; rejections by topic and kind; violations
+        self.checks = {t: c.validate for t, c in codecs.every_topic(
+            make_driver_config(scenario.driver, str(scenario.path)).mode).items()}
+        self.rejected: Dict[str, Dict[str, int]] = {}
+        self.integrity: List[str] = []
         self.ack_pub = None   # created once every topic of `topics` is subscribed (see module doc)
         self._publish_ack = None
         self._ack_layout = TimeReferenceLayout(frame_id="", source="recorder")
@@ -157,7 +176,7 @@ class RecorderNode(Node):
             self.writer.add_topic(topic, type_name, qos=qos)
             self.recorded[topic] = -1
             self.counts[topic] = 0
-            sub = self.loop.add_subscription(self, message_class(type_name), topic, self._make_callback(topic),
+            sub = self.loop.add_subscription(self, message_class(type_name), topic, self._make_callback(topic, type_name),
                                              protocol.qos_lockstep_reader(), raw=True)
             if topic in self.wanted:
                 self._entries[topic] = self.loop.entry(sub)
@@ -172,7 +191,7 @@ class RecorderNode(Node):
                 self.get_logger().warning(
                     f"waiting for publishers of: {', '.join(t for t in self.wanted if t in self.pending)}")
 
-    def _make_callback(self, topic: str):
+    def _make_callback(self, topic: str, type_name: str):
         peek = protocol.peek_stamp_ns
         dt_ns = self.dt_ns
         write = self.writer.write
@@ -181,27 +200,35 @@ class RecorderNode(Node):
         arrivals = self.step_arrivals
         in_ack = self.lockstep and topic in self.wanted
         n_ack = len(self.wanted)
+        memory = protocol.SampleMemory()
+        check = self.checks.get(topic) if in_ack else None
+        msg_type = message_class(type_name)
 
         def on_message(raw: bytes) -> None:
             ns = peek(raw)
-            if ns is None:  # no header: log at the node's sim time
+            if in_ack:
+                if ns is None:
+                    st = deserialize_message(raw, msg_type).header.stamp
+                    ns = st.sec * protocol.NS_PER_S + st.nanosec
+                step = self._lockstep_step(topic, ns, raw, memory, check)
+                if step is None:
+                    return               # an identical copy of a recorded sample
+                memory.take(step, raw)
+                recorded[topic] = step
+                n = arrivals.get(step, 0) + 1
+                arrivals[step] = n
+                if n == n_ack:           # the step is complete: ack first (it is in hand), then write
+                    self._ack(step, topic)
+                elif not self._all_active:
+                    self._wake_on_all()
+            elif ns is None:             # no header: log at the node's sim time
                 ns = self.get_clock().now().nanoseconds
-                step = None
             else:
                 step, rem = divmod(ns, dt_ns)
-                if rem:
-                    step = None
-                elif step <= recorded[topic]:
-                    return  # a handshake repeat of a sample already recorded
-            if step is not None:
-                recorded[topic] = step
-                if in_ack:
-                    n = arrivals.get(step, 0) + 1
-                    arrivals[step] = n
-                    if n == n_ack:           # the step is complete: ack first (it is in hand), then write
-                        self._ack(step, topic)
-                    elif not self._all_active:
-                        self._wake_on_all()
+                if not rem:
+                    if step <= recorded[topic]:
+                        return           # a handshake repeat of a sample already recorded
+                    recorded[topic] = step
             try:
                 write(topic, ns, raw)
             except BagWriteError as exc:
@@ -210,6 +237,39 @@ class RecorderNode(Node):
                 return
             counts[topic] += 1
         return on_message
+
+    def _lockstep_step(self, topic: str, ns: int, raw: bytes, memory: protocol.SampleMemory,
+                       check) -> Optional[int]:
+        """The step of a sample of a lockstep topic that is to be recorded, None for an identical
+        copy of a recorded one; raises LockstepIntegrityError for anything else (see module doc)."""
+        step, rem = divmod(ns, self.dt_ns)
+        last = self.recorded[topic]
+        if rem:
+            self._violation(topic, "off_grid", last + 1, f"stamped {ns} ns, not a multiple of dt = {self.dt_ns} ns")
+        seen = memory.seen(step, raw)
+        if seen:
+            return None
+        if seen is False:
+            self._violation(topic, "duplicate", step, "differs from the sample recorded at that step")
+        if step <= last:
+            self._violation(topic, "stale", step, f"older than step {last}, already recorded")
+        if step > last + 1:
+            if step > self.acked + ACK_LAG_STEPS + 1:
+                self._violation(topic, "future", step, f"stamped step {step}, ahead of anything the lockstep "
+                                f"can have reached (recorded up to step {last})")
+            self._violation(topic, "lost", step, f"step {last + 1} never arrived before step {step}: "
+                            f"a sample was lost")
+        if check is not None:
+            why = check(raw)
+            if why is not None:
+                self._violation(topic, "invalid", step, f"{why} (the participants reject it)")
+        return step
+
+    def _violation(self, topic: str, kind: str, step: int, detail: str) -> None:
+        d = self.rejected.setdefault(topic, {})
+        d[kind] = d.get(kind, 0) + 1
+        raise protocol.LockstepIntegrityError(self.get_name(), topic, step, kind, detail,
+                                              protocol.describe_publishers(self, topic))
 
     def _wake_on_all(self) -> None:
         """A sample arrived that did not complete its step: every topic wakes the loop again."""
@@ -270,10 +330,29 @@ class RecorderNode(Node):
 
     # ------------------------------------------------------------------ lifecycle
     def spin(self) -> str:
-        reason = self.loop.spin()
+        try:
+            reason = self.loop.spin()
+        except protocol.LockstepIntegrityError as exc:
+            self.integrity.append(str(exc))
+            print(f"[recorder] {exc}", file=sys.stderr)
+            self.write_stats()
+            raise SystemExit(protocol.EXIT_INTEGRITY) from None
+        self.write_stats()
         if self.write_error:
             raise StartupError(f"bag write failed: {self.write_error}")
         return reason
+
+    def write_stats(self) -> None:
+        path = self.get_parameter("stats_file").value
+        if not path:
+            return
+        stats = {"node": self.get_name(), "messages": dict(self.counts), "acked": self.acked,
+                 "rejected": self.rejected, "integrity": self.integrity, "write_error": self.write_error}
+        try:
+            with open(path, "w", encoding="utf-8") as f:
+                json.dump(stats, f, indent=2)
+        except OSError as exc:
+            print(f"[recorder] cannot write parameter 'stats_file' = {path!r}: {exc.strerror}", file=sys.stderr)
 
     def close(self) -> None:
         try:
