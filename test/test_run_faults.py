@@ -154,6 +154,17 @@ def assert_bag_closed_and_readable(bag: Path) -> int:
 
 
 # ---------------------------------------------------------------------------------------------
+# the tie itself
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("parent, survives", [("os.getppid()", True), ("os.getppid() + 100000", False)])
+def test_a_child_whose_parent_is_already_gone_exits_at_once(parent, survives):
+    """The race between fork and prctl: a parent gone before the tie is set means exit 143 at once."""
+    code = f"import os; from eps_sim.procs import die_with_parent; die_with_parent({parent}); print('running')"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (proc.returncode, proc.stdout.strip()) == ((0, "running") if survives else (143, "")), proc.stderr
+
+
+# ---------------------------------------------------------------------------------------------
 # signals to `eps-sim run`
 # ---------------------------------------------------------------------------------------------
 @pytest.mark.ros
@@ -366,13 +377,13 @@ def test_overwrite_replaces_the_previous_run_and_nothing_else(tmp_path):
     (out / "bag" / "old.mcap").write_bytes(b"old")
     (out / "stats").mkdir()
     # left over, this would fail the new run with exit 4: it must go with the rest
-    (out / "stats" / "steering_plant.json").write_text('{"rejected": {"/eps/motor_command": {"duplicate": 9}}}')
+    (out / "stats" / "old_node.json").write_text('{"rejected": {"/eps/motor_command": {"duplicate": 9}}}')
     (out / "notes.txt").write_text("mine")
     env = isolated_env()
     proc = subprocess.run([str(EPS_SIM), "run", str(SHORT), "--out", str(out), "--overwrite"], env=env,
                           capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr
-    assert not (out / "bag" / "old.mcap").exists() and not (out / "stats" / "steering_plant.json").exists()
+    assert not (out / "bag" / "old.mcap").exists() and not (out / "stats" / "old_node.json").exists()
     assert "an earlier run" not in (out / "logs" / "sim_clock.log").read_text()
     assert (out / "notes.txt").read_text() == "mine"
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
