@@ -171,7 +171,7 @@ def test_a_child_whose_parent_is_already_gone_exits_at_once(parent, survives):
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT], ids=lambda s: s.name)
 def test_a_signal_to_eps_sim_run_stops_every_node_and_closes_the_bag(sig, tmp_path):
-    out = tmp_path / "out"
+    out = tmp_path / "runs" / "out"    # missing directories are created
     with stopped_on_exit(start_run(long_scenario(tmp_path), out, isolated_env())) as runner:
         nodes = running_nodes(runner, out / "bag")
         runner.send_signal(sig)

@@ -80,8 +80,9 @@ class NodeProcess:
             return []
 
     def integrity_line(self) -> str:
-        """The newest log line from :data:`INTEGRITY_MARK` on ("" if none)."""
-        for line in reversed(self.log_lines()):
+        """The first log line from :data:`INTEGRITY_MARK` on ("" if none): the violation that stopped
+        the node (later lines, e.g. sim_clock's final statistics, may quote it)."""
+        for line in self.log_lines():
             if INTEGRITY_MARK in line:
                 return line[line.index(INTEGRITY_MARK):].strip()
         return ""
@@ -185,6 +186,14 @@ def node_failure(p: NodeProcess, code: int, when: str) -> tuple[int, str]:
         return EXIT_INTEGRITY, f"{line} (node {p.name}; log {p.log_path})"
     status = code if code in PASSED_THROUGH else EXIT_NODE_FAILED
     return status, f"node {p.name} {when} ({describe_exit(code)}); log {p.log_path}:\n{p.tail()}"
+
+
+def bag_state(bag: Path) -> str:
+    if (bag / "metadata.yaml").exists():
+        return f"bag closed: {bag}"
+    if bag.exists():
+        return f"the bag is incomplete, `eps-sim bag recover {bag}` rebuilds it"
+    return "no bag written yet"
 
 
 def check_wall_timeout(seconds: Optional[float]) -> None:
@@ -300,9 +309,9 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     if stopped_by is not None:
         result.stopped_by = stopped_by
         result.returncode = 128 + stopped_by
-        closed = "" if not record else (f"; bag closed: {bag}" if (bag / "metadata.yaml").exists()
-                                        else f"; the bag is incomplete, `eps-sim bag recover {bag}` rebuilds it")
-        result.message = f"stopped by {signal.Signals(stopped_by).name}: every node stopped{closed}"
+        name = signal.Signals(stopped_by).name
+        result.message = (f"stopped by {name}: every node stopped{'; ' + bag_state(bag) if record else ''}" if procs
+                          else f"stopped by {name} before any node started")
     for p in procs:
         code = p.popen.returncode
         if result.returncode == EXIT_OK and p is not clock and code not in (0, -signal.SIGINT, -signal.SIGTERM):
