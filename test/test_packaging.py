@@ -55,7 +55,7 @@ def test_installed_executable_runs_and_reports_a_bad_parameter(colcon_install):
     proc = subprocess.run([sys.executable, str(exe), "--ros-args", "-p", "vehicle.body.mass:=-1.0"],
                           env=env, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
-    assert "vehicle.body.mass" in proc.stderr and "(0, inf]" in proc.stderr
+    assert "vehicle.body.mass: must be > 0 kg (got -1)" in proc.stderr
 
 
 def test_installed_package_finds_its_config_through_the_ament_index(colcon_install, tmp_path):

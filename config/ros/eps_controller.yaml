@@ -1,6 +1,8 @@
 # ROS 2 parameter file of the eps_controller node: `ros2 run eps_sim eps_controller --ros-args --params-file config/ros/eps_controller.yaml`.
 # The physics values are NOT repeated here: the node reads them from the vehicle/controller files that
-# the scenario names, and declares each as a ROS parameter (override one with -p name:=value).
+# the scenario names, and declares each it uses as a read-only ROS parameter (vehicle.*, controller.*,
+# driver.*). To override one for a whole run, give every node the same -p name:=value, or pass every node
+# one file with the value under "/**: ros__parameters:" (README, "Running the simulator").
 eps_controller:
   ros__parameters:
     scenario_file: scenarios/step_steer.yaml

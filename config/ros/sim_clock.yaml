@@ -1,6 +1,6 @@
 # ROS 2 parameter file of the sim_clock node: `ros2 run eps_sim sim_clock --ros-args --params-file config/ros/sim_clock.yaml`.
-# The physics values are NOT repeated here: the node reads them from the vehicle/controller files that
-# the scenario names, and declares each as a ROS parameter (override one with -p name:=value).
+# sim_clock takes dt, the duration and the lockstep options from the scenario; its parameters below are
+# read-only (a change while it runs is refused), except step_n, which each ~/step call reads.
 sim_clock:
   ros__parameters:
     scenario_file: scenarios/step_steer.yaml

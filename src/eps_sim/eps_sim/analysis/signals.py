@@ -25,6 +25,7 @@ import numpy as np
 import yaml
 
 from ..bag import BagError, bag_summary, read_messages
+from ..params.yamlfile import parse_yaml
 from .errors import AnalysisError
 
 Getter = Callable[[Any], float]
@@ -211,7 +212,7 @@ def _scenario_from_file(path: str | Path) -> tuple[str, dict[str, Any], str]:
 
 def _parse_scenario(text: str, where: str) -> dict[str, Any]:
     try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text)  # 1e9 is a number, as in every config file
     except yaml.YAMLError as exc:
         raise AnalysisError(f"{where}: the scenario is not valid YAML ({exc})") from None
     if not isinstance(data, dict):

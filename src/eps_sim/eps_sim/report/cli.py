@@ -19,7 +19,10 @@ from .runs import ReportError
 
 def cmd_report(args: argparse.Namespace) -> int:
     from .build import run_report
+    from .runs import user_domain
     try:
+        if args.engine == "ros":
+            user_domain()  # a bad ROS_DOMAIN_ID stops the report before it writes anything
         doc = run_report(args.out, quick=args.quick, engine=args.engine, jobs=args.jobs,
                          sensitivity=not args.no_sensitivity)
     except (ReportError, AnalysisError, BagError, ParameterError) as exc:
@@ -44,7 +47,9 @@ def add_report_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="shorter runs, 4 speeds for Fig. 1, no 3-DOF sweep")
     p.add_argument("--engine", choices=("ros", "batch"), default="ros",
                    help="ros: every node its own process, recorded bags (default); batch: no ROS")
-    p.add_argument("--jobs", type=int, default=None, help="runs at once (default: the number of CPUs)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="runs at once, each on a reserved ROS domain (default: the number of CPUs); with "
+                        "ROS_DOMAIN_ID set, every run uses that domain, one at a time")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the roll-kinematics sensitivity table")
     p.set_defaults(func=cmd_report)
     return p

@@ -4,28 +4,31 @@ the batch engine (``engine='batch'``, no ROS, same numbers bit for bit).
 
 ROS runs go through :func:`eps_sim.runner.run_scenario`, each in its own worker process (the
 runner handles SIGINT/SIGTERM/SIGHUP, so it must own a main thread; a worker dies with the report,
-eps_sim.procs.die_with_parent, and its nodes with it) with its own random ROS_DOMAIN_ID and
-localhost-only discovery; up to ``jobs`` of them at once. Domain ids are shared by everything
-on the host, so each bag is checked against the batch engine (they are equal bit for bit) and a
-run that failed or does not match is repeated on other ids.
+eps_sim.procs.die_with_parent, and its nodes with it) with localhost-only discovery, up to ``jobs``
+of them at once, each on a ROS domain id reserved for it (eps_sim.testing.domains: no other process
+on the host holds it). With ``ROS_DOMAIN_ID`` set, every run uses that domain instead, one at a
+time. Each bag is checked against the batch engine (they are equal bit for bit), and a run that
+failed or does not match is repeated.
 """
 from __future__ import annotations
 
 import copy
 import math
 import os
-import random
 import time
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Iterator, Optional, Sequence
 
 import yaml
 
 from .. import paths
+from ..params.yamlfile import read_yaml
 from ..procs import die_of, die_with_parent
+from ..testing.domains import DomainLease, DomainReservationError, reserve_domain
 
 SWEEP_SPEEDS = (5.0, 10.0, 20.0, 30.0, 40.0, 50.0, 55.9017, 65.0, 80.0, 100.0)
 QUICK_SWEEP_SPEEDS = (10.0, 30.0, 55.9017, 80.0)
@@ -33,6 +36,8 @@ QUICK_SWEEP_HOLD_S = 6.0
 QUICK_STEP = {"duration": 3.0, "start_time": 0.3}
 #: bag vs batch engine: equal bit for bit except roll/yaw, which pass through the odom quaternion
 BATCH_TOLERANCE = 1e-12
+#: The largest ROS domain id (Fast DDS port mapping on Linux).
+MAX_DOMAIN_ID = 232
 
 
 class ReportError(RuntimeError):
@@ -71,7 +76,7 @@ def speed_table(speeds: Sequence[float], hold_s: float, ramp_s: float = 1.0) -> 
 
 def scenario_file(spec: RunSpec, quick: bool, directory: Path) -> Path:
     """Write the run's scenario (the config file, shortened when ``quick``) into ``directory``."""
-    data: dict[str, Any] = yaml.safe_load((paths.config_dir() / "scenarios" / f"{spec.base}.yaml").read_text())
+    data: dict[str, Any] = read_yaml(paths.config_dir() / "scenarios" / f"{spec.base}.yaml")
     data = copy.deepcopy(data)
     data["vehicle"] = str(paths.resolve(data["vehicle"], paths.config_dir() / "scenarios"))
     if data.get("controller") not in (None, "none"):
@@ -91,16 +96,42 @@ def scenario_file(spec: RunSpec, quick: bool, directory: Path) -> Path:
     return path
 
 
-def domain_ids(n: int) -> list[int]:
-    """n distinct random ROS domain ids in 1..100 (the Fast DDS ports of these are valid on Linux)."""
-    return random.SystemRandom().sample(range(1, 101), n)
+def user_domain() -> Optional[int]:
+    """The caller's ``ROS_DOMAIN_ID``, or None when it is unset (then each run reserves its own)."""
+    text = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return None
+    if not text.isdigit() or int(text) > MAX_DOMAIN_ID:
+        raise ReportError(f"ROS_DOMAIN_ID = {text!r}: must be an integer from 0 to {MAX_DOMAIN_ID}")
+    return int(text)
+
+
+@contextmanager
+def run_domains(n: int) -> Iterator[list[int]]:
+    """ROS domain ids for ``n`` runs: the caller's ``ROS_DOMAIN_ID`` for every run, or else ``n``
+    ids reserved (:func:`eps_sim.testing.domains.reserve_domain`) until the ``with`` ends."""
+    own = user_domain()
+    if own is not None:
+        yield [own] * n
+        return
+    leases: list[DomainLease] = []
+    try:
+        try:
+            leases = [reserve_domain() for _ in range(n)]
+        except DomainReservationError as exc:
+            raise ReportError(str(exc)) from None
+        yield [lease.domain_id for lease in leases]
+    finally:
+        for lease in leases:
+            lease.release()
 
 
 def _run_ros(scenario_path: str, out: str, domain_id: int, wall_timeout_s: float) -> dict[str, Any]:
     """Worker: one scenario through the nodes with the recorder (bag in OUT/bag)."""
     from ..runner import run_scenario
     from ..scenario import load_scenario
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     t0 = time.monotonic()
     result = run_scenario(load_scenario(scenario_path), Path(out), env=env, overwrite=True,
                           wall_timeout_s=wall_timeout_s)
@@ -143,12 +174,14 @@ def check_against_batch(bag: str, scenario_path: str) -> float:
 
 def _attempt(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, jobs: int,
              wall_timeout_s: float) -> dict[str, dict[str, Any]]:
-    ids = domain_ids(len(specs))
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=die_with_parent,
-                             initargs=(os.getpid(),)) as pool:
-        futures = {s.name: pool.submit(_run_ros, str(scenarios[s.name]), str(out / s.name), dom, wall_timeout_s)
-                   for s, dom in zip(specs, ids)}
-        return {name: fut.result() for name, fut in futures.items()}
+    with run_domains(len(specs)) as ids:
+        # runs on one domain would hear each other: on the caller's own domain they run one at a time
+        workers = jobs if len(set(ids)) == len(ids) else 1
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
+                                 initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
+            futures = {s.name: pool.submit(_run_ros, str(scenarios[s.name]), str(out / s.name), dom,
+                                           wall_timeout_s) for s, dom in zip(specs, ids)}
+            return {name: fut.result() for name, fut in futures.items()}
 
 
 def run_all(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, *, engine: str = "ros",
@@ -156,7 +189,7 @@ def run_all(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, *, 
     """Run every spec; {name: {'path': bag dir or trajectory.npz, 'wall_s', 'stats', ...}}.
 
     ROS runs are checked against the batch engine (:func:`check_against_batch`); a run that
-    failed or does not match is repeated on other domain ids, up to ``attempts`` times.
+    failed or does not match is repeated, up to ``attempts`` times.
     """
     from ..analysis.errors import AnalysisError
     from ..bag.errors import BagError

@@ -15,6 +15,7 @@ import yaml
 from .. import paths
 from ..analysis.signals import RunSignals, from_trajectory
 from ..batch.engine import BatchEngine
+from ..params.yamlfile import read_yaml
 from ..scenario import load_scenario
 from .claims import compare
 from .seed000 import CLAIMS
@@ -28,9 +29,9 @@ VARIANTS: dict[str, dict[str, float]] = {
 
 
 def _variant_scenario(scenario_path: Path, changes: dict[str, float], directory: Path, tag: str) -> Path:
-    data = yaml.safe_load(scenario_path.read_text())
+    data = read_yaml(scenario_path)
     vehicle_path = paths.resolve(data["vehicle"], scenario_path)
-    vehicle = yaml.safe_load(vehicle_path.read_text())
+    vehicle = read_yaml(vehicle_path)
     for key, value in changes.items():
         entry = vehicle["roll_kinematics"][key]
         if isinstance(entry, dict):

@@ -1,0 +1,304 @@
+"""Bad input, everywhere: parameters, YAML files, nodes and the report (issue 10, point 5).
+
+Every bad value gets one line naming the file or parameter, the key and the reason, a non-zero
+exit status, no traceback and nothing written. Nodes are started as processes on a reserved
+domain with localhost discovery; they fail at start, so they need no peers.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from rclpy.parameter import Parameter
+
+from eps_sim import paths
+from eps_sim.nodes.common import StartupError
+from eps_sim.nodes.driver_input import DriverInputNode
+from eps_sim.nodes.eps_controller import EpsControllerNode
+from eps_sim.nodes.sim_clock import SimClockNode
+from eps_sim.nodes.steering_plant import SteeringPlantNode
+from eps_sim.nodes.vehicle_body import VehicleBodyNode
+from eps_sim.params import ParameterError, load_vehicle
+from eps_sim.params.yamlfile import read_yaml
+from eps_sim.report import runs
+from eps_sim.scenario import load_scenario, write_variant
+from eps_sim.testing.domains import DomainReservationError, reserve_domain
+
+SCENARIO = "scenarios/step_steer.yaml"
+NODES = {"driver_input": "eps_sim.nodes.driver_input", "eps_controller": "eps_sim.nodes.eps_controller",
+         "steering_plant": "eps_sim.nodes.steering_plant", "vehicle_body": "eps_sim.nodes.vehicle_body",
+         "sim_clock": "eps_sim.nodes.sim_clock", "recorder": "eps_sim.recorder.node"}
+PARTICIPANTS = {"driver_input": DriverInputNode, "eps_controller": EpsControllerNode,
+                "steering_plant": SteeringPlantNode, "vehicle_body": VehicleBodyNode}
+
+
+def scenario():
+    return load_scenario(paths.resolve(SCENARIO))
+
+
+@pytest.fixture
+def node_env():
+    """The environment of a node process: a ROS domain reserved for the test, localhost discovery."""
+    with reserve_domain() as lease:
+        yield dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+
+def start_node(env: dict, name: str, *ros_args: str) -> subprocess.CompletedProcess:
+    """Start node ``name`` as its own process (it is expected to fail at start)."""
+    return subprocess.run([sys.executable, "-m", NODES[name], "--ros-args", *ros_args], capture_output=True,
+                          text=True, timeout=60, env=env)
+
+
+def assert_one_line(proc: subprocess.CompletedProcess, line: str, status: int = 2) -> None:
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert proc.returncode == status, proc.stderr
+    assert [x for x in proc.stderr.splitlines() if x.strip()] == [line]
+
+
+def eps_sim(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "eps_sim.cli", *args], capture_output=True, text=True, timeout=120)
+
+
+def batch_refuses(scenario_file: Path, line: str, tmp_path: Path) -> None:
+    """``eps-sim batch`` of a bad scenario: one line, exit 2, no output directory."""
+    out = tmp_path / "out"
+    assert_one_line(eps_sim("batch", str(scenario_file), "--out", str(out)), f"eps-sim: error: {line}")
+    assert not out.exists()
+
+
+# ------------------------------------------------------------------ ROS parameter overrides
+@pytest.mark.ros
+@pytest.mark.parametrize("node", sorted(NODES))
+def test_an_override_goes_through_the_loaders_cross_field_checks_in_every_node(node_env, node):
+    vehicle = scenario().vehicle_path
+    proc = start_node(node_env, node, "-p", "vehicle.body.sprung_mass:=5000.0")
+    assert_one_line(proc, f"[{node}] error: ROS parameters over {vehicle}: vehicle.body: sprung_mass (5000 kg) "
+                          "exceeds mass (1000 kg) (given: vehicle.body.sprung_mass:=5000.0)")
+
+
+@pytest.mark.ros
+def test_an_out_of_range_override_names_the_parameter_and_the_range_like_the_file_would(node_env):
+    controller = scenario().controller_path
+    proc = start_node(node_env, "eps_controller", "-p", "controller.current_limit:=-1")  # an integer, as rcl reads it
+    assert_one_line(proc, f"[eps_controller] error: ROS parameters over {controller}: controller.current_limit: "
+                          "must be > 0 A (got -1)")
+
+
+@pytest.mark.ros
+def test_a_misspelt_parameter_is_an_error_naming_the_closest_valid_name(node_env):
+    proc = start_node(node_env, "steering_plant", "-p", "vehicle.steering.torsion_bar_stifness:=120.0")
+    assert_one_line(proc, "[steering_plant] error: ROS parameters: vehicle.steering.torsion_bar_stifness: "
+                          "unknown parameter; did you mean vehicle.steering.torsion_bar_stiffness?")
+
+
+@pytest.mark.ros
+def test_names_outside_the_file_prefixes_are_left_to_the_node(ros_context):
+    """stats_file (the lead's) and a node's own names are not under vehicle./controller./driver."""
+    node = VehicleBodyNode(context=ros_context, parameter_overrides=[
+        Parameter("stats_file", value=""), Parameter("my_flag", value=True)])
+    node.close()
+    with pytest.raises(StartupError, match=r"vehicle\.body\.mas: unknown parameter; did you mean vehicle\.body\.mass"):
+        VehicleBodyNode(context=ros_context, parameter_overrides=[Parameter("vehicle.body.mas", value=1.0)])
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("name", [*sorted(PARTICIPANTS), "sim_clock"])
+def test_runtime_set_parameters_is_refused_and_changes_nothing(ros_context, name):
+    """Only what is read while running may change: use_sim_time (rclpy) and sim_clock's step_n
+    (read by every ~/step call)."""
+    node = (PARTICIPANTS.get(name) or SimClockNode)(context=ros_context)
+    try:
+        assert len(node._parameters) >= (20 if name != "sim_clock" else 8)
+        for n in node._parameters:
+            before = node.get_parameter(n).value
+            changed = {bool: lambda v: not v, int: lambda v: v + 1, float: lambda v: v + 1.0,
+                       str: lambda v: v + "x"}.get(type(before), lambda v: list(v) + ["x"])(before)
+            result = node.set_parameters([Parameter(n, value=changed)])[0]
+            if n in ("use_sim_time", "step_n"):
+                assert result.successful and node.get_parameter(n).value == changed, n
+                continue
+            assert not result.successful and "read-only" in result.reason, n
+            assert node.describe_parameter(n).read_only, n
+            assert node.get_parameter(n).value == before, n
+    finally:
+        node.close()
+
+
+@pytest.mark.ros
+def test_every_node_declares_and_uses_the_values_its_model_uses(ros_context):
+    """The same -p vehicle.steering.X to every node reaches every model that uses X."""
+    steering = scenario().vehicle.steering
+    k_a, g_b = 2 * steering.motor_torque_constant, 1.5 * steering.steering_ratio
+    given = [Parameter("vehicle.steering.motor_torque_constant", value=k_a),
+             Parameter("vehicle.steering.steering_ratio", value=g_b),
+             Parameter("controller.current_limit", value=50),                # an integer for a float
+             Parameter("driver.manoeuvre.amplitude", value=0.25)]
+    nodes = {name: cls(context=ros_context, parameter_overrides=given) for name, cls in PARTICIPANTS.items()}
+    try:
+        controller, plant = nodes["eps_controller"], nodes["steering_plant"]
+        driver, body = nodes["driver_input"], nodes["vehicle_body"]
+        assert controller.part.controller._torque_per_amp == steering.motor_gear_ratio * k_a
+        assert controller.part.controller._current_limit == 50.0
+        assert plant.part.column.params.motor_torque_constant == k_a
+        assert driver.part.driver.steering_ratio == g_b
+        assert driver.part.driver.config.manoeuvre.params.amplitude == 0.25
+        for node, name, value in [(controller, "vehicle.steering.motor_torque_constant", k_a),
+                                  (plant, "vehicle.steering.motor_torque_constant", k_a),
+                                  (driver, "vehicle.steering.steering_ratio", g_b),
+                                  (controller, "controller.current_limit", 50.0),
+                                  (driver, "driver.manoeuvre.amplitude", 0.25),
+                                  (body, "driver.speed.value", 22.222)]:
+            assert node.get_parameter(name).value == value, (node.get_name(), name)
+        # what each declares: its own sets, none of the others'
+        assert controller.has_parameter("controller.inertia_compensation.gain")
+        assert controller.has_parameter("vehicle.steering.column_inertia")
+        assert not controller.has_parameter("vehicle.body.mass")
+        assert driver.has_parameter("driver.manoeuvre.start_time") and not driver.has_parameter("controller.current_limit")
+        assert body.has_parameter("vehicle.body.mass") and not body.has_parameter("vehicle.steering.steering_ratio")
+    finally:
+        for node in nodes.values():
+            node.close()
+
+
+@pytest.mark.ros
+def test_one_wildcard_parameter_file_reaches_every_node(ros_context, tmp_path):
+    """README's way to override one value for a whole run by hand: a /** parameter file."""
+    shared = tmp_path / "run.yaml"
+    shared.write_text("/**:\n  ros__parameters:\n    vehicle.steering.torsion_bar_stiffness: 120\n")
+    args = ["--ros-args", "--params-file", str(shared)]
+    nodes = [cls(context=ros_context, cli_args=args) for cls in PARTICIPANTS.values()]
+    try:
+        for node in nodes:
+            assert node.scenario.vehicle.steering.torsion_bar_stiffness == 120.0, node.get_name()
+        plant = next(n for n in nodes if n.get_name() == "steering_plant")
+        assert plant.part.column.params.torsion_bar_stiffness == 120.0
+        assert plant.get_parameter("vehicle.steering.torsion_bar_stiffness").value == 120.0
+    finally:
+        for node in nodes:
+            node.close()
+
+
+# ------------------------------------------------------------------ sim_clock
+@pytest.mark.ros
+def test_sim_clock_refuses_a_negative_lag(node_env, tmp_path):
+    params = tmp_path / "sim_clock.yaml"
+    params.write_text(yaml.safe_dump({"sim_clock": {"ros__parameters": {
+        "required_topics": ["/vehicle/odom", "/recorder/ack:lag=-5"]}}}))
+    proc = start_node(node_env, "sim_clock", "--params-file", str(params))
+    assert_one_line(proc, "[sim_clock] error: parameter 'required_topics' = ['/vehicle/odom', '/recorder/ack:lag=-5']: "
+                          "/recorder/ack: lag must be >= 0, not -5")
+
+
+@pytest.mark.ros
+def test_sim_clock_refuses_a_negative_rate_factor(node_env):
+    proc = start_node(node_env, "sim_clock", "-p", "rate_factor:=-2.0")
+    assert_one_line(proc, "[sim_clock] error: parameter 'rate_factor' = -2.0: outside the allowed range [0.001, 1000]")
+
+
+@pytest.mark.ros
+def test_sim_clock_refuses_a_missing_params_file(node_env, tmp_path):
+    missing = tmp_path / "nope.yaml"
+    proc = start_node(node_env, "sim_clock", "--params-file", str(missing))
+    assert_one_line(proc, f"[sim_clock] error: --params-file {missing}: <file>: no such file")
+
+
+# ------------------------------------------------------------------ YAML files
+def test_scientific_notation_is_a_number_in_every_yaml_file(tmp_path):
+    path = tmp_path / "numbers.yaml"
+    path.write_text("a: 1e9\nb: 1.5E-3\nc: -2e+5\nd: 10\ne: '1e9'\nf: 1e\n")
+    assert read_yaml(path) == {"a": 1e9, "b": 1.5e-3, "c": -2e5, "d": 10, "e": "1e9", "f": "1e"}
+    vehicle = read_yaml(paths.config_dir() / "vehicles" / "seed000_luo2020.yaml")
+    vehicle["body"]["mass"] = "1e3"  # written into the file as the plain scalar 1e3, as a person types it
+    copy = tmp_path / "car.yaml"
+    copy.write_text(yaml.safe_dump(vehicle).replace("mass: '1e3'", "mass: 1e3"))
+    assert "mass: 1e3\n" in copy.read_text() and load_vehicle(copy).body.mass == 1000.0
+
+
+def test_a_duration_that_is_not_a_whole_number_of_steps_is_refused(tmp_path):
+    bad = write_variant(paths.resolve(SCENARIO), tmp_path, timing={"duration": 1.0005})
+    batch_refuses(bad, f"{bad}: timing.duration: 1.0005 s is not a whole number of steps of timing.dt = 0.001 s "
+                       "(1000.5 steps)", tmp_path)
+    near = write_variant(paths.resolve(SCENARIO), tmp_path, timing={"dt": 0.1, "duration": 2.3})  # 22.999999999999996
+    assert load_scenario(near).timing.steps == 23
+
+
+def test_a_manoeuvre_that_starts_after_the_end_is_refused(tmp_path):
+    bad = write_variant(paths.resolve(SCENARIO), tmp_path, timing={"duration": 2.0})
+    data = read_yaml(bad)
+    data["driver"]["manoeuvre"]["start_time"] = 2.5
+    bad.write_text(yaml.safe_dump(data, sort_keys=False))
+    batch_refuses(bad, f"{bad}: driver.manoeuvre.start_time: 2.5 s is not before the end of the run "
+                       "(timing.duration = 2 s)", tmp_path)
+
+
+def _vehicle_copy(directory: Path, **tyres) -> Path:
+    data = read_yaml(paths.config_dir() / "vehicles" / "seed000_luo2020.yaml")
+    data["tyres"].update(tyres)
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / "car.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_the_magic_formula_file_is_resolved_next_to_the_vehicle_file_first(tmp_path):
+    shipped = paths.config_dir() / "tyres" / "passenger_205_55r16.yaml"
+    beside = tmp_path / "tyres" / "passenger_205_55r16.yaml"  # the same name as config/'s
+    beside.parent.mkdir()
+    beside.write_text(shipped.read_text())
+    car = _vehicle_copy(tmp_path, model="magic_formula")
+    assert load_vehicle(car).tyres.magic_formula_file == str(beside)
+    beside.unlink()  # then config/
+    assert load_vehicle(car).tyres.magic_formula_file == str(shipped)
+
+
+def test_a_missing_referenced_file_is_an_error_of_the_file_and_key_that_name_it(tmp_path):
+    car = _vehicle_copy(tmp_path, model="magic_formula", magic_formula_file="tyres/nope.yaml")
+    with pytest.raises(ParameterError) as err:
+        load_vehicle(car)
+    assert str(err.value) == (f"{car}: tyres.magic_formula_file: no such file 'tyres/nope.yaml' (tried "
+                              f"{tmp_path / 'tyres/nope.yaml'}, {paths.config_dir() / 'tyres/nope.yaml'})")
+    bad = write_variant(paths.resolve(SCENARIO), tmp_path, timing={})
+    data = read_yaml(bad)
+    data["vehicle"] = "vehicles/nope.yaml"
+    bad.write_text(yaml.safe_dump(data, sort_keys=False))
+    batch_refuses(bad, f"{bad}: vehicle: no such file 'vehicles/nope.yaml' (tried {tmp_path / 'vehicles/nope.yaml'}, "
+                       f"{paths.config_dir() / 'vehicles/nope.yaml'})", tmp_path)
+
+
+# ------------------------------------------------------------------ report and hand-started nodes
+@pytest.mark.ros
+def test_the_report_honours_ros_domain_id(monkeypatch):
+    monkeypatch.setenv("ROS_DOMAIN_ID", "57")
+    with runs.run_domains(3) as ids:
+        assert ids == [57, 57, 57]
+    monkeypatch.delenv("ROS_DOMAIN_ID")
+    with runs.run_domains(3) as ids:  # unset: ids reserved for the runs, held while they run
+        assert len(set(ids)) == 3
+        for i in ids:
+            with pytest.raises(DomainReservationError):
+                reserve_domain(pool=(i,))
+    reserve_domain(pool=(ids[0],)).release()  # given back afterwards
+
+
+def test_the_report_refuses_a_bad_ros_domain_id_before_writing_anything(tmp_path):
+    out = tmp_path / "report"
+    proc = subprocess.run([sys.executable, "-m", "eps_sim.report.cli", "--out", str(out), "--quick"],
+                          capture_output=True, text=True, timeout=60, env=dict(os.environ, ROS_DOMAIN_ID="abc"))
+    assert_one_line(proc, "eps-sim report: error: ROS_DOMAIN_ID = 'abc': must be an integer from 0 to 232")
+    assert not out.exists()
+
+
+@pytest.mark.ros
+def test_a_hand_started_node_discovers_on_localhost_unless_told_otherwise(node_env):
+    probe = ("import os, sys\nfrom eps_sim.nodes.common import StartupError, run_node\n"
+             "class ProbeNode:\n    def __init__(self):\n"
+             "        raise StartupError(os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'])\n"
+             "sys.exit(run_node(ProbeNode, []))\n")
+    unset = {k: v for k, v in node_env.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
+    for given, seen in [(unset, "LOCALHOST"), (dict(node_env, ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET"), "SUBNET")]:
+        proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, env=given)
+        assert_one_line(proc, f"[probe] error: {seen}")
