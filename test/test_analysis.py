@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -450,17 +449,15 @@ def test_manoeuvre_override_and_json_output(tmp_path):
 
 
 # ----------------------------------------------------------------------------------- end to end (ROS)
+@pytest.mark.ros
+@pytest.mark.slow
 def test_recorded_step_steer_analysis_equals_the_batch_engine(tmp_path):
     from eps_sim.runner import run_scenario
-    from eps_sim.testing.harness import next_domain_id
+    from helpers import isolated_env
     scenario = load_scenario(SCENARIOS / "analysis_step_short.yaml")
     traj = BatchEngine(scenario).run()
     bag = tmp_path / "run" / "bag"
-    for attempt in range(2):      # a domain id is shared by the whole host: one retry on another id
-        env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        result = run_scenario(scenario, tmp_path / "run", env=env, wall_timeout_s=180, overwrite=True)
-        if result.returncode == 0 and np.array_equal(load_signals(bag)["vehicle.r"], traj["vehicle.r"]):
-            break
+    result = run_scenario(scenario, tmp_path / "run", env=isolated_env(), wall_timeout_s=180)
     assert result.returncode == 0, result.message
     proc = cli(bag, "--out", tmp_path / "an")
     assert proc.returncode == 0, proc.stderr

@@ -391,17 +391,16 @@ def test_read_messages_deserializes_and_filters_topics(standard_bag):
         assert_same_values(rb, msg, "/odom")
 
 
+@pytest.mark.ros
 def test_type_hashes_equal_what_rclpy_reports_and_offered_qos_from_graph(standard_bag):
     import rclpy
-    from rclpy.context import Context
+    from eps_sim.testing.harness import isolated_context
 
     path, _ = standard_bag
     info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     ours = {t["topic_metadata"]["type"]: t["topic_metadata"]["type_description_hash"]
             for t in info["topics_with_message_count"]}
-    ctx = Context()
-    rclpy.init(context=ctx)
-    try:
+    with isolated_context() as ctx:
         node = rclpy.create_node("eps_sim_test_bag_hash", context=ctx)
         pubs = {typ: node.create_publisher(cls, f"/eps_sim_test_bag/{cls.__name__.lower()}", 10)
                 for typ, cls in TOPICS.values()}
@@ -414,8 +413,6 @@ def test_type_hashes_equal_what_rclpy_reports_and_offered_qos_from_graph(standar
                     reported[typ] = (str(infos[0].topic_type_hash), bagmod.offered_qos_from_graph(node, pub.topic_name))
             time.sleep(0.05)
         node.destroy_node()
-    finally:
-        rclpy.shutdown(context=ctx)
     assert set(reported) == set(ours)
     for typ, (rihs, offered) in reported.items():
         assert rihs == ours[typ] == bagmod.type_hash(typ), typ
@@ -428,18 +425,17 @@ def test_type_hashes_equal_what_rclpy_reports_and_offered_qos_from_graph(standar
             assert ch.metadata["topic_type_hash"] == ours[s.schemas[ch.schema_id].name]
 
 
+@pytest.mark.ros
 def test_msgdef_of_an_external_type_from_its_publishers_type_description_service():
     """For a type not installed on the recorder's machine: the publisher node's
     ~/get_type_description service (type_sources) gives the same schema text rosbag2 builds
     from the installed .msg files."""
     import rclpy
-    from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from type_description_interfaces.srv import GetTypeDescription
+    from eps_sim.testing.harness import isolated_context
 
-    ctx = Context()
-    rclpy.init(context=ctx)
-    try:
+    with isolated_context() as ctx:
         talker = rclpy.create_node("eps_sim_test_bag_talker", context=ctx)
         recorder = rclpy.create_node("eps_sim_test_bag_recorder", context=ctx)
         talker.create_publisher(Odometry, "/eps_sim_test_bag/typesrc", 10)
@@ -460,8 +456,6 @@ def test_msgdef_of_an_external_type_from_its_publishers_type_description_service
         ex.spin_until_future_complete(future, timeout_sec=10)
         response = future.result()
         ex.shutdown()
-    finally:
-        rclpy.shutdown(context=ctx)
     assert response is not None and response.successful
     remote = bagmod.message_definition_from_type_sources(info.topic_type, response.type_sources)
     assert remote == bagmod.message_definition("nav_msgs/msg/Odometry")

@@ -417,6 +417,7 @@ def test_constructor_and_encode_validation():
     assert v3.encode(sec=1, nanosec=2, x=3.0, y=4.0, z=5.0) == v3.encode(1, 2, 3.0, 4.0, 5.0)
 
 
+@pytest.mark.ros
 def test_dds_round_trip_publish_raw_and_raw_subscription():
     """Our bytes through Fast DDS to a typed subscriber; rclpy's publish() to a raw one."""
     import rclpy

@@ -6,13 +6,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from eps_sim.batch.engine import BatchEngine
 from eps_sim.nodes import topics
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario
 
-from test_run import DATA, isolated_env, signals_from_bag
+from helpers import DATA, isolated_env, signals_from_bag
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "external_eps_controller.py"
 
@@ -24,6 +25,8 @@ def test_example_imports_only_rclpy_and_message_packages():
     assert modules <= {"rclpy", "rosgraph_msgs", "sensor_msgs", "std_msgs", "geometry_msgs"}, modules
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_external_controller_replaces_the_builtin_one_and_assists(tmp_path):
     scenario = load_scenario(DATA / "short_step.yaml")
     cmd = [sys.executable, str(SCRIPT), "--ros-args", "-p", "assist_gain:=3.0"]

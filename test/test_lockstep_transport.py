@@ -1,8 +1,9 @@
 """Tests of the lean lockstep transport (eps_sim.lockstep): protocol arithmetic, the loop, the
 participant helper and the coordinator, in one process (every node on one LeanLoop).
 
-Isolation: each test has its own rclpy Context on its own domain id and its own topic prefix
-(also for /clock: the classes take ``clock_topic`` for this), localhost-only discovery.
+Isolation: each test has its own rclpy Context on a domain id reserved across processes and its own
+topic prefix (also for /clock: the classes take ``clock_topic`` for this), localhost-only discovery
+(conftest.py sets it for every ``ros`` test).
 """
 import itertools
 import math
@@ -11,22 +12,20 @@ import threading
 import time
 
 import pytest
+import rclpy
+import rclpy.parameter
+from rclpy.context import Context
+from geometry_msgs.msg import Vector3Stamped
+from rosgraph_msgs.msg import Clock
+from rclpy.serialization import deserialize_message, serialize_message
+from builtin_interfaces.msg import Time as TimeMsg
 
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-
-import rclpy  # noqa: E402
-import rclpy.parameter  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from geometry_msgs.msg import Vector3Stamped  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
-from builtin_interfaces.msg import Time as TimeMsg  # noqa: E402
-
-from eps_sim.lockstep import protocol  # noqa: E402
-from eps_sim.lockstep.coordinator import (  # noqa: E402
-    Coordinator, DiscoveryTimeout, LockstepTimeout)
-from eps_sim.lockstep.loop import LeanLoop, StopReason  # noqa: E402
-from eps_sim.lockstep.participant import InputSpec, LockstepParticipant  # noqa: E402
+from eps_sim.lockstep import protocol
+from eps_sim.lockstep.coordinator import Coordinator, DiscoveryTimeout, LockstepTimeout
+from eps_sim.lockstep.loop import LeanLoop, StopReason
+from eps_sim.lockstep.participant import InputSpec, LockstepParticipant
+from eps_sim.testing.domains import reserve_domain
+from helpers import isolated_env
 
 DT = 1_000_000
 _seq = itertools.count()
@@ -37,7 +36,8 @@ class Ros:
 
     def __init__(self):
         n = next(_seq)
-        self.domain = 1 + (os.getpid() * 13 + n * 29) % 100
+        self.lease = reserve_domain()
+        self.domain = self.lease.domain_id
         self.uid = f"t{os.getpid()}x{n}"
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=self.domain)
@@ -66,6 +66,7 @@ class Ros:
         for node in self.nodes:
             node.destroy_node()
         self.ctx.try_shutdown()
+        self.lease.release()
 
 
 @pytest.fixture
@@ -400,6 +401,7 @@ def run_three(ros, steps):
     return rec.by_step(ta), rec.by_step(tb), rec.by_step(tc)
 
 
+@pytest.mark.ros
 def test_deterministic_across_runs_with_a_multirate_participant():
     steps = 150
     runs = []
@@ -668,6 +670,7 @@ rclpy.try_shutdown()
 """
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize("sig, reason", [("SIGINT", StopReason.INTERRUPT),
                                          ("SIGTERM", StopReason.SHUTDOWN)])
 def test_signals_end_spin_cleanly(sig, reason):
@@ -676,9 +679,8 @@ def test_signals_end_spin_cleanly(sig, reason):
     import subprocess
     import sys
     n = next(_seq)
-    domain = 1 + (os.getpid() * 13 + n * 29) % 100
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    proc = subprocess.Popen([sys.executable, "-c", _SIGNAL_SCRIPT, str(domain), f"{os.getpid()}x{n}"],
+    env = isolated_env()
+    proc = subprocess.Popen([sys.executable, "-c", _SIGNAL_SCRIPT, env["ROS_DOMAIN_ID"], f"{os.getpid()}x{n}"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         assert proc.stdout.readline().strip() == "spinning"

@@ -12,7 +12,10 @@ from pathlib import Path
 import pytest
 import yaml
 
+from helpers import isolated_env
+
 REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.timeout(600)   # the first test's setup is a colcon build (its own limit: 300 s)
 EXECUTABLES = ["sim_clock", "driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder", "bag_player",
                "eps-sim"]
 
@@ -47,10 +50,10 @@ def test_colcon_build_puts_every_executable_where_ros2_run_finds_it(colcon_insta
         assert (share / "config" / rel).read_bytes() == (REPO / "config" / rel).read_bytes(), rel
 
 
+@pytest.mark.ros
 def test_installed_executable_runs_and_reports_a_bad_parameter(colcon_install):
     site = next((colcon_install / "eps_sim" / "lib").glob("python3*/site-packages"))
-    env = dict(os.environ, PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(colcon_install / "eps_sim"),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(isolated_env(), PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(colcon_install / "eps_sim"))
     exe = colcon_install / "eps_sim" / "lib" / "eps_sim" / "vehicle_body"
     proc = subprocess.run([sys.executable, str(exe), "--ros-args", "-p", "vehicle.body.mass:=-1.0"],
                           env=env, capture_output=True, text=True, timeout=60)
@@ -70,6 +73,7 @@ def test_installed_package_finds_its_config_through_the_ament_index(colcon_insta
     assert Path(proc.stdout.strip()) == colcon_install / "eps_sim" / "share" / "eps_sim" / "config"
 
 
+@pytest.mark.slow
 def test_pip_install_ships_the_config_as_package_data(tmp_path):
     target = tmp_path / "target"
     proc = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",

@@ -30,7 +30,7 @@ from eps_sim.runner import NodeProcess, node_command, run_scenario, stop_all
 from eps_sim.scenario import load_scenario
 from eps_sim.testing.harness import isolated_context
 
-from test_run import DATA, by_topic, isolated_env
+from helpers import DATA, by_topic, isolated_env
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "external_eps_controller.py"
 PLAYER = [sys.executable, "-m", "eps_sim.player.node"]
@@ -155,6 +155,7 @@ def test_option_coercion_cli_and_ros_parameter_values():
         coerce_options({"start_offset": -1})
 
 
+@pytest.mark.ros
 def test_missing_or_empty_bag_is_one_line_exit_2(tmp_path, capsys):
     empty = tmp_path / "empty"
     with BagWriter(empty) as w:
@@ -175,6 +176,7 @@ def test_missing_or_empty_bag_is_one_line_exit_2(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("eps-sim replay: error: ") and "no such bag" in err[0], err
 
 
+@pytest.mark.ros
 def test_options_as_ros_parameters_and_command_line_wins(synthetic, tmp_path):
     params = tmp_path / "player.yaml"
     params.write_text(f"""bag_player:
@@ -200,6 +202,7 @@ def make_player(ctx, **options):
     return node, loop, BagPlayer(node, loop, build_plan(ReplayOptions(**options)))
 
 
+@pytest.mark.ros
 def test_rate_factor_paces_on_the_wall_clock(synthetic):
     with isolated_context() as ctx:
         node, loop, player = make_player(ctx, bag=str(synthetic), rate=2.0, topics=["/a/joints"])
@@ -224,6 +227,7 @@ def test_rate_factor_paces_on_the_wall_clock(synthetic):
         loop.close()
 
 
+@pytest.mark.ros
 def test_free_replay_publishes_selection_remapped_with_recorded_qos(synthetic):
     """What arrives is the bag's bytes, on the new name, with the recorded QoS; /clock from bag time."""
     expected = [bytes(d) for _tp, t, _ty, d in read_bag(synthetic, ["/a/joints"]) if 100 * DT <= t <= 300 * DT]
@@ -333,6 +337,7 @@ def test_own_clock_feeds_recorded_joint_states_to_the_external_controller(record
     assert np.max(np.abs(command)) > 1.0
 
 
+@pytest.mark.ros
 def test_own_clock_times_out_naming_the_missing_topic(synthetic):
     env = isolated_env()
     proc = subprocess.run(PLAYER + [str(synthetic), "--lockstep", "--own-clock", "--required", "/nobody",

@@ -1,17 +1,19 @@
 """README's first command: `eps-sim quickstart` through the ROS nodes, key results, plot, bag."""
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
-from eps_sim.testing.harness import next_domain_id
+import pytest
+
+from helpers import isolated_env
 
 DATA = Path(__file__).parent / "data"
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def test_quickstart_runs_the_nodes_prints_key_results_and_writes_a_plot(tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = isolated_env()
     proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "quickstart", "--scenario", str(DATA / "short_step.yaml"),
                            "--out", str(tmp_path)], env=env, capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr

@@ -8,11 +8,15 @@ import threading
 import time
 from collections import defaultdict
 
+import pytest
+
 from eps_sim.bag import read_bag, recover_bag
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario
 
-from test_run import DATA, isolated_env
+from helpers import DATA, isolated_env
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def long_scenario():

@@ -50,6 +50,9 @@ def test_speed_table_has_plateaus():
     assert times == [0.0, 6.0, 7.0, 13.0] and speeds == [10.0, 10.0, 30.0, 30.0]
 
 
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.timeout(1000)
 def test_quick_report_through_the_ros_nodes(tmp_path):
     out = tmp_path / "report"
     proc = subprocess.run([sys.executable, "-m", "eps_sim.report.cli", "--out", str(out), "--quick"],

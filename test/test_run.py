@@ -8,28 +8,16 @@ import subprocess
 import sys
 import threading
 import time
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from eps_sim.bag import read_bag, read_messages
-from eps_sim.bag.reader import deserialize, typestore_for
 from eps_sim.batch.engine import BatchEngine
 from eps_sim.nodes import topics
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario, write_variant
-from eps_sim.testing.harness import next_domain_id
-
-DATA = Path(__file__).parent / "data"
-
-
-def isolated_env() -> dict:
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(next_domain_id())
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    return env
+from helpers import DATA, by_topic, isolated_env, signals_from_bag
 
 
 def run(scenario_file: str, out: Path, **kwargs):
@@ -48,22 +36,6 @@ def step_runs(tmp_path_factory):
         assert result.returncode == 0, result.message
         runs.append(out)
     return scenario, runs, BatchEngine(scenario).run()
-
-
-def by_topic(bag: Path, canonical: bool = False) -> dict[str, list[tuple[int, bytes]]]:
-    """Messages per topic; ``canonical`` re-serializes them with zeroed CDR padding.
-
-    Fast CDR (the RMW's serializer) leaves the alignment padding bytes of a message
-    uninitialised, so two runs with identical field values can differ in those bytes only.
-    """
-    store = typestore_for(bag) if canonical else None
-    out: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
-    for topic, t, msgtype, data in read_bag(bag):
-        data = bytes(data)
-        if store is not None:
-            data = bytes(store.serialize_cdr(deserialize(store, data, msgtype), msgtype))
-        out[topic].append((t, data))
-    return out
 
 
 def test_the_lockstep_shares_one_cpu_and_the_recorder_gets_the_others(step_runs, tmp_path):
@@ -129,26 +101,6 @@ def test_the_reliable_transport_without_placement_gives_the_same_bag(step_runs, 
         assert a[topic] == b[topic], f"{topic} differs between the transports"
 
 
-def signals_from_bag(bag: Path) -> dict[str, np.ndarray]:
-    s: dict[str, list[float]] = defaultdict(list)
-    for topic, _t, msg in read_messages(bag, [topics.ODOM, topics.STEERING_JOINTS, topics.MOTOR_COMMAND,
-                                              topics.STEERING_AXIS_MOMENT, topics.HANDWHEEL_COMMAND]):
-        if topic == topics.ODOM:
-            s["vehicle.r"].append(msg.twist.twist.angular.z)
-            s["vehicle.v"].append(msg.twist.twist.linear.y)
-            s["vehicle.y"].append(msg.pose.pose.position.y)
-        elif topic == topics.STEERING_JOINTS:
-            s["plant.theta_h"].append(msg.position[0])
-            s["plant.theta_c"].append(msg.position[1])
-            s["plant.road_wheel_angle"].append(msg.position[3])
-            s["plant.torsion_bar_torque"].append(msg.effort[1])
-        elif topic == topics.MOTOR_COMMAND:
-            s["controller.motor_command"].append(msg.effort[0])
-        elif topic == topics.STEERING_AXIS_MOMENT:
-            s["vehicle.steering_axis_moment"].append(msg.wrench.torque.z)
-    return {k: np.asarray(v) for k, v in s.items()}
-
-
 def assert_equal_to_batch(bag_signals, traj, tolerance=0.0):
     for name, values in bag_signals.items():
         ref = traj[name]
@@ -164,6 +116,8 @@ def test_lockstep_equals_batch_bit_for_bit(step_runs):
     assert_equal_to_batch(sig, traj)
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_lockstep_equals_batch_torque_mode_nonlinear_brush(tmp_path):
     scenario, result = run("short_torque_brush.yaml", tmp_path)
     assert result.returncode == 0, result.message
@@ -173,6 +127,8 @@ def test_lockstep_equals_batch_torque_mode_nonlinear_brush(tmp_path):
     assert_equal_to_batch(sig, traj)
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_cli_run_prints_real_time_factor(tmp_path):
     env = isolated_env()
     proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "run", str(DATA / "short_step.yaml"), "--out",
@@ -182,6 +138,8 @@ def test_cli_run_prints_real_time_factor(tmp_path):
     assert (tmp_path / "bag" / "metadata.yaml").exists()
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_killed_node_is_reported_by_name(tmp_path):
     scenario = load_scenario(DATA / "short_step.yaml")
     scenario = type(scenario)(**{**scenario.__dict__, "timing": type(scenario.timing)(dt=0.001, duration=60.0)})
@@ -206,6 +164,8 @@ def test_killed_node_is_reported_by_name(tmp_path):
     assert "vehicle_body" in result.failed and "vehicle_body" in result.message
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_hung_participant_times_out_naming_topic_and_step(tmp_path):
     scenario = load_scenario(DATA / "short_step.yaml")
     # the eps_controller is not started: sim_clock must report its topic, not continue silently

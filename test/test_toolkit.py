@@ -11,6 +11,7 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from eps_sim.testing.clock import SteppedClock
+from eps_sim.testing.domains import reserve_domain
 from eps_sim.testing.harness import HarnessTimeout, isolated_context
 
 pytest_plugins = ["pytester"]
@@ -82,6 +83,7 @@ def test_stepped_clock_repeats_a_stalled_tick_like_sim_clock(ros_context, ros_no
     answer.destroy_node()
 
 
+@pytest.mark.ros
 def test_two_tests_do_not_see_each_others_topics():
     with isolated_context() as a, isolated_context() as b:
         assert a.get_domain_id() != b.get_domain_id()
@@ -110,6 +112,7 @@ def test_inner_fails(ros_context, sim_nodes, ros_node):
 '''
 
 
+@pytest.mark.ros
 def test_a_failing_test_still_cleans_up_processes_nodes_and_context(pytester, tmp_path, monkeypatch):
     monkeypatch.setenv("EPS_SIM_TEST_OUT", str(tmp_path))
     pytester.makepyfile(test_inner=INNER_TEST)
@@ -120,7 +123,7 @@ def test_a_failing_test_still_cleans_up_processes_nodes_and_context(pytester, tm
     for pid in pids:  # reaped: gone from the process table
         assert not Path(f"/proc/{pid}").exists(), f"process {pid} leaked"
     domain = int((tmp_path / "domain").read_text())
-    with isolated_context(domain) as ctx:
+    with reserve_domain([domain]), isolated_context(domain) as ctx:   # the inner run gave it back
         probe = Node("probe", context=ctx)
         time.sleep(1.0)
         names = {n for n, _ns in probe.get_node_names_and_namespaces()} - {"probe"}
@@ -128,6 +131,7 @@ def test_a_failing_test_still_cleans_up_processes_nodes_and_context(pytester, tm
     assert names == set(), f"nodes left on the graph: {names}"
 
 
+@pytest.mark.ros
 def test_capture_is_kept_as_a_bag_for_a_failing_test(pytester, tmp_path, monkeypatch):
     monkeypatch.setenv("EPS_SIM_TEST_OUT", str(tmp_path))
     pytester.makepyfile(test_capture='''

@@ -3,7 +3,6 @@
 Nothing here is project-internal: the fixtures come from the `eps_sim` pytest plugin that
 `pip install` registers, the assertions from eps_sim.testing.signals.
 """
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +11,7 @@ from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from eps_sim.testing.domains import domain_env
 from eps_sim.testing.signals import assert_settles, assert_within_band, settle_value
 
 CONTROLLER = Path(__file__).resolve().parents[1] / "scripts" / "external_eps_controller.py"
@@ -21,7 +21,7 @@ SCENARIO = Path(__file__).resolve().parent / "data" / "short_step.yaml"   # 1 s 
 def test_my_controller_steers_the_car(ros_context, sim_nodes, sim_clock, topic_capture):
     # the simulator without its EPS controller; my controller runs as its own process instead
     sim_nodes(SCENARIO, names=("driver_input", "steering_plant", "vehicle_body"))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_context.get_domain_id()))
+    env = domain_env(ros_context.get_domain_id())
     mine = subprocess.Popen([sys.executable, str(CONTROLLER), "--ros-args", "-p", "assist_gain:=3.0"], env=env)
     try:
         for msg_type, topic in [(TwistStamped, "/driver/speed_command"), (JointState, "/eps/motor_command"),

@@ -23,7 +23,7 @@ import os
 import random
 from pathlib import Path
 from types import TracebackType
-from typing import Iterable, Optional, Sequence, Type
+from typing import Iterable, Mapping, Optional, Sequence, Type
 
 DOMAIN_POOL: tuple[int, ...] = tuple(range(1, 102)) + tuple(range(215, 233))
 LOCK_DIR_ENV = "EPS_SIM_DOMAIN_LOCK_DIR"
@@ -144,3 +144,12 @@ def reserve_domain(pool: Sequence[int] = DOMAIN_POOL, directory: Optional[Path] 
     raise DomainReservationError(
         f"no free ROS domain id: all {n - len(skip & set(pool))} ids of the pool are reserved by other "
         f"processes (lock files in {directory}); end the other test runs or set {LOCK_DIR_ENV}")
+
+
+def domain_env(domain_id: int, base: Optional[Mapping[str, str]] = None) -> dict[str, str]:
+    """The environment for a child process on ``domain_id`` with localhost-only discovery.
+
+    ``base`` defaults to this process's environment; hold the id's lease while the child runs.
+    """
+    return dict(os.environ if base is None else base, ROS_DOMAIN_ID=str(domain_id),
+                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")

@@ -1,15 +1,15 @@
 """Test harness for lockstep nodes, in-process, without launch_testing.
 
-:func:`isolated_context` gives a test its own rclpy Context on its own domain id with
-localhost-only discovery, always shut down. :class:`StepHarness` plays sim_clock and the other
-participants for one node under test: it publishes ``/clock k`` and stamped inputs, collects
-the node's outputs, and waits with a wall-clock deadline that fails with a message naming what
-did not arrive (no hanging tests).
+:func:`isolated_context` gives a test its own rclpy Context on a domain id reserved across processes
+(:mod:`eps_sim.testing.domains`) with localhost-only discovery, always shut down.
+:class:`StepHarness` plays sim_clock and the other participants for one node under test: it
+publishes ``/clock k`` and stamped inputs, collects the node's outputs, and waits with a wall-clock
+deadline that fails with a message naming what did not arrive (no hanging tests).
 """
 from __future__ import annotations
 
-import itertools
 import os
+import threading
 import time
 from collections import defaultdict
 from contextlib import contextmanager
@@ -20,32 +20,52 @@ from rclpy.node import Node
 
 from ..lockstep import protocol
 from ..lockstep.loop import LeanLoop
+from .domains import reserve_domain
 
-_counter = itertools.count()
-DOMAIN_ID_RANGE = (1, 100)  # ids whose Fast DDS ports are valid on Linux
+DISCOVERY_RANGE_ENV = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+_env_lock = threading.Lock()
 
 
 class HarnessTimeout(AssertionError):
     """A wait ran past its wall-clock deadline; the message says what was missing."""
 
 
-def next_domain_id() -> int:
-    """A domain id unique within this process and unlikely to collide with a parallel run."""
-    lo, hi = DOMAIN_ID_RANGE
-    span = hi - lo + 1
-    return lo + (os.getpid() * 7 + next(_counter)) % span
+@contextmanager
+def localhost_discovery() -> Iterator[None]:
+    """``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` while the block runs, then the caller's value back.
+
+    rcl reads the variable once, in ``rclpy.init``: a context initialised inside the block keeps
+    localhost-only discovery after it.
+    """
+    with _env_lock:
+        before = os.environ.get(DISCOVERY_RANGE_ENV)
+        os.environ[DISCOVERY_RANGE_ENV] = "LOCALHOST"
+        try:
+            yield
+        finally:
+            if before is None:
+                del os.environ[DISCOVERY_RANGE_ENV]
+            else:
+                os.environ[DISCOVERY_RANGE_ENV] = before
 
 
 @contextmanager
 def isolated_context(domain_id: Optional[int] = None) -> Iterator[rclpy.context.Context]:
-    """An initialised rclpy Context on its own domain id; shut down even if the test fails."""
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    """An initialised rclpy Context, localhost-only discovery; shut down even if the test fails.
+
+    Without ``domain_id`` the context gets a domain reserved for it (released after the shutdown);
+    with one it joins that domain (whose reservation is the caller's business).
+    """
+    lease = reserve_domain() if domain_id is None else None
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=next_domain_id() if domain_id is None else domain_id)
     try:
+        with localhost_discovery():
+            rclpy.init(context=ctx, domain_id=lease.domain_id if lease is not None else domain_id)
         yield ctx
     finally:
         rclpy.try_shutdown(context=ctx)
+        if lease is not None:
+            lease.release()
 
 
 def stamped(msg: Any, k: int, dt_ns: int) -> Any:

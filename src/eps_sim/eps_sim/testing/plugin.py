@@ -2,7 +2,8 @@
 
 Fixtures, all cleaned up even when the test fails:
 
-* ``ros_context`` — an rclpy Context on its own domain id, localhost-only discovery;
+* ``ros_context`` — an rclpy Context on a domain id reserved across processes (never shared with
+  another test or test run on the machine: :mod:`eps_sim.testing.domains`), localhost-only discovery;
 * ``ros_node`` — a node in that context for the test's own publishers/subscribers;
 * ``ros_executor`` — a SingleThreadedExecutor the test spins (add your nodes to it);
 * ``sim_clock`` — a :class:`~eps_sim.testing.clock.SteppedClock` (advance 1 / N steps / until a

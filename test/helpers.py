@@ -1,0 +1,69 @@
+"""Helpers the test modules share (the test directory is on sys.path: ``from helpers import ...``)."""
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from eps_sim.bag import read_bag, read_messages
+from eps_sim.bag.reader import deserialize, typestore_for
+from eps_sim.nodes import topics
+from eps_sim.testing.domains import DomainLease, domain_env, reserve_domain
+
+DATA = Path(__file__).parent / "data"
+
+_test_leases: list[DomainLease] = []
+
+
+def isolated_env() -> dict:
+    """The environment for a child process on a ROS domain reserved until the current test ends.
+
+    conftest.py releases the reservation after the test's teardown (a module-scoped fixture's
+    reservation: after the first test that used it; its runs are over by then).
+    """
+    lease = reserve_domain()
+    _test_leases.append(lease)
+    return domain_env(lease.domain_id)
+
+
+def release_test_domains() -> None:
+    """Give back every domain :func:`isolated_env` reserved."""
+    while _test_leases:
+        _test_leases.pop().release()
+
+
+def by_topic(bag: Path, canonical: bool = False) -> dict[str, list[tuple[int, bytes]]]:
+    """Messages per topic; ``canonical`` re-serializes them with zeroed CDR padding.
+
+    Fast CDR (the RMW's serializer) leaves the alignment padding bytes of a message
+    uninitialised, so two runs with identical field values can differ in those bytes only.
+    """
+    store = typestore_for(bag) if canonical else None
+    out: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
+    for topic, t, msgtype, data in read_bag(bag):
+        data = bytes(data)
+        if store is not None:
+            data = bytes(store.serialize_cdr(deserialize(store, data, msgtype), msgtype))
+        out[topic].append((t, data))
+    return out
+
+
+def signals_from_bag(bag: Path) -> dict[str, np.ndarray]:
+    s: dict[str, list[float]] = defaultdict(list)
+    for topic, _t, msg in read_messages(bag, [topics.ODOM, topics.STEERING_JOINTS, topics.MOTOR_COMMAND,
+                                              topics.STEERING_AXIS_MOMENT, topics.HANDWHEEL_COMMAND]):
+        if topic == topics.ODOM:
+            s["vehicle.r"].append(msg.twist.twist.angular.z)
+            s["vehicle.v"].append(msg.twist.twist.linear.y)
+            s["vehicle.y"].append(msg.pose.pose.position.y)
+        elif topic == topics.STEERING_JOINTS:
+            s["plant.theta_h"].append(msg.position[0])
+            s["plant.theta_c"].append(msg.position[1])
+            s["plant.road_wheel_angle"].append(msg.position[3])
+            s["plant.torsion_bar_torque"].append(msg.effort[1])
+        elif topic == topics.MOTOR_COMMAND:
+            s["controller.motor_command"].append(msg.effort[0])
+        elif topic == topics.STEERING_AXIS_MOMENT:
+            s["vehicle.steering_axis_moment"].append(msg.wrench.torque.z)
+    return {k: np.asarray(v) for k, v in s.items()}
