@@ -189,21 +189,26 @@ def test_required_topics_bookkeeping():
     assert topics == ["/a", "/b", "/c"] and periods == {"/b": 2, "/c": 3}
     assert types == {"/c": "geometry_msgs/msg/Vector3Stamped"}
     r = protocol.RequiredTopics(topics, periods)
+
+    def arrived(i, s, data=None):                               # the same bytes for the same (topic, step)
+        return r.arrived(i, s, data if data is not None else f"{i}:{s}".encode())
     assert r.begin(0) == 3
-    assert not r.arrived(0, 0) and not r.arrived(1, 0) and r.arrived(2, 0)
+    assert not arrived(0, 0) and not arrived(1, 0) and arrived(2, 0)
     assert r.begin(1) == 1 and r.missing() == ["/a"]           # b (2) and c (3) not due
-    assert not r.arrived(1, 1)                                  # /b at 1: not due -> future
-    assert r.arrived(0, 1)
+    assert not arrived(1, 1)                                    # /b at 1: not due -> future
+    assert arrived(0, 1)
     assert r.begin(2) == 2 and sorted(r.missing()) == ["/a", "/b"]
-    assert not r.arrived(0, 1)                                  # duplicate of step 1
-    assert not r.arrived(0, 5)                                  # future
-    assert not r.arrived(0, 0)                                  # late handshake copy: ignored
-    assert not r.arrived(0, 2) and not r.arrived(0, 2)          # ok, then duplicate
-    assert r.arrived(1, 2)
+    assert not arrived(0, 1, b"another")                        # a different sample of step 1: duplicate
+    assert not arrived(0, 1)                                    # an identical copy (a re-send): not rejected
+    assert not arrived(0, 5)                                    # future
+    assert not arrived(0, 0)                                    # late handshake copy: ignored
+    assert not arrived(0, 2) and not arrived(0, 2, b"x")        # ok, then duplicate
+    assert arrived(1, 2)
     assert r.begin(3) == 2
-    assert not r.arrived(1, 1)                                  # stale
+    assert not arrived(1, 1)                                    # stale
     c = r.rejected_counts()
     assert c == {"duplicate": {"/a": 2}, "future": {"/a": 1, "/b": 1}, "stale": {"/b": 1}}
+    assert r.resent == [2, 0, 0]                                # the copy of step 1 and of step 0
     with pytest.raises(ValueError):
         protocol.RequiredTopics(["/a", "/a"])
     big = protocol.RequiredTopics(["/a", "/gate", "/c"], {"/gate": 100_001, "/c": 7})   # lcm > table
@@ -544,15 +549,18 @@ def test_rejects_duplicate_stale_future_and_off_grid_inputs(ros):
     tick(2)
     assert outputs(3)[2] == 21.0
     x(2 * DT, 30)
-    x(1 * DT, 98)                                    # stale
+    x(1 * DT, 98)                                    # another sample of a step taken: duplicate
+    x(1 * DT, 20)                                    # an identical copy (a re-send): dropped silently
     x(10 * DT, 97)                                   # future: b can compute at most step 3
     x(2 * DT + 1, 96)                                # off the dt grid
     tick(3)
-    tick(3)                                          # duplicate tick: no recomputation
+    tick(3)                                          # repeated tick: no recomputation
+    tick(2)                                          # older than the newest tick: not sim_clock's
     assert outputs(4)[3] == 31.0
     spin_until(ros, lambda: sum(b.rejected.values()) == 4 and b.clock_rejected == 1)
-    assert b.rejected == {"duplicate": 1, "stale": 1, "future": 1, "off_grid": 1, "invalid": 0}
-    assert b.rejected_by_topic == {tx: {"duplicate": 1, "stale": 1, "future": 1, "off_grid": 1}}
+    assert b.rejected == {"duplicate": 2, "stale": 0, "future": 1, "off_grid": 1, "invalid": 0}
+    assert b.rejected_by_topic == {tx: {"duplicate": 2, "future": 1, "off_grid": 1}, ros.clock: {"tick": 1}}
+    assert b.resent == 1
     ros.loop.spin(timeout_s=0.05)
     assert rec.by_step(tb) == {0: -1.0, 1: 11.0, 2: 21.0, 3: 31.0} and b.steps_computed == 4
 
@@ -563,18 +571,20 @@ def test_coordinator_counts_duplicate_outputs(ros):
     msg = Vector3Stamped()
 
     def compute(k, v):
+        msg.vector.x = 1.0
         pub.publish(msg)
-        pub.publish(msg)                               # the same step twice
+        msg.vector.x = 2.0
+        pub.publish(msg)                               # the same step twice, with another value
     part = LockstepParticipant(node, ros.loop, [], compute, dt_ns=DT, clock_topic=ros.clock)
     pub = part.create_publisher(Vector3Stamped, ta)
     coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta], dt_ns=DT, max_steps=30,
                         timeout_s=5.0, clock_topic=ros.clock)
     assert ros.loop.spin(timeout_s=10.0) == StopReason.STOPPED
-    spin_until(ros, lambda: coord.required.rejected_counts().get("duplicate", {}).get(ta, 0) >= 29)
+    spin_until(ros, lambda: coord.required.rejected_counts().get("duplicate", {}).get(ta, 0) >= 30)
     ros.loop.spin(timeout_s=0.05)
-    # step 0's copy is a handshake repeat (not counted); steps 1..29 (30 ends the run, its copy
-    # may come after) are duplicates
-    assert coord.required.rejected_counts()["duplicate"][ta] in (29, 30)
+    # steps 0..29 are duplicates -- step 0 too: a handshake repeat is ignored only when it is
+    # the same sample (30 ends the run, its second sample may come after)
+    assert coord.required.rejected_counts()["duplicate"][ta] in (30, 31)
     assert coord.completed == 30
 
 

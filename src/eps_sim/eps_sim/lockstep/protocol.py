@@ -31,6 +31,7 @@ from __future__ import annotations
 import importlib
 import math
 import struct
+import time
 from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time as TimeMsg
@@ -49,7 +50,7 @@ __all__ = [
     "qos_best_effort_reader", "TRANSPORTS",
     "qos_recorder_reader", "qos_free_run", "LOCKSTEP_DEPTH", "RECORDER_DEPTH",
     "RequiredTopics", "REJECT_KINDS", "SampleMemory", "LockstepIntegrityError", "describe_publishers",
-    "EXIT_INTEGRITY",
+    "EXIT_INTEGRITY", "write_json_atomically",
 ]
 
 
@@ -317,20 +318,47 @@ class SampleMemory:
         self.data[j] = data
 
 
-def describe_publishers(node, topic: str) -> str:
-    """Every publisher of ``topic`` on the graph, by node name and endpoint gid (for reports)."""
-    try:
-        infos = node.get_publishers_info_by_topic(topic)
-    except Exception:  # noqa: BLE001 - the context may be going down
-        return "publishers unknown"
+def describe_publishers(node, topic: str, settle_s: float = 2.0) -> str:
+    """Every publisher of ``topic`` on the graph, by node name and endpoint gid (for reports).
+
+    A new publisher's endpoint is known (DDS discovery) before its node name is (the ROS graph
+    learns names through ``ros_discovery_info``, a little later): on this failure path, wait up to
+    ``settle_s`` for the names, polling the graph the RMW keeps up to date on its own threads."""
+    deadline = time.monotonic() + settle_s
+    while True:
+        try:
+            infos = node.get_publishers_info_by_topic(topic)
+        except Exception:  # noqa: BLE001 - the context may be going down
+            return "publishers unknown"
+        unknown = any(info.node_name.startswith("_NODE_NAME_UNKNOWN") for info in infos)
+        if not unknown or time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
     if not infos:
         return "no publisher on the graph now"
     names = []
     for info in infos:
-        ns = info.node_namespace.rstrip("/")
         gid = "".join(f"{b:02x}" for b in bytes(info.endpoint_gid)[:16])
-        names.append(f"{ns}/{info.node_name} (gid {gid})")
+        if info.node_name.startswith("_NODE_NAME_UNKNOWN"):
+            names.append(f"a node whose name is not known yet (gid {gid})")
+        else:
+            names.append(f"{info.node_namespace.rstrip('/')}/{info.node_name} (gid {gid})")
     return f"{len(infos)} publisher(s): " + ", ".join(names)
+
+
+def write_json_atomically(path: str, data) -> None:
+    """Write ``data`` as JSON to ``path`` through a temporary file and a rename: a reader (or a
+    SIGKILL during the write) sees the old file or the whole new one, never half of it."""
+    import json
+    import os
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump(data, f, indent=2)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 class LockstepIntegrityError(RuntimeError):

@@ -1,7 +1,6 @@
 """Base class of the four lockstep participant nodes: scenario, lean loop, lockstep, diagnostics."""
 from __future__ import annotations
 
-import json
 import sys
 from typing import Any, List, Optional, Sequence
 
@@ -91,8 +90,7 @@ class ParticipantNode(Node):
         path = self.get_parameter("stats_file").value
         if path and self.lockstep is not None:
             try:
-                with open(path, "w", encoding="utf-8") as f:
-                    json.dump(self.stats(), f, indent=2)
+                protocol.write_json_atomically(path, self.stats())
             except OSError as exc:
                 print(f"[{self.get_name()}] cannot write parameter 'stats_file' = {path!r}: {exc.strerror}",
                       file=sys.stderr)

@@ -349,8 +349,7 @@ class RecorderNode(Node):
         stats = {"node": self.get_name(), "messages": dict(self.counts), "acked": self.acked,
                  "rejected": self.rejected, "integrity": self.integrity, "write_error": self.write_error}
         try:
-            with open(path, "w", encoding="utf-8") as f:
-                json.dump(stats, f, indent=2)
+            protocol.write_json_atomically(path, stats)
         except OSError as exc:
             print(f"[recorder] cannot write parameter 'stats_file' = {path!r}: {exc.strerror}", file=sys.stderr)
 
