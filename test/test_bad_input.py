@@ -95,6 +95,13 @@ def test_a_misspelt_parameter_is_an_error_naming_the_closest_valid_name(node_env
                           "unknown parameter; did you mean vehicle.steering.torsion_bar_stiffness?")
 
 
+def test_a_field_that_is_no_number_is_not_a_parameter():
+    with pytest.raises(ParameterError) as err:
+        load_scenario(paths.resolve(SCENARIO), {"vehicle.tyres.model": "brush"})
+    assert str(err.value) == ("ROS parameters: vehicle.tyres.model: not a numeric quantity: only those are "
+                              "parameters; change it in the file")
+
+
 @pytest.mark.ros
 def test_names_outside_the_file_prefixes_are_left_to_the_node(ros_context):
     """stats_file (the lead's) and a node's own names are not under vehicle./controller./driver."""

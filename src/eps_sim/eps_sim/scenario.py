@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, TypeVar
 
 from . import paths
-from .control.assist import (INERTIA_GAIN_KEY, AssistParams, AssistSettings, assist_params_from_mapping,
+from .control.assist import (INERTIA_GAIN_KEY, AssistParams, assist_params_from_mapping,
                              inertia_compensation_violation, load_assist_params)
 from .driver.driver import make_driver_config, parameter_sets as driver_parameter_sets
 from .params import overrides
@@ -215,9 +215,9 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
                         timing=timing, driver=driver, lockstep=lockstep, record=record, raw=data)
     controller = load_assist_params(scenario.controller_file)
     plain_driver = make_driver_config(driver, str(path))
-    overrides.check_names(given, overrides.quantity_names({
-        "vehicle.": VehicleParams, "controller.": AssistSettings,
-        **{f"driver.{name}.": type(params) for name, params in driver_parameter_sets(plain_driver).items()}}))
+    overrides.check_names(given, {
+        "vehicle.": VehicleParams, "controller.": AssistParams,
+        **{f"driver.{name}.": type(params) for name, params in driver_parameter_sets(plain_driver).items()}})
     if given:
         vehicle_updates = overrides.under(given, "vehicle.")
         if vehicle_updates:

@@ -81,9 +81,11 @@ def declare_scenario(node: Node) -> Scenario:
         raise StartupError("parameter 'scenario_file': must be a non-empty string")
     given = {key: p.value for key, p in node._parameter_overrides.items() if key.startswith(OVERRIDE_PREFIXES)}
     try:
-        load_scenario(paths.resolve(name))
+        plain = load_scenario(paths.resolve(name))  # first alone: an error of the files names scenario_file
     except ParameterError as exc:
         raise StartupError(f"parameter 'scenario_file' = {name!r}: {exc}") from None
+    if not given:
+        return plain
     try:
         return load_scenario(paths.resolve(name), given)
     except ParameterError as exc:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+from dataclasses import fields
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, TypeVar
 
@@ -30,10 +31,25 @@ def quantity_names(parameter_sets: Mapping[str, type]) -> list[str]:
     return [prefix + info.name for prefix, cls in parameter_sets.items() for info, _ in iter_quantities(cls)]
 
 
-def check_names(overrides: Mapping[str, Any], valid: Iterable[str]) -> None:
-    """Refuse a name that is not in ``valid``, suggesting the closest valid one."""
-    valid = list(valid)
+def other_names(parameter_sets: Mapping[str, type]) -> list[str]:
+    """The fields of the parameter sets that are no quantity (choices, flags, texts, tables)."""
+    def walk(cls: type, prefix: str) -> Iterable[str]:
+        for f in fields(cls):
+            if f.metadata.get("kind") == "section":
+                yield from walk(f.metadata["cls"], f"{prefix}{f.name}.")
+            elif f.metadata.get("kind") != "quantity":
+                yield prefix + f.name
+    return [name for prefix, cls in parameter_sets.items() for name in walk(cls, prefix)]
+
+
+def check_names(overrides: Mapping[str, Any], parameter_sets: Mapping[str, type]) -> None:
+    """Refuse a name that is no quantity of ``parameter_sets``, suggesting the closest one."""
+    valid = quantity_names(parameter_sets)
+    fixed = set(other_names(parameter_sets))
     for name in sorted(overrides):
+        if name in fixed:
+            raise ParameterError(SOURCE, name, "not a numeric quantity: only those are parameters; "
+                                               "change it in the file")
         if name not in valid:
             close = difflib.get_close_matches(name, valid, n=1, cutoff=0.6)
             hint = f"did you mean {close[0]}?" if close else f"none of the {len(valid)} quantities here is close"
@@ -80,4 +96,4 @@ def under(overrides: Mapping[str, Any], prefix: str) -> dict[str, Any]:
     return {name[len(prefix):]: value for name, value in overrides.items() if name.startswith(prefix)}
 
 
-__all__ = ["SOURCE", "apply", "check_names", "load_overridden", "quantity_names", "under"]
+__all__ = ["SOURCE", "apply", "check_names", "load_overridden", "other_names", "quantity_names", "under"]
