@@ -16,7 +16,8 @@ from .magic_formula import (MagicFormulaAxleTyre, MagicFormulaCoefficients, load
 
 
 def magic_formula_path(vehicle: VehicleParams, config_dir: Path) -> Path:
-    """The vehicle's Magic Formula file: ``tyres.magic_formula_file``, relative to ``config_dir`` unless absolute."""
+    """The vehicle's Magic Formula file: ``tyres.magic_formula_file``, which ``load_vehicle`` has resolved
+    (next to the vehicle file, then config/); a relative name left in a hand-built vehicle is under ``config_dir``."""
     path = Path(vehicle.tyres.magic_formula_file)
     return path if path.is_absolute() else Path(config_dir) / path
 
