@@ -11,6 +11,7 @@ exits 3 (as sim_clock).  See :mod:`eps_sim.player` for the modes.
 """
 from __future__ import annotations
 
+import os
 import sys
 from typing import Any, Dict, Optional, Sequence
 
@@ -21,6 +22,7 @@ from rclpy.node import Node
 
 from ..lockstep.coordinator import DiscoveryTimeout, LockstepTimeout
 from ..lockstep.loop import LeanLoop, StopReason
+from ..nodes.common import DEFAULT_DISCOVERY_RANGE
 from .cli import build_arg_parser, coerce_options
 from .core import BagPlayer
 from .plan import OPTION_NAMES, PlayerError, ReplayOptions, build_plan, open_bag
@@ -90,6 +92,7 @@ def run_player(explicit: Dict[str, Any], ros_argv: Optional[Sequence[str]] = Non
     except PlayerError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DEFAULT_DISCOVERY_RANGE)  # as every eps_sim node
     rclpy.init(args=list(ros_argv) if ros_argv is not None else None)
     node = None
     try:
