@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import tempfile
@@ -30,13 +29,14 @@ from eps_sim.bag import bag_summary
 from eps_sim.batch.engine import BatchEngine
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario, write_variant
+from eps_sim.testing.domains import domain_env, reserve_domain
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def lockstep(scenario, record: bool, domain: int) -> dict:
-    with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+def lockstep(scenario, record: bool) -> dict:
+    with tempfile.TemporaryDirectory() as tmp, reserve_domain() as lease:   # never a test's domain
+        env = domain_env(lease.domain_id)
         result = run_scenario(scenario, Path(tmp), record=record, env=env, wall_timeout_s=600)
         if result.returncode != 0:
             raise SystemExit(f"run failed: {result.message}")
@@ -80,11 +80,11 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="bench_lockstep_"))
     reliable = load_scenario(write_variant(scenario.path, tmp, lockstep=dict(
         transport="reliable", cpu="none", sched_batch=False))) if a.compare else None
-    for i in range(a.repeat):
-        runs["lockstep"].append(lockstep(scenario, False, 60 + 3 * i))
-        runs["recorder"].append(lockstep(scenario, True, 61 + 3 * i))
+    for _ in range(a.repeat):
+        runs["lockstep"].append(lockstep(scenario, False))
+        runs["recorder"].append(lockstep(scenario, True))
         if reliable is not None:
-            runs["reliable"].append(lockstep(reliable, False, 62 + 3 * i))
+            runs["reliable"].append(lockstep(reliable, False))
         if a.skeleton:
             us = skeleton(3000)
             if us is not None:
