@@ -10,10 +10,11 @@ range (1–101 and 215–232; 0 is left out, it is the default domain a user's s
 never the caller's own ``ROS_DOMAIN_ID``. The search starts at a random place and moves on in each
 process, so an id just released is not handed out again at once while late DDS traffic may remain.
 
-Why not the ``ros-jazzy-domain-coordinator`` wheel: it reserves an id by binding TCP port 32768+id,
-in the ephemeral range any outgoing connection may hold, only for ids 1–100; its context manager
-swallows every ``OSError`` raised inside the ``with`` body and retries; and it would be one more
-pinned dependency for what ``fcntl.flock`` does in a few lines.
+Why not the ``ros-jazzy-domain-coordinator`` wheel (ament_cmake_ros' ``domain_coordinator``): it
+reserves an id by binding TCP port 32768+id, in the ephemeral range any outgoing connection may hold,
+and only ids 1–100; its retry loop wraps the ``yield``, so an ``OSError`` raised inside the caller's
+``with`` body is caught there and surfaces as "generator didn't stop after throw()"; and it would be
+one more pinned dependency for what ``fcntl.flock`` does in a few lines.
 """
 from __future__ import annotations
 
