@@ -112,6 +112,12 @@ def test_names_outside_the_file_prefixes_are_left_to_the_node(ros_context):
         VehicleBodyNode(context=ros_context, parameter_overrides=[Parameter("vehicle.body.mas", value=1.0)])
 
 
+def another_value(value):
+    """A value of the same type as ``value`` that differs from it."""
+    return {bool: lambda v: not v, int: lambda v: v + 1, float: lambda v: v + 1.0,
+            str: lambda v: v + "x"}.get(type(value), lambda v: list(v) + ["x"])(value)
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize("name", [*sorted(PARTICIPANTS), "sim_clock"])
 def test_runtime_set_parameters_is_refused_and_changes_nothing(ros_context, name):
@@ -122,14 +128,29 @@ def test_runtime_set_parameters_is_refused_and_changes_nothing(ros_context, name
         assert len(node._parameters) >= (20 if name != "sim_clock" else 8)
         for n in node._parameters:
             before = node.get_parameter(n).value
-            changed = {bool: lambda v: not v, int: lambda v: v + 1, float: lambda v: v + 1.0,
-                       str: lambda v: v + "x"}.get(type(before), lambda v: list(v) + ["x"])(before)
+            changed = another_value(before)
             result = node.set_parameters([Parameter(n, value=changed)])[0]
             if n in ("use_sim_time", "step_n"):
                 assert result.successful and node.get_parameter(n).value == changed, n
                 continue
             assert not result.successful and "read-only" in result.reason, n
             assert node.describe_parameter(n).read_only, n
+            assert node.get_parameter(n).value == before, n
+    finally:
+        node.close()
+
+
+@pytest.mark.ros
+def test_the_recorders_parameters_are_read_only(ros_context, tmp_path):
+    from eps_sim.recorder.node import RecorderNode
+    node = RecorderNode(context=ros_context, parameter_overrides=[Parameter("out", value=str(tmp_path / "bag"))])
+    try:
+        for n in ("out", "topics", "topic_regex", "lockstep", "overwrite", "flush_interval_messages",
+                  "flush_interval_seconds", "stats_file"):
+            before = node.get_parameter(n).value
+            changed = another_value(before)
+            result = node.set_parameters([Parameter(n, value=changed)])[0]
+            assert not result.successful and "read-only" in result.reason, n
             assert node.get_parameter(n).value == before, n
     finally:
         node.close()

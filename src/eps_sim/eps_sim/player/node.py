@@ -43,7 +43,8 @@ def declare_options(node: Node, explicit: Dict[str, Any]) -> ReplayOptions:
         if isinstance(default, (tuple, list)):
             default = None                 # string arrays: unset unless given
         node.declare_parameter(name, default, ParameterDescriptor(
-            dynamic_typing=True, description=f"replay option '{name}' (see `bag_player --help`)"))
+            dynamic_typing=True, read_only=True,   # read at start only: a runtime change is refused
+            description=f"replay option '{name}' (see `bag_player --help`)"))
         v = node.get_parameter(name).value
         if v is not None:
             values[name] = list(v) if isinstance(v, (list, tuple)) else v

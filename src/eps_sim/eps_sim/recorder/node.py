@@ -89,18 +89,17 @@ class RecorderNode(Node):
         super().__init__("recorder", **kwargs)
         scenario = declare_scenario(self)
         self.dt_ns = scenario.timing.dt_ns
-        self.declare_parameter("out", "", ParameterDescriptor(description="bag directory to write (required)"))
-        self.declare_parameter("topics", [t for t, _, _ in topics.ALL_TOPICS], ParameterDescriptor(
-            description="topics to record"))
-        self.declare_parameter("topic_regex", "", ParameterDescriptor(
-            description="also record every discovered topic whose name matches (external nodes)"))
-        self.declare_parameter("lockstep", True, ParameterDescriptor(
-            description="take part in the lockstep (publish /recorder/ack): lossless"))
-        self.declare_parameter("overwrite", False)
-        self.declare_parameter("flush_interval_messages", DEFAULT_FLUSH_MESSAGES)
-        self.declare_parameter("flush_interval_seconds", DEFAULT_FLUSH_SECONDS)
-        self.declare_parameter("stats_file", "", ParameterDescriptor(
-            description="write the recorder's counts (messages, rejections) as JSON here at its end"))
+
+        def declare(name, default, description):  # read-only: a change at runtime would not be applied
+            self.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
+        declare("out", "", "bag directory to write (required)")
+        declare("topics", [t for t, _, _ in topics.ALL_TOPICS], "topics to record")
+        declare("topic_regex", "", "also record every discovered topic whose name matches (external nodes)")
+        declare("lockstep", True, "take part in the lockstep (publish /recorder/ack): lossless")
+        declare("overwrite", False, "replace an existing bag in `out`")
+        declare("flush_interval_messages", DEFAULT_FLUSH_MESSAGES, "close a chunk after this many messages")
+        declare("flush_interval_seconds", DEFAULT_FLUSH_SECONDS, "close a chunk after this many wall seconds [s]")
+        declare("stats_file", "", "write the recorder's counts (messages, rejections) as JSON here at its end")
         out = self.get_parameter("out").value
         if not out:
             raise StartupError("parameter 'out': required (the bag directory to write)")
@@ -232,7 +231,7 @@ class RecorderNode(Node):
             try:
                 write(topic, ns, raw)
             except BagWriteError as exc:
-                self.write_error = str(exc)
+                self.write_error = self.write_error or str(exc)    # the first one says why
                 self.loop.stop()
                 return
             counts[topic] += 1
@@ -325,7 +324,7 @@ class RecorderNode(Node):
         try:
             self.writer.poll()
         except BagWriteError as exc:
-            self.write_error = str(exc)
+            self.write_error = self.write_error or str(exc)
             self.loop.stop()
 
     # ------------------------------------------------------------------ lifecycle
@@ -355,10 +354,16 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         try:
-            meta = self.writer.close()
-            print(f"[recorder] wrote {self.writer.path}: {sum(self.counts.values())} messages on "
+            try:
+                meta = self.writer.close()
+            except BagWriteError as exc:   # e.g. the disk filled up writing the summary
+                if not self.write_error:      # (an earlier write error was reported by spin already)
+                    self.write_error = str(exc)
+                    print(f"[recorder] error: bag not finalized: {exc}", file=sys.stderr)
+                    self.write_stats()
+                raise SystemExit(2) from None
+            print(f"[recorder] wrote {self.writer.path}: {meta.message_count} messages on "
                   f"{len(self.counts)} topics ({self.loop.wakes} wake-ups)", file=sys.stderr)
-            _ = meta
         finally:
             self.loop.close()
             self.destroy_node()

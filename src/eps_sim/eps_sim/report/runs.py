@@ -7,8 +7,10 @@ runner handles SIGINT/SIGTERM/SIGHUP, so it must own a main thread; a worker die
 eps_sim.procs.die_with_parent, and its nodes with it) with localhost-only discovery, up to ``jobs``
 of them at once, each on a ROS domain id reserved for it (eps_sim.testing.domains: no other process
 on the host holds it). With ``ROS_DOMAIN_ID`` set, every run uses that domain instead, one at a
-time. Each bag is checked against the batch engine (they are equal bit for bit), and a run that
-failed or does not match is repeated.
+time. Each bag is checked against the batch engine (they are equal bit for bit). A bag that does not
+match, or a run stopped by a lockstep integrity violation (exit 4: a foreign publisher on its
+domain), fails the report at once: repeating it would hide what went wrong. A run that failed
+otherwise (e.g. a timeout on a loaded machine) is repeated.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ import yaml
 
 from .. import paths
 from ..params.yamlfile import read_yaml
+from ..lockstep.protocol import EXIT_INTEGRITY
 from ..procs import die_of, die_with_parent
 from ..testing.domains import DomainLease, DomainReservationError, reserve_domain
 
@@ -188,8 +191,9 @@ def run_all(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, *, 
             jobs: Optional[int] = None, wall_timeout_s: float = 900.0, attempts: int = 3) -> dict[str, dict[str, Any]]:
     """Run every spec; {name: {'path': bag dir or trajectory.npz, 'wall_s', 'stats', ...}}.
 
-    ROS runs are checked against the batch engine (:func:`check_against_batch`); a run that
-    failed or does not match is repeated, up to ``attempts`` times.
+    ROS runs are checked against the batch engine (:func:`check_against_batch`); a run that does
+    not match or hit an integrity violation fails the report, one that failed otherwise is repeated,
+    up to ``attempts`` times.
     """
     from ..analysis.errors import AnalysisError
     from ..bag.errors import BagError
@@ -215,9 +219,13 @@ def run_all(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, *, 
                     r["returncode"], r["message"] = 1, str(exc)
             if r["returncode"] == 0 and r["max_abs_diff_to_batch"] <= BATCH_TOLERANCE:
                 results[spec.name] = {**r, "engine": engine, "attempts": attempt}
+            elif r["returncode"] == 0:
+                raise ReportError(f"run {spec.name}: the bag differs from the batch engine by "
+                                  f"{r['max_abs_diff_to_batch']:.3g} (the lockstep must match it bit for bit)")
+            elif r["returncode"] == EXIT_INTEGRITY:
+                raise ReportError(f"run {spec.name}: {' '.join(r['message'].split())}")
             else:
-                why[spec.name] = r["message"] if r["returncode"] else (
-                    f"the bag differs from the batch engine by {r['max_abs_diff_to_batch']:.3g}")
+                why[spec.name] = r["message"]
                 retry.append(spec)
         pending = retry
         if not pending:
