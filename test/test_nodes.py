@@ -122,7 +122,7 @@ def test_vehicle_body_computes_step_k_only_from_inputs_stamped_k_minus_1(ctx):
 ])
 def test_bad_messages_are_rejected_counted_and_change_nothing(ctx, bad, kind):
     """With ``strict:=false`` a bad sample is only rejected and counted (the default stops the
-    node: see test_a_bad_sample_stops_a_strict_node)."""
+    node: see test_a_bad_sample_stops_a_strict_node_naming_topic_step_and_publishers)."""
     node = make_vehicle(ctx, strict=False)
     h = vehicle_harness(node)
     try:
