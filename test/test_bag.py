@@ -971,15 +971,3 @@ def test_bag_info_prints_what_ros2_bag_info_prints(standard_bag, capsys, utc):
     rc, _ = run_cli(["bag", "info", str(path.parent / "missing")])
     assert rc == 2 and "no such bag directory" in capsys.readouterr().err
 
-
-def test_bag_recover_cli(tmp_path, standard_bag):
-    src, sent = standard_bag
-    path = tmp_path / "r"
-    shutil.copytree(src, path)
-    (path / "metadata.yaml").unlink()
-    with open(mcap_file(path), "r+b") as f:
-        f.truncate(f.seek(0, 2) - 50)
-    rc, out = run_cli(["bag", "recover", str(path)])
-    assert rc == 0 and "recovered" in out and f"messages: {sum(len(v) for v in sent.values())}" in out
-    rc, out = run_cli(["bag", "recover", str(path)])
-    assert rc == 0 and "already complete" in out

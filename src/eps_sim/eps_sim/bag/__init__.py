@@ -2,7 +2,8 @@
 
 * :class:`BagWriter` (:mod:`.writer`) -- serialized CDR bytes + type name in, a bag that
   ``ros2 bag info/play``, rosbags and the mcap tools read; bounded loss on a crash.
-* :func:`recover_bag` (:mod:`.recover`) -- make a killed recording a valid bag again.
+* :func:`recover_bag` (:mod:`.recover`) -- rebuild a valid bag from everything intact in a
+  damaged or cut-off one (:mod:`.salvage` checks and scans the MCAP files).
 * :func:`read_bag`, :func:`read_messages`, :func:`bag_summary` (:mod:`.reader`).
 * :mod:`.qos` -- offered-QoS records; :mod:`.types` -- schema texts and RIHS01 type hashes.
 * :func:`add_bag_parser` (:mod:`.cli`) -- ``eps-sim bag recover|info DIR``.
@@ -10,7 +11,7 @@
 ROS-light: nothing here imports rclpy (rclpy objects are accepted by duck typing).
 """
 from .errors import (  # noqa: F401
-    BagEmptyError, BagError, BagExistsError, BagNotFoundError, BagTruncatedError, BagWriteError,
+    BagCorruptError, BagEmptyError, BagError, BagExistsError, BagNotFoundError, BagTruncatedError, BagWriteError,
 )
 from .qos import DEFAULT_OFFERED, QosProfile, from_rclpy, offered_qos_from_graph  # noqa: F401
 from .types import message_definition, message_definition_from_type_sources, type_hash  # noqa: F401

@@ -1,4 +1,5 @@
-"""Minimal MCAP (v0) record layer: encoders for the writer, a truncation-tolerant scanner for recovery.
+"""Minimal MCAP (v0) record layer: encoders for the writer, strict decoders and a chunk salvage
+for verification and recovery.
 
 Only what rosbag2's ``ros2`` profile uses: Header, Schema, Channel, Message, Chunk, MessageIndex,
 ChunkIndex, Metadata, MetadataIndex, Statistics, SummaryOffset, DataEnd, Footer (spec:
@@ -6,10 +7,11 @@ https://mcap.dev/spec).  All integers little endian; strings are ``uint32 length
 """
 from __future__ import annotations
 
+import re
 import struct
 import zlib
 from dataclasses import dataclass, field
-from typing import BinaryIO, Dict, Iterator, List, Optional, Tuple
+from typing import Dict, Iterator, List, Optional, Tuple
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -195,53 +197,87 @@ def summary_and_footer(state: SummaryState, summary_start: int) -> bytes:
 
 
 # ---------------------------------------------------------------------------------------------
-# Decoding (recovery, tests)
+# Decoding: strict parsers (a record is accepted only if every field checks out and its body is
+# used up exactly) and the chunk salvage that looks past a damaged chunk header
 # ---------------------------------------------------------------------------------------------
 
-class _Buf:
-    __slots__ = ("b", "p")
+KNOWN_COMPRESSIONS = ("", "zstd", "lz4")
+#: topic, schema and encoding names: printable ASCII without blanks (a flipped byte usually is not)
+_NAME = re.compile(r"[\x21-\x7e]+")
+_ENCODING = re.compile(r"[A-Za-z0-9_.\-]*")
+FOOTER_SIZE = 9 + 20                              # Footer record (opcode, length, 20-byte body)
+DATA_END_SIZE = 9 + 4
 
-    def __init__(self, b: bytes, p: int = 0):
+
+class _Buf:
+    """Reads the fields of one record body ``b[p:end]``; every read past ``end`` is a ValueError."""
+
+    __slots__ = ("b", "p", "end")
+
+    def __init__(self, b, p: int = 0, end: Optional[int] = None):
         self.b = b
         self.p = p
+        self.end = len(b) if end is None else end
+
+    def _take(self, n: int) -> int:
+        p = self.p
+        if p + n > self.end:
+            raise ValueError("a field runs past the end of its record")
+        self.p = p + n
+        return p
 
     def u8(self) -> int:
-        v = self.b[self.p]
-        self.p += 1
-        return v
+        return self.b[self._take(1)]
 
     def u16(self) -> int:
-        v = _U16.unpack_from(self.b, self.p)[0]
-        self.p += 2
-        return v
+        return _U16.unpack_from(self.b, self._take(2))[0]
 
     def u32(self) -> int:
-        v = _U32.unpack_from(self.b, self.p)[0]
-        self.p += 4
-        return v
+        return _U32.unpack_from(self.b, self._take(4))[0]
 
     def u64(self) -> int:
-        v = _U64.unpack_from(self.b, self.p)[0]
-        self.p += 8
-        return v
+        return _U64.unpack_from(self.b, self._take(8))[0]
 
     def raw(self, n: int) -> bytes:
-        if self.p + n > len(self.b):
-            raise ValueError("field runs past the end of its record")
-        v = self.b[self.p:self.p + n]
-        self.p += n
-        return bytes(v)
+        p = self._take(n)
+        return bytes(self.b[p:p + n])
 
     def string(self) -> str:
         return self.raw(self.u32()).decode("utf-8")
 
+    def name(self, what: str, pattern: "re.Pattern[str]" = _NAME) -> str:
+        text = self.string()
+        if not pattern.fullmatch(text):
+            raise ValueError(f"{what} {text[:40]!r} is not a valid name")
+        return text
+
     def str_map(self) -> Dict[str, str]:
-        end = self.p + self.u32()
+        size = self.u32()
+        end = self.p + size
+        if end > self.end:
+            raise ValueError("a map runs past the end of its record")
         out = {}
         while self.p < end:
             k = self.string()
             out[k] = self.string()
+        if self.p != end:
+            raise ValueError("a map entry runs past the map")
         return out
+
+    def channel_map(self) -> Dict[int, int]:
+        """A ``uint32 length`` + (uint16 channel id, uint64 value) map."""
+        size = self.u32()
+        if size % 10:
+            raise ValueError("a channel map is not made of 10-byte entries")
+        out = {}
+        for _ in range(size // 10):
+            cid = self.u16()
+            out[cid] = self.u64()
+        return out
+
+    def done(self) -> None:
+        if self.p != self.end:
+            raise ValueError(f"{self.end - self.p} bytes left over at the end of the record")
 
 
 @dataclass
@@ -251,6 +287,9 @@ class SchemaRec:
     encoding: str
     data: bytes
 
+    def encode(self) -> bytes:
+        return schema_record(self.id, self.name, self.encoding, self.data)
+
 
 @dataclass
 class ChannelRec:
@@ -259,6 +298,9 @@ class ChannelRec:
     topic: str
     message_encoding: str
     metadata: Dict[str, str]
+
+    def encode(self) -> bytes:
+        return channel_record(self.id, self.schema_id, self.topic, self.message_encoding, self.metadata)
 
 
 @dataclass
@@ -271,85 +313,307 @@ class MessageRec:
 
 
 @dataclass
-class ChunkRec:
+class ChunkIndexRec:
     start: int
     end: int
-    uncompressed_size: int
-    uncompressed_crc: int
+    offset: int
+    length: int
+    message_index_offsets: Dict[int, int]
+    message_index_length: int
     compression: str
-    data: bytes
-
-    def records(self) -> bytes:
-        """The chunk's uncompressed record bytes, CRC-checked (raises ValueError when corrupt)."""
-        raw = decompress(self.compression, self.data, self.uncompressed_size)
-        if len(raw) != self.uncompressed_size:
-            raise ValueError(f"chunk decompresses to {len(raw)} bytes, header says {self.uncompressed_size}")
-        if self.uncompressed_crc and zlib.crc32(raw) != self.uncompressed_crc:
-            raise ValueError("chunk CRC mismatch")
-        return raw
+    compressed_size: int
+    uncompressed_size: int
 
 
-def parse_schema(body: bytes) -> SchemaRec:
-    b = _Buf(body)
-    return SchemaRec(b.u16(), b.string(), b.string(), b.raw(b.u32()))
+@dataclass
+class StatisticsRec:
+    message_count: int
+    schema_count: int
+    channel_count: int
+    chunk_count: int
+    start: int
+    end: int
+    channel_counts: Dict[int, int]
 
 
-def parse_channel(body: bytes) -> ChannelRec:
-    b = _Buf(body)
-    return ChannelRec(b.u16(), b.u16(), b.string(), b.string(), b.str_map())
+@dataclass
+class FooterRec:
+    summary_start: int
+    summary_offset_start: int
+    summary_crc: int
 
 
-def parse_message(body: bytes) -> MessageRec:
+def parse_header(b, s: int = 0, e: Optional[int] = None) -> Tuple[str, str]:
+    r = _Buf(b, s, e)
+    profile, library = r.string(), r.string()
+    r.done()
+    return profile, library
+
+
+def parse_schema(b, s: int = 0, e: Optional[int] = None) -> SchemaRec:
+    r = _Buf(b, s, e)
+    rec = SchemaRec(r.u16(), r.name("schema name"), r.name("schema encoding", _ENCODING), r.raw(r.u32()))
+    r.done()
+    if rec.id == 0:
+        raise ValueError("schema id 0 is reserved")
+    if rec.encoding.startswith("ros2"):
+        rec.data.decode("utf-8")
+    return rec
+
+
+def parse_channel(b, s: int = 0, e: Optional[int] = None) -> ChannelRec:
+    r = _Buf(b, s, e)
+    rec = ChannelRec(r.u16(), r.u16(), r.name("topic"), r.name("message encoding", _ENCODING), r.str_map())
+    r.done()
+    if not rec.message_encoding:
+        raise ValueError("empty message encoding")
+    return rec
+
+
+def parse_metadata(b, s: int = 0, e: Optional[int] = None) -> Tuple[str, Dict[str, str]]:
+    r = _Buf(b, s, e)
+    name, meta = r.name("metadata name"), r.str_map()
+    r.done()
+    return name, meta
+
+
+def parse_message(body) -> MessageRec:
+    if len(body) < 22:
+        raise ValueError("message record shorter than its header")
     cid, seq, t_log, t_pub = struct.unpack_from("<HIQQ", body, 0)
     return MessageRec(cid, seq, t_log, t_pub, bytes(body[22:]))
 
 
-def parse_chunk(body: bytes) -> ChunkRec:
-    b = _Buf(body)
-    start, end, usize, ucrc = b.u64(), b.u64(), b.u64(), b.u32()
-    comp = b.string()
-    data = b.raw(b.u64())
-    return ChunkRec(start, end, usize, ucrc, comp, data)
+def parse_message_index(b, s: int = 0, e: Optional[int] = None) -> Tuple[int, List[Tuple[int, int]]]:
+    r = _Buf(b, s, e)
+    cid, size = r.u16(), r.u32()
+    if size % 16:
+        raise ValueError("message index entries are not 16-byte pairs")
+    p = r._take(size)
+    r.done()
+    flat = struct.unpack_from(f"<{size // 8}Q", b, p)
+    return cid, list(zip(flat[0::2], flat[1::2]))
 
 
-def parse_metadata(body: bytes) -> Tuple[str, Dict[str, str]]:
-    b = _Buf(body)
-    return b.string(), b.str_map()
+def parse_chunk_index(b, s: int = 0, e: Optional[int] = None) -> ChunkIndexRec:
+    r = _Buf(b, s, e)
+    start, end, offset, length = r.u64(), r.u64(), r.u64(), r.u64()
+    rec = ChunkIndexRec(start, end, offset, length, r.channel_map(), r.u64(), r.name("compression", _ENCODING),
+                        r.u64(), r.u64())
+    r.done()
+    return rec
 
 
-def iter_records(data: bytes, pos: int = 0) -> Iterator[Tuple[int, int, bytes]]:
-    """(offset, opcode, body) of each complete record in ``data`` from ``pos``; raises ValueError at
-    a record that runs past the end."""
-    n = len(data)
+def parse_statistics(b, s: int = 0, e: Optional[int] = None) -> StatisticsRec:
+    r = _Buf(b, s, e)
+    head = _STATS_HEAD.unpack_from(b, r._take(_STATS_HEAD.size))
+    counts = r.channel_map()
+    r.done()
+    return StatisticsRec(head[0], head[1], head[2], head[5], head[6], head[7], counts)
+
+
+def parse_summary_offset(b, s: int = 0, e: Optional[int] = None) -> Tuple[int, int, int]:
+    r = _Buf(b, s, e)
+    rec = r.u8(), r.u64(), r.u64()
+    r.done()
+    return rec
+
+
+def parse_footer(b, s: int = 0, e: Optional[int] = None) -> FooterRec:
+    r = _Buf(b, s, e)
+    rec = FooterRec(r.u64(), r.u64(), r.u32())
+    r.done()
+    return rec
+
+
+def iter_records(data, pos: int = 0, end: Optional[int] = None) -> Iterator[Tuple[int, int, int, int]]:
+    """(offset, opcode, body start, body end) of each record in ``data[pos:end]``; raises
+    ValueError at a record that runs past ``end``."""
+    n = len(data) if end is None else end
     while pos < n:
         if pos + 9 > n:
             raise ValueError(f"record header at {pos} is cut off")
         opcode, length = _REC.unpack_from(data, pos)
         if pos + 9 + length > n:
             raise ValueError(f"record (opcode 0x{opcode:02x}) at {pos} is cut off")
-        yield pos, opcode, data[pos + 9:pos + 9 + length]
+        yield pos, opcode, pos + 9, pos + 9 + length
         pos += 9 + length
 
 
-def read_record_at(f: BinaryIO, pos: int, file_size: int) -> Optional[Tuple[int, bytes]]:
-    """(opcode, body) of the record at ``pos``, or ``None`` if it is cut off by the end of the file."""
-    if pos + 9 > file_size:
-        return None
-    f.seek(pos)
-    head = f.read(9)
-    opcode, length = _REC.unpack(head)
-    if pos + 9 + length > file_size:
-        return None
-    body = f.read(length)
-    if len(body) != length:
-        return None
-    return opcode, body
+def crc32_of(buf, start: int, end: int, block: int = 1 << 22) -> int:
+    """CRC-32 of ``buf[start:end]`` without copying it all at once."""
+    crc = 0
+    view = memoryview(buf)
+    for p in range(start, end, block):
+        crc = zlib.crc32(view[p:min(end, p + block)], crc)
+    return crc
 
 
-def has_footer(f: BinaryIO, file_size: int) -> bool:
-    """True if the file ends with a well-formed Footer record and the closing magic."""
-    if file_size < 8 + 9 + 37:
-        return False
-    f.seek(file_size - 37)
-    tail = f.read(37)
-    return tail[-8:] == MAGIC and tail[0] == OP_FOOTER and _U64.unpack_from(tail, 1)[0] == 20
+# ---------------------------------------------------------------------------------------------
+# Chunks
+# ---------------------------------------------------------------------------------------------
+
+@dataclass
+class ChunkContent:
+    """What a chunk's uncompressed records hold."""
+
+    messages: Dict[int, List[Tuple[int, int]]]    # channel id -> [(log time, offset in the records)]
+    schemas: List[SchemaRec]
+    channels: List[ChannelRec]
+    count: int
+    start: Optional[int]
+    end: Optional[int]
+
+
+def chunk_content(records: bytes) -> ChunkContent:
+    """Decode a chunk's records (ValueError if any record is malformed)."""
+    msgs: Dict[int, List[Tuple[int, int]]] = {}
+    schemas: List[SchemaRec] = []
+    channels: List[ChannelRec] = []
+    start = end = None
+    count = 0
+    for off, op, s, e in iter_records(records):
+        if op == OP_MESSAGE:
+            if e - s < 22:
+                raise ValueError(f"message record at {off} of the chunk is shorter than its header")
+            cid, _seq, t = struct.unpack_from("<HIQ", records, s)
+            msgs.setdefault(cid, []).append((t, off))
+            start = t if start is None or t < start else start
+            end = t if end is None or t > end else end
+            count += 1
+        elif op == OP_SCHEMA:
+            schemas.append(parse_schema(records, s, e))
+        elif op == OP_CHANNEL:
+            channels.append(parse_channel(records, s, e))
+        else:
+            raise ValueError(f"record 0x{op:02x} at {off} does not belong in a chunk")
+    for v in msgs.values():
+        v.sort()
+    return ChunkContent(msgs, schemas, channels, count, start, end)
+
+
+def chunk_body(start: int, end: int, records: bytes, compression: str, data: bytes) -> bytes:
+    """A Chunk record whose compressed ``data`` decompress to ``records`` (CRC filled in)."""
+    return record(OP_CHUNK, b"".join((_CHUNK_HEAD.pack(start, end, len(records), zlib.crc32(records)),
+                                      _s(compression), _U64.pack(len(data)), data)))
+
+
+@dataclass
+class SalvagedChunk:
+    """A chunk whose records check out, with the header fields that did not (``repaired``)."""
+
+    offset: int
+    end: int                   # file offset right after the record
+    compression: str
+    data: bytes                # compressed records, as in the file
+    records: bytes             # uncompressed
+    content: ChunkContent
+    header_start: int          # message_start_time / message_end_time as the header says
+    header_end: int
+    verified: bool             # True: CRC-checked; False: the writer stored no CRC
+    repaired: Tuple[str, ...] = ()
+
+    @property
+    def start(self) -> int:
+        return self.content.start if self.content.start is not None else self.header_start
+
+    @property
+    def end_time(self) -> int:
+        return self.content.end if self.content.end is not None else self.header_end
+
+
+def _decompress_any(compression: str, data: bytes) -> Optional[bytes]:
+    """``data`` decompressed without trusting a size field; ``None`` if it does not decompress."""
+    if compression == "":
+        return data
+    try:
+        if compression == "zstd":
+            import zstandard
+            return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+        import lz4.frame
+        return lz4.frame.decompress(data)
+    except ImportError:
+        raise
+    except Exception:          # noqa: BLE001 - any codec error means: not this layout
+        return None
+
+
+def _one_byte_apart(a: int, b: int) -> bool:
+    x = a ^ b
+    return x != 0 and sum(1 for k in range(4) if (x >> (8 * k)) & 0xFF) == 1
+
+
+def salvage_chunk(buf, pos: int, limit: int) -> Optional[SalvagedChunk]:
+    """Read ``buf[pos:]`` as a Chunk record whatever its opcode and length fields say.
+
+    MCAP chunks carry a CRC of their uncompressed records; the header fields around the records
+    (record length, compression name and its length, data length, uncompressed size, message
+    times, the CRC itself) do not.  Each plausible layout -- as the fields read, as the record
+    length implies, as the data length implies, for each known compression -- is decompressed and
+    the first whose records match the CRC wins; a CRC that differs from the records' in exactly
+    one byte (probability ~2e-7 for damaged records) is taken as a damaged CRC field.  Returns
+    ``None`` if no layout checks out (damaged records, or not a chunk at all).
+    """
+    base = pos + 9
+    if base + 40 > limit:
+        return None
+    declared = _U64.unpack_from(buf, pos + 1)[0]
+    h_start, h_end, usize, ucrc = _CHUNK_HEAD.unpack_from(buf, base)
+    comp_len = _U32.unpack_from(buf, base + 28)[0]
+    as_read = None
+    if comp_len <= 16 and base + 40 + comp_len <= limit:
+        try:
+            name = bytes(buf[base + 32:base + 32 + comp_len]).decode("ascii")
+        except UnicodeDecodeError:
+            name = None
+        if name in KNOWN_COMPRESSIONS:
+            as_read = (name, base + 40 + comp_len, _U64.unpack_from(buf, base + 32 + comp_len)[0])
+    layouts = [as_read] if as_read else []
+    for c in KNOWN_COMPRESSIONS:
+        off = base + 40 + len(c)
+        layouts.append((c, off, declared - 40 - len(c)))
+        if off <= limit:
+            layouts.append((c, off, _U64.unpack_from(buf, off - 8)[0]))
+    tried = set()
+    found = None
+    consistent = as_read is not None and 40 + comp_len + as_read[2] == declared
+    for layout in layouts:
+        comp, off, n = layout
+        if layout in tried or n < 0 or off + n > limit or (not ucrc and not (layout == as_read and consistent)):
+            continue
+        tried.add(layout)
+        data = bytes(buf[off:off + n])
+        raw = _decompress_any(comp, data)
+        if raw is None:
+            continue
+        crc = zlib.crc32(raw)
+        if crc == ucrc or not ucrc:
+            found = (layout, data, raw)
+            break
+        if layout == as_read and consistent and usize == len(raw) and _one_byte_apart(crc, ucrc):
+            found = (layout, data, raw)          # checked below: the records must decode
+    if found is None:
+        return None
+    (comp, off, n), data, raw = found
+    try:
+        content = chunk_content(raw)
+    except ValueError:
+        return None
+    if not ucrc and not content.count:
+        return None                              # nothing to check and nothing to keep
+    repaired = []
+    if buf[pos] != OP_CHUNK:
+        repaired.append("opcode")
+    if declared != 40 + len(comp) + n:
+        repaired.append("record length")
+    if as_read is None or as_read[0] != comp:
+        repaired.append("compression name")
+    if _U64.unpack_from(buf, off - 8)[0] != n:
+        repaired.append("data length")
+    if usize != len(raw):
+        repaired.append("uncompressed size")
+    if ucrc and zlib.crc32(raw) != ucrc:
+        repaired.append("CRC")
+    if content.count and (h_start, h_end) != (content.start, content.end):
+        repaired.append("message times")
+    return SalvagedChunk(pos, off + n, comp, data, raw, content, h_start, h_end, bool(ucrc), tuple(repaired))

@@ -26,5 +26,9 @@ class BagTruncatedError(BagError):
     """The bag was not finalized (crashed recorder: no metadata.yaml or no MCAP footer)."""
 
 
+class BagCorruptError(BagError):
+    """The bag is damaged (a CRC or a record does not check out); ``eps-sim bag recover`` keeps what is intact."""
+
+
 class BagEmptyError(BagError):
     """The bag holds no messages."""

@@ -184,10 +184,17 @@ def read_metadata(bag_dir: Path) -> BagMetadata:
         raise BagNotFoundError(f"{bag_dir}: not a bag (no {FILENAME}, no .mcap file)")
     where = str(path)
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = yaml.load(path.read_text(encoding="utf-8"), Loader=_yaml.LOADER)
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise BagError(f"{where}: unreadable: {exc}") from None
-    info = _get(doc, "rosbag2_bagfile_information", dict, where)
+    return metadata_from_info(_get(doc, "rosbag2_bagfile_information", dict, where), where)
+
+
+def metadata_from_info(info: Dict[str, Any], where: str) -> BagMetadata:
+    """The ``rosbag2_bagfile_information`` map (also the MCAP ``rosbag2`` record's
+    ``serialized_metadata``) as BagMetadata; BagError names ``where`` and the bad key."""
+    if not isinstance(info, dict):
+        raise BagError(f"{where}: not a rosbag2 metadata map")
     version = _get(info, "version", int, where)
     if version > VERSION:
         raise BagError(f"{where}: metadata version {version} is newer than supported ({VERSION})")

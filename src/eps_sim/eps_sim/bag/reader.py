@@ -1,10 +1,13 @@
 """Reading rosbag2 MCAP bags: raw CDR (:func:`read_bag`), deserialized (:func:`read_messages`),
 ``ros2 bag info`` (:func:`bag_summary`, :func:`format_info`).
 
-Errors are :class:`BagError` subclasses with the path and what to do: a missing directory
-(:class:`BagNotFoundError`), a recording that was never closed -- no metadata.yaml or an MCAP file
-without footer (:class:`BagTruncatedError`: run ``eps-sim bag recover``), a bag without messages
-(:class:`BagEmptyError`).
+Every file is verified before anything is read from it (:func:`verify_file`: magic, footer,
+summary and data-section CRCs, every chunk's CRC, every record's fields, the indexes against
+the records, metadata.yaml's count against the file).  Errors are :class:`BagError` subclasses
+with the path and what to do: a missing directory (:class:`BagNotFoundError`), a recording that
+was never closed -- no metadata.yaml or an MCAP file without footer (:class:`BagTruncatedError`:
+run ``eps-sim bag recover``), a damaged file (:class:`BagCorruptError`, which names the first
+damaged record), a bag without messages (:class:`BagEmptyError`).
 """
 from __future__ import annotations
 
@@ -14,8 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Optional, Tuple
 
-from . import _mcap
-from .errors import BagEmptyError, BagError, BagNotFoundError, BagTruncatedError
+from .errors import BagCorruptError, BagEmptyError, BagError, BagNotFoundError, BagTruncatedError
+from .metadata import FILENAME as METADATA_FILENAME
 from .metadata import BagMetadata, read_metadata
 from .qos import QosProfile
 
@@ -73,14 +76,44 @@ def _storage_paths(path) -> Tuple[Path, BagMetadata, List[Path]]:
     return bag, meta, paths
 
 
-def _check_complete(p: Path) -> None:
-    size = p.stat().st_size
-    with open(p, "rb") as f:
-        if f.read(8) != _mcap.MAGIC:
-            raise BagError(f"{p}: not an MCAP file")
-        if not _mcap.has_footer(f, size):
-            raise BagTruncatedError(f"{p}: truncated (no MCAP footer; the recording was cut off or the "
-                                    f"file was damaged) -- run `eps-sim bag recover {p.parent}`")
+#: verified files: (path, inode, size, mtime) -> message count (a bag is read several times per command)
+_VERIFIED: Dict[Tuple[str, int, int, int], int] = {}
+
+
+def verify_file(p: Path, bag: Path) -> int:
+    """Check every byte of the MCAP file ``p`` that can be checked (see :mod:`.salvage`);
+    returns its message count.  BagTruncatedError / BagCorruptError say what is wrong and that
+    ``eps-sim bag recover`` keeps what is intact."""
+    from .recover import scan_file
+
+    try:
+        st = p.stat()
+    except OSError as exc:
+        raise BagError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    key = (str(p.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
+    if key in _VERIFIED:
+        return _VERIFIED[key]
+    scan = scan_file(p)
+    hint = f"run `eps-sim bag recover {bag}` to keep what is intact"
+    if scan.truncated:
+        raise BagTruncatedError(f"{p}: truncated (no MCAP footer; the recording was cut off or the file was "
+                                f"damaged) -- {hint}")
+    if scan.problems:
+        n = len(scan.problems) - 1
+        more = f" (and {n} more problem{'s' if n > 1 else ''})" if n else ""
+        raise BagCorruptError(f"{p}: damaged: {scan.problems[0]}{more} -- {hint}")
+    if len(_VERIFIED) > 64:
+        _VERIFIED.clear()
+    _VERIFIED[key] = scan.message_count
+    return scan.message_count
+
+
+def _verify_bag(bag: Path, meta: BagMetadata, paths: List[Path]) -> None:
+    counts = {p.name: verify_file(p, bag) for p in paths}
+    total = sum(counts.values())
+    if total != meta.message_count:
+        raise BagCorruptError(f"{bag / METADATA_FILENAME}: says {meta.message_count} messages, the MCAP file(s) "
+                              f"hold {total} -- run `eps-sim bag recover {bag}`")
 
 
 def read_bag(path, topics: Optional[Iterable[str]] = None) -> Iterator[RawMessage]:
@@ -96,8 +129,7 @@ def read_bag(path, topics: Optional[Iterable[str]] = None) -> Iterator[RawMessag
         if unknown:
             raise BagError(f"{bag}: no topic(s) {sorted(unknown)} in the bag "
                            f"(it has {sorted(t.name for t in meta.topics)})")
-    for p in paths:
-        _check_complete(p)
+    _verify_bag(bag, meta, paths)
     if meta.message_count == 0:
         raise BagEmptyError(f"{bag}: the bag holds no messages")
     return _iter_raw(bag, paths, wanted)
@@ -114,18 +146,19 @@ def _iter_raw(bag: Path, paths: List[Path], wanted) -> Iterator[RawMessage]:
                 for schema, channel, message in reader.iter_messages(
                         topics=None if wanted is None else list(wanted), log_time_order=True):
                     yield channel.topic, message.log_time, schema.name if schema else "", message.data
-            except (McapError, ValueError, EOFError) as exc:
-                raise BagError(f"{p}: damaged MCAP file ({exc}) -- try `eps-sim bag recover {bag}`") from exc
+            except (McapError, ValueError, EOFError, KeyError, IndexError) as exc:
+                raise BagCorruptError(f"{p}: damaged MCAP file ({type(exc).__name__}: {exc}) -- run "
+                                      f"`eps-sim bag recover {bag}`") from None
 
 
 def bag_types(path) -> Dict[str, Tuple[str, str]]:
     """{type name: (schema encoding, schema text)} of the bag's schemas."""
     from mcap.reader import make_reader
 
-    _, _, paths = _storage_paths(path)
+    bag, meta, paths = _storage_paths(path)
+    _verify_bag(bag, meta, paths)
     out: Dict[str, Tuple[str, str]] = {}
     for p in paths:
-        _check_complete(p)
         with open(p, "rb") as f:
             summary = make_reader(f).get_summary()
             for s in (summary.schemas.values() if summary else ()):
@@ -172,11 +205,22 @@ def deserialize(store, data: bytes, msgtype: str):
 def read_messages(path, topics: Optional[Iterable[str]] = None) -> Iterator[Tuple[str, int, object]]:
     """(topic, log_time_ns, message) with messages deserialized by rosbags (its dataclasses)."""
     raw = read_bag(path, topics)
-    store = typestore_for(path)
+    try:
+        store = typestore_for(path)
+    except BagError:
+        raise
+    except Exception as exc:                      # rosbags cannot parse a schema text
+        raise BagCorruptError(f"{path}: a message definition in the bag does not parse ({type(exc).__name__}: "
+                              f"{exc})") from None
 
     def gen():
         for topic, t, msgtype, data in raw:
-            yield topic, t, deserialize(store, data, msgtype)
+            try:
+                msg = deserialize(store, data, msgtype)
+            except Exception as exc:              # rosbags' errors for bytes that do not fit the type
+                raise BagCorruptError(f"{path}: the {topic} message at log time {t} ns does not deserialize "
+                                      f"as {msgtype} ({type(exc).__name__}: {exc})") from None
+            yield topic, t, msg
 
     return gen()
 
@@ -184,8 +228,7 @@ def read_messages(path, topics: Optional[Iterable[str]] = None) -> Iterator[Tupl
 def bag_summary(path) -> BagSummary:
     """The ``ros2 bag info`` facts of the bag at ``path`` (metadata.yaml + file sizes)."""
     bag, meta, paths = _storage_paths(path)
-    for p in paths:
-        _check_complete(p)
+    _verify_bag(bag, meta, paths)
     return BagSummary(
         path=str(bag), files=[p.name for p in paths], bag_size=sum(os.path.getsize(p) for p in paths),
         storage_identifier=meta.storage_identifier, ros_distro=meta.ros_distro,

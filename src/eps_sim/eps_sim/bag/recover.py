@@ -1,64 +1,104 @@
-"""recover_bag: turn the remains of a killed recording into a complete, valid bag.
+"""recover_bag: rebuild a valid bag from everything intact in a damaged or cut-off one.
 
-A recorder killed with SIGKILL (or a power cut, or a full disk) leaves a bag directory with no
-``metadata.yaml`` and an MCAP file with no summary and no footer, possibly ending in a torn chunk.
-:func:`recover_bag` does what ``ros2 bag reindex`` does for such a bag, in place:
+What it keeps.  Every MCAP file of the bag is scanned by :func:`.salvage.scan_mcap`, which
+resynchronises past damage: every chunk whose records pass their CRC is kept, wherever it is
+(a damaged chunk header around intact records is repaired; message indexes are regenerated).
+Schema and channel records come from the most trustworthy copy -- the summary if its CRC checks
+out, a copy inside a chunk, the data section, an unverified summary -- and, when every copy is
+damaged, from ``metadata.yaml`` (or the bag's ``rosbag2`` metadata record) and the installed
+message definitions (for our own bags, whose channel ids are the topics' order there).  What it
+could not keep is reported exactly: for each lost chunk its log-time range (from the summary's
+chunk index, or the chunk's own header when it is consistent, else between the neighbouring
+intact chunks) and how many messages it held (from its message indexes, the summary's
+statistics or metadata.yaml; "unknown" when nothing says).
 
-1. scan the file record by record from the start (the ``mcap`` library's readers are no help:
-   the seeking reader needs the footer, and the streaming reader raises at the torn record
-   without telling where the last good one ended); keep every complete record -- schemas,
-   channels, metadata, and every chunk that is complete, decompresses and passes its CRC,
-   together with the message indexes that follow it;
-2. cut the file at the end of the last good record (everything after it is counted as
-   discarded) and regenerate the message indexes of the last chunk if they were torn off;
-3. append a ``rosbag2`` metadata record, DataEnd, the summary section (schemas, channels, chunk
-   indexes, metadata indexes, statistics), the summary offsets and the footer;
-4. write ``metadata.yaml`` (topics, QoS and type hashes from the channel records, counts and
-   times from the recovered messages, ``custom_data`` from the writer's ``eps_sim.bag`` record).
+Where it writes.  Never over the original without a backup:
 
-In place means no second copy of a possibly huge bag and no free space needed (a full disk is a
-common reason for the crash).  It is safe to interrupt and re-run: until the new footer is
-written the file is just a longer recoverable prefix.  An already complete bag is left alone
-(only a missing ``metadata.yaml`` is rewritten).
+* ``out=DIR`` (the CLI's default, ``DIR`` = ``<bag>_recovered``): a new bag directory; the
+  original bag is not touched at all;
+* ``out=None`` (the library default, CLI ``--in-place``): each repaired file replaces the
+  original, which is kept under a backup name (``<file>.bak``, ``.bak.1``, ...; a hard link, so
+  no copy) listed in the report; a replaced ``metadata.yaml`` likewise.
+
+Either way the new files are written to temporary files in the target directory, fsynced and
+renamed into place only when all of them are complete: a full disk, a permission error or any
+other failure deletes the temporary files and leaves everything byte for byte as it was.  An
+intact bag is left alone (only a missing or inconsistent ``metadata.yaml`` is written).
 """
 from __future__ import annotations
 
+import errno
 import json
+import mmap
 import os
 import re
+import shutil
 import struct
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Set, Tuple
 
 import yaml
 
 from . import _mcap
-from .errors import BagError, BagNotFoundError
+from ._yaml import LOADER
+from ._mcap import ChannelRec, ChunkContent, SchemaRec
+from .errors import BagCorruptError, BagError, BagExistsError, BagNotFoundError
 from .metadata import FILENAME as METADATA_FILENAME
-from .metadata import BagMetadata, FileInfo, TopicInfo, read_metadata, write_metadata
-from .qos import parse as parse_qos
-from .writer import RECOVERY_RECORD
+from .metadata import BagMetadata, FileInfo, TopicInfo, metadata_from_info, read_metadata, write_metadata
+from .qos import parse as parse_qos, to_yaml_string
+from .salvage import RANK_RESYNC, Damage, FileScan, scan_mcap
+from .types import type_info
+from .writer import LIBRARY, RECOVERY_RECORD
 
-_DATA_OPS = {_mcap.OP_SCHEMA, _mcap.OP_CHANNEL, _mcap.OP_MESSAGE, _mcap.OP_CHUNK,
-             _mcap.OP_MESSAGE_INDEX, _mcap.OP_METADATA, _mcap.OP_ATTACHMENT}
-_SUMMARY_OPS = {_mcap.OP_FOOTER, _mcap.OP_CHUNK_INDEX, _mcap.OP_ATTACHMENT_INDEX, _mcap.OP_STATISTICS,
-                _mcap.OP_METADATA_INDEX, _mcap.OP_SUMMARY_OFFSET}
+BACKUP_SUFFIX = ".bak"
+TEMP_SUFFIX = ".recovering"
+_LOOSE_PER_CHUNK = 10_000
+
+
+@dataclass
+class LostData:
+    """Messages recovery could not keep, and where they were."""
+
+    file: str
+    offset: int                      # where the damage starts in the file
+    length: int
+    what: str                        # "chunk", "torn chunk", "messages on channel 7", ...
+    start_ns: Optional[int]          # log-time range of what was lost (None: open)
+    end_ns: Optional[int]
+    bounds: str                      # where the range comes from
+    messages: Optional[int]          # None = nothing says how many
+    counted_by: str = ""
+    exclusive: bool = False          # the range lies strictly between start_ns and end_ns
+
+    def _bound(self, ns: Optional[int], end: bool) -> str:
+        if ns is None:
+            return "the end of the recording" if end else "the start of the recording"
+        return f"{ns} ns ({ns / 1e9:.9f} s)"
+
+    def __str__(self) -> str:
+        lo, hi = self._bound(self.start_ns, False), self._bound(self.end_ns, True)
+        span = (f"log time strictly between {lo} and {hi}" if self.exclusive else f"log time {lo} to {hi}")
+        n = "an unknown number of messages" if self.messages is None else \
+            f"{self.messages} message{'s' if self.messages != 1 else ''} ({self.counted_by})"
+        return (f"{Path(self.file).name}: {self.what} at offset {self.offset} ({self.length} bytes): {span} "
+                f"[{self.bounds}]: {n}")
 
 
 @dataclass
 class FileRecovery:
     """What recovery found and did for one MCAP file."""
 
-    path: str
+    path: str                        # the original file
+    out_path: str                    # the repaired file ('' = left as it was)
     size_before: int
     size_after: int
-    bytes_discarded: int
-    complete_before: bool                    # had a valid footer already (left unchanged)
-    chunks: int
+    bytes_discarded: int             # bytes of damaged or torn records
+    complete_before: bool            # every check passed (the file was left unchanged)
+    chunks: int                      # chunks kept
+    chunks_lost: int
     messages_per_topic: Dict[str, int]
-    stop_reason: str                         # why the scan stopped ("" = clean end)
+    problems: List[str]              # what was wrong, in file order
     regenerated_message_indexes: bool = False
 
 
@@ -67,438 +107,635 @@ class RecoveryReport:
     """Result of :func:`recover_bag`."""
 
     path: str
+    out: str                         # the repaired bag directory (== path when in place)
     files: List[FileRecovery]
     messages_per_topic: Dict[str, int]
     message_count: int
+    messages_lost: Optional[int]     # None: some loss of unknown size
+    lost: List[LostData]
     bytes_discarded: int
     start_ns: int
     end_ns: int
     metadata_written: bool
     already_complete: bool
+    backups: List[str] = field(default_factory=list)
     notes: List[str] = field(default_factory=list)
 
     def __str__(self) -> str:
-        lines = [f"{self.path}: " + ("already complete" if self.already_complete else "recovered")]
+        if self.already_complete:
+            head = "intact, nothing to recover"
+        elif self.out != self.path:
+            head = f"recovered into {self.out} (the original is unchanged)"
+        else:
+            head = "repaired in place" + (f" (originals kept as {', '.join(Path(b).name for b in self.backups)})"
+                                          if self.backups else "")
+        lines = [f"{self.path}: {head}"]
         for f in self.files:
-            state = "complete, unchanged" if f.complete_before else (
-                f"repaired: {f.chunks} chunks kept, {f.bytes_discarded} bytes discarded"
-                + (f" ({f.stop_reason})" if f.stop_reason else "")
-                + (", message indexes of the last chunk regenerated" if f.regenerated_message_indexes else ""))
+            state = "intact" if f.complete_before else (
+                f"{f.chunks} chunk(s) kept, {f.chunks_lost} lost, {f.bytes_discarded} damaged bytes skipped"
+                + (", message indexes regenerated" if f.regenerated_message_indexes else ""))
             lines.append(f"  {Path(f.path).name}: {state}")
-        lines.append(f"  messages: {self.message_count}"
-                     + (f" from {self.start_ns / 1e9:.9f} s to {self.end_ns / 1e9:.9f} s" if self.message_count else ""))
+            lines.extend(f"    problem: {p}" for p in f.problems[:20])
+            if len(f.problems) > 20:
+                lines.append(f"    ... and {len(f.problems) - 20} more problems")
+        lost = "an unknown number" if self.messages_lost is None else str(self.messages_lost)
+        lines.append(f"  messages: {self.message_count} kept, {lost} lost"
+                     + (f"; kept from {self.start_ns / 1e9:.9f} s to {self.end_ns / 1e9:.9f} s"
+                        if self.message_count else ""))
         for topic, n in self.messages_per_topic.items():
             lines.append(f"    {topic}: {n}")
+        lines.extend(f"  lost: {entry}" for entry in self.lost)
         if self.metadata_written:
-            lines.append(f"  wrote {METADATA_FILENAME}")
+            lines.append(f"  wrote {Path(self.out) / METADATA_FILENAME}")
         lines.extend(f"  note: {n}" for n in self.notes)
         return "\n".join(lines)
 
 
-@dataclass
-class _PendingChunk:
-    offset: int
-    length: int
-    compression: str
-    compressed_size: int
-    uncompressed_size: int
-    start: int
-    end: int
-    idx: Dict[int, List[int]]                # channel id -> [t, off, ...] as they are in the chunk
-    seen: Dict[int, int] = field(default_factory=dict)   # channel id -> offset of its MessageIndex
-    index_end: int = 0
-
-    @property
-    def chunk_end(self) -> int:
-        return self.offset + self.length
-
-    def indexes_complete(self) -> bool:
-        return {c for c, v in self.idx.items() if v} <= set(self.seen)
-
-
-@dataclass
-class _Scan:
-    size: int
-    state: _mcap.SummaryState = field(default_factory=_mcap.SummaryState)
-    channels: Dict[int, _mcap.ChannelRec] = field(default_factory=dict)
-    schemas: Dict[int, _mcap.SchemaRec] = field(default_factory=dict)
-    metadata: List[Tuple[str, Dict[str, str]]] = field(default_factory=list)
-    good_end: int = 0
-    cut_candidate: Optional[int] = None      # start of an old rosbag2-metadata/DataEnd tail
-    complete: bool = False
-    stop_reason: str = ""
-    chunks: int = 0
-    last_chunk: Optional[_PendingChunk] = None
-    regen: Optional[_PendingChunk] = None
-
+# ---------------------------------------------------------------------------------------------
+# reading
+# ---------------------------------------------------------------------------------------------
 
 def _natural_key(name: str):
     return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
 
 
-def _commit_chunk(scan: _Scan, ch: _PendingChunk, *, final: bool) -> None:
-    """Add ``ch`` to the summary (chunk index, counts); the last chunk with torn indexes is
-    marked for index regeneration."""
-    s = scan.state
-    if ch.indexes_complete():
-        offsets = sorted(ch.seen.items(), key=lambda kv: kv[1])
-        index_length = ch.index_end - ch.chunk_end if ch.seen else 0
-    elif final:
-        scan.regen = ch
-        return                                # indexed after regeneration
-    else:
-        offsets, index_length = [], 0
-    s.chunk_indexes.append(_mcap.chunk_index_record(
-        ch.start, ch.end, ch.offset, ch.length, offsets, index_length, ch.compression,
-        ch.compressed_size, ch.uncompressed_size))
+def _why(exc: OSError) -> str:
+    if exc.errno == errno.ENOSPC:
+        return "no space left on device (ENOSPC)"
+    return f"{exc.strerror or exc} (errno {exc.errno})" if exc.errno else str(exc)
 
 
-def _count_chunk(scan: _Scan, ch: _PendingChunk) -> None:
-    s = scan.state
-    n = 0
-    for cid, v in ch.idx.items():
-        k = len(v) // 2
-        s.channel_counts[cid] = s.channel_counts.get(cid, 0) + k
-        n += k
-    s.message_count += n
-    if n:
-        s.add_message_times(ch.start, ch.end)
-    scan.chunks += 1
+class MappedFile:
+    """A read-only view of a file (mmap; plain bytes for an empty file)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        with open(path, "rb") as f:
+            self.size = os.fstat(f.fileno()).st_size
+            self.buf = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) if self.size else b""
+
+    def close(self) -> None:
+        if isinstance(self.buf, mmap.mmap):
+            self.buf.close()
+
+    def __enter__(self) -> "MappedFile":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
-def _add_schema(scan: _Scan, body: bytes, raw_record: bytes) -> None:
-    rec = _mcap.parse_schema(body)
-    if rec.id and rec.id not in scan.schemas:
-        scan.schemas[rec.id] = rec
-        scan.state.schemas[rec.id] = raw_record
+def scan_file(path: Path) -> FileScan:
+    """:func:`scan_mcap` of the file at ``path``; BagError names the file."""
+    try:
+        with MappedFile(path) as m:
+            return scan_mcap(m.buf, m.size)
+    except BagCorruptError as exc:
+        raise BagCorruptError(f"{path}: {exc}") from None
+    except OSError as exc:
+        raise BagError(f"{path}: cannot read: {_why(exc)}") from None
 
 
-def _add_channel(scan: _Scan, body: bytes, raw_record: bytes) -> None:
-    rec = _mcap.parse_channel(body)
-    if rec.id not in scan.channels:
-        scan.channels[rec.id] = rec
-        scan.state.channels[rec.id] = raw_record
-        scan.state.channel_counts.setdefault(rec.id, 0)
+def _bag_files(bag: Path, old: Optional[BagMetadata]) -> List[str]:
+    names = [Path(f.path).name for f in old.files] if old else []
+    names = [n for n in names if (bag / n).is_file()]
+    if not names:
+        names = sorted((p.name for p in bag.glob("*.mcap") if p.is_file()), key=_natural_key)
+    return names
 
 
-def _parse_chunk(scan: _Scan, offset: int, body: bytes) -> _PendingChunk:
-    chunk = _mcap.parse_chunk(body)
-    raw = chunk.records()
-    idx: Dict[int, List[int]] = {}
-    start = end = None
-    for off, op, rbody in _mcap.iter_records(raw):
-        if op == _mcap.OP_MESSAGE:
-            cid, _seq, t = struct.unpack_from("<HIQ", rbody, 0)
-            if cid not in scan.channels:
-                raise ValueError(f"message on unknown channel {cid}")
-            idx.setdefault(cid, []).extend((t, off))
-            start = t if start is None or t < start else start
-            end = t if end is None or t > end else end
-        elif op == _mcap.OP_SCHEMA:
-            _add_schema(scan, rbody, _mcap.record(op, bytes(rbody)))
-        elif op == _mcap.OP_CHANNEL:
-            _add_channel(scan, rbody, _mcap.record(op, bytes(rbody)))
-    for cid, v in idx.items():
-        pairs = list(zip(v[0::2], v[1::2]))
-        if any(pairs[i][0] > pairs[i + 1][0] for i in range(len(pairs) - 1)):
-            pairs.sort()
-            idx[cid] = [x for p in pairs for x in p]
-    return _PendingChunk(offset, 9 + len(body), chunk.compression, len(chunk.data), chunk.uncompressed_size,
-                         start if start is not None else chunk.start, end if end is not None else chunk.end, idx)
-
-
-def _message_index_matches(ch: _PendingChunk, body: bytes) -> Optional[int]:
-    cid = _mcap._U16.unpack_from(body, 0)[0]
-    n = _mcap._U32.unpack_from(body, 2)[0]
-    if len(body) != 6 + n or n % 16:
-        return None
-    entries = list(struct.unpack_from(f"<{n // 8}Q", body, 6))
-    expected = ch.idx.get(cid)
-    if expected is None:
-        return cid if n == 0 else None         # an empty index for a channel not in the chunk
-    return cid if sorted(zip(entries[0::2], entries[1::2])) == sorted(zip(expected[0::2], expected[1::2])) else None
-
-
-def _scan_file(f, size: int) -> _Scan:
-    scan = _Scan(size=size)
-    f.seek(0)
-    if f.read(8) != _mcap.MAGIC:
-        raise BagError("not an MCAP file (bad magic)")
-    head = _mcap.read_record_at(f, 8, size)
-    if head is None or head[0] != _mcap.OP_HEADER:
-        raise BagError("the MCAP header record is missing or cut off: nothing to recover")
-    pos = 8 + 9 + len(head[1])
-    scan.good_end = pos
-    pending: Optional[_PendingChunk] = None
-
-    def settle(final: bool = False) -> None:
-        nonlocal pending
-        if pending is not None:
-            _count_chunk(scan, pending)
-            _commit_chunk(scan, pending, final=final)
-            scan.last_chunk = pending
-            pending = None
-
-    while True:
-        if pos >= size:
-            break
-        rec = _mcap.read_record_at(f, pos, size)
-        if rec is None:
-            scan.stop_reason = f"record at offset {pos} is cut off by the end of the file"
-            break
-        op, body = rec
-        end = pos + 9 + len(body)
-        try:
-            if op == _mcap.OP_MESSAGE_INDEX and pending is not None and pos == (pending.index_end or pending.chunk_end):
-                cid = _message_index_matches(pending, body)
-                if cid is None or cid in pending.seen:
-                    scan.stop_reason = f"message index at offset {pos} does not match its chunk"
-                    break
-                pending.seen[cid] = pos
-                pending.index_end = end
-                scan.good_end = end
-                pos = end
+def _recorded_metadata(scans: List[FileScan]) -> Tuple[Optional[BagMetadata], Dict[str, str]]:
+    """The last readable ``rosbag2`` metadata record, and the custom_data the writer recorded."""
+    meta: Optional[BagMetadata] = None
+    custom: Dict[str, str] = {}
+    for scan in scans:
+        for name, values in scan.metadata:
+            try:
+                if name == "rosbag2" and "serialized_metadata" in values:
+                    meta = metadata_from_info(yaml.load(values["serialized_metadata"], Loader=LOADER), "rosbag2 record")
+                elif name == RECOVERY_RECORD and "custom_data" in values:
+                    custom = {str(k): str(v) for k, v in json.loads(values["custom_data"]).items()}
+            except (BagError, ValueError, AttributeError, yaml.YAMLError):
                 continue
-            if op == _mcap.OP_CHUNK:
-                settle()
-                try:
-                    pending = _parse_chunk(scan, pos, body)
-                except Exception as exc:      # zstd/lz4 errors, CRC, malformed records
-                    scan.stop_reason = f"chunk at offset {pos} is corrupt ({exc})"
-                    break
-                scan.good_end = end
-                scan.cut_candidate = None
-            elif op == _mcap.OP_MESSAGE_INDEX:
-                scan.good_end = end           # stray index (not right after its chunk): harmless
-            elif op in (_mcap.OP_SCHEMA, _mcap.OP_CHANNEL):
-                settle()
-                (_add_schema if op == _mcap.OP_SCHEMA else _add_channel)(scan, body, _mcap.record(op, body))
-                scan.good_end = end
-                scan.cut_candidate = None
-            elif op == _mcap.OP_MESSAGE:
-                settle()
-                m = _mcap.parse_message(body)
-                if m.channel_id not in scan.channels:
-                    scan.stop_reason = f"message at offset {pos} on unknown channel {m.channel_id}"
-                    break
-                s = scan.state
-                s.channel_counts[m.channel_id] = s.channel_counts.get(m.channel_id, 0) + 1
-                s.message_count += 1
-                s.add_message_times(m.log_time, m.log_time)
-                scan.good_end = end
-                scan.cut_candidate = None
-            elif op == _mcap.OP_METADATA:
-                settle()
-                name, meta = _mcap.parse_metadata(body)
-                if name == "rosbag2" and scan.cut_candidate is None:
-                    scan.cut_candidate = pos            # the tail of an earlier close/recovery
-                scan.metadata.append((name, meta))
-                scan.state.metadata_indexes.append(_mcap.metadata_index_record(pos, end - pos, name))
-                scan.good_end = end
-            elif op == _mcap.OP_DATA_END:
-                settle(final=True)
-                if scan.cut_candidate is None:
-                    scan.cut_candidate = pos
-                scan.complete = _mcap.has_footer(f, size) and _summary_ok(f, size, end)
-                if not scan.complete:
-                    scan.stop_reason = "summary section missing or torn"
-                break
-            elif op in _SUMMARY_OPS or op == _mcap.OP_HEADER:
-                scan.stop_reason = f"unexpected record 0x{op:02x} at offset {pos}"
-                break
+    return meta, custom
+
+
+# ---------------------------------------------------------------------------------------------
+# what each repaired file holds
+# ---------------------------------------------------------------------------------------------
+
+@dataclass
+class _Chunk:
+    start: int
+    end: int
+    records: bytes
+    compression: str
+    data: bytes
+    content: ChunkContent
+
+
+@dataclass
+class _Plan:
+    """One repaired MCAP file: its records and what was lost."""
+
+    scan: FileScan
+    schemas: Dict[int, SchemaRec]
+    channels: Dict[int, ChannelRec]
+    chunks: List[_Chunk]
+    counts: Dict[int, int]
+    start: Optional[int]
+    end: Optional[int]
+    lost: List[LostData]
+    notes: List[str]
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+
+def _resolve_tables(scan: FileScan, topics: Optional[List[TopicInfo]], notes: List[str], file: str
+                    ) -> Tuple[Dict[int, SchemaRec], Dict[int, ChannelRec]]:
+    """Schemas and channels for every channel the kept messages use; missing ones rebuilt from
+    the bag's topic list (our own bags: channel id = position in it) and the installed types."""
+    schemas = {i: rec for i, (_rank, rec) in scan.schemas.items()}
+    channels = {i: rec for i, (_rank, rec) in scan.channels.items()}
+    for i, (rank, rec) in scan.channels.items():
+        if rank == RANK_RESYNC:
+            notes.append(f"{file}: channel {i} ({rec.topic}) comes from a record found after damage")
+    used = {c for ch in scan.chunks for c in ch.content.messages} | {m.channel_id for m in scan.loose}
+    by_name = {t.name: t for t in topics or ()}
+    ours = scan.library.startswith("eps_sim.bag")
+    ordered = topics is not None and ours and all(
+        i <= len(topics) and topics[i - 1].name == ch.topic for i, ch in channels.items())
+
+    def schema_for(type_name: str, wanted_id: int) -> int:
+        for sid, s in schemas.items():
+            if s.name == type_name:
+                return sid
+        try:
+            full, encoding, text, _hash = type_info(type_name)
+        except BagError:
+            return 0
+        sid = wanted_id if wanted_id and wanted_id not in schemas else max(schemas, default=0) + 1
+        schemas[sid] = SchemaRec(sid, full, encoding, text.encode("utf-8"))
+        notes.append(f"{file}: schema {sid} ({full}) rebuilt from the installed message definition")
+        return sid
+
+    for cid in sorted(used - set(channels)):
+        if not ordered or cid > len(topics):
+            continue
+        t = topics[cid - 1]
+        sid = schema_for(t.type, 0)
+        channels[cid] = ChannelRec(cid, sid, t.name, t.serialization_format,
+                                   {"offered_qos_profiles": to_yaml_string(t.offered_qos_profiles),
+                                    "topic_type_hash": t.type_description_hash})
+        notes.append(f"{file}: channel {cid} ({t.name}) rebuilt from the bag's topic list")
+    for cid, ch in channels.items():
+        if ch.schema_id and ch.schema_id not in schemas:
+            t = by_name.get(ch.topic)
+            sid = schema_for(t.type, ch.schema_id) if t is not None else 0
+            if sid:
+                channels[cid] = ChannelRec(cid, sid, ch.topic, ch.message_encoding, ch.metadata)
             else:
-                scan.good_end = end           # attachments, unknown records: keep, not indexed
-        except (ValueError, IndexError, struct.error, UnicodeDecodeError) as exc:
-            scan.stop_reason = f"record 0x{op:02x} at offset {pos} is corrupt ({exc})"
-            break
-        pos = end
-    settle(final=True)
-    return scan
+                notes.append(f"{file}: no schema for {ch.topic}: its messages are kept but cannot be decoded")
+                channels[cid] = ChannelRec(cid, 0, ch.topic, ch.message_encoding, ch.metadata)
+    used_schemas = {ch.schema_id for ch in channels.values()}
+    return {i: s for i, s in schemas.items() if i in used_schemas}, channels
 
 
-def _summary_ok(f, size: int, summary_start_min: int) -> bool:
-    """The footer's summary offsets point into the file and its CRC (if set) matches."""
-    f.seek(size - 37)
-    tail = f.read(37)
-    summary_start, summary_offset_start, crc = struct.unpack_from("<QQI", tail, 9)
-    if not summary_start_min <= summary_start <= summary_offset_start <= size - 37:
-        return False
-    if crc:
-        f.seek(summary_start)
-        blob = f.read(size - 37 - summary_start) + tail[:25]
-        return zlib.crc32(blob) == crc
-    return True
+def _without(records: bytes, drop: Set[int]) -> bytes:
+    out = bytearray()
+    for _off, op, s, e in _mcap.iter_records(records):
+        if op == _mcap.OP_MESSAGE and struct.unpack_from("<H", records, s)[0] in drop:
+            continue
+        out += records[s - 9:e]
+    return bytes(out)
 
 
-def _topics(scan: _Scan, notes: List[str]) -> List[TopicInfo]:
+def _plan_file(path: Path, scan: FileScan, topics: Optional[List[TopicInfo]], expected: Optional[FileInfo]
+               ) -> _Plan:
+    """What the repaired file holds; ``expected``: what metadata says the file held."""
+    file = str(path)
+    notes: List[str] = []
+    schemas, channels = _resolve_tables(scan, topics, notes, path.name)
+    lost = _lost_data(file, scan, expected.starting_time_ns + expected.duration_ns
+                      if expected is not None and expected.message_count else None)
+    dropped: Dict[int, List[int]] = {}               # channel -> log times of its dropped messages
+    chunks: List[_Chunk] = []
+    for c in scan.chunks:
+        drop = {cid for cid in c.content.messages if cid not in channels}
+        if drop:
+            for cid in drop:
+                dropped.setdefault(cid, []).extend(t for t, _ in c.content.messages[cid])
+            records = _without(c.records, drop)
+            content = _mcap.chunk_content(records)
+            if content.count:
+                chunks.append(_Chunk(content.start, content.end, records, c.compression,
+                                     _mcap.compress(c.compression, records), content))
+        else:
+            chunks.append(_Chunk(c.start, c.end_time, c.records, c.compression, c.data, c.content))
+    loose = [m for m in scan.loose if m.channel_id in channels]
+    for m in scan.loose:
+        if m.channel_id not in channels:
+            dropped.setdefault(m.channel_id, []).append(m.log_time)
+    for i in range(0, len(loose), _LOOSE_PER_CHUNK):
+        records = b"".join(_mcap.record(_mcap.OP_MESSAGE, struct.pack("<HIQQ", m.channel_id, m.sequence,
+                                                                        m.log_time, m.publish_time) + m.data)
+                           for m in loose[i:i + _LOOSE_PER_CHUNK])
+        content = _mcap.chunk_content(records)
+        chunks.append(_Chunk(content.start, content.end, records, "", records, content))
+    for cid, times in sorted(dropped.items()):
+        lost.append(LostData(file, 0, 0, f"messages on channel {cid} (no intact channel record, no topic list)",
+                             min(times), max(times), "their log times", len(times), "counted"))
+    counts: Dict[int, int] = {cid: 0 for cid in channels}
+    start = end = None
+    for c in chunks:
+        for cid, v in c.content.messages.items():
+            counts[cid] += len(v)
+        if c.content.count:
+            start = c.start if start is None or c.start < start else start
+            end = c.end if end is None or c.end > end else end
+    _count_unknown_losses(file, lost, scan, sum(counts.values()),
+                          expected.message_count if expected is not None else None)
+    for entry in [e for e in lost if e.messages == 0]:
+        lost.remove(entry)
+        notes.append(f"{entry.what} at offset {entry.offset} of {path.name}: no messages lost")
+    return _Plan(scan, schemas, channels, chunks, counts, start, end, lost, notes)
+
+
+def _lost_data(file: str, scan: FileScan, expected_end: Optional[int]) -> List[LostData]:
+    """One entry per damaged region that held (or may have held) messages, and one for a file
+    that ends before its data section does."""
+    out: List[LostData] = []
+    kept = sorted(scan.chunks, key=lambda c: c.offset)
+    placed: Set[int] = set()
+    for d in scan.damage:
+        listed = [ci for ci in scan.lost_chunk_indexes if d.offset <= ci.offset < d.end]
+        for ci in listed:
+            placed.add(ci.offset)
+            out.append(_from_index(file, scan, ci, d))
+        tail = scan.truncated and d.end >= scan.size
+        if listed or not (d.what in ("chunk", "record") or d.lost or tail):
+            continue
+        before = [c for c in kept if c.offset < d.offset]
+        after = [c for c in kept if c.offset >= d.end]
+        lo = before[-1].end_time if before else None
+        hi = after[0].start if after else None
+        times = d.chunk_times
+        plausible = times is not None and (lo is None or lo <= times[0]) and (hi is None or times[1] <= hi)
+        length = d.end - d.offset
+        if tail:               # what followed the torn record was never written (or was cut off)
+            what = f"torn {d.what} and everything after it"
+            if plausible:
+                entry = LostData(file, d.offset, length, what, times[0], expected_end,
+                                 "from the torn chunk's header to the recording's end", None)
+            else:
+                entry = LostData(file, d.offset, length, what, lo, expected_end,
+                                 "after the last intact chunk", None, exclusive=True)
+        elif plausible:
+            entry = LostData(file, d.offset, length, d.what, times[0], times[1], "the chunk's header", None)
+        else:
+            entry = LostData(file, d.offset, length, d.what, lo, hi, "between the neighbouring intact chunks", None,
+                             exclusive=True)
+        if d.lost_counted and not tail:
+            entry.messages, entry.counted_by = sum(d.lost.values()), "its message indexes"
+        out.append(entry)
+    for ci in scan.lost_chunk_indexes:
+        if ci.offset not in placed:
+            out.append(_from_index(file, scan, ci, None))
+    if scan.truncated and scan.data_end is None and not any(d.end >= scan.size for d in scan.damage):
+        out.append(LostData(file, scan.size, 0, "end of the file (cut off after a complete record)",
+                            kept[-1].end_time if kept else None, expected_end, "after the last intact chunk", None,
+                            exclusive=True))
+    return out
+
+
+def _from_index(file: str, scan: FileScan, ci, d: Optional[Damage]) -> LostData:
+    counts = scan.lost_by_index.get(ci.offset) or (d.lost if d is not None and d.lost_counted else {})
+    entry = LostData(file, ci.offset, ci.length, "chunk", ci.start, ci.end, "the summary's chunk index", None)
+    if counts:
+        entry.messages, entry.counted_by = sum(counts.values()), "its message indexes"
+    return entry
+
+
+def _count_unknown_losses(file: str, lost: List[LostData], scan: FileScan, kept: int,
+                          expected: Optional[int]) -> None:
+    """Give the one uncounted loss the difference between what the file held and what is kept."""
+    unknown = [e for e in lost if e.messages is None]
+    stats = scan.summary.statistics if scan.summary is not None and scan.summary.trusted else None
+    if stats is not None:
+        total, source = stats.message_count, "the summary's statistics minus the messages kept"
+    elif expected is not None:
+        total, source = expected, "metadata.yaml's count minus the messages kept"
+    else:
+        return
+    missing = total - kept - sum(e.messages for e in lost if e.messages is not None)
+    if len(unknown) == 1 and missing >= 0:
+        unknown[0].messages, unknown[0].counted_by = missing, source
+    elif not unknown and missing > 0:
+        lost.append(LostData(file, 0, 0, "messages not found", None, None, "", missing, source))
+
+
+# ---------------------------------------------------------------------------------------------
+# writing
+# ---------------------------------------------------------------------------------------------
+
+class _Out:
+    """Writes a file front to back, with its running CRC."""
+
+    def __init__(self, fd: int):
+        self.fd = fd
+        self.pos = 0
+        self.crc = 0
+
+    def write(self, data: bytes) -> int:
+        offset = self.pos
+        view = memoryview(data)
+        while view:
+            n = os.write(self.fd, view)
+            if n <= 0:
+                raise OSError(errno.EIO, "write returned 0")
+            view = view[n:]
+        self.crc = _mcap.zlib.crc32(data, self.crc)
+        self.pos += len(data)
+        return offset
+
+
+def _topics(plan: _Plan) -> List[TopicInfo]:
     out = []
-    for cid in sorted(scan.channels):
-        ch = scan.channels[cid]
-        schema = scan.schemas.get(ch.schema_id)
+    for cid in sorted(plan.channels):
+        ch = plan.channels[cid]
+        schema = plan.schemas.get(ch.schema_id)
         try:
             profiles = parse_qos(ch.metadata.get("offered_qos_profiles", ""))
         except (ValueError, TypeError, yaml.YAMLError):
             profiles = ()
-            notes.append(f"{ch.topic}: unreadable offered_qos_profiles, left empty")
+            plan.notes.append(f"{ch.topic}: unreadable offered_qos_profiles, left empty")
         out.append(TopicInfo(name=ch.topic, type=schema.name if schema else "",
                              serialization_format=ch.message_encoding, offered_qos_profiles=profiles,
                              type_description_hash=ch.metadata.get("topic_type_hash", ""),
-                             message_count=scan.state.channel_counts.get(cid, 0)))
+                             message_count=plan.counts.get(cid, 0)))
     return out
 
 
-def _custom_data(scans: List[_Scan], old: Optional[BagMetadata]) -> Dict[str, str]:
-    custom: Dict[str, str] = {}
-    for scan in scans:
-        for name, meta in scan.metadata:
-            if name == RECOVERY_RECORD and "custom_data" in meta:
-                try:
-                    custom = {str(k): str(v) for k, v in json.loads(meta["custom_data"]).items()}
-                except (ValueError, AttributeError):
-                    pass
-            elif name == "rosbag2" and "serialized_metadata" in meta:
-                try:
-                    doc = yaml.safe_load(meta["serialized_metadata"]) or {}
-                    cd = doc.get("custom_data") or {}
-                    if isinstance(cd, dict):
-                        custom = {str(k): str(v) for k, v in cd.items()}
-                except (yaml.YAMLError, AttributeError):
-                    pass
-    if old is not None and old.custom_data:
-        custom = dict(old.custom_data)
-    return custom
+def _write_mcap(fd: int, plan: _Plan, meta: BagMetadata, custom: Dict[str, str]) -> int:
+    """The repaired file (records in the writer's order); returns its size."""
+    out = _Out(fd)
+    state = _mcap.SummaryState()
+    scan = plan.scan
+    out.write(_mcap.MAGIC + _mcap.header_record(scan.profile or "ros2", scan.library or LIBRARY))
 
+    def metadata(name: str, values: Dict[str, str]) -> None:
+        rec = _mcap.metadata_record(name, values)
+        state.metadata_indexes.append(_mcap.metadata_index_record(out.write(rec), len(rec), name))
 
-def _repair(path: Path, scan: _Scan, meta_for_file: BagMetadata) -> Tuple[int, int, bool]:
-    """Cut and finalize ``path`` in place; returns (cut offset, new size, regenerated indexes)."""
-    state = scan.state
-    cut = scan.good_end
-    if scan.cut_candidate is not None and scan.cut_candidate <= cut:
-        cut = scan.cut_candidate          # an old, torn close/recovery tail
-    ch = scan.regen
-    if ch is not None:
-        cut = min(cut, ch.chunk_end)      # the chunk's own indexes were torn off
-    # forget metadata records that are cut off (an old tail's rosbag2 record)
-    state.metadata_indexes[:] = [r for r in state.metadata_indexes if _mcap._U64.unpack_from(r, 9)[0] < cut]
-    prefix = bytearray()
-    regenerated = False
-    if ch is not None:
-        pos = ch.chunk_end
-        offsets = []
-        for cid in sorted(c for c, v in ch.idx.items() if v):
-            rec = _mcap.message_index_record(cid, ch.idx[cid])
-            offsets.append((cid, pos))
-            prefix += rec
-            pos += len(rec)
+    metadata(RECOVERY_RECORD, {"custom_data": json.dumps(custom, sort_keys=True)})
+    for sid in sorted(plan.schemas):
+        state.schemas[sid] = plan.schemas[sid].encode()
+        out.write(state.schemas[sid])
+    for cid in sorted(plan.channels):
+        state.channels[cid] = plan.channels[cid].encode()
+        out.write(state.channels[cid])
+        state.channel_counts[cid] = plan.counts.get(cid, 0)
+    for c in plan.chunks:
+        rec = _mcap.chunk_body(c.start, c.end, c.records, c.compression, c.data)
+        offset = out.write(rec)
+        index_offsets = []
+        for cid in sorted(c.content.messages):
+            index_offsets.append((cid, out.pos))
+            out.write(_mcap.message_index_record(cid, [x for pair in c.content.messages[cid] for x in pair]))
         state.chunk_indexes.append(_mcap.chunk_index_record(
-            ch.start, ch.end, ch.offset, ch.length, offsets, len(prefix), ch.compression,
-            ch.compressed_size, ch.uncompressed_size))
-        regenerated = True
-    start = cut + len(prefix)
-    mrec = _mcap.metadata_record("rosbag2", {"serialized_metadata": meta_for_file.serialized_metadata()})
-    state.metadata_indexes.append(_mcap.metadata_index_record(start, len(mrec), "rosbag2"))
-    data_end = _mcap.data_end_record(0)
-    tail = bytes(prefix) + mrec + data_end + _mcap.summary_and_footer(state, start + len(mrec) + len(data_end))
-    fd = os.open(path, os.O_WRONLY)
+            c.start, c.end, offset, len(rec), index_offsets, out.pos - offset - len(rec), c.compression,
+            len(c.data), len(c.records)))
+        state.message_count += c.content.count
+        if c.content.count:
+            state.add_message_times(c.start, c.end)
+    metadata("rosbag2", {"serialized_metadata": meta.serialized_metadata()})
+    out.write(_mcap.data_end_record(out.crc))
+    out.write(_mcap.summary_and_footer(state, out.pos))
+    os.fsync(fd)
+    return out.pos
+
+
+def _write_new(path: Path, plan: _Plan, meta: BagMetadata, custom: Dict[str, str]) -> int:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
     try:
-        os.ftruncate(fd, cut)
-        os.lseek(fd, cut, os.SEEK_SET)
-        view = memoryview(tail)
-        while view:
-            view = view[os.write(fd, view):]
+        return _write_mcap(fd, plan, meta, custom)
+    finally:
+        os.close(fd)
+
+
+def _free_name(path: Path) -> Path:
+    candidate = path.with_name(path.name + BACKUP_SUFFIX)
+    k = 1
+    while candidate.exists() or candidate.is_symlink():
+        candidate = path.with_name(f"{path.name}{BACKUP_SUFFIX}.{k}")
+        k += 1
+    return candidate
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
         os.fsync(fd)
     finally:
         os.close(fd)
-    return cut, cut + len(tail), regenerated
 
 
-def recover_bag(path, *, force: bool = False) -> RecoveryReport:
-    """Rebuild a valid bag from what a killed recorder left in ``path`` (see module doc).
+def _commit_in_place(bag: Path, plans: Dict[str, _Plan], meta: BagMetadata, custom: Dict[str, str],
+                     replace_metadata: bool) -> Tuple[List[str], Dict[str, int]]:
+    """Write the repaired files as temporaries, then swap them in (originals kept as backups);
+    on any failure undo everything.  Returns (backup paths, new sizes)."""
+    temps: Dict[str, Path] = {}
+    links: List[Tuple[Path, Path]] = []          # (original, backup) hard links made
+    swapped: List[Tuple[Path, Path]] = []        # (original, backup) whose original was replaced
+    sizes: Dict[str, int] = {}
+    meta_tmp = bag / (METADATA_FILENAME + TEMP_SUFFIX)
+    meta_written = False
+    try:
+        for name, plan in plans.items():
+            temps[name] = bag / (name + TEMP_SUFFIX)
+            if temps[name].exists():
+                temps[name].unlink()               # left by a recovery that was killed
+            sizes[name] = _write_new(temps[name], plan, meta, custom)
+        if meta_tmp.exists():
+            meta_tmp.unlink()
+        _write_new_metadata(meta_tmp, meta)
+        targets = [bag / name for name in plans] + ([bag / METADATA_FILENAME] if replace_metadata else [])
+        for original in targets:
+            backup = _free_name(original)
+            os.link(original, backup)
+            links.append((original, backup))
+        for (original, backup), name in zip(links, plans):
+            os.replace(temps[name], original)
+            swapped.append((original, backup))
+        os.replace(meta_tmp, bag / METADATA_FILENAME)
+        meta_written = True
+        _fsync_dir(bag)
+    except OSError:
+        if meta_written and not replace_metadata:
+            (bag / METADATA_FILENAME).unlink()
+        elif meta_written:
+            swapped.append(links[-1])
+        for original, backup in reversed(swapped):
+            os.replace(backup, original)
+        for original, backup in links:
+            if (original, backup) not in swapped and backup.exists():
+                backup.unlink()
+        for p in list(temps.values()) + [meta_tmp]:
+            if p.exists():
+                p.unlink()
+        raise
+    return [str(b) for _o, b in links], sizes
 
-    :param force: rewrite metadata.yaml even when the bag is already complete.
+
+def _write_new_metadata(path: Path, meta: BagMetadata) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    try:
+        out = _Out(fd)
+        out.write(meta.dump().encode("utf-8"))
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _commit_beside(out: Path, plans: Dict[str, _Plan], names: Dict[str, str], meta: BagMetadata,
+                   custom: Dict[str, str]) -> Dict[str, int]:
+    """Write the repaired bag into a temporary directory beside ``out``, then rename it to ``out``."""
+    tmp = out.with_name(f".{out.name}{TEMP_SUFFIX}-{os.getpid()}")
+    sizes: Dict[str, int] = {}
+    try:
+        tmp.mkdir()
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot create {tmp}: {exc.strerror}") from None
+    try:
+        for name, plan in plans.items():
+            sizes[name] = _write_new(tmp / names[name], plan, meta, custom)
+        write_metadata(tmp, meta)
+        _fsync_dir(tmp)
+        if out.exists():
+            raise FileExistsError(errno.EEXIST, f"{out} appeared while recovering")
+        os.rename(tmp, out)
+        _fsync_dir(out.parent)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return sizes
+
+
+# ---------------------------------------------------------------------------------------------
+# the entry point
+# ---------------------------------------------------------------------------------------------
+
+def default_out(path) -> Path:
+    """Where the CLI writes a repaired bag by default: ``<bag>_recovered`` beside it."""
+    bag = Path(path)
+    return bag.with_name(bag.name + "_recovered")
+
+
+def recover_bag(path, *, out=None, force: bool = False) -> RecoveryReport:
+    """Rebuild a valid bag from everything intact in ``path`` (see the module doc).
+
+    :param out: write the repaired bag as this new directory (the original is not touched);
+        ``None``: repair in place, keeping every replaced file as a named backup.
+    :param force: rebuild even when every check passes (in place: only metadata.yaml is rewritten).
     :raises BagNotFoundError: no such directory / no MCAP file in it.
-    :raises BagError: the file is not MCAP or holds not even a complete header.
+    :raises BagExistsError: ``out`` exists.
+    :raises BagError: the file is not MCAP at all, or the repaired bag could not be written
+        (then nothing was changed).
     """
     bag = Path(path)
     if not bag.is_dir():
         raise BagNotFoundError(f"{bag}: no such bag directory")
+    out_dir = Path(out) if out is not None else None
+    if out_dir is not None and (out_dir.exists() or out_dir.is_symlink()):
+        raise BagExistsError(f"{out_dir} exists already; recovery writes a new bag directory (choose "
+                             f"another --out, or remove it)")
     old: Optional[BagMetadata] = None
+    old_error = ""
     if (bag / METADATA_FILENAME).is_file():
         try:
             old = read_metadata(bag)
-        except BagError:
-            old = None
-    names = [f.path for f in old.files] if old else []
-    names = [Path(n).name for n in names if (bag / Path(n).name).is_file()]
-    if not names:
-        names = sorted((p.name for p in bag.glob("*.mcap")), key=_natural_key)
+        except BagError as exc:
+            old_error = str(exc)
+    names = _bag_files(bag, old)
     if not names:
         raise BagNotFoundError(f"{bag}: no .mcap file to recover")
+    scans = {name: scan_file(bag / name) for name in names}
 
-    scans: List[Tuple[str, _Scan]] = []
-    for name in names:
-        p = bag / name
+    recorded, recorded_custom = _recorded_metadata(list(scans.values())) if old is None else (None, {})
+    custom = dict(old.custom_data) if old is not None and old.custom_data else (
+        dict(recorded.custom_data) if recorded is not None and recorded.custom_data else recorded_custom)
+    topics = old.topics if old is not None else (recorded.topics if recorded is not None else None)
+    per_file = {Path(f.path).name: f for f in (old or recorded).files} if (old or recorded) is not None else {}
+    plans = {name: _plan_file(bag / name, scan, topics, per_file.get(name)) for name, scan in scans.items()}
+
+    out_names = {name: (f"{out_dir.name}_{i}.mcap" if out_dir is not None else name)
+                 for i, name in enumerate(names)}
+    meta = _bag_metadata(plans, out_names, custom)
+    files_intact = all(s.intact for s in scans.values())
+    metadata_ok = old is not None and old.message_count == meta.message_count and \
+        sorted(t.name for t in old.topics) == sorted(t.name for t in meta.topics)
+    notes = [n for p in plans.values() for n in p.notes]
+    if old_error:
+        notes.append(f"the old metadata.yaml is unreadable ({old_error})")
+
+    already = files_intact and metadata_ok and not force
+    backups: List[str] = []
+    sizes: Dict[str, int] = {}
+    if already:
+        target = bag
+    elif out_dir is not None:
+        target = out_dir
         try:
-            with open(p, "rb") as f:
-                size = os.fstat(f.fileno()).st_size
-                scan = _scan_file(f, size)
-        except BagError as exc:
-            raise BagError(f"{p}: {exc}") from None
+            sizes = _commit_beside(out_dir, plans, out_names, meta, custom)
         except OSError as exc:
-            raise BagError(f"{p}: cannot read: {exc.strerror or exc}") from exc
-        scans.append((name, scan))
+            raise BagError(f"{out_dir}: cannot write the repaired bag: {_why(exc)}; nothing was written "
+                           f"and {bag} is unchanged") from None
+    else:
+        target = bag
+        rewrite = {n: p for n, p in plans.items() if not scans[n].intact}
+        try:
+            backups, sizes = _commit_in_place(bag, rewrite, meta, custom,
+                                              replace_metadata=(bag / METADATA_FILENAME).exists())
+        except OSError as exc:
+            raise BagError(f"{bag}: cannot write the repaired bag: {_why(exc)}; nothing was changed") from None
 
-    notes: List[str] = []
-    custom = _custom_data([s for _, s in scans], old)
-    file_reports: List[FileRecovery] = []
-    all_topics: Dict[str, TopicInfo] = {}
-    file_infos: List[FileInfo] = []
-    for name, scan in scans:
-        topics = _topics(scan, notes)
-        st = scan.state
-        count = st.message_count
-        start = st.start if count and st.start is not None else 0
-        duration = (st.end - st.start) if count and st.start is not None else 0
-        finfo = FileInfo(name, start, duration, count)
-        per_file_meta = BagMetadata(topics=topics, files=[finfo], starting_time_ns=start, duration_ns=duration,
-                                    message_count=count, custom_data=custom)
-        size_after = cut = scan.size
-        regenerated = False
-        if not scan.complete:
-            try:
-                cut, size_after, regenerated = _repair(bag / name, scan, per_file_meta)
-            except OSError as exc:
-                raise BagError(f"{bag / name}: cannot repair in place: {exc.strerror or exc}") from exc
-        discarded = scan.size - cut
+    file_reports = []
+    for name, plan in plans.items():
+        scan = plan.scan
+        written = name in sizes
         file_reports.append(FileRecovery(
-            path=str(bag / name), size_before=scan.size, size_after=size_after,
-            bytes_discarded=discarded, complete_before=scan.complete, chunks=scan.chunks,
-            messages_per_topic={t.name: t.message_count for t in topics},
-            stop_reason=scan.stop_reason, regenerated_message_indexes=regenerated))
-        file_infos.append(finfo)
-        for t in topics:
-            if t.name in all_topics:
-                all_topics[t.name].message_count += t.message_count
-            else:
-                all_topics[t.name] = TopicInfo(t.name, t.type, t.serialization_format, t.offered_qos_profiles,
-                                               t.type_description_hash, t.message_count)
+            path=str(bag / name), out_path=str(target / out_names[name]) if written else "",
+            size_before=scan.size, size_after=sizes.get(name, scan.size),
+            bytes_discarded=sum(d.end - d.offset for d in scan.damage), complete_before=scan.intact,
+            chunks=len(scan.chunks), chunks_lost=sum(1 for e in plan.lost if "chunk" in e.what),
+            messages_per_topic={plan.channels[c].topic: n for c, n in sorted(plan.counts.items())},
+            problems=list(scan.problems), regenerated_message_indexes=scan.indexes_regenerated))
+    lost = [e for p in plans.values() for e in p.lost]
+    messages_lost = None if any(e.messages is None for e in lost) else sum(e.messages for e in lost)
+    return RecoveryReport(
+        path=str(bag), out=str(target), files=file_reports,
+        messages_per_topic={t.name: t.message_count for t in meta.topics}, message_count=meta.message_count,
+        messages_lost=messages_lost, lost=lost, bytes_discarded=sum(f.bytes_discarded for f in file_reports),
+        start_ns=meta.starting_time_ns, end_ns=meta.end_time_ns, metadata_written=not already,
+        already_complete=already, backups=backups, notes=notes)
 
-    counted = [f for f in file_infos if f.message_count]
-    total = sum(f.message_count for f in file_infos)
+
+def _bag_metadata(plans: Dict[str, _Plan], out_names: Dict[str, str], custom: Dict[str, str]) -> BagMetadata:
+    topics: Dict[str, TopicInfo] = {}
+    files: List[FileInfo] = []
+    for name, plan in plans.items():
+        for t in _topics(plan):
+            if t.name in topics:
+                topics[t.name].message_count += t.message_count
+            else:
+                topics[t.name] = t
+        count = plan.message_count
+        start = plan.start if count else 0
+        files.append(FileInfo(out_names[name], start or 0, (plan.end - plan.start) if count else 0, count))
+    counted = [f for f in files if f.message_count]
     start = min((f.starting_time_ns for f in counted), default=0)
     end = max((f.starting_time_ns + f.duration_ns for f in counted), default=0)
-    meta = BagMetadata(topics=list(all_topics.values()), files=file_infos, starting_time_ns=start,
-                       duration_ns=end - start, message_count=total, custom_data=custom)
-    already = all(s.complete for _, s in scans) and old is not None
-    wrote = False
-    if not already or force:
-        try:
-            write_metadata(bag, meta)
-        except OSError as exc:
-            raise BagError(f"{bag}: cannot write {METADATA_FILENAME}: {exc.strerror or exc}") from exc
-        wrote = True
-    return RecoveryReport(path=str(bag), files=file_reports,
-                          messages_per_topic={t.name: t.message_count for t in all_topics.values()},
-                          message_count=total, bytes_discarded=sum(f.bytes_discarded for f in file_reports),
-                          start_ns=start, end_ns=end, metadata_written=wrote, already_complete=already,
-                          notes=notes)
+    return BagMetadata(topics=list(topics.values()), files=files, starting_time_ns=start, duration_ns=end - start,
+                       message_count=sum(f.message_count for f in files), custom_data=custom)

@@ -14,9 +14,10 @@ What it writes is what ``ros2 bag record -s mcap`` writes in Jazzy:
 Differences from rosbag2, all readable by every MCAP/rosbag2 reader: schema and channel records
 go into the data section *outside* the chunks (written and flushed the moment a topic is added,
 so a crashed file always has them); chunk CRCs are filled in (rosbag2 leaves them 0) so recovery
-can tell a complete chunk from a torn one; messages carry a per-channel sequence number; an extra
-metadata record ``eps_sim.bag`` holds ``custom_data`` as soon as it is known so recovery can
-restore it.
+can tell a complete chunk from a torn one, and so is DataEnd's CRC of the data section (with the
+footer's summary CRC every byte of a closed file is covered: the reader detects any damage);
+messages carry a per-channel sequence number; an extra metadata record ``eps_sim.bag`` holds
+``custom_data`` as soon as it is known so recovery can restore it.
 
 **Crash-loss bound.**  Messages are buffered in memory in the open chunk; the chunk is written
 to the file (one ``write`` of the chunk plus its message indexes) when it reaches ``chunk_size``
@@ -44,6 +45,7 @@ import errno as _errno
 import json
 import os
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
@@ -86,8 +88,8 @@ class _Channel:
 
 
 def _is_bag_entry(p: Path) -> bool:
-    return p.is_file() and (p.name in (METADATA_FILENAME, METADATA_FILENAME + ".tmp")
-                            or any(s in p.name for s in _BAG_FILE_SUFFIXES))
+    return p.is_file() and (p.name.startswith(METADATA_FILENAME + ".")     # .tmp, recovery's .bak/.recovering
+                            or p.name == METADATA_FILENAME or any(s in p.name for s in _BAG_FILE_SUFFIXES))
 
 
 def _prepare_dir(path: Path, overwrite: bool) -> None:
@@ -162,6 +164,7 @@ class BagWriter:
         self._chunk_start: Optional[int] = None
         self._chunk_end: Optional[int] = None
         self._pos = 0
+        self._crc = 0                                 # CRC of the data section written so far
         self._fd: Optional[int] = None
         self._closed = False
         self.error: Optional[BaseException] = None
@@ -342,9 +345,10 @@ class BagWriter:
                 os.close(fd)
         if finalize_error is not None:
             self.error = self.error or finalize_error
+            lost = f", {self.lost_messages} could not be written" if self.lost_messages else ""
             raise BagWriteError(
                 f"{self.mcap_path}: could not write the MCAP summary ({_why(finalize_error)}); "
-                f"{self._summary.message_count} messages are on disk -- run `eps-sim bag recover "
+                f"{self._summary.message_count} messages are on disk{lost} -- run `eps-sim bag recover "
                 f"{self.path}`") from finalize_error
         try:
             write_metadata(self.path, meta)
@@ -386,8 +390,9 @@ class BagWriter:
         if self._closed:
             raise BagError(f"bag writer for {self.path} is closed")
         if self.error is not None:
-            raise BagWriteError(f"bag writer for {self.path} failed earlier ({_why(self.error)}); "
-                                f"{self._summary.message_count} messages are on disk -- close() it")
+            raise BagWriteError(f"writing {self.mcap_path} failed earlier ({_why(self.error)}); the "
+                                f"{self._summary.message_count} messages already on disk stay readable (closing "
+                                f"the bag finalizes them, or run `eps-sim bag recover {self.path}`)")
 
     def _write_raw(self, data: bytes, force: bool = False) -> None:
         if self.error is not None and not force:
@@ -409,10 +414,11 @@ class BagWriter:
                 os.lseek(self._fd, self._pos, os.SEEK_SET)
             except OSError:
                 pass
-            raise BagWriteError(f"writing {self.mcap_path} failed: {_why(exc)}; "
-                                f"{self._summary.message_count} messages are on disk and stay "
-                                f"readable after close()") from exc
+            raise BagWriteError(f"writing {self.mcap_path} failed: {_why(exc)}; the "
+                                f"{self._summary.message_count} messages already on disk stay readable (closing "
+                                f"the bag finalizes them, or run `eps-sim bag recover {self.path}`)") from exc
         self._pos += len(data)
+        self._crc = zlib.crc32(data, self._crc)
 
     def _write_recovery_record(self) -> None:
         rec = _mcap.metadata_record(RECOVERY_RECORD, {"custom_data": json.dumps(self.custom_data, sort_keys=True)})
@@ -478,7 +484,7 @@ class BagWriter:
         s = self._summary
         mrec = _mcap.metadata_record("rosbag2", {"serialized_metadata": meta.serialized_metadata()})
         s.metadata_indexes.append(_mcap.metadata_index_record(self._pos, len(mrec), "rosbag2"))
-        data_end = _mcap.data_end_record(0)
+        data_end = _mcap.data_end_record(zlib.crc32(mrec, self._crc))
         summary_start = self._pos + len(mrec) + len(data_end)
         tail = mrec + data_end + _mcap.summary_and_footer(s, summary_start)
         try:

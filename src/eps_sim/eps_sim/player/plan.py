@@ -184,12 +184,15 @@ class ReplayPlan:
     def _raw(self) -> Iterator[Tuple[ReplayTopic, int, bytes]]:
         by_name = self.by_name
         first, end = self.first_ns, self.end_ns
-        for topic, t, _msgtype, data in read_bag(self.path, list(by_name)):
-            if t < first:
-                continue
-            if t > end:
-                break
-            yield by_name[topic], t, bytes(data)
+        try:
+            for topic, t, _msgtype, data in read_bag(self.path, list(by_name)):
+                if t < first:
+                    continue
+                if t > end:
+                    break
+                yield by_name[topic], t, bytes(data)
+        except BagError as exc:               # the file changed or broke since open_bag checked it
+            raise PlayerError(" ".join(str(exc).split())) from None
 
     def groups(self) -> Iterator[Tuple[int, List[Tuple[ReplayTopic, bytes]]]]:
         """(bag log time, messages with that log time in publish order), in time order."""

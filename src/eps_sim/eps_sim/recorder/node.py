@@ -357,10 +357,13 @@ class RecorderNode(Node):
             try:
                 meta = self.writer.close()
             except BagWriteError as exc:   # e.g. the disk filled up writing the summary
-                if not self.write_error:      # (an earlier write error was reported by spin already)
-                    self.write_error = str(exc)
-                    print(f"[recorder] error: bag not finalized: {exc}", file=sys.stderr)
-                    self.write_stats()
+                try:
+                    if not self.write_error:  # (an earlier write error was reported by spin already)
+                        self.write_error = str(exc)
+                        print(f"[recorder] error: bag not finalized: {exc}", file=sys.stderr)
+                        self.write_stats()
+                except OSError:
+                    pass                      # stderr may be on the full disk too: the exit status says it
                 raise SystemExit(2) from None
             print(f"[recorder] wrote {self.writer.path}: {meta.message_count} messages on "
                   f"{len(self.counts)} topics ({self.loop.wakes} wake-ups)", file=sys.stderr)
