@@ -149,7 +149,7 @@ def flip_positions(lay: Layout) -> Dict[str, List[int]]:
     summ = {op: lay.of(op, in_summary=True) for op in (0x03, 0x04, 0x08, 0x0B, 0x0C, 0x0D, 0x0E, 0x02)}
     second = lay.chunks[1]
     # the chunk header: opcode, record length, start, end, uncompressed size, CRC, compression, data length
-    header = [0, 1, 4, 8, 9, 12, 16, 17, 24, 25, 32, 33, 40, 41, 44, 45, 48]
+    header = [0, 1, 4, 8, 9, 12, 16, 17, 24, 25, 32, 33, 40, 41, 42, 44, 45, 48]
     kinds = {
         "magic": [0, 3, 7],
         "header": _spots(*data_rec[0x01][0]),
@@ -220,8 +220,10 @@ def test_a_flipped_byte_in_each_kind_of_record_loses_only_a_damaged_chunk(layout
 
 def test_zstd_chunks_damaged_header_and_records(zstd_layout, tmp_path):
     c = zstd_layout.chunks[2]
-    for i, pos in enumerate([c.offset, c.offset + 1, c.offset + 20, c.offset + 30, c.offset + 41, c.offset + 47,
-                             c.data_start + 5, (c.data_start + c.end) // 2]):
+    # opcode, record length, times, compression name length and name, each byte of the data length
+    # (a longer one that still fits must not swallow the next records: zstd ignores trailing bytes)
+    header = [0, 1, 20, 30, 37, 41] + list(range(45, 53))
+    for i, pos in enumerate([c.offset + k for k in header] + [c.data_start + 5, (c.data_start + c.end) // 2]):
         lost, in_chunk = check_flip(zstd_layout, tmp_path / str(i), pos)
         assert lost == in_chunk and (in_chunk > 0) == (pos >= c.data_start)
 

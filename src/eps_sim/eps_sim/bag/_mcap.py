@@ -523,15 +523,19 @@ class SalvagedChunk:
 
 
 def _decompress_any(compression: str, data: bytes) -> Optional[bytes]:
-    """``data`` decompressed without trusting a size field; ``None`` if it does not decompress."""
+    """``data`` decompressed without trusting a size field; ``None`` unless it is exactly one
+    complete compressed frame (a too long data length must not swallow the next records)."""
     if compression == "":
         return data
     try:
         if compression == "zstd":
             import zstandard
-            return zstandard.ZstdDecompressor().decompressobj().decompress(data)
-        import lz4.frame
-        return lz4.frame.decompress(data)
+            d = zstandard.ZstdDecompressor().decompressobj()
+        else:
+            import lz4.frame
+            d = lz4.frame.LZ4FrameDecompressor()
+        raw = d.decompress(data)
+        return raw if d.eof and not d.unused_data else None
     except ImportError:
         raise
     except Exception:          # noqa: BLE001 - any codec error means: not this layout

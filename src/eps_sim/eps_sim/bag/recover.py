@@ -212,7 +212,8 @@ def _recorded_metadata(scans: List[FileScan]) -> Tuple[Optional[BagMetadata], Di
         for name, values in scan.metadata:
             try:
                 if name == "rosbag2" and "serialized_metadata" in values:
-                    meta = metadata_from_info(yaml.load(values["serialized_metadata"], Loader=LOADER), "rosbag2 record")
+                    info = yaml.load(values["serialized_metadata"], Loader=LOADER)
+                    meta = metadata_from_info(info, "the bag's rosbag2 metadata record")
                 elif name == RECOVERY_RECORD and "custom_data" in values:
                     custom = {str(k): str(v) for k, v in json.loads(values["custom_data"]).items()}
             except (BagError, ValueError, AttributeError, yaml.YAMLError):
@@ -316,7 +317,8 @@ def _plan_file(path: Path, scan: FileScan, topics: Optional[List[TopicInfo]], ex
                ) -> _Plan:
     """What the repaired file holds; ``expected``: what metadata says the file held."""
     file = str(path)
-    notes: List[str] = []
+    notes: List[str] = [f"{path.name}: {scan.attachments} attachment record(s) not carried over"] \
+        if scan.attachments else []
     schemas, channels = _resolve_tables(scan, topics, notes, path.name)
     lost = _lost_data(file, scan, expected.starting_time_ns + expected.duration_ns
                       if expected is not None and expected.message_count else None)

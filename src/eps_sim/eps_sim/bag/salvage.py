@@ -83,6 +83,7 @@ class FileScan:
     truncated: bool = False                     # no footer at the end
     data_end: Optional[int] = None              # offset of the DataEnd record (None: not reached)
     indexes_regenerated: bool = False           # a kept chunk's message indexes were missing or wrong
+    attachments: int = 0                        # Attachment records (recovery does not carry them over)
     lost_chunk_indexes: List[ChunkIndexRec] = field(default_factory=list)   # summary-listed, not intact
     lost_by_index: Dict[int, Dict[int, int]] = field(default_factory=dict)  # chunk offset -> channel -> n
 
@@ -357,8 +358,8 @@ class _Scanner:
             if not self.after_damage:
                 fs.loose.append(parsed)
                 self.unchunked = True
-        elif kind == "header record":
-            fs.problems.append(f"a second header record at offset {pos}")
+        elif kind == "attachment":
+            fs.attachments += 1
 
     def _close_indexes(self) -> None:
         """The message indexes after a kept chunk end here: do they match its records?"""
