@@ -65,11 +65,11 @@ def add_bag_parser(subparsers) -> argparse.ArgumentParser:
     bag_sub = p.add_subparsers(dest="bag_command", required=True)
 
     r = bag_sub.add_parser("recover", help="rebuild a damaged or cut-off bag from everything intact in it",
-                           description="Scan the MCAP file(s) past any damage, keep every intact chunk, "
-                                       "regenerate indexes, summary, footer and metadata.yaml, and report "
+                           description="Scan the MCAP file(s) past any damage, keep every intact chunk,\n"
+                                       "regenerate indexes, summary, footer and metadata.yaml, and report\n"
                                        "exactly what was lost.",
                            epilog=RECOVER_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    r.add_argument("dir", help="bag directory")
+    r.add_argument("dir", metavar="DIR", help="bag directory")
     where = r.add_mutually_exclusive_group()
     where.add_argument("--out", metavar="NEW", help="write the repaired bag here (default: DIR_recovered)")
     where.add_argument("--in-place", action="store_true",
