@@ -17,7 +17,9 @@ from helpers import isolated_env
 REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.timeout(600)   # the first test's setup is a colcon build (its own limit: 300 s)
 EXECUTABLES = ["sim_clock", "driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder", "bag_player",
-               "eps-sim"]
+               "eps-sim", "composed"]
+#: executables that are no node of their own (the CLI; several nodes in one process)
+NOT_NODES = {"eps-sim", "composed"}
 
 
 def setup_py_nodes() -> set[str]:
@@ -87,7 +89,7 @@ def test_pip_install_ships_the_config_as_package_data(tmp_path):
 
 
 def test_setup_py_registers_every_node():
-    assert setup_py_nodes() == set(EXECUTABLES) - {"eps-sim"}
+    assert setup_py_nodes() == set(EXECUTABLES) - NOT_NODES
 
 
 def test_docker_compose_services_name_existing_executables_and_config_files():

@@ -335,7 +335,8 @@ def test_wall_timeout_must_be_a_finite_number_above_zero(value, tmp_path, capsys
     code, lines = cli_error(["run", str(SHORT), "--out", str(tmp_path / "out"), f"--wall-timeout={value}"], capsys)
     assert code == 2 and lines[-1].endswith(f"argument --wall-timeout: must be a finite number of seconds > 0 "
                                             f"(got {value!r})"), lines
-    assert [line for line in lines if not line.lstrip().startswith(("usage:", "eps-sim", "scenario"))] == []
+    usage = ("usage:", "eps-sim", "scenario", "[")     # the usage, its continuation lines, the error
+    assert [line for line in lines if not line.lstrip().startswith(usage)] == []
     assert not (tmp_path / "out").exists()
 
 

@@ -33,6 +33,8 @@ NODES = {
     "recorder": "eps_sim.recorder.node:main",
     "bag_player": "eps_sim.player.node:main",
 }
+#: several of the nodes above in ONE process (lockstep.composition: single), also `ros2 run eps_sim composed`
+COMPOSED = "eps_sim.nodes.composed:main"
 
 os.chdir(HERE)
 setup(
@@ -52,7 +54,8 @@ setup(
     description="ROS 2 Jazzy simulator of a car with column electric power steering",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": ["eps-sim = eps_sim.cli:main"] + [f"{k} = {v}" for k, v in NODES.items()],
+        "console_scripts": ["eps-sim = eps_sim.cli:main", f"composed = {COMPOSED}"]
+                           + [f"{k} = {v}" for k, v in NODES.items()],
         "pytest11": ["eps_sim = eps_sim.testing.plugin"],
     },
 )

@@ -2,7 +2,7 @@
 
     eps-sim quickstart [--out DIR]          default step steer: key results + plot
     eps-sim batch SCENARIO.yaml --out DIR   run a scenario in one process without ROS
-    eps-sim run SCENARIO.yaml --out DIR     run it with every node as its own ROS 2 process
+    eps-sim run SCENARIO.yaml --out DIR     run it as ROS 2 nodes, each its own process (or all in one)
     eps-sim bag info|recover DIR            inspect a bag / rebuild one after a crash
     eps-sim replay BAG [--lockstep] ...     publish a bag's messages (and /clock) again
     eps-sim analyze BAG --out DIR           ISO 7401/4138/13674-1, FMVSS 126 and EPS metrics + plots
@@ -19,7 +19,7 @@ from typing import Callable
 
 from .outdir import OutputDirError
 from .params.errors import ParameterError
-from .runner import EXIT_STATUSES, RunError
+from .runner import COMPOSITIONS, EXIT_STATUSES, RunError
 
 DEFAULT_SCENARIO = "scenarios/step_steer.yaml"
 
@@ -83,16 +83,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
     scenario = load_scenario(_scenario_path(args.scenario))
     out = Path(args.out)
+    composition = args.composition or scenario.lockstep.composition
     try:
-        result = run_scenario(scenario, out, wall_timeout_s=args.wall_timeout, overwrite=args.overwrite)
+        result = run_scenario(scenario, out, wall_timeout_s=args.wall_timeout, overwrite=args.overwrite,
+                              composition=composition)
     except OutputDirError as exc:
         raise CliError(f"--out {exc}") from None
     if result.returncode != 0:
         _report(f"eps-sim run: {result.message}", sys.stderr)
         return result.returncode
     s = result.stats
-    _report(f"{scenario.name}: {s.get('step', 0)} lockstep steps of {scenario.timing.dt * 1e3:g} ms, every node "
-            f"its own process; {s.get('us_per_step', float('nan')):.0f} us/step = {s.get('rtf', float('nan')):.2f}x "
+    where = "every node its own process" if composition == "processes" else "every node in one process"
+    _report(f"{scenario.name}: {s.get('step', 0)} lockstep steps of {scenario.timing.dt * 1e3:g} ms, {where}; "
+            f"{s.get('us_per_step', float('nan')):.0f} us/step = {s.get('rtf', float('nan')):.2f}x "
             f"real time -> {out}", sys.stdout)
     return 0
 
@@ -119,13 +122,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output directory")
     p.set_defaults(func=cmd_batch)
 
-    p = sub.add_parser("run", help="run a scenario with every node as its own process (ROS 2 lockstep)",
+    p = sub.add_parser("run", help="run a scenario as ROS 2 nodes in lockstep (each its own process, or one)",
                        epilog=run_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--out", required=True, help="output directory (bag, logs, stats, run.json); created if missing")
     p.add_argument("--overwrite", action="store_true", help="replace a previous run's outputs in OUT")
     p.add_argument("--wall-timeout", type=wall_seconds, default=None, metavar="SECONDS",
                    help="give up after this many wall seconds (exit 124)")
+    p.add_argument("--composition", choices=COMPOSITIONS, default=None,
+                   help="every built-in node its own process, or all in a single one "
+                        "(default: the scenario's lockstep.composition, processes if unset)")
     p.set_defaults(func=cmd_run)
 
     from .analysis.cli import add_analyze_parser

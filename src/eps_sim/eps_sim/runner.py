@@ -3,7 +3,9 @@
 Each node is started with its ROS parameter file from config/ros/ and the scenario as
 ``scenario_file``; sim_clock ends the run after the scenario's duration and exits 0. Then the
 participants get SIGINT (then SIGTERM, then SIGKILL if they hang). A node that exits non-zero
-or dies early fails the run, and the error names it. SIGINT, SIGTERM and SIGHUP to the runner
+or dies early fails the run, and the error names it. With ``lockstep.composition: single`` the
+built-in nodes, with the same arguments each, are ONE process instead (eps_sim.nodes.composed,
+log ``OUT/logs/composed.log``); a failure still names the node, from the line the process logs. SIGINT, SIGTERM and SIGHUP to the runner
 stop everything the same way (exit status 128 + the signal); the nodes are tied to the runner
 (eps_sim.procs), so even a SIGKILLed runner leaves no node behind. Logs go to
 ``OUT/logs/<node>.log``; sim_clock's statistics, the nodes' (``OUT/stats/<node>.json``,
@@ -14,6 +16,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
+import shlex
 import signal
 import subprocess
 import sys
@@ -33,6 +37,9 @@ from .scenario import Scenario
 PARTICIPANTS = ("driver_input", "eps_controller", "steering_plant", "vehicle_body")
 #: modules of the executables that do not live in eps_sim.nodes (for running without the console scripts)
 NODE_MODULES = {"recorder": "eps_sim.recorder.node", "bag_player": "eps_sim.player.node"}
+#: the executable that runs several built-in nodes in one process (lockstep.composition: single)
+COMPOSED = "composed"
+COMPOSITIONS = ("processes", "single")
 
 EXIT_OK = 0
 EXIT_NODE_FAILED = 1
@@ -69,6 +76,8 @@ class NodeProcess:
     name: str
     popen: subprocess.Popen
     log_path: Path
+    #: the nodes a composed process runs (none: the process is the node ``name``)
+    members: tuple[str, ...] = ()
 
     def tail(self, lines: int = 8) -> str:
         return "\n".join(self.log_lines()[-lines:])
@@ -87,6 +96,15 @@ class NodeProcess:
                 return line[line.index(INTEGRITY_MARK):].strip()
         return ""
 
+    def failed_node(self) -> str:
+        """The node that failed: the process's own, or, for a composed process, the member its log
+        names first in an error or integrity line ("[node] error: ..." / "lockstep integrity: node: ...")."""
+        for line in self.log_lines() if self.members else ():
+            found = re.match(r"\[(\w+)\] (?:error: |" + re.escape(INTEGRITY_MARK) + ")", line)
+            if found and found.group(1) in self.members:
+                return found.group(1)
+        return self.name
+
 
 @dataclass
 class RunResult:
@@ -98,19 +116,35 @@ class RunResult:
     stopped_by: Optional[int] = None                 # the signal that stopped the run
 
 
-def node_command(name: str, scenario_path: Path, extra_params: Sequence[str] = ()) -> list[str]:
-    """The command line of one node: the console script in this Python's bin, else ``-m``."""
+def executable(name: str) -> list[str]:
+    """How to start executable ``name``: the console script in this Python's bin, else ``-m``."""
     exe = Path(sys.executable).parent / name
     module = NODE_MODULES.get(name, f"eps_sim.nodes.{name}")
-    base = [str(exe)] if exe.exists() else [sys.executable, "-m", module]
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
+
+
+def node_arguments(name: str, scenario_path: Path, extra_params: Sequence[str] = ()) -> list[str]:
+    """The ROS arguments of one node: its parameter file from config/ros/, the scenario, ``extra_params``."""
     params_file = paths.config_dir() / "ros" / f"{name}.yaml"
-    cmd = base + ["--ros-args"]
+    args = ["--ros-args"]
     if params_file.exists():
-        cmd += ["--params-file", str(params_file)]
-    cmd += ["-p", f"scenario_file:={paths.resolve(scenario_path).resolve()}"]
+        args += ["--params-file", str(params_file)]
+    args += ["-p", f"scenario_file:={paths.resolve(scenario_path).resolve()}"]
     for p in extra_params:
-        cmd += ["-p", p]
-    return cmd
+        args += ["-p", p]
+    return args
+
+
+def node_command(name: str, scenario_path: Path, extra_params: Sequence[str] = ()) -> list[str]:
+    """The command line of one node as its own process."""
+    return executable(name) + node_arguments(name, scenario_path, extra_params)
+
+
+def composed_command(scenario_path: Path, nodes: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
+    """The command line of ONE process running ``nodes`` (name, extra parameters), each with the
+    arguments :func:`node_command` gives it (eps_sim.nodes.composed: one shell-quoted argument a node)."""
+    return executable(COMPOSED) + [shlex.join([name, *node_arguments(name, scenario_path, params)])
+                                   for name, params in nodes]
 
 
 def required_topics(participants: Sequence[str], extra: Sequence[str] = (), record: bool = True) -> list[str]:
@@ -181,11 +215,12 @@ def describe_exit(code: int) -> str:
 
 def node_failure(p: NodeProcess, code: int, when: str) -> tuple[int, str]:
     """(run exit status, message) for node ``p`` that ended with ``code``; ``when`` says when."""
+    name = p.failed_node()
     if code == EXIT_INTEGRITY:
-        line = p.integrity_line() or f"{INTEGRITY_MARK} node {p.name} exited with status {code}, no reason in its log"
-        return EXIT_INTEGRITY, f"{line} (node {p.name}; log {p.log_path})"
+        line = p.integrity_line() or f"{INTEGRITY_MARK} node {name} exited with status {code}, no reason in its log"
+        return EXIT_INTEGRITY, f"{line} (node {name}; log {p.log_path})"
     status = code if code in PASSED_THROUGH else EXIT_NODE_FAILED
-    return status, f"node {p.name} {when} ({describe_exit(code)}); log {p.log_path}:\n{p.tail()}"
+    return status, f"node {name} {when} ({describe_exit(code)}); log {p.log_path}:\n{p.tail()}"
 
 
 def bag_state(bag: Path) -> str:
@@ -212,7 +247,8 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                  record: bool = True, record_topics: Optional[Sequence[str]] = None,
                  overwrite: bool = False, env: Optional[dict] = None,
                  wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = (),
-                 on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None) -> RunResult:
+                 on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None,
+                 composition: Optional[str] = None) -> RunResult:
     """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
 
     ``OUT`` is checked before anything starts (eps_sim.outdir: :class:`~eps_sim.outdir.OutputDirError`);
@@ -221,14 +257,20 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
     controller) and ``extra_required`` the topics sim_clock must wait for from them; ``on_started``
     receives the processes by node name once all are started (tests use it to kill one). Where the
     processes run is the scenario's ``lockstep.cpu`` / ``lockstep.sched_batch`` (see :func:`placement`).
+    ``composition`` (default: the scenario's ``lockstep.composition``): ``"processes"``, or ``"single"``
+    for the built-in nodes in one process (:data:`COMPOSED`; ``on_started`` then sees it by that name).
     Call it from the main thread: it handles SIGINT/SIGTERM/SIGHUP there (:class:`StopSignals`), and
     the nodes are tied to the thread that started them (eps_sim.procs)."""
     check_wall_timeout(wall_timeout_s)
+    composition = scenario.lockstep.composition if composition is None else composition
+    if composition not in COMPOSITIONS:
+        raise RunError(f"composition must be one of {', '.join(COMPOSITIONS)} (got {composition!r})")
     with StopSignals() as stop:
         prepare_run_dir(out, OUTPUTS, overwrite)
         result = _run(scenario, out, stop, participants=participants, extra_nodes=extra_nodes,
                       extra_required=extra_required, record=record, record_topics=record_topics, env=env,
-                      wall_timeout_s=wall_timeout_s, sim_clock_params=sim_clock_params, on_started=on_started)
+                      wall_timeout_s=wall_timeout_s, sim_clock_params=sim_clock_params, on_started=on_started,
+                      composition=composition)
     return result
 
 
@@ -236,7 +278,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
          extra_nodes: Sequence[tuple[str, list[str]]], extra_required: Sequence[str], record: bool,
          record_topics: Optional[Sequence[str]], env: Optional[dict], wall_timeout_s: Optional[float],
          sim_clock_params: Sequence[str],
-         on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]]) -> RunResult:
+         on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]], composition: str) -> RunResult:
     logs = out / "logs"
     stats_dir = out / "stats"
     logs.mkdir()
@@ -250,12 +292,12 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
 
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
 
-    def start(name: str, cmd: list[str]) -> Optional[NodeProcess]:
+    def start(name: str, cmd: list[str], members: tuple[str, ...] = ()) -> Optional[NodeProcess]:
         if stop.received is not None:
             return None
         log_path = logs / f"{name}.log"
         env_node = dict(environment, **placement(name, scenario, cpus, environment))
-        proc = NodeProcess(name, spawn_child(cmd, env=env_node, log_path=log_path), log_path)
+        proc = NodeProcess(name, spawn_child(cmd, env=env_node, log_path=log_path), log_path, members)
         procs.append(proc)
         return proc
 
@@ -264,20 +306,29 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
 
     result = RunResult(returncode=EXIT_OK)
     clock: Optional[NodeProcess] = None
+    # the built-in nodes and their parameters: the participants, the recorder, sim_clock
+    builtin = [(name, [own_stats(name)]) for name in participants]
+    if record:
+        rec = [f"out:={bag.resolve()}", "overwrite:=false", own_stats("recorder")]
+        if record_topics is not None:
+            rec.append(f"topics:={yaml_list(record_topics)}")
+        builtin.append(("recorder", rec))
+    required = required_topics(participants, extra_required, record)
+    builtin.append(("sim_clock", [f"stats_file:={stats_file.resolve()}", f"required_topics:={yaml_list(required)}",
+                                  *sim_clock_params]))
     try:
-        for name in participants:
-            start(name, node_command(name, scenario.path, [own_stats(name)]))
-        for name, cmd in extra_nodes:
-            start(name, cmd)
-        if record:
-            rec = [f"out:={bag.resolve()}", "overwrite:=false", own_stats("recorder")]
-            if record_topics is not None:
-                rec.append(f"topics:={yaml_list(record_topics)}")
-            start("recorder", node_command("recorder", scenario.path, rec))
-        required = required_topics(participants, extra_required, record)
-        clock = start("sim_clock", node_command("sim_clock", scenario.path,
-                                                [f"stats_file:={stats_file.resolve()}",
-                                                 f"required_topics:={yaml_list(required)}", *sim_clock_params]))
+        if composition == "single":
+            for name, cmd in extra_nodes:
+                start(name, cmd)
+            clock = start(COMPOSED, composed_command(scenario.path, builtin), tuple(name for name, _ in builtin))
+        else:
+            for name, params in builtin[:len(participants)]:
+                start(name, node_command(name, scenario.path, params))
+            for name, cmd in extra_nodes:
+                start(name, cmd)
+            for name, params in builtin[len(participants):-1]:   # the recorder
+                start(name, node_command(name, scenario.path, params))
+            clock = start("sim_clock", node_command("sim_clock", scenario.path, builtin[-1][1]))
         if clock is not None and on_started is not None:
             on_started({p.name: p.popen for p in procs})
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
@@ -287,14 +338,14 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
             clock_code = clock.popen.returncode if clock is not None else None
             if integrity or (clock_code is not None and clock_code != 0):
                 p, code = integrity[0] if integrity else (clock, clock_code)
-                result.failed.append(p.name)
+                result.failed.append(p.failed_node())
                 result.returncode, result.message = node_failure(p, code, "failed" if p is clock else "exited early")
                 break
             if clock_code == 0:
                 break
             if exited:
                 p, code = exited[0]
-                result.failed.append(p.name)
+                result.failed.append(p.failed_node())
                 result.returncode, result.message = node_failure(p, code, "exited early")
                 break
             if deadline is not None and time.monotonic() > deadline:
@@ -315,7 +366,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     for p in procs:
         code = p.popen.returncode
         if result.returncode == EXIT_OK and p is not clock and code not in (0, -signal.SIGINT, -signal.SIGTERM):
-            result.failed.append(p.name)
+            result.failed.append(p.failed_node())
             result.returncode, result.message = node_failure(p, code, "failed at shutdown")
     node_stats = read_node_stats(stats_dir)
     if stats_file.exists():
@@ -330,7 +381,8 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     if result.returncode == EXIT_OK and not summary.clean:
         result.returncode, result.message = EXIT_INTEGRITY, f"{INTEGRITY_MARK} {summary.message}"
     write_json_atomically(out / "run.json", {
-        "scenario": scenario.name, "scenario_file": str(scenario.path), "returncode": result.returncode,
+        "scenario": scenario.name, "scenario_file": str(scenario.path), "composition": composition,
+        "returncode": result.returncode,
         "failed": result.failed, "message": result.message, "sim_clock": result.stats, "nodes": result.nodes,
         "rejections": summary.rejections, "integrity": summary.integrity,
         "stats_errors": node_stats.errors})

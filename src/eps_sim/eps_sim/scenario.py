@@ -12,7 +12,8 @@ same file, so a run is reproducible from it alone. Format::
     timing: {dt: 0.001, duration: 6.0}
     driver: {mode: angle, speed: {...}, manoeuvre: {...}}     # see eps_sim.driver
     lockstep: {timeout: 10.0, startup_timeout: 30.0, on_timeout: error,     # the defaults
-               transport: best_effort, repair_after: 0.1, cpu: auto, sched_batch: true}
+               transport: best_effort, repair_after: 0.1, cpu: auto, sched_batch: true,
+               composition: processes}
 """
 from __future__ import annotations
 
@@ -99,6 +100,11 @@ class LockstepOptions:
         "eps-sim run: run sim_clock and the participants under SCHED_BATCH (no wake-up preemption: a publish "
         "is not interrupted by the reader it wakes). Faster on a machine the simulator has to itself, slower "
         "against other CPU-bound work on the same CPU", default=True)
+    composition: str = choice(
+        ("processes", "single"),
+        "eps-sim run: 'processes' starts every built-in node as its own OS process; 'single' starts them as "
+        "separate nodes of ONE process (eps_sim.nodes.composed: one rclpy context, one wait-set loop); external "
+        "participants join over DDS either way", default="processes")
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from .. import paths
+from ..lockstep.loop import LeanLoop
 from ..params.errors import ParameterError
 from ..params.schema import iter_quantities
 from ..params.yamlfile import read_yaml
@@ -39,7 +40,22 @@ DEFAULT_DISCOVERY_RANGE = "LOCALHOST"
 
 
 class StartupError(RuntimeError):
-    """A node cannot start: bad or missing parameter, unreadable file. Printed, exit status 2."""
+    """A node cannot start: bad or missing parameter, unreadable file. Printed, exit status 2.
+
+    ``node``: the node it is about, when the process holds several (eps_sim.nodes.composed)."""
+
+    def __init__(self, message: str, node: str = "") -> None:
+        super().__init__(message)
+        self.node = node
+
+
+def lean_loop(node: Node, loop: Optional[LeanLoop]) -> LeanLoop:
+    """The loop that serves ``node``: ``loop``, shared by the nodes of one process
+    (eps_sim.nodes.composed), or else one of its own."""
+    if loop is None:
+        return LeanLoop(node)
+    loop.add_node(node)
+    return loop
 
 
 def read_only(description: str, **fields: Any) -> ParameterDescriptor:
@@ -202,26 +218,32 @@ def check_params_files(args: list[str]) -> None:
                 raise StartupError(f"--params-file {exc}") from None
 
 
-def run_node(factory: Callable[[], Any], args: Optional[list[str]] = None) -> int:
+def bad_ros_arguments(exc: Exception) -> StartupError:
+    """rcl's error about malformed ROS arguments, without its C source locations."""
+    return StartupError(f"bad ROS arguments: {str(exc).split(', at /')[0]}")
+
+
+def run_node(factory: Callable[[], Any], args: Optional[list[str]] = None, label: str = "") -> int:
     """The ros2/examples main(): init, build, spin, handle Ctrl-C / external shutdown.
 
     A node started by hand discovers on this host only unless ROS_AUTOMATIC_DISCOVERY_RANGE says
-    otherwise. Any start-up error is one line on stderr and exit status 2.
+    otherwise. Any start-up error is one line on stderr and exit status 2, prefixed with the node's
+    name (the error's ``node``, else ``label``, else the factory's name).
     """
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DEFAULT_DISCOVERY_RANGE)
-    label = node_label(factory)
+    label = label or node_label(factory)
     node = None
     try:
         check_params_files(sys.argv if args is None else args)
         try:
             rclpy.init(args=args)
         except RuntimeError as exc:  # rclpy's RCLError: a malformed -p, remap or log option
-            raise StartupError(f"bad ROS arguments: {str(exc).split(', at /')[0]}") from None
+            raise bad_ros_arguments(exc) from None
         node = factory()
         node.spin()
         return 0
     except (StartupError, ParameterError) as exc:
-        print(f"[{label}] error: {exc}", file=sys.stderr)
+        print(f"[{getattr(exc, 'node', '') or label}] error: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0

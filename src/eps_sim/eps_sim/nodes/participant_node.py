@@ -11,7 +11,7 @@ from ..lockstep import protocol
 from ..lockstep.loop import LeanLoop
 from ..lockstep.participant import InputSpec, LockstepParticipant
 from ..scenario import Scenario
-from .common import RejectionReporter, declare_int, declare_scenario
+from .common import RejectionReporter, declare_int, declare_scenario, lean_loop
 
 
 class ParticipantNode(Node):
@@ -29,9 +29,11 @@ class ParticipantNode(Node):
     status 4 (:data:`~eps_sim.lockstep.protocol.EXIT_INTEGRITY`); parameter ``strict:=false`` only
     rejects and counts such samples (for interactive use). ``stats_file`` (parameter):
     the node's counts as JSON at its end, whatever the end (``eps-sim run`` puts them in run.json).
+    ``loop``: a :class:`LeanLoop` shared with other nodes of the process (eps_sim.nodes.composed);
+    by default the node has its own.
     """
 
-    def __init__(self, name: str, **kwargs: Any) -> None:
+    def __init__(self, name: str, *, loop: Optional[LeanLoop] = None, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self.scenario: Scenario = declare_scenario(self)
         self.period = declare_int(self, "period", 1, 1, 1000, "compute every `period` lockstep steps")
@@ -43,7 +45,7 @@ class ParticipantNode(Node):
                         "sample); false: reject and count it only", read_only=True))
         self.integrity: List[str] = []
         self.dt_ns = self.scenario.timing.dt_ns
-        self.loop = LeanLoop(self)
+        self.loop = lean_loop(self, loop)
         self.lockstep: Optional[LockstepParticipant] = None
         self.reporter: Optional[RejectionReporter] = None
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 import sys
-from typing import Any
+from typing import Any, Optional
 
 from rclpy.node import Node
 
@@ -21,7 +21,8 @@ from ..lockstep.coordinator import Coordinator, DiscoveryTimeout, LockstepTimeou
 from ..lockstep.loop import LeanLoop
 from ..lockstep.protocol import EXIT_INTEGRITY, LockstepIntegrityError
 from . import topics
-from .common import StartupError, declare_checked, declare_in_range, declare_scenario, read_only, run_node
+from .common import (StartupError, declare_checked, declare_in_range, declare_scenario, lean_loop, read_only,
+                     run_node)
 
 DEFAULT_REQUIRED = [topics.PARTICIPANT_TOPICS[n] for n in ("driver_input", "eps_controller", "steering_plant",
                                                           "vehicle_body")]
@@ -29,7 +30,10 @@ EXIT_TIMEOUT = 3
 
 
 class SimClockNode(Node):
-    def __init__(self, **kwargs: Any) -> None:
+    """``loop``: a LeanLoop shared with other nodes of the process (eps_sim.nodes.composed); by
+    default the node has its own."""
+
+    def __init__(self, *, loop: Optional[LeanLoop] = None, **kwargs: Any) -> None:
         super().__init__("sim_clock", **kwargs)
         scenario = declare_scenario(self)
         self.scenario = scenario
@@ -53,7 +57,8 @@ class SimClockNode(Node):
         if mode not in ("lockstep", "free_run"):
             raise StartupError(f"parameter 'mode' = {mode!r}: must be 'lockstep' or 'free_run'")
         on_timeout = "error" if scenario.lockstep.on_timeout == "error" else "warn"
-        self.loop = LeanLoop(self)
+        self.integrity: list[str] = []
+        self.loop = lean_loop(self, loop)
         self.coordinator = Coordinator(
             self, self.loop, required, dt_ns=scenario.timing.dt_ns, timeout_s=scenario.lockstep.timeout,
             handshake_timeout_s=scenario.lockstep.startup_timeout,
@@ -62,28 +67,31 @@ class SimClockNode(Node):
             transport=scenario.lockstep.transport, repair_after_s=scenario.lockstep.repair_after, strict=True)
 
     def spin(self) -> str:
-        integrity = []
         try:
             reason = self.loop.spin()
         except (LockstepTimeout, DiscoveryTimeout) as exc:
             print(f"[sim_clock] error: {exc}", file=sys.stderr)
             raise SystemExit(EXIT_TIMEOUT) from None
         except LockstepIntegrityError as exc:
-            integrity.append(str(exc))
+            self.integrity.append(str(exc))
             print(f"[sim_clock] {exc}", file=sys.stderr)
             reason = "integrity"
+        self.write_stats()
+        if self.integrity:
+            raise SystemExit(EXIT_INTEGRITY)
+        return reason
+
+    def write_stats(self) -> None:
+        """Log the run's statistics and write them to ``stats_file`` (if given)."""
         stats = self.coordinator.stats()
         stats["placement"] = process_placement()
-        stats["integrity"] = integrity
+        stats["integrity"] = self.integrity
         self.get_logger().info(f"done: {stats}")
         path = self.get_parameter("stats_file").value
         if path:
             import json
             with open(path, "w", encoding="utf-8") as f:
                 json.dump(stats, f, indent=2)
-        if integrity:
-            raise SystemExit(EXIT_INTEGRITY)
-        return reason
 
     def close(self) -> None:
         self.loop.close()

@@ -57,7 +57,7 @@ from ..lockstep import protocol
 from ..lockstep.loop import LeanLoop, SubscriptionEntry
 from ..nodes import codecs, topics
 from ..nodes.cdr import TimeReferenceLayout
-from ..nodes.common import StartupError, declare_scenario, run_node
+from ..nodes.common import StartupError, declare_scenario, lean_loop, run_node
 from ..driver.driver import make_driver_config
 from ..params.schema import to_plain
 
@@ -85,7 +85,8 @@ def message_class(type_name: str) -> Any:
 
 
 class RecorderNode(Node):
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, loop: Optional[LeanLoop] = None, **kwargs: Any) -> None:
+        """``loop``: shared with the other nodes of the process (eps_sim.nodes.composed), else its own."""
         super().__init__("recorder", **kwargs)
         scenario = declare_scenario(self)
         self.dt_ns = scenario.timing.dt_ns
@@ -122,7 +123,7 @@ class RecorderNode(Node):
                                     custom_data=custom)
         except (BagExistsError, BagWriteError) as exc:
             raise StartupError(f"parameter 'out' = {out!r}: {exc}") from None
-        self.loop = LeanLoop(self)
+        self.loop = lean_loop(self, loop)
         self._clock_entry = self.loop.entry(self.loop.use_sim_time(self, self._on_tick))
         self.known_types = {t: protocol.type_name_of(c) for t, c, _ in topics.ALL_TOPICS}
         self.wanted: List[str] = list(self.get_parameter("topics").value or [])

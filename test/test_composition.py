@@ -1,0 +1,186 @@
+"""`lockstep.composition: single`: the built-in nodes in ONE process (eps_sim.nodes.composed) record the
+same bag, byte for byte, as the same nodes as separate processes, with and without an external
+controller; a foreign publisher, a lockstep timeout and a stop signal end a single run as they end a
+run of processes: the node named, exit 4 / 3 / 128+N, every node's statistics written, the bag closed,
+no process left."""
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from eps_sim.nodes import topics
+from eps_sim.procs import spawn_child, stop_children
+from eps_sim.runner import run_scenario
+from eps_sim.scenario import load_scenario, write_variant
+from helpers import DATA, by_topic, isolated_env
+from test_integrity import start_foreign
+from test_run_faults import (EPS_SIM, assert_bag_closed_and_readable, bag_bytes, cmdline, descendants,
+                             long_scenario, stopped_on_exit, wait_gone, wait_until)
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SHORT = DATA / "short_step.yaml"
+CONTROLLER = Path(__file__).resolve().parents[1] / "scripts" / "external_eps_controller.py"
+BUILTIN = ("driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder", "sim_clock")
+WITHOUT_CONTROLLER = ("driver_input", "steering_plant", "vehicle_body")
+
+
+def run(out: Path, composition: str, scenario=None, **kwargs):
+    return run_scenario(scenario or load_scenario(SHORT), out, env=isolated_env(), wall_timeout_s=120,
+                        composition=composition, **kwargs)
+
+
+def external_controller() -> dict:
+    """run_scenario's arguments for scripts/external_eps_controller.py in place of eps_controller."""
+    cmd = [sys.executable, str(CONTROLLER), "--ros-args", "-p", "assist_gain:=3.0"]
+    recorded = [t for t, _, publisher in topics.ALL_TOPICS if publisher != "eps_controller"] + [topics.MOTOR_COMMAND]
+    return dict(participants=WITHOUT_CONTROLLER, extra_nodes=[("external_eps_controller", cmd)],
+                extra_required=[topics.MOTOR_COMMAND], record_topics=recorded)
+
+
+def assert_same_bags(a: Path, b: Path, steps: int) -> None:
+    got, expected = by_topic(a), by_topic(b)
+    assert got.keys() == expected.keys()
+    for topic in expected:
+        assert len(expected[topic]) == steps + 1, topic
+        assert got[topic] == expected[topic], f"{topic} differs between the compositions"
+
+
+def assert_one_process_ran(out: Path, members=BUILTIN, external=()) -> None:
+    """One log for the built-in nodes (the composed process's), every member's statistics, the
+    composition in run.json."""
+    run_json = json.loads((out / "run.json").read_text())
+    assert run_json["composition"] == "single"
+    assert sorted(p.name for p in (out / "logs").iterdir()) == sorted(["composed.log", *(f"{e}.log" for e in external)])
+    assert set(run_json["nodes"]) == set(members) - {"sim_clock"}
+    assert {"step", "placement", "integrity"} <= set(run_json["sim_clock"])
+
+
+@pytest.fixture(scope="module")
+def processes_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("processes")
+    result = run(out, "processes")
+    assert result.returncode == 0, result.message
+    assert json.loads((out / "run.json").read_text())["composition"] == "processes"
+    return out
+
+
+def test_a_single_process_records_the_bag_of_separate_processes(processes_run, tmp_path):
+    result = run(tmp_path, "single")
+    assert result.returncode == 0, result.message
+    assert_one_process_ran(tmp_path)
+    assert_same_bags(tmp_path / "bag", processes_run / "bag", load_scenario(SHORT).timing.steps)
+    for name, stats in json.loads((tmp_path / "run.json").read_text())["nodes"].items():
+        assert stats["rejected"] == {} and stats["integrity"] == [], name
+
+
+def test_an_external_controller_joins_a_single_process_over_dds(tmp_path):
+    """The same bag as with processes, the external node's /eps/motor_command included."""
+    reference = run(tmp_path / "processes", "processes", **external_controller())
+    assert reference.returncode == 0, reference.message
+    result = run(tmp_path / "single", "single", **external_controller())
+    assert result.returncode == 0, result.message
+    assert_one_process_ran(tmp_path / "single", set(WITHOUT_CONTROLLER) | {"recorder", "sim_clock"},
+                           ["external_eps_controller"])
+    assert_same_bags(tmp_path / "single" / "bag", tmp_path / "processes" / "bag", load_scenario(SHORT).timing.steps)
+
+
+def test_a_foreign_publisher_fails_a_single_run_naming_the_node_that_saw_it(tmp_path):
+    env = isolated_env()
+    foreign = start_foreign(env, "motor", "same")     # a leftover controller on the same domain
+    try:
+        result = run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": 4.0})), tmp_path / "out",
+                              env=env, wall_timeout_s=120, composition="single")
+    finally:
+        stop_children([foreign], signals=(signal.SIGTERM, signal.SIGKILL), grace_s=10.0)
+    assert result.returncode == 4, result.message
+    line = result.message.splitlines()[0]
+    assert line.startswith(f"lockstep integrity: {result.failed[0]}: duplicate sample on {topics.MOTOR_COMMAND}")
+    assert result.failed[0] in BUILTIN and f"(node {result.failed[0]}; log" in line, line
+    assert "/foreign_motor" in line, line
+    out = tmp_path / "out"
+    run_json = json.loads((out / "run.json").read_text())
+    assert run_json["returncode"] == 4
+    assert_one_process_ran(out)
+    seen = run_json["nodes"].get(result.failed[0], run_json["sim_clock"])["integrity"]
+    assert seen and seen[0] in line
+    assert (out / "bag" / "metadata.yaml").exists()
+
+
+def stalled_at_step_0(tmp_path: Path) -> dict:
+    """/diagnostics as a required topic: it has publishers (every participant) but none stamps step 0."""
+    scenario = load_scenario(write_variant(SHORT, tmp_path, lockstep={"timeout": 2.0, "startup_timeout": 2.0}))
+    return dict(scenario=scenario, extra_required=[topics.DIAGNOSTICS])
+
+
+@pytest.mark.parametrize("case, expected", [
+    ("unpublished", "required topics without a matched publisher after 3.0 s: /nobody"),
+    ("stalled", "lockstep stalled at step 0 (t=0.000000 s): no sample stamped 0 after"),
+])
+def test_a_lockstep_timeout_ends_a_single_run_with_exit_3_naming_sim_clock(tmp_path, case, expected):
+    if case == "unpublished":
+        kwargs = dict(extra_required=["/nobody"], sim_clock_params=["discovery_timeout:=3.0"])
+    else:
+        kwargs = stalled_at_step_0(tmp_path)
+    result = run(tmp_path / "out", "single", **kwargs)
+    assert result.returncode == 3, result.message
+    assert result.failed == ["sim_clock"]
+    assert result.message.startswith("node sim_clock failed (exit 3)"), result.message
+    assert expected in result.message
+    assert case == "unpublished" or f"{topics.DIAGNOSTICS} (" in result.message
+    out = tmp_path / "out"
+    assert_one_process_ran(out)
+    assert (out / "bag" / "metadata.yaml").exists()
+    assert json.loads((out / "sim_clock_stats.json").read_text())["state"] != "done"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=lambda s: s.name)
+def test_a_signal_to_a_single_run_leaves_no_process_and_a_closed_bag(sig, tmp_path):
+    """SIGTERM: eps-sim run stops the composed process; SIGKILL: the kernel's parent-death signal does."""
+    out = tmp_path / "out"
+    cmd = [str(EPS_SIM), "run", str(long_scenario(tmp_path)), "--out", str(out), "--composition", "single"]
+    with stopped_on_exit(spawn_child(cmd, env=isolated_env(), stdout=subprocess.PIPE)) as runner:
+        def composed_recording() -> bool:
+            return any("composed" in " ".join(cmdline(p)) for p in descendants(runner.pid)) \
+                and bag_bytes(out / "bag") > 100_000
+        wait_until(composed_recording, 90.0, "the composed process recording", runner)
+        procs = descendants(runner.pid)
+        assert len(procs) == 1, [cmdline(p) for p in procs]         # ONE process runs every node
+        runner.send_signal(sig)
+        output = runner.communicate(timeout=60)[0].decode()
+    left, _ = wait_gone(procs)
+    assert left == {}, f"left running: {[cmdline(p) for p in left]}"
+    if sig == signal.SIGTERM:
+        assert runner.returncode == 128 + sig, output
+        assert output.strip() == f"eps-sim run: stopped by SIGTERM: every node stopped; bag closed: {out / 'bag'}"
+        run_json = json.loads((out / "run.json").read_text())
+        assert run_json["composition"] == "single" and set(run_json["nodes"]) == set(BUILTIN) - {"sim_clock"}
+    assert_bag_closed_and_readable(out / "bag")
+
+
+@pytest.mark.parametrize("args, line", [
+    ([], "[composed] error: no node given; usage: composed"),
+    (["sim_clock", "foo"], "[composed] error: node argument 'foo': must start with one of driver_input,"),
+    (["driver_input '"], "[composed] error: node argument \"driver_input '\": No closing quotation"),
+    (["sim_clock", "sim_clock"], "[composed] error: node argument 'sim_clock': sim_clock given twice"),
+    (["vehicle_body --ros-args -p vehicle.body.mass:=-1.0"], "[vehicle_body] error: ROS parameters over "),
+    (["driver_input --ros-args -p bad"], "[driver_input] error: bad ROS arguments: "),
+    (["steering_plant --ros-args --params-file /nonexistent.yaml"],
+     "[steering_plant] error: --params-file /nonexistent.yaml: "),
+    (["recorder --ros-args -p out:={bag}", "vehicle_body --ros-args -p vehicle.body.mass:=-1.0"],
+     "[vehicle_body] error: ROS parameters over "),
+])
+def test_a_bad_node_argument_of_composed_is_one_line_naming_the_node(args, line, tmp_path):
+    """Exit 2, one line, no traceback; a node built before the bad one is closed (the recorder's bag too)."""
+    bag = tmp_path / "bag"
+    proc = subprocess.run([sys.executable, "-m", "eps_sim.nodes.composed", *(a.format(bag=bag) for a in args)],
+                          env=isolated_env(), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = [entry for entry in proc.stderr.splitlines() if not entry.startswith("[recorder] wrote ")]
+    assert len(lines) == 1 and lines[0].startswith(line), proc.stderr
+    assert (bag / "metadata.yaml").exists() == any(a.startswith("recorder") for a in args), proc.stderr
