@@ -169,7 +169,9 @@ def placement(name: str, scenario: Scenario, cpus: Sequence[int], environment: M
     participant (external ones included) share ONE CPU -- the last the launcher may use -- and the
     recorder, which acks with a lag and is off the critical path, gets the others. ``lockstep.
     sched_batch`` puts the lockstep processes under SCHED_BATCH. Variables already set in the
-    environment (``EPS_SIM_CPUS``, ``EPS_SIM_SCHED_BATCH``) are the user's choice and win."""
+    environment (``EPS_SIM_CPUS``, ``EPS_SIM_SCHED_BATCH``) are the user's choice and win. The
+    :data:`COMPOSED` process of ``lockstep.composition: single`` is a lockstep process like sim_clock:
+    the recorder runs inside it, so nothing goes to the other CPUs."""
     options = scenario.lockstep
     lockstep_node = name not in OFF_CRITICAL_PATH
     out: dict[str, str] = {}

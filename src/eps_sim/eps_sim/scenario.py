@@ -94,8 +94,9 @@ class LockstepOptions:
     cpu: str = choice(
         ("auto", "none"),
         "eps-sim run: 'auto' puts sim_clock and every participant on ONE CPU (the last one the launcher may use) "
-        "and the recorder on the others, when there are at least two; 'none' leaves placement to the OS "
-        "scheduler. The environment variable EPS_SIM_CPUS (a CPU list), if set, wins", default="auto")
+        "and the recorder on the others, when there are at least two (composition single: the one process on "
+        "that CPU); 'none' leaves placement to the OS scheduler. The environment variable EPS_SIM_CPUS (a CPU "
+        "list), if set, wins", default="auto")
     sched_batch: bool = flag(
         "eps-sim run: run sim_clock and the participants under SCHED_BATCH (no wake-up preemption: a publish "
         "is not interrupted by the reader it wakes). Faster on a machine the simulator has to itself, slower "
