@@ -32,7 +32,7 @@ import pytest
 
 from eps_sim import cli as eps_cli
 from eps_sim.bag import (BagCorruptError, BagError, BagExistsError, BagTruncatedError, BagWriteError, BagWriter,
-                         bag_summary, read_bag, recover_bag)
+                         bag_summary, read_bag, read_messages, recover_bag)
 from eps_sim.bag.reader import verify_file
 from eps_sim.bag.recover import default_out
 
@@ -243,35 +243,51 @@ def test_the_old_failure_of_the_issue_is_gone(layout, tmp_path):
 # Channel and schema records without a good copy
 # ---------------------------------------------------------------------------------------------
 
-def test_a_damaged_channel_of_a_cut_off_bag_is_rebuilt_from_metadata_yaml(layout, tmp_path):
-    """No summary (cut off), the channel's only record damaged: metadata.yaml's topic list (our
-    bags: channel id = position) and the installed message definitions keep its messages."""
-    offset, _n = layout.of(0x04)[1]                                 # channel 2: /odom
+#: spots in the /odom channel record (id 2): (offset in the record, what is kept without metadata.yaml)
+CHANNEL_SPOTS = {"record length": (2, "all"), "channel id": (9, "all but /odom"), "schema id": (11, "undecodable"),
+                 "topic name": (18, "all but /odom"), "QoS text": (None, "all"), "type hash": (-1, "all")}
+
+
+@pytest.mark.parametrize("spot", list(CHANNEL_SPOTS))
+def test_a_damaged_channel_of_a_cut_off_bag_keeps_its_messages_decodable(layout, tmp_path, spot):
+    """No summary (cut off: the only copy is the data section's), one byte of the /odom channel
+    record damaged.  The record is read past a damaged length or undecodable metadata text; a
+    damaged id, topic or schema id is rebuilt from metadata.yaml's topic list (our bags: channel
+    id k = its k-th topic) and the installed message definitions.  Without metadata.yaml nothing
+    says what a channel with a damaged id or topic was: its messages are reported lost, counted."""
+    offset, length = layout.of(0x04)[1]
+    at, without = CHANNEL_SPOTS[spot]
+    pos = offset + (length // 2 if at is None else at % length)
+    record = layout.data[offset:offset + length]
+    assert record[17:22] == b"/odom"                                   # the spots are where they say
+    if spot == "QoS text":
+        assert record.index(b"offered_qos_profiles") < pos - offset < record.index(b"topic_type_hash")
     cut = layout.chunks[-1].offset + 10
+    kept = sorted(m for c in layout.chunks[:-1] for m in c.messages)
     for with_metadata in (True, False):
         where = tmp_path / str(with_metadata)
-        bag = damaged_copy(layout, where, offset + 2)              # its length field
-        data = (bag / "bag_0.mcap").read_bytes()[:cut]
-        (bag / "bag_0.mcap").write_bytes(data)
+        bag = damaged_copy(layout, where, pos)
+        (bag / "bag_0.mcap").write_bytes((bag / "bag_0.mcap").read_bytes()[:cut])
         if not with_metadata:
             (bag / "metadata.yaml").unlink()
         report = recover_bag(bag, out=where / "fixed")
-        kept = [m for c in layout.chunks[:-1] for m in c.messages]
         got = mcap_messages(where / "fixed" / "fixed_0.mcap")
-        if with_metadata:
-            assert got == sorted(kept)
-            assert any("channel 2 (/odom) rebuilt from the bag's topic list" in n for n in report.notes)
-            odom = [msg for topic, _t, msg in bag_read_messages(where / "fixed") if topic == "/odom"]
-            assert len(odom) == 360 and odom[5].header.frame_id == "odom"     # decodable
-        else:                          # nothing says what channel 2 was: its messages are reported lost
-            assert got == sorted(m for m in kept if m[0] != "/odom")
-            dropped = [e for e in report.lost if e.what.startswith("messages on channel 2")]
-            assert len(dropped) == 1 and dropped[0].messages == 360
-
-
-def bag_read_messages(bag: Path):
-    from eps_sim.bag import read_messages
-    return list(read_messages(bag))
+        if with_metadata or without in ("all", "undecodable"):
+            assert got == kept, (with_metadata, [str(e) for e in report.lost], report.notes)
+        else:
+            assert got == [m for m in kept if m[0] != "/odom"]
+            (dropped,) = [e for e in report.lost if e.what.startswith("messages on channel 2")]
+            assert dropped.messages == 360 and (dropped.start_ns, dropped.end_ns) == (0, 359_000_000)
+        if with_metadata or without == "all":             # decodable: the types are known
+            odom = [msg for topic, _t, msg in read_messages(where / "fixed") if topic == "/odom"]
+            assert len(odom) == 360 and odom[5].header.frame_id == "odom"
+        if with_metadata:                                  # and metadata.yaml is whole again
+            (info,) = [t for t in bag_summary(where / "fixed").topics if t.name == "/odom"]
+            (orig,) = [t for t in bag_summary(layout.bag).topics if t.name == "/odom"]
+            assert (info.offered_qos_profiles, info.type_description_hash) == \
+                (orig.offered_qos_profiles, orig.type_description_hash)
+        elif without == "undecodable":
+            assert any("no schema for /odom" in n for n in report.notes)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -251,7 +251,8 @@ class _Buf:
             raise ValueError(f"{what} {text[:40]!r} is not a valid name")
         return text
 
-    def str_map(self) -> Dict[str, str]:
+    def str_map(self, lenient: bool = False) -> Dict[str, str]:
+        """``lenient``: values that are not UTF-8 are read with replacement characters."""
         size = self.u32()
         end = self.p + size
         if end > self.end:
@@ -259,7 +260,7 @@ class _Buf:
         out = {}
         while self.p < end:
             k = self.string()
-            out[k] = self.string()
+            out[k] = self.raw(self.u32()).decode("utf-8", "replace") if lenient else self.string()
         if self.p != end:
             raise ValueError("a map entry runs past the map")
         return out
@@ -350,10 +351,8 @@ def parse_header(b, s: int = 0, e: Optional[int] = None) -> Tuple[str, str]:
     return profile, library
 
 
-def parse_schema(b, s: int = 0, e: Optional[int] = None) -> SchemaRec:
-    r = _Buf(b, s, e)
+def _schema(r: _Buf) -> SchemaRec:
     rec = SchemaRec(r.u16(), r.name("schema name"), r.name("schema encoding", _ENCODING), r.raw(r.u32()))
-    r.done()
     if rec.id == 0:
         raise ValueError("schema id 0 is reserved")
     if rec.encoding.startswith("ros2"):
@@ -361,20 +360,49 @@ def parse_schema(b, s: int = 0, e: Optional[int] = None) -> SchemaRec:
     return rec
 
 
-def parse_channel(b, s: int = 0, e: Optional[int] = None) -> ChannelRec:
-    r = _Buf(b, s, e)
-    rec = ChannelRec(r.u16(), r.u16(), r.name("topic"), r.name("message encoding", _ENCODING), r.str_map())
-    r.done()
+def _channel(r: _Buf, lenient: bool = False) -> ChannelRec:
+    rec = ChannelRec(r.u16(), r.u16(), r.name("topic"), r.name("message encoding", _ENCODING), r.str_map(lenient))
     if not rec.message_encoding:
         raise ValueError("empty message encoding")
     return rec
 
 
-def parse_metadata(b, s: int = 0, e: Optional[int] = None) -> Tuple[str, Dict[str, str]]:
+def _metadata(r: _Buf) -> Tuple[str, Dict[str, str]]:
+    return r.name("metadata name"), r.str_map()
+
+
+def _exactly(read, b, s: int, e: Optional[int]):
     r = _Buf(b, s, e)
-    name, meta = r.name("metadata name"), r.str_map()
+    rec = read(r)
     r.done()
-    return name, meta
+    return rec
+
+
+def parse_schema(b, s: int = 0, e: Optional[int] = None) -> SchemaRec:
+    return _exactly(_schema, b, s, e)
+
+
+def parse_channel(b, s: int = 0, e: Optional[int] = None) -> ChannelRec:
+    return _exactly(_channel, b, s, e)
+
+
+def parse_metadata(b, s: int = 0, e: Optional[int] = None) -> Tuple[str, Dict[str, str]]:
+    return _exactly(_metadata, b, s, e)
+
+
+def parse_past_damage(opcode: int, b, s: int, limit: int):
+    """(record, end) of a schema, channel or metadata body at ``s`` whose record length is damaged
+    (its length-prefixed fields say where it ends) -- or, for a channel, whose metadata map holds
+    bytes that are not UTF-8 (QoS text, type hash: not needed to decode its messages).  The caller
+    checks that a record can start at ``end``."""
+    r = _Buf(b, s, limit)
+    if opcode == OP_SCHEMA:
+        return _schema(r), r.p
+    if opcode == OP_CHANNEL:
+        return _channel(r, lenient=True), r.p
+    if opcode == OP_METADATA:
+        return _metadata(r), r.p
+    raise ValueError(f"record 0x{opcode:02x} cannot be read past damage")
 
 
 def parse_message(body) -> MessageRec:

@@ -248,6 +248,7 @@ class _Plan:
     end: Optional[int]
     lost: List[LostData]
     notes: List[str]
+    listed: Dict[str, TopicInfo]              # the bag's topic list (metadata.yaml / rosbag2 record)
 
     @property
     def message_count(self) -> int:
@@ -262,12 +263,19 @@ def _resolve_tables(scan: FileScan, topics: Optional[List[TopicInfo]], notes: Li
     channels = {i: rec for i, (_rank, rec) in scan.channels.items()}
     for i, (rank, rec) in scan.channels.items():
         if rank == RANK_RESYNC:
-            notes.append(f"{file}: channel {i} ({rec.topic}) comes from a record found after damage")
+            notes.append(f"{file}: channel {i} ({rec.topic}) comes from a damaged record or one found after damage")
     used = {c for ch in scan.chunks for c in ch.content.messages} | {m.channel_id for m in scan.loose}
     by_name = {t.name: t for t in topics or ()}
-    ours = scan.library.startswith("eps_sim.bag")
-    ordered = topics is not None and ours and all(
-        i <= len(topics) and topics[i - 1].name == ch.topic for i, ch in channels.items())
+    # our bags: channel id k is the k-th topic of the topic list; a channel record that contradicts
+    # a list most records agree with has a damaged id (or topic): the list wins
+    ordered = False
+    if topics is not None and scan.library.startswith("eps_sim.bag"):
+        agree = {i for i, ch in channels.items() if i <= len(topics) and topics[i - 1].name == ch.topic}
+        ordered = len(agree) * 2 > len(channels)
+        if ordered:
+            for i in sorted(set(channels) - agree):
+                notes.append(f"{file}: channel record {i} ({channels.pop(i).topic}) contradicts the bag's "
+                             f"topic list: dropped")
 
     def schema_for(type_name: str, wanted_id: int) -> int:
         for sid, s in schemas.items():
@@ -294,7 +302,8 @@ def _resolve_tables(scan: FileScan, topics: Optional[List[TopicInfo]], notes: Li
     for cid, ch in channels.items():
         if ch.schema_id and ch.schema_id not in schemas:
             t = by_name.get(ch.topic)
-            sid = schema_for(t.type, ch.schema_id) if t is not None else 0
+            type_name = t.type if t is not None else _known_topic_types().get(ch.topic)
+            sid = schema_for(type_name, ch.schema_id) if type_name else 0
             if sid:
                 channels[cid] = ChannelRec(cid, sid, ch.topic, ch.message_encoding, ch.metadata)
             else:
@@ -302,6 +311,16 @@ def _resolve_tables(scan: FileScan, topics: Optional[List[TopicInfo]], notes: Li
                 channels[cid] = ChannelRec(cid, 0, ch.topic, ch.message_encoding, ch.metadata)
     used_schemas = {ch.schema_id for ch in channels.values()}
     return {i: s for i, s in schemas.items() if i in used_schemas}, channels
+
+
+def _known_topic_types() -> Dict[str, str]:
+    """The simulator's own topics and their types (imported only when a schema must be guessed:
+    it loads the ROS message packages)."""
+    try:
+        from ..nodes.topics import ALL_TOPICS
+    except ImportError:
+        return {}
+    return {topic: f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}" for topic, cls, _ in ALL_TOPICS}
 
 
 def _without(records: bytes, drop: Set[int]) -> bytes:
@@ -362,7 +381,7 @@ def _plan_file(path: Path, scan: FileScan, topics: Optional[List[TopicInfo]], ex
     for entry in [e for e in lost if e.messages == 0]:
         lost.remove(entry)
         notes.append(f"{entry.what} at offset {entry.offset} of {path.name}: no messages lost")
-    return _Plan(scan, schemas, channels, chunks, counts, start, end, lost, notes)
+    return _Plan(scan, schemas, channels, chunks, counts, start, end, lost, notes, {t.name: t for t in topics or ()})
 
 
 def _lost_data(file: str, scan: FileScan, expected_end: Optional[int]) -> List[LostData]:
@@ -468,15 +487,19 @@ def _topics(plan: _Plan) -> List[TopicInfo]:
     for cid in sorted(plan.channels):
         ch = plan.channels[cid]
         schema = plan.schemas.get(ch.schema_id)
+        listed = plan.listed.get(ch.topic)
+        type_hash = ch.metadata.get("topic_type_hash", "")
         try:
             profiles = parse_qos(ch.metadata.get("offered_qos_profiles", ""))
         except (ValueError, TypeError, yaml.YAMLError):
-            profiles = ()
-            plan.notes.append(f"{ch.topic}: unreadable offered_qos_profiles, left empty")
+            profiles = listed.offered_qos_profiles if listed is not None else ()
+            plan.notes.append(f"{ch.topic}: unreadable offered_qos_profiles, "
+                              + ("taken from the topic list" if listed is not None else "left empty"))
+        if "\ufffd" in type_hash and listed is not None:       # read past damage (replacement characters)
+            type_hash = listed.type_description_hash
         out.append(TopicInfo(name=ch.topic, type=schema.name if schema else "",
                              serialization_format=ch.message_encoding, offered_qos_profiles=profiles,
-                             type_description_hash=ch.metadata.get("topic_type_hash", ""),
-                             message_count=plan.counts.get(cid, 0)))
+                             type_description_hash=type_hash, message_count=plan.counts.get(cid, 0)))
     return out
 
 

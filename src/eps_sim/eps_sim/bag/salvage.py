@@ -308,6 +308,8 @@ class _Scanner:
                             if alt != _mcap.OP_CHUNK:
                                 fs.problems.append(f"the {_KINDS[alt]} at offset {pos} has a damaged opcode")
                             break
+            if item is None and op in (_mcap.OP_SCHEMA, _mcap.OP_CHANNEL, _mcap.OP_METADATA):
+                item = self._past_damage(pos, op)
             if item is None:
                 q = self._resync(pos + 1)
                 self._damaged(pos, q, _KINDS.get(op, "record"))
@@ -323,6 +325,20 @@ class _Scanner:
             self._take(pos, _KINDS[op], parsed)
             pos = end
         self._close_indexes()
+
+    def _past_damage(self, pos: int, op: int):
+        """A schema/channel/metadata record with a damaged length or undecodable metadata text,
+        read from its own fields (kept as a last-resort copy: rank RANK_RESYNC)."""
+        try:
+            parsed, end = _mcap.parse_past_damage(op, self.buf, pos + 9, self.limit)
+        except (ValueError, IndexError):
+            return None
+        if not self._plausible(end):
+            return None
+        self.fs.problems.append(f"the {_KINDS[op]} at offset {pos} is damaged (its length or its metadata text); "
+                                f"read from its own fields")
+        self.after_damage = True
+        return op, parsed, end
 
     def _take(self, pos: int, kind: str, parsed) -> None:
         fs = self.fs
