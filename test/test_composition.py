@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from eps_sim.nodes import topics
-from eps_sim.procs import spawn_child, stop_children
+from eps_sim.procs import spawn_child
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario, write_variant
 from helpers import DATA, by_topic, isolated_env
@@ -97,7 +97,8 @@ def test_a_foreign_publisher_fails_a_single_run_naming_the_node_that_saw_it(tmp_
         result = run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": 4.0})), tmp_path / "out",
                               env=env, wall_timeout_s=120, composition="single")
     finally:
-        stop_children([foreign], signals=(signal.SIGTERM, signal.SIGKILL), grace_s=10.0)
+        foreign.kill()          # (not stop_children: it shares pytest's process group)
+        foreign.wait()
     assert result.returncode == 4, result.message
     line = result.message.splitlines()[0]
     assert line.startswith(f"lockstep integrity: {result.failed[0]}: duplicate sample on {topics.MOTOR_COMMAND}")
