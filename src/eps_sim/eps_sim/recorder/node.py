@@ -210,9 +210,13 @@ class RecorderNode(Node):
                 if ns is None:
                     st = deserialize_message(raw, msg_type).header.stamp
                     ns = st.sec * protocol.NS_PER_S + st.nanosec
-                step = self._lockstep_step(topic, ns, raw, memory, check)
-                if step is None:
-                    return               # an identical copy of a recorded sample
+                step, rem = divmod(ns, dt_ns)
+                # the common case inline: the next step, on the grid, accepted by the participants'
+                # check (it cannot be a copy: the memory holds only steps recorded already)
+                if rem or step != recorded[topic] + 1 or (check is not None and check(raw) is not None):
+                    step = self._lockstep_step(topic, ns, raw, memory, check)
+                    if step is None:
+                        return           # an identical copy of a recorded sample
                 memory.take(step, raw)
                 recorded[topic] = step
                 n = arrivals.get(step, 0) + 1
