@@ -101,6 +101,18 @@ def test_the_reliable_transport_without_placement_gives_the_same_bag(step_runs, 
         assert a[topic] == b[topic], f"{topic} differs between the transports"
 
 
+def test_run_json_gives_the_whole_runs_wall_time_sim_time_and_start_up(step_runs):
+    import json
+    scenario, runs, _ = step_runs
+    run = json.loads((runs[0] / "run.json").read_text())
+    assert run["composition"] == "processes"
+    assert run["sim_s"] == scenario.timing.steps * scenario.timing.dt_ns / 1e9
+    stepping_s = run["sim_clock"]["us_per_step"] * run["sim_clock"]["step"] * 1e-6
+    assert 0.0 < run["startup_s"] and run["startup_s"] + stepping_s < run["wall_s"]
+    assert run["real_time_factor"] == pytest.approx(run["sim_s"] / run["wall_s"], rel=1e-3)
+    assert run["real_time_factor"] < run["sim_clock"]["rtf"]          # start-up and shut-down count here
+
+
 def assert_equal_to_batch(bag_signals, traj, tolerance=0.0):
     for name, values in bag_signals.items():
         ref = traj[name]

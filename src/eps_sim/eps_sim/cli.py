@@ -94,9 +94,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         return result.returncode
     s = result.stats
     where = "every node its own process" if composition == "processes" else "every node in one process"
+    t = result.timing
     _report(f"{scenario.name}: {s.get('step', 0)} lockstep steps of {scenario.timing.dt * 1e3:g} ms, {where}; "
             f"{s.get('us_per_step', float('nan')):.0f} us/step = {s.get('rtf', float('nan')):.2f}x "
-            f"real time -> {out}", sys.stdout)
+            f"real time; whole run {t['wall_s']:.1f} s for {t['sim_s']:g} s simulated = "
+            f"{t['real_time_factor']:.2f}x (start-up {t.get('startup_s', float('nan')):.1f} s) -> {out}", sys.stdout)
     return 0
 
 

@@ -114,6 +114,7 @@ class RunResult:
     message: str = ""
     nodes: dict = field(default_factory=dict)       # OUT/stats/<node>.json by node name
     stopped_by: Optional[int] = None                 # the signal that stopped the run
+    timing: dict = field(default_factory=dict)       # the whole run's wall/sim seconds (whole_run_timing)
 
 
 def executable(name: str) -> list[str]:
@@ -267,12 +268,13 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
     composition = scenario.lockstep.composition if composition is None else composition
     if composition not in COMPOSITIONS:
         raise RunError(f"composition must be one of {', '.join(COMPOSITIONS)} (got {composition!r})")
+    began_unix = time.time()
     with StopSignals() as stop:
         prepare_run_dir(out, OUTPUTS, overwrite)
         result = _run(scenario, out, stop, participants=participants, extra_nodes=extra_nodes,
                       extra_required=extra_required, record=record, record_topics=record_topics, env=env,
                       wall_timeout_s=wall_timeout_s, sim_clock_params=sim_clock_params, on_started=on_started,
-                      composition=composition)
+                      composition=composition, began_unix=began_unix)
     return result
 
 
@@ -280,7 +282,8 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
          extra_nodes: Sequence[tuple[str, list[str]]], extra_required: Sequence[str], record: bool,
          record_topics: Optional[Sequence[str]], env: Optional[dict], wall_timeout_s: Optional[float],
          sim_clock_params: Sequence[str],
-         on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]], composition: str) -> RunResult:
+         on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]], composition: str,
+         began_unix: float) -> RunResult:
     logs = out / "logs"
     stats_dir = out / "stats"
     logs.mkdir()
@@ -382,13 +385,26 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
         result.returncode, result.message = EXIT_NODE_FAILED, node_stats.errors[0]
     if result.returncode == EXIT_OK and not summary.clean:
         result.returncode, result.message = EXIT_INTEGRITY, f"{INTEGRITY_MARK} {summary.message}"
+    result.timing = whole_run_timing(result.stats, scenario.timing.dt_ns, began_unix, time.time())
     write_json_atomically(out / "run.json", {
         "scenario": scenario.name, "scenario_file": str(scenario.path), "composition": composition,
-        "returncode": result.returncode,
+        **result.timing, "returncode": result.returncode,
         "failed": result.failed, "message": result.message, "sim_clock": result.stats, "nodes": result.nodes,
         "rejections": summary.rejections, "integrity": summary.integrity,
         "stats_errors": node_stats.errors})
     return result
+
+
+def whole_run_timing(clock_stats: dict, dt_ns: int, began_unix: float, ended_unix: float) -> dict:
+    """The run as a user waits for it: ``wall_s`` from the call to the end (start-up, stepping,
+    shut-down), ``sim_s`` simulated, ``real_time_factor`` = sim_s / wall_s, ``startup_s`` from the
+    call to the first step (processes, imports, DDS discovery, the handshake)."""
+    wall_s = ended_unix - began_unix
+    sim_s = max(clock_stats.get("step", 0), 0) * dt_ns / 1e9
+    timing = {"wall_s": round(wall_s, 3), "sim_s": sim_s, "real_time_factor": round(sim_s / wall_s, 4)}
+    if "stepping_began_unix" in clock_stats:
+        timing["startup_s"] = round(clock_stats["stepping_began_unix"] - began_unix, 3)
+    return timing
 
 
 def stop_all(procs: Sequence[NodeProcess]) -> None:

@@ -190,6 +190,7 @@ class Coordinator:
         self._waiting_release = False          # barrier done, next tick held (pause/budget)
         self._t_tick = 0
         self._t_first = None
+        self._t_first_unix = None   # wall-clock time (comparable across processes) the stepping began
         self._t_last = None
         self.timeouts = 0
         self.ticks_published = 0
@@ -334,6 +335,7 @@ class Coordinator:
             if k == 0 and self.state == "handshake":
                 self.state = "running"
                 self._t_first = time.perf_counter()
+                self._t_first_unix = time.time()
             if self.on_step is not None:
                 self.on_step(k)
             if self.max_steps is not None and k >= self.max_steps:
@@ -521,6 +523,8 @@ class Coordinator:
         out = {"state": self.state, "step": self.completed, "ticks": self.ticks_published,
                "timeouts": self.timeouts, "rejected": self.required.rejected_counts(),
                "transport": self.transport, "repairs": self.repairs, "resent": sum(self.required.resent)}
+        if self._t_first_unix is not None:
+            out["stepping_began_unix"] = self._t_first_unix
         if wall and steps:
             out["us_per_step"] = wall / steps * 1e6
             out["rtf"] = steps * self.dt_ns / 1e9 / wall
