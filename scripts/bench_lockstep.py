@@ -1,27 +1,35 @@
 #!/usr/bin/env python3
-"""Benchmark: real-time factor of the default scenario at dt = 1 ms.
+"""Benchmark: real-time factor of the default scenario at dt = 1 ms, and where a step goes.
 
-* lockstep: every node its own OS process (sim_clock, driver_input, eps_controller,
-  steering_plant, vehicle_body), without and with the recorder (lossless, all topics);
-* batch: the same models and coupling in one process.
+Configurations, each without and with the recorder (lossless, all topics):
 
-Prints µs per step and the real-time factor, and the recorder's throughput in messages/s.
-A benchmark, not a test: numbers depend on the machine (2 cores here).
+* ``processes``: every node its own OS process (sim_clock, driver_input, eps_controller,
+  steering_plant, vehicle_body, recorder);
+* ``single`` (``lockstep.composition: single``): the same nodes in one process, one loop;
+* ``--compare``: processes with reliable readers and no CPU placement (the configuration before
+  the repair protocol); ``--skeleton``: the bare-rclpy skeleton (the floor to beat);
+* the batch engine: the same models and coupling in one process, no ROS.
 
-    .venv/bin/python scripts/bench_lockstep.py [--scenario config/scenarios/step_steer.yaml] [--repeat 2]
-    .venv/bin/python scripts/bench_lockstep.py --repeat 5 --skeleton   # with the bare-rclpy floor
-    .venv/bin/python scripts/bench_lockstep.py --repeat 5 --compare    # and the pre-repair configuration
+Per configuration: µs per step and real-time factor of the stepping, the start-up (command to
+step 1) and the whole command's real-time factor (sim seconds / wall seconds, start-up included);
+and, with ``--breakdown``, where each process's share of a step goes: its own Python in
+``compute`` (physics, encoding, publishing; from the nodes' statistics), the rest of its user CPU
+(the lean loop, rclpy, Fast DDS), kernel CPU, and the wall time it spent waiting -- from
+/proc/<pid>/stat sampled during the stepping only. A benchmark, not a test: numbers depend on
+the machine (2 cores here); rounds are interleaved and the figures are medians.
 
-``--compare`` also runs the scenario with ``lockstep: {transport: reliable, cpu: none,
-sched_batch: false}`` (reliable readers, the OS scheduler's placement) in the same rounds.
+    .venv/bin/python scripts/bench_lockstep.py --repeat 5 --skeleton --compare --breakdown
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import tempfile
+import threading
+import time
 from pathlib import Path
 from typing import Optional
 
@@ -32,20 +40,70 @@ from eps_sim.scenario import load_scenario, write_variant
 from eps_sim.testing.domains import domain_env, reserve_domain
 
 REPO = Path(__file__).resolve().parents[1]
+TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 
 
-def lockstep(scenario, record: bool) -> dict:
+class CpuSampler:
+    """Samples (wall time, user s, system s) of each started process every ``period_s``."""
+
+    def __init__(self, period_s: float = 0.02):
+        self.period_s = period_s
+        self.samples: dict[str, list[tuple[float, float, float]]] = {}
+        self._procs: dict = {}
+
+    def __call__(self, procs: dict) -> None:       # run_scenario's on_started
+        self._procs = dict(procs)
+        threading.Thread(target=self._poll, daemon=True).start()
+
+    def _poll(self) -> None:
+        while any(p.poll() is None for p in self._procs.values()):
+            now = time.time()
+            for name, p in self._procs.items():
+                try:
+                    fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                except OSError:
+                    continue
+                self.samples.setdefault(name, []).append((now, int(fields[11]) * TICK_S, int(fields[12]) * TICK_S))
+            time.sleep(self.period_s)
+
+    def between(self, name: str, t0: float, t1: float) -> Optional[tuple[float, float]]:
+        """(user, system) CPU seconds of ``name`` from t0 to t1 (nearest samples)."""
+        s = self.samples.get(name, [])
+        before = [x for x in s if x[0] <= t0]
+        after = [x for x in s if x[0] >= t1]
+        if not before or not after:
+            return None
+        a, b = before[-1], after[0]
+        return b[1] - a[1], b[2] - a[2]
+
+
+def lockstep(scenario, record: bool, breakdown: bool) -> dict:
     with tempfile.TemporaryDirectory() as tmp, reserve_domain() as lease:   # never a test's domain
-        env = domain_env(lease.domain_id)
-        result = run_scenario(scenario, Path(tmp), record=record, env=env, wall_timeout_s=600)
+        sampler = CpuSampler() if breakdown else None
+        result = run_scenario(scenario, Path(tmp) / "out", record=record, env=domain_env(lease.domain_id),
+                              wall_timeout_s=600, on_started=sampler)
         if result.returncode != 0:
             raise SystemExit(f"run failed: {result.message}")
-        stats = dict(result.stats)
+        stats = dict(result.stats, **result.timing)
+        steps = stats["step"]
+        stepping_s = stats["us_per_step"] * steps * 1e-6
         if record:
-            summary = bag_summary(Path(tmp) / "bag")
-            wall = stats["us_per_step"] * stats["step"] * 1e-6
-            stats["messages"] = summary.message_count
-            stats["messages_per_s"] = summary.message_count / wall
+            stats["messages"] = bag_summary(Path(tmp) / "out" / "bag").message_count
+            stats["messages_per_s"] = stats["messages"] / stepping_s
+        if sampler is not None:
+            t0 = stats["stepping_began_unix"]
+            parts = {}
+            for name in sampler.samples:
+                cpu = sampler.between(name, t0, t0 + stepping_s)
+                if cpu is None:
+                    continue
+                user, system = cpu
+                members = [n for n in result.nodes if name in ("composed", n)]
+                compute = sum(result.nodes[n].get("compute_us", 0) for n in members) * 1e-6
+                parts[name] = {"compute": compute / steps * 1e6, "loop_rclpy_dds": (user - compute) / steps * 1e6,
+                               "kernel": system / steps * 1e6,
+                               "waiting": (stepping_s - user - system) / steps * 1e6}
+            stats["breakdown"] = parts
         return stats
 
 
@@ -66,6 +124,8 @@ def main() -> None:
     ap.add_argument("--compare", action="store_true",
                     help="also run the scenario with reliable readers and no CPU placement (the configuration "
                          "before the repair protocol) in the same rounds")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="per process: own Python (compute), loop/rclpy/DDS, kernel, waiting -- us per step")
     ap.add_argument("--json", help="also write the figures to this file")
     a = ap.parse_args()
     scenario = load_scenario(a.scenario)
@@ -73,42 +133,55 @@ def main() -> None:
                               "dt_ms": scenario.timing.dt * 1e3}
     batch = [BatchEngine(scenario).run().real_time_factor for _ in range(max(3, a.repeat))]
     out["batch_rtf"] = max(batch)
-    print(f"batch engine:            {1e6 * scenario.timing.dt / max(batch):7.1f} us/step   RTF {max(batch):7.1f}x")
+    print(f"batch engine:                 {1e6 * scenario.timing.dt / max(batch):7.1f} us/step   "
+          f"RTF {max(batch):7.1f}x")
+    tmp = Path(tempfile.mkdtemp(prefix="bench_lockstep_"))
+    configs = {"processes": (scenario, False), "processes + recorder": (scenario, True)}
+    single = load_scenario(write_variant(scenario.path, tmp, lockstep=dict(composition="single")))
+    configs.update({"single": (single, False), "single + recorder": (single, True)})
+    if a.compare:
+        before = load_scenario(write_variant(scenario.path, tmp, lockstep=dict(
+            transport="reliable", cpu="none", sched_batch=False)))
+        configs["processes, before"] = (before, False)
     # interleaved rounds: the machine is shared and its speed drifts, so each round runs every
     # configuration once and the figures are medians (and best) over the rounds
-    runs: dict[str, list] = {"lockstep": [], "recorder": [], "reliable": [], "skeleton": []}
-    tmp = Path(tempfile.mkdtemp(prefix="bench_lockstep_"))
-    reliable = load_scenario(write_variant(scenario.path, tmp, lockstep=dict(
-        transport="reliable", cpu="none", sched_batch=False))) if a.compare else None
+    runs: dict[str, list] = {name: [] for name in configs}
+    runs["skeleton"] = []
     for _ in range(a.repeat):
-        runs["lockstep"].append(lockstep(scenario, False))
-        runs["recorder"].append(lockstep(scenario, True))
-        if reliable is not None:
-            runs["reliable"].append(lockstep(reliable, False))
+        for name, (sc, record) in configs.items():
+            runs[name].append(lockstep(sc, record, a.breakdown))
         if a.skeleton:
             us = skeleton(3000)
             if us is not None:
                 runs["skeleton"].append(us)
     dt_us = scenario.timing.dt * 1e6
-    for key, label in (("lockstep", "lockstep (5 processes):"), ("recorder", "lockstep + recorder:"),
-                       ("reliable", "lockstep, before:")):
-        if not runs[key]:
-            continue
-        us_all = [r["us_per_step"] for r in runs[key]]
+    out["configurations"] = {}
+    for name in configs:
+        rs = runs[name]
+        us_all = [r["us_per_step"] for r in rs]
         us = statistics.median(us_all)
-        line = f"{label:<24} {us:7.1f} us/step   RTF {dt_us / us:7.2f}x   (best {dt_us / min(us_all):.2f}x)"
-        if key == "recorder":
-            mps = statistics.median(r["messages_per_s"] for r in runs[key])
-            line += f"   recorder {mps:,.0f} msg/s ({runs[key][0]['messages']} messages)"
-            out["recorder_messages_per_s"] = mps
-        if key == "reliable":
-            line += "   (reliable readers, cpu: none, sched_batch: false)"
-        out[{"recorder": "lockstep_recorder_rtf", "reliable": "lockstep_before_rtf"}.get(key, "lockstep_rtf")] = dt_us / us
+        figures = {"us_per_step": us, "rtf": dt_us / us, "best_rtf": dt_us / min(us_all),
+                   "startup_s": statistics.median(r["startup_s"] for r in rs),
+                   "whole_run_rtf": statistics.median(r["real_time_factor"] for r in rs)}
+        line = (f"{name + ':':<29} {us:7.1f} us/step   RTF {figures['rtf']:5.2f}x (best {figures['best_rtf']:.2f}x)   "
+                f"start-up {figures['startup_s']:4.1f} s   whole run {figures['whole_run_rtf']:.2f}x")
+        if "messages_per_s" in rs[0]:
+            figures["recorder_messages_per_s"] = statistics.median(r["messages_per_s"] for r in rs)
+            line += f"   recorder {figures['recorder_messages_per_s']:,.0f} msg/s"
         print(line)
+        if a.breakdown:
+            figures["breakdown"] = {}
+            for proc in rs[0]["breakdown"]:
+                parts = {k: statistics.median(r["breakdown"][proc][k] for r in rs if proc in r["breakdown"])
+                         for k in ("compute", "loop_rclpy_dds", "kernel", "waiting")}
+                figures["breakdown"][proc] = parts
+                print(f"    {proc:<16} own Python {parts['compute']:6.1f}   loop/rclpy/DDS {parts['loop_rclpy_dds']:6.1f}"
+                      f"   kernel {parts['kernel']:6.1f}   waiting {parts['waiting']:6.1f}   us/step")
+        out["configurations"][name] = figures
     if runs["skeleton"]:
         us = statistics.median(runs["skeleton"])
         out["skeleton_us_per_step"] = us
-        print(f"{'bare-rclpy skeleton:':<24} {us:7.1f} us/step   RTF {1000.0 / us:7.2f}x   "
+        print(f"{'bare-rclpy skeleton:':<29} {us:7.1f} us/step   RTF {1000.0 / us:5.2f}x   "
               f"(4 processes, no physics, the floor to beat)")
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=2))

@@ -53,6 +53,7 @@ newest sample of each input (``None`` until one arrived); documented non-determi
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
@@ -67,6 +68,7 @@ from .loop import LeanLoop
 __all__ = ["InputSpec", "LockstepParticipant", "LockstepPublisher"]
 
 NS = protocol.NS_PER_S
+_now_ns = time.perf_counter_ns
 #: passive inputs (see _arm); EPS_SIM_LOCKSTEP_PASSIVE=0 turns the optimisation off (A/B runs)
 PASSIVE_INPUTS = os.environ.get("EPS_SIM_LOCKSTEP_PASSIVE", "1") not in ("0", "false", "no")
 
@@ -219,6 +221,8 @@ class LockstepParticipant:
         self.tick = -1
         self._missing = 0
         self.steps_computed = 0
+        #: wall time spent in ``compute`` (the node's own Python: physics, encoding, publishing)
+        self.compute_ns = 0
         self.rejected: Dict[str, int] = {kind: 0 for kind in protocol.REJECT_KINDS}
         self.rejected_by_topic: Dict[str, Dict[str, int]] = {}
         self.superseded = 0
@@ -455,7 +459,9 @@ class LockstepParticipant:
             if k > 0:
                 for j, inp in enumerate(self._inputs):
                     values[j] = inp.value
+            t0 = _now_ns()
             self._compute(k, values)
+            self.compute_ns += _now_ns() - t0
             self.steps_computed += 1
             self._arm(k + self.period)
             if self._missing or self.tick < self.next_k:

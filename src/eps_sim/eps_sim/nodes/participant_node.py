@@ -85,6 +85,7 @@ class ParticipantNode(Node):
     def stats(self) -> dict:
         ls = self.lockstep
         return {"node": self.get_name(), "steps_computed": ls.steps_computed, "last_step": ls.k,
+                "compute_us": round(ls.compute_ns / 1e3),
                 "rejected": ls.rejected_by_topic, "resent": ls.resent, "resends": ls.resends,
                 "superseded": ls.superseded, "integrity": self.integrity}
 
