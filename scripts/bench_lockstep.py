@@ -13,7 +13,7 @@ Configurations, each without and with the recorder (lossless, all topics):
 Per configuration: µs per step and real-time factor of the stepping, the start-up (command to
 step 1) and the whole command's real-time factor (sim seconds / wall seconds, start-up included);
 and, with ``--breakdown``, where each process's share of a step goes: its own Python in
-``compute`` (physics, encoding, publishing; from the nodes' statistics), the rest of its user CPU
+``compute`` (physics, encoding, publishing: its CPU time, from the nodes' statistics), the rest of its user CPU
 (the lean loop, rclpy, Fast DDS), kernel CPU, and the wall time it spent waiting -- from
 /proc/<pid>/stat sampled during the stepping only. A benchmark, not a test: numbers depend on
 the machine (2 cores here); rounds are interleaved and the figures are medians.
@@ -80,7 +80,10 @@ class CpuSampler:
 def lockstep(scenario, record: bool, breakdown: bool) -> dict:
     with tempfile.TemporaryDirectory() as tmp, reserve_domain() as lease:   # never a test's domain
         sampler = CpuSampler() if breakdown else None
-        result = run_scenario(scenario, Path(tmp) / "out", record=record, env=domain_env(lease.domain_id),
+        env = domain_env(lease.domain_id)
+        if breakdown:
+            env["EPS_SIM_TIME_COMPUTE"] = "1"     # the participants time their compute (~1.3 us a reading)
+        result = run_scenario(scenario, Path(tmp) / "out", record=record, env=env,
                               wall_timeout_s=600, on_started=sampler)
         if result.returncode != 0:
             raise SystemExit(f"run failed: {result.message}")

@@ -68,7 +68,11 @@ from .loop import LeanLoop
 __all__ = ["InputSpec", "LockstepParticipant", "LockstepPublisher"]
 
 NS = protocol.NS_PER_S
-_now_ns = time.perf_counter_ns
+#: EPS_SIM_TIME_COMPUTE=1 (scripts/bench_lockstep.py --breakdown): count the CPU time of the calling
+#: thread in ``compute`` (without the time the process was descheduled in it: a publish may hand the
+#: CPU to the reader it wakes); off by default, a reading costs ~1.3 us here
+TIME_COMPUTE = os.environ.get("EPS_SIM_TIME_COMPUTE", "0") == "1"
+_now_ns = time.thread_time_ns
 #: passive inputs (see _arm); EPS_SIM_LOCKSTEP_PASSIVE=0 turns the optimisation off (A/B runs)
 PASSIVE_INPUTS = os.environ.get("EPS_SIM_LOCKSTEP_PASSIVE", "1") not in ("0", "false", "no")
 
@@ -221,7 +225,8 @@ class LockstepParticipant:
         self.tick = -1
         self._missing = 0
         self.steps_computed = 0
-        #: wall time spent in ``compute`` (the node's own Python: physics, encoding, publishing)
+        #: CPU time spent in ``compute`` (the node's own Python: physics, encoding, publishing), if
+        #: TIME_COMPUTE
         self.compute_ns = 0
         self.rejected: Dict[str, int] = {kind: 0 for kind in protocol.REJECT_KINDS}
         self.rejected_by_topic: Dict[str, Dict[str, int]] = {}
@@ -459,9 +464,12 @@ class LockstepParticipant:
             if k > 0:
                 for j, inp in enumerate(self._inputs):
                     values[j] = inp.value
-            t0 = _now_ns()
-            self._compute(k, values)
-            self.compute_ns += _now_ns() - t0
+            if TIME_COMPUTE:
+                t0 = _now_ns()
+                self._compute(k, values)
+                self.compute_ns += _now_ns() - t0
+            else:
+                self._compute(k, values)
             self.steps_computed += 1
             self._arm(k + self.period)
             if self._missing or self.tick < self.next_k:
