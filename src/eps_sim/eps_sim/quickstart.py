@@ -90,6 +90,20 @@ def plot_step_steer(traj: Trajectory, path: Path, title: str) -> Path:
     return path
 
 
+def same_messages(bag: Path, other: Path) -> bool:
+    """Whether two bags hold the same messages, topic by topic, byte for byte."""
+    from collections import defaultdict
+
+    from .bag import read_bag
+
+    def by_topic(path: Path) -> dict:
+        messages = defaultdict(list)
+        for topic, t, _, data in read_bag(path):
+            messages[topic].append((t, bytes(data)))
+        return messages
+    return by_topic(bag) == by_topic(other)
+
+
 def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
     from .analysis.signals import load_signals
     from .runner import RunError, run_scenario
@@ -97,6 +111,10 @@ def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
     result = run_scenario(scenario, out, overwrite=True)
     if result.returncode != 0:
         raise RunError(result.message)
+    # the same scenario with every node in one process (lockstep.composition: single)
+    single = run_scenario(scenario, out / "single", overwrite=True, composition="single")
+    if single.returncode != 0:
+        raise RunError(single.message)
     run = load_signals(out / "bag")
     batch = run_batch(scenario, out / "batch")
     results = key_results(scenario, run, result.stats.get("rtf", float("nan")))
@@ -104,6 +122,8 @@ def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
     difference = max(float(np.max(np.abs(run.signals[k] - batch.signals[k]))) for k in shared)
     results["lockstep_vs_batch_max_abs_difference"] = difference
     results["batch_real_time_factor"] = batch.real_time_factor
+    results["single_real_time_factor"] = single.stats.get("rtf", float("nan"))
+    results["single_same_bag"] = same_messages(out / "bag", out / "single" / "bag")
     plot = plot_step_steer(run, out / "step_steer.png", f"{scenario.name}: {scenario.vehicle.name} (recorded bag)")
     (out / "key_results.json").write_text(json.dumps(results, indent=2))
     print(f"eps_sim quick start: {scenario.name} ({scenario.vehicle.name}, {scenario.model.dof}, "
@@ -128,8 +148,9 @@ def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
     for name, value, unit, analytic in rows:
         extra = f"{analytic:12.4f}" if analytic is not None else ""
         print(f"  {name:<24} {value:12.4f} {unit:<6} {extra}")
-    print(f"lockstep: {results['real_time_factor']:.2f}x real time; batch engine: "
-          f"{results['batch_real_time_factor']:.0f}x; lockstep vs batch: max |difference| "
+    print(f"lockstep: {results['real_time_factor']:.2f}x real time, every node in one process "
+          f"{results['single_real_time_factor']:.2f}x (the same bag: {'yes' if results['single_same_bag'] else 'NO'}); "
+          f"batch engine: {results['batch_real_time_factor']:.0f}x; lockstep vs batch: max |difference| "
           f"{difference:.1e} over {len(shared)} signals")
     print(f"bag: {out / 'bag'}; plot: {plot}")
     return results
