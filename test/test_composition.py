@@ -94,7 +94,9 @@ def test_a_foreign_publisher_fails_a_single_run_naming_the_node_that_saw_it(tmp_
     env = isolated_env()
     foreign = start_foreign(env, "motor", "same")     # a leftover controller on the same domain
     try:
-        result = run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": 4.0})), tmp_path / "out",
+        # 10 s of sim time, ~6 s of stepping in one process: time enough for the foreign node to discover
+        # the run and answer its ticks (in a 4 s run it once had not before the end: a clean run, exit 0)
+        result = run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": 10.0})), tmp_path / "out",
                               env=env, wall_timeout_s=120, composition="single")
     finally:
         foreign.kill()          # (not stop_children: it shares pytest's process group)
