@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from eps_sim.bag import read_messages
 from eps_sim.nodes import topics
 from eps_sim.procs import spawn_child
 from eps_sim.runner import run_scenario
@@ -113,6 +114,43 @@ def test_a_foreign_publisher_fails_a_single_run_naming_the_node_that_saw_it(tmp_
     seen = run_json["nodes"].get(result.failed[0], run_json["sim_clock"])["integrity"]
     assert seen and seen[0] in line
     assert (out / "bag" / "metadata.yaml").exists()
+
+
+def run_with_a_foreign_slip_publisher(tmp_path: Path, composition: str):
+    env = isolated_env()
+    foreign = start_foreign(env, "slip", "same")
+    try:
+        return run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": 10.0})), tmp_path / "out",
+                            env=env, wall_timeout_s=120, composition=composition)
+    finally:
+        foreign.kill()
+        foreign.wait()
+
+
+def test_a_foreign_publisher_of_a_topic_only_the_recorder_reads_fails_a_single_run(tmp_path):
+    """/vehicle/slip has no consumer but the recorder; in `single` the recorder takes its samples from
+    the in-process publisher, and still sees a second publisher's (it then subscribes over DDS too)."""
+    result = run_with_a_foreign_slip_publisher(tmp_path, "single")
+    assert result.returncode == 4, result.message
+    line = result.message.splitlines()[0]
+    assert result.failed[0] == "recorder", line
+    # (the foreign sample of step k may come before the simulator's own: "future" then)
+    assert any(line.startswith(f"lockstep integrity: recorder: {kind} sample on {topics.SLIP}")
+               for kind in ("duplicate", "future")), line
+    assert "/foreign_slip" in line, line
+    run_json = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert run_json["nodes"]["recorder"]["integrity"][0] in line
+    assert (tmp_path / "out" / "bag" / "metadata.yaml").exists()
+
+
+def test_a_volatile_foreign_publisher_of_a_topic_only_the_recorder_reads_changes_nothing_in_processes(tmp_path):
+    """In `processes` the recorder's readers are transient-local (see lockstep/README.md, QoS), which a
+    volatile writer does not match: its samples are neither recorded nor used, the run is the clean one."""
+    result = run_with_a_foreign_slip_publisher(tmp_path, "processes")
+    assert result.returncode == 0, result.message
+    slips = [(t, m.vector.x) for _, t, m in read_messages(tmp_path / "out" / "bag", [topics.SLIP])]
+    assert [t for t, _ in slips] == [k * 1_000_000 for k in range(10_001)]
+    assert 0.5 not in [x for _, x in slips]
 
 
 def stalled_at_step_0(tmp_path: Path) -> dict:

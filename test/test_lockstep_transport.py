@@ -238,6 +238,20 @@ def test_a_lagged_cumulative_ack_may_run_behind_by_its_lag_only():
     assert not r.arrived(1, 3) and r.arrived(0, 5)              # acks may skip steps (cumulative)
     assert r.begin(6) == 1 and not r.needs(1) and r.needs(0)
 
+def test_the_final_step_waits_for_a_lagged_ack_to_reach_it():
+    """The run's last step is complete only once the cumulative ack holds it: the recorder has the
+    whole run when sim_clock says done (before, the last <= lag steps could be cut off)."""
+    r = protocol.RequiredTopics(["/a", "/ack"], {}, {"/ack": 3})
+    r.final = 5
+    assert r.begin(0) == 2 and r.arrived(0, 0) is False and r.arrived(1, 0)
+    assert r.begin(3) == 1 and r.arrived(0, 3)                  # the ack of 0 covers steps up to 3
+    assert r.begin(4) == 2 and not r.arrived(1, 2) and r.arrived(0, 4)
+    assert r.begin(5) == 2 and r.need(1) == 5 and r.missing() == ["/a", "/ack"]   # 2 + 3 would do, not at the end
+    assert not r.arrived(0, 5) and not r.arrived(1, 4)          # an ack of 4 is not enough at the end
+    assert r.missing() == ["/ack"] and r.arrived(1, 5)
+    assert r.rejected_counts() == {}
+
+
 # =============================================================================== loop
 def test_loop_sim_time_timers_services_and_shutdown(ros):
     from std_srvs.srv import Trigger
@@ -454,23 +468,29 @@ def test_the_step0_handshake_has_its_own_longer_timeout(ros):
     assert 1.2 <= ei.value.report.waited_s < 3.0
 
 
-def test_a_lagged_ack_holds_the_barrier_only_beyond_its_lag_and_is_reported_as_such(ros):
+@pytest.mark.parametrize("last_acked, max_steps, stalled_at, needs", [
+    (2, None, 8, 3),       # 2 + 5 steps ahead, then the ack holds the barrier
+    (8, 10, 10, 10),       # within the lag, but the run's last step needs the ack of itself
+])
+def test_a_lagged_ack_holds_the_barrier_beyond_its_lag_and_at_the_last_step(ros, last_acked, max_steps,
+                                                                           stalled_at, needs):
     ta, tack = ros.t("/a/out"), ros.t("/acker/ack")
     make_participant(ros, "a", [], lambda k, v: k)
     node = ros.node("acker")
     msg = Vector3Stamped()
 
     def compute(k, v):
-        if k <= 2:                                    # acks steps 0..2, then stops
+        if k <= last_acked:                           # acks steps 0..last_acked, then stops
             pub.publish(msg)
     part = LockstepParticipant(node, ros.loop, [], compute, dt_ns=DT, clock_topic=ros.clock)
     pub = part.create_publisher(Vector3Stamped, tack)
     coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta, f"{tack}:lag=5"], dt_ns=DT, timeout_s=0.3,
-                        on_timeout="error", clock_topic=ros.clock)
+                        on_timeout="error", clock_topic=ros.clock, max_steps=max_steps)
     with pytest.raises(LockstepTimeout) as ei:
         ros.loop.spin(timeout_s=10.0)
-    assert coord.completed == 7 and ei.value.step == 8 and ei.value.topics == [tack]   # 2 + 5 steps ahead
-    assert "cumulative: needs stamp >= step 3" in str(ei.value)
+    assert coord.completed == stalled_at - 1 and not coord.done
+    assert ei.value.step == stalled_at and ei.value.topics == [tack]
+    assert f"cumulative: needs stamp >= step {needs}" in str(ei.value)
 
 
 def test_participant_stopping_mid_run_is_reported_and_waiting_continues(ros):

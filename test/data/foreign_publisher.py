@@ -3,10 +3,13 @@
 
     foreign_publisher.py motor same|ahead|offgrid|nan|far   # /eps/motor_command on each /clock k
     foreign_publisher.py clock                               # a second /clock publisher
+    foreign_publisher.py slip same                           # /vehicle/slip on each /clock k
 
 ``motor``: well-formed sensor_msgs/JointState ``assist_motor`` commands, stamped k*dt on each
 ``/clock k`` (``same``), (k+3)*dt (``ahead``), k*dt + 1 ns (``offgrid``), k*dt with a NaN current
 (``nan``), or 10^6 steps ahead (``far``). ``clock``: its own ticks 0, 1, 2, ... every 2 ms.
+``slip``: geometry_msgs/Vector3Stamped on ``/vehicle/slip`` (a topic only the recorder reads), as
+``motor``.
 Only rclpy and message packages, like a user's node.
 """
 import math
@@ -16,6 +19,7 @@ import rclpy
 import rclpy.executors
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -31,7 +35,9 @@ class Foreign(Node):
             self.k = 0
             self.create_timer(0.002, self.tick)
         else:
-            self.pub = self.create_publisher(JointState, "/eps/motor_command", 1000)
+            self.slip = kind == "slip"
+            self.pub = (self.create_publisher(Vector3Stamped, "/vehicle/slip", 1000) if self.slip
+                        else self.create_publisher(JointState, "/eps/motor_command", 1000))
             self.create_subscription(Clock, "/clock", self.on_clock,
                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
 
@@ -44,10 +50,14 @@ class Foreign(Node):
     def on_clock(self, clock: Clock):
         ns = clock.clock.sec * 10**9 + clock.clock.nanosec
         shift = {"ahead": 3 * DT_NS, "offgrid": 1, "far": 10**6 * DT_NS}.get(self.mode, 0)
-        msg = JointState()
+        if self.slip:
+            msg = Vector3Stamped()
+            msg.vector.x = 0.5
+        else:
+            msg = JointState()
+            msg.name = ["assist_motor"]
+            msg.effort = [math.nan if self.mode == "nan" else 30.0]
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns + shift, 10**9)
-        msg.name = ["assist_motor"]
-        msg.effort = [math.nan if self.mode == "nan" else 30.0]
         self.pub.publish(msg)
 
 

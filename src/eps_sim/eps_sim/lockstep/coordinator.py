@@ -62,14 +62,14 @@ class TimeoutReport:
     missing: List[str]
     waited_s: float
     matched_publishers: Dict[str, int] = field(default_factory=dict)
-    #: lag of each missing cumulative (``:lag=L``) topic: it needs a stamp >= step - lag
-    lags: Dict[str, int] = field(default_factory=dict)
+    #: the step each missing cumulative (``:lag=L``) topic needs a stamp of at least (step - lag)
+    needs: Dict[str, int] = field(default_factory=dict)
 
     def __str__(self) -> str:
         parts = []
         for t in self.missing:
             n = self.matched_publishers.get(t, -1)
-            need = f", cumulative: needs stamp >= step {max(0, self.step - self.lags[t])}" if t in self.lags else ""
+            need = f", cumulative: needs stamp >= step {self.needs[t]}" if t in self.needs else ""
             parts.append(f"{t} ({'no matched publisher' if n == 0 else f'{n} publisher(s)'}{need})")
         return (f"lockstep stalled at step {self.step} (t={self.stamp_ns / 1e9:.6f} s): "
                 f"no sample stamped {self.step} after {self.waited_s:.3f} s from "
@@ -98,7 +98,8 @@ class Coordinator:
         re-announces a participant every few seconds if its first announcements were missed).
     :param types: optional ``{topic: message class or 'pkg/msg/Type'}``; topics without a type
         get it from the graph during discovery.
-    :param max_steps: stop (``loop.stop()``) once step ``max_steps`` is complete.
+    :param max_steps: stop (``loop.stop()``) once step ``max_steps`` is complete; that last step
+        also waits for every lagged (cumulative) topic to reach it (the recorder holds the whole run).
     :param start_paused: hold after the handshake (step 0) until resumed/stepped.
     :param on_step: optional ``f(k)`` called when step k completes (not on the fast path when
         None).
@@ -167,6 +168,8 @@ class Coordinator:
         for t, v in (types or {}).items():
             type_names[t if t.startswith("/") else "/" + t] = v
         self.required = protocol.RequiredTopics(topics, periods, lags)
+        if mode == "lockstep":
+            self.required.final = max_steps    # the last step waits for every lagging ack to reach it
         if strict:
             self.required.on_reject = self._integrity_violation
         self._types: Dict[str, Any] = {}
@@ -429,9 +432,9 @@ class Coordinator:
         for t in missing:
             sub = self._subs.get(t)
             matched[t] = sub.get_publisher_count() if sub is not None else 0
-        lag_of = dict(zip(self.required.topics, self.required.lags))
-        lags = {t: lag_of[t] for t in missing if lag_of[t]}
-        return TimeoutReport(self.k, self.k * self.dt_ns, missing, waited_s, matched, lags)
+        required = self.required
+        needs = {t: required.need(required.index[t]) for t in missing if required.lags[required.index[t]]}
+        return TimeoutReport(self.k, self.k * self.dt_ns, missing, waited_s, matched, needs)
 
     # ------------------------------------------------------------------ control
     def pause(self) -> None:

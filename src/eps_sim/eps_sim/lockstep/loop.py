@@ -18,7 +18,11 @@ What :class:`LeanLoop` does instead, per wake:
    serialized ``bytes`` for ``raw`` subscriptions); then every *passive* subscription is
    drained the same way;
 4. serves ready services (``service_take_request``/``service_send_response``), rcl timers, and
-   wall-clock periodic hooks whose deadline passed.
+   wall-clock periodic hooks whose deadline passed.  Services (the parameter services: 7 a node)
+   are in the wait set at most every :data:`SERVICE_POLL_NS` (10 ms), and a wait without them
+   never lasts longer than that: a request is answered within 10 ms, and the lockstep's many
+   wakes per millisecond do not re-add and scan 7-46 services each (in ``single`` composition
+   that was 46 ``add_service`` calls a wake).
 
 Shutdown: a guard condition registered with rclpy's SIGINT handler wakes the wait on Ctrl-C /
 SIGTERM, another one is triggered by :meth:`stop` (thread-safe) and by the context's
@@ -184,6 +188,7 @@ class LeanLoop:
         self._tmrs: List[_Tmr] = []
         self._periodic: List[PeriodicHook] = []
         self._next_deadline = 0
+        self._srv_due = 0               # when the services go into the wait set again
         self._serve_node_services = serve_node_services
         self._dirty = True
         self._ws = None
@@ -395,8 +400,10 @@ class LeanLoop:
         if self._dirty:
             self._rebuild()
         periodic = self._periodic
-        if periodic:
+        srv_handles = self._srv_handles
+        if periodic or srv_handles:
             now = time.monotonic_ns()
+        if periodic:
             until = self._next_deadline - now
             if until <= 0:                      # no wait(0): it costs ~50-90 us here
                 n = self._drain_passive()           # first: hooks see the drained state
@@ -405,6 +412,14 @@ class LeanLoop:
                 return n
             if timeout_ns < 0 or until < timeout_ns:
                 timeout_ns = until
+        serve = False
+        if srv_handles:
+            until = self._srv_due - now
+            if until <= 0:
+                serve = True
+                self._srv_due = now + SERVICE_POLL_NS
+            elif timeout_ns < 0 or until < timeout_ns:
+                timeout_ns = until              # then a wait with the services
         ws = self._ws
         ws.clear_entities()
         passive = False
@@ -415,8 +430,9 @@ class LeanLoop:
             else:
                 e._in_ws = False
                 passive = True
-        for h in self._srv_handles:
-            ws.add_service(h)
+        if serve:
+            for h in srv_handles:
+                ws.add_service(h)
         for h in self._tmr_handles:
             ws.add_timer(h)
         ws.add_guard_condition(self._wake_gc)
@@ -443,7 +459,7 @@ class LeanLoop:
                     n += 1
         if passive:                      # drain what was not waited on (state at wait time)
             n += self._drain_passive(True)
-        if self._srv_handles:
+        if serve:
             ready = ws.get_ready_entities("service")
             for ptr in ready:
                 n += self._serve(self._srv_by_ptr[ptr])
@@ -585,6 +601,9 @@ class LeanLoop:
 #: hang.  So spin() never waits longer than this before it looks at the context again (an idle
 #: loop wakes 4 times a second; a running lockstep, every ms anyway, never notices).
 SHUTDOWN_POLL_NS = 250_000_000
+#: services go into the wait set at most this often [ns] (and a wait without them is no longer):
+#: a service request waits at most this long for its answer
+SERVICE_POLL_NS = 10_000_000
 
 
 def parse_cpus(text: str) -> Tuple[int, ...]:

@@ -117,9 +117,12 @@ class _Input:
 class LockstepPublisher:
     """Publisher of a lockstep output: stamps ``header.stamp`` with the participant's current
     step on publish (``autostamp``), keeps the serialized step-0 sample for the handshake and,
-    with repair on, the serialized samples of the last two steps (:meth:`resend`)."""
+    with repair on, the serialized samples of the last two steps (:meth:`resend`). ``taps``: callables
+    given the bytes of each step's sample as it is published (once a step: not its re-sends), for a
+    reader in the same process that need not take it back from DDS (the recorder of
+    eps_sim.nodes.composed)."""
 
-    __slots__ = ("_p", "_h", "publisher", "topic", "autostamp", "_step0", "_keep", "_last", "_prev")
+    __slots__ = ("_p", "_h", "publisher", "topic", "autostamp", "_step0", "_keep", "_last", "_prev", "taps")
 
     def __init__(self, participant: "LockstepParticipant", publisher, autostamp: bool, keep: bool):
         self._p = participant
@@ -131,6 +134,7 @@ class LockstepPublisher:
         self._keep = keep                       # repair on: remember the last two samples
         self._last: Optional[bytes] = None
         self._prev: Optional[bytes] = None
+        self.taps: tuple[Callable[[bytes], None], ...] = ()
 
     def publish(self, msg) -> None:
         p = self._p
@@ -138,7 +142,7 @@ class LockstepPublisher:
             st = msg.header.stamp
             st.sec = p._sec
             st.nanosec = p._nsec
-        if self._keep or p.k == 0:
+        if self._keep or p.k == 0 or self.taps:
             self.publish_serialized(serialize_message(msg))
         else:
             self._h.publish(msg)
@@ -151,6 +155,8 @@ class LockstepPublisher:
             self._last = data
         if self._p.k == 0:
             self._step0 = data
+        for tap in self.taps:
+            tap(data)
 
     def resend(self) -> int:
         """Publish the samples of the last two steps again, unchanged (answer to a repeated tick)."""
@@ -257,6 +263,11 @@ class LockstepParticipant:
         lp = LockstepPublisher(self, pub, autostamp, keep=self.repair)
         self._publishers.append(lp)
         return lp
+
+    @property
+    def publishers(self) -> tuple[LockstepPublisher, ...]:
+        """The lockstep publishers made by :meth:`create_publisher`."""
+        return tuple(self._publishers)
 
     @property
     def stamp_sec_nsec(self) -> tuple[int, int]:

@@ -399,11 +399,13 @@ class RequiredTopics:
     recorder's ``/recorder/ack`` ("I hold every step up to s"): step k needs a sample stamped
     at least ``max(0, k - L)`` -- exactly 0 at the handshake -- so its publisher may run up to
     L steps behind the barrier without holding it up; a newer sample (s <= k) counts, an older
-    or repeated one is a duplicate/stale rejection.
+    or repeated one is a duplicate/stale rejection. At the ``final`` step (if set: the run's last)
+    a lagged topic needs a sample stamped ``final`` itself: the last step is complete only once
+    its publisher holds every step (the recorder has taken the whole run).
     """
 
     __slots__ = ("topics", "periods", "lags", "index", "last", "k", "pending", "_due_lists", "_lcm",
-                 "_distinct", "_by_mask",
+                 "_distinct", "_by_mask", "final",
                  "_due_now", "rejected", "accepted", "resent", "memory", "on_reject")
 
     def __init__(self, topics: Sequence[str], periods: Optional[Mapping[str, int]] = None,
@@ -454,6 +456,8 @@ class RequiredTopics:
         self._due_now: Tuple[int, ...] = ()
         self.k = -1
         self.pending = 0
+        #: the run's last step, where a lagged topic needs the step itself (None: no such step)
+        self.final: Optional[int] = None
 
     def __len__(self) -> int:
         return len(self.topics)
@@ -478,18 +482,24 @@ class RequiredTopics:
         self._due_now = due
         last = self.last
         lags = self.lags
+        final = k == self.final
         pending = 0
         for i in due:                     # topic i needs a sample stamped >= max(0, k - lag)
-            if last[i] < (k - lags[i] if k > lags[i] else 0):
+            if last[i] < (k if final else k - lags[i] if k > lags[i] else 0):
                 pending += 1
         self.pending = pending
         return pending
 
+    def need(self, i: int) -> int:
+        """The step topic i's newest sample must have reached for the current step:
+        ``max(0, k - lag)`` (lag 0 or the final step: k)."""
+        k = self.k
+        return k if k == self.final else max(0, k - self.lags[i])
+
     def needs(self, i: int) -> bool:
         """Whether topic i still holds up the current step: due, and its newest sample older than
-        ``max(0, k - lag)`` (lag 0: not stamped k)."""
-        k = self.k
-        return k % self.periods[i] == 0 and self.last[i] < max(0, k - self.lags[i])
+        :meth:`need`."""
+        return self.k % self.periods[i] == 0 and self.last[i] < self.need(i)
 
     def arrived(self, i: int, s: int, data=None) -> bool:
         """Book a sample (``data``: its bytes) of topic i stamped at step s.  True iff it completed
@@ -510,7 +520,7 @@ class RequiredTopics:
         k = self.k
         last = self.last[i]
         if last < s <= k:
-            need = max(0, k - self.lags[i])
+            need = self.need(i)
             self.last[i] = s
             self.memory[i].take(s, data)
             self.accepted[i] += 1

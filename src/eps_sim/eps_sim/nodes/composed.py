@@ -10,8 +10,11 @@ parameters, topics, services, ``stats_file`` -- but all share one rclpy context 
 them go intra-process) and ONE :class:`~eps_sim.lockstep.loop.LeanLoop`: one thread, one wait set,
 no wake-up from process to process. External participants join over DDS as with separate processes.
 
+The recorder takes the samples of the nodes in the process straight from their publishers (the same
+bytes, without a DDS delivery: :meth:`RecorderNode.take_in_process`), those of external nodes over DDS.
+
 Ends, each like the same end of the separate nodes, naming the node: the scenario's end (sim_clock
-done, the recorder given up to ``lockstep.timeout`` to take the last steps it may lag by) exit 0; a
+done: its last step waits for the recorder to hold every step) exit 0; a
 lockstep timeout ``[sim_clock] error: ...`` exit 3; an integrity violation ``[<node>] lockstep
 integrity: <node>: ...`` exit 4; a start-up error or a failed bag write ``[<node>] error: ...`` exit 2;
 SIGINT or SIGTERM (also the parent's death, eps_sim.procs) exit 0. Whatever the end, every node
@@ -21,7 +24,6 @@ from __future__ import annotations
 
 import shlex
 import sys
-import time
 from typing import Any, Callable, Optional, Sequence
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -29,11 +31,12 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 from ..lockstep.coordinator import DiscoveryTimeout, LockstepTimeout
-from ..lockstep.loop import LeanLoop, StopReason
+from ..lockstep.loop import LeanLoop
 from ..lockstep.protocol import EXIT_INTEGRITY, LockstepIntegrityError
 from ..params.errors import ParameterError
 from ..recorder.node import RecorderNode
 from .common import StartupError, bad_ros_arguments, check_params_files, run_node
+from .participant_node import ParticipantNode
 from .driver_input import DriverInputNode
 from .eps_controller import EpsControllerNode
 from .sim_clock import EXIT_TIMEOUT, SimClockNode
@@ -86,19 +89,20 @@ class Composed:
                     raise StartupError(str(bad_ros_arguments(exc)), node=name) from None
                 self.nodes[name] = node
                 self.loop = node.loop
+            recorder = self.nodes.get("recorder")
+            if recorder is not None:        # the recorder takes this process's samples from their publishers
+                recorder.take_in_process(pub for node in self.nodes.values()
+                                         if isinstance(node, ParticipantNode) for pub in node.lockstep.publishers)
         except BaseException:
             self.close()
             raise
 
     def spin(self) -> None:
         """Run to the end; raise SystemExit with the status of a failure (see the module doc)."""
-        clock: Optional[SimClockNode] = self.nodes.get("sim_clock")
         recorder: Optional[RecorderNode] = self.nodes.get("recorder")
         status = 0
         try:
-            self.loop.spin()
-            if clock is not None and clock.coordinator.done and recorder is not None:
-                self._record_to_the_end(clock, recorder)
+            self.loop.spin()     # sim_clock's last step waits for the recorder's ack of it: the bag is whole
         except LockstepIntegrityError as exc:
             node = self.nodes.get(exc.who)
             if node is not None:
@@ -115,17 +119,6 @@ class Composed:
             raise SystemExit(status)
         if recorder is not None and recorder.write_error:
             raise StartupError(f"bag write failed: {recorder.write_error}", node="recorder")
-
-    def _record_to_the_end(self, clock: SimClockNode, recorder: RecorderNode) -> None:
-        """sim_clock has completed the last step; the recorder acknowledges with a lag (it is off the
-        critical path): let it take the samples still queued, for at most ``lockstep.timeout``."""
-        last = clock.coordinator.completed
-        deadline = time.monotonic() + clock.scenario.lockstep.timeout
-        while recorder.lockstep and recorder.acked < last and not recorder.write_error:
-            left = deadline - time.monotonic()
-            if left <= 0 or self.loop.spin(until=lambda: recorder.acked >= last, timeout_s=left) in (
-                    StopReason.INTERRUPT, StopReason.SHUTDOWN):
-                return
 
     def close(self) -> None:
         """Close every node, the last built first (the recorder closes its bag); a node's SystemExit

@@ -12,7 +12,13 @@ topic among its required ones, normally as ``/recorder/ack:lag=200`` (:data:`ACK
 sim_clock never runs more than 200 steps ahead of the recording, the lockstep writers and the
 recorder's readers keep 1000 samples per topic, so nothing is overwritten before it is taken and
 the bag holds exactly one message per topic per step -- and within the lag the recorder is off
-the critical path of a step. (Listed without the lag, every step waits for the recorder.)
+the critical path of a step. (Listed without the lag, every step waits for the recorder.) The ack
+is published every :data:`ACK_STRIDE` steps (it is cumulative), at step 0 and at the run's last
+step, which sim_clock does not complete before the recorder holds it: when sim_clock is done, the
+bag has the whole run.
+In one process with the participants (eps_sim.nodes.composed) the recorder takes their samples
+from the publishers as they publish (:meth:`RecorderNode.take_in_process`): no DDS delivery,
+wake-up or take, the same bytes; other nodes' topics still come over DDS.
 Wake-ups: the recorder waits on one topic only, the one that completed the previous step; the
 others are taken on that wake (like sim_clock, see eps_sim.lockstep.coordinator).
 The ack publisher is created only once every topic of ``topics`` has a publisher and is
@@ -69,6 +75,14 @@ ACK_TOPIC = "/recorder/ack"
 ACK_LAG_STEPS = 200
 ACK_REQUIREMENT = f"{ACK_TOPIC}:lag={ACK_LAG_STEPS}"
 assert ACK_LAG_STEPS + 1 < protocol.LOCKSTEP_DEPTH
+#: the ack is cumulative, so it is published every ACK_STRIDE steps (and at step 0 and the run's
+#: last step, which sim_clock waits for), not every step: a publish and a delivery saved on 19 of 20
+#: steps. sim_clock then sees the recording up to ACK_STRIDE - 1 steps later than it is, well within
+#: the lag.
+ACK_STRIDE = 20
+assert ACK_STRIDE < ACK_LAG_STEPS
+#: how often the recorder looks for a second publisher of a topic it takes in-process [s]
+FOREIGN_CHECK_S = 0.1
 DEFAULT_FLUSH_MESSAGES = 2000
 DEFAULT_FLUSH_SECONDS = 0.5
 #: how often the log says which topics the recorder still waits for at start-up [s]
@@ -132,6 +146,12 @@ class RecorderNode(Node):
         self.pending: Dict[str, str] = {}     # topic -> type, waiting for a publisher's QoS
         self.step_arrivals: Dict[int, int] = {}
         self.acked = -1
+        self.last_step = scenario.timing.steps   # acked whatever the stride (sim_clock's final step)
+        #: topics published in this process (eps_sim.nodes.composed): their bytes come straight from
+        #: the publisher (:meth:`take_in_process`), no DDS subscription; topic -> LockstepPublisher
+        self.local: Dict[str, Any] = {}
+        self._watched: Dict[str, Any] = {}       # in-process topics with a second publisher: checked
+        self._memories: Dict[str, protocol.SampleMemory] = {}
         self.write_error: Optional[str] = None
         #: the participants' content checks, per topic; rejections by topic and kind; violations
         self.checks = {t: c.validate for t, c in codecs.every_topic(
@@ -152,7 +172,18 @@ class RecorderNode(Node):
         for topic in self.wanted:
             self.pending[topic] = self.known_types.get(topic, "")
         self._discovery = self.loop.add_periodic(0.02, self._discover, first_delay_s=0.0)
-        self.loop.add_periodic(0.1, self._poll)
+        self.loop.add_periodic(FOREIGN_CHECK_S, self._poll)
+
+    def take_in_process(self, publishers) -> None:
+        """Take the samples of these lockstep publishers (``LockstepPublisher`` objects of nodes in
+        this process) from the publishers themselves, as they are published, instead of over DDS:
+        the same bytes, in the same order, without a delivery, a wake-up and a take each. A topic
+        that gains a second publisher on the graph (a foreign node) is also subscribed to from then
+        on, and every sample arriving there must be a copy of the one recorded at its step (the
+        same integrity check as over DDS alone: see the module doc)."""
+        for pub in publishers:
+            if pub.topic in self.pending and pub.topic in self.wanted:
+                self.local[pub.topic] = pub
 
     # ------------------------------------------------------------------ topics
     def _discover(self) -> None:
@@ -176,10 +207,15 @@ class RecorderNode(Node):
             self.writer.add_topic(topic, type_name, qos=qos)
             self.recorded[topic] = -1
             self.counts[topic] = 0
-            sub = self.loop.add_subscription(self, message_class(type_name), topic, self._make_callback(topic, type_name),
-                                             protocol.qos_lockstep_reader(), raw=True)
-            if topic in self.wanted:
-                self._entries[topic] = self.loop.entry(sub)
+            callback = self._make_callback(topic, type_name)
+            local = self.local.get(topic)
+            if local is not None:
+                local.taps += (callback,)
+            else:
+                sub = self.loop.add_subscription(self, message_class(type_name), topic, callback,
+                                                 protocol.qos_lockstep_reader(), raw=True)
+                if topic in self.wanted:
+                    self._entries[topic] = self.loop.entry(sub)
             del self.pending[topic]
         if self.ack_pub is None and self.lockstep:
             if not any(t in self.pending for t in self.wanted):
@@ -200,7 +236,7 @@ class RecorderNode(Node):
         arrivals = self.step_arrivals
         in_ack = self.lockstep and topic in self.wanted
         n_ack = len(self.wanted)
-        memory = protocol.SampleMemory()
+        memory = self._memories[topic] = protocol.SampleMemory()
         check = self.checks.get(topic) if in_ack else None
         msg_type = message_class(type_name)
 
@@ -310,9 +346,10 @@ class RecorderNode(Node):
                 del arrivals[s]
         first = self.acked < 0
         self.acked = step
-        sec, nsec = divmod(step * self.dt_ns, protocol.NS_PER_S)
-        self._ack_raw = self._ack_layout.encode(sec, nsec, sec, nsec)
-        self._publish_ack(self._ack_raw)
+        if step % ACK_STRIDE == 0 or step >= self.last_step:
+            sec, nsec = divmod(step * self.dt_ns, protocol.NS_PER_S)
+            self._ack_raw = self._ack_layout.encode(sec, nsec, sec, nsec)
+            self._publish_ack(self._ack_raw)
         if first:
             # /clock only matters for the handshake's repeats now (and for the sim time of
             # header-less messages): take it on the wakes the topics cause
@@ -331,6 +368,40 @@ class RecorderNode(Node):
         except BagWriteError as exc:
             self.write_error = self.write_error or str(exc)
             self.loop.stop()
+        for topic in self.local:
+            if topic not in self._watched and topic in self.recorded and self.count_publishers(topic) > 1:
+                self._watch(topic)
+
+    def _watch(self, topic: str) -> None:
+        """A topic taken in-process has a second publisher: subscribe to it over DDS too. Our own
+        samples arrive there after they were recorded (identical copies: dropped); any other sample
+        is a violation, as over DDS alone. (A foreign sample sent before this subscription matched
+        is not seen here -- nor recorded, nor used: the participants check their own inputs.)"""
+        memory = self._memories[topic]
+        dt_ns = self.dt_ns
+        recorded = self.recorded
+        msg_type = self.local[topic].publisher.msg_type
+
+        def on_wire(raw: bytes) -> None:
+            ns = protocol.peek_stamp_ns(raw)
+            if ns is None:
+                st = deserialize_message(raw, msg_type).header.stamp
+                ns = st.sec * protocol.NS_PER_S + st.nanosec
+            step, rem = divmod(ns, dt_ns)
+            if rem:
+                self._violation(topic, "off_grid", recorded[topic] + 1,
+                                f"stamped {ns} ns, not a multiple of dt = {dt_ns} ns")
+            seen = memory.seen(step, raw)
+            if seen:
+                return               # our own sample, recorded when it was published
+            if seen is False:
+                self._violation(topic, "duplicate", step, "differs from the sample recorded at that step")
+            if step <= recorded[topic]:
+                self._violation(topic, "stale", step, f"older than step {recorded[topic]}, already recorded")
+            self._violation(topic, "future", step, f"stamped step {step}, which this process has not published "
+                            f"yet (recorded up to step {recorded[topic]})")
+        self._watched[topic] = self.loop.add_subscription(self, msg_type, topic, on_wire,
+                                                          protocol.qos_best_effort_reader(), raw=True)
 
     # ------------------------------------------------------------------ lifecycle
     def spin(self) -> str:
