@@ -608,7 +608,7 @@ def test_a_run_whose_bag_cannot_grow_names_the_recorder_and_the_bag_is_recoverab
     resource.setrlimit(resource.RLIMIT_FSIZE, (limit, saved[1]))
     try:
         result = run_scenario(load_scenario(DATA / "short_step.yaml"), tmp_path / "run", env=isolated_env(),
-                              wall_timeout_s=120)
+                              wall_timeout_s=120, composition="processes")
     finally:
         resource.setrlimit(resource.RLIMIT_FSIZE, saved)
     assert result.returncode != 0 and "recorder" in result.failed and "node recorder" in result.message

@@ -76,8 +76,13 @@ def test_a_single_process_records_the_bag_of_separate_processes(processes_run, t
     assert result.returncode == 0, result.message
     assert_one_process_ran(tmp_path)
     assert_same_bags(tmp_path / "bag", processes_run / "bag", load_scenario(SHORT).timing.steps)
-    for name, stats in json.loads((tmp_path / "run.json").read_text())["nodes"].items():
+    nodes = json.loads((tmp_path / "run.json").read_text())["nodes"]
+    for name, stats in nodes.items():
         assert stats["rejected"] == {} and stats["integrity"] == [], name
+    # every topic taken from its publisher in the process; the cumulative ack every 20th step, the first, the last
+    steps = load_scenario(SHORT).timing.steps
+    assert nodes["recorder"]["in_process"] == sorted(t for t, _, _ in topics.ALL_TOPICS)
+    assert nodes["recorder"]["acked"] == steps and nodes["recorder"]["acks_published"] == steps // 20 + 1 + (steps % 20 > 0)
 
 
 def test_an_external_controller_joins_a_single_process_over_dds(tmp_path):

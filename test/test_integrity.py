@@ -111,7 +111,8 @@ def test_without_a_foreign_publisher_the_same_scenario_passes_and_rejects_nothin
     assert run["sim_clock"]["rejected"] == {}
 
 
-VICTIMS = ("driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder")
+#: each node as its own process (`processes`), and the one process of `single` (all nodes at once)
+VICTIMS = ("driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder", "composed")
 
 
 @pytest.fixture(scope="module")
@@ -129,7 +130,9 @@ def test_a_node_stopped_for_less_than_the_timeout_changes_nothing(reference, tmp
     sc, expected = reference
     rng = random.Random(f"{victim}-{trial}")
     pause_s = rng.uniform(1.0, 4.0)          # lockstep.timeout is 10 s
-    delay_s = rng.uniform(0.0, 1.2)          # after the bag's first chunk: a random step of the run
+    composition = "single" if victim == "composed" else "processes"
+    # after the bag's first chunk: a random step of the run (`single` steps 2-3 times faster)
+    delay_s = rng.uniform(0.0, 0.4 if composition == "single" else 1.2)
     out = tmp_path / "out"
     paused = threading.Event()
     procs = {}
@@ -146,7 +149,7 @@ def test_a_node_stopped_for_less_than_the_timeout_changes_nothing(reference, tmp
     def hook(started):
         procs.update(started)
         wait_then_pause(started)
-    result = run_scenario(sc, out, env=isolated_env(), wall_timeout_s=120, on_started=hook)
+    result = run_scenario(sc, out, env=isolated_env(), wall_timeout_s=120, on_started=hook, composition=composition)
     assert result.returncode == 0, result.message
     assert paused.is_set()
     stepping_s = result.stats["us_per_step"] * result.stats["step"] * 1e-6

@@ -20,7 +20,7 @@ def test_quickstart_runs_the_nodes_prints_key_results_and_writes_a_plot(tmp_path
     assert "every node its own process" in proc.stdout and "yaw rate" in proc.stdout
     results = json.loads((tmp_path / "key_results.json").read_text())
     assert results["lockstep_vs_batch_max_abs_difference"] < 1e-12
-    assert results["single_same_bag"] is True and results["single_real_time_factor"] > 0.0
+    assert results["processes_same_bag"] is True and results["processes_real_time_factor"] > 0.0
     assert "every node in one process" in proc.stdout and "(the same bag: yes)" in proc.stdout
     assert results["yaw_rate_dps"] > 5.0
     assert (tmp_path / "step_steer.png").stat().st_size > 10_000

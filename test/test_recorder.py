@@ -44,7 +44,8 @@ def when_bag_reaches(tmp_path, size_bytes, action):
 
 def signal_recorder_midrun(tmp_path, sig):
     on_started, done = when_bag_reaches(tmp_path, 300_000, lambda procs: procs["recorder"].send_signal(sig))
-    result = run_scenario(long_scenario(), tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started)
+    result = run_scenario(long_scenario(), tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started,
+                          composition="processes")
     assert done.is_set()
     return result
 
@@ -142,7 +143,8 @@ def test_a_stalled_recorder_holds_sim_clock_within_the_lag_and_loses_nothing(tmp
         time.sleep(2.0)
         procs["recorder"].send_signal(signal.SIGCONT)
     on_started, stopped = when_bag_reaches(tmp_path, 50_000, stop_for_2_s)   # a first chunk is on disk
-    result = run_scenario(scenario, tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started)
+    result = run_scenario(scenario, tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started,
+                          composition="processes")
     assert stopped.is_set() and result.returncode == 0, result.message
     stepping_wall_s = result.stats["us_per_step"] * result.stats["step"] * 1e-6
     assert stepping_wall_s > 1.9            # sim_clock was held by the stopped recorder

@@ -22,6 +22,7 @@ from helpers import DATA, by_topic, isolated_env, signals_from_bag
 
 def run(scenario_file: str, out: Path, **kwargs):
     scenario = load_scenario(DATA / scenario_file)
+    kwargs.setdefault("composition", "processes")
     result = run_scenario(scenario, out, env=isolated_env(), wall_timeout_s=120, **kwargs)
     return scenario, result
 
@@ -91,7 +92,8 @@ def test_the_reliable_transport_without_placement_gives_the_same_bag(step_runs, 
     _, runs, _ = step_runs
     variant = write_variant(DATA / "short_step.yaml", tmp_path, lockstep=dict(
         transport="reliable", cpu="none", sched_batch=False))
-    result = run_scenario(load_scenario(variant), tmp_path / "out", env=isolated_env(), wall_timeout_s=120)
+    result = run_scenario(load_scenario(variant), tmp_path / "out", env=isolated_env(), wall_timeout_s=120,
+                          composition="processes")
     assert result.returncode == 0, result.message
     assert result.stats["transport"] == "reliable" and result.stats["repairs"] == 0
     assert result.stats["placement"]["sched_batch"] is False
@@ -170,7 +172,7 @@ def test_killed_node_is_reported_by_name(tmp_path):
         threading.Thread(target=kill, daemon=True).start()
 
     result = run_scenario(scenario, tmp_path, env=isolated_env(), wall_timeout_s=120,
-                          on_started=kill_vehicle_body_soon)
+                          on_started=kill_vehicle_body_soon, composition="processes")
     assert killed.is_set()
     assert result.returncode != 0
     assert "vehicle_body" in result.failed and "vehicle_body" in result.message

@@ -72,7 +72,7 @@ def cmdline(pid: int) -> list[str]:
 
 def node_name(pid: int) -> str:
     """The simulator node a process runs (its console script), or ''."""
-    names = [a for a in cmdline(pid)[:2] if Path(a).name in NODES]
+    names = [a for a in cmdline(pid)[:2] if Path(a).name in (*NODES, "composed")]
     return Path(names[0]).name if names else ""
 
 
@@ -143,7 +143,9 @@ def long_scenario(tmp_path: Path) -> Path:
 
 
 def start_run(scenario: Path, out: Path, env: dict) -> subprocess.Popen:
-    return spawn_child([str(EPS_SIM), "run", str(scenario), "--out", str(out)], env=env, stdout=subprocess.PIPE)
+    """`eps-sim run` with every node its own process (the one process of `single`: test_composition)."""
+    return spawn_child([str(EPS_SIM), "run", str(scenario), "--out", str(out), "--composition", "processes"],
+                       env=env, stdout=subprocess.PIPE)
 
 
 def assert_bag_closed_and_readable(bag: Path) -> int:
@@ -246,10 +248,10 @@ def test_a_killed_report_leaves_no_worker_and_no_node(tmp_path, capsys):
     cmd = [str(EPS_SIM), "report", "--quick", "--jobs", "1", "--no-sensitivity", "--out", str(out)]
     with stopped_on_exit(spawn_child(cmd, env=isolated_env(), stdout=subprocess.PIPE)) as report:
         bags = lambda: sum(bag_bytes(b) for b in out.glob("**/bag"))  # noqa: E731
-        wait_until(lambda: set(NODES) <= {node_name(p) for p in descendants(report.pid)} and bags() > 100_000,
+        wait_until(lambda: "composed" in {node_name(p) for p in descendants(report.pid)} and bags() > 100_000,
                    120, "a report run's nodes running", report)
         procs = descendants(report.pid)
-        assert len(procs) >= len(NODES) + 1   # a pool worker and its nodes
+        assert len(procs) >= 2   # a pool worker and its nodes' process
         assert_killing_leaves_none(report, procs, "eps-sim report", capsys)
 
 
@@ -385,7 +387,7 @@ def test_overwrite_replaces_the_previous_run_and_nothing_else(tmp_path):
                           capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr
     assert not (out / "bag" / "old.mcap").exists() and not (out / "stats" / "old_node.json").exists()
-    assert "an earlier run" not in (out / "logs" / "sim_clock.log").read_text()
+    assert not (out / "logs" / "sim_clock.log").exists() and (out / "logs" / "composed.log").exists()
     assert (out / "notes.txt").read_text() == "mine"
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
     assert json.loads((out / "run.json").read_text())["returncode"] == 0

@@ -133,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="give up after this many wall seconds (exit 124)")
     p.add_argument("--composition", choices=COMPOSITIONS, default=None,
                    help="every built-in node its own process, or all in a single one "
-                        "(default: the scenario's lockstep.composition, processes if unset)")
+                        "(default: the scenario's lockstep.composition, single if unset)")
     p.set_defaults(func=cmd_run)
 
     from .analysis.cli import add_analyze_parser

@@ -111,10 +111,10 @@ def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
     result = run_scenario(scenario, out, overwrite=True)
     if result.returncode != 0:
         raise RunError(result.message)
-    # the same scenario with every node in one process (lockstep.composition: single)
-    single = run_scenario(scenario, out / "single", overwrite=True, composition="single")
-    if single.returncode != 0:
-        raise RunError(single.message)
+    # the same scenario with every node its own process (lockstep.composition: processes)
+    processes = run_scenario(scenario, out / "processes", overwrite=True, composition="processes")
+    if processes.returncode != 0:
+        raise RunError(processes.message)
     run = load_signals(out / "bag")
     batch = run_batch(scenario, out / "batch")
     results = key_results(scenario, run, result.stats.get("rtf", float("nan")))
@@ -122,13 +122,14 @@ def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
     difference = max(float(np.max(np.abs(run.signals[k] - batch.signals[k]))) for k in shared)
     results["lockstep_vs_batch_max_abs_difference"] = difference
     results["batch_real_time_factor"] = batch.real_time_factor
-    results["single_real_time_factor"] = single.stats.get("rtf", float("nan"))
-    results["single_same_bag"] = same_messages(out / "bag", out / "single" / "bag")
+    results["processes_real_time_factor"] = processes.stats.get("rtf", float("nan"))
+    results["processes_same_bag"] = same_messages(out / "bag", out / "processes" / "bag")
     plot = plot_step_steer(run, out / "step_steer.png", f"{scenario.name}: {scenario.vehicle.name} (recorded bag)")
     (out / "key_results.json").write_text(json.dumps(results, indent=2))
     print(f"eps_sim quick start: {scenario.name} ({scenario.vehicle.name}, {scenario.model.dof}, "
           f"{'linear' if scenario.model.linear else scenario.tyre_model} tyres), "
-          f"{scenario.timing.steps} lockstep steps of {scenario.timing.dt * 1e3:g} ms, every node its own process")
+          f"{scenario.timing.steps} lockstep steps of {scenario.timing.dt * 1e3:g} ms, "
+          f"{'every node in one process' if scenario.lockstep.composition == 'single' else 'every node its own process'}")
     rows = [
         ("speed", results["speed_mps"], "m/s", None),
         ("handwheel angle", results["handwheel_angle_deg"], "deg", None),
@@ -148,8 +149,9 @@ def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
     for name, value, unit, analytic in rows:
         extra = f"{analytic:12.4f}" if analytic is not None else ""
         print(f"  {name:<24} {value:12.4f} {unit:<6} {extra}")
-    print(f"lockstep: {results['real_time_factor']:.2f}x real time, every node in one process "
-          f"{results['single_real_time_factor']:.2f}x (the same bag: {'yes' if results['single_same_bag'] else 'NO'}); "
+    print(f"lockstep: {results['real_time_factor']:.2f}x real time, every node its own process "
+          f"{results['processes_real_time_factor']:.2f}x (the same bag: "
+          f"{'yes' if results['processes_same_bag'] else 'NO'}); "
           f"batch engine: {results['batch_real_time_factor']:.0f}x; lockstep vs batch: max |difference| "
           f"{difference:.1e} over {len(shared)} signals")
     print(f"bag: {out / 'bag'}; plot: {plot}")

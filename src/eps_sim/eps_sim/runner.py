@@ -314,7 +314,8 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     # the built-in nodes and their parameters: the participants, the recorder, sim_clock
     builtin = [(name, [own_stats(name)]) for name in participants]
     if record:
-        rec = [f"out:={bag.resolve()}", "overwrite:=false", own_stats("recorder")]
+        from .recorder.node import ACK_STRIDE    # (its ack is required with a lag: see required_topics)
+        rec = [f"out:={bag.resolve()}", "overwrite:=false", own_stats("recorder"), f"ack_stride:={ACK_STRIDE}"]
         if record_topics is not None:
             rec.append(f"topics:={yaml_list(record_topics)}")
         builtin.append(("recorder", rec))

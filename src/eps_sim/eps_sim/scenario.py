@@ -13,7 +13,7 @@ same file, so a run is reproducible from it alone. Format::
     driver: {mode: angle, speed: {...}, manoeuvre: {...}}     # see eps_sim.driver
     lockstep: {timeout: 10.0, startup_timeout: 30.0, on_timeout: error,     # the defaults
                transport: best_effort, repair_after: 0.1, cpu: auto, sched_batch: true,
-               composition: processes}
+               composition: single}
 """
 from __future__ import annotations
 
@@ -103,9 +103,10 @@ class LockstepOptions:
         "against other CPU-bound work on the same CPU", default=True)
     composition: str = choice(
         ("processes", "single"),
-        "eps-sim run: 'processes' starts every built-in node as its own OS process; 'single' starts them as "
-        "separate nodes of ONE process (eps_sim.nodes.composed: one rclpy context, one wait-set loop); external "
-        "participants join over DDS either way", default="processes")
+        "eps-sim run: 'single' starts the built-in nodes as separate nodes of ONE process "
+        "(eps_sim.nodes.composed: one rclpy context, one wait-set loop; 2-3x faster); 'processes' starts every "
+        "built-in node as its own OS process (to watch, profile, debug or pause one node alone); external "
+        "participants join over DDS either way", default="single")
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ sim_clock never runs more than 200 steps ahead of the recording, the lockstep wr
 recorder's readers keep 1000 samples per topic, so nothing is overwritten before it is taken and
 the bag holds exactly one message per topic per step -- and within the lag the recorder is off
 the critical path of a step. (Listed without the lag, every step waits for the recorder.) The ack
-is published every :data:`ACK_STRIDE` steps (it is cumulative), at step 0 and at the run's last
-step, which sim_clock does not complete before the recorder holds it: when sim_clock is done, the
+is published every ``ack_stride`` steps (parameter, default 1; ``eps-sim run``: :data:`ACK_STRIDE`;
+it is cumulative), at step 0 and at the run's last step, which sim_clock does not complete before the recorder holds it: when sim_clock is done, the
 bag has the whole run.
 In one process with the participants (eps_sim.nodes.composed) the recorder takes their samples
 from the publishers as they publish (:meth:`RecorderNode.take_in_process`): no DDS delivery,
@@ -52,7 +52,7 @@ import sys
 import time
 from typing import Any, Dict, List, Optional
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
@@ -75,10 +75,10 @@ ACK_TOPIC = "/recorder/ack"
 ACK_LAG_STEPS = 200
 ACK_REQUIREMENT = f"{ACK_TOPIC}:lag={ACK_LAG_STEPS}"
 assert ACK_LAG_STEPS + 1 < protocol.LOCKSTEP_DEPTH
-#: the ack is cumulative, so it is published every ACK_STRIDE steps (and at step 0 and the run's
-#: last step, which sim_clock waits for), not every step: a publish and a delivery saved on 19 of 20
-#: steps. sim_clock then sees the recording up to ACK_STRIDE - 1 steps later than it is, well within
-#: the lag.
+#: the ack is cumulative, so with sim_clock's ``:lag=`` requirement it need not come every step:
+#: ``eps-sim run`` gives the recorder ``ack_stride:=ACK_STRIDE`` (a publish and a delivery saved on
+#: 19 of 20 steps; sim_clock then sees the recording up to 19 steps later than it is, well within
+#: the lag). The parameter's default, 1, suits a consumer that waits for every step.
 ACK_STRIDE = 20
 assert ACK_STRIDE < ACK_LAG_STEPS
 #: how often the recorder looks for a second publisher of a topic it takes in-process [s]
@@ -115,6 +115,12 @@ class RecorderNode(Node):
         declare("flush_interval_messages", DEFAULT_FLUSH_MESSAGES, "close a chunk after this many messages")
         declare("flush_interval_seconds", DEFAULT_FLUSH_SECONDS, "close a chunk after this many wall seconds [s]")
         declare("stats_file", "", "write the recorder's counts (messages, rejections) as JSON here at its end")
+        self.declare_parameter("ack_stride", 1, ParameterDescriptor(
+            description="publish /recorder/ack every N steps (and at step 0 and the scenario's last step); "
+                        "it is cumulative, so any N below the lag of sim_clock's '/recorder/ack:lag=L' works",
+            read_only=True, integer_range=[IntegerRange(from_value=1, to_value=ACK_LAG_STEPS - 1, step=1)]))
+        self.ack_stride = int(self.get_parameter("ack_stride").value)
+        self.acks_published = 0
         out = self.get_parameter("out").value
         if not out:
             raise StartupError("parameter 'out': required (the bag directory to write)")
@@ -346,10 +352,11 @@ class RecorderNode(Node):
                 del arrivals[s]
         first = self.acked < 0
         self.acked = step
-        if step % ACK_STRIDE == 0 or step >= self.last_step:
+        if step % self.ack_stride == 0 or step >= self.last_step:
             sec, nsec = divmod(step * self.dt_ns, protocol.NS_PER_S)
             self._ack_raw = self._ack_layout.encode(sec, nsec, sec, nsec)
             self._publish_ack(self._ack_raw)
+            self.acks_published += 1
         if first:
             # /clock only matters for the handshake's repeats now (and for the sim time of
             # header-less messages): take it on the wakes the topics cause
@@ -422,6 +429,7 @@ class RecorderNode(Node):
         if not path:
             return
         stats = {"node": self.get_name(), "messages": dict(self.counts), "acked": self.acked,
+                 "acks_published": self.acks_published, "in_process": sorted(self.local),
                  "rejected": self.rejected, "integrity": self.integrity, "write_error": self.write_error}
         try:
             protocol.write_json_atomically(path, stats)
