@@ -8,6 +8,8 @@ Configurations, each without and with the recorder (lossless, all topics):
 * ``single`` (``lockstep.composition: single``): the same nodes in one process, one loop;
 * ``--compare``: processes with reliable readers and no CPU placement (the configuration before
   the repair protocol); ``--skeleton``: the bare-rclpy skeleton (the floor to beat);
+* ``--external``: both compositions with scripts/external_eps_controller.py as its own process in
+  place of eps_controller, with the recorder (a user's controller joining over DDS);
 * the batch engine: the same models and coupling in one process, no ROS.
 
 Per configuration: µs per step and real-time factor of the stepping, the start-up (command to
@@ -77,14 +79,24 @@ class CpuSampler:
         return b[1] - a[1], b[2] - a[2]
 
 
-def lockstep(scenario, record: bool, breakdown: bool) -> dict:
+def external_controller() -> dict:
+    """run_scenario's arguments for scripts/external_eps_controller.py in place of eps_controller."""
+    from eps_sim.nodes import topics
+    cmd = [sys.executable, str(REPO / "scripts" / "external_eps_controller.py")]
+    recorded = [t for t, _, publisher in topics.ALL_TOPICS if publisher != "eps_controller"] + [topics.MOTOR_COMMAND]
+    return dict(participants=("driver_input", "steering_plant", "vehicle_body"),
+                extra_nodes=[("external_eps_controller", cmd)], extra_required=[topics.MOTOR_COMMAND],
+                record_topics=recorded)
+
+
+def lockstep(scenario, record: bool, breakdown: bool, external: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp, reserve_domain() as lease:   # never a test's domain
         sampler = CpuSampler() if breakdown else None
         env = domain_env(lease.domain_id)
         if breakdown:
             env["EPS_SIM_TIME_COMPUTE"] = "1"     # the participants time their compute (~1.3 us a reading)
         result = run_scenario(scenario, Path(tmp) / "out", record=record, env=env,
-                              wall_timeout_s=600, on_started=sampler)
+                              wall_timeout_s=600, on_started=sampler, **(external_controller() if external else {}))
         if result.returncode != 0:
             raise SystemExit(f"run failed: {result.message}")
         stats = dict(result.stats, **result.timing)
@@ -127,6 +139,8 @@ def main() -> None:
     ap.add_argument("--compare", action="store_true",
                     help="also run the scenario with reliable readers and no CPU placement (the configuration "
                          "before the repair protocol) in the same rounds")
+    ap.add_argument("--external", action="store_true",
+                    help="also run both compositions, with the recorder, with an external controller process")
     ap.add_argument("--breakdown", action="store_true",
                     help="per process: own Python (compute), loop/rclpy/DDS, kernel, waiting -- us per step")
     ap.add_argument("--json", help="also write the figures to this file")
@@ -139,20 +153,24 @@ def main() -> None:
     print(f"batch engine:                 {1e6 * scenario.timing.dt / max(batch):7.1f} us/step   "
           f"RTF {max(batch):7.1f}x")
     tmp = Path(tempfile.mkdtemp(prefix="bench_lockstep_"))
-    configs = {"processes": (scenario, False), "processes + recorder": (scenario, True)}
+    processes = load_scenario(write_variant(scenario.path, tmp, lockstep=dict(composition="processes")))
     single = load_scenario(write_variant(scenario.path, tmp, lockstep=dict(composition="single")))
-    configs.update({"single": (single, False), "single + recorder": (single, True)})
+    configs = {"processes": (processes, False, False), "processes + recorder": (processes, True, False),
+               "single": (single, False, False), "single + recorder": (single, True, False)}
+    if a.external:
+        configs["processes + ext. controller + rec."] = (processes, True, True)
+        configs["single + ext. controller + rec."] = (single, True, True)
     if a.compare:
         before = load_scenario(write_variant(scenario.path, tmp, lockstep=dict(
-            transport="reliable", cpu="none", sched_batch=False)))
-        configs["processes, before"] = (before, False)
+            composition="processes", transport="reliable", cpu="none", sched_batch=False)))
+        configs["processes, before"] = (before, False, False)
     # interleaved rounds: the machine is shared and its speed drifts, so each round runs every
     # configuration once and the figures are medians (and best) over the rounds
     runs: dict[str, list] = {name: [] for name in configs}
     runs["skeleton"] = []
     for _ in range(a.repeat):
-        for name, (sc, record) in configs.items():
-            runs[name].append(lockstep(sc, record, a.breakdown))
+        for name, (sc, record, external) in configs.items():
+            runs[name].append(lockstep(sc, record, a.breakdown, external))
         if a.skeleton:
             us = skeleton(3000)
             if us is not None:
@@ -166,7 +184,7 @@ def main() -> None:
         figures = {"us_per_step": us, "rtf": dt_us / us, "best_rtf": dt_us / min(us_all),
                    "startup_s": statistics.median(r["startup_s"] for r in rs),
                    "whole_run_rtf": statistics.median(r["real_time_factor"] for r in rs)}
-        line = (f"{name + ':':<29} {us:7.1f} us/step   RTF {figures['rtf']:5.2f}x (best {figures['best_rtf']:.2f}x)   "
+        line = (f"{name + ':':<37} {us:7.1f} us/step   RTF {figures['rtf']:5.2f}x (best {figures['best_rtf']:.2f}x)   "
                 f"start-up {figures['startup_s']:4.1f} s   whole run {figures['whole_run_rtf']:.2f}x")
         if "messages_per_s" in rs[0]:
             figures["recorder_messages_per_s"] = statistics.median(r["messages_per_s"] for r in rs)
@@ -184,7 +202,7 @@ def main() -> None:
     if runs["skeleton"]:
         us = statistics.median(runs["skeleton"])
         out["skeleton_us_per_step"] = us
-        print(f"{'bare-rclpy skeleton:':<29} {us:7.1f} us/step   RTF {1000.0 / us:5.2f}x   "
+        print(f"{'bare-rclpy skeleton:':<37} {us:7.1f} us/step   RTF {1000.0 / us:5.2f}x   "
               f"(4 processes, no physics, the floor to beat)")
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=2))

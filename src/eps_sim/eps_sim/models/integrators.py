@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import Callable, Sequence, TypeVar
 
 import numpy as np
-from scipy.linalg import expm
 
 Vec = TypeVar("Vec")
 
@@ -55,6 +54,7 @@ def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray,
     aug = np.zeros((n + m, n + m))
     aug[:n, :n] = a
     aug[:n, n:] = b
+    from scipy.linalg import expm   # here: scipy.linalg costs every node process ~0.35 s of start-up
     phi = expm(aug * dt)
     return phi[:n, :n].copy(), phi[:n, n:].copy()
 
