@@ -128,7 +128,8 @@ def serve_recorder(names, steps, domain, cpus, poll_ms):
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
     from rosgraph_msgs.msg import Clock
-    from eps_sim.lockstep import LeanLoop, peek_stamp_ns, protocol
+    from eps_sim.lockstep import LeanLoop, protocol
+    from eps_sim.wire import peek_stamp_ns
 
     rclpy.init(domain_id=domain)
     node = rclpy.create_node("recorder")

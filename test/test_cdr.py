@@ -21,6 +21,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, TimeReference
 
+from eps_sim import wire
 from eps_sim.lockstep import protocol
 from eps_sim.nodes import cdr, topics
 
@@ -228,7 +229,7 @@ def test_layout_metadata(case):
     assert layout.msg_type() is type(expected)
     assert layout.fields[:2] == ("sec", "nanosec")
     assert len(layout.fields) == len(values) + 2
-    assert protocol.type_name_of(type(expected)) == layout.type_name
+    assert wire.type_name_of(type(expected)) == layout.type_name
 
 
 # ----------------------------------------------------------------------------- rclpy -> decode
@@ -239,7 +240,7 @@ def test_rclpy_serialized_matches_and_decodes(case):
     assert layout.matches(raw)
     assert bits(layout.decode(raw)) == bits([SEC, NSEC, *values])
     assert bits(layout.try_decode(raw)) == bits([SEC, NSEC, *values])
-    assert cdr.stamp_of(raw) == (SEC, NSEC)
+    assert wire.stamp_of(raw) == (SEC, NSEC)
 
 
 def test_rclpy_joint_state_with_empty_arrays_has_trailing_bytes():
@@ -328,7 +329,7 @@ def test_other_constants_do_not_match(what, layout, msg):
     raw = serialize_message(msg)
     assert not layout.matches(raw)
     assert layout.try_decode(raw) is None
-    assert cdr.stamp_of(raw) == (SEC, NSEC)   # the caller can still peek the stamp
+    assert wire.stamp_of(raw) == (SEC, NSEC)   # the caller can still peek the stamp
 
 
 def test_match_covariance_false_ignores_covariances():
@@ -364,7 +365,7 @@ def test_big_endian_xcdr2_truncated_do_not_match():
     be = bytes(TS.serialize_cdr(to_rosbags(msg), v3.type_name, little_endian=False))
     assert be[:2] == b"\x00\x00"
     assert not v3.matches(be) and v3.try_decode(be) is None
-    assert cdr.stamp_of(be) == (SEC, NSEC)
+    assert wire.stamp_of(be) == (SEC, NSEC)
     le = v3.encode(SEC, NSEC, 1.0, 2.0, 3.0)
     assert not v3.matches(b"\x00\x07" + le[2:])          # XCDR2 plain LE id
     assert not v3.matches(le[:-1])
@@ -375,21 +376,43 @@ def test_big_endian_xcdr2_truncated_do_not_match():
 
 
 # ----------------------------------------------------------------------------- misc
-def test_stamp_of():
-    assert cdr.stamp_of(cdr.ClockLayout().encode(7, 8)) == (7, 8)
-    assert cdr.stamp_of(b"\x00\x01\x00\x00" + struct.pack("<iI", -3, 4)) == (-3, 4)
-    assert cdr.stamp_of(b"\x00\x06\x00\x00" + struct.pack(">iI", 5, 6)) == (5, 6)
-    assert cdr.stamp_of(b"\x00\x01\x00\x00\x01") is None
-    assert cdr.stamp_of(b"\x00\x0a\x00\x00" + bytes(8)) is None
-    assert cdr.stamp_of(b"\x01\x01\x00\x00" + bytes(8)) is None
+@pytest.mark.parametrize("raw, stamp", [
+    (cdr.ClockLayout().encode(7, 8), (7, 8)),
+    (b"\x00\x01\x00\x00" + struct.pack("<iI", -3, 4), (-3, 4)),     # CDR little endian
+    (b"\x00\x07\x00\x00" + struct.pack("<iI", 1, 2), (1, 2)),       # XCDR2-plain little endian
+    (b"\x00\x06\x00\x00" + struct.pack(">iI", 5, 6), (5, 6)),       # XCDR2-plain big endian
+    (b"\x00\x00\x00\x00" + struct.pack(">iI", 9, 10), (9, 10)),     # CDR big endian
+    (b"\x00\x01\x00\x00\x01", None),                              # too short
+    (b"\x00\x0a\x00\x00" + bytes(8), None),                        # a parameter list: elsewhere
+    (b"\x01\x01\x00\x00" + bytes(8), None),
+])
+def test_the_wire_reads_and_rewrites_the_stamp_of_every_plain_encapsulation(raw, stamp):
+    assert wire.stamp_of(raw) == stamp
+    assert wire.peek_stamp_ns(raw) == (None if stamp is None else stamp[0] * wire.NS_PER_S + stamp[1])
+    moved = wire.restamp(raw, 3 * wire.NS_PER_S + 4)
+    assert moved == raw if stamp is None else (wire.stamp_of(moved) == (3, 4) and moved[12:] == raw[12:])
+
+
+def test_the_wire_names_message_classes():
+    from geometry_msgs.msg import Vector3Stamped
+    from rosgraph_msgs.msg import Clock
+    assert wire.message_class("geometry_msgs/msg/Vector3Stamped") is Vector3Stamped
+    assert wire.message_class("geometry_msgs/Vector3Stamped") is Vector3Stamped
+    assert wire.type_name_of(Vector3Stamped) == "geometry_msgs/msg/Vector3Stamped"
+    with pytest.raises(ValueError, match="not a message type name"):
+        wire.message_class("geometry_msgs//Vector3Stamped")
+    assert wire.header_first("geometry_msgs/msg/Vector3Stamped") and not wire.header_first("rosgraph_msgs/msg/Clock")
+    assert not wire.header_first("no_such_pkg/msg/Thing") and Clock is wire.message_class("rosgraph_msgs/msg/Clock")
+    with pytest.raises(ValueError, match="negative"):
+        wire.restamp(cdr.ClockLayout().encode(0, 0), -1)
 
 
 def test_clock_layout_equals_protocol_clock_cdr():
     clock = cdr.ClockLayout()
     for ns in (0, 1_000_000, 1_999_999_999, 123 * protocol.NS_PER_S + 7):
         sec, nsec = divmod(ns, protocol.NS_PER_S)
-        assert clock.encode(sec, nsec) == protocol.clock_cdr(ns)
-        assert clock.decode(protocol.clock_cdr(ns)) == (sec, nsec)
+        assert clock.encode(sec, nsec) == wire.clock_cdr(ns)
+        assert clock.decode(wire.clock_cdr(ns)) == (sec, nsec)
 
 
 def test_constructor_and_encode_validation():

@@ -20,6 +20,7 @@ from rosgraph_msgs.msg import Clock
 from rclpy.serialization import deserialize_message, serialize_message
 from builtin_interfaces.msg import Time as TimeMsg
 
+from eps_sim import wire
 from eps_sim.lockstep import protocol
 from eps_sim.lockstep.coordinator import Coordinator, DiscoveryTimeout, LockstepTimeout
 from eps_sim.lockstep.loop import LeanLoop, StopReason
@@ -92,7 +93,7 @@ class Recorder:
 
     def _cb(self, topic):
         def cb(raw):
-            ns = protocol.peek_stamp_ns(raw)
+            ns = wire.peek_stamp_ns(raw)
             self.samples[topic].append((ns, deserialize_message(raw, Vector3Stamped)))
         return cb
 
@@ -172,16 +173,16 @@ def test_cdr_stamp_peek_and_clock_bytes():
     m.header.stamp.sec, m.header.stamp.nanosec = 12, 345_678_000
     m.header.frame_id = "base_link"
     raw = serialize_message(m)
-    assert protocol.peek_stamp_ns(raw) == 12_345_678_000
-    c = deserialize_message(protocol.clock_cdr(7_000_123_456), Clock)
+    assert wire.peek_stamp_ns(raw) == 12_345_678_000
+    c = deserialize_message(wire.clock_cdr(7_000_123_456), Clock)
     assert (c.clock.sec, c.clock.nanosec) == (7, 123_456)
-    assert protocol.clock_cdr(5 * DT) == serialize_message(Clock(clock=protocol.step_to_stamp(5)))
-    assert protocol.peek_stamp_ns(b"\x00\x01") is None and protocol.peek_stamp_ns(b"\x00\x0b" + bytes(12)) is None
+    assert wire.clock_cdr(5 * DT) == serialize_message(Clock(clock=protocol.step_to_stamp(5)))
+    assert wire.peek_stamp_ns(b"\x00\x01") is None and wire.peek_stamp_ns(b"\x00\x0b" + bytes(12)) is None
     protocol.check_stamped_type(Vector3Stamped)
     with pytest.raises(TypeError):
         protocol.check_stamped_type(Clock)
-    assert protocol.type_name_of(Vector3Stamped) == "geometry_msgs/msg/Vector3Stamped"
-    assert protocol.message_type_from_name("geometry_msgs/msg/Vector3Stamped") is Vector3Stamped
+    assert wire.type_name_of(Vector3Stamped) == "geometry_msgs/msg/Vector3Stamped"
+    assert wire.message_class("geometry_msgs/msg/Vector3Stamped") is Vector3Stamped
 
 
 def test_required_topics_bookkeeping():
@@ -735,7 +736,7 @@ class Lossy:
         self.lost = []
 
     def publish_raw(self, data):
-        k = protocol.peek_stamp_ns(data) // DT
+        k = wire.peek_stamp_ns(data) // DT
         if k in self.lose:
             self.lose.discard(k)
             self.lost.append(k)

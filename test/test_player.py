@@ -24,7 +24,8 @@ from eps_sim.lockstep import protocol
 from eps_sim.lockstep.loop import LeanLoop
 from eps_sim.nodes import topics
 from eps_sim.player import (PlayerError, ReplayOptions, add_replay_parser, build_plan, coerce_options,
-                            read_stamp_ns, restamp, shift_stamp)
+                            shift_stamp)
+from eps_sim.wire import peek_stamp_ns, restamp
 from eps_sim.player.core import BagPlayer
 from eps_sim.runner import NodeProcess, node_command, run_scenario, stop_all
 from eps_sim.scenario import load_scenario
@@ -111,7 +112,7 @@ def test_start_offset_and_duration_skip_messages(synthetic):
     groups = list(plan.groups())
     assert [t for t, _ in groups] == [k * DT for k in range(250, 351)]
     for t, msgs in groups:                                          # free replay: bytes as recorded
-        assert all(read_stamp_ns(data) == t for _, data in msgs)
+        assert all(peek_stamp_ns(data) == t for _, data in msgs)
     # lockstep: step 0 = bag 0.25 s, restamped to k*dt; the content is the bag's
     plan = build_plan(ReplayOptions(bag=str(synthetic), start_offset=0.25, lockstep=True, topics=["/a/joints"]))
     steps = list(plan.steps())
@@ -250,7 +251,7 @@ def test_free_replay_publishes_selection_remapped_with_recorded_qos(synthetic):
         assert player.done
         loop.spin(until=lambda: len(got["/x/joints"]) >= 201 and len(got["/clock"]) >= 201, timeout_s=10)
         assert [bytes(b) for b in got["/x/joints"]] == expected
-        assert [read_stamp_ns(bytes(b)) for b in got["/clock"]] == [k * DT for k in range(100, 301)]
+        assert [peek_stamp_ns(bytes(b)) for b in got["/clock"]] == [k * DT for k in range(100, 301)]
         assert got["/a/joints"] == [] and got["/b/twist"] == []
         loop.close()
 
@@ -352,7 +353,7 @@ def test_restamp_rewrites_only_the_header_stamp():
     msg.header.stamp.sec, msg.header.stamp.nanosec = 3, 250_000_000
     msg.header.frame_id = "f"
     data = serialize_message(msg)
-    assert read_stamp_ns(data) == 3_250_000_000
+    assert peek_stamp_ns(data) == 3_250_000_000
     out = restamp(data, 1_000_001)
     back = deserialize_message(out, JointState)
     assert protocol.stamp_to_ns(back.header.stamp) == 1_000_001
@@ -360,4 +361,4 @@ def test_restamp_rewrites_only_the_header_stamp():
     assert shift_stamp(data, 3_250_000_000, 250_000_000) == restamp(data, 3_000_000_000)
     assert shift_stamp(data, 7, 5) == data                      # stamp != log time: left as recorded
     pl_cdr = b"\x00\x03" + data[2:]                             # parameter-list encapsulation: not touched
-    assert read_stamp_ns(pl_cdr) is None and restamp(pl_cdr, 0) == pl_cdr
+    assert peek_stamp_ns(pl_cdr) is None and restamp(pl_cdr, 0) == pl_cdr

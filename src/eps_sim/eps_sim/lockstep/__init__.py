@@ -9,7 +9,7 @@ ROS-facing only: nothing here imports the simulator's physics.
 """
 from .protocol import (  # noqa: F401
     CLOCK_TOPIC, DEFAULT_DT_NS, NS_PER_S, OffGridError, RequiredTopics, StepGrid,
-    input_step, is_due, ns_to_stamp, ns_to_step, peek_stamp_ns, stamp_to_ns, stamp_to_step,
+    input_step, is_due, ns_to_stamp, ns_to_step, stamp_to_ns, stamp_to_step,
     step_to_ns, step_to_stamp,
 )
 from .loop import LeanLoop, StopReason  # noqa: F401

@@ -46,6 +46,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 
+from .. import wire
 from . import protocol
 from .loop import LeanLoop
 
@@ -176,7 +177,7 @@ class Coordinator:
         for t, v in type_names.items():
             if t not in self.required.index:
                 raise ValueError(f"type given for {t}, which is not required")
-            self._types[t] = protocol.message_type_from_name(v) if isinstance(v, str) else v
+            self._types[t] = wire.message_class(v) if isinstance(v, str) else v
         self._subs: Dict[str, Any] = {}
         self._entries: List[Any] = [None] * len(self.required)
         self._last_i = -1            # the topic that completed the previous step
@@ -224,7 +225,7 @@ class Coordinator:
         required = self.required
         arrived = required.arrived
         dt_ns = self.dt_ns
-        peek = protocol.peek_stamp_ns
+        peek = wire.peek_stamp_ns
         advance = self._advance
 
         def on_ack(raw):
@@ -280,7 +281,7 @@ class Coordinator:
             if t not in self._subs:
                 infos = self.node.get_publishers_info_by_topic(t)
                 if infos:
-                    self._types[t] = protocol.message_type_from_name(infos[0].topic_type)
+                    self._types[t] = wire.message_class(infos[0].topic_type)
                     self._subscribe(t)
                 missing.append(t)
             elif self._subs[t].get_publisher_count() < 1:
@@ -315,7 +316,7 @@ class Coordinator:
 
     def _repeat_tick0(self) -> None:
         if self.state == "handshake" and not self.required.complete:
-            self._pub_raw(protocol.clock_cdr(0))
+            self._pub_raw(wire.clock_cdr(0))
         else:
             self._hook.cancel()
 
@@ -326,7 +327,7 @@ class Coordinator:
         self._set_sim_time(ns)
         self._t_tick = time.monotonic_ns()
         self._repeats = 0
-        self._pub_raw(protocol.clock_cdr(ns))
+        self._pub_raw(wire.clock_cdr(ns))
         self.ticks_published += 1
 
     def _advance(self) -> None:
@@ -414,7 +415,7 @@ class Coordinator:
         self._repeats += 1
         self.repairs += 1
         self._activate_missing_acks()
-        self._pub_raw(protocol.clock_cdr(self.k * self.dt_ns))
+        self._pub_raw(wire.clock_cdr(self.k * self.dt_ns))
 
     def _integrity_violation(self, i: int, s: int, kind: str) -> None:
         topic = self.required.topics[i]

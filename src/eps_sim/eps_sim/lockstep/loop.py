@@ -69,6 +69,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerGuardCondition
 
+from .. import wire
 from . import protocol
 
 __all__ = ["LeanLoop", "StopReason", "PeriodicHook", "SubscriptionEntry",
@@ -306,7 +307,7 @@ class LeanLoop:
         if _take_clock is None:
             from rosgraph_msgs.msg import Clock as _take_clock_cls
             _take_clock = _take_clock_cls
-        peek = protocol.peek_stamp_ns
+        peek = wire.peek_stamp_ns
         set_ns = setter.set_ns
 
         if on_tick is None:

@@ -62,6 +62,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 
+from .. import wire
 from . import protocol
 from .loop import LeanLoop
 
@@ -341,7 +342,7 @@ class LockstepParticipant:
         inp = self._inputs[i]
         dt_ns = self.dt_ns
         raw = inp.spec.raw
-        peek = protocol.peek_stamp_ns
+        peek = wire.peek_stamp_ns
         msg_type = inp.spec.msg_type
         validate = inp.spec.validate
 

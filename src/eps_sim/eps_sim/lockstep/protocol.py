@@ -28,16 +28,14 @@ Nothing here imports the simulator's physics.
 """
 from __future__ import annotations
 
-import importlib
 import math
-import struct
 import time
 from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-NS_PER_S = 1_000_000_000
+from ..wire import NS_PER_S, type_name_of
 DEFAULT_DT_NS = 1_000_000          # 1 ms
 CLOCK_TOPIC = "/clock"
 
@@ -45,8 +43,7 @@ __all__ = [
     "NS_PER_S", "DEFAULT_DT_NS", "CLOCK_TOPIC", "OffGridError",
     "dt_ns_from_seconds", "step_to_ns", "ns_to_step", "stamp_to_ns", "ns_to_stamp",
     "step_to_stamp", "stamp_to_step", "is_due", "input_step", "StepGrid",
-    "peek_stamp_ns", "clock_cdr", "check_stamped_type", "message_type_from_name",
-    "type_name_of", "qos_lockstep_writer", "qos_lockstep_reader", "qos_coordinator_reader",
+    "check_stamped_type", "qos_lockstep_writer", "qos_lockstep_reader", "qos_coordinator_reader",
     "qos_best_effort_reader", "TRANSPORTS",
     "qos_recorder_reader", "qos_free_run", "LOCKSTEP_DEPTH", "RECORDER_DEPTH",
     "RequiredTopics", "REJECT_KINDS", "SampleMemory", "LockstepIntegrityError", "describe_publishers",
@@ -146,56 +143,6 @@ class StepGrid:
 
     def __repr__(self) -> str:
         return f"StepGrid(dt_ns={self.dt_ns})"
-
-
-# --------------------------------------------------------------------------------------------
-# serialized (CDR) helpers: read header.stamp without deserializing; build /clock bytes
-# --------------------------------------------------------------------------------------------
-_LE_STAMP = struct.Struct("<iI")
-_BE_STAMP = struct.Struct(">iI")
-_CLOCK_LE = struct.Struct("<4siI")
-_CDR_LE_HDR = b"\x00\x01\x00\x00"
-
-
-def peek_stamp_ns(raw: bytes) -> Optional[int]:
-    """Stamp (ns) of a serialized message whose first field is ``std_msgs/Header`` (or of a
-    ``rosgraph_msgs/Clock``): both start with ``int32 sec, uint32 nanosec``.
-
-    Handles plain CDR / XCDR2-plain, little and big endian (encapsulation ids 0x0000/0x0001,
-    0x0006/0x0007).  Returns ``None`` for other encapsulations (caller deserializes instead).
-    """
-    if len(raw) < 12 or raw[0] != 0:
-        return None
-    kind = raw[1]
-    if kind == 1 or kind == 7:
-        sec, nsec = _LE_STAMP.unpack_from(raw, 4)
-    elif kind == 0 or kind == 6:
-        sec, nsec = _BE_STAMP.unpack_from(raw, 4)
-    else:
-        return None
-    return sec * NS_PER_S + nsec
-
-
-def clock_cdr(ns: int) -> bytes:
-    """The serialized (CDR, little endian) ``rosgraph_msgs/Clock`` for sim time ``ns``."""
-    sec, nsec = divmod(ns, NS_PER_S)
-    return _CLOCK_LE.pack(_CDR_LE_HDR, sec, nsec)
-
-
-def type_name_of(msg_type) -> str:
-    """'pkg/msg/Name' for a generated message class."""
-    mod = msg_type.__module__.split(".")
-    return f"{mod[0]}/{mod[1]}/{msg_type.__name__}"
-
-
-def message_type_from_name(name: str):
-    """'pkg/msg/Name' (or 'pkg/Name') -> the generated Python class."""
-    parts = name.split("/")
-    if len(parts) == 2:
-        parts = [parts[0], "msg", parts[1]]
-    if len(parts) != 3 or not all(parts):
-        raise ValueError(f"not a message type name: {name!r}")
-    return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
 
 
 def check_stamped_type(msg_type) -> None:

@@ -49,9 +49,9 @@ Layouts and their value order (after ``sec, nanosec`` = ``header.stamp``):
   angular x, y, z.
 * ``TimeReferenceLayout(frame_id, source)`` -- time_ref sec, time_ref nanosec.
 * ``ClockLayout()`` -- rosgraph_msgs/Clock: only sec, nanosec (same bytes as
-  ``lockstep.protocol.clock_cdr``).
-* ``stamp_of(raw) -> (sec, nanosec)`` of any CDR message that starts with a ``std_msgs/Header``
-  (or a ``builtin_interfaces/Time``), little or big endian; ``None`` for other encapsulations.
+  :func:`eps_sim.wire.clock_cdr`).
+
+The stamp of any serialized message, whatever its layout: :mod:`eps_sim.wire`.
 
 ``matches(raw)`` checks: the encapsulation id is CDR_LE (``00 01``; the 2 option bytes are
 ignored), ``len(raw) >= size``, and every constant byte (string lengths and contents, sequence
@@ -73,14 +73,15 @@ values: NaN/inf pass through bit-exactly; range checks of sec (int32) / nanosec 
 """
 from __future__ import annotations
 
-import importlib
 import struct
 from typing import Callable, Iterable, List, Optional, Sequence, Tuple
+
+from ..wire import message_class
 
 __all__ = [
     "CDR_LE_HEADER", "Layout", "JointStateLayout", "Vector3StampedLayout", "WrenchStampedLayout",
     "TwistStampedLayout", "ImuLayout", "OdometryLayout", "TimeReferenceLayout", "ClockLayout",
-    "stamp_of", "JOINT_STATE_FIELDS",
+    "JOINT_STATE_FIELDS",
 ]
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
@@ -251,8 +252,7 @@ class Layout:
 
     def msg_type(self):
         """The rclpy message class of this layout (imported on first use)."""
-        pkg, _, name = self.type_name.split("/")
-        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+        return message_class(self.type_name)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.type_name}, size={self.size}, fields={self.fields})"
@@ -426,7 +426,7 @@ class TimeReferenceLayout(Layout):
 
 
 class ClockLayout(Layout):
-    """rosgraph_msgs/Clock (same bytes as ``lockstep.protocol.clock_cdr``)."""
+    """rosgraph_msgs/Clock (same bytes as :func:`eps_sim.wire.clock_cdr`)."""
 
     type_name = "rosgraph_msgs/msg/Clock"
 
@@ -435,23 +435,3 @@ class ClockLayout(Layout):
         b.var("i", "sec")
         b.var("I", "nanosec")
         self._build(b)
-
-
-_LE_STAMP = struct.Struct("<iI")
-_BE_STAMP = struct.Struct(">iI")
-
-
-def stamp_of(raw) -> Optional[Tuple[int, int]]:
-    """``(sec, nanosec)`` of a CDR message starting with ``std_msgs/Header`` (or a Time).
-
-    Plain CDR and XCDR2-plain, little (``00 01`` / ``00 07``) or big (``00 00`` / ``00 06``)
-    endian; ``None`` for anything else (too short, other encapsulation).
-    """
-    if len(raw) < 12 or raw[0] != 0:
-        return None
-    kind = raw[1]
-    if kind == 1 or kind == 7:
-        return _LE_STAMP.unpack_from(raw, 4)
-    if kind == 0 or kind == 6:
-        return _BE_STAMP.unpack_from(raw, 4)
-    return None

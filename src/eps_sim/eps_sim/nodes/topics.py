@@ -1,15 +1,14 @@
 """The simulator's topics: names, message types, and which field carries which quantity.
 
 This module is the topic table of README.md in code: every node publishes and unpacks through
-these constants and functions, so a field is mapped in one place. Units are SI, frames
-REP 103 / ISO 8855 (x forward, y left, z up; positive angles and torques turn to the left).
-Message *content* checks (finite values, array lengths, joint names) live here too: a message
-that fails one is rejected and counted by the receiving node, never applied.
+these constants, so a field is mapped in one place. Units are SI, frames REP 103 / ISO 8855
+(x forward, y left, z up; positive angles and torques turn to the left). Message *content*
+checks (finite values, array lengths, joint names) are the codecs' (eps_sim.nodes.codecs): a
+message that fails one is rejected and counted by the receiving node, never applied.
 """
 from __future__ import annotations
 
-import math
-from typing import Any, Callable, Optional, Sequence
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
@@ -71,69 +70,4 @@ ALL_TOPICS: tuple[tuple[str, Any, str], ...] = (
     (ODOM, Odometry, "vehicle_body"),
 )
 
-Validator = Callable[[Any], Optional[str]]
-
-_isfinite = math.isfinite
-
-
-def _finite_all(values: Sequence[float]) -> bool:
-    for x in values:
-        if not _isfinite(x):
-            return False
-    return True
-
-
-def joint_state_validator(names: Sequence[str], fields: Sequence[str]) -> Validator:
-    """Accept a JointState whose ``name`` equals ``names`` and whose ``fields`` hold finite values."""
-    expected = list(names)
-    n = len(expected)
-
-    def validate(msg: JointState) -> Optional[str]:
-        if list(msg.name) != expected:
-            return f"joint names {list(msg.name)}, expected {expected}"
-        for f in fields:
-            values = getattr(msg, f)
-            if len(values) != n:
-                return f"{f} has {len(values)} entries, expected {n}"
-            if not _finite_all(values):
-                return f"non-finite {f}"
-        return None
-    return validate
-
-
-def vector3_validator(msg: Vector3Stamped) -> Optional[str]:
-    v = msg.vector
-    return None if (_isfinite(v.x) and _isfinite(v.y) and _isfinite(v.z)) else "non-finite vector"
-
-
-def wrench_validator(msg: WrenchStamped) -> Optional[str]:
-    f, t = msg.wrench.force, msg.wrench.torque
-    ok = _finite_all((f.x, f.y, f.z, t.x, t.y, t.z))
-    return None if ok else "non-finite wrench"
-
-
-def twist_validator(msg: TwistStamped) -> Optional[str]:
-    lin, ang = msg.twist.linear, msg.twist.angular
-    if not _finite_all((lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)):
-        return "non-finite twist"
-    return None
-
-
-def speed_command_validator(msg: TwistStamped) -> Optional[str]:
-    why = twist_validator(msg)
-    if why is None and not msg.twist.linear.x > 0.0:
-        return f"speed {msg.twist.linear.x} m/s is not > 0"
-    return why
-
-
-def odometry_validator(msg: Odometry) -> Optional[str]:
-    p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
-    if not _finite_all((p.x, p.y, p.z, q.x, q.y, q.z, q.w, lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)):
-        return "non-finite odometry"
-    return None
-
-
-__all__ = [name for name in dir() if name.isupper()] + [
-    "DiagnosticArray", "joint_state_validator", "odometry_validator", "speed_command_validator",
-    "twist_validator", "vector3_validator", "wrench_validator"]
+__all__ = [name for name in dir() if name.isupper()] + ["DiagnosticArray"]

@@ -36,8 +36,7 @@ Python API: ``build_plan(ReplayOptions(bag=..., ...))`` -> :class:`ReplayPlan` (
 ROS); ``BagPlayer(node, loop, plan).run()`` on a :class:`~eps_sim.lockstep.LeanLoop`.
 """
 from .plan import (  # noqa: F401
-    PlayerError, ReplayOptions, ReplayPlan, ReplayTopic, build_plan, parse_remap, read_stamp_ns, restamp,
-    shift_stamp,
+    PlayerError, ReplayOptions, ReplayPlan, ReplayTopic, build_plan, parse_remap, shift_stamp,
 )
 from .cli import add_replay_parser, build_arg_parser, coerce_options  # noqa: F401
 

@@ -21,6 +21,7 @@ from typing import Any, Dict, Iterator, List, Optional, Tuple
 from rclpy.duration import Duration
 from rclpy.node import Node
 
+from .. import wire
 from ..lockstep import protocol
 from ..lockstep.coordinator import Coordinator
 from ..lockstep.loop import LeanLoop
@@ -58,7 +59,7 @@ class BagPlayer:
         self.qos: Dict[str, Any] = {}
         for t in plan.topics:
             try:
-                msg_type = protocol.message_type_from_name(t.type)
+                msg_type = wire.message_class(t.type)
             except (ImportError, AttributeError, ValueError):
                 raise PlayerError(f"{t.name}: message type {t.type} is not installed here") from None
             qos, warnings = replay_qos(t.qos, self.options.qos_depth)
@@ -223,7 +224,7 @@ class BagPlayer:
                 self._hook.reset(0.0)
                 return
             if clock is not None and t != self._last_clock:
-                clock(protocol.clock_cdr(t))
+                clock(wire.clock_cdr(t))
                 self._last_clock = t
                 self.clock_published += 1
             self._publish(msgs)

@@ -21,14 +21,13 @@ from __future__ import annotations
 
 import math
 import re
-import struct
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 
 from ..bag import BagError, bag_summary, read_bag
 from ..bag.qos import QosProfile
+from ..wire import NS_PER_S, header_first, peek_stamp_ns, restamp
 
-NS_PER_S = 1_000_000_000
 DEFAULT_DT_NS = 1_000_000
 CLOCK_TOPIC = "/clock"
 #: keep-last depth of the replay publishers when the bag does not say (discovery never reports
@@ -37,8 +36,6 @@ CLOCK_TOPIC = "/clock"
 DEFAULT_QOS_DEPTH = 1000
 
 _TOPIC_NAME = re.compile(r"^/[A-Za-z0-9_~{}]+(/[A-Za-z0-9_{}]+)*$")
-_LE_STAMP = struct.Struct("<iI")
-_BE_STAMP = struct.Struct(">iI")
 
 
 class PlayerError(ValueError):
@@ -235,45 +232,10 @@ def _ordered(items: List[Tuple[ReplayTopic, bytes]]) -> List[Tuple[ReplayTopic, 
     return sorted(items, key=lambda item: item[0].index)      # stable: same topic keeps its order
 
 
-def read_stamp_ns(data: bytes) -> Optional[int]:
-    """The first (sec, nanosec) pair of a CDR message (``header.stamp`` for stamped types):
-    plain CDR / XCDR2-plain, either endianness (as :func:`eps_sim.lockstep.protocol.peek_stamp_ns`);
-    None for other encapsulations (parameter lists, delimited: the stamp is not at offset 4)."""
-    st = _stamp_struct(data)
-    if st is None:
-        return None
-    sec, nsec = st.unpack_from(data, 4)
-    return sec * NS_PER_S + nsec
-
-
-def _stamp_struct(data: bytes) -> Optional[struct.Struct]:
-    if len(data) < 12 or data[0] != 0:
-        return None
-    kind = data[1]
-    if kind in (1, 7):
-        return _LE_STAMP
-    if kind in (0, 6):
-        return _BE_STAMP
-    return None
-
-
-def restamp(data: bytes, ns: int) -> bytes:
-    """``data`` with its header stamp set to ``ns`` (unchanged if the encapsulation is not one
-    :func:`read_stamp_ns` reads)."""
-    if ns < 0:
-        raise ValueError("negative stamp")
-    st = _stamp_struct(data)
-    if st is None:
-        return data
-    out = bytearray(data)
-    st.pack_into(out, 4, *divmod(ns, NS_PER_S))
-    return bytes(out)
-
-
 def shift_stamp(data: bytes, log_time_ns: int, shift_ns: int) -> bytes:
     """Shift the header stamp by ``-shift_ns`` if it equals the log time (the eps_sim convention:
     the recorder logs a message at its header stamp); any other stamp is left as recorded."""
-    if read_stamp_ns(data) != log_time_ns or log_time_ns < shift_ns:
+    if peek_stamp_ns(data) != log_time_ns or log_time_ns < shift_ns:
         return data
     return restamp(data, log_time_ns - shift_ns)
 
@@ -308,20 +270,6 @@ def _compile(pattern: str, what: str):
         return re.compile(pattern)
     except re.error as exc:
         raise PlayerError(f"{what} {pattern!r}: not a valid regular expression ({exc})") from None
-
-
-def _header_first(type_name: str) -> bool:
-    """Does the type start with ``std_msgs/Header header``?  (From the installed message class.)"""
-    try:
-        import importlib
-        parts = type_name.split("/")
-        if len(parts) == 2:
-            parts = [parts[0], "msg", parts[1]]
-        cls = getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
-    except (ImportError, AttributeError, IndexError, ValueError):
-        return False
-    first = next(iter(cls.get_fields_and_field_types().items()), (None, None))
-    return first == ("header", "std_msgs/Header")
 
 
 def _dt_from_bag(custom: Dict[str, str]) -> Optional[int]:
@@ -392,7 +340,7 @@ def build_plan(options: ReplayOptions) -> ReplayPlan:
             raise PlayerError(f"remap: {name} cannot be published on {CLOCK_TOPIC}: the player publishes it")
         outs[out] = name
         topics.append(ReplayTopic(i, name, out, info.type, tuple(info.offered_qos_profiles),
-                                  info.message_count, _header_first(info.type)))
+                                  info.message_count, header_first(info.type)))
     if options.dt:
         dt_ns = round(options.dt * NS_PER_S)
         if dt_ns <= 0:

@@ -45,7 +45,6 @@ chunk and ``eps-sim bag recover`` rebuilds the rest. SIGINT/SIGTERM close the ba
 """
 from __future__ import annotations
 
-import importlib
 import json
 import re
 import sys
@@ -59,6 +58,7 @@ from rclpy.serialization import deserialize_message
 from .. import __version__
 from ..bag import BagExistsError, BagWriteError, BagWriter
 from ..bag.qos import offered_qos_from_graph
+from .. import wire
 from ..lockstep import protocol
 from ..lockstep.loop import LeanLoop, SubscriptionEntry
 from ..nodes import codecs, topics
@@ -90,12 +90,6 @@ WAITING_REPORT_S = 5.0
 #: Topics never recorded: /clock is implied by the stamps (rosbag2 --use-sim-time style) and
 #: the recorder's own ack is bookkeeping.
 NEVER = {ACK_TOPIC, "/rosout", "/parameter_events"}
-
-
-def message_class(type_name: str) -> Any:
-    """``pkg/msg/Type`` -> the Python message class (for raw subscriptions of any type)."""
-    pkg, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
 class RecorderNode(Node):
@@ -145,7 +139,7 @@ class RecorderNode(Node):
             raise StartupError(f"parameter 'out' = {out!r}: {exc}") from None
         self.loop = lean_loop(self, loop)
         self._clock_entry = self.loop.entry(self.loop.use_sim_time(self, self._on_tick))
-        self.known_types = {t: protocol.type_name_of(c) for t, c, _ in topics.ALL_TOPICS}
+        self.known_types = {t: wire.type_name_of(c) for t, c, _ in topics.ALL_TOPICS}
         self.wanted: List[str] = list(self.get_parameter("topics").value or [])
         self.recorded: Dict[str, int] = {}    # topic -> newest step recorded
         self.counts: Dict[str, int] = {}      # topic -> messages written
@@ -218,14 +212,14 @@ class RecorderNode(Node):
             if local is not None:
                 local.taps += (callback,)
             else:
-                sub = self.loop.add_subscription(self, message_class(type_name), topic, callback,
+                sub = self.loop.add_subscription(self, wire.message_class(type_name), topic, callback,
                                                  protocol.qos_lockstep_reader(), raw=True)
                 if topic in self.wanted:
                     self._entries[topic] = self.loop.entry(sub)
             del self.pending[topic]
         if self.ack_pub is None and self.lockstep:
             if not any(t in self.pending for t in self.wanted):
-                self.ack_pub = self.create_publisher(message_class("sensor_msgs/msg/TimeReference"), ACK_TOPIC,
+                self.ack_pub = self.create_publisher(wire.message_class("sensor_msgs/msg/TimeReference"), ACK_TOPIC,
                                                      protocol.qos_lockstep_writer())
                 self._publish_ack = self.ack_pub.handle.publish_raw
             elif time.monotonic() - self._waiting_since > WAITING_REPORT_S:
@@ -234,7 +228,7 @@ class RecorderNode(Node):
                     f"waiting for publishers of: {', '.join(t for t in self.wanted if t in self.pending)}")
 
     def _make_callback(self, topic: str, type_name: str):
-        peek = protocol.peek_stamp_ns
+        peek = wire.peek_stamp_ns
         dt_ns = self.dt_ns
         write = self.writer.write
         recorded = self.recorded
@@ -244,7 +238,7 @@ class RecorderNode(Node):
         n_ack = len(self.wanted)
         memory = self._memories[topic] = protocol.SampleMemory()
         check = self.checks.get(topic) if in_ack else None
-        msg_type = message_class(type_name)
+        msg_type = wire.message_class(type_name)
 
         def on_message(raw: bytes) -> None:
             ns = peek(raw)
@@ -390,7 +384,7 @@ class RecorderNode(Node):
         msg_type = self.local[topic].publisher.msg_type
 
         def on_wire(raw: bytes) -> None:
-            ns = protocol.peek_stamp_ns(raw)
+            ns = wire.peek_stamp_ns(raw)
             if ns is None:
                 st = deserialize_message(raw, msg_type).header.stamp
                 ns = st.sec * protocol.NS_PER_S + st.nanosec

@@ -8,6 +8,7 @@ from typing import Any, Dict, Iterable, List, Optional
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 
+from .. import wire
 from ..lockstep import protocol
 
 
@@ -60,7 +61,7 @@ class TopicCapture:
         path = Path(path)
         with BagWriter(path, overwrite=True) as writer:
             for topic, msgs in self.messages.items():
-                writer.add_topic(topic, protocol.type_name_of(self.types[topic]))
+                writer.add_topic(topic, wire.type_name_of(self.types[topic]))
                 for m in msgs:
                     writer.write(topic, m.header.stamp.sec * protocol.NS_PER_S + m.header.stamp.nanosec,
                                  serialize_message(m))
