@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from typing import Any, Optional
 
 import numpy as np
-from scipy import signal
 
 from ._numeric import window
 from .errors import AnalysisError
@@ -53,6 +52,7 @@ class FrequencyResponse:
 def frequency_response(t: np.ndarray, x: np.ndarray, y: np.ndarray, *, band: tuple[float, float],
                        segment_s: Optional[float] = None) -> FrequencyResponse:
     """H1 estimate of y/x over ``band`` (Hz); see the module docstring for the estimator."""
+    from scipy import signal    # here: scipy.signal costs ~1 s to import (the CLI imports this module)
     dt = float(t[1] - t[0])
     fs = 1.0 / dt
     n = len(x)

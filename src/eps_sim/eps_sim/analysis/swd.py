@@ -20,7 +20,6 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.integrate import cumulative_trapezoid
 
 from ._numeric import crossing_time, value_at
 from .errors import AnalysisError
@@ -80,6 +79,7 @@ def first_peak(t: np.ndarray, z: np.ndarray, start: float) -> tuple[float, float
 
 def lateral_displacement(run: RunSignals, bos: float, direction: float) -> tuple[float, str]:
     """(displacement [m] from BOS to BOS + 1.07 s towards the initial direction, method)."""
+    from scipy.integrate import cumulative_trapezoid   # here: scipy.integrate costs ~0.4 s to import
     t = run.time
     t1 = bos + DISPLACEMENT_TIME
     if "vehicle.y" in run:

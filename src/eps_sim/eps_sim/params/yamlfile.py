@@ -26,7 +26,12 @@ FLOAT_PATTERN = re.compile(r"""^(?:
     |\.(?:nan|NaN|NAN))$""", re.VERBOSE)
 
 
-class NumberLoader(yaml.SafeLoader):
+#: libyaml's parser where PyYAML was built with it (the same documents, ~5x faster: every node
+#: process reads its scenario's files at start-up); the resolver and constructor stay PyYAML's
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class NumberLoader(_SAFE_LOADER):
     """The safe loader with YAML 1.2's floats (``1e9``, ``1.5E-3``, ``-2e+5``)."""
 
 

@@ -11,26 +11,43 @@ Main entry points: :func:`analyse_stability` -> :class:`StabilityReport`, :func:
 :func:`linear_model`, :class:`StabilityOptions`, :class:`StabilityError`; the CLI sub-command is
 registered by :func:`eps_sim.stability.cli.add_stability_parser`.
 """
-from .analysis import (MAP_PARAMETERS, CriticalSpeed, SpeedPoint, StabilityMap, analyse_stability, critical_speed,
-                       critical_speeds, linear_model, spectral_abscissa, stability_map)
-from .assemble import assemble_analytic
-from .discrete import assemble_discrete
-from .errors import StabilityError
-from .gains import ControllerGains, controller_gains
-from .jacobian import assemble_numerical, coupled_rates_function, numerical_jacobian
-from .lyapunov import exact_lyapunov_test, seed_lyapunov_test
-from .model import LinearModel
-from .modes import Mode, modes_of
-from .options import StabilityOptions
-from .report import StabilityReport
-from .seed001 import PAPER_CRITICAL_SPEED, printed_system
+from importlib import import_module
 
-__all__ = [
-    "ControllerGains", "CriticalSpeed", "LinearModel", "MAP_PARAMETERS", "Mode", "PAPER_CRITICAL_SPEED", "SpeedPoint",
-    "StabilityError",
-    "StabilityMap", "StabilityOptions", "StabilityReport", "analyse_stability", "assemble_analytic",
-    "assemble_discrete", "assemble_numerical", "controller_gains", "coupled_rates_function", "critical_speed",
-    "critical_speeds", "exact_lyapunov_test", "linear_model", "modes_of", "numerical_jacobian", "printed_system",
-    "seed_lyapunov_test",
-    "spectral_abscissa", "stability_map",
-]
+#: the package's API, imported on first use (scipy for the analysis: the CLI's argument parser,
+#: eps_sim.stability.cli, must not pay it)
+_API = {
+    "ControllerGains": ".gains",
+    "CriticalSpeed": ".analysis",
+    "LinearModel": ".model",
+    "MAP_PARAMETERS": ".options",
+    "Mode": ".modes",
+    "PAPER_CRITICAL_SPEED": ".seed001",
+    "SpeedPoint": ".analysis",
+    "StabilityError": ".errors",
+    "StabilityMap": ".analysis",
+    "StabilityOptions": ".options",
+    "StabilityReport": ".report",
+    "analyse_stability": ".analysis",
+    "assemble_analytic": ".assemble",
+    "assemble_discrete": ".discrete",
+    "assemble_numerical": ".jacobian",
+    "controller_gains": ".gains",
+    "coupled_rates_function": ".jacobian",
+    "critical_speed": ".analysis",
+    "critical_speeds": ".analysis",
+    "exact_lyapunov_test": ".lyapunov",
+    "linear_model": ".analysis",
+    "modes_of": ".modes",
+    "numerical_jacobian": ".jacobian",
+    "printed_system": ".seed001",
+    "seed_lyapunov_test": ".lyapunov",
+    "spectral_abscissa": ".analysis",
+    "stability_map": ".analysis",
+}
+__all__ = sorted(_API)
+
+
+def __getattr__(name: str):
+    if name in _API:
+        return getattr(import_module(_API[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -32,16 +32,10 @@ from .jacobian import assemble_numerical
 from .lyapunov import ExactLyapunovResult, SeedLyapunovResult, exact_lyapunov_test, seed_lyapunov_test
 from .model import LinearModel, check_speed
 from .modes import Mode, least_damped, modes_of
-from .options import StabilityOptions
+from .options import MAP_PARAMETERS, StabilityOptions
 
 Controller = AssistParams | ControllerGains | None
 
-#: Map parameters: (symbol, unit, default range (low, high, count)).
-MAP_PARAMETERS: dict[str, tuple[str, str, tuple[float, float, int]]] = {
-    "assist": ("k_b (boost slope dT_a/dT_s)", "1", (0.0, 40.0, 41)),
-    "damping": ("B_h (handwheel damping)", "N*m*s/rad", (0.0, 0.5, 41)),
-    "stiffness": ("K_s (torsion-bar stiffness)", "N*m/rad", (20.0, 500.0, 41)),
-}
 
 #: |spectral abscissa| below this (1/s) counts as on the margin (e.g. a free-rotation zero eigenvalue).
 MARGIN_TOLERANCE = 1e-9

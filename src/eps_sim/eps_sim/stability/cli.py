@@ -26,10 +26,8 @@ from .. import paths
 from ..control import AssistParams, load_assist_params
 from ..params.errors import ParameterError
 from ..params.vehicle import VehicleParams, load_vehicle
-from .analysis import MAP_PARAMETERS, analyse_stability
 from .errors import StabilityError
-from .options import DELAYS, DOFS, HANDWHEEL, METHODS, TYRE_MODELS, StabilityOptions
-from .seed001 import PAPER_CRITICAL_SPEED
+from .options import DELAYS, DOFS, HANDWHEEL, MAP_PARAMETERS, METHODS, TYRE_MODELS, StabilityOptions
 
 
 def parse_range(text: str, what: str) -> list[float]:
@@ -99,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
                 raise StabilityError(f"--map-range must be PARAMETER=start:stop:n with PARAMETER one of "
                                      f"{', '.join(MAP_PARAMETERS)} (got {item!r})")
             map_values[name] = parse_range(spec, f"--map-range {name}")
+        from .analysis import analyse_stability    # here: scipy, which the argument parser need not import
+        from .seed001 import PAPER_CRITICAL_SPEED
         reference = PAPER_CRITICAL_SPEED if vehicle.name.startswith("seed001") else None
         report = analyse_stability(vehicle, controller, speeds, options, maps=tuple(dict.fromkeys(args.map or [])),
                                    map_values=map_values, reference_critical_speed=reference)

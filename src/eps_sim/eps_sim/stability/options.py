@@ -92,3 +92,11 @@ class StabilityOptions:
 
 
 __all__ = ["DELAYS", "DOFS", "HANDWHEEL", "METHODS", "SUBSYSTEMS", "StabilityOptions", "TYRE_MODELS"]
+
+
+#: Map parameters: (symbol, unit, default range (low, high, count)).
+MAP_PARAMETERS: dict[str, tuple[str, str, tuple[float, float, int]]] = {
+    "assist": ("k_b (boost slope dT_a/dT_s)", "1", (0.0, 40.0, 41)),
+    "damping": ("B_h (handwheel damping)", "N*m*s/rad", (0.0, 0.5, 41)),
+    "stiffness": ("K_s (torsion-bar stiffness)", "N*m/rad", (20.0, 500.0, 41)),
+}
