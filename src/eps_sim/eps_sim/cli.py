@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -86,7 +88,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     composition = args.composition or scenario.lockstep.composition
     try:
         result = run_scenario(scenario, out, wall_timeout_s=args.wall_timeout, overwrite=args.overwrite,
-                              composition=composition)
+                              composition=composition, began_unix=process_start_unix())
     except OutputDirError as exc:
         raise CliError(f"--out {exc}") from None
     if result.returncode != 0:
@@ -100,6 +102,17 @@ def cmd_run(args: argparse.Namespace) -> int:
             f"real time; whole run {t['wall_s']:.1f} s for {t['sim_s']:g} s simulated = "
             f"{t['real_time_factor']:.2f}x (start-up {t.get('startup_s', float('nan')):.1f} s) -> {out}", sys.stdout)
     return 0
+
+
+def process_start_unix() -> float:
+    """When this process started (Linux: /proc, to 10 ms; elsewhere now): the whole command's wall
+    time, interpreter start and imports included, is what a user waits for."""
+    try:
+        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])   # starttime
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return time.time() - (uptime - ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return time.time()
 
 
 def _report(line: str, stream) -> None:

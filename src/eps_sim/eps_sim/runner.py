@@ -251,7 +251,7 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                  overwrite: bool = False, env: Optional[dict] = None,
                  wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = (),
                  on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None,
-                 composition: Optional[str] = None) -> RunResult:
+                 composition: Optional[str] = None, began_unix: Optional[float] = None) -> RunResult:
     """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
 
     ``OUT`` is checked before anything starts (eps_sim.outdir: :class:`~eps_sim.outdir.OutputDirError`);
@@ -263,12 +263,13 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
     ``composition`` (default: the scenario's ``lockstep.composition``): ``"processes"``, or ``"single"``
     for the built-in nodes in one process (:data:`COMPOSED`; ``on_started`` then sees it by that name).
     Call it from the main thread: it handles SIGINT/SIGTERM/SIGHUP there (:class:`StopSignals`), and
-    the nodes are tied to the thread that started them (eps_sim.procs)."""
+    the nodes are tied to the thread that started them (eps_sim.procs). ``began_unix``: when the
+    user's command began (default: now), the start of run.json's ``wall_s`` and ``startup_s``."""
     check_wall_timeout(wall_timeout_s)
     composition = scenario.lockstep.composition if composition is None else composition
     if composition not in COMPOSITIONS:
         raise RunError(f"composition must be one of {', '.join(COMPOSITIONS)} (got {composition!r})")
-    began_unix = time.time()
+    began_unix = time.time() if began_unix is None else began_unix
     with StopSignals() as stop:
         prepare_run_dir(out, OUTPUTS, overwrite)
         result = _run(scenario, out, stop, participants=participants, extra_nodes=extra_nodes,

@@ -5,12 +5,22 @@
 * metric modules: :mod:`.step` (ISO 7401 step), :mod:`.frequency` (ISO 7401 frequency
   response), :mod:`.steady_state` (ISO 4138), :mod:`.weave` (ISO 13674-1), :mod:`.swd`
   (FMVSS 126), :mod:`.eps` (assist share, torque gradient, motor current);
-* :func:`analyze` (:mod:`.analyze`) -- metrics.json + PNGs; :func:`.cli.add_analyze_parser`
+* :func:`analyze` (:mod:`.metrics`) -- metrics.json + PNGs; :func:`.cli.add_analyze_parser`
   (:mod:`.cli`) -- ``eps-sim analyze BAG --out DIR``.
 
 ROS-free: bags are read with :mod:`eps_sim.bag` (rosbags), never rclpy.
 """
-from .analyze import analyze, compute_metrics  # noqa: F401
-from .errors import AnalysisError  # noqa: F401
-from .manoeuvre import ManoeuvreInfo, manoeuvre_info  # noqa: F401
-from .signals import RunSignals, load_signals  # noqa: F401
+from importlib import import_module
+
+#: the package's API, imported on first use: the metric modules pull in numpy, matplotlib and
+#: scipy, which eps-sim's argument parser (it imports eps_sim.analysis.cli) must not pay
+_API = {"analyze": ".metrics", "compute_metrics": ".metrics", "AnalysisError": ".errors",
+        "ManoeuvreInfo": ".manoeuvre", "manoeuvre_info": ".manoeuvre",
+        "RunSignals": ".signals", "load_signals": ".signals"}
+__all__ = list(_API)
+
+
+def __getattr__(name: str):
+    if name in _API:
+        return getattr(import_module(_API[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

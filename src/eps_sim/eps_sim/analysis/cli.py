@@ -29,7 +29,7 @@ def _summary(doc: dict) -> str:
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
-    from .analyze import analyze
+    from .metrics import analyze
     try:
         doc = analyze(args.run, args.out, manoeuvre=args.manoeuvre, scenario=args.scenario,
                       make_plots=not args.no_plots)

@@ -10,11 +10,13 @@ profile gives the plateaus of a constant-steer speed sweep (ISO 4138 constant st
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Any, Optional
 
 from ..driver.manoeuvres import MANOEUVRE_TYPES, Manoeuvre
 from .errors import AnalysisError
-from .signals import RunSignals
+
+if TYPE_CHECKING:          # (signals imports numpy and the bag reader: not for eps-sim's argument parser)
+    from .signals import RunSignals
 
 #: manoeuvre type -> the metric family (section name in metrics.json) and its standard.
 METRIC_FAMILY: dict[str, tuple[str, str]] = {

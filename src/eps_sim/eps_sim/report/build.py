@@ -14,7 +14,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ..analysis.analyze import to_json
+from ..analysis.metrics import to_json
 from ..analysis.manoeuvre import manoeuvre_info
 from ..analysis.signals import load_signals
 from ..analysis.steady_state import speed_sweep_metrics

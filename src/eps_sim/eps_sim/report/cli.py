@@ -14,12 +14,11 @@ import sys
 from ..analysis.errors import AnalysisError
 from ..bag.errors import BagError
 from ..params.errors import ParameterError
-from .runs import ReportError
 
 
 def cmd_report(args: argparse.Namespace) -> int:
     from .build import run_report
-    from .runs import user_domain
+    from .runs import ReportError, user_domain    # here: they import rclpy
     try:
         if args.engine == "ros":
             user_domain()  # a bad ROS_DOMAIN_ID stops the report before it writes anything
