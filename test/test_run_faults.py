@@ -481,3 +481,12 @@ def test_a_node_exiting_4_is_reported_with_its_integrity_line(tmp_path):
     assert result.returncode == 4 and result.failed == ["fake_plant"]
     assert result.message == f"{line} (node fake_plant; log {out / 'logs' / 'fake_plant.log'})"
     assert json.loads((out / "run.json").read_text())["message"] == result.message
+
+
+def test_the_whole_command_is_timed_from_its_process_start():
+    """`eps-sim run`'s wall_s and startup_s count from the process's start (interpreter, imports),
+    what a user waits for, read from /proc to 10 ms."""
+    before = time.time()
+    code = "import time; from eps_sim.cli import process_start_unix; time.sleep(0.5); print(process_start_unix())"
+    started = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
+    assert before - 0.05 <= started <= before + 0.5       # the spawn, not the call after the sleep
