@@ -154,11 +154,13 @@ def build_parser() -> argparse.ArgumentParser:
     from .player.cli import add_replay_parser
     from .report.cli import add_report_parser
     from .stability.cli import add_stability_parser
+    from .sweep.cli import add_sweep_parser
     add_bag_parser(sub)
     add_replay_parser(sub)
     add_analyze_parser(sub)
     add_report_parser(sub)
     add_stability_parser(sub)
+    add_sweep_parser(sub)
     return parser
 
 

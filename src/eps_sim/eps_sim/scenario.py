@@ -31,7 +31,7 @@ from .params.errors import ParameterError
 from .params.references import referenced_file
 from .params.schema import choice, flag, load_section, quantity
 from .params.vehicle import VehicleParams, load_vehicle, vehicle_from_mapping, with_magic_formula_file
-from .params.yamlfile import read_yaml
+from .params.yamlfile import read_mapping, read_yaml
 
 T = TypeVar("T")
 
@@ -187,12 +187,7 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
     checks included; a name that is no quantity of the run is refused.
     """
     path = Path(path)
-    data = read_yaml(path)
-    if not isinstance(data, dict):
-        raise ParameterError(path, "<top level>", "expected a mapping")
-    unknown = sorted(set(data) - TOP_LEVEL_KEYS)
-    if unknown:
-        raise ParameterError(path, unknown[0], f"unknown key; known keys: {', '.join(sorted(TOP_LEVEL_KEYS))}")
+    data = read_mapping(path, TOP_LEVEL_KEYS)
     fmt = data.get("format", SCENARIO_FORMAT)
     if fmt != SCENARIO_FORMAT:
         raise ParameterError(path, "format", f"unsupported format {fmt!r}, expected {SCENARIO_FORMAT!r}")

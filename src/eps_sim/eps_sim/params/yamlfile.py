@@ -66,3 +66,14 @@ def read_yaml(path: str | Path) -> Any:
     if data is None:
         raise ParameterError(p, "<file>", "file is empty")
     return data
+
+
+def read_mapping(path: str | Path, keys: set[str]) -> dict:
+    """:func:`read_yaml` of a file whose top level is a mapping with only ``keys``."""
+    data = read_yaml(path)
+    if not isinstance(data, dict):
+        raise ParameterError(path, "<top level>", "expected a mapping")
+    unknown = sorted(set(data) - keys)
+    if unknown:
+        raise ParameterError(path, unknown[0], f"unknown key; known keys: {', '.join(sorted(keys))}")
+    return data

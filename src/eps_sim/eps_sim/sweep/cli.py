@@ -1,0 +1,48 @@
+"""``eps-sim sweep SPEC --out DIR``: run a sweep; ``--export ID --out FILE``: one variant's scenario."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from ..params.errors import ParameterError
+    from .spec import check_spec, load_spec
+    try:
+        spec = load_spec(args.spec)
+        check_spec(spec)
+        if args.export is not None:
+            from .export import export_variant
+            written = export_variant(spec, args.export, Path(args.out))
+            print(f"variant {args.export} of {spec.name} -> {', '.join(str(p) for p in written)}")
+            return 0
+        from .run import RESULTS, run_sweep
+        out = Path(args.out)
+        try:
+            summary = run_sweep(spec, out, jobs=args.jobs, resume=args.resume, progress=not args.quiet)
+        except KeyboardInterrupt:
+            print(f"eps-sim sweep: interrupted; the finished variants are kept in {out}; go on with: "
+                  f"eps-sim sweep {args.spec} --out {out} --resume", file=sys.stderr)
+            return 130
+    except ParameterError as exc:
+        print(f"eps-sim sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    print(f"{spec.name}: {summary['variants']} variants ({summary['ok']} ok, {summary['invalid']} invalid, "
+          f"{summary['failed']} failed) in {summary['wall_s']:.1f} s on {summary['jobs']} worker(s) -> {out / RESULTS}")
+    return 0
+
+
+def add_sweep_parser(sub) -> None:
+    p = sub.add_parser("sweep", help="run a parameter sweep in the batch engine (a metrics table), or export a variant",
+                       description="Run every variant of a sweep spec (config/sweeps/) through the batch engine and "
+                                   "the analysis: one row per variant in DIR/results.csv. Exit status: 0 done, "
+                                   "2 bad spec or option, 130 interrupted (the finished variants are kept: --resume).")
+    p.add_argument("spec", help="sweep spec YAML (format eps_sim/sweep/1)")
+    p.add_argument("--out", required=True, help="output directory; with --export, the scenario file to write")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: every CPU)")
+    p.add_argument("--resume", action="store_true", help="run only the variants an interrupted sweep in --out lacks")
+    p.add_argument("--export", type=int, default=None, metavar="VARIANT",
+                   help="write this variant's scenario to --out (eps-sim batch / run reproduce its row)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)

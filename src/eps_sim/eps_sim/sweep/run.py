@@ -1,0 +1,175 @@
+"""Running a sweep: every variant through the batch engine and the analysis, rows into a table.
+
+A variant is the base scenario with the spec's parameters as overrides (what ``eps-sim run -p``
+applies). Its row: ``variant`` (the id), the parameter values, ``status`` (``ok``, ``invalid: ...``
+for a value the parameter checks refuse, ``failed: ...`` for a run or analysis that raised) and
+the metrics (``family.name`` of :func:`eps_sim.analysis.compute_metrics`, numbers only).
+
+Out (``DIR``): ``results.csv`` (sorted by variant), ``sweep.json`` (the spec's path and text, the
+code version, counts, wall time), ``base_scenario.yaml`` (the base with the spec's duration) and,
+while running, ``results.partial.jsonl`` (one line per finished variant): Ctrl-C keeps it, and
+``--resume`` runs only the variants it does not hold. Variants run in worker processes (``jobs``,
+default all CPUs); the progress bar (tqdm, on a terminal) shows the rate and the ETA.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any, Optional
+
+from .. import __version__
+from ..params.errors import ParameterError
+from ..scenario import write_variant
+from .spec import SweepSpec
+
+PARTIAL = "results.partial.jsonl"
+RESULTS = "results.csv"
+#: variants in flight per worker (keeps the workers busy without queueing the whole sweep)
+IN_FLIGHT_PER_JOB = 4
+
+
+def base_scenario(spec: SweepSpec, out: Path) -> Path:
+    """The base scenario with the spec's duration, written into ``out`` (its variants' common part)."""
+    sections = {"timing": {"duration": spec.duration}} if spec.duration is not None else {}
+    written = write_variant(spec.scenario, out, **sections)
+    target = out / "base_scenario.yaml"
+    written.replace(target)
+    return target
+
+
+def flatten(metrics: dict[str, Any], prefix: str = "") -> dict[str, float]:
+    """{family: {name: value, ...}} -> {"family.name": value} for the numbers (lists, text left out)."""
+    flat: dict[str, float] = {}
+    for key, value in metrics.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat.update(flatten(value, name + "."))
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            flat[name] = float(value)
+    return flat
+
+
+def run_variant(base: str, overrides: dict[str, float], metrics: Optional[tuple[str, ...]]) -> tuple[str, dict]:
+    """(status, metrics) of one variant (in a worker process)."""
+    from ..analysis.errors import AnalysisError
+    from ..analysis.manoeuvre import manoeuvre_info
+    from ..analysis.metrics import compute_metrics
+    from ..analysis.signals import from_trajectory
+    from ..batch.engine import BatchEngine
+    from ..scenario import load_scenario
+    try:
+        scenario = load_scenario(base, overrides)
+    except ParameterError as exc:
+        return f"invalid: {' '.join(str(exc).split())}", {}
+    try:
+        run = from_trajectory(BatchEngine(scenario).run(), scenario.path)
+        values = flatten(compute_metrics(run, manoeuvre_info(run))[0])
+    except (AnalysisError, ArithmeticError, ValueError) as exc:
+        return f"failed: {type(exc).__name__}: {' '.join(str(exc).split())}", {}
+    if metrics is not None:
+        values = {name: values.get(name, math.nan) for name in metrics}
+    return "ok", values
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
+
+
+def read_partial(out: Path) -> dict[int, dict]:
+    """The rows of finished variants in ``out`` (an interrupted sweep), by variant id."""
+    rows: dict[int, dict] = {}
+    path = out / PARTIAL
+    if path.exists():
+        for line in path.read_text(encoding="utf-8").splitlines():
+            try:
+                row = json.loads(line)
+                rows[int(row["variant"])] = row
+            except (ValueError, KeyError, TypeError):
+                continue          # a line cut by the interruption
+    return rows
+
+
+def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume: bool = False,
+              progress: bool = True) -> dict[str, Any]:
+    """Run every variant of ``spec`` not yet in ``out`` (``resume``); returns the sweep's summary.
+    KeyboardInterrupt leaves the finished variants in ``out`` (see the module doc) and propagates."""
+    out.mkdir(parents=True, exist_ok=True)
+    variants = spec.variants()
+    done = read_partial(out) if resume else {}
+    if not resume:
+        (out / PARTIAL).unlink(missing_ok=True)
+    base = str(base_scenario(spec, out))
+    todo = [i for i in range(len(variants)) if i not in done]
+    jobs = max(1, jobs or os.cpu_count() or 1)
+    t0 = time.monotonic()
+    bar = _progress(len(variants), len(done), progress)
+    with open(out / PARTIAL, "a", encoding="utf-8") as partial, \
+            ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint) as pool:
+        pending: dict[Any, int] = {}
+        queue = iter(todo)
+        try:
+            while True:
+                while len(pending) < jobs * IN_FLIGHT_PER_JOB:
+                    i = next(queue, None)
+                    if i is None:
+                        break
+                    pending[pool.submit(run_variant, base, variants[i], spec.metrics)] = i
+                if not pending:
+                    break
+                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    i = pending.pop(future)
+                    status, metrics = future.result()
+                    row = {"variant": i, **variants[i], "status": status, **metrics}
+                    done[i] = row
+                    partial.write(json.dumps(row) + "\n")
+                    partial.flush()
+                    if bar is not None:
+                        bar.update(1)
+        except KeyboardInterrupt:
+            for future in pending:
+                future.cancel()
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+    write_table(spec, [done[i] for i in sorted(done)], out / RESULTS)
+    summary = {"spec": str(spec.path), "spec_text": spec.path.read_text(encoding="utf-8"),
+               "eps_sim_version": __version__, "variants": len(variants),
+               "ok": sum(r["status"] == "ok" for r in done.values()),
+               "invalid": sum(r["status"].startswith("invalid") for r in done.values()),
+               "failed": sum(r["status"].startswith("failed") for r in done.values()),
+               "wall_s": round(time.monotonic() - t0, 3), "jobs": jobs}
+    (out / "sweep.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    (out / PARTIAL).unlink(missing_ok=True)
+    return summary
+
+
+def write_table(spec: SweepSpec, rows: list[dict], path: Path) -> None:
+    """``results.csv``: variant, the parameters, status, then the metrics (sorted by name)."""
+    head = ["variant", *(p.name for p in spec.parameters), "status"]
+    metric_names = sorted({k for r in rows for k in r} - set(head))
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", encoding="utf-8", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=head + metric_names, restval="")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    tmp.replace(path)
+
+
+def _progress(total: int, initial: int, wanted: bool):
+    if not wanted or not sys.stderr.isatty():
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, initial=initial, unit="variant", desc="sweep", file=sys.stderr)

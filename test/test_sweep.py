@@ -1,0 +1,150 @@
+"""`eps-sim sweep`: a spec's variants through the batch engine into one table; a variant exported as
+scenario files reproduces its row; a refused value is a row with its status; a bad spec is one line."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eps_sim.batch.engine import BatchEngine
+from eps_sim.scenario import load_scenario
+from eps_sim.sweep.run import run_variant
+from eps_sim.sweep.spec import load_spec
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO = REPO / "config" / "scenarios" / "step_steer.yaml"
+
+
+def write_spec(tmp_path: Path, body: str, name: str = "spec.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(f"format: eps_sim/sweep/1\nscenario: {SCENARIO}\nduration: 1.5\n{body}", encoding="utf-8")
+    return path
+
+
+LHS = """parameters:
+  vehicle.steering.torsion_bar_stiffness: {low: 80.0, high: 200.0}
+  driver.speed.value: {low: 15.0, high: 30.0}
+sampling: {method: lhs, n: 5, seed: 3}
+"""
+
+
+def sweep(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "eps_sim.cli", "sweep", *map(str, args)], capture_output=True,
+                          text=True, timeout=300)
+
+
+def rows(path: Path) -> list[dict]:
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def test_a_sweep_writes_one_row_per_variant_the_same_on_a_rerun(tmp_path):
+    spec = write_spec(tmp_path, LHS)
+    first = sweep(spec, "--out", tmp_path / "a", "--jobs", "2")
+    assert first.returncode == 0, first.stderr
+    assert "5 variants (5 ok, 0 invalid, 0 failed)" in first.stdout
+    table = rows(tmp_path / "a" / "results.csv")
+    assert [r["variant"] for r in table] == ["0", "1", "2", "3", "4"] and all(r["status"] == "ok" for r in table)
+    stiffness = [float(r["vehicle.steering.torsion_bar_stiffness"]) for r in table]
+    assert all(80.0 <= k <= 200.0 for k in stiffness) and len(set(stiffness)) == 5
+    assert float(table[0]["step_steer.yaw_rate.steady_state_rad_s"]) > 0
+    summary = json.loads((tmp_path / "a" / "sweep.json").read_text())
+    assert summary["variants"] == 5 and summary["ok"] == 5 and "lhs" in summary["spec_text"]
+    again = sweep(spec, "--out", tmp_path / "b", "--jobs", "1")
+    assert again.returncode == 0, again.stderr
+    assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
+
+
+def test_an_exported_variant_reproduces_its_row_and_trajectory(tmp_path):
+    spec_path = write_spec(tmp_path, LHS.replace("driver.speed.value", "vehicle.tyres.front_cornering_stiffness")
+                           .replace("{low: 15.0, high: 30.0}", "{low: 35000.0, high: 65000.0}"))
+    assert sweep(spec_path, "--out", tmp_path / "out").returncode == 0
+    table = rows(tmp_path / "out" / "results.csv")
+    spec = load_spec(spec_path)
+    for variant in (1, 4):
+        done = sweep(spec_path, "--export", variant, "--out", tmp_path / f"v{variant}" / "scenario.yaml")
+        assert done.returncode == 0, done.stderr
+        exported = load_scenario(tmp_path / f"v{variant}" / "scenario.yaml")
+        status, metrics = run_variant(str(exported.path), {}, None)
+        assert status == "ok"
+        row = table[variant]
+        for name, value in metrics.items():
+            assert math.isclose(value, float(row[name]), rel_tol=1e-9, abs_tol=1e-12), name
+        direct = BatchEngine(load_scenario(tmp_path / "out" / "base_scenario.yaml", spec.variants()[variant])).run()
+        again = BatchEngine(exported).run()
+        for name, values in direct.signals.items():
+            assert np.array_equal(values, again.signals[name], equal_nan=True), name
+
+
+def test_a_refused_value_is_a_row_with_its_status_and_the_rest_runs(tmp_path):
+    spec = write_spec(tmp_path, """parameters:
+  vehicle.steering.torsion_bar_stiffness: {values: [-10.0, 115.0]}
+sampling: {method: grid}
+""")
+    done = sweep(spec, "--out", tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    table = rows(tmp_path / "out" / "results.csv")
+    assert table[0]["status"].startswith("invalid: ") and "torsion_bar_stiffness: must be > 0" in table[0]["status"]
+    assert table[1]["status"] == "ok" and float(table[1]["step_steer.yaw_rate.steady_state_rad_s"]) > 0
+
+
+def test_an_interrupted_sweep_resumes_with_what_is_missing(tmp_path):
+    spec = write_spec(tmp_path, LHS)
+    assert sweep(spec, "--out", tmp_path / "full").returncode == 0
+    out = tmp_path / "cut"
+    out.mkdir()
+    # as an interruption leaves it: variants 0 and 3 finished, a line cut half-way
+    full = {int(r["variant"]): r for r in rows(tmp_path / "full" / "results.csv")}
+    def as_written(row: dict) -> dict:
+        return {k: (v if k == "status" else int(v) if k == "variant" else float(v)) for k, v in row.items() if v != ""}
+    lines = [json.dumps(as_written(full[i])) for i in (0, 3)]
+    (out / "results.partial.jsonl").write_text("\n".join(lines) + '\n{"variant": 4, "sta', encoding="utf-8")
+    done = sweep(spec, "--out", out, "--resume")
+    assert done.returncode == 0, done.stderr
+    assert (out / "results.csv").read_text() == (tmp_path / "full" / "results.csv").read_text()
+    assert not (out / "results.partial.jsonl").exists()
+
+
+@pytest.mark.parametrize("body, line", [
+    ("parameters: {vehicle.steering.torsion_bar_stifness: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 2}\n",
+     "parameters.vehicle.steering.torsion_bar_stifness: not a quantity of step_steer.yaml; did you mean "
+     "vehicle.steering.torsion_bar_stiffness?"),
+    ("parameters: {vehicle.body.mass: {low: 2.0, high: 1.0}}\nsampling: {method: lhs, n: 2}\n",
+     "parameters.vehicle.body.mass: low (2) must be below high (1)"),
+    ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: sobol, n: 2}\n",
+     "sampling.method: must be one of grid, random, lhs (got 'sobol')"),
+    ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: grid}\n",
+     "parameters.vehicle.body.mass.steps: a grid over a range needs steps"),
+    ("parameters: {vehicle.body.mass: {values: [1.0]}}\nsampling: {method: random, n: 3}\n",
+     "parameters.vehicle.body.mass.values: explicit values need sampling method grid"),
+    ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 0}\n",
+     "sampling.n: must be an integer >= 1 (got 0)"),
+    ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 2}\nmetric: all\n",
+     "metric: unknown key"),
+])
+def test_a_bad_spec_is_one_line_naming_file_key_and_reason(tmp_path, body, line):
+    spec = write_spec(tmp_path, body)
+    done = sweep(spec, "--out", tmp_path / "out")
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"eps-sim sweep: error: {spec}: ")
+    assert line in done.stderr, done.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_exporting_a_variant_the_sweep_does_not_have_is_one_line(tmp_path):
+    done = sweep(write_spec(tmp_path, LHS), "--export", 5, "--out", tmp_path / "x.yaml")
+    assert done.returncode == 2 and "--export: no variant 5 (the sweep has 0..4)" in done.stderr
+
+
+def test_the_shipped_10k_spec_loads_with_10000_variants_over_four_parameters():
+    from eps_sim.sweep.spec import check_spec
+    spec = load_spec(REPO / "config" / "sweeps" / "step_steer_10k.yaml")
+    check_spec(spec)
+    variants = spec.variants()
+    assert len(variants) == 10_000 and len(variants[0]) == 4 and variants == spec.variants()
