@@ -19,9 +19,10 @@ from ..scenario import load_scenario, write_variant
 
 
 def read_cases(path: Path) -> tuple[int, dict[str, dict[str, Any]]]:
-    """(every, {case: spec}) of a cases file."""
+    """(every, {case: spec}) of a cases file; each scenario resolved next to the file, else under config/."""
     data = read_yaml(path)
-    return int(data["every"]), dict(data["cases"])
+    cases = {name: dict(spec, scenario=str(paths.resolve(spec["scenario"], path))) for name, spec in data["cases"].items()}
+    return int(data["every"]), cases
 
 
 def compute(spec: dict[str, Any], every: int) -> dict[str, np.ndarray]:
@@ -31,7 +32,7 @@ def compute(spec: dict[str, Any], every: int) -> dict[str, np.ndarray]:
     if "model" in spec:
         sections["model"] = dict(spec["model"])
     with tempfile.TemporaryDirectory() as tmp:
-        variant = write_variant(paths.resolve(spec["scenario"]), tmp, **sections)
+        variant = write_variant(spec["scenario"], tmp, **sections)
         scenario = load_scenario(variant, spec.get("overrides") or None)
         trajectory = BatchEngine(scenario).run()
     kept = {name: values[::every].copy() for name, values in trajectory.signals.items()}
