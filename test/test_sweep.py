@@ -148,3 +148,14 @@ def test_the_shipped_10k_spec_loads_with_10000_variants_over_four_parameters():
     check_spec(spec)
     variants = spec.variants()
     assert len(variants) == 10_000 and len(variants[0]) == 4 and variants == spec.variants()
+
+
+def test_a_variant_whose_run_raises_is_a_failed_row_not_the_end_of_the_sweep(tmp_path, monkeypatch):
+    import eps_sim.batch.engine as engine
+
+    class Exploding:
+        def __init__(self, scenario):
+            raise FloatingPointError("the column diverged")
+    monkeypatch.setattr(engine, "BatchEngine", Exploding)
+    status, metrics = run_variant(str(SCENARIO), {"vehicle.steering.torsion_bar_stiffness": 115.0}, None)
+    assert status == "failed: FloatingPointError: the column diverged" and metrics == {}

@@ -58,7 +58,6 @@ def flatten(metrics: dict[str, Any], prefix: str = "") -> dict[str, float]:
 
 def run_variant(base: str, overrides: dict[str, float], metrics: Optional[tuple[str, ...]]) -> tuple[str, dict]:
     """(status, metrics) of one variant (in a worker process)."""
-    from ..analysis.errors import AnalysisError
     from ..analysis.manoeuvre import manoeuvre_info
     from ..analysis.metrics import compute_metrics
     from ..analysis.signals import from_trajectory
@@ -71,7 +70,7 @@ def run_variant(base: str, overrides: dict[str, float], metrics: Optional[tuple[
     try:
         run = from_trajectory(BatchEngine(scenario).run(), scenario.path)
         values = flatten(compute_metrics(run, manoeuvre_info(run))[0])
-    except (AnalysisError, ArithmeticError, ValueError) as exc:
+    except Exception as exc:  # noqa: BLE001 - one variant's failure is its row's status, not the sweep's end
         return f"failed: {type(exc).__name__}: {' '.join(str(exc).split())}", {}
     if metrics is not None:
         values = {name: values.get(name, math.nan) for name in metrics}

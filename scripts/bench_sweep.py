@@ -1,0 +1,57 @@
+#!/usr/bin/env python3
+"""Benchmark: sweep throughput (variant-steps per second) against the single-run batch engine, same run.
+
+    .venv/bin/python scripts/bench_sweep.py --variants 200 [--jobs 2] [--repeat 3]
+
+Runs the first VARIANTS variants of config/sweeps/step_steer_10k.yaml (the same spec with a smaller
+n: the same sampling, fewer rows) through ``eps-sim sweep``'s engine, and the default scenario through
+the batch engine alone, interleaved; prints medians, the ratio, and the peak memory of the sweep's
+processes. A benchmark, not a test: the figures depend on the machine.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import resource
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from eps_sim.batch.engine import BatchEngine
+from eps_sim.scenario import load_scenario
+from eps_sim.sweep.run import run_sweep
+from eps_sim.sweep.spec import load_spec
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--spec", default=str(REPO / "config" / "sweeps" / "step_steer_10k.yaml"))
+    ap.add_argument("--variants", type=int, default=200)
+    ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    spec = dataclasses.replace(load_spec(a.spec), n=a.variants)
+    steps = load_scenario(spec.scenario).timing.steps if spec.duration is None else round(spec.duration * 1000)
+    batch, sweep = [], []
+    for _ in range(a.repeat):
+        scenario = load_scenario(spec.scenario)
+        batch.append(BatchEngine(scenario).run().wall_time_s / scenario.timing.steps)
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            summary = run_sweep(spec, Path(tmp), jobs=a.jobs, progress=False)
+            sweep.append(time.perf_counter() - t0)
+    single = 1.0 / statistics.median(batch)
+    rate = a.variants * steps / statistics.median(sweep)
+    peak_mib = max(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss,
+                   resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) / 1024
+    print(f"single-run batch engine: {single:12,.0f} steps/s ({1e6 / single:.2f} us/step)")
+    print(f"sweep, {a.variants} variants x {steps} steps on {summary['jobs']} worker(s): {rate:12,.0f} variant-steps/s "
+          f"({statistics.median(sweep):.1f} s, analysis included) = {rate / single:.2f}x the single run; "
+          f"{summary['ok']} ok; peak memory of a process {peak_mib:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()
