@@ -74,7 +74,10 @@ def test_a_foreign_publisher_fails_the_run_naming_topic_step_and_publisher(tmp_p
     if not midway:
         foreign.append(start_foreign(env, *args))
     try:
-        result = run_scenario(scenario(tmp_path, 4.0), out, env=env, wall_timeout_s=120, on_started=hook)
+        # every node its own process: a 4 s run then lasts long enough for the foreign node to join it
+        # (test_composition has the same in the one process of `single`, over 10 s of sim time)
+        result = run_scenario(scenario(tmp_path, 4.0), out, env=env, wall_timeout_s=120, on_started=hook,
+                              composition="processes")
     finally:
         for proc in foreign:
             proc.terminate()
