@@ -56,6 +56,10 @@ def test_a_sweep_writes_one_row_per_variant_the_same_on_a_rerun(tmp_path):
     assert float(table[0]["step_steer.yaw_rate.steady_state_rad_s"]) > 0
     summary = json.loads((tmp_path / "a" / "sweep.json").read_text())
     assert summary["variants"] == 5 and summary["ok"] == 5 and "lhs" in summary["spec_text"]
+    assert summary["plots"] == ["metrics_over_parameters.png", "sensitivity.png"]   # (a heat map needs 16 rows)
+    assert all((tmp_path / "a" / name).stat().st_size > 10_000 for name in summary["plots"])
+    assert set(summary["sensitivity"]["step_steer.yaw_rate.gain_1_s"]) == {
+        "vehicle.steering.torsion_bar_stiffness", "driver.speed.value"}
     again = sweep(spec, "--out", tmp_path / "b", "--jobs", "1")
     assert again.returncode == 0, again.stderr
     assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
@@ -159,3 +163,23 @@ def test_a_variant_whose_run_raises_is_a_failed_row_not_the_end_of_the_sweep(tmp
     monkeypatch.setattr(engine, "BatchEngine", Exploding)
     status, metrics = run_variant(str(SCENARIO), {"vehicle.steering.torsion_bar_stiffness": 115.0}, None)
     assert status == "failed: FloatingPointError: the column diverged" and metrics == {}
+
+
+def test_sensitivities_are_standardized_regression_coefficients():
+    from eps_sim.sweep.plots import sensitivities
+    rng = np.random.default_rng(0)
+    x = rng.random((400, 3)) * [1.0, 100.0, 5.0]
+    y = 3.0 * x[:, 0] - 0.02 * x[:, 1] + 0.0 * x[:, 2]
+    src = sensitivities(x, y)
+    expected = np.array([3.0 * x[:, 0].std(), -0.02 * x[:, 1].std(), 0.0]) / y.std()
+    assert np.allclose(src, expected, atol=1e-9)
+    assert np.isnan(sensitivities(x[:3], y[:3])).all()                     # fewer rows than parameters + 2
+    assert np.isnan(sensitivities(np.c_[x[:, :2], np.ones(400)], y)).all()  # a constant parameter
+
+
+def test_a_sweep_of_enough_variants_draws_a_heat_map(tmp_path):
+    spec = write_spec(tmp_path, LHS.replace("n: 5", "n: 16"))
+    done = sweep(spec, "--out", tmp_path / "out", "--quiet")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((tmp_path / "out" / "sweep.json").read_text())
+    assert "heatmap.png" in summary["plots"] and (tmp_path / "out" / "heatmap.png").stat().st_size > 10_000

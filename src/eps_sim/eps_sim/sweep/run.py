@@ -6,7 +6,8 @@ for a value the parameter checks refuse, ``failed: ...`` for a run or analysis t
 the metrics (``family.name`` of :func:`eps_sim.analysis.compute_metrics`, numbers only).
 
 Out (``DIR``): ``results.csv`` (sorted by variant), ``sweep.json`` (the spec's path and text, the
-code version, counts, wall time), ``base_scenario.yaml`` (the base with the spec's duration) and,
+code version, counts, wall time, the sensitivities), the plots of :mod:`.plots`
+(``metrics_over_parameters.png``, ``heatmap.png``, ``sensitivity.png``), ``base_scenario.yaml`` (the base with the spec's duration) and,
 while running, ``results.partial.jsonl`` (one line per finished variant): Ctrl-C keeps it, and
 ``--resume`` runs only the variants it does not hold. Variants run in worker processes (``jobs``,
 default all CPUs); the progress bar (tqdm, on a terminal) shows the rate and the ETA.
@@ -139,13 +140,16 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
         finally:
             if bar is not None:
                 bar.close()
-    write_table(spec, [done[i] for i in sorted(done)], out / RESULTS)
+    table = [done[i] for i in sorted(done)]
+    write_table(spec, table, out / RESULTS)
+    from .plots import plot_sweep
+    figures = plot_sweep(table, [p.name for p in spec.parameters], spec.metrics, out)
     summary = {"spec": str(spec.path), "spec_text": spec.path.read_text(encoding="utf-8"),
                "eps_sim_version": __version__, "variants": len(variants),
                "ok": sum(r["status"] == "ok" for r in done.values()),
                "invalid": sum(r["status"].startswith("invalid") for r in done.values()),
                "failed": sum(r["status"].startswith("failed") for r in done.values()),
-               "wall_s": round(time.monotonic() - t0, 3), "jobs": jobs}
+               "wall_s": round(time.monotonic() - t0, 3), "jobs": jobs, **figures}
     (out / "sweep.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     (out / PARTIAL).unlink(missing_ok=True)
     return summary
