@@ -9,7 +9,7 @@ RUN apt-get update && apt-get install -y --no-install-recommends \
 # mcap and rosbags are not packaged by Debian/ROS: take the pinned versions from requirements.txt
 COPY requirements.txt /tmp/requirements.txt
 RUN pip3 install --break-system-packages --no-cache-dir \
-        $(grep -E '^(mcap|rosbags|lz4|zstandard|ruamel\.yaml)==' /tmp/requirements.txt)
+        $(grep -E '^(mcap|rosbags|lz4|zstandard|ruamel\.yaml|dask|distributed)==' /tmp/requirements.txt)
 
 WORKDIR /ws
 COPY src/ src/

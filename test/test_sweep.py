@@ -183,3 +183,22 @@ def test_a_sweep_of_enough_variants_draws_a_heat_map(tmp_path):
     assert done.returncode == 0, done.stderr
     summary = json.loads((tmp_path / "out" / "sweep.json").read_text())
     assert "heatmap.png" in summary["plots"] and (tmp_path / "out" / "heatmap.png").stat().st_size > 10_000
+
+
+def test_a_sweep_on_a_dask_cluster_gives_the_table_of_the_local_run(tmp_path):
+    """`--scheduler ADDRESS` (here a LocalCluster of two worker processes) runs the variants in tasks of
+    16 on the cluster: the same results.csv, byte for byte, as the worker processes of this machine."""
+    distributed = pytest.importorskip("distributed")
+    from eps_sim.sweep.run import run_sweep
+    spec = load_spec(write_spec(tmp_path, LHS.replace("n: 5", "n: 20")))
+    run_sweep(spec, tmp_path / "local", jobs=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        summary = run_sweep(spec, tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
+    assert summary["jobs"] == 2 and summary["ok"] == 20
+    assert (tmp_path / "dask" / "results.csv").read_bytes() == (tmp_path / "local" / "results.csv").read_bytes()
+
+
+def test_a_scheduler_that_is_not_there_is_one_line(tmp_path):
+    done = sweep(write_spec(tmp_path, LHS), "--out", tmp_path / "out", "--scheduler", "tcp://127.0.0.1:9")
+    assert done.returncode == 2 and done.stderr.startswith("eps-sim sweep: error: --scheduler tcp://127.0.0.1:9: ")
+    assert done.stderr.count("\n") == 1

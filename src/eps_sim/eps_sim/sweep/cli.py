@@ -8,6 +8,7 @@ from pathlib import Path
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from ..params.errors import ParameterError
+    from .run import SweepError
     from .spec import check_spec, load_spec
     try:
         spec = load_spec(args.spec)
@@ -20,12 +21,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         from .run import RESULTS, run_sweep
         out = Path(args.out)
         try:
-            summary = run_sweep(spec, out, jobs=args.jobs, resume=args.resume, progress=not args.quiet)
+            summary = run_sweep(spec, out, jobs=args.jobs, resume=args.resume, progress=not args.quiet,
+                                scheduler=args.scheduler)
         except KeyboardInterrupt:
             print(f"eps-sim sweep: interrupted; the finished variants are kept in {out}; go on with: "
                   f"eps-sim sweep {args.spec} --out {out} --resume", file=sys.stderr)
             return 130
-    except ParameterError as exc:
+    except (ParameterError, SweepError) as exc:
         print(f"eps-sim sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     print(f"{spec.name}: {summary['variants']} variants ({summary['ok']} ok, {summary['invalid']} invalid, "
@@ -41,6 +43,9 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("spec", help="sweep spec YAML (format eps_sim/sweep/1)")
     p.add_argument("--out", required=True, help="output directory; with --export, the scenario file to write")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: every CPU)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on the Dask distributed cluster of this scheduler (default: $DASK_SCHEDULER_ADDRESS; "
+                        "unset: worker processes here)")
     p.add_argument("--resume", action="store_true", help="run only the variants an interrupted sweep in --out lacks")
     p.add_argument("--export", type=int, default=None, metavar="VARIANT",
                    help="write this variant's scenario to --out (eps-sim batch / run reproduce its row)")

@@ -10,7 +10,9 @@ code version, counts, wall time, the sensitivities), the plots of :mod:`.plots`
 (``metrics_over_parameters.png``, ``heatmap.png``, ``sensitivity.png``), ``base_scenario.yaml`` (the base with the spec's duration) and,
 while running, ``results.partial.jsonl`` (one line per finished variant): Ctrl-C keeps it, and
 ``--resume`` runs only the variants it does not hold. Variants run in worker processes (``jobs``,
-default all CPUs); the progress bar (tqdm, on a terminal) shows the rate and the ETA.
+default all CPUs), or on a Dask distributed cluster (``scheduler``, or ``DASK_SCHEDULER_ADDRESS``)
+in tasks of 16 variants; the table is the same either way. The progress bar (tqdm, on a
+terminal) shows the rate and the ETA.
 """
 from __future__ import annotations
 
@@ -96,10 +98,69 @@ def read_partial(out: Path) -> dict[int, dict]:
     return rows
 
 
+class SweepError(RuntimeError):
+    """The sweep cannot run (e.g. no Dask scheduler at the address given): one line, exit 2."""
+
+
+def run_chunk(base: str, chunk: list[tuple[int, dict[str, float]]],
+              metrics: Optional[tuple[str, ...]]) -> list[tuple[int, str, dict]]:
+    """(variant, status, metrics) of each variant of ``chunk`` (a task of a worker)."""
+    return [(i, *run_variant(base, overrides, metrics)) for i, overrides in chunk]
+
+
+class _Local:
+    """Worker processes of this machine; a task is one variant (the progress bar moves with each)."""
+    chunk = 1
+
+    def __init__(self, jobs: Optional[int]):
+        self.jobs = max(1, jobs or os.cpu_count() or 1)
+        self.pool = ProcessPoolExecutor(max_workers=self.jobs, initializer=_ignore_sigint)
+        self.slots = self.jobs * IN_FLIGHT_PER_JOB
+
+    def submit(self, *args):
+        return self.pool.submit(run_chunk, *args)
+
+    @staticmethod
+    def wait_any(futures):
+        return wait(futures, return_when=FIRST_COMPLETED)[0]
+
+    def close(self, cancel: bool) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=cancel)
+
+
+class _Dask:
+    """A Dask distributed cluster at ``address``; a task is ``chunk`` variants. Its workers
+    need eps_sim and the scenario's files at the same paths (a shared file system, the same image)."""
+    chunk = 16
+
+    def __init__(self, address: str):
+        try:
+            from distributed import Client
+            self.client = Client(address, timeout="10s")
+        except (OSError, TimeoutError, ValueError, ImportError) as exc:
+            raise SweepError(f"--scheduler {address}: {' '.join(str(exc).split()) or type(exc).__name__}") from None
+        self.jobs = max(1, sum(self.client.nthreads().values()))
+        self.slots = 2 * self.jobs
+
+    def submit(self, *args):
+        return self.client.submit(run_chunk, *args, pure=False)
+
+    @staticmethod
+    def wait_any(futures):
+        from distributed import wait as dask_wait
+        return dask_wait(list(futures), return_when="FIRST_COMPLETED").done
+
+    def close(self, cancel: bool) -> None:
+        self.client.close()
+
+
 def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume: bool = False,
-              progress: bool = True) -> dict[str, Any]:
+              progress: bool = True, scheduler: Optional[str] = None) -> dict[str, Any]:
     """Run every variant of ``spec`` not yet in ``out`` (``resume``); returns the sweep's summary.
-    KeyboardInterrupt leaves the finished variants in ``out`` (see the module doc) and propagates."""
+    ``scheduler``: a Dask distributed scheduler's address (default: ``DASK_SCHEDULER_ADDRESS``, else
+    worker processes here). KeyboardInterrupt leaves the finished variants in ``out`` (see the
+    module doc) and propagates."""
+    scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     out.mkdir(parents=True, exist_ok=True)
     variants = spec.variants()
     done = read_partial(out) if resume else {}
@@ -107,37 +168,39 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
         (out / PARTIAL).unlink(missing_ok=True)
     base = str(base_scenario(spec, out))
     todo = [i for i in range(len(variants)) if i not in done]
-    jobs = max(1, jobs or os.cpu_count() or 1)
     t0 = time.monotonic()
+    runner = _Dask(scheduler) if scheduler else _Local(jobs)
+    jobs = runner.jobs
     bar = _progress(len(variants), len(done), progress)
-    with open(out / PARTIAL, "a", encoding="utf-8") as partial, \
-            ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint) as pool:
+    cancelled = False
+    with open(out / PARTIAL, "a", encoding="utf-8") as partial:
         pending: dict[Any, int] = {}
-        queue = iter(todo)
+        chunks = (todo[k:k + runner.chunk] for k in range(0, len(todo), runner.chunk))
         try:
             while True:
-                while len(pending) < jobs * IN_FLIGHT_PER_JOB:
-                    i = next(queue, None)
-                    if i is None:
+                while len(pending) < runner.slots:
+                    chunk = next(chunks, None)
+                    if chunk is None:
                         break
-                    pending[pool.submit(run_variant, base, variants[i], spec.metrics)] = i
+                    pending[runner.submit(base, [(i, variants[i]) for i in chunk], spec.metrics)] = len(chunk)
                 if not pending:
                     break
-                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    i = pending.pop(future)
-                    status, metrics = future.result()
-                    row = {"variant": i, **variants[i], "status": status, **metrics}
-                    done[i] = row
-                    partial.write(json.dumps(row) + "\n")
+                for future in runner.wait_any(pending):
+                    pending.pop(future)
+                    for i, status, metrics in future.result():
+                        row = {"variant": i, **variants[i], "status": status, **metrics}
+                        done[i] = row
+                        partial.write(json.dumps(row) + "\n")
+                        if bar is not None:
+                            bar.update(1)
                     partial.flush()
-                    if bar is not None:
-                        bar.update(1)
         except KeyboardInterrupt:
+            cancelled = True
             for future in pending:
                 future.cancel()
             raise
         finally:
+            runner.close(cancelled)
             if bar is not None:
                 bar.close()
     table = [done[i] for i in sorted(done)]
