@@ -202,3 +202,24 @@ def test_a_scheduler_that_is_not_there_is_one_line(tmp_path):
     done = sweep(write_spec(tmp_path, LHS), "--out", tmp_path / "out", "--scheduler", "tcp://127.0.0.1:9")
     assert done.returncode == 2 and done.stderr.startswith("eps-sim sweep: error: --scheduler tcp://127.0.0.1:9: ")
     assert done.stderr.count("\n") == 1
+
+
+def test_each_variant_is_analysed_with_its_own_vehicle(tmp_path):
+    """The ISO 4138 understeer gradient at the steering wheel divides by the steering ratio the analysis
+    reads from the run's vehicle: a sweep over that ratio must use each variant's, as its exported
+    scenario does (the base file's ratio would give every row the same conversion)."""
+    spec_path = tmp_path / "ratio.yaml"
+    spec_path.write_text(f"""format: eps_sim/sweep/1
+scenario: {REPO / "config" / "scenarios" / "analysis_sis.yaml"}
+parameters:
+  vehicle.steering.steering_ratio: {{values: [12.0, 18.0]}}
+sampling: {{method: grid}}
+""", encoding="utf-8")
+    assert sweep(spec_path, "--out", tmp_path / "out", "--quiet").returncode == 0
+    table = rows(tmp_path / "out" / "results.csv")
+    name = "steady_state.understeer_gradient_steering_wheel.deg_per_g"
+    for variant in (0, 1):
+        assert sweep(spec_path, "--export", variant, "--out", tmp_path / f"v{variant}.yaml").returncode == 0
+        status, metrics = run_variant(str(tmp_path / f"v{variant}.yaml"), {}, None)
+        assert status == "ok" and math.isclose(float(table[variant][name]), metrics[name], rel_tol=1e-9)
+    assert not math.isclose(float(table[0][name]), float(table[1][name]), rel_tol=1e-3)

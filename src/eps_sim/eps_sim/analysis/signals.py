@@ -259,10 +259,17 @@ def signals_from_trajectory(path: Path, scenario: str | Path | None = None) -> R
                       scenario=parsed, scenario_text=text, scenario_path=spath, vehicle=vehicle)
 
 
-def from_trajectory(traj: Any, scenario_path: str | Path | None = None) -> RunSignals:
-    """An in-memory batch :class:`~eps_sim.batch.engine.Trajectory` as a RunSignals."""
+def from_trajectory(traj: Any, scenario_path: str | Path | None = None, *, scenario: Any = None) -> RunSignals:
+    """An in-memory batch :class:`~eps_sim.batch.engine.Trajectory` as a RunSignals; ``scenario`` (a
+    loaded :class:`~eps_sim.scenario.Scenario`, in place of ``scenario_path``): the run's own, its
+    parameter overrides included (the driver and vehicle the analysis reads are the overridden ones)."""
     text = parsed = spath = vehicle = None
-    if scenario_path is not None:
+    if scenario is not None:
+        from ..params.schema import to_plain
+        text, parsed, spath = _scenario_from_file(scenario.path)
+        parsed = dict(parsed, driver=scenario.driver)
+        vehicle = to_plain(scenario.vehicle)
+    elif scenario_path is not None:
         text, parsed, spath = _scenario_from_file(scenario_path)
         vehicle = _vehicle_of(spath)
     return RunSignals(source=f"batch:{traj.scenario}", kind="trajectory", time=np.asarray(traj.time, dtype=float),

@@ -71,7 +71,7 @@ def run_variant(base: str, overrides: dict[str, float], metrics: Optional[tuple[
     except ParameterError as exc:
         return f"invalid: {' '.join(str(exc).split())}", {}
     try:
-        run = from_trajectory(BatchEngine(scenario).run(), scenario.path)
+        run = from_trajectory(BatchEngine(scenario).run(), scenario=scenario)   # the variant's driver and vehicle
         values = flatten(compute_metrics(run, manoeuvre_info(run))[0])
     except Exception as exc:  # noqa: BLE001 - one variant's failure is its row's status, not the sweep's end
         return f"failed: {type(exc).__name__}: {' '.join(str(exc).split())}", {}
