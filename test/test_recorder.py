@@ -7,21 +7,23 @@ import sys
 import threading
 import time
 from collections import defaultdict
+from pathlib import Path
 
 import pytest
 
 from eps_sim.bag import read_bag, recover_bag
 from eps_sim.runner import run_scenario
-from eps_sim.scenario import load_scenario
+from eps_sim.scenario import load_scenario, write_variant
 
 from helpers import DATA, isolated_env
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def long_scenario():
-    s = load_scenario(DATA / "short_step.yaml")
-    return type(s)(**{**s.__dict__, "timing": type(s.timing)(dt=0.001, duration=60.0)})
+def long_scenario(directory: Path):
+    """The short step steer lasting a minute, in the file the nodes read (a Scenario changed in memory
+    only would leave them running the 1 s file: the run could end before the signal)."""
+    return load_scenario(write_variant(DATA / "short_step.yaml", directory, timing={"duration": 60.0}))
 
 
 def when_bag_reaches(tmp_path, size_bytes, action):
@@ -44,7 +46,7 @@ def when_bag_reaches(tmp_path, size_bytes, action):
 
 def signal_recorder_midrun(tmp_path, sig):
     on_started, done = when_bag_reaches(tmp_path, 300_000, lambda procs: procs["recorder"].send_signal(sig))
-    result = run_scenario(long_scenario(), tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started,
+    result = run_scenario(long_scenario(tmp_path), tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started,
                           composition="processes")
     assert done.is_set()
     return result

@@ -155,8 +155,9 @@ def test_cli_run_prints_real_time_factor(tmp_path):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_killed_node_is_reported_by_name(tmp_path):
-    scenario = load_scenario(DATA / "short_step.yaml")
-    scenario = type(scenario)(**{**scenario.__dict__, "timing": type(scenario.timing)(dt=0.001, duration=60.0)})
+    # a minute long, in the file the nodes read (a Scenario changed in memory only would leave the nodes
+    # running the 1 s file: the run could end before the kill)
+    scenario = load_scenario(write_variant(DATA / "short_step.yaml", tmp_path, timing={"duration": 60.0}))
     killed = threading.Event()
 
     def kill_vehicle_body_soon(procs):
