@@ -34,7 +34,7 @@ from ..lockstep.coordinator import DiscoveryTimeout, LockstepTimeout
 from ..lockstep.loop import LeanLoop
 from ..lockstep.protocol import EXIT_INTEGRITY, LockstepIntegrityError
 from ..params.errors import ParameterError
-from ..recorder.node import RecorderNode
+from ..recorder.node import RecorderNode, stop_on_sigint
 from .common import StartupError, bad_ros_arguments, check_params_files, run_node
 from .participant_node import ParticipantNode
 from .driver_input import DriverInputNode
@@ -100,6 +100,8 @@ class Composed:
     def spin(self) -> None:
         """Run to the end; raise SystemExit with the status of a failure (see the module doc)."""
         recorder: Optional[RecorderNode] = self.nodes.get("recorder")
+        if recorder is not None:
+            stop_on_sigint(self.loop)       # a Ctrl-C must not land inside a bag write
         status = 0
         try:
             self.loop.spin()     # sim_clock's last step waits for the recorder's ack of it: the bag is whole

@@ -47,7 +47,9 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import sys
+import threading
 import time
 from typing import Any, Dict, List, Optional
 
@@ -406,6 +408,7 @@ class RecorderNode(Node):
 
     # ------------------------------------------------------------------ lifecycle
     def spin(self) -> str:
+        stop_on_sigint(self.loop)
         try:
             reason = self.loop.spin()
         except protocol.LockstepIntegrityError as exc:
@@ -448,6 +451,16 @@ class RecorderNode(Node):
         finally:
             self.loop.close()
             self.destroy_node()
+
+
+def stop_on_sigint(loop: LeanLoop) -> None:
+    """SIGINT stops ``loop`` instead of raising KeyboardInterrupt wherever the interpreter is: raised
+    inside a bag write (between a chunk written and the summary's counts updated) it left a bag whose
+    summary contradicts its chunks. For the rest of the process (also while the bag is closed).
+    (rclpy's own SIGINT handler is replaced by this; SIGTERM stays rclpy's: it shuts the context
+    down, which ends the loop too.)"""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, lambda _signum, _frame: loop.stop())
 
 
 def main(args=None) -> int:
