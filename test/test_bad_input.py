@@ -222,6 +222,14 @@ def test_sim_clock_refuses_a_negative_lag(node_env, tmp_path):
 
 
 @pytest.mark.ros
+@pytest.mark.parametrize("stride", ["0", "200"])
+def test_the_recorder_refuses_an_ack_stride_outside_its_lag(node_env, tmp_path, stride):
+    proc = start_node(node_env, "recorder", "-p", f"out:={tmp_path / 'bag'}", "-p", f"ack_stride:={stride}")
+    assert_one_line(proc, f"[recorder] error: parameter 'ack_stride' = {stride}: outside the allowed range [1, 199]")
+    assert not (tmp_path / "bag").exists() or not any((tmp_path / "bag").iterdir())
+
+
+@pytest.mark.ros
 def test_sim_clock_refuses_a_negative_rate_factor(node_env):
     proc = start_node(node_env, "sim_clock", "-p", "rate_factor:=-2.0")
     assert_one_line(proc, "[sim_clock] error: parameter 'rate_factor' = -2.0: outside the allowed range [0.001, 1000]")

@@ -223,3 +223,10 @@ sampling: {{method: grid}}
         status, metrics = run_variant(str(tmp_path / f"v{variant}.yaml"), {}, None)
         assert status == "ok" and math.isclose(float(table[variant][name]), metrics[name], rel_tol=1e-9)
     assert not math.isclose(float(table[0][name]), float(table[1][name]), rel_tol=1e-3)
+
+
+@pytest.mark.parametrize("jobs", ["0", "-2", "two"])
+def test_a_bad_jobs_count_is_one_line(tmp_path, jobs):
+    done = sweep(write_spec(tmp_path, LHS), "--out", tmp_path / "out", "--jobs", jobs)
+    assert done.returncode == 2 and "argument --jobs: must be an integer >= 1" in done.stderr
+    assert not (tmp_path / "out").exists()

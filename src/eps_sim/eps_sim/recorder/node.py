@@ -53,7 +53,7 @@ import threading
 import time
 from typing import Any, Dict, List, Optional
 
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
@@ -65,7 +65,7 @@ from ..lockstep import protocol
 from ..lockstep.loop import LeanLoop, SubscriptionEntry
 from ..nodes import codecs, topics
 from ..nodes.cdr import TimeReferenceLayout
-from ..nodes.common import StartupError, declare_scenario, lean_loop, run_node
+from ..nodes.common import StartupError, declare_int, declare_scenario, lean_loop, run_node
 from ..driver.driver import make_driver_config
 from ..params.schema import to_plain
 
@@ -111,11 +111,10 @@ class RecorderNode(Node):
         declare("flush_interval_messages", DEFAULT_FLUSH_MESSAGES, "close a chunk after this many messages")
         declare("flush_interval_seconds", DEFAULT_FLUSH_SECONDS, "close a chunk after this many wall seconds [s]")
         declare("stats_file", "", "write the recorder's counts (messages, rejections) as JSON here at its end")
-        self.declare_parameter("ack_stride", 1, ParameterDescriptor(
-            description="publish /recorder/ack every N steps (and at step 0 and the scenario's last step); "
-                        "it is cumulative, so any N below the lag of sim_clock's '/recorder/ack:lag=L' works",
-            read_only=True, integer_range=[IntegerRange(from_value=1, to_value=ACK_LAG_STEPS - 1, step=1)]))
-        self.ack_stride = int(self.get_parameter("ack_stride").value)
+        self.ack_stride = declare_int(self, "ack_stride", 1, 1, ACK_LAG_STEPS - 1,
+                                      "publish /recorder/ack every N steps (and at step 0 and the scenario's last "
+                                      "step); it is cumulative, so any N below the lag of sim_clock's "
+                                      "'/recorder/ack:lag=L' works")
         self.acks_published = 0
         out = self.get_parameter("out").value
         if not out:

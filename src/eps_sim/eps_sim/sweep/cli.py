@@ -35,6 +35,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1 (got {text!r})") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1 (got {value})")
+    return value
+
+
 def add_sweep_parser(sub) -> None:
     p = sub.add_parser("sweep", help="run a parameter sweep in the batch engine (a metrics table), or export a variant",
                        description="Run every variant of a sweep spec (config/sweeps/) through the batch engine and "
@@ -42,7 +52,7 @@ def add_sweep_parser(sub) -> None:
                                    "2 bad spec or option, 130 interrupted (the finished variants are kept: --resume).")
     p.add_argument("spec", help="sweep spec YAML (format eps_sim/sweep/1)")
     p.add_argument("--out", required=True, help="output directory; with --export, the scenario file to write")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: every CPU)")
+    p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: every CPU)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on the Dask distributed cluster of this scheduler (default: $DASK_SCHEDULER_ADDRESS; "
                         "unset: worker processes here)")
