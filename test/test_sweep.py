@@ -108,7 +108,8 @@ def test_an_interrupted_sweep_resumes_with_what_is_missing(tmp_path):
     def as_written(row: dict) -> dict:
         return {k: (v if k == "status" else int(v) if k == "variant" else float(v)) for k, v in row.items() if v != ""}
     lines = [json.dumps(as_written(full[i])) for i in (0, 3)]
-    (out / "results.partial.jsonl").write_text("\n".join(lines) + '\n{"variant": 4, "sta', encoding="utf-8")
+    junk = ['{"variant": 99, "status": "ok"}', '{"variant": "1", "status": "ok"}', '{"variant": 2}', "[1, 2]", "\x00\x01"]
+    (out / "results.partial.jsonl").write_text("\n".join(lines + junk) + '\n{"variant": 4, "sta', encoding="utf-8")
     done = sweep(spec, "--out", out, "--resume")
     assert done.returncode == 0, done.stderr
     assert (out / "results.csv").read_text() == (tmp_path / "full" / "results.csv").read_text()

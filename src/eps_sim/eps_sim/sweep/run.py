@@ -84,15 +84,18 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
 
 
-def read_partial(out: Path) -> dict[int, dict]:
-    """The rows of finished variants in ``out`` (an interrupted sweep), by variant id."""
+def read_partial(out: Path, variants: int) -> dict[int, dict]:
+    """The rows of finished variants in ``out`` (an interrupted sweep), by variant id; a line that
+    is not a row of one of ``variants`` (cut by the interruption, edited) is run again."""
     rows: dict[int, dict] = {}
     path = out / PARTIAL
     if path.exists():
         for line in path.read_text(encoding="utf-8").splitlines():
             try:
                 row = json.loads(line)
-                rows[int(row["variant"])] = row
+                i = row["variant"]
+                if type(i) is int and 0 <= i < variants and isinstance(row.get("status"), str):
+                    rows[i] = row
             except (ValueError, KeyError, TypeError):
                 continue          # a line cut by the interruption
     return rows
@@ -163,7 +166,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
     scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     out.mkdir(parents=True, exist_ok=True)
     variants = spec.variants()
-    done = read_partial(out) if resume else {}
+    done = read_partial(out, len(variants)) if resume else {}
     if not resume:
         (out / PARTIAL).unlink(missing_ok=True)
     base = str(base_scenario(spec, out))
