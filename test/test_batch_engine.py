@@ -137,9 +137,11 @@ def test_boost_lookup_keeps_its_speed_selection_only_for_that_exact_speed():
     assert curve == fresh and hash(curve) == hash(fresh)
 
 
-def test_boost_lookup_at_a_nan_speed_fails_as_before():
+def test_boost_lookup_at_a_nan_speed_or_torque_is_nan():
+    """A NaN input gives a NaN assist (which the run's finiteness checks report), not an
+    IndexError from the interval search, as it did before the lookup ran on arrays too."""
     curve = BoostCurve((0.0, 1.0, 3.0), (0.0, 20.0), ((0.0, 4.0, 16.0), (0.0, 1.0, 3.0)), 0.5)
-    assert curve.assist_torque(0.1, math.nan) == 0.0  # inside the deadband the speed is not looked at
-    with pytest.raises(IndexError):
-        curve.assist_torque(2.0, math.nan)
+    assert curve.assist_torque(0.1, math.nan) == 0.0  # inside the deadband the speed does not count
+    assert math.isnan(curve.assist_torque(2.0, math.nan))
+    assert math.isnan(curve.assist_torque(math.nan, 10.0))
     assert curve.assist_torque(2.0, 10.0) == pytest.approx((10.0 + 2.0) / 2)  # and it still works after

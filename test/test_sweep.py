@@ -231,3 +231,62 @@ def test_a_bad_jobs_count_is_one_line(tmp_path, jobs):
     done = sweep(write_spec(tmp_path, LHS), "--out", tmp_path / "out", "--jobs", jobs)
     assert done.returncode == 2 and "argument --jobs: must be an integer >= 1" in done.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_variants_run_as_arrays_give_the_rows_of_their_single_runs(tmp_path, monkeypatch):
+    """A task of 60 variants runs them as one array run (eps_sim.batch.variants): every row, metric for
+    metric, is the row of the variant run alone; the first variant (run alone) teaches the task which
+    signals the analysis reads, and only those are recorded."""
+    from eps_sim.sweep import run as sweep_run
+    spec = load_spec(write_spec(tmp_path, LHS.replace("n: 5", "n: 60")))
+    base = str(sweep_run.base_scenario(spec, tmp_path))
+    variants = spec.variants()
+    monkeypatch.setattr(sweep_run, "_READ", set())
+    alone = []
+    real = sweep_run._run_alone
+    monkeypatch.setattr(sweep_run, "_run_alone", lambda scenario, metrics: alone.append(1) or real(scenario, metrics))
+    got = sweep_run.run_chunk(base, list(enumerate(variants)), spec.metrics)
+    assert [i for i, _, _ in got] == list(range(60)) and {status for _, status, _ in got} == {"ok"}
+    assert len(alone) == 1                                       # 59 in one array run
+    assert "vehicle.r" in sweep_run._READ and "vehicle.x" not in sweep_run._READ
+    for i, status, metrics in got:
+        assert (status, metrics) == run_variant(base, variants[i], spec.metrics), i
+
+
+def test_a_variant_whose_analysis_reads_an_unrecorded_signal_is_run_alone(tmp_path, monkeypatch):
+    from eps_sim.sweep import run as sweep_run
+    spec = load_spec(write_spec(tmp_path, LHS.replace("n: 5", "n: 50")))
+    base = str(sweep_run.base_scenario(spec, tmp_path))
+    variants = spec.variants()
+    expected = [run_variant(base, variants[i], spec.metrics) for i in range(50)]
+    monkeypatch.setattr(sweep_run, "_READ", {"vehicle.r"})   # as if the analysis had read only the yaw rate
+    monkeypatch.setattr(sweep_run, "MOST_PER_RUN", 25)       # two array runs of 25
+    monkeypatch.setattr(sweep_run, "FEWEST_PER_RUN", 10)
+    alone = []
+    real = sweep_run._run_alone
+    monkeypatch.setattr(sweep_run, "_run_alone", lambda scenario, metrics: alone.append(1) or real(scenario, metrics))
+    got = sweep_run.run_chunk(base, list(enumerate(variants)), spec.metrics)
+    assert [(status, metrics) for _, status, metrics in got] == expected
+    # the first run's variants ran again alone, which taught the task what the second run records
+    assert len(alone) == 25 and "plant.torsion_bar_torque" in sweep_run._READ
+
+
+def test_variants_an_array_run_cannot_take_are_run_alone_with_the_same_rows(tmp_path):
+    """Brush tyres (nonlinear, a branch per slip angle) are not run as arrays: the task runs its variants
+    one by one; a refused value among them is its row's status, as always."""
+    from eps_sim.sweep import run as sweep_run
+    path = tmp_path / "brush.yaml"
+    path.write_text(f"""format: eps_sim/sweep/1
+scenario: {REPO / "config" / "scenarios" / "stability_release_manual_brush.yaml"}
+duration: 0.5
+parameters:
+  vehicle.steering.torsion_bar_stiffness: {{values: [-1.0, {', '.join(str(80.0 + i) for i in range(49))}]}}
+sampling: {{method: grid}}
+""", encoding="utf-8")
+    spec = load_spec(path)
+    base = str(sweep_run.base_scenario(spec, tmp_path))
+    variants = spec.variants()
+    got = sweep_run.run_chunk(base, list(enumerate(variants)), spec.metrics)
+    assert got[0][1].startswith("invalid: ") and {status for _, status, _ in got[1:]} == {"ok"}
+    for i in (1, 25, 49):
+        assert got[i][1:] == run_variant(base, variants[i], spec.metrics)

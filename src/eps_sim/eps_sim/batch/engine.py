@@ -142,15 +142,26 @@ class Trajectory:
         return cls(scenario=str(path), dt=float(t[1] - t[0]) if len(t) > 1 else 0.0, time=t, signals=signals)
 
 
+def build_parts(scenario: Scenario) -> tuple[DriverPart, ControllerPart, PlantPart, VehiclePart]:
+    """The four parts of a scenario at step 0, in the order of PARTS."""
+    driver = DriverPart(scenario)
+    controller = ControllerPart(scenario)
+    plant = PlantPart(scenario, handwheel_mode=driver.mode, motor_mode=controller.output_mode)
+    vehicle = VehiclePart(scenario, initial_speed=driver.speed)
+    return driver, controller, plant, vehicle
+
+
+def signal_names() -> list[str]:
+    """``part.output`` of every logged signal, in the order of a log row."""
+    return [f"{part}.{name}" for part, cls in zip(PARTS, PART_CLASSES) for name in cls.OUTPUTS]
+
+
 class BatchEngine:
     """Build the four parts of a scenario and step them in lockstep."""
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
-        self.driver = DriverPart(scenario)
-        self.controller = ControllerPart(scenario)
-        self.plant = PlantPart(scenario, handwheel_mode=self.driver.mode, motor_mode=self.controller.output_mode)
-        self.vehicle = VehiclePart(scenario, initial_speed=self.driver.speed)
+        self.driver, self.controller, self.plant, self.vehicle = build_parts(scenario)
         self._row_size, self._record, self._steps = compile_steps(
             self.driver.mode, unread={"driver": self.driver.unread_inputs})
 
@@ -165,15 +176,13 @@ class BatchEngine:
         run_steps(*parts, log, 1, n)
         wall = time.perf_counter() - t0
         table = np.frombuffer(log, dtype=np.float64).reshape(n + 1, -1)
-        signals: dict[str, np.ndarray] = {}
-        column = 0
-        for part, cls in zip(PARTS, PART_CLASSES):
-            for name in cls.OUTPUTS:
-                signals[f"{part}.{name}"] = table[:, column]
-                column += 1
-        dt_ns = self.scenario.timing.dt_ns
-        t = np.arange(n + 1, dtype=np.int64) * dt_ns * 1e-9
-        return Trajectory(self.scenario.name, self.scenario.timing.dt, t, signals, wall)
+        signals = {name: table[:, column] for column, name in enumerate(signal_names())}
+        return Trajectory(self.scenario.name, self.scenario.timing.dt, step_times(self.scenario, n), signals, wall)
+
+
+def step_times(scenario: Scenario, steps: int) -> np.ndarray:
+    """The stamps of steps 0..steps in s (k * dt_ns, as the lockstep stamps them)."""
+    return np.arange(steps + 1, dtype=np.int64) * scenario.timing.dt_ns * 1e-9
 
 
 def run_batch(scenario: Scenario, out: str | Path | None = None) -> Trajectory:

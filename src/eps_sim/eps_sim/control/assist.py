@@ -35,10 +35,11 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
 
+from ..models.ops import SCALAR
 from ..params.errors import ParameterError
 from ..params.schema import choice, load_section, quantity, section, text
 from ..params.vehicle import SteeringParams
-from ..params.yamlfile import read_yaml
+from ..params.yamlfile import memoised_build, read_yaml
 from .tables import BoostCurve, SpeedSchedule, parse_boost_curve, parse_speed_schedule
 
 #: Value of the optional ``format`` key of a controller file.
@@ -136,6 +137,7 @@ class AssistParams(AssistSettings):
                 raise _MissingForAssist(name)
 
 
+@memoised_build
 def assist_params_from_mapping(data: Any, origin: Path | str = "<mapping>") -> AssistParams:
     """Build and validate a controller from a YAML-like mapping; errors name ``origin`` and the key."""
     if not isinstance(data, Mapping):
@@ -221,7 +223,7 @@ class AssistController:
         "_negative_return_gain", "_negative_return_limit", "_negative_assist_limit", "_negative_current_limit",
         "assist_torque_column", "boost_component", "damping_component", "return_component",
         "inertia_component", "current_command", "voltage_command", "filtered_torque",
-        "column_acceleration", "saturated",
+        "column_acceleration", "saturated", "_ops",
     )
 
     def __init__(self, params: AssistParams, steering: SteeringParams, dt: float) -> None:
@@ -229,6 +231,7 @@ class AssistController:
             raise ValueError(f"dt must be a finite number > 0 s (got {dt!r})")
         self.params = params
         self.dt = dt
+        self._ops = SCALAR  # floats; eps_sim.batch.variants gives an array copy ARRAY
         self._manual = params.mode == "none"
         self._voltage_output = params.output == "voltage"
         self._torque_per_amp = steering.motor_gear_ratio * steering.motor_torque_constant
@@ -310,14 +313,15 @@ class AssistController:
         """
         if self._manual:
             return self._zero_current_command(column_rate)
-        speed = -vehicle_speed if vehicle_speed < 0.0 else vehicle_speed
-        if speed != self._scheduled_speed:  # the speed-scheduled terms change with the speed only
+        ops = self._ops
+        speed = abs(vehicle_speed)
+        if ops.changed(speed, self._scheduled_speed):  # the speed-scheduled terms change with the speed only
             self._schedule(speed)
 
         filtered = self._filtered_torque
         torque = filtered + self._torque_filter_gain * (torsion_bar_torque - filtered)
         self._filtered_torque = torque
-        boost = self._boost.assist_torque(torque, speed)  # type: ignore[union-attr]
+        boost = self._boost.assist_torque(torque, speed, ops)  # type: ignore[union-attr]
 
         damping = 0.0
         if self._has_damping:
@@ -325,20 +329,17 @@ class AssistController:
 
         centring = 0.0
         if self._has_return:
-            magnitude = -torque if torque < 0.0 else torque
-            torque_fade = 1.0 - (magnitude - self._return_torque_threshold) * self._return_torque_inverse_width
-            torque_fade = 0.0 if torque_fade < 0.0 else (1.0 if torque_fade > 1.0 else torque_fade)
-            centring = self._negative_return_gain * column_angle * self._return_speed_fade * torque_fade
-            low = self._negative_return_limit
-            high = self._return_limit
-            centring = low if centring < low else (high if centring > high else centring)
+            torque_fade = ops.clip(1.0 - (abs(torque) - self._return_torque_threshold)
+                                   * self._return_torque_inverse_width, 0.0, 1.0)
+            centring = ops.clip(self._negative_return_gain * column_angle * self._return_speed_fade * torque_fade,
+                                self._negative_return_limit, self._return_limit)
 
         inertia = 0.0
         acceleration = self._acceleration
         if self._has_inertia:
             if self._primed:
                 raw = (column_rate - self._previous_column_rate) * self._inverse_dt
-                acceleration += self._acceleration_filter_gain * (raw - acceleration)
+                acceleration = acceleration + self._acceleration_filter_gain * (raw - acceleration)
                 self._acceleration = acceleration
             else:
                 self._primed = True
@@ -348,15 +349,12 @@ class AssistController:
         requested = boost + damping + centring + inertia
         limit = self._assist_limit
         low = self._negative_assist_limit
-        saturated = requested > limit or requested < low
-        if saturated:
-            requested = limit if requested > 0.0 else low
-        current = requested * self._amps_per_torque
+        saturated = (requested > limit) | (requested < low)
+        current = ops.clip(requested, low, limit) * self._amps_per_torque
         limit = self._current_limit
         low = self._negative_current_limit
-        if current > limit or current < low:
-            current = limit if current > 0.0 else low
-            saturated = True
+        saturated = saturated | (current > limit) | (current < low)
+        current = ops.clip(current, low, limit)
 
         self.filtered_torque = torque
         self.column_acceleration = acceleration
@@ -373,21 +371,21 @@ class AssistController:
 
     def _schedule(self, speed: float) -> None:
         """The terms that depend on |speed| alone: the damping gain and the return's speed fade."""
+        ops = self._ops
         if self._has_damping:
-            self._negative_damping_gain = -self._damping.value(speed)  # type: ignore[union-attr]
-        speed_fade = (speed - self._return_speed_start) * self._return_speed_inverse_span
-        self._return_speed_fade = 0.0 if speed_fade < 0.0 else (1.0 if speed_fade > 1.0 else speed_fade)
+            self._negative_damping_gain = -self._damping.value(speed, ops)  # type: ignore[union-attr]
+        self._return_speed_fade = ops.clip((speed - self._return_speed_start) * self._return_speed_inverse_span,
+                                           0.0, 1.0)
         # NaN (never equal to itself) marks "not cached": a NaN speed is rescheduled every step, and
         # so is a zero speed, whose sign can matter (-0.0 == 0.0) to the speed fade
-        self._scheduled_speed = speed if speed != 0.0 else math.nan
+        self._scheduled_speed = ops.where(speed != 0.0, speed, math.nan)
 
     def _voltage_command(self, current: float, column_rate: float) -> float:
         """U = R i_cmd + K_e G_a w_c (inductance-free motor, 001 §1.3), clamped to the voltage limit."""
         voltage = self._resistance * current + self._back_emf_per_column_rate * column_rate
         limit = self._voltage_limit
-        if voltage > limit or voltage < -limit:
-            voltage = limit if voltage > 0.0 else -limit
-            self.saturated = True
+        self.saturated = self.saturated | (voltage > limit) | (voltage < -limit)
+        voltage = self._ops.clip(voltage, -limit, limit)
         self.voltage_command = voltage
         return voltage
 

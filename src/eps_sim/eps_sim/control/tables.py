@@ -8,19 +8,20 @@ the expected unit exactly, and every error is a :class:`ParameterError` naming f
 and reason.
 
 The lookups run every controller step (1 ms, and far more often in batch runs), so the
-breakpoints and values are stored as tuples, the interval is found with :mod:`bisect`, and
-no lookup allocates a container. The boost curve also keeps the differences between
+breakpoints and values are stored as tuples, the interval is found with :mod:`bisect` (through
+eps_sim.models.ops, so that the same lookup runs on arrays of variants), and no lookup allocates
+a container. The boost curve also keeps the differences between
 neighbouring breakpoints and table values (the same floats the interpolation formulas
 subtract) and the speed half of its bilinear lookup for the last speed it saw.
 """
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from ..models.ops import SCALAR
 from ..params.errors import ParameterError
 from ..params.schema import Bounds, entry_value, parse_quantity
 
@@ -98,7 +99,7 @@ class BoostCurve:
         object.__setattr__(self, "_torque_spans", tuple(high - low for low, high in zip(torques, torques[1:])))
         object.__setattr__(self, "_row_steps", tuple(tuple(high - low for low, high in zip(row, row[1:]))
                                                      for row in rows))
-        object.__setattr__(self, "_speed_selection", (math.nan,))
+        object.__setattr__(self, "_speed_selection", (math.nan, 0, 0, 0.0))
 
     def _validate(self) -> None:
         torques, speeds = self.torque_breakpoints, self.speed_breakpoints
@@ -134,55 +135,53 @@ class BoostCurve:
                                                       f"{t:g} N*m): inside the deadband ({self.deadband:g} N*m) the "
                                                       f"assist must be 0 (got {value:g}); it would be ignored")
 
-    def assist_torque(self, torque: float, speed: float) -> float:
+    def assist_torque(self, torque: Any, speed: Any, ops: Any = SCALAR) -> Any:
         """Assist torque at the column (N*m) for a torsion-bar torque (N*m) and a speed (m/s).
 
         Bilinear between breakpoints, clamped beyond them, odd in ``torque``; ``speed`` below
-        the first breakpoint (e.g. negative) is clamped to it, so pass ``|speed|``.
+        the first breakpoint (e.g. negative) is clamped to it, so pass ``|speed|``. ``ops``
+        (eps_sim.models.ops) is the caller's: floats, or arrays of variants.
 
-        Along the torque axis, ``at(row) = row[j] + wt * (row[j + 1] - row[j])``; with two speed
-        rows (``low``, ``high``) the value is ``at(low) + ws * (at(high) - at(low))``. The speed
-        half (the rows, ``ws``) is kept for the last speed value (:meth:`_select_speed`): the speed
-        changes far more slowly than the torque, and is often constant.
+        Along the torque axis, ``at(row) = row[j] + wt * (row[j + 1] - row[j])``; with the two
+        speed rows ``low``, ``high`` around the speed the value is ``at(low) + ws * (at(high) -
+        at(low))`` (``high`` = ``low`` and ``ws`` = 0 beyond the speed ends). The speed half (the
+        rows, ``ws``) is kept for the last speed value (:meth:`_select_speed`): the speed changes
+        far more slowly than the torque, and is often constant.
         """
-        magnitude = -torque if torque < 0.0 else torque
+        magnitude = abs(torque)
         torques = self._torques
-        if magnitude <= torques[0]:  # inside the deadband (torques[0] is the deadband)
-            return 0.0
-        if magnitude >= torques[-1]:
-            j = len(torques) - 2
-            wt = 1.0
-        else:
-            j = bisect_right(torques, magnitude) - 1
-            wt = (magnitude - torques[j]) / self._torque_spans[j]
+        j = ops.segment(torques, magnitude)
+        # clamped beyond the last breakpoint (wt = 1); below the first the deadband zeroes it
+        wt = ops.clip((magnitude - ops.take(torques, j)) / ops.take(self._torque_spans, j), 0.0, 1.0)
         selection = self._speed_selection
-        if speed != selection[0]:  # exact key: any other speed (and NaN, never equal) selects anew
-            selection = self._select_speed(speed)
-        _, low, low_steps, high, high_steps, ws = selection
-        value = low[j] + wt * low_steps[j]
-        if high is not None:  # between two speed rows
-            value += ws * (high[j] + wt * high_steps[j] - value)
-        return value if torque >= 0.0 else -value
+        if ops.changed(speed, selection[0]):  # exact key: any other speed (and NaN, never equal) selects anew
+            selection = self._select_speed(speed, ops)
+        _, low, high, ws = selection
+        rows, steps = self._rows, self._row_steps
+        value = ops.take2(rows, low, j) + wt * ops.take2(steps, low, j)
+        value = value + ws * (ops.take2(rows, high, j) + wt * ops.take2(steps, high, j) - value)
+        return ops.where(magnitude <= torques[0], 0.0,   # inside the deadband (torques[0] is the deadband)
+                         ops.where(torque >= 0.0, value, -value))
 
-    def _select_speed(self, speed: float) -> tuple:
-        """``(speed, low, low_steps, high, high_steps, ws)`` for :meth:`assist_torque`, and keep it.
+    def _select_speed(self, speed: Any, ops: Any) -> tuple:
+        """``(speed, low, high, ws)`` for :meth:`assist_torque`, and keep it.
 
-        ``low``/``high`` are the table rows of the speed breakpoints around ``speed`` and
-        ``*_steps`` their differences, ``ws = (speed - speeds[i]) / (speeds[i + 1] - speeds[i])``;
-        ``high`` and ``high_steps`` are None (and ``ws`` 0) when the speed is clamped to the first
-        or last row. Replacing one tuple keeps the kept selection consistent.
+        ``low``/``high`` are the indices of the table rows of the speed breakpoints around
+        ``speed``, ``ws = (speed - speeds[low]) / (speeds[high] - speeds[low])``; at or beyond the
+        first or last breakpoint both are that row and ``ws`` is 0. Replacing one tuple keeps the
+        kept selection consistent.
         """
-        rows = self._rows
-        steps = self._row_steps
         speeds = self.speed_breakpoints
-        if speed <= speeds[0]:
-            selection = (speed, rows[0], steps[0], None, None, 0.0)
-        elif speed >= speeds[-1]:
-            selection = (speed, rows[-1], steps[-1], None, None, 0.0)
+        if len(speeds) == 1:
+            selection = (speed, 0, 0, 0.0)
         else:
-            i = bisect_right(speeds, speed) - 1
-            ws = (speed - speeds[i]) / (speeds[i + 1] - speeds[i])
-            selection = (speed, rows[i], steps[i], rows[i + 1], steps[i + 1], ws)
+            i = ops.segment(speeds, speed)
+            beyond = (speed <= speeds[0]) | (speed >= speeds[-1])
+            low = ops.where(speed >= speeds[-1], len(speeds) - 1, i)
+            high = ops.where(beyond, low, i + 1)
+            span = ops.take(speeds, i + 1) - ops.take(speeds, i)
+            ws = ops.where(beyond, 0.0, (speed - ops.take(speeds, i)) / span)
+            selection = (speed, low, high, ws)
         object.__setattr__(self, "_speed_selection", selection)
         return selection
 
@@ -205,16 +204,17 @@ class SpeedSchedule:
             if not math.isfinite(value):
                 raise TableError("gain", f"entry {index} is not finite ({value!r})")
 
-    def value(self, speed: float) -> float:
-        """The scheduled value at ``speed`` (m/s); below the first breakpoint it is clamped."""
+    def value(self, speed: Any, ops: Any = SCALAR) -> Any:
+        """The scheduled value at ``speed`` (m/s); below the first breakpoint it is clamped.
+        ``ops`` (eps_sim.models.ops) is the caller's: floats, or arrays of variants."""
         speeds = self.speed_breakpoints
         values = self.values
-        if speed <= speeds[0]:
+        if len(speeds) == 1:
             return values[0]
-        if speed >= speeds[-1]:
-            return values[-1]
-        i = bisect_right(speeds, speed) - 1
-        return values[i] + (speed - speeds[i]) / (speeds[i + 1] - speeds[i]) * (values[i + 1] - values[i])
+        i = ops.segment(speeds, speed)
+        low = ops.take(values, i)
+        weight = ops.clip((speed - ops.take(speeds, i)) / (ops.take(speeds, i + 1) - ops.take(speeds, i)), 0.0, 1.0)
+        return ops.where(speed >= speeds[-1], values[-1], low + weight * (ops.take(values, i + 1) - low))
 
 
 # --------------------------------------------------------------------------------------------

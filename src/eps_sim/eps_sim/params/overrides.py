@@ -11,8 +11,8 @@ key (as a parameter name) and the reason, e.g.::
 """
 from __future__ import annotations
 
-import copy
 import difflib
+import functools
 from dataclasses import fields
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, TypeVar
@@ -42,10 +42,19 @@ def other_names(parameter_sets: Mapping[str, type]) -> list[str]:
     return [name for prefix, cls in parameter_sets.items() for name in walk(cls, prefix)]
 
 
+@functools.lru_cache(maxsize=64)
+def _names(parameter_sets: tuple[tuple[str, type], ...]) -> tuple[list[str], frozenset[str]]:
+    """(quantity names, other names) of ``parameter_sets`` as items: the same for every variant of a
+    sweep, so kept."""
+    sets = dict(parameter_sets)
+    return quantity_names(sets), frozenset(other_names(sets))
+
+
 def check_names(overrides: Mapping[str, Any], parameter_sets: Mapping[str, type]) -> None:
     """Refuse a name that is no quantity of ``parameter_sets``, suggesting the closest one."""
-    valid = quantity_names(parameter_sets)
-    fixed = set(other_names(parameter_sets))
+    if not overrides:
+        return
+    valid, fixed = _names(tuple(parameter_sets.items()))
     for name in sorted(overrides):
         if name in fixed:
             raise ParameterError(SOURCE, name, "not a numeric quantity: only those are parameters; "
@@ -57,8 +66,11 @@ def check_names(overrides: Mapping[str, Any], parameter_sets: Mapping[str, type]
 
 
 def apply(data: Mapping[str, Any], updates: Mapping[str, Any]) -> dict[str, Any]:
-    """A copy of ``data`` with each dotted key set to its value (a mapping entry keeps its unit)."""
-    out = copy.deepcopy(dict(data))
+    """A copy of ``data`` with each dotted key set to its value (a mapping entry keeps its unit).
+
+    The mappings on the way to a changed key are copied, the rest is shared with ``data`` (which
+    the loaders only read)."""
+    out = dict(data)
     for dotted, value in updates.items():
         *heads, leaf = dotted.split(".")
         node = out

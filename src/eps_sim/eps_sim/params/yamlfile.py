@@ -6,13 +6,16 @@ safe loader's). Every config file of eps_sim is read through it.
 """
 from __future__ import annotations
 
+import functools
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, TypeVar
 
 import yaml
 
 from .errors import ParameterError
+
+T = TypeVar("T")
 
 FLOAT_TAG = "tag:yaml.org,2002:float"
 #: YAML 1.2 floats (a dot or an exponent, the exponent's sign optional), YAML 1.1's sexagesimal
@@ -42,8 +45,35 @@ NumberLoader.add_implicit_resolver(FLOAT_TAG, FLOAT_PATTERN, list("-+0123456789.
 
 
 def parse_yaml(text: str) -> Any:
-    """YAML text -> data, with :class:`NumberLoader` (raises ``yaml.YAMLError``)."""
-    return yaml.load(text, Loader=NumberLoader)  # noqa: S506 - a SafeLoader subclass
+    """YAML text -> data, with :class:`NumberLoader` (raises ``yaml.YAMLError``); the data is the
+    caller's to change (a copy of what the last parse of the same text gave, if kept)."""
+    return _parse_cached(text)
+
+
+#: Texts most recently parsed and their data: a sweep loads the same few files for every
+#: variant, and parsing is most of a scenario's load time. Keyed by the text itself (read each
+#: time), so an edited file is parsed anew.
+_PARSED: dict[str, Any] = {}
+_PARSED_LIMIT = 64
+
+
+def _copy_tree(data: Any) -> Any:
+    """A copy of parsed YAML (mappings, lists, scalars) that a caller may change freely."""
+    if type(data) is dict:
+        return {key: _copy_tree(value) for key, value in data.items()}
+    if type(data) is list:
+        return [_copy_tree(value) for value in data]
+    return data   # str, int, float, bool, None, date: immutable
+
+
+def _parse_cached(text: str) -> Any:
+    data = _PARSED.get(text)
+    if data is None:
+        data = yaml.load(text, Loader=NumberLoader)  # noqa: S506 - a SafeLoader subclass
+        if len(_PARSED) >= _PARSED_LIMIT:
+            _PARSED.clear()
+        _PARSED[text] = data
+    return _copy_tree(data)
 
 
 def read_yaml(path: str | Path) -> Any:
@@ -66,6 +96,25 @@ def read_yaml(path: str | Path) -> Any:
     if data is None:
         raise ParameterError(p, "<file>", "file is empty")
     return data
+
+
+def memoised_build(build: Callable[[Any, Any], T]) -> Callable[[Any, Any], T]:
+    """``build(data, origin)`` (a loader of parsed YAML whose result is immutable and depends on
+    nothing else: no other file) memoised by ``repr(data)`` and ``origin``: a sweep builds the same
+    controller file for every variant. A refused ``data`` raises every time (nothing is kept)."""
+    kept: dict[tuple[str, str], T] = {}
+
+    @functools.wraps(build)
+    def memoised(data: Any, origin: Any = "<mapping>") -> T:
+        key = (repr(data), str(origin))
+        result = kept.get(key)
+        if result is None:
+            result = build(data, origin)
+            if len(kept) >= _PARSED_LIMIT:
+                kept.clear()
+            kept[key] = result
+        return result
+    return memoised
 
 
 def read_mapping(path: str | Path, keys: set[str]) -> dict:

@@ -9,10 +9,10 @@ Out (``DIR``): ``results.csv`` (sorted by variant), ``sweep.json`` (the spec's p
 code version, counts, wall time, the sensitivities), the plots of :mod:`.plots`
 (``metrics_over_parameters.png``, ``heatmap.png``, ``sensitivity.png``), ``base_scenario.yaml`` (the base with the spec's duration) and,
 while running, ``results.partial.jsonl`` (one line per finished variant): Ctrl-C keeps it, and
-``--resume`` runs only the variants it does not hold. Variants run in worker processes (``jobs``,
-default all CPUs), or on a Dask distributed cluster (``scheduler``, or ``DASK_SCHEDULER_ADDRESS``)
-in tasks of 16 variants; the table is the same either way. The progress bar (tqdm, on a
-terminal) shows the rate and the ETA.
+``--resume`` runs only the variants it does not hold. Variants run in tasks (:func:`chunk_size`) on
+worker processes (``jobs``, default all CPUs), or on a Dask distributed cluster (``scheduler``, or
+``DASK_SCHEDULER_ADDRESS``); a task runs its variants as arrays (:func:`run_chunk`), and the table
+is the same either way. The progress bar (tqdm, on a terminal) shows the rate and the ETA.
 """
 from __future__ import annotations
 
@@ -26,6 +26,8 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any, Optional
+
+import numpy as np
 
 from .. import __version__
 from ..params.errors import ParameterError
@@ -60,24 +62,152 @@ def flatten(metrics: dict[str, Any], prefix: str = "") -> dict[str, float]:
 
 
 def run_variant(base: str, overrides: dict[str, float], metrics: Optional[tuple[str, ...]]) -> tuple[str, dict]:
-    """(status, metrics) of one variant (in a worker process)."""
-    from ..analysis.manoeuvre import manoeuvre_info
-    from ..analysis.metrics import compute_metrics
-    from ..analysis.signals import from_trajectory
-    from ..batch.engine import BatchEngine
+    """(status, metrics) of one variant, run alone (the batch engine of a single run)."""
     from ..scenario import load_scenario
     try:
         scenario = load_scenario(base, overrides)
     except ParameterError as exc:
-        return f"invalid: {' '.join(str(exc).split())}", {}
+        return _invalid(exc), {}
+    return _run_alone(scenario, metrics)
+
+
+def _invalid(exc: ParameterError) -> str:
+    return f"invalid: {' '.join(str(exc).split())}"
+
+
+def _failed(exc: Exception) -> str:
+    return f"failed: {type(exc).__name__}: {' '.join(str(exc).split())}"
+
+
+def _run_alone(scenario: Any, metrics: Optional[tuple[str, ...]]) -> tuple[str, dict]:
+    from ..batch.engine import BatchEngine
     try:
-        run = from_trajectory(BatchEngine(scenario).run(), scenario=scenario)   # the variant's driver and vehicle
-        values = flatten(compute_metrics(run, manoeuvre_info(run))[0])
+        trajectory = BatchEngine(scenario).run()
+        return "ok", _metrics_of(trajectory, scenario, metrics, track=True)
     except Exception as exc:  # noqa: BLE001 - one variant's failure is its row's status, not the sweep's end
-        return f"failed: {type(exc).__name__}: {' '.join(str(exc).split())}", {}
+        return _failed(exc), {}
+
+
+#: The signals the analysis has read in this process so far: what an array run records (the
+#: rest of a trajectory is never looked at, and recording it would bound the variants per run
+#: by memory). A variant whose analysis reads one more is run again alone (:class:`_Recorded`).
+_READ: set[str] = set()
+#: Memory for one array run's log, per worker (the variants per run follow from it).
+LOG_BYTES = 512 * 2 ** 20
+#: Most variants in one array run (past ~1000 the per-operation cost of numpy is paid off).
+MOST_PER_RUN = 1024
+#: Fewest variants worth an array run: below this, numpy's cost per operation makes each variant
+#: slower than its single run (see docs/SWEEPS.md).
+FEWEST_PER_RUN = 48
+
+
+_BUFFER = np.empty(0)
+
+
+def _log_buffer(shape: tuple[int, ...]) -> np.ndarray:
+    """A log of ``shape`` in this process's one buffer (kept: a new one costs a page fault per 4 KiB
+    on its first write). The last run's trajectories are views of it: done with before the next."""
+    global _BUFFER
+    size = int(np.prod(shape))
+    if _BUFFER.size < size:
+        _BUFFER = np.empty(size)
+    return _BUFFER[:size].reshape(shape)
+
+
+class _NotRecorded(Exception):
+    """The analysis asked for a signal the array run did not record."""
+
+
+class _Recorded(dict):
+    """A run's signals of which some were not recorded: asking for one of those (``[]``, ``in``,
+    ``get``) raises :class:`_NotRecorded` rather than answering "absent"; ``track`` instead
+    notes every name asked for in :data:`_READ`."""
+
+    def __init__(self, signals: dict, names: frozenset, track: bool = False) -> None:
+        super().__init__(signals)
+        self.names = names
+        self.track = track
+
+    def _ask(self, name: Any) -> None:
+        if self.track:
+            _READ.add(name)
+        elif name in self.names and not dict.__contains__(self, name):
+            raise _NotRecorded(name)
+
+    def __getitem__(self, name: Any) -> Any:
+        self._ask(name)
+        return dict.__getitem__(self, name)
+
+    def __contains__(self, name: Any) -> bool:
+        self._ask(name)
+        return dict.__contains__(self, name)
+
+    def get(self, name: Any, default: Any = None) -> Any:
+        self._ask(name)
+        return dict.get(self, name, default)
+
+
+def _metrics_of(trajectory: Any, scenario: Any, metrics: Optional[tuple[str, ...]], track: bool = False) -> dict:
+    from ..analysis.manoeuvre import manoeuvre_info
+    from ..analysis.metrics import compute_metrics
+    from ..analysis.signals import from_trajectory
+    from ..batch.engine import signal_names
+    run = from_trajectory(trajectory, scenario=scenario)   # the variant's driver and vehicle
+    run.signals = _Recorded(run.signals, frozenset(signal_names()), track)
+    values = flatten(compute_metrics(run, manoeuvre_info(run))[0])
     if metrics is not None:
         values = {name: values.get(name, math.nan) for name in metrics}
-    return "ok", values
+    return values
+
+
+def run_chunk(base: str, chunk: list[tuple[int, dict[str, float]]],
+              metrics: Optional[tuple[str, ...]]) -> list[tuple[int, str, dict]]:
+    """(variant, status, metrics) of each variant of ``chunk`` (a task of a worker).
+
+    The valid variants run as arrays (eps_sim.batch.variants) in runs of as many as fit
+    :data:`LOG_BYTES`; variants the array copy cannot run (:class:`NotVectorisable`), and a
+    variant whose analysis needs a signal the run did not record, run alone. The rows are the
+    same either way (tested)."""
+    from ..scenario import load_scenario
+    rows: list[tuple[int, str, dict]] = []
+    loaded = []
+    for i, overrides in chunk:
+        try:
+            loaded.append((i, load_scenario(base, overrides)))
+        except ParameterError as exc:
+            rows.append((i, _invalid(exc), {}))
+    if loaded and not _READ:   # learn what the analysis reads from the first variant, run alone
+        i, scenario = loaded.pop(0)
+        rows.append((i, *_run_alone(scenario, metrics)))
+    while loaded:
+        steps = loaded[0][1].timing.steps
+        per_run = max(1, min(MOST_PER_RUN, LOG_BYTES // (8 * (steps + 1) * max(1, len(_READ)))))
+        group, loaded = loaded[:per_run], loaded[per_run:]
+        if len(group) < FEWEST_PER_RUN:
+            rows += [(i, *_run_alone(scenario, metrics)) for i, scenario in group]
+        else:
+            rows += _run_group(group, metrics)
+    return sorted(rows, key=lambda row: row[0])
+
+
+def _run_group(group: list, metrics: Optional[tuple[str, ...]]) -> list[tuple[int, str, dict]]:
+    from ..batch.engine import signal_names
+    from ..batch.variants import NotVectorisable, VariantEngine
+    recorded = sorted(_READ & set(signal_names()))
+    try:
+        engine = VariantEngine([scenario for _, scenario in group])
+        trajectories = engine.run(signals=recorded, log=_log_buffer((engine.steps + 1, len(recorded), len(group))))
+    except NotVectorisable:
+        return [(i, *_run_alone(scenario, metrics)) for i, scenario in group]
+    rows = []
+    for (i, scenario), trajectory in zip(group, trajectories):
+        try:
+            rows.append((i, "ok", _metrics_of(trajectory, scenario, metrics)))
+        except _NotRecorded:
+            rows.append((i, *_run_alone(scenario, metrics)))   # notes the signal in _READ
+        except Exception as exc:  # noqa: BLE001 - as in _run_alone
+            rows.append((i, _failed(exc), {}))
+    return rows
 
 
 def _ignore_sigint() -> None:
@@ -105,15 +235,14 @@ class SweepError(RuntimeError):
     """The sweep cannot run (e.g. no Dask scheduler at the address given): one line, exit 2."""
 
 
-def run_chunk(base: str, chunk: list[tuple[int, dict[str, float]]],
-              metrics: Optional[tuple[str, ...]]) -> list[tuple[int, str, dict]]:
-    """(variant, status, metrics) of each variant of ``chunk`` (a task of a worker)."""
-    return [(i, *run_variant(base, overrides, metrics)) for i, overrides in chunk]
+def chunk_size(variants: int, jobs: int) -> int:
+    """Variants per task: two tasks per worker (the last ones even out), at most MOST_PER_RUN."""
+    return max(1, min(MOST_PER_RUN, math.ceil(variants / (2 * jobs))))
 
 
 class _Local:
-    """Worker processes of this machine; a task is one variant (the progress bar moves with each)."""
-    chunk = 1
+    """Worker processes of this machine (a Ctrl-C stops the tasks under way: they are run again
+    on --resume)."""
 
     def __init__(self, jobs: Optional[int]):
         self.jobs = max(1, jobs or os.cpu_count() or 1)
@@ -128,13 +257,15 @@ class _Local:
         return wait(futures, return_when=FIRST_COMPLETED)[0]
 
     def close(self, cancel: bool) -> None:
+        if cancel:   # a task can take seconds; the workers ignore SIGINT (the parent's to handle)
+            for process in list(getattr(self.pool, "_processes", {}).values()):
+                process.terminate()
         self.pool.shutdown(wait=True, cancel_futures=cancel)
 
 
 class _Dask:
-    """A Dask distributed cluster at ``address``; a task is ``chunk`` variants. Its workers
-    need eps_sim and the scenario's files at the same paths (a shared file system, the same image)."""
-    chunk = 16
+    """A Dask distributed cluster at ``address``. Its workers need eps_sim and the scenario's files
+    at the same paths (a shared file system, the same image)."""
 
     def __init__(self, address: str):
         try:
@@ -178,7 +309,8 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
     cancelled = False
     with open(out / PARTIAL, "a", encoding="utf-8") as partial:
         pending: dict[Any, int] = {}
-        chunks = (todo[k:k + runner.chunk] for k in range(0, len(todo), runner.chunk))
+        size = chunk_size(len(todo), jobs)
+        chunks = (todo[k:k + size] for k in range(0, len(todo), size))
         try:
             while True:
                 while len(pending) < runner.slots:

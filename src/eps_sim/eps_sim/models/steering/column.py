@@ -72,6 +72,7 @@ import numpy as np
 
 from ...params.vehicle import SteeringParams
 from ..integrators import zoh_discretise
+from ..ops import SCALAR
 
 HANDWHEEL_MODES = ("torque", "angle")
 MOTOR_MODES = ("current", "voltage")
@@ -307,7 +308,7 @@ class SteeringColumn:
         "_step_variant", "_dt", "_inv_dt", "_current_mode", "_has_current_state", "_jh", "_bh", "_ks", "_r", "_l",
         "_inv_r", "_keg", "_g_a", "_inv_g_b", "_ka", "_ga_ka", "_voltage_per_input",
         "_voltage_per_previous_current", "_voltage_per_omega_c", "_current_per_input", "_current_per_omega_c",
-        "_ad", "_bd",
+        "_ad", "_bd", "_ops",
         # RK4 friction variants (_prepare_friction)
         "_h", "_inv_jh", "_inv_jeq", "_bc", "_fc", "_inv_vs", "_motor_gain", "_state_current_gain", "_inv_l",
     )
@@ -331,6 +332,7 @@ class SteeringColumn:
         if self.has_friction:
             self.substeps = substeps if substeps is not None else default_friction_substeps(c, self.dt)
 
+        self._ops = SCALAR  # floats; eps_sim.batch.variants gives an array copy ARRAY
         # plain-float constants of the step code
         self._dt = self.dt
         self._inv_dt = 1.0 / self.dt

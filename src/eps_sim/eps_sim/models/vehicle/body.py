@@ -22,6 +22,7 @@ import numpy as np
 
 from ...params.vehicle import VehicleParams
 from ..integrators import zoh_discretise
+from ..ops import SCALAR
 from ..suspension import roll_parameters
 from .bicycle import AxleTyre, NonlinearBicycle, bicycle_matrices, bicycle_rates
 from .roll3dof import NonlinearRoll3dof, roll3dof_matrices, roll3dof_rates
@@ -66,8 +67,10 @@ class VehicleBody:
         "x", "y", "psi", "_vehicle", "_roll", "_model", "_cache", "_selected_speed", "_coefficients",
         "_substeps", "_step_impl", "_a", "_b", "_l", "_cf", "_cr", "_cgf", "_cgr", "_tp", "_tm",
         "_tpcf", "_tpcr", "_ksf", "_ksr", "_kcf", "_kcr", "_klf", "_klr",
-        "_mz_per_alpha_f", "_mz_per_alpha_r", "_fy_per_phi_f", "_fy_per_phi_r", "_rear_steer_per_phi",
+        "_mz_per_alpha_f", "_mz_per_alpha_r", "_fy_per_phi_f", "_fy_per_phi_r", "_rear_steer_per_phi", "_ops",
     )
+    #: Per-speed caches, which an array copy of bodies (eps_sim.batch.variants) starts empty.
+    FRESH_IN_ARRAY_COPY = ("_cache",)
 
     def __init__(self, vehicle: VehicleParams, dof: str = "bicycle", linear: bool = True,
                  front_tyre: AxleTyre | None = None, rear_tyre: AxleTyre | None = None,
@@ -79,6 +82,7 @@ class VehicleBody:
         self.dof = dof
         self.linear = bool(linear)
         self.dt = float(dt)
+        self._ops = SCALAR  # floats; eps_sim.batch.variants gives an array copy ARRAY (linear models)
         self._vehicle = vehicle
         body, tyres, kin = vehicle.body, vehicle.tyres, vehicle.kinematics
         self._roll = roll_parameters(vehicle) if dof == "roll3dof" else None
@@ -232,7 +236,8 @@ class VehicleBody:
         self.psi = psi_new
 
     def _step_linear_bicycle(self, delta: float, speed: float) -> None:
-        if speed != self._selected_speed:
+        ops = self._ops
+        if ops.changed(speed, self._selected_speed):
             self._select_speed(speed)
         (a00, a01, a10, a11, b0, b1, pv, pr, pd, yv, yr, yd, inv_u) = self._coefficients
         v0, r0, psi0 = self.v, self.r, self.psi
@@ -242,10 +247,10 @@ class VehicleBody:
         # _advance_pose, inline
         psi_mid = 0.5 * (psi0 + psi)
         v_mid = 0.5 * (v0 + v)
-        c, s = math.cos(psi_mid), math.sin(psi_mid)
+        c, s = ops.cos(psi_mid), ops.sin(psi_mid)
         dt = self.dt
-        self.x += dt * (speed * c - v_mid * s)
-        self.y += dt * (speed * s + v_mid * c)
+        self.x = self.x + dt * (speed * c - v_mid * s)
+        self.y = self.y + dt * (speed * s + v_mid * c)
         self.psi = psi
         self.v = v
         self.r = r
@@ -264,11 +269,12 @@ class VehicleBody:
         self.M_zr = self._mz_per_alpha_r * alpha_r
         self.steering_axis_moment = mzf - self._tm * fyf
         self.a_y = yv * v + yr * r + yd * delta
-        self.beta = math.atan2(v, speed)
+        self.beta = ops.atan2(v, speed)
         self.understeer_angle = delta - self._l * r * inv_u
 
     def _step_linear_roll3dof(self, delta: float, speed: float) -> None:
-        if speed != self._selected_speed:
+        ops = self._ops
+        if ops.changed(speed, self._selected_speed):
             self._select_speed(speed)
         (a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23, a30, a31, a32, a33,
          b0, b1, b2, b3, pv, pr, pp, pq, pd, yv, yr, yp, yq, yd, inv_u) = self._coefficients
@@ -285,10 +291,10 @@ class VehicleBody:
         # _advance_pose, inline
         psi_mid = 0.5 * (psi0 + psi)
         v_mid = 0.5 * (v0 + v)
-        c, s = math.cos(psi_mid), math.sin(psi_mid)
+        c, s = ops.cos(psi_mid), ops.sin(psi_mid)
         dt = self.dt
-        self.x += dt * (speed * c - v_mid * s)
-        self.y += dt * (speed * s + v_mid * c)
+        self.x = self.x + dt * (speed * c - v_mid * s)
+        self.y = self.y + dt * (speed * s + v_mid * c)
         self.psi = psi
         self.v = v
         self.r = r
@@ -309,7 +315,7 @@ class VehicleBody:
         self.M_zr = self._mz_per_alpha_r * alpha_r
         self.steering_axis_moment = mzf - self._tm * fyf
         self.a_y = yv * v + yr * r + yp * phi + yq * phi_dot + yd * delta
-        self.beta = math.atan2(v, speed)
+        self.beta = ops.atan2(v, speed)
         self.understeer_angle = delta - self._l * r * inv_u
 
     def _step_nonlinear_bicycle(self, delta: float, speed: float) -> None:

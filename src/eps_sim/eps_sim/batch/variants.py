@@ -1,0 +1,194 @@
+"""Many variants of a scenario at once: the parts' own step code, run on arrays of variants.
+
+A sweep's variants differ in parameter values, not in structure. :func:`array_copy` takes the
+parts of V variants, built as for a single run, and makes one copy of them whose numbers are
+numpy arrays with one entry per variant (a number all variants share stays a float); the step
+code that runs a single variant then runs all V at once, element by element: the same
+statement of each model, not a second one (the few spellings that differ between a float and an
+array go through eps_sim.models.ops). Element-wise float64 arithmetic is IEEE arithmetic, so a
+variant's trajectory equals its single run's to rounding of the library functions (np.cos for
+math.cos...): within 1e-12 relative, tested.
+
+What the array copy cannot run raises on the first step, since numpy refuses to take an array
+of several variants as one truth value (``if x > 0``), as a float (``math.tanh``) or as an index:
+e.g. Coulomb friction (RK4 with math.tanh), nonlinear tyres, a path-following driver, a speed
+that changes during the run, or a manoeuvre whose timing differs between the variants.
+:class:`VariantEngine` then reports :class:`NotVectorisable`; the sweep runs those variants one
+by one instead (eps_sim.sweep.run), so the table is the same either way.
+"""
+from __future__ import annotations
+
+import time
+import types
+from pathlib import PurePath
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..models.ops import ARRAY, SCALAR
+from ..parts.wiring import OUTPUT_HOLDER, compile_gather
+from ..scenario import Scenario
+from .engine import PART_CLASSES, PARTS, Trajectory, build_parts, signal_names, step_times
+
+NUMBERS = (float, int, bool, np.floating, np.integer, np.bool_)
+#: Values compared, never copied: equal in every variant, or the variants cannot share a step.
+IMMUTABLE = (str, bytes, type(None), type, types.FunctionType, types.BuiltinFunctionType, types.ModuleType,
+             PurePath, frozenset, range)
+
+
+class NotVectorisable(Exception):
+    """These variants cannot run as one array copy (why: the message); run them one by one."""
+
+
+def array_copy(variants: Sequence[Any]) -> Any:
+    """One copy of ``variants`` (equal in structure: one object per variant) holding arrays.
+
+    Numbers equal in all variants stay as they are, differing ones become an array over variants
+    (a tuple of numbers: shape (n, V)); objects are copied attribute by attribute (their
+    ``FRESH_IN_ARRAY_COPY`` attributes, caches, start empty), bound methods are bound to the copy
+    of their object, an ops attribute (eps_sim.models.ops.SCALAR) becomes ARRAY. Raises
+    :class:`NotVectorisable` where the variants differ in structure.
+    """
+    return _copy(list(variants), {}, "parts")
+
+
+def _copy(values: list, memo: dict, where: str) -> Any:
+    first = values[0]
+    if first is SCALAR:
+        return ARRAY
+    kind = type(first)
+    if any(type(v) is not kind for v in values):
+        raise NotVectorisable(f"{where}: differs in type between the variants")
+    if isinstance(first, NUMBERS):
+        if all(v == first for v in values):
+            return first
+        return np.array(values)
+    if isinstance(first, IMMUTABLE):
+        if all(v is first or v == first for v in values):
+            return first
+        raise NotVectorisable(f"{where}: differs between the variants ({first!r}, ...)")
+    key = tuple(map(id, values))
+    if key in memo:
+        return memo[key]
+    if kind is tuple or kind is list:
+        if any(len(v) != len(first) for v in values):
+            raise NotVectorisable(f"{where}: differs in length between the variants")
+        if all(v == first for v in values) and all(isinstance(x, NUMBERS + IMMUTABLE) for x in first):
+            return first
+        try:
+            numbers = np.array(values, dtype=float)
+        except (TypeError, ValueError):
+            copied = kind(_copy([v[i] for v in values], memo, f"{where}[{i}]") for i in range(len(first)))
+        else:
+            copied = np.moveaxis(numbers, 0, -1)   # the variant axis last: row j is entry j of every variant
+        memo[key] = copied
+        return copied
+    if kind is dict:
+        if all(v == first for v in values):
+            return dict(first)
+        raise NotVectorisable(f"{where}: a mapping that differs between the variants")
+    if isinstance(first, np.ndarray):
+        if all(v.shape == first.shape and np.array_equal(v, first) for v in values):
+            return first.copy()
+        return np.stack(values, axis=-1)
+    if isinstance(first, types.MethodType):
+        if any(v.__func__ is not first.__func__ for v in values):
+            raise NotVectorisable(f"{where}: a different step variant in some variants")
+        return types.MethodType(first.__func__, _copy([v.__self__ for v in values], memo, where))
+    copied = object.__new__(kind)
+    memo[key] = copied
+    fresh = getattr(kind, "FRESH_IN_ARRAY_COPY", ())
+    for name in _attribute_names(first):
+        try:
+            attributes = [getattr(v, name) for v in values]
+        except AttributeError:
+            continue   # a slot not set
+        value = type(attributes[0])() if name in fresh else _copy(attributes, memo, f"{where}.{name}")
+        object.__setattr__(copied, name, value)
+    return copied
+
+
+def _attribute_names(obj: Any) -> list[str]:
+    names = list(getattr(obj, "__dict__", ()))
+    for cls in type(obj).__mro__:
+        slots = cls.__dict__.get("__slots__", ())
+        names += [slots] if isinstance(slots, str) else [n for n in slots if n not in ("__dict__", "__weakref__")]
+    return names
+
+
+class VariantEngine:
+    """The batch engine for V variants of one structure at once (see the module docstring).
+
+    ``run()`` returns one :class:`~eps_sim.batch.engine.Trajectory` per variant, in order; its
+    ``wall_time_s`` is the run's wall time over V. Raises :class:`NotVectorisable` when the
+    variants cannot run as one array copy, and a variant's own error (a refused parameter) as a
+    single run would: the caller then runs the variants one by one.
+    """
+
+    def __init__(self, scenarios: Sequence[Scenario]) -> None:
+        if not scenarios:
+            raise ValueError("no variants")
+        self.scenarios = list(scenarios)
+        timings = {(s.timing.dt_ns, s.timing.steps) for s in self.scenarios}
+        if len(timings) != 1:
+            raise NotVectorisable("the variants differ in dt or duration")
+        self.steps = self.scenarios[0].timing.steps
+        variants = [build_parts(s) for s in self.scenarios]
+        self.parts = array_copy(variants) if len(variants) > 1 else variants[0]
+        driver = self.parts[0]
+        self._gather = compile_gather(driver.mode, unread={"driver": driver.unread_inputs})
+        holders = [_holder(part, OUTPUT_HOLDER[name]) for name, part in zip(PARTS, self.parts)]
+        self._outputs = [(holder, output) for holder, cls in zip(holders, PART_CLASSES) for output in cls.OUTPUTS]
+
+    def run(self, signals: Sequence[str] | None = None, log: np.ndarray | None = None) -> list[Trajectory]:
+        """Run every variant; each trajectory holds ``signals`` (``part.output`` names, default
+        all of them). ``log`` (optional): a float64 buffer of shape (steps + 1, signals, V) to log
+        into (the trajectories are views of it), e.g. the last run's, whose memory is already
+        mapped (a fresh one costs a page fault per 4 KiB on its first write)."""
+        scenario = self.scenarios[0]
+        n = scenario.timing.steps
+        count = len(self.scenarios)
+        names = signal_names()
+        wanted = names if signals is None else list(signals)
+        unknown = sorted(set(wanted) - set(names))
+        if unknown:
+            raise ValueError(f"no such signal: {unknown[0]} (the signals are {', '.join(names)})")
+        outputs = [self._outputs[names.index(name)] for name in wanted]
+        shape = (n + 1, len(outputs), count)
+        if log is None:
+            log = np.empty(shape)
+        elif log.shape != shape or log.dtype != np.float64:
+            raise ValueError(f"log buffer has shape {log.shape} {log.dtype}; needs {shape} float64")
+        parts = self.parts
+        steps = [part.step for part in parts]
+        gather = self._gather
+        started = time.perf_counter()
+        try:
+            self._record(log[0], outputs)
+            for k in range(1, n + 1):
+                gather(*parts)
+                for step in steps:
+                    step(k)
+                self._record(log[k], outputs)
+        except (TypeError, ValueError, IndexError) as exc:
+            if count == 1:
+                raise
+            raise NotVectorisable(f"{type(exc).__name__}: {exc}") from exc
+        wall = (time.perf_counter() - started) / count
+        t = step_times(scenario, n)
+        return [Trajectory(s.name, s.timing.dt, t, {name: log[:, i, v] for i, name in enumerate(wanted)}, wall)
+                for v, s in enumerate(self.scenarios)]
+
+    @staticmethod
+    def _record(row: np.ndarray, outputs: list) -> None:
+        for i, (holder, name) in enumerate(outputs):
+            row[i] = getattr(holder, name)
+
+
+def _holder(part: Any, relative: str) -> Any:
+    for name in filter(None, relative.split(".")):
+        part = getattr(part, name)
+    return part
+
+
+__all__ = ["NotVectorisable", "VariantEngine", "array_copy"]

@@ -1,0 +1,111 @@
+"""The few operations a model step spells differently for a float and for an array of variants.
+
+Each model's step is written once, in plain Python arithmetic. Run on floats it is the single
+run (a node, ``eps-sim batch``); run on numpy arrays holding one value per variant it is many
+variants at once (eps_sim.batch.variants, which builds such an *array* copy of a model). Python's
+operators and ``abs`` mean the same for both; what does not (``x if c else y``, ``math.cos``,
+``bisect``, ``seq[j]`` with one index per variant) goes through the model's ``_ops``:
+:data:`SCALAR` on a model as built, :data:`ARRAY` on its array copy. The scalar forms are what the
+code wrote before (the same floats, bit for bit); the array forms are their numpy equivalents.
+"""
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+from typing import Any, Sequence
+
+import numpy as np
+
+
+class ScalarOps:
+    """Floats: the plain-Python forms."""
+
+    cos = staticmethod(math.cos)
+    sin = staticmethod(math.sin)
+    tanh = staticmethod(math.tanh)
+    atan2 = staticmethod(math.atan2)
+
+    @staticmethod
+    def where(condition: Any, if_true: Any, if_false: Any) -> Any:
+        """``if_true if condition else if_false`` (both already evaluated)."""
+        return if_true if condition else if_false
+
+    @staticmethod
+    def clip(value: Any, low: Any, high: Any) -> Any:
+        """``value`` held to [low, high]; NaN stays NaN."""
+        return low if value < low else (high if value > high else value)
+
+    @staticmethod
+    def changed(value: Any, kept: Any) -> bool:
+        """Whether ``value`` differs from the ``kept`` one a cache is for (NaN always differs)."""
+        return value != kept
+
+    @staticmethod
+    def segment(breakpoints: Sequence[float], value: Any) -> Any:
+        """Index j of the interval [b_j, b_j+1) of ascending ``breakpoints`` holding ``value``,
+        clamped to 0 .. len - 2 (``bisect_right(breakpoints, value) - 1``, clamped)."""
+        j = bisect_right(breakpoints, value) - 1
+        last = len(breakpoints) - 2
+        return 0 if j < 0 else (last if j > last else j)
+
+    @staticmethod
+    def take(values: Sequence[Any], index: Any) -> Any:
+        """``values[index]``."""
+        return values[index]
+
+    @staticmethod
+    def take2(table: Sequence[Sequence[Any]], row: Any, column: Any) -> Any:
+        """``table[row][column]``."""
+        return table[row][column]
+
+
+class ArrayOps:
+    """numpy arrays over variants (a shared value may stay a float)."""
+
+    cos = staticmethod(np.cos)
+    sin = staticmethod(np.sin)
+    tanh = staticmethod(np.tanh)
+    atan2 = staticmethod(np.arctan2)
+    where = staticmethod(np.where)
+
+    @staticmethod
+    def clip(value: Any, low: Any, high: Any) -> Any:
+        # np.minimum / np.maximum propagate NaN, as the scalar form does
+        return np.minimum(np.maximum(value, low), high)
+
+    @staticmethod
+    def changed(value: Any, kept: Any) -> bool:
+        return bool(np.any(value != kept))
+
+    @staticmethod
+    def segment(breakpoints: Any, value: Any) -> Any:
+        """As the scalar form, for ``breakpoints`` (n,) shared or (n, variants): the count of
+        breakpoints <= value, less one, clamped (NaN gives 0, where bisect gives n - 2: the value
+        computed from it is NaN either way)."""
+        breakpoints = np.asarray(breakpoints)
+        count = np.sum(breakpoints.reshape(len(breakpoints), -1) <= value, axis=0)
+        return np.clip(count - 1, 0, len(breakpoints) - 2)
+
+    @staticmethod
+    def take(values: Any, index: Any) -> Any:
+        """``values[index]`` per variant: ``values`` is (n,) (shared) or (n, variants) (one column
+        per variant), ``index`` one int or one per variant."""
+        values = np.asarray(values)
+        if values.ndim == 1:
+            return values[index]
+        return values[index, np.arange(values.shape[-1])]
+
+    @staticmethod
+    def take2(table: Any, row: Any, column: Any) -> Any:
+        """``table[row][column]`` per variant: ``table`` (rows, columns) shared or (rows, columns,
+        variants)."""
+        table = np.asarray(table)
+        if table.ndim == 2:
+            return table[row, column]
+        return table[row, column, np.arange(table.shape[-1])]
+
+
+SCALAR = ScalarOps()
+ARRAY = ArrayOps()
+
+__all__ = ["ARRAY", "SCALAR", "ArrayOps", "ScalarOps"]

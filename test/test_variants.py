@@ -1,0 +1,135 @@
+"""Many variants at once (eps_sim.batch.variants): the parts' own step code on arrays of variants gives
+each variant its single run's trajectory; what it cannot run is refused by name, and the sweep then
+runs those variants alone; the operations of eps_sim.models.ops agree between floats and arrays."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eps_sim.batch.engine import BatchEngine, build_parts
+from eps_sim.batch.variants import NotVectorisable, VariantEngine, array_copy
+from eps_sim.models.ops import ARRAY, SCALAR
+from eps_sim.scenario import load_scenario, write_variant
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIOS = REPO / "config" / "scenarios"
+
+
+def assert_same_trajectory(got, expected):
+    """Every signal within 1e-12 of its scale (element-wise float64 arithmetic is IEEE arithmetic; only
+    numpy's transcendental functions may round differently from math's)."""
+    assert set(got.signals) == set(expected.signals)
+    for name, values in expected.signals.items():
+        scale = float(np.nanmax(np.abs(values), initial=0.0))
+        assert np.allclose(got.signals[name], values, rtol=0.0, atol=1e-12 * scale, equal_nan=True), name
+
+
+@pytest.mark.parametrize("scenario, overrides", [
+    ("step_steer.yaml", {"vehicle.steering.torsion_bar_stiffness": (80.0, 115.0, 200.0),
+                         "vehicle.tyres.front_cornering_stiffness": (35000.0, 50000.0, 65000.0),
+                         "driver.speed.value": (15.0, 22.0, 35.0), "driver.manoeuvre.amplitude": (0.1, 0.3, 0.5)}),
+    ("seed000_step_bicycle.yaml", {"vehicle.body.mass": (900.0, 1000.0, 1400.0),
+                                   "vehicle.body.yaw_inertia": (1500.0, 1800.0, 2500.0)}),
+    ("analysis_chirp.yaml", {"controller.assist_torque_limit": (10.0, 30.0, 45.0),
+                             "vehicle.steering.motor_torque_constant": (0.03, 0.05, 0.07)}),
+    ("torque_sine", {"vehicle.steering.column_damping": (0.05, 0.2, 0.5), "driver.speed.value": (10.0, 20.0, 30.0),
+                     "driver.manoeuvre.amplitude": (1.0, 2.0, 3.0)}),
+])
+def test_each_variant_of_an_array_run_is_its_single_run(scenario, overrides, tmp_path):
+    """Linear 3-DOF and bicycle bodies, angle and torque mode, the assist law with every term, a chirp:
+    three variants each, every signal against the variant run alone in the batch engine."""
+    if scenario == "torque_sine":   # torque mode: the driver's hands put a 0.5 Hz sine on the handwheel
+        scenario = write_variant(SCENARIOS / "stability_release_assist.yaml", tmp_path, driver={
+            "manoeuvre": {"type": "sine", "amplitude": 2.0, "frequency": 0.5, "start_time": 0.5}})
+    names = list(overrides)
+    scenarios = [load_scenario(SCENARIOS / scenario, {name: overrides[name][i] for name in names})
+                 for i in range(3)]
+    runs = VariantEngine(scenarios).run()
+    assert len(runs) == 3
+    for variant, run in zip(scenarios, runs):
+        assert_same_trajectory(run, BatchEngine(variant).run())
+    assert not np.array_equal(runs[0]["vehicle.r"], runs[2]["vehicle.r"])   # the variants did differ
+
+
+def test_an_array_run_records_the_signals_asked_for_into_a_given_buffer():
+    scenarios = [load_scenario(SCENARIOS / "step_steer.yaml", {"driver.speed.value": v}) for v in (20.0, 30.0)]
+    engine = VariantEngine(scenarios)
+    log = np.full((engine.steps + 1, 2, 2), np.nan)
+    runs = engine.run(signals=["vehicle.r", "plant.torsion_bar_torque"], log=log)
+    assert set(runs[1].signals) == {"vehicle.r", "plant.torsion_bar_torque"}
+    assert np.shares_memory(runs[1]["vehicle.r"], log) and not np.isnan(log).any()
+    assert np.array_equal(runs[1]["vehicle.r"], BatchEngine(scenarios[1]).run()["vehicle.r"])
+    with pytest.raises(ValueError, match="no such signal: vehicle.yaw"):
+        engine.run(signals=["vehicle.yaw"])
+    with pytest.raises(ValueError, match=r"log buffer has shape \(3, 2, 2\)"):
+        engine.run(signals=["vehicle.r", "vehicle.v"], log=np.empty((3, 2, 2)))
+
+
+@pytest.mark.parametrize("scenario, overrides, reason", [
+    # the brush tyre's branch on the slip angle: one truth value per variant
+    ("stability_release_manual_brush.yaml", {"vehicle.steering.torsion_bar_stiffness": (100.0, 130.0)},
+     "truth value of an array"),
+    # the step's timing differs between the variants: the manoeuvre branches on it
+    ("step_steer.yaml", {"driver.manoeuvre.start_time": (0.5, 1.0)}, "truth value of an array"),
+])
+def test_what_an_array_run_cannot_do_is_refused_by_name(scenario, overrides, reason):
+    name, values = next(iter(overrides.items()))
+    scenarios = [load_scenario(SCENARIOS / scenario, {name: value}) for value in values]
+    with pytest.raises(NotVectorisable, match=reason):
+        VariantEngine(scenarios).run()
+
+
+def test_variants_of_different_durations_or_structure_are_refused(tmp_path):
+    short = write_variant(SCENARIOS / "step_steer.yaml", tmp_path, timing={"duration": 2.0})
+    with pytest.raises(NotVectorisable, match="differ in dt or duration"):
+        VariantEngine([load_scenario(SCENARIOS / "step_steer.yaml"), load_scenario(short)])
+    bicycle = write_variant(SCENARIOS / "step_steer.yaml", tmp_path, model={"dof": "bicycle", "linear": True})
+    with pytest.raises(NotVectorisable, match=r"parts\[3\].body.dof: differs between the variants"):
+        VariantEngine([load_scenario(SCENARIOS / "step_steer.yaml"), load_scenario(bicycle)])
+
+
+def test_one_variant_runs_on_floats():
+    scenario = load_scenario(SCENARIOS / "step_steer.yaml")
+    engine = VariantEngine([scenario])
+    assert engine.parts[2].column._ops is SCALAR
+    assert_same_trajectory(engine.run()[0], BatchEngine(scenario).run())
+
+
+def test_the_array_copy_shares_what_is_equal_and_stacks_what_differs():
+    scenarios = [load_scenario(SCENARIOS / "step_steer.yaml", {"vehicle.steering.torsion_bar_stiffness": k})
+                 for k in (100.0, 120.0, 140.0)]
+    variants = [build_parts(s) for s in scenarios]
+    driver, controller, plant, vehicle = array_copy(variants)
+    column = plant.column
+    assert column._ops is ARRAY and vehicle.body._ops is ARRAY and controller.controller._ops is ARRAY
+    assert isinstance(column._ks, np.ndarray) and list(column._ks) == [100.0, 120.0, 140.0]
+    assert type(column._g_a) is float                                # the same in every variant
+    assert np.shape(column._ad) == (12, 3)                           # a tuple of numbers: (entries, variants)
+    assert plant._column_step.__self__ is column                     # bound methods bound to the copy
+    assert vehicle.body._cache == {} and variants[0][3].body._cache  # caches start empty
+    assert variants[0][2].column._ops is SCALAR                      # the variants are untouched
+    assert controller.controller._boost is not variants[0][1].controller._boost
+
+
+def test_the_array_forms_of_the_operations_are_the_scalar_forms_element_wise():
+    rng = np.random.default_rng(7)
+    breakpoints = (0.0, 0.3, 1.0, 2.5, 6.0)
+    values = np.r_[rng.uniform(-2.0, 8.0, 200), breakpoints, [-0.0, math.inf, -math.inf]]
+    segment = ARRAY.segment(breakpoints, values)
+    assert list(segment) == [SCALAR.segment(breakpoints, v) for v in values]
+    clipped = ARRAY.clip(np.r_[values, math.nan], 0.3, 2.5)
+    expected = [SCALAR.clip(v, 0.3, 2.5) for v in np.r_[values, math.nan]]
+    assert np.array_equal(clipped, expected, equal_nan=True)
+    table = rng.uniform(size=(4, 5))
+    rows, columns = rng.integers(0, 4, 50), rng.integers(0, 5, 50)
+    assert list(ARRAY.take2(table, rows, columns)) == [SCALAR.take2(table.tolist(), r, c) for r, c in zip(rows, columns)]
+    per_variant = rng.uniform(size=(5, 50))                          # one column per variant
+    assert list(ARRAY.take(per_variant, columns)) == [per_variant[c, v] for v, c in enumerate(columns)]
+    stacked = np.stack([table] * 50, axis=-1)
+    assert list(ARRAY.take2(stacked, rows, columns)) == list(ARRAY.take2(table, rows, columns))
+    assert ARRAY.changed(np.array([1.0, 2.0]), np.array([1.0, 2.0])) is False
+    assert ARRAY.changed(np.array([1.0, math.nan]), np.array([1.0, math.nan])) is True   # as NaN != NaN
+    assert SCALAR.where(True, 1.0, 2.0) == 1.0 and list(ARRAY.where(np.array([True, False]), 1.0, 2.0)) == [1.0, 2.0]
