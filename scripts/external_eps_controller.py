@@ -65,11 +65,11 @@ class ExternalEpsController(Node):
         self.try_compute()
 
     def on_joints(self, msg: JointState):
-        if list(msg.name[:2]) != ["handwheel", "column"] or len(msg.effort) < 2:
+        if "column" not in msg.name or len(msg.effort) != len(msg.name):
             return  # not what we expect: ignore it
         step = self.step_of(msg.header.stamp)
         if step >= self.next_step - 1:  # re-sent copies of used steps are ignored
-            self.joints[step] = msg.effort[1]
+            self.joints[step] = msg.effort[msg.name.index("column")]  # the column's effort: torsion-bar torque
         self.try_compute()
 
     def try_compute(self):

@@ -1,10 +1,10 @@
-"""The batch engine's generated step loop against the plain one-step exchange of eps_sim.parts,
-and the boost curve's kept speed selection against a fresh lookup.
+"""The batch engine's step loop against the plain one-step exchange of eps_sim.parts, and the boost
+curve's kept speed selection against a fresh lookup.
 
-The engine inlines the gather, every part's ``step_code`` and the logging into one function
-(eps_sim.batch.engine.compile_steps); the reference here does the exchange as the parts define
-it: ``compile_gather`` then ``step(k)`` on every part, the outputs read with ``getattr``. The two
-must give the same floats, bit for bit (the ROS nodes call ``step``).
+The engine logs through its generated row recorder (eps_sim.batch.engine.row_recorder); the
+reference here does the exchange as the parts define it: ``compile_gather`` then ``step(k)`` on
+every part, the outputs read with ``getattr``. The two must give the same floats, bit for bit
+(the ROS nodes call ``step``).
 """
 from __future__ import annotations
 

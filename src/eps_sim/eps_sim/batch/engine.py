@@ -4,9 +4,11 @@ Same models, same coupling (eps_sim.parts.wiring), same step arithmetic as the R
 so a batch trajectory equals the lockstep one. Used by `eps-sim batch`, by the quick start,
 by the analysis and stability tools, and by tests.
 
-The step loop is generated code (:func:`compile_steps`): the gather of the wiring table, the
-parts' ``step`` bodies (their ``step_code``) and the logging, inline in one function, so that a
-step makes no Python call but the models' own steppers and the packing of the log row.
+A step is what the lockstep does (eps_sim.parts): the gather of the wiring table, every part's
+``step(k)``, then the log row (:class:`BatchEngine.run`, plain Python). The row is every part's
+OUTPUTS packed as native float64 into one preallocated buffer: logging keeps no Python float
+alive (no memory growth, nothing for the garbage collector) and the trajectory is a zero-copy
+view of it.
 """
 from __future__ import annotations
 
@@ -15,101 +17,55 @@ import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Collection, Mapping
+from typing import Any, Callable
 
 import numpy as np
 
 from ..parts import ControllerPart, DriverPart, PlantPart, VehiclePart
-from ..parts.frames import yaw_through_quaternion
-from ..parts.wiring import OUTPUT_HOLDER, gather_code, holder_local
+from ..parts.wiring import OUTPUT_HOLDER, compile_gather
 from ..scenario import Scenario
 
 PARTS = ("driver", "controller", "plant", "vehicle")
 PART_CLASSES = (DriverPart, ControllerPart, PlantPart, VehiclePart)
 
 
+def output_holder(part: Any, name: str) -> Any:
+    """The object holding the outputs of ``part`` (named ``name`` in PARTS): the part, or its model."""
+    for attribute in filter(None, OUTPUT_HOLDER[name].split(".")):
+        part = getattr(part, attribute)
+    return part
+
+
 #: Values per generated ``pack_into`` call: with at most 30 arguments CPython compiles a plain
 #: call; beyond that it builds the arguments as a list first (compile.c, STACK_USE_GUIDELINE).
 RECORD_CHUNK = 28
-#: Bytes per logged value (native float64).
-ITEM_SIZE = struct.calcsize("d")
 
 
-def record_code(outputs: tuple[tuple[str, ...], ...]) -> tuple[int, list[str], dict[str, object]]:
-    """(row size in bytes, statements, namespace) that log one step's row of every part's OUTPUTS.
+def row_recorder(parts: tuple) -> tuple[int, Callable[[bytearray, int], None]]:
+    """(row size in bytes, ``record(log, offset)``): pack every part's OUTPUTS (in the order of
+    :func:`signal_names`) as native float64 into ``log`` at byte ``offset``.
 
-    ``outputs[i]`` are the OUTPUTS of ``PARTS[i]``, read from its holder (local name
-    :func:`~eps_sim.parts.wiring.holder_local`: ``driver``, ``plant_column`` ...). The statements
-    pack them, all parts in one row, as native float64 into the buffer ``log`` at byte
-    ``offset``: ``pack_0(log, offset, driver.handwheel_angle, ...)``, ``pack_1(log, offset + 224,
-    ...)`` for the next :data:`RECORD_CHUNK` values, and so on; ``namespace`` holds the
-    ``pack_*`` functions. The log is one preallocated buffer, so logging keeps no Python float
-    alive (no memory growth, nothing for the garbage collector) and the trajectory is a
-    zero-copy view of it.
+    ``record`` is generated from the OUTPUTS tuples (the one list of each part's outputs): with
+    the output holders bound as ``driver``, ``controller``, ``plant``, ``vehicle``, it is::
+
+        def record(log, offset):
+            pack_0(log, offset, driver.handwheel_angle, ..., plant.theta_h, ...)   # 28 values
+            pack_1(log, offset + 224, ...)                                        # the rest
+
+    (an ``attrgetter`` per part and one ``pack_into(*values)`` take about twice as long).
     """
-    holders = [holder_local(name, OUTPUT_HOLDER[name]) for name in PARTS]
-    values = [f"{holder}.{output}" for holder, names in zip(holders, outputs) for output in names]
-    namespace: dict[str, object] = {}
-    statements = []
+    namespace: dict[str, Any] = {name: output_holder(part, name) for name, part in zip(PARTS, parts)}
+    values = [f"{name}.{output}" for name, cls in zip(PARTS, PART_CLASSES) for output in cls.OUTPUTS]
+    size = struct.calcsize("d")
+    lines = []
     for index, start in enumerate(range(0, len(values), RECORD_CHUNK)):
         chunk = values[start:start + RECORD_CHUNK]
         namespace[f"pack_{index}"] = struct.Struct(f"{len(chunk)}d").pack_into
-        where = f"offset + {ITEM_SIZE * start}" if start else "offset"
-        statements.append(f"pack_{index}(log, {where}, {', '.join(chunk)})")
-    return ITEM_SIZE * len(values), statements, namespace
-
-
-def compile_steps(handwheel_mode: str, unread: Mapping[str, Collection[str]] | None = None,
-                  ) -> tuple[int, Callable[..., None], Callable[..., None]]:
-    """(row size in bytes, ``record``, ``steps``): the batch engine's generated step loop.
-
-    ``record(driver, controller, plant, vehicle, log, offset)`` logs the parts' outputs as one
-    row at byte ``offset`` of ``log`` (:func:`record_code`); ``steps(driver, controller, plant,
-    vehicle, log, first, last)`` runs steps ``first..last``, each one the gather of
-    :func:`~eps_sim.parts.wiring.gather_code` (``handwheel_mode``, ``unread`` as there), the four
-    parts' ``step(k)`` in the order of PARTS, as their ``step_code`` (eps_sim.parts), and the
-    record of row ``k``; e.g. in angle mode with an open-loop driver::
-
-        for k in range(first, last + 1):
-            controller.torsion_bar_torque = plant_column.torsion_bar_torque   # ... every row of WIRING
-            ...
-            driver_step_into(k, driver_obs, driver)                           # driver.step(k)
-            controller.motor_command = controller_law_step(...)               # controller.step(k) ...
-            ...
-            pack_0(log, offset, driver.handwheel_angle, ...)                  # row k
-            ...
-            offset += 344
-
-    One function with everything inline: per step, Python calls only the models' steppers and
-    the packing, and the holders (``plant.column`` ...) and bound steppers are looked up once
-    per run, not per step (a part keeps its models).
-    """
-    gather_holders, gather = gather_code(handwheel_mode, unread)
-    row_size, record, namespace = record_code(tuple(cls.OUTPUTS for cls in PART_CLASSES))
-    holders = dict(gather_holders)  # local name -> expression, bound once per call of record or steps
-    for name in PARTS:
-        if OUTPUT_HOLDER[name]:
-            holders[holder_local(name, OUTPUT_HOLDER[name])] = f"{name}{OUTPUT_HOLDER[name]}"
-    bindings = dict(holders)
-    compute: list[str] = []
-    for name, cls in zip(PARTS, PART_CLASSES):
-        part_bindings, statements = cls.step_code(name)
-        for local, expression in part_bindings.items():
-            if bindings.setdefault(local, expression) != expression:
-                raise ValueError(f"{cls.__name__}.step_code binds {local!r}, which is already {bindings[local]!r}")
-        compute += statements
-    parts = ", ".join(PARTS)
-    code = (f"def record({parts}, log, offset):\n"
-            + "".join(f"    {local} = {expression}\n" for local, expression in holders.items())
-            + "".join(f"    {line}\n" for line in record)
-            + f"\n\ndef steps({parts}, log, first, last):\n"
-            + "".join(f"    {local} = {expression}\n" for local, expression in bindings.items())
-            + f"    offset = first * {row_size}\n"
-            + "    for k in range(first, last + 1):\n"
-            + "".join(f"        {line}\n" for line in gather + compute + record + [f"offset += {row_size}"]))
-    namespace["yaw_through_quaternion"] = yaw_through_quaternion
-    exec(compile(code, "<eps_sim.batch.engine.steps>", "exec"), namespace)  # noqa: S102 - from WIRING and the parts
-    return row_size, namespace["record"], namespace["steps"]  # type: ignore[return-value]
+        lines.append(f"    pack_{index}(log, offset + {size * start}, {', '.join(chunk)})\n")
+    bound = ", ".join(f"{name}={name}" for name in namespace)   # locals: one lookup each, not a global's
+    exec(compile(f"def record(log, offset, {bound}):\n" + "".join(lines), "<eps_sim.batch.engine.record>", "exec"),
+         namespace)  # noqa: S102 - generated from the OUTPUTS tuples
+    return size * len(values), namespace["record"]
 
 
 @dataclass
@@ -162,18 +118,32 @@ class BatchEngine:
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self.driver, self.controller, self.plant, self.vehicle = build_parts(scenario)
-        self._row_size, self._record, self._steps = compile_steps(
-            self.driver.mode, unread={"driver": self.driver.unread_inputs})
+        parts = (self.driver, self.controller, self.plant, self.vehicle)
+        self._gather = compile_gather(self.driver.mode, unread={"driver": self.driver.unread_inputs,
+                                                                "plant": self.plant.unread_inputs})
+        self._row_size, self._record = row_recorder(parts)
 
     def run(self, steps: int | None = None) -> Trajectory:
         """Run ``steps`` steps (default: the scenario's duration) and return steps 0..N."""
         n = self.scenario.timing.steps if steps is None else steps
         parts = (self.driver, self.controller, self.plant, self.vehicle)
-        log = bytearray(self._row_size * (n + 1))  # rows 0..n, allocated (and zeroed) before the clock starts
-        self._record(*parts, log, 0)
-        run_steps = self._steps
+        row_size = self._row_size
+        log = bytearray(row_size * (n + 1))  # rows 0..n, allocated (and zeroed) before the clock starts
+        record = self._record
+        gather = self._gather
+        driver, controller, plant, vehicle = parts
+        driver_step, controller_step, plant_step, vehicle_step = (part.step for part in parts)
+        record(log, 0)
         t0 = time.perf_counter()
-        run_steps(*parts, log, 1, n)
+        offset = 0
+        for k in range(1, n + 1):
+            gather(driver, controller, plant, vehicle)   # inputs of step k: the outputs of step k-1
+            driver_step(k)
+            controller_step(k)
+            plant_step(k)
+            vehicle_step(k)
+            offset += row_size
+            record(log, offset)
         wall = time.perf_counter() - t0
         table = np.frombuffer(log, dtype=np.float64).reshape(n + 1, -1)
         signals = {name: table[:, column] for column, name in enumerate(signal_names())}

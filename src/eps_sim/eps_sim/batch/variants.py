@@ -26,9 +26,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..models.ops import ARRAY, SCALAR
-from ..parts.wiring import OUTPUT_HOLDER, compile_gather
+from ..parts.wiring import compile_gather
 from ..scenario import Scenario
-from .engine import PART_CLASSES, PARTS, Trajectory, build_parts, signal_names, step_times
+from .engine import PART_CLASSES, PARTS, Trajectory, build_parts, output_holder, signal_names, step_times
 
 NUMBERS = (float, int, bool, np.floating, np.integer, np.bool_)
 #: Values compared, never copied: equal in every variant, or the variants cannot share a step.
@@ -135,9 +135,9 @@ class VariantEngine:
         self.steps = self.scenarios[0].timing.steps
         variants = [build_parts(s) for s in self.scenarios]
         self.parts = array_copy(variants) if len(variants) > 1 else variants[0]
-        driver = self.parts[0]
-        self._gather = compile_gather(driver.mode, unread={"driver": driver.unread_inputs})
-        holders = [_holder(part, OUTPUT_HOLDER[name]) for name, part in zip(PARTS, self.parts)]
+        driver, _, plant, _ = self.parts
+        self._gather = compile_gather(driver.mode, unread={"driver": driver.unread_inputs, "plant": plant.unread_inputs})
+        holders = [output_holder(part, name) for name, part in zip(PARTS, self.parts)]
         self._outputs = [(holder, output) for holder, cls in zip(holders, PART_CLASSES) for output in cls.OUTPUTS]
 
     def run(self, signals: Sequence[str] | None = None, log: np.ndarray | None = None) -> list[Trajectory]:
@@ -183,12 +183,6 @@ class VariantEngine:
     def _record(row: np.ndarray, outputs: list) -> None:
         for i, (holder, name) in enumerate(outputs):
             row[i] = getattr(holder, name)
-
-
-def _holder(part: Any, relative: str) -> Any:
-    for name in filter(None, relative.split(".")):
-        part = getattr(part, name)
-    return part
 
 
 __all__ = ["NotVectorisable", "VariantEngine", "array_copy"]

@@ -37,7 +37,8 @@ Layouts and their value order (after ``sec, nanosec`` = ``header.stamp``):
 * ``JointStateLayout(names, frame_id="", fields=("position", "velocity", "effort"))`` --
   ``fields`` is a subset of position/velocity/effort **in that (message) order**; each listed
   array has ``len(names)`` entries, the others are empty.  Values: all of the first field's
-  entries (in ``names`` order), then the next field's, ...
+  entries (in ``names`` order), then the next field's, ...; named ``position_column`` (the
+  array, then the joint: its index where the name is no identifier).
 * ``Vector3StampedLayout(frame_id)`` -- x, y, z.
 * ``WrenchStampedLayout(frame_id)`` -- force x, y, z, torque x, y, z.
 * ``TwistStampedLayout(frame_id)`` -- linear x, y, z, angular x, y, z.
@@ -316,7 +317,7 @@ class JointStateLayout(Layout):
         for f in JOINT_STATE_FIELDS:
             if f in fields:
                 b.u32(n)
-                b.var_doubles(f"{f}_{i}" for i in range(n))
+                b.var_doubles(f"{f}_{name if name.isidentifier() else i}" for i, name in enumerate(self.names))
             else:
                 b.u32(0)
         self._build(b)

@@ -10,8 +10,8 @@ from __future__ import annotations
 from typing import Any, List
 
 from ..parts import DriverPart
-from ..parts.frames import yaw_from_quaternion
 from . import codecs
+from .exchange import InputSlots, Publication, zeros
 from .common import declare_parameter_sets, run_node
 from .participant_node import ParticipantNode
 
@@ -22,32 +22,23 @@ class DriverInputNode(ParticipantNode):
         declare_parameter_sets(self, self.scenario, ("vehicle.steering", "driver"))
         self.part = DriverPart(self.scenario)
         self.closed_loop = self.part.driver.config.closed_loop
-        self.angle_mode = self.part.mode == "angle"
-        self.c_odom, self.c_joints = codecs.odom(), codecs.steering_joints()
-        self.start([self.raw_input(self.c_odom), self.raw_input(self.c_joints)] if self.closed_loop else [])
-        self.c_handwheel, self.c_speed = codecs.handwheel_command(self.part.mode), codecs.speed_command()
-        self.pub_handwheel = self.raw_output(self.c_handwheel)
-        self.pub_speed = self.raw_output(self.c_speed)  # last: the topic sim_clock waits for
+        taken = (codecs.odom(), codecs.steering_joints()) if self.closed_loop else ()
+        self.inputs = InputSlots("driver", taken, self.part.mode, unread=self.part.unread_inputs)
+        self.start([self.raw_input(codec) for codec in taken])
+        self.handwheel = Publication(codecs.handwheel_command(self.part.mode), "driver")
+        self.speed = Publication(codecs.speed_command(), "driver",   # the forward speed alone
+                                 zeros("linear_y", "linear_z", "angular_x", "angular_y", "angular_z"))
+        self.pub_handwheel = self.raw_output(self.handwheel.codec)
+        self.pub_speed = self.raw_output(self.speed.codec)  # last: the topic sim_clock waits for
 
     def compute(self, k: int, inputs: List[Any]) -> None:
         part = self.part
         if k > 0:
-            if self.closed_loop:
-                odom = self.c_odom.decode(inputs[0])
-                joints = self.c_joints.decode(inputs[1])
-                o = part.obs
-                o.x, o.y = odom[2], odom[3]
-                o.psi = yaw_from_quaternion(odom[5], odom[6], odom[7], odom[8])
-                o.speed, o.v, o.r = odom[9], odom[10], odom[14]
-                o.handwheel_angle, o.handwheel_rate = joints[2], joints[6]
+            self.inputs.fill(inputs, part)
             part.step(k)
         sec, nsec = self.lockstep.stamp_sec_nsec
-        if self.angle_mode:
-            data = self.c_handwheel.encode(sec, nsec, part.handwheel_angle, part.handwheel_rate)
-        else:
-            data = self.c_handwheel.encode(sec, nsec, part.handwheel_torque)
-        self.pub_handwheel.publish_serialized(data)
-        self.pub_speed.publish_serialized(self.c_speed.encode(sec, nsec, part.speed, 0.0, 0.0, 0.0, 0.0, 0.0))
+        self.pub_handwheel.publish_serialized(self.handwheel.encode(sec, nsec, part))
+        self.pub_speed.publish_serialized(self.speed.encode(sec, nsec, part))
 
 
 def main(args=None) -> int:

@@ -11,6 +11,7 @@ from typing import Any, List
 from ..driver import make_driver_config
 from ..parts import PlantPart
 from . import codecs
+from .exchange import InputSlots, Publication
 from .common import declare_parameter_sets, run_node
 from .participant_node import ParticipantNode
 
@@ -24,33 +25,25 @@ class SteeringPlantNode(ParticipantNode):
         motor_mode = scenario.controller_params().output
         self.part = PlantPart(scenario, handwheel_mode=self.handwheel_mode, motor_mode=motor_mode)
         self.column = self.part.column
-        self.c_handwheel, self.c_motor = codecs.handwheel_command(self.handwheel_mode), codecs.motor_command()
-        self.c_moment = codecs.steering_axis_moment()
-        self.start([self.raw_input(self.c_handwheel), self.raw_input(self.c_motor), self.raw_input(self.c_moment)])
-        self.c_motor_state, self.c_joints = codecs.motor_state(), codecs.steering_joints()
-        self.pub_motor = self.raw_output(self.c_motor_state)
-        self.pub_joints = self.raw_output(self.c_joints)  # last: the topic sim_clock waits for
-        self.angle_mode = self.handwheel_mode == "angle"
+        taken = (codecs.handwheel_command(self.handwheel_mode), codecs.motor_command(), codecs.steering_axis_moment())
+        self.inputs = InputSlots("plant", taken, self.handwheel_mode, unread=self.part.unread_inputs)
+        self.start([self.raw_input(codec) for codec in taken])
+        self.motor = Publication(codecs.motor_state(), "plant")
+        # the joints' efforts: the handwheel, torsion-bar and motor torques, and the moment on the road wheels
+        self.joints = Publication(codecs.steering_joints(), "plant", named=("effort_road_wheel",))
+        self.pub_motor = self.raw_output(self.motor.codec)
+        self.pub_joints = self.raw_output(self.joints.codec)  # last: the topic sim_clock waits for
 
     def compute(self, k: int, inputs: List[Any]) -> None:
         part = self.part
         if k > 0:
-            handwheel = self.c_handwheel.decode(inputs[0])
-            if self.angle_mode:
-                part.handwheel_input, part.handwheel_rate = handwheel[2], handwheel[3]
-            else:
-                part.handwheel_input, part.handwheel_rate = handwheel[2], 0.0  # rate unused in torque mode
-            part.motor_input = self.c_motor.decode(inputs[1])[2]
-            part.steering_axis_moment = self.c_moment.decode(inputs[2])[7]  # torque.z
+            self.inputs.fill(inputs, part)
             part.step(k)
-        c = self.column
+        column = self.column
         sec, nsec = self.lockstep.stamp_sec_nsec
-        self.pub_motor.publish_serialized(self.c_motor_state.encode(
-            sec, nsec, c.motor_current, c.motor_voltage, c.assist_torque_column))
-        self.pub_joints.publish_serialized(self.c_joints.encode(
-            sec, nsec, c.theta_h, c.theta_c, c.theta_m, c.road_wheel_angle,
-            c.omega_h, c.omega_c, c.omega_m, c.road_wheel_rate,
-            c.handwheel_torque, c.torsion_bar_torque, c.motor_torque, part.steering_axis_moment))
+        self.pub_motor.publish_serialized(self.motor.encode(sec, nsec, column))
+        self.pub_joints.publish_serialized(self.joints.encode(
+            sec, nsec, column, effort_road_wheel=part.steering_axis_moment))
 
 
 def main(args=None) -> int:

@@ -44,6 +44,61 @@ ASSIST_COMPONENTS = ("assist_total", "boost", "damping", "active_return", "inert
 ODOM_FRAME = "odom"
 BASE_FRAME = "base_link"
 
+#: Which message field carries which part output (eps_sim.parts: ``part.output``), as
+#: ``(part, output, topic, field)``; a field is named as in the topic's CDR layout
+#: (eps_sim.nodes.cdr: ``position_column`` is the column joint's position). With the wiring table
+#: (eps_sim.parts.wiring) this gives every node's inputs and outputs (eps_sim.nodes.exchange).
+#: Fields no output carries (the orientations, the axle loads, the moment the plant was given as
+#: effort_road_wheel) the nodes compute and name themselves.
+CARRIERS: tuple[tuple[str, str, str, str], ...] = (
+    ("driver", "handwheel_angle", HANDWHEEL_COMMAND, "position_handwheel"),   # angle mode
+    ("driver", "handwheel_rate", HANDWHEEL_COMMAND, "velocity_handwheel"),    # angle mode
+    ("driver", "handwheel_torque", HANDWHEEL_COMMAND, "effort_handwheel"),    # torque mode
+    ("driver", "speed", SPEED_COMMAND, "linear_x"),
+    ("controller", "motor_command", MOTOR_COMMAND, "effort_assist_motor"),
+    ("controller", "assist_torque", ASSIST_TORQUE, "effort_assist_total"),
+    ("controller", "boost_component", ASSIST_TORQUE, "effort_boost"),
+    ("controller", "damping_component", ASSIST_TORQUE, "effort_damping"),
+    ("controller", "return_component", ASSIST_TORQUE, "effort_active_return"),
+    ("controller", "inertia_component", ASSIST_TORQUE, "effort_inertia_compensation"),
+    ("plant", "theta_h", STEERING_JOINTS, "position_handwheel"),
+    ("plant", "theta_c", STEERING_JOINTS, "position_column"),
+    ("plant", "theta_m", STEERING_JOINTS, "position_assist_motor"),
+    ("plant", "road_wheel_angle", STEERING_JOINTS, "position_road_wheel"),
+    ("plant", "omega_h", STEERING_JOINTS, "velocity_handwheel"),
+    ("plant", "omega_c", STEERING_JOINTS, "velocity_column"),
+    ("plant", "omega_m", STEERING_JOINTS, "velocity_assist_motor"),
+    ("plant", "road_wheel_rate", STEERING_JOINTS, "velocity_road_wheel"),
+    ("plant", "handwheel_torque", STEERING_JOINTS, "effort_handwheel"),
+    ("plant", "torsion_bar_torque", STEERING_JOINTS, "effort_column"),
+    ("plant", "motor_torque", STEERING_JOINTS, "effort_assist_motor"),
+    ("plant", "motor_current", MOTOR_STATE, "x"),
+    ("plant", "motor_voltage", MOTOR_STATE, "y"),
+    ("plant", "assist_torque_column", MOTOR_STATE, "z"),
+    ("vehicle", "x", ODOM, "position_x"),
+    ("vehicle", "y", ODOM, "position_y"),
+    ("vehicle", "speed", ODOM, "linear_x"),
+    ("vehicle", "v", ODOM, "linear_y"),
+    ("vehicle", "phi_dot", ODOM, "angular_x"),
+    ("vehicle", "r", ODOM, "angular_z"),
+    ("vehicle", "phi_dot", IMU, "angular_velocity_x"),
+    ("vehicle", "r", IMU, "angular_velocity_z"),
+    ("vehicle", "a_y", IMU, "linear_acceleration_y"),
+    ("vehicle", "F_yf", FRONT_AXLE_WRENCH, "force_y"),
+    ("vehicle", "M_zf", FRONT_AXLE_WRENCH, "torque_z"),
+    ("vehicle", "F_yr", REAR_AXLE_WRENCH, "force_y"),
+    ("vehicle", "M_zr", REAR_AXLE_WRENCH, "torque_z"),
+    ("vehicle", "F_yf", STEERING_AXIS_MOMENT, "force_y"),
+    ("vehicle", "steering_axis_moment", STEERING_AXIS_MOMENT, "torque_z"),
+    ("vehicle", "alpha_f", SLIP, "x"),
+    ("vehicle", "alpha_r", SLIP, "y"),
+    ("vehicle", "beta", SLIP, "z"),
+    ("vehicle", "understeer_angle", UNDERSTEER, "x"),
+    ("vehicle", "road_wheel_angle", UNDERSTEER, "y"),
+)
+#: The yaw a subscriber reads from /vehicle/odom (eps_sim.parts.wiring's ``psi@quaternion``).
+ORIENTATION_FIELDS = ("orientation_x", "orientation_y", "orientation_z", "orientation_w")
+
 #: The topic each built-in participant publishes last in its step: sim_clock's default
 #: required list (config/ros/sim_clock.yaml), one per participant.
 PARTICIPANT_TOPICS = {

@@ -12,6 +12,7 @@ from ..driver import make_driver_config
 from ..parts import VehiclePart
 from ..parts.frames import quaternion_from_roll_yaw
 from . import codecs
+from .exchange import InputSlots, Publication, zeros
 from .common import declare_parameter_sets, run_node
 from .participant_node import ParticipantNode
 
@@ -28,43 +29,38 @@ class VehicleBodyNode(ParticipantNode):
         initial_speed = make_driver_config(scenario.driver, str(scenario.path)).speed.speed(0.0)
         self.part = VehiclePart(scenario, initial_speed)
         self.body = self.part.body
-        self.axle_loads = scenario.vehicle.body.static_axle_loads()
-        self.gravity = scenario.vehicle.body.gravity
-        self.c_joints, self.c_speed = codecs.steering_joints(), codecs.speed_command()
-        self.start([self.raw_input(self.c_joints), self.raw_input(self.c_speed)])
-        self.c_imu, self.c_front, self.c_rear = codecs.vehicle_imu(), codecs.axle_wrench(True), codecs.axle_wrench(False)
-        self.c_moment, self.c_slip, self.c_understeer = codecs.steering_axis_moment(), codecs.slip(), codecs.understeer()
-        self.c_odom = codecs.odom()
-        self.pub_imu = self.raw_output(self.c_imu)
-        self.pub_front = self.raw_output(self.c_front)
-        self.pub_rear = self.raw_output(self.c_rear)
-        self.pub_moment = self.raw_output(self.c_moment)
-        self.pub_slip = self.raw_output(self.c_slip)
-        self.pub_understeer = self.raw_output(self.c_understeer)
-        self.pub_odom = self.raw_output(self.c_odom)  # last: the topic sim_clock waits for
+        front_load, rear_load = scenario.vehicle.body.static_axle_loads()
+        taken = (codecs.steering_joints(), codecs.speed_command())
+        self.inputs = InputSlots("vehicle", taken, handwheel_mode="")
+        self.start([self.raw_input(codec) for codec in taken])
+        orientation = ("orientation_x", "orientation_y", "orientation_z", "orientation_w")
+        # no pitch, no longitudinal dynamics (prescribed speed), a flat road: those fields are 0
+        imu_fixed = {**zeros("angular_velocity_y", "linear_acceleration_x"),
+                     "linear_acceleration_z": scenario.vehicle.body.gravity}   # specific force: +g at rest, z up
+        self.imu = Publication(codecs.vehicle_imu(), "vehicle", imu_fixed, named=orientation)
+        wrench_fixed = zeros("force_x", "torque_x", "torque_y")
+        self.front = Publication(codecs.axle_wrench(True), "vehicle", {**wrench_fixed, "force_z": front_load})
+        self.rear = Publication(codecs.axle_wrench(False), "vehicle", {**wrench_fixed, "force_z": rear_load})
+        self.moment = Publication(codecs.steering_axis_moment(), "vehicle", {**wrench_fixed, "force_z": 0.0})
+        self.slip = Publication(codecs.slip(), "vehicle")
+        self.understeer = Publication(codecs.understeer(), "vehicle", named=("z",))   # z: the kinematic steer l r/u
+        self.odom = Publication(codecs.odom(), "vehicle", zeros("position_z", "linear_z", "angular_y"),
+                                named=orientation)
+        self.publications = [(self.raw_output(p.codec), p) for p in (self.imu, self.front, self.rear, self.moment,
+                                                                   self.slip, self.understeer, self.odom)]
 
     def compute(self, k: int, inputs: List[Any]) -> None:
         part = self.part
         if k > 0:
-            joints = self.c_joints.decode(inputs[0])
-            part.road_wheel_angle = joints[5]          # position of joint road_wheel
-            part.speed = self.c_speed.decode(inputs[1])[2]
+            self.inputs.fill(inputs, part)
             part.step(k)
-        b = self.body
+        body = self.body
         sec, nsec = self.lockstep.stamp_sec_nsec
-        qx, qy, qz, qw = quaternion_from_roll_yaw(b.phi, b.psi)
-        self.pub_imu.publish_serialized(self.c_imu.encode(
-            sec, nsec, qx, qy, qz, qw, b.phi_dot, 0.0, b.r, 0.0, b.a_y, self.gravity))
-        fz_front, fz_rear = self.axle_loads
-        self.pub_front.publish_serialized(self.c_front.encode(sec, nsec, 0.0, b.F_yf, fz_front, 0.0, 0.0, b.M_zf))
-        self.pub_rear.publish_serialized(self.c_rear.encode(sec, nsec, 0.0, b.F_yr, fz_rear, 0.0, 0.0, b.M_zr))
-        self.pub_moment.publish_serialized(self.c_moment.encode(
-            sec, nsec, 0.0, b.F_yf, 0.0, 0.0, 0.0, b.steering_axis_moment))
-        self.pub_slip.publish_serialized(self.c_slip.encode(sec, nsec, b.alpha_f, b.alpha_r, b.beta))
-        self.pub_understeer.publish_serialized(self.c_understeer.encode(
-            sec, nsec, b.understeer_angle, b.road_wheel_angle, b.road_wheel_angle - b.understeer_angle))
-        self.pub_odom.publish_serialized(self.c_odom.encode(
-            sec, nsec, b.x, b.y, 0.0, qx, qy, qz, qw, b.speed, b.v, 0.0, b.phi_dot, 0.0, b.r))
+        qx, qy, qz, qw = quaternion_from_roll_yaw(body.phi, body.psi)
+        named = {"orientation_x": qx, "orientation_y": qy, "orientation_z": qz, "orientation_w": qw,
+                 "z": body.road_wheel_angle - body.understeer_angle}
+        for publisher, publication in self.publications:   # odometry last: the topic sim_clock waits for
+            publisher.publish_serialized(publication.encode(sec, nsec, body, **named))
 
 
 def main(args=None) -> int:

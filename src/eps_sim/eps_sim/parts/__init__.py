@@ -12,14 +12,6 @@ A ROS node fills the input slots from the messages stamped (k-1)·dt and publish
 outputs stamped k·dt; the batch engine (eps_sim.batch) copies attributes directly. The
 same floats travel either way (float64 message fields), so the trajectories are equal.
 
-``step_code(name)`` (a class method of each part) is ``step(k)`` as source, for the batch
-engine's generated step loop, which inlines it (saving a Python call per part and step):
-``(bindings, statements)``, where ``bindings`` maps local names to the expressions (on the
-part bound to ``name``: its bound model steppers, its observation ...) to evaluate once before
-the loop, and ``statements`` are the body of ``step(k)`` with ``k`` the step. It is the one
-definition of a step: the part's ``step`` method, which the ROS nodes call, is compiled from it
-(:mod:`.stepcode`).
-
 Step 0 is the initial condition: each part's outputs right after construction.
 """
 from .controller_part import ControllerPart

@@ -3,10 +3,8 @@ from __future__ import annotations
 
 from ..control import AssistController
 from ..scenario import Scenario
-from .stepcode import step_from_code
 
 
-@step_from_code
 class ControllerPart:
     """Inputs (step k-1): torsion-bar torque, vehicle speed, column angle/rate, motor current.
 
@@ -16,10 +14,6 @@ class ControllerPart:
 
     OUTPUTS = ("motor_command", "assist_torque", "boost_component", "damping_component", "return_component",
                "inertia_component")
-    #: (part attribute, AssistController attribute) of the telemetry copied after each step.
-    TELEMETRY = (("assist_torque", "assist_torque_column"), ("boost_component", "boost_component"),
-                 ("damping_component", "damping_component"), ("return_component", "return_component"),
-                 ("inertia_component", "inertia_component"), ("saturated", "saturated"))
 
     def __init__(self, scenario: Scenario) -> None:
         params = scenario.controller_params()
@@ -33,18 +27,20 @@ class ControllerPart:
         self.column_rate = 0.0
         self.motor_current = 0.0
         self.motor_command = 0.0
-        self._telemetry()
+        self._copy_telemetry()
 
-    def _telemetry(self) -> None:
-        for attribute, source in self.TELEMETRY:
-            setattr(self, attribute, getattr(self.controller, source))
+    def step(self, k: int) -> None:
+        """Step k: the assist law on the inputs of step k-1, then its telemetry."""
+        self.motor_command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
+                                                   self.column_rate, self.motor_current)
+        self._copy_telemetry()
 
-    @classmethod
-    def step_code(cls, name: str) -> tuple[dict[str, str], list[str]]:
-        """``step(k)`` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`): the
-        assist law's step, then the TELEMETRY copied from the law (as :meth:`_telemetry`, inline)."""
-        law_step, law = f"{name}_law_step", f"{name}_law"
-        statements = [f"{name}.motor_command = {law_step}({name}.torsion_bar_torque, {name}.vehicle_speed, "
-                      f"{name}.column_angle, {name}.column_rate, {name}.motor_current)"]
-        statements += [f"{name}.{attribute} = {law}.{source}" for attribute, source in cls.TELEMETRY]
-        return {law_step: f"{name}._controller_step", law: f"{name}.controller"}, statements
+    def _copy_telemetry(self) -> None:
+        """The assist law's telemetry of its last step, as the part's outputs."""
+        law = self.controller
+        self.assist_torque = law.assist_torque_column
+        self.boost_component = law.boost_component
+        self.damping_component = law.damping_component
+        self.return_component = law.return_component
+        self.inertia_component = law.inertia_component
+        self.saturated = law.saturated

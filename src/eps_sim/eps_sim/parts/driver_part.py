@@ -3,10 +3,8 @@ from __future__ import annotations
 
 from ..driver import Driver, DriverObservation, make_driver_config
 from ..scenario import Scenario
-from .stepcode import step_from_code
 
 
-@step_from_code
 class DriverPart:
     """Inputs (step k-1): vehicle pose/velocities and the measured handwheel angle/rate.
 
@@ -32,9 +30,6 @@ class DriverPart:
         path-following driver. The batch engine's gather leaves these rows out."""
         return () if self.driver.config.closed_loop else DriverObservation.__slots__
 
-    @staticmethod
-    def step_code(name: str) -> tuple[dict[str, str], list[str]]:
-        """``step(k)`` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
-        step_into, observation = f"{name}_step_into", f"{name}_obs"
-        return ({step_into: f"{name}._step_into", observation: f"{name}.obs"},
-                [f"{step_into}(k, {observation}, {name})"])
+    def step(self, k: int) -> None:
+        """Step k: the driver's command from the observation of step k-1 (written onto the part)."""
+        self._step_into(k, self.obs, self)

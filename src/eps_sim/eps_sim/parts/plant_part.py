@@ -3,10 +3,8 @@ from __future__ import annotations
 
 from ..models.steering import SteeringColumn
 from ..scenario import Scenario
-from .stepcode import step_from_code
 
 
-@step_from_code
 class PlantPart:
     """Inputs (step k-1): handwheel command (torque, or angle and rate), motor command,
     steering-axis moment from the vehicle.
@@ -28,10 +26,12 @@ class PlantPart:
         self.motor_input = 0.0
         self.steering_axis_moment = 0.0
 
-    @staticmethod
-    def step_code(name: str) -> tuple[dict[str, str], list[str]]:
-        """``step(k)`` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
-        column_step = f"{name}_column_step"
-        return ({column_step: f"{name}._column_step"},
-                [f"{column_step}({name}.handwheel_input, {name}.handwheel_rate, {name}.motor_input, "
-                 f"{name}.steering_axis_moment)"])
+    @property
+    def unread_inputs(self) -> tuple[str, ...]:
+        """Input slots ``step`` never reads: the handwheel rate in torque mode (the handwheel is
+        then a state of the column). The gather leaves these out (see DriverPart.unread_inputs)."""
+        return ("handwheel_rate",) if self.column.handwheel_mode == "torque" else ()
+
+    def step(self, k: int) -> None:
+        """Step k: the column over [t_k-1, t_k] with the inputs of step k-1 held."""
+        self._column_step(self.handwheel_input, self.handwheel_rate, self.motor_input, self.steering_axis_moment)

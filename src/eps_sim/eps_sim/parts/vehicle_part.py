@@ -6,7 +6,6 @@ from ..models.tyres import LinearAxleTyre, make_axle_tyres
 from ..models.vehicle import VehicleBody
 from ..params.vehicle import VehicleParams
 from ..scenario import Scenario
-from .stepcode import step_from_code
 
 
 def build_tyres(vehicle: VehicleParams, tyre_model: str):
@@ -20,7 +19,6 @@ def build_tyres(vehicle: VehicleParams, tyre_model: str):
     return make_axle_tyres(chosen, paths.config_dir())
 
 
-@step_from_code
 class VehiclePart:
     """Inputs (step k-1): road-wheel angle (plant) and speed (driver). Outputs: attributes of ``body``."""
 
@@ -38,8 +36,6 @@ class VehiclePart:
         self._body_step = self.body.stepper  # the body's bound step variant
         self.body.prepare(initial_speed)  # the first step's set-up (discretisation at this speed), done now
 
-    @staticmethod
-    def step_code(name: str) -> tuple[dict[str, str], list[str]]:
-        """``step(k)`` as source, for the part bound to ``name`` (see :mod:`eps_sim.parts`)."""
-        body_step = f"{name}_body_step"
-        return {body_step: f"{name}._body_step"}, [f"{body_step}({name}.road_wheel_angle, {name}.speed)"]
+    def step(self, k: int) -> None:
+        """Step k: the body over [t_k-1, t_k] with the road-wheel angle and speed of step k-1 held."""
+        self._body_step(self.road_wheel_angle, self.speed)

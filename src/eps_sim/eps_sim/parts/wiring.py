@@ -1,9 +1,9 @@
 """Who feeds whom: the one table of the one-step exchange between the four parts.
 
-Each row is ``(destination part, input slot, source part, output)``. :func:`gather_code`
-turns this table into straight-line copies, which the batch engine puts in its generated
-step loop (:func:`compile_gather` makes them a function of their own); the ROS nodes map the
-same rows onto topics and message fields (eps_sim.nodes.topics). Source outputs live on the
+Each row is ``(destination part, input slot, source part, output)``. :func:`compile_gather`
+turns this table into a function of straight-line copies (:func:`gather_code`), which the
+batch engines call before every step; the ROS nodes read the same rows through the topic table
+(eps_sim.nodes.exchange: which message field carries which output, eps_sim.nodes.topics). Source outputs live on the
 part (driver, controller) or on its model (``plant.column``, ``vehicle.body``); the
 driver's input slots are on ``driver.obs``. ``psi@quaternion`` is the yaw as a subscriber of
 /vehicle/odom reads it back from the orientation quaternion (eps_sim.parts.frames).
@@ -114,8 +114,7 @@ def compile_gather(handwheel_mode: str, unread: Mapping[str, Collection[str]] | 
     """A function ``gather(driver, controller, plant, vehicle)`` doing every row of WIRING.
 
     The straight-line code of :func:`gather_code`; the holders (``plant.column``,
-    ``driver.obs`` ...) are looked up on each call, into locals. (The batch engine puts the
-    same code in its step loop instead, eps_sim.batch.engine.compile_steps.)
+    ``driver.obs`` ...) are looked up on each call, into locals.
     """
     holders, statements = gather_code(handwheel_mode, unread)
     lines = [f"{name} = {expression}" for name, expression in holders.items()] + statements
