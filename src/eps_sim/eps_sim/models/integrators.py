@@ -5,14 +5,16 @@ trajectory does not depend on where the model runs. Both are deterministic: no a
 step, no tolerance-driven branching.
 
 * :func:`rk4_step` — classic 4th-order Runge–Kutta for ``x' = f(x, u)`` with ``u`` held
-  constant over the step (zero-order hold, the lockstep contract).
+  constant over the step (zero-order hold, the lockstep contract); :func:`rk4_sequence_step` the
+  same for ``x' = f(t, x)`` on a plain sequence (the models' stepping with friction or nonlinear
+  tyres).
 * :func:`zoh_discretise` — the exact discretisation ``x[k+1] = Ad x[k] + Bd u[k]`` of
   ``x' = A x + B u`` under a zero-order hold, via one matrix exponential of the augmented
   matrix (Van Loan). Cheaper than RK4 per step and exact for any dt.
 """
 from __future__ import annotations
 
-from typing import Callable, Sequence, TypeVar
+from typing import Any, Callable, Sequence, TypeVar
 
 import numpy as np
 
@@ -30,6 +32,19 @@ def rk4_step(f: Callable[..., Vec], x: Vec, dt: float, *args: object) -> Vec:
     k3 = f(x + (0.5 * dt) * k2, *args)  # type: ignore[operator]
     k4 = f(x + dt * k3, *args)  # type: ignore[operator]
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)  # type: ignore[operator]
+
+
+def rk4_sequence_step(f: Callable[[float, Sequence[Any]], Sequence[Any]], t: float, x: Sequence[Any],
+                      h: float) -> list[Any]:
+    """One classic RK4 step of ``x' = f(t, x)`` from t to t + h, for ``x`` a plain sequence of numbers
+    (element-wise: no vector type needed, so the entries may as well be arrays of variants)."""
+    half = 0.5 * h
+    k1 = f(t, x)
+    k2 = f(t + half, [xi + half * ki for xi, ki in zip(x, k1)])
+    k3 = f(t + half, [xi + half * ki for xi, ki in zip(x, k2)])
+    k4 = f(t + h, [xi + h * ki for xi, ki in zip(x, k3)])
+    sixth = h / 6.0
+    return [xi + sixth * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
 
 
 def rk4_substeps(f: Callable[..., Vec], x: Vec, dt: float, substeps: int, *args: object) -> Vec:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -105,7 +105,105 @@ class ArrayOps:
         return table[row, column, np.arange(table.shape[-1])]
 
 
+class Dual:
+    """A number and its derivative along one direction (forward-mode differentiation): a model
+    evaluated on Duals gives its exact first derivatives, e.g. the linear model of straight
+    running from the nonlinear one (:func:`jacobian`). Comparisons use the value."""
+
+    __slots__ = ("value", "slope")
+
+    def __init__(self, value: float, slope: float = 0.0) -> None:
+        self.value = value
+        self.slope = slope
+
+    @staticmethod
+    def _of(other: Any) -> "Dual":
+        return other if isinstance(other, Dual) else Dual(other)
+
+    def __add__(self, other: Any) -> "Dual":
+        o = Dual._of(other)
+        return Dual(self.value + o.value, self.slope + o.slope)
+
+    __radd__ = __add__
+
+    def __sub__(self, other: Any) -> "Dual":
+        o = Dual._of(other)
+        return Dual(self.value - o.value, self.slope - o.slope)
+
+    def __rsub__(self, other: Any) -> "Dual":
+        return Dual._of(other) - self
+
+    def __mul__(self, other: Any) -> "Dual":
+        o = Dual._of(other)
+        return Dual(self.value * o.value, self.slope * o.value + self.value * o.slope)
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, other: Any) -> "Dual":
+        o = Dual._of(other)
+        return Dual(self.value / o.value, (self.slope * o.value - self.value * o.slope) / (o.value * o.value))
+
+    def __rtruediv__(self, other: Any) -> "Dual":
+        return Dual._of(other) / self
+
+    def __neg__(self) -> "Dual":
+        return Dual(-self.value, -self.slope)
+
+    def __abs__(self) -> "Dual":
+        return -self if self.value < 0.0 else self
+
+    def __lt__(self, other: Any) -> bool:
+        return self.value < Dual._of(other).value
+
+    def __le__(self, other: Any) -> bool:
+        return self.value <= Dual._of(other).value
+
+    def __gt__(self, other: Any) -> bool:
+        return self.value > Dual._of(other).value
+
+    def __ge__(self, other: Any) -> bool:
+        return self.value >= Dual._of(other).value
+
+
+class DualOps(ScalarOps):
+    """Duals (:class:`Dual`): the scalar forms, with the derivative carried along."""
+
+    @staticmethod
+    def cos(x: Any) -> Any:
+        x = Dual._of(x)
+        return Dual(math.cos(x.value), -math.sin(x.value) * x.slope)
+
+    @staticmethod
+    def sin(x: Any) -> Any:
+        x = Dual._of(x)
+        return Dual(math.sin(x.value), math.cos(x.value) * x.slope)
+
+    @staticmethod
+    def tanh(x: Any) -> Any:
+        x = Dual._of(x)
+        t = math.tanh(x.value)
+        return Dual(t, (1.0 - t * t) * x.slope)
+
+    @staticmethod
+    def atan2(y: Any, x: Any) -> Any:
+        y, x = Dual._of(y), Dual._of(x)
+        return Dual(math.atan2(y.value, x.value),
+                    (x.value * y.slope - y.value * x.slope) / (x.value * x.value + y.value * y.value))
+
+
 SCALAR = ScalarOps()
 ARRAY = ArrayOps()
+DUAL = DualOps()
 
-__all__ = ["ARRAY", "SCALAR", "ArrayOps", "ScalarOps"]
+
+def jacobian(f: Callable[[Sequence[Any]], Sequence[Any]], point: Sequence[float]) -> np.ndarray:
+    """d f_i / d z_j at ``point``, exactly (to rounding), of ``f(z)`` written with :data:`DUAL`'s
+    operations: one evaluation per direction j."""
+    columns = []
+    for j in range(len(point)):
+        outputs = f([Dual(float(z), 1.0 if i == j else 0.0) for i, z in enumerate(point)])
+        columns.append([y.slope if isinstance(y, Dual) else 0.0 for y in outputs])
+    return np.array(columns, dtype=float).T
+
+
+__all__ = ["ARRAY", "DUAL", "SCALAR", "ArrayOps", "Dual", "DualOps", "ScalarOps", "jacobian"]

@@ -64,14 +64,15 @@ step, i.e. at the time the lockstep node stamps them.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from ...params.vehicle import SteeringParams
-from ..integrators import zoh_discretise
+from ..integrators import rk4_sequence_step, zoh_discretise
 from ..ops import SCALAR
 
 HANDWHEEL_MODES = ("torque", "angle")
@@ -166,12 +167,15 @@ def motor_current_of(motor_input: float, omega_c: float, current_state: float,
 
 
 def column_derivatives(state: Sequence[float], inputs: Sequence[float],
-                       params_consts: ColumnConstants) -> list[float]:
-    """Time derivative of the state (layout in the module docstring), CommonRoad style.
+                       params_consts: ColumnConstants, ops: Any = SCALAR) -> list[float]:
+    """Time derivative of the state (layout in the module docstring), CommonRoad style: the one
+    statement of eqs. (H), (C), (E) that the stepping, the ZOH matrices and the stability
+    analysis all use.
 
     ``inputs = [handwheel_input, motor_input, steering_axis_moment]``: handwheel_input is T_h
     (torque mode) or theta_h at this instant (angle mode); motor_input is i_cmd or U. Includes the
-    Coulomb friction when ``params_consts.coulomb_friction > 0``.
+    Coulomb friction when ``params_consts.coulomb_friction > 0``. ``ops`` (eps_sim.models.ops):
+    floats, or arrays of variants.
     """
     c = params_consts
     handwheel_input, motor_input, steering_axis_moment = inputs
@@ -187,7 +191,7 @@ def column_derivatives(state: Sequence[float], inputs: Sequence[float],
     # K_s (theta_h - theta_c): torsion-bar torque (001 §1.4)
     torsion_bar_torque = c.torsion_bar_stiffness * (theta_h - theta_c)
     # T_friction = F_c tanh(theta_c' / v_s)
-    friction_torque = c.coulomb_friction * math.tanh(omega_c / c.friction_velocity_scale)
+    friction_torque = c.coulomb_friction * ops.tanh(omega_c / c.friction_velocity_scale)
     # eq. (C): (J_c + G_a^2 J_m) theta_c'' = K_s(theta_h - theta_c) + G_a K_a i + M_sa/G_b
     #          - (B_c + G_a^2 B_m) theta_c' - T_friction
     column_acceleration = (torsion_bar_torque + c.assist_per_ampere * current
@@ -209,47 +213,18 @@ def column_derivatives(state: Sequence[float], inputs: Sequence[float],
 
 def continuous_matrices(params_consts: ColumnConstants) -> tuple[np.ndarray, np.ndarray, tuple[str, ...],
                                                                   tuple[str, ...]]:
-    """(A, B, state_names, input_names) of the linear part ``x' = A x + B u`` (friction excluded)."""
-    c = params_consts
+    """(A, B, state_names, input_names) of the linear part ``x' = A x + B u`` (friction excluded).
+
+    Read off :func:`column_derivatives` itself: without the friction it is linear in (x, u) and
+    zero at zero, so column j of A is f(e_j, 0) and column j of B is f(0, e_j).
+    """
+    c = dataclasses.replace(params_consts, coulomb_friction=0.0)
     names = c.state_names
     n = len(names)
-    a = np.zeros((n, n))
-    b = np.zeros((n, 3))
-    ks = c.torsion_bar_stiffness
-    inv_jeq = 1.0 / c.column_inertia_total
-    if c.handwheel_mode == "torque":
-        ih, iwh, ic, iwc = 0, 1, 2, 3
-        inv_jh = 1.0 / c.handwheel_inertia
-        a[ih, iwh] = 1.0
-        # eq. (H): omega_h' = (T_h - B_h omega_h - K_s theta_h + K_s theta_c) / J_h
-        a[iwh, ih] = -ks * inv_jh
-        a[iwh, iwh] = -c.handwheel_damping * inv_jh
-        a[iwh, ic] = ks * inv_jh
-        b[iwh, 0] = inv_jh
-        # eq. (C), torsion-bar coupling to theta_h
-        a[iwc, ih] = ks * inv_jeq
-    else:
-        ic, iwc = 0, 1
-        # eq. (C), theta_h is the prescribed input
-        b[iwc, 0] = ks * inv_jeq
-    a[ic, iwc] = 1.0
-    a[iwc, ic] = -ks * inv_jeq
-    a[iwc, iwc] = -c.column_damping_total * inv_jeq
-    b[iwc, 2] = inv_jeq / c.steering_ratio  # M_sa / G_b
-    if c.motor_mode == "current":
-        b[iwc, 1] = c.assist_per_ampere * inv_jeq  # G_a K_a i_cmd
-    elif c.has_current_state:
-        ii = n - 1
-        inv_l = 1.0 / c.motor_inductance
-        a[iwc, ii] = c.assist_per_ampere * inv_jeq  # G_a K_a i
-        # eq. (E): i' = (U - R i - K_e G_a omega_c) / L
-        a[ii, ii] = -c.motor_resistance * inv_l
-        a[ii, iwc] = -c.back_emf_per_column_rate * inv_l
-        b[ii, 1] = inv_l
-    else:
-        # L = 0: G_a K_a i = G_a K_a (U - K_e G_a omega_c) / R
-        a[iwc, iwc] -= c.assist_per_ampere * c.back_emf_per_column_rate / c.motor_resistance * inv_jeq
-        b[iwc, 1] = c.assist_per_ampere / c.motor_resistance * inv_jeq
+    def unit(size: int, j: int) -> list[float]:
+        return [1.0 if i == j else 0.0 for i in range(size)]
+    a = np.array([column_derivatives(unit(n, j), [0.0] * 3, c) for j in range(n)]).T.reshape(n, n)
+    b = np.array([column_derivatives([0.0] * n, unit(3, j), c) for j in range(3)]).T.reshape(n, 3)
     return a, b, names, c.input_names
 
 
@@ -309,8 +284,8 @@ class SteeringColumn:
         "_inv_r", "_keg", "_g_a", "_inv_g_b", "_ka", "_ga_ka", "_voltage_per_input",
         "_voltage_per_previous_current", "_voltage_per_omega_c", "_current_per_input", "_current_per_omega_c",
         "_ad", "_bd", "_ops",
-        # RK4 friction variants (_prepare_friction)
-        "_h", "_inv_jh", "_inv_jeq", "_bc", "_fc", "_inv_vs", "_motor_gain", "_state_current_gain", "_inv_l",
+        # the RK4 sub-step of the friction variant
+        "_h",
     )
 
     def __init__(self, params: SteeringParams, dt: float, handwheel_mode: str = "torque",
@@ -366,8 +341,8 @@ class SteeringColumn:
 
         a, b, _, _ = continuous_matrices(c)
         if self.has_friction:
-            self._prepare_friction()
-            step = self._step_torque_friction if handwheel_mode == "torque" else self._step_angle_friction
+            self._h = self.dt / self.substeps
+            step = self._step_friction
         elif handwheel_mode == "torque":
             # exact ZOH of x' = A x + B [T_h, motor_input, M_sa]
             ad, bd = zoh_discretise(a, b, self.dt)
@@ -605,186 +580,36 @@ class SteeringColumn:
             self.motor_current = (motor_input - self._keg * omega_c) * self._inv_r
 
     # ------------------------------------------------------------------ RK4 with Coulomb friction
-    def _prepare_friction(self) -> None:
-        """Constants of the RK4 friction variants."""
-        c = self.consts
-        self._h = self.dt / self.substeps
-        self._inv_jh = 1.0 / c.handwheel_inertia
-        self._inv_jeq = 1.0 / c.column_inertia_total
-        self._bc = c.column_damping_total
-        self._fc = c.coulomb_friction
-        self._inv_vs = 1.0 / c.friction_velocity_scale
-        # column torque per unit motor input held over the step (eq. C): G_a K_a (current mode),
-        # G_a K_a / R (voltage, L = 0), 0 (voltage, L > 0: the current state acts instead)
-        if self._current_mode:
-            self._motor_gain = c.assist_per_ampere
-        elif c.has_current_state:
-            self._motor_gain = 0.0
-            self._inv_l = 1.0 / c.motor_inductance
-        else:
-            self._motor_gain = c.assist_per_ampere * self._inv_r
-            self._bc += c.assist_per_ampere * c.back_emf_per_column_rate * self._inv_r  # back-EMF damping
-        self._state_current_gain = c.assist_per_ampere if c.has_current_state else 0.0
+    def _step_friction(self, handwheel_input: float, handwheel_rate: float, motor_input: float,
+                       steering_axis_moment: float) -> None:
+        """``substeps`` classic RK4 sub-steps of :func:`column_derivatives` (friction included) with
+        the inputs held; in angle mode the prescribed handwheel moves as theta_h,k + omega_h,k s."""
+        consts = self.consts
+        ops = self._ops
+        angle_mode = self.handwheel_mode == "angle"
 
-    def _step_torque_friction(self, handwheel_input: float, handwheel_rate: float, motor_input: float,
-                              steering_axis_moment: float) -> None:
-        """``substeps`` classic RK4 sub-steps (unrolled) of eqs. (H), (C), (E), T_friction = F_c tanh(wc / v_s).
+        def rates(s: float, state: Sequence[float]) -> list[float]:
+            handwheel = handwheel_input + handwheel_rate * s if angle_mode else handwheel_input
+            return column_derivatives(state, (handwheel, motor_input, steering_axis_moment), consts, ops)
 
-        k1..k4 are the stage rates; the theta rates of a stage are the omegas of the stage point.
-        """
         h = self._h
-        half_h = 0.5 * h
-        sixth_h = h / 6.0
-        ks = self._ks
-        bh = self._bh
-        inv_jh = self._inv_jh
-        bc = self._bc
-        inv_jeq = self._inv_jeq
-        fc = self._fc
-        inv_vs = self._inv_vs
-        ga_ka_state = self._state_current_gain
-        has_current_state = self._has_current_state
-        tanh = math.tanh
-        torque_h = handwheel_input
-        # column torque held over the step: motor term (modes without a current state) + M_sa / G_b
-        column_torque = self._motor_gain * motor_input + steering_axis_moment * self._inv_g_b
-        if has_current_state:
-            r = self._r
-            keg = self._keg
-            inv_l = self._inv_l
-        th = self.theta_h
-        wh = self.omega_h
-        tc = self.theta_c
-        wc = self.omega_c
-        cur = self.motor_current if has_current_state else 0.0
-        y_cur = cur
-        k1_cur = k2_cur = k3_cur = k4_cur = 0.0
-        for _ in range(self.substeps):
-            # stage 1 at x; eq. (H): J_h wh' = T_h - B_h wh - K_s (th - tc);
-            # eq. (C): J_eq wc' = K_s (th - tc) + G_a K_a i + M_sa/G_b - B_eq wc - F_c tanh(wc / v_s)
-            torsion = ks * (th - tc)
-            k1_wh = (torque_h - bh * wh - torsion) * inv_jh
-            k1_wc = (torsion + column_torque + ga_ka_state * cur - bc * wc - fc * tanh(wc * inv_vs)) * inv_jeq
-            if has_current_state:  # eq. (E): L i' = U - R i - K_e G_a wc
-                k1_cur = (motor_input - r * cur - keg * wc) * inv_l
-                y_cur = cur + half_h * k1_cur
-            # stage 2 at x + h/2 k1
-            k2_th = wh + half_h * k1_wh
-            k2_tc = wc + half_h * k1_wc
-            torsion = ks * ((th + half_h * wh) - (tc + half_h * wc))
-            k2_wh = (torque_h - bh * k2_th - torsion) * inv_jh
-            k2_wc = (torsion + column_torque + ga_ka_state * y_cur - bc * k2_tc
-                     - fc * tanh(k2_tc * inv_vs)) * inv_jeq
-            if has_current_state:
-                k2_cur = (motor_input - r * y_cur - keg * k2_tc) * inv_l
-                y_cur = cur + half_h * k2_cur
-            # stage 3 at x + h/2 k2
-            k3_th = wh + half_h * k2_wh
-            k3_tc = wc + half_h * k2_wc
-            torsion = ks * ((th + half_h * k2_th) - (tc + half_h * k2_tc))
-            k3_wh = (torque_h - bh * k3_th - torsion) * inv_jh
-            k3_wc = (torsion + column_torque + ga_ka_state * y_cur - bc * k3_tc
-                     - fc * tanh(k3_tc * inv_vs)) * inv_jeq
-            if has_current_state:
-                k3_cur = (motor_input - r * y_cur - keg * k3_tc) * inv_l
-                y_cur = cur + h * k3_cur
-            # stage 4 at x + h k3
-            k4_th = wh + h * k3_wh
-            k4_tc = wc + h * k3_wc
-            torsion = ks * ((th + h * k3_th) - (tc + h * k3_tc))
-            k4_wh = (torque_h - bh * k4_th - torsion) * inv_jh
-            k4_wc = (torsion + column_torque + ga_ka_state * y_cur - bc * k4_tc
-                     - fc * tanh(k4_tc * inv_vs)) * inv_jeq
-            if has_current_state:
-                k4_cur = (motor_input - r * y_cur - keg * k4_tc) * inv_l
-                cur += sixth_h * (k1_cur + 2.0 * (k2_cur + k3_cur) + k4_cur)
-                y_cur = cur
-            # x + h/6 (k1 + 2 k2 + 2 k3 + k4)
-            th += sixth_h * (wh + 2.0 * (k2_th + k3_th) + k4_th)
-            tc += sixth_h * (wc + 2.0 * (k2_tc + k3_tc) + k4_tc)
-            wh += sixth_h * (k1_wh + 2.0 * (k2_wh + k3_wh) + k4_wh)
-            wc += sixth_h * (k1_wc + 2.0 * (k2_wc + k3_wc) + k4_wc)
-        self.theta_h = th
-        self.omega_h = wh
-        self.theta_c = tc
-        self.omega_c = wc
-        self.handwheel_torque = torque_h
-        if has_current_state:
-            self.motor_current = cur
-            self.motor_voltage = motor_input
+        state = list(self.state)
+        for i in range(self.substeps):
+            state = rk4_sequence_step(rates, i * h, state, h)
+        if angle_mode:
+            theta_c, omega_c = state[0], state[1]
         else:
-            self._update_motor_outputs(motor_input, wc)
-        self._derive_outputs()
-
-    def _step_angle_friction(self, handwheel_input: float, handwheel_rate: float, motor_input: float,
-                             steering_axis_moment: float) -> None:
-        """RK4 (unrolled) of eqs. (C), (E) with theta_h(t_k + s) = theta_h,k + omega_h,k s and Coulomb friction."""
-        h = self._h
-        half_h = 0.5 * h
-        sixth_h = h / 6.0
-        ks = self._ks
-        bc = self._bc
-        inv_jeq = self._inv_jeq
-        fc = self._fc
-        inv_vs = self._inv_vs
-        ga_ka_state = self._state_current_gain
-        has_current_state = self._has_current_state
-        tanh = math.tanh
-        theta_h0 = handwheel_input
-        rate = handwheel_rate
-        half_h_rate = half_h * rate
-        h_rate = h * rate
-        column_torque = self._motor_gain * motor_input + steering_axis_moment * self._inv_g_b
-        if has_current_state:
-            r = self._r
-            keg = self._keg
-            inv_l = self._inv_l
-        tc = self.theta_c
-        wc = self.omega_c
-        cur = self.motor_current if has_current_state else 0.0
-        y_cur = cur
-        k1_cur = k2_cur = k3_cur = k4_cur = 0.0
-        theta_h = theta_h0  # prescribed handwheel angle at the sub-step start
-        for _ in range(self.substeps):
-            # stage 1; eq. (C): J_eq wc' = K_s (th(t) - tc) + G_a K_a i + M_sa/G_b - B_eq wc - F_c tanh(wc / v_s)
-            k1_wc = (ks * (theta_h - tc) + column_torque + ga_ka_state * cur - bc * wc
-                     - fc * tanh(wc * inv_vs)) * inv_jeq
-            if has_current_state:  # eq. (E): L i' = U - R i - K_e G_a wc
-                k1_cur = (motor_input - r * cur - keg * wc) * inv_l
-                y_cur = cur + half_h * k1_cur
-            # stage 2 at t + h/2, x + h/2 k1
-            k2_tc = wc + half_h * k1_wc
-            k2_wc = (ks * (theta_h + half_h_rate - (tc + half_h * wc)) + column_torque + ga_ka_state * y_cur
-                     - bc * k2_tc - fc * tanh(k2_tc * inv_vs)) * inv_jeq
-            if has_current_state:
-                k2_cur = (motor_input - r * y_cur - keg * k2_tc) * inv_l
-                y_cur = cur + half_h * k2_cur
-            # stage 3 at t + h/2, x + h/2 k2
-            k3_tc = wc + half_h * k2_wc
-            k3_wc = (ks * (theta_h + half_h_rate - (tc + half_h * k2_tc)) + column_torque + ga_ka_state * y_cur
-                     - bc * k3_tc - fc * tanh(k3_tc * inv_vs)) * inv_jeq
-            if has_current_state:
-                k3_cur = (motor_input - r * y_cur - keg * k3_tc) * inv_l
-                y_cur = cur + h * k3_cur
-            # stage 4 at t + h, x + h k3
-            k4_tc = wc + h * k3_wc
-            k4_wc = (ks * (theta_h + h_rate - (tc + h * k3_tc)) + column_torque + ga_ka_state * y_cur
-                     - bc * k4_tc - fc * tanh(k4_tc * inv_vs)) * inv_jeq
-            if has_current_state:
-                k4_cur = (motor_input - r * y_cur - keg * k4_tc) * inv_l
-                cur += sixth_h * (k1_cur + 2.0 * (k2_cur + k3_cur) + k4_cur)
-                y_cur = cur
-            # x + h/6 (k1 + 2 k2 + 2 k3 + k4)
-            tc += sixth_h * (wc + 2.0 * (k2_tc + k3_tc) + k4_tc)
-            wc += sixth_h * (k1_wc + 2.0 * (k2_wc + k3_wc) + k4_wc)
-            theta_h += h_rate
-        if has_current_state:
-            self.motor_current = cur
+            self.theta_h, self.omega_h, theta_c, omega_c = state[0], state[1], state[2], state[3]
+        if self._has_current_state:
+            self.motor_current = state[-1]
             self.motor_voltage = motor_input
-            self._finish_angle_step(theta_h0, rate, tc, wc)
+        if angle_mode:
+            self._finish_angle_step(handwheel_input, handwheel_rate, theta_c, omega_c)
         else:
-            self._finish_angle_step(theta_h0, rate, tc, wc)
-            self._update_motor_outputs(motor_input, wc)
+            self.theta_c, self.omega_c = theta_c, omega_c
+            self.handwheel_torque = handwheel_input
+        if not self._has_current_state:
+            self._update_motor_outputs(motor_input, omega_c)
         self._derive_outputs()
 
 

@@ -14,13 +14,13 @@ Tyre aligning moments act on the steering, not on the body's yaw balance (000 eq
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
 from ...params.vehicle import AxleTyreParams, BodyParams
+from ..ops import DUAL, SCALAR, jacobian
 from ..tyres.base import AxleTyre  # lateral(alpha, F_z, gamma) -> (F_y, M_z); cornering_stiffness(F_z)
 
 
@@ -31,24 +31,40 @@ def require_positive_speed(speed: float) -> None:
                          f"(slip angles divide by u); got {speed!r}")
 
 
+#: The outputs of :func:`bicycle_rates` after the two rates, in its order.
+BICYCLE_OUTPUTS = ("a_y", "alpha_f", "alpha_r", "F_yf", "M_zf", "F_yr", "M_zr")
+
+
+def linear_axle_tyres(tyres: AxleTyreParams) -> tuple[AxleTyre, AxleTyre]:
+    """(front, rear) linear axle tyres of the vehicle file's stiffnesses and trail (000 eq. 11–12, 24, 29)."""
+    from ..tyres.linear import LinearAxleTyre
+    return (LinearAxleTyre(tyres.front_cornering_stiffness, tyres.front_camber_stiffness, tyres.pneumatic_trail),
+            LinearAxleTyre(tyres.rear_cornering_stiffness, tyres.rear_camber_stiffness, tyres.pneumatic_trail))
+
+
+def bicycle_linearisation(body: BodyParams, tyres: AxleTyreParams, speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """The linear bicycle at ``speed``: the exact derivatives of :func:`bicycle_rates` with the
+    linear axle tyres (000 eq. 11–12) at straight running (v = r = delta = 0).
+
+    Returns (J, names): rows ``v', r'`` then :data:`BICYCLE_OUTPUTS`, columns ``v, r, delta``;
+    e.g. J[0] = [-(C_F + C_R)/(u M), -((a C_F - b C_R)/(u M) + u), C_F/M] (000 eq. 15).
+    """
+    require_positive_speed(speed)
+    p = NonlinearBicycle.from_body(body, *linear_axle_tyres(tyres))
+    jacobian_matrix = jacobian(lambda z: bicycle_rates(z[0], z[1], z[2], speed, p, DUAL), (0.0, 0.0, 0.0))
+    return jacobian_matrix, ("v_dot", "r_dot") + BICYCLE_OUTPUTS
+
+
 def bicycle_matrices(body: BodyParams, tyres: AxleTyreParams, speed: float) -> tuple[np.ndarray, np.ndarray]:
     """Linear bicycle ``x' = A x + B delta`` with x = [v, r] (000 eq. 17).
 
-    Rows are 000 eq. (15) and (16): from M (v' + u r) = F_yF + F_yR (eq. 9),
-    I_z r' = a F_yF - b F_yR (eq. 10), F_y = C alpha (eq. 11–12) and the slips of eq. (13–14).
-    Returns A (2×2) and B (length 2).
+    Rows are 000 eq. (15) and (16), here read off the one statement of the model
+    (:func:`bicycle_linearisation` of :func:`bicycle_rates`): from M (v' + u r) = F_yF + F_yR
+    (eq. 9), I_z r' = a F_yF - b F_yR (eq. 10), F_y = C alpha (eq. 11–12) and the slips of
+    eq. (13–14) to first order. Returns A (2×2) and B (length 2).
     """
-    require_positive_speed(speed)
-    m, iz = body.mass, body.yaw_inertia
-    a, b = body.cg_to_front_axle, body.cg_to_rear_axle
-    cf, cr = tyres.front_cornering_stiffness, tyres.rear_cornering_stiffness
-    u = speed
-    a_matrix = np.array([
-        [-(cf + cr) / (u * m), -((a * cf - b * cr) / (u * m) + u)],          # 000 eq. 15
-        [-(a * cf - b * cr) / (u * iz), -(a * a * cf + b * b * cr) / (u * iz)],  # 000 eq. 16
-    ])
-    b_vector = np.array([cf / m, a * cf / iz])
-    return a_matrix, b_vector
+    jacobian_matrix, _ = bicycle_linearisation(body, tyres, speed)
+    return jacobian_matrix[:2, :2].copy(), jacobian_matrix[:2, 2].copy()
 
 
 def bicycle_matrices_beta(body: BodyParams, tyres: AxleTyreParams, speed: float) -> tuple[np.ndarray, np.ndarray]:
@@ -102,20 +118,21 @@ class NonlinearBicycle:
                    front_tyre, rear_tyre, front_load, rear_load)
 
 
-def bicycle_rates(v: float, r: float, delta: float, speed: float, p: NonlinearBicycle
+def bicycle_rates(v: float, r: float, delta: float, speed: float, p: NonlinearBicycle, ops: Any = SCALAR,
                   ) -> tuple[float, float, float, float, float, float, float, float, float]:
     """Nonlinear bicycle, plain floats: (v', r', a_y, alpha_f, alpha_r, F_yf, M_zf, F_yr, M_zr).
 
     alpha_f = delta - atan2(v + a r, u), alpha_r = -atan2(v - b r, u) (000 eq. 13–14 without the
     small-angle step); the front force acts along the steered wheel's lateral axis, so the body
     sees F_yf cos(delta) laterally and a F_yf cos(delta) in yaw (000 eq. 9–10). Its longitudinal
-    component F_yf sin(delta) is absorbed by the prescribed speed. a_y = v' + u r.
+    component F_yf sin(delta) is absorbed by the prescribed speed. a_y = v' + u r. ``ops``
+    (eps_sim.models.ops): floats, arrays of variants, or Duals (:func:`bicycle_linearisation`).
     """
-    alpha_f = delta - math.atan2(v + p.cg_to_front_axle * r, speed)
-    alpha_r = -math.atan2(v - p.cg_to_rear_axle * r, speed)
+    alpha_f = delta - ops.atan2(v + p.cg_to_front_axle * r, speed)
+    alpha_r = -ops.atan2(v - p.cg_to_rear_axle * r, speed)
     fyf, mzf = p.front_tyre.lateral(alpha_f, p.front_axle_load, 0.0)
     fyr, mzr = p.rear_tyre.lateral(alpha_r, p.rear_axle_load, 0.0)
-    fyf_body = fyf * math.cos(delta)
+    fyf_body = fyf * ops.cos(delta)
     lateral_acceleration = (fyf_body + fyr) / p.mass                               # 000 eq. 9
     r_dot = (p.cg_to_front_axle * fyf_body - p.cg_to_rear_axle * fyr) / p.yaw_inertia  # 000 eq. 10
     return (lateral_acceleration - speed * r, r_dot, lateral_acceleration,
@@ -131,6 +148,7 @@ def bicycle_nonlinear_dynamics(x: Sequence[float], u: Sequence[float], p: Nonlin
 
 
 __all__ = [
-    "AxleTyre", "NonlinearBicycle", "bicycle_linear_dynamics", "bicycle_matrices", "bicycle_matrices_beta",
+    "AxleTyre", "BICYCLE_OUTPUTS", "NonlinearBicycle", "bicycle_linear_dynamics", "bicycle_linearisation",
+    "bicycle_matrices", "linear_axle_tyres", "bicycle_matrices_beta",
     "bicycle_nonlinear_dynamics", "bicycle_rates", "require_positive_speed",
 ]

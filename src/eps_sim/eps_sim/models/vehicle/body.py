@@ -7,8 +7,12 @@ with the road-wheel angle and the speed held over the step (zero-order hold):
 * linear: exact ZOH discretisation (``zoh_discretise``) of the model augmented with psi' = r,
   cached per speed value (recomputed when the speed changes; the cache is cleared past
   :attr:`VehicleBody.CACHE_SIZE` speeds);
-* nonlinear: classic RK4 (the stages of ``rk4_step`` unrolled on floats), with enough equal
+* nonlinear: classic RK4 (``rk4_sequence_step``) of the rates functions, with enough equal
   substeps that |lambda| h <= 1 for the fastest linearised mode (1 substep at normal speeds).
+
+Every variant states no physics of its own: the linear models are the exact linearisation of
+the nonlinear rates functions at straight running (bicycle_linearisation, roll3dof_linearisation)
+executed as ZOH matrices and output rows; the nonlinear ones call the rates functions.
 
 x and y are advanced by the midpoint rule on psi and v (second order: local error O(dt^3); about
 1e-6 m after a full 280 m circle at dt = 1 ms).
@@ -16,28 +20,30 @@ x and y are advanced by the midpoint rule on psi and v (second order: local erro
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from ...params.vehicle import VehicleParams
-from ..integrators import zoh_discretise
+from ..integrators import rk4_sequence_step, zoh_discretise
 from ..ops import SCALAR
 from ..suspension import roll_parameters
-from .bicycle import AxleTyre, NonlinearBicycle, bicycle_matrices, bicycle_rates
-from .roll3dof import NonlinearRoll3dof, roll3dof_matrices, roll3dof_rates
+from .bicycle import AxleTyre, NonlinearBicycle, bicycle_linearisation, bicycle_rates
+from .roll3dof import NonlinearRoll3dof, roll3dof_linearisation, roll3dof_rates
 
 
-def planar_kinematics(psi: float, speed: float, v: float, r: float) -> tuple[float, float, float]:
+def planar_kinematics(psi: float, speed: float, v: float, r: float, ops: Any = SCALAR) -> tuple[float, float, float]:
     """World-frame pose rates (x', y', psi') of the CG (ISO 8855 / REP 103, z up).
 
     x' = u cos(psi) - v sin(psi),  y' = u sin(psi) + v cos(psi),  psi' = r.
     """
-    c, s = math.cos(psi), math.sin(psi)
+    c, s = ops.cos(psi), ops.sin(psi)
     return speed * c - v * s, speed * s + v * c, r
 
 
 DOFS = ("bicycle", "roll3dof")
+#: The outputs of the linear models, each a row of the linearisation over [state, delta].
+LINEAR_OUTPUTS = ("a_y", "alpha_f", "alpha_r", "F_yf", "M_zf", "F_yr", "M_zr")
 
 
 class VehicleBody:
@@ -65,9 +71,7 @@ class VehicleBody:
         "dof", "linear", "dt", "speed", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r",
         "F_yf", "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle", "road_wheel_angle",
         "x", "y", "psi", "_vehicle", "_roll", "_model", "_cache", "_selected_speed", "_coefficients",
-        "_substeps", "_step_impl", "_a", "_b", "_l", "_cf", "_cr", "_cgf", "_cgr", "_tp", "_tm",
-        "_tpcf", "_tpcr", "_ksf", "_ksr", "_kcf", "_kcr", "_klf", "_klr",
-        "_mz_per_alpha_f", "_mz_per_alpha_r", "_fy_per_phi_f", "_fy_per_phi_r", "_rear_steer_per_phi", "_ops",
+        "_substeps", "_step_impl", "_l", "_tm", "_output_rows", "_ops",
     )
     #: Per-speed caches, which an array copy of bodies (eps_sim.batch.variants) starts empty.
     FRESH_IN_ARRAY_COPY = ("_cache",)
@@ -84,24 +88,12 @@ class VehicleBody:
         self.dt = float(dt)
         self._ops = SCALAR  # floats; eps_sim.batch.variants gives an array copy ARRAY (linear models)
         self._vehicle = vehicle
-        body, tyres, kin = vehicle.body, vehicle.tyres, vehicle.kinematics
+        body, kin = vehicle.body, vehicle.kinematics
         self._roll = roll_parameters(vehicle) if dof == "roll3dof" else None
-        self._a, self._b, self._l = body.cg_to_front_axle, body.cg_to_rear_axle, body.wheelbase
-        self._cf, self._cr = tyres.front_cornering_stiffness, tyres.rear_cornering_stiffness
-        self._cgf, self._cgr = tyres.front_camber_stiffness, tyres.rear_camber_stiffness
-        self._tp, self._tm = tyres.pneumatic_trail, tyres.front_mechanical_trail
-        # Linear aligning moments as LinearAxleTyre: M_z = -t_p C alpha (camber thrust at the centre).
-        self._tpcf, self._tpcr = self._tp * self._cf, self._tp * self._cr
-        self._ksf, self._ksr = kin.roll_steer_front, kin.roll_steer_rear
-        self._kcf, self._kcr = kin.roll_camber_front, kin.roll_camber_rear
-        self._klf, self._klr = kin.roll_lateral_front, kin.roll_lateral_rear
-        # products and negations of the linear steppers, folded once (same floats as in the formulas)
-        self._mz_per_alpha_f, self._mz_per_alpha_r = -self._tpcf, -self._tpcr    # M_z = -t_p C alpha
-        self._fy_per_phi_f = self._cgf * self._kcf                               # camber thrust per roll angle
-        self._fy_per_phi_r = self._cgr * self._kcr
-        self._rear_steer_per_phi = -self._ksr                                    # rear roll steer
-        self._cache: dict[float, tuple[float, ...]] = {}
+        self._l, self._tm = body.wheelbase, vehicle.tyres.front_mechanical_trail
+        self._cache: dict[float, tuple] = {}
         self._coefficients: tuple[float, ...] = ()
+        self._output_rows: tuple[float, ...] = ()
         self._substeps = 1
         self._selected_speed = math.nan
         self._model: NonlinearBicycle | NonlinearRoll3dof | None = None
@@ -180,35 +172,37 @@ class VehicleBody:
                              f"(the lateral models divide by u; standstill is not modelled); got {speed!r}")
         speed = float(speed)
         if self.linear:
-            coefficients = self._cache.get(speed)
-            if coefficients is None:
+            linear = self._cache.get(speed)
+            if linear is None:
                 if len(self._cache) >= self.CACHE_SIZE:
                     self._cache.clear()
-                coefficients = self._linear_coefficients(speed)
-                self._cache[speed] = coefficients
-            self._coefficients = coefficients
+                linear = self._linear_coefficients(speed)
+                self._cache[speed] = linear
+            self._coefficients, self._output_rows = linear
         else:
             self._substeps = self._rk4_substeps(speed)
         self._selected_speed = speed
 
-    def _linear_coefficients(self, speed: float) -> tuple[float, ...]:
-        """Flattened (Ad, Bd, psi-increment row, a_y row, 1/u) of the ZOH model at ``speed``."""
+    def _linear_coefficients(self, speed: float) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]:
+        """The linear model at ``speed``, from the linearisation of the one statement of the body
+        (:func:`~.bicycle.bicycle_linearisation`, :func:`~.roll3dof.roll3dof_linearisation`):
+        (the exact ZOH of the state augmented with psi' = r, flattened: Ad, Bd, the psi row, then 1/u;
+        the rows of a_y, alpha_f, alpha_r, F_yf, M_zf, F_yr, M_zr over [state, delta], flattened)."""
         body, tyres = self._vehicle.body, self._vehicle.tyres
         if self.dof == "bicycle":
-            a_matrix, b_vector = bicycle_matrices(body, tyres, speed)
+            jacobian_matrix, names = bicycle_linearisation(body, tyres, speed)
         else:
             assert self._roll is not None
-            a_matrix, b_vector = roll3dof_matrices(body, tyres, self._vehicle.kinematics, self._roll, speed)
-        n = a_matrix.shape[0]
+            jacobian_matrix, names = roll3dof_linearisation(body, tyres, self._vehicle.kinematics, self._roll, speed)
+        n = len(self.state_names)
+        a_matrix, b_vector = jacobian_matrix[:n, :n], jacobian_matrix[:n, n]
         augmented = np.zeros((n + 1, n + 1))    # append psi' = r
         augmented[:n, :n] = a_matrix
         augmented[n, 1] = 1.0
         ad, bd = zoh_discretise(augmented, np.append(b_vector, 0.0), self.dt)
-        lateral_acceleration_row = a_matrix[0].copy()   # a_y = v' + u r
-        lateral_acceleration_row[1] += speed
-        values = [*ad[:n, :n].ravel(), *bd[:n, 0], *ad[n, :n], bd[n, 0],
-                  *lateral_acceleration_row, b_vector[0], 1.0 / speed]
-        return tuple(float(x) for x in values)
+        step = tuple(float(x) for x in [*ad[:n, :n].ravel(), *bd[:n, 0], *ad[n, :n], bd[n, 0], 1.0 / speed])
+        rows = tuple(float(x) for name in LINEAR_OUTPUTS for x in jacobian_matrix[names.index(name)])
+        return step, rows
 
     def _rk4_substeps(self, speed: float) -> int:
         """RK4 substeps so that |lambda| h <= 1 for a bound on the linearised eigenvalues."""
@@ -226,49 +220,45 @@ class VehicleBody:
 
     # ------------------------------------------------------------------ steppers (hot path)
     def _advance_pose(self, psi_new: float, v_old: float, v_new: float, speed: float) -> None:
-        """Midpoint-rule x, y update and the new psi (the linear steppers have this inline)."""
-        psi_mid = 0.5 * (self.psi + psi_new)
-        v_mid = 0.5 * (v_old + v_new)
-        c, s = math.cos(psi_mid), math.sin(psi_mid)
-        dt = self.dt
-        self.x += dt * (speed * c - v_mid * s)
-        self.y += dt * (speed * s + v_mid * c)
+        """Midpoint-rule x, y update (planar_kinematics at the step's mid-point) and the new psi."""
+        x_rate, y_rate, _ = planar_kinematics(0.5 * (self.psi + psi_new), speed, 0.5 * (v_old + v_new), 0.0, self._ops)
+        self.x = self.x + self.dt * x_rate
+        self.y = self.y + self.dt * y_rate
         self.psi = psi_new
 
     def _step_linear_bicycle(self, delta: float, speed: float) -> None:
         ops = self._ops
         if ops.changed(speed, self._selected_speed):
             self._select_speed(speed)
-        (a00, a01, a10, a11, b0, b1, pv, pr, pd, yv, yr, yd, inv_u) = self._coefficients
+        (a00, a01, a10, a11, b0, b1, pv, pr, pd, inv_u) = self._coefficients
         v0, r0, psi0 = self.v, self.r, self.psi
         v = a00 * v0 + a01 * r0 + b0 * delta
         r = a10 * v0 + a11 * r0 + b1 * delta
         psi = psi0 + pv * v0 + pr * r0 + pd * delta
-        # _advance_pose, inline
-        psi_mid = 0.5 * (psi0 + psi)
-        v_mid = 0.5 * (v0 + v)
-        c, s = ops.cos(psi_mid), ops.sin(psi_mid)
-        dt = self.dt
-        self.x = self.x + dt * (speed * c - v_mid * s)
-        self.y = self.y + dt * (speed * s + v_mid * c)
-        self.psi = psi
+        self._advance_pose(psi, v0, v, speed)
         self.v = v
         self.r = r
         self.speed = speed
         self.road_wheel_angle = delta
-        alpha_f = delta - (v + self._a * r) * inv_u          # 000 eq. 13
-        alpha_r = (self._b * r - v) * inv_u                  # 000 eq. 14
-        fyf = self._cf * alpha_f                             # 000 eq. 11
-        fyr = self._cr * alpha_r                             # 000 eq. 12
-        mzf = self._mz_per_alpha_f * alpha_f
+        # the linearised outputs of bicycle_rates (000 eq. 9, 11–14): one row of _output_rows each,
+        # over [v, r, delta] (unpacked into locals: the step's hot path)
+        (y0, y1, y2, af0, af1, af2, ar0, ar1, ar2, ff0, ff1, ff2, mf0, mf1, mf2, fr0, fr1, fr2,
+         mr0, mr1, mr2) = self._output_rows
+        a_y = y0 * v + y1 * r + y2 * delta
+        alpha_f = af0 * v + af1 * r + af2 * delta
+        alpha_r = ar0 * v + ar1 * r + ar2 * delta
+        fyf = ff0 * v + ff1 * r + ff2 * delta
+        mzf = mf0 * v + mf1 * r + mf2 * delta
+        fyr = fr0 * v + fr1 * r + fr2 * delta
+        mzr = mr0 * v + mr1 * r + mr2 * delta
+        self.a_y = a_y
         self.alpha_f = alpha_f
         self.alpha_r = alpha_r
         self.F_yf = fyf
         self.F_yr = fyr
         self.M_zf = mzf
-        self.M_zr = self._mz_per_alpha_r * alpha_r
+        self.M_zr = mzr
         self.steering_axis_moment = mzf - self._tm * fyf
-        self.a_y = yv * v + yr * r + yd * delta
         self.beta = ops.atan2(v, speed)
         self.understeer_angle = delta - self._l * r * inv_u
 
@@ -277,7 +267,7 @@ class VehicleBody:
         if ops.changed(speed, self._selected_speed):
             self._select_speed(speed)
         (a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23, a30, a31, a32, a33,
-         b0, b1, b2, b3, pv, pr, pp, pq, pd, yv, yr, yp, yq, yd, inv_u) = self._coefficients
+         b0, b1, b2, b3, pv, pr, pp, pq, pd, inv_u) = self._coefficients
         v0 = self.v  # one name a line: a tuple assignment of more than three builds a tuple
         r0 = self.r
         p0 = self.phi
@@ -288,33 +278,32 @@ class VehicleBody:
         phi = a20 * v0 + a21 * r0 + a22 * p0 + a23 * q0 + b2 * delta
         phi_dot = a30 * v0 + a31 * r0 + a32 * p0 + a33 * q0 + b3 * delta
         psi = psi0 + pv * v0 + pr * r0 + pp * p0 + pq * q0 + pd * delta
-        # _advance_pose, inline
-        psi_mid = 0.5 * (psi0 + psi)
-        v_mid = 0.5 * (v0 + v)
-        c, s = ops.cos(psi_mid), ops.sin(psi_mid)
-        dt = self.dt
-        self.x = self.x + dt * (speed * c - v_mid * s)
-        self.y = self.y + dt * (speed * s + v_mid * c)
-        self.psi = psi
+        self._advance_pose(psi, v0, v, speed)
         self.v = v
         self.r = r
         self.phi = phi
         self.phi_dot = phi_dot
         self.speed = speed
         self.road_wheel_angle = delta
-        alpha_f = delta - self._ksf * phi - (v + self._a * r - self._klf * phi_dot) * inv_u   # 000 eq. 25–26
-        alpha_r = self._rear_steer_per_phi * phi - (v - self._b * r - self._klr * phi_dot) * inv_u  # 000 eq. 30–31
-        fyf = self._cf * alpha_f - self._fy_per_phi_f * phi                                   # 000 eq. 24, 27
-        fyr = self._cr * alpha_r - self._fy_per_phi_r * phi                                   # 000 eq. 29, 32
-        mzf = self._mz_per_alpha_f * alpha_f
+        # the linearised outputs of roll3dof_rates (000 eq. 21, 24–32): one row of _output_rows each,
+        # over [v, r, phi, phi_dot, delta] (unpacked into locals: the step's hot path)
+        (y0, y1, y2, y3, y4, af0, af1, af2, af3, af4, ar0, ar1, ar2, ar3, ar4, ff0, ff1, ff2, ff3, ff4,
+         mf0, mf1, mf2, mf3, mf4, fr0, fr1, fr2, fr3, fr4, mr0, mr1, mr2, mr3, mr4) = self._output_rows
+        a_y = y0 * v + y1 * r + y2 * phi + y3 * phi_dot + y4 * delta
+        alpha_f = af0 * v + af1 * r + af2 * phi + af3 * phi_dot + af4 * delta
+        alpha_r = ar0 * v + ar1 * r + ar2 * phi + ar3 * phi_dot + ar4 * delta
+        fyf = ff0 * v + ff1 * r + ff2 * phi + ff3 * phi_dot + ff4 * delta
+        mzf = mf0 * v + mf1 * r + mf2 * phi + mf3 * phi_dot + mf4 * delta
+        fyr = fr0 * v + fr1 * r + fr2 * phi + fr3 * phi_dot + fr4 * delta
+        mzr = mr0 * v + mr1 * r + mr2 * phi + mr3 * phi_dot + mr4 * delta
+        self.a_y = a_y
         self.alpha_f = alpha_f
         self.alpha_r = alpha_r
         self.F_yf = fyf
         self.F_yr = fyr
         self.M_zf = mzf
-        self.M_zr = self._mz_per_alpha_r * alpha_r
+        self.M_zr = mzr
         self.steering_axis_moment = mzf - self._tm * fyf
-        self.a_y = yv * v + yr * r + yp * phi + yq * phi_dot + yd * delta
         self.beta = ops.atan2(v, speed)
         self.understeer_angle = delta - self._l * r * inv_u
 
@@ -322,78 +311,63 @@ class VehicleBody:
         if speed != self._selected_speed:
             self._select_speed(speed)
         p = self._model
-        rates = bicycle_rates
-        v0 = v = self.v
-        r = self.r
-        psi = self.psi
+        ops = self._ops
+
+        def rates(s: float, x: Sequence[float]) -> list[float]:   # [v', r', psi'] (psi' = r)
+            v_dot, r_dot = bicycle_rates(x[0], x[1], delta, speed, p, ops)[:2]  # type: ignore[arg-type]
+            return [v_dot, r_dot, x[1]]
+
+        v0 = self.v
+        state = [v0, self.r, self.psi]
         h = self.dt / self._substeps
-        hh = 0.5 * h
-        h6 = h / 6.0
-        for _ in range(self._substeps):
-            k1 = rates(v, r, delta, speed, p)  # type: ignore[arg-type]
-            r2 = r + hh * k1[1]
-            k2 = rates(v + hh * k1[0], r2, delta, speed, p)  # type: ignore[arg-type]
-            r3 = r + hh * k2[1]
-            k3 = rates(v + hh * k2[0], r3, delta, speed, p)  # type: ignore[arg-type]
-            r4 = r + h * k3[1]
-            k4 = rates(v + h * k3[0], r4, delta, speed, p)  # type: ignore[arg-type]
-            psi += h6 * (r + 2.0 * r2 + 2.0 * r3 + r4)
-            v += h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-            r += h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        for i in range(self._substeps):
+            state = rk4_sequence_step(rates, i * h, state, h)
+        v, r, psi = state
         self._advance_pose(psi, v0, v, speed)
         self.v = v
         self.r = r
         self.speed = speed
         self.road_wheel_angle = delta
-        _, _, a_y, alpha_f, alpha_r, fyf, mzf, fyr, mzr = rates(v, r, delta, speed, p)  # type: ignore[arg-type]
+        _, _, a_y, alpha_f, alpha_r, fyf, mzf, fyr, mzr = bicycle_rates(v, r, delta, speed, p, ops)  # type: ignore[arg-type]
+        self._set_outputs(delta, speed, a_y, alpha_f, alpha_r, fyf, mzf, fyr, mzr)
+
+    def _step_nonlinear_roll3dof(self, delta: float, speed: float) -> None:
+        if speed != self._selected_speed:
+            self._select_speed(speed)
+        p = self._model
+        ops = self._ops
+
+        def rates(s: float, x: Sequence[float]) -> list[float]:   # [v', r', phi', phi'', psi'] (psi' = r)
+            v_dot, r_dot, phi_dot, phi_ddot = roll3dof_rates(x[0], x[1], x[2], x[3], delta, speed, p, ops)[:4]  # type: ignore[arg-type]
+            return [v_dot, r_dot, phi_dot, phi_ddot, x[1]]
+
+        v0 = self.v
+        state = [v0, self.r, self.phi, self.phi_dot, self.psi]
+        h = self.dt / self._substeps
+        for i in range(self._substeps):
+            state = rk4_sequence_step(rates, i * h, state, h)
+        v, r, phi, phi_dot, psi = state
+        self._advance_pose(psi, v0, v, speed)
+        self.v = v
+        self.r = r
+        self.phi = phi
+        self.phi_dot = phi_dot
+        self.speed = speed
+        self.road_wheel_angle = delta
+        out = roll3dof_rates(v, r, phi, phi_dot, delta, speed, p, ops)  # type: ignore[arg-type]
+        self._set_outputs(delta, speed, *out[4:11])
+
+    def _set_outputs(self, delta: float, speed: float, a_y: float, alpha_f: float, alpha_r: float, fyf: float,
+                     mzf: float, fyr: float, mzr: float) -> None:
+        """The per-step outputs of a nonlinear model from its rates at the post-step state."""
         self.a_y, self.alpha_f, self.alpha_r = a_y, alpha_f, alpha_r
         self.F_yf = fyf
         self.M_zf = mzf
         self.F_yr = fyr
         self.M_zr = mzr
         self.steering_axis_moment = mzf - self._tm * fyf
-        self.beta = math.atan2(v, speed)
-        self.understeer_angle = delta - self._l * r / speed
-
-    def _step_nonlinear_roll3dof(self, delta: float, speed: float) -> None:
-        if speed != self._selected_speed:
-            self._select_speed(speed)
-        p = self._model
-        rates = roll3dof_rates
-        v0 = v = self.v
-        r, phi, q = self.r, self.phi, self.phi_dot
-        psi = self.psi
-        h = self.dt / self._substeps
-        hh = 0.5 * h
-        h6 = h / 6.0
-        for _ in range(self._substeps):
-            k1 = rates(v, r, phi, q, delta, speed, p)  # type: ignore[arg-type]
-            r2 = r + hh * k1[1]
-            k2 = rates(v + hh * k1[0], r2, phi + hh * k1[2], q + hh * k1[3], delta, speed, p)  # type: ignore[arg-type]
-            r3 = r + hh * k2[1]
-            k3 = rates(v + hh * k2[0], r3, phi + hh * k2[2], q + hh * k2[3], delta, speed, p)  # type: ignore[arg-type]
-            r4 = r + h * k3[1]
-            k4 = rates(v + h * k3[0], r4, phi + h * k3[2], q + h * k3[3], delta, speed, p)  # type: ignore[arg-type]
-            psi += h6 * (r + 2.0 * r2 + 2.0 * r3 + r4)
-            v += h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-            r += h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-            phi += h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-            q += h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-        self._advance_pose(psi, v0, v, speed)
-        self.v = v
-        self.r = r
-        self.phi = phi
-        self.phi_dot = q
-        self.speed, self.road_wheel_angle = speed, delta
-        out = rates(v, r, phi, q, delta, speed, p)  # type: ignore[arg-type]
-        self.a_y, self.alpha_f, self.alpha_r = out[4], out[5], out[6]
-        self.F_yf = out[7]
-        self.M_zf = out[8]
-        self.F_yr = out[9]
-        self.M_zr = out[10]
-        self.steering_axis_moment = out[8] - self._tm * out[7]
-        self.beta = math.atan2(v, speed)
-        self.understeer_angle = delta - self._l * r / speed
+        self.beta = self._ops.atan2(self.v, speed)
+        self.understeer_angle = delta - self._l * self.r / speed
 
 
 __all__ = ["DOFS", "VehicleBody", "planar_kinematics"]

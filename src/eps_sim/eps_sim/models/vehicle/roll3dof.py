@@ -32,68 +32,47 @@ of inertia: they change transients only, not any steady state.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
 from ...params.vehicle import AxleTyreParams, BodyParams, RollKinematicsParams, RollParams
-from .bicycle import AxleTyre, require_positive_speed
+from ..ops import DUAL, SCALAR, jacobian
+from .bicycle import AxleTyre, linear_axle_tyres, require_positive_speed
+
+
+#: The outputs of :func:`roll3dof_rates` after the four rates, in its order.
+ROLL3DOF_OUTPUTS = ("a_y", "alpha_f", "alpha_r", "F_yf", "M_zf", "F_yr", "M_zr", "front_steer")
+
+
+def roll3dof_linearisation(body: BodyParams, tyres: AxleTyreParams, kinematics: RollKinematicsParams,
+                           roll: RollParams, speed: float) -> tuple[np.ndarray, tuple[str, ...]]:
+    """The linear 3-DOF model at ``speed``: the exact derivatives of :func:`roll3dof_rates` with the
+    linear axle tyres (000 eq. 24, 29) at straight running (x = 0, delta = 0).
+
+    Returns (J, names): rows ``v', r', phi', phi''`` then :data:`ROLL3DOF_OUTPUTS`, columns
+    ``v, r, phi, phi_dot, delta``.
+    """
+    require_positive_speed(speed)
+    p = NonlinearRoll3dof.from_parts(body, kinematics, roll, *linear_axle_tyres(tyres))
+    jacobian_matrix = jacobian(lambda z: roll3dof_rates(z[0], z[1], z[2], z[3], z[4], speed, p, DUAL), (0.0,) * 5)
+    return jacobian_matrix, ("v_dot", "r_dot", "phi_dot", "phi_ddot") + ROLL3DOF_OUTPUTS
 
 
 def roll3dof_matrices(body: BodyParams, tyres: AxleTyreParams, kinematics: RollKinematicsParams,
                       roll: RollParams, speed: float) -> tuple[np.ndarray, np.ndarray]:
     """Linear 3-DOF ``x' = A x + B delta``, x = [v, r, phi, phi_dot], ISO phi (000 eq. 39–51).
 
-    Built from the axle force / moment sensitivities (derivation in the module docstring):
-    the total lateral force is Y = Y_v v + Y_r r + Y_phi phi + Y_phid phi' + C_F delta and the
-    yaw moment N likewise; then v' = Y/M - u r, r' = N/I_z and
-    phi'' = (m_s h' Y/M - C_t phi' - (K_t - m_s g h') phi)/I_sx. Compared with the printed
-    eq. 40–51, rows/columns of phi and phi' change sign (A = S A_seed S, B = S B_seed with
+    Read off the one statement of the model (:func:`roll3dof_linearisation` of
+    :func:`roll3dof_rates`). In the seed's terms: the total lateral force is Y = Y_v v + Y_r r +
+    Y_phi phi + Y_phid phi' + C_F delta and the yaw moment N likewise; then v' = Y/M - u r,
+    r' = N/I_z and phi'' = (m_s h' Y/M - C_t phi' - (K_t - m_s g h') phi)/I_sx. Compared with the
+    printed eq. 40–51, rows/columns of phi and phi' change sign (A = S A_seed S, B = S B_seed with
     S = diag(1, 1, -1, -1)) and 2 C_af -> C_F.
     """
-    require_positive_speed(speed)
-    m, iz = body.mass, body.yaw_inertia
-    a, b = body.cg_to_front_axle, body.cg_to_rear_axle
-    ms, h, g = body.sprung_mass, body.roll_arm, body.gravity
-    isx, kt, ct = body.roll_inertia, roll.roll_stiffness, roll.roll_damping
-    cf, cr = tyres.front_cornering_stiffness, tyres.rear_cornering_stiffness
-    cgf, cgr = tyres.front_camber_stiffness, tyres.rear_camber_stiffness
-    k = kinematics
-    u = speed
-
-    # Per-axle force per unit roll angle lost to roll steer + roll camber (000 eq. 28, 33).
-    front_roll_loss = cf * k.roll_steer_front + cgf * k.roll_camber_front
-    rear_roll_loss = cr * k.roll_steer_rear + cgr * k.roll_camber_rear
-    # Per-axle force per unit roll rate from the contact-patch lateral velocity (000 eq. 25, 30).
-    front_roll_rate_gain = cf * k.roll_lateral_front / u
-    rear_roll_rate_gain = cr * k.roll_lateral_rear / u
-
-    force = np.array([
-        -(cf + cr) / u,                                 # Y_v
-        -(a * cf - b * cr) / u,                         # Y_r
-        -(front_roll_loss + rear_roll_loss),            # Y_phi
-        front_roll_rate_gain + rear_roll_rate_gain,     # Y_phid
-    ])
-    moment = np.array([
-        -(a * cf - b * cr) / u,                         # N_v
-        -(a * a * cf + b * b * cr) / u,                 # N_r
-        -(a * front_roll_loss - b * rear_roll_loss),    # N_phi
-        a * front_roll_rate_gain - b * rear_roll_rate_gain,  # N_phid
-    ])
-    roll_moment = (ms * h / m) * force                  # m_s h' a_y through the tyre forces
-    roll_moment[2] -= kt - ms * g * h                   # -(K_t - m_s g h') phi
-    roll_moment[3] -= ct                                # -C_t phi'
-
-    a_matrix = np.zeros((4, 4))
-    a_matrix[0] = force / m                             # 000 eq. 40–43
-    a_matrix[0, 1] -= u
-    a_matrix[1] = moment / iz                           # 000 eq. 44–47
-    a_matrix[2, 3] = 1.0
-    a_matrix[3] = roll_moment / isx                     # 000 eq. 48–51
-    b_vector = np.array([cf / m, a * cf / iz, 0.0, ms * h * cf / (m * isx)])  # 000 eq. 39
-    return a_matrix, b_vector
+    jacobian_matrix, _ = roll3dof_linearisation(body, tyres, kinematics, roll, speed)
+    return jacobian_matrix[:4, :4].copy(), jacobian_matrix[:4, 4].copy()
 
 
 def roll3dof_linear_dynamics(x: Sequence[float], u: Sequence[float], body: BodyParams, tyres: AxleTyreParams,
@@ -155,27 +134,28 @@ class NonlinearRoll3dof:
 
 
 def roll3dof_rates(v: float, r: float, phi: float, phi_dot: float, delta: float, speed: float,
-                   p: NonlinearRoll3dof) -> tuple[float, ...]:
+                   p: NonlinearRoll3dof, ops: Any = SCALAR) -> tuple[float, ...]:
     """Nonlinear 3-DOF, plain floats.
 
     Returns (v', r', phi', phi'', a_y, alpha_f, alpha_r, F_yf, M_zf, F_yr, M_zr, delta_f,total).
     Slips use atan2 of the contact-patch velocities; the axle forces act along the (roll-)steered
     wheels, F_y cos(delta_total) on the body; the roll balance keeps the pendulum geometry,
     I_sx phi'' + C_t phi' + K_t phi - m_s g h' sin(phi) = m_s h' a_y cos(phi), which is
-    000 eq. 23 (ISO sign) for small phi.
+    000 eq. 23 (ISO sign) for small phi. ``ops`` (eps_sim.models.ops): floats, arrays of
+    variants, or Duals (:func:`roll3dof_linearisation`).
     """
     front_steer = delta - p.roll_steer_front * phi                                     # 000 eq. 26
     rear_steer = p.rear_steer_per_roll * phi                                           # 000 eq. 31
-    alpha_f = front_steer - math.atan2(v + p.cg_to_front_axle * r - p.roll_lateral_front * phi_dot, speed)  # eq. 25
-    alpha_r = rear_steer - math.atan2(v - p.cg_to_rear_axle * r - p.roll_lateral_rear * phi_dot, speed)    # eq. 30
+    alpha_f = front_steer - ops.atan2(v + p.cg_to_front_axle * r - p.roll_lateral_front * phi_dot, speed)  # eq. 25
+    alpha_r = rear_steer - ops.atan2(v - p.cg_to_rear_axle * r - p.roll_lateral_rear * phi_dot, speed)    # eq. 30
     fyf, mzf = p.front_tyre.lateral(alpha_f, p.front_axle_load, p.front_camber_per_roll * phi)  # eq. 24, 27
     fyr, mzr = p.rear_tyre.lateral(alpha_r, p.rear_axle_load, p.rear_camber_per_roll * phi)    # eq. 29, 32
-    fyf_body = fyf * math.cos(front_steer)
-    fyr_body = fyr * math.cos(rear_steer)
+    fyf_body = fyf * ops.cos(front_steer)
+    fyr_body = fyr * ops.cos(rear_steer)
     lateral_acceleration = (fyf_body + fyr_body) / p.mass                              # 000 eq. 21
     r_dot = (p.cg_to_front_axle * fyf_body - p.cg_to_rear_axle * fyr_body) / p.yaw_inertia  # 000 eq. 22
-    phi_ddot = (p.sprung_mass_roll_arm * lateral_acceleration * math.cos(phi)
-                + p.overturning_stiffness * math.sin(phi)
+    phi_ddot = (p.sprung_mass_roll_arm * lateral_acceleration * ops.cos(phi)
+                + p.overturning_stiffness * ops.sin(phi)
                 - p.roll_stiffness * phi - p.roll_damping * phi_dot) / p.roll_inertia  # 000 eq. 23
     return (lateral_acceleration - speed * r, r_dot, phi_dot, phi_ddot, lateral_acceleration,
             alpha_f, alpha_r, fyf, mzf, fyr, mzr, front_steer)
@@ -190,6 +170,6 @@ def roll3dof_nonlinear_dynamics(x: Sequence[float], u: Sequence[float], p: Nonli
 
 
 __all__ = [
-    "NonlinearRoll3dof", "roll3dof_linear_dynamics", "roll3dof_matrices", "roll3dof_nonlinear_dynamics",
+    "NonlinearRoll3dof", "ROLL3DOF_OUTPUTS", "roll3dof_linear_dynamics", "roll3dof_linearisation", "roll3dof_matrices", "roll3dof_nonlinear_dynamics",
     "roll3dof_rates", "steady_roll_angle",
 ]
