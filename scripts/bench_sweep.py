@@ -1,12 +1,14 @@
 #!/usr/bin/env python3
 """Benchmark: sweep throughput (variant-steps per second) against the single-run batch engine, same run.
 
-    .venv/bin/python scripts/bench_sweep.py --variants 200 [--jobs 2] [--repeat 3]
+    .venv/bin/python scripts/bench_sweep.py --variants 2000 [--jobs 2] [--repeat 3] [--breakdown]
 
 Runs the first VARIANTS variants of config/sweeps/step_steer_10k.yaml (the same spec with a smaller
 n: the same sampling, fewer rows) through ``eps-sim sweep``'s engine, and the default scenario through
-the batch engine alone, interleaved; prints medians, the ratio, and the peak memory of the sweep's
-processes. A benchmark, not a test: the figures depend on the machine.
+the batch engine alone, interleaved; prints medians, the ratio, how the variants ran and the peak
+memory of the sweep's processes. ``--breakdown``: where a variant's time goes, measured in this
+process on one array run of 1000 variants (loading its scenario, building its parts and the array
+copy, the array run, the analysis). A benchmark, not a test: the figures depend on the machine.
 """
 from __future__ import annotations
 
@@ -32,6 +34,7 @@ def main() -> None:
     ap.add_argument("--variants", type=int, default=200)
     ap.add_argument("--jobs", type=int, default=None)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--breakdown", action="store_true")
     a = ap.parse_args()
     spec = dataclasses.replace(load_spec(a.spec), n=a.variants)
     steps = load_scenario(spec.scenario).timing.steps if spec.duration is None else round(spec.duration * 1000)
@@ -51,6 +54,34 @@ def main() -> None:
     print(f"sweep, {a.variants} variants x {steps} steps on {summary['jobs']} worker(s): {rate:12,.0f} variant-steps/s "
           f"({statistics.median(sweep):.1f} s, analysis included) = {rate / single:.2f}x the single run; "
           f"{summary['ok']} ok; peak memory of a process {peak_mib:.0f} MiB")
+    print(f"how the variants ran: {summary['how_run']}")
+    if a.breakdown:
+        breakdown(spec, steps)
+
+
+def breakdown(spec, steps: int, count: int = 1000) -> None:
+    """Milliseconds per variant of each phase of one array run of ``count`` variants, in this process."""
+    from eps_sim.batch.variants import VariantEngine
+    from eps_sim.sweep import run as sweep_run
+    variants = spec.variants()[:count]
+    with tempfile.TemporaryDirectory() as tmp:
+        base = str(sweep_run.base_scenario(spec, Path(tmp)))
+        sweep_run.run_chunk(base, list(enumerate(variants[:60])), spec.metrics)   # learn the signals, warm up
+        t0 = time.perf_counter()
+        scenarios = [load_scenario(base, v) for v in variants]
+        t1 = time.perf_counter()
+        engine = VariantEngine(scenarios)
+        t2 = time.perf_counter()
+        recorded = sorted(sweep_run._READ & set(engine._outputs_names))
+        runs = engine.run(signals=recorded)
+        t3 = time.perf_counter()
+        for scenario, trajectory in zip(scenarios, runs):
+            sweep_run._metrics_of(trajectory, scenario, spec.metrics)
+        t4 = time.perf_counter()
+    per = 1e3 / count
+    print(f"one array run of {count} variants, ms per variant: load {per * (t1 - t0):.2f}, parts and array copy "
+          f"{per * (t2 - t1):.2f}, run {per * (t3 - t2):.2f} ({(t3 - t2) / count / steps * 1e6:.3f} us per "
+          f"variant-step, {len(recorded)} signals recorded), analysis {per * (t4 - t3):.2f}")
 
 
 if __name__ == "__main__":

@@ -233,6 +233,15 @@ def test_a_bad_jobs_count_is_one_line(tmp_path, jobs):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_sweep_says_how_its_variants_ran(tmp_path):
+    spec = write_spec(tmp_path, LHS.replace("n: 5", "n: 60"))
+    done = sweep(spec, "--out", tmp_path / "out", "--jobs", "2", "--quiet")
+    assert done.returncode == 0, done.stderr
+    how = json.loads((tmp_path / "out" / "sweep.json").read_text())["how_run"]
+    assert sum(how.values()) == 60 and how["as arrays"] >= 48, how
+    assert f"{how['as arrays']} run as arrays" in done.stdout
+
+
 def test_variants_run_as_arrays_give_the_rows_of_their_single_runs(tmp_path, monkeypatch):
     """A task of 60 variants runs them as one array run (eps_sim.batch.variants): every row, metric for
     metric, is the row of the variant run alone; the first variant (run alone) teaches the task which
@@ -290,3 +299,32 @@ sampling: {{method: grid}}
     assert got[0][1].startswith("invalid: ") and {status for _, status, _ in got[1:]} == {"ok"}
     for i in (1, 25, 49):
         assert got[i][1:] == run_variant(base, variants[i], spec.metrics)
+
+
+def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):
+    """SIGINT (Ctrl-C) while tasks run: exit 130 at once (the running tasks are stopped, not waited
+    for), the finished rows stay in results.partial.jsonl, the message names --resume, and the resumed
+    sweep's table is the uninterrupted one's."""
+    import os
+    import signal
+    import time
+    spec = write_spec(tmp_path, LHS.replace("n: 5", "n: 400"))
+    out = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "eps_sim.cli", "sweep", str(spec), "--out", str(out), "--jobs", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    partial = out / "results.partial.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (partial.exists() and partial.read_text().count("\n") >= 1):
+        time.sleep(0.05)
+    assert partial.exists(), "no task finished within 120 s"
+    os.kill(proc.pid, signal.SIGINT)
+    t0 = time.monotonic()
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert time.monotonic() - t0 < 10
+    assert f"eps-sim sweep {spec} --out {out} --resume" in stderr and "Traceback" not in stderr
+    kept = partial.read_text().splitlines()
+    assert 1 <= len(kept) < 400 and not (out / "results.csv").exists()
+    assert sweep(spec, "--out", out, "--resume", "--quiet").returncode == 0
+    assert sweep(spec, "--out", tmp_path / "full", "--quiet").returncode == 0
+    assert (out / "results.csv").read_bytes() == (tmp_path / "full" / "results.csv").read_bytes()

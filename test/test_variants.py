@@ -133,3 +133,37 @@ def test_the_array_forms_of_the_operations_are_the_scalar_forms_element_wise():
     assert ARRAY.changed(np.array([1.0, 2.0]), np.array([1.0, 2.0])) is False
     assert ARRAY.changed(np.array([1.0, math.nan]), np.array([1.0, math.nan])) is True   # as NaN != NaN
     assert SCALAR.where(True, 1.0, 2.0) == 1.0 and list(ARRAY.where(np.array([True, False]), 1.0, 2.0)) == [1.0, 2.0]
+
+
+def test_column_friction_runs_as_arrays_too(tmp_path):
+    """The friction's RK4 steps column_derivatives, whose tanh goes through ops: arrays of variants (of one
+    RK4 sub-step count: variants whose friction asks for different counts are refused)."""
+    scenarios = [load_scenario(SCENARIOS / "step_steer.yaml", {"vehicle.steering.column_coulomb_friction": 0.4,
+                                                               "vehicle.steering.motor_torque_constant": k,
+                                                               "driver.manoeuvre.amplitude": a})
+                 for k, a in ((0.04, 0.2), (0.05, 0.4), (0.07, 0.5))]
+    runs = VariantEngine(scenarios).run()
+    for variant, run in zip(scenarios, runs):
+        assert_same_trajectory(run, BatchEngine(variant).run())
+    substeps = [load_scenario(SCENARIOS / "step_steer.yaml", {"vehicle.steering.column_coulomb_friction": f})
+                for f in (0.2, 1.0)]
+    assert len({BatchEngine(s).plant.column.substeps for s in substeps}) == 2
+    with pytest.raises(NotVectorisable, match="integer scalar arrays"):
+        VariantEngine(substeps).run()
+
+
+def test_the_exact_derivatives_of_the_dual_operations():
+    from eps_sim.models.ops import DUAL, jacobian
+    point = (0.3, -1.2, 0.7)
+
+    def f(z):
+        x, y, w = z
+        return [DUAL.atan2(y, x) * w, DUAL.cos(x * y) - DUAL.sin(w) / x, DUAL.tanh(w - y) + 2.0 - x, 5.0]
+    x, y, w = point
+    expected = [
+        [-y / (x * x + y * y) * w, x / (x * x + y * y) * w, math.atan2(y, x)],
+        [-math.sin(x * y) * y + math.sin(w) / (x * x), -math.sin(x * y) * x, -math.cos(w) / x],
+        [-1.0, -(1.0 - math.tanh(w - y) ** 2), 1.0 - math.tanh(w - y) ** 2],
+        [0.0, 0.0, 0.0],
+    ]
+    assert np.allclose(jacobian(f, point), expected, rtol=1e-14, atol=1e-15)

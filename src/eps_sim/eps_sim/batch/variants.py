@@ -139,6 +139,7 @@ class VariantEngine:
         self._gather = compile_gather(driver.mode, unread={"driver": driver.unread_inputs, "plant": plant.unread_inputs})
         holders = [output_holder(part, name) for name, part in zip(PARTS, self.parts)]
         self._outputs = [(holder, output) for holder, cls in zip(holders, PART_CLASSES) for output in cls.OUTPUTS]
+        self._outputs_names = signal_names()
 
     def run(self, signals: Sequence[str] | None = None, log: np.ndarray | None = None) -> list[Trajectory]:
         """Run every variant; each trajectory holds ``signals`` (``part.output`` names, default

@@ -47,14 +47,6 @@ def rk4_sequence_step(f: Callable[[float, Sequence[Any]], Sequence[Any]], t: flo
     return [xi + sixth * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
 
 
-def rk4_substeps(f: Callable[..., Vec], x: Vec, dt: float, substeps: int, *args: object) -> Vec:
-    """``substeps`` RK4 steps of ``dt / substeps`` (stiff motor electrics inside one lockstep step)."""
-    h = dt / substeps
-    for _ in range(substeps):
-        x = rk4_step(f, x, h, *args)
-    return x
-
-
 def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact ZOH discretisation: ``Ad = e^{A dt}``, ``Bd = (∫_0^dt e^{A s} ds) B``."""
     a = np.asarray(a, dtype=float)
@@ -72,17 +64,3 @@ def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray,
     from scipy.linalg import expm   # here: scipy.linalg costs every node process ~0.35 s of start-up
     phi = expm(aug * dt)
     return phi[:n, :n].copy(), phi[:n, n:].copy()
-
-
-def simulate_zoh(ad: np.ndarray, bd: np.ndarray, x0: Sequence[float], inputs: np.ndarray) -> np.ndarray:
-    """States x[0..N] of ``x[k+1] = Ad x[k] + Bd u[k]`` for an input array of shape (N, m)."""
-    u = np.atleast_2d(np.asarray(inputs, dtype=float))
-    if u.shape[0] == 1 and bd.shape[1] != 1:
-        u = u.reshape(-1, bd.shape[1])
-    if bd.shape[1] == 1 and u.shape[1] != 1:
-        u = u.reshape(-1, 1)
-    x = np.empty((u.shape[0] + 1, ad.shape[0]))
-    x[0] = x0
-    for k in range(u.shape[0]):
-        x[k + 1] = ad @ x[k] + bd @ u[k]
-    return x

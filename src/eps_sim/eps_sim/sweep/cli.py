@@ -31,7 +31,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"eps-sim sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     print(f"{spec.name}: {summary['variants']} variants ({summary['ok']} ok, {summary['invalid']} invalid, "
-          f"{summary['failed']} failed) in {summary['wall_s']:.1f} s on {summary['jobs']} worker(s) -> {out / RESULTS}")
+          f"{summary['failed']} failed) in {summary['wall_s']:.1f} s on {summary['jobs']} worker(s), "
+          f"{summary['how_run'].get('as arrays', 0)} run as arrays (sweep.json: how_run) -> {out / RESULTS}")
     return 0
 
 

@@ -161,14 +161,16 @@ def _metrics_of(trajectory: Any, scenario: Any, metrics: Optional[tuple[str, ...
 
 
 def run_chunk(base: str, chunk: list[tuple[int, dict[str, float]]],
-              metrics: Optional[tuple[str, ...]]) -> list[tuple[int, str, dict]]:
+              metrics: Optional[tuple[str, ...]], how: Optional[dict[str, int]] = None) -> list[tuple[int, str, dict]]:
     """(variant, status, metrics) of each variant of ``chunk`` (a task of a worker).
 
     The valid variants run as arrays (eps_sim.batch.variants) in runs of as many as fit
     :data:`LOG_BYTES`; variants the array copy cannot run (:class:`NotVectorisable`), and a
     variant whose analysis needs a signal the run did not record, run alone. The rows are the
-    same either way (tested)."""
+    same either way (tested). ``how`` (optional) counts the variants by how they ran: ``as
+    arrays``, or ``alone: <why>``."""
     from ..scenario import load_scenario
+    how = {} if how is None else how
     rows: list[tuple[int, str, dict]] = []
     loaded = []
     for i, overrides in chunk:
@@ -179,34 +181,51 @@ def run_chunk(base: str, chunk: list[tuple[int, dict[str, float]]],
     if loaded and not _READ:   # learn what the analysis reads from the first variant, run alone
         i, scenario = loaded.pop(0)
         rows.append((i, *_run_alone(scenario, metrics)))
+        _count(how, "alone: the first of a worker (it learns which signals the analysis reads)")
     while loaded:
         steps = loaded[0][1].timing.steps
         per_run = max(1, min(MOST_PER_RUN, LOG_BYTES // (8 * (steps + 1) * max(1, len(_READ)))))
         group, loaded = loaded[:per_run], loaded[per_run:]
         if len(group) < FEWEST_PER_RUN:
             rows += [(i, *_run_alone(scenario, metrics)) for i, scenario in group]
+            _count(how, f"alone: fewer than {FEWEST_PER_RUN} in a task", len(group))
         else:
-            rows += _run_group(group, metrics)
+            rows += _run_group(group, metrics, how)
     return sorted(rows, key=lambda row: row[0])
 
 
-def _run_group(group: list, metrics: Optional[tuple[str, ...]]) -> list[tuple[int, str, dict]]:
+def _count(how: dict[str, int], key: str, n: int = 1) -> None:
+    how[key] = how.get(key, 0) + n
+
+
+def run_task(base: str, chunk: list[tuple[int, dict[str, float]]],
+             metrics: Optional[tuple[str, ...]]) -> tuple[list[tuple[int, str, dict]], dict[str, int]]:
+    """A worker's task: (:func:`run_chunk`'s rows, how its variants ran)."""
+    how: dict[str, int] = {}
+    return run_chunk(base, chunk, metrics, how), how
+
+
+def _run_group(group: list, metrics: Optional[tuple[str, ...]], how: dict[str, int]) -> list[tuple[int, str, dict]]:
     from ..batch.engine import signal_names
     from ..batch.variants import NotVectorisable, VariantEngine
     recorded = sorted(_READ & set(signal_names()))
     try:
         engine = VariantEngine([scenario for _, scenario in group])
         trajectories = engine.run(signals=recorded, log=_log_buffer((engine.steps + 1, len(recorded), len(group))))
-    except NotVectorisable:
+    except NotVectorisable as exc:
+        _count(how, f"alone: not as arrays ({str(exc).splitlines()[0][:200]})", len(group))
         return [(i, *_run_alone(scenario, metrics)) for i, scenario in group]
     rows = []
     for (i, scenario), trajectory in zip(group, trajectories):
         try:
             rows.append((i, "ok", _metrics_of(trajectory, scenario, metrics)))
-        except _NotRecorded:
+            _count(how, "as arrays")
+        except _NotRecorded as missing:
             rows.append((i, *_run_alone(scenario, metrics)))   # notes the signal in _READ
+            _count(how, f"alone: its analysis read {missing} (recorded from then on)")
         except Exception as exc:  # noqa: BLE001 - as in _run_alone
             rows.append((i, _failed(exc), {}))
+            _count(how, "as arrays")
     return rows
 
 
@@ -236,8 +255,9 @@ class SweepError(RuntimeError):
 
 
 def chunk_size(variants: int, jobs: int) -> int:
-    """Variants per task: two tasks per worker (the last ones even out), at most MOST_PER_RUN."""
-    return max(1, min(MOST_PER_RUN, math.ceil(variants / (2 * jobs))))
+    """Variants per task: two tasks per worker (the last ones even out), at most MOST_PER_RUN, and
+    at least one array run's worth (FEWEST_PER_RUN and a worker's first variant, which runs alone)."""
+    return max(1, min(variants, max(FEWEST_PER_RUN + 1, min(MOST_PER_RUN, math.ceil(variants / (2 * jobs))))))
 
 
 class _Local:
@@ -250,7 +270,7 @@ class _Local:
         self.slots = self.jobs * IN_FLIGHT_PER_JOB
 
     def submit(self, *args):
-        return self.pool.submit(run_chunk, *args)
+        return self.pool.submit(run_task, *args)
 
     @staticmethod
     def wait_any(futures):
@@ -277,7 +297,7 @@ class _Dask:
         self.slots = 2 * self.jobs
 
     def submit(self, *args):
-        return self.client.submit(run_chunk, *args, pure=False)
+        return self.client.submit(run_task, *args, pure=False)
 
     @staticmethod
     def wait_any(futures):
@@ -309,6 +329,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
     cancelled = False
     with open(out / PARTIAL, "a", encoding="utf-8") as partial:
         pending: dict[Any, int] = {}
+        how: dict[str, int] = {}
         size = chunk_size(len(todo), jobs)
         chunks = (todo[k:k + size] for k in range(0, len(todo), size))
         try:
@@ -322,7 +343,10 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
                     break
                 for future in runner.wait_any(pending):
                     pending.pop(future)
-                    for i, status, metrics in future.result():
+                    finished, task_how = future.result()
+                    for key, n in task_how.items():
+                        how[key] = how.get(key, 0) + n
+                    for i, status, metrics in finished:
                         row = {"variant": i, **variants[i], "status": status, **metrics}
                         done[i] = row
                         partial.write(json.dumps(row) + "\n")
@@ -347,7 +371,8 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
                "ok": sum(r["status"] == "ok" for r in done.values()),
                "invalid": sum(r["status"].startswith("invalid") for r in done.values()),
                "failed": sum(r["status"].startswith("failed") for r in done.values()),
-               "wall_s": round(time.monotonic() - t0, 3), "jobs": jobs, **figures}
+               "wall_s": round(time.monotonic() - t0, 3), "jobs": jobs,
+               "how_run": dict(sorted(how.items())), **figures}
     (out / "sweep.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     (out / PARTIAL).unlink(missing_ok=True)
     return summary
