@@ -184,7 +184,8 @@ def run_chunk(base: str, chunk: list[tuple[int, dict[str, float]]],
         _count(how, "alone: the first of a worker (it learns which signals the analysis reads)")
     while loaded:
         steps = loaded[0][1].timing.steps
-        per_run = max(1, min(MOST_PER_RUN, LOG_BYTES // (8 * (steps + 1) * max(1, len(_READ)))))
+        most = max(1, min(MOST_PER_RUN, LOG_BYTES // (8 * (steps + 1) * max(1, len(_READ)))))
+        per_run = math.ceil(len(loaded) / math.ceil(len(loaded) / most))   # equal runs: no small remainder
         group, loaded = loaded[:per_run], loaded[per_run:]
         if len(group) < FEWEST_PER_RUN:
             rows += [(i, *_run_alone(scenario, metrics)) for i, scenario in group]
