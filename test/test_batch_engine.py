@@ -94,7 +94,7 @@ def test_run_of_zero_steps_is_the_initial_condition():
 
 def bilinear(curve: BoostCurve, torque: float, speed: float) -> float:
     """The boost lookup written out in full, nothing kept between calls (the formula of
-    BoostCurve.assist_torque: torque axis first, then speed)."""
+    BoostCurve.assist_torque: the curve at the speed first, then along the torque axis)."""
     magnitude = -torque if torque < 0.0 else torque
     torques, rows, speeds = curve._torques, curve._rows, curve.speed_breakpoints
     if magnitude <= torques[0]:
@@ -105,17 +105,19 @@ def bilinear(curve: BoostCurve, torque: float, speed: float) -> float:
         j = max(i for i, t in enumerate(torques) if t <= magnitude)
         wt = (magnitude - torques[j]) / (torques[j + 1] - torques[j])
 
-    def at(row):
-        return row[j] + wt * (row[j + 1] - row[j])
+    def steps(row):   # along the torque axis: row[j + 1] - row[j]
+        return [b - a for a, b in zip(row, row[1:])]
 
     if speed <= speeds[0]:
-        value = at(rows[0])
+        curve, curve_steps = rows[0], steps(rows[0])
     elif speed >= speeds[-1]:
-        value = at(rows[-1])
+        curve, curve_steps = rows[-1], steps(rows[-1])
     else:
         i = max(i for i, s in enumerate(speeds) if s <= speed)
         ws = (speed - speeds[i]) / (speeds[i + 1] - speeds[i])
-        value = at(rows[i]) + ws * (at(rows[i + 1]) - at(rows[i]))
+        curve = [low + ws * (high - low) for low, high in zip(rows[i], rows[i + 1])]
+        curve_steps = [low + ws * (high - low) for low, high in zip(steps(rows[i]), steps(rows[i + 1]))]
+    value = curve[j] + wt * curve_steps[j]
     return value if torque >= 0.0 else -value
 
 

@@ -124,12 +124,17 @@ def test_the_array_forms_of_the_operations_are_the_scalar_forms_element_wise():
     expected = [SCALAR.clip(v, 0.3, 2.5) for v in np.r_[values, math.nan]]
     assert np.array_equal(clipped, expected, equal_nan=True)
     table = rng.uniform(size=(4, 5))
-    rows, columns = rng.integers(0, 4, 50), rng.integers(0, 5, 50)
-    assert list(ARRAY.take2(table, rows, columns)) == [SCALAR.take2(table.tolist(), r, c) for r, c in zip(rows, columns)]
+    low, high, weight = rng.integers(0, 4, 50), rng.integers(0, 4, 50), rng.uniform(size=50)
+    blended = ARRAY.blend(table, low, high, weight)                   # (columns, variants)
+    assert blended.shape == (5, 50)
+    for v in range(50):
+        assert list(blended[:, v]) == list(SCALAR.blend(table.tolist(), low[v], high[v], weight[v]))
+    stacked = np.stack([table] * 50, axis=-1)                         # the same table in every variant
+    assert np.array_equal(ARRAY.blend(stacked, low, high, weight), blended)
+    assert list(ARRAY.blend(table, 1, 2, 0.25)) == list(SCALAR.blend(table.tolist(), 1, 2, 0.25))
+    columns = rng.integers(0, 5, 50)
     per_variant = rng.uniform(size=(5, 50))                          # one column per variant
     assert list(ARRAY.take(per_variant, columns)) == [per_variant[c, v] for v, c in enumerate(columns)]
-    stacked = np.stack([table] * 50, axis=-1)
-    assert list(ARRAY.take2(stacked, rows, columns)) == list(ARRAY.take2(table, rows, columns))
     assert ARRAY.changed(np.array([1.0, 2.0]), np.array([1.0, 2.0])) is False
     assert ARRAY.changed(np.array([1.0, math.nan]), np.array([1.0, math.nan])) is True   # as NaN != NaN
     assert SCALAR.where(True, 1.0, 2.0) == 1.0 and list(ARRAY.where(np.array([True, False]), 1.0, 2.0)) == [1.0, 2.0]

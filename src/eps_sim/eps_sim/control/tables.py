@@ -99,7 +99,7 @@ class BoostCurve:
         object.__setattr__(self, "_torque_spans", tuple(high - low for low, high in zip(torques, torques[1:])))
         object.__setattr__(self, "_row_steps", tuple(tuple(high - low for low, high in zip(row, row[1:]))
                                                      for row in rows))
-        object.__setattr__(self, "_speed_selection", (math.nan, 0, 0, 0.0))
+        object.__setattr__(self, "_speed_selection", (math.nan, rows[0], self._row_steps[0]))
 
     def _validate(self) -> None:
         torques, speeds = self.torque_breakpoints, self.speed_breakpoints
@@ -142,11 +142,9 @@ class BoostCurve:
         the first breakpoint (e.g. negative) is clamped to it, so pass ``|speed|``. ``ops``
         (eps_sim.models.ops) is the caller's: floats, or arrays of variants.
 
-        Along the torque axis, ``at(row) = row[j] + wt * (row[j + 1] - row[j])``; with the two
-        speed rows ``low``, ``high`` around the speed the value is ``at(low) + ws * (at(high) -
-        at(low))`` (``high`` = ``low`` and ``ws`` = 0 beyond the speed ends). The speed half (the
-        rows, ``ws``) is kept for the last speed value (:meth:`_select_speed`): the speed changes
-        far more slowly than the torque, and is often constant.
+        The speed axis first: the curve at this speed (:meth:`_select_speed`, kept for the last
+        speed value: the speed changes far more slowly than the torque, and is often constant),
+        then along the torque axis ``curve[j] + wt * (curve[j + 1] - curve[j])``.
         """
         magnitude = abs(torque)
         torques = self._torques
@@ -156,24 +154,22 @@ class BoostCurve:
         selection = self._speed_selection
         if ops.changed(speed, selection[0]):  # exact key: any other speed (and NaN, never equal) selects anew
             selection = self._select_speed(speed, ops)
-        _, low, high, ws = selection
-        rows, steps = self._rows, self._row_steps
-        value = ops.take2(rows, low, j) + wt * ops.take2(steps, low, j)
-        value = value + ws * (ops.take2(rows, high, j) + wt * ops.take2(steps, high, j) - value)
+        _, curve, curve_steps = selection
+        value = ops.take(curve, j) + wt * ops.take(curve_steps, j)
         return ops.where(magnitude <= torques[0], 0.0,   # inside the deadband (torques[0] is the deadband)
                          ops.where(torque >= 0.0, value, -value))
 
     def _select_speed(self, speed: Any, ops: Any) -> tuple:
-        """``(speed, low, high, ws)`` for :meth:`assist_torque`, and keep it.
-
-        ``low``/``high`` are the indices of the table rows of the speed breakpoints around
-        ``speed``, ``ws = (speed - speeds[low]) / (speeds[high] - speeds[low])``; at or beyond the
-        first or last breakpoint both are that row and ``ws`` is 0. Replacing one tuple keeps the
-        kept selection consistent.
+        """``(speed, curve, curve_steps)`` for :meth:`assist_torque`, and keep it: the assist over
+        the torque breakpoints at this speed, ``low + ws * (high - low)`` of the table rows of the
+        speed breakpoints around it (``ws = (speed - speeds[i]) / (speeds[i + 1] - speeds[i])``; at or
+        beyond the first or last breakpoint, that row), and its differences likewise. Replacing
+        one tuple keeps the kept selection consistent.
         """
         speeds = self.speed_breakpoints
+        rows, steps = self._rows, self._row_steps
         if len(speeds) == 1:
-            selection = (speed, 0, 0, 0.0)
+            selection = (speed, rows[0], steps[0])
         else:
             i = ops.segment(speeds, speed)
             beyond = (speed <= speeds[0]) | (speed >= speeds[-1])
@@ -181,7 +177,7 @@ class BoostCurve:
             high = ops.where(beyond, low, i + 1)
             span = ops.take(speeds, i + 1) - ops.take(speeds, i)
             ws = ops.where(beyond, 0.0, (speed - ops.take(speeds, i)) / span)
-            selection = (speed, low, high, ws)
+            selection = (speed, ops.blend(rows, low, high, ws), ops.blend(steps, low, high, ws))
         object.__setattr__(self, "_speed_selection", selection)
         return selection
 

@@ -17,7 +17,17 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 
-class ScalarOps:
+class _Operations:
+    """A namespace of operations: each instance holds them in its own dict (an attribute lookup on
+    the hot path then finds the function at once, not through the class's staticmethod)."""
+
+    def __init__(self) -> None:
+        for name in dir(type(self)):
+            if not name.startswith("_"):
+                self.__dict__[name] = getattr(type(self), name)
+
+
+class ScalarOps(_Operations):
     """Floats: the plain-Python forms."""
 
     cos = staticmethod(math.cos)
@@ -54,12 +64,12 @@ class ScalarOps:
         return values[index]
 
     @staticmethod
-    def take2(table: Sequence[Sequence[Any]], row: Any, column: Any) -> Any:
-        """``table[row][column]``."""
-        return table[row][column]
+    def blend(table: Sequence[Sequence[float]], low: Any, high: Any, weight: Any) -> Any:
+        """Row ``low`` of ``table`` plus ``weight`` times (row ``high`` - row ``low``), entry by entry."""
+        return tuple(a + weight * (b - a) for a, b in zip(table[low], table[high]))
 
 
-class ArrayOps:
+class ArrayOps(_Operations):
     """numpy arrays over variants (a shared value may stay a float)."""
 
     cos = staticmethod(np.cos)
@@ -96,13 +106,18 @@ class ArrayOps:
         return values[index, np.arange(values.shape[-1])]
 
     @staticmethod
-    def take2(table: Any, row: Any, column: Any) -> Any:
-        """``table[row][column]`` per variant: ``table`` (rows, columns) shared or (rows, columns,
-        variants)."""
+    def blend(table: Any, low: Any, high: Any, weight: Any) -> Any:
+        """As the scalar form, one row per variant: ``table`` (rows, columns) shared or (rows,
+        columns, variants), ``low``/``high``/``weight`` one per variant; (columns, variants)."""
         table = np.asarray(table)
-        if table.ndim == 2:
-            return table[row, column]
-        return table[row, column, np.arange(table.shape[-1])]
+        if np.ndim(low) == 0 and np.ndim(high) == 0:       # one row for all: (columns,) or (columns, variants)
+            first, second = table[low], table[high]
+        elif table.ndim == 2:
+            first, second = table[low].T, table[high].T    # (columns, variants)
+        else:
+            variants = np.arange(table.shape[-1])
+            first, second = table[low, :, variants].T, table[high, :, variants].T
+        return first + weight * (second - first)
 
 
 class Dual:
