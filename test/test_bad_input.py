@@ -338,3 +338,27 @@ def test_a_hand_started_node_discovers_on_localhost_unless_told_otherwise(node_e
     for given, seen in [(unset, "LOCALHOST"), (dict(node_env, ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET"), "SUBNET")]:
         proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, env=given)
         assert_one_line(proc, f"[probe] error: {seen}")
+
+
+# ------------------------------------------------------------------ the command line
+def test_a_value_the_model_refuses_during_a_batch_run_is_one_line(tmp_path):
+    """0.05 m/s passes the speed's file check (> 0) but the body refuses it at its first step (the
+    lateral models divide by u): one line naming the scenario and the reason, exit 2, no traceback."""
+    bad = write_variant(paths.resolve(SCENARIO), tmp_path, timing={"duration": 1.5})
+    data = read_yaml(bad)
+    data["driver"]["speed"]["value"] = {"value": 0.05, "unit": "m/s"}
+    bad.write_text(yaml.safe_dump(data, sort_keys=False))
+    batch_refuses(bad, f"{bad}: the run stopped: VehicleBody needs a longitudinal speed >= 0.1 m/s (the lateral "
+                       "models divide by u; standstill is not modelled); got 0.05", tmp_path)
+
+
+def test_the_version_and_every_commands_exit_statuses_are_in_the_help():
+    from eps_sim import __version__
+    from eps_sim.cli import build_parser
+    version = eps_sim("--version")
+    assert version.returncode == 0 and version.stdout == f"eps-sim {__version__}\n"
+    parser = build_parser()
+    commands = next(a for a in parser._actions if a.dest == "command").choices
+    assert {"quickstart", "batch", "run", "bag", "replay", "analyze", "report", "stability", "sweep"} <= set(commands)
+    for name, command in commands.items():
+        assert "exit status" in command.format_help(), name

@@ -74,7 +74,10 @@ def cmd_batch(args: argparse.Namespace) -> int:
         check_out_dir(Path(args.out))
     except OutputDirError as exc:
         raise CliError(f"--out {exc}") from None
-    traj = run_batch(scenario, Path(args.out))
+    try:
+        traj = run_batch(scenario, Path(args.out))
+    except (ValueError, ArithmeticError) as exc:   # a model refusing a value the run reached (e.g. a speed)
+        raise CliError(f"{scenario.path}: the run stopped: {' '.join(str(exc).split())}") from None
     print(f"{scenario.name}: {len(traj.time) - 1} steps of {scenario.timing.dt * 1e3:g} ms "
           f"in {traj.wall_time_s:.2f} s wall ({traj.real_time_factor:.0f}x real time) -> {args.out}")
     return 0
@@ -123,8 +126,16 @@ def _report(line: str, stream) -> None:
         pass
 
 
+#: What a command's exit status means when its --help says nothing more particular.
+GENERIC_EXIT_STATUSES = ("exit status: 0 done, 2 bad input (a file, key or option: one line names it), "
+                         "130 interrupted (Ctrl-C)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="eps-sim", description="EPS + vehicle dynamics simulator (ROS 2 Jazzy)")
+    from . import __version__
+    parser = argparse.ArgumentParser(prog="eps-sim", description="EPS + vehicle dynamics simulator (ROS 2 Jazzy)",
+                                     epilog=GENERIC_EXIT_STATUSES)
+    parser.add_argument("--version", action="version", version=f"eps-sim {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("quickstart", help="run the default scenario, print key results, write a plot")
@@ -161,6 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_report_parser(sub)
     add_stability_parser(sub)
     add_sweep_parser(sub)
+    for command in sub.choices.values():      # every --help says what its exit status means
+        if not command.epilog:
+            command.epilog = GENERIC_EXIT_STATUSES
     return parser
 
 
