@@ -328,3 +328,26 @@ def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):
     assert sweep(spec, "--out", out, "--resume", "--quiet").returncode == 0
     assert sweep(spec, "--out", tmp_path / "full", "--quiet").returncode == 0
     assert (out / "results.csv").read_bytes() == (tmp_path / "full" / "results.csv").read_bytes()
+
+
+def test_tasks_in_threads_of_one_worker_keep_their_own_logs(tmp_path):
+    """A Dask worker runs tasks in threads (`dask worker --nthreads N`): two array runs at once in one
+    process must not share a log buffer; each task's rows are its variants' single-run rows."""
+    import threading
+    from eps_sim.sweep import run as sweep_run
+    spec = load_spec(write_spec(tmp_path, LHS.replace("n: 5", "n: 100")))
+    base = str(sweep_run.base_scenario(spec, tmp_path))
+    variants = list(enumerate(spec.variants()))
+    halves = [variants[:50], variants[50:]]
+    got: list = [None, None]
+
+    def task(i: int) -> None:
+        got[i] = sweep_run.run_chunk(base, halves[i], spec.metrics)
+    threads = [threading.Thread(target=task, args=(i,)) for i in (0, 1)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for half, rows_of_half in zip(halves, got):
+        for (i, overrides), (j, status, metrics) in zip(half, rows_of_half):
+            assert i == j and (status, metrics) == run_variant(base, overrides, spec.metrics), i

@@ -22,6 +22,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -92,7 +93,10 @@ def _run_alone(scenario: Any, metrics: Optional[tuple[str, ...]]) -> tuple[str, 
 #: rest of a trajectory is never looked at, and recording it would bound the variants per run
 #: by memory). A variant whose analysis reads one more is run again alone (:class:`_Recorded`).
 _READ: set[str] = set()
-#: Memory for one array run's log, per worker (the variants per run follow from it).
+#: A Dask worker runs tasks in threads: they share _READ (changed and read under this lock) and
+#: each has a log buffer of its own.
+_READ_LOCK = threading.Lock()
+#: Memory for one array run's log, per worker process or thread (the variants per run follow from it).
 LOG_BYTES = 512 * 2 ** 20
 #: Most variants in one array run (past ~1000 the per-operation cost of numpy is paid off).
 MOST_PER_RUN = 1024
@@ -101,17 +105,17 @@ MOST_PER_RUN = 1024
 FEWEST_PER_RUN = 48
 
 
-_BUFFER = np.empty(0)
+_BUFFERS = threading.local()
 
 
 def _log_buffer(shape: tuple[int, ...]) -> np.ndarray:
-    """A log of ``shape`` in this process's one buffer (kept: a new one costs a page fault per 4 KiB
+    """A log of ``shape`` in this thread's one buffer (kept: a new one costs a page fault per 4 KiB
     on its first write). The last run's trajectories are views of it: done with before the next."""
-    global _BUFFER
     size = int(np.prod(shape))
-    if _BUFFER.size < size:
-        _BUFFER = np.empty(size)
-    return _BUFFER[:size].reshape(shape)
+    buffer = getattr(_BUFFERS, "log", None)
+    if buffer is None or buffer.size < size:
+        buffer = _BUFFERS.log = np.empty(size)
+    return buffer[:size].reshape(shape)
 
 
 class _NotRecorded(Exception):
@@ -130,7 +134,8 @@ class _Recorded(dict):
 
     def _ask(self, name: Any) -> None:
         if self.track:
-            _READ.add(name)
+            with _READ_LOCK:
+                _READ.add(name)
         elif name in self.names and not dict.__contains__(self, name):
             raise _NotRecorded(name)
 
@@ -209,7 +214,8 @@ def run_task(base: str, chunk: list[tuple[int, dict[str, float]]],
 def _run_group(group: list, metrics: Optional[tuple[str, ...]], how: dict[str, int]) -> list[tuple[int, str, dict]]:
     from ..batch.engine import signal_names
     from ..batch.variants import NotVectorisable, VariantEngine
-    recorded = sorted(_READ & set(signal_names()))
+    with _READ_LOCK:
+        recorded = sorted(_READ & set(signal_names()))
     try:
         engine = VariantEngine([scenario for _, scenario in group])
         trajectories = engine.run(signals=recorded, log=_log_buffer((engine.steps + 1, len(recorded), len(group))))
