@@ -341,15 +341,27 @@ def test_a_hand_started_node_discovers_on_localhost_unless_told_otherwise(node_e
 
 
 # ------------------------------------------------------------------ the command line
-def test_a_value_the_model_refuses_during_a_batch_run_is_one_line(tmp_path):
-    """0.05 m/s passes the speed's file check (> 0) but the body refuses it at its first step (the
-    lateral models divide by u): one line naming the scenario and the reason, exit 2, no traceback."""
+def test_a_speed_below_the_models_minimum_is_refused_by_the_file_check(tmp_path):
+    """0.05 m/s: the body would refuse it at its first step (the lateral models divide by u); the
+    driver file's check says so first, naming the key (it said "> 0" before)."""
     bad = write_variant(paths.resolve(SCENARIO), tmp_path, timing={"duration": 1.5})
     data = read_yaml(bad)
     data["driver"]["speed"]["value"] = {"value": 0.05, "unit": "m/s"}
     bad.write_text(yaml.safe_dump(data, sort_keys=False))
-    batch_refuses(bad, f"{bad}: the run stopped: VehicleBody needs a longitudinal speed >= 0.1 m/s (the lateral "
-                       "models divide by u; standstill is not modelled); got 0.05", tmp_path)
+    batch_refuses(bad, f"{bad}: driver.speed.value: must be >= 0.1 m/s (got 0.05)", tmp_path)
+
+
+def test_a_value_a_model_refuses_during_a_batch_run_is_one_line(tmp_path, monkeypatch, capsys):
+    import eps_sim.batch.engine as engine
+    from eps_sim.cli import main
+
+    def refusing(scenario, out=None):
+        raise ValueError("VehicleBody needs a longitudinal speed >= 0.1 m/s\n(got 0.02)")
+    monkeypatch.setattr(engine, "run_batch", refusing)
+    assert main(["batch", str(paths.resolve(SCENARIO)), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == (f"eps-sim: error: {paths.resolve(SCENARIO)}: the run stopped: VehicleBody "
+                                       "needs a longitudinal speed >= 0.1 m/s (got 0.02)\n")
+    assert not (tmp_path / "out").exists()
 
 
 def test_the_version_and_every_commands_exit_statuses_are_in_the_help():

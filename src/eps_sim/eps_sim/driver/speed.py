@@ -1,7 +1,8 @@
 """The driver's speed profile: the longitudinal speed u(t) the vehicle models are given.
 
-The lateral models divide by u (slip angles), so every speed must be > 0; the loader rejects
-a zero or negative speed instead of letting a run fail mid-way. Two forms::
+The lateral models divide by u (slip angles), so every speed must be at least the models'
+minimum (eps_sim.models.MINIMUM_SPEED, 0.1 m/s); the loader rejects a slower one instead of
+letting a run fail at its first step. Two forms::
 
     speed: {type: constant, value: {value: 22.222, unit: m/s, note: "80 km/h"}}
 
@@ -21,11 +22,12 @@ from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
+from ..models import MINIMUM_SPEED
 from ..params.errors import ParameterError
 from ..params.schema import Bounds, load_section, quantity
 
 SPEED_TYPES = ("constant", "table")
-_POSITIVE = Bounds(low=0.0, low_inclusive=False)
+_DRIVABLE = Bounds(low=MINIMUM_SPEED)
 _NON_NEGATIVE = Bounds(low=0.0)
 
 
@@ -33,7 +35,7 @@ _NON_NEGATIVE = Bounds(low=0.0)
 class ConstantSpeedParams:
     """A constant longitudinal speed."""
 
-    value: float = quantity("m/s", "longitudinal speed u (> 0: the lateral models divide by it)", gt=0)
+    value: float = quantity("m/s", "longitudinal speed u (the lateral models divide by it)", ge=MINIMUM_SPEED)
 
 
 class SpeedProfile(ABC):
@@ -125,7 +127,7 @@ def make_speed_profile(mapping: Any, file: str, *, prefix: str = "") -> SpeedPro
         if key not in data:
             raise ParameterError(file, f"{prefix}{key}", "missing")
     times = parse_quantity_list(data["time"], "s", _NON_NEGATIVE, file, f"{prefix}time")
-    speeds = parse_quantity_list(data["speed"], "m/s", _POSITIVE, file, f"{prefix}speed")
+    speeds = parse_quantity_list(data["speed"], "m/s", _DRIVABLE, file, f"{prefix}speed")
     if len(times) != len(speeds):
         raise ParameterError(file, f"{prefix}speed", f"has {len(speeds)} entries, time has {len(times)}")
     if len(times) < 2:

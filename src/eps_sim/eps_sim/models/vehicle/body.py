@@ -25,6 +25,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ...params.vehicle import VehicleParams
+from .. import MINIMUM_SPEED
 from ..integrators import rk4_sequence_step, zoh_discretise
 from ..ops import SCALAR
 from ..suspension import roll_parameters
@@ -63,7 +64,7 @@ class VehicleBody:
     """
 
     #: Speeds below this are refused: every lateral model divides by u (m/s).
-    MINIMUM_SPEED = 0.1
+    MINIMUM_SPEED = MINIMUM_SPEED
     #: Number of cached per-speed discretisations kept before the cache is cleared.
     CACHE_SIZE = 4096
 
