@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..models.ops import SCALAR
+from ..models.inline import scalar_inlined
 from ..params.errors import ParameterError
 from ..params.schema import choice, load_section, quantity, section, text
 from ..params.vehicle import SteeringParams
@@ -302,6 +303,7 @@ class AssistController:
         self.column_acceleration = 0.0
         self.saturated = False
 
+    @scalar_inlined
     def step(self, torsion_bar_torque: float, vehicle_speed: float, column_angle: float,
              column_rate: float, motor_current: float) -> float:
         """One controller period: the motor command, current (A) or voltage (V) per ``output``.
@@ -369,6 +371,7 @@ class AssistController:
             return self._voltage_command(current, column_rate)
         return current
 
+    @scalar_inlined
     def _schedule(self, speed: float) -> None:
         """The terms that depend on |speed| alone: the damping gain and the return's speed fade."""
         ops = self._ops
@@ -380,12 +383,14 @@ class AssistController:
         # so is a zero speed, whose sign can matter (-0.0 == 0.0) to the speed fade
         self._scheduled_speed = ops.where(speed != 0.0, speed, math.nan)
 
+    @scalar_inlined
     def _voltage_command(self, current: float, column_rate: float) -> float:
         """U = R i_cmd + K_e G_a w_c (inductance-free motor, 001 §1.3), clamped to the voltage limit."""
+        ops = self._ops
         voltage = self._resistance * current + self._back_emf_per_column_rate * column_rate
         limit = self._voltage_limit
         self.saturated = self.saturated | (voltage > limit) | (voltage < -limit)
-        voltage = self._ops.clip(voltage, -limit, limit)
+        voltage = ops.clip(voltage, -limit, limit)
         self.voltage_command = voltage
         return voltage
 

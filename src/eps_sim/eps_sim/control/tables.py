@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..models.ops import SCALAR
+from ..models.inline import scalar_inlined
 from ..params.errors import ParameterError
 from ..params.schema import Bounds, entry_value, parse_quantity
 
@@ -135,6 +136,7 @@ class BoostCurve:
                                                       f"{t:g} N*m): inside the deadband ({self.deadband:g} N*m) the "
                                                       f"assist must be 0 (got {value:g}); it would be ignored")
 
+    @scalar_inlined
     def assist_torque(self, torque: Any, speed: Any, ops: Any = SCALAR) -> Any:
         """Assist torque at the column (N*m) for a torsion-bar torque (N*m) and a speed (m/s).
 
@@ -200,6 +202,7 @@ class SpeedSchedule:
             if not math.isfinite(value):
                 raise TableError("gain", f"entry {index} is not finite ({value!r})")
 
+    @scalar_inlined
     def value(self, speed: Any, ops: Any = SCALAR) -> Any:
         """The scheduled value at ``speed`` (m/s); below the first breakpoint it is clamped.
         ``ops`` (eps_sim.models.ops) is the caller's: floats, or arrays of variants."""

@@ -28,6 +28,7 @@ from ...params.vehicle import VehicleParams
 from .. import MINIMUM_SPEED
 from ..integrators import rk4_sequence_step, zoh_discretise
 from ..ops import SCALAR
+from ..inline import scalar_inlined
 from ..suspension import roll_parameters
 from .bicycle import AxleTyre, NonlinearBicycle, bicycle_linearisation, bicycle_rates
 from .roll3dof import NonlinearRoll3dof, roll3dof_linearisation, roll3dof_rates
@@ -227,6 +228,7 @@ class VehicleBody:
         self.y = self.y + self.dt * y_rate
         self.psi = psi_new
 
+    @scalar_inlined
     def _step_linear_bicycle(self, delta: float, speed: float) -> None:
         ops = self._ops
         if ops.changed(speed, self._selected_speed):
@@ -263,6 +265,7 @@ class VehicleBody:
         self.beta = ops.atan2(v, speed)
         self.understeer_angle = delta - self._l * r * inv_u
 
+    @scalar_inlined
     def _step_linear_roll3dof(self, delta: float, speed: float) -> None:
         ops = self._ops
         if ops.changed(speed, self._selected_speed):
