@@ -122,3 +122,36 @@ def test_the_boost_curve_float_form_equals_the_written_one():
     for _ in range(3000):
         torque, speed = rng.uniform(-6, 6), rng.choice([0.0, 5.0, 10.0, rng.uniform(0, 40)])
         assert repr(curve.assist_torque(torque, speed)) == repr(curve.assist_torque.__wrapped__(curve, torque, speed))
+
+
+def _not_over_zip(x, y):
+    return [a * 2.0 for a in x], [a + b for a, b in zip(x, y) if a > 0.0]
+
+
+def test_an_unrolled_integrator_gives_the_same_numbers_without_its_comprehensions():
+    import numpy as np
+    from eps_sim.models.integrators import rk4_sequence_step
+    from eps_sim.models.inline import unrolled
+
+    def rates(t, x):   # a nonlinear rate of every entry, time-dependent
+        return [math.sin(xi) * 1.3 - 0.7 * xi + t for xi in x] if isinstance(x[0], float) else \
+            [np.sin(xi) * 1.3 - 0.7 * xi + t for xi in x]
+
+    rng = random.Random(5)
+    for length in (2, 3, 5):
+        step = unrolled(rk4_sequence_step, length)
+        assert not any(inspect.iscode(c) for c in step.__code__.co_consts), "a comprehension is left"
+        for _ in range(200):
+            x = [rng.uniform(-2, 2) for _ in range(length)]
+            assert step(rates, 0.3, x, 1e-3) == rk4_sequence_step(rates, 0.3, x, 1e-3)
+        arrays = [np.array([rng.uniform(-2, 2) for _ in range(4)]) for _ in range(length)]
+        for a, b in zip(step(rates, 0.3, arrays, 1e-3), rk4_sequence_step(rates, 0.3, arrays, 1e-3)):
+            np.testing.assert_array_equal(a, b)
+    assert unrolled(rk4_sequence_step, 5) is unrolled(rk4_sequence_step, 5)   # made once per length
+
+
+def test_comprehensions_not_over_zip_or_filtered_stay():
+    from eps_sim.models.inline import unrolled
+    kept = unrolled(_not_over_zip, 3)
+    assert sum(inspect.iscode(c) for c in kept.__code__.co_consts) == 2
+    assert kept([1.0, -1.0, 2.0], [1.0, 1.0, 1.0]) == _not_over_zip([1.0, -1.0, 2.0], [1.0, 1.0, 1.0])

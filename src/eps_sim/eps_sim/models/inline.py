@@ -25,10 +25,15 @@ Rules, checked when the copy is made (a step that breaks them raises at import):
   ``_<operation>_<parameter>_<n>`` local, and only where the operation uses it unconditionally
   first (``clip``'s value); otherwise the call is left as a call.
 Operations with statements or their own scopes (``segment``, ``blend``) stay calls.
+
+:func:`unrolled` does the like for a state of known length: it writes each ``[e for a, b in
+zip(x, y)]`` of a function (an integrator's stage, eps_sim.models.integrators) as the list
+``[e(x[0], y[0]), ..., e(x[n-1], y[n-1])]``, without the comprehension's function call and loop.
 """
 from __future__ import annotations
 
 import ast
+import functools
 import inspect
 import itertools
 import textwrap
@@ -187,3 +192,68 @@ def scalar_inlined(function: Callable) -> Callable:
 def _reads_self_ops(definition: ast.FunctionDef) -> bool:
     """Whether ``ops = self._ops`` is an assignment in the function."""
     return any(isinstance(s, ast.Assign) and ast.unparse(s) == "ops = self._ops" for s in ast.walk(definition))
+
+
+class _Unroller(ast.NodeTransformer):
+    """``[e for a, b in zip(x, y)]`` -> ``[e(x[0], y[0]), ..., e(x[n-1], y[n-1])]`` for n = length."""
+
+    def __init__(self, length: int) -> None:
+        self.length = length
+
+    def visit_ListComp(self, node: ast.ListComp) -> ast.AST:
+        self.generic_visit(node)
+        if len(node.generators) != 1:
+            return node
+        loop = node.generators[0]
+        source = loop.iter
+        if (loop.ifs or loop.is_async or not isinstance(source, ast.Call) or not isinstance(source.func, ast.Name)
+                or source.func.id != "zip" or source.keywords or not isinstance(loop.target, ast.Tuple)
+                or len(loop.target.elts) != len(source.args)
+                or not all(isinstance(t, ast.Name) for t in loop.target.elts)
+                or not all(isinstance(a, ast.Name) for a in source.args)):
+            return node
+        sequences = {t.id: a.id for t, a in zip(loop.target.elts, source.args)}
+
+        def element(index: int) -> ast.expr:
+            class Subscripted(ast.NodeTransformer):
+                def visit_Name(self, name: ast.Name) -> ast.AST:
+                    if name.id not in sequences:
+                        return name
+                    return ast.Subscript(value=ast.Name(id=sequences[name.id], ctx=ast.Load()),
+                                         slice=ast.Constant(index), ctx=ast.Load())
+            return Subscripted().visit(_copy(node.elt))
+
+        return ast.copy_location(ast.List(elts=[element(i) for i in range(self.length)], ctx=ast.Load()), node)
+
+
+@functools.lru_cache(maxsize=None)
+def unrolled(function: Callable, length: int) -> Callable:
+    """``function`` for sequences of ``length`` entries, its comprehensions over ``zip`` of them
+    unrolled (see the module docstring): the same operations in the same order, for floats,
+    arrays of variants and Duals alike. A sequence of another length gives an IndexError or
+    drops entries: the caller binds it for its state's length."""
+    if function.__code__.co_freevars:
+        raise TypeError(f"{function.__qualname__}: unrolled takes no closures ({function.__code__.co_freevars})")
+    lines, first_line = inspect.getsourcelines(function)
+    definition = ast.parse(textwrap.dedent("".join(lines))).body[0]
+    assert isinstance(definition, ast.FunctionDef), function.__qualname__
+    definition.decorator_list = []
+    for argument in ast.walk(definition.args):
+        if isinstance(argument, ast.arg):
+            argument.annotation = None
+    definition.returns = None
+    _Unroller(length).visit(definition)
+    module = ast.Module(body=[definition], type_ignores=[])
+    ast.fix_missing_locations(module)
+    ast.increment_lineno(module, first_line - 1)
+    namespace: dict[str, Any] = {}
+    exec(compile(module, inspect.getsourcefile(function) or "<unrolled>", "exec"),  # noqa: S102
+         function.__globals__, namespace)
+    result = namespace[definition.name]
+    result.__defaults__ = function.__defaults__
+    result.__qualname__ = f"{function.__qualname__}[{length}]"
+    result.__module__ = function.__module__
+    result.__doc__ = function.__doc__
+    result.__wrapped__ = function
+    return result
+

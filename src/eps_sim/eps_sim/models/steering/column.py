@@ -72,6 +72,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ...params.vehicle import SteeringParams
+from ..inline import unrolled
 from ..integrators import rk4_sequence_step, zoh_discretise
 from ..ops import SCALAR
 
@@ -284,8 +285,8 @@ class SteeringColumn:
         "_inv_r", "_keg", "_g_a", "_inv_g_b", "_ka", "_ga_ka", "_voltage_per_input",
         "_voltage_per_previous_current", "_voltage_per_omega_c", "_current_per_input", "_current_per_omega_c",
         "_ad", "_bd", "_ops",
-        # the RK4 sub-step of the friction variant
-        "_h",
+        # the RK4 sub-step of the friction variant and its RK4 for the state's length
+        "_h", "_rk4_step",
     )
 
     def __init__(self, params: SteeringParams, dt: float, handwheel_mode: str = "torque",
@@ -342,6 +343,7 @@ class SteeringColumn:
         a, b, _, _ = continuous_matrices(c)
         if self.has_friction:
             self._h = self.dt / self.substeps
+            self._rk4_step = unrolled(rk4_sequence_step, len(c.state_names))  # RK4 for this state's length
             step = self._step_friction
         elif handwheel_mode == "torque":
             # exact ZOH of x' = A x + B [T_h, motor_input, M_sa]
@@ -593,9 +595,10 @@ class SteeringColumn:
             return column_derivatives(state, (handwheel, motor_input, steering_axis_moment), consts, ops)
 
         h = self._h
+        rk4_step = self._rk4_step
         state = list(self.state)
         for i in range(self.substeps):
-            state = rk4_sequence_step(rates, i * h, state, h)
+            state = rk4_step(rates, i * h, state, h)
         if angle_mode:
             theta_c, omega_c = state[0], state[1]
         else:

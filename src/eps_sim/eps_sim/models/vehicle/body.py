@@ -28,7 +28,7 @@ from ...params.vehicle import VehicleParams
 from .. import MINIMUM_SPEED
 from ..integrators import rk4_sequence_step, zoh_discretise
 from ..ops import SCALAR
-from ..inline import scalar_inlined
+from ..inline import scalar_inlined, unrolled
 from ..suspension import roll_parameters
 from .bicycle import AxleTyre, NonlinearBicycle, bicycle_linearisation, bicycle_rates
 from .roll3dof import NonlinearRoll3dof, roll3dof_linearisation, roll3dof_rates
@@ -73,7 +73,7 @@ class VehicleBody:
         "dof", "linear", "dt", "speed", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r",
         "F_yf", "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle", "road_wheel_angle",
         "x", "y", "psi", "_vehicle", "_roll", "_model", "_cache", "_selected_speed", "_coefficients",
-        "_substeps", "_step_impl", "_l", "_tm", "_output_rows", "_ops",
+        "_substeps", "_rk4_step", "_step_impl", "_l", "_tm", "_output_rows", "_ops",
     )
     #: Per-speed caches, which an array copy of bodies (eps_sim.batch.variants) starts empty.
     FRESH_IN_ARRAY_COPY = ("_cache",)
@@ -97,6 +97,8 @@ class VehicleBody:
         self._coefficients: tuple[float, ...] = ()
         self._output_rows: tuple[float, ...] = ()
         self._substeps = 1
+        # RK4 of the nonlinear models' [v, r, psi] or [v, r, phi, phi_dot, psi], for that length
+        self._rk4_step = unrolled(rk4_sequence_step, 3 if dof == "bicycle" else 5)
         self._selected_speed = math.nan
         self._model: NonlinearBicycle | NonlinearRoll3dof | None = None
         if not self.linear:
@@ -324,8 +326,9 @@ class VehicleBody:
         v0 = self.v
         state = [v0, self.r, self.psi]
         h = self.dt / self._substeps
+        rk4_step = self._rk4_step
         for i in range(self._substeps):
-            state = rk4_sequence_step(rates, i * h, state, h)
+            state = rk4_step(rates, i * h, state, h)
         v, r, psi = state
         self._advance_pose(psi, v0, v, speed)
         self.v = v
@@ -348,8 +351,9 @@ class VehicleBody:
         v0 = self.v
         state = [v0, self.r, self.phi, self.phi_dot, self.psi]
         h = self.dt / self._substeps
+        rk4_step = self._rk4_step
         for i in range(self._substeps):
-            state = rk4_sequence_step(rates, i * h, state, h)
+            state = rk4_step(rates, i * h, state, h)
         v, r, phi, phi_dot, psi = state
         self._advance_pose(psi, v0, v, speed)
         self.v = v
