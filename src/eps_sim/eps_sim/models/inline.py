@@ -139,20 +139,46 @@ def _copy(node: ast.AST) -> ast.AST:
     return ast.parse(ast.unparse(node), mode="eval").body
 
 
-def scalar_inlined(function: Callable) -> Callable:
-    """``function``, running its float form (the ``ops`` calls written in place) when its ops are
-    SCALAR, and itself otherwise; see the module docstring. The original is ``__wrapped__``."""
+def _definition(function: Callable, transform: str) -> tuple[ast.FunctionDef, int]:
+    """``function``'s own ``def`` (from its source) without decorators and annotations, and the
+    line it starts on; ``transform`` names the caller in the errors."""
     if function.__code__.co_freevars:
-        raise TypeError(f"{function.__qualname__}: scalar_inlined takes no closures ({function.__code__.co_freevars})")
+        raise TypeError(f"{function.__qualname__}: {transform} takes no closures ({function.__code__.co_freevars})")
     lines, first_line = inspect.getsourcelines(function)
-    tree = ast.parse(textwrap.dedent("".join(lines)))
-    definition = tree.body[0]
+    definition = ast.parse(textwrap.dedent("".join(lines))).body[0]
     assert isinstance(definition, ast.FunctionDef), function.__qualname__
     definition.decorator_list = []
     for argument in ast.walk(definition.args):
         if isinstance(argument, ast.arg):
             argument.annotation = None
     definition.returns = None
+    return definition, first_line
+
+
+def _compiled(function: Callable, statement: ast.stmt, first_line: int, name: str, *arguments: Any) -> Callable:
+    """Compile ``statement`` (a ``def name`` or a factory ``def name(*arguments)`` returning one)
+    under ``function``'s file, lines from ``first_line``, in its globals; the function it makes,
+    with ``function``'s defaults, names and docstring and ``__wrapped__ = function``."""
+    module = ast.Module(body=[statement], type_ignores=[])
+    ast.fix_missing_locations(module)
+    ast.increment_lineno(module, first_line - 1)
+    namespace: dict[str, Any] = {}
+    exec(compile(module, inspect.getsourcefile(function) or "<eps_sim.models.inline>", "exec"),  # noqa: S102
+         function.__globals__, namespace)
+    made = namespace[name](*arguments) if arguments else namespace[name]
+    made.__defaults__ = function.__defaults__
+    made.__kwdefaults__ = function.__kwdefaults__
+    made.__module__ = function.__module__
+    made.__qualname__ = function.__qualname__
+    made.__doc__ = function.__doc__
+    made.__wrapped__ = function
+    return made
+
+
+def scalar_inlined(function: Callable) -> Callable:
+    """``function``, running its float form (the ``ops`` calls written in place) when its ops are
+    SCALAR, and itself otherwise; see the module docstring. The original is ``__wrapped__``."""
+    definition, first_line = _definition(function, "scalar_inlined")
     names = [a.arg for a in definition.args.posonlyargs + definition.args.args]
     if "ops" in names:
         guard_on = "ops"
@@ -170,23 +196,11 @@ def scalar_inlined(function: Callable) -> Callable:
     docstring = (definition.body[:1] if definition.body and isinstance(definition.body[0], ast.Expr)
                  and isinstance(definition.body[0].value, ast.Constant) else [])
     definition.body[len(docstring):len(docstring)] = [guard]
+    # SCALAR and the function as written reach the float form as closure cells (the fastest load);
+    # the guard and factory lines carry the def's line: a traceback through them names the def
     factory = ast.parse("def _make(_SCALAR, _as_written):\n    pass").body[0]
     factory.body = [definition, ast.parse(f"return {definition.name}").body[0]]
-    module = ast.Module(body=[factory], type_ignores=[])
-    ast.fix_missing_locations(module)
-    ast.increment_lineno(module, first_line - 1)
-    # the guard and factory lines carry the def's line: a traceback through them names the def
-    namespace: dict[str, Any] = {}
-    exec(compile(module, inspect.getsourcefile(function) or "<scalar_inlined>", "exec"),  # noqa: S102
-         function.__globals__, namespace)
-    inlined = namespace["_make"](SCALAR, function)
-    inlined.__defaults__ = function.__defaults__
-    inlined.__kwdefaults__ = function.__kwdefaults__
-    inlined.__qualname__ = function.__qualname__
-    inlined.__module__ = function.__module__
-    inlined.__doc__ = function.__doc__
-    inlined.__wrapped__ = function
-    return inlined
+    return _compiled(function, factory, first_line, "_make", SCALAR, function)
 
 
 def _reads_self_ops(definition: ast.FunctionDef) -> bool:
@@ -232,28 +246,9 @@ def unrolled(function: Callable, length: int) -> Callable:
     unrolled (see the module docstring): the same operations in the same order, for floats,
     arrays of variants and Duals alike. A sequence of another length gives an IndexError or
     drops entries: the caller binds it for its state's length."""
-    if function.__code__.co_freevars:
-        raise TypeError(f"{function.__qualname__}: unrolled takes no closures ({function.__code__.co_freevars})")
-    lines, first_line = inspect.getsourcelines(function)
-    definition = ast.parse(textwrap.dedent("".join(lines))).body[0]
-    assert isinstance(definition, ast.FunctionDef), function.__qualname__
-    definition.decorator_list = []
-    for argument in ast.walk(definition.args):
-        if isinstance(argument, ast.arg):
-            argument.annotation = None
-    definition.returns = None
+    definition, first_line = _definition(function, "unrolled")
     _Unroller(length).visit(definition)
-    module = ast.Module(body=[definition], type_ignores=[])
-    ast.fix_missing_locations(module)
-    ast.increment_lineno(module, first_line - 1)
-    namespace: dict[str, Any] = {}
-    exec(compile(module, inspect.getsourcefile(function) or "<unrolled>", "exec"),  # noqa: S102
-         function.__globals__, namespace)
-    result = namespace[definition.name]
-    result.__defaults__ = function.__defaults__
-    result.__qualname__ = f"{function.__qualname__}[{length}]"
-    result.__module__ = function.__module__
-    result.__doc__ = function.__doc__
-    result.__wrapped__ = function
-    return result
+    made = _compiled(function, definition, first_line, definition.name)
+    made.__qualname__ = f"{function.__qualname__}[{length}]"
+    return made
 
