@@ -235,7 +235,7 @@ def test_a_bad_jobs_count_is_one_line(tmp_path, jobs):
 
 def test_a_sweep_says_how_its_variants_ran(tmp_path):
     spec = write_spec(tmp_path, LHS.replace("n: 5", "n: 60"))
-    done = sweep(spec, "--out", tmp_path / "out", "--jobs", "2", "--quiet")
+    done = sweep(spec, "--out", tmp_path / "out", "--jobs", "2")
     assert done.returncode == 0, done.stderr
     how = json.loads((tmp_path / "out" / "sweep.json").read_text())["how_run"]
     assert sum(how.values()) == 60 and how["as arrays"] >= 48, how

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import sys
@@ -19,6 +20,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from . import progress
 from .outdir import OutputDirError
 from .params.errors import ParameterError
 from .runner import COMPOSITIONS, EXIT_STATUSES, RunError
@@ -90,8 +92,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     composition = args.composition or scenario.lockstep.composition
     try:
-        result = run_scenario(scenario, out, wall_timeout_s=args.wall_timeout, overwrite=args.overwrite,
-                              composition=composition, began_unix=process_start_unix())
+        with progress.bar(total=scenario.timing.steps, desc=scenario.name, unit="step") as shown:
+            result = run_scenario(scenario, out, wall_timeout_s=args.wall_timeout, overwrite=args.overwrite,
+                                  composition=composition, began_unix=process_start_unix(),
+                                  on_progress=progress.follow_lockstep(shown, "eps-sim run"))
+            if result.returncode == 0:
+                shown.update(shown.total - shown.n)
     except OutputDirError as exc:
         raise CliError(f"--out {exc}") from None
     if result.returncode != 0:
@@ -136,6 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="eps-sim", description="EPS + vehicle dynamics simulator (ROS 2 Jazzy)",
                                      epilog=GENERIC_EXIT_STATUSES)
     parser.add_argument("--version", action="version", version=f"eps-sim {__version__}")
+    add_verbosity_options(parser, default=progress.NORMAL)
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("quickstart", help="run the default scenario, print key results, write a plot")
@@ -175,14 +182,29 @@ def build_parser() -> argparse.ArgumentParser:
     for command in sub.choices.values():      # every --help says what its exit status means
         if not command.epilog:
             command.epilog = GENERIC_EXIT_STATUSES
+        add_verbosity_options(command, default=argparse.SUPPRESS)   # also after the command's name
     return parser
+
+
+def add_verbosity_options(parser: argparse.ArgumentParser, default: object) -> None:
+    """-q/--quiet and -v/--verbose (eps_sim.progress); a command's own take ``SUPPRESS`` so that
+    ``eps-sim -q run ...`` and ``eps-sim run ... -q`` both work."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("-q", "--quiet", dest="verbosity", action="store_const", const=progress.QUIET,
+                       default=default, help="no progress bars and nothing on stdout (errors still on stderr)")
+    group.add_argument("-v", "--verbose", dest="verbosity", action="store_const", const=progress.VERBOSE,
+                       default=default, help="also report progress as lines on stderr (what a run waits for)")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
+    progress.set_verbosity(args.verbosity)
     try:
+        if args.verbosity == progress.QUIET:
+            with open(os.devnull, "w", encoding="utf-8") as nowhere, contextlib.redirect_stdout(nowhere):
+                return func(args)
         return func(args)
     except (ParameterError, CliError, RunError) as exc:
         print(f"eps-sim: error: {exc}", file=sys.stderr)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import progress
 from .batch.engine import Trajectory, run_batch
 from .models import handling
 from .models.suspension import roll_parameters
@@ -108,15 +109,23 @@ def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
     from .analysis.signals import load_signals
     from .runner import RunError, run_scenario
     scenario = load_scenario(scenario_path)
-    result = run_scenario(scenario, out, overwrite=True)
-    if result.returncode != 0:
-        raise RunError(result.message)
-    # the same scenario with every node its own process (lockstep.composition: processes)
-    processes = run_scenario(scenario, out / "processes", overwrite=True, composition="processes")
-    if processes.returncode != 0:
-        raise RunError(processes.message)
-    run = load_signals(out / "bag")
-    batch = run_batch(scenario, out / "batch")
+    steps = scenario.timing.steps
+    # the two lockstep runs (one process, then every node its own) are the waiting: one bar over both
+    with progress.bar(total=2 * steps, desc="quickstart", unit="step") as shown:
+        result = run_scenario(scenario, out, overwrite=True,
+                              on_progress=progress.follow_lockstep(shown, "quickstart (single)"))
+        if result.returncode != 0:
+            raise RunError(result.message)
+        shown.update(steps - shown.n)
+        # the same scenario with every node its own process (lockstep.composition: processes)
+        processes = run_scenario(scenario, out / "processes", overwrite=True, composition="processes",
+                                 on_progress=progress.follow_lockstep(shown, "quickstart (processes)", steps))
+        if processes.returncode != 0:
+            raise RunError(processes.message)
+        shown.update(2 * steps - shown.n)
+        shown.set_postfix_str("batch engine, plot", refresh=True)
+        run = load_signals(out / "bag")
+        batch = run_batch(scenario, out / "batch")
     results = key_results(scenario, run, result.stats.get("rtf", float("nan")))
     shared = [k for k in batch.signals if k in run.signals]
     difference = max(float(np.max(np.abs(run.signals[k] - batch.signals[k]))) for k in shared)

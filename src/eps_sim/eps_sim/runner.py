@@ -62,7 +62,7 @@ EXIT_STATUSES = (
 #: signals that stop a run cleanly (every node stopped, the bag closed)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: what a run writes into OUT (all of it is replaced by an overwrite)
-OUTPUTS = ("bag", "logs", "stats", "run.json", "sim_clock_stats.json")
+OUTPUTS = ("bag", "logs", "stats", "run.json", "sim_clock_stats.json", "sim_clock_progress.json")
 #: start of the log line a node exiting with EXIT_INTEGRITY writes
 INTEGRITY_MARK = "lockstep integrity:"
 
@@ -251,7 +251,8 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                  overwrite: bool = False, env: Optional[dict] = None,
                  wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = (),
                  on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None,
-                 composition: Optional[str] = None, began_unix: Optional[float] = None) -> RunResult:
+                 composition: Optional[str] = None, began_unix: Optional[float] = None,
+                 on_progress: Optional[Callable[[dict], None]] = None) -> RunResult:
     """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
 
     ``OUT`` is checked before anything starts (eps_sim.outdir: :class:`~eps_sim.outdir.OutputDirError`);
@@ -264,7 +265,9 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
     for the built-in nodes in one process (:data:`COMPOSED`; ``on_started`` then sees it by that name).
     Call it from the main thread: it handles SIGINT/SIGTERM/SIGHUP there (:class:`StopSignals`), and
     the nodes are tied to the thread that started them (eps_sim.procs). ``began_unix``: when the
-    user's command began (default: now), the start of run.json's ``wall_s`` and ``startup_s``."""
+    user's command began (default: now), the start of run.json's ``wall_s`` and ``startup_s``.
+    ``on_progress`` receives sim_clock's progress (eps_sim.lockstep.coordinator.Coordinator.progress,
+    with ``real_time_factor``) about once a second while the run goes on."""
     check_wall_timeout(wall_timeout_s)
     composition = scenario.lockstep.composition if composition is None else composition
     if composition not in COMPOSITIONS:
@@ -275,7 +278,7 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
         result = _run(scenario, out, stop, participants=participants, extra_nodes=extra_nodes,
                       extra_required=extra_required, record=record, record_topics=record_topics, env=env,
                       wall_timeout_s=wall_timeout_s, sim_clock_params=sim_clock_params, on_started=on_started,
-                      composition=composition, began_unix=began_unix)
+                      composition=composition, began_unix=began_unix, on_progress=on_progress)
     return result
 
 
@@ -284,12 +287,13 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
          record_topics: Optional[Sequence[str]], env: Optional[dict], wall_timeout_s: Optional[float],
          sim_clock_params: Sequence[str],
          on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]], composition: str,
-         began_unix: float) -> RunResult:
+         began_unix: float, on_progress: Optional[Callable[[dict], None]]) -> RunResult:
     logs = out / "logs"
     stats_dir = out / "stats"
     logs.mkdir()
     stats_dir.mkdir()
     stats_file = out / "sim_clock_stats.json"
+    progress_file = out / "sim_clock_progress.json"
     bag = out / "bag"
     environment = dict(os.environ if env is None else env)
     environment.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -322,7 +326,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
         builtin.append(("recorder", rec))
     required = required_topics(participants, extra_required, record)
     builtin.append(("sim_clock", [f"stats_file:={stats_file.resolve()}", f"required_topics:={yaml_list(required)}",
-                                  *sim_clock_params]))
+                                  f"progress_file:={progress_file.resolve()}", *sim_clock_params]))
     try:
         if composition == "single":
             for name, cmd in extra_nodes:
@@ -339,6 +343,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
         if clock is not None and on_started is not None:
             on_started({p.name: p.popen for p in procs})
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
+        progress_seen: Optional[int] = None
         while stop.received is None:
             exited = [(p, code) for p in procs if (code := p.popen.poll()) is not None]
             integrity = [(p, code) for p, code in exited if code == EXIT_INTEGRITY]
@@ -358,6 +363,8 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
             if deadline is not None and time.monotonic() > deadline:
                 result.returncode, result.message = EXIT_WALL_TIMEOUT, f"wall-clock timeout after {wall_timeout_s} s"
                 break
+            if on_progress is not None:
+                progress_seen = report_progress(progress_file, on_progress, progress_seen)
             time.sleep(0.05)
         # a signal stopped the run (not one after its end, nor one during the stop below)
         ended = result.returncode != EXIT_OK or (clock is not None and clock.popen.returncode == 0)
@@ -395,6 +402,21 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
         "rejections": summary.rejections, "integrity": summary.integrity,
         "stats_errors": node_stats.errors})
     return result
+
+
+def report_progress(progress_file: Path, on_progress: Callable[[dict], None], seen: Optional[int]) -> Optional[int]:
+    """Pass sim_clock's newest progress to ``on_progress`` if its file changed since ``seen`` (its
+    modification time, returned): sim_clock replaces it atomically once a second; a file not
+    there yet or unreadable is skipped."""
+    try:
+        stamp = progress_file.stat().st_mtime_ns
+        if stamp == seen:
+            return seen
+        progress = json.loads(progress_file.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return seen
+    on_progress(progress)
+    return stamp
 
 
 def whole_run_timing(clock_stats: dict, dt_ns: int, began_unix: float, ended_unix: float) -> dict:

@@ -11,10 +11,11 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
+from .. import progress
 from . import plots
 from ._numeric import window
 from .eps import eps_metrics
@@ -68,9 +69,22 @@ def analyze(path: str | Path, out: Optional[str | Path] = None, *, manoeuvre: Op
     Returns the metrics document: source, scenario, manoeuvre, standard, time base, and
     ``metrics`` = {family: {...}} (keys carry their units). Raises AnalysisError / BagError.
     """
-    run = load_signals(path, scenario)
-    info = manoeuvre_info(run, manoeuvre)
-    metrics, responses = compute_metrics(run, info)
+    with progress.bar(total=3 if out is not None and make_plots else 2, desc="analyze", unit="stage") as shown:
+        shown.set_postfix_str("reading", refresh=True)
+        run = load_signals(path, scenario)
+        shown.update(1)
+        shown.set_postfix_str("metrics", refresh=True)
+        info = manoeuvre_info(run, manoeuvre)
+        metrics, responses = compute_metrics(run, info)
+        shown.update(1)
+        if out is not None and make_plots:
+            shown.set_postfix_str("plots", refresh=True)
+        return _write(run, info, metrics, responses, out, make_plots, lambda: shown.update(1))
+
+
+def _write(run: RunSignals, info: ManoeuvreInfo, metrics: dict[str, Any], responses: dict[str, FrequencyResponse],
+           out: Optional[str | Path], make_plots: bool, plotted: Callable[[], Any]) -> dict[str, Any]:
+    """analyze's document, and with ``out`` its files (``plotted`` is called when the plots are done)."""
     doc: dict[str, Any] = {
         "source": run.source, "source_kind": run.kind, "scenario": run.name, "scenario_file": run.scenario_path,
         "manoeuvre": info.type, "manoeuvre_source": info.source,
@@ -86,6 +100,7 @@ def analyze(path: str | Path, out: Optional[str | Path] = None, *, manoeuvre: Op
             raise AnalysisError(f"{out}: cannot create the output directory ({exc.strerror or exc})") from None
         if make_plots:
             doc["plots"] = [p.name for p in write_plots(run, info, metrics, responses, out)]
+            plotted()
         (out / "metrics.json").write_text(json.dumps(to_json(doc), indent=2, allow_nan=False))
     return to_json(doc)
 

@@ -199,6 +199,7 @@ class Coordinator:
         self.timeouts = 0
         self.ticks_published = 0
         self._discovery_t0 = time.monotonic()
+        self._undiscovered: List[str] = list(topics)   # required topics without a matched publisher yet
         self._hook = loop.add_periodic(discovery_period_s, self._discover, first_delay_s=0.0)
         self._watchdog = None
         self._free_hook = None
@@ -286,6 +287,7 @@ class Coordinator:
                 missing.append(t)
             elif self._subs[t].get_publisher_count() < 1:
                 missing.append(t)
+        self._undiscovered = missing
         if missing:
             if time.monotonic() - self._discovery_t0 > self.discovery_timeout_s:
                 raise DiscoveryTimeout(
@@ -520,6 +522,20 @@ class Coordinator:
             return None
         end = self._t_last if self._t_last is not None else time.perf_counter()
         return end - self._t_first
+
+    def progress(self) -> Dict[str, Any]:
+        """Where the run is, for a progress report: ``state`` (discovery, handshake, running, done,
+        failed), ``step`` (the newest completed), ``steps`` (the last one, or None), ``paused`` and
+        ``waiting_for``: the required topics without a publisher yet (discovery), or those due at
+        the current step that have not arrived (handshake, running)."""
+        if self.state == "discovery":
+            waiting = list(self._undiscovered)
+        elif self.state in ("handshake", "running") and not self.required.complete:
+            waiting = self.required.missing()
+        else:
+            waiting = []
+        return {"state": self.state, "step": self.completed, "steps": self.max_steps, "paused": self.paused,
+                "waiting_for": waiting}
 
     def stats(self) -> Dict[str, Any]:
         wall = self.wall_time_s()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from typing import Any, Optional
 
 from rclpy.node import Node
@@ -20,6 +21,7 @@ from ..lockstep import protocol
 from ..lockstep.coordinator import Coordinator, DiscoveryTimeout, LockstepTimeout
 from ..lockstep.loop import LeanLoop
 from ..lockstep.protocol import EXIT_INTEGRITY, LockstepIntegrityError
+from ..progress import describe_lockstep
 from . import topics
 from .common import (StartupError, declare_checked, declare_in_range, declare_scenario, lean_loop, read_only,
                      run_node)
@@ -27,6 +29,8 @@ from .common import (StartupError, declare_checked, declare_in_range, declare_sc
 DEFAULT_REQUIRED = [topics.PARTICIPANT_TOPICS[n] for n in ("driver_input", "eps_controller", "steering_plant",
                                                           "vehicle_body")]
 EXIT_TIMEOUT = 3
+#: How often sim_clock logs and writes its progress (wall seconds).
+PROGRESS_PERIOD_S = 1.0
 
 
 class SimClockNode(Node):
@@ -45,6 +49,9 @@ class SimClockNode(Node):
             "start paused (resume with ~/resume or ~/step)"))
         declare_checked(self, "stats_file", "", read_only(
             "write the run's statistics (steps, wall time, RTF) as JSON here at the end"))
+        self._progress_file = declare_checked(self, "progress_file", "", read_only(
+            "write the lockstep's progress (state, step, steps, real-time factor, what it waits for) as "
+            "JSON here once a second"))
         discovery_timeout = declare_in_range(self, "discovery_timeout", 60.0, 1e-3, 1e6,
                                           "wall seconds to wait for every required topic's publisher [s]")
         if not required:
@@ -65,6 +72,26 @@ class SimClockNode(Node):
             on_timeout=on_timeout, max_steps=scenario.timing.steps, mode=mode,
             rate=rate, start_paused=bool(start_paused), discovery_timeout_s=discovery_timeout,
             transport=scenario.lockstep.transport, repair_after_s=scenario.lockstep.repair_after, strict=True)
+        self._last_progress = (time.monotonic(), 0)
+        self.loop.add_periodic(PROGRESS_PERIOD_S, self.report_progress)
+
+    def report_progress(self) -> dict:
+        """Log where the lockstep is at INFO (what it waits for, the step, the real-time factor over
+        the last period) and write it to ``progress_file`` (if given, replaced atomically)."""
+        progress = self.coordinator.progress()
+        now, step = time.monotonic(), max(progress["step"], 0)
+        then, step_then = self._last_progress
+        self._last_progress = (now, step)
+        progress["real_time_factor"] = ((step - step_then) * self.scenario.timing.dt / (now - then)
+                                        if now > then else 0.0)
+        self.get_logger().info(describe_lockstep(progress))
+        if self._progress_file:
+            import json
+            temporary = f"{self._progress_file}.tmp"
+            with open(temporary, "w", encoding="utf-8") as f:
+                json.dump(progress, f)
+            os.replace(temporary, self._progress_file)
+        return progress
 
     def spin(self) -> str:
         try:

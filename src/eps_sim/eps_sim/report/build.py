@@ -14,6 +14,7 @@ from typing import Any, Optional
 
 import numpy as np
 
+from .. import progress
 from ..analysis.metrics import to_json
 from ..analysis.manoeuvre import manoeuvre_info
 from ..analysis.signals import load_signals
@@ -57,7 +58,12 @@ def run_report(out: str | Path, *, quick: bool = False, engine: str = "ros", job
     t_start = time.monotonic()
     specs = run_specs(quick)
     scenarios = {s.name: scenario_file(s, quick, out / "scenarios") for s in specs}
-    results = run_all(specs, scenarios, out / "runs", engine=engine, jobs=jobs)
+    with progress.bar(total=len(specs), desc="report runs", unit="run") as shown:
+        def run_done(name: str) -> None:
+            shown.update(1)
+            progress.detail(f"eps-sim report: run {name} done")
+        results = run_all(specs, scenarios, out / "runs", engine=engine, jobs=jobs, on_done=run_done)
+    progress.detail("eps-sim report: analysing the runs, drawing the figures")
     runs = {name: load_signals(r["path"]) for name, r in results.items()}
     vehicle = load_scenario(scenarios["step_bicycle"]).vehicle
     analytic = fig1_analytic(vehicle)

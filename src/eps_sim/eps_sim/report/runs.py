@@ -18,12 +18,12 @@ import copy
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Iterator, Optional, Sequence
+from typing import Any, Callable, Iterator, Optional, Sequence
 
 import yaml
 
@@ -176,20 +176,26 @@ def check_against_batch(bag: str, scenario_path: str) -> float:
 
 
 def _attempt(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, jobs: int,
-             wall_timeout_s: float) -> dict[str, dict[str, Any]]:
+             wall_timeout_s: float, on_done: Callable[[str], Any]) -> dict[str, dict[str, Any]]:
     with run_domains(len(specs)) as ids:
         # runs on one domain would hear each other: on the caller's own domain they run one at a time
         workers = jobs if len(set(ids)) == len(ids) else 1
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
                                  initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
-            futures = {s.name: pool.submit(_run_ros, str(scenarios[s.name]), str(out / s.name), dom,
-                                           wall_timeout_s) for s, dom in zip(specs, ids)}
-            return {name: fut.result() for name, fut in futures.items()}
+            futures = {pool.submit(_run_ros, str(scenarios[s.name]), str(out / s.name), dom, wall_timeout_s): s.name
+                       for s, dom in zip(specs, ids)}
+            done = {}
+            for future in as_completed(futures):
+                done[futures[future]] = future.result()
+                on_done(futures[future])
+            return done
 
 
 def run_all(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, *, engine: str = "ros",
-            jobs: Optional[int] = None, wall_timeout_s: float = 900.0, attempts: int = 3) -> dict[str, dict[str, Any]]:
+            jobs: Optional[int] = None, wall_timeout_s: float = 900.0, attempts: int = 3,
+            on_done: Callable[[str], Any] = lambda name: None) -> dict[str, dict[str, Any]]:
     """Run every spec; {name: {'path': bag dir or trajectory.npz, 'wall_s', 'stats', ...}}.
+    ``on_done(name)`` is called as each run ends (a repeated run again).
 
     ROS runs are checked against the batch engine (:func:`check_against_batch`); a run that does
     not match or hit an integrity violation fails the report, one that failed otherwise is repeated,
@@ -201,6 +207,7 @@ def run_all(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, *, 
     if engine == "batch":
         for s in specs:
             results[s.name] = {**_run_batch(str(scenarios[s.name]), str(out / s.name)), "engine": engine}
+            on_done(s.name)
         return results
     if engine != "ros":
         raise ReportError(f"unknown engine {engine!r} (use 'ros' or 'batch')")
@@ -208,7 +215,7 @@ def run_all(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, *, 
     why: dict[str, str] = {}
     for attempt in range(1, attempts + 1):
         done = _attempt(pending, scenarios, out, max(1, min(len(pending), jobs or os.cpu_count() or 1)),
-                        wall_timeout_s)
+                        wall_timeout_s, on_done)
         retry = []
         for spec in pending:
             r = done[spec.name]

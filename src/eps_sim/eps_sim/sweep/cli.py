@@ -21,7 +21,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         from .run import RESULTS, run_sweep
         out = Path(args.out)
         try:
-            summary = run_sweep(spec, out, jobs=args.jobs, resume=args.resume, progress=not args.quiet,
+            summary = run_sweep(spec, out, jobs=args.jobs, resume=args.resume, progress=True,
                                 scheduler=args.scheduler)
         except KeyboardInterrupt:
             print(f"eps-sim sweep: interrupted; the finished variants are kept in {out}; go on with: "
@@ -60,5 +60,4 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--resume", action="store_true", help="run only the variants an interrupted sweep in --out lacks")
     p.add_argument("--export", type=int, default=None, metavar="VARIANT",
                    help="write this variant's scenario to --out (eps-sim batch / run reproduce its row)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)

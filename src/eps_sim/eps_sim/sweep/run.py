@@ -21,7 +21,6 @@ import json
 import math
 import os
 import signal
-import sys
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -399,10 +398,8 @@ def write_table(spec: SweepSpec, rows: list[dict], path: Path) -> None:
 
 
 def _progress(total: int, initial: int, wanted: bool):
-    if not wanted or not sys.stderr.isatty():
+    """The sweep's bar (eps_sim.progress: on a terminal, not with --quiet), or None if not ``wanted``."""
+    if not wanted:
         return None
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return None
-    return tqdm(total=total, initial=initial, unit="variant", desc="sweep", file=sys.stderr)
+    from .. import progress
+    return progress.bar(total=total, initial=initial, unit="variant", desc="sweep")
