@@ -230,6 +230,35 @@ def test_the_recorder_refuses_an_ack_stride_outside_its_lag(node_env, tmp_path, 
 
 
 @pytest.mark.ros
+@pytest.mark.parametrize("value, why", [("gzip", "'gzip': not supported (use none, zstd, lz4)"),
+                                        ("1", "1: must be of type string")], ids=["unknown", "not-a-string"])
+def test_the_recorder_refuses_an_unsupported_compression(node_env, tmp_path, value, why):
+    proc = start_node(node_env, "recorder", "-p", f"out:={tmp_path / 'bag'}", "-p", f"compression:={value}")
+    assert_one_line(proc, f"[recorder] error: parameter 'compression' = {why}")
+    assert not (tmp_path / "bag").exists()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("node, override, line", [
+    ("driver_input", "strict:=maybe", "[driver_input] error: parameter 'strict' = 'maybe': must be of type bool"),
+    ("vehicle_body", "stats_file:=3", "[vehicle_body] error: parameter 'stats_file' = 3: must be of type string"),
+    ("recorder", "overwrite:=yes please", "[recorder] error: parameter 'overwrite' = 'yes please': must be of type bool"),
+    ("sim_clock", "use_sim_time:=3", "[sim_clock] error: Trying to set parameter 'use_sim_time' to '3' of type "
+                                     "'INTEGER', expecting type 'BOOL': use_sim_time"),
+], ids=["participant", "participant-string", "recorder", "rclpy-own"])
+def test_a_parameter_of_the_wrong_type_is_one_line_not_a_traceback(node_env, tmp_path, node, override, line):
+    extra = ["-p", f"out:={tmp_path / 'bag'}"] if node == "recorder" else []
+    assert_one_line(start_node(node_env, node, *extra, "-p", override), line)
+
+
+def test_eps_sim_run_refuses_an_unsupported_compression(tmp_path):
+    proc = eps_sim("run", str(paths.resolve(SCENARIO)), "--out", str(tmp_path / "out"), "--compression", "gzip")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "argument --compression: invalid choice: 'gzip' (choose from 'none', 'zstd', 'lz4')" in proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.ros
 def test_sim_clock_refuses_a_negative_rate_factor(node_env):
     proc = start_node(node_env, "sim_clock", "-p", "rate_factor:=-2.0")
     assert_one_line(proc, "[sim_clock] error: parameter 'rate_factor' = -2.0: outside the allowed range [0.001, 1000]")

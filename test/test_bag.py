@@ -527,16 +527,22 @@ def test_serialize_message_padding_is_kept_and_still_readable(tmp_path):
     assert rb.name == ["a"] and list(rb.position) == [1.0] and len(rb.velocity) == len(rb.effort) == 0
 
 
-def test_zstd_chunks_read_and_recover(tmp_path):
+@pytest.mark.parametrize("compression", ["zstd", "lz4"])
+def test_compressed_chunks_read_and_recover(tmp_path, compression):
+    from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
 
-    sent = write_standard_bag(tmp_path / "z", n=100, compression="zstd", flush_interval_messages=100)
+    sent = write_standard_bag(tmp_path / "z", n=100, compression=compression, flush_interval_messages=100)
     expected = sorted((t, ts, d) for t, v in sent.items() for ts, _m, d in v)
     with AnyReader([tmp_path / "z"]) as reader:
         got = [(c.topic, ts, bytes(raw)) for c, ts, raw in reader.messages()]
     assert sorted(got) == expected
+    with open(mcap_file(tmp_path / "z"), "rb") as f:
+        got = [(c.topic, m.log_time, bytes(m.data)) for _s, c, m in make_reader(f).iter_messages()]
+    assert sorted(got) == expected
+    assert sorted((t, ts, bytes(d)) for t, ts, _type, d in read_bag(tmp_path / "z")) == expected
     chunks, counts = _chunk_layout(mcap_file(tmp_path / "z"))
-    assert all(c.compression == "zstd" and c.compressed_size < c.uncompressed_size for c in chunks)
+    assert all(c.compression == compression and c.compressed_size < c.uncompressed_size for c in chunks)
     with open(mcap_file(tmp_path / "z"), "r+b") as f:                 # tear the last chunk
         f.truncate(chunks[-1].chunk_start_offset + chunks[-1].chunk_length - 10)
     (tmp_path / "z" / "metadata.yaml").unlink()

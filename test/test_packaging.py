@@ -46,7 +46,7 @@ def test_colcon_build_puts_every_executable_where_ros2_run_finds_it(colcon_insta
         path = prefix / "lib" / "eps_sim" / exe
         assert path.is_file() and os.access(path, os.X_OK), path
     share = Path(get_package_share_directory("eps_sim"))
-    assert (share / "package.xml").is_file()
+    assert (share / "package.xml").is_file() and (share / "rosdep.yaml").is_file()
     for rel in ["vehicles/seed000_luo2020.yaml", "vehicles/seed001_ning2013.yaml", "scenarios/step_steer.yaml",
                 "controllers/column_eps_default.yaml", "ros/sim_clock.yaml", "tyres/passenger_205_55r16.yaml"]:
         assert (share / "config" / rel).read_bytes() == (REPO / "config" / rel).read_bytes(), rel
@@ -106,3 +106,47 @@ def test_docker_compose_services_name_existing_executables_and_config_files():
         assert yaml.safe_load((REPO / "config" / params.removeprefix("/ws/config/")).read_text())[cmd[3]]
     dockerfile = (REPO / "docker" / "Dockerfile").read_text()
     assert dockerfile.startswith("# ") and "FROM ros:jazzy" in dockerfile and "colcon build" in dockerfile
+
+
+#: import name -> rosdep key, for what eps_sim imports outside the standard library and itself
+#: (ROS packages are their own keys)
+ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
+               "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "pytest": "python3-pytest",
+               "lz4": "python3-lz4", "zstandard": "python3-zstandard", "mcap": "python3-mcap-pip",
+               "rosbags": "python3-rosbags-pip", "distributed": "python3-dask-distributed-pip"}
+
+
+def package_imports() -> set[str]:
+    """The top-level modules the package's source imports (stdlib and eps_sim left out)."""
+    import ast
+    found = set()
+    for path in (REPO / "src/eps_sim/eps_sim").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                found.update(alias.name.split(".")[0] for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                found.add(node.module.split(".")[0])
+    return {m for m in found if m not in sys.stdlib_module_names and m != "eps_sim"}
+
+
+def test_package_xml_declares_everything_the_package_imports():
+    import xml.etree.ElementTree as ET
+    depends = {e.text for e in ET.parse(REPO / "src/eps_sim/package.xml").getroot().iter("exec_depend")}
+    missing = {m: ROSDEP_KEYS.get(m, m) for m in package_imports() if ROSDEP_KEYS.get(m, m) not in depends}
+    assert not missing, f"imported but not an exec_depend of package.xml: {missing}"
+    assert "python3-tqdm" in depends and "rclpy" in depends   # (the check itself can see a declaration)
+
+
+def test_every_pip_key_of_package_xml_is_defined_in_rosdep_yaml_and_pinned():
+    import xml.etree.ElementTree as ET
+    depends = {e.text for e in ET.parse(REPO / "src/eps_sim/package.xml").getroot().iter("exec_depend")}
+    rules = yaml.safe_load((REPO / "src/eps_sim/rosdep.yaml").read_text())
+    pinned = {line.split("==")[0].lower() for line in (REPO / "requirements.txt").read_text().splitlines()
+              if "==" in line and not line.startswith("#")}
+    dockerfile = (REPO / "docker" / "Dockerfile").read_text()
+    pip_keys = {d for d in depends if d.endswith("-pip")}
+    assert pip_keys and pip_keys <= set(rules), pip_keys - set(rules)
+    for key in pip_keys:
+        for package in rules[key]["ubuntu"]["pip"]["packages"]:
+            assert package in pinned, f"{key}: {package} is not pinned in requirements.txt"
+            assert re.search(rf"\b{re.escape(package)}\b", dockerfile), f"{key}: the Dockerfile does not install {package}"

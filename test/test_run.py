@@ -103,6 +103,36 @@ def test_the_reliable_transport_without_placement_gives_the_same_bag(step_runs, 
         assert a[topic] == b[topic], f"{topic} differs between the transports"
 
 
+def test_a_zstd_compressed_bag_holds_the_same_messages_for_every_reader(step_runs, tmp_path):
+    """``compression="zstd"`` (``eps-sim run --compression``): every chunk zstd-compressed, the bag
+    smaller, and our reader, rosbags and mcap all give the uncompressed run's messages byte for byte."""
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    _, runs, _ = step_runs
+    _, result = run("short_step.yaml", tmp_path / "out", composition="single", compression="zstd")
+    assert result.returncode == 0, result.message
+    plain, zstd = runs[0] / "bag", tmp_path / "out" / "bag"
+    expected = by_topic(plain)
+    assert by_topic(zstd) == expected
+    with AnyReader([zstd]) as reader:
+        assert {c.topic: [] for c in reader.connections}.keys() == expected.keys()
+        got = {t: [] for t in expected}
+        for connection, stamp, raw in reader.messages():
+            got[connection.topic].append((stamp, bytes(raw)))
+    assert got == expected
+    (mcap_path,) = zstd.glob("*.mcap")
+    with open(mcap_path, "rb") as f:
+        summary = make_reader(f).get_summary()
+        assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+        f.seek(0)
+        got = {t: [] for t in expected}
+        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            got[channel.topic].append((message.log_time, bytes(message.data)))
+    assert got == expected
+    size = lambda bag: sum(p.stat().st_size for p in bag.glob("*.mcap"))  # noqa: E731
+    assert size(zstd) < size(plain) / 3
+
+
 def test_run_json_gives_the_whole_runs_wall_time_sim_time_and_start_up(step_runs):
     import json
     scenario, runs, _ = step_runs

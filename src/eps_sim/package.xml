@@ -24,8 +24,15 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
+  <!-- PyPI only: these keys are defined in rosdep.yaml next to this file -->
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-dask-distributed-pip</exec_depend>
 
-  <test_depend>python3-pytest</test_depend>
+  <!-- the pytest toolkit (eps_sim.testing, a pytest plugin) is part of the package -->
+  <exec_depend>python3-pytest</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -44,7 +44,7 @@ setup(
     package_data={PACKAGE: ["config/**/*.yaml", "config/**/*.tir", "py.typed"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
-        ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE, ["package.xml", "rosdep.yaml"]),
         *config_data_files(),
     ],
     install_requires=["setuptools"],

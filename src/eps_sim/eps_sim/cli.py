@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Callable
 
 from . import progress
+from .bag import CHUNK_COMPRESSIONS
 from .outdir import OutputDirError
 from .params.errors import ParameterError
 from .runner import COMPOSITIONS, EXIT_STATUSES, RunError
@@ -94,7 +95,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         with progress.bar(total=scenario.timing.steps, desc=scenario.name, unit="step") as shown:
             result = run_scenario(scenario, out, wall_timeout_s=args.wall_timeout, overwrite=args.overwrite,
-                                  composition=composition, began_unix=process_start_unix(),
+                                  composition=composition, compression=args.compression,
+                                  began_unix=process_start_unix(),
                                   on_progress=progress.follow_lockstep(shown, "eps-sim run"))
             if result.returncode == 0:
                 shown.update(shown.total - shown.n)
@@ -165,6 +167,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--composition", choices=COMPOSITIONS, default=None,
                    help="every built-in node its own process, or all in a single one "
                         "(default: the scenario's lockstep.composition, single if unset)")
+    p.add_argument("--compression", choices=list(CHUNK_COMPRESSIONS), default="none",
+                   help="the bag's MCAP chunk compression (default: %(default)s; the recorder's "
+                        "'compression' parameter)")
     p.set_defaults(func=cmd_run)
 
     from .analysis.cli import add_analyze_parser

@@ -29,6 +29,7 @@ from types import FrameType
 from typing import Callable, Mapping, Optional, Sequence
 
 from . import paths
+from .bag import CHUNK_COMPRESSIONS
 from .nodestats import read_node_stats, summarise
 from .outdir import prepare_run_dir
 from .procs import spawn_child, stop_children
@@ -252,7 +253,7 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                  wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = (),
                  on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None,
                  composition: Optional[str] = None, began_unix: Optional[float] = None,
-                 on_progress: Optional[Callable[[dict], None]] = None) -> RunResult:
+                 on_progress: Optional[Callable[[dict], None]] = None, compression: str = "none") -> RunResult:
     """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
 
     ``OUT`` is checked before anything starts (eps_sim.outdir: :class:`~eps_sim.outdir.OutputDirError`);
@@ -267,18 +268,22 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
     the nodes are tied to the thread that started them (eps_sim.procs). ``began_unix``: when the
     user's command began (default: now), the start of run.json's ``wall_s`` and ``startup_s``.
     ``on_progress`` receives sim_clock's progress (eps_sim.lockstep.coordinator.Coordinator.progress,
-    with ``real_time_factor``) about once a second while the run goes on."""
+    with ``real_time_factor``) about once a second while the run goes on. ``compression``: the bag's
+    MCAP chunk compression (eps_sim.bag.CHUNK_COMPRESSIONS; the recorder's parameter)."""
     check_wall_timeout(wall_timeout_s)
     composition = scenario.lockstep.composition if composition is None else composition
     if composition not in COMPOSITIONS:
         raise RunError(f"composition must be one of {', '.join(COMPOSITIONS)} (got {composition!r})")
+    if compression not in CHUNK_COMPRESSIONS:
+        raise RunError(f"compression must be one of {', '.join(CHUNK_COMPRESSIONS)} (got {compression!r})")
     began_unix = time.time() if began_unix is None else began_unix
     with StopSignals() as stop:
         prepare_run_dir(out, OUTPUTS, overwrite)
         result = _run(scenario, out, stop, participants=participants, extra_nodes=extra_nodes,
                       extra_required=extra_required, record=record, record_topics=record_topics, env=env,
                       wall_timeout_s=wall_timeout_s, sim_clock_params=sim_clock_params, on_started=on_started,
-                      composition=composition, began_unix=began_unix, on_progress=on_progress)
+                      composition=composition, began_unix=began_unix, on_progress=on_progress,
+                      compression=compression)
     return result
 
 
@@ -287,7 +292,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
          record_topics: Optional[Sequence[str]], env: Optional[dict], wall_timeout_s: Optional[float],
          sim_clock_params: Sequence[str],
          on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]], composition: str,
-         began_unix: float, on_progress: Optional[Callable[[dict], None]]) -> RunResult:
+         began_unix: float, on_progress: Optional[Callable[[dict], None]], compression: str) -> RunResult:
     logs = out / "logs"
     stats_dir = out / "stats"
     logs.mkdir()
@@ -320,7 +325,8 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     builtin = [(name, [own_stats(name)]) for name in participants]
     if record:
         from .recorder.node import ACK_STRIDE    # (its ack is required with a lag: see required_topics)
-        rec = [f"out:={bag.resolve()}", "overwrite:=false", own_stats("recorder"), f"ack_stride:={ACK_STRIDE}"]
+        rec = [f"out:={bag.resolve()}", "overwrite:=false", own_stats("recorder"), f"ack_stride:={ACK_STRIDE}",
+               f"compression:={compression}"]
         if record_topics is not None:
             rec.append(f"topics:={yaml_list(record_topics)}")
         builtin.append(("recorder", rec))

@@ -16,6 +16,7 @@ from .errors import (  # noqa: F401
 from .qos import DEFAULT_OFFERED, QosProfile, from_rclpy, offered_qos_from_graph  # noqa: F401
 from .types import message_definition, message_definition_from_type_sources, type_hash  # noqa: F401
 from .metadata import BagMetadata, read_metadata  # noqa: F401
+from ._mcap import CHUNK_COMPRESSIONS  # noqa: F401
 from .writer import BagWriter  # noqa: F401
 from .reader import BagSummary, bag_summary, format_info, read_bag, read_messages  # noqa: F401
 from .recover import RecoveryReport, recover_bag  # noqa: F401

@@ -120,6 +120,11 @@ def data_end_record(crc: int = 0) -> bytes:
     return record(OP_DATA_END, _U32.pack(crc))
 
 
+#: chunk compressions by the name a user gives (the recorder's ``compression`` parameter, ``eps-sim run
+#: --compression``) -> the MCAP chunk's compression field ("" = none, rosbag2's default)
+CHUNK_COMPRESSIONS = {"none": "", "zstd": "zstd", "lz4": "lz4"}
+
+
 def compress(compression: str, data: bytes) -> bytes:
     if compression == "":
         return data
@@ -129,7 +134,7 @@ def compress(compression: str, data: bytes) -> bytes:
     if compression == "lz4":
         import lz4.frame
         return lz4.frame.compress(data)
-    raise ValueError(f"unsupported MCAP chunk compression {compression!r} (use '', 'zstd' or 'lz4')")
+    raise ValueError(f"unsupported MCAP chunk compression {compression!r} (use {sorted(CHUNK_COMPRESSIONS.values())})")
 
 
 def decompress(compression: str, data: bytes, size: int) -> bytes:

@@ -139,8 +139,9 @@ class BagWriter:
             raise ValueError("chunk_size and flush_interval_messages must be >= 1")
         if flush_interval_seconds is not None and not flush_interval_seconds > 0:
             raise ValueError("flush_interval_seconds must be > 0 (or None)")
-        if compression not in ("", "zstd", "lz4"):
-            raise ValueError(f"compression must be '', 'zstd' or 'lz4', not {compression!r}")
+        if compression not in _mcap.CHUNK_COMPRESSIONS.values():
+            raise ValueError(f"compression must be one of {sorted(_mcap.CHUNK_COMPRESSIONS.values())}, "
+                             f"not {compression!r}")
         self.custom_data: Dict[str, str] = {}
         for k, v in (custom_data or {}).items():
             self._check_custom(k, v)

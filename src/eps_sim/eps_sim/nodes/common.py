@@ -22,7 +22,7 @@ from typing import Any, Callable, Iterable, Optional
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -244,6 +244,9 @@ def run_node(factory: Callable[[], Any], args: Optional[list[str]] = None, label
         return 0
     except (StartupError, ParameterError) as exc:
         print(f"[{getattr(exc, 'node', '') or label}] error: {exc}", file=sys.stderr)
+        return 2
+    except ParameterException as exc:   # rclpy's own check of a -p override (e.g. use_sim_time:=1)
+        print(f"[{label}] error: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0

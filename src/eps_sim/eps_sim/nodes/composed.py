@@ -27,6 +27,7 @@ import sys
 from typing import Any, Callable, Optional, Sequence
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
@@ -83,7 +84,7 @@ class Composed:
                 try:
                     check_params_files(args)
                     node = NODES[name](loop=self.loop, cli_args=args)
-                except (StartupError, ParameterError) as exc:
+                except (StartupError, ParameterError, ParameterException) as exc:
                     raise StartupError(str(exc), node=name) from None
                 except _rclpy.RCLInvalidROSArgsError as exc:
                     raise StartupError(str(bad_ros_arguments(exc)), node=name) from None

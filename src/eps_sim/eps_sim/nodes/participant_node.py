@@ -4,14 +4,13 @@ from __future__ import annotations
 import sys
 from typing import Any, List, Optional, Sequence
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from ..lockstep import protocol
 from ..lockstep.loop import LeanLoop
 from ..lockstep.participant import InputSpec, LockstepParticipant
 from ..scenario import Scenario
-from .common import RejectionReporter, declare_int, declare_scenario, lean_loop
+from .common import RejectionReporter, declare_checked, declare_int, declare_scenario, lean_loop, read_only
 
 
 class ParticipantNode(Node):
@@ -37,12 +36,11 @@ class ParticipantNode(Node):
         super().__init__(name, **kwargs)
         self.scenario: Scenario = declare_scenario(self)
         self.period = declare_int(self, "period", 1, 1, 1000, "compute every `period` lockstep steps")
-        self.declare_parameter("stats_file", "", ParameterDescriptor(
-            description="write the node's lockstep counts (rejections, re-sends) as JSON here at its end",
-            read_only=True))
-        self.declare_parameter("strict", True, ParameterDescriptor(
-            description="stop with exit status 4 on a lockstep integrity violation (a foreign or broken "
-                        "sample); false: reject and count it only", read_only=True))
+        declare_checked(self, "stats_file", "", read_only(
+            "write the node's lockstep counts (rejections, re-sends) as JSON here at its end"))
+        declare_checked(self, "strict", True, read_only(
+            "stop with exit status 4 on a lockstep integrity violation (a foreign or broken "
+            "sample); false: reject and count it only"))
         self.integrity: List[str] = []
         self.dt_ns = self.scenario.timing.dt_ns
         self.loop = lean_loop(self, loop)

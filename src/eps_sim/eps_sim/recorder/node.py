@@ -53,19 +53,19 @@ import threading
 import time
 from typing import Any, Dict, List, Optional
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from .. import __version__
-from ..bag import BagExistsError, BagWriteError, BagWriter
+from ..bag import CHUNK_COMPRESSIONS, BagExistsError, BagWriteError, BagWriter
 from ..bag.qos import offered_qos_from_graph
 from .. import wire
 from ..lockstep import protocol
 from ..lockstep.loop import LeanLoop, SubscriptionEntry
 from ..nodes import codecs, topics
 from ..nodes.cdr import TimeReferenceLayout
-from ..nodes.common import StartupError, declare_int, declare_scenario, lean_loop, run_node
+from ..nodes.common import (StartupError, declare_checked, declare_int, declare_scenario, lean_loop, read_only,
+                            run_node)
 from ..driver.driver import make_driver_config
 from ..params.schema import to_plain
 
@@ -102,7 +102,7 @@ class RecorderNode(Node):
         self.dt_ns = scenario.timing.dt_ns
 
         def declare(name, default, description):  # read-only: a change at runtime would not be applied
-            self.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
+            declare_checked(self, name, default, read_only(description))
         declare("out", "", "bag directory to write (required)")
         declare("topics", [t for t, _, _ in topics.ALL_TOPICS], "topics to record")
         declare("topic_regex", "", "also record every discovered topic whose name matches (external nodes)")
@@ -111,6 +111,8 @@ class RecorderNode(Node):
         declare("flush_interval_messages", DEFAULT_FLUSH_MESSAGES, "close a chunk after this many messages")
         declare("flush_interval_seconds", DEFAULT_FLUSH_SECONDS, "close a chunk after this many wall seconds [s]")
         declare("stats_file", "", "write the recorder's counts (messages, rejections) as JSON here at its end")
+        declare("compression", "none", f"MCAP chunk compression: {', '.join(CHUNK_COMPRESSIONS)} (metadata.yaml's "
+                "compression_format stays empty, as with rosbag2's MCAP storage presets)")
         self.ack_stride = declare_int(self, "ack_stride", 1, 1, ACK_LAG_STEPS - 1,
                                       "publish /recorder/ack every N steps (and at step 0 and the scenario's last "
                                       "step); it is cumulative, so any N below the lag of sim_clock's "
@@ -122,6 +124,10 @@ class RecorderNode(Node):
         self.regex = re.compile(self.get_parameter("topic_regex").value) if self.get_parameter(
             "topic_regex").value else None
         self.lockstep = bool(self.get_parameter("lockstep").value)
+        compression = self.get_parameter("compression").value
+        if compression not in CHUNK_COMPRESSIONS:
+            raise StartupError(f"parameter 'compression' = {compression!r}: not supported "
+                               f"(use {', '.join(CHUNK_COMPRESSIONS)})")
         custom = {
             "eps_sim_version": __version__,
             "scenario_file": str(scenario.path),
@@ -135,7 +141,7 @@ class RecorderNode(Node):
             self.writer = BagWriter(out, overwrite=bool(self.get_parameter("overwrite").value),
                                     flush_interval_messages=int(self.get_parameter("flush_interval_messages").value),
                                     flush_interval_seconds=float(self.get_parameter("flush_interval_seconds").value),
-                                    custom_data=custom)
+                                    compression=CHUNK_COMPRESSIONS[compression], custom_data=custom)
         except (BagExistsError, BagWriteError) as exc:
             raise StartupError(f"parameter 'out' = {out!r}: {exc}") from None
         self.loop = lean_loop(self, loop)
