@@ -1,6 +1,7 @@
 # eps_sim on the official ROS 2 Jazzy image, built with colcon.
 #   docker build -f docker/Dockerfile -t eps_sim .
 #   docker compose -f docker/compose.yaml up
+#   docker run --rm eps_sim /test.sh          (the image's test: ros2 launch, ros2 bag)
 FROM ros:jazzy
 
 RUN apt-get update && apt-get install -y --no-install-recommends \
@@ -18,5 +19,6 @@ RUN . /opt/ros/jazzy/setup.sh && colcon build --base-paths src
 
 ENV ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 COPY docker/entrypoint.sh /entrypoint.sh
+COPY docker/test.sh /test.sh
 ENTRYPOINT ["/entrypoint.sh"]
 CMD ["ros2", "run", "eps_sim", "eps-sim", "--help"]

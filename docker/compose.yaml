@@ -1,12 +1,15 @@
 # One service per node of eps_sim, on the host network (DDS discovery between containers).
-# Every service runs the same scenario; the recorder writes its bag to ./bags on the host.
+# Every service runs the same scenario; the recorder writes its bag to a new folder per run,
+# ./bags/step_steer_<UTC time> on the host. `docker compose -f docker/compose.yaml up` ends by itself
+# when the scenario ends (every node stops on sim_clock's end-of-run signal); ROS_DOMAIN_ID comes
+# from the environment (default 0). Replay: BAG=/bags/step_steer_... docker compose --profile replay up bag_player
 x-node: &node
   image: eps_sim
   build: {context: .., dockerfile: docker/Dockerfile}
   network_mode: host
   ipc: host
   environment:
-    ROS_DOMAIN_ID: "0"
+    ROS_DOMAIN_ID: "${ROS_DOMAIN_ID:-0}"
 
 services:
   driver_input:
@@ -24,12 +27,12 @@ services:
   recorder:
     <<: *node
     volumes: ["../bags:/bags"]
-    command: ["ros2", "run", "eps_sim", "recorder", "--ros-args", "--params-file", "/ws/config/ros/recorder.yaml"]
+    command: ["bash", "-c", "exec ros2 run eps_sim recorder --ros-args --params-file /ws/config/ros/recorder.yaml -p out:=/bags/step_steer_$$(date -u +%Y%m%dT%H%M%SZ)"]
   bag_player:
     <<: *node
     profiles: ["replay"]
     volumes: ["../bags:/bags"]
-    command: ["ros2", "run", "eps_sim", "bag_player", "/bags/step_steer", "--ros-args", "--params-file", "/ws/config/ros/bag_player.yaml"]
+    command: ["ros2", "run", "eps_sim", "bag_player", "${BAG:-/bags/step_steer}", "--ros-args", "--params-file", "/ws/config/ros/bag_player.yaml"]
   sim_clock:
     <<: *node
     depends_on: [driver_input, eps_controller, steering_plant, vehicle_body, recorder]

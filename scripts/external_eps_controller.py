@@ -15,6 +15,8 @@ lockstep's stamping rule:
 
 Nothing else is needed to join the lockstep: list /eps/motor_command in sim_clock's
 ``required_topics`` (it is there by default) and do not start the built-in eps_controller.
+It stops when sim_clock ends the run (a diagnostic_msgs/DiagnosticStatus on /sim_clock/end_of_run),
+as the built-in nodes do.
 
     python3 scripts/external_eps_controller.py --ros-args -p assist_gain:=3.0
 """
@@ -23,6 +25,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticStatus
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -45,6 +48,9 @@ class ExternalEpsController(Node):
         self.pub = self.create_publisher(JointState, "/eps/motor_command", QOS)
         self.create_subscription(Clock, "/clock", self.on_clock, QOS)
         self.create_subscription(JointState, "/steering/joint_states", self.on_joints, QOS)
+        self.create_subscription(DiagnosticStatus, "/sim_clock/end_of_run", self.on_end_of_run, QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.ended = False
         self.tick = -1          # newest /clock step seen
         self.next_step = 0      # the step this controller computes next
         self.joints = {}        # step -> torsion-bar torque of that step
@@ -72,6 +78,11 @@ class ExternalEpsController(Node):
             self.joints[step] = msg.effort[msg.name.index("column")]  # the column's effort: torsion-bar torque
         self.try_compute()
 
+    def on_end_of_run(self, msg: DiagnosticStatus):
+        if self.tick >= 0:                # (before the first tick it is the end of an earlier run)
+            self.get_logger().info(f"sim_clock ended the run: {msg.message}")
+            self.ended = True
+
     def try_compute(self):
         while self.tick >= self.next_step:
             k = self.next_step
@@ -96,7 +107,8 @@ def main(args=None):
     rclpy.init(args=args)
     node = ExternalEpsController()
     try:
-        rclpy.spin(node)
+        while rclpy.ok() and not node.ended:
+            rclpy.spin_once(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

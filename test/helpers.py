@@ -1,6 +1,8 @@
 """Helpers the test modules share (the test directory is on sys.path: ``from helpers import ...``)."""
 from __future__ import annotations
 
+import subprocess
+import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -9,6 +11,7 @@ import numpy as np
 from eps_sim.bag import read_bag, read_messages
 from eps_sim.bag.reader import deserialize, typestore_for
 from eps_sim.nodes import topics
+from eps_sim.runner import PARTICIPANTS, node_command, required_topics, yaml_list
 from eps_sim.testing.domains import DomainLease, domain_env, reserve_domain
 
 DATA = Path(__file__).parent / "data"
@@ -67,3 +70,26 @@ def signals_from_bag(bag: Path) -> dict[str, np.ndarray]:
         elif topic == topics.STEERING_AXIS_MOMENT:
             s["vehicle.steering_axis_moment"].append(msg.wrench.torque.z)
     return {k: np.asarray(v) for k, v in s.items()}
+
+
+def start_by_hand(scenario_path: Path, out: Path, env: dict) -> dict[str, subprocess.Popen]:
+    """The nodes as a user starts them (`ros2 run eps_sim NODE --ros-args ...`): no runner to stop them."""
+    logs = out / "logs"
+    logs.mkdir(parents=True)
+    nodes = [(name, []) for name in PARTICIPANTS]
+    nodes.append(("recorder", [f"out:={out / 'bag'}"]))
+    nodes.append(("sim_clock", [f"required_topics:={yaml_list(required_topics(PARTICIPANTS))}"]))
+    return {name: subprocess.Popen(node_command(name, scenario_path, params), env=env,
+                                   stdout=open(logs / f"{name}.log", "w"), stderr=subprocess.STDOUT)
+            for name, params in nodes}
+
+
+def wait_all(procs: dict[str, subprocess.Popen], timeout_s: float) -> dict[str, int]:
+    deadline = time.monotonic() + timeout_s
+    try:
+        return {name: p.wait(timeout=max(0.1, deadline - time.monotonic())) for name, p in procs.items()}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()

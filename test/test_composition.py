@@ -158,10 +158,25 @@ def test_a_volatile_foreign_publisher_of_a_topic_only_the_recorder_reads_changes
     assert 0.5 not in [x for _, x in slips]
 
 
+#: a node with a publisher of /stalled (a stamped type) that never publishes
+STALLED_PUBLISHER = """
+import rclpy
+from geometry_msgs.msg import Vector3Stamped
+rclpy.init()
+node = rclpy.create_node("stalled_publisher")
+pub = node.create_publisher(Vector3Stamped, "/stalled", 10)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    pass
+"""
+
+
 def stalled_at_step_0(tmp_path: Path) -> dict:
-    """/diagnostics as a required topic: it has publishers (every participant) but none stamps step 0."""
+    """A required topic that has a publisher, which never sends step 0."""
     scenario = load_scenario(write_variant(SHORT, tmp_path, lockstep={"timeout": 2.0, "startup_timeout": 2.0}))
-    return dict(scenario=scenario, extra_required=[topics.DIAGNOSTICS])
+    return dict(scenario=scenario, extra_required=["/stalled"],
+                extra_nodes=[("stalled_publisher", [sys.executable, "-c", STALLED_PUBLISHER])])
 
 
 @pytest.mark.parametrize("case, expected", [
@@ -178,9 +193,9 @@ def test_a_lockstep_timeout_ends_a_single_run_with_exit_3_naming_sim_clock(tmp_p
     assert result.failed == ["sim_clock"]
     assert result.message.startswith("node sim_clock failed (exit 3)"), result.message
     assert expected in result.message
-    assert case == "unpublished" or f"{topics.DIAGNOSTICS} (" in result.message
+    assert case == "unpublished" or "/stalled (" in result.message
     out = tmp_path / "out"
-    assert_one_process_ran(out)
+    assert_one_process_ran(out, external=[name for name, _ in kwargs.get("extra_nodes", ())])
     assert (out / "bag" / "metadata.yaml").exists()
     assert json.loads((out / "sim_clock_stats.json").read_text())["state"] != "done"
 

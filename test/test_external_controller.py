@@ -22,7 +22,7 @@ def test_example_imports_only_rclpy_and_message_packages():
     tree = ast.parse(SCRIPT.read_text())
     modules = {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     modules |= {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
-    assert modules <= {"rclpy", "rosgraph_msgs", "sensor_msgs", "std_msgs", "geometry_msgs"}, modules
+    assert modules <= {"rclpy", "rosgraph_msgs", "sensor_msgs", "std_msgs", "geometry_msgs", "diagnostic_msgs"}, modules
 
 
 @pytest.mark.ros
@@ -35,6 +35,8 @@ def test_external_controller_replaces_the_builtin_one_and_assists(tmp_path):
                           extra_nodes=[("external_eps_controller", cmd)], extra_required=[topics.MOTOR_COMMAND],
                           record_topics=recorded, env=isolated_env(), wall_timeout_s=120)
     assert result.returncode == 0, result.message
+    # it stopped by itself on sim_clock's end-of-run signal, as the built-in nodes do
+    assert "sim_clock ended the run: done" in (tmp_path / "logs" / "external_eps_controller.log").read_text()
     sig = signals_from_bag(tmp_path / "bag")
     n = scenario.timing.steps + 1
     assert len(sig["controller.motor_command"]) == n

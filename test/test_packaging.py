@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -47,6 +48,7 @@ def test_colcon_build_puts_every_executable_where_ros2_run_finds_it(colcon_insta
         assert path.is_file() and os.access(path, os.X_OK), path
     share = Path(get_package_share_directory("eps_sim"))
     assert (share / "package.xml").is_file() and (share / "rosdep.yaml").is_file()
+    assert (share / "launch" / "sim.launch.py").read_bytes() == (REPO / "src/eps_sim/launch/sim.launch.py").read_bytes()
     for rel in ["vehicles/seed000_luo2020.yaml", "vehicles/seed001_ning2013.yaml", "scenarios/step_steer.yaml",
                 "controllers/column_eps_default.yaml", "ros/sim_clock.yaml", "tyres/passenger_205_55r16.yaml"]:
         assert (share / "config" / rel).read_bytes() == (REPO / "config" / rel).read_bytes(), rel
@@ -84,6 +86,9 @@ def test_pip_install_ships_the_config_as_package_data(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (target / "eps_sim" / "config" / "vehicles" / "seed000_luo2020.yaml").is_file()
     assert not (target / "eps_sim" / "config").is_symlink()
+    shipped = sorted(p.relative_to(REPO / "config") for p in (REPO / "config").rglob("*.*"))
+    missing = [str(p) for p in shipped if not (target / "eps_sim" / "config" / p).is_file()]
+    assert shipped and not missing, missing          # every config file, layouts included
     for exe in EXECUTABLES:
         assert (target / "bin" / exe).exists(), exe
 
@@ -98,6 +103,8 @@ def test_docker_compose_services_name_existing_executables_and_config_files():
     assert set(services) == setup_py_nodes()
     for name, service in services.items():
         cmd = service["command"]
+        if cmd[:2] == ["bash", "-c"]:                      # the recorder: a fresh bag folder per run
+            cmd = shlex.split(cmd[2].removeprefix("exec "))
         assert cmd[:3] == ["ros2", "run", "eps_sim"], name
         assert cmd[3] in setup_py_nodes(), name
         params = cmd[cmd.index("--params-file") + 1]
@@ -106,6 +113,25 @@ def test_docker_compose_services_name_existing_executables_and_config_files():
         assert yaml.safe_load((REPO / "config" / params.removeprefix("/ws/config/")).read_text())[cmd[3]]
     dockerfile = (REPO / "docker" / "Dockerfile").read_text()
     assert dockerfile.startswith("# ") and "FROM ros:jazzy" in dockerfile and "colcon build" in dockerfile
+    assert compose["x-node"]["environment"]["ROS_DOMAIN_ID"] == "${ROS_DOMAIN_ID:-0}"   # the user's domain
+    recorder = services["recorder"]["command"][2]
+    assert "-p out:=/bags/step_steer_$$(date -u +%Y%m%dT%H%M%SZ)" in recorder       # $$: a literal $ in compose
+    assert services["bag_player"]["command"][4] == "${BAG:-/bags/step_steer}"
+
+
+def test_the_images_test_script_is_in_the_image_and_names_what_exists():
+    script = REPO / "docker" / "test.sh"
+    assert os.access(script, os.X_OK)
+    assert subprocess.run(["bash", "-n", str(script)], capture_output=True).returncode == 0
+    text = script.read_text()
+    assert "COPY docker/test.sh /test.sh" in (REPO / "docker" / "Dockerfile").read_text()
+    for launch in re.findall(r"ros2 launch eps_sim (\S+)", text):
+        assert (REPO / "src/eps_sim/launch" / launch).is_file(), launch
+    for exe in re.findall(r"ros2 run eps_sim (\S+)", text):
+        assert exe in EXECUTABLES, exe
+    from eps_sim.launching import LAUNCH_ARGUMENTS
+    for argument in re.findall(r"(?<![\w/])(\w+):=", text):
+        assert argument in {name for name, _, _ in LAUNCH_ARGUMENTS}, argument
 
 
 #: import name -> rosdep key, for what eps_sim imports outside the standard library and itself

@@ -25,3 +25,25 @@ def test_quickstart_runs_the_nodes_prints_key_results_and_writes_a_plot(tmp_path
     assert results["yaw_rate_dps"] > 5.0
     assert (tmp_path / "step_steer.png").stat().st_size > 10_000
     assert (tmp_path / "bag" / "metadata.yaml").exists()
+
+
+def test_the_plot_draws_the_linear_models_steady_values_the_terminal_prints(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+    from eps_sim.batch.engine import BatchEngine
+    from eps_sim.quickstart import key_results, plot_step_steer
+    from eps_sim.scenario import load_scenario
+    from helpers import DATA
+    scenario = load_scenario(DATA / "short_step.yaml")
+    traj = BatchEngine(scenario).run()
+    results = key_results(scenario, traj, 1.0)
+    figures = []
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **k: figures.append(fig))
+    plot_step_steer(traj, tmp_path / "p.png", "t", {"vehicle.r": results["yaw_rate_analytic_dps"],
+                                                    "vehicle.a_y": results["lateral_acceleration_analytic_mps2"]})
+    (fig,) = figures
+    dashed = {ax.get_ylabel(): [(line.get_ydata()[0], line.get_label()) for line in ax.get_lines()
+                                if line.get_linestyle() == "--"] for ax in fig.axes}
+    assert dashed["yaw rate [deg/s]"] == [(results["yaw_rate_analytic_dps"],
+                                           f"linear model, steady state: {results['yaw_rate_analytic_dps']:.3g}")]
+    assert dashed["lateral acceleration [m/s²]"][0][0] == results["lateral_acceleration_analytic_mps2"]
+    assert sum(len(v) for v in dashed.values()) == 2

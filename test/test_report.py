@@ -67,6 +67,10 @@ def test_quick_report_through_the_ros_nodes(tmp_path):
         assert f"src='{png}'" in page and (out / png).stat().st_size > 5000
     verdicts = re.findall(r"Verdict: ([^<]+)\.</p>", page)
     assert len(verdicts) == 8
+    # the seed's Chinese quotations, marked as such for the browser's CJK font (one for Fig. 1 and each claim)
+    quoted = re.findall(r"<blockquote><span lang='zh-Hans'>([^<]+)</span>", page)
+    assert len(quoted) == 8 and all(re.search(r"[\u4e00-\u9fff]", q) for q in quoted), quoted
+    assert ':lang(zh){font-family:"Noto Sans CJK SC"' in page
     assert all(v.startswith(VERDICTS) for v in verdicts), verdicts
     assert [c["figure"] for c in doc["claims"]] == [2, 3, 4, 5, 6, 7, 8]
     assert all(c["verdict"] in VERDICTS for c in doc["claims"])

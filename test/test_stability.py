@@ -655,3 +655,43 @@ def test_cli_bad_input_prints_one_error_line(tmp_path, capsys, argv, message) ->
     err = capsys.readouterr().err
     assert code == 2
     assert message in err and "Traceback" not in err
+
+
+def drawn(monkeypatch, draw) -> "object":
+    """The matplotlib Figure a plot function draws (its save replaced), drawn on the Agg canvas."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from eps_sim.stability import plots
+    figures = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path: figures.append(fig) or path)
+    draw(plots)
+    (fig,) = figures
+    FigureCanvasAgg(fig).draw()
+    return fig
+
+
+def inside_the_figure(fig, artist) -> bool:
+    box, page = artist.get_window_extent(), fig.bbox
+    return page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1
+
+
+def test_the_root_locus_names_each_mode(seed001, monkeypatch, tmp_path) -> None:
+    report = analyse_stability(seed001, None, np.linspace(5, 60, 12))
+    fig = drawn(monkeypatch, lambda plots: plots.root_locus(report, tmp_path / "rl.png"))
+    labels = {t.get_text().split(" (")[0] for ax in fig.axes[:2] for t in ax.texts}
+    assert labels == {m.name for m in report.points[-1].modes}, labels
+    assert "handwheel" in " ".join(labels)
+
+
+def test_the_stability_maps_title_fits_and_its_legend_reads_as_a_quantity(seed001, monkeypatch, tmp_path) -> None:
+    controller = load_assist_params(CONFIG / "controllers" / "column_eps_default.yaml")
+    report = analyse_stability(seed001, controller, np.linspace(5, 60, 6), maps=("assist", "damping"),
+                               map_values={"assist": [0.0, 1.0, 2.0], "damping": [0.0, 0.05, 0.1]})
+    by_parameter = {m.parameter: m for m in report.maps}
+    assist, damping = by_parameter["assist"], by_parameter["damping"]
+    assert assist.unit == "1" and assist.nominal is not None                  # a dimensionless parameter
+    for mp, legend in [(assist, f"nominal: {assist.symbol} = {assist.nominal:g}"),
+                       (damping, f"nominal: {damping.symbol} = {seed001.steering.handwheel_damping:g} {damping.unit}")]:
+        fig = drawn(monkeypatch, lambda plots: plots.stability_map_plot(mp, tmp_path / "m.png"))
+        assert inside_the_figure(fig, fig._suptitle) and all(inside_the_figure(fig, ax.title) for ax in fig.axes)
+        texts = {t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()}
+        assert texts == {legend}, texts

@@ -41,10 +41,11 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
-    package_data={PACKAGE: ["config/**/*.yaml", "config/**/*.tir", "py.typed"]},
+    package_data={PACKAGE: ["config/**/*.yaml", "config/**/*.tir", "config/**/*.xml", "config/**/*.json", "py.typed"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml", "rosdep.yaml"]),
+        ("share/" + PACKAGE + "/launch", sorted(glob("launch/*.launch.py"))),
         *config_data_files(),
     ],
     install_requires=["setuptools"],

@@ -86,6 +86,22 @@ def cmd_batch(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_layout(args: argparse.Namespace) -> int:
+    from .layouts import WRITERS, LayoutError
+    try:
+        text = WRITERS[args.format](args.add)
+    except LayoutError as exc:
+        raise CliError(f"--add {exc}") from None
+    out = Path(args.out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise CliError(f"--out {out}: cannot be written ({exc.strerror})") from None
+    print(f"{args.format} layout -> {out}")
+    return 0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_scenario
     from .scenario import load_scenario
@@ -171,6 +187,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the bag's MCAP chunk compression (default: %(default)s; the recorder's "
                         "'compression' parameter)")
     p.set_defaults(func=cmd_run)
+
+    from .layouts import FORMATS
+    p = sub.add_parser("layout", help="write a PlotJuggler or Foxglove layout of the simulator's topics")
+    p.add_argument("format", choices=FORMATS, help="the viewer")
+    p.add_argument("--out", required=True, help="the layout file to write")
+    p.add_argument("--add", nargs="+", default=[], metavar="SIGNAL",
+                   help="also plot these: a part output (plant.omega_c) or /topic:field (/vehicle/odom:position_y)")
+    p.set_defaults(func=cmd_layout)
 
     from .analysis.cli import add_analyze_parser
     from .bag.cli import add_bag_parser

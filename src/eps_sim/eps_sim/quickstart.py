@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -54,8 +55,9 @@ def key_results(scenario: Scenario, traj: Trajectory, real_time_factor: float) -
     }
 
 
-def plot_step_steer(traj: Trajectory, path: Path, title: str) -> Path:
-    """Six panels: steer, yaw rate, lateral acceleration, sideslip/roll, torques, motor current."""
+def plot_step_steer(traj: Trajectory, path: Path, title: str, analytic: Optional[dict[str, float]] = None) -> Path:
+    """Six panels: steer, yaw rate, lateral acceleration, sideslip/roll, torques, motor current;
+    ``analytic``: steady values of the linear model by signal (in the panel's unit), drawn dashed."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -77,9 +79,12 @@ def plot_step_steer(traj: Trajectory, path: Path, title: str) -> Path:
         for key, name, scale in series:
             y = s[key] * scale
             ax.plot(t, np.degrees(y) if degrees else y, label=name)
+            if analytic and key in analytic:
+                ax.axhline(analytic[key], color="k", ls="--", lw=1.0,
+                           label=f"linear model, steady state: {analytic[key]:.3g}")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        if len(series) > 1:
+        if len(ax.get_lines()) > 1:
             ax.legend(loc="best", fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
@@ -133,7 +138,9 @@ def run_quickstart(scenario_path: Path, out: Path) -> dict[str, float]:
     results["batch_real_time_factor"] = batch.real_time_factor
     results["processes_real_time_factor"] = processes.stats.get("rtf", float("nan"))
     results["processes_same_bag"] = same_messages(out / "bag", out / "processes" / "bag")
-    plot = plot_step_steer(run, out / "step_steer.png", f"{scenario.name}: {scenario.vehicle.name} (recorded bag)")
+    plot = plot_step_steer(run, out / "step_steer.png", f"{scenario.name}: {scenario.vehicle.name} (recorded bag)",
+                           {"vehicle.r": results["yaw_rate_analytic_dps"],
+                            "vehicle.a_y": results["lateral_acceleration_analytic_mps2"]})
     (out / "key_results.json").write_text(json.dumps(results, indent=2))
     print(f"eps_sim quick start: {scenario.name} ({scenario.vehicle.name}, {scenario.model.dof}, "
           f"{'linear' if scenario.model.linear else scenario.tyre_model} tyres), "

@@ -30,6 +30,7 @@ from typing import Callable, Mapping, Optional, Sequence
 
 from . import paths
 from .bag import CHUNK_COMPRESSIONS
+from .lockstep.protocol import END_OF_RUN_ACK_S
 from .nodestats import read_node_stats, summarise
 from .outdir import prepare_run_dir
 from .procs import spawn_child, stop_children
@@ -142,11 +143,59 @@ def node_command(name: str, scenario_path: Path, extra_params: Sequence[str] = (
     return executable(name) + node_arguments(name, scenario_path, extra_params)
 
 
-def composed_command(scenario_path: Path, nodes: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
-    """The command line of ONE process running ``nodes`` (name, extra parameters), each with the
+def composed_arguments(scenario_path: Path, nodes: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
+    """The arguments of ONE process running ``nodes`` (name, extra parameters), each with the
     arguments :func:`node_command` gives it (eps_sim.nodes.composed: one shell-quoted argument a node)."""
-    return executable(COMPOSED) + [shlex.join([name, *node_arguments(name, scenario_path, params)])
-                                   for name, params in nodes]
+    return [shlex.join([name, *node_arguments(name, scenario_path, params)]) for name, params in nodes]
+
+
+
+@dataclass(frozen=True)
+class PlannedProcess:
+    """One process of a run: its name (a node's, or :data:`COMPOSED`), the eps_sim executable it
+    runs, that executable's arguments, and the built-in nodes it holds (a composed process)."""
+    name: str
+    executable: str
+    arguments: list[str]
+    members: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """The built-in processes of a run in start order, sim_clock's (or the composed process that
+    holds it) last; other processes (an external controller) start before ``processes[extras_at]``."""
+    processes: list[PlannedProcess]
+    extras_at: int
+
+
+def run_plan(scenario: Scenario, out: Path, *, participants: Sequence[str] = PARTICIPANTS,
+             extra_required: Sequence[str] = (), record: bool = True, record_topics: Optional[Sequence[str]] = None,
+             compression: str = "none", sim_clock_params: Sequence[str] = (), composition: str = "single") -> RunPlan:
+    """What a run of ``scenario`` writing into ``out`` starts: the participants, the recorder (``record``:
+    ``out/bag``), sim_clock, with their statistics in ``out/stats`` and ``out/sim_clock_*.json``.
+    ``eps-sim run`` (:func:`run_scenario`) and ``launch/sim.launch.py`` both start this plan."""
+    out = Path(out).resolve()
+
+    def own_stats(name: str) -> str:
+        return f"stats_file:={out / 'stats' / f'{name}.json'}"
+
+    builtin = [(name, [own_stats(name)]) for name in participants]
+    if record:
+        from .recorder.node import ACK_STRIDE    # (its ack is required with a lag: see required_topics)
+        rec = [f"out:={out / 'bag'}", "overwrite:=false", own_stats("recorder"), f"ack_stride:={ACK_STRIDE}",
+               f"compression:={compression}"]
+        if record_topics is not None:
+            rec.append(f"topics:={yaml_list(record_topics)}")
+        builtin.append(("recorder", rec))
+    required = required_topics(participants, extra_required, record)
+    builtin.append(("sim_clock", [f"stats_file:={out / 'sim_clock_stats.json'}",
+                                  f"required_topics:={yaml_list(required)}",
+                                  f"progress_file:={out / 'sim_clock_progress.json'}", *sim_clock_params]))
+    if composition == "single":
+        return RunPlan([PlannedProcess(COMPOSED, COMPOSED, composed_arguments(scenario.path, builtin),
+                                       tuple(name for name, _ in builtin))], 0)
+    return RunPlan([PlannedProcess(name, name, node_arguments(name, scenario.path, params)) for name, params in builtin],
+                   len(participants))
 
 
 def required_topics(participants: Sequence[str], extra: Sequence[str] = (), record: bool = True) -> list[str]:
@@ -316,36 +365,17 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
         procs.append(proc)
         return proc
 
-    def own_stats(name: str) -> str:
-        return f"stats_file:={(stats_dir / f'{name}.json').resolve()}"
-
     result = RunResult(returncode=EXIT_OK)
     clock: Optional[NodeProcess] = None
-    # the built-in nodes and their parameters: the participants, the recorder, sim_clock
-    builtin = [(name, [own_stats(name)]) for name in participants]
-    if record:
-        from .recorder.node import ACK_STRIDE    # (its ack is required with a lag: see required_topics)
-        rec = [f"out:={bag.resolve()}", "overwrite:=false", own_stats("recorder"), f"ack_stride:={ACK_STRIDE}",
-               f"compression:={compression}"]
-        if record_topics is not None:
-            rec.append(f"topics:={yaml_list(record_topics)}")
-        builtin.append(("recorder", rec))
-    required = required_topics(participants, extra_required, record)
-    builtin.append(("sim_clock", [f"stats_file:={stats_file.resolve()}", f"required_topics:={yaml_list(required)}",
-                                  f"progress_file:={progress_file.resolve()}", *sim_clock_params]))
+    plan = run_plan(scenario, out, participants=participants, extra_required=extra_required, record=record,
+                    record_topics=record_topics, compression=compression, sim_clock_params=sim_clock_params,
+                    composition=composition)
     try:
-        if composition == "single":
-            for name, cmd in extra_nodes:
-                start(name, cmd)
-            clock = start(COMPOSED, composed_command(scenario.path, builtin), tuple(name for name, _ in builtin))
-        else:
-            for name, params in builtin[:len(participants)]:
-                start(name, node_command(name, scenario.path, params))
-            for name, cmd in extra_nodes:
-                start(name, cmd)
-            for name, params in builtin[len(participants):-1]:   # the recorder
-                start(name, node_command(name, scenario.path, params))
-            clock = start("sim_clock", node_command("sim_clock", scenario.path, builtin[-1][1]))
+        for i, process in enumerate(plan.processes):
+            if i == plan.extras_at:
+                for name, cmd in extra_nodes:
+                    start(name, cmd)
+            clock = start(process.name, executable(process.executable) + process.arguments, process.members)
         if clock is not None and on_started is not None:
             on_started({p.name: p.popen for p in procs})
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
@@ -361,6 +391,9 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
                 break
             if clock_code == 0:
                 break
+            # a node that stopped on sim_clock's end-of-run signal (sim_clock writes its statistics first)
+            # while sim_clock still waits for the signal's acknowledgements has not exited early
+            exited = [(p, code) for p, code in exited if not (code == 0 and stats_file.exists())]
             if exited:
                 p, code = exited[0]
                 result.failed.append(p.failed_node())
@@ -375,6 +408,8 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
         # a signal stopped the run (not one after its end, nor one during the stop below)
         ended = result.returncode != EXIT_OK or (clock is not None and clock.popen.returncode == 0)
         stopped_by = None if ended else stop.received
+        if result.returncode == EXIT_OK and stopped_by is None:
+            await_own_exit(procs, END_OF_RUN_ACK_S)     # they stop on sim_clock's end-of-run signal
     finally:
         stop_all(procs)
     if stopped_by is not None:
@@ -408,6 +443,16 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
         "rejections": summary.rejections, "integrity": summary.integrity,
         "stats_errors": node_stats.errors})
     return result
+
+
+def await_own_exit(procs: Sequence[NodeProcess], timeout_s: float) -> None:
+    """Wait up to ``timeout_s`` for every process to exit by itself (those left are stopped after)."""
+    deadline = time.monotonic() + timeout_s
+    for p in procs:
+        try:
+            p.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            return
 
 
 def report_progress(progress_file: Path, on_progress: Callable[[dict], None], seen: Optional[int]) -> Optional[int]:

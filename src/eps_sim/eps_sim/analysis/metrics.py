@@ -145,8 +145,21 @@ def write_plots(run: RunSignals, info: ManoeuvreInfo, metrics: dict[str, Any],
         name = metrics["eps"]["assist_signal"]
         series.append((run.signals["vehicle.a_y"], run.signals[name], f"assist ({name})"))
         files.append(plots.plot_xy(series, out / "eps.png", "lateral acceleration [m/s²]", "torque [N·m]",
-                                   "EPS: column torques vs lateral acceleration"))
+                                   eps_plot_title(info.type)))
     return files
+
+
+#: manoeuvres slow enough for the torque-vs-a_y path to be a steering-feel curve (quasi-static)
+STEERING_FEEL_MANOEUVRES = ("weave", "slowly_increasing", "ramp", "constant")
+
+
+def eps_plot_title(manoeuvre: str) -> str:
+    """eps.png's title: a steering-feel curve only for a quasi-static manoeuvre; for any other the
+    path through the transient, said as such."""
+    if manoeuvre in STEERING_FEEL_MANOEUVRES:
+        return f"EPS steering feel ({manoeuvre}): column torques vs lateral acceleration"
+    return (f"EPS torques vs lateral acceleration along the {manoeuvre}: its transient path,\n"
+            "not a steering-feel curve (that needs a quasi-static manoeuvre: analysis_weave.yaml)")
 
 
 def to_json(value: Any) -> Any:

@@ -107,7 +107,7 @@ def plot_xy(series: Sequence[tuple[np.ndarray, np.ndarray, str]], path: Path, xl
         ax.plot(x, y, "--", label=label)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    ax.set_title(title, fontsize=10 if "\n" in title else None)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)

@@ -58,6 +58,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
 from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
@@ -192,6 +193,8 @@ class LockstepParticipant:
     :param clock_topic: for test isolation only (the contract is ``/clock``).
     :param strict: raise :class:`~.protocol.LockstepIntegrityError` on a rejection instead of
         only counting it (what the simulator's nodes do; see module doc).
+    :param on_end: called with sim_clock's end-of-run signal (:func:`~.protocol.read_end_of_run`);
+        by default the loop stops, so the participant's ``spin`` returns and its process exits.
     """
 
     def __init__(self, node: Node, loop: LeanLoop, inputs: Sequence[InputSpec],
@@ -199,7 +202,8 @@ class LockstepParticipant:
                  dt_ns: int = protocol.DEFAULT_DT_NS, mode: str = "lockstep",
                  check_future: bool = True, transport: str = "reliable",
                  input_qos: Optional[QoSProfile] = None,
-                 clock_topic: str = protocol.CLOCK_TOPIC, strict: bool = False):
+                 clock_topic: str = protocol.CLOCK_TOPIC, strict: bool = False,
+                 on_end: Optional[Callable[[Dict[str, Any]], Any]] = None):
         if mode not in ("lockstep", "free_run"):
             raise ValueError(f"mode must be 'lockstep' or 'free_run', not {mode!r}")
         if transport not in protocol.TRANSPORTS:
@@ -253,6 +257,11 @@ class LockstepParticipant:
                                             passive=(mode == "lockstep" and PASSIVE_INPUTS))
             inp.entry = loop.entry(inp.sub)
         self._clock_sub = loop.use_sim_time(node, self._on_tick, qos=qos, clock_topic=clock_topic)
+        #: sim_clock's end-of-run signal once it came (protocol.read_end_of_run), else None
+        self.end_of_run: Optional[Dict[str, Any]] = None
+        self._on_end = on_end
+        loop.add_subscription(node, DiagnosticStatus, protocol.END_OF_RUN_TOPIC, self._on_end_of_run,
+                              protocol.qos_end_of_run())
         self._arm(0)
 
     # ------------------------------------------------------------------ outputs
@@ -428,6 +437,17 @@ class LockstepParticipant:
         self._count(self.clock_topic, "tick")
         if self.strict:
             self._violation(self.clock_topic, "foreign tick", s, detail)
+
+    def _on_end_of_run(self, msg) -> None:
+        """sim_clock ended the run: stop the loop (or call ``on_end``); ignored before the first
+        tick, since it is then the end of a run this participant was not part of."""
+        if self.tick < 0 or self.end_of_run is not None:
+            return
+        self.end_of_run = protocol.read_end_of_run(msg)
+        if self._on_end is not None:
+            self._on_end(self.end_of_run)
+        else:
+            self.loop.stop()
 
     def _on_tick(self, ns: int) -> None:
         s, rem = divmod(ns, self.dt_ns)

@@ -23,6 +23,13 @@ Contract (one place, everything else in this package implements it):
 * ``sim_clock`` publishes ``/clock k+1`` only when every required topic due at ``k`` has arrived
   stamped ``k``.  A required topic missing for longer than the timeout is reported with its name
   and the step (then error or keep waiting, as configured).
+* **End of run.**  When the run ends -- the scenario's last step complete, a timeout, an integrity
+  violation, a stop -- ``sim_clock`` publishes one ``diagnostic_msgs/DiagnosticStatus`` on
+  :data:`END_OF_RUN_TOPIC` (:func:`qos_end_of_run`; level OK and message ``done`` for a completed
+  scenario, else ERROR/WARN and the reason; values ``step``, ``steps``, ``time_ns``) and waits
+  up to :data:`END_OF_RUN_ACK_S` for every matched reader to acknowledge it before it exits.
+  Every built-in participant and the recorder stop on it (exit status 0); an external node may.
+  A participant that has seen no tick yet ignores it (the end of some earlier run).
 
 Nothing here imports the simulator's physics.
 """
@@ -30,7 +37,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -38,13 +45,17 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ..wire import NS_PER_S, type_name_of
 DEFAULT_DT_NS = 1_000_000          # 1 ms
 CLOCK_TOPIC = "/clock"
+#: sim_clock's end-of-run signal (see the contract above)
+END_OF_RUN_TOPIC = "/sim_clock/end_of_run"
+#: how long sim_clock waits for the end-of-run signal to be acknowledged by every reader [s]
+END_OF_RUN_ACK_S = 2.0
 
 __all__ = [
-    "NS_PER_S", "DEFAULT_DT_NS", "CLOCK_TOPIC", "OffGridError",
+    "NS_PER_S", "DEFAULT_DT_NS", "CLOCK_TOPIC", "END_OF_RUN_TOPIC", "END_OF_RUN_ACK_S", "OffGridError",
     "dt_ns_from_seconds", "step_to_ns", "ns_to_step", "stamp_to_ns", "ns_to_stamp",
     "step_to_stamp", "stamp_to_step", "is_due", "input_step", "StepGrid",
     "check_stamped_type", "qos_lockstep_writer", "qos_lockstep_reader", "qos_coordinator_reader",
-    "qos_best_effort_reader", "TRANSPORTS",
+    "qos_best_effort_reader", "qos_end_of_run", "TRANSPORTS",
     "qos_recorder_reader", "qos_free_run", "LOCKSTEP_DEPTH", "RECORDER_DEPTH",
     "RequiredTopics", "REJECT_KINDS", "SampleMemory", "LockstepIntegrityError", "describe_publishers",
     "EXIT_INTEGRITY", "write_json_atomically",
@@ -195,6 +206,13 @@ def qos_lockstep_reader(depth: int = LOCKSTEP_DEPTH, transport: str = "reliable"
     if transport == "best_effort":
         return qos_best_effort_reader(depth)
     return qos_lockstep_writer(depth)
+
+
+def qos_end_of_run() -> QoSProfile:
+    """The end-of-run signal's writer and readers: RELIABLE, TRANSIENT_LOCAL, depth 1 (a reader that
+    matches while sim_clock waits for the acknowledgements still gets it)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def qos_coordinator_reader(depth: int = LOCKSTEP_DEPTH, transport: str = "reliable") -> QoSProfile:
@@ -568,3 +586,27 @@ def parse_required(spec: Iterable) -> Tuple[List[str], Dict[str, int], Dict[str,
 
 
 __all__.append("parse_required")
+
+
+# --------------------------------------------------------------------------------------------
+# the end-of-run signal
+# --------------------------------------------------------------------------------------------
+def end_of_run_message(level: bytes, message: str, step: int, steps: Optional[int], dt_ns: int):
+    """The DiagnosticStatus sim_clock publishes on :data:`END_OF_RUN_TOPIC` (``level``:
+    ``DiagnosticStatus.OK``, ``WARN`` or ``ERROR``; ``step`` the last completed step, ``steps`` the
+    scenario's last)."""
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    values = {"step": step, "steps": "" if steps is None else steps, "time_ns": max(step, 0) * dt_ns}
+    return DiagnosticStatus(level=level, name="sim_clock: end of run", message=message,
+                            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+
+
+def read_end_of_run(msg) -> Dict[str, Any]:
+    """An end-of-run message as ``{"level", "message", "step", "steps", "time_ns"}`` (level: bytes)."""
+    values = {kv.key: kv.value for kv in msg.values}
+    return {"level": bytes(msg.level), "message": msg.message, "step": int(values.get("step", -1)),
+            "steps": int(values["steps"]) if values.get("steps") else None,
+            "time_ns": int(values.get("time_ns", 0))}
+
+
+__all__ += ["end_of_run_message", "read_end_of_run"]

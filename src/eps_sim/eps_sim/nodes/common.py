@@ -18,6 +18,7 @@ import os
 import re
 import sys
 import time
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Optional
 
 import rclpy
@@ -151,49 +152,77 @@ def declare_int(node: Node, name: str, default: int, low: int, high: int, doc: s
     return int(declare_in_range(node, name, default, low, high, doc))
 
 
-class RejectionReporter:
-    """Counts rejected input messages; warns (throttled) and publishes /diagnostics on change.
+#: how often every node publishes its status on /diagnostics [wall s] (diagnostic_updater's default, 1 Hz)
+DIAGNOSTICS_PERIOD_S = 1.0
 
-    Off the hot path: ``check()`` runs from a wall-clock periodic hook of the loop, so a step
-    costs nothing when no message is rejected.
+
+@dataclass
+class Status:
+    """One node's health for /diagnostics: level (``DiagnosticStatus.OK``/``WARN``/``ERROR``),
+    a one-line message and named values (str)."""
+    level: bytes
+    message: str
+    values: dict[str, str]
+
+
+def rejection_values(counts: dict[str, dict[str, int]]) -> dict[str, str]:
+    """``{"rejected/<topic>/<kind>": n}`` and the total under ``rejected``."""
+    values = {f"rejected{topic}/{kind}": str(n) for topic, kinds in sorted(counts.items())
+              for kind, n in sorted(kinds.items())}
+    return {"rejected": str(sum(sum(v.values()) for v in counts.values())), **values}
+
+
+class NodeDiagnostics:
+    """A node's status on /diagnostics once a second, in the diagnostic_updater style (one
+    ``DiagnosticArray`` a period with one ``DiagnosticStatus`` named ``<node>: lockstep``,
+    hardware_id ``eps_sim``, stamped with the node's (sim) time), and a throttled warning in the
+    log when its rejection counts change. ``status()`` gives the node's :class:`Status`,
+    ``rejections()`` its counts by topic and kind. Off the hot path: a wall-clock periodic hook of
+    the loop (:meth:`tick`), so a step costs nothing for it; not recorded (bags stay deterministic).
     """
 
-    def __init__(self, node: Node, counters: Callable[[], dict[str, dict[str, int]]], period_s: float = 1.0):
+    def __init__(self, node: Node, loop: LeanLoop, status: Callable[[], Status],
+                 rejections: Callable[[], dict[str, dict[str, int]]], period_s: float = DIAGNOSTICS_PERIOD_S):
         from diagnostic_msgs.msg import DiagnosticArray
         from ..lockstep import protocol
+        from . import topics
         self._node = node
-        self._counters = counters
+        self._status = status
+        self._rejections = rejections
         self._last: dict[str, dict[str, int]] = {}
-        self._pub = node.create_publisher(DiagnosticArray, "/diagnostics", protocol.qos_lockstep_writer())
-        self._period_s = period_s
-        self._t_warn = 0.0
+        self._pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, protocol.qos_lockstep_writer(depth=10))
+        loop.add_periodic(period_s, self.tick)
 
-    def check(self) -> None:
-        counts = self._counters()
-        if counts == self._last:
-            return
-        self._last = {k: dict(v) for k, v in counts.items()}
-        now = time.monotonic()
-        if now - self._t_warn >= self._period_s:
-            self._t_warn = now
+    def tick(self) -> None:
+        counts = self._rejections()
+        if counts != self._last:
+            self._last = {k: dict(v) for k, v in counts.items()}
             self._node.get_logger().warning(f"rejected input messages: {counts}")
-        self.publish(counts)
+        self.publish()
 
-    def publish(self, counts: Optional[dict[str, dict[str, int]]] = None) -> None:
+    def publish(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-        counts = self._counters() if counts is None else counts
+        status = self._status()
         array = DiagnosticArray()
         array.header.stamp = self._node.get_clock().now().to_msg()
-        status = DiagnosticStatus()
-        status.name = f"{self._node.get_name()}: input messages"
-        status.hardware_id = "eps_sim"
-        total = sum(sum(v.values()) for v in counts.values())
-        status.level = DiagnosticStatus.WARN if total else DiagnosticStatus.OK
-        status.message = f"{total} rejected" if total else "all accepted"
-        status.values = [KeyValue(key=f"{topic}/{kind}", value=str(n))
-                         for topic, kinds in sorted(counts.items()) for kind, n in sorted(kinds.items())]
-        array.status = [status]
+        array.status = [DiagnosticStatus(level=status.level, name=f"{self._node.get_name()}: lockstep",
+                                         message=status.message, hardware_id="eps_sim",
+                                         values=[KeyValue(key=k, value=v) for k, v in status.values.items()])]
         self._pub.publish(array)
+
+
+class StepRate:
+    """The real-time factor of a lockstep over the last period: sim seconds / wall seconds."""
+
+    def __init__(self, dt_s: float) -> None:
+        self._dt_s = dt_s
+        self._then = (time.monotonic(), 0)
+
+    def __call__(self, step: int) -> float:
+        now, step = time.monotonic(), max(step, 0)
+        then, step_then = self._then
+        self._then = (now, step)
+        return (step - step_then) * self._dt_s / (now - then) if now > then else 0.0
 
 
 def node_label(factory: Callable[[], Any]) -> str:

@@ -27,6 +27,7 @@ import sys
 from typing import Any, Callable, Optional, Sequence
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
@@ -104,20 +105,28 @@ class Composed:
         if recorder is not None:
             stop_on_sigint(self.loop)       # a Ctrl-C must not land inside a bag write
         status = 0
+        failure = ""
+        reason = ""
         try:
-            self.loop.spin()     # sim_clock's last step waits for the recorder's ack of it: the bag is whole
+            reason = self.loop.spin()  # sim_clock's last step waits for the recorder's ack of it: the bag is whole
         except LockstepIntegrityError as exc:
             node = self.nodes.get(exc.who)
             if node is not None:
                 node.integrity.append(str(exc))
             print(f"[{exc.who}] {exc}", file=sys.stderr)
-            status = EXIT_INTEGRITY
+            status, failure = EXIT_INTEGRITY, f"lockstep integrity violation: {exc}"
         except (LockstepTimeout, DiscoveryTimeout) as exc:
             print(f"[sim_clock] error: {exc}", file=sys.stderr)
-            status = EXIT_TIMEOUT
+            status, failure = EXIT_TIMEOUT, f"lockstep timeout: {exc}"
         finally:
             for node in self.nodes.values():
                 node.write_stats()
+        clock: Optional[SimClockNode] = self.nodes.get("sim_clock")
+        if clock is not None:        # the end-of-run signal, for the participants of other processes
+            if failure:
+                clock.announce_end(DiagnosticStatus.ERROR, failure)
+            else:
+                clock.announce_completion(str(reason))
         if status:
             raise SystemExit(status)
         if recorder is not None and recorder.write_error:

@@ -2,15 +2,22 @@
 from __future__ import annotations
 
 import sys
+import time
 from typing import Any, List, Optional, Sequence
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
 from ..lockstep import protocol
 from ..lockstep.loop import LeanLoop
 from ..lockstep.participant import InputSpec, LockstepParticipant
 from ..scenario import Scenario
-from .common import RejectionReporter, declare_checked, declare_int, declare_scenario, lean_loop, read_only
+from .common import (NodeDiagnostics, Status, StepRate, declare_checked, declare_int, declare_scenario, lean_loop,
+                     read_only, rejection_values)
+
+
+#: how often a participant that has not started stepping says in its log what it waits for [wall s]
+WAITING_LOG_S = 5.0
 
 
 class ParticipantNode(Node):
@@ -45,14 +52,47 @@ class ParticipantNode(Node):
         self.dt_ns = self.scenario.timing.dt_ns
         self.loop = lean_loop(self, loop)
         self.lockstep: Optional[LockstepParticipant] = None
-        self.reporter: Optional[RejectionReporter] = None
+        self.diagnostics: Optional[NodeDiagnostics] = None
+        self._rate = StepRate(self.scenario.timing.dt)
+        self._waiting_logged = 0.0
 
     def start(self, inputs: Sequence[InputSpec]) -> None:
         self.lockstep = LockstepParticipant(self, self.loop, list(inputs), self.compute, period=self.period,
                                             dt_ns=self.dt_ns, transport=self.scenario.lockstep.transport,
                                             strict=bool(self.get_parameter("strict").value))
-        self.reporter = RejectionReporter(self, lambda: self.lockstep.rejected_by_topic)
-        self.loop.add_periodic(1.0, self.reporter.check)
+        self.diagnostics = NodeDiagnostics(self, self.loop, self.status, lambda: self.lockstep.rejected_by_topic)
+        self.get_logger().info(f"started: waiting for {self.describe_waiting()}")
+        self._waiting_logged = time.monotonic()
+
+    def describe_waiting(self) -> str:
+        """What the next step waits for, for a person: sim_clock's tick, the inputs of step k-1."""
+        ls = self.lockstep
+        waiting = ls.waiting_for()
+        if ls.k < 0 and ls.tick < 0:
+            return f"sim_clock's /clock (step 0){'; inputs ' + ', '.join(waiting[1:]) if waiting[1:] else ''}"
+        return ", ".join(waiting) or "nothing (step computed)"
+
+    def status(self) -> Status:
+        """This node's /diagnostics status: ERROR after an integrity violation, WARN with rejected
+        inputs, else OK; the step, the real-time factor over the last period, what it waits for."""
+        ls = self.lockstep
+        steps = self.scenario.timing.steps
+        rate = self._rate(ls.k)
+        values = {"step": str(ls.k), "steps": str(steps), "real_time_factor": f"{rate:.3f}",
+                  "waiting_for": ", ".join(ls.waiting_for()) if ls.k < steps else "",
+                  **rejection_values(ls.rejected_by_topic), "resent": str(ls.resent)}
+        if ls.k < 0:
+            message = f"waiting for {self.describe_waiting()}"
+            if time.monotonic() - self._waiting_logged >= WAITING_LOG_S and self.context.ok():  # and in the log
+                self._waiting_logged = time.monotonic()
+                self.get_logger().info(message)
+        else:
+            message = f"step {ls.k}/{steps}, {rate:.2f}x real time"
+        if self.integrity:
+            return Status(DiagnosticStatus.ERROR, f"lockstep integrity violation: {self.integrity[0]}", values)
+        if values["rejected"] != "0":
+            return Status(DiagnosticStatus.WARN, f"{message}; {values['rejected']} input messages rejected", values)
+        return Status(DiagnosticStatus.OK, message, values)
 
     def output(self, msg_type: Any, topic: str):
         """A lockstep publisher (stamped with the step time on publish)."""
@@ -72,7 +112,11 @@ class ParticipantNode(Node):
 
     def spin(self) -> str:
         try:
-            return self.loop.spin()
+            reason = self.loop.spin()
+            end = self.lockstep.end_of_run if self.lockstep is not None else None
+            if end is not None:
+                self.get_logger().info(f"sim_clock ended the run at step {end['step']} ({end['message']}): stopping")
+            return reason
         except protocol.LockstepIntegrityError as exc:
             self.integrity.append(str(exc))
             print(f"[{self.get_name()}] {exc}", file=sys.stderr)
@@ -97,9 +141,9 @@ class ParticipantNode(Node):
                       file=sys.stderr)
 
     def close(self) -> None:
-        if self.reporter is not None:
+        if self.diagnostics is not None:
             try:
-                self.reporter.publish()
+                self.diagnostics.publish()
             except Exception:  # noqa: BLE001 - the context may already be down
                 pass
         self.loop.close()

@@ -6,15 +6,17 @@ missing for ``lockstep.timeout`` (from the scenario) is reported with topic and 
 node stops with exit status 3 (``on_timeout: error``) or keeps waiting (``wait``). Free-run
 mode (``mode: free_run``, non-deterministic) paces ticks at ``rate_factor`` × real time.
 Services: ``~/pause``, ``~/resume``, ``~/step`` (std_srvs/Trigger; ``step_n`` steps),
-``~/set_paused`` (std_srvs/SetBool). ``ros2 run eps_sim sim_clock``.
+``~/set_paused`` (std_srvs/SetBool). At the end it publishes the end-of-run signal
+(``/sim_clock/end_of_run``, eps_sim.lockstep.protocol), on which the participants stop.
+``ros2 run eps_sim sim_clock``.
 """
 from __future__ import annotations
 
 import os
 import sys
-import time
 from typing import Any, Optional
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
 from ..lockstep import protocol
@@ -23,8 +25,8 @@ from ..lockstep.loop import LeanLoop
 from ..lockstep.protocol import EXIT_INTEGRITY, LockstepIntegrityError
 from ..progress import describe_lockstep
 from . import topics
-from .common import (StartupError, declare_checked, declare_in_range, declare_scenario, lean_loop, read_only,
-                     run_node)
+from .common import (NodeDiagnostics, StartupError, Status, StepRate, declare_checked, declare_in_range,
+                     declare_scenario, lean_loop, read_only, rejection_values, run_node)
 
 DEFAULT_REQUIRED = [topics.PARTICIPANT_TOPICS[n] for n in ("driver_input", "eps_controller", "steering_plant",
                                                           "vehicle_body")]
@@ -72,18 +74,16 @@ class SimClockNode(Node):
             on_timeout=on_timeout, max_steps=scenario.timing.steps, mode=mode,
             rate=rate, start_paused=bool(start_paused), discovery_timeout_s=discovery_timeout,
             transport=scenario.lockstep.transport, repair_after_s=scenario.lockstep.repair_after, strict=True)
-        self._last_progress = (time.monotonic(), 0)
-        self.loop.add_periodic(PROGRESS_PERIOD_S, self.report_progress)
+        self._rate = StepRate(scenario.timing.dt)
+        self.diagnostics = NodeDiagnostics(self, self.loop, self.status, self.rejections, period_s=PROGRESS_PERIOD_S)
+        self._end_of_run = self.create_publisher(DiagnosticStatus, protocol.END_OF_RUN_TOPIC,
+                                                 protocol.qos_end_of_run())
 
     def report_progress(self) -> dict:
         """Log where the lockstep is at INFO (what it waits for, the step, the real-time factor over
         the last period) and write it to ``progress_file`` (if given, replaced atomically)."""
         progress = self.coordinator.progress()
-        now, step = time.monotonic(), max(progress["step"], 0)
-        then, step_then = self._last_progress
-        self._last_progress = (now, step)
-        progress["real_time_factor"] = ((step - step_then) * self.scenario.timing.dt / (now - then)
-                                        if now > then else 0.0)
+        progress["real_time_factor"] = self._rate(progress["step"])
         self.get_logger().info(describe_lockstep(progress))
         if self._progress_file:
             import json
@@ -93,11 +93,36 @@ class SimClockNode(Node):
             os.replace(temporary, self._progress_file)
         return progress
 
+    def rejections(self) -> dict[str, dict[str, int]]:
+        """What sim_clock rejected, by topic and kind."""
+        out: dict[str, dict[str, int]] = {}
+        for kind, by_topic in self.coordinator.required.rejected_counts().items():
+            for topic, n in by_topic.items():
+                out.setdefault(topic, {})[kind] = n
+        return out
+
+    def status(self) -> Status:
+        """sim_clock's /diagnostics status (and its progress report, :meth:`report_progress`): OK
+        while the lockstep runs or waits, ERROR after an integrity violation or a timeout."""
+        progress = self.report_progress()
+        values = {"state": progress["state"], "step": str(progress["step"]), "steps": str(progress["steps"]),
+                  "paused": str(progress["paused"]).lower(), "real_time_factor": f"{progress['real_time_factor']:.3f}",
+                  "waiting_for": ", ".join(progress["waiting_for"]), "timeouts": str(self.coordinator.timeouts),
+                  "repairs": str(self.coordinator.repairs),
+                  **rejection_values(self.rejections())}
+        if self.integrity:
+            return Status(DiagnosticStatus.ERROR, f"lockstep integrity violation: {self.integrity[0]}", values)
+        if self.coordinator.timeouts:
+            return Status(DiagnosticStatus.WARN, f"{describe_lockstep(progress)}; {self.coordinator.timeouts} "
+                                                 "step(s) timed out", values)
+        return Status(DiagnosticStatus.OK, describe_lockstep(progress), values)
+
     def spin(self) -> str:
         try:
             reason = self.loop.spin()
         except (LockstepTimeout, DiscoveryTimeout) as exc:
             print(f"[sim_clock] error: {exc}", file=sys.stderr)
+            self.announce_end(DiagnosticStatus.ERROR, f"lockstep timeout: {exc}")
             raise SystemExit(EXIT_TIMEOUT) from None
         except LockstepIntegrityError as exc:
             self.integrity.append(str(exc))
@@ -105,8 +130,28 @@ class SimClockNode(Node):
             reason = "integrity"
         self.write_stats()
         if self.integrity:
+            self.announce_end(DiagnosticStatus.ERROR, f"lockstep integrity violation: {self.integrity[0]}")
             raise SystemExit(EXIT_INTEGRITY)
+        self.announce_completion(reason)
         return reason
+
+    def announce_completion(self, reason: str) -> None:
+        """The end-of-run signal of a run that ended without an error: done, or stopped early."""
+        if self.coordinator.done:
+            self.announce_end(DiagnosticStatus.OK, "done")
+        else:
+            self.announce_end(DiagnosticStatus.WARN, f"stopped ({reason}) at step {self.coordinator.completed}")
+
+    def announce_end(self, level: bytes, message: str) -> None:
+        """The end-of-run signal (eps_sim.lockstep.protocol): publish it, wait for its readers'
+        acknowledgements (at most END_OF_RUN_ACK_S; the context may already be shut down)."""
+        from rclpy.duration import Duration
+        try:
+            self._end_of_run.publish(protocol.end_of_run_message(
+                level, message, self.coordinator.completed, self.scenario.timing.steps, self.scenario.timing.dt_ns))
+            self._end_of_run.wait_for_all_acked(Duration(nanoseconds=int(protocol.END_OF_RUN_ACK_S * 1e9)))
+        except Exception:  # noqa: BLE001 - e.g. rclpy already shut down by Ctrl-C: nobody to tell
+            pass
 
     def write_stats(self) -> None:
         """Log the run's statistics and write them to ``stats_file`` (if given)."""

@@ -53,6 +53,7 @@ import threading
 import time
 from typing import Any, Dict, List, Optional
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
@@ -64,8 +65,8 @@ from ..lockstep import protocol
 from ..lockstep.loop import LeanLoop, SubscriptionEntry
 from ..nodes import codecs, topics
 from ..nodes.cdr import TimeReferenceLayout
-from ..nodes.common import (StartupError, declare_checked, declare_int, declare_scenario, lean_loop, read_only,
-                            run_node)
+from ..nodes.common import (NodeDiagnostics, StartupError, Status, declare_checked, declare_int, declare_scenario,
+                            lean_loop, read_only, rejection_values, run_node)
 from ..driver.driver import make_driver_config
 from ..params.schema import to_plain
 
@@ -91,7 +92,7 @@ DEFAULT_FLUSH_SECONDS = 0.5
 WAITING_REPORT_S = 5.0
 #: Topics never recorded: /clock is implied by the stamps (rosbag2 --use-sim-time style) and
 #: the recorder's own ack is bookkeeping.
-NEVER = {ACK_TOPIC, "/rosout", "/parameter_events"}
+NEVER = {ACK_TOPIC, protocol.END_OF_RUN_TOPIC, "/rosout", "/parameter_events"}
 
 
 class RecorderNode(Node):
@@ -180,6 +181,11 @@ class RecorderNode(Node):
             self.pending[topic] = self.known_types.get(topic, "")
         self._discovery = self.loop.add_periodic(0.02, self._discover, first_delay_s=0.0)
         self.loop.add_periodic(FOREIGN_CHECK_S, self._poll)
+        self.diagnostics = NodeDiagnostics(self, self.loop, self.status, lambda: self.rejected)
+        #: sim_clock's end-of-run signal once it came (eps_sim.lockstep.protocol): the bag is closed
+        self.end_of_run: Optional[Dict[str, Any]] = None
+        self.loop.add_subscription(self, DiagnosticStatus, protocol.END_OF_RUN_TOPIC, self._on_end_of_run,
+                                   protocol.qos_end_of_run())
 
     def take_in_process(self, publishers) -> None:
         """Take the samples of these lockstep publishers (``LockstepPublisher`` objects of nodes in
@@ -337,6 +343,17 @@ class RecorderNode(Node):
         trigger.active = True
         self._all_active = False
 
+    def _on_end_of_run(self, msg) -> None:
+        """sim_clock ended the run: stop (the bag is closed by :meth:`close`). Its last step waited
+        for this recorder's ack of it, so the bag holds the whole run. Ignored before anything was
+        recorded: the end of an earlier run."""
+        if self.acked < 0 and not any(self.counts.values()):
+            return
+        self.end_of_run = protocol.read_end_of_run(msg)
+        self.get_logger().info(f"sim_clock ended the run at step {self.end_of_run['step']} "
+                               f"({self.end_of_run['message']}): closing the bag")
+        self.loop.stop()
+
     def _on_tick(self, ns: int) -> None:
         """sim_clock repeats /clock 0 until every required topic answered: repeat the step-0 ack,
         which sim_clock's (volatile) reader may have missed if it matched after it was sent."""
@@ -425,6 +442,20 @@ class RecorderNode(Node):
         if self.write_error:
             raise StartupError(f"bag write failed: {self.write_error}")
         return reason
+
+    def status(self) -> Status:
+        """The recorder's /diagnostics status: ERROR after a write error or an integrity violation,
+        WARN with rejected samples, else OK; messages written, the step acked, what it waits for."""
+        waiting = [t for t in self.wanted if t in self.pending]
+        values = {"messages": str(sum(self.counts.values())), "acked": str(self.acked),
+                  "waiting_for": ", ".join(waiting), "bag": str(self.writer.path), **rejection_values(self.rejected)}
+        if self.write_error or self.integrity:
+            return Status(DiagnosticStatus.ERROR, self.write_error or self.integrity[0], values)
+        message = (f"waiting for publishers of {', '.join(waiting)}" if waiting
+                   else f"{values['messages']} messages recorded, step {self.acked} acked")
+        if values["rejected"] != "0":
+            return Status(DiagnosticStatus.WARN, f"{message}; {values['rejected']} samples rejected", values)
+        return Status(DiagnosticStatus.OK, message, values)
 
     def write_stats(self) -> None:
         path = self.get_parameter("stats_file").value

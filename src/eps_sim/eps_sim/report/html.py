@@ -10,7 +10,11 @@ CSS = """body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222
 table{border-collapse:collapse;margin:.6em 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}
 th{background:#f2f2f2}td.l,th.l{text-align:left}.v{font-weight:bold}.holds{color:#1a7f37}
 .weak{color:#9a6700}.fails{color:#cf222e}blockquote{color:#555;border-left:3px solid #ddd;margin:.5em 0;
-padding-left:1em}img{max-width:100%;border:1px solid #eee}code{background:#f6f8fa;padding:0 3px}"""
+padding-left:1em}img{max-width:100%;border:1px solid #eee}code{background:#f6f8fa;padding:0 3px}
+:lang(zh){font-family:"Noto Sans CJK SC","Source Han Sans SC","PingFang SC","Hiragino Sans GB","Microsoft YaHei",
+"WenQuanYi Micro Hei",sans-serif}"""
+#: the seed's quotations are Simplified Chinese: marked so, a browser picks a CJK font of the stack above
+ZH = "<span lang='zh-Hans'>{}</span>"
 
 
 def e(value: Any) -> str:
@@ -65,7 +69,7 @@ def _fig1(doc: dict[str, Any]) -> str:
     rows = [(num(p["speed_mps"], ".2f"), num(p["yaw_rate_gain_road_wheel_1_s"], ".5f"), num(p["eq20_1_s"], ".5f"),
              num(p["relative_error"], ".1e"), num(p["lateral_acceleration_mps2"], ".2f")) for p in f1["points_2dof"]]
     parts = [f"<h2 id='fig1'>Fig. 1 — yaw-rate gain vs speed</h2><img src='{e(f1['png'])}' alt='Fig. 1'>",
-             f"<blockquote>{e(FIG1_TEXT_ZH)}<br><i>{e(FIG1_TEXT_EN)}</i></blockquote>",
+             f"<blockquote>{ZH.format(e(FIG1_TEXT_ZH))}<br><i>{e(FIG1_TEXT_EN)}</i></blockquote>",
              f"<p>Eq. 18–20: l = {a['wheelbase_m']:.2f} m, k_us = {a['understeer_gradient_rad_per_mps2']:.6f} "
              f"rad/(m/s²) = {a['understeer_gradient_deg_per_g']:.5f} deg/g; peak of u/(l + k_us u²) at "
              f"u* = √(l/k_us) = <b>{a['peak_speed_mps']:.2f} m/s</b>, gain 1/(2√(l·k_us)) = "
@@ -100,7 +104,7 @@ def _claim(c: dict[str, Any]) -> str:
     return "\n".join([
         f"<h2 id='fig{c['figure']}'>Fig. {c['figure']} — {e(c['quantity'])}</h2>",
         f"<img src='{e(c['png'])}' alt='Fig. {c['figure']}'>",
-        f"<blockquote>{e(c['claim_zh'])}<br><i>{e(c['claim'])}</i></blockquote>", reading,
+        f"<blockquote>{ZH.format(e(c['claim_zh']))}<br><i>{e(c['claim'])}</i></blockquote>", reading,
         table(["", f"2-DOF [{e(u)}]", f"3-DOF [{e(u)}]", "3-DOF / 2-DOF (magnitudes)"], rows),
         f"<p class='v {verdict_class(c['verdict'])}'>Verdict: {e(c['verdict'])}.</p><p>{e(c['explanation'])}</p>"])
 

@@ -54,7 +54,23 @@ def root_locus(report: "StabilityReport", path: Path) -> Path:
     for crit in report.critical_speeds:
         for ax in axes:
             ax.plot([crit.mode.eigenvalue.real], [crit.mode.eigenvalue.imag], "rx", ms=10)
+    label_modes(axes, report.points[-1].modes, limit)
     return _save(fig, path)
+
+
+def label_modes(axes, modes, zoom_limit: float) -> None:
+    """Name each mode (its dominant state groups, eps_sim.stability.modes) at its eigenvalue at the
+    highest speed; on the zoom only those inside it. Complex pairs are labelled once (Im >= 0)."""
+    for mode in modes:
+        s = mode.eigenvalue
+        if s.imag < 0.0:
+            continue
+        text = f"{mode.name} (ζ={mode.damping_ratio:.2f})" if s.imag > 0.0 else mode.name
+        for ax, zoom in zip(axes, (False, True)):
+            if zoom and abs(s) > zoom_limit:
+                continue
+            ax.annotate(text, (s.real, s.imag), xytext=(4, 4), textcoords="offset points", fontsize=7,
+                        color="0.25", clip_on=True)
 
 
 def abscissa(report: "StabilityReport", path: Path) -> Path:
@@ -100,13 +116,23 @@ def stability_map_plot(mp: "StabilityMap", path: Path) -> Path:
         if np.nanmin(data) < 0.0 < np.nanmax(data) and len(speeds) > 1 and len(values) > 1:
             ax.contour(speeds, values, data, levels=[0.0], colors="k", linewidths=1.5)
         if mp.nominal is not None:
-            ax.axhline(mp.nominal, color="y", ls="--", lw=1.2, label=f"nominal {mp.nominal:g} {mp.unit}")
+            ax.axhline(mp.nominal, color="y", ls="--", lw=1.2, label=f"nominal: {quantity(mp.symbol, mp.nominal, mp.unit)}")
             ax.legend(loc="upper right")
         ax.set_xlabel("speed [m/s]")
-    axes[0].set_ylabel(f"{mp.symbol} [{mp.unit}]")
-    axes[0].set_title(f"stability map: {mp.symbol} (black: boundary, blue: stable)")
-    axes[1].set_title("least damping ratio of any mode")
+    axes[0].set_ylabel(mp.symbol + ("" if dimensionless(mp.unit) else f" [{mp.unit}]"))
+    fig.suptitle(f"stability map over speed and {mp.symbol}")
+    axes[0].set_title("max Re s (black: the boundary Re s = 0; blue: stable)", fontsize=10)
+    axes[1].set_title("least damping ratio of any mode", fontsize=10)
     return _save(fig, path)
 
 
-__all__ = ["abscissa", "root_locus", "stability_map_plot"]
+def dimensionless(unit: str) -> bool:
+    return unit in ("", "1", "-")
+
+
+def quantity(symbol: str, value: float, unit: str) -> str:
+    """``K_s = 1.2e+03 N*m/rad``, or ``gain = 0`` for a dimensionless one."""
+    return f"{symbol} = {value:g}" + ("" if dimensionless(unit) else f" {unit}")
+
+
+__all__ = ["abscissa", "label_modes", "quantity", "root_locus", "stability_map_plot"]

@@ -1,0 +1,74 @@
+"""Every node's 1 Hz status on /diagnostics (diagnostic_updater style), seen by a monitor over ROS."""
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+from eps_sim.nodes import topics
+from eps_sim.nodes.common import rejection_values
+from eps_sim.runner import PARTICIPANTS
+from eps_sim.scenario import write_variant
+from eps_sim.testing.domains import domain_env
+from helpers import DATA, start_by_hand, wait_all
+
+NODES = [*PARTICIPANTS, "recorder", "sim_clock"]
+
+
+def test_rejection_values_name_topic_and_kind_and_sum_them():
+    assert rejection_values({"/a": {"stale": 2, "future": 1}, "/b": {"invalid": 4}}) == {
+        "rejected": "7", "rejected/a/future": "1", "rejected/a/stale": "2", "rejected/b/invalid": "4"}
+    assert rejection_values({}) == {"rejected": "0"}
+
+
+def monitor(ros_node):
+    """Every DiagnosticStatus on /diagnostics by node name (``<node>: lockstep``)."""
+    from rclpy.qos import QoSProfile
+    seen = defaultdict(list)
+
+    def on_array(array: DiagnosticArray):
+        for status in array.status:
+            seen[status.name.removesuffix(": lockstep")].append(
+                (status.level, status.message, {kv.key: kv.value for kv in status.values}, status.hardware_id))
+    ros_node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_array, QoSProfile(depth=100))
+    return seen
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_every_node_reports_its_lockstep_once_a_second(ros_context, ros_node, ros_executor, tmp_path):
+    seen = monitor(ros_node)
+    ros_executor.add_node(ros_node)
+    variant = write_variant(DATA / "short_step.yaml", tmp_path, timing=dict(duration=4.0))
+    procs = start_by_hand(variant, tmp_path / "run", domain_env(ros_context.get_domain_id()))
+    deadline = time.monotonic() + 120
+    while any(p.poll() is None for p in procs.values()) and time.monotonic() < deadline:
+        ros_executor.spin_once(timeout_sec=0.1)
+    assert wait_all(procs, 10) == {name: 0 for name in procs}
+    assert set(NODES) <= set(seen), sorted(seen)
+    for name in NODES:
+        statuses = seen[name]
+        assert all(hw == "eps_sim" for *_, hw in statuses)
+        assert all(level == DiagnosticStatus.OK for level, *_ in statuses), (name, statuses)   # a clean run
+        assert {"rejected", "step" if name != "recorder" else "acked"} <= statuses[-1][2].keys(), (name, statuses)
+    running = [values for _, message, values, _ in seen["vehicle_body"] if message.startswith("step ")]
+    assert running, seen["vehicle_body"]
+    assert all(0 <= int(v["step"]) <= 4000 and float(v["real_time_factor"]) >= 0 for v in running)
+    assert all(v["steps"] == "4000" and v["rejected"] == "0" for v in running)
+    stepping = [m for _, m, _, _ in seen["sim_clock"] if "/4000 (" in m]
+    assert stepping and all("x real time" in m for m in stepping), seen["sim_clock"]
+
+
+@pytest.mark.ros
+def test_a_participant_without_sim_clock_says_what_it_waits_for(ros_context, ros_node, ros_executor, sim_nodes):
+    seen = monitor(ros_node)
+    ros_executor.add_node(ros_node)
+    sim_nodes("scenarios/step_steer.yaml", names=["vehicle_body"])
+    deadline = time.monotonic() + 60
+    while not seen["vehicle_body"] and time.monotonic() < deadline:
+        ros_executor.spin_once(timeout_sec=0.1)
+    level, message, values, _ = seen["vehicle_body"][0]
+    assert level == DiagnosticStatus.OK and message == "waiting for sim_clock's /clock (step 0)"
+    assert values["step"] == "-1" and values["waiting_for"].startswith("/clock@0")

@@ -1,0 +1,60 @@
+"""sim_clock's end-of-run signal (eps_sim.lockstep.protocol): hand-started nodes stop by themselves
+when the scenario ends, and when the run fails."""
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from eps_sim.lockstep import protocol
+from eps_sim.nodes import topics
+from eps_sim.runner import PARTICIPANTS
+from eps_sim.scenario import load_scenario, write_variant
+from helpers import DATA, by_topic, isolated_env, start_by_hand, wait_all
+
+
+def test_the_end_of_run_message_reads_back():
+    msg = protocol.end_of_run_message(DiagnosticStatus.OK, "done", 6000, 6000, 1_000_000)
+    assert protocol.read_end_of_run(msg) == {"level": DiagnosticStatus.OK, "message": "done", "step": 6000,
+                                             "steps": 6000, "time_ns": 6_000_000_000}
+    early = protocol.read_end_of_run(protocol.end_of_run_message(DiagnosticStatus.ERROR, "timeout", -1, None, 10))
+    assert early["level"] == DiagnosticStatus.ERROR and early["steps"] is None and early["time_ns"] == 0
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_hand_started_nodes_stop_by_themselves_when_the_scenario_ends(tmp_path):
+    scenario = load_scenario(DATA / "short_step.yaml")
+    procs = start_by_hand(scenario.path, tmp_path, isolated_env())
+    assert wait_all(procs, 120) == {name: 0 for name in procs}
+    for name in [*PARTICIPANTS, "recorder"]:
+        log = (tmp_path / "logs" / f"{name}.log").read_text()
+        assert f"sim_clock ended the run at step {scenario.timing.steps} (done)" in log, (name, log)
+    messages = by_topic(tmp_path / "bag")                   # the bag is closed and whole
+    assert sorted(messages) == sorted(t for t, _, _ in topics.ALL_TOPICS)
+    assert {len(v) for v in messages.values()} == {scenario.timing.steps + 1}
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_when_a_participant_dies_the_others_stop_on_the_failed_runs_end(tmp_path):
+    """vehicle_body killed mid-run: sim_clock times out (exit 3) and says so on the end-of-run
+    signal; every other node stops by itself, the recorder with a readable bag."""
+    variant = write_variant(DATA / "short_step.yaml", tmp_path, lockstep=dict(timeout=2.0),
+                            timing=dict(duration=60.0))
+    procs = start_by_hand(variant, tmp_path / "run", isolated_env())
+    clock_log = tmp_path / "run" / "logs" / "sim_clock.log"
+    deadline = time.monotonic() + 90
+    while not re.search(r"step [1-9]\d*/60000", clock_log.read_text()):    # its progress line: stepping
+        assert time.monotonic() < deadline and procs["sim_clock"].poll() is None, clock_log.read_text()
+        time.sleep(0.2)
+    procs["vehicle_body"].kill()
+    codes = wait_all(procs, 60)
+    assert codes.pop("sim_clock") == 3 and codes.pop("vehicle_body") != 0
+    assert codes == {name: 0 for name in codes}
+    for name in codes:
+        log = (tmp_path / "run" / "logs" / f"{name}.log").read_text()
+        assert "sim_clock ended the run at step" in log and "lockstep timeout" in log, (name, log)
+    assert sum(len(v) for v in by_topic(tmp_path / "run" / "bag").values()) > 0
