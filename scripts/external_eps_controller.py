@@ -16,7 +16,8 @@ lockstep's stamping rule:
 Nothing else is needed to join the lockstep: list /eps/motor_command in sim_clock's
 ``required_topics`` (it is there by default) and do not start the built-in eps_controller.
 It stops when sim_clock ends the run (a diagnostic_msgs/DiagnosticStatus on /sim_clock/end_of_run),
-as the built-in nodes do.
+as the built-in nodes do. Its topic names are relative, like the simulator's: with
+``-r __ns:=/car1`` it joins a simulator run with ``eps-sim run --namespace /car1``.
 
     python3 scripts/external_eps_controller.py --ros-args -p assist_gain:=3.0
 """
@@ -45,10 +46,10 @@ class ExternalEpsController(Node):
         self.torque_per_amp = self.declare_parameter("assist_torque_per_amp", 0.6).value  # G_a*K_a [N*m/A]
         self.max_current = self.declare_parameter("max_current", 60.0).value   # [A]
         self.dt_ns = int(self.declare_parameter("dt", 0.001).value * 1e9)      # lockstep step [s]
-        self.pub = self.create_publisher(JointState, "/eps/motor_command", QOS)
-        self.create_subscription(Clock, "/clock", self.on_clock, QOS)
-        self.create_subscription(JointState, "/steering/joint_states", self.on_joints, QOS)
-        self.create_subscription(DiagnosticStatus, "/sim_clock/end_of_run", self.on_end_of_run, QoSProfile(
+        self.pub = self.create_publisher(JointState, "eps/motor_command", QOS)
+        self.create_subscription(Clock, "clock", self.on_clock, QOS)
+        self.create_subscription(JointState, "steering/joint_states", self.on_joints, QOS)
+        self.create_subscription(DiagnosticStatus, "sim_clock/end_of_run", self.on_end_of_run, QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.ended = False
         self.tick = -1          # newest /clock step seen

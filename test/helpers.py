@@ -5,6 +5,7 @@ import subprocess
 import time
 from collections import defaultdict
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -84,10 +85,23 @@ def start_by_hand(scenario_path: Path, out: Path, env: dict) -> dict[str, subpro
             for name, params in nodes}
 
 
-def wait_all(procs: dict[str, subprocess.Popen], timeout_s: float) -> dict[str, int]:
+def log_tails(out: Path, lines: int = 15) -> str:
+    """The last lines of every node's log under out/logs (start_by_hand), for a failure message."""
+    return "\n".join(f"== {log.name}\n" + "\n".join(log.read_text().splitlines()[-lines:])
+                     for log in sorted((out / "logs").glob("*.log")))
+
+
+def wait_all(procs: dict[str, subprocess.Popen], timeout_s: float) -> dict[str, Optional[int]]:
+    """Each process's exit status, None for one still running after timeout_s (then killed)."""
     deadline = time.monotonic() + timeout_s
+    codes: dict[str, Optional[int]] = {}
     try:
-        return {name: p.wait(timeout=max(0.1, deadline - time.monotonic())) for name, p in procs.items()}
+        for name, p in procs.items():
+            try:
+                codes[name] = p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                codes[name] = None
+        return codes
     finally:
         for p in procs.values():
             if p.poll() is None:

@@ -12,7 +12,7 @@ from eps_sim.nodes.common import rejection_values
 from eps_sim.runner import PARTICIPANTS
 from eps_sim.scenario import write_variant
 from eps_sim.testing.domains import domain_env
-from helpers import DATA, start_by_hand, wait_all
+from helpers import DATA, log_tails, start_by_hand, wait_all
 
 NODES = [*PARTICIPANTS, "recorder", "sim_clock"]
 
@@ -46,7 +46,8 @@ def test_every_node_reports_its_lockstep_once_a_second(ros_context, ros_node, ro
     deadline = time.monotonic() + 120
     while any(p.poll() is None for p in procs.values()) and time.monotonic() < deadline:
         ros_executor.spin_once(timeout_sec=0.1)
-    assert wait_all(procs, 10) == {name: 0 for name in procs}
+    codes = wait_all(procs, 10)
+    assert codes == {name: 0 for name in procs}, log_tails(tmp_path / "run")
     assert set(NODES) <= set(seen), sorted(seen)
     for name in NODES:
         statuses = seen[name]

@@ -3,6 +3,9 @@ when the scenario ends, and when the run fails."""
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
+import textwrap
 import time
 
 import pytest
@@ -12,7 +15,7 @@ from eps_sim.lockstep import protocol
 from eps_sim.nodes import topics
 from eps_sim.runner import PARTICIPANTS
 from eps_sim.scenario import load_scenario, write_variant
-from helpers import DATA, by_topic, isolated_env, start_by_hand, wait_all
+from helpers import DATA, by_topic, isolated_env, log_tails, start_by_hand, wait_all
 
 
 def test_the_end_of_run_message_reads_back():
@@ -28,7 +31,8 @@ def test_the_end_of_run_message_reads_back():
 def test_hand_started_nodes_stop_by_themselves_when_the_scenario_ends(tmp_path):
     scenario = load_scenario(DATA / "short_step.yaml")
     procs = start_by_hand(scenario.path, tmp_path, isolated_env())
-    assert wait_all(procs, 120) == {name: 0 for name in procs}
+    codes = wait_all(procs, 120)
+    assert codes == {name: 0 for name in procs}, log_tails(tmp_path)
     for name in [*PARTICIPANTS, "recorder"]:
         log = (tmp_path / "logs" / f"{name}.log").read_text()
         assert f"sim_clock ended the run at step {scenario.timing.steps} (done)" in log, (name, log)
@@ -58,3 +62,21 @@ def test_when_a_participant_dies_the_others_stop_on_the_failed_runs_end(tmp_path
         log = (tmp_path / "run" / "logs" / f"{name}.log").read_text()
         assert "sim_clock ended the run at step" in log and "lockstep timeout" in log, (name, log)
     assert sum(len(v) for v in by_topic(tmp_path / "run" / "bag").values()) > 0
+
+
+def test_a_node_stuck_in_its_shutdown_exits_with_its_stack_instead_of_hanging():
+    """run_node's shutdown watchdog: close() blocked (as in a middleware that never lets go) ends
+    after SHUTDOWN_GRACE_S with every thread's stack on stderr and exit status 1."""
+    code = textwrap.dedent("""
+        import time
+        from eps_sim.nodes import common
+        common.SHUTDOWN_GRACE_S = 1.0
+        class Stuck:
+            def spin(self): pass
+            def close(self): time.sleep(60)
+        raise SystemExit(common.run_node(Stuck, []))
+    """)
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 1 and time.monotonic() - t0 < 20
+    assert "in close" in done.stderr and "Timeout" in done.stderr, done.stderr

@@ -27,13 +27,15 @@ def test_example_imports_only_rclpy_and_message_packages():
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_external_controller_replaces_the_builtin_one_and_assists(tmp_path):
+@pytest.mark.parametrize("namespace", ["/", "/car1"])
+def test_external_controller_replaces_the_builtin_one_and_assists(tmp_path, namespace):
+    """Also in a namespace: its relative topic names move with ``-r __ns:=`` as the simulator's do."""
     scenario = load_scenario(DATA / "short_step.yaml")
-    cmd = [sys.executable, str(SCRIPT), "--ros-args", "-p", "assist_gain:=3.0"]
+    cmd = [sys.executable, str(SCRIPT), "--ros-args", "-p", "assist_gain:=3.0", "-r", f"__ns:={namespace}"]
     recorded = [t for t, _, publisher in topics.ALL_TOPICS if publisher != "eps_controller"] + [topics.MOTOR_COMMAND]
     result = run_scenario(scenario, tmp_path, participants=("driver_input", "steering_plant", "vehicle_body"),
                           extra_nodes=[("external_eps_controller", cmd)], extra_required=[topics.MOTOR_COMMAND],
-                          record_topics=recorded, env=isolated_env(), wall_timeout_s=120)
+                          record_topics=recorded, env=isolated_env(), wall_timeout_s=120, namespace=namespace)
     assert result.returncode == 0, result.message
     # it stopped by itself on sim_clock's end-of-run signal, as the built-in nodes do
     assert "sim_clock ended the run: done" in (tmp_path / "logs" / "external_eps_controller.log").read_text()

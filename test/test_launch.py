@@ -109,11 +109,24 @@ def test_the_launch_file_starts_eps_sim_runs_processes(monkeypatch, tmp_path, co
     ("external_controller", "yes", "must be true or false"),
     ("compression", "gzip", "must be one of none, zstd, lz4"),
     ("scenario", "nope.yaml", "no such file"),
+    ("namespace", "/car1/", "not a valid ROS namespace: namespace must not end with a '/'"),
+    ("namespace", "car-1", "not a valid ROS namespace: namespace must not contain characters other than"),
 ])
 def test_a_bad_launch_argument_is_one_error_naming_it(monkeypatch, tmp_path, name, value, why):
     with pytest.raises(launching.LaunchArgumentError, match=f"launch argument '{name}' = '{value}': {why}"):
         launched(monkeypatch, out=str(tmp_path / "out"), **{name: value})
     assert not (tmp_path / "out").exists()
+
+
+def test_the_namespace_argument_puts_every_node_in_it(monkeypatch, tmp_path):
+    _, actions = launched(monkeypatch, out=str(tmp_path / "out"), composition="processes", namespace="car1")
+    nodes = [a for a in actions if type(a).__name__ == "Node"]
+    assert len(nodes) == 6
+    for node in nodes:
+        arguments = node.kwargs["arguments"]
+        assert arguments[arguments.index("-r") + 1] == "__ns:=/car1", arguments
+    _, actions = launched(monkeypatch, out=str(tmp_path / "root"))
+    assert all("__ns:=" not in " ".join(a.kwargs["arguments"]) for a in actions if type(a).__name__ == "Node")
 
 
 def test_the_launch_refuses_a_previous_runs_outputs_unless_overwrite(monkeypatch, tmp_path):

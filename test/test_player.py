@@ -259,12 +259,14 @@ def test_free_replay_publishes_selection_remapped_with_recorded_qos(synthetic):
 # ---------------------------------------------------------------------------------------------
 # lockstep participant of a live sim_clock
 # ---------------------------------------------------------------------------------------------
-def test_resimulation_from_recorded_driver_inputs_gives_the_original_run(recorded, tmp_path):
+@pytest.mark.parametrize("namespace", ["/", "/car1"])
+def test_resimulation_from_recorded_driver_inputs_gives_the_original_run(recorded, tmp_path, namespace):
+    """Also into a namespace: the player publishes the bag's (root) names relative to its own."""
     scenario, orig = recorded
-    cmd = PLAYER + [str(orig), "--lockstep", "--topics", *DRIVER]
+    cmd = PLAYER + [str(orig), "--lockstep", "--topics", *DRIVER, "--ros-args", "-r", f"__ns:={namespace}"]
     result = run_scenario(scenario, tmp_path, participants=("eps_controller", "steering_plant", "vehicle_body"),
                           extra_nodes=[("bag_player", cmd)], extra_required=[topics.SPEED_COMMAND],
-                          env=isolated_env(), wall_timeout_s=120)
+                          env=isolated_env(), wall_timeout_s=120, namespace=namespace)
     assert result.returncode == 0, result.message
     a, b = by_topic(orig, canonical=True), by_topic(tmp_path / "bag", canonical=True)
     assert sorted(a) == sorted(b)

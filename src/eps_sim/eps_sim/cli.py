@@ -103,8 +103,9 @@ def cmd_layout(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .runner import run_scenario
+    from .runner import check_namespace, run_scenario
     from .scenario import load_scenario
+    namespace = check_namespace(args.namespace, what="--namespace")
     scenario = load_scenario(_scenario_path(args.scenario))
     out = Path(args.out)
     composition = args.composition or scenario.lockstep.composition
@@ -112,7 +113,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         with progress.bar(total=scenario.timing.steps, desc=scenario.name, unit="step") as shown:
             result = run_scenario(scenario, out, wall_timeout_s=args.wall_timeout, overwrite=args.overwrite,
                                   composition=composition, compression=args.compression,
-                                  began_unix=process_start_unix(),
+                                  namespace=namespace, began_unix=process_start_unix(),
                                   on_progress=progress.follow_lockstep(shown, "eps-sim run"))
             if result.returncode == 0:
                 shown.update(shown.total - shown.n)
@@ -186,6 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compression", choices=list(CHUNK_COMPRESSIONS), default="none",
                    help="the bag's MCAP chunk compression (default: %(default)s; the recorder's "
                         "'compression' parameter)")
+    p.add_argument("--namespace", default="/", metavar="NS",
+                   help="run every node, and so every topic, in this ROS namespace (e.g. /car1: "
+                        "/car1/clock, /car1/vehicle/odom), so that simulators run side by side in one "
+                        "domain; the bag names the topics as at the root (default: %(default)s)")
     p.set_defaults(func=cmd_run)
 
     from .layouts import FORMATS

@@ -17,7 +17,7 @@ from .bag import CHUNK_COMPRESSIONS
 from .nodes.topics import MOTOR_COMMAND
 from .outdir import OutputDirError, prepare_run_dir
 from .params.errors import ParameterError
-from .runner import COMPOSITIONS, OUTPUTS, PARTICIPANTS, PlannedProcess, placement, run_plan
+from .runner import COMPOSITIONS, OUTPUTS, PARTICIPANTS, PlannedProcess, RunError, check_namespace, placement, run_plan
 
 #: (name, default, description) of every launch argument
 LAUNCH_ARGUMENTS = (
@@ -29,6 +29,7 @@ LAUNCH_ARGUMENTS = (
                                      f"{MOTOR_COMMAND} (start it yourself)"),
     ("record", "true", "start the recorder (out/bag)"),
     ("compression", "none", f"the bag's MCAP chunk compression: {' | '.join(CHUNK_COMPRESSIONS)}"),
+    ("namespace", "/", "the ROS namespace of every node and so of every topic (e.g. /car1)"),
 )
 
 
@@ -69,6 +70,10 @@ def launch_processes(values: Mapping[str, str]) -> list[LaunchProcess]:
     composition = _choice(values, "composition", COMPOSITIONS)
     compression = _choice(values, "compression", tuple(CHUNK_COMPRESSIONS))
     external, record, overwrite = (_flag(values, n) for n in ("external_controller", "record", "overwrite"))
+    try:
+        namespace = check_namespace(values["namespace"], what="launch argument 'namespace' =")
+    except RunError as exc:
+        raise LaunchArgumentError(str(exc)) from None
     scenario_file = Path(values["scenario"])
     if not scenario_file.exists():
         scenario_file = paths.config_dir() / values["scenario"]
@@ -86,6 +91,6 @@ def launch_processes(values: Mapping[str, str]) -> list[LaunchProcess]:
         raise LaunchArgumentError(f"launch argument 'out': {exc}") from None
     participants = tuple(p for p in PARTICIPANTS if not (external and p == "eps_controller"))
     plan = run_plan(scenario, out, participants=participants, extra_required=[MOTOR_COMMAND] if external else [],
-                    record=record, compression=compression, composition=composition)
+                    record=record, compression=compression, composition=composition, namespace=namespace)
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     return [LaunchProcess(p, placement(p.name, scenario, cpus, os.environ)) for p in plan.processes]

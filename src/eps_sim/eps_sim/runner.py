@@ -126,8 +126,9 @@ def executable(name: str) -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
 
 
-def node_arguments(name: str, scenario_path: Path, extra_params: Sequence[str] = ()) -> list[str]:
-    """The ROS arguments of one node: its parameter file from config/ros/, the scenario, ``extra_params``."""
+def node_arguments(name: str, scenario_path: Path, extra_params: Sequence[str] = (), namespace: str = "/") -> list[str]:
+    """The ROS arguments of one node: its parameter file from config/ros/, the scenario, ``extra_params``,
+    and the node's namespace (``-r __ns:=``) unless it is the root (see :func:`check_namespace`)."""
     params_file = paths.config_dir() / "ros" / f"{name}.yaml"
     args = ["--ros-args"]
     if params_file.exists():
@@ -135,7 +136,24 @@ def node_arguments(name: str, scenario_path: Path, extra_params: Sequence[str] =
     args += ["-p", f"scenario_file:={paths.resolve(scenario_path).resolve()}"]
     for p in extra_params:
         args += ["-p", p]
+    if namespace != "/":
+        args += ["-r", f"__ns:={namespace}"]
     return args
+
+
+def check_namespace(namespace: str, what: str = "namespace") -> str:
+    """``namespace`` as a node namespace (a leading ``/`` added), or :class:`RunError` naming it (as
+    ``what``) and what is wrong with it. Every topic of the run is relative (eps_sim.lockstep.protocol.ros_name): a namespace
+    moves the whole simulator, so two of them run side by side in one ROS domain."""
+    from rclpy.exceptions import InvalidNamespaceException
+    from rclpy.validate_namespace import validate_namespace
+    full = namespace if namespace.startswith("/") else "/" + namespace
+    try:
+        validate_namespace(full)
+    except InvalidNamespaceException as exc:
+        reason = str(exc).splitlines()[0].split(": ", 1)[-1].rstrip(":")
+        raise RunError(f"{what} {namespace!r}: not a valid ROS namespace: {reason}") from None
+    return full
 
 
 def node_command(name: str, scenario_path: Path, extra_params: Sequence[str] = ()) -> list[str]:
@@ -143,10 +161,10 @@ def node_command(name: str, scenario_path: Path, extra_params: Sequence[str] = (
     return executable(name) + node_arguments(name, scenario_path, extra_params)
 
 
-def composed_arguments(scenario_path: Path, nodes: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
+def composed_arguments(scenario_path: Path, nodes: Sequence[tuple[str, Sequence[str]]], namespace: str = "/") -> list[str]:
     """The arguments of ONE process running ``nodes`` (name, extra parameters), each with the
     arguments :func:`node_command` gives it (eps_sim.nodes.composed: one shell-quoted argument a node)."""
-    return [shlex.join([name, *node_arguments(name, scenario_path, params)]) for name, params in nodes]
+    return [shlex.join([name, *node_arguments(name, scenario_path, params, namespace)]) for name, params in nodes]
 
 
 
@@ -170,9 +188,11 @@ class RunPlan:
 
 def run_plan(scenario: Scenario, out: Path, *, participants: Sequence[str] = PARTICIPANTS,
              extra_required: Sequence[str] = (), record: bool = True, record_topics: Optional[Sequence[str]] = None,
-             compression: str = "none", sim_clock_params: Sequence[str] = (), composition: str = "single") -> RunPlan:
+             compression: str = "none", sim_clock_params: Sequence[str] = (), composition: str = "single",
+             namespace: str = "/") -> RunPlan:
     """What a run of ``scenario`` writing into ``out`` starts: the participants, the recorder (``record``:
-    ``out/bag``), sim_clock, with their statistics in ``out/stats`` and ``out/sim_clock_*.json``.
+    ``out/bag``), sim_clock, with their statistics in ``out/stats`` and ``out/sim_clock_*.json``, every
+    node in ``namespace`` (a valid one: :func:`check_namespace`).
     ``eps-sim run`` (:func:`run_scenario`) and ``launch/sim.launch.py`` both start this plan."""
     out = Path(out).resolve()
 
@@ -192,10 +212,10 @@ def run_plan(scenario: Scenario, out: Path, *, participants: Sequence[str] = PAR
                                   f"required_topics:={yaml_list(required)}",
                                   f"progress_file:={out / 'sim_clock_progress.json'}", *sim_clock_params]))
     if composition == "single":
-        return RunPlan([PlannedProcess(COMPOSED, COMPOSED, composed_arguments(scenario.path, builtin),
+        return RunPlan([PlannedProcess(COMPOSED, COMPOSED, composed_arguments(scenario.path, builtin, namespace),
                                        tuple(name for name, _ in builtin))], 0)
-    return RunPlan([PlannedProcess(name, name, node_arguments(name, scenario.path, params)) for name, params in builtin],
-                   len(participants))
+    return RunPlan([PlannedProcess(name, name, node_arguments(name, scenario.path, params, namespace))
+                    for name, params in builtin], len(participants))
 
 
 def required_topics(participants: Sequence[str], extra: Sequence[str] = (), record: bool = True) -> list[str]:
@@ -302,7 +322,8 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                  wall_timeout_s: Optional[float] = None, sim_clock_params: Sequence[str] = (),
                  on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]] = None,
                  composition: Optional[str] = None, began_unix: Optional[float] = None,
-                 on_progress: Optional[Callable[[dict], None]] = None, compression: str = "none") -> RunResult:
+                 on_progress: Optional[Callable[[dict], None]] = None, compression: str = "none",
+                 namespace: str = "/") -> RunResult:
     """Run the scenario's nodes as processes, with the recorder writing ``OUT/bag`` (``record``).
 
     ``OUT`` is checked before anything starts (eps_sim.outdir: :class:`~eps_sim.outdir.OutputDirError`);
@@ -318,8 +339,11 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
     user's command began (default: now), the start of run.json's ``wall_s`` and ``startup_s``.
     ``on_progress`` receives sim_clock's progress (eps_sim.lockstep.coordinator.Coordinator.progress,
     with ``real_time_factor``) about once a second while the run goes on. ``compression``: the bag's
-    MCAP chunk compression (eps_sim.bag.CHUNK_COMPRESSIONS; the recorder's parameter)."""
+    MCAP chunk compression (eps_sim.bag.CHUNK_COMPRESSIONS; the recorder's parameter). ``namespace``:
+    the namespace of every built-in node and so of every topic (:func:`check_namespace`; give the
+    ``extra_nodes`` theirs, ``-r __ns:=``); the bag names the topics as at the root."""
     check_wall_timeout(wall_timeout_s)
+    namespace = check_namespace(namespace)
     composition = scenario.lockstep.composition if composition is None else composition
     if composition not in COMPOSITIONS:
         raise RunError(f"composition must be one of {', '.join(COMPOSITIONS)} (got {composition!r})")
@@ -332,7 +356,7 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
                       extra_required=extra_required, record=record, record_topics=record_topics, env=env,
                       wall_timeout_s=wall_timeout_s, sim_clock_params=sim_clock_params, on_started=on_started,
                       composition=composition, began_unix=began_unix, on_progress=on_progress,
-                      compression=compression)
+                      compression=compression, namespace=namespace)
     return result
 
 
@@ -341,7 +365,8 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
          record_topics: Optional[Sequence[str]], env: Optional[dict], wall_timeout_s: Optional[float],
          sim_clock_params: Sequence[str],
          on_started: Optional[Callable[[dict[str, subprocess.Popen]], None]], composition: str,
-         began_unix: float, on_progress: Optional[Callable[[dict], None]], compression: str) -> RunResult:
+         began_unix: float, on_progress: Optional[Callable[[dict], None]], compression: str,
+         namespace: str) -> RunResult:
     logs = out / "logs"
     stats_dir = out / "stats"
     logs.mkdir()
@@ -369,7 +394,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     clock: Optional[NodeProcess] = None
     plan = run_plan(scenario, out, participants=participants, extra_required=extra_required, record=record,
                     record_topics=record_topics, compression=compression, sim_clock_params=sim_clock_params,
-                    composition=composition)
+                    composition=composition, namespace=namespace)
     try:
         for i, process in enumerate(plan.processes):
             if i == plan.extras_at:
@@ -438,6 +463,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     result.timing = whole_run_timing(result.stats, scenario.timing.dt_ns, began_unix, time.time())
     write_json_atomically(out / "run.json", {
         "scenario": scenario.name, "scenario_file": str(scenario.path), "composition": composition,
+        "namespace": namespace,
         **result.timing, "returncode": result.returncode,
         "failed": result.failed, "message": result.message, "sim_clock": result.stats, "nodes": result.nodes,
         "rejections": summary.rejections, "integrity": summary.integrity,

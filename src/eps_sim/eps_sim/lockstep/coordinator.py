@@ -182,7 +182,7 @@ class Coordinator:
         self._entries: List[Any] = [None] * len(self.required)
         self._last_i = -1            # the topic that completed the previous step
         self._acks_all_active = True
-        self._pub = node.create_publisher(_clock_type(), clock_topic,
+        self._pub = node.create_publisher(_clock_type(), protocol.ros_name(clock_topic),
                                           protocol.qos_lockstep_writer())
         self._pub_raw = self._pub.handle.publish_raw
         self._set_sim_time = LeanLoop.sim_time_setter(node)
@@ -280,7 +280,7 @@ class Coordinator:
         missing = []
         for t in self.required.topics:
             if t not in self._subs:
-                infos = self.node.get_publishers_info_by_topic(t)
+                infos = self.node.get_publishers_info_by_topic(protocol.ros_name(t))
                 if infos:
                     self._types[t] = wire.message_class(infos[0].topic_type)
                     self._subscribe(t)

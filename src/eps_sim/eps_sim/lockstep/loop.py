@@ -232,8 +232,9 @@ class LeanLoop:
         """Create a subscription on ``node`` served by this loop.  ``callback(msg)`` gets the
         message, or the serialized ``bytes`` if ``raw``; ``passive``: see
         :class:`SubscriptionEntry`.  Returns the rclpy Subscription (its loop entry:
-        :meth:`entry`)."""
-        sub = node.create_subscription(msg_type, topic, callback, qos, raw=raw)
+        :meth:`entry`).  ``topic`` is the simulator's name, subscribed relative to the node's
+        namespace (:func:`~.protocol.ros_name`)."""
+        sub = node.create_subscription(msg_type, protocol.ros_name(topic), callback, qos, raw=raw)
         self.attach_subscription(sub, callback, raw=raw, passive=passive)
         return sub
 

@@ -126,11 +126,11 @@ class LockstepPublisher:
 
     __slots__ = ("_p", "_h", "publisher", "topic", "autostamp", "_step0", "_keep", "_last", "_prev", "taps")
 
-    def __init__(self, participant: "LockstepParticipant", publisher, autostamp: bool, keep: bool):
+    def __init__(self, participant: "LockstepParticipant", publisher, topic: str, autostamp: bool, keep: bool):
         self._p = participant
         self.publisher = publisher
         self._h = publisher.handle
-        self.topic = publisher.topic_name
+        self.topic = topic                      # the simulator's name (publisher.topic_name: as resolved)
         self.autostamp = autostamp
         self._step0: Optional[bytes] = None
         self._keep = keep                       # repair on: remember the last two samples
@@ -269,8 +269,8 @@ class LockstepParticipant:
                          autostamp: bool = True) -> LockstepPublisher:
         """Publisher for a lockstep output (type must start with ``std_msgs/Header header``)."""
         protocol.check_stamped_type(msg_type)
-        pub = self.node.create_publisher(msg_type, topic, qos or protocol.qos_lockstep_writer())
-        lp = LockstepPublisher(self, pub, autostamp, keep=self.repair)
+        pub = self.node.create_publisher(msg_type, protocol.ros_name(topic), qos or protocol.qos_lockstep_writer())
+        lp = LockstepPublisher(self, pub, topic, autostamp, keep=self.repair)
         self._publishers.append(lp)
         return lp
 

@@ -30,6 +30,8 @@ Contract (one place, everything else in this package implements it):
   up to :data:`END_OF_RUN_ACK_S` for every matched reader to acknowledge it before it exits.
   Every built-in participant and the recorder stop on it (exit status 0); an external node may.
   A participant that has seen no tick yet ignores it (the end of some earlier run).
+* **Names.**  Topics are named as at the root namespace (``/clock``, required lists, bags); every
+  node gives them to rclpy relative (:func:`ros_name`), so a namespace moves the whole lockstep.
 
 Nothing here imports the simulator's physics.
 """
@@ -50,8 +52,28 @@ END_OF_RUN_TOPIC = "/sim_clock/end_of_run"
 #: how long sim_clock waits for the end-of-run signal to be acknowledged by every reader [s]
 END_OF_RUN_ACK_S = 2.0
 
+
+def ros_name(topic: str) -> str:
+    """The name a node gives rclpy for one of the simulator's topics: relative, so that the
+    node's namespace (``-r __ns:=/car1``, ``eps-sim run --namespace``) moves the whole simulator
+    (``/clock`` becomes ``/car1/clock``); at the root namespace it resolves to ``topic`` itself.
+
+    The simulator names its topics (the topic table, required lists, bags) at the root, as here.
+    """
+    return topic.lstrip("/")
+
+
+def sim_name(namespace: str, resolved: str) -> Optional[str]:
+    """The simulator's name of a topic rclpy resolved in ``namespace`` (the inverse of
+    :func:`ros_name`), None for a topic outside the namespace."""
+    if namespace in ("", "/"):
+        return resolved
+    return resolved[len(namespace):] if resolved.startswith(namespace + "/") else None
+
+
 __all__ = [
     "NS_PER_S", "DEFAULT_DT_NS", "CLOCK_TOPIC", "END_OF_RUN_TOPIC", "END_OF_RUN_ACK_S", "OffGridError",
+    "ros_name", "sim_name",
     "dt_ns_from_seconds", "step_to_ns", "ns_to_step", "stamp_to_ns", "ns_to_stamp",
     "step_to_stamp", "stamp_to_step", "is_due", "input_step", "StepGrid",
     "check_stamped_type", "qos_lockstep_writer", "qos_lockstep_reader", "qos_coordinator_reader",
@@ -292,7 +314,7 @@ def describe_publishers(node, topic: str, settle_s: float = 2.0) -> str:
     deadline = time.monotonic() + settle_s
     while True:
         try:
-            infos = node.get_publishers_info_by_topic(topic)
+            infos = node.get_publishers_info_by_topic(ros_name(topic))
         except Exception:  # noqa: BLE001 - the context may be going down
             return "publishers unknown"
         unknown = any(info.node_name.startswith("_NODE_NAME_UNKNOWN") for info in infos)

@@ -13,6 +13,7 @@ Every parameter is read-only: nothing here can be applied to a running lockstep.
 """
 from __future__ import annotations
 
+import faulthandler
 import math
 import os
 import re
@@ -38,6 +39,10 @@ from ..scenario import OVERRIDE_PREFIXES, Scenario, load_scenario
 _BIG = sys.float_info.max
 #: What a hand-started node discovers when ROS_AUTOMATIC_DISCOVERY_RANGE is unset.
 DEFAULT_DISCOVERY_RANGE = "LOCALHOST"
+#: longest a node may take to shut down after its run (close, destroy, rclpy shutdown) [s]:
+#: a shutdown stuck in the middleware prints every thread's stack to stderr (the node's log) and
+#: exits with status 1, so a hand-started or launched run never hangs at its end
+SHUTDOWN_GRACE_S = 10.0
 
 
 class StartupError(RuntimeError):
@@ -205,7 +210,7 @@ class NodeDiagnostics:
         status = self._status()
         array = DiagnosticArray()
         array.header.stamp = self._node.get_clock().now().to_msg()
-        array.status = [DiagnosticStatus(level=status.level, name=f"{self._node.get_name()}: lockstep",
+        array.status = [DiagnosticStatus(level=status.level, name=f"{self._node.get_fully_qualified_name().lstrip('/')}: lockstep",
                                          message=status.message, hardware_id="eps_sim",
                                          values=[KeyValue(key=k, value=v) for k, v in status.values.items()])]
         self._pub.publish(array)
@@ -280,9 +285,11 @@ def run_node(factory: Callable[[], Any], args: Optional[list[str]] = None, label
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     finally:
+        faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S, exit=True)
         if node is not None:
             try:
                 node.close()
             except Exception:  # noqa: BLE001 - best effort at shutdown
                 pass
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()

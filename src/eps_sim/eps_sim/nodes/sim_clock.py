@@ -76,7 +76,7 @@ class SimClockNode(Node):
             transport=scenario.lockstep.transport, repair_after_s=scenario.lockstep.repair_after, strict=True)
         self._rate = StepRate(scenario.timing.dt)
         self.diagnostics = NodeDiagnostics(self, self.loop, self.status, self.rejections, period_s=PROGRESS_PERIOD_S)
-        self._end_of_run = self.create_publisher(DiagnosticStatus, protocol.END_OF_RUN_TOPIC,
+        self._end_of_run = self.create_publisher(DiagnosticStatus, protocol.ros_name(protocol.END_OF_RUN_TOPIC),
                                                  protocol.qos_end_of_run())
 
     def report_progress(self) -> dict:

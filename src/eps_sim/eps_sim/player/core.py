@@ -65,7 +65,7 @@ class BagPlayer:
             qos, warnings = replay_qos(t.qos, self.options.qos_depth)
             for w in warnings:
                 self.log.warning(f"{t.name}: {w}")
-            pub = node.create_publisher(msg_type, t.out, qos)
+            pub = node.create_publisher(msg_type, protocol.ros_name(t.out), qos)   # moves with the namespace
             self._pubs[t.index] = pub
             self._raw[t.index] = pub.handle.publish_raw
             self.qos[t.out] = qos
@@ -74,7 +74,8 @@ class BagPlayer:
             pass                              # the Coordinator creates /clock
         elif self.mode == "free" and self.options.clock:
             from rosgraph_msgs.msg import Clock
-            self._clock_pub = node.create_publisher(Clock, protocol.CLOCK_TOPIC, protocol.qos_lockstep_writer())
+            self._clock_pub = node.create_publisher(Clock, protocol.ros_name(protocol.CLOCK_TOPIC),
+                                                    protocol.qos_lockstep_writer())
         #: messages published per (published) topic name
         self.published: Dict[str, int] = {t.out: 0 for t in plan.topics}
         self.clock_published = 0

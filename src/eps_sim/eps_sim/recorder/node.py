@@ -203,7 +203,9 @@ class RecorderNode(Node):
         if not self.pending and self.regex is None:
             self._discovery.cancel()   # everything subscribed, nothing more to look for
             return
-        graph = dict(self.get_topic_names_and_types())
+        namespace = self.get_namespace()
+        graph = {protocol.sim_name(namespace, name): types for name, types in self.get_topic_names_and_types()}
+        graph.pop(None, None)                  # outside this recorder's namespace
         if self.regex is not None:
             for topic, types in graph.items():
                 if topic not in NEVER and topic not in self.recorded and topic not in self.pending \
@@ -214,9 +216,9 @@ class RecorderNode(Node):
                 if topic not in graph:
                     continue
                 type_name = graph[topic][0]
-            if self.count_publishers(topic) == 0:
+            if self.count_publishers(protocol.ros_name(topic)) == 0:
                 continue
-            qos = offered_qos_from_graph(self, topic)
+            qos = offered_qos_from_graph(self, protocol.ros_name(topic))
             self.writer.add_topic(topic, type_name, qos=qos)
             self.recorded[topic] = -1
             self.counts[topic] = 0
@@ -232,7 +234,8 @@ class RecorderNode(Node):
             del self.pending[topic]
         if self.ack_pub is None and self.lockstep:
             if not any(t in self.pending for t in self.wanted):
-                self.ack_pub = self.create_publisher(wire.message_class("sensor_msgs/msg/TimeReference"), ACK_TOPIC,
+                self.ack_pub = self.create_publisher(wire.message_class("sensor_msgs/msg/TimeReference"),
+                                                     protocol.ros_name(ACK_TOPIC),
                                                      protocol.qos_lockstep_writer())
                 self._publish_ack = self.ack_pub.handle.publish_raw
             elif time.monotonic() - self._waiting_since > WAITING_REPORT_S:
@@ -394,7 +397,8 @@ class RecorderNode(Node):
             self.write_error = self.write_error or str(exc)
             self.loop.stop()
         for topic in self.local:
-            if topic not in self._watched and topic in self.recorded and self.count_publishers(topic) > 1:
+            if topic not in self._watched and topic in self.recorded \
+                    and self.count_publishers(protocol.ros_name(topic)) > 1:
                 self._watch(topic)
 
     def _watch(self, topic: str) -> None:
