@@ -183,7 +183,7 @@ class Coordinator:
         self._last_i = -1            # the topic that completed the previous step
         self._acks_all_active = True
         self._pub = node.create_publisher(_clock_type(), protocol.ros_name(clock_topic),
-                                          protocol.qos_lockstep_writer())
+                                          protocol.qos_clock_writer())
         self._pub_raw = self._pub.handle.publish_raw
         self._set_sim_time = LeanLoop.sim_time_setter(node)
         self.state = "discovery"

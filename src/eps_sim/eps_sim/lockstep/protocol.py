@@ -77,7 +77,7 @@ __all__ = [
     "dt_ns_from_seconds", "step_to_ns", "ns_to_step", "stamp_to_ns", "ns_to_stamp",
     "step_to_stamp", "stamp_to_step", "is_due", "input_step", "StepGrid",
     "check_stamped_type", "qos_lockstep_writer", "qos_lockstep_reader", "qos_coordinator_reader",
-    "qos_best_effort_reader", "qos_end_of_run", "TRANSPORTS",
+    "qos_best_effort_reader", "qos_end_of_run", "qos_clock_writer", "TRANSPORTS",
     "qos_recorder_reader", "qos_free_run", "LOCKSTEP_DEPTH", "RECORDER_DEPTH",
     "RequiredTopics", "REJECT_KINDS", "SampleMemory", "LockstepIntegrityError", "describe_publishers",
     "EXIT_INTEGRITY", "write_json_atomically",
@@ -212,12 +212,22 @@ def qos_best_effort_reader(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
 
 
 def qos_lockstep_writer(depth: int = LOCKSTEP_DEPTH) -> QoSProfile:
-    """Publishers of /clock and of every lockstep topic: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST.
+    """Publishers of every lockstep topic (/clock: :func:`qos_clock_writer`): RELIABLE, TRANSIENT_LOCAL, KEEP_LAST.
 
     Reliable = lossless.  Transient-local writers match every reader (volatile or not) and hand
     the history to transient-local readers that match late (start-up races)."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def qos_clock_writer() -> QoSProfile:
+    """The /clock publisher: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1.  Every reader matches it, and
+    one that matches late (a monitor, RViz, a node started mid-run) gets the current time only,
+    never a burst of older ticks that would run its time backwards.  The lockstep needs no deeper
+    history: sim_clock publishes tick k+1 only once every participant has answered tick k, and a
+    participant that misses ticks it does not compute at (multi-rate) takes the next one."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 

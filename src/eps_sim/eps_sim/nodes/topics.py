@@ -17,6 +17,7 @@ from sensor_msgs.msg import Imu, JointState
 
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
+TF = "/tf"   # tf2_msgs/TFMessage odom -> base_link, where tf2_msgs is installed (vehicle_body tf_period; not recorded)
 
 # driver_input
 HANDWHEEL_COMMAND = "/driver/handwheel_command"   # JointState [handwheel]: angle mode pos/vel, torque mode effort

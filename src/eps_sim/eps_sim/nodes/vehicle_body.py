@@ -2,19 +2,32 @@
 
 Inputs (stamped k-1): /steering/joint_states (road_wheel position = delta), /driver/speed_command.
 Outputs (stamped k): /vehicle/imu, axle wrenches, steering-axis moment, slip, understeer, and
-last /vehicle/odom (the topic sim_clock waits for). ``ros2 run eps_sim vehicle_body``.
+last /vehicle/odom (the topic sim_clock waits for); odom -> base_link on /tf every ``tf_period`` steps
+where tf2_msgs is installed (not a lockstep output). ``ros2 run eps_sim vehicle_body``.
 """
 from __future__ import annotations
 
 from typing import Any, List
 
+from geometry_msgs.msg import TransformStamped
+from rclpy.qos import QoSProfile
+
 from ..driver import make_driver_config
+from ..lockstep import protocol
 from ..parts import VehiclePart
 from ..parts.frames import quaternion_from_roll_yaw
-from . import codecs
+from . import codecs, topics
 from .exchange import InputSlots, Publication, zeros
-from .common import declare_parameter_sets, run_node
+from .common import declare_int, declare_parameter_sets, run_node
 from .participant_node import ParticipantNode
+
+try:        # in a ROS install and the Docker image; not among the PyPI wheels
+    from tf2_msgs.msg import TFMessage
+except ImportError:
+    TFMessage = None
+
+#: tf2_ros.TransformBroadcaster's profile: reliable, volatile, depth 100
+TF_QOS = QoSProfile(depth=100)
 
 #: The parameter sets the body uses: the car but its steering, and the driver's speed (the initial speed).
 PARAMETER_SETS = ("vehicle.body", "vehicle.tyres", "vehicle.roll_kinematics", "vehicle.suspension", "vehicle.roll",
@@ -48,6 +61,14 @@ class VehicleBodyNode(ParticipantNode):
                                 named=orientation)
         self.publications = [(self.raw_output(p.codec), p) for p in (self.imu, self.front, self.rear, self.moment,
                                                                    self.slip, self.understeer, self.odom)]
+        self.tf_period = declare_int(self, "tf_period", 10, 0, 1_000_000,
+                                     "publish odom -> base_link on /tf every `tf_period` steps (0: never; "
+                                     "needs tf2_msgs)")
+        self.tf = None
+        if self.tf_period and TFMessage is None:
+            self.get_logger().info("no /tf: tf2_msgs is not installed (it is in a ROS install and the Docker image)")
+        elif self.tf_period:
+            self.tf = self.create_publisher(TFMessage, protocol.ros_name(topics.TF), TF_QOS)
 
     def compute(self, k: int, inputs: List[Any]) -> None:
         part = self.part
@@ -61,6 +82,19 @@ class VehicleBodyNode(ParticipantNode):
                  "z": body.road_wheel_angle - body.understeer_angle}
         for publisher, publication in self.publications:   # odometry last: the topic sim_clock waits for
             publisher.publish_serialized(publication.encode(sec, nsec, body, **named))
+        if self.tf is not None and k % self.tf_period == 0:    # for RViz and Foxglove's 3D panel
+            self.tf.publish(TFMessage(transforms=[odom_transform(sec, nsec, body.x, body.y, (qx, qy, qz, qw))]))
+
+
+def odom_transform(sec: int, nsec: int, x: float, y: float, quaternion: tuple[float, float, float, float]):
+    """The odom -> base_link transform of /tf: the pose /vehicle/odom carries (x, y; roll and yaw)."""
+    t = TransformStamped()
+    t.header.stamp.sec, t.header.stamp.nanosec = sec, nsec
+    t.header.frame_id, t.child_frame_id = topics.ODOM_FRAME, topics.BASE_FRAME
+    t.transform.translation.x, t.transform.translation.y = x, y
+    r = t.transform.rotation
+    r.x, r.y, r.z, r.w = quaternion
+    return t
 
 
 def main(args=None) -> int:
