@@ -262,6 +262,22 @@ def test_weave_and_sine_with_dwell_scenarios_analyse(tmp_path):
     assert abs(s["yaw_rate_ratio_1_00s"]) < 0.35 and s["lateral_displacement_1_07s_m"] > 1.0
 
 
+def test_the_weave_scenario_draws_a_steering_feel_curve_and_the_seeds_damping_would_not(tmp_path):
+    """analysis_weave.yaml states a typical EPS motor damping (docs/MODEL.md §9.2): the loop's torque
+    at zero a_y is a fraction of its peak, with a torque gradient through 0 a_y. The same weave with
+    seed 001's B_m (18 N*m*s/rad at the column) is almost all damping: a loop nearly as wide as high."""
+    path = SCENARIOS / "analysis_weave.yaml"
+    feel = analyze(batch_run(tmp_path / "feel", "analysis_weave").source, scenario=path)["metrics"]["weave"]
+    assert 1.8 < feel["peak_lateral_acceleration_mps2"] < 2.6
+    assert 1.5 < feel["peak_torque_Nm"] < 2.5
+    assert 0.15 < feel["torque_at_zero_ay_Nm"] / feel["peak_torque_Nm"] < 0.5
+    assert 0.3 < feel["torque_gradient_at_zero_ay_Nm_per_mps2"] < 3.0
+    seed_damping = load_scenario(path, {"vehicle.steering.motor_damping": 0.02})
+    BatchEngine(seed_damping).run().save(tmp_path / "seed.npz")
+    seed = analyze(load_signals(tmp_path / "seed.npz", scenario=path).source, scenario=path)["metrics"]["weave"]
+    assert seed["torque_at_zero_ay_Nm"] / seed["peak_torque_Nm"] > 0.9
+
+
 def test_speed_sweep_points_equal_the_bicycle_yaw_rate_gain(tmp_path):
     speeds = [10.0, 25.0, 40.0]
     times, table = [0.0], [speeds[0]]

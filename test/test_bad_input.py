@@ -403,3 +403,60 @@ def test_the_version_and_every_commands_exit_statuses_are_in_the_help():
     assert {"quickstart", "batch", "run", "bag", "replay", "analyze", "report", "stability", "sweep"} <= set(commands)
     for name, command in commands.items():
         assert "exit status" in command.format_help(), name
+
+
+# ------------------------------------------------------------------ a scenario's own parameters
+def _with_parameters(tmp_path: Path, parameters) -> Path:
+    path = write_variant(paths.resolve(SCENARIO), tmp_path)
+    data = read_yaml(path)
+    data["parameters"] = parameters
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+DAMPING = {"value": 0.002, "unit": "N*m*s/rad", "source": "chosen", "note": "a test"}
+
+
+def test_a_scenarios_parameters_replace_the_files_entries_under_the_callers_overrides(tmp_path):
+    path = _with_parameters(tmp_path, {"vehicle.steering.motor_damping": DAMPING})
+    assert load_scenario(path).vehicle.steering.motor_damping == 0.002
+    assert load_scenario(path, {"vehicle.steering.motor_damping": 0.01}).vehicle.steering.motor_damping == 0.01
+    assert load_scenario(paths.resolve(SCENARIO)).vehicle.steering.motor_damping == 0.02     # the file's
+
+
+@pytest.mark.ros
+def test_every_node_uses_the_scenarios_parameters(ros_context, tmp_path):
+    path = _with_parameters(tmp_path, {"vehicle.steering.motor_damping": DAMPING})
+    plant = SteeringPlantNode(context=ros_context, parameter_overrides=[Parameter("scenario_file", value=str(path))])
+    try:
+        assert plant.get_parameter("vehicle.steering.motor_damping").value == 0.002
+        assert plant.part.column.params.motor_damping == 0.002
+    finally:
+        plant.close()
+
+
+@pytest.mark.parametrize("parameters, key, why", [
+    ([1, 2], "parameters", "expected a mapping of parameter names to entries"),
+    ({"body.mass": {**DAMPING}}, "parameters.body.mass", "must start with one of vehicle., controller., driver."),
+    ({"vehicle.steering.motor_damping": 0.002}, "parameters.vehicle.steering.motor_damping",
+     "expected an entry {value, unit, source}"),
+    ({"vehicle.steering.motor_damping": {"value": 0.002, "unit": "N*m*s/rad"}},
+     "parameters.vehicle.steering.motor_damping", "missing source"),
+    ({"vehicle.steering.motor_dampng": {**DAMPING}}, "parameters.vehicle.steering.motor_dampng",
+     "vehicle.steering.motor_damping"),
+    ({"vehicle.steering.motor_damping": {**DAMPING, "unit": "kg"}}, "parameters.vehicle.steering.motor_damping",
+     "unit is 'kg', expected 'N*m*s/rad'"),
+    ({"vehicle.steering.motor_damping": {**DAMPING, "value": -1.0}}, "parameters.vehicle.steering.motor_damping",
+     "must be >= 0 N*m*s/rad (got -1)"),
+    ({"controller.current_limit": {"value": 5.0, "unit": "kA", "source": "x"}}, "parameters.controller.current_limit",
+     "unit is 'kA', expected 'A'"),
+])
+def test_a_bad_scenario_parameter_names_the_scenario_file_and_key(tmp_path, parameters, key, why):
+    path = _with_parameters(tmp_path, parameters)
+    with pytest.raises(ParameterError) as caught:
+        load_scenario(path)
+    assert caught.value.file == str(path) and caught.value.key == key and why in caught.value.reason, caught.value
+    out = tmp_path / "out"
+    done = eps_sim("batch", str(path), "--out", str(out))
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1 and f"{path}: {key}: " in done.stderr
+    assert not out.exists()

@@ -86,6 +86,21 @@ def test_an_exported_variant_reproduces_its_row_and_trajectory(tmp_path):
             assert np.array_equal(values, again.signals[name], equal_nan=True), name
 
 
+def test_exporting_a_variant_of_what_the_scenario_itself_states_keeps_the_variants_value(tmp_path):
+    """analysis_weave.yaml states vehicle.steering.motor_damping itself (its `parameters`): an exported
+    variant of a sweep over it loads to the variant's value, not back to the scenario's."""
+    weave = REPO / "config" / "scenarios" / "analysis_weave.yaml"
+    spec_path = tmp_path / "spec.yaml"
+    spec_path.write_text(f"format: eps_sim/sweep/1\nscenario: {weave}\nduration: 1.5\nparameters:\n"
+                         "  vehicle.steering.motor_damping: {values: [0.004, 0.01]}\nsampling: {method: grid}\n",
+                         encoding="utf-8")
+    assert load_scenario(weave).vehicle.steering.motor_damping == 0.002
+    for variant, damping in ((0, 0.004), (1, 0.01)):
+        done = sweep(spec_path, "--export", variant, "--out", tmp_path / f"v{variant}" / "scenario.yaml")
+        assert done.returncode == 0, done.stderr
+        assert load_scenario(tmp_path / f"v{variant}" / "scenario.yaml").vehicle.steering.motor_damping == damping
+
+
 def test_a_refused_value_is_a_row_with_its_status_and_the_rest_runs(tmp_path):
     spec = write_spec(tmp_path, """parameters:
   vehicle.steering.torsion_bar_stiffness: {values: [-10.0, 115.0]}

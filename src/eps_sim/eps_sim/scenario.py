@@ -41,7 +41,7 @@ MANUAL_CONTROLLER = "controllers/manual.yaml"
 #: The parameter-name prefixes of the files' values (see :func:`load_scenario`).
 OVERRIDE_PREFIXES = ("vehicle.", "controller.", "driver.")
 TOP_LEVEL_KEYS = {"format", "name", "description", "vehicle", "controller", "model", "timing", "driver",
-                  "lockstep", "record"}
+                  "lockstep", "record", "parameters"}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -184,7 +184,9 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
 
     ``parameter_overrides`` (full names under :data:`OVERRIDE_PREFIXES`, e.g. a node's
     ``vehicle.body.mass``) replace file values and go through the same loaders, cross-field
-    checks included; a name that is no quantity of the run is refused.
+    checks included; a name that is no quantity of the run is refused. The scenario's own
+    ``parameters`` (the same names, each a sourced entry as in the vehicle files: ``{value, unit,
+    source, note}``) are applied the same way, under ``parameter_overrides``.
     """
     path = Path(path)
     data = read_mapping(path, TOP_LEVEL_KEYS)
@@ -194,7 +196,8 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
     for key in ("name", "vehicle", "timing", "driver"):
         if key not in data:
             raise ParameterError(path, key, "missing")
-    given = dict(parameter_overrides or {})
+    stated = _stated_parameters(data, path)
+    given = {**stated, **dict(parameter_overrides or {})}
     vehicle_path = referenced_file(_text(data, "vehicle", path), path, "vehicle")
     controller_path = None
     if data.get("controller") not in (None, "none"):
@@ -218,22 +221,18 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
                         timing=timing, driver=driver, lockstep=lockstep, record=record, raw=data)
     controller = load_assist_params(scenario.controller_file)
     plain_driver = make_driver_config(driver, str(path))
-    overrides.check_names(given, {
-        "vehicle.": VehicleParams, "controller.": AssistParams,
-        **{f"driver.{name}.": type(params) for name, params in driver_parameter_sets(plain_driver).items()}})
+    parameter_sets = {"vehicle.": VehicleParams, "controller.": AssistParams,
+                      **{f"driver.{name}.": type(params) for name, params in driver_parameter_sets(plain_driver).items()}}
+    try:
+        overrides.check_names(stated, parameter_sets)
+    except ParameterError as exc:
+        raise ParameterError(path, f"parameters.{exc.key}", exc.reason) from None
+    overrides.check_names(given, parameter_sets)
     if given:
-        vehicle_updates = overrides.under(given, "vehicle.")
-        if vehicle_updates:
-            vehicle = overrides.load_overridden(vehicle_from_mapping, read_yaml(vehicle_path), vehicle_path,
-                                                vehicle_updates, "vehicle.", "vehicle.")
-        driver_updates = overrides.under(given, "driver.")
-        overrides.load_overridden(lambda d, f: make_driver_config(d, str(f)), driver, path, driver_updates,
-                                  "", "driver.")
-        driver = overrides.apply(driver, driver_updates)
-        scenario = dataclasses.replace(scenario, vehicle=vehicle, driver=driver, overrides=given)
-        controller = scenario.controller_params()
+        scenario, controller = _with_overrides(scenario, given, stated, parameter_overrides or {})
     if scenario.tyre_model == "magic_formula":
-        scenario = dataclasses.replace(scenario, vehicle=with_magic_formula_file(vehicle, vehicle_path, required=True))
+        scenario = dataclasses.replace(scenario, vehicle=with_magic_formula_file(scenario.vehicle, vehicle_path,
+                                                                                 required=True))
     _check_controller_fits_steering(scenario, controller)
     _check_manoeuvre_starts_in_time(scenario)
     return scenario
@@ -250,6 +249,48 @@ def _load_overridden_file(build: Callable[[Any, Path], T], file: Path, updates: 
     if not updates:
         return plain
     return overrides.load_overridden(build, data, file, updates, name_prefix, name_prefix)
+
+
+def _with_overrides(scenario: Scenario, given: Mapping[str, Any], stated: Mapping[str, Any],
+                    from_caller: Mapping[str, Any]) -> tuple[Scenario, AssistParams]:
+    """The scenario with ``given`` applied, and its controller (see :func:`load_scenario`); a value
+    the scenario's own ``parameters`` stated (not the caller's) that a loader refuses names the
+    scenario file."""
+    vehicle_path, path, vehicle, driver = scenario.vehicle_path, scenario.path, scenario.vehicle, scenario.driver
+    try:
+        vehicle_updates = overrides.under(given, "vehicle.")
+        if vehicle_updates:
+            vehicle = overrides.load_overridden(vehicle_from_mapping, read_yaml(vehicle_path), vehicle_path,
+                                                vehicle_updates, "vehicle.", "vehicle.")
+        driver_updates = overrides.under(given, "driver.")
+        overrides.load_overridden(lambda d, f: make_driver_config(d, str(f)), driver, path, driver_updates,
+                                  "", "driver.")
+        driver = overrides.apply(driver, driver_updates)
+        scenario = dataclasses.replace(scenario, vehicle=vehicle, driver=driver, overrides=given)
+        controller = scenario.controller_params()
+    except ParameterError as exc:
+        if exc.key in stated and exc.key not in from_caller:
+            raise ParameterError(path, f"parameters.{exc.key}", exc.reason) from None
+        raise
+    return scenario, controller
+
+
+def _stated_parameters(data: Mapping[str, Any], path: Path) -> dict[str, dict[str, Any]]:
+    """The scenario's ``parameters``: dotted names under :data:`OVERRIDE_PREFIXES`, each a sourced
+    entry ``{value, unit, source[, note]}`` that replaces the file's entry (its loader converts the
+    unit and checks the value)."""
+    stated = data.get("parameters") or {}
+    if not isinstance(stated, Mapping):
+        raise ParameterError(path, "parameters", "expected a mapping of parameter names to entries")
+    for name, entry in stated.items():
+        if not isinstance(name, str) or not name.startswith(OVERRIDE_PREFIXES):
+            raise ParameterError(path, f"parameters.{name}",
+                                 f"must start with one of {', '.join(OVERRIDE_PREFIXES)}")
+        if not isinstance(entry, Mapping) or "value" not in entry:
+            raise ParameterError(path, f"parameters.{name}", "expected an entry {value, unit, source}")
+        if not entry.get("source"):
+            raise ParameterError(path, f"parameters.{name}", "missing source (every value says where it comes from)")
+    return dict(stated)
 
 
 def _check_whole_steps(timing: Timing, path: Path) -> None:

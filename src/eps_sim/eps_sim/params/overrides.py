@@ -66,7 +66,8 @@ def check_names(overrides: Mapping[str, Any], parameter_sets: Mapping[str, type]
 
 
 def apply(data: Mapping[str, Any], updates: Mapping[str, Any]) -> dict[str, Any]:
-    """A copy of ``data`` with each dotted key set to its value (a mapping entry keeps its unit).
+    """A copy of ``data`` with each dotted key set to its value (a mapping entry keeps its unit); a
+    value that is itself an entry (a mapping with ``value``: a scenario's ``parameters``) replaces it.
 
     The mappings on the way to a changed key are copied, the rest is shared with ``data`` (which
     the loaders only read)."""
@@ -79,7 +80,10 @@ def apply(data: Mapping[str, Any], updates: Mapping[str, Any]) -> dict[str, Any]
             node[head] = dict(child) if isinstance(child, Mapping) else {}
             node = node[head]
         entry = node.get(leaf)
-        node[leaf] = {**entry, "value": value} if isinstance(entry, Mapping) and "value" in entry else value
+        if isinstance(value, Mapping):
+            node[leaf] = dict(value)
+        else:
+            node[leaf] = {**entry, "value": value} if isinstance(entry, Mapping) and "value" in entry else value
     return out
 
 

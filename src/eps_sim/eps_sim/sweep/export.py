@@ -53,6 +53,12 @@ def export_variant(spec: SweepSpec, variant: int, out_file: Path) -> list[Path]:
     reference = load_scenario(spec.scenario, overrides)        # a refused value: its ParameterError
     source = f"sweep {spec.name} ({spec.path}), variant {variant}"
     data = read_yaml(spec.scenario)
+    stated = data.get("parameters")
+    if isinstance(stated, dict):             # the scenario's own values of what the sweep varies: the copies hold them
+        for name in overrides:
+            stated.pop(name, None)
+        if not stated:
+            del data["parameters"]
     if spec.duration is not None:
         data.setdefault("timing", {})["duration"] = spec.duration
     files = {"vehicle": None, "controller": None}
