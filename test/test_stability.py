@@ -636,6 +636,39 @@ def test_cli_runs_and_writes_outputs(tmp_path, capsys) -> None:
     assert data["options"]["delay"] == "none" and len(data["speeds"]) == 12
 
 
+@pytest.mark.parametrize("speed", [10.0, 30.0, 55.0])
+def test_cli_subsystem_vehicle_is_the_bicycle_with_its_steering_locked(tmp_path, capsys, speed) -> None:
+    """--subsystem vehicle: the states v, r and the eigenvalues of the closed-form bicycle (locked
+    steering, delta = 0: Genta/Milliken) s^2 - tr(A) s + det(A) = 0 with
+    A = [[-(Cf+Cr)/(m u), -u - (a Cf - b Cr)/(m u)], [-(a Cf - b Cr)/(I u), -(a^2 Cf + b^2 Cr)/(I u)]]."""
+    code = stability_main(["--vehicle", "vehicles/seed001_ning2013.yaml", "--controller", "none", "--subsystem",
+                           "vehicle", "--speeds", f"{speed}:{speed}:1", "--no-plots", "--out", str(tmp_path)])
+    assert code == 0 and "subsystem vehicle" in capsys.readouterr().out
+    data = json.loads((tmp_path / "stability.json").read_text())
+    assert data["states"] == ["v", "r"] and data["options"]["subsystem"] == "vehicle"
+    body = load_vehicle(CONFIG / "vehicles" / "seed001_ning2013.yaml").body
+    tyres = load_vehicle(CONFIG / "vehicles" / "seed001_ning2013.yaml").tyres
+    m, i_z, a, b = body.mass, body.yaw_inertia, body.cg_to_front_axle, body.cg_to_rear_axle
+    cf, cr, u = tyres.front_cornering_stiffness, tyres.rear_cornering_stiffness, speed
+    matrix = np.array([[-(cf + cr) / (m * u), -u - (a * cf - b * cr) / (m * u)],
+                       [-(a * cf - b * cr) / (i_z * u), -(a * a * cf + b * b * cr) / (i_z * u)]])
+    expected = sorted((z for z in np.linalg.eigvals(matrix) if z.imag >= 0.0), key=lambda z: (z.real, z.imag))  # a mode a pair
+    got = sorted((complex(mode["eigenvalue"]["real"], mode["eigenvalue"]["imag"]) for mode in data["points"][0]["modes"]),
+                 key=lambda z: (z.real, z.imag))
+    assert np.allclose(got, expected, rtol=1e-9, atol=1e-12), (got, expected)
+
+
+def test_cli_subsystem_steering_has_the_column_states_only(tmp_path, capsys) -> None:
+    code = stability_main(["--vehicle", "vehicles/seed001_ning2013.yaml", "--controller", "controllers/column_eps_default.yaml",
+                           "--subsystem", "steering", "--handwheel", "held", "--speeds", "10:40:4", "--no-plots",
+                           "--out", str(tmp_path)])
+    captured = capsys.readouterr()
+    assert code == 0 and "subsystem steering" in captured.out and captured.err == ""
+    data = json.loads((tmp_path / "stability.json").read_text())
+    assert not {"v", "r"} & set(data["states"]) and {"theta_c", "omega_c"} <= set(data["states"])
+    assert all(point["stable"] for point in data["points"])
+
+
 def test_cli_with_scenario_and_discrete_delay(tmp_path, capsys) -> None:
     code = stability_main(["--scenario", str(CONFIG / "scenarios" / "stability_release_assist.yaml"), "--speeds",
                            "10:40:4", "--delay", "discrete", "--no-plots", "--out", str(tmp_path)])

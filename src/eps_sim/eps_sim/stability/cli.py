@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import Sequence
 
@@ -27,7 +28,7 @@ from ..control import AssistParams, load_assist_params
 from ..params.errors import ParameterError
 from ..params.vehicle import VehicleParams, load_vehicle
 from .errors import StabilityError
-from .options import DELAYS, DOFS, HANDWHEEL, MAP_PARAMETERS, METHODS, TYRE_MODELS, StabilityOptions
+from .options import DELAYS, DOFS, HANDWHEEL, MAP_PARAMETERS, METHODS, SUBSYSTEMS, TYRE_MODELS, StabilityOptions
 
 
 def parse_range(text: str, what: str) -> list[float]:
@@ -88,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         options = StabilityOptions(dof=dof, handwheel=args.handwheel, delay=args.delay, controller_dt=dt,
                                    delay_steps=args.delay_steps, pade_order=args.pade_order,
                                    operating_torque=args.operating_torque, boost_gain=args.boost_gain,
-                                   method=args.method, tyre_model=args.tyre_model)
+                                   method=args.method, tyre_model=args.tyre_model, subsystem=args.subsystem)
         speeds = parse_range(args.speeds, "--speeds")
         map_values: dict[str, list[float]] = {}
         for item in args.map_range or []:
@@ -100,8 +101,10 @@ def run(args: argparse.Namespace) -> int:
         from .analysis import analyse_stability    # here: scipy, which the argument parser need not import
         from .seed001 import PAPER_CRITICAL_SPEED
         reference = PAPER_CRITICAL_SPEED if vehicle.name.startswith("seed001") else None
-        report = analyse_stability(vehicle, controller, speeds, options, maps=tuple(dict.fromkeys(args.map or [])),
-                                   map_values=map_values, reference_critical_speed=reference)
+        with warnings.catch_warnings():   # scipy on a singular A (a free steering without road load): the
+            warnings.simplefilter("ignore", RuntimeWarning)      # summary says what the eigenvalues say
+            report = analyse_stability(vehicle, controller, speeds, options, maps=tuple(dict.fromkeys(args.map or [])),
+                                       map_values=map_values, reference_critical_speed=reference)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         files = [report.write_json(out / "stability.json")]
@@ -129,6 +132,10 @@ def add_stability_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
                    help="controller file, or none for manual steering (default: the scenario's, else none)")
     p.add_argument("--dof", choices=DOFS, default=None, help="vehicle model (default: the scenario's, else bicycle)")
     p.add_argument("--speeds", default="1:60:60", metavar="START:STOP:N", help="speeds in m/s (default %(default)s)")
+    p.add_argument("--subsystem", choices=SUBSYSTEMS, default="coupled",
+                   help="coupled: steering and vehicle together; vehicle: the car with its steering locked "
+                        "(road-wheel angle 0); steering: the column and EPS without road load, which hands-free "
+                        "turns freely (a zero eigenvalue: use --handwheel held) (default %(default)s)")
     p.add_argument("--handwheel", choices=HANDWHEEL, default="free",
                    help="free: hands off, T_h = 0; held: theta_h = 0 (default %(default)s)")
     p.add_argument("--delay", choices=DELAYS, default="none",

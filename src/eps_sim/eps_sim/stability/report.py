@@ -118,7 +118,8 @@ class StabilityReport:
         """A few lines: configuration, critical speed vs the reference, modes at one speed, Lyapunov, maps."""
         o = self.options
         speeds = self.speeds
-        lines = [f"stability of {self.vehicle_name} with controller {self.controller_name}: {o.dof}, handwheel "
+        lines = [f"stability of {self.vehicle_name} with controller {self.controller_name}: {o.dof}, "
+                 + ("" if o.subsystem == "coupled" else f"subsystem {o.subsystem}, ") + "handwheel "
                  f"{o.handwheel}, delay {o.delay}" + (f" (tau = {o.delay_time * 1e3:g} ms, Padé {o.pade_order})"
                                                       if o.delay == "pade" else "")
                  + (f" (dt = {o.controller_dt * 1e3:g} ms)" if o.delay == "discrete" else "")
