@@ -278,6 +278,27 @@ def test_the_weave_scenario_draws_a_steering_feel_curve_and_the_seeds_damping_wo
     assert seed["torque_at_zero_ay_Nm"] / seed["peak_torque_Nm"] > 0.9
 
 
+def test_the_linear_sideslip_is_v_over_u_and_equals_the_bicycles_closed_form(tmp_path):
+    """step metrics give both sideslips: atan2(v, u) (vehicle.beta) and the linear references' v/u,
+    which for the linear bicycle is the steady state of m(v' + u r) = F_yf + F_yr, I r' = a F_yf - b F_yr
+    (Genta / Milliken): x = -A^-1 B delta."""
+    run = batch_run(tmp_path, "analysis_step_short", model={"dof": "bicycle", "linear": True},
+                    timing={"dt": 0.001, "duration": 6.0})
+    m = step_steer_metrics(run)
+    from eps_sim.params.vehicle import load_vehicle
+    car = load_vehicle(SCENARIOS.parent / "vehicles" / "seed000_luo2020.yaml")
+    mass, inertia = car.body.mass, car.body.yaw_inertia
+    a, b = car.body.cg_to_front_axle, car.body.cg_to_rear_axle
+    cf, cr, u = car.tyres.front_cornering_stiffness, car.tyres.rear_cornering_stiffness, m["speed_mps"]
+    matrix = np.array([[-(cf + cr) / (mass * u), -u - (a * cf - b * cr) / (mass * u)],
+                       [-(a * cf - b * cr) / (inertia * u), -(a * a * cf + b * b * cr) / (inertia * u)]])
+    v_per_delta = -np.linalg.solve(matrix, np.array([cf / mass, a * cf / inertia]))[0]
+    delta = m["road_wheel_angle_steady_rad"]
+    assert m["sideslip_steady_linear_rad"] == pytest.approx(v_per_delta / u * delta, rel=1e-4)
+    assert m["sideslip_steady_rad"] == pytest.approx(math.atan(m["sideslip_steady_linear_rad"]), rel=1e-6)
+    assert m["sideslip_steady_rad"] != m["sideslip_steady_linear_rad"]
+
+
 def test_speed_sweep_points_equal_the_bicycle_yaw_rate_gain(tmp_path):
     speeds = [10.0, 25.0, 40.0]
     times, table = [0.0], [speeds[0]]

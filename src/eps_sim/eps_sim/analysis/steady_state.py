@@ -28,6 +28,7 @@ from ._numeric import line_fit, tail_mean, window
 from .errors import AnalysisError
 from .manoeuvre import ManoeuvreInfo
 from .signals import RunSignals
+from .step import linear_sideslip
 
 DEFAULT_AY_RANGE = (0.5, 4.0)
 STANDARD_GRAVITY = 9.80665
@@ -72,6 +73,9 @@ def gradients(run: RunSignals, mask: np.ndarray, sign: float = 1.0) -> dict[str,
     for name, key in (("vehicle.beta", "sideslip_gradient"), ("vehicle.phi", "roll_gradient")):
         if name in run:
             out[key] = _gradient(ay, sign * run.signals[name][mask], g, key)
+    linear = linear_sideslip(run)            # v/u, the linear references' sideslip (beta: atan2(v, u))
+    if linear is not None:
+        out["sideslip_gradient_linear"] = _gradient(ay, sign * linear[mask], g, "sideslip_gradient_linear")
     return out
 
 

@@ -100,6 +100,16 @@ def step_response(t: np.ndarray, y: np.ndarray, inp: StepInput, steady_window_s:
         overshoot=max(0.0, z_pk - 1.0) if has_peak else 0.0)
 
 
+def linear_sideslip(run: RunSignals) -> Optional[np.ndarray]:
+    """v/u, the sideslip of the linear textbook models (beta = atan2(v, u) is the body's angle; the
+    two differ by under 0.1 % below 3 degrees); None without both signals."""
+    if "vehicle.v" not in run or "vehicle.speed" not in run:
+        return None
+    speed = run.signals["vehicle.speed"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(speed > 0.0, run.signals["vehicle.v"] / speed, np.nan)
+
+
 def step_steer_metrics(run: RunSignals, steady_window_s: float = 0.5) -> dict[str, Any]:
     """ISO 7401 step metrics of yaw rate and lateral acceleration (plus sideslip/roll/road wheel).
 
@@ -107,7 +117,9 @@ def step_steer_metrics(run: RunSignals, steady_window_s: float = 0.5) -> dict[st
     ``handwheel_angle_initial_rad``/``_final_rad``, ``yaw_rate`` and ``lateral_acceleration``
     (see :meth:`StepResponse.as_dict`; yaw-rate gain in 1/s per rad of steering-wheel angle,
     lateral-acceleration gain in (m/s²)/rad), ``yaw_rate_gain_road_wheel_1_s`` (r/δ, the
-    quantity of seed 000 eq. 20), and steady sideslip, roll and road-wheel angle.
+    quantity of seed 000 eq. 20), and steady sideslip, roll and road-wheel angle. Sideslip twice:
+    ``sideslip_steady_rad`` of ``vehicle.beta`` = atan2(v, u), the body's angle, and
+    ``sideslip_steady_linear_rad`` = v/u, the small-angle sideslip of the linear references.
     """
     t = run.time
     theta_h, r, a_y = run.require("plant.theta_h", "vehicle.r", "vehicle.a_y", purpose="the ISO 7401 step metrics")
@@ -131,6 +143,9 @@ def step_steer_metrics(run: RunSignals, steady_window_s: float = 0.5) -> dict[st
                       ("vehicle.speed", "speed_mps")):
         if name in run:
             out[key] = tail_mean(t, run.signals[name], steady_window_s)
+    linear = linear_sideslip(run)
+    if linear is not None:
+        out["sideslip_steady_linear_rad"] = tail_mean(t, linear, steady_window_s)
     if "vehicle.beta" in run and out["yaw_rate"]["peak_response_time_s"] is not None:
         # TB factor (peak yaw-rate response time x steady sideslip, deg s): a common ISO 7401 summary
         out["tb_factor_deg_s"] = out["yaw_rate"]["peak_response_time_s"] * abs(np.degrees(out["sideslip_steady_rad"]))
