@@ -200,7 +200,8 @@ def test_mf_symmetric_set_is_odd_in_slip(symmetric: MagicFormulaCoefficients) ->
 def test_mf_peak_force_is_mu_y_fz(shipped: MagicFormulaCoefficients, symmetric: MagicFormulaCoefficients,
                                   tyre_load: float) -> None:
     dfz = (tyre_load - 4000.0) / 4000.0
-    peak_axle = 2.0 * (0.990 + 0.145 * dfz) * tyre_load  # D = mu_y F_z, mu_y = PDY1 + PDY2 dfz
+    # D = |mu_y| F_z with Pacejka's Table A3.1 mu_y = -0.990 + 0.145 dfz (ISO sign): falls with load
+    peak_axle = 2.0 * (0.990 - 0.145 * dfz) * tyre_load
     alphas = grid(-0.6, 0.6, 2401)
     forces = [MagicFormulaAxleTyre(symmetric).lateral(a, 2.0 * tyre_load)[0] for a in alphas]
     assert max(forces) == pytest.approx(peak_axle, rel=1e-3)
@@ -283,7 +284,7 @@ def _delete_pdy1(d: dict) -> None:
     (lambda d: d["aligning"].update(QBZ1=float("nan")), "aligning.QBZ1"),
     (lambda d: d["vertical"].update(FNOMIN=0.0), "vertical.FNOMIN"),
     (lambda d: d["dimension"].update(UNLOADED_RADIUS={"value": -0.3, "unit": "m"}), "dimension.UNLOADED_RADIUS"),
-    (lambda d: d["lateral"].update(PDY1=-0.99), "lateral.PDY1"),
+    (lambda d: d["lateral"].update(PDY1=0.0), "lateral"),        # (PDY1 < 0 is read: see the .tir tests)
     (lambda d: d["lateral"].update(PCY1=0.0), "lateral.PCY1"),
     (lambda d: d["lateral"].update(PKY1=14.95), "lateral.PKY1"),  # wrong (non-ISO) sign
     (lambda d: d["vertical"].update(FNOMIN={"value": 4.0, "unit": "kN"}), "vertical.FNOMIN"),
@@ -349,6 +350,36 @@ def test_read_tir_refuses_mf61_and_bad_values(tmp_path: Path, shipped: MagicForm
     with pytest.raises(ParameterError) as info:
         read_tir(bad)
     assert info.value.key == "LATERAL_COEFFICIENTS.PCY1" and str(bad) in str(info.value)
+
+
+def _tir_with(shipped: MagicFormulaCoefficients, path: Path, **lateral: float) -> Path:
+    """A .tir of ``shipped`` with these [LATERAL_COEFFICIENTS] entries written as given."""
+    write_tir(shipped, path)
+    lines = []
+    for line in path.read_text().splitlines():
+        name = line.split("=")[0].strip()
+        lines.append(f"{name:<24} = {lateral[name]!r}" if name in lateral and "=" in line else line)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_tir_that_prints_mu_y_negative_is_the_same_tyre(tmp_path: Path, shipped: MagicFormulaCoefficients) -> None:
+    """PDY1 < 0 with PDY2 of the opposite sense, as Pacejka's Table A3.1 prints them: D_y -> -D_y
+    leaves F_y0 unchanged (B_y = K_y/(C_y D_y) flips with it: D sin(C atan(B a)) is even in the pair),
+    so the file reads as mu_y = -(PDY1 + PDY2 df_z), the positive form; PDY1 = 0 is refused."""
+    lat = shipped.lateral
+    read = read_tir(_tir_with(shipped, tmp_path / "negative.tir", PDY1=-lat.PDY1, PDY2=-lat.PDY2))
+    assert (read.lateral.PDY1, read.lateral.PDY2) == (lat.PDY1, lat.PDY2) and read.lateral == lat
+    plain, flipped = MagicFormulaAxleTyre(shipped), MagicFormulaAxleTyre(read)
+    for alpha in (-0.2, -0.03, 0.0, 0.01, 0.08, 0.3):
+        for load in (5000.0, 8000.0, 13000.0):
+            assert flipped.lateral(alpha, load, 0.01) == plain.lateral(alpha, load, 0.01)
+    # the invariance itself, on the formula's core: D sin(C atan(B alpha)), B = K / (C D)
+    c, k, alpha = lat.PCY1, -15.0 * 4000.0, 0.05
+    core = lambda d: d * math.sin(c * math.atan(k / (c * d) * alpha))   # noqa: E731
+    assert core(-lat.PDY1 * 4000.0) == pytest.approx(core(lat.PDY1 * 4000.0), rel=1e-14)
+    with pytest.raises(ParameterError, match="PDY1 must not be 0"):
+        read_tir(_tir_with(shipped, tmp_path / "zero.tir", PDY1=0.0))
 
 
 # ------------------------------------------------------------------------------ make_axle_tyres

@@ -16,10 +16,13 @@
 # published 205/55R16 MF set was at hand, and the 205/60R15 is the closest standard set.
 # The book writes its set in MF-2006 form (PKY4 = 2, PKY5 = 0); at zero camber that form
 # reduces to the MF 5.2 equations used here, apart from MF-2006's alpha* = tan(alpha). Re-expression (each marked with a `note` below):
-#  * PDY1: the book prints -0.990 (its table carries the ISO sign in D_y). The MF 5.2 .tir
-#    habit is PDY1 > 0 with the sign in PKY1 alone. Because sin(C atan(.)) is odd, D_y -> -D_y
-#    with B_y = K_y/(C_y D_y) -> -B_y leaves F_y0 unchanged at every slip angle; B_y enters M_z0
-#    only through QBZ10 = 0. So +0.990 here is exact.
+#  * PDY1, PDY2: the book prints -0.990 and +0.145 (its table carries the ISO sign in D_y:
+#    mu_y = -0.990 + 0.145 df_z, a friction that falls with load). The MF 5.2 .tir habit is
+#    mu_y > 0 with the sign in PKY1 alone. Because sin(C atan(.)) is odd, D_y -> -D_y with
+#    B_y = K_y/(C_y D_y) -> -B_y leaves F_y0 unchanged at every slip angle and load; B_y enters
+#    M_z0 only through QBZ10 = 0. So mu_y = 0.990 - 0.145 df_z here is exact: both negated
+#    (until 2026-12-23 PDY2 kept the book's sign, which made the friction rise with load). A .tir
+#    written as the book prints it reads the same (magic_formula.py, MagicFormulaLateral).
 #  * PHY3: MF-2006 has no PHY3; its camber thrust comes from K_ygamma0 = F_z (PKY6 + PKY7 dfz)
 #    with PKY6 = -0.92, PKY7 = -0.24. PHY3 = F_z0 (PKY6 - PVY3) / K_y(F_z0) = 0.0337 reproduces
 #    the book's camber stiffness -3680 N/rad per tyre at the nominal load (approximate off it).
@@ -53,7 +56,8 @@ lateral:                 # Table A3.1, lateral force pure side slip
   PCY1: 1.193
   PDY1: {value: 0.990, unit: "1", source: "Table A3.1 prints -0.990",
          note: "sign moved into B_y (PKY1 < 0), exact re-expression, see header"}
-  PDY2: 0.145
+  PDY2: {value: -0.145, unit: "1", source: "Table A3.1 prints 0.145",
+         note: "negated with PDY1 (D_y -> -D_y as a whole), exact re-expression, see header"}
   PDY3: -11.23
   PEY1: -1.003
   PEY2: -0.537

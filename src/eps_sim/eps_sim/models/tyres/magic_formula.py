@@ -108,7 +108,8 @@ class MagicFormulaLateral:
     """[LATERAL_COEFFICIENTS] of a .tir file used by pure lateral slip (ISO signs)."""
 
     PCY1: float = _coefficient("shape factor C_fy for lateral forces", gt=0)
-    PDY1: float = _coefficient("lateral friction mu_y at F_z0 (ISO .tir: positive)", gt=0)
+    PDY1: float = _coefficient("lateral friction mu_y at F_z0 (ISO .tir: positive; a negative one is read "
+                               "with PDY2 negated: the same F_y, see __post_init__)")
     PDY2: float = _coefficient("variation of friction mu_y with load")
     PDY3: float = _coefficient("variation of friction mu_y with squared camber")
     PEY1: float = _coefficient("lateral curvature E_fy at F_z0")
@@ -118,6 +119,17 @@ class MagicFormulaLateral:
     PKY1: float = _coefficient("maximum of cornering stiffness K_fy/F_z0; negative in ISO signs "
                                "(positive alpha_iso gives negative F_y)", lt=0)
     PKY2: float = _coefficient("load at which K_fy reaches its maximum, in units of F_z0", gt=0)
+
+    def __post_init__(self) -> None:
+        """Some sources print mu_y negative (PDY1 < 0, PDY2 of the opposite sense). F_y0 is odd in
+        D_y through B_y = K_y / (C_y D_y) as well (4.E22-4.E26: D -> -D, B -> -B leaves D sin(C atan(B
+        alpha ...)) unchanged), so such a file is the same tyre: read as mu_y = -(PDY1 + PDY2 df_z),
+        which also keeps B_y's sign in the residual torque's B_r (4.E45) as in the positive form."""
+        if self.PDY1 == 0.0:
+            raise ValueError("PDY1 must not be 0 (mu_y at F_z0: no lateral force)")
+        if self.PDY1 < 0.0:
+            object.__setattr__(self, "PDY1", -self.PDY1)
+            object.__setattr__(self, "PDY2", -self.PDY2)
     PKY3: float = _coefficient("variation of K_fy/F_z0 with camber")
     PHY1: float = _coefficient("horizontal shift S_hy at F_z0")
     PHY2: float = _coefficient("variation of shift S_hy with load")
@@ -182,7 +194,7 @@ def load_magic_formula(path: str | Path) -> MagicFormulaCoefficients:
     """Read and validate a Magic Formula coefficient YAML file (format ``eps_sim/magic_formula/1``).
 
     Raises :class:`ParameterError` naming the file, the key and the reason for a missing,
-    unknown, non-numeric, non-finite or impossible value (e.g. FNOMIN <= 0, PDY1 <= 0, PKY1 >= 0).
+    unknown, non-numeric, non-finite or impossible value (e.g. FNOMIN <= 0, PDY1 = 0, PKY1 >= 0).
     """
     data = read_yaml(path)
     if isinstance(data, dict) and "format" in data:
