@@ -8,10 +8,16 @@ torque; the column model computes the angle). Format::
 
     driver:
       mode: angle                    # angle | torque
+      input: handwheel               # handwheel (default) | road_wheel: see below
       speed: {type: constant, value: {value: 22.222, unit: m/s}}   # eps_sim.driver.speed
       manoeuvre: {type: step, amplitude: {value: 0.5236, unit: rad}, start_time: 1.0}
       # or, instead of manoeuvre:
       # path: {type: double_lane_change, vehicle_width: 1.8, wheelbase: 2.6, start_x: 30.0}
+
+``input: road_wheel`` (angle mode only) tests the vehicle alone: the manoeuvre's angles are
+road-wheel angles, the driver commands the handwheel angle G_b delta (and its rate), and the
+steering is rigid (eps_sim.models.steering.SteeringColumn ``rigid``: no torsion bar, no assist), so
+the vehicle is steered with exactly the manoeuvre's road-wheel angle, one step later (the exchange).
 
 Lockstep contract (eps_sim.parts): ``Driver.step(k, obs)`` computes the step-k command from
 the step-(k-1) observation; time is ``t = k * dt`` from the integer step, never accumulated.
@@ -35,7 +41,9 @@ from .manoeuvres import MODE_UNITS, Manoeuvre, make_manoeuvre
 from .speed import ConstantSpeed, ConstantSpeedParams, SpeedProfile, make_speed_profile
 
 MODES = ("angle", "torque")
-DRIVER_KEYS = ("manoeuvre", "mode", "path", "speed")
+#: where the manoeuvre's angle applies (``driver.input``): the handwheel, or the road wheels (rigid steering)
+INPUTS = ("handwheel", "road_wheel")
+DRIVER_KEYS = ("input", "manoeuvre", "mode", "path", "speed")
 
 
 @dataclass(frozen=True)
@@ -46,10 +54,15 @@ class DriverConfig:
     speed: SpeedProfile
     manoeuvre: Manoeuvre | None = None
     path: DoubleLaneChangeParams | None = None
+    input: str = "handwheel"
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES} (got {self.mode!r})")
+        if self.input not in INPUTS:
+            raise ValueError(f"input must be one of {INPUTS} (got {self.input!r})")
+        if self.input == "road_wheel" and self.mode != "angle":
+            raise ValueError("input road_wheel needs mode angle (the road-wheel angle is prescribed)")
         if (self.manoeuvre is None) == (self.path is None):
             raise ValueError("give exactly one of manoeuvre (open loop) and path (closed loop)")
 
@@ -73,6 +86,12 @@ def make_driver_config(mapping: Mapping[str, Any], file: str = "<mapping>", *,
     mode = mapping["mode"]
     if mode not in MODES:
         raise ParameterError(file, f"{prefix}mode", f"must be one of {list(MODES)} (got {mode!r})")
+    steering_input = mapping.get("input", "handwheel")
+    if steering_input not in INPUTS:
+        raise ParameterError(file, f"{prefix}input", f"must be one of {list(INPUTS)} (got {steering_input!r})")
+    if steering_input == "road_wheel" and mode != "angle":
+        raise ParameterError(file, f"{prefix}input", f"road_wheel needs mode angle (got mode {mode!r}): the "
+                                                     "road-wheel angle is prescribed, the steering rigid")
     has_manoeuvre = mapping.get("manoeuvre") is not None
     has_path = mapping.get("path") is not None
     if has_manoeuvre == has_path:
@@ -80,9 +99,9 @@ def make_driver_config(mapping: Mapping[str, Any], file: str = "<mapping>", *,
     speed = make_speed_profile(mapping["speed"], file, prefix=f"{prefix}speed.")
     if has_manoeuvre:
         manoeuvre = make_manoeuvre(mapping["manoeuvre"], file, mode, prefix=f"{prefix}manoeuvre.")
-        return DriverConfig(mode=mode, speed=speed, manoeuvre=manoeuvre)
+        return DriverConfig(mode=mode, speed=speed, manoeuvre=manoeuvre, input=steering_input)
     path = make_path_params(mapping["path"], file, prefix=f"{prefix}path.")
-    return DriverConfig(mode=mode, speed=speed, path=path)
+    return DriverConfig(mode=mode, speed=speed, path=path, input=steering_input)
 
 
 def parameter_sets(config: DriverConfig) -> dict[str, Any]:
@@ -184,6 +203,8 @@ class Driver:
             assert config.manoeuvre is not None
             self._value = config.manoeuvre.value
             self._rate = config.manoeuvre.rate
+            # the handwheel angle per manoeuvre angle: G_b for road-wheel angles (x 1.0 is exact)
+            self._angle_scale = steering_ratio if config.input == "road_wheel" else 1.0
             self.step_into = self._step_angle if config.mode == "angle" else self._step_torque
 
     @property
@@ -214,8 +235,8 @@ class Driver:
     # step_into variants: every one writes all five fields (NaN where the mode does not command)
     def _step_angle(self, k: int, obs: DriverObservation, out: Any) -> None:
         t = k * self.dt
-        out.handwheel_angle = self._value(t)
-        out.handwheel_rate = self._rate(t)
+        out.handwheel_angle = self._value(t) * self._angle_scale
+        out.handwheel_rate = self._rate(t) * self._angle_scale
         out.handwheel_torque = math.nan
         if self._speed_is_constant:  # ConstantSpeed: speed(t) = value, acceleration(t) = 0.0
             out.speed = self._constant_speed
@@ -247,5 +268,5 @@ class Driver:
         self._path_steer(k, obs, out)  # writes handwheel_angle, handwheel_rate, handwheel_torque
 
 
-__all__ = ["DRIVER_KEYS", "MODES", "Driver", "DriverCommand", "DriverConfig", "DriverObservation",
+__all__ = ["DRIVER_KEYS", "INPUTS", "MODES", "Driver", "DriverCommand", "DriverConfig", "DriverObservation",
            "make_driver_config", "parameter_sets"]

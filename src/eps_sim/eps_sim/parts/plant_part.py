@@ -1,13 +1,15 @@
 """The steering column / assist motor plant as a lockstep part."""
 from __future__ import annotations
 
+from ..driver import make_driver_config
 from ..models.steering import SteeringColumn
 from ..scenario import Scenario
 
 
 class PlantPart:
     """Inputs (step k-1): handwheel command (torque, or angle and rate), motor command,
-    steering-axis moment from the vehicle.
+    steering-axis moment from the vehicle. With the driver's ``input: road_wheel`` the steering is
+    rigid (SteeringColumn ``rigid``): the road-wheel angle is the driver's.
 
     Outputs: the column's angles, rates and torques (attributes of ``column``).
     """
@@ -17,8 +19,9 @@ class PlantPart:
                "motor_torque", "assist_torque_column")
 
     def __init__(self, scenario: Scenario, handwheel_mode: str, motor_mode: str) -> None:
+        rigid = make_driver_config(scenario.driver, str(scenario.path)).input == "road_wheel"
         self.column = SteeringColumn(scenario.vehicle.steering, scenario.timing.dt,
-                                     handwheel_mode=handwheel_mode, motor_mode=motor_mode)
+                                     handwheel_mode=handwheel_mode, motor_mode=motor_mode, rigid=rigid)
         self._column_step = self.column.stepper  # the column's bound step variant
         # input slots
         self.handwheel_input = 0.0

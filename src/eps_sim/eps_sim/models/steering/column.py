@@ -276,8 +276,8 @@ class SteeringColumn:
     assist_torque_column: float  #: assist torque on the column G_a K_a i [N*m] (frame of the module docstring)
 
     __slots__ = (
-        "params", "dt", "handwheel_mode", "motor_mode", "consts", "state_names", "input_names", "has_friction",
-        "substeps", "theta_h", "omega_h", "theta_c", "omega_c", "motor_current", "motor_voltage",
+        "params", "dt", "handwheel_mode", "motor_mode", "rigid", "consts", "state_names", "input_names",
+        "has_friction", "substeps", "theta_h", "omega_h", "theta_c", "omega_c", "motor_current", "motor_voltage",
         "handwheel_torque", "theta_m", "omega_m", "torsion_bar_torque", "road_wheel_angle", "road_wheel_rate",
         "motor_torque", "assist_torque_column",
         # step code constants and the bound step variant
@@ -290,15 +290,19 @@ class SteeringColumn:
     )
 
     def __init__(self, params: SteeringParams, dt: float, handwheel_mode: str = "torque",
-                 motor_mode: str = "current", substeps: int | None = None) -> None:
+                 motor_mode: str = "current", substeps: int | None = None, rigid: bool = False) -> None:
         if not dt > 0.0:
             raise ValueError(f"dt must be > 0 s (got {dt!r})")
+        if rigid and handwheel_mode != "angle":
+            raise ValueError("rigid steering needs the angle handwheel mode (the angle is prescribed)")
         if substeps is not None and substeps < 1:
             raise ValueError(f"substeps must be >= 1 (got {substeps!r})")
         self.params = params
         self.dt = float(dt)
         self.handwheel_mode = handwheel_mode
         self.motor_mode = motor_mode
+        #: rigid steering (driver.input: road_wheel): :meth:`_step_rigid`, the vehicle alone
+        self.rigid = rigid
         self.consts = c = ColumnConstants.from_params(params, handwheel_mode, motor_mode)
         self.state_names: tuple[str, ...] = c.state_names
         self.input_names: tuple[str, ...] = c.input_names
@@ -341,7 +345,9 @@ class SteeringColumn:
             self._current_per_omega_c = -self._keg * self._inv_r
 
         a, b, _, _ = continuous_matrices(c)
-        if self.has_friction:
+        if rigid:
+            step = self._step_rigid
+        elif self.has_friction:
             self._h = self.dt / self.substeps
             self._rk4_step = unrolled(rk4_sequence_step, len(c.state_names))  # RK4 for this state's length
             step = self._step_friction
@@ -551,6 +557,30 @@ class SteeringColumn:
         self.motor_voltage = u1
         self._finish_angle_step(theta_h0, rate, theta_c, omega_c)
         self._derive_outputs()
+
+    def _step_rigid(self, handwheel_input: float, handwheel_rate: float, motor_input: float,
+                    steering_axis_moment: float) -> None:
+        """Rigid steering (driver.input: road_wheel, the vehicle alone, docs/MODEL.md §4.5): the column
+        turns with the handwheel, theta_c = theta_h = theta_h,k + omega_h,k dt, delta = theta_c / G_b;
+        no torsion-bar twist and no motor (its command is not applied); the handwheel torque is the
+        one that holds the road load, T_h = -M_sa / G_b (eq. C with theta_c = theta_h and no inertia,
+        damping or assist)."""
+        theta = handwheel_input + handwheel_rate * self._dt
+        zero = theta - theta          # 0.0, and an array of zeros for an array of variants
+        self.theta_h = theta
+        self.omega_h = handwheel_rate
+        self.theta_c = theta
+        self.omega_c = handwheel_rate
+        self.handwheel_torque = -steering_axis_moment * self._inv_g_b
+        self.motor_current = zero
+        self.motor_voltage = zero
+        self.theta_m = self._g_a * theta
+        self.omega_m = self._g_a * handwheel_rate
+        self.torsion_bar_torque = zero
+        self.road_wheel_angle = theta * self._inv_g_b
+        self.road_wheel_rate = handwheel_rate * self._inv_g_b
+        self.motor_torque = zero
+        self.assist_torque_column = zero
 
     # ------------------------------------------------------------------ shared output updates
     def _finish_angle_step(self, theta_h0: float, rate: float, theta_c: float, omega_c: float) -> None:

@@ -1,0 +1,13 @@
+# A 1 s road-wheel step (driver input road_wheel: rigid steering, the vehicle alone) for the tests.
+format: eps_sim/scenario/1
+name: short_road_wheel_step
+vehicle: vehicles/seed000_luo2020.yaml
+controller: controllers/column_eps_default.yaml
+model: {dof: bicycle, linear: true}
+timing: {dt: 0.001, duration: 1.0}
+driver:
+  mode: angle
+  input: road_wheel
+  speed: {type: constant, value: 22.222}
+  manoeuvre: {type: step, amplitude: 0.02, start_time: 0.2, rise_time: 0.1}
+lockstep: {timeout: 3.0, on_timeout: error}

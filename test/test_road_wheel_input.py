@@ -1,0 +1,109 @@
+"""driver.input: road_wheel -- the vehicle alone: the manoeuvre's angle is the road-wheel angle and the
+steering rigid (SteeringColumn rigid), so the linear bicycle follows its textbook equations exactly."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+from scipy.signal import cont2discrete
+
+from eps_sim.batch.engine import BatchEngine
+from eps_sim.driver import make_driver_config
+from eps_sim.params import ParameterError
+from eps_sim.runner import run_scenario
+from eps_sim.scenario import load_scenario
+from helpers import DATA, isolated_env, signals_from_bag
+
+SCENARIO = DATA / "short_road_wheel_step.yaml"
+
+
+def bicycle_zoh(scenario, speed: float, dt: float):
+    """The linear bicycle of the textbooks (Genta; Milliken & Milliken; seed 000 eq. 18) in v, r with
+    axle cornering stiffnesses, x' = A x + B delta, discretised exactly with delta held over a step."""
+    car = scenario.vehicle
+    m, i_z = car.body.mass, car.body.yaw_inertia
+    a, b = car.body.cg_to_front_axle, car.body.cg_to_rear_axle
+    cf, cr, u = car.tyres.front_cornering_stiffness, car.tyres.rear_cornering_stiffness, speed
+    matrix = np.array([[-(cf + cr) / (m * u), -u - (a * cf - b * cr) / (m * u)],
+                       [-(a * cf - b * cr) / (i_z * u), -(a * a * cf + b * b * cr) / (i_z * u)]])
+    ad, bd, *_ = cont2discrete((matrix, np.array([[cf / m], [a * cf / i_z]]), np.eye(2), np.zeros((2, 1))), dt)
+    return ad, bd[:, 0]
+
+
+def test_a_road_wheel_step_steers_the_textbook_bicycle_exactly():
+    scenario = load_scenario(SCENARIO)
+    run = BatchEngine(scenario).run()
+    delta, r, v = run["plant.road_wheel_angle"], run["vehicle.r"], run["vehicle.v"]
+    ad, bd = bicycle_zoh(scenario, 22.222, scenario.timing.dt)
+    x, expected = np.zeros(2), [np.zeros(2)]
+    for k in range(1, len(delta)):        # step k holds the road-wheel angle of step k-1 (the exchange)
+        x = ad @ x + bd * delta[k - 1]
+        expected.append(x)
+    expected = np.array(expected)
+    assert np.max(np.abs(v - expected[:, 0])) < 1e-12 and np.max(np.abs(r - expected[:, 1])) < 1e-12
+    assert delta[-1] == 0.02                                   # the manoeuvre's road-wheel angle
+    ratio = scenario.vehicle.steering.steering_ratio
+    assert np.array_equal(run["plant.theta_h"], run["plant.theta_c"])
+    assert np.allclose(run["plant.road_wheel_angle"], run["plant.theta_c"] / ratio, rtol=1e-15, atol=0)
+    assert not np.any(run["plant.torsion_bar_torque"]) and not np.any(run["plant.assist_torque_column"])
+    # the handwheel torque holds the road load: T_h = -M_sa / G_b
+    assert np.allclose(run["plant.handwheel_torque"][1:], -run["vehicle.steering_axis_moment"][:-1] / ratio,
+                       rtol=1e-15, atol=0)
+
+
+def test_its_steady_yaw_gain_is_u_over_l_plus_k_us_u2():
+    """Steady state of a longer run: r/delta = u / (l + K_us u^2), K_us = (m/l)(b/C_f - a/C_r)."""
+    data = yaml.safe_load(SCENARIO.read_text())
+    data["timing"]["duration"] = 8.0
+    data["vehicle"] = str((DATA.parents[1] / "config" / "vehicles" / "seed000_luo2020.yaml").resolve())
+    data["controller"] = "none"
+    scenario = load_scenario(_write(data))
+    run = BatchEngine(scenario).run()
+    car = scenario.vehicle
+    l = car.body.cg_to_front_axle + car.body.cg_to_rear_axle
+    k_us = car.body.mass / l * (car.body.cg_to_rear_axle / car.tyres.front_cornering_stiffness
+                                - car.body.cg_to_front_axle / car.tyres.rear_cornering_stiffness)
+    assert run["vehicle.r"][-1] / run["plant.road_wheel_angle"][-1] == pytest.approx(22.222 / (l + k_us * 22.222 ** 2),
+                                                                                     rel=1e-6)
+
+
+def _write(data) -> "Path":
+    import tempfile
+    from pathlib import Path
+    path = Path(tempfile.mkdtemp()) / "scenario.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize("change, key, why", [
+    ({"mode": "torque", "manoeuvre": {"type": "step", "amplitude": 1.0, "start_time": 0.2}}, "driver.input",
+     "road_wheel needs mode angle"),
+    ({"input": "rack"}, "driver.input", "must be one of ['handwheel', 'road_wheel']"),
+])
+def test_a_road_wheel_input_the_model_cannot_take_is_one_error(change, key, why):
+    driver = dict(yaml.safe_load(SCENARIO.read_text())["driver"], **change)
+    with pytest.raises(ParameterError) as caught:
+        make_driver_config(driver, "my.yaml")
+    assert caught.value.key == key and why in caught.value.reason and caught.value.file == "my.yaml"
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_the_ros_nodes_give_the_batch_engines_road_wheel_run(tmp_path):
+    scenario = load_scenario(SCENARIO)
+    result = run_scenario(scenario, tmp_path, env=isolated_env(), wall_timeout_s=120)
+    assert result.returncode == 0, result.message
+    sig = signals_from_bag(tmp_path / "bag")
+    run = BatchEngine(scenario).run()
+    for name in ("vehicle.r", "vehicle.v", "plant.road_wheel_angle", "plant.torsion_bar_torque"):
+        assert np.array_equal(sig[name], run[name]), name
+
+
+def test_variants_of_a_road_wheel_run_as_arrays_equal_their_single_runs():
+    from eps_sim.batch.variants import VariantEngine
+    scenarios = [load_scenario(SCENARIO, {"vehicle.tyres.front_cornering_stiffness": c}) for c in (4e4, 5e4, 6e4)]
+    names = ["vehicle.r", "vehicle.v", "plant.road_wheel_angle", "plant.handwheel_torque"]
+    for scenario, trajectory in zip(scenarios, VariantEngine(scenarios).run(signals=names)):
+        single = BatchEngine(scenario).run()
+        for name in names:
+            assert np.array_equal(trajectory[name], single[name]), name
