@@ -107,3 +107,33 @@ def test_variants_of_a_road_wheel_run_as_arrays_equal_their_single_runs():
         single = BatchEngine(scenario).run()
         for name in names:
             assert np.array_equal(trajectory[name], single[name]), name
+
+
+def test_the_rate_limit_caps_the_commanded_angle_rate_and_reaches_the_manoeuvres_angle():
+    scenario = load_scenario(SCENARIO)                     # 0.02 rad in 0.01 s, limited to 0.5 rad/s
+    run = BatchEngine(scenario).run()
+    delta, dt = run["plant.road_wheel_angle"], scenario.timing.dt
+    rates = np.diff(delta) / dt
+    assert np.max(rates) == pytest.approx(0.5, rel=1e-12) and np.min(rates) >= 0.0
+    assert np.count_nonzero(rates > 0.4999) in (39, 40)       # 0.02 rad at 0.5 rad/s: 40 steps (the last rounded)
+    assert np.count_nonzero(rates) <= 41
+    assert delta[-1] == pytest.approx(0.02, abs=1e-17)
+    # a limit never reached: the road wheels follow the manoeuvre's angle at every step (the limiter
+    # commands the rate to the next step's angle, so even the ramp's kinks are met exactly)
+    free = load_scenario(SCENARIO, {"driver.rate_limit.value": 1e6})
+    manoeuvre = make_driver_config(free.driver, str(free.path)).manoeuvre
+    wanted = np.array([manoeuvre.value(k * dt) for k in range(free.timing.steps + 1)])
+    assert np.allclose(BatchEngine(free).run()["plant.road_wheel_angle"], wanted, rtol=0, atol=1e-17)
+
+
+@pytest.mark.parametrize("change, key, why", [
+    ({"mode": "torque", "input": "handwheel", "manoeuvre": {"type": "step", "amplitude": 1.0, "start_time": 0.2}},
+     "driver.rate_limit", "needs mode angle and a manoeuvre"),
+    ({"rate_limit": {"value": -1.0, "unit": "rad/s"}}, "driver.rate_limit.value", "must be > 0"),
+    ({"rate_limit": {"value": 30.0, "unit": "deg/s"}}, "driver.rate_limit.value", "unit"),
+])
+def test_a_rate_limit_the_driver_cannot_apply_is_one_error(change, key, why):
+    driver = dict(yaml.safe_load(SCENARIO.read_text())["driver"], **change)
+    with pytest.raises(ParameterError) as caught:
+        make_driver_config(driver, "my.yaml")
+    assert caught.value.key == key and why in caught.value.reason, caught.value

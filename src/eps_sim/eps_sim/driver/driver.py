@@ -9,6 +9,7 @@ torque; the column model computes the angle). Format::
     driver:
       mode: angle                    # angle | torque
       input: handwheel               # handwheel (default) | road_wheel: see below
+      rate_limit: {value: 6.98, unit: rad/s}   # optional, angle mode: a steering robot's top rate
       speed: {type: constant, value: {value: 22.222, unit: m/s}}   # eps_sim.driver.speed
       manoeuvre: {type: step, amplitude: {value: 0.5236, unit: rad}, start_time: 1.0}
       # or, instead of manoeuvre:
@@ -18,6 +19,11 @@ torque; the column model computes the angle). Format::
 road-wheel angles, the driver commands the handwheel angle G_b delta (and its rate), and the
 steering is rigid (eps_sim.models.steering.SteeringColumn ``rigid``: no torsion bar, no assist), so
 the vehicle is steered with exactly the manoeuvre's road-wheel angle, one step later (the exchange).
+
+``rate_limit`` (angle mode, a manoeuvre) is the top rate of the commanded angle (the manoeuvre's
+angle: the handwheel's, or the road wheels' with ``input: road_wheel``), as a steering robot's:
+theta_k+1 = theta_k + clip(theta_manoeuvre(t_k+1) - theta_k, -R dt, R dt), commanded at step k with
+the rate (theta_k+1 - theta_k)/dt, so the column ends step k+1 at theta_k+1 exactly.
 
 Lockstep contract (eps_sim.parts): ``Driver.step(k, obs)`` computes the step-k command from
 the step-(k-1) observation; time is ``t = k * dt`` from the integer step, never accumulated.
@@ -35,7 +41,9 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
+from ..models.ops import SCALAR
 from ..params.errors import ParameterError
+from ..params.schema import load_section, quantity
 from .lane_change import DoubleLaneChangeCourse, DoubleLaneChangeParams, PathFollowingDriver, make_path_params
 from .manoeuvres import MODE_UNITS, Manoeuvre, make_manoeuvre
 from .speed import ConstantSpeed, ConstantSpeedParams, SpeedProfile, make_speed_profile
@@ -43,7 +51,14 @@ from .speed import ConstantSpeed, ConstantSpeedParams, SpeedProfile, make_speed_
 MODES = ("angle", "torque")
 #: where the manoeuvre's angle applies (``driver.input``): the handwheel, or the road wheels (rigid steering)
 INPUTS = ("handwheel", "road_wheel")
-DRIVER_KEYS = ("input", "manoeuvre", "mode", "path", "speed")
+DRIVER_KEYS = ("input", "manoeuvre", "mode", "path", "rate_limit", "speed")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RateLimitParams:
+    """``driver.rate_limit``: the top rate of the commanded angle (angle mode, a manoeuvre)."""
+
+    value: float = quantity("rad/s", "top rate of the manoeuvre's angle (a steering robot's)", gt=0)
 
 
 @dataclass(frozen=True)
@@ -55,6 +70,7 @@ class DriverConfig:
     manoeuvre: Manoeuvre | None = None
     path: DoubleLaneChangeParams | None = None
     input: str = "handwheel"
+    rate_limit: RateLimitParams | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -63,6 +79,8 @@ class DriverConfig:
             raise ValueError(f"input must be one of {INPUTS} (got {self.input!r})")
         if self.input == "road_wheel" and self.mode != "angle":
             raise ValueError("input road_wheel needs mode angle (the road-wheel angle is prescribed)")
+        if self.rate_limit is not None and (self.mode != "angle" or self.manoeuvre is None):
+            raise ValueError("rate_limit needs mode angle and a manoeuvre")
         if (self.manoeuvre is None) == (self.path is None):
             raise ValueError("give exactly one of manoeuvre (open loop) and path (closed loop)")
 
@@ -97,9 +115,16 @@ def make_driver_config(mapping: Mapping[str, Any], file: str = "<mapping>", *,
     if has_manoeuvre == has_path:
         raise ParameterError(file, where, "give exactly one of 'manoeuvre' (open loop) and 'path' (closed loop)")
     speed = make_speed_profile(mapping["speed"], file, prefix=f"{prefix}speed.")
+    rate_limit = None
+    if mapping.get("rate_limit") is not None:
+        if mode != "angle" or not has_manoeuvre:
+            raise ParameterError(file, f"{prefix}rate_limit", "needs mode angle and a manoeuvre (a path driver "
+                                                              "has its own path.max_handwheel_rate)")
+        # one entry ({value, unit, source} or a bare number in rad/s): the parameter driver.rate_limit.value
+        rate_limit = load_section(RateLimitParams, {"value": mapping["rate_limit"]}, file, f"{prefix}rate_limit.")
     if has_manoeuvre:
         manoeuvre = make_manoeuvre(mapping["manoeuvre"], file, mode, prefix=f"{prefix}manoeuvre.")
-        return DriverConfig(mode=mode, speed=speed, manoeuvre=manoeuvre, input=steering_input)
+        return DriverConfig(mode=mode, speed=speed, manoeuvre=manoeuvre, input=steering_input, rate_limit=rate_limit)
     path = make_path_params(mapping["path"], file, prefix=f"{prefix}path.")
     return DriverConfig(mode=mode, speed=speed, path=path, input=steering_input)
 
@@ -116,6 +141,8 @@ def parameter_sets(config: DriverConfig) -> dict[str, Any]:
         sets["speed"] = ConstantSpeedParams(value=config.speed.value)
     if config.path is not None:
         sets["path"] = config.path
+    if config.rate_limit is not None:
+        sets["rate_limit"] = config.rate_limit
     return sets
 
 
@@ -206,6 +233,12 @@ class Driver:
             # the handwheel angle per manoeuvre angle: G_b for road-wheel angles (x 1.0 is exact)
             self._angle_scale = steering_ratio if config.input == "road_wheel" else 1.0
             self.step_into = self._step_angle if config.mode == "angle" else self._step_torque
+            if config.rate_limit is not None:
+                self._ops = SCALAR                                  # (an array copy: ARRAY)
+                self._max_angle_step = config.rate_limit.value * self._angle_scale * dt
+                self._inv_dt = 1.0 / dt
+                self._next_angle = math.nan                         # the angle commanded for step k+1
+                self.step_into = self._step_angle_rate_limited
 
     @property
     def manoeuvre(self) -> Manoeuvre | None:
@@ -222,9 +255,11 @@ class Driver:
         return self.config.manoeuvre.completion_time if self.config.manoeuvre is not None else None
 
     def reset(self) -> None:
-        """Back to the state before step 0 (the path driver's command history)."""
+        """Back to the state before step 0 (the path driver's command history, the rate limiter's)."""
         if self.path_driver is not None:
             self.path_driver.reset()
+        if self.config.rate_limit is not None:
+            self._next_angle = math.nan
 
     def step(self, k: int, obs: DriverObservation) -> DriverCommand:
         """The step-k command from the step-(k-1) observation ``obs``."""
@@ -244,6 +279,25 @@ class Driver:
         else:
             out.speed = self._speed(t)
             out.speed_rate = self._acceleration(t)
+
+    def _step_angle_rate_limited(self, k: int, obs: DriverObservation, out: Any) -> None:
+        """_step_angle through the rate limit (module docstring): the angle of step k is the one
+        step k-1 commanded for it (the manoeuvre's own at step 0), the rate leads to step k+1's."""
+        dt = self.dt
+        scale = self._angle_scale
+        angle = self._value(0.0) * scale if k == 0 else self._next_angle
+        wanted = self._value((k + 1) * dt) * scale - angle
+        following = angle + self._ops.clip(wanted, -self._max_angle_step, self._max_angle_step)
+        self._next_angle = following
+        out.handwheel_angle = angle
+        out.handwheel_rate = (following - angle) * self._inv_dt
+        out.handwheel_torque = math.nan
+        if self._speed_is_constant:
+            out.speed = self._constant_speed
+            out.speed_rate = 0.0
+        else:
+            out.speed = self._speed(k * dt)
+            out.speed_rate = self._acceleration(k * dt)
 
     def _step_torque(self, k: int, obs: DriverObservation, out: Any) -> None:
         t = k * self.dt
@@ -268,5 +322,5 @@ class Driver:
         self._path_steer(k, obs, out)  # writes handwheel_angle, handwheel_rate, handwheel_torque
 
 
-__all__ = ["DRIVER_KEYS", "INPUTS", "MODES", "Driver", "DriverCommand", "DriverConfig", "DriverObservation",
+__all__ = ["DRIVER_KEYS", "INPUTS", "MODES", "RateLimitParams", "Driver", "DriverCommand", "DriverConfig", "DriverObservation",
            "make_driver_config", "parameter_sets"]
