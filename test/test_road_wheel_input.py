@@ -137,3 +137,28 @@ def test_a_rate_limit_the_driver_cannot_apply_is_one_error(change, key, why):
     with pytest.raises(ParameterError) as caught:
         make_driver_config(driver, "my.yaml")
     assert caught.value.key == key and why in caught.value.reason, caught.value
+
+
+def test_simple_magic_formula_tyres_at_small_slip_give_the_linear_bicycle_of_their_b_c_d_f_z(tmp_path):
+    """The nonlinear bicycle on B, C, D, E tyres, steered by a small road-wheel angle, turns with the
+    steady yaw gain of the linear bicycle whose axle cornering stiffness is B C D F_z (static load)."""
+    config = DATA.parents[1] / "config"
+    car = yaml.safe_load((config / "vehicles" / "seed000_luo2020.yaml").read_text())
+    car["tyres"]["front_simple_magic_formula"] = {"B": 10.0, "C": 1.9, "D": 1.0, "E": 0.97}
+    car["tyres"]["rear_simple_magic_formula"] = {"B": 12.0, "C": 1.9, "D": 1.0, "E": 0.97}
+    (tmp_path / "car.yaml").write_text(yaml.safe_dump(car, sort_keys=False))
+    data = yaml.safe_load(SCENARIO.read_text())
+    data.update(vehicle=str(tmp_path / "car.yaml"), controller="none", timing={"dt": 0.001, "duration": 6.0},
+                model={"dof": "bicycle", "linear": False, "tyre_model": "simple_magic_formula"})
+    data["driver"]["manoeuvre"]["amplitude"] = 0.002
+    path = tmp_path / "scenario.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    scenario = load_scenario(path)
+    run = BatchEngine(scenario).run()
+    body = scenario.vehicle.body
+    front_load, rear_load = body.static_axle_loads()
+    cf, cr = 10.0 * 1.9 * front_load, 12.0 * 1.9 * rear_load
+    a, b, l, u = body.cg_to_front_axle, body.cg_to_rear_axle, body.wheelbase, 22.222
+    k_us = body.mass / l * (b / cf - a / cr)
+    gain = run["vehicle.r"][-1] / run["plant.road_wheel_angle"][-1]
+    assert gain == pytest.approx(u / (l + k_us * u * u), rel=2e-3)

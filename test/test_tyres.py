@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from eps_sim.params import ParameterError, load_vehicle
+from eps_sim.params.yamlfile import read_yaml
 from eps_sim.models.tyres import (AxleTyre, BrushAxleTyre, LinearAxleTyre, MagicFormulaAxleTyre,
                                   MagicFormulaCoefficients, load_magic_formula, make_axle_tyres, read_tir)
 
@@ -420,3 +421,63 @@ def test_make_magic_formula_axle_tyres_for_seed000(tmp_path: Path, shipped: Magi
     assert front.lateral(0.05, 5100.0) == reference.lateral(0.05, 5100.0)
     with pytest.raises(ParameterError, match="no such file"):
         make_axle_tyres(vehicle_with("magic_formula", magic_formula_file="tyres/none.yaml"), CONFIG)
+
+
+# ------------------------------------------------------------------------------ simple B, C, D, E Magic Formula
+SIMPLE = {"B": 10.0, "C": 1.9, "D": 1.0, "E": 0.97}     # Pacejka's dry-tarmac example set (2006, §4.3.1)
+
+
+def test_simple_magic_formula_is_the_four_coefficient_formula() -> None:
+    from eps_sim.models.tyres import SimpleMagicFormulaAxleTyre
+    tyre = SimpleMagicFormulaAxleTyre(**SIMPLE, camber_stiffness=2000.0, pneumatic_trail=0.04)
+    load = 8000.0
+    for alpha in (-0.3, -0.05, 0.0, 0.02, 0.1, 0.6):
+        x = 10.0 * alpha
+        fy = 1.0 * load * math.sin(1.9 * math.atan(x - 0.97 * (x - math.atan(x))))
+        assert tyre.lateral(alpha, load) == (fy, -0.04 * fy)
+    assert tyre.lateral(0.01, load, 0.02)[0] == pytest.approx(tyre.lateral(0.01, load)[0] + 2000.0 * 0.02, rel=1e-15)
+    # cornering stiffness B C D F_z (the derivative at 0) and peak D F_z
+    h = 1e-7
+    assert (tyre.lateral(h, load)[0] - tyre.lateral(-h, load)[0]) / (2 * h) == pytest.approx(10 * 1.9 * load, rel=1e-9)
+    assert tyre.cornering_stiffness(load) == 10 * 1.9 * 1.0 * load
+    peak = max(tyre.lateral(a, load)[0] for a in grid(0.0, 0.6, 6001))
+    assert peak == pytest.approx(1.0 * load, rel=1e-6)
+    assert tyre.lateral(0.1, 0.0) == (0.0, 0.0) and tyre.lateral(0.1, -10.0) == (0.0, 0.0)
+
+
+def simple_mf_vehicle(tmp_path: Path, **front) -> Path:
+    data = read_yaml(SEED000)
+    data["tyres"].update(model="simple_magic_formula", front_simple_magic_formula={**SIMPLE, **front},
+                         rear_simple_magic_formula=dict(SIMPLE))
+    path = tmp_path / "car.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_a_vehicle_with_simple_magic_formula_tyres_builds_them_from_its_file(tmp_path: Path) -> None:
+    from eps_sim.models.tyres import SimpleMagicFormulaAxleTyre
+    vehicle = load_vehicle(simple_mf_vehicle(tmp_path, D=0.9))
+    front, rear = make_axle_tyres(vehicle, CONFIG)
+    assert isinstance(front, SimpleMagicFormulaAxleTyre) and (front.D, rear.D) == (0.9, 1.0)
+
+
+@pytest.mark.parametrize("edit, key, why", [
+    ({"C": 2.5}, "tyres.front_simple_magic_formula.C", "must be < 2"),
+    ({"E": 1.2}, "tyres.front_simple_magic_formula.E", "must be <= 1"),
+    ({"B": {"value": 10.0, "unit": "1/deg"}}, "tyres.front_simple_magic_formula.B", "unit"),
+    ({"F": 1.0}, "tyres.front_simple_magic_formula.F", "unknown key"),
+])
+def test_a_bad_simple_magic_formula_coefficient_names_file_and_key(tmp_path: Path, edit, key, why) -> None:
+    path = simple_mf_vehicle(tmp_path, **edit)
+    with pytest.raises(ParameterError) as info:
+        load_vehicle(path)
+    assert info.value.key == key and why in info.value.reason and str(path) in str(info.value), info.value
+
+
+def test_simple_magic_formula_without_its_coefficients_is_refused(tmp_path: Path) -> None:
+    data = read_yaml(SEED000)
+    data["tyres"]["model"] = "simple_magic_formula"
+    path = tmp_path / "car.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    with pytest.raises(ParameterError, match="needs front_simple_magic_formula and rear_simple_magic_formula"):
+        load_vehicle(path)

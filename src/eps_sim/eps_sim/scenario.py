@@ -30,7 +30,7 @@ from .params import overrides
 from .params.errors import ParameterError
 from .params.references import referenced_file
 from .params.schema import choice, flag, load_section, quantity
-from .params.vehicle import VehicleParams, load_vehicle, vehicle_from_mapping, with_magic_formula_file
+from .params.vehicle import TYRE_MODELS, VehicleParams, load_vehicle, vehicle_from_mapping, with_magic_formula_file
 from .params.yamlfile import read_mapping, read_yaml
 
 T = TypeVar("T")
@@ -51,7 +51,7 @@ class ModelChoice:
     dof: str = choice(("bicycle", "roll3dof"), "2-DOF bicycle or 3-DOF lateral/yaw/roll", default="roll3dof")
     linear: bool = flag("linear model (exact discretisation, linear tyres) or nonlinear (RK4, any tyre)",
                         default=True)
-    tyre_model: str = choice(("vehicle", "linear", "brush", "magic_formula"),
+    tyre_model: str = choice(("vehicle", *TYRE_MODELS),
                              "tyre model of the nonlinear body; 'vehicle' = the vehicle file's choice",
                              default="vehicle")
 

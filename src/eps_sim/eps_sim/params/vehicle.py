@@ -58,11 +58,28 @@ class BodyParams:
         return w * self.cg_to_rear_axle, w * self.cg_to_front_axle
 
 
+#: The tyre models (eps_sim.models.tyres.make_axle_tyres): the one list the vehicle file, the
+#: scenario's model choice and the stability analysis take theirs from.
+TYRE_MODELS = ("linear", "brush", "magic_formula", "simple_magic_formula")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimpleMagicFormulaParams:
+    """One axle's constant-coefficient Magic Formula (Pacejka & Bakker 1987; Pacejka 2006 §4.3.1):
+    F_y = D F_z sin(C atan(B alpha - E (B alpha - atan(B alpha)))), D the peak F_y / F_z."""
+
+    B: float = quantity("1/rad", "stiffness factor", gt=0)
+    C: float = quantity("1", "shape factor (1 < C < 2 for a lateral force with a peak)", gt=0, lt=2)
+    D: float = quantity("1", "peak factor: peak lateral force over the axle load (the friction coefficient)",
+                        gt=0, le=3)
+    E: float = quantity("1", "curvature factor", le=1)
+
+
 @dataclass(frozen=True, kw_only=True)
 class AxleTyreParams:
     """Tyre properties of the two axles, lumped per axle (000 eq. 11–12, 19, 24, 29)."""
 
-    model: str = choice(("linear", "brush", "magic_formula"), "tyre model used by the nonlinear vehicle models")
+    model: str = choice(TYRE_MODELS, "tyre model used by the nonlinear vehicle models")
     front_cornering_stiffness: float = quantity("N/rad", "C_aF: front axle cornering stiffness (000 eq. 11, 19)", gt=0)
     rear_cornering_stiffness: float = quantity("N/rad", "C_aR: rear axle cornering stiffness (000 eq. 12, 19)", gt=0)
     front_camber_stiffness: float = quantity("N/rad", "C_gf: front axle camber stiffness (000 eq. 24)", ge=0, default=0.0)
@@ -77,10 +94,18 @@ class AxleTyreParams:
                                              default=0.0)
     magic_formula_file: str = text("Magic Formula coefficient file (relative to the vehicle file or config/)",
                                    default="tyres/passenger_205_55r16.yaml")
+    front_simple_magic_formula: SimpleMagicFormulaParams = section(
+        SimpleMagicFormulaParams, "front axle B, C, D, E (model simple_magic_formula)", optional=True)
+    rear_simple_magic_formula: SimpleMagicFormulaParams = section(
+        SimpleMagicFormulaParams, "rear axle B, C, D, E (model simple_magic_formula)", optional=True)
 
     def validate(self) -> None:
         if self.model == "magic_formula" and not self.magic_formula_file:
             raise ValueError("model magic_formula needs magic_formula_file")
+        if self.model == "simple_magic_formula" and None in (self.front_simple_magic_formula,
+                                                              self.rear_simple_magic_formula):
+            raise ValueError("model simple_magic_formula needs front_simple_magic_formula and "
+                             "rear_simple_magic_formula (B, C, D, E of each axle)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -235,7 +260,7 @@ def with_magic_formula_file(vehicle: VehicleParams, origin: Path, *, required: b
 
 
 __all__ = [
-    "AxleTyreParams", "BodyParams", "ParameterError", "RollKinematicsParams", "RollParams",
+    "TYRE_MODELS", "SimpleMagicFormulaParams", "AxleTyreParams", "BodyParams", "ParameterError", "RollKinematicsParams", "RollParams",
     "SteeringParams", "SuspensionParams", "VehicleParams", "load_vehicle", "vehicle_from_mapping",
     "with_magic_formula_file",
 ]

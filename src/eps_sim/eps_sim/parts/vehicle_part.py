@@ -9,7 +9,7 @@ from ..scenario import Scenario
 
 
 def build_tyres(vehicle: VehicleParams, tyre_model: str):
-    """(front, rear) axle tyres for ``tyre_model`` ('linear' | 'brush' | 'magic_formula')."""
+    """(front, rear) axle tyres for ``tyre_model`` (one of eps_sim.params.vehicle.TYRE_MODELS)."""
     if tyre_model == "linear":
         t = vehicle.tyres
         return (LinearAxleTyre(t.front_cornering_stiffness, t.front_camber_stiffness, t.pneumatic_trail),

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..params.vehicle import TYRE_MODELS as VEHICLE_TYRE_MODELS
 from .errors import StabilityError
 
 DOFS = ("bicycle", "roll3dof")
@@ -26,7 +27,7 @@ METHODS = ("analytic", "numerical")
 SUBSYSTEMS = ("coupled", "vehicle", "steering")
 #: tyres the numerical Jacobian evaluates (the analytic assembly always uses the vehicle file's
 #: cornering stiffness and pneumatic trail); 'vehicle' = the vehicle file's tyre model.
-TYRE_MODELS = ("linear", "brush", "magic_formula", "vehicle")
+TYRE_MODELS = (*VEHICLE_TYRE_MODELS, "vehicle")
 
 
 @dataclass(frozen=True)

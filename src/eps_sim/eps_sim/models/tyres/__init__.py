@@ -1,4 +1,5 @@
-"""Axle tyre models: linear (000 eq. 11–12, 24, 29), brush / Fiala (001 §1.2), Magic Formula 5.2.
+"""Axle tyre models: linear (000 eq. 11–12, 24, 29), brush / Fiala (001 §1.2), Magic Formula 5.2,
+and the constant-coefficient B, C, D, E Magic Formula.
 
 Every model implements :class:`AxleTyre` (base.py): ``lateral(alpha, F_z, gamma) -> (F_y, M_z)``
 of one whole axle in eps_sim's signs, and ``cornering_stiffness(F_z)``.
@@ -11,6 +12,7 @@ from ...params.vehicle import VehicleParams
 from .base import AxleTyre
 from .brush import BrushAxleTyre
 from .linear import LinearAxleTyre
+from .simple_magic_formula import SimpleMagicFormulaAxleTyre
 from .magic_formula import (MagicFormulaAxleTyre, MagicFormulaCoefficients, load_magic_formula,
                             load_tyre_coefficients, read_tir)
 
@@ -34,6 +36,9 @@ def make_axle_tyres(vehicle: VehicleParams, config_dir: Path) -> tuple[AxleTyre,
       The tyre then comes entirely from its coefficients: the vehicle's cornering and camber
       stiffness, friction coefficient, contact half-length and pneumatic trail are NOT used
       (the linear models of the same car still use the vehicle's cornering stiffness).
+    * ``simple_magic_formula``: :class:`SimpleMagicFormulaAxleTyre` with each axle's B, C, D, E
+      (``tyres.front_simple_magic_formula``, ``rear_...``), the axle's camber stiffness and the
+      common ``pneumatic_trail``.
 
     Raises :class:`~eps_sim.params.ParameterError` for an unreadable or invalid coefficient file.
     """
@@ -49,10 +54,20 @@ def make_axle_tyres(vehicle: VehicleParams, config_dir: Path) -> tuple[AxleTyre,
     if tyres.model == "magic_formula":
         coefficients = load_tyre_coefficients(magic_formula_path(vehicle, config_dir))
         return MagicFormulaAxleTyre(coefficients), MagicFormulaAxleTyre(coefficients)
+    if tyres.model == "simple_magic_formula":
+        if tyres.front_simple_magic_formula is None or tyres.rear_simple_magic_formula is None:
+            raise ValueError("tyre model simple_magic_formula needs tyres.front_simple_magic_formula and "
+                             "tyres.rear_simple_magic_formula")
+        front, rear = tyres.front_simple_magic_formula, tyres.rear_simple_magic_formula
+        return (SimpleMagicFormulaAxleTyre(front.B, front.C, front.D, front.E, tyres.front_camber_stiffness,
+                                           tyres.pneumatic_trail),
+                SimpleMagicFormulaAxleTyre(rear.B, rear.C, rear.D, rear.E, tyres.rear_camber_stiffness,
+                                           tyres.pneumatic_trail))
     raise ValueError(f"unknown tyre model {tyres.model!r}")
 
 
 __all__ = [
     "AxleTyre", "BrushAxleTyre", "LinearAxleTyre", "MagicFormulaAxleTyre", "MagicFormulaCoefficients",
+    "SimpleMagicFormulaAxleTyre",
     "load_magic_formula", "load_tyre_coefficients", "magic_formula_path", "make_axle_tyres", "read_tir",
 ]
