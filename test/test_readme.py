@@ -13,7 +13,7 @@ import pytest
 from eps_sim.cli import build_parser
 
 REPO = Path(__file__).resolve().parents[1]
-ROW = re.compile(r"^\| `([a-z][a-z ]*)` \| `(eps-sim [^`]+)` \|$")
+ROW = re.compile(r"^\| `([a-z][a-z0-9 ]*)` \| `(eps-sim [^`]+)` \|$")
 
 
 def command_table() -> dict[str, str]:

@@ -160,10 +160,12 @@ class Scenario:
         return sets
 
 
-def write_variant(path: str | Path, directory: str | Path, **sections: dict[str, Any]) -> Path:
+def write_variant(path: str | Path, directory: str | Path, *, file_name: str | None = None,
+                  **sections: dict[str, Any]) -> Path:
     """Write a copy of scenario ``path`` into ``directory`` with keys of some sections changed,
     e.g. ``write_variant(p, tmp, lockstep={"transport": "reliable"})``; the vehicle and controller
-    it names are written as resolved paths, so the copy loads from anywhere. Returns its path."""
+    it names are written as resolved paths, so the copy loads from anywhere. Returns its path
+    (``file_name`` in ``directory``, else a name made of the changes)."""
     import yaml
     path = Path(path)
     data = read_yaml(path)
@@ -174,7 +176,7 @@ def write_variant(path: str | Path, directory: str | Path, **sections: dict[str,
     for name, changes in sections.items():
         data.setdefault(name, {}).update(changes)
         tag += [f"{k}-{v}" for k, v in changes.items()]
-    out = Path(directory) / f"{path.stem}{''.join('_' + t for t in tag)}.yaml"
+    out = Path(directory) / (file_name or f"{path.stem}{''.join('_' + t for t in tag)}.yaml")
     out.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
     return out
 
