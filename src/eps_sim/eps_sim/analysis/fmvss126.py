@@ -142,12 +142,14 @@ def cmd_fmvss126(args: argparse.Namespace) -> int:
     if not Path(path).is_file():
         print(f"eps-sim fmvss126: error: {args.scenario}: no such file", file=sys.stderr)
         return 2
+    from ..outdir import OutputDirError, check_out_dir
+    out = Path(args.out)
     try:
+        check_out_dir(out)                         # before the runs, not after them
         result = run_procedure(path)
-        out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "fmvss126.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    except (ParameterError, AnalysisError, OSError) as exc:
+    except (ParameterError, AnalysisError, OutputDirError, OSError) as exc:
         print(f"eps-sim fmvss126: error: {exc}", file=sys.stderr)
         return 2
     print(summary(result))

@@ -43,6 +43,9 @@ class VehicleBodyNode(ParticipantNode):
         self.part = VehiclePart(scenario, initial_speed)
         self.body = self.part.body
         front_load, rear_load = scenario.vehicle.body.static_axle_loads()
+        self.tf_period = declare_int(self, "tf_period", 10, 0, 1_000_000,
+                                     "publish odom -> base_link on /tf every `tf_period` steps (0: never; "
+                                     "needs tf2_msgs)")
         taken = (codecs.steering_joints(), codecs.speed_command())
         self.inputs = InputSlots("vehicle", taken, handwheel_mode="")
         self.start([self.raw_input(codec) for codec in taken])
@@ -61,9 +64,6 @@ class VehicleBodyNode(ParticipantNode):
                                 named=orientation)
         self.publications = [(self.raw_output(p.codec), p) for p in (self.imu, self.front, self.rear, self.moment,
                                                                    self.slip, self.understeer, self.odom)]
-        self.tf_period = declare_int(self, "tf_period", 10, 0, 1_000_000,
-                                     "publish odom -> base_link on /tf every `tf_period` steps (0: never; "
-                                     "needs tf2_msgs)")
         self.tf = None
         if self.tf_period and TFMessage is None:
             self.get_logger().info("no /tf: tf2_msgs is not installed (it is in a ROS install and the Docker image)")
