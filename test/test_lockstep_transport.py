@@ -23,7 +23,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from eps_sim import wire
 from eps_sim.lockstep import protocol
 from eps_sim.lockstep.coordinator import Coordinator, DiscoveryTimeout, LockstepTimeout
-from eps_sim.lockstep.loop import LeanLoop, StopReason
+from eps_sim.lockstep.loop import LeanLoop, LocalSubscription, LocalWriter, StopReason
 from eps_sim.lockstep.participant import InputSpec, LockstepParticipant
 from eps_sim.testing.domains import reserve_domain
 from helpers import isolated_env
@@ -389,7 +389,8 @@ def _dynamics(steps):
     return A, B, C
 
 
-def run_three(ros, steps):
+def run_three(ros, steps, local=False):
+    """A, B and C (period 3) of _dynamics; ``local``: the loop's local delivery on (one process)."""
     ta, tb, tc = ros.t("/a/out"), ros.t("/b/out"), ros.t("/c/out")
 
     def fa(k, v):
@@ -413,6 +414,8 @@ def run_three(ros, steps):
     rec = Recorder(ros, [ta, tb, tc])
     coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta, tb, f"{tc}:3"], dt_ns=DT,
                         max_steps=steps, timeout_s=5.0, clock_topic=ros.clock)
+    if local:
+        ros.loop.connect_local()
     assert ros.loop.spin(timeout_s=30.0) == StopReason.STOPPED
     n_c = steps // 3 + 1
     spin_until(ros, lambda: len(rec.by_step(ta)) == steps + 1 and len(rec.by_step(tb)) == steps + 1
@@ -833,3 +836,66 @@ def test_an_unknown_transport_is_refused(ros):
     with pytest.raises(ValueError, match="transport must be one of"):
         Coordinator(ros.node("sim_clock"), ros.loop, [ros.t("/a")], dt_ns=DT, clock_topic=ros.clock,
                     transport="fast")
+
+
+# =============================================================================== local delivery
+@pytest.mark.ros
+def test_local_delivery_gives_the_same_lockstep_without_a_dds_reader_between_the_nodes():
+    steps = 150
+    r = Ros()
+    try:
+        local = run_three(r, steps, local=True)
+        topics = [r.t(t) for t in ("/a/out", "/b/out", "/c/out")] + [r.clock]
+        # every reader of the test's topics is served in-process: no DDS subscription is left on the graph
+        assert {t: r.nodes[0].count_subscribers(t) for t in topics} == {t: 0 for t in topics}
+        # readers: /a/out a, b, c, the recorder and sim_clock; /b/out a, b, both; /c/out a, both; /clock a, b, c
+        assert r.loop.local_topics == {r.t("/a/out"): 5, r.t("/b/out"): 4, r.t("/c/out"): 3, r.clock: 3}
+        assert all(isinstance(e.sub, LocalSubscription) for e in r.loop._local_entries)
+    finally:
+        r.close()
+    A, B, C = _dynamics(steps)
+    assert local == (A, B, C)             # the result of DDS delivery (test_deterministic_...), bit for bit
+
+
+def test_local_delivery_judges_a_foreign_publishers_samples_as_over_dds(ros):
+    """A topic delivered in-process that gains a publisher in another participant is watched over DDS:
+    the foreign sample reaches the reader's checks (a duplicate here), this process's own samples do
+    not reach it twice."""
+    tx, tb = ros.t("/x"), ros.t("/b/out")
+    drv = ros.node("driver")
+    tick = ros.loop.add_local_source(LocalWriter(drv.create_publisher(Clock, ros.clock, protocol.qos_lockstep_writer())))
+    send_x = ros.loop.add_local_source(LocalWriter(drv.create_publisher(Vector3Stamped, tx,
+                                                                        protocol.qos_lockstep_writer())))
+    b = make_participant(ros, "b", [InputSpec(Vector3Stamped, tx)],
+                         lambda k, v: -1.0 if k == 0 else v[0].vector.x + 1)
+    rec = Recorder(ros, [tb])
+    ros.loop.connect_local()
+    assert isinstance(b.subscription_of(tx), LocalSubscription) and drv.count_subscribers(tx) == 0
+
+    def x(step, value):
+        m = Vector3Stamped()
+        m.header.stamp = protocol.step_to_stamp(step)
+        m.vector.x = float(value)
+        return serialize_message(m)
+    tick(wire.clock_cdr(0))
+    send_x(x(0, 10))
+    tick(wire.clock_cdr(DT))
+    spin_until(ros, lambda: len(rec.samples[tb]) == 2)
+    assert rec.by_step(tb) == {0: -1.0, 1: 11.0}
+    foreign = Ros.__new__(Ros)          # a second participant on the same domain: another process's view
+    foreign.ctx = Context()
+    rclpy.init(context=foreign.ctx, domain_id=ros.domain)
+    try:
+        fnode = rclpy.create_node(f"foreign_{ros.uid}", context=foreign.ctx)
+        fpub = fnode.create_publisher(Vector3Stamped, tx, protocol.qos_lockstep_writer())
+        spin_until(ros, lambda: fpub.get_subscription_count() >= 1)     # the loop's watch matched it
+        send_x(x(1, 20))                                                 # own sample: in-process only
+        tick(wire.clock_cdr(2 * DT))
+        spin_until(ros, lambda: len(rec.samples[tb]) == 3)
+        fpub.publish(deserialize_message(x(1, 99), Vector3Stamped))     # another sample of step 1
+        spin_until(ros, lambda: b.rejected["duplicate"] == 1)
+        assert b.rejected_by_topic == {tx: {"duplicate": 1}} and b.resent == 0
+        assert rec.by_step(tb) == {0: -1.0, 1: 11.0, 2: 21.0}
+        fnode.destroy_node()
+    finally:
+        foreign.ctx.try_shutdown()

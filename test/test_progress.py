@@ -88,15 +88,16 @@ def test_sim_clocks_progress_line_says_what_it_waits_for(report, line):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_run_verbose_reports_the_lockstep_every_second_and_sim_clock_logs_it(tmp_path):
-    scenario = write_variant(DATA / "short_step.yaml", tmp_path, timing={"duration": 3.0})
+    # 12 s of sim time: about 3 s of stepping in `single` here, time for reports a second apart
+    scenario = write_variant(DATA / "short_step.yaml", tmp_path, timing={"duration": 12.0})
     out = tmp_path / "out"
     done = eps_sim("run", scenario, "--out", out, "--verbose", env=isolated_env())
     assert done.returncode == 0, done.stderr
-    pattern = re.compile(r"^eps-sim run: step (\d+)/3000 \(\d+ %\), \d+\.\d\dx real time")
+    pattern = re.compile(r"^eps-sim run: step (\d+)/12000 \(\d+ %\), \d+\.\d\dx real time")
     steps = [int(m.group(1)) for m in map(pattern.match, done.stderr.splitlines()) if m]
-    assert steps and steps == sorted(steps) and 0 < steps[-1] <= 3000, done.stderr
+    assert steps and steps == sorted(steps) and 0 < steps[-1] <= 12000, done.stderr
     assert "lockstep steps of 1 ms" in done.stdout
     logs = "".join(p.read_text() for p in (out / "logs").glob("*.log"))   # sim_clock's, or the composed one's
-    assert re.search(r"\[sim_clock\]: step \d+/3000 \(\d+ %\)", logs), logs[-2000:]
+    assert re.search(r"\[sim_clock\]: step \d+/12000 \(\d+ %\)", logs), logs[-2000:]
     last = json.loads((out / "sim_clock_progress.json").read_text())
-    assert last["steps"] == 3000 and last["state"] in ("running", "done") and 0 < last["step"] <= 3000
+    assert last["steps"] == 12000 and last["state"] in ("running", "done") and 0 < last["step"] <= 12000

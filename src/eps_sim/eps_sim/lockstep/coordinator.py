@@ -48,7 +48,7 @@ from rclpy.serialization import deserialize_message
 
 from .. import wire
 from . import protocol
-from .loop import LeanLoop
+from .loop import LeanLoop, LocalWriter
 
 __all__ = ["Coordinator", "LockstepTimeout", "TimeoutReport", "DiscoveryTimeout"]
 
@@ -178,13 +178,13 @@ class Coordinator:
             if t not in self.required.index:
                 raise ValueError(f"type given for {t}, which is not required")
             self._types[t] = wire.message_class(v) if isinstance(v, str) else v
-        self._subs: Dict[str, Any] = {}
+        self._subs: Dict[str, Any] = {}      # topic -> the loop's entry (.sub: the subscription)
         self._entries: List[Any] = [None] * len(self.required)
         self._last_i = -1            # the topic that completed the previous step
         self._acks_all_active = True
         self._pub = node.create_publisher(_clock_type(), protocol.ros_name(clock_topic),
                                           protocol.qos_clock_writer())
-        self._pub_raw = self._pub.handle.publish_raw
+        self._pub_raw = loop.add_local_source(LocalWriter(self._pub))  # ticks to readers in this process too
         self._set_sim_time = LeanLoop.sim_time_setter(node)
         self.state = "discovery"
         self.k = -1                  # newest tick published
@@ -218,9 +218,8 @@ class Coordinator:
         cb = self._make_ack(i, msg_type) if self.mode == "lockstep" else _ignore
         # cumulative acks stay reliable: their publisher (the recorder) does not take part in repair
         transport = "best_effort" if self.repair and not self.required.lags[i] else "reliable"
-        self._subs[topic] = self.loop.add_subscription(
-            self.node, msg_type, topic, cb, protocol.qos_coordinator_reader(transport=transport), raw=True)
-        self._entries[i] = self.loop.entry(self._subs[topic])
+        self._entries[i] = self._subs[topic] = self.loop.entry(self.loop.add_subscription(
+            self.node, msg_type, topic, cb, protocol.qos_coordinator_reader(transport=transport), raw=True))
 
     def _make_ack(self, i: int, msg_type):
         required = self.required
@@ -285,7 +284,7 @@ class Coordinator:
                     self._types[t] = wire.message_class(infos[0].topic_type)
                     self._subscribe(t)
                 missing.append(t)
-            elif self._subs[t].get_publisher_count() < 1:
+            elif self._subs[t].sub.get_publisher_count() < 1:
                 missing.append(t)
         self._undiscovered = missing
         if missing:
@@ -433,8 +432,8 @@ class Coordinator:
         missing = self.required.missing()
         matched = {}
         for t in missing:
-            sub = self._subs.get(t)
-            matched[t] = sub.get_publisher_count() if sub is not None else 0
+            entry = self._subs.get(t)
+            matched[t] = entry.sub.get_publisher_count() if entry is not None else 0
         required = self.required
         needs = {t: required.need(required.index[t]) for t in missing if required.lags[required.index[t]]}
         return TimeoutReport(self.k, self.k * self.dt_ns, missing, waited_s, matched, needs)

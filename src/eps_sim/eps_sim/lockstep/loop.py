@@ -24,6 +24,18 @@ What :class:`LeanLoop` does instead, per wake:
    wakes per millisecond do not re-add and scan 7-46 services each (in ``single`` composition
    that was 46 ``add_service`` calls a wake).
 
+Local delivery (:meth:`LeanLoop.connect_local`, eps_sim.nodes.composed): between nodes of ONE process
+the loop hands a sample from its publisher to its readers itself -- the same bytes, through a queue
+the loop drains before it waits, so a callback never runs inside a publish -- instead of a DDS
+delivery, wake-up and take each (a write to a matched reader here costs ~6.6 us, ~1.4 us without).
+Every sample is still published over DDS for the other processes.  While samples are queued the
+loop does not block; it looks at DDS (external participants, services, timers, hooks) every
+:data:`LOCAL_POLL_NS`.  A topic delivered in-process that gains a publisher of another process (a
+foreign node) is subscribed to over DDS as well from then on (checked every
+:data:`FOREIGN_CHECK_S`): every sample arriving there that is not one of this process's own goes
+to the same readers, whose checks judge it exactly as over DDS alone.  (A foreign sample sent before
+that subscription matched reaches nobody in this process: it is neither used nor recorded.)
+
 Shutdown: a guard condition registered with rclpy's SIGINT handler wakes the wait on Ctrl-C /
 SIGTERM, another one is triggered by :meth:`stop` (thread-safe) and by the context's
 on-shutdown callback.  ``spin`` returns a :class:`StopReason` instead of raising on
@@ -58,6 +70,7 @@ from __future__ import annotations
 import gc
 import os
 import time
+from collections import deque
 from contextlib import ExitStack
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -67,12 +80,13 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerGuardCondition
 
 from .. import wire
 from . import protocol
 
-__all__ = ["LeanLoop", "StopReason", "PeriodicHook", "SubscriptionEntry",
+__all__ = ["LeanLoop", "StopReason", "PeriodicHook", "SubscriptionEntry", "LocalSubscription", "LocalWriter",
            "set_process_sched_batch", "set_process_affinity", "parse_cpus"]
 
 _ROS_TIME = int(ClockType.ROS_TIME)
@@ -138,6 +152,57 @@ class SubscriptionEntry:
 _Sub = SubscriptionEntry
 
 
+class LocalSubscription:
+    """Stands in for the rclpy Subscription of a reader the loop serves from a publisher in this process
+    (see *Local delivery*): its node, topic, type, and matched publishers (read from the graph, where
+    the local publisher is too)."""
+
+    __slots__ = ("node", "topic_name", "msg_type", "raw", "handle")
+
+    def __init__(self, node: Node, topic_name: str, msg_type, raw: bool):
+        self.node = node
+        self.topic_name = topic_name
+        self.msg_type = msg_type
+        self.raw = raw
+        self.handle = None
+
+    def get_publisher_count(self) -> int:
+        return self.node.count_publishers(self.topic_name)
+
+
+class LocalWriter:
+    """A raw publisher whose samples the loop also hands to its readers in this process: call it with
+    the CDR bytes (see :meth:`LeanLoop.add_local_source`)."""
+
+    __slots__ = ("publisher", "taps", "_publish_raw")
+
+    def __init__(self, publisher):
+        self.publisher = publisher
+        self.taps: tuple[Callable[[bytes], None], ...] = ()
+        self._publish_raw = publisher.handle.publish_raw
+
+    def __call__(self, data: bytes) -> None:
+        self._publish_raw(data)
+        for tap in self.taps:
+            tap(data)
+
+
+class _LocalTopic:
+    """A topic with a publisher in this process: its sources (``publisher`` + ``taps``), its local
+    readers as (entry, callback of the bytes), and -- once a foreign publisher appeared -- the DDS
+    subscription that watches it and the own samples to tell from the foreign ones."""
+
+    __slots__ = ("name", "msg_type", "sources", "readers", "recent", "watch")
+
+    def __init__(self, name: str, msg_type):
+        self.name = name
+        self.msg_type = msg_type
+        self.sources: List[Any] = []
+        self.readers: List[Tuple[SubscriptionEntry, Callable[[bytes], Any]]] = []
+        self.recent: Optional[Dict[bytes, None]] = None
+        self.watch: Optional[SubscriptionEntry] = None
+
+
 class _Srv:
     __slots__ = ("srv", "handle", "request_type", "response_type", "callback")
 
@@ -199,6 +264,12 @@ class LeanLoop:
         self._pins = ExitStack()
         self._stop_requested = False
         self._closed = False
+        #: local delivery (connect_local): None while off; resolved topic name -> _LocalTopic
+        self._local: Optional[Dict[str, _LocalTopic]] = None
+        self._local_sources: List[Any] = []
+        self._local_entries: List[_Sub] = []
+        self._local_queue: deque = deque()
+        self._local_poll_due = 0
         with self._ctx_handle:
             self._wake_gc = _rclpy.GuardCondition(self._ctx_handle)
         self._sigint_gc = SignalHandlerGuardCondition(self._context)
@@ -233,7 +304,15 @@ class LeanLoop:
         message, or the serialized ``bytes`` if ``raw``; ``passive``: see
         :class:`SubscriptionEntry`.  Returns the rclpy Subscription (its loop entry:
         :meth:`entry`).  ``topic`` is the simulator's name, subscribed relative to the node's
-        namespace (:func:`~.protocol.ros_name`)."""
+        namespace (:func:`~.protocol.ros_name`).  With local delivery on and a publisher of the
+        topic in this process, a :class:`LocalSubscription` (see *Local delivery*)."""
+        if self._local is not None:
+            local = self._local.get(node.resolve_topic_name(protocol.ros_name(topic)))
+            if local is not None and local.msg_type is msg_type:
+                e = SubscriptionEntry(LocalSubscription(node, local.name, msg_type, raw), msg_type, raw, callback,
+                                      active=not passive)
+                self._add_local_reader(local, e)
+                return e.sub
         sub = node.create_subscription(msg_type, protocol.ros_name(topic), callback, qos, raw=raw)
         self.attach_subscription(sub, callback, raw=raw, passive=passive)
         return sub
@@ -252,11 +331,133 @@ class LeanLoop:
         return e
 
     def entry(self, sub) -> SubscriptionEntry:
-        """The loop's entry of a served subscription (to switch it active/passive)."""
+        """The loop's entry of a served subscription (to switch it active/passive; its ``sub`` is the
+        subscription, also after :meth:`connect_local` replaced it by a :class:`LocalSubscription`)."""
         for s in self._subs:
             if s.sub is sub:
                 return s
+        for s in self._local_entries:
+            if s.sub is sub:
+                return s
         raise KeyError(f"subscription {sub.topic_name} is not served by this loop")
+
+    # ------------------------------------------------------------------ local delivery
+    def add_local_source(self, source):
+        """Register a publisher of this process whose samples its local readers are to get from it
+        once :meth:`connect_local` is on: ``source.publisher`` (the rclpy Publisher) and
+        ``source.taps`` (a tuple of callables of the bytes, which ``source`` calls for every sample
+        it publishes: a :class:`LocalWriter`, or eps_sim.lockstep.participant.LockstepPublisher).
+        Returns ``source``."""
+        self._local_sources.append(source)
+        if self._local is not None:
+            self._connect_source(source)
+        return source
+
+    def connect_local(self) -> None:
+        """Turn local delivery on (see *Local delivery*; before :meth:`spin`): every reader served
+        here of a topic with a registered source of the same type gets its samples from the loop,
+        and its DDS subscription is destroyed (the entry's ``sub`` becomes a
+        :class:`LocalSubscription`); readers and sources added later are connected as they come."""
+        if self._local is not None:
+            return
+        self._local = {}
+        for source in self._local_sources:
+            self._connect_source(source)
+        for e in list(self._subs):
+            local = self._local.get(e.sub.topic_name)
+            if local is None or local.msg_type is not e.msg_type:
+                continue
+            node = next(n for n in self._nodes if e.sub in n.subscriptions)
+            old = e.sub
+            e.sub = LocalSubscription(node, local.name, e.msg_type, e.raw)
+            e.handle = None
+            self._subs.remove(e)
+            self._dirty = True
+            node.destroy_subscription(old)
+            self._add_local_reader(local, e)
+        self.add_periodic(FOREIGN_CHECK_S, self._check_foreign)
+
+    @property
+    def local_topics(self) -> Dict[str, int]:
+        """Topic -> number of readers in this process it is delivered to locally (diagnostics)."""
+        return {name: len(t.readers) for name, t in (self._local or {}).items()}
+
+    def _connect_source(self, source) -> None:
+        pub = source.publisher
+        local = self._local.get(pub.topic_name)
+        if local is None:
+            local = self._local[pub.topic_name] = _LocalTopic(pub.topic_name, pub.msg_type)
+        elif local.msg_type is not pub.msg_type:
+            return                                  # another type on the name: DDS would not match it either
+        local.sources.append(source)
+        source.taps += tuple(self._tap(cb) for _, cb in local.readers)
+        if local.recent is not None:
+            source.taps += (self._remember(local),)
+
+    def _add_local_reader(self, local: _LocalTopic, e: _Sub) -> None:
+        cb = e.callback if e.raw else _deserializing(e.callback, e.msg_type)
+        local.readers.append((e, cb))
+        self._local_entries.append(e)
+        tap = self._tap(cb)
+        for source in local.sources:
+            source.taps += (tap,)
+
+    def _tap(self, cb: Callable[[bytes], Any]) -> Callable[[bytes], None]:
+        append = self._local_queue.append
+
+        def tap(data: bytes) -> None:
+            append((cb, data))
+        return tap
+
+    @staticmethod
+    def _remember(local: _LocalTopic) -> Callable[[bytes], None]:
+        recent = local.recent
+
+        def remember(data: bytes) -> None:
+            recent[data] = None
+            if len(recent) > WATCH_MEMORY:
+                del recent[next(iter(recent))]
+        return remember
+
+    def _check_foreign(self) -> None:
+        """Watch every topic delivered locally that has a publisher outside this process too."""
+        graph = self._nodes[0]
+        for local in self._local.values():
+            if local.readers and local.watch is None and graph.count_publishers(local.name) > len(local.sources):
+                self._watch(local)
+
+    def _watch(self, local: _LocalTopic) -> None:
+        local.recent = {}
+        remember = self._remember(local)
+        for source in local.sources:
+            source.taps += (remember,)
+        recent = local.recent
+        readers = local.readers
+
+        def on_wire(raw: bytes) -> None:
+            if raw in recent:
+                return                  # this process's own sample: its readers had it in-process
+            for _, cb in readers:
+                cb(raw)
+        node = local.readers[0][0].sub.node
+        sub = node.create_subscription(local.msg_type, local.name, on_wire, protocol.qos_best_effort_reader(),
+                                       raw=True)
+        local.watch = self.attach_subscription(sub, on_wire, raw=True)
+
+    def _drain_local(self, deadline_ns: int) -> int:
+        """Run the queued local deliveries (and those they cause) until none is left, stop() or
+        ``deadline_ns``."""
+        q = self._local_queue
+        pop = q.popleft
+        n = 0
+        while q and not self._stop_requested:
+            cb, data = pop()
+            cb(data)
+            n += 1
+            if not n & 63 and time.monotonic_ns() >= deadline_ns:
+                break
+        self.dispatched += n
+        return n
 
     def add_service(self, node: Node, srv_type, name: str,
                     callback: Callable[[Any, Any], Any]):
@@ -399,6 +600,12 @@ class LeanLoop:
         return self._spin_once_ns(max(0, int(timeout_s * 1e9)))
 
     def _spin_once_ns(self, timeout_ns: int) -> int:
+        if self._local_queue:
+            now = time.monotonic_ns()
+            if now < self._local_poll_due:
+                return self._drain_local(self._local_poll_due)
+            self._local_poll_due = now + LOCAL_POLL_NS
+            return self._poll(now)              # a look at DDS, then the queue again
         if self._dirty:
             self._rebuild()
         periodic = self._periodic
@@ -448,17 +655,7 @@ class LeanLoop:
         if ready:
             by_ptr = self._sub_by_ptr
             for ptr in ready:
-                s = by_ptr[ptr]
-                take = s.handle.take_message
-                msg_type = s.msg_type
-                raw = s.raw
-                cb = s.callback
-                while True:
-                    m = take(msg_type, raw)
-                    if m is None:
-                        break
-                    cb(m[0])
-                    n += 1
+                n += _take_all(by_ptr[ptr])
         if passive:                      # drain what was not waited on (state at wait time)
             n += self._drain_passive(True)
         if serve:
@@ -480,22 +677,39 @@ class LeanLoop:
         self.dispatched += n
         return n
 
+    def _poll(self, now: int) -> int:
+        """Serve DDS without waiting, while local deliveries are queued: take every subscription's
+        queue, serve the services (every SERVICE_POLL_NS), ready timers and due hooks.  No wait, not
+        even ``wait(0)``: a blocking call hands the CPU to any other runnable process for its time
+        slice (measured with the suite running alongside: 2 ms per ``wait(0)``)."""
+        if self._dirty:
+            self._rebuild()
+        if not self._ctx_handle.ok():
+            raise ExternalShutdownException()
+        n = 0
+        for s in self._sub_entries:
+            n += _take_all(s)
+        if self._srvs and now >= self._srv_due:
+            self._srv_due = now + SERVICE_POLL_NS
+            for srv in self._srvs:
+                n += self._serve(srv)
+        for t in self._tmrs:
+            if t.handle.is_timer_ready():
+                t.handle.call_timer()
+                t.callback()
+                n += 1
+        if self._periodic and now >= self._next_deadline:
+            n += self._run_periodic(now)
+        self.dispatched += n
+        return n
+
     def _drain_passive(self, marked: bool = False) -> int:
         """Take everything queued on passive subscriptions (``marked``: those left out of the
         last wait, whatever their flag is now)."""
         n = 0
         for s in self._sub_entries:
             if (not s._in_ws) if marked else (not s.active):
-                take = s.handle.take_message
-                msg_type = s.msg_type
-                raw = s.raw
-                cb = s.callback
-                while True:
-                    m = take(msg_type, raw)
-                    if m is None:
-                        break
-                    cb(m[0])
-                    n += 1
+                n += _take_all(s)
         return n
 
     @staticmethod
@@ -578,6 +792,7 @@ class LeanLoop:
         self._closed = True
         self._pins.close()
         self._ws = None
+        self._local_queue.clear()
         try:
             self._sigint_gc.destroy()
         except Exception:  # noqa: BLE001
@@ -606,6 +821,35 @@ SHUTDOWN_POLL_NS = 250_000_000
 #: services go into the wait set at most this often [ns] (and a wait without them is no longer):
 #: a service request waits at most this long for its answer
 SERVICE_POLL_NS = 10_000_000
+#: local delivery: while samples of this process are queued, the loop looks at DDS (external
+#: participants, services, rcl timers, hooks, signals) at most this long apart [ns]
+LOCAL_POLL_NS = 5_000_000
+#: local delivery: how often the loop looks for a publisher outside this process of a topic it
+#: delivers in-process [s]
+FOREIGN_CHECK_S = 0.1
+#: local delivery: own samples remembered per watched topic, to tell them from a foreign publisher's
+WATCH_MEMORY = 4096
+
+
+def _take_all(s: SubscriptionEntry) -> int:
+    """Take every sample queued on ``s``, calling its callback on each; how many."""
+    take = s.handle.take_message
+    msg_type = s.msg_type
+    raw = s.raw
+    cb = s.callback
+    n = 0
+    while True:
+        m = take(msg_type, raw)
+        if m is None:
+            return n
+        cb(m[0])
+        n += 1
+
+
+def _deserializing(callback: Callable[[Any], Any], msg_type) -> Callable[[bytes], Any]:
+    def deliver(data: bytes) -> Any:
+        return callback(deserialize_message(data, msg_type))
+    return deliver
 
 
 def parse_cpus(text: str) -> Tuple[int, ...]:

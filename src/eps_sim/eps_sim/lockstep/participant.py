@@ -96,7 +96,7 @@ class InputSpec:
 
 class _Input:
     __slots__ = ("spec", "topic", "period", "period_ns", "need", "have", "value", "held",
-                 "buf", "last", "sub", "entry", "memory")
+                 "buf", "last", "entry", "memory")
 
     def __init__(self, spec: InputSpec, dt_ns: int):
         self.spec = spec
@@ -112,8 +112,7 @@ class _Input:
         self.buf: Dict[int, Any] = {}   # early samples (stamp > need), by step
         self.last = -1          # newest step accepted (free-run mode)
         self.memory = protocol.SampleMemory()   # every sample taken, by step (re-send checks)
-        self.sub = None
-        self.entry = None       # the loop's SubscriptionEntry (active/passive)
+        self.entry = None       # the loop's SubscriptionEntry (active/passive; .sub the subscription)
 
 
 class LockstepPublisher:
@@ -122,7 +121,7 @@ class LockstepPublisher:
     with repair on, the serialized samples of the last two steps (:meth:`resend`). ``taps``: callables
     given the bytes of each step's sample as it is published (once a step: not its re-sends), for a
     reader in the same process that need not take it back from DDS (the recorder of
-    eps_sim.nodes.composed)."""
+    eps_sim.nodes.composed, and the loop's local delivery: LeanLoop.connect_local)."""
 
     __slots__ = ("_p", "_h", "publisher", "topic", "autostamp", "_step0", "_keep", "_last", "_prev", "taps")
 
@@ -252,11 +251,10 @@ class LockstepParticipant:
         qos = input_qos or protocol.qos_lockstep_reader(transport=transport if mode == "lockstep" else "reliable")
         for i, inp in enumerate(self._inputs):
             protocol.check_stamped_type(inp.spec.msg_type)
-            inp.sub = loop.add_subscription(node, inp.spec.msg_type, inp.topic,
-                                            self._make_input_callback(i), qos, raw=inp.spec.raw,
-                                            passive=(mode == "lockstep" and PASSIVE_INPUTS))
-            inp.entry = loop.entry(inp.sub)
-        self._clock_sub = loop.use_sim_time(node, self._on_tick, qos=qos, clock_topic=clock_topic)
+            inp.entry = loop.entry(loop.add_subscription(node, inp.spec.msg_type, inp.topic,
+                                                         self._make_input_callback(i), qos, raw=inp.spec.raw,
+                                                         passive=(mode == "lockstep" and PASSIVE_INPUTS)))
+        self._clock_entry = loop.entry(loop.use_sim_time(node, self._on_tick, qos=qos, clock_topic=clock_topic))
         #: sim_clock's end-of-run signal once it came (protocol.read_end_of_run), else None
         self.end_of_run: Optional[Dict[str, Any]] = None
         self._on_end = on_end
@@ -272,7 +270,7 @@ class LockstepParticipant:
         pub = self.node.create_publisher(msg_type, protocol.ros_name(topic), qos or protocol.qos_lockstep_writer())
         lp = LockstepPublisher(self, pub, topic, autostamp, keep=self.repair)
         self._publishers.append(lp)
-        return lp
+        return self.loop.add_local_source(lp)      # its readers in this process: see LeanLoop.connect_local
 
     @property
     def publishers(self) -> tuple[LockstepPublisher, ...]:
@@ -303,12 +301,12 @@ class LockstepParticipant:
     def subscription_of(self, topic: str):
         for inp in self._inputs:
             if inp.topic == topic:
-                return inp.sub
+                return inp.entry.sub
         raise KeyError(topic)
 
     @property
     def clock_subscription(self):
-        return self._clock_sub
+        return self._clock_entry.sub
 
     # ------------------------------------------------------------------ state machine
     def _arm(self, k: int) -> None:
@@ -522,7 +520,7 @@ class LockstepParticipant:
     def _inputs_matched(self) -> bool:
         """Every input subscription has a matched publisher (best-effort readers are volatile:
         answering /clock 0 before would let a producer's step-0 sample go by unseen)."""
-        unmatched = [inp.topic for inp in self._inputs if inp.sub.get_publisher_count() < 1]
+        unmatched = [inp.topic for inp in self._inputs if inp.entry.sub.get_publisher_count() < 1]
         if unmatched and self.deferred % 100 == 0:
             self.node.get_logger().info(f"/clock 0: waiting for a publisher on {', '.join(unmatched)}")
         return not unmatched

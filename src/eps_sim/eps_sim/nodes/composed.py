@@ -8,7 +8,10 @@ vehicle_body, recorder, sim_clock) and the ROS arguments it would get as a proce
 node exactly those of ``processes`` mode. Every node stays its own ``rclpy.node.Node`` -- own name,
 parameters, topics, services, ``stats_file`` -- but all share one rclpy context (samples between
 them go intra-process) and ONE :class:`~eps_sim.lockstep.loop.LeanLoop`: one thread, one wait set,
-no wake-up from process to process. External participants join over DDS as with separate processes.
+no wake-up from process to process. The loop hands each sample of a node here to its readers here
+itself (:meth:`~eps_sim.lockstep.loop.LeanLoop.connect_local`: the same bytes, without a DDS delivery,
+wake-up and take; ticks included) and publishes it over DDS for everyone else. External participants
+join over DDS as with separate processes.
 
 The recorder takes the samples of the nodes in the process straight from their publishers (the same
 bytes, without a DDS delivery: :meth:`RecorderNode.take_in_process`), those of external nodes over DDS.
@@ -95,6 +98,7 @@ class Composed:
             if recorder is not None:        # the recorder takes this process's samples from their publishers
                 recorder.take_in_process(pub for node in self.nodes.values()
                                          if isinstance(node, ParticipantNode) for pub in node.lockstep.publishers)
+            self.loop.connect_local()       # and so does every other node (eps_sim.lockstep.loop: local delivery)
         except BaseException:
             self.close()
             raise
