@@ -7,7 +7,8 @@ Configurations, each without and with the recorder (lossless, all topics):
   steering_plant, vehicle_body, recorder);
 * ``single`` (``lockstep.composition: single``): the same nodes in one process, one loop;
 * ``--compare``: processes with reliable readers and no CPU placement (the configuration before
-  the repair protocol); ``--skeleton``: the bare-rclpy skeleton (the floor to beat);
+  the repair protocol), and single + recorder with DDS between its nodes (before the loop's local
+  delivery); ``--skeleton``: the bare-rclpy skeleton (the floor to beat);
 * ``--external``: both compositions with scripts/external_eps_controller.py as its own process in
   place of eps_controller, with the recorder (a user's controller joining over DDS);
 * the batch engine: the same models and coupling in one process, no ROS.
@@ -89,10 +90,10 @@ def external_controller() -> dict:
                 record_topics=recorded)
 
 
-def lockstep(scenario, record: bool, breakdown: bool, external: bool = False) -> dict:
+def lockstep(scenario, record: bool, breakdown: bool, external: bool = False, extra_env=None) -> dict:
     with tempfile.TemporaryDirectory() as tmp, reserve_domain() as lease:   # never a test's domain
         sampler = CpuSampler() if breakdown else None
-        env = domain_env(lease.domain_id)
+        env = dict(domain_env(lease.domain_id), **(extra_env or {}))
         if breakdown:
             env["EPS_SIM_TIME_COMPUTE"] = "1"     # the participants time their compute (~1.3 us a reading)
         result = run_scenario(scenario, Path(tmp) / "out", record=record, env=env,
@@ -157,6 +158,7 @@ def main() -> None:
     single = load_scenario(write_variant(scenario.path, tmp, lockstep=dict(composition="single")))
     configs = {"processes": (processes, False, False), "processes + recorder": (processes, True, False),
                "single": (single, False, False), "single + recorder": (single, True, False)}
+    extra_env = {}
     if a.external:
         configs["processes + ext. controller + rec."] = (processes, True, True)
         configs["single + ext. controller + rec."] = (single, True, True)
@@ -164,13 +166,16 @@ def main() -> None:
         before = load_scenario(write_variant(scenario.path, tmp, lockstep=dict(
             composition="processes", transport="reliable", cpu="none", sched_batch=False)))
         configs["processes, before"] = (before, False, False)
+        # single with DDS between its nodes, as before the loop's local delivery (eps_sim.nodes.composed)
+        configs["single + recorder, DDS between nodes"] = (single, True, False)
+        extra_env["single + recorder, DDS between nodes"] = {"EPS_SIM_LOCAL_DELIVERY": "0"}
     # interleaved rounds: the machine is shared and its speed drifts, so each round runs every
     # configuration once and the figures are medians (and best) over the rounds
     runs: dict[str, list] = {name: [] for name in configs}
     runs["skeleton"] = []
     for _ in range(a.repeat):
         for name, (sc, record, external) in configs.items():
-            runs[name].append(lockstep(sc, record, a.breakdown, external))
+            runs[name].append(lockstep(sc, record, a.breakdown, external, extra_env.get(name)))
         if a.skeleton:
             us = skeleton(3000)
             if us is not None:
@@ -184,7 +189,7 @@ def main() -> None:
         figures = {"us_per_step": us, "rtf": dt_us / us, "best_rtf": dt_us / min(us_all),
                    "startup_s": statistics.median(r["startup_s"] for r in rs),
                    "whole_run_rtf": statistics.median(r["real_time_factor"] for r in rs)}
-        line = (f"{name + ':':<37} {us:7.1f} us/step   RTF {figures['rtf']:5.2f}x (best {figures['best_rtf']:.2f}x)   "
+        line = (f"{name + ':':<40} {us:7.1f} us/step   RTF {figures['rtf']:5.2f}x (best {figures['best_rtf']:.2f}x)   "
                 f"start-up {figures['startup_s']:4.1f} s   whole run {figures['whole_run_rtf']:.2f}x")
         if "messages_per_s" in rs[0]:
             figures["recorder_messages_per_s"] = statistics.median(r["messages_per_s"] for r in rs)
@@ -202,7 +207,7 @@ def main() -> None:
     if runs["skeleton"]:
         us = statistics.median(runs["skeleton"])
         out["skeleton_us_per_step"] = us
-        print(f"{'bare-rclpy skeleton:':<37} {us:7.1f} us/step   RTF {1000.0 / us:5.2f}x   "
+        print(f"{'bare-rclpy skeleton:':<40} {us:7.1f} us/step   RTF {1000.0 / us:5.2f}x   "
               f"(4 processes, no physics, the floor to beat)")
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=2))

@@ -328,7 +328,7 @@ def _stamp(msg, k: int) -> None:
 
 def make_messages(k: int) -> dict:
     """One step of every simulator topic, with distinct values (field -> value known to the test)."""
-    from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
+    from geometry_msgs.msg import TwistStamped, WrenchStamped
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import Imu, JointState
 
@@ -354,15 +354,12 @@ def make_messages(k: int) -> dict:
     imu = Imu()
     imu.linear_acceleration.y, imu.linear_acceleration.z = 11.0 * x, 9.807
     msgs["/vehicle/imu"] = imu
-    slip = Vector3Stamped()
-    slip.vector.x, slip.vector.y, slip.vector.z = 0.03 * x, 0.02 * x, -0.01 * x
-    msgs["/vehicle/slip"] = slip
-    us = Vector3Stamped()
-    us.vector.x, us.vector.y, us.vector.z = 0.004 * x, 0.06 * x, 0.056 * x
-    msgs["/vehicle/understeer"] = us
-    motor = Vector3Stamped()
-    motor.vector.x, motor.vector.y, motor.vector.z = 10 * x, 1.0, 6 * x
-    msgs["/steering/motor"] = motor
+    msgs["/vehicle/slip"] = JointState(name=["front_slip_angle", "rear_slip_angle", "sideslip_angle"],
+                                       position=[0.03 * x, 0.02 * x, -0.01 * x])
+    msgs["/vehicle/understeer"] = JointState(name=["understeer_angle", "road_wheel_angle", "kinematic_steer_angle"],
+                                             position=[0.004 * x, 0.06 * x, 0.056 * x])
+    msgs["/steering/motor"] = JointState(name=["motor_current", "motor_voltage", "assist_torque_column"],
+                                         effort=[10 * x, 1.0, 6 * x])
     for topic, fy in (("/vehicle/front_axle/wrench", 100 * x), ("/vehicle/rear_axle/wrench", 90 * x),
                       ("/vehicle/steering_axis_moment", 100 * x)):
         w = WrenchStamped()

@@ -153,7 +153,7 @@ def test_a_volatile_foreign_publisher_of_a_topic_only_the_recorder_reads_changes
     volatile writer does not match: its samples are neither recorded nor used, the run is the clean one."""
     result = run_with_a_foreign_slip_publisher(tmp_path, "processes")
     assert result.returncode == 0, result.message
-    slips = [(t, m.vector.x) for _, t, m in read_messages(tmp_path / "out" / "bag", [topics.SLIP])]
+    slips = [(t, m.position[0]) for _, t, m in read_messages(tmp_path / "out" / "bag", [topics.SLIP])]
     assert [t for t, _ in slips] == [k * 1_000_000 for k in range(10_001)]
     assert 0.5 not in [x for _, x in slips]
 

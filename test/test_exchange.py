@@ -20,7 +20,7 @@ def test_the_controller_reads_each_slot_from_the_field_that_carries_it():
         "vehicle_speed": (topics.ODOM, "linear_x"),
         "column_angle": (topics.STEERING_JOINTS, "position_column"),
         "column_rate": (topics.STEERING_JOINTS, "velocity_column"),
-        "motor_current": (topics.MOTOR_STATE, "x"),
+        "motor_current": (topics.MOTOR_STATE, "effort_motor_current"),
     }
 
 

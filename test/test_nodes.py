@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -228,7 +228,7 @@ def test_steering_plant_steps_like_its_part(ctx):
     h = StepHarness(plant.loop, plant.dt_ns,
                     inputs=[(JointState, topics.HANDWHEEL_COMMAND), (JointState, topics.MOTOR_COMMAND),
                             (WrenchStamped, topics.STEERING_AXIS_MOMENT)],
-                    outputs=[(JointState, topics.STEERING_JOINTS), (Vector3Stamped, topics.MOTOR_STATE)])
+                    outputs=[(JointState, topics.STEERING_JOINTS), (JointState, topics.MOTOR_STATE)])
     try:
         h.wait_matched()
         ref = PlantPart(load_scenario(paths.config_dir() / SCENARIO), "angle", "current")
@@ -249,7 +249,9 @@ def test_steering_plant_steps_like_its_part(ctx):
             c = ref.column
             assert list(joints.position) == [c.theta_h, c.theta_c, c.theta_m, c.road_wheel_angle]
             assert list(joints.effort) == [c.handwheel_torque, c.torsion_bar_torque, c.motor_torque, -0.5]
-            assert motor.vector.x == c.motor_current == current
+            assert list(motor.name) == ["motor_current", "motor_voltage", "assist_torque_column"]
+            assert list(motor.effort) == [c.motor_current, c.motor_voltage, c.assist_torque_column]
+            assert motor.effort[0] == current
         assert ref.column.theta_c > 0.0
     finally:
         h.close()
@@ -259,7 +261,7 @@ def test_steering_plant_steps_like_its_part(ctx):
 def test_eps_controller_steps_like_its_part(ctx):
     node = EpsControllerNode(context=ctx, parameter_overrides=scenario_param())
     h = StepHarness(node.loop, node.dt_ns,
-                    inputs=[(JointState, topics.STEERING_JOINTS), (Vector3Stamped, topics.MOTOR_STATE),
+                    inputs=[(JointState, topics.STEERING_JOINTS), (JointState, topics.MOTOR_STATE),
                             (Odometry, topics.ODOM)],
                     outputs=[(JointState, topics.MOTOR_COMMAND), (JointState, topics.ASSIST_TORQUE)])
     try:
@@ -270,7 +272,7 @@ def test_eps_controller_steps_like_its_part(ctx):
         for k in range(1, 31):
             torsion, theta_c, omega_c = 0.2 * k, 0.002 * k, 0.5
             h.publish(topics.STEERING_JOINTS, joint_states(theta_c / 15, theta_c, omega_c, torsion), k - 1)
-            h.publish(topics.MOTOR_STATE, Vector3Stamped(), k - 1)
+            h.publish(topics.MOTOR_STATE, JointState(name=list(topics.MOTOR_STATE_NAMES), effort=[0.0] * 3), k - 1)
             odom = Odometry()
             odom.twist.twist.linear.x = SPEED
             h.publish(topics.ODOM, odom, k - 1)

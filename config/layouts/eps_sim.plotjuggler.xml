@@ -26,7 +26,7 @@
        <limitY/>
         <curve name="/vehicle/odom/twist/twist/angular/z" color="#1f77b4"/>
         <curve name="/vehicle/imu/linear_acceleration/y" color="#d62728"/>
-        <curve name="/vehicle/slip/vector/z" color="#2ca02c"/>
+        <curve name="/vehicle/slip/sideslip_angle/position" color="#2ca02c"/>
         <curve name="/vehicle/odom/twist/twist/angular/x" color="#ff7f0e"/>
         <curve name="/steering/joint_states/road_wheel/position" color="#9467bd"/>
       </plot>
@@ -36,9 +36,9 @@
        <range left="0" right="1" top="1" bottom="0"/>
        <limitY/>
         <curve name="/eps/motor_command/assist_motor/effort" color="#1f77b4"/>
-        <curve name="/steering/motor/vector/x" color="#d62728"/>
-        <curve name="/steering/motor/vector/y" color="#2ca02c"/>
-        <curve name="/steering/motor/vector/z" color="#ff7f0e"/>
+        <curve name="/steering/motor/motor_current/effort" color="#d62728"/>
+        <curve name="/steering/motor/motor_voltage/effort" color="#2ca02c"/>
+        <curve name="/steering/motor/assist_torque_column/effort" color="#ff7f0e"/>
         <curve name="/eps/assist_torque/assist_total/effort" color="#9467bd"/>
       </plot>
      </DockArea>

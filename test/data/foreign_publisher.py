@@ -8,7 +8,7 @@
 ``motor``: well-formed sensor_msgs/JointState ``assist_motor`` commands, stamped k*dt on each
 ``/clock k`` (``same``), (k+3)*dt (``ahead``), k*dt + 1 ns (``offgrid``), k*dt with a NaN current
 (``nan``), or 10^6 steps ahead (``far``). ``clock``: its own ticks 0, 1, 2, ... every 2 ms.
-``slip``: geometry_msgs/Vector3Stamped on ``/vehicle/slip`` (a topic only the recorder reads), as
+``slip``: sensor_msgs/JointState on ``/vehicle/slip`` (a topic only the recorder reads), as
 ``motor``.
 Only rclpy and message packages, like a user's node.
 """
@@ -19,7 +19,6 @@ import rclpy
 import rclpy.executors
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -36,7 +35,7 @@ class Foreign(Node):
             self.create_timer(0.002, self.tick)
         else:
             self.slip = kind == "slip"
-            self.pub = (self.create_publisher(Vector3Stamped, "/vehicle/slip", 1000) if self.slip
+            self.pub = (self.create_publisher(JointState, "/vehicle/slip", 1000) if self.slip
                         else self.create_publisher(JointState, "/eps/motor_command", 1000))
             self.create_subscription(Clock, "/clock", self.on_clock,
                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
@@ -51,8 +50,10 @@ class Foreign(Node):
         ns = clock.clock.sec * 10**9 + clock.clock.nanosec
         shift = {"ahead": 3 * DT_NS, "offgrid": 1, "far": 10**6 * DT_NS}.get(self.mode, 0)
         if self.slip:
-            msg = Vector3Stamped()
-            msg.vector.x = 0.5
+            msg = JointState()
+            msg.header.frame_id = "base_link"
+            msg.name = ["front_slip_angle", "rear_slip_angle", "sideslip_angle"]
+            msg.position = [0.5, 0.0, 0.0]
         else:
             msg = JointState()
             msg.name = ["assist_motor"]

@@ -30,7 +30,8 @@ from .errors import AnalysisError
 
 Getter = Callable[[Any], float]
 
-#: JointState topics: joint name -> (position, velocity, effort) signal names (None: not mapped).
+#: JointState topics (joints, and the named values of /steering/motor, /vehicle/slip, /vehicle/understeer):
+#: name -> (position, velocity, effort) signal names (None: not mapped).
 JOINT_SIGNALS: dict[str, dict[str, tuple[Optional[str], Optional[str], Optional[str]]]] = {
     "/steering/joint_states": {
         "handwheel": ("plant.theta_h", "plant.omega_h", "plant.handwheel_torque"),
@@ -42,6 +43,21 @@ JOINT_SIGNALS: dict[str, dict[str, tuple[Optional[str], Optional[str], Optional[
         "handwheel": ("driver.handwheel_angle", "driver.handwheel_rate", "driver.handwheel_torque"),
     },
     "/eps/motor_command": {"assist_motor": (None, None, "controller.motor_command")},
+    "/steering/motor": {
+        "motor_current": (None, None, "plant.motor_current"),
+        "motor_voltage": (None, None, "plant.motor_voltage"),
+        "assist_torque_column": (None, None, "plant.assist_torque_column"),
+    },
+    "/vehicle/slip": {
+        "front_slip_angle": ("vehicle.alpha_f", None, None),
+        "rear_slip_angle": ("vehicle.alpha_r", None, None),
+        "sideslip_angle": ("vehicle.beta", None, None),
+    },
+    "/vehicle/understeer": {
+        "understeer_angle": ("vehicle.understeer_angle", None, None),
+        "road_wheel_angle": ("vehicle.road_wheel_angle", None, None),
+        "kinematic_steer_angle": ("vehicle.kinematic_steer", None, None),
+    },
     "/eps/assist_torque": {
         "assist_total": (None, None, "controller.assist_torque"),
         "boost": (None, None, "controller.boost_component"),
@@ -66,16 +82,6 @@ FIELD_SIGNALS: dict[str, dict[str, tuple[str, Getter]]] = {
     "/vehicle/imu": {
         "vehicle.a_y": ("linear_acceleration.y", lambda m: m.linear_acceleration.y),
     },
-    "/vehicle/slip": {
-        "vehicle.alpha_f": ("vector.x", lambda m: m.vector.x),
-        "vehicle.alpha_r": ("vector.y", lambda m: m.vector.y),
-        "vehicle.beta": ("vector.z", lambda m: m.vector.z),
-    },
-    "/vehicle/understeer": {
-        "vehicle.understeer_angle": ("vector.x", lambda m: m.vector.x),
-        "vehicle.road_wheel_angle": ("vector.y", lambda m: m.vector.y),
-        "vehicle.kinematic_steer": ("vector.z", lambda m: m.vector.z),
-    },
     "/vehicle/front_axle/wrench": {
         "vehicle.F_yf": ("wrench.force.y", lambda m: m.wrench.force.y),
         "vehicle.F_zf": ("wrench.force.z", lambda m: m.wrench.force.z),
@@ -88,11 +94,6 @@ FIELD_SIGNALS: dict[str, dict[str, tuple[str, Getter]]] = {
     },
     "/vehicle/steering_axis_moment": {
         "vehicle.steering_axis_moment": ("wrench.torque.z", lambda m: m.wrench.torque.z),
-    },
-    "/steering/motor": {
-        "plant.motor_current": ("vector.x", lambda m: m.vector.x),
-        "plant.motor_voltage": ("vector.y", lambda m: m.vector.y),
-        "plant.assist_torque_column": ("vector.z", lambda m: m.vector.z),
     },
     "/driver/speed_command": {
         "driver.speed": ("twist.linear.x", lambda m: m.twist.linear.x),

@@ -81,13 +81,6 @@ def joint_state(topic: str, names: Sequence[str], fields: Sequence[str], frame_i
     return TopicCodec(topic, cdr.JointStateLayout(expected, frame_id=frame_id, fields=fields), extract)
 
 
-def vector3(topic: str, frame_id: str) -> TopicCodec:
-    def extract(m: Any) -> Values:
-        v = m.vector
-        return (*_stamp(m), v.x, v.y, v.z)
-    return TopicCodec(topic, cdr.Vector3StampedLayout(frame_id), extract)
-
-
 def wrench(topic: str, frame_id: str) -> TopicCodec:
     def extract(m: Any) -> Values:
         f, t = m.wrench.force, m.wrench.torque
@@ -140,7 +133,7 @@ def steering_joints() -> TopicCodec:
 
 
 def motor_state() -> TopicCodec:
-    return vector3(topics.MOTOR_STATE, "assist_motor")
+    return joint_state(topics.MOTOR_STATE, topics.MOTOR_STATE_NAMES, ("effort",))
 
 
 def odom() -> TopicCodec:
@@ -161,11 +154,11 @@ def steering_axis_moment() -> TopicCodec:
 
 
 def slip() -> TopicCodec:
-    return vector3(topics.SLIP, topics.BASE_FRAME)
+    return joint_state(topics.SLIP, topics.SLIP_NAMES, ("position",), frame_id=topics.BASE_FRAME)
 
 
 def understeer() -> TopicCodec:
-    return vector3(topics.UNDERSTEER, topics.BASE_FRAME)
+    return joint_state(topics.UNDERSTEER, topics.UNDERSTEER_NAMES, ("position",), frame_id=topics.BASE_FRAME)
 
 
 def every_topic(handwheel_mode: str) -> dict[str, TopicCodec]:

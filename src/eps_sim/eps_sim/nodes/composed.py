@@ -25,6 +25,7 @@ writes its statistics and the recorder closes its bag.
 """
 from __future__ import annotations
 
+import os
 import shlex
 import sys
 from typing import Any, Callable, Optional, Sequence
@@ -57,6 +58,9 @@ NODES: dict[str, Callable[..., Node]] = {
     "sim_clock": SimClockNode,
 }
 USAGE = 'composed "NAME [--ros-args ARGS...]" ...'
+#: EPS_SIM_LOCAL_DELIVERY=0: samples between the nodes go over DDS as between processes (A/B runs of
+#: scripts/bench_lockstep.py); results never depend on it
+LOCAL_DELIVERY = os.environ.get("EPS_SIM_LOCAL_DELIVERY", "1") not in ("0", "false", "no")
 
 
 def parse_nodes(argv: Sequence[str]) -> list[tuple[str, list[str]]]:
@@ -98,7 +102,8 @@ class Composed:
             if recorder is not None:        # the recorder takes this process's samples from their publishers
                 recorder.take_in_process(pub for node in self.nodes.values()
                                          if isinstance(node, ParticipantNode) for pub in node.lockstep.publishers)
-            self.loop.connect_local()       # and so does every other node (eps_sim.lockstep.loop: local delivery)
+            if LOCAL_DELIVERY:              # and so does every other node (eps_sim.lockstep.loop: local delivery)
+                self.loop.connect_local()
         except BaseException:
             self.close()
             raise

@@ -7,7 +7,7 @@ Together they give, for one part and the topics its node takes and publishes:
 * :class:`InputSlots` -- decode the step-(k-1) messages and fill the part's input slots, e.g. the
   controller's ``torsion_bar_torque`` from /steering/joint_states ``effort_column``;
 * :class:`Publication` -- encode a topic from the part's outputs, field by field, e.g.
-  /steering/motor ``x, y, z`` from ``motor_current``, ``motor_voltage``, ``assist_torque_column``;
+  /steering/motor's three efforts from ``motor_current``, ``motor_voltage``, ``assist_torque_column``;
   a field no output carries is named by the node (``effort_road_wheel=...``).
 
 so that no node repeats where a quantity travels.

@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 
@@ -27,20 +27,26 @@ MOTOR_COMMAND = "/eps/motor_command"              # JointState [assist_motor]: e
 ASSIST_TORQUE = "/eps/assist_torque"              # JointState ASSIST_COMPONENTS: effort = column torque [N*m]
 # steering_plant
 STEERING_JOINTS = "/steering/joint_states"        # JointState STEERING_JOINT_NAMES
-MOTOR_STATE = "/steering/motor"                   # Vector3Stamped: x current [A], y voltage [V], z assist at column [N*m]
+MOTOR_STATE = "/steering/motor"                   # JointState MOTOR_STATE_NAMES: effort = current [A], voltage [V], assist at column [N*m]
 # vehicle_body
 ODOM = "/vehicle/odom"                            # Odometry odom -> base_link
 IMU = "/vehicle/imu"                              # Imu base_link
 FRONT_AXLE_WRENCH = "/vehicle/front_axle/wrench"  # WrenchStamped front_axle: force.y F_yf, force.z F_zf, torque.z M_zf
 REAR_AXLE_WRENCH = "/vehicle/rear_axle/wrench"    # WrenchStamped rear_axle
 STEERING_AXIS_MOMENT = "/vehicle/steering_axis_moment"  # WrenchStamped front_axle: torque.z M_sa, force.y F_yf
-SLIP = "/vehicle/slip"                            # Vector3Stamped: x alpha_f, y alpha_r, z beta [rad]
-UNDERSTEER = "/vehicle/understeer"                # Vector3Stamped: x delta - l r/u, y delta, z l r/u [rad]
+SLIP = "/vehicle/slip"                            # JointState SLIP_NAMES: position = alpha_f, alpha_r, beta [rad]
+UNDERSTEER = "/vehicle/understeer"                # JointState UNDERSTEER_NAMES: position = delta - l r/u, delta, l r/u [rad]
 
 HANDWHEEL_JOINT = ("handwheel",)
 MOTOR_JOINT = ("assist_motor",)
 STEERING_JOINT_NAMES = ("handwheel", "column", "assist_motor", "road_wheel")
 ASSIST_COMPONENTS = ("assist_total", "boost", "damping", "active_return", "inertia_compensation")
+#: Named values, not joints: a JointState names each entry, so a viewer shows
+#: /vehicle/slip/front_slip_angle/position, not /vehicle/slip/vector/x (no standard stamped message
+#: holds named scalars, and a custom interface cannot be built against the PyPI wheels)
+MOTOR_STATE_NAMES = ("motor_current", "motor_voltage", "assist_torque_column")
+SLIP_NAMES = ("front_slip_angle", "rear_slip_angle", "sideslip_angle")
+UNDERSTEER_NAMES = ("understeer_angle", "road_wheel_angle", "kinematic_steer_angle")
 
 ODOM_FRAME = "odom"
 BASE_FRAME = "base_link"
@@ -73,9 +79,9 @@ CARRIERS: tuple[tuple[str, str, str, str], ...] = (
     ("plant", "handwheel_torque", STEERING_JOINTS, "effort_handwheel"),
     ("plant", "torsion_bar_torque", STEERING_JOINTS, "effort_column"),
     ("plant", "motor_torque", STEERING_JOINTS, "effort_assist_motor"),
-    ("plant", "motor_current", MOTOR_STATE, "x"),
-    ("plant", "motor_voltage", MOTOR_STATE, "y"),
-    ("plant", "assist_torque_column", MOTOR_STATE, "z"),
+    ("plant", "motor_current", MOTOR_STATE, "effort_motor_current"),
+    ("plant", "motor_voltage", MOTOR_STATE, "effort_motor_voltage"),
+    ("plant", "assist_torque_column", MOTOR_STATE, "effort_assist_torque_column"),
     ("vehicle", "x", ODOM, "position_x"),
     ("vehicle", "y", ODOM, "position_y"),
     ("vehicle", "speed", ODOM, "linear_x"),
@@ -91,11 +97,11 @@ CARRIERS: tuple[tuple[str, str, str, str], ...] = (
     ("vehicle", "M_zr", REAR_AXLE_WRENCH, "torque_z"),
     ("vehicle", "F_yf", STEERING_AXIS_MOMENT, "force_y"),
     ("vehicle", "steering_axis_moment", STEERING_AXIS_MOMENT, "torque_z"),
-    ("vehicle", "alpha_f", SLIP, "x"),
-    ("vehicle", "alpha_r", SLIP, "y"),
-    ("vehicle", "beta", SLIP, "z"),
-    ("vehicle", "understeer_angle", UNDERSTEER, "x"),
-    ("vehicle", "road_wheel_angle", UNDERSTEER, "y"),
+    ("vehicle", "alpha_f", SLIP, "position_front_slip_angle"),
+    ("vehicle", "alpha_r", SLIP, "position_rear_slip_angle"),
+    ("vehicle", "beta", SLIP, "position_sideslip_angle"),
+    ("vehicle", "understeer_angle", UNDERSTEER, "position_understeer_angle"),
+    ("vehicle", "road_wheel_angle", UNDERSTEER, "position_road_wheel_angle"),
 )
 #: The yaw a subscriber reads from /vehicle/odom (eps_sim.parts.wiring's ``psi@quaternion``).
 ORIENTATION_FIELDS = ("orientation_x", "orientation_y", "orientation_z", "orientation_w")
@@ -115,14 +121,14 @@ ALL_TOPICS: tuple[tuple[str, Any, str], ...] = (
     (SPEED_COMMAND, TwistStamped, "driver_input"),
     (ASSIST_TORQUE, JointState, "eps_controller"),
     (MOTOR_COMMAND, JointState, "eps_controller"),
-    (MOTOR_STATE, Vector3Stamped, "steering_plant"),
+    (MOTOR_STATE, JointState, "steering_plant"),
     (STEERING_JOINTS, JointState, "steering_plant"),
     (IMU, Imu, "vehicle_body"),
     (FRONT_AXLE_WRENCH, WrenchStamped, "vehicle_body"),
     (REAR_AXLE_WRENCH, WrenchStamped, "vehicle_body"),
     (STEERING_AXIS_MOMENT, WrenchStamped, "vehicle_body"),
-    (SLIP, Vector3Stamped, "vehicle_body"),
-    (UNDERSTEER, Vector3Stamped, "vehicle_body"),
+    (SLIP, JointState, "vehicle_body"),
+    (UNDERSTEER, JointState, "vehicle_body"),
     (ODOM, Odometry, "vehicle_body"),
 )
 

@@ -59,7 +59,7 @@ class VehicleBodyNode(ParticipantNode):
         self.rear = Publication(codecs.axle_wrench(False), "vehicle", {**wrench_fixed, "force_z": rear_load})
         self.moment = Publication(codecs.steering_axis_moment(), "vehicle", {**wrench_fixed, "force_z": 0.0})
         self.slip = Publication(codecs.slip(), "vehicle")
-        self.understeer = Publication(codecs.understeer(), "vehicle", named=("z",))   # z: the kinematic steer l r/u
+        self.understeer = Publication(codecs.understeer(), "vehicle", named=("position_kinematic_steer_angle",))   # l r/u
         self.odom = Publication(codecs.odom(), "vehicle", zeros("position_z", "linear_z", "angular_y"),
                                 named=orientation)
         self.publications = [(self.raw_output(p.codec), p) for p in (self.imu, self.front, self.rear, self.moment,
@@ -79,7 +79,7 @@ class VehicleBodyNode(ParticipantNode):
         sec, nsec = self.lockstep.stamp_sec_nsec
         qx, qy, qz, qw = quaternion_from_roll_yaw(body.phi, body.psi)
         named = {"orientation_x": qx, "orientation_y": qy, "orientation_z": qz, "orientation_w": qw,
-                 "z": body.road_wheel_angle - body.understeer_angle}
+                 "position_kinematic_steer_angle": body.road_wheel_angle - body.understeer_angle}
         for publisher, publication in self.publications:   # odometry last: the topic sim_clock waits for
             publisher.publish_serialized(publication.encode(sec, nsec, body, **named))
         if self.tf is not None and k % self.tf_period == 0:    # for RViz and Foxglove's 3D panel
