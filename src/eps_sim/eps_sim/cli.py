@@ -79,6 +79,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
         raise CliError(f"--out {exc}") from None
     try:
         traj = run_batch(scenario, Path(args.out))
+    except ParameterError:
+        raise                                      # bad input found building the run (e.g. initial.steady_state)
     except (ValueError, ArithmeticError) as exc:   # a model refusing a value the run reached (e.g. a speed)
         raise CliError(f"{scenario.path}: the run stopped: {' '.join(str(exc).split())}") from None
     print(f"{scenario.name}: {len(traj.time) - 1} steps of {scenario.timing.dt * 1e3:g} ms "

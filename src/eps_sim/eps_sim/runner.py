@@ -350,6 +350,9 @@ def run_scenario(scenario: Scenario, out: Path, *, participants: Sequence[str] =
     if compression not in CHUNK_COMPRESSIONS:
         raise RunError(f"compression must be one of {', '.join(CHUNK_COMPRESSIONS)} (got {compression!r})")
     began_unix = time.time() if began_unix is None else began_unix
+    if scenario.initial.steady_state:
+        from .batch.engine import build_parts
+        build_parts(scenario)       # a steady state that does not settle: one line, before any node starts
     with StopSignals() as stop:
         prepare_run_dir(out, OUTPUTS, overwrite)
         result = _run(scenario, out, stop, participants=participants, extra_nodes=extra_nodes,

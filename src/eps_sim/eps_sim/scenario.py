@@ -14,10 +14,20 @@ same file, so a run is reproducible from it alone. Format::
     lockstep: {timeout: 10.0, startup_timeout: 30.0, on_timeout: error,     # the defaults
                transport: best_effort, repair_after: 0.1, cpu: auto, sched_batch: true,
                composition: single}
+    initial: {steady_state: true}      # optional; or states: {vehicle: {r: 0.1}, steering: {theta_c: 0.2}}
+
+``initial`` (default: at rest in straight running, every state zero): ``steady_state: true`` starts
+in the steady state of the inputs of t = 0 held (the run's first steps are then already steady), or
+``vehicle`` and ``steering`` give states by name, in SI units (rad, rad/s, m, A): the body's
+(``v``, ``r``, and ``phi``, ``phi_dot`` for the 3-DOF body; the pose ``x``, ``y``, ``psi``) and the
+column's (its state names for the driver's mode and the motor: ``theta_h``, ``omega_h`` in torque
+mode, ``theta_c``, ``omega_c``, ``motor_current`` with a voltage-driven motor with inductance).
+A state not given is zero. See :class:`InitialState`; eps_sim.batch.engine.build_parts applies it.
 """
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Callable, Mapping, TypeVar
@@ -41,7 +51,7 @@ MANUAL_CONTROLLER = "controllers/manual.yaml"
 #: The parameter-name prefixes of the files' values (see :func:`load_scenario`).
 OVERRIDE_PREFIXES = ("vehicle.", "controller.", "driver.")
 TOP_LEVEL_KEYS = {"format", "name", "description", "vehicle", "controller", "model", "timing", "driver",
-                  "lockstep", "record", "parameters"}
+                  "lockstep", "record", "parameters", "initial"}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -109,6 +119,20 @@ class LockstepOptions:
         "participants join over DDS either way", default="single")
 
 
+#: The pose entries ``initial.vehicle`` may give besides the body's dynamic state.
+POSE_NAMES = ("x", "y", "psi")
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Where a run starts (the scenario's ``initial``; see the module doc): in the steady state of
+    the inputs of t = 0, or in the given states (names -> SI values; a state not given is zero)."""
+
+    steady_state: bool = False
+    vehicle: Mapping[str, float] = field(default_factory=dict)
+    steering: Mapping[str, float] = field(default_factory=dict)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A loaded, validated scenario with its resolved files.
@@ -131,6 +155,7 @@ class Scenario:
     record: dict[str, Any] = field(default_factory=dict)
     raw: dict[str, Any] = field(default_factory=dict)
     overrides: dict[str, Any] = field(default_factory=dict)
+    initial: InitialState = field(default_factory=InitialState)
 
     @property
     def tyre_model(self) -> str:
@@ -217,10 +242,11 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
     if not isinstance(record, dict):
         raise ParameterError(path, "record", "expected a mapping")
 
+    initial = _load_initial(data.get("initial"), path)
     vehicle = load_vehicle(vehicle_path)
     scenario = Scenario(path=path, name=_text(data, "name", path), description=str(data.get("description", "")),
                         vehicle_path=vehicle_path, vehicle=vehicle, controller_path=controller_path, model=model,
-                        timing=timing, driver=driver, lockstep=lockstep, record=record, raw=data)
+                        timing=timing, driver=driver, lockstep=lockstep, record=record, raw=data, initial=initial)
     controller = load_assist_params(scenario.controller_file)
     plain_driver = make_driver_config(driver, str(path))
     parameter_sets = {"vehicle.": VehicleParams, "controller.": AssistParams,
@@ -237,7 +263,65 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
                                                                                  required=True))
     _check_controller_fits_steering(scenario, controller)
     _check_manoeuvre_starts_in_time(scenario)
+    _check_initial_fits_the_model(scenario, controller)
     return scenario
+
+
+def _load_initial(section: Any, path: Path) -> InitialState:
+    """The ``initial`` section, its form checked (the names against the model: _check_initial_fits_the_model)."""
+    if section is None:
+        return InitialState()
+    if not isinstance(section, Mapping):
+        raise ParameterError(path, "initial", "expected a mapping: {steady_state: true} or {vehicle: {...}, "
+                                              "steering: {...}}")
+    unknown = sorted(set(section) - {"steady_state", "vehicle", "steering"})
+    if unknown:
+        raise ParameterError(path, f"initial.{unknown[0]}", "unknown key (known: steady_state, vehicle, steering)")
+    steady = section.get("steady_state", False)
+    if not isinstance(steady, bool):
+        raise ParameterError(path, "initial.steady_state", f"must be true or false (got {steady!r})")
+    states: dict[str, dict[str, float]] = {}
+    for part in ("vehicle", "steering"):
+        given = section.get(part) or {}
+        if not isinstance(given, Mapping):
+            raise ParameterError(path, f"initial.{part}", "expected a mapping of state names to values (SI units)")
+        states[part] = {}
+        for name, value in given.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ParameterError(path, f"initial.{part}.{name}", f"must be a finite number in SI units "
+                                                                     f"(got {value!r})")
+            states[part][str(name)] = float(value)
+    if steady and (states["vehicle"] or states["steering"]):
+        raise ParameterError(path, "initial.steady_state", "give either steady_state or states, not both (the "
+                                                           "steady state sets every state)")
+    return InitialState(steady_state=steady, vehicle=states["vehicle"], steering=states["steering"])
+
+
+def _check_initial_fits_the_model(scenario: Scenario, controller: AssistParams) -> None:
+    """The ``initial`` states name states of the model the scenario runs, not inputs; a steady state
+    needs inputs that can be held (an open-loop driver)."""
+    initial, path = scenario.initial, scenario.path
+    driver = make_driver_config(scenario.driver, str(path))
+    if initial.steady_state and driver.closed_loop:
+        raise ParameterError(path, "initial.steady_state", "the path-following driver's input depends on the "
+                                                           "motion: there is no input of t = 0 to hold")
+    body_states = ("v", "r") if scenario.model.dof == "bicycle" else ("v", "r", "phi", "phi_dot")
+    for name in initial.vehicle:
+        if name not in body_states + POSE_NAMES:
+            raise ParameterError(path, f"initial.vehicle.{name}", f"not a state of the {scenario.model.dof} body "
+                                 f"(states: {', '.join(body_states + POSE_NAMES)})")
+    if initial.steering:
+        from .models.steering import SteeringColumn   # (the column's states depend on the driver's mode and the motor)
+        rigid = driver.input == "road_wheel"
+        column = SteeringColumn(scenario.vehicle.steering, scenario.timing.dt, handwheel_mode=driver.mode,
+                                motor_mode=controller.output, rigid=rigid)
+        names = () if rigid else column.state_names      # rigid: every angle is the driver's road-wheel angle
+        for name in initial.steering:
+            if name not in names:
+                why = (" (in angle mode the handwheel is the driver's input)" if name in ("theta_h", "omega_h")
+                       and driver.mode == "angle" else "")
+                raise ParameterError(path, f"initial.steering.{name}", f"not a state of this column{why} (states: "
+                                     f"{', '.join(names) or 'none: the steering is rigid'})")
 
 
 def _load_overridden_file(build: Callable[[Any, Path], T], file: Path, updates: Mapping[str, Any],

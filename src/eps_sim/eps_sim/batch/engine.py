@@ -13,6 +13,7 @@ view of it.
 from __future__ import annotations
 
 import json
+import math
 import struct
 import time
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ import numpy as np
 
 from ..parts import ControllerPart, DriverPart, PlantPart, VehiclePart
 from ..parts.wiring import OUTPUT_HOLDER, compile_gather
+from ..params.errors import ParameterError
 from ..scenario import Scenario
 
 PARTS = ("driver", "controller", "plant", "vehicle")
@@ -98,13 +100,73 @@ class Trajectory:
         return cls(scenario=str(path), dt=float(t[1] - t[0]) if len(t) > 1 else 0.0, time=t, signals=signals)
 
 
+#: The steady-state initialiser (scenario ``initial: {steady_state: true}``): sim time it may take at
+#: most [s], and when a step counts as steady: no state moved by more than SETTLED_TOLERANCE relative
+#: (absolute below 1) for SETTLED_STEPS steps in a row -- a few ulps: a slow mode that still moves by
+#: 1e-13 a step may be 1e-10 from its end.
+SETTLE_LIMIT_S = 120.0
+SETTLED_TOLERANCE = 1e-15
+SETTLED_STEPS = 10
+
+
 def build_parts(scenario: Scenario) -> tuple[DriverPart, ControllerPart, PlantPart, VehiclePart]:
-    """The four parts of a scenario at step 0, in the order of PARTS."""
+    """The four parts of a scenario at step 0, in the order of PARTS, in the scenario's initial
+    state (eps_sim.scenario ``initial``): every node and the batch engine start from these."""
     driver = DriverPart(scenario)
     controller = ControllerPart(scenario)
     plant = PlantPart(scenario, handwheel_mode=driver.mode, motor_mode=controller.output_mode)
     vehicle = VehiclePart(scenario, initial_speed=driver.speed)
+    initial = scenario.initial
+    if initial.steering:
+        _start_column_in(plant, driver, initial.steering)
+    if initial.vehicle:
+        body = vehicle.body
+        given = initial.vehicle
+        body.reset([given.get(name, 0.0) for name in body.state_names],
+                   x=given.get("x", 0.0), y=given.get("y", 0.0), psi=given.get("psi", 0.0))
+        body.derive_outputs(plant.column.road_wheel_angle, driver.speed)
+    if initial.steady_state:
+        settle(scenario, driver, controller, plant, vehicle)
     return driver, controller, plant, vehicle
+
+
+def _start_column_in(plant: PlantPart, driver: DriverPart, given) -> None:
+    """The column in the given states; the handwheel of angle mode at the driver's step-0 command."""
+    column = plant.column
+    state = dict(theta_h=driver.handwheel_angle, omega_h=driver.handwheel_rate) if driver.mode == "angle" else {}
+    state.update(given)
+    column.reset(**state, handwheel_torque=driver.handwheel_torque if driver.mode == "torque" else 0.0)
+
+
+def settle(scenario: Scenario, driver: DriverPart, controller: ControllerPart, plant: PlantPart,
+           vehicle: VehiclePart) -> int:
+    """Step the controller, plant and vehicle with the driver's step-0 command held until no state
+    moves any more, then put the car back at the origin (x = y = psi = 0): the steady state of the
+    inputs of t = 0, as the fixed point of the run's own step (docs/MODEL.md §8.4). The parts' outputs
+    are then those of that state, the step-0 outputs of the run. Returns the steps it took; a model
+    that does not settle within SETTLE_LIMIT_S is a ParameterError of ``initial.steady_state``."""
+    gather = compile_gather(driver.mode, unread={"driver": driver.unread_inputs, "plant": plant.unread_inputs})
+    column, body = plant.column, vehicle.body
+    limit = int(round(SETTLE_LIMIT_S / scenario.timing.dt))
+    previous = (*column.state, *body.state)
+    calm = 0
+    for k in range(1, limit + 1):
+        gather(driver, controller, plant, vehicle)
+        controller.step(k)
+        plant.step(k)
+        vehicle.step(k)
+        state = (*column.state, *body.state)
+        moved = max((abs(a - b) / max(1.0, abs(a)) for a, b in zip(state, previous)), default=0.0)
+        if not math.isfinite(moved):
+            break
+        calm = calm + 1 if moved <= SETTLED_TOLERANCE else 0
+        previous = state
+        if calm >= SETTLED_STEPS:
+            body.x = body.y = body.psi = 0.0
+            return k
+    raise ParameterError(scenario.path, "initial.steady_state",
+                         f"the model does not settle with the inputs of t = 0 held (within {SETTLE_LIMIT_S:g} s "
+                         f"of sim time): is it unstable at this speed?")
 
 
 def signal_names() -> list[str]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, List
 
-from ..parts import DriverPart
+from ..batch.engine import build_parts
 from . import codecs
 from .exchange import InputSlots, Publication, zeros
 from .common import declare_parameter_sets, run_node
@@ -20,7 +20,7 @@ class DriverInputNode(ParticipantNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("driver_input", **kwargs)
         declare_parameter_sets(self, self.scenario, ("vehicle.steering", "driver"))
-        self.part = DriverPart(self.scenario)
+        self.part, _, _, _ = build_parts(self.scenario)     # (in the scenario's initial state)
         self.closed_loop = self.part.driver.config.closed_loop
         taken = (codecs.odom(), codecs.steering_joints()) if self.closed_loop else ()
         self.inputs = InputSlots("driver", taken, self.part.mode, unread=self.part.unread_inputs)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, List
 
-from ..parts import ControllerPart
+from ..batch.engine import build_parts
 from . import codecs
 from .exchange import InputSlots, Publication
 from .common import declare_checked, declare_parameter_sets, read_only, run_node
@@ -21,7 +21,7 @@ class EpsControllerNode(ParticipantNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("eps_controller", **kwargs)
         declare_parameter_sets(self, self.scenario, ("vehicle.steering", "controller"))
-        self.part = ControllerPart(self.scenario)
+        _, self.part, _, _ = build_parts(self.scenario)     # (in the scenario's initial state)
         declare_checked(self, "output", self.part.output_mode, read_only(
             "information: the controller file's motor command, current | voltage"))
         taken = (codecs.steering_joints(), codecs.motor_state(), codecs.odom())

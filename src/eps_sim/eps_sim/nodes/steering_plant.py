@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any, List
 
 from ..driver import make_driver_config
-from ..parts import PlantPart
+from ..batch.engine import build_parts
 from . import codecs
 from .exchange import InputSlots, Publication
 from .common import declare_parameter_sets, run_node
@@ -22,8 +22,7 @@ class SteeringPlantNode(ParticipantNode):
         scenario = self.scenario
         declare_parameter_sets(self, scenario, ("vehicle.steering",))
         self.handwheel_mode = make_driver_config(scenario.driver, str(scenario.path)).mode
-        motor_mode = scenario.controller_params().output
-        self.part = PlantPart(scenario, handwheel_mode=self.handwheel_mode, motor_mode=motor_mode)
+        _, _, self.part, _ = build_parts(scenario)          # (in the scenario's initial state)
         self.column = self.part.column
         taken = (codecs.handwheel_command(self.handwheel_mode), codecs.motor_command(), codecs.steering_axis_moment())
         self.inputs = InputSlots("plant", taken, self.handwheel_mode, unread=self.part.unread_inputs)

@@ -12,9 +12,8 @@ from typing import Any, List
 from geometry_msgs.msg import TransformStamped
 from rclpy.qos import QoSProfile
 
-from ..driver import make_driver_config
 from ..lockstep import protocol
-from ..parts import VehiclePart
+from ..batch.engine import build_parts
 from ..parts.frames import quaternion_from_roll_yaw
 from . import codecs, topics
 from .exchange import InputSlots, Publication, zeros
@@ -39,8 +38,7 @@ class VehicleBodyNode(ParticipantNode):
         super().__init__("vehicle_body", **kwargs)
         scenario = self.scenario
         declare_parameter_sets(self, scenario, PARAMETER_SETS)
-        initial_speed = make_driver_config(scenario.driver, str(scenario.path)).speed.speed(0.0)
-        self.part = VehiclePart(scenario, initial_speed)
+        _, _, _, self.part = build_parts(scenario)          # (in the scenario's initial state)
         self.body = self.part.body
         front_load, rear_load = scenario.vehicle.body.static_axle_loads()
         self.tf_period = declare_int(self, "tf_period", 10, 0, 1_000_000,

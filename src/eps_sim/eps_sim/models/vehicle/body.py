@@ -152,6 +152,25 @@ class VehicleBody:
         self.F_yf = self.F_yr = self.M_zf = self.M_zr = 0.0
         self.steering_axis_moment = self.understeer_angle = self.road_wheel_angle = 0.0
 
+    def derive_outputs(self, road_wheel_angle: float, speed: float) -> None:
+        """Set the per-step outputs from the current state with ``road_wheel_angle`` and ``speed``, as a
+        step that ended in this state reports them (the step-0 outputs of a run that starts in a given
+        state: eps_sim.scenario's ``initial``). Floats only."""
+        delta = float(road_wheel_angle)
+        self._select_speed(speed)
+        if self.linear:   # the output rows of the linearisation, over [state, delta]
+            state = (*self.state, delta)
+            n, rows = len(state), self._output_rows
+            outputs = [sum(rows[i * n + j] * state[j] for j in range(n)) for i in range(len(LINEAR_OUTPUTS))]
+        elif self.dof == "bicycle":
+            outputs = list(bicycle_rates(self.v, self.r, delta, speed, self._model, self._ops)[2:9])  # type: ignore[arg-type]
+        else:
+            outputs = list(roll3dof_rates(self.v, self.r, self.phi, self.phi_dot, delta, speed,  # type: ignore[arg-type]
+                                          self._model, self._ops)[4:11])
+        self.speed = speed
+        self.road_wheel_angle = delta
+        self._set_outputs(delta, speed, *outputs)
+
     def step(self, road_wheel_angle: float, speed: float) -> None:
         """Advance by dt with ``road_wheel_angle`` (rad, +left) and ``speed`` (m/s) held (ZOH)."""
         self._step_impl(road_wheel_angle, speed)
@@ -367,7 +386,8 @@ class VehicleBody:
 
     def _set_outputs(self, delta: float, speed: float, a_y: float, alpha_f: float, alpha_r: float, fyf: float,
                      mzf: float, fyr: float, mzr: float) -> None:
-        """The per-step outputs of a nonlinear model from its rates at the post-step state."""
+        """The per-step outputs of a nonlinear model from its rates at the post-step state (and of
+        :meth:`derive_outputs`), in the order of LINEAR_OUTPUTS."""
         self.a_y, self.alpha_f, self.alpha_r = a_y, alpha_f, alpha_r
         self.F_yf = fyf
         self.M_zf = mzf
