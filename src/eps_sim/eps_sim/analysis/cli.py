@@ -22,7 +22,11 @@ def _summary(doc: dict) -> str:
     lines = [f"{doc['scenario']}: {doc['manoeuvre']} ({doc['standard']}), {doc['steps']} steps of "
              f"{doc['dt_s'] * 1e3:g} ms"]
     for family, values in doc["metrics"].items():
-        flat = [f"{k}={v:.4g}" for k, v in values.items() if isinstance(v, float)][:6]
+        flat = [f"{k}={v}" for k, v in values.items() if isinstance(v, bool)]     # verdicts first
+        flat += [f"{k}={v:.4g}" for k, v in values.items() if isinstance(v, float)][:6]
+        if values.get("first_cone_down"):
+            down = values["first_cone_down"]
+            flat.append(f"first cone down: section {down['section']}, {down['side']}, t={down['time_s']:.3f} s")
         flat += [f"{k}: {len(v)}" for k, v in values.items() if isinstance(v, list) and k == "points"]
         lines.append(f"  {family}: " + ", ".join(flat))
     return "\n".join(lines)

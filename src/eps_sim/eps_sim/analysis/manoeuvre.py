@@ -29,7 +29,7 @@ METRIC_FAMILY: dict[str, tuple[str, str]] = {
     "sine_with_dwell": ("sine_with_dwell", "FMVSS 126 sine with dwell (49 CFR 571.126 S5.2)"),
     "constant": ("steady_state_point", "ISO 4138:2021 constant steer angle"),
     "none": ("none", "-"),
-    "path_following": ("none", "ISO 3888-1 double lane change (closed loop): EPS metrics only"),
+    "path_following": ("lane_change", "ISO 3888 severe lane change (closed loop)"),
 }
 MANOEUVRE_CHOICES = tuple(MANOEUVRE_TYPES)
 
@@ -45,6 +45,8 @@ class ManoeuvreInfo:
     completion_time: Optional[float] = None
     speed_plateaus: tuple[tuple[float, float, float], ...] = field(default=())   # (t_begin, t_end, speed)
     source: str = "scenario"
+    #: a path driver's parameters (eps_sim.driver.lane_change: its course and standard), else None
+    path: Optional[Any] = None
 
     @property
     def family(self) -> str:
@@ -52,6 +54,8 @@ class ManoeuvreInfo:
 
     @property
     def standard(self) -> str:
+        if self.path is not None:
+            return f"{self.path.STANDARD} (closed loop, eps_sim's path-following driver)"
         return METRIC_FAMILY.get(self.type, ("none", "-"))[1]
 
     def param(self, name: str, default: Any = None) -> Any:
@@ -85,7 +89,7 @@ def manoeuvre_info(run: RunSignals, override: Optional[str] = None) -> Manoeuvre
         raise AnalysisError(f"{run.source}: the run carries no scenario, so its manoeuvre is unknown; "
                             f"give --manoeuvre ({', '.join(MANOEUVRE_TYPES)})")
     if shape is None:           # closed-loop path following (driver.path): no open-loop metric family
-        return ManoeuvreInfo(type="path_following", mode=config.mode, speed_plateaus=plateaus)
+        return ManoeuvreInfo(type="path_following", mode=config.mode, speed_plateaus=plateaus, path=config.path)
     return ManoeuvreInfo(type=shape.type_name, mode=config.mode, shape=shape, start_time=_start(shape),
                          completion_time=shape.completion_time, speed_plateaus=plateaus)
 

@@ -4,7 +4,7 @@ The manoeuvre (from the scenario the run carries, or ``manoeuvre=``) picks the m
 EPS metrics are added whenever the steering signals are there. Metric families and their
 standards: :mod:`.step` (ISO 7401 step), :mod:`.frequency` (ISO 7401 frequency response),
 :mod:`.steady_state` (ISO 4138), :mod:`.weave` (ISO 13674-1), :mod:`.swd` (FMVSS 126),
-:mod:`.eps`.
+:mod:`.lane_change` (ISO 3888-1, ISO 3888-2: the cones), :mod:`.eps`.
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from ._numeric import window
 from .eps import eps_metrics
 from .errors import AnalysisError
 from .frequency import FrequencyResponse, frequency_response_metrics
+from .lane_change import lane_change_metrics
 from .manoeuvre import ManoeuvreInfo, manoeuvre_info
 from .signals import RunSignals, load_signals
 from .steady_state import speed_sweep_metrics, steady_point_metrics, steady_state_metrics
@@ -53,6 +54,8 @@ def compute_metrics(run: RunSignals, info: ManoeuvreInfo) -> tuple[dict[str, Any
         metrics[family] = sine_with_dwell_metrics(run)
     elif family == "steady_state_point":
         metrics[family] = steady_point_metrics(run, STEADY_WINDOW_S)
+    elif family == "lane_change" and info.path is not None:
+        metrics[family] = lane_change_metrics(run, info.path)
     steady = STEADY_WINDOW_S if family in ("step_steer", "steady_state_point") else None
     if "plant.torsion_bar_torque" in run and "plant.motor_current" in run:
         metrics["eps"] = eps_metrics(run, steady, fit_gradient=family in ("steady_state", "weave"))
@@ -140,6 +143,18 @@ def write_plots(run: RunSignals, info: ManoeuvreInfo, metrics: dict[str, Any],
                                      np.array([p.get("yaw_rate_gain_road_wheel_1_s", math.nan) for p in pts]),
                                      "r/δ (steady plateaus)")], out / "yaw_rate_gain.png", "speed [m/s]",
                                    "yaw-rate gain r/δ [1/s]", "steady-state yaw-rate gain vs speed"))
+    if "lane_change" in metrics:
+        m = metrics["lane_change"]
+        rows = {side: ([], []) for side in ("left", "right")}
+        for gate in m["gates"]:        # each gate's cone rows, NaN between gates
+            for side, y in (("left", gate["left_y_m"]), ("right", gate["right_y_m"])):
+                rows[side][0].extend([gate["x_start_m"], gate["x_end_m"], math.nan])
+                rows[side][1].extend([y, y, math.nan])
+        verdict = "passed" if m["passed"] else (f"cone down in section {m['first_cone_down']['section']}"
+                                                if m["first_cone_down"] else "not completed")
+        files.append(plots.plot_xy([(run.signals["vehicle.x"], run.signals["vehicle.y"], "CG path")],
+                                   out / "lane_change.png", "x [m]", "y [m]", f"{m['course']}: {verdict}",
+                                   [(np.array(x), np.array(y), f"cone rows ({side})") for side, (x, y) in rows.items()]))
     if "eps" in metrics and "vehicle.a_y" in run:
         series = [(run.signals["vehicle.a_y"], run.signals["plant.torsion_bar_torque"], "torsion-bar torque")]
         name = metrics["eps"]["assist_signal"]

@@ -1,17 +1,32 @@
-"""ISO 3888-1 double lane change: the course geometry and a closed-loop path-following driver.
+"""ISO 3888 severe lane changes: the course geometries and a closed-loop path-following driver.
 
-**Course** (ISO 3888-1:2018, Table 1; vehicle width b, lane widths between the cone rows)::
+**ISO 3888-1 double lane change** (ISO 3888-1:2018, Table 1 and Figure 1; ``path: {type:
+double_lane_change}``; vehicle width b, lane widths between the cone rows)::
 
     section   1        2       3          4       5          6
     length    15 m     30 m    25 m       25 m    15 m       15 m
     width     1.1b+0.25  -     1.2b+0.25   -      1.3b+0.25  1.3b+0.25
     lane      entry    change  side lane  change  exit lane  exit lane
 
-The side lane (section 3) is offset by ``lane_offset`` = 3.5 m towards the lane-change side;
-the offset is taken between the outer cone rows (the right-hand rows for a change to the left),
-and the exit lane (sections 5–6) shares its outer row with the entry lane (section 1), as in
-the standard's figure. World frame ISO 8855 / REP 103: x along the course, y to the left; the
-entry lane's centre line is y = 0 and the course begins at ``start_x``.
+The side lane (section 3) is offset by ``lane_offset`` = 3.5 m towards the lane-change side,
+measured as Figure 1 draws it: between the outer cone rows of sections 1 and 3 (the right-hand
+rows for a change to the left); the exit lane (sections 5–6) shares its outer row with the entry
+lane (section 1).
+
+**ISO 3888-2 obstacle avoidance** (ISO 3888-2:2011, Table 1 and Figure 1; ``path: {type:
+obstacle_avoidance}``; total length 61 m, §4.1)::
+
+    section   1          2        3        4        5
+    length    12 m       13.5 m   11 m     12.5 m   12 m
+    width     1.1b+0.25  -        b+1      -        1.3b+0.25, at least 3 m
+    lane      entry      change   side     change   exit
+
+Here ``lane_offset`` = 1 m is the gap Figure 1 draws between the inner row of the entry lane (its
+left-hand row for a change to the left) and the near row of the side lane (its right-hand row);
+the exit lane shares its outer row with the entry lane, as in ISO 3888-1.
+
+World frame ISO 8855 / REP 103: x along the course, y to the left; the entry lane's centre line is
+y = 0 and the course begins at ``start_x``.
 
 **Reference path** ``y_ref(x)``: the centre lines of the gated sections, joined across the open
 sections 2 and 4 by the quintic ``s^3 (10 - 15 s + 6 s^2)`` (s from 0 to 1 along the section):
@@ -55,7 +70,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any, ClassVar, Mapping
 
 from ..params.errors import ParameterError
 from ..params.schema import choice, load_section, quantity
@@ -65,13 +80,28 @@ if TYPE_CHECKING:  # driver.py imports this module
 
 #: ISO 3888-1 section lengths [m], sections 1..6.
 ISO3888_1_SECTION_LENGTHS = (15.0, 30.0, 25.0, 25.0, 15.0, 15.0)
-#: ISO 3888-1 lateral offset of the side lane (section 3) [m].
+#: ISO 3888-1 lateral offset of the side lane (section 3) [m]: between the outer rows of sections 1 and 3.
 ISO3888_1_LANE_OFFSET = 3.5
+#: ISO 3888-2 section lengths [m], sections 1..5 (61 m in all).
+ISO3888_2_SECTION_LENGTHS = (12.0, 13.5, 11.0, 12.5, 12.0)
+#: ISO 3888-2 lateral offset of the side lane [m]: the gap between the entry lane's inner row and the
+#: side lane's near row.
+ISO3888_2_LANE_OFFSET = 1.0
+#: ISO 3888-2: the exit lane is at least this wide [m].
+ISO3888_2_MIN_EXIT_WIDTH = 3.0
+STANDARDS = ("ISO 3888-1:2018", "ISO 3888-2:2011")
 
 
 def iso3888_1_lane_widths(vehicle_width: float) -> tuple[float, float, float]:
     """Lane widths [m] of sections 1, 3 and 5/6: 1.1 b + 0.25, 1.2 b + 0.25, 1.3 b + 0.25 (ISO 3888-1 Table 1)."""
     return 1.1 * vehicle_width + 0.25, 1.2 * vehicle_width + 0.25, 1.3 * vehicle_width + 0.25
+
+
+def iso3888_2_lane_widths(vehicle_width: float) -> tuple[float, float, float]:
+    """Lane widths [m] of sections 1, 3 and 5: 1.1 b + 0.25, b + 1, 1.3 b + 0.25 but at least 3 m
+    (ISO 3888-2 Table 1)."""
+    return (1.1 * vehicle_width + 0.25, vehicle_width + 1.0,
+            max(1.3 * vehicle_width + 0.25, ISO3888_2_MIN_EXIT_WIDTH))
 
 
 def smooth_transition(s: float) -> float:
@@ -86,7 +116,7 @@ def smooth_transition_slope(s: float) -> float:
 
 @dataclass(frozen=True)
 class CourseSection:
-    """One ISO 3888-1 section: its x range and, for a gated (coned) section, its lane."""
+    """One course section: its x range and, for a gated (coned) section, its lane."""
 
     number: int
     x_start: float
@@ -116,29 +146,41 @@ class CourseSection:
 
 
 class DoubleLaneChangeCourse:
-    """ISO 3888-1 course for a vehicle of width ``vehicle_width``: sections, cones, reference path."""
+    """An ISO 3888 course for a vehicle of width ``vehicle_width``: sections, cones, reference path.
+    ``standard``: ISO 3888-1 (the double lane change, default) or ISO 3888-2 (obstacle avoidance),
+    see the module doc; ``lane_offset`` as that standard measures it (default: the standard's)."""
 
-    def __init__(self, vehicle_width: float, start_x: float = 0.0, lane_offset: float = ISO3888_1_LANE_OFFSET,
-                 direction: str = "left") -> None:
+    def __init__(self, vehicle_width: float, start_x: float = 0.0, lane_offset: float | None = None,
+                 direction: str = "left", standard: str = STANDARDS[0]) -> None:
         if not vehicle_width > 0.0:
             raise ValueError(f"vehicle_width must be > 0 m (got {vehicle_width!r})")
         if direction not in ("left", "right"):
             raise ValueError(f"direction must be 'left' or 'right' (got {direction!r})")
+        if standard not in STANDARDS:
+            raise ValueError(f"standard must be one of {STANDARDS} (got {standard!r})")
+        part_1 = standard == STANDARDS[0]
+        if lane_offset is None:
+            lane_offset = ISO3888_1_LANE_OFFSET if part_1 else ISO3888_2_LANE_OFFSET
         self.vehicle_width = vehicle_width
         self.start_x = start_x
         self.lane_offset = lane_offset
         self.direction = direction
+        self.standard = standard
         side = 1.0 if direction == "left" else -1.0
-        entry_width, side_width, exit_width = iso3888_1_lane_widths(vehicle_width)
+        entry_width, side_width, exit_width = (iso3888_1_lane_widths if part_1 else iso3888_2_lane_widths)(vehicle_width)
         outer_row = -0.5 * entry_width  # the outer cone row shared by the entry and exit lanes
         entry_centre = 0.0
-        side_centre = side * (outer_row + lane_offset + 0.5 * side_width)
+        if part_1:      # offset between the outer rows of the entry and side lanes
+            side_centre = side * (outer_row + lane_offset + 0.5 * side_width)
+        else:           # offset: the gap between the entry lane's inner row and the side lane's near row
+            side_centre = side * (0.5 * entry_width + lane_offset + 0.5 * side_width)
         exit_centre = side * (outer_row + 0.5 * exit_width)
         lanes = ((entry_width, entry_centre), (None, None), (side_width, side_centre), (None, None),
                  (exit_width, exit_centre), (exit_width, exit_centre))
+        lengths = ISO3888_1_SECTION_LENGTHS if part_1 else ISO3888_2_SECTION_LENGTHS
         sections = []
         x = start_x
-        for number, (length, (width, centre)) in enumerate(zip(ISO3888_1_SECTION_LENGTHS, lanes), start=1):
+        for number, (length, (width, centre)) in enumerate(zip(lengths, lanes), start=1):
             sections.append(CourseSection(number, x, x + length, width, centre))
             x += length
         self.sections: tuple[CourseSection, ...] = tuple(sections)
@@ -160,7 +202,7 @@ class DoubleLaneChangeCourse:
 
     @property
     def length(self) -> float:
-        """Course length from the start of section 1 to the end of section 6 (125 m)."""
+        """Course length from the start of section 1 to the end of the last (125 m; ISO 3888-2: 61 m)."""
         return self.end_x - self.start_x
 
     def y_ref(self, x: float) -> float:
@@ -186,7 +228,7 @@ class DoubleLaneChangeCourse:
         return 0.0
 
     def gate_at(self, x: float) -> CourseSection | None:
-        """The gated section (1, 3, 5 or 6) whose x range holds x, or None."""
+        """The gated section (1, 3, 5 or 6; ISO 3888-2: 1, 3, 5) whose x range holds x, or None."""
         for gate in self.gates:
             if gate.x_start <= x <= gate.x_end:
                 return gate
@@ -195,7 +237,7 @@ class DoubleLaneChangeCourse:
     def cone_positions(self) -> tuple[tuple[float, float], ...]:
         """(x, y) of cones on both rows at the start, middle and end of each gated section.
 
-        The lane limits are the lines through each row (ISO 3888-1 draws them tangent to the
+        The lane limits are the lines through each row (ISO 3888 draws them tangent to the
         cone bases; cone size is not modelled). Sections 5 and 6 share their boundary cones.
         """
         cones: list[tuple[float, float]] = []
@@ -209,9 +251,12 @@ class DoubleLaneChangeCourse:
 
 @dataclass(frozen=True, kw_only=True)
 class DoubleLaneChangeParams:
-    """The ``path:`` mapping for ``type: double_lane_change`` (see the module docstring)."""
+    """The ``path:`` mapping for ``type: double_lane_change`` (ISO 3888-1; see the module docstring)."""
 
-    vehicle_width: float = quantity("m", "vehicle width b that sizes the lanes (ISO 3888-1 Table 1)", gt=0, le=3.0)
+    #: the course's standard (eps_sim.driver.lane_change.STANDARDS)
+    STANDARD: ClassVar[str] = STANDARDS[0]
+
+    vehicle_width: float = quantity("m", "vehicle width b that sizes the lanes (ISO 3888 Table 1)", gt=0, le=3.0)
     wheelbase: float = quantity("m", "wheelbase l of the driver's pure-pursuit geometry (the car's a + b)",
                                 gt=0, le=10.0)
     start_x: float = quantity("m", "world x of the start of section 1", default=30.0)
@@ -239,8 +284,20 @@ class DoubleLaneChangeParams:
                                            default=20.0)
 
 
+@dataclass(frozen=True, kw_only=True)
+class ObstacleAvoidanceParams(DoubleLaneChangeParams):
+    """The ``path:`` mapping for ``type: obstacle_avoidance`` (ISO 3888-2; see the module docstring):
+    the fields of the double lane change, the lane offset measured as ISO 3888-2 does."""
+
+    STANDARD: ClassVar[str] = STANDARDS[1]
+
+    lane_offset: float = quantity("m", "gap between the entry lane's inner cone row and the side lane's near row "
+                                       "(ISO 3888-2: 1 m)", gt=0, le=10.0, default=ISO3888_2_LANE_OFFSET)
+
+
 #: YAML ``path: type`` -> parameter dataclass.
-PATH_TYPES: dict[str, type] = {"double_lane_change": DoubleLaneChangeParams}
+PATH_TYPES: dict[str, type] = {"double_lane_change": DoubleLaneChangeParams,
+                               "obstacle_avoidance": ObstacleAvoidanceParams}
 
 
 def make_path_params(mapping: Mapping[str, Any], file: str, *, prefix: str = "") -> DoubleLaneChangeParams:
@@ -308,7 +365,7 @@ class PathFollowingDriver:
             raise ValueError(f"mode must be 'angle' or 'torque' (got {mode!r})")
         self.params = params
         self.course = DoubleLaneChangeCourse(params.vehicle_width, params.start_x, params.lane_offset,
-                                             params.direction)
+                                             params.direction, params.STANDARD)
         self.controller = PreviewSteeringController(self.course, params.wheelbase, params.understeer_gradient,
                                                     params.preview_time, params.min_preview_distance,
                                                     params.response_lag)
@@ -366,6 +423,7 @@ class PathFollowingDriver:
 
 __all__ = [
     "CourseSection", "DoubleLaneChangeCourse", "DoubleLaneChangeParams", "ISO3888_1_LANE_OFFSET",
-    "ISO3888_1_SECTION_LENGTHS", "PATH_TYPES", "PathFollowingDriver", "PreviewSteeringController",
-    "iso3888_1_lane_widths", "make_path_params", "smooth_transition",
+    "ISO3888_1_SECTION_LENGTHS", "ISO3888_2_LANE_OFFSET", "ISO3888_2_MIN_EXIT_WIDTH", "ISO3888_2_SECTION_LENGTHS",
+    "ObstacleAvoidanceParams", "PATH_TYPES", "PathFollowingDriver", "PreviewSteeringController", "STANDARDS",
+    "iso3888_1_lane_widths", "iso3888_2_lane_widths", "make_path_params", "smooth_transition",
 ]
