@@ -100,9 +100,10 @@ def test_a_foreign_publisher_fails_a_single_run_naming_the_node_that_saw_it(tmp_
     env = isolated_env()
     foreign = start_foreign(env, "motor", "same")     # a leftover controller on the same domain
     try:
-        # 10 s of sim time, ~6 s of stepping in one process: time enough for the foreign node to discover
-        # the run and answer its ticks (in a 4 s run it once had not before the end: a clean run, exit 0)
-        result = run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": 10.0})), tmp_path / "out",
+        # 30 s of sim time, ~8 s of stepping in one process: time enough for the foreign node to discover
+        # the run and answer its ticks (in a 4 s run, and once in a 10 s run of ~3 s, it had not before the
+        # end: a clean run, exit 0)
+        result = run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": 30.0})), tmp_path / "out",
                               env=env, wall_timeout_s=120, composition="single")
     finally:
         foreign.kill()          # (not stop_children: it shares pytest's process group)
@@ -124,8 +125,8 @@ def test_a_foreign_publisher_fails_a_single_run_naming_the_node_that_saw_it(tmp_
 def run_with_a_foreign_slip_publisher(tmp_path: Path, composition: str):
     env = isolated_env()
     foreign = start_foreign(env, "slip", "same")
-    try:
-        return run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": 10.0})), tmp_path / "out",
+    try:        # 30 s of sim time: ~8 s of stepping in `single`, time for the foreign node to join (see above)
+        return run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": 30.0})), tmp_path / "out",
                             env=env, wall_timeout_s=120, composition=composition)
     finally:
         foreign.kill()
@@ -154,7 +155,7 @@ def test_a_volatile_foreign_publisher_of_a_topic_only_the_recorder_reads_changes
     result = run_with_a_foreign_slip_publisher(tmp_path, "processes")
     assert result.returncode == 0, result.message
     slips = [(t, m.position[0]) for _, t, m in read_messages(tmp_path / "out" / "bag", [topics.SLIP])]
-    assert [t for t, _ in slips] == [k * 1_000_000 for k in range(10_001)]
+    assert [t for t, _ in slips] == [k * 1_000_000 for k in range(30_001)]
     assert 0.5 not in [x for _, x in slips]
 
 

@@ -23,6 +23,8 @@ def _summary(doc: dict) -> str:
              f"{doc['dt_s'] * 1e3:g} ms"]
     for family, values in doc["metrics"].items():
         flat = [f"{k}={v}" for k, v in values.items() if isinstance(v, bool)]     # verdicts first
+        flat += [f"{k}={v['deg_per_g']:.4g} deg/g" for k, v in values.items()
+                 if isinstance(v, dict) and isinstance(v.get("deg_per_g"), float)][:3]        # ISO 4138 gradients
         flat += [f"{k}={v:.4g}" for k, v in values.items() if isinstance(v, float)][:6]
         if values.get("first_cone_down"):
             down = values["first_cone_down"]

@@ -26,7 +26,7 @@ POINTS = ("front left", "front right", "rear left", "rear right")
 
 def course_of(path: Any) -> DoubleLaneChangeCourse:
     """The course a path driver with these parameters drove."""
-    return DoubleLaneChangeCourse(path.vehicle_width, path.start_x, path.lane_offset, path.direction, path.STANDARD)
+    return path.course()
 
 
 def footprint(run: RunSignals, half_width: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:

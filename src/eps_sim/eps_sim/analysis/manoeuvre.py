@@ -50,6 +50,9 @@ class ManoeuvreInfo:
 
     @property
     def family(self) -> str:
+        if self.path is not None:     # a course: the cones of a lane change, or the constant-radius circle
+            from ..driver.lane_change import ConstantRadiusParams
+            return "constant_radius" if isinstance(self.path, ConstantRadiusParams) else "lane_change"
         return METRIC_FAMILY.get(self.type, ("none", "-"))[0]
 
     @property

@@ -24,7 +24,7 @@ from .frequency import FrequencyResponse, frequency_response_metrics
 from .lane_change import lane_change_metrics
 from .manoeuvre import ManoeuvreInfo, manoeuvre_info
 from .signals import RunSignals, load_signals
-from .steady_state import speed_sweep_metrics, steady_point_metrics, steady_state_metrics
+from .steady_state import constant_radius_metrics, speed_sweep_metrics, steady_point_metrics, steady_state_metrics
 from .step import step_steer_metrics
 from .swd import sine_with_dwell_metrics
 from .weave import weave_metrics
@@ -54,8 +54,10 @@ def compute_metrics(run: RunSignals, info: ManoeuvreInfo) -> tuple[dict[str, Any
         metrics[family] = sine_with_dwell_metrics(run)
     elif family == "steady_state_point":
         metrics[family] = steady_point_metrics(run, STEADY_WINDOW_S)
-    elif family == "lane_change" and info.path is not None:
+    elif family == "lane_change":
         metrics[family] = lane_change_metrics(run, info.path)
+    elif family == "constant_radius":
+        metrics[family] = constant_radius_metrics(run, info)
     steady = STEADY_WINDOW_S if family in ("step_steer", "steady_state_point") else None
     if "plant.torsion_bar_torque" in run and "plant.motor_current" in run:
         metrics["eps"] = eps_metrics(run, steady, fit_gradient=family in ("steady_state", "weave"))
@@ -116,8 +118,10 @@ def write_plots(run: RunSignals, info: ManoeuvreInfo, metrics: dict[str, Any],
         files.append(plots.plot_step(run, metrics["step_steer"], out / "step_response.png"))
     if responses:
         files.append(plots.plot_frequency(responses, out / "frequency_response.png"))
-    if "steady_state" in metrics:
-        m = metrics["steady_state"]
+    for family in ("steady_state", "constant_radius"):
+        if family not in metrics:
+            continue
+        m = metrics[family]
         mask = window(run.time, *m["window_s"])
         sign = 1.0 if m["direction"] == "left" else -1.0
         ay = sign * run.signals["vehicle.a_y"][mask]

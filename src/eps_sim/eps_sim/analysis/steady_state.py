@@ -13,6 +13,10 @@ gain ratios.
   steering ratio G_b; it includes the steering system's compliance;
 * steering-wheel angle gradient dδ_H/d a_y, sideslip gradient dβ/d a_y, roll gradient dφ/d a_y.
 
+Constant radius (``driver.path.type: constant_radius``, ISO 4138's constant-radius method): the
+path-following driver holds the circle while the speed rises slowly; the same gradients over the
+linear range (:func:`constant_radius_metrics`).
+
 Units: rad/(m/s²) and deg/g (g from the vehicle file). Constant steer angle with a stepped
 speed table (ISO 4138 constant steer-angle method) gives one steady point per plateau; the
 same gradients are then fitted across the plateaus (:func:`speed_sweep_metrics`).
@@ -97,6 +101,30 @@ def steady_state_metrics(run: RunSignals, info: ManoeuvreInfo, *, ay_range: tupl
                             f"{begin:.2f} s and {end:.2f} s (max |a_y| {float(np.max(np.abs(a_y))):.2f} m/s^2)")
     out = {"method": "steer-angle ramp (quasi-steady), linear fit against a_y", "ay_range_mps2": [lo, hi],
            "window_s": [float(t[mask][0]), float(t[mask][-1])], "direction": "left" if direction > 0 else "right"}
+    out.update(gradients(run, mask, direction))
+    return out
+
+
+def constant_radius_metrics(run: RunSignals, info: ManoeuvreInfo, *,
+                            ay_range: tuple[float, float] = DEFAULT_AY_RANGE, settle_s: float = 5.0) -> dict[str, Any]:
+    """ISO 4138 constant radius: the path driver holds the circle (``info.path``) while the speed rises
+    slowly; the gradients against a_y over its linear range, after ``settle_s`` of turn-in, and the radius
+    the car actually drove (u / r) over the same samples."""
+    t = run.time
+    a_y, r, u = run.require("vehicle.a_y", "vehicle.r", "vehicle.speed", purpose="the ISO 4138 constant-radius analysis")
+    direction = 1.0 if info.path.direction == "left" else -1.0
+    lo, hi = ay_range
+    mask = (t >= settle_s) & (direction * a_y >= lo) & (direction * a_y <= hi)
+    if np.count_nonzero(mask) < 3:
+        raise AnalysisError(f"{run.source}: the constant-radius run never has {lo:g} <= |a_y| <= {hi:g} m/s^2 after "
+                            f"{settle_s:g} s (max |a_y| {float(np.max(np.abs(a_y))):.2f} m/s^2): raise the speed")
+    driven = np.abs(u[mask] / r[mask])
+    out = {"method": "constant radius, slowly increasing speed (quasi-steady), path-following driver; linear fit "
+                     "against a_y", "radius_m": info.path.radius, "ay_range_mps2": [lo, hi],
+           "window_s": [float(t[mask][0]), float(t[mask][-1])], "direction": "left" if direction > 0 else "right",
+           "speed_range_mps": [float(np.min(u[mask])), float(np.max(u[mask]))],
+           "radius_driven_m": {"mean": float(np.mean(driven)), "min": float(np.min(driven)),
+                               "max": float(np.max(driven))}}
     out.update(gradients(run, mask, direction))
     return out
 

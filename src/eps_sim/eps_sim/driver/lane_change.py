@@ -28,6 +28,12 @@ the exit lane shares its outer row with the entry lane, as in ISO 3888-1.
 World frame ISO 8855 / REP 103: x along the course, y to the left; the entry lane's centre line is
 y = 0 and the course begins at ``start_x``.
 
+**ISO 4138 constant radius** (ISO 4138:2021, the constant-radius method; ``path: {type:
+constant_radius, radius: R}``): a circle of radius R entered at the origin heading along x; with a
+slowly rising speed (a ``table`` speed profile) the run is quasi-steady circular driving and
+``analyze`` reads the understeer gradient off it (eps_sim.analysis.steady_state). The driver is the
+same; its target is the circle's point the preview distance ahead along the arc.
+
 **Reference path** ``y_ref(x)``: the centre lines of the gated sections, joined across the open
 sections 2 and 4 by the quintic ``s^3 (10 - 15 s + 6 s^2)`` (s from 0 to 1 along the section):
 zero slope *and* zero curvature at both ends, so the path's curvature is continuous and the
@@ -227,6 +233,11 @@ class DoubleLaneChangeCourse:
             return self._second_shift * self._inv_second * smooth_transition_slope(s)
         return 0.0
 
+    def preview_offset(self, x: float, y: float, cos_psi: float, sin_psi: float, d: float) -> tuple[float, float]:
+        """(dx, dy) in world axes from (x, y) to the target: ``d`` ahead along the heading, on the path."""
+        dx = d * cos_psi
+        return dx, self.y_ref(x + dx) - y
+
     def gate_at(self, x: float) -> CourseSection | None:
         """The gated section (1, 3, 5 or 6; ISO 3888-2: 1, 3, 5) whose x range holds x, or None."""
         for gate in self.gates:
@@ -250,19 +261,12 @@ class DoubleLaneChangeCourse:
 
 
 @dataclass(frozen=True, kw_only=True)
-class DoubleLaneChangeParams:
-    """The ``path:`` mapping for ``type: double_lane_change`` (ISO 3888-1; see the module docstring)."""
+class PathDriverParams:
+    """The driver's fields of every ``path:`` mapping (the course's are its subclass's)."""
 
-    #: the course's standard (eps_sim.driver.lane_change.STANDARDS)
-    STANDARD: ClassVar[str] = STANDARDS[0]
-
-    vehicle_width: float = quantity("m", "vehicle width b that sizes the lanes (ISO 3888 Table 1)", gt=0, le=3.0)
     wheelbase: float = quantity("m", "wheelbase l of the driver's pure-pursuit geometry (the car's a + b)",
                                 gt=0, le=10.0)
-    start_x: float = quantity("m", "world x of the start of section 1", default=30.0)
-    direction: str = choice(("left", "right"), "side of the first lane change", default="left")
-    lane_offset: float = quantity("m", "side-lane offset between the outer cone rows (ISO 3888-1: 3.5 m)",
-                                  gt=0, le=10.0, default=ISO3888_1_LANE_OFFSET)
+    direction: str = choice(("left", "right"), "side the course turns to first", default="left")
     preview_time: float = quantity("s", "preview time t_p: preview distance u t_p", gt=0, le=5.0, default=0.7)
     min_preview_distance: float = quantity("m", "lower limit d_min of the preview distance (low speed)",
                                            gt=0, default=5.0)
@@ -285,6 +289,23 @@ class DoubleLaneChangeParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+class DoubleLaneChangeParams(PathDriverParams):
+    """The ``path:`` mapping for ``type: double_lane_change`` (ISO 3888-1; see the module docstring)."""
+
+    #: the course's standard (eps_sim.driver.lane_change.STANDARDS)
+    STANDARD: ClassVar[str] = STANDARDS[0]
+
+    vehicle_width: float = quantity("m", "vehicle width b that sizes the lanes (ISO 3888 Table 1)", gt=0, le=3.0)
+    start_x: float = quantity("m", "world x of the start of section 1", default=30.0)
+    lane_offset: float = quantity("m", "side-lane offset between the outer cone rows (ISO 3888-1: 3.5 m)",
+                                  gt=0, le=10.0, default=ISO3888_1_LANE_OFFSET)
+
+    def course(self) -> "DoubleLaneChangeCourse":
+        return DoubleLaneChangeCourse(self.vehicle_width, self.start_x, self.lane_offset, self.direction,
+                                      self.STANDARD)
+
+
+@dataclass(frozen=True, kw_only=True)
 class ObstacleAvoidanceParams(DoubleLaneChangeParams):
     """The ``path:`` mapping for ``type: obstacle_avoidance`` (ISO 3888-2; see the module docstring):
     the fields of the double lane change, the lane offset measured as ISO 3888-2 does."""
@@ -295,12 +316,50 @@ class ObstacleAvoidanceParams(DoubleLaneChangeParams):
                                        "(ISO 3888-2: 1 m)", gt=0, le=10.0, default=ISO3888_2_LANE_OFFSET)
 
 
+class CircleCourse:
+    """ISO 4138 constant radius: a circle of ``radius`` entered at the origin heading along +x and
+    turning to ``direction`` (centre at (0, +-radius)). The driver's target is the point of the circle
+    the preview distance ahead, along the arc, of where the pose sees itself on it."""
+
+    standard = "ISO 4138:2021"
+
+    def __init__(self, radius: float, direction: str = "left") -> None:
+        if not radius > 0.0:
+            raise ValueError(f"radius must be > 0 m (got {radius!r})")
+        if direction not in ("left", "right"):
+            raise ValueError(f"direction must be 'left' or 'right' (got {direction!r})")
+        self.radius = radius
+        self.direction = direction
+        self._side = 1.0 if direction == "left" else -1.0
+        self.centre_y = self._side * radius
+
+    def preview_offset(self, x: float, y: float, cos_psi: float, sin_psi: float, d: float) -> tuple[float, float]:
+        """(dx, dy) in world axes from (x, y) to the target: the circle's point ``d`` further along the arc."""
+        angle = math.atan2(y - self.centre_y, x) + self._side * d / self.radius
+        return self.radius * math.cos(angle) - x, self.centre_y + self.radius * math.sin(angle) - y
+
+
+@dataclass(frozen=True, kw_only=True)
+class ConstantRadiusParams(PathDriverParams):
+    """The ``path:`` mapping for ``type: constant_radius`` (ISO 4138 constant radius: the driver holds a
+    circle while the speed profile raises the speed slowly; see :class:`CircleCourse`)."""
+
+    STANDARD: ClassVar[str] = CircleCourse.standard
+
+    radius: float = quantity("m", "radius R of the circle (ISO 4138: 40 m at least, 100 m preferred)", gt=0,
+                             le=10_000.0)
+
+    def course(self) -> CircleCourse:
+        return CircleCourse(self.radius, self.direction)
+
+
 #: YAML ``path: type`` -> parameter dataclass.
 PATH_TYPES: dict[str, type] = {"double_lane_change": DoubleLaneChangeParams,
-                               "obstacle_avoidance": ObstacleAvoidanceParams}
+                               "obstacle_avoidance": ObstacleAvoidanceParams,
+                               "constant_radius": ConstantRadiusParams}
 
 
-def make_path_params(mapping: Mapping[str, Any], file: str, *, prefix: str = "") -> DoubleLaneChangeParams:
+def make_path_params(mapping: Mapping[str, Any], file: str, *, prefix: str = "") -> PathDriverParams:
     """Load the ``path:`` mapping; :class:`ParameterError` for an unknown type or a bad value."""
     where = prefix.rstrip(".") or "<path>"
     if not isinstance(mapping, Mapping):
@@ -316,11 +375,11 @@ def make_path_params(mapping: Mapping[str, Any], file: str, *, prefix: str = "")
 class PreviewSteeringController:
     """Pure-pursuit single-point preview: road-wheel angle from the pose (see the module docstring)."""
 
-    def __init__(self, course: DoubleLaneChangeCourse, wheelbase: float, understeer_gradient: float,
+    def __init__(self, course: "DoubleLaneChangeCourse | CircleCourse", wheelbase: float, understeer_gradient: float,
                  preview_time: float, min_preview_distance: float, response_lag: float = 0.0) -> None:
         self.course = course
         self._response_lag = response_lag
-        self._y_ref = course.y_ref
+        self._preview_offset = course.preview_offset
         self._wheelbase = wheelbase
         self._understeer_gradient = understeer_gradient
         self._preview_time = preview_time
@@ -341,8 +400,7 @@ class PreviewSteeringController:
         d = speed * self._preview_time
         if d < self._min_preview:
             d = self._min_preview
-        dx = d * cos_psi
-        dy = self._y_ref(x + dx) - y
+        dx, dy = self._preview_offset(x, y, cos_psi, sin_psi, d)
         lateral = cos_psi * dy - sin_psi * dx  # target in vehicle axes: e_y
         distance_sq = dx * dx + dy * dy  # e_x^2 + e_y^2
         curvature = 2.0 * lateral / distance_sq if distance_sq > 1e-12 else 0.0
@@ -350,13 +408,14 @@ class PreviewSteeringController:
 
 
 class PathFollowingDriver:
-    """Closed-loop driver on the double lane change: handwheel angle (and torque) commands.
+    """Closed-loop driver on a course (the lane changes, the constant-radius circle): handwheel angle
+    (and torque) commands.
 
     State: the rate-limited handwheel angle command. ``steer`` is a function of (k, obs, state);
     a repeated k recomputes that step from the same state, so it is safe to call twice.
     """
 
-    def __init__(self, params: DoubleLaneChangeParams, steering_ratio: float, dt: float, mode: str) -> None:
+    def __init__(self, params: PathDriverParams, steering_ratio: float, dt: float, mode: str) -> None:
         if not steering_ratio > 0.0:
             raise ValueError(f"steering_ratio must be > 0 (got {steering_ratio!r})")
         if not dt > 0.0:
@@ -364,8 +423,7 @@ class PathFollowingDriver:
         if mode not in ("angle", "torque"):
             raise ValueError(f"mode must be 'angle' or 'torque' (got {mode!r})")
         self.params = params
-        self.course = DoubleLaneChangeCourse(params.vehicle_width, params.start_x, params.lane_offset,
-                                             params.direction, params.STANDARD)
+        self.course = params.course()
         self.controller = PreviewSteeringController(self.course, params.wheelbase, params.understeer_gradient,
                                                     params.preview_time, params.min_preview_distance,
                                                     params.response_lag)
@@ -424,6 +482,6 @@ class PathFollowingDriver:
 __all__ = [
     "CourseSection", "DoubleLaneChangeCourse", "DoubleLaneChangeParams", "ISO3888_1_LANE_OFFSET",
     "ISO3888_1_SECTION_LENGTHS", "ISO3888_2_LANE_OFFSET", "ISO3888_2_MIN_EXIT_WIDTH", "ISO3888_2_SECTION_LENGTHS",
-    "ObstacleAvoidanceParams", "PATH_TYPES", "PathFollowingDriver", "PreviewSteeringController", "STANDARDS",
+    "CircleCourse", "ConstantRadiusParams", "ObstacleAvoidanceParams", "PATH_TYPES", "PathDriverParams", "PathFollowingDriver", "PreviewSteeringController", "STANDARDS",
     "iso3888_1_lane_widths", "iso3888_2_lane_widths", "make_path_params", "smooth_transition",
 ]
