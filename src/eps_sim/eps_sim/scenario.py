@@ -114,7 +114,8 @@ class LockstepOptions:
     composition: str = choice(
         ("processes", "single"),
         "eps-sim run: 'single' starts the built-in nodes as separate nodes of ONE process "
-        "(eps_sim.nodes.composed: one rclpy context, one wait-set loop; 2-3x faster); 'processes' starts every "
+        "(eps_sim.nodes.composed: one rclpy context, one wait-set loop, samples between its nodes handed over "
+        "in-process; 3-5x faster); 'processes' starts every "
         "built-in node as its own OS process (to watch, profile, debug or pause one node alone); external "
         "participants join over DDS either way", default="single")
 
