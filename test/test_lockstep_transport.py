@@ -899,3 +899,30 @@ def test_local_delivery_judges_a_foreign_publishers_samples_as_over_dds(ros):
         fnode.destroy_node()
     finally:
         foreign.ctx.try_shutdown()
+
+
+def test_a_tick_ahead_names_a_second_publisher_of_the_participants_output(ros):
+    """sim_clock moves on when the sample it waits for comes -- also from a second, foreign publisher of a
+    participant's output; the participant then sees a tick ahead of it, and its error names that publisher
+    (not only sim_clock's /clock)."""
+    tb = ros.t("/b/out")
+    drv = ros.node("driver")
+    clock_pub = drv.create_publisher(Clock, ros.clock, protocol.qos_lockstep_writer())
+    node = ros.node("b")
+    msg = Vector3Stamped()
+    holder = {}
+
+    def compute(k, values):
+        holder["pub"].publish(msg)
+    b = LockstepParticipant(node, ros.loop, [], compute, dt_ns=DT, clock_topic=ros.clock, strict=True)
+    holder["pub"] = b.create_publisher(Vector3Stamped, tb)
+    foreign = ros.node("foreign_b")
+    foreign.create_publisher(Vector3Stamped, tb, protocol.qos_lockstep_writer())
+    spin_until(ros, lambda: clock_pub.get_subscription_count() >= 1 and node.count_publishers(tb) == 2)
+    clock_pub.publish(Clock(clock=protocol.step_to_stamp(0)))
+    spin_until(ros, lambda: b.steps_computed == 1)
+    clock_pub.publish(Clock(clock=protocol.step_to_stamp(5)))          # ahead of step 1
+    with pytest.raises(protocol.LockstepIntegrityError) as err:
+        ros.loop.spin(timeout_s=5.0)
+    text = str(err.value)
+    assert "ahead of step 1" in text and f"{tb} has a second publisher" in text and "foreign_b" in text, text

@@ -436,6 +436,15 @@ class LockstepParticipant:
         if self.strict:
             self._violation(self.clock_topic, "foreign tick", s, detail)
 
+    def _second_publishers(self) -> str:
+        """For a tick ahead of this participant: its outputs that have another publisher on the graph,
+        whose sample sim_clock may have taken as this participant's (failure path only)."""
+        node = self.node
+        found = [f"; {p.topic} has a second publisher, whose sample sim_clock may have counted as this "
+                 f"node's: {protocol.describe_publishers(node, p.topic)}"
+                 for p in self._publishers if node.count_publishers(protocol.ros_name(p.topic)) > 1]
+        return "".join(found)
+
     def _on_end_of_run(self, msg) -> None:
         """sim_clock ended the run: stop the loop (or call ``on_end``); ignored before the first
         tick, since it is then the end of a run this participant was not part of."""
@@ -466,8 +475,10 @@ class LockstepParticipant:
             return
         if self.check_future and self.mode == "lockstep" and s > self.next_k:
             # sim_clock publishes tick k+1 only once this participant's output of its next step
-            # (next_k) is in: a newer tick is not sim_clock's
-            self._reject_tick(s, f"ahead of step {self.next_k}, which this node has not computed yet")
+            # (next_k) is in: a newer tick is not sim_clock's -- or sim_clock counted another
+            # publisher's sample of one of this participant's outputs
+            self._reject_tick(s, f"ahead of step {self.next_k}, which this node has not computed yet"
+                              + self._second_publishers())
             return
         if s == 0 and self.repair and not self._inputs_matched():
             self.deferred += 1                      # answered on a later /clock 0 (handshake repeats it)
