@@ -306,7 +306,8 @@ def _check_initial_fits_the_model(scenario: Scenario, controller: AssistParams) 
     if initial.steady_state and driver.closed_loop:
         raise ParameterError(path, "initial.steady_state", "the path-following driver's input depends on the "
                                                            "motion: there is no input of t = 0 to hold")
-    body_states = ("v", "r") if scenario.model.dof == "bicycle" else ("v", "r", "phi", "phi_dot")
+    from .models.vehicle.body import STATE_NAMES
+    body_states = STATE_NAMES[scenario.model.dof]
     for name in initial.vehicle:
         if name not in body_states + POSE_NAMES:
             raise ParameterError(path, f"initial.vehicle.{name}", f"not a state of the {scenario.model.dof} body "

@@ -44,6 +44,8 @@ def planar_kinematics(psi: float, speed: float, v: float, r: float, ops: Any = S
 
 
 DOFS = ("bicycle", "roll3dof")
+#: The dynamic state of each body model, in the layout of :attr:`VehicleBody.state`.
+STATE_NAMES = {"bicycle": ("v", "r"), "roll3dof": ("v", "r", "phi", "phi_dot")}
 #: The outputs of the linear models, each a row of the linearisation over [state, delta].
 LINEAR_OUTPUTS = ("a_y", "alpha_f", "alpha_r", "F_yf", "M_zf", "F_yr", "M_zr")
 
@@ -123,8 +125,8 @@ class VehicleBody:
     # ------------------------------------------------------------------ public API
     @property
     def state_names(self) -> tuple[str, ...]:
-        """Names of :attr:`state`: ("v", "r") or ("v", "r", "phi", "phi_dot")."""
-        return ("v", "r") if self.dof == "bicycle" else ("v", "r", "phi", "phi_dot")
+        """Names of :attr:`state`: ("v", "r") or ("v", "r", "phi", "phi_dot") (STATE_NAMES)."""
+        return STATE_NAMES[self.dof]
 
     @property
     def state(self) -> tuple[float, ...]:
@@ -398,4 +400,4 @@ class VehicleBody:
         self.understeer_angle = delta - self._l * self.r / speed
 
 
-__all__ = ["DOFS", "VehicleBody", "planar_kinematics"]
+__all__ = ["DOFS", "STATE_NAMES", "VehicleBody", "planar_kinematics"]
