@@ -5,7 +5,8 @@
 FROM ros:jazzy
 
 RUN apt-get update && apt-get install -y --no-install-recommends \
-        python3-numpy python3-scipy python3-yaml python3-matplotlib python3-tqdm python3-pip python3-pytest \
+        python3-numpy python3-scipy python3-yaml python3-matplotlib python3-tqdm python3-threadpoolctl python3-pip \
+        python3-pytest \
     && rm -rf /var/lib/apt/lists/*
 # mcap and rosbags are not packaged by Debian/ROS: take the pinned versions from requirements.txt
 COPY requirements.txt /tmp/requirements.txt

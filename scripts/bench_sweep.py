@@ -63,7 +63,9 @@ def breakdown(spec, steps: int, count: int = 1000) -> None:
     """Milliseconds per variant of each phase of one array run of ``count`` variants, in this process."""
     from eps_sim.batch.variants import VariantEngine
     from eps_sim.sweep import run as sweep_run
-    variants = spec.variants()[:count]
+    from eps_sim.sweep.run import _one_blas_thread
+    _one_blas_thread()   # as in a sweep's worker
+    variants = dataclasses.replace(spec, n=max(spec.n, count)).variants()[:count]
     with tempfile.TemporaryDirectory() as tmp:
         base = str(sweep_run.base_scenario(spec, Path(tmp)))
         sweep_run.run_chunk(base, list(enumerate(variants[:60])), spec.metrics)   # learn the signals, warm up
@@ -73,14 +75,17 @@ def breakdown(spec, steps: int, count: int = 1000) -> None:
         engine = VariantEngine(scenarios)
         t2 = time.perf_counter()
         recorded = sorted(sweep_run._READ & set(engine._outputs_names))
-        runs = engine.run(signals=recorded)
+        log = sweep_run._log_buffer((len(recorded), count, engine.steps + 1))
+        log.fill(0.0)           # mapped, as a worker's buffer is after its first run
+        t_run = time.perf_counter()
+        runs = engine.run(signals=recorded, log=log)
         t3 = time.perf_counter()
         for scenario, trajectory in zip(scenarios, runs):
             sweep_run._metrics_of(trajectory, scenario, spec.metrics)
         t4 = time.perf_counter()
     per = 1e3 / count
     print(f"one array run of {count} variants, ms per variant: load {per * (t1 - t0):.2f}, parts and array copy "
-          f"{per * (t2 - t1):.2f}, run {per * (t3 - t2):.2f} ({(t3 - t2) / count / steps * 1e6:.3f} us per "
+          f"{per * (t2 - t1):.2f}, run {per * (t3 - t_run):.2f} ({(t3 - t_run) / count / steps * 1e6:.3f} us per "
           f"variant-step, {len(recorded)} signals recorded), analysis {per * (t4 - t3):.2f}")
 
 

@@ -138,7 +138,8 @@ def test_the_images_test_script_is_in_the_image_and_names_what_exists():
 #: (ROS packages are their own keys)
 ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
                "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "pytest": "python3-pytest",
-               "lz4": "python3-lz4", "zstandard": "python3-zstandard", "mcap": "python3-mcap-pip",
+               "lz4": "python3-lz4", "zstandard": "python3-zstandard", "threadpoolctl": "python3-threadpoolctl",
+               "mcap": "python3-mcap-pip",
                "rosbags": "python3-rosbags-pip", "distributed": "python3-dask-distributed-pip"}
 
 

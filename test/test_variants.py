@@ -57,14 +57,15 @@ def test_each_variant_of_an_array_run_is_its_single_run(scenario, overrides, tmp
 def test_an_array_run_records_the_signals_asked_for_into_a_given_buffer():
     scenarios = [load_scenario(SCENARIOS / "step_steer.yaml", {"driver.speed.value": v}) for v in (20.0, 30.0)]
     engine = VariantEngine(scenarios)
-    log = np.full((engine.steps + 1, 2, 2), np.nan)
+    log = np.full((2, 2, engine.steps + 1), np.nan)     # (signal, variant, step)
     runs = engine.run(signals=["vehicle.r", "plant.torsion_bar_torque"], log=log)
     assert set(runs[1].signals) == {"vehicle.r", "plant.torsion_bar_torque"}
     assert np.shares_memory(runs[1]["vehicle.r"], log) and not np.isnan(log).any()
+    assert runs[1]["vehicle.r"].flags.c_contiguous     # what the analysis reads several times
     assert np.array_equal(runs[1]["vehicle.r"], BatchEngine(scenarios[1]).run()["vehicle.r"])
     with pytest.raises(ValueError, match="no such signal: vehicle.yaw"):
         engine.run(signals=["vehicle.yaw"])
-    with pytest.raises(ValueError, match=r"log buffer has shape \(3, 2, 2\)"):
+    with pytest.raises(ValueError, match=r"log buffer has shape \(3, 2, 2\) float64; needs \(2, 2, 6001\)"):
         engine.run(signals=["vehicle.r", "vehicle.v"], log=np.empty((3, 2, 2)))
 
 
@@ -112,6 +113,33 @@ def test_the_array_copy_shares_what_is_equal_and_stacks_what_differs():
     assert vehicle.body._cache == {} and variants[0][3].body._cache  # caches start empty
     assert variants[0][2].column._ops is SCALAR                      # the variants are untouched
     assert controller.controller._boost is not variants[0][1].controller._boost
+
+
+@pytest.mark.parametrize("dof", ["roll3dof", "bicycle"])
+def test_a_linear_body_copied_for_arrays_steps_as_one_product_with_the_unrolled_forms_floats(dof, tmp_path):
+    """The array copy of a linear body steps with its ARRAY_FORMS form (the ZOH matrices and output rows
+    as products over the variants); every output equals, bit for bit, the unrolled step run on arrays."""
+    from eps_sim.models.vehicle.body import VehicleBody
+    path = write_variant(SCENARIOS / "step_steer.yaml", tmp_path, model={"dof": dof, "linear": True})
+    scenarios = [load_scenario(path, {"driver.speed.value": u, "vehicle.tyres.front_cornering_stiffness": c})
+                 for u, c in ((15.0, 40000.0), (25.0, 50000.0), (35.0, 60000.0))]
+    variants = [build_parts(s) for s in scenarios]
+    product = array_copy(variants)[3]
+    forms, VehicleBody.ARRAY_FORMS = VehicleBody.ARRAY_FORMS, {}
+    try:
+        unrolled = array_copy(variants)[3]
+    finally:
+        VehicleBody.ARRAY_FORMS = forms
+    assert product._body_step.__func__ is VehicleBody._step_linear_arrays
+    assert unrolled._body_step.__func__ is not VehicleBody._step_linear_arrays
+    for part in (product, unrolled):
+        part.road_wheel_angle = np.array([0.01, 0.02, -0.03])
+        for k in range(1, 300):
+            part.step(k)
+    for name in VehicleBody.__slots__:
+        if not name.startswith("_") and name not in ("dof", "linear", "dt"):
+            assert np.array_equal(getattr(product.body, name), getattr(unrolled.body, name)), name
+    assert np.all(product.body.r != 0.0)
 
 
 def test_the_array_forms_of_the_operations_are_the_scalar_forms_element_wise():

@@ -28,6 +28,7 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
   <!-- PyPI only: these keys are defined in rosdep.yaml next to this file -->
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>

@@ -18,3 +18,5 @@ python3-lz4:
   ubuntu: [python3-lz4]
 python3-zstandard:
   ubuntu: [python3-zstandard]
+python3-threadpoolctl:
+  ubuntu: [python3-threadpoolctl]

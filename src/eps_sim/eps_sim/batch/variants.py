@@ -46,7 +46,8 @@ def array_copy(variants: Sequence[Any]) -> Any:
     Numbers equal in all variants stay as they are, differing ones become an array over variants
     (a tuple of numbers: shape (n, V)); objects are copied attribute by attribute (their
     ``FRESH_IN_ARRAY_COPY`` attributes, caches, start empty), bound methods are bound to the copy
-    of their object, an ops attribute (eps_sim.models.ops.SCALAR) becomes ARRAY. Raises
+    of their object (to the owner's ``ARRAY_FORMS[name]`` where it names one: the same model, applied
+to arrays in fewer numpy operations), an ops attribute (eps_sim.models.ops.SCALAR) becomes ARRAY. Raises
     :class:`NotVectorisable` where the variants differ in structure.
     """
     return _copy(list(variants), {}, "parts")
@@ -80,7 +81,9 @@ def _copy(values: list, memo: dict, where: str) -> Any:
         except (TypeError, ValueError):
             copied = kind(_copy([v[i] for v in values], memo, f"{where}[{i}]") for i in range(len(first)))
         else:
-            copied = np.moveaxis(numbers, 0, -1)   # the variant axis last: row j is entry j of every variant
+            # the variant axis last: row j is entry j of every variant, contiguous (a step reads rows whole;
+            # strided, the 3-DOF body's step took 1.3x as long)
+            copied = np.ascontiguousarray(np.moveaxis(numbers, 0, -1))
         memo[key] = copied
         return copied
     if kind is dict:
@@ -90,11 +93,16 @@ def _copy(values: list, memo: dict, where: str) -> Any:
     if isinstance(first, np.ndarray):
         if all(v.shape == first.shape and np.array_equal(v, first) for v in values):
             return first.copy()
-        return np.stack(values, axis=-1)
+        return np.ascontiguousarray(np.stack(values, axis=-1))
     if isinstance(first, types.MethodType):
         if any(v.__func__ is not first.__func__ for v in values):
             raise NotVectorisable(f"{where}: a different step variant in some variants")
-        return types.MethodType(first.__func__, _copy([v.__self__ for v in values], memo, where))
+        owner = type(first.__self__)
+        function = first.__func__
+        array_form = getattr(owner, "ARRAY_FORMS", {}).get(function.__name__)
+        if array_form is not None:     # the owner's form of this method for arrays of variants
+            function = getattr(owner, array_form)
+        return types.MethodType(function, _copy([v.__self__ for v in values], memo, where))
     copied = object.__new__(kind)
     memo[key] = copied
     fresh = getattr(kind, "FRESH_IN_ARRAY_COPY", ())
@@ -125,6 +133,10 @@ class VariantEngine:
     single run would: the caller then runs the variants one by one.
     """
 
+    #: Steps whose rows are gathered before they go into the log: one 64-byte cache line of each
+    #: (signal, variant) row of the log.
+    STAGED_STEPS = 8
+
     def __init__(self, scenarios: Sequence[Scenario]) -> None:
         if not scenarios:
             raise ValueError("no variants")
@@ -143,9 +155,10 @@ class VariantEngine:
 
     def run(self, signals: Sequence[str] | None = None, log: np.ndarray | None = None) -> list[Trajectory]:
         """Run every variant; each trajectory holds ``signals`` (``part.output`` names, default
-        all of them). ``log`` (optional): a float64 buffer of shape (steps + 1, signals, V) to log
-        into (the trajectories are views of it), e.g. the last run's, whose memory is already
-        mapped (a fresh one costs a page fault per 4 KiB on its first write)."""
+        all of them). ``log`` (optional): a float64 buffer of shape (signals, V, steps + 1) to log
+        into (the trajectories are views of it, each signal of a variant contiguous: its analysis
+        reads it several times), e.g. the last run's, whose memory is already mapped (a fresh one
+        costs a page fault per 4 KiB on its first write)."""
         scenario = self.scenarios[0]
         n = scenario.timing.steps
         count = len(self.scenarios)
@@ -155,7 +168,7 @@ class VariantEngine:
         if unknown:
             raise ValueError(f"no such signal: {unknown[0]} (the signals are {', '.join(names)})")
         outputs = [self._outputs[names.index(name)] for name in wanted]
-        shape = (n + 1, len(outputs), count)
+        shape = (len(outputs), count, n + 1)
         if log is None:
             log = np.empty(shape)
         elif log.shape != shape or log.dtype != np.float64:
@@ -163,21 +176,30 @@ class VariantEngine:
         parts = self.parts
         steps = [part.step for part in parts]
         gather = self._gather
+        # rows of STAGED_STEPS steps at a time in a small buffer, then into the log a cache line per
+        # (signal, variant): writing each step's row straight into the log touches one cache line
+        # per value, 3x the time (docs/SWEEPS.md)
+        stage = np.empty((self.STAGED_STEPS, len(outputs), count))
+        staged_from = 0
         started = time.perf_counter()
         try:
-            self._record(log[0], outputs)
-            for k in range(1, n + 1):
-                gather(*parts)
-                for step in steps:
-                    step(k)
-                self._record(log[k], outputs)
+            for k in range(0, n + 1):
+                if k:
+                    gather(*parts)
+                    for step in steps:
+                        step(k)
+                row = k - staged_from
+                self._record(stage[row], outputs)
+                if row == self.STAGED_STEPS - 1 or k == n:
+                    log[:, :, staged_from:k + 1] = stage[:row + 1].transpose(1, 2, 0)
+                    staged_from = k + 1
         except (TypeError, ValueError, IndexError) as exc:
             if count == 1:
                 raise
             raise NotVectorisable(f"{type(exc).__name__}: {exc}") from exc
         wall = (time.perf_counter() - started) / count
         t = step_times(scenario, n)
-        return [Trajectory(s.name, s.timing.dt, t, {name: log[:, i, v] for i, name in enumerate(wanted)}, wall)
+        return [Trajectory(s.name, s.timing.dt, t, {name: log[i, v] for i, name in enumerate(wanted)}, wall)
                 for v, s in enumerate(self.scenarios)]
 
     @staticmethod

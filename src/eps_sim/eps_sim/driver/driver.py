@@ -44,6 +44,7 @@ from typing import Any, Callable, Mapping
 from ..models.ops import SCALAR
 from ..params.errors import ParameterError
 from ..params.schema import load_section, quantity
+from ..params.yamlfile import memoised_build
 from .lane_change import DoubleLaneChangeCourse, DoubleLaneChangeParams, PathFollowingDriver, make_path_params
 from .manoeuvres import MODE_UNITS, Manoeuvre, make_manoeuvre
 from .speed import ConstantSpeed, ConstantSpeedParams, SpeedProfile, make_speed_profile
@@ -89,6 +90,7 @@ class DriverConfig:
         return self.path is not None
 
 
+@memoised_build
 def make_driver_config(mapping: Mapping[str, Any], file: str = "<mapping>", *,
                        prefix: str = "driver.") -> DriverConfig:
     """Validate a scenario's ``driver:`` mapping; :class:`ParameterError` names file, key and reason."""

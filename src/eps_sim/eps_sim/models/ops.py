@@ -69,6 +69,37 @@ class ScalarOps(_Operations):
         return tuple(a + weight * (b - a) for a, b in zip(table[low], table[high]))
 
 
+#: numpy forms of the tuples the array operations take (tables shared by every variant stay tuples
+#: in the array copy): converted once, not at every step. Keyed by the tuple itself (equal tuples
+#: are the same table), bounded.
+_ARRAYS_OF_TUPLES: dict[tuple, np.ndarray] = {}
+_RANGES: dict[int, np.ndarray] = {}
+
+
+def _as_array(values: Any) -> np.ndarray:
+    if type(values) is not tuple:
+        return np.asarray(values)
+    try:
+        array = _ARRAYS_OF_TUPLES.get(values)
+    except TypeError:       # a tuple holding arrays: not hashable, nor a shared table
+        return np.asarray(values)
+    if array is None:
+        if len(_ARRAYS_OF_TUPLES) >= 256:
+            _ARRAYS_OF_TUPLES.clear()
+        array = _ARRAYS_OF_TUPLES[values] = np.array(values)
+        array.flags.writeable = False
+    return array
+
+
+def _variant_range(count: int) -> np.ndarray:
+    """0 .. count - 1 (the variant axis' indices), made once per count."""
+    indices = _RANGES.get(count)
+    if indices is None:
+        indices = _RANGES[count] = np.arange(count)
+        indices.flags.writeable = False
+    return indices
+
+
 class ArrayOps(_Operations):
     """numpy arrays over variants (a shared value may stay a float)."""
 
@@ -85,25 +116,29 @@ class ArrayOps(_Operations):
 
     @staticmethod
     def changed(value: Any, kept: Any) -> bool:
-        return bool(np.any(value != kept))
+        return bool(np.not_equal(value, kept).any())   # the ufunc and the method: np.any's wrapper cost ~6 us
 
     @staticmethod
     def segment(breakpoints: Any, value: Any) -> Any:
         """As the scalar form, for ``breakpoints`` (n,) shared or (n, variants): the count of
-        breakpoints <= value, less one, clamped (NaN gives 0, where bisect gives n - 2: the value
-        computed from it is NaN either way)."""
-        breakpoints = np.asarray(breakpoints)
-        count = np.sum(breakpoints.reshape(len(breakpoints), -1) <= value, axis=0)
-        return np.clip(count - 1, 0, len(breakpoints) - 2)
+        breakpoints <= value, less one, clamped (shared: ``searchsorted``, which is bisect_right,
+        NaN included; per variant: NaN gives 0, where bisect gives n - 2: the value computed from
+        it is NaN either way)."""
+        breakpoints = _as_array(breakpoints)
+        if breakpoints.ndim == 1:
+            count = breakpoints.searchsorted(value, side="right")
+        else:
+            count = np.sum(breakpoints <= value, axis=0)
+        return np.minimum(np.maximum(count - 1, 0), len(breakpoints) - 2)
 
     @staticmethod
     def take(values: Any, index: Any) -> Any:
         """``values[index]`` per variant: ``values`` is (n,) (shared) or (n, variants) (one column
         per variant), ``index`` one int or one per variant."""
-        values = np.asarray(values)
+        values = _as_array(values)
         if values.ndim == 1:
             return values[index]
-        return values[index, np.arange(values.shape[-1])]
+        return values[index, _variant_range(values.shape[-1])]
 
     @staticmethod
     def blend(table: Any, low: Any, high: Any, weight: Any) -> Any:

@@ -27,6 +27,9 @@ def candidates(name: str, referencing_file: Path) -> list[Path]:
 
 def referenced_file(name: str, referencing_file: Path, key: str) -> Path:
     """The file ``name`` that ``referencing_file`` names under ``key``; :class:`ParameterError` if none."""
+    beside = Path(name) if Path(name).is_absolute() else Path(referencing_file).parent / name
+    if beside.exists():      # the first candidate, found without looking for config/
+        return beside
     tried = candidates(name, referencing_file)
     for path in tried:
         if path.exists():

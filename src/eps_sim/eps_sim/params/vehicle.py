@@ -16,7 +16,7 @@ from typing import Any
 from .errors import ParameterError
 from .references import referenced_file
 from .schema import choice, load_section, quantity, section, text
-from .yamlfile import read_yaml
+from .yamlfile import memoised_build, read_yaml
 
 
 
@@ -241,8 +241,14 @@ def vehicle_from_mapping(data: Any, origin: Path | str = "<mapping>") -> Vehicle
     """Build a vehicle from the data of a vehicle file named ``origin`` (tests, parameter overrides)."""
     if isinstance(data, dict):
         data = {k: v for k, v in data.items() if k != "format"}
-    vehicle = load_section(VehicleParams, data, origin)
+    vehicle = _vehicle_section(data, origin)
     return with_magic_formula_file(vehicle, Path(origin), required=vehicle.tyres.model == "magic_formula")
+
+
+@memoised_build
+def _vehicle_section(data: Any, origin: Path | str) -> VehicleParams:
+    """The vehicle file's values, checked (its Magic Formula file, another file, resolved by the caller)."""
+    return load_section(VehicleParams, data, origin)
 
 
 def with_magic_formula_file(vehicle: VehicleParams, origin: Path, *, required: bool) -> VehicleParams:

@@ -7,6 +7,7 @@ safe loader's). Every config file of eps_sim is read through it.
 from __future__ import annotations
 
 import functools
+import pickle
 import re
 from pathlib import Path
 from typing import Any, Callable, TypeVar
@@ -50,30 +51,23 @@ def parse_yaml(text: str) -> Any:
     return _parse_cached(text)
 
 
-#: Texts most recently parsed and their data: a sweep loads the same few files for every
+#: Texts most recently parsed, and their data pickled: a sweep loads the same few files for every
 #: variant, and parsing is most of a scenario's load time. Keyed by the text itself (read each
-#: time), so an edited file is parsed anew.
-_PARSED: dict[str, Any] = {}
+#: time), so an edited file is parsed anew; each caller gets its own copy (unpickled: one C call,
+#: where a copy in Python cost a fifth of a variant's load).
+_PARSED: dict[str, bytes] = {}
 _PARSED_LIMIT = 64
 
 
-def _copy_tree(data: Any) -> Any:
-    """A copy of parsed YAML (mappings, lists, scalars) that a caller may change freely."""
-    if type(data) is dict:
-        return {key: _copy_tree(value) for key, value in data.items()}
-    if type(data) is list:
-        return [_copy_tree(value) for value in data]
-    return data   # str, int, float, bool, None, date: immutable
-
-
 def _parse_cached(text: str) -> Any:
-    data = _PARSED.get(text)
-    if data is None:
+    kept = _PARSED.get(text)
+    if kept is None:
         data = yaml.load(text, Loader=NumberLoader)  # noqa: S506 - a SafeLoader subclass
         if len(_PARSED) >= _PARSED_LIMIT:
             _PARSED.clear()
-        _PARSED[text] = data
-    return _copy_tree(data)
+        _PARSED[text] = pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL)
+        return data
+    return pickle.loads(kept)  # noqa: S301 - our own pickle of parsed YAML, never read from outside
 
 
 def read_yaml(path: str | Path) -> Any:
@@ -98,18 +92,22 @@ def read_yaml(path: str | Path) -> Any:
     return data
 
 
-def memoised_build(build: Callable[[Any, Any], T]) -> Callable[[Any, Any], T]:
-    """``build(data, origin)`` (a loader of parsed YAML whose result is immutable and depends on
-    nothing else: no other file) memoised by ``repr(data)`` and ``origin``: a sweep builds the same
-    controller file for every variant. A refused ``data`` raises every time (nothing is kept)."""
-    kept: dict[tuple[str, str], T] = {}
+def memoised_build(build: Callable[..., T]) -> Callable[..., T]:
+    """``build(data, origin, **options)`` (a loader of parsed YAML whose result is immutable and
+    depends on nothing else: no other file) memoised by the data (pickled), ``origin`` and the options:
+    a sweep builds the same controller file, and each variant's vehicle and driver sections several
+    times. A refused ``data`` raises every time (nothing is kept)."""
+    kept: dict[tuple, T] = {}
 
     @functools.wraps(build)
-    def memoised(data: Any, origin: Any = "<mapping>") -> T:
-        key = (repr(data), str(origin))
+    def memoised(data: Any, origin: Any = "<mapping>", **options: Any) -> T:
+        try:   # the data as bytes: equal for equal data in the same order (pickle is C, repr ~4x slower)
+            key = (pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL), str(origin), *sorted(options.items()))
+        except (pickle.PicklingError, TypeError, AttributeError):
+            return build(data, origin, **options)
         result = kept.get(key)
         if result is None:
-            result = build(data, origin)
+            result = build(data, origin, **options)
             if len(kept) >= _PARSED_LIMIT:
                 kept.clear()
             kept[key] = result

@@ -62,8 +62,12 @@ def plot_sweep(rows: list[dict], parameters: list[str], kept: tuple[str, ...] | 
     if not metrics:
         return result
     x, y = columns(rows, parameters), columns(rows, metrics)
-    fig, axes = plt.subplots(len(metrics), len(parameters), figsize=(3.2 * len(parameters), 2.4 * len(metrics)),
-                             squeeze=False, constrained_layout=True)
+    # a fixed layout: constrained layout measured every tick label of the grid again, 1.5 s of a
+    # 10 000-variant sweep's 2.2 s of plotting
+    width, height = 3.2 * len(parameters), 2.4 * len(metrics)     # inches; the margins below in inches too
+    fig, axes = plt.subplots(len(metrics), len(parameters), figsize=(width, height), squeeze=False,
+                             gridspec_kw={"left": 0.85 / width, "right": 1 - 0.15 / width, "bottom": 0.5 / height,
+                                          "top": 1 - 0.45 / height, "wspace": 0.3, "hspace": 0.3})
     for i, metric in enumerate(metrics):
         for j, param in enumerate(parameters):
             ax = axes[i][j]

@@ -96,9 +96,9 @@ _READ: set[str] = set()
 #: each has a log buffer of its own.
 _READ_LOCK = threading.Lock()
 #: Memory for one array run's log, per worker process or thread (the variants per run follow from it).
-LOG_BYTES = 512 * 2 ** 20
+LOG_BYTES = 720 * 2 ** 20
 #: Most variants in one array run (past ~1000 the per-operation cost of numpy is paid off).
-MOST_PER_RUN = 1024
+MOST_PER_RUN = 1250
 #: Fewest variants worth an array run: below this, numpy's cost per operation makes each variant
 #: slower than its single run (see docs/SWEEPS.md).
 FEWEST_PER_RUN = 48
@@ -206,6 +206,7 @@ def _count(how: dict[str, int], key: str, n: int = 1) -> None:
 def run_task(base: str, chunk: list[tuple[int, dict[str, float]]],
              metrics: Optional[tuple[str, ...]]) -> tuple[list[tuple[int, str, dict]], dict[str, int]]:
     """A worker's task: (:func:`run_chunk`'s rows, how its variants ran)."""
+    _one_blas_thread()
     how: dict[str, int] = {}
     return run_chunk(base, chunk, metrics, how), how
 
@@ -217,7 +218,7 @@ def _run_group(group: list, metrics: Optional[tuple[str, ...]], how: dict[str, i
         recorded = sorted(_READ & set(signal_names()))
     try:
         engine = VariantEngine([scenario for _, scenario in group])
-        trajectories = engine.run(signals=recorded, log=_log_buffer((engine.steps + 1, len(recorded), len(group))))
+        trajectories = engine.run(signals=recorded, log=_log_buffer((len(recorded), len(group), engine.steps + 1)))
     except NotVectorisable as exc:
         _count(how, f"alone: not as arrays ({str(exc).splitlines()[0][:200]})", len(group))
         return [(i, *_run_alone(scenario, metrics)) for i, scenario in group]
@@ -233,6 +234,20 @@ def _run_group(group: list, metrics: Optional[tuple[str, ...]], how: dict[str, i
             rows.append((i, _failed(exc), {}))
             _count(how, "as arrays")
     return rows
+
+
+_BLAS_LIMITED = False
+
+
+def _one_blas_thread() -> None:
+    """Limit BLAS (OpenBLAS, under scipy's matrix exponentials) to one thread in this worker process,
+    once: the sweep runs a task per CPU already, and BLAS threads of several workers spinning for
+    the CPUs made the sweep 1.45x slower (docs/SWEEPS.md)."""
+    global _BLAS_LIMITED
+    if not _BLAS_LIMITED:
+        from threadpoolctl import threadpool_limits
+        threadpool_limits(limits=1, user_api="blas")
+        _BLAS_LIMITED = True
 
 
 def _ignore_sigint() -> None:

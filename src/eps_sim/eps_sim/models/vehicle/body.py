@@ -334,6 +334,48 @@ class VehicleBody:
         self.beta = ops.atan2(v, speed)
         self.understeer_angle = delta - self._l * r * inv_u
 
+    #: The linear steppers' form for an array copy of bodies (eps_sim.batch.variants): the same ZOH
+    #: matrices and output rows as one product over the variants, in about a third of the numpy
+    #: operations of the unrolled forms run on arrays (docs/SWEEPS.md).
+    ARRAY_FORMS = {"_step_linear_bicycle": "_step_linear_arrays", "_step_linear_roll3dof": "_step_linear_arrays"}
+
+    def _step_linear_arrays(self, delta: Any, speed: Any) -> None:
+        """:meth:`_step_linear_bicycle` / :meth:`_step_linear_roll3dof` for arrays of variants: the
+        same matrices, each sum of products term by term in the unrolled forms' order (einsum over
+        the variant axis), so the same floats (tested against the unrolled forms run on arrays)."""
+        ops = self._ops
+        if ops.changed(speed, self._selected_speed):
+            self._select_speed(speed)
+        n = len(self.state_names)
+        coefficients = _per_variant(self._coefficients)
+        variants = coefficients.shape[1:]
+        ad = coefficients[:n * n].reshape((n, n) + variants)
+        bd = coefficients[n * n:n * n + n]
+        psi_row = coefficients[n * n + n:n * n + 2 * n]
+        pd, inv_u = coefficients[n * n + 2 * n], coefficients[n * n + 2 * n + 1]
+        old = _stacked(self.state)                                      # (n, variants)
+        new = np.einsum(_PRODUCT, ad, old) + bd * delta                   # x' = Ad x + Bd delta
+        psi = self.psi
+        for j in range(n):
+            psi = psi + psi_row[j] * old[j]
+        psi = psi + pd * delta
+        self._advance_pose(psi, old[0], new[0], speed)
+        self.v, self.r = new[0], new[1]
+        if n == 4:
+            self.phi, self.phi_dot = new[2], new[3]
+        self.speed = speed
+        self.road_wheel_angle = delta
+        rows = _per_variant(self._output_rows).reshape((len(LINEAR_OUTPUTS), n + 1) + variants)
+        outputs = np.einsum(_PRODUCT, rows, _stacked((*new, delta)))   # the rows over [state, delta]
+        self.a_y, self.alpha_f, self.alpha_r, fyf, mzf, fyr, mzr = outputs
+        self.F_yf = fyf
+        self.M_zf = mzf
+        self.F_yr = fyr
+        self.M_zr = mzr
+        self.steering_axis_moment = mzf - self._tm * fyf
+        self.beta = ops.atan2(new[0], speed)
+        self.understeer_angle = delta - self._l * new[1] * inv_u
+
     def _step_nonlinear_bicycle(self, delta: float, speed: float) -> None:
         if speed != self._selected_speed:
             self._select_speed(speed)
@@ -398,6 +440,24 @@ class VehicleBody:
         self.steering_axis_moment = mzf - self._tm * fyf
         self.beta = self._ops.atan2(self.v, speed)
         self.understeer_angle = delta - self._l * self.r / speed
+
+
+#: A matrix per variant times a vector per variant (the variant axis last), each sum term by term
+_PRODUCT = "ij...,j...->i..."
+
+
+def _per_variant(entries: Any) -> np.ndarray:
+    """Coefficients as (entries, variants), or (entries, 1) when every variant shares them (a tuple)."""
+    entries = np.asarray(entries)
+    return entries if entries.ndim == 2 else entries[:, None]
+
+
+def _stacked(values: Sequence[Any]) -> np.ndarray:
+    """``values`` (floats, or arrays over the variants) as one (len(values), ...) array."""
+    try:
+        return np.array(values)   # (np.stack checks its arguments in Python: 4x the cost)
+    except ValueError:            # floats and arrays mixed (e.g. a state still at its shared start)
+        return np.array(np.broadcast_arrays(*values))
 
 
 __all__ = ["DOFS", "STATE_NAMES", "VehicleBody", "planar_kinematics"]

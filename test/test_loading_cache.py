@@ -1,0 +1,60 @@
+"""Loading many variants of one scenario is cached (parsed YAML, the checked sections of a vehicle, a
+controller, a driver), and the caches change nothing: each caller gets its own data, an edited file
+is read anew, and a refused value is refused every time."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from eps_sim.driver import make_driver_config
+from eps_sim.params.errors import ParameterError
+from eps_sim.params.vehicle import load_vehicle
+from eps_sim.params.yamlfile import read_yaml
+from eps_sim.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[1]
+VEHICLE = REPO / "config" / "vehicles" / "seed000_luo2020.yaml"
+
+
+def test_each_read_of_a_file_is_the_callers_own_copy(tmp_path):
+    first = read_yaml(VEHICLE)
+    first["body"]["mass"]["value"] = -1.0
+    first.clear()
+    assert read_yaml(VEHICLE)["body"]["mass"]["value"] == 1000.0
+
+
+def test_an_edited_vehicle_file_is_loaded_anew(tmp_path):
+    path = tmp_path / "car.yaml"
+    shutil.copy(VEHICLE, path)
+    assert load_vehicle(path).body.mass == 1000.0
+    path.write_text(path.read_text(encoding="utf-8").replace("value: 1000.0, unit: kg", "value: 1250.0, unit: kg", 1),
+                    encoding="utf-8")
+    assert load_vehicle(path).body.mass == 1250.0
+    path.write_text(path.read_text(encoding="utf-8").replace("value: 1250.0, unit: kg", "value: -3.0, unit: kg", 1),
+                    encoding="utf-8")
+    with pytest.raises(ParameterError, match=r"car\.yaml: body\.mass"):
+        load_vehicle(path)
+
+
+def test_a_refused_override_is_refused_every_time_and_a_good_one_after_it_loads():
+    scenario = REPO / "config" / "scenarios" / "step_steer.yaml"
+    for _ in range(2):
+        with pytest.raises(ParameterError, match=r"vehicle\.body\.mass"):
+            load_scenario(scenario, {"vehicle.body.mass": -5.0})
+    assert load_scenario(scenario, {"vehicle.body.mass": 1100.0}).vehicle.body.mass == 1100.0
+    assert load_scenario(scenario).vehicle.body.mass == 1000.0
+
+
+def test_a_driver_section_is_checked_again_when_it_differs():
+    driver = read_yaml(REPO / "config" / "scenarios" / "step_steer.yaml")["driver"]
+    assert make_driver_config(driver, "a.yaml") == make_driver_config(read_yaml(
+        REPO / "config" / "scenarios" / "step_steer.yaml")["driver"], "a.yaml")
+    driver["speed"]["value"] = 31.0
+    assert make_driver_config(driver, "a.yaml").speed.value == 31.0
+    driver["speed"]["value"] = "fast"
+    with pytest.raises(ParameterError, match=r"a\.yaml: driver\.speed"):
+        make_driver_config(driver, "a.yaml")
+    with pytest.raises(ParameterError, match=r"a\.yaml: driver\.speed"):
+        make_driver_config(driver, "a.yaml")
