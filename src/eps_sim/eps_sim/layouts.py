@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from typing import Iterable, Optional, Sequence
+from typing import Optional, Sequence
 from xml.sax.saxutils import quoteattr
 
 from .nodes import topics
@@ -54,20 +54,10 @@ class Signal:
         return f"{self.topic}.{self.path}" + (f"[{self.index}]" if self.index is not None else "")
 
 
-def _leaves(msg, prefix: str = "") -> Iterable[str]:
-    """The dotted paths of a message's scalar float fields (arrays left out)."""
-    for field in msg.get_fields_and_field_types():
-        value = getattr(msg, field)
-        if hasattr(value, "get_fields_and_field_types"):
-            yield from _leaves(value, f"{prefix}{field}.")
-        elif isinstance(value, float):
-            yield f"{prefix}{field}"
-
-
 def locate(name: str) -> Signal:
     """The signal ``part.output`` (a CARRIERS entry) or ``/topic:field`` (a field of the topic's layout)."""
     from .nodes import cdr
-    from .nodes.codecs import every_topic
+    from .nodes.codecs import topic_layouts
     if name.startswith("/"):
         topic, _, field = name.partition(":")
         if topic not in {t for t, _, _ in topics.ALL_TOPICS}:
@@ -80,20 +70,16 @@ def locate(name: str) -> Signal:
             raise LayoutError(f"{name!r}: no topic carries it (signals: {', '.join(known)})")
         topic, field = carried[0]
     # (the handwheel command's layout depends on the driver's mode: a field of either will do)
-    codec = next((c for c in (every_topic(mode)[topic] for mode in ("angle", "torque")) if field in c.layout.fields),
-                 every_topic("angle")[topic])
-    layout = codec.layout
+    layout = next((lay for lay in (topic_layouts(mode)[topic] for mode in ("angle", "torque")) if field in lay.fields),
+                  topic_layouts("angle")[topic])
     if field not in layout.fields:
         raise LayoutError(f"{name!r}: {topic} has no field {field!r} (fields: "
                           f"{', '.join(f for f in layout.fields if f not in ('sec', 'nanosec'))})")
+    path = layout.paths[layout.fields.index(field)]
     if isinstance(layout, cdr.JointStateLayout):
-        array, _, joint = field.partition("_")
-        return Signal(name, topic, array, joint, layout.names.index(joint))
-    paths = [p for p in _leaves(codec.msg_type()) if p.replace(".", "_").endswith(field)
-             and (p.replace(".", "_") == field or p.replace(".", "_")[-len(field) - 1] == "_")]
-    if len(paths) != 1:
-        raise LayoutError(f"{name!r}: field {field!r} of {topic} is not one message field ({paths})")
-    return Signal(name, topic, paths[0])
+        array, index = path
+        return Signal(name, topic, array, layout.names[index], index)
+    return Signal(name, topic, ".".join(path))
 
 
 def panels(extra: Sequence[str] = ()) -> list[tuple[str, list[Signal], Optional[Signal]]]:

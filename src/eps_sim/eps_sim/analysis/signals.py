@@ -4,8 +4,9 @@
 ``.mcap`` file) or a batch ``trajectory.npz``, and returns a :class:`RunSignals` whose signal
 names are those of the batch :class:`~eps_sim.batch.engine.Trajectory` (``'vehicle.r'``,
 ``'plant.theta_h'``, ``'controller.assist_torque'``, ...), so every metric runs unchanged on
-both. Which message field carries which quantity is the topic table of README.md
-(:mod:`eps_sim.nodes.topics`); :data:`SIGNAL_SOURCES` says it per signal name.
+both. Which message field carries which quantity is the nodes' one table
+(:data:`eps_sim.nodes.topics.CARRIERS`), read through each topic's layout
+(:func:`eps_sim.nodes.codecs.topic_layouts`); :data:`SIGNAL_SOURCES` says it per signal name.
 
 Sample k of every signal is step k (time k·dt, from the bag's ``dt_ns`` custom data). A
 lockstep recording has exactly one message per topic per step; a topic with missing steps is
@@ -25,106 +26,67 @@ import numpy as np
 import yaml
 
 from ..bag import BagError, bag_summary, read_messages
+from ..nodes import topics
+from ..nodes.cdr import JointStateLayout
+from ..nodes.codecs import topic_layouts
 from ..params.yamlfile import parse_yaml
+from ..parts.frames import roll_from_quaternion, yaw_from_quaternion
 from .errors import AnalysisError
 
-Getter = Callable[[Any], float]
-
-#: JointState topics (joints, and the named values of /steering/motor, /vehicle/slip, /vehicle/understeer):
-#: name -> (position, velocity, effort) signal names (None: not mapped).
-JOINT_SIGNALS: dict[str, dict[str, tuple[Optional[str], Optional[str], Optional[str]]]] = {
-    "/steering/joint_states": {
-        "handwheel": ("plant.theta_h", "plant.omega_h", "plant.handwheel_torque"),
-        "column": ("plant.theta_c", "plant.omega_c", "plant.torsion_bar_torque"),
-        "assist_motor": ("plant.theta_m", "plant.omega_m", "plant.motor_torque"),
-        "road_wheel": ("plant.road_wheel_angle", "plant.road_wheel_rate", "plant.steering_axis_moment_input"),
-    },
-    "/driver/handwheel_command": {
-        "handwheel": ("driver.handwheel_angle", "driver.handwheel_rate", "driver.handwheel_torque"),
-    },
-    "/eps/motor_command": {"assist_motor": (None, None, "controller.motor_command")},
-    "/steering/motor": {
-        "motor_current": (None, None, "plant.motor_current"),
-        "motor_voltage": (None, None, "plant.motor_voltage"),
-        "assist_torque_column": (None, None, "plant.assist_torque_column"),
-    },
-    "/vehicle/slip": {
-        "front_slip_angle": ("vehicle.alpha_f", None, None),
-        "rear_slip_angle": ("vehicle.alpha_r", None, None),
-        "sideslip_angle": ("vehicle.beta", None, None),
-    },
-    "/vehicle/understeer": {
-        "understeer_angle": ("vehicle.understeer_angle", None, None),
-        "road_wheel_angle": ("vehicle.road_wheel_angle", None, None),
-        "kinematic_steer_angle": ("vehicle.kinematic_steer", None, None),
-    },
-    "/eps/assist_torque": {
-        "assist_total": (None, None, "controller.assist_torque"),
-        "boost": (None, None, "controller.boost_component"),
-        "damping": (None, None, "controller.damping_component"),
-        "active_return": (None, None, "controller.return_component"),
-        "inertia_compensation": (None, None, "controller.inertia_component"),
-    },
+#: Fields no part output carries (the nodes compute them), and the names the analysis gives them.
+NODE_FIELDS: tuple[tuple[str, str, str], ...] = (
+    ("plant.steering_axis_moment_input", topics.STEERING_JOINTS, "effort_road_wheel"),
+    ("vehicle.F_zf", topics.FRONT_AXLE_WRENCH, "force_z"),
+    ("vehicle.F_zr", topics.REAR_AXLE_WRENCH, "force_z"),
+    ("vehicle.kinematic_steer", topics.UNDERSTEER, "position_kinematic_steer_angle"),
+)
+#: Signals computed from several fields: name -> (topic, fields, function of them); the yaw is unwrapped.
+CONVERSIONS: dict[str, tuple[str, tuple[str, ...], Callable[..., float]]] = {
+    "vehicle.phi": (topics.ODOM, topics.ORIENTATION_FIELDS, roll_from_quaternion),
+    "vehicle.psi": (topics.ODOM, topics.ORIENTATION_FIELDS, yaw_from_quaternion),
 }
 
-#: Other topics: signal name -> (field as written in README, getter on the rosbags message).
-FIELD_SIGNALS: dict[str, dict[str, tuple[str, Getter]]] = {
-    "/vehicle/odom": {
-        "vehicle.x": ("pose.pose.position.x", lambda m: m.pose.pose.position.x),
-        "vehicle.y": ("pose.pose.position.y", lambda m: m.pose.pose.position.y),
-        "vehicle.speed": ("twist.twist.linear.x", lambda m: m.twist.twist.linear.x),
-        "vehicle.v": ("twist.twist.linear.y", lambda m: m.twist.twist.linear.y),
-        "vehicle.phi_dot": ("twist.twist.angular.x", lambda m: m.twist.twist.angular.x),
-        "vehicle.r": ("twist.twist.angular.z", lambda m: m.twist.twist.angular.z),
-        "vehicle.phi": ("roll of pose.pose.orientation", lambda m: _roll(m.pose.pose.orientation)),
-        "vehicle.psi": ("yaw of pose.pose.orientation (unwrapped)", lambda m: _yaw(m.pose.pose.orientation)),
-    },
-    "/vehicle/imu": {
-        "vehicle.a_y": ("linear_acceleration.y", lambda m: m.linear_acceleration.y),
-    },
-    "/vehicle/front_axle/wrench": {
-        "vehicle.F_yf": ("wrench.force.y", lambda m: m.wrench.force.y),
-        "vehicle.F_zf": ("wrench.force.z", lambda m: m.wrench.force.z),
-        "vehicle.M_zf": ("wrench.torque.z", lambda m: m.wrench.torque.z),
-    },
-    "/vehicle/rear_axle/wrench": {
-        "vehicle.F_yr": ("wrench.force.y", lambda m: m.wrench.force.y),
-        "vehicle.F_zr": ("wrench.force.z", lambda m: m.wrench.force.z),
-        "vehicle.M_zr": ("wrench.torque.z", lambda m: m.wrench.torque.z),
-    },
-    "/vehicle/steering_axis_moment": {
-        "vehicle.steering_axis_moment": ("wrench.torque.z", lambda m: m.wrench.torque.z),
-    },
-    "/driver/speed_command": {
-        "driver.speed": ("twist.linear.x", lambda m: m.twist.linear.x),
-    },
-}
+
+def _readings() -> dict[str, list[tuple[str, str]]]:
+    """topic -> [(signal name, layout field)]: each part output from the first topic that carries it
+    (eps_sim.nodes.topics.CARRIERS: /vehicle/odom before /vehicle/imu), then :data:`NODE_FIELDS`."""
+    out: dict[str, list[tuple[str, str]]] = {}
+    seen: set[str] = set()
+    for part, output, topic, field_name in topics.CARRIERS:
+        name = f"{part}.{output}"
+        if name not in seen:
+            seen.add(name)
+            out.setdefault(topic, []).append((name, field_name))
+    for name, topic, field_name in NODE_FIELDS:
+        out.setdefault(topic, []).append((name, field_name))
+    return out
+
+
+#: topic -> [(signal name, field of the topic's layout, eps_sim.nodes.codecs.topic_layouts)].
+READINGS = _readings()
+KNOWN_TOPICS = tuple(t for t, _, _ in topics.ALL_TOPICS if t in READINGS)
 
 
 def _signal_sources() -> dict[str, str]:
     out: dict[str, str] = {}
-    for topic, joints in JOINT_SIGNALS.items():
-        for joint, names in joints.items():
-            for fld, name in zip(("position", "velocity", "effort"), names):
-                if name is not None:
-                    out[name] = f"{topic} joint '{joint}' {fld}"
-    for topic, fields_ in FIELD_SIGNALS.items():
-        for name, (fld, _) in fields_.items():
-            out[name] = f"{topic} {fld}"
+    for mode in ("torque", "angle"):
+        layouts = topic_layouts(mode)
+        for topic, readings in READINGS.items():
+            layout = layouts[topic]
+            for name, field_name in readings:
+                if field_name in layout.fields:
+                    path = layout.paths[layout.fields.index(field_name)]
+                    if isinstance(layout, JointStateLayout):
+                        out[name] = f"{topic} joint '{layout.names[path[1]]}' {path[0]}"
+                    else:
+                        out[name] = f"{topic} {'.'.join(path)}"
+    for name, (topic, _, convert) in CONVERSIONS.items():
+        out[name] = f"{topic} pose.pose.orientation ({convert.__name__})"
     return out
 
 
 #: signal name -> where a bag carries it ("topic field").
 SIGNAL_SOURCES: dict[str, str] = _signal_sources()
-KNOWN_TOPICS = tuple(JOINT_SIGNALS) + tuple(FIELD_SIGNALS)
-
-
-def _roll(q: Any) -> float:
-    return math.atan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
-
-
-def _yaw(q: Any) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 @dataclass
@@ -300,7 +262,8 @@ def signals_from_bag(path: Path, scenario: str | Path | None = None) -> RunSigna
     if not wanted:
         raise AnalysisError(f"{path}: the bag has none of the simulator's topics (it has: "
                             f"{', '.join(bag_topics) or 'no topics'})")
-    stamps = _collect(path, wanted)
+    mode = ((parsed or {}).get("driver") or {}).get("mode") if isinstance(parsed, dict) else None
+    stamps = _collect(path, wanted, mode if isinstance(mode, str) else None)
     dt_ns = _dt_ns(custom, parsed) or _infer_dt_ns(stamps, path)
     samples = {name: (_steps(t_ns, dt_ns), v) for name, (t_ns, v) in stamps.items()}
     n = max((int(k.max()) for k, _ in samples.values() if k.size), default=-1) + 1
@@ -356,30 +319,34 @@ def _steps(t_ns: np.ndarray, dt_ns: int) -> np.ndarray:
     return (t_ns + dt_ns // 2) // dt_ns
 
 
-def _collect(path: Path, topics: Iterable[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """signal name -> (log times [ns], values) of every mapped field of the wanted topics."""
+def _collect(path: Path, wanted: Iterable[str], mode: Optional[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """signal name -> (log times [ns], values) of every mapped field of the ``wanted`` topics, each
+    message read through its topic's layout (the handwheel command's depends on the driver's
+    ``mode``; unknown: whichever of the two the message has)."""
+    modes = (mode,) if mode in ("angle", "torque") else ("angle", "torque")
+    candidates = {t: [topic_layouts(m)[t] for m in modes] for t in wanted}
     times: dict[str, list[int]] = {}
     values: dict[str, list[float]] = {}
-    joint_index: dict[str, list[tuple[int, tuple[Optional[str], ...]]]] = {}
     try:
-        for topic, t_ns, msg in read_messages(path, topics):
-            k = int(t_ns)
-            if topic in JOINT_SIGNALS:
-                idx = joint_index.get(topic)
-                if idx is None:
-                    names = list(msg.name)
-                    idx = [(names.index(j), sig) for j, sig in JOINT_SIGNALS[topic].items() if j in names]
-                    joint_index[topic] = idx
-                for i, sig in idx:
-                    for arr, name in ((msg.position, sig[0]), (msg.velocity, sig[1]), (msg.effort, sig[2])):
-                        if name is not None and len(arr) > i:
-                            times.setdefault(name, []).append(k)
-                            values.setdefault(name, []).append(float(arr[i]))
+        for topic, t_ns, msg in read_messages(path, wanted):
+            for layout in candidates[topic]:
+                decoded = layout.extract(msg)
+                if decoded is not None:
+                    break
             else:
-                for name, (_, get) in FIELD_SIGNALS[topic].items():
+                raise AnalysisError(f"{path}: a message on {topic} does not have the simulator's layout "
+                                    f"(joint names, array lengths)")
+            fields = layout.fields
+            k = int(t_ns)
+            for name, field_name in READINGS[topic]:
+                if field_name in fields:
                     times.setdefault(name, []).append(k)
-                    values.setdefault(name, []).append(float(get(msg)))
-    except BagError:
+                    values.setdefault(name, []).append(float(decoded[fields.index(field_name)]))
+            for name, (carrier, parts, convert) in CONVERSIONS.items():
+                if carrier == topic:
+                    times.setdefault(name, []).append(k)
+                    values.setdefault(name, []).append(convert(*(decoded[fields.index(f)] for f in parts)))
+    except (BagError, AnalysisError):
         raise
     except (AttributeError, IndexError, TypeError, ValueError, KeyError) as exc:
         raise AnalysisError(f"{path}: a message does not have the simulator's layout ({type(exc).__name__}: "

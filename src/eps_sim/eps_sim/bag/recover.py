@@ -314,13 +314,9 @@ def _resolve_tables(scan: FileScan, topics: Optional[List[TopicInfo]], notes: Li
 
 
 def _known_topic_types() -> Dict[str, str]:
-    """The simulator's own topics and their types (imported only when a schema must be guessed:
-    it loads the ROS message packages)."""
-    try:
-        from ..nodes.topics import ALL_TOPICS
-    except ImportError:
-        return {}
-    return {topic: f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}" for topic, cls, _ in ALL_TOPICS}
+    """The simulator's own topics and their types."""
+    from ..nodes.topics import ALL_TOPICS
+    return {topic: type_name for topic, type_name, _ in ALL_TOPICS}
 
 
 def _without(records: bytes, drop: Set[int]) -> bytes:

@@ -31,6 +31,8 @@ API (all layouts share it)::
     lay.template           # encode(0, 0, 0.0, ...): the constant bytes, zero padding
     lay.padding_spans      # ((offset, length), ...) of the alignment padding (not compared)
     lay.msg_type()         # the rclpy message class (imported on demand)
+    lay.paths              # where a message object holds each field: ('header', 'stamp', 'sec'), ('position', 1)
+    lay.extract(msg)       # -> decode's tuple, read from an rclpy or rosbags message object (None: not this layout)
 
 Layouts and their value order (after ``sec, nanosec`` = ``header.stamp``):
 
@@ -75,7 +77,7 @@ values: NaN/inf pass through bit-exactly; range checks of sec (int32) / nanosec 
 from __future__ import annotations
 
 import struct
-from typing import Callable, Iterable, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Iterable, List, Optional, Sequence, Tuple
 
 from ..wire import message_class
 
@@ -100,6 +102,7 @@ class _Builder:
 
     def __init__(self) -> None:
         self.items: List[tuple] = []
+        self.paths: dict[str, tuple] = {}   # variable field -> where a message object holds it
         self.pos = 0
 
     def align(self, n: int) -> None:
@@ -132,18 +135,22 @@ class _Builder:
             raise ValueError(f"{what} needs {n} values, got {len(values)}")
         self.const(f"{n}d", *values, checked=checked)
 
-    def var(self, ch: str, name: str) -> None:
+    def var(self, ch: str, name: str, path: tuple) -> None:
+        """A variable field ``name``, which a message object holds at ``path`` (attribute names,
+        an int indexing a sequence)."""
         self.align(_SIZES[ch])
         self.items.append(("v", ch, name))
+        self.paths[name] = path
         self.pos += _SIZES[ch]
 
-    def var_doubles(self, names: Iterable[str]) -> None:
-        for name in names:
-            self.var("d", name)
+    def var_doubles(self, prefix: str, at: tuple, components: Iterable[str]) -> None:
+        """Doubles ``prefix + c`` for each component ``c``, held at ``at + (c,)`` (``pose.pose.position.x``)."""
+        for c in components:
+            self.var("d", prefix + c, at + (c,))
 
     def header(self, frame_id: str) -> None:
-        self.var("i", "sec")
-        self.var("I", "nanosec")
+        self.var("i", "sec", ("header", "stamp", "sec"))
+        self.var("I", "nanosec", ("header", "stamp", "nanosec"))
         self.string(frame_id)
 
 
@@ -182,6 +189,8 @@ class Layout:
         # The encapsulation header: id checked, options ignored.
         items = [("c", CDR_LE_HEADER[:2], True), ("p", 2)] + b.items
         self.fields = tuple(it[2] for it in items if it[0] == "v")
+        self.paths = tuple(b.paths[f] for f in self.fields)
+        self._kinds = tuple(int if it[1] in "iI" else float for it in items if it[0] == "v")
         spans, pos = [], 0
         for idx, it in enumerate(items):
             n = len(it[1]) if it[0] == "c" else (it[1] if it[0] == "p" else _SIZES[it[1]])
@@ -255,6 +264,13 @@ class Layout:
         """The rclpy message class of this layout (imported on first use)."""
         return message_class(self.type_name)
 
+    def extract(self, msg: Any) -> Optional[tuple]:
+        """What :meth:`decode` gives for the bytes of ``msg``, read from the message object itself
+        (an rclpy message, or a rosbags one: the same attribute names), field by field along
+        :attr:`paths`; None if ``msg`` cannot have this layout (JointStateLayout: other joint
+        names or array lengths)."""
+        return tuple(kind(_follow(msg, path)) for kind, path in zip(self._kinds, self.paths))
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.type_name}, size={self.size}, fields={self.fields})"
 
@@ -293,6 +309,12 @@ def _make_try_decode(unpack_from, size: int, expected: tuple, decode):
 _XYZ = ("x", "y", "z")
 
 
+def _follow(msg: Any, path: tuple) -> Any:
+    for step in path:
+        msg = msg[step] if type(step) is int else getattr(msg, step)
+    return msg
+
+
 class JointStateLayout(Layout):
     """sensor_msgs/JointState with fixed ``names`` and the arrays ``fields`` filled."""
 
@@ -317,10 +339,17 @@ class JointStateLayout(Layout):
         for f in JOINT_STATE_FIELDS:
             if f in fields:
                 b.u32(n)
-                b.var_doubles(f"{f}_{name if name.isidentifier() else i}" for i, name in enumerate(self.names))
+                for i, name in enumerate(self.names):
+                    b.var("d", f"{f}_{name if name.isidentifier() else i}", (f, i))
             else:
                 b.u32(0)
         self._build(b)
+
+    def extract(self, msg: Any) -> Optional[tuple]:
+        n = len(self.names)
+        if tuple(msg.name) != self.names or any(len(getattr(msg, f)) != n for f in self.array_fields):
+            return None
+        return super().extract(msg)
 
 
 class Vector3StampedLayout(Layout):
@@ -330,7 +359,7 @@ class Vector3StampedLayout(Layout):
         self.frame_id = frame_id
         b = _Builder()
         b.header(frame_id)
-        b.var_doubles(_XYZ)
+        b.var_doubles("", ("vector",), _XYZ)
         self._build(b)
 
 
@@ -341,8 +370,8 @@ class WrenchStampedLayout(Layout):
         self.frame_id = frame_id
         b = _Builder()
         b.header(frame_id)
-        b.var_doubles("force_" + c for c in _XYZ)
-        b.var_doubles("torque_" + c for c in _XYZ)
+        b.var_doubles("force_", ("wrench", "force"), _XYZ)
+        b.var_doubles("torque_", ("wrench", "torque"), _XYZ)
         self._build(b)
 
 
@@ -353,8 +382,8 @@ class TwistStampedLayout(Layout):
         self.frame_id = frame_id
         b = _Builder()
         b.header(frame_id)
-        b.var_doubles("linear_" + c for c in _XYZ)
-        b.var_doubles("angular_" + c for c in _XYZ)
+        b.var_doubles("linear_", ("twist", "linear"), _XYZ)
+        b.var_doubles("angular_", ("twist", "angular"), _XYZ)
         self._build(b)
 
 
@@ -376,12 +405,12 @@ class ImuLayout(Layout):
             float(v) for v in linear_acceleration_covariance)
         b = _Builder()
         b.header(frame_id)
-        b.var_doubles("orientation_" + c for c in "xyzw")
+        b.var_doubles("orientation_", ("orientation",), "xyzw")
         b.doubles(self.orientation_covariance, 9, "orientation_covariance", match_covariance)
-        b.var_doubles("angular_velocity_" + c for c in _XYZ)
+        b.var_doubles("angular_velocity_", ("angular_velocity",), _XYZ)
         b.doubles(self.angular_velocity_covariance, 9, "angular_velocity_covariance",
                   match_covariance)
-        b.var_doubles("linear_acceleration_" + c for c in _XYZ)
+        b.var_doubles("linear_acceleration_", ("linear_acceleration",), _XYZ)
         b.doubles(self.linear_acceleration_covariance, 9, "linear_acceleration_covariance",
                   match_covariance)
         self._build(b)
@@ -403,11 +432,11 @@ class OdometryLayout(Layout):
         b = _Builder()
         b.header(frame_id)
         b.string(child_frame_id)
-        b.var_doubles("position_" + c for c in _XYZ)
-        b.var_doubles("orientation_" + c for c in "xyzw")
+        b.var_doubles("position_", ("pose", "pose", "position"), _XYZ)
+        b.var_doubles("orientation_", ("pose", "pose", "orientation"), "xyzw")
         b.doubles(self.pose_covariance, 36, "pose_covariance", match_covariance)
-        b.var_doubles("linear_" + c for c in _XYZ)
-        b.var_doubles("angular_" + c for c in _XYZ)
+        b.var_doubles("linear_", ("twist", "twist", "linear"), _XYZ)
+        b.var_doubles("angular_", ("twist", "twist", "angular"), _XYZ)
         b.doubles(self.twist_covariance, 36, "twist_covariance", match_covariance)
         self._build(b)
 
@@ -420,8 +449,8 @@ class TimeReferenceLayout(Layout):
         self.source = source
         b = _Builder()
         b.header(frame_id)
-        b.var("i", "time_ref_sec")
-        b.var("I", "time_ref_nanosec")
+        b.var("i", "time_ref_sec", ("time_ref", "sec"))
+        b.var("I", "time_ref_nanosec", ("time_ref", "nanosec"))
         b.string(source)
         self._build(b)
 
@@ -433,6 +462,6 @@ class ClockLayout(Layout):
 
     def __init__(self) -> None:
         b = _Builder()
-        b.var("i", "sec")
-        b.var("I", "nanosec")
+        b.var("i", "sec", ("clock", "sec"))
+        b.var("I", "nanosec", ("clock", "nanosec"))
         self._build(b)

@@ -4,15 +4,15 @@ Each node publishes CDR it encodes itself (:mod:`eps_sim.nodes.cdr`, one ``struc
 padding, so re-runs give byte-identical bags) and takes its inputs raw. A received message is
 decoded through the topic's fixed layout; a message of the right type with another layout (an
 external node's frame id, trailing bytes, big endian) falls back to rclpy deserialization and
-the same field extraction; wrong joint names or array lengths, or non-finite values, make the
-message invalid (rejected and counted by the participant, never applied).
+the same fields read from the message object (the layout's ``extract``); wrong joint names or
+array lengths, or non-finite values, make the message invalid (rejected and counted by the
+participant, never applied). :func:`topic_layouts` is the one statement of each topic's layout;
+importing this module needs no ROS (rclpy is imported by the fallback).
 """
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Optional, Sequence
-
-from rclpy.serialization import deserialize_message
+from typing import Optional
 
 from . import cdr, topics
 
@@ -20,26 +20,33 @@ Values = tuple  # (sec, nanosec, value, ...) as the layout's decode() returns
 
 
 class TopicCodec:
-    """A topic's layout plus the rclpy fallback that extracts the same values from a message."""
+    """A topic's layout, and the rclpy fallback: deserialize, then read the same fields from the
+    message object (:meth:`eps_sim.nodes.cdr.Layout.extract`)."""
 
-    __slots__ = ("topic", "layout", "msg_type", "_extract", "_try_decode", "_positive_first")
+    __slots__ = ("topic", "layout", "_msg_type", "_try_decode", "_positive_first")
 
-    def __init__(self, topic: str, layout: cdr.Layout, extract: Callable[[Any], Optional[Values]],
-                 positive_first: bool = False) -> None:
+    def __init__(self, topic: str, layout: cdr.Layout, positive_first: bool = False) -> None:
         self.topic = topic
         self.layout = layout
-        self.msg_type = layout.msg_type()
-        self._extract = extract
+        self._msg_type = None
         self._try_decode = layout.try_decode
         self._positive_first = positive_first
+
+    @property
+    def msg_type(self):
+        """The rclpy message class (imported on first use: the layouts themselves need no ROS)."""
+        if self._msg_type is None:
+            self._msg_type = self.layout.msg_type()
+        return self._msg_type
 
     def decode(self, raw: bytes) -> Optional[Values]:
         """(sec, nanosec, values...) of a received message, or None if its layout is unusable."""
         values = self._try_decode(raw)
         if values is not None:
             return values
+        from rclpy.serialization import deserialize_message
         try:
-            return self._extract(deserialize_message(raw, self.msg_type))
+            return self.layout.extract(deserialize_message(raw, self.msg_type))
         except Exception:  # noqa: BLE001 - undecodable bytes are an invalid message, not a crash
             return None
 
@@ -59,114 +66,90 @@ class TopicCodec:
         return self.layout.encode(sec, nanosec, *values)
 
 
-def _stamp(msg: Any) -> tuple[int, int]:
-    return msg.header.stamp.sec, msg.header.stamp.nanosec
-
-
-def joint_state(topic: str, names: Sequence[str], fields: Sequence[str], frame_id: str = "") -> TopicCodec:
-    expected = list(names)
-    n = len(expected)
-    fields = tuple(fields)
-
-    def extract(msg: Any) -> Optional[Values]:
-        if list(msg.name) != expected:
-            return None
-        out = list(_stamp(msg))
-        for f in fields:
-            values = getattr(msg, f)
-            if len(values) != n:
-                return None
-            out.extend(float(v) for v in values)
-        return tuple(out)
-    return TopicCodec(topic, cdr.JointStateLayout(expected, frame_id=frame_id, fields=fields), extract)
-
-
-def wrench(topic: str, frame_id: str) -> TopicCodec:
-    def extract(m: Any) -> Values:
-        f, t = m.wrench.force, m.wrench.torque
-        return (*_stamp(m), f.x, f.y, f.z, t.x, t.y, t.z)
-    return TopicCodec(topic, cdr.WrenchStampedLayout(frame_id), extract)
-
-
-def twist(topic: str, frame_id: str, positive_first: bool = False) -> TopicCodec:
-    def extract(m: Any) -> Values:
-        lin, ang = m.twist.linear, m.twist.angular
-        return (*_stamp(m), lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
-    return TopicCodec(topic, cdr.TwistStampedLayout(frame_id), extract, positive_first)
-
-
-def odometry(topic: str, frame_id: str, child_frame_id: str) -> TopicCodec:
-    def extract(m: Any) -> Values:
-        p, q = m.pose.pose.position, m.pose.pose.orientation
-        lin, ang = m.twist.twist.linear, m.twist.twist.angular
-        return (*_stamp(m), p.x, p.y, p.z, q.x, q.y, q.z, q.w, lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
-    return TopicCodec(topic, cdr.OdometryLayout(frame_id, child_frame_id, match_covariance=False), extract)
-
-
-def imu(topic: str, frame_id: str) -> TopicCodec:
-    def extract(m: Any) -> Values:
-        q, w, a = m.orientation, m.angular_velocity, m.linear_acceleration
-        return (*_stamp(m), q.x, q.y, q.z, q.w, w.x, w.y, w.z, a.x, a.y, a.z)
-    return TopicCodec(topic, cdr.ImuLayout(frame_id, match_covariance=False), extract)
-
-
 # ---------------------------------------------------------------------------- the topics
-def handwheel_command(mode: str) -> TopicCodec:
-    fields = ("position", "velocity") if mode == "angle" else ("effort",)
-    return joint_state(topics.HANDWHEEL_COMMAND, topics.HANDWHEEL_JOINT, fields)
+def handwheel_fields(mode: str) -> tuple[str, ...]:
+    """The JointState arrays /driver/handwheel_command fills: the angle and rate, or the torque."""
+    return ("position", "velocity") if mode == "angle" else ("effort",)
 
 
-def speed_command() -> TopicCodec:
-    return twist(topics.SPEED_COMMAND, topics.BASE_FRAME, positive_first=True)
+def topic_layouts(handwheel_mode: str) -> dict[str, cdr.Layout]:
+    """The layout of every simulator topic (topics.ALL_TOPICS), by name: the one statement of each
+    topic's joint names, arrays and frames. ROS-free (the bag analysis reads recordings with it)."""
+    joint_state, base = cdr.JointStateLayout, topics.BASE_FRAME
+    layouts = {
+        topics.HANDWHEEL_COMMAND: joint_state(topics.HANDWHEEL_JOINT, fields=handwheel_fields(handwheel_mode)),
+        topics.SPEED_COMMAND: cdr.TwistStampedLayout(base),
+        topics.MOTOR_COMMAND: joint_state(topics.MOTOR_JOINT, fields=("effort",)),
+        topics.ASSIST_TORQUE: joint_state(topics.ASSIST_COMPONENTS, fields=("effort",)),
+        topics.STEERING_JOINTS: joint_state(topics.STEERING_JOINT_NAMES),
+        topics.MOTOR_STATE: joint_state(topics.MOTOR_STATE_NAMES, fields=("effort",)),
+        topics.ODOM: cdr.OdometryLayout(topics.ODOM_FRAME, base, match_covariance=False),
+        topics.IMU: cdr.ImuLayout(base, match_covariance=False),
+        topics.FRONT_AXLE_WRENCH: cdr.WrenchStampedLayout("front_axle"),
+        topics.REAR_AXLE_WRENCH: cdr.WrenchStampedLayout("rear_axle"),
+        topics.STEERING_AXIS_MOMENT: cdr.WrenchStampedLayout("front_axle"),
+        topics.SLIP: joint_state(topics.SLIP_NAMES, frame_id=base, fields=("position",)),
+        topics.UNDERSTEER: joint_state(topics.UNDERSTEER_NAMES, frame_id=base, fields=("position",)),
+    }
+    assert set(layouts) == {t for t, _, _ in topics.ALL_TOPICS}, "a topic of ALL_TOPICS has no layout here"
+    return layouts
 
 
-def motor_command() -> TopicCodec:
-    return joint_state(topics.MOTOR_COMMAND, topics.MOTOR_JOINT, ("effort",))
-
-
-def assist_torque() -> TopicCodec:
-    return joint_state(topics.ASSIST_TORQUE, topics.ASSIST_COMPONENTS, ("effort",))
-
-
-def steering_joints() -> TopicCodec:
-    return joint_state(topics.STEERING_JOINTS, topics.STEERING_JOINT_NAMES, ("position", "velocity", "effort"))
-
-
-def motor_state() -> TopicCodec:
-    return joint_state(topics.MOTOR_STATE, topics.MOTOR_STATE_NAMES, ("effort",))
-
-
-def odom() -> TopicCodec:
-    return odometry(topics.ODOM, topics.ODOM_FRAME, topics.BASE_FRAME)
-
-
-def vehicle_imu() -> TopicCodec:
-    return imu(topics.IMU, topics.BASE_FRAME)
-
-
-def axle_wrench(front: bool) -> TopicCodec:
-    return wrench(topics.FRONT_AXLE_WRENCH if front else topics.REAR_AXLE_WRENCH,
-                  "front_axle" if front else "rear_axle")
-
-
-def steering_axis_moment() -> TopicCodec:
-    return wrench(topics.STEERING_AXIS_MOMENT, "front_axle")
-
-
-def slip() -> TopicCodec:
-    return joint_state(topics.SLIP, topics.SLIP_NAMES, ("position",), frame_id=topics.BASE_FRAME)
-
-
-def understeer() -> TopicCodec:
-    return joint_state(topics.UNDERSTEER, topics.UNDERSTEER_NAMES, ("position",), frame_id=topics.BASE_FRAME)
+def codec(topic: str, handwheel_mode: str = "angle") -> TopicCodec:
+    """The codec of one simulator topic (its layout of :func:`topic_layouts`); the speed command's
+    speed must be > 0."""
+    return TopicCodec(topic, topic_layouts(handwheel_mode)[topic], positive_first=topic == topics.SPEED_COMMAND)
 
 
 def every_topic(handwheel_mode: str) -> dict[str, TopicCodec]:
-    """The codec of every simulator topic (topics.ALL_TOPICS), by name: what a reader that must
-    accept exactly what the participants accept -- the recorder -- checks each sample with."""
-    codecs = [handwheel_command(handwheel_mode), speed_command(), motor_command(), assist_torque(),
-              steering_joints(), motor_state(), odom(), vehicle_imu(), axle_wrench(True), axle_wrench(False),
-              steering_axis_moment(), slip(), understeer()]
-    by_topic = {c.topic: c for c in codecs}
-    assert set(by_topic) == {t for t, _, _ in topics.ALL_TOPICS}, "a topic of ALL_TOPICS has no codec here"
-    return by_topic
+    """The codec of every simulator topic, by name: what a reader that must accept exactly what the
+    participants accept -- the recorder -- checks each sample with."""
+    return {topic: codec(topic, handwheel_mode) for topic in topic_layouts(handwheel_mode)}
+
+
+def handwheel_command(mode: str) -> TopicCodec:
+    return codec(topics.HANDWHEEL_COMMAND, mode)
+
+
+def speed_command() -> TopicCodec:
+    return codec(topics.SPEED_COMMAND)
+
+
+def motor_command() -> TopicCodec:
+    return codec(topics.MOTOR_COMMAND)
+
+
+def assist_torque() -> TopicCodec:
+    return codec(topics.ASSIST_TORQUE)
+
+
+def steering_joints() -> TopicCodec:
+    return codec(topics.STEERING_JOINTS)
+
+
+def motor_state() -> TopicCodec:
+    return codec(topics.MOTOR_STATE)
+
+
+def odom() -> TopicCodec:
+    return codec(topics.ODOM)
+
+
+def vehicle_imu() -> TopicCodec:
+    return codec(topics.IMU)
+
+
+def axle_wrench(front: bool) -> TopicCodec:
+    return codec(topics.FRONT_AXLE_WRENCH if front else topics.REAR_AXLE_WRENCH)
+
+
+def steering_axis_moment() -> TopicCodec:
+    return codec(topics.STEERING_AXIS_MOMENT)
+
+
+def slip() -> TopicCodec:
+    return codec(topics.SLIP)
+
+
+def understeer() -> TopicCodec:
+    return codec(topics.UNDERSTEER)

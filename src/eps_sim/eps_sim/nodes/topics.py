@@ -8,12 +8,11 @@ message that fails one is rejected and counted by the receiving node, never appl
 """
 from __future__ import annotations
 
-from typing import Any
-
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import TwistStamped, WrenchStamped
-from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu, JointState
+JOINT_STATE = "sensor_msgs/msg/JointState"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
+ODOMETRY = "nav_msgs/msg/Odometry"
+IMU_TYPE = "sensor_msgs/msg/Imu"
 
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
@@ -115,21 +114,22 @@ PARTICIPANT_TOPICS = {
     "vehicle_body": ODOM,
 }
 
-#: (topic, type, publisher) for the README topic table and the recorder's default list.
-ALL_TOPICS: tuple[tuple[str, Any, str], ...] = (
-    (HANDWHEEL_COMMAND, JointState, "driver_input"),
-    (SPEED_COMMAND, TwistStamped, "driver_input"),
-    (ASSIST_TORQUE, JointState, "eps_controller"),
-    (MOTOR_COMMAND, JointState, "eps_controller"),
-    (MOTOR_STATE, JointState, "steering_plant"),
-    (STEERING_JOINTS, JointState, "steering_plant"),
-    (IMU, Imu, "vehicle_body"),
-    (FRONT_AXLE_WRENCH, WrenchStamped, "vehicle_body"),
-    (REAR_AXLE_WRENCH, WrenchStamped, "vehicle_body"),
-    (STEERING_AXIS_MOMENT, WrenchStamped, "vehicle_body"),
-    (SLIP, JointState, "vehicle_body"),
-    (UNDERSTEER, JointState, "vehicle_body"),
-    (ODOM, Odometry, "vehicle_body"),
+#: (topic, type name, publisher) for the README topic table and the recorder's default list; the
+#: message class of a type name: eps_sim.wire.message_class (this module imports no ROS package).
+ALL_TOPICS: tuple[tuple[str, str, str], ...] = (
+    (HANDWHEEL_COMMAND, JOINT_STATE, "driver_input"),
+    (SPEED_COMMAND, TWIST_STAMPED, "driver_input"),
+    (ASSIST_TORQUE, JOINT_STATE, "eps_controller"),
+    (MOTOR_COMMAND, JOINT_STATE, "eps_controller"),
+    (MOTOR_STATE, JOINT_STATE, "steering_plant"),
+    (STEERING_JOINTS, JOINT_STATE, "steering_plant"),
+    (IMU, IMU_TYPE, "vehicle_body"),
+    (FRONT_AXLE_WRENCH, WRENCH_STAMPED, "vehicle_body"),
+    (REAR_AXLE_WRENCH, WRENCH_STAMPED, "vehicle_body"),
+    (STEERING_AXIS_MOMENT, WRENCH_STAMPED, "vehicle_body"),
+    (SLIP, JOINT_STATE, "vehicle_body"),
+    (UNDERSTEER, JOINT_STATE, "vehicle_body"),
+    (ODOM, ODOMETRY, "vehicle_body"),
 )
 
-__all__ = [name for name in dir() if name.isupper()] + ["DiagnosticArray"]
+__all__ = [name for name in dir() if name.isupper()]

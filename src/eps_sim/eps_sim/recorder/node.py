@@ -147,7 +147,7 @@ class RecorderNode(Node):
             raise StartupError(f"parameter 'out' = {out!r}: {exc}") from None
         self.loop = lean_loop(self, loop)
         self._clock_entry = self.loop.entry(self.loop.use_sim_time(self, self._on_tick))
-        self.known_types = {t: wire.type_name_of(c) for t, c, _ in topics.ALL_TOPICS}
+        self.known_types = {t: type_name for t, type_name, _ in topics.ALL_TOPICS}
         self.wanted: List[str] = list(self.get_parameter("topics").value or [])
         self.recorded: Dict[str, int] = {}    # topic -> newest step recorded
         self.counts: Dict[str, int] = {}      # topic -> messages written

@@ -155,5 +155,6 @@ class SteppedClock:
 def required_from_names(names: Sequence[str]) -> List[tuple[Any, str]]:
     """(type, topic) for simulator topic names (eps_sim.nodes.topics)."""
     from ..nodes import topics
-    table = {t: cls for t, cls, _ in topics.ALL_TOPICS}
-    return [(table[n], n) for n in names]
+    from ..wire import message_class
+    table = {t: type_name for t, type_name, _ in topics.ALL_TOPICS}
+    return [(message_class(table[n]), n) for n in names]
