@@ -9,6 +9,7 @@ import dataclasses
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -481,3 +482,53 @@ def test_simple_magic_formula_without_its_coefficients_is_refused(tmp_path: Path
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     with pytest.raises(ParameterError, match="needs front_simple_magic_formula and rear_simple_magic_formula"):
         load_vehicle(path)
+
+
+# ------------------------------------------------------------------ stiffness per tyre or per axle
+def per_tyre_vehicle(tmp_path: Path, per: str = "tyre") -> Path:
+    """The seed-000 car with its cornering and camber stiffnesses given per tyre (half the axle values)."""
+    seed = (REPO / "config" / "vehicles" / "seed000_luo2020.yaml").read_text(encoding="utf-8")
+    text = (seed.replace("  model: linear\n", f"  model: linear\n  per: {per}\n", 1)
+            .replace("value: 50000.0, unit: N/rad", "value: 25000.0, unit: N/rad")
+            .replace("value: 5000.0, unit: N/rad", "value: 2500.0, unit: N/rad"))
+    assert text.count("25000.0") == 2 and text.count("2500.0, unit") == 2
+    path = tmp_path / "vehicles" / "per_tyre.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_stiffnesses_given_per_tyre_are_the_axles_halves_and_drive_the_same_car(tmp_path):
+    from eps_sim.batch.engine import BatchEngine
+    from eps_sim.scenario import load_scenario
+    seed = load_vehicle(REPO / "config" / "vehicles" / "seed000_luo2020.yaml")
+    per_tyre = load_vehicle(per_tyre_vehicle(tmp_path))
+    assert per_tyre.tyres == seed.tyres and per_tyre.tyres.per == "axle"     # converted once, to per axle
+    assert per_tyre.tyres.front_cornering_stiffness == 50000.0 and per_tyre.tyres.rear_camber_stiffness == 5000.0
+    assert dataclasses.replace(per_tyre.tyres, model="brush").front_cornering_stiffness == 50000.0   # not twice
+    scenario_text = (REPO / "config" / "scenarios" / "step_steer.yaml").read_text(encoding="utf-8")
+    (tmp_path / "step.yaml").write_text(scenario_text.replace("vehicle: vehicles/seed000_luo2020.yaml",
+                                                              "vehicle: vehicles/per_tyre.yaml"), encoding="utf-8")
+    (tmp_path / "controllers").symlink_to(REPO / "config" / "controllers")
+    got = BatchEngine(load_scenario(tmp_path / "step.yaml")).run()
+    expected = BatchEngine(load_scenario(REPO / "config" / "scenarios" / "step_steer.yaml")).run()
+    for name, values in expected.signals.items():
+        assert np.array_equal(got.signals[name], values, equal_nan=True), name   # bit for bit
+
+
+def test_an_override_of_a_per_tyre_file_is_per_tyre(tmp_path):
+    from eps_sim.scenario import load_scenario
+    scenario_text = (REPO / "config" / "scenarios" / "step_steer.yaml").read_text(encoding="utf-8")
+    per_tyre_vehicle(tmp_path)
+    (tmp_path / "step.yaml").write_text(scenario_text.replace("vehicle: vehicles/seed000_luo2020.yaml",
+                                                              "vehicle: vehicles/per_tyre.yaml"), encoding="utf-8")
+    (tmp_path / "controllers").symlink_to(REPO / "config" / "controllers")
+    override = {"vehicle.tyres.front_cornering_stiffness": 30000.0}
+    assert load_scenario(tmp_path / "step.yaml", override).vehicle.tyres.front_cornering_stiffness == 60000.0
+    seed_scenario = REPO / "config" / "scenarios" / "step_steer.yaml"
+    assert load_scenario(seed_scenario, override).vehicle.tyres.front_cornering_stiffness == 30000.0
+
+
+def test_a_stiffness_basis_other_than_tyre_or_axle_is_one_clear_error(tmp_path):
+    with pytest.raises(ParameterError, match=r"per_tyre\.yaml: tyres\.per.*(axle|tyre)"):
+        load_vehicle(per_tyre_vehicle(tmp_path, per="wheel"))

@@ -77,9 +77,23 @@ class SimpleMagicFormulaParams:
 
 @dataclass(frozen=True, kw_only=True)
 class AxleTyreParams:
-    """Tyre properties of the two axles, lumped per axle (000 eq. 11–12, 19, 24, 29)."""
+    """Tyre properties of the two axles, lumped per axle (000 eq. 11–12, 19, 24, 29).
+
+    A file may give the cornering and camber stiffnesses per tyre (``per: tyre``, as many textbook
+    sets do); they are converted to per axle once, here (two tyres an axle), so that every model
+    reads per-axle values, and the loaded set says ``per: axle``. A parameter override of such a
+    file (``-p vehicle.tyres.front_cornering_stiffness=...``) is per tyre too: it replaces the file's
+    value before the conversion.
+    """
+
+    #: The values ``per`` applies to, and the tyres of an axle.
+    PER_TYRE_FIELDS = ("front_cornering_stiffness", "rear_cornering_stiffness", "front_camber_stiffness",
+                       "rear_camber_stiffness")
+    TYRES_PER_AXLE = 2
 
     model: str = choice(TYRE_MODELS, "tyre model used by the nonlinear vehicle models")
+    per: str = choice(("axle", "tyre"), "what the cornering and camber stiffnesses are given for: an axle (both "
+                                        "tyres, as the seeds) or one tyre", default="axle")
     front_cornering_stiffness: float = quantity("N/rad", "C_aF: front axle cornering stiffness (000 eq. 11, 19)", gt=0)
     rear_cornering_stiffness: float = quantity("N/rad", "C_aR: rear axle cornering stiffness (000 eq. 12, 19)", gt=0)
     front_camber_stiffness: float = quantity("N/rad", "C_gf: front axle camber stiffness (000 eq. 24)", ge=0, default=0.0)
@@ -98,6 +112,12 @@ class AxleTyreParams:
         SimpleMagicFormulaParams, "front axle B, C, D, E (model simple_magic_formula)", optional=True)
     rear_simple_magic_formula: SimpleMagicFormulaParams = section(
         SimpleMagicFormulaParams, "rear axle B, C, D, E (model simple_magic_formula)", optional=True)
+
+    def __post_init__(self) -> None:
+        if self.per == "tyre":   # once: the loaded set is per axle (and says so)
+            for name in self.PER_TYRE_FIELDS:
+                object.__setattr__(self, name, self.TYRES_PER_AXLE * getattr(self, name))
+            object.__setattr__(self, "per", "axle")
 
     def validate(self) -> None:
         if self.model == "magic_formula" and not self.magic_formula_file:
