@@ -6,8 +6,12 @@ Three variants of the default scenario (config/scenarios/step_steer.yaml), built
   default   as in the file: linear 3-DOF body, linear column, default assist law, angle-mode step
   brush     model {dof: roll3dof, linear: false, tyre_model: brush} (RK4 body, brush tyres)
   torque    driver mode torque (a 3 N*m handwheel-torque step instead of the 0.4 rad angle step)
+  faults    the default with a delayed, lossy bus and a limited power stage from 0.5 s to the end
+            (eps_sim.faults: command_delay 3 steps, command_drop p = 0.1, assist_limit 0.8): a
+            fault's cost per step against ``default`` of the same rounds
 
-Each variant is run ``--repeat`` times (fresh engine each time); the first, best and median
+Each variant is run ``--repeat`` times, the variants interleaved round by round (fresh engine
+each time); the first, best and median
 wall time of ``BatchEngine.run``'s step loop (gather, the four parts' steps and the logging, as
 ``Trajectory.wall_time_s``) are reported per step, with the real-time factor at the scenario's
 dt. Wall times on a shared machine vary a lot; compare best-of-N figures. A benchmark, not a test:
@@ -32,7 +36,7 @@ from eps_sim import paths  # noqa: E402
 from eps_sim.batch.engine import BatchEngine  # noqa: E402
 from eps_sim.scenario import ModelChoice, Scenario, load_scenario  # noqa: E402
 
-VARIANTS = ("default", "brush", "torque")
+VARIANTS = ("default", "brush", "torque", "faults")
 
 
 def make_variant(base: Scenario, variant: str) -> Scenario:
@@ -47,6 +51,11 @@ def make_variant(base: Scenario, variant: str) -> Scenario:
         driver["mode"] = "torque"
         driver["manoeuvre"]["amplitude"] = {"value": 3.0, "unit": "N*m"}
         return dataclasses.replace(base, name=f"{base.name}_torque", driver=driver)
+    if variant == "faults":
+        from eps_sim.faults import make_fault
+        faults = (make_fault("command_delay", 0.5, steps=3), make_fault("command_drop", 0.5, probability=0.1, seed=1),
+                  make_fault("assist_limit", 0.5, fraction=0.8))
+        return dataclasses.replace(base, name=f"{base.name}_faults", faults=faults)
     raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")
 
 
@@ -60,18 +69,20 @@ def main(argv: list[str] | None = None) -> int:
     base = load_scenario(args.scenario)
     print(f"{'variant':<10} {'steps':>6} {'first us/step':>14} {'best us/step':>13} {'median us/step':>15} "
           f"{'best RTF':>9} {'median RTF':>11}")
-    for variant in args.variant or VARIANTS:
-        scenario = make_variant(base, variant)
-        walls = []
-        traj = None
-        for _ in range(max(1, args.repeat)):
-            traj = BatchEngine(scenario).run()
-            walls.append(traj.wall_time_s)
-        assert traj is not None
+    chosen = args.variant or VARIANTS
+    scenarios = {variant: make_variant(base, variant) for variant in chosen}
+    walls: dict[str, list[float]] = {variant: [] for variant in chosen}
+    last = {}
+    for _ in range(max(1, args.repeat)):          # interleaved: each round runs every variant once
+        for variant in chosen:
+            last[variant] = BatchEngine(scenarios[variant]).run()
+            walls[variant].append(last[variant].wall_time_s)
+    for variant in chosen:
+        scenario, traj, walls_of = scenarios[variant], last[variant], walls[variant]
         steps = len(traj.time) - 1
         sim_time = steps * scenario.timing.dt
-        best, median = min(walls), statistics.median(walls)
-        print(f"{variant:<10} {steps:>6} {walls[0] / steps * 1e6:>14.2f} {best / steps * 1e6:>13.2f} "
+        best, median = min(walls_of), statistics.median(walls_of)
+        print(f"{variant:<10} {steps:>6} {walls_of[0] / steps * 1e6:>14.2f} {best / steps * 1e6:>13.2f} "
               f"{median / steps * 1e6:>15.2f} {sim_time / best:>8.0f}x {sim_time / median:>10.0f}x")
         if args.save:
             os.makedirs(args.save, exist_ok=True)

@@ -36,6 +36,8 @@ import time
 from pathlib import Path
 from typing import Optional
 
+import yaml
+
 from eps_sim.bag import bag_summary
 from eps_sim.batch.engine import BatchEngine
 from eps_sim.runner import run_scenario
@@ -144,6 +146,9 @@ def main() -> None:
                     help="also run both compositions, with the recorder, with an external controller process")
     ap.add_argument("--breakdown", action="store_true",
                     help="per process: own Python (compute), loop/rclpy/DDS, kernel, waiting -- us per step")
+    ap.add_argument("--faults", action="store_true",
+                    help="also run single and processes with the recorder on the scenario with a delayed, lossy "
+                         "bus and a limited power stage from 0.5 s (eps_sim.faults; as bench_batch.py's faults)")
     ap.add_argument("--json", help="also write the figures to this file")
     a = ap.parse_args()
     scenario = load_scenario(a.scenario)
@@ -169,6 +174,15 @@ def main() -> None:
         # single with DDS between its nodes, as before the loop's local delivery (eps_sim.nodes.composed)
         configs["single + recorder, DDS between nodes"] = (single, True, False)
         extra_env["single + recorder, DDS between nodes"] = {"EPS_SIM_LOCAL_DELIVERY": "0"}
+    if a.faults:
+        for composition, base in (("single", single), ("processes", processes)):
+            data = yaml.safe_load(base.path.read_text(encoding="utf-8"))
+            data["faults"] = [{"type": "command_delay", "start": {"time": 0.5}, "steps": 3},
+                              {"type": "command_drop", "start": {"time": 0.5}, "probability": 0.1, "seed": 1},
+                              {"type": "assist_limit", "start": {"time": 0.5}, "fraction": 0.8}]
+            faulted = tmp / f"faulted_{composition}.yaml"
+            faulted.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+            configs[f"{composition} + recorder, faulted"] = (load_scenario(faulted), True, False)
     # interleaved rounds: the machine is shared and its speed drifts, so each round runs every
     # configuration once and the figures are medians (and best) over the rounds
     runs: dict[str, list] = {name: [] for name in configs}

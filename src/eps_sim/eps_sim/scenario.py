@@ -51,7 +51,7 @@ MANUAL_CONTROLLER = "controllers/manual.yaml"
 #: The parameter-name prefixes of the files' values (see :func:`load_scenario`).
 OVERRIDE_PREFIXES = ("vehicle.", "controller.", "driver.")
 TOP_LEVEL_KEYS = {"format", "name", "description", "vehicle", "controller", "model", "timing", "driver",
-                  "lockstep", "record", "parameters", "initial"}
+                  "lockstep", "record", "parameters", "initial", "faults"}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -157,6 +157,7 @@ class Scenario:
     raw: dict[str, Any] = field(default_factory=dict)
     overrides: dict[str, Any] = field(default_factory=dict)
     initial: InitialState = field(default_factory=InitialState)
+    faults: tuple = ()          # eps_sim.faults.Fault: the ``faults`` section
 
     @property
     def tyre_model(self) -> str:
@@ -265,6 +266,10 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
     _check_controller_fits_steering(scenario, controller)
     _check_manoeuvre_starts_in_time(scenario)
     _check_initial_fits_the_model(scenario, controller)
+    if data.get("faults") is not None:
+        from .faults import load_faults
+        scenario = dataclasses.replace(scenario, faults=load_faults(data["faults"], path, timing.duration,
+                                                                    controller.output))
     return scenario
 
 

@@ -141,6 +141,8 @@ class VariantEngine:
         if not scenarios:
             raise ValueError("no variants")
         self.scenarios = list(scenarios)
+        if any(s.faults for s in self.scenarios):
+            raise NotVectorisable("faults (eps_sim.faults): their bus and power stage run on floats")
         timings = {(s.timing.dt_ns, s.timing.steps) for s in self.scenarios}
         if len(timings) != 1:
             raise NotVectorisable("the variants differ in dt or duration")

@@ -1,0 +1,178 @@
+"""EPS faults (eps_sim.faults, the scenario's ``faults:`` section): each fault's effect against a hand
+calculation, a fault's start and end, seeded faults deterministic, bad definitions refused with the file,
+key and reason, and a faulted ROS run equal to the faulted batch run."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from eps_sim.batch.engine import BatchEngine
+from eps_sim.batch.variants import NotVectorisable, VariantEngine
+from eps_sim.params.errors import ParameterError
+from eps_sim.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[1]
+ASSIST_LOSS = REPO / "config" / "scenarios" / "faults" / "assist_loss.yaml"
+START_STEP = 2001          # the first step of a fault at 2 s: the step over [2.000, 2.001] s
+
+
+def with_faults(tmp_path: Path, faults, name: str = "faulted.yaml", **changes) -> Path:
+    """The shipped assist-loss turn with ``faults`` instead of its own (None: none), and ``changes``."""
+    data = yaml.safe_load(ASSIST_LOSS.read_text(encoding="utf-8"))
+    data["vehicle"] = str(REPO / "config" / "vehicles" / "seed000_luo2020.yaml")
+    data["controller"] = str(REPO / "config" / "controllers" / "column_eps_default.yaml")
+    if faults is None:
+        data.pop("faults")
+    else:
+        data["faults"] = faults
+    data.update(changes)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return path
+
+
+def run(path: Path):
+    return BatchEngine(load_scenario(path)).run()
+
+
+#: A weave instead of the steady turn: a command that changes every step (a delay or a lost frame of a
+#: constant command would change nothing, and a test of it could not fail).
+WEAVE = {"mode": "angle", "speed": {"type": "constant", "value": 22.222},
+         "manoeuvre": {"type": "sine", "amplitude": 0.4, "frequency": 0.7}}
+
+
+@pytest.fixture(scope="module")
+def fault_free(tmp_path_factory):
+    return run(with_faults(tmp_path_factory.mktemp("free"), None))
+
+
+def received(trajectory) -> np.ndarray:
+    """The command the plant receives in step k: the controller's output of step k - 1 (index k)."""
+    command = trajectory["controller.motor_command"]
+    return np.concatenate([[command[0]], command[:-1]])
+
+
+def test_total_assist_loss_in_a_steady_turn_leaves_the_torsion_bar_the_whole_rack_load(tmp_path, fault_free):
+    """From the step after 2 s the motor current is 0; before, the run is the fault-free one bit for bit.
+    Settled again, the torsion bar carries the rack load alone: T_tb = -M_sa / i_s (static equilibrium
+    of the column without motor torque, angle mode), and the handwheel torque equals the manual car's."""
+    faulted = run(ASSIST_LOSS)
+    for name, values in fault_free.signals.items():
+        assert np.array_equal(faulted[name][:START_STEP], values[:START_STEP], equal_nan=True), name
+    assert faulted["plant.motor_current"][START_STEP - 1] == fault_free["plant.motor_current"][START_STEP - 1] > 5.0
+    assert np.all(faulted["plant.motor_current"][START_STEP:] == 0.0)
+    assert np.all(faulted["plant.motor_torque"][START_STEP:] == 0.0)
+    ratio = load_scenario(ASSIST_LOSS).vehicle.steering.steering_ratio
+    end_torque = faulted["plant.torsion_bar_torque"][-1]
+    assert end_torque == pytest.approx(-faulted["vehicle.steering_axis_moment"][-1] / ratio, rel=2e-3)
+    manual = run(with_faults(tmp_path, None, controller=str(REPO / "config" / "controllers" / "manual.yaml")))
+    assert faulted["plant.handwheel_torque"][-1] == pytest.approx(manual["plant.handwheel_torque"][-1], rel=2e-3)
+    assert end_torque > 2.0 * fault_free["plant.torsion_bar_torque"][-1]     # the driver feels it: 2.4 -> 5.6 N*m
+
+
+def test_the_ramp_down_scales_the_command_linearly_to_zero(tmp_path):
+    faulted = run(with_faults(tmp_path, [{"type": "assist_ramp_down", "start": {"time": 2.0}, "ramp_time": 0.5}]))
+    command, current, t = received(faulted), faulted["plant.motor_current"], faulted.time
+    k = np.arange(START_STEP, START_STEP + 500)
+    expected = command[k] * np.maximum(0.0, 1.0 - ((k - 1) * 0.001 - 2.0) / 0.5)
+    np.testing.assert_allclose(current[k], expected, rtol=1e-12, atol=1e-12)
+    assert current[START_STEP] == command[START_STEP]            # full at the start of the ramp
+    assert np.all(current[START_STEP + 500:] == 0.0) and t[START_STEP + 500] == pytest.approx(2.501)
+
+
+@pytest.mark.parametrize("fault, expected", [
+    ({"type": "assist_limit", "fraction": 0.3}, lambda c: 0.3 * c),
+    ({"type": "assist_wrong_sign"}, lambda c: -c),
+    ({"type": "motor_current_limit", "limit": 4.0}, lambda c: np.clip(c, -4.0, 4.0)),
+])
+def test_power_stage_faults_deliver_the_command_so_transformed(tmp_path, fault, expected):
+    faulted = run(with_faults(tmp_path, [{**fault, "start": {"time": 2.0}, "duration": 1.0}]))
+    command, current = received(faulted), faulted["plant.motor_current"]
+    during = slice(START_STEP, START_STEP + 1000)
+    assert np.array_equal(current[during], expected(command[during]))
+    assert np.array_equal(current[START_STEP + 1000:], command[START_STEP + 1000:])   # ended at 3 s
+    assert not np.array_equal(current[during], command[during])
+
+
+def test_a_delayed_command_arrives_n_steps_late(tmp_path):
+    faulted = run(with_faults(tmp_path, [{"type": "command_delay", "start": {"time": 2.0}, "steps": 7}],
+                              driver=WEAVE, initial=None))
+    command, current = received(faulted), faulted["plant.motor_current"]
+    k = np.arange(START_STEP, len(current))
+    assert np.array_equal(current[k], command[k - 7])
+    assert np.array_equal(current[:START_STEP], command[:START_STEP])
+    assert np.all(command[k] != command[k - 7])                    # (the command does change)
+
+
+def test_dropped_commands_hold_the_last_one_and_are_the_same_under_the_same_seed(tmp_path):
+    drop = {"type": "command_drop", "start": {"time": 2.0}, "probability": 0.3, "seed": 11}
+    first = run(with_faults(tmp_path, [drop], "a.yaml", driver=WEAVE, initial=None))
+    again = run(with_faults(tmp_path, [drop], "b.yaml", driver=WEAVE, initial=None))
+    other = run(with_faults(tmp_path, [{**drop, "seed": 12}], "c.yaml", driver=WEAVE, initial=None))
+    assert all(np.array_equal(first[n], again[n], equal_nan=True) for n in first.signals)   # deterministic
+    assert not np.array_equal(first["plant.motor_current"], other["plant.motor_current"])
+    command, current = received(first), first["plant.motor_current"]
+    k = np.arange(START_STEP, len(current))
+    held = current[k] == current[k - 1]
+    assert np.all(held | (current[k] == command[k]))               # each step: delivered or held
+    lost = np.mean(current[k] != command[k])
+    assert 0.2 < lost < 0.4                                        # about the probability
+    assert np.array_equal(current[:START_STEP], command[:START_STEP])
+
+
+@pytest.mark.parametrize("faults, key, reason", [
+    ([{"type": "assist_vanish", "start": {"time": 1.0}}], "faults[0].type", "unknown fault type 'assist_vanish'"),
+    ([{"type": "assist_loss", "start": {"time": 5.0}}], "faults[0].start.time", "not before the end of the run"),
+    ([{"type": "assist_loss", "start": {"time": -1.0}}], "faults[0].start.time", "must be a finite time >= 0"),
+    ([{"type": "assist_loss", "start": 2.0}], "faults[0].start", "expected {time: s}"),
+    ([{"type": "assist_loss", "start": {"time": 1.0}, "duration": 0}], "faults[0].duration", "> 0 s"),
+    ([{"type": "assist_limit", "start": {"time": 1.0}, "fraction": 1.5}], "faults[0].fraction", "<= 1"),
+    ([{"type": "command_delay", "start": {"time": 1.0}, "steps": 2.5}], "faults[0].steps", "whole number"),
+    ([{"type": "assist_loss", "start": {"time": 1.0}, "gain": 2}], "faults[0].gain", "unknown key"),
+    ({"type": "assist_loss"}, "faults", "expected a list"),
+])
+def test_a_bad_fault_definition_is_refused_naming_file_key_and_reason(tmp_path, faults, key, reason):
+    path = with_faults(tmp_path, faults)
+    with pytest.raises(ParameterError) as caught:
+        load_scenario(path)
+    assert caught.value.key == key and reason in caught.value.reason, str(caught.value)
+    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "batch", str(path), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert str(path) in proc.stderr and key in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_faulted_variants_run_alone_in_a_sweep():
+    with pytest.raises(NotVectorisable, match="faults"):
+        VariantEngine([load_scenario(ASSIST_LOSS), load_scenario(ASSIST_LOSS)])
+
+
+@pytest.mark.ros
+def test_a_faulted_ros_run_equals_the_faulted_batch_run(tmp_path):
+    """The fault acts in the plant part, which the steering_plant node steps as the batch engine does:
+    the recorded bag carries the batch trajectory, field by field (every node its own process)."""
+    from helpers import isolated_env
+
+    from eps_sim.analysis.signals import load_signals
+    from eps_sim.runner import run_scenario
+    path = with_faults(tmp_path, [{"type": "assist_ramp_down", "start": {"time": 0.5}, "ramp_time": 0.3},
+                                  {"type": "command_drop", "start": {"time": 0.2}, "probability": 0.2, "seed": 3}],
+                       timing={"dt": 0.001, "duration": 1.0}, driver=WEAVE, initial=None)
+    scenario = load_scenario(path)
+    batch = BatchEngine(scenario).run()
+    result = run_scenario(scenario, tmp_path / "run", env=isolated_env(), wall_timeout_s=180, composition="processes")
+    assert result.returncode == 0, result.message
+    recorded = load_signals(tmp_path / "run" / "bag")
+    compared = [name for name in recorded.signals if name in batch.signals]
+    assert "plant.motor_current" in compared and len(compared) > 30
+    for name in compared:
+        if name in ("vehicle.phi", "vehicle.psi"):      # read back through the odometry's quaternion
+            np.testing.assert_allclose(recorded.signals[name], batch[name], rtol=0, atol=1e-12, err_msg=name)
+        else:
+            assert np.array_equal(recorded.signals[name], batch[name]), name
