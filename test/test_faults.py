@@ -176,3 +176,69 @@ def test_a_faulted_ros_run_equals_the_faulted_batch_run(tmp_path):
             np.testing.assert_allclose(recorded.signals[name], batch[name], rtol=0, atol=1e-12, err_msg=name)
         else:
             assert np.array_equal(recorded.signals[name], batch[name]), name
+
+
+# ------------------------------------------------------------------ eps-sim faults: what each fault does
+def faults_cli(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "eps_sim.cli", "faults", *map(str, args)], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_eps_sim_faults_measures_each_fault_against_the_fault_free_run(tmp_path, fault_free):
+    """Two faults of one scenario, each run alone: the table's figures are those of the two batch runs
+    taken by hand (the handwheel-torque step over 2 s, the deviations within 0.5/1/2 s of the start)."""
+    import csv
+    import json
+    faults = [{"type": "assist_loss", "start": {"time": 2.0}},
+              {"type": "assist_limit", "start": {"time": 1.0}, "duration": 1.5, "fraction": 0.5}]
+    path = with_faults(tmp_path, faults)
+    proc = faults_cli(path, "--out", tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr
+    assert "0_assist_loss: handwheel torque step 3.312 N*m" in proc.stdout
+    doc = json.loads((tmp_path / "out" / "faults.json").read_text())
+    assert [f["name"] for f in doc["faults"]] == ["0_assist_loss", "1_assist_limit"] and doc["engine"] == "batch"
+    loss = run(with_faults(tmp_path, faults[:1], "loss.yaml"))
+    first = 2000                                              # t = 2.000 s, the fault's start
+    step = np.max(np.abs(loss["plant.handwheel_torque"][first:first + 2001]
+                         - fault_free["plant.handwheel_torque"][first:first + 2001]))
+    metrics = doc["faults"][0]["metrics"]
+    assert metrics["handwheel_torque_step_Nm"] == pytest.approx(step, rel=1e-12) and 3.0 < step < 3.5
+    for deviation, seconds in zip(metrics["deviations"], (0.5, 1.0, 2.0)):
+        w = slice(first, first + int(seconds * 1000) + 1)
+        assert deviation["window_s"] == pytest.approx(seconds)
+        assert deviation["yaw_rate_deg_s"] == pytest.approx(
+            np.degrees(np.max(np.abs(loss["vehicle.r"][w] - fault_free["vehicle.r"][w]))), rel=1e-12)
+        assert deviation["lateral_position_m"] == pytest.approx(
+            np.max(np.abs(loss["vehicle.y"][w] - fault_free["vehicle.y"][w])), rel=1e-12)
+    yaw = [d["yaw_rate_deg_s"] for d in metrics["deviations"]]
+    assert yaw == sorted(yaw) and yaw[0] > 0.1                # the car turns less: deviations grow with the window
+    rows = list(csv.DictReader(open(tmp_path / "out" / "faults.csv", encoding="utf-8")))
+    assert [r["type"] for r in rows] == ["assist_loss", "assist_limit"]
+    assert float(rows[1]["start_s"]) == 1.0 and float(rows[1]["handwheel_torque_step_Nm"]) > 0.5
+    assert all((tmp_path / "out" / f"{f['name']}.png").stat().st_size > 10_000 for f in doc["faults"])
+
+
+def test_eps_sim_faults_refuses_a_scenario_without_faults_and_a_bad_out(tmp_path):
+    plain = with_faults(tmp_path, None)
+    proc = faults_cli(plain, "--out", tmp_path / "out")
+    assert proc.returncode == 2 and "faults: the scenario has no faults to run" in proc.stderr, proc.stderr
+    (tmp_path / "file").write_text("x")
+    proc = faults_cli(ASSIST_LOSS, "--out", tmp_path / "file")
+    assert proc.returncode == 2 and "exists and is not a directory" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+@pytest.mark.ros
+def test_eps_sim_faults_through_the_simulator_gives_the_batch_figures(tmp_path):
+    import json
+
+    from helpers import isolated_env
+    path = with_faults(tmp_path, [{"type": "assist_ramp_down", "start": {"time": 0.4}, "ramp_time": 0.2}],
+                       timing={"dt": 0.001, "duration": 1.2})
+    batch = faults_cli(path, "--out", tmp_path / "batch")
+    ros = subprocess.run([sys.executable, "-m", "eps_sim.cli", "faults", str(path), "--out", str(tmp_path / "ros"),
+                          "--ros"], capture_output=True, text=True, timeout=300, env=isolated_env())
+    assert batch.returncode == 0 and ros.returncode == 0, ros.stderr
+    a, b = (json.loads((tmp_path / d / "faults.json").read_text()) for d in ("batch", "ros"))
+    assert b["engine"] == "ros" and a["faults"][0]["metrics"]["handwheel_torque_step_Nm"] > 0.5
+    assert a["faults"][0]["metrics"] == b["faults"][0]["metrics"]     # the same runs, bit for bit

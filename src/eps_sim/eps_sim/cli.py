@@ -204,6 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_layout)
 
     from .analysis.cli import add_analyze_parser
+    from .analysis.fault_reaction import add_faults_parser
     from .analysis.fmvss126 import add_fmvss126_parser
     from .bag.cli import add_bag_parser
     from .player.cli import add_replay_parser
@@ -214,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_replay_parser(sub)
     add_analyze_parser(sub)
     add_fmvss126_parser(sub)
+    add_faults_parser(sub)
     add_report_parser(sub)
     add_stability_parser(sub)
     add_sweep_parser(sub)

@@ -1,0 +1,212 @@
+"""``eps-sim faults SCENARIO --out DIR``: the scenario without its faults and with each one alone, and
+what each fault does against the fault-free run.
+
+Runs are made in the batch engine (``--ros``: through the simulator, `eps-sim run`, each recorded and
+read back from its bag). For each fault of the scenario's ``faults:`` section (eps_sim.faults), from
+its start t_f on, against the fault-free run of the same scenario:
+
+* what the driver feels: the handwheel-torque step, max |T_h - T_h,free| over [t_f, t_f + 2 s], and
+  the largest handwheel-torque rate |dT_h/dt| of the faulted run in that window (N*m, N*m/s);
+* what the car does: the largest yaw-rate deviation |r - r_free| and lateral-position deviation
+  |y - y_free| within 0.5, 1 and 2 s of t_f (deg/s, m); a window past the end of the run is cut there
+  (``window_s`` says how long it was).
+
+Out (``DIR``): ``faults.json`` (the scenario, each fault with its definition and metrics), ``faults.csv``
+(one row a fault) and ``<i>_<type>.png`` (handwheel torque, motor current, yaw rate and lateral position
+of the faulted run over the fault-free one). Not yet (issue 15): the time to a safe state (no
+supervision yet), a controllability class, the ISO 11270 / UN R79 verdicts, fault matrices.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+#: The windows after a fault's start over which the car's deviations are taken [s] (issue 15).
+WINDOWS_S = (0.5, 1.0, 2.0)
+#: The window of the handwheel-torque step and rate [s].
+FEEL_WINDOW_S = 2.0
+#: The signals each run must have (names of the batch trajectory and of a bag read by eps_sim.analysis).
+NEEDED = ("plant.handwheel_torque", "plant.motor_current", "vehicle.r", "vehicle.y")
+
+
+def reaction(free: dict[str, np.ndarray], faulted: dict[str, np.ndarray], time: np.ndarray,
+             start: float) -> dict[str, Any]:
+    """The metrics of one faulted run against the fault-free one (module docstring); ``free`` and
+    ``faulted`` map signal names to arrays on the same ``time`` base [s]."""
+    after = time >= start - 1e-12
+    if not after.any():
+        raise ValueError(f"the fault starts at {start:g} s, after the run's last sample ({time[-1]:g} s)")
+    first = int(np.argmax(after))
+    dt = float(time[1] - time[0])
+
+    def window(seconds: float) -> slice:
+        return slice(first, min(len(time), first + int(round(seconds / dt)) + 1))
+
+    feel = window(FEEL_WINDOW_S)
+    torque, torque_free = faulted["plant.handwheel_torque"], free["plant.handwheel_torque"]
+    rate = np.abs(np.diff(torque[max(first - 1, 0):feel.stop])) / dt
+    out: dict[str, Any] = {
+        "start_s": start,
+        "handwheel_torque_step_Nm": float(np.max(np.abs(torque[feel] - torque_free[feel]))),
+        "handwheel_torque_rate_max_Nm_s": float(np.max(rate)) if rate.size else 0.0,
+        "handwheel_torque_before_Nm": float(torque[max(first - 1, 0)]),
+        "handwheel_torque_end_of_window_Nm": float(torque[feel.stop - 1]),
+        "deviations": [],
+    }
+    for seconds in WINDOWS_S:
+        w = window(seconds)
+        out["deviations"].append({
+            "window_s": round(float(time[w.stop - 1] - time[first]), 9),
+            "yaw_rate_deg_s": math.degrees(float(np.max(np.abs(faulted["vehicle.r"][w] - free["vehicle.r"][w])))),
+            "lateral_position_m": float(np.max(np.abs(faulted["vehicle.y"][w] - free["vehicle.y"][w]))),
+        })
+    return out
+
+
+def fault_entry_variants(path: Path) -> tuple[Any, list[dict[str, Any]]]:
+    """The scenario's data and its ``faults`` entries as written (each run alone)."""
+    from ..params.yamlfile import read_yaml
+    data = read_yaml(path)
+    return data, list(data.get("faults") or [])
+
+
+def _write_scenario(path: Path, data: dict[str, Any], faults: list[dict[str, Any]], target: Path) -> Path:
+    """``data`` with ``faults`` (its vehicle and controller resolved), written to ``target``."""
+    import yaml
+
+    from .. import paths
+    data = dict(data)
+    for key in ("vehicle", "controller"):
+        if isinstance(data.get(key), str) and data[key] != "none":
+            data[key] = str(paths.resolve(data[key], path).resolve())
+    if faults:
+        data["faults"] = faults
+    else:
+        data.pop("faults", None)
+    target.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return target
+
+
+def _run(scenario_path: Path, out: Path, ros: bool) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    from ..scenario import load_scenario
+    scenario = load_scenario(scenario_path)
+    if not ros:
+        from ..batch.engine import BatchEngine
+        trajectory = BatchEngine(scenario).run()
+        return trajectory.time, {name: trajectory[name] for name in NEEDED}
+    from ..runner import run_scenario
+    from .signals import load_signals
+    result = run_scenario(scenario, out, overwrite=True)
+    if result.returncode != 0:
+        raise RuntimeError(f"{scenario_path.name}: {result.message}")
+    run = load_signals(out / "bag")
+    return run.time, {name: run[name] for name in NEEDED}
+
+
+def run_faults(scenario: Path, out: Path, ros: bool = False) -> dict[str, Any]:
+    """Run ``scenario`` without faults and with each of its faults alone; write and return the results."""
+    from ..scenario import load_scenario
+    loaded = load_scenario(scenario)                 # checks the whole file, faults included
+    if not loaded.faults:
+        from ..params.errors import ParameterError
+        raise ParameterError(scenario, "faults", "the scenario has no faults to run")
+    data, entries = fault_entry_variants(scenario)
+    out.mkdir(parents=True, exist_ok=True)
+    work = out / "scenarios"
+    work.mkdir(exist_ok=True)
+    time, free = _run(_write_scenario(scenario, data, [], work / "fault_free.yaml"), out / "runs" / "fault_free", ros)
+    results = []
+    for i, (entry, fault) in enumerate(zip(entries, loaded.faults)):
+        name = f"{i}_{fault.type}"
+        path = _write_scenario(scenario, data, [entry], work / f"{name}.yaml")
+        time_f, faulted = _run(path, out / "runs" / name, ros)
+        metrics = reaction(free, faulted, time_f, fault.start)
+        plot = _plot(time, free, faulted, fault, out / f"{name}.png")
+        results.append({"name": name, "definition": entry, "metrics": metrics, "plot": plot})
+    summary = {"scenario": str(scenario), "engine": "ros" if ros else "batch", "faults": results,
+               "not_yet": "time to safe state (no supervision), controllability class, ISO 11270 / UN R79 "
+                          "verdicts, fault matrices (issue 15)"}
+    (out / "faults.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    _write_table(results, out / "faults.csv")
+    return summary
+
+
+def _write_table(results: list[dict[str, Any]], path: Path) -> None:
+    head = ["fault", "type", "start_s", "handwheel_torque_step_Nm", "handwheel_torque_rate_max_Nm_s"]
+    head += [f"{quantity}_{w:g}s" for w in WINDOWS_S for quantity in ("yaw_rate_deviation_deg_s",
+                                                                         "lateral_deviation_m")]
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(head)
+        for r in results:
+            m = r["metrics"]
+            row = [r["name"], r["definition"]["type"], m["start_s"], m["handwheel_torque_step_Nm"],
+                   m["handwheel_torque_rate_max_Nm_s"]]
+            for d in m["deviations"]:
+                row += [d["yaw_rate_deg_s"], d["lateral_position_m"]]
+            writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
+
+
+def _plot(time: np.ndarray, free: dict, faulted: dict, fault: Any, path: Path) -> Optional[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = (("plant.handwheel_torque", "handwheel torque [N·m]", 1.0), ("plant.motor_current", "motor current [A]", 1.0),
+            ("vehicle.r", "yaw rate [deg/s]", 180.0 / math.pi), ("vehicle.y", "lateral position [m]", 1.0))
+    fig, axes = plt.subplots(len(rows), 1, figsize=(7.5, 8.0), sharex=True, constrained_layout=True)
+    for ax, (name, label, scale) in zip(axes, rows):
+        ax.plot(time, free[name] * scale, color="0.55", label="fault-free")
+        ax.plot(time, faulted[name] * scale, color="tab:red", label=f"{fault.type}")
+        ax.axvline(fault.start, color="black", linewidth=0.7, linestyle=":")
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    ends = "permanent" if math.isinf(fault.end) else f"until {fault.end:g} s"
+    fig.suptitle(f"{fault.type} from {fault.start:g} s ({ends}) against the fault-free run", fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
+
+
+def cmd_faults(args: argparse.Namespace) -> int:
+    from ..outdir import OutputDirError, check_out_dir
+    from ..params.errors import ParameterError
+    out = Path(args.out)
+    try:
+        check_out_dir(out)
+        summary = run_faults(Path(args.scenario), out, ros=args.ros)
+    except (ParameterError, OutputDirError, RuntimeError, OSError) as exc:
+        print(f"eps-sim faults: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    for r in summary["faults"]:
+        m = r["metrics"]
+        last = m["deviations"][-1]
+        print(f"{r['name']}: handwheel torque step {m['handwheel_torque_step_Nm']:.3f} N*m (rate up to "
+              f"{m['handwheel_torque_rate_max_Nm_s']:.1f} N*m/s); within {last['window_s']:g} s: yaw rate "
+              f"{last['yaw_rate_deg_s']:.3f} deg/s, lateral position {last['lateral_position_m']:.3f} m off the "
+              "fault-free run")
+    print(f"  wrote {out / 'faults.json'}, {out / 'faults.csv'}")
+    return 0
+
+
+def add_faults_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("faults", help="run a scenario without and with each of its faults: what each does",
+                              description=__doc__.split("\n\n")[0],
+                              epilog="exit status: 0 done, 2 bad input (one line names it)")
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario with a faults: section (eps_sim.faults)")
+    p.add_argument("--out", required=True, help="output directory (faults.json, faults.csv, one plot a fault)")
+    p.add_argument("--ros", action="store_true", help="run through the simulator (eps-sim run) instead of the "
+                                                      "batch engine")
+    p.set_defaults(func=cmd_faults)
+    return p
+
+
+__all__ = ["add_faults_parser", "reaction", "run_faults"]
