@@ -345,6 +345,26 @@ def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):
     assert (out / "results.csv").read_bytes() == (tmp_path / "full" / "results.csv").read_bytes()
 
 
+def test_stopping_the_workers_while_one_sends_a_result_does_not_hang(tmp_path):
+    """Ctrl-C terminates the workers; one stopped in the middle of sending its result left the pool's
+    reader waiting for the rest of the message for ever (a sweep still alive an hour after its Ctrl-C).
+    Here the half-sent message is written by hand: closing the pool returns, and the process exits."""
+    script = tmp_path / "half_sent.py"
+    script.write_text(
+        "import struct, time\n"
+        "from eps_sim.sweep.run import _Local\n"
+        "local = _Local(2)\n"
+        "local.pool.submit(time.sleep, 60)\n"
+        "time.sleep(1.0)\n"
+        "local.pool._result_queue._writer._send(struct.pack('!i', 1_000_000) + b'x' * 10)  # the header and 10 bytes\n"
+        "time.sleep(0.3)\n"
+        "local.close(cancel=True)\n"
+        "print('closed')\n", encoding="utf-8")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.strip() == "closed", proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
 def test_tasks_in_threads_of_one_worker_keep_their_own_logs(tmp_path):
     """A Dask worker runs tasks in threads (`dask worker --nthreads N`): two array runs at once in one
     process must not share a log buffer; each task's rows are its variants' single-run rows."""

@@ -299,8 +299,19 @@ class _Local:
 
     def close(self, cancel: bool) -> None:
         if cancel:   # a task can take seconds; the workers ignore SIGINT (the parent's to handle)
-            for process in list(getattr(self.pool, "_processes", {}).values()):
+            processes = list(getattr(self.pool, "_processes", {}).values())
+            for process in processes:
                 process.terminate()
+            for process in processes:
+                process.join(timeout=5.0)
+            # A worker stopped while it sent a result leaves the executor's reader waiting for the rest of
+            # that message for ever (our end of the result pipe keeps it open), and shutdown, and the
+            # interpreter's exit, with it: found as a Ctrl-C'd sweep still alive an hour later. With the
+            # workers gone, closing our write end gives the reader EOF (CPython's
+            # concurrent.futures.process: the pool then counts as broken and its thread ends).
+            writer = getattr(getattr(self.pool, "_result_queue", None), "_writer", None)
+            if writer is not None:
+                writer.close()
         self.pool.shutdown(wait=True, cancel_futures=cancel)
 
 
