@@ -99,6 +99,17 @@ def test_power_stage_faults_deliver_the_command_so_transformed(tmp_path, fault, 
     assert not np.array_equal(current[during], command[during])
 
 
+def test_the_active_faults_are_a_bit_mask_of_the_sections_faults(tmp_path):
+    faults = [{"type": "assist_limit", "start": {"time": 1.0}, "fraction": 0.5},
+              {"type": "command_delay", "start": {"time": 2.0}, "duration": 1.0, "steps": 2}]
+    masks = {}
+    for steps in (1000, 1001, 2001, 3000, 3001):      # steps 1001..: the limit; 2001..3000: the delay too
+        engine = BatchEngine(load_scenario(with_faults(tmp_path, faults)))
+        engine.run(steps)
+        masks[steps] = engine.plant.faults.active_faults
+    assert masks == {1000: 0.0, 1001: 1.0, 2001: 3.0, 3000: 3.0, 3001: 1.0}
+
+
 def test_a_delayed_command_arrives_n_steps_late(tmp_path):
     faulted = run(with_faults(tmp_path, [{"type": "command_delay", "start": {"time": 2.0}, "steps": 7}],
                               driver=WEAVE, initial=None))

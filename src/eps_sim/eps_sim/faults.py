@@ -92,10 +92,6 @@ class Fault:
     end: float                 # start + duration; inf: permanent
     params: Any
 
-    def active(self, t_start: float) -> bool:
-        """Whether the fault acts in the step that starts at ``t_start``."""
-        return self.start <= t_start < self.end
-
 
 def load_faults(section: Any, path: Path, duration: float, motor_mode: str) -> tuple[Fault, ...]:
     """The scenario's ``faults:`` list, checked: one :class:`ParameterError` naming ``path``, the key
