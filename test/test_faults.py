@@ -253,3 +253,17 @@ def test_eps_sim_faults_through_the_simulator_gives_the_batch_figures(tmp_path):
     a, b = (json.loads((tmp_path / d / "faults.json").read_text()) for d in ("batch", "ros"))
     assert b["engine"] == "ros" and a["faults"][0]["metrics"]["handwheel_torque_step_Nm"] > 0.5
     assert a["faults"][0]["metrics"] == b["faults"][0]["metrics"]     # the same runs, bit for bit
+
+
+def test_one_shipped_example_per_fault_type_and_each_changes_the_run(tmp_path):
+    from eps_sim.analysis.fault_reaction import run_faults
+    from eps_sim.faults import FAULT_TYPES
+    examples = sorted((REPO / "config" / "scenarios" / "faults").glob("*.yaml"))
+    kinds = {}
+    for path in examples:
+        faults = load_scenario(path).faults
+        assert len(faults) == 1 and path.stem == faults[0].type, path.name      # named after its fault
+        kinds[faults[0].type] = path
+        summary = run_faults(path, tmp_path / path.stem)
+        assert summary["faults"][0]["metrics"]["handwheel_torque_step_Nm"] > 0.01, path.name
+    assert set(kinds) == set(FAULT_TYPES)
