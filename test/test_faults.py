@@ -14,6 +14,7 @@ import yaml
 from eps_sim.batch.engine import BatchEngine
 from eps_sim.batch.variants import NotVectorisable, VariantEngine
 from eps_sim.params.errors import ParameterError
+from eps_sim.parts import ControllerPart
 from eps_sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
@@ -136,6 +137,147 @@ def test_dropped_commands_hold_the_last_one_and_are_the_same_under_the_same_seed
     assert np.array_equal(current[:START_STEP], command[:START_STEP])
 
 
+# ------------------------------------------------------------------ the torque sensor
+def true_torque(trajectory, scenario) -> np.ndarray:
+    """The torsion-bar torque K_s (theta_h - theta_c) of each step, from the column's angles."""
+    stiffness = scenario.vehicle.steering.torsion_bar_stiffness
+    return stiffness * (trajectory["plant.theta_h"] - trajectory["plant.theta_c"])
+
+
+@pytest.mark.parametrize("fault, reading", [
+    ({"type": "torque_sensor_offset", "offset": 0.7}, lambda torque, k: torque[k] + 0.7),
+    ({"type": "torque_sensor_gain", "gain": -0.5}, lambda torque, k: -0.5 * torque[k]),
+    ({"type": "torque_sensor_dropout"}, lambda torque, k: np.zeros(len(k))),
+    ({"type": "torque_sensor_noise", "std": 0.25, "seed": 5},
+     lambda torque, k: torque[k] + 0.25 * np.random.Generator(np.random.PCG64(5)).standard_normal(6000)[k - 1]),
+    ({"type": "torque_sensor_stuck"}, lambda torque, k: np.full(len(k), torque[START_STEP - 1])),
+])
+def test_the_torque_sensor_reads_the_faulted_torque_and_the_controller_gets_that_reading(tmp_path, fault, reading):
+    """The plant reports the sensor's reading as the torsion-bar torque (what /steering/joint_states carries and
+    every controller reads); the column's angles give the true torque; after the fault's end the two agree."""
+    path = with_faults(tmp_path, [{**fault, "start": {"time": 2.0}, "duration": 1.0}], driver=WEAVE, initial=None)
+    scenario = load_scenario(path)
+    faulted = BatchEngine(scenario).run()
+    torque, reported = true_torque(faulted, scenario), faulted["plant.torsion_bar_torque"]
+    k = np.arange(START_STEP, START_STEP + 1000)
+    np.testing.assert_allclose(reported[k], reading(torque, k), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(reported[:START_STEP], torque[:START_STEP], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(reported[START_STEP + 1000:], torque[START_STEP + 1000:], rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(reported[k] - torque[k])) > 0.05            # the reading is wrong while it acts
+    controller = ControllerPart(scenario)                            # the controller got the reading: its law
+    commands = [controller.controller.step(reported[j - 1], faulted["vehicle.speed"][j - 1],
+                                           faulted["plant.theta_c"][j - 1], faulted["plant.omega_c"][j - 1],
+                                           faulted["plant.motor_current"][j - 1]) for j in range(1, START_STEP + 1100)]
+    np.testing.assert_array_equal(commands, faulted["controller.motor_command"][1:START_STEP + 1100])
+
+
+def test_seeded_sensor_noise_is_the_same_under_the_same_seed_whatever_the_start(tmp_path):
+    """The k-th draw belongs to step k: a later start uses the same numbers for the same steps."""
+    noise = {"type": "torque_sensor_noise", "std": 0.2, "seed": 9}
+    early = run(with_faults(tmp_path, [{**noise, "start": {"time": 1.0}}], "a.yaml"))
+    late = run(with_faults(tmp_path, [{**noise, "start": {"time": 2.0}}], "b.yaml"))
+    again = run(with_faults(tmp_path, [{**noise, "start": {"time": 2.0}}], "c.yaml"))
+    assert all(np.array_equal(late[n], again[n], equal_nan=True) for n in late.signals)
+    scenario = load_scenario(ASSIST_LOSS)
+    k = np.arange(START_STEP, START_STEP + 50)
+    draws = np.random.Generator(np.random.PCG64(9)).standard_normal(6000)
+    for trajectory in (early, late):
+        noise_added = trajectory["plant.torsion_bar_torque"][k] - true_torque(trajectory, scenario)[k]
+        np.testing.assert_allclose(noise_added, 0.2 * draws[k - 1], rtol=1e-9, atol=1e-12)
+
+
+# ------------------------------------------------------------------ the column's and the tyres' parameters
+def changed_vehicle(tmp_path: Path, section: str, **values) -> str:
+    """The seed car with ``section`` values multiplied (a key ending in ``+``: added), as a file."""
+    data = yaml.safe_load((REPO / "config" / "vehicles" / "seed000_luo2020.yaml").read_text(encoding="utf-8"))
+    for name, change in values.items():
+        add = name.endswith("_plus")
+        name = name.removesuffix("_plus")
+        entry = data[section].get(name, {"value": 0.0})
+        value = entry["value"] if isinstance(entry, dict) else entry
+        new = value + change if add else value * change
+        data[section][name] = {**entry, "value": new} if isinstance(entry, dict) else new
+    path = tmp_path / "changed_vehicle.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return str(path)
+
+
+@pytest.mark.parametrize("fault, section, values", [
+    ({"type": "column_friction_increase", "friction": 1.5}, "steering", {"column_coulomb_friction_plus": 1.5}),
+    ({"type": "motor_friction_increase", "friction": 0.1}, "steering", {"column_coulomb_friction_plus": None}),
+    ({"type": "torsion_bar_stiffness_change", "fraction": 0.5}, "steering", {"torsion_bar_stiffness": 0.5}),
+    ({"type": "cornering_stiffness_drop", "axle": "front", "fraction": 0.7}, "tyres",
+     {"front_cornering_stiffness": 0.7}),
+    ({"type": "cornering_stiffness_drop", "axle": "rear", "fraction": 0.6}, "tyres",
+     {"rear_cornering_stiffness": 0.6}),
+])
+@pytest.mark.parametrize("model", [{"dof": "roll3dof", "linear": True},
+                                   {"dof": "bicycle", "linear": False, "tyre_model": "brush"}])
+def test_a_parameter_fault_from_the_start_is_the_car_with_that_parameter(tmp_path, fault, section, values, model):
+    """A fault that changes the column's or the tyres' parameters, active from the first step of a run from
+    rest, gives bit for bit the run of the car built with the changed parameters (the same step constants).
+    (Not the open phase: the controller converts torque to current with the car's K_a, which the fault leaves
+    as it is -- the next test.)"""
+    if "column_coulomb_friction_plus" in values and values["column_coulomb_friction_plus"] is None:
+        gear = load_scenario(ASSIST_LOSS).vehicle.steering.motor_gear_ratio
+        values = {"column_coulomb_friction_plus": gear * fault["friction"]}   # reflected through the gear
+    common = dict(driver=WEAVE, initial=None, model=model)
+    faulted = run(with_faults(tmp_path, [{**fault, "start": {"time": 0.0}}], "f.yaml", **common))
+    changed = run(with_faults(tmp_path, None, "c.yaml", vehicle=changed_vehicle(tmp_path, section, **values), **common))
+    nominal = run(with_faults(tmp_path, None, "n.yaml", **common))
+    for name in changed.signals:
+        assert np.array_equal(faulted[name], changed[name], equal_nan=True), name
+    assert not np.array_equal(faulted["plant.handwheel_torque"], nominal["plant.handwheel_torque"])
+
+
+def test_a_parameter_fault_keeps_the_state_and_ends(tmp_path, fault_free):
+    """An open phase from 2 s to 3 s: the run is the fault-free one before; in the fault the motor torque is
+    the fraction of K_a i; after it, K_a i again (the column goes on from the state it is in)."""
+    faulted = run(with_faults(tmp_path, [{"type": "motor_open_phase", "start": {"time": 2.0}, "duration": 1.0,
+                                          "torque_fraction": 0.5}]))
+    for name, values in fault_free.signals.items():
+        assert np.array_equal(faulted[name][:START_STEP], values[:START_STEP], equal_nan=True), name
+    torque_constant = load_scenario(ASSIST_LOSS).vehicle.steering.motor_torque_constant
+    during, after = slice(START_STEP, START_STEP + 1000), slice(START_STEP + 1000, None)
+    current, motor_torque = faulted["plant.motor_current"], faulted["plant.motor_torque"]
+    np.testing.assert_allclose(motor_torque[during], 0.5 * torque_constant * current[during], rtol=1e-12)
+    np.testing.assert_allclose(motor_torque[after], torque_constant * current[after], rtol=1e-12)
+    # settled in the fault: the column's static equilibrium, the torsion bar and the halved assist holding the
+    # rack load, T_tb = -M_sa / i_s - G_a (f K_a) i; the robot feels it
+    end = START_STEP + 999
+    ratio = load_scenario(ASSIST_LOSS).vehicle.steering.steering_ratio
+    rack = -faulted["vehicle.steering_axis_moment"][end] / ratio
+    assert faulted["plant.torsion_bar_torque"][end] == pytest.approx(rack - faulted["plant.assist_torque_column"][end],
+                                                                      rel=2e-3)
+    assert faulted["plant.handwheel_torque"][end] > fault_free["plant.handwheel_torque"][-1] + 0.5
+    assert abs(faulted["plant.handwheel_torque"][-1] - fault_free["plant.handwheel_torque"][-1]) < 0.05
+
+
+def test_a_front_stiffness_drop_in_a_steady_turn_adds_understeer(tmp_path, fault_free):
+    """Linear 3-DOF car, front cornering stiffness to 70 % at 2 s: settled again at the same road-wheel angle
+    the yaw rate falls as the steady-state gain of the bicycle with the dropped stiffness says:
+    r/delta = (u/l) / (1 + K u^2 / l), K = m (b/C_f - a/C_r) / l (the steering robot holds the handwheel, the
+    column's twist changes a little: compare r/delta)."""
+    faulted = run(with_faults(tmp_path, [{"type": "cornering_stiffness_drop", "start": {"time": 2.0},
+                                          "axle": "front", "fraction": 0.7}], model={"dof": "bicycle", "linear": True},
+                              timing={"dt": 0.001, "duration": 8.0}))
+    vehicle = load_scenario(ASSIST_LOSS).vehicle
+    body, tyres = vehicle.body, vehicle.tyres
+    a, b, mass, speed = body.cg_to_front_axle, body.cg_to_rear_axle, body.mass, 22.222
+    length = a + b
+
+    def gain(front, rear):
+        understeer = mass * (b / front - a / rear) / length
+        return (speed / length) / (1.0 + understeer * speed ** 2 / length)
+
+    before = faulted["vehicle.r"][START_STEP - 1] / faulted["plant.road_wheel_angle"][START_STEP - 1]
+    after = faulted["vehicle.r"][-1] / faulted["plant.road_wheel_angle"][-1]
+    front, rear = tyres.front_cornering_stiffness, tyres.rear_cornering_stiffness
+    assert before == pytest.approx(gain(front, rear), rel=1e-6)
+    assert after == pytest.approx(gain(0.7 * front, rear), rel=1e-6)
+    assert after < 0.95 * before
+
+
 @pytest.mark.parametrize("faults, key, reason", [
     ([{"type": "assist_vanish", "start": {"time": 1.0}}], "faults[0].type", "unknown fault type 'assist_vanish'"),
     ([{"type": "assist_loss", "start": {"time": 5.0}}], "faults[0].start.time", "not before the end of the run"),
@@ -145,6 +287,13 @@ def test_dropped_commands_hold_the_last_one_and_are_the_same_under_the_same_seed
     ([{"type": "assist_limit", "start": {"time": 1.0}, "fraction": 1.5}], "faults[0].fraction", "<= 1"),
     ([{"type": "command_delay", "start": {"time": 1.0}, "steps": 2.5}], "faults[0].steps", "whole number"),
     ([{"type": "assist_loss", "start": {"time": 1.0}, "gain": 2}], "faults[0].gain", "unknown key"),
+    ([{"type": "cornering_stiffness_drop", "start": {"time": 1.0}, "axle": "middle", "fraction": 0.5}],
+     "faults[0].axle", "middle"),
+    ([{"type": "cornering_stiffness_drop", "start": {"time": 1.0}, "axle": "front"}], "faults[0].fraction", "missing"),
+    ([{"type": "motor_open_phase", "start": {"time": 1.0}, "torque_fraction": 1.0}], "faults[0].torque_fraction", "< 1"),
+    ([{"type": "torque_sensor_noise", "start": {"time": 1.0}, "std": 0.1, "seed": 2.5}], "faults[0].seed",
+     "whole number"),
+    ([{"type": "torque_sensor_gain", "start": {"time": 1.0}, "gain": float("nan")}], "faults[0].gain", "nan"),
     ({"type": "assist_loss"}, "faults", "expected a list"),
 ])
 def test_a_bad_fault_definition_is_refused_naming_file_key_and_reason(tmp_path, faults, key, reason):
@@ -166,14 +315,19 @@ def test_faulted_variants_run_alone_in_a_sweep():
 
 @pytest.mark.ros
 def test_a_faulted_ros_run_equals_the_faulted_batch_run(tmp_path):
-    """The fault acts in the plant part, which the steering_plant node steps as the batch engine does:
-    the recorded bag carries the batch trajectory, field by field (every node its own process)."""
+    """The faults act in the plant and vehicle parts, which the nodes step as the batch engine does (the bus,
+    the power stage, the torque sensor, the column's and the tyres' parameters): the recorded bag carries the
+    batch trajectory, field by field (every node its own process)."""
     from helpers import isolated_env
 
     from eps_sim.analysis.signals import load_signals
     from eps_sim.runner import run_scenario
     path = with_faults(tmp_path, [{"type": "assist_ramp_down", "start": {"time": 0.5}, "ramp_time": 0.3},
-                                  {"type": "command_drop", "start": {"time": 0.2}, "probability": 0.2, "seed": 3}],
+                                  {"type": "command_drop", "start": {"time": 0.2}, "probability": 0.2, "seed": 3},
+                                  {"type": "torque_sensor_noise", "start": {"time": 0.1}, "std": 0.1, "seed": 4},
+                                  {"type": "torsion_bar_stiffness_change", "start": {"time": 0.3}, "fraction": 0.8},
+                                  {"type": "cornering_stiffness_drop", "start": {"time": 0.4}, "axle": "rear",
+                                   "fraction": 0.8}],
                        timing={"dt": 0.001, "duration": 1.0}, driver=WEAVE, initial=None)
     scenario = load_scenario(path)
     batch = BatchEngine(scenario).run()

@@ -1,15 +1,19 @@
-"""EPS faults between the controller and the column: the scenario's ``faults:`` section.
+"""EPS faults: the scenario's ``faults:`` section.
 
-A fault acts where its signal is owned, so that a user's external controller meets it exactly as
-the built-in one does: the **bus** that carries the motor command to the plant (a delay of n steps,
-dropped frames) and the **power stage** that turns the command into motor current (or voltage)
-(assist lost, ramped out, limited to a fraction, of the wrong sign, current-limited). Both live in
-the plant part (:class:`eps_sim.parts.PlantPart`), which the batch engine and the steering_plant
-node step alike, so a faulted ROS run and a faulted batch run give the same trajectory.
+A fault acts where its signal or part is owned, so that a user's external controller meets it exactly
+as the built-in one does. Every fault site is in a part that the batch engine and the nodes step alike
+(eps_sim.parts), so a faulted ROS run and a faulted batch run give the same trajectory:
+
+* the **bus** that carries the motor command to the plant and the **power stage** that turns it into
+  motor current (or voltage), in :class:`eps_sim.parts.PlantPart`;
+* the **torque sensor**, whose reading the plant publishes as the column's torque
+  (/steering/joint_states ``effort_column``, which every controller reads), in the plant;
+* the **column's parameters** (the motor's torque constant, friction, the torsion bar), in the plant;
+* the **tyres'** cornering stiffness on one axle, in :class:`eps_sim.parts.VehiclePart`.
 
 Each fault has a ``type``, a ``start`` (``{time: s}``: sim time) and a ``duration`` (s; omitted:
-permanent). It is active in the plant's step k, the step over [t_(k-1), t_k], when
-start <= t_(k-1) < start + duration. The command the plant uses in step k is (in this order):
+permanent). It is active in step k, the step over [t_(k-1), t_k], when start <= t_(k-1) < start +
+duration. In the plant's step k (in this order):
 
 1. the bus: ``command_delay`` (``steps`` n >= 1): the command received n steps before;
    ``command_drop`` (``probability`` p, ``seed``): with probability p the step's frame is lost and
@@ -18,15 +22,30 @@ start <= t_(k-1) < start + duration. The command the plant uses in step k is (in
 2. the power stage: ``assist_loss`` (0), ``assist_ramp_down`` (``ramp_time`` T: the command times
    max(0, 1 - (t_(k-1) - start) / T)), ``assist_limit`` (``fraction`` f in [0, 1]: f times the
    command), ``assist_wrong_sign`` (minus the command: a runaway), ``motor_current_limit``
-   (``limit`` A: the current command clipped to +-limit; current-output controllers only).
+   (``limit`` A: the current command clipped to +-limit; current-output controllers only);
+3. the column's step with its parameters changed by the active ones of: ``motor_open_phase``
+   (``torque_fraction`` f: the motor's torque and back-EMF constants times f, the mean torque of a
+   motor with a phase open), ``column_friction_increase`` (``friction`` N*m: added to the column's
+   Coulomb friction), ``motor_friction_increase`` (``friction`` N*m at the motor shaft: G_a times it
+   added to the column's), ``torsion_bar_stiffness_change`` (``fraction`` f: K_s times f); the state
+   goes on unchanged from the step before;
+4. the torque sensor's reading of the step's torsion-bar torque K_s (theta_h - theta_c), in the
+   order listed: ``torque_sensor_offset`` (``offset`` N*m added), ``torque_sensor_gain`` (``gain``
+   times), ``torque_sensor_noise`` (``std`` N*m times a seeded standard normal, one draw per step
+   from step 1 as for the drops), ``torque_sensor_stuck`` (the reading of the step before the fault
+   started, held), ``torque_sensor_dropout`` (0 N*m: the signal lost).
+
+The vehicle's step k uses ``cornering_stiffness_drop`` (``axle`` front | rear, ``fraction`` f in (0,
+1]: that axle's cornering stiffness times f, a tyre losing pressure; the friction limit unchanged).
 
 With a voltage-output controller the power-stage faults act on the voltage the bridge applies
 (0 V for ``assist_loss``: windings shorted through the bridge; opening the motor relay is not
-modelled). :attr:`FaultedCommand.active_faults` is the bit mask of the faults active in the last
-step (bit i: the i-th fault of the section). docs/MODEL.md §10a.
+modelled). ``active_faults`` of :class:`PlantFaults` is the bit mask of the faults of the section
+active in the last step (bit i: the i-th fault). docs/MODEL.md §10a.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -36,12 +55,19 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from .params.errors import ParameterError
-from .params.schema import load_section, quantity
+from .params.vehicle import SteeringParams
+from .params.schema import choice, load_section, quantity
 
 #: Where each fault type acts.
 BUS_FAULTS = ("command_delay", "command_drop")
 POWER_STAGE_FAULTS = ("assist_loss", "assist_ramp_down", "assist_limit", "assist_wrong_sign", "motor_current_limit")
-FAULT_TYPES = BUS_FAULTS + POWER_STAGE_FAULTS
+COLUMN_FAULTS = ("motor_open_phase", "column_friction_increase", "motor_friction_increase",
+                 "torsion_bar_stiffness_change")
+SENSOR_FAULTS = ("torque_sensor_offset", "torque_sensor_gain", "torque_sensor_noise", "torque_sensor_stuck",
+                 "torque_sensor_dropout")
+PLANT_FAULTS = BUS_FAULTS + POWER_STAGE_FAULTS + COLUMN_FAULTS + SENSOR_FAULTS
+TYRE_FAULTS = ("cornering_stiffness_drop",)
+FAULT_TYPES = PLANT_FAULTS + TYRE_FAULTS
 #: Most faults of one scenario (the bit mask of ``active_faults`` is exact in a float64 up to 2^53).
 MOST_FAULTS = 32
 
@@ -77,10 +103,55 @@ class DropParams:
     seed: float = quantity("1", "seed of the loss draws (numpy PCG64)", ge=0, le=2 ** 63 - 1)
 
 
+@dataclass(frozen=True, kw_only=True)
+class OpenPhaseParams:
+    torque_fraction: float = quantity("1", "the motor's torque (and back-EMF) constant as a fraction of its own",
+                                      gt=0, lt=1)
+
+
+@dataclass(frozen=True, kw_only=True)
+class FrictionParams:
+    friction: float = quantity("N*m", "Coulomb friction torque added", gt=0, le=1000)
+
+
+@dataclass(frozen=True, kw_only=True)
+class StiffnessParams:
+    fraction: float = quantity("1", "the torsion bar's stiffness as a fraction of its own", gt=0, le=10)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorOffsetParams:
+    offset: float = quantity("N*m", "added to the sensor's reading", ge=-1000, le=1000)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorGainParams:
+    gain: float = quantity("1", "the sensor's reading as a multiple of the torque", ge=-100, le=100)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorNoiseParams:
+    std: float = quantity("N*m", "standard deviation of the white noise added to the reading", gt=0, le=1000)
+    seed: float = quantity("1", "seed of the noise draws (numpy PCG64)", ge=0, le=2 ** 63 - 1)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CorneringStiffnessParams:
+    axle: str = choice(("front", "rear"), "the axle whose tyres lose stiffness")
+    fraction: float = quantity("1", "that axle's cornering stiffness as a fraction of its own", gt=0, le=1)
+
+
 PARAMETERS = {"assist_loss": NoParameters, "assist_ramp_down": RampDownParams, "assist_limit": LimitParams,
               "assist_wrong_sign": NoParameters, "motor_current_limit": CurrentLimitParams,
-              "command_delay": DelayParams, "command_drop": DropParams}
+              "command_delay": DelayParams, "command_drop": DropParams,
+              "motor_open_phase": OpenPhaseParams, "column_friction_increase": FrictionParams,
+              "motor_friction_increase": FrictionParams, "torsion_bar_stiffness_change": StiffnessParams,
+              "torque_sensor_offset": SensorOffsetParams, "torque_sensor_gain": SensorGainParams,
+              "torque_sensor_noise": SensorNoiseParams, "torque_sensor_stuck": NoParameters,
+              "torque_sensor_dropout": NoParameters, "cornering_stiffness_drop": CorneringStiffnessParams}
 COMMON_KEYS = ("type", "start", "duration")
+#: Parameters that are whole numbers.
+WHOLE_NUMBERS = {"command_delay": ("steps",), "command_drop": ("seed",), "torque_sensor_noise": ("seed",)}
 
 
 @dataclass(frozen=True)
@@ -126,15 +197,15 @@ def load_faults(section: Any, path: Path, duration: float, motor_mode: str) -> t
             end = start + _seconds(entry["duration"], path, f"{where}.duration", low=0.0, strict=True)
         parameters = {k: v for k, v in entry.items() if k not in COMMON_KEYS}
         params = load_section(PARAMETERS[kind], parameters, path, f"{where}.")
-        if kind == "command_delay" and params.steps != int(params.steps):
-            raise ParameterError(path, f"{where}.steps", f"must be a whole number of steps (got {params.steps:g})")
-        if kind == "command_drop" and params.seed != int(params.seed):
-            raise ParameterError(path, f"{where}.seed", f"must be a whole number (got {params.seed:g})")
+        for name in WHOLE_NUMBERS.get(kind, ()):
+            value = getattr(params, name)
+            if value != int(value):
+                raise ParameterError(path, f"{where}.{name}", f"must be a whole number (got {value:g})")
         faults.append(Fault(kind, start, end, params))
     return tuple(faults)
 
 
-def make_fault(kind: str, start: float, duration: Optional[float] = None, **parameters: float) -> Fault:
+def make_fault(kind: str, start: float, duration: Optional[float] = None, **parameters: Any) -> Fault:
     """One fault from plain values (the Python API: checked as a scenario's entry is), e.g.
     ``make_fault("assist_limit", 2.0, fraction=0.5)``; ``duration`` None: permanent."""
     entry: dict[str, Any] = {"type": kind, "start": {"time": start}, **parameters}
@@ -155,70 +226,148 @@ def _seconds(value: Any, path: Path, key: str, *, low: float, strict: bool = Fal
     return float(value)
 
 
-class FaultedCommand:
-    """The bus and the power stage of one run: the command the plant uses in each step, and which
-    faults act in it (see the module docstring). The set of active faults changes only at a fault's
+class FaultSchedule:
+    """When each fault of a section acts, in steps: the set of active faults changes only at a fault's
     first and last step (found once, from the same t_(k-1) = (k - 1) dt as the definition), so a step
-    does only the work of the faults active in it; the loss draws are made in blocks, one per step
-    (the same stream as one draw a step)."""
-
-    DRAW_BLOCK = 4096
+    does only the work of the faults active in it."""
 
     def __init__(self, faults: Sequence[Fault], dt: float) -> None:
         self.faults = tuple(faults)
         self.dt = dt
         self._spans = [(_first_step(f.start, dt), _first_step(f.end, dt)) for f in self.faults]
+        #: the next step whose active set is to be found (:meth:`enter` is due at it)
+        self.next_change: float = 1
+        #: bit mask of the faults active in the steps from the last :meth:`enter` (bit i: the i-th fault)
+        self.active_faults = 0.0
+
+    def enter(self, k: int) -> list[tuple[int, Fault]]:
+        """The faults (index, fault) active from step k until :attr:`next_change`, in the section's order."""
+        active = [(i, f) for i, (f, (first, end)) in enumerate(zip(self.faults, self._spans)) if first <= k < end]
+        self.next_change = min([b for span in self._spans for b in span if b > k], default=math.inf)
+        self.active_faults = float(sum(1 << i for i, _ in active))
+        return active
+
+
+class _Draws:
+    """One seeded stream per fault (numpy PCG64), its k-th number used in step k whether the fault is
+    active or not, drawn in blocks (the same stream as one draw a step)."""
+
+    BLOCK = 4096
+
+    def __init__(self, seed: float, normal: bool) -> None:
+        generator = np.random.Generator(np.random.PCG64(int(seed)))
+        self._block = (lambda: generator.standard_normal(self.BLOCK)) if normal else \
+            (lambda: generator.random(self.BLOCK))
+        self._values: list[float] = []
+
+    def __call__(self, k: int) -> float:
+        values = self._values
+        while len(values) < k:
+            values.extend(self._block().tolist())
+        return values[k - 1]
+
+
+class PlantFaults:
+    """The faults of one run that act in the plant (module docstring, items 1–4): the command its step
+    k uses (:meth:`command`), the column's parameters (:attr:`steering`, changed at :meth:`enter`) and
+    the torque sensor's reading (:meth:`sensor`, when :attr:`sensing`)."""
+
+    def __init__(self, faults: Sequence[Fault], dt: float, steering: SteeringParams) -> None:
+        self.schedule = FaultSchedule(faults, dt)
+        self.faults = self.schedule.faults
+        self.dt = dt
+        self.nominal_steering = steering
+        #: the column's parameters of the steps from the last :meth:`enter`
+        self.steering = steering
+        #: whether the section has torque-sensor faults (:meth:`sensor` is then called every step)
+        self.sensing = any(f.type in SENSOR_FAULTS for f in self.faults)
         delays = [int(f.params.steps) for f in self.faults if f.type == "command_delay"]
         self._history = deque([0.0] * (max(delays) + 1), maxlen=max(delays) + 1) if delays else None
-        self._generators = {i: np.random.Generator(np.random.PCG64(int(f.params.seed)))
-                            for i, f in enumerate(self.faults) if f.type == "command_drop"}
-        self._draws: dict[int, list[float]] = {i: [] for i in self._generators}
+        self._draws = {i: _Draws(f.params.seed, normal=f.type == "torque_sensor_noise")
+                       for i, f in enumerate(self.faults) if f.type in ("command_drop", "torque_sensor_noise")}
         self._delivered = 0.0
-        self._next_change = 1           # the next step whose active set is to be found
+        self._reading = 0.0                 # the sensor's reading of the step before the last enter
+        self._held: dict[int, float] = {}   # a stuck sensor's reading, by fault
         self._delay: Optional[int] = None
         self._drops: tuple = ()
         self._stages: tuple = ()
-        self.active_faults = 0.0
+        self._sensor_stages: tuple = ()
+
+    @property
+    def next_change(self) -> float:
+        """The next step at which :meth:`enter` is due."""
+        return self.schedule.next_change
+
+    @property
+    def active_faults(self) -> float:
+        """The bit mask of the section's faults active in the last step entered (bit i: the i-th fault)."""
+        return self.schedule.active_faults
+
+    def enter(self, k: int, reading: float) -> bool:
+        """Take the faults active from step k (call it at :attr:`next_change`; ``reading``: the sensor's
+        reading of step k - 1): the bus's delay (the last delay fault listed wins) and loss draws, the
+        power stage's and the sensor's transforms, the column's parameters. True when those parameters
+        changed (the column is then to take them)."""
+        self._reading = reading
+        active = self.schedule.enter(k)
+        delays = [int(f.params.steps) for _, f in active if f.type == "command_delay"]
+        self._delay = delays[-1] if delays else None
+        self._drops = tuple((self._draws[i], f.params.probability) for i, f in active if f.type == "command_drop")
+        self._stages = tuple(_power_stage(f, self.dt) for _, f in active if f.type in POWER_STAGE_FAULTS)
+        for i in [i for i in self._held if i not in dict(active)]:
+            del self._held[i]                      # a stuck fault that ended: stuck anew if it comes again
+        self._sensor_stages = tuple(self._sensor_stage(i, f) for i, f in active if f.type in SENSOR_FAULTS)
+        steering = self.nominal_steering
+        for _, fault in active:
+            if fault.type in COLUMN_FAULTS:
+                steering = _changed_column(steering, fault)
+        changed = steering != self.steering
+        self.steering = steering
+        return changed
 
     def command(self, k: int, received: float) -> float:
         """The command the plant's step k uses, the bus's received one being ``received``."""
         history = self._history
         if history is not None:
             history.append(received)
-        if k >= self._next_change:
-            self._enter(k)
         value = received
         if self._delay is not None:
             value = history[-1 - self._delay]
-        for i, probability in self._drops:
-            if self._draw(i, k) < probability:
+        for draws, probability in self._drops:
+            if draws(k) < probability:
                 value = self._delivered          # the frame is lost: the power stage keeps the last one
         self._delivered = value
         for stage in self._stages:
             value = stage(value, k)
         return value
 
-    def _enter(self, k: int) -> None:
-        """The faults active from step k, until the next step at which one starts or ends: the bus's
-        delay (the last delay fault listed wins) and loss draws, and the power stage's transforms."""
-        active = [(i, f) for i, (f, (first, end)) in enumerate(zip(self.faults, self._spans)) if first <= k < end]
-        self._next_change = min([b for span in self._spans for b in span if b > k], default=math.inf)
-        self.active_faults = float(sum(1 << i for i, _ in active))
-        delays = [int(f.params.steps) for _, f in active if f.type == "command_delay"]
-        self._delay = delays[-1] if delays else None
-        self._drops = tuple((i, f.params.probability) for i, f in active if f.type == "command_drop")
-        self._stages = tuple(_stage(f, self.dt) for _, f in active if f.type in POWER_STAGE_FAULTS)
+    def sensor(self, k: int, torque: float) -> float:
+        """The torque sensor's reading of step k's torsion-bar torque ``torque``."""
+        value = torque
+        for stage in self._sensor_stages:
+            value = stage(value, k)
+        return value
 
-    def _draw(self, i: int, k: int) -> float:
-        """The loss draw of step k of the i-th fault (its stream's k-th number)."""
-        draws = self._draws[i]
-        while len(draws) < k:
-            draws.extend(self._generators[i].random(self.DRAW_BLOCK).tolist())
-        return draws[k - 1]
+    def _sensor_stage(self, i: int, fault: Fault):
+        """The sensor transform ``(value, k) -> value`` of the i-th fault (module docstring, item 4)."""
+        kind, params = fault.type, fault.params
+        if kind == "torque_sensor_offset":
+            offset = params.offset
+            return lambda value, k: value + offset
+        if kind == "torque_sensor_gain":
+            gain = params.gain
+            return lambda value, k: gain * value
+        if kind == "torque_sensor_noise":
+            std, draws = params.std, self._draws[i]
+            return lambda value, k: value + std * draws(k)
+        if kind == "torque_sensor_stuck":
+            held = self._held.setdefault(i, self._reading)
+            return lambda value, k: held
+        return lambda value, k: 0.0          # torque_sensor_dropout
 
 
-def _stage(fault: Fault, dt: float):
-    """The power-stage transform ``(value, k) -> value`` of one fault (module docstring)."""
+def _power_stage(fault: Fault, dt: float):
+    """The power-stage transform ``(value, k) -> value`` of one fault (module docstring, item 2)."""
     kind, params = fault.type, fault.params
     if kind == "assist_loss":
         return lambda value, k: 0.0
@@ -234,6 +383,44 @@ def _stage(fault: Fault, dt: float):
     return lambda value, k: -limit if value < -limit else (limit if value > limit else value)
 
 
+def _changed_column(steering: SteeringParams, fault: Fault) -> SteeringParams:
+    """The column's parameters with one column fault applied (module docstring, item 3)."""
+    kind, params = fault.type, fault.params
+    if kind == "motor_open_phase":
+        return dataclasses.replace(steering, motor_torque_constant=steering.motor_torque_constant * params.torque_fraction,
+                                   motor_back_emf_constant=steering.motor_back_emf_constant * params.torque_fraction)
+    if kind == "column_friction_increase":
+        return dataclasses.replace(steering, column_coulomb_friction=steering.column_coulomb_friction + params.friction)
+    if kind == "motor_friction_increase":      # reflected through the reduction gear: G_a T at the column
+        return dataclasses.replace(steering, column_coulomb_friction=steering.column_coulomb_friction
+                                   + steering.motor_gear_ratio * params.friction)
+    return dataclasses.replace(steering, torsion_bar_stiffness=steering.torsion_bar_stiffness * params.fraction)
+
+
+class VehicleFaults:
+    """The faults of one run that act in the vehicle (``cornering_stiffness_drop``): the cornering
+    stiffness scale of each axle in the steps from the last :meth:`enter`."""
+
+    def __init__(self, faults: Sequence[Fault], dt: float) -> None:
+        self.schedule = FaultSchedule(faults, dt)
+        #: (front, rear) cornering stiffness scale
+        self.stiffness_scale = (1.0, 1.0)
+
+    @property
+    def next_change(self) -> float:
+        return self.schedule.next_change
+
+    def enter(self, k: int) -> bool:
+        """Take the faults active from step k; True when the stiffness scales changed."""
+        scale = {"front": 1.0, "rear": 1.0}
+        for _, fault in self.schedule.enter(k):
+            if fault.type == "cornering_stiffness_drop":
+                scale[fault.params.axle] *= fault.params.fraction
+        changed = (scale["front"], scale["rear"]) != self.stiffness_scale
+        self.stiffness_scale = (scale["front"], scale["rear"])
+        return changed
+
+
 def _first_step(t: float, dt: float) -> float:
     """The first step k whose start t_(k-1) = (k - 1) dt is at or after ``t`` (inf for inf)."""
     if math.isinf(t):
@@ -246,10 +433,16 @@ def _first_step(t: float, dt: float) -> float:
     return k
 
 
-def faulted_command(faults: Sequence[Fault], dt: float) -> Optional[FaultedCommand]:
-    """The run's :class:`FaultedCommand`, or None without faults (the plant then uses the command as sent)."""
-    return FaultedCommand(faults, dt) if faults else None
+def plant_faults(faults: Sequence[Fault], dt: float, steering: SteeringParams) -> Optional[PlantFaults]:
+    """The run's :class:`PlantFaults`, or None without faults the plant owns (it then steps as sent)."""
+    return PlantFaults(faults, dt, steering) if any(f.type in PLANT_FAULTS for f in faults) else None
 
 
-__all__ = ["BUS_FAULTS", "FAULT_TYPES", "Fault", "FaultedCommand", "POWER_STAGE_FAULTS", "faulted_command",
-           "load_faults", "make_fault"]
+def vehicle_faults(faults: Sequence[Fault], dt: float) -> Optional[VehicleFaults]:
+    """The run's :class:`VehicleFaults`, or None without tyre faults."""
+    return VehicleFaults(faults, dt) if any(f.type in TYRE_FAULTS for f in faults) else None
+
+
+__all__ = ["BUS_FAULTS", "COLUMN_FAULTS", "FAULT_TYPES", "Fault", "FaultSchedule", "PLANT_FAULTS", "POWER_STAGE_FAULTS",
+           "PlantFaults", "SENSOR_FAULTS", "TYRE_FAULTS", "VehicleFaults", "load_faults", "make_fault", "plant_faults",
+           "vehicle_faults"]

@@ -126,9 +126,10 @@ def build_parts(scenario: Scenario) -> tuple[DriverPart, ControllerPart, PlantPa
                    x=given.get("x", 0.0), y=given.get("y", 0.0), psi=given.get("psi", 0.0))
         body.derive_outputs(plant.column.road_wheel_angle, driver.speed)
     if initial.steady_state:
-        faults, plant.faults = plant.faults, None       # the steady state of the fault-free car
+        faults = plant.faults, vehicle.faults
+        plant.faults = vehicle.faults = None             # the steady state of the fault-free car
         settle(scenario, driver, controller, plant, vehicle)
-        plant.faults = faults
+        plant.faults, vehicle.faults = faults
     return driver, controller, plant, vehicle
 
 

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from ..driver import make_driver_config
-from ..faults import faulted_command
+from ..faults import plant_faults
 from ..models.steering import SteeringColumn
 from ..scenario import Scenario
 
@@ -24,9 +24,9 @@ class PlantPart:
         self.column = SteeringColumn(scenario.vehicle.steering, scenario.timing.dt,
                                      handwheel_mode=handwheel_mode, motor_mode=motor_mode, rigid=rigid)
         self._column_step = self.column.stepper  # the column's bound step variant
-        # the bus and power stage between the controller and the motor, with the scenario's faults
-        # (eps_sim.faults); None without faults: the command as sent
-        self.faults = faulted_command(scenario.faults, scenario.timing.dt)
+        # the scenario's faults of the bus, the power stage, the column and the torque sensor
+        # (eps_sim.faults); None without such faults: the command as sent, the column as built
+        self.faults = plant_faults(scenario.faults, scenario.timing.dt, scenario.vehicle.steering)
         # input slots
         self.handwheel_input = 0.0
         self.handwheel_rate = 0.0
@@ -40,7 +40,19 @@ class PlantPart:
         return ("handwheel_rate",) if self.column.handwheel_mode == "torque" else ()
 
     def step(self, k: int) -> None:
-        """Step k: the column over [t_k-1, t_k] with the inputs of step k-1 held (the motor command
-        as the faulted bus and power stage deliver it, if the scenario has faults)."""
-        command = self.motor_input if self.faults is None else self.faults.command(k, self.motor_input)
-        self._column_step(self.handwheel_input, self.handwheel_rate, command, self.steering_axis_moment)
+        """Step k: the column over [t_k-1, t_k] with the inputs of step k-1 held. With faults
+        (eps_sim.faults): the motor command as the faulted bus and power stage deliver it, the
+        column's parameters as the active faults change them, the torsion-bar torque it reports as
+        the torque sensor reads it."""
+        faults = self.faults
+        if faults is None:
+            self._column_step(self.handwheel_input, self.handwheel_rate, self.motor_input, self.steering_axis_moment)
+            return
+        column = self.column
+        if k >= faults.next_change and faults.enter(k, column.torsion_bar_torque):
+            column.change_parameters(faults.steering)
+            self._column_step = column.stepper
+        self._column_step(self.handwheel_input, self.handwheel_rate, faults.command(k, self.motor_input),
+                          self.steering_axis_moment)
+        if faults.sensing:
+            column.torsion_bar_torque = faults.sensor(k, column.torsion_bar_torque)

@@ -1,22 +1,31 @@
 """The vehicle body as a lockstep part: road-wheel angle and speed -> body motion and tyre loads."""
 from __future__ import annotations
 
+import dataclasses
+
 from .. import paths
-from ..models.tyres import LinearAxleTyre, make_axle_tyres
+from ..faults import vehicle_faults
+from ..models.tyres import make_axle_tyres
 from ..models.vehicle import VehicleBody
 from ..params.vehicle import VehicleParams
 from ..scenario import Scenario
 
 
-def build_tyres(vehicle: VehicleParams, tyre_model: str):
-    """(front, rear) axle tyres for ``tyre_model`` (one of eps_sim.params.vehicle.TYRE_MODELS)."""
-    if tyre_model == "linear":
-        t = vehicle.tyres
-        return (LinearAxleTyre(t.front_cornering_stiffness, t.front_camber_stiffness, t.pneumatic_trail),
-                LinearAxleTyre(t.rear_cornering_stiffness, t.rear_camber_stiffness, t.pneumatic_trail))
-    import dataclasses
-    chosen = dataclasses.replace(vehicle, tyres=dataclasses.replace(vehicle.tyres, model=tyre_model))
-    return make_axle_tyres(chosen, paths.config_dir())
+def build_tyres(vehicle: VehicleParams, tyre_model: str, stiffness_scale: tuple[float, float] = (1.0, 1.0)):
+    """(front, rear) axle tyres for ``tyre_model`` (one of eps_sim.params.vehicle.TYRE_MODELS), their
+    cornering stiffness times ``stiffness_scale`` (front, rear)."""
+    chosen = vehicle if vehicle.tyres.model == tyre_model else \
+        dataclasses.replace(vehicle, tyres=dataclasses.replace(vehicle.tyres, model=tyre_model))
+    return make_axle_tyres(chosen, paths.config_dir(), stiffness_scale)
+
+
+def with_stiffness_scaled(vehicle: VehicleParams, stiffness_scale: tuple[float, float]) -> VehicleParams:
+    """``vehicle`` with its axle cornering stiffnesses (those the linear models use) times ``stiffness_scale``."""
+    front, rear = stiffness_scale
+    tyres = vehicle.tyres
+    return dataclasses.replace(vehicle, tyres=dataclasses.replace(
+        tyres, front_cornering_stiffness=tyres.front_cornering_stiffness * front,
+        rear_cornering_stiffness=tyres.rear_cornering_stiffness * rear))
 
 
 class VehiclePart:
@@ -26,6 +35,7 @@ class VehiclePart:
                "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle")
 
     def __init__(self, scenario: Scenario, initial_speed: float) -> None:
+        self._vehicle, self._tyre_model = scenario.vehicle, scenario.tyre_model
         front, rear = build_tyres(scenario.vehicle, scenario.tyre_model)
         self.body = VehicleBody(scenario.vehicle, scenario.model.dof, scenario.model.linear, front, rear,
                                 scenario.timing.dt)
@@ -35,7 +45,16 @@ class VehiclePart:
         self.body.speed = initial_speed  # step-0 output: the driver's initial speed
         self._body_step = self.body.stepper  # the body's bound step variant
         self.body.prepare(initial_speed)  # the first step's set-up (discretisation at this speed), done now
+        # the scenario's tyre faults (eps_sim.faults); None without them
+        self.faults = vehicle_faults(scenario.faults, scenario.timing.dt)
 
     def step(self, k: int) -> None:
-        """Step k: the body over [t_k-1, t_k] with the road-wheel angle and speed of step k-1 held."""
+        """Step k: the body over [t_k-1, t_k] with the road-wheel angle and speed of step k-1 held (and
+        the tyres' cornering stiffness as the active faults change it)."""
+        faults = self.faults
+        if faults is not None and k >= faults.next_change and faults.enter(k):
+            scale = faults.stiffness_scale
+            self.body.change_parameters(with_stiffness_scaled(self._vehicle, scale),
+                                        *build_tyres(self._vehicle, self._tyre_model, scale))
+            self._body_step = self.body.stepper
         self._body_step(self.road_wheel_angle, self.speed)

@@ -415,6 +415,21 @@ class SteeringColumn:
             self.handwheel_torque = float(handwheel_torque)
         self._derive_outputs()
 
+    #: The state and outputs a parameter change keeps (:meth:`change_parameters`).
+    KEPT_OVER_A_PARAMETER_CHANGE = ("theta_h", "omega_h", "theta_c", "omega_c", "motor_current", "motor_voltage",
+                                    "handwheel_torque", "theta_m", "omega_m", "torsion_bar_torque", "road_wheel_angle",
+                                    "road_wheel_rate", "motor_torque", "assist_torque_column")
+
+    def change_parameters(self, params: SteeringParams) -> None:
+        """Go on from the present state with ``params`` (a parameter change at a step boundary, e.g. a
+        fault: eps_sim.faults): the step constants and the step variant are those of ``params``, the
+        state and the outputs (those of the step that ended) are kept. Same modes; the friction
+        sub-steps are the default for ``params``. Callers that hold :attr:`stepper` take it again."""
+        kept = {name: getattr(self, name) for name in self.KEPT_OVER_A_PARAMETER_CHANGE}
+        SteeringColumn.__init__(self, params, self.dt, self.handwheel_mode, self.motor_mode, rigid=self.rigid)
+        for name, value in kept.items():
+            setattr(self, name, value)
+
     @property
     def state(self) -> tuple[float, ...]:
         """The state vector in the documented layout (``state_names``)."""

@@ -6,6 +6,7 @@ of one whole axle in eps_sim's signs, and ``cornering_stiffness(F_z)``.
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from ...params.vehicle import VehicleParams
@@ -24,8 +25,12 @@ def magic_formula_path(vehicle: VehicleParams, config_dir: Path) -> Path:
     return path if path.is_absolute() else Path(config_dir) / path
 
 
-def make_axle_tyres(vehicle: VehicleParams, config_dir: Path) -> tuple[AxleTyre, AxleTyre]:
-    """The (front, rear) axle tyres of ``vehicle`` per ``vehicle.tyres.model``.
+def make_axle_tyres(vehicle: VehicleParams, config_dir: Path, stiffness_scale: tuple[float, float] = (1.0, 1.0),
+                    ) -> tuple[AxleTyre, AxleTyre]:
+    """The (front, rear) axle tyres of ``vehicle`` per ``vehicle.tyres.model``, each axle's cornering
+    stiffness times its ``stiffness_scale`` (front, rear; a tyre fault, eps_sim.faults): the linear and
+    brush tyres' C_alpha, the Magic Formula's LKY, the simple Magic Formula's B (its C D, the friction
+    limit, unchanged).
 
     * ``linear``: :class:`LinearAxleTyre` with the axle's cornering and camber stiffness and the
       common ``pneumatic_trail``.
@@ -43,27 +48,39 @@ def make_axle_tyres(vehicle: VehicleParams, config_dir: Path) -> tuple[AxleTyre,
     Raises :class:`~eps_sim.params.ParameterError` for an unreadable or invalid coefficient file.
     """
     tyres = vehicle.tyres
+    front_scale, rear_scale = stiffness_scale
     if tyres.model == "linear":
-        return (LinearAxleTyre(tyres.front_cornering_stiffness, tyres.front_camber_stiffness, tyres.pneumatic_trail),
-                LinearAxleTyre(tyres.rear_cornering_stiffness, tyres.rear_camber_stiffness, tyres.pneumatic_trail))
+        return (LinearAxleTyre(tyres.front_cornering_stiffness * front_scale, tyres.front_camber_stiffness,
+                               tyres.pneumatic_trail),
+                LinearAxleTyre(tyres.rear_cornering_stiffness * rear_scale, tyres.rear_camber_stiffness,
+                               tyres.pneumatic_trail))
     if tyres.model == "brush":
-        return (BrushAxleTyre(tyres.front_cornering_stiffness, tyres.friction_coefficient,
+        return (BrushAxleTyre(tyres.front_cornering_stiffness * front_scale, tyres.friction_coefficient,
                               tyres.contact_half_length, tyres.front_camber_stiffness),
-                BrushAxleTyre(tyres.rear_cornering_stiffness, tyres.friction_coefficient,
+                BrushAxleTyre(tyres.rear_cornering_stiffness * rear_scale, tyres.friction_coefficient,
                               tyres.contact_half_length, tyres.rear_camber_stiffness))
     if tyres.model == "magic_formula":
         coefficients = load_tyre_coefficients(magic_formula_path(vehicle, config_dir))
-        return MagicFormulaAxleTyre(coefficients), MagicFormulaAxleTyre(coefficients)
+        return (MagicFormulaAxleTyre(_stiffness_scaled(coefficients, front_scale)),
+                MagicFormulaAxleTyre(_stiffness_scaled(coefficients, rear_scale)))
     if tyres.model == "simple_magic_formula":
         if tyres.front_simple_magic_formula is None or tyres.rear_simple_magic_formula is None:
             raise ValueError("tyre model simple_magic_formula needs tyres.front_simple_magic_formula and "
                              "tyres.rear_simple_magic_formula")
         front, rear = tyres.front_simple_magic_formula, tyres.rear_simple_magic_formula
-        return (SimpleMagicFormulaAxleTyre(front.B, front.C, front.D, front.E, tyres.front_camber_stiffness,
-                                           tyres.pneumatic_trail),
-                SimpleMagicFormulaAxleTyre(rear.B, rear.C, rear.D, rear.E, tyres.rear_camber_stiffness,
+        return (SimpleMagicFormulaAxleTyre(front.B * front_scale, front.C, front.D, front.E,
+                                           tyres.front_camber_stiffness, tyres.pneumatic_trail),
+                SimpleMagicFormulaAxleTyre(rear.B * rear_scale, rear.C, rear.D, rear.E, tyres.rear_camber_stiffness,
                                            tyres.pneumatic_trail))
     raise ValueError(f"unknown tyre model {tyres.model!r}")
+
+
+def _stiffness_scaled(coefficients: MagicFormulaCoefficients, scale: float) -> MagicFormulaCoefficients:
+    """The coefficients with the cornering stiffness scale LKY times ``scale`` (the same object at 1)."""
+    if scale == 1.0:
+        return coefficients
+    scaling = dataclasses.replace(coefficients.scaling, LKY=coefficients.scaling.LKY * scale)
+    return dataclasses.replace(coefficients, scaling=scaling)
 
 
 __all__ = [

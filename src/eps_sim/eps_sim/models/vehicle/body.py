@@ -135,6 +135,22 @@ class VehicleBody:
             return (self.v, self.r)
         return (self.v, self.r, self.phi, self.phi_dot)
 
+    #: The state and outputs a parameter change keeps (:meth:`change_parameters`).
+    KEPT_OVER_A_PARAMETER_CHANGE = ("speed", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r", "F_yf",
+                                    "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle",
+                                    "road_wheel_angle", "x", "y", "psi")
+
+    def change_parameters(self, vehicle: VehicleParams, front_tyre: AxleTyre | None = None,
+                          rear_tyre: AxleTyre | None = None) -> None:
+        """Go on from the present state and pose with ``vehicle`` and these tyres (a parameter change at
+        a step boundary, e.g. a fault: eps_sim.faults): the model's coefficients are those of the new
+        parameters, the state and the outputs (those of the step that ended) are kept. Same model and
+        dt. Callers that hold :attr:`stepper` take it again."""
+        kept = {name: getattr(self, name) for name in self.KEPT_OVER_A_PARAMETER_CHANGE}
+        VehicleBody.__init__(self, vehicle, self.dof, self.linear, front_tyre, rear_tyre, self.dt)
+        for name, value in kept.items():
+            setattr(self, name, value)
+
     @property
     def pose(self) -> tuple[float, float, float]:
         """World pose (x, y, psi) of the CG."""
