@@ -29,12 +29,22 @@ def test_the_controller_reads_each_slot_from_the_field_that_carries_it():
     ("torque", {"handwheel_input": "effort_handwheel"}),          # the rate is no input in torque mode
 ])
 def test_the_plant_reads_the_handwheel_field_of_its_mode(mode, expected):
-    unread = ("handwheel_rate",) if mode == "torque" else ()
+    unread = (("handwheel_rate",) if mode == "torque" else ()) + ("lateral_acceleration",)
     slots = InputSlots("plant", (codecs.handwheel_command(mode), codecs.motor_command(),
                                  codecs.steering_axis_moment()), mode, unread=unread)
     read = fields_read(slots)
     assert {slot: field for slot, (topic, field) in read.items() if topic == topics.HANDWHEEL_COMMAND} == expected
     assert read["steering_axis_moment"] == (topics.STEERING_AXIS_MOMENT, "torque_z")
+    assert "lateral_acceleration" not in read
+
+
+def test_the_plant_reads_the_lateral_acceleration_from_the_imu_when_a_fault_condition_needs_it():
+    slots = InputSlots("plant", (codecs.handwheel_command("angle"), codecs.motor_command(),
+                                 codecs.steering_axis_moment(), codecs.vehicle_imu()), "angle")
+    assert fields_read(slots)["lateral_acceleration"] == (topics.IMU, "linear_acceleration_y")
+    with pytest.raises(ValueError, match="lateral_acceleration|a_y"):     # read, but its topic not taken
+        InputSlots("plant", (codecs.handwheel_command("angle"), codecs.motor_command(),
+                             codecs.steering_axis_moment()), "angle")
 
 
 def test_the_closed_loop_driver_reads_the_yaw_through_the_quaternion():

@@ -278,6 +278,62 @@ def test_a_front_stiffness_drop_in_a_steady_turn_adds_understeer(tmp_path, fault
     assert after < 0.95 * before
 
 
+# ------------------------------------------------------------------ conditional starts
+def first_step_where(holds) -> int:
+    """The first step k >= 1 whose input (index k - 1) satisfies ``holds`` (an array over steps 0..N)."""
+    return int(np.argmax(holds[:-1])) + 1
+
+
+def test_a_fault_starts_at_the_first_step_its_condition_holds(tmp_path):
+    """Assist lost once a_y > 2 m/s^2 (the plant reads the vehicle's lateral acceleration of the step
+    before): the run is the fault-free one up to that step, no current from it; the recorded signal finds
+    the same start (eps-sim faults' rule)."""
+    from eps_sim.analysis.fault_reaction import started_at
+    free = run(with_faults(tmp_path, None, "free.yaml", driver=WEAVE, initial=None))
+    path = with_faults(tmp_path, [{"type": "assist_loss", "start": {"when": "vehicle.a_y", "above": 2.0}}],
+                       driver=WEAVE, initial=None)
+    scenario = load_scenario(path)
+    engine = BatchEngine(scenario)
+    faulted = engine.run()
+    k0 = first_step_where(free["vehicle.a_y"] > 2.0)
+    assert 50 < k0 < 1000 and free["vehicle.a_y"][k0 - 2] <= 2.0
+    for name in free.signals:
+        assert np.array_equal(faulted[name][:k0], free[name][:k0], equal_nan=True), name
+    assert faulted["plant.motor_current"][k0 - 1] != 0.0 and np.all(faulted["plant.motor_current"][k0:] == 0.0)
+    assert engine.plant.faults.schedule.starts[0] == pytest.approx((k0 - 1) * 0.001, abs=1e-12)
+    assert started_at(scenario.faults[0], faulted.time, faulted.signals) == pytest.approx(faulted.time[k0 - 1])
+
+
+def test_a_crossing_start_after_a_time_lasts_its_duration(tmp_path):
+    """A stuck sensor once the handwheel angle crosses 0 after 0.2 s (the weave's first zero crossing back, at
+    1/(2 f) = 0.714 s), for 0.5 s."""
+    free = run(with_faults(tmp_path, None, "free.yaml", driver=WEAVE, initial=None))
+    faulted = run(with_faults(tmp_path, [{"type": "torque_sensor_stuck", "duration": 0.5,
+                                          "start": {"when": "plant.theta_h", "crosses": 0.0, "after": 0.2}}],
+                              driver=WEAVE, initial=None))
+    angle = free["plant.theta_h"]
+    k0 = first_step_where(np.r_[False, (angle[:-1] > 0.0) & (angle[1:] <= 0.0)] & (free.time >= 0.2))
+    assert free.time[k0 - 1] == pytest.approx(1 / (2 * 0.7), abs=2e-3)
+    reported = faulted["plant.torsion_bar_torque"]
+    assert np.array_equal(faulted["plant.theta_h"][:k0], angle[:k0])
+    assert np.all(reported[k0:k0 + 500] == reported[k0 - 1]) and reported[k0 + 500] != reported[k0 - 1]
+
+
+def test_a_tyre_fault_starts_on_the_vehicles_own_signal(tmp_path):
+    """The rear tyres lose stiffness once the yaw rate is below -0.05 rad/s (the weave's right turn)."""
+    free = run(with_faults(tmp_path, None, "free.yaml", driver=WEAVE, initial=None))
+    faulted = run(with_faults(tmp_path, [{"type": "cornering_stiffness_drop", "axle": "rear", "fraction": 0.5,
+                                          "start": {"when": "vehicle.r", "below": -0.05}}], driver=WEAVE, initial=None))
+    k0 = first_step_where(free["vehicle.r"] < -0.05)
+    assert np.array_equal(faulted["vehicle.r"][:k0], free["vehicle.r"][:k0])
+    assert faulted["vehicle.r"][k0] != free["vehicle.r"][k0]         # step k0 has the dropped stiffness
+
+
+def test_a_condition_that_never_holds_leaves_the_run_fault_free(tmp_path, fault_free):
+    faulted = run(with_faults(tmp_path, [{"type": "assist_loss", "start": {"when": "vehicle.a_y", "above": 50.0}}]))
+    assert all(np.array_equal(faulted[n], fault_free[n], equal_nan=True) for n in fault_free.signals)
+
+
 @pytest.mark.parametrize("faults, key, reason", [
     ([{"type": "assist_vanish", "start": {"time": 1.0}}], "faults[0].type", "unknown fault type 'assist_vanish'"),
     ([{"type": "assist_loss", "start": {"time": 5.0}}], "faults[0].start.time", "not before the end of the run"),
@@ -294,6 +350,18 @@ def test_a_front_stiffness_drop_in_a_steady_turn_adds_understeer(tmp_path, fault
     ([{"type": "torque_sensor_noise", "start": {"time": 1.0}, "std": 0.1, "seed": 2.5}], "faults[0].seed",
      "whole number"),
     ([{"type": "torque_sensor_gain", "start": {"time": 1.0}, "gain": float("nan")}], "faults[0].gain", "nan"),
+    ([{"type": "assist_loss", "start": {"when": "vehicle.x", "above": 1.0}}], "faults[0].start.when",
+     "not a signal a assist_loss fault sees"),
+    ([{"type": "cornering_stiffness_drop", "axle": "front", "fraction": 0.5,
+       "start": {"when": "plant.theta_h", "above": 1.0}}], "faults[0].start.when", "not a signal"),
+    ([{"type": "assist_loss", "start": {"when": "vehicle.a_y", "above": 1.0, "below": 2.0}}], "faults[0].start",
+     "exactly one of"),
+    ([{"type": "assist_loss", "start": {"when": "vehicle.a_y", "above": "high"}}], "faults[0].start.above",
+     "finite number"),
+    ([{"type": "assist_loss", "start": {"when": "vehicle.a_y", "above": 1.0, "after": 9.0}}],
+     "faults[0].start.after", "not before the end"),
+    ([{"type": "assist_loss", "start": {"when": "vehicle.a_y", "over": 1.0}}], "faults[0].start.over",
+     "unknown key"),
     ({"type": "assist_loss"}, "faults", "expected a list"),
 ])
 def test_a_bad_fault_definition_is_refused_naming_file_key_and_reason(tmp_path, faults, key, reason):
@@ -317,7 +385,8 @@ def test_faulted_variants_run_alone_in_a_sweep():
 def test_a_faulted_ros_run_equals_the_faulted_batch_run(tmp_path):
     """The faults act in the plant and vehicle parts, which the nodes step as the batch engine does (the bus,
     the power stage, the torque sensor, the column's and the tyres' parameters): the recorded bag carries the
-    batch trajectory, field by field (every node its own process)."""
+    batch trajectory, field by field (every node its own process). The conditional start on a_y makes the
+    plant take /vehicle/imu."""
     from helpers import isolated_env
 
     from eps_sim.analysis.signals import load_signals
@@ -327,7 +396,9 @@ def test_a_faulted_ros_run_equals_the_faulted_batch_run(tmp_path):
                                   {"type": "torque_sensor_noise", "start": {"time": 0.1}, "std": 0.1, "seed": 4},
                                   {"type": "torsion_bar_stiffness_change", "start": {"time": 0.3}, "fraction": 0.8},
                                   {"type": "cornering_stiffness_drop", "start": {"time": 0.4}, "axle": "rear",
-                                   "fraction": 0.8}],
+                                   "fraction": 0.8},
+                                  {"type": "assist_limit", "start": {"when": "vehicle.a_y", "above": 1.5},
+                                   "fraction": 0.7}],
                        timing={"dt": 0.001, "duration": 1.0}, driver=WEAVE, initial=None)
     scenario = load_scenario(path)
     batch = BatchEngine(scenario).run()
@@ -359,7 +430,7 @@ def test_eps_sim_faults_measures_each_fault_against_the_fault_free_run(tmp_path,
     path = with_faults(tmp_path, faults)
     proc = faults_cli(path, "--out", tmp_path / "out")
     assert proc.returncode == 0, proc.stderr
-    assert "0_assist_loss: handwheel torque step 3.312 N*m" in proc.stdout
+    assert "0_assist_loss: from 2 s: handwheel torque step 3.312 N*m" in proc.stdout
     doc = json.loads((tmp_path / "out" / "faults.json").read_text())
     assert [f["name"] for f in doc["faults"]] == ["0_assist_loss", "1_assist_limit"] and doc["engine"] == "batch"
     loss = run(with_faults(tmp_path, faults[:1], "loss.yaml"))
@@ -398,7 +469,9 @@ def test_eps_sim_faults_through_the_simulator_gives_the_batch_figures(tmp_path):
     import json
 
     from helpers import isolated_env
-    path = with_faults(tmp_path, [{"type": "assist_ramp_down", "start": {"time": 0.4}, "ramp_time": 0.2}],
+    path = with_faults(tmp_path, [{"type": "assist_ramp_down", "start": {"time": 0.4}, "ramp_time": 0.2},
+                                  {"type": "assist_limit", "fraction": 0.5,
+                                   "start": {"when": "vehicle.a_y", "above": 3.0, "after": 0.6}}],
                        timing={"dt": 0.001, "duration": 1.2})
     batch = faults_cli(path, "--out", tmp_path / "batch")
     ros = subprocess.run([sys.executable, "-m", "eps_sim.cli", "faults", str(path), "--out", str(tmp_path / "ros"),
@@ -407,6 +480,20 @@ def test_eps_sim_faults_through_the_simulator_gives_the_batch_figures(tmp_path):
     a, b = (json.loads((tmp_path / d / "faults.json").read_text()) for d in ("batch", "ros"))
     assert b["engine"] == "ros" and a["faults"][0]["metrics"]["handwheel_torque_step_Nm"] > 0.5
     assert a["faults"][0]["metrics"] == b["faults"][0]["metrics"]     # the same runs, bit for bit
+    assert a["faults"][1]["metrics"]["start_s"] == pytest.approx(0.6)   # (the steady turn: a_y 3.7 m/s^2)
+    assert a["faults"][1]["metrics"] == b["faults"][1]["metrics"]     # the start found in the bag's signals
+
+
+def test_eps_sim_faults_reports_a_condition_that_never_held(tmp_path):
+    path = with_faults(tmp_path, [{"type": "assist_loss", "start": {"time": 1.0}},
+                                  {"type": "assist_loss", "start": {"when": "vehicle.a_y", "above": 50.0}}],
+                       timing={"dt": 0.001, "duration": 2.0})
+    proc = faults_cli(path, "--out", tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr
+    assert "1_assist_loss: not started (its condition never held)" in proc.stdout
+    assert "0_assist_loss: from 1 s:" in proc.stdout
+    rows = (tmp_path / "out" / "faults.csv").read_text().splitlines()
+    assert rows[2].split(",")[:3] == ["1_assist_loss", "assist_loss", "not started"]
 
 
 def test_one_shipped_example_per_fault_type_and_each_changes_the_run(tmp_path):

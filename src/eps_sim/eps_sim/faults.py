@@ -11,9 +11,9 @@ as the built-in one does. Every fault site is in a part that the batch engine an
 * the **column's parameters** (the motor's torque constant, friction, the torsion bar), in the plant;
 * the **tyres'** cornering stiffness on one axle, in :class:`eps_sim.parts.VehiclePart`.
 
-Each fault has a ``type``, a ``start`` (``{time: s}``: sim time) and a ``duration`` (s; omitted:
-permanent). It is active in step k, the step over [t_(k-1), t_k], when start <= t_(k-1) < start +
-duration. In the plant's step k (in this order):
+Each fault has a ``type``, a ``start`` (``{time: s}``: sim time; or a condition, :class:`Condition`)
+and a ``duration`` (s; omitted: permanent). It is active in step k, the step over [t_(k-1), t_k], when
+start <= t_(k-1) < start + duration. In the plant's step k (in this order):
 
 1. the bus: ``command_delay`` (``steps`` n >= 1): the command received n steps before;
    ``command_drop`` (``probability`` p, ``seed``): with probability p the step's frame is lost and
@@ -154,14 +154,44 @@ COMMON_KEYS = ("type", "start", "duration")
 WHOLE_NUMBERS = {"command_delay": ("steps",), "command_drop": ("seed",), "torque_sensor_noise": ("seed",)}
 
 
+#: How a conditional start compares its signal's value of the step before, v_(k-1), with its level L.
+CONDITION_KINDS = ("above", "below", "crosses")
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A conditional start, ``{when: SIGNAL, above|below|crosses: L, after: s}``: the fault starts at the
+    first step k (with t_(k-1) >= ``after``) whose input, the signal's value of the step before v_(k-1),
+    is above L (v_(k-1) > L), below L (v_(k-1) < L), or has crossed L since the step before that
+    (v_(k-2) < L <= v_(k-1) or v_(k-2) > L >= v_(k-1)). SIGNAL is a trajectory signal name (a part's
+    output, ``vehicle.a_y``, ``plant.theta_h``) the part that owns the fault sees (:func:`load_faults`)."""
+
+    signal: str
+    kind: str
+    level: float
+
+    def met(self, previous: float, value: float) -> bool:
+        """Whether the condition holds with v_(k-2) = ``previous`` (nan at step 1) and v_(k-1) = ``value``."""
+        level = self.level
+        if self.kind == "above":
+            return value > level
+        if self.kind == "below":
+            return value < level
+        return previous < level <= value or previous > level >= value
+
+
 @dataclass(frozen=True)
 class Fault:
-    """One fault of the section: its type, when it acts [s] and its parameters."""
+    """One fault of the section: its type, when it acts [s] and its parameters. A conditional start
+    (``condition``) starts it at the first step its condition holds from ``start`` (the ``after`` time) on;
+    it then lasts ``duration``."""
 
     type: str
     start: float
-    end: float                 # start + duration; inf: permanent
+    end: float                 # start + duration; inf: permanent (a conditional start: inf until it starts)
     params: Any
+    duration: float = math.inf
+    condition: Optional[Condition] = None
 
 
 def load_faults(section: Any, path: Path, duration: float, motor_mode: str) -> tuple[Fault, ...]:
@@ -185,30 +215,62 @@ def load_faults(section: Any, path: Path, duration: float, motor_mode: str) -> t
         if kind == "motor_current_limit" and motor_mode != "current":
             raise ParameterError(path, f"{where}.type", "motor_current_limit needs a controller with current output "
                                                         f"(this one outputs {motor_mode})")
-        start_entry = entry.get("start")
-        if not isinstance(start_entry, Mapping) or set(start_entry) != {"time"}:
-            raise ParameterError(path, f"{where}.start", "expected {time: s} (sim time the fault starts)")
-        start = _seconds(start_entry["time"], path, f"{where}.start.time", low=0.0)
+        start, condition = _start(entry.get("start"), kind, path, f"{where}.start")
         if start >= duration:
-            raise ParameterError(path, f"{where}.start.time", f"{start:g} s is not before the end of the run "
-                                                              f"({duration:g} s)")
-        end = math.inf
+            key = f"{where}.start.time" if condition is None else f"{where}.start.after"
+            raise ParameterError(path, key, f"{start:g} s is not before the end of the run ({duration:g} s)")
+        length = math.inf
         if entry.get("duration") is not None:
-            end = start + _seconds(entry["duration"], path, f"{where}.duration", low=0.0, strict=True)
+            length = _seconds(entry["duration"], path, f"{where}.duration", low=0.0, strict=True)
+        end = start + length if condition is None else math.inf
         parameters = {k: v for k, v in entry.items() if k not in COMMON_KEYS}
         params = load_section(PARAMETERS[kind], parameters, path, f"{where}.")
         for name in WHOLE_NUMBERS.get(kind, ()):
             value = getattr(params, name)
             if value != int(value):
                 raise ParameterError(path, f"{where}.{name}", f"must be a whole number (got {value:g})")
-        faults.append(Fault(kind, start, end, params))
+        faults.append(Fault(kind, start, end, params, length, condition))
     return tuple(faults)
 
 
-def make_fault(kind: str, start: float, duration: Optional[float] = None, **parameters: Any) -> Fault:
+def condition_signals(kind: str) -> tuple[str, ...]:
+    """The signals a conditional start of a fault of type ``kind`` can name: those its part sees."""
+    from .parts import PlantPart, VehiclePart
+    return PlantPart.CONDITION_SIGNALS if kind in PLANT_FAULTS else VehiclePart.CONDITION_SIGNALS
+
+
+def _start(entry: Any, kind: str, path: Path, where: str) -> tuple[float, Optional[Condition]]:
+    """(start or earliest start [s], condition) of ``{time: s}`` or ``{when: SIGNAL, KIND: level, after: s}``."""
+    if isinstance(entry, Mapping) and set(entry) == {"time"}:
+        return _seconds(entry["time"], path, f"{where}.time", low=0.0), None
+    if not isinstance(entry, Mapping) or "when" not in entry:
+        raise ParameterError(path, where, "expected {time: s} (sim time the fault starts) or "
+                                          "{when: SIGNAL, above|below|crosses: value, after: s} (a condition)")
+    unknown = sorted(set(entry) - {"when", "after", *CONDITION_KINDS})
+    if unknown:
+        raise ParameterError(path, f"{where}.{unknown[0]}", f"unknown key (known: when, {', '.join(CONDITION_KINDS)}, "
+                                                           "after)")
+    signal = entry["when"]
+    known = condition_signals(kind)
+    if signal not in known:
+        raise ParameterError(path, f"{where}.when", f"{signal!r} is not a signal a {kind} fault sees (one of: "
+                                                   f"{', '.join(known)})")
+    kinds = [k for k in CONDITION_KINDS if k in entry]
+    if len(kinds) != 1:
+        raise ParameterError(path, where, f"give exactly one of {', '.join(CONDITION_KINDS)} (got {len(kinds)})")
+    level = entry[kinds[0]]
+    if isinstance(level, bool) or not isinstance(level, (int, float)) or not math.isfinite(level):
+        raise ParameterError(path, f"{where}.{kinds[0]}", f"must be a finite number in SI units (got {level!r})")
+    after = _seconds(entry.get("after", 0.0), path, f"{where}.after", low=0.0)
+    return after, Condition(signal, kinds[0], float(level))
+
+
+def make_fault(kind: str, start: Any, duration: Optional[float] = None, **parameters: Any) -> Fault:
     """One fault from plain values (the Python API: checked as a scenario's entry is), e.g.
-    ``make_fault("assist_limit", 2.0, fraction=0.5)``; ``duration`` None: permanent."""
-    entry: dict[str, Any] = {"type": kind, "start": {"time": start}, **parameters}
+    ``make_fault("assist_limit", 2.0, fraction=0.5)`` or ``make_fault("assist_loss", {"when": "vehicle.a_y",
+    "above": 3.0})``; ``duration`` None: permanent."""
+    entry: dict[str, Any] = {"type": kind, "start": start if isinstance(start, Mapping) else {"time": start},
+                             **parameters}
     if duration is not None:
         entry["duration"] = duration
     return load_faults([entry], Path("<make_fault>"), math.inf, "current")[0]
@@ -228,17 +290,43 @@ def _seconds(value: Any, path: Path, key: str, *, low: float, strict: bool = Fal
 
 class FaultSchedule:
     """When each fault of a section acts, in steps: the set of active faults changes only at a fault's
-    first and last step (found once, from the same t_(k-1) = (k - 1) dt as the definition), so a step
-    does only the work of the faults active in it."""
+    first and last step (found once, from the same t_(k-1) = (k - 1) dt as the definition; for a
+    conditional start, at the step its condition holds: :meth:`watch`), so a step does only the work of
+    the faults active in it."""
 
     def __init__(self, faults: Sequence[Fault], dt: float) -> None:
         self.faults = tuple(faults)
         self.dt = dt
-        self._spans = [(_first_step(f.start, dt), _first_step(f.end, dt)) for f in self.faults]
+        #: each fault's start [s] (a conditional one's: nan until it starts)
+        self.starts = [math.nan if f.condition is not None else f.start for f in self.faults]
+        self._spans = [(math.inf, math.inf) if f.condition is not None else (_first_step(f.start, dt),
+                                                                             _first_step(f.end, dt))
+                       for f in self.faults]
+        #: (index, condition, earliest step) of the conditional starts still to come
+        self._pending = [(i, f.condition, _first_step(f.start, dt)) for i, f in enumerate(self.faults)
+                         if f.condition is not None]
+        self._previous = dict.fromkeys([i for i, _, _ in self._pending], math.nan)
+        #: whether :meth:`watch` is to be called (a conditional start is still to come)
+        self.watching = bool(self._pending)
         #: the next step whose active set is to be found (:meth:`enter` is due at it)
         self.next_change: float = 1
         #: bit mask of the faults active in the steps from the last :meth:`enter` (bit i: the i-th fault)
         self.active_faults = 0.0
+
+    def watch(self, k: int, value_of) -> None:
+        """Step k's check of the conditional starts still to come: ``value_of(signal)`` is the signal's
+        value of step k - 1 (the part's input or output). A start that holds makes k its first step."""
+        for entry in list(self._pending):
+            i, condition, earliest = entry
+            value = value_of(condition.signal)
+            previous, self._previous[i] = self._previous[i], value
+            if k >= earliest and condition.met(previous, value):
+                start = (k - 1) * self.dt
+                self.starts[i] = start
+                self._spans[i] = (k, _first_step(start + self.faults[i].duration, self.dt))
+                self.next_change = min(self.next_change, k)
+                self._pending.remove(entry)
+        self.watching = bool(self._pending)
 
     def enter(self, k: int) -> list[tuple[int, Fault]]:
         """The faults (index, fault) active from step k until :attr:`next_change`, in the section's order."""
@@ -246,6 +334,21 @@ class FaultSchedule:
         self.next_change = min([b for span in self._spans for b in span if b > k], default=math.inf)
         self.active_faults = float(sum(1 << i for i, _ in active))
         return active
+
+
+def first_started_step(fault: Fault, values: Sequence[float], dt: float) -> Optional[int]:
+    """The first step of a conditionally started ``fault`` in a run whose signal of its condition had
+    ``values`` at steps 0, 1, ... (a recorded run: the same rule as :meth:`FaultSchedule.watch`), or None."""
+    condition = fault.condition
+    assert condition is not None
+    earliest = _first_step(fault.start, dt)
+    previous = math.nan
+    for k in range(1, len(values)):
+        value = float(values[k - 1])
+        if k >= earliest and condition.met(previous, value):
+            return k
+        previous = value
+    return None
 
 
 class _Draws:
@@ -299,6 +402,11 @@ class PlantFaults:
         return self.schedule.next_change
 
     @property
+    def watching(self) -> bool:
+        """Whether a conditional start is still to come (:meth:`FaultSchedule.watch` each step)."""
+        return self.schedule.watching
+
+    @property
     def active_faults(self) -> float:
         """The bit mask of the section's faults active in the last step entered (bit i: the i-th fault)."""
         return self.schedule.active_faults
@@ -313,7 +421,8 @@ class PlantFaults:
         delays = [int(f.params.steps) for _, f in active if f.type == "command_delay"]
         self._delay = delays[-1] if delays else None
         self._drops = tuple((self._draws[i], f.params.probability) for i, f in active if f.type == "command_drop")
-        self._stages = tuple(_power_stage(f, self.dt) for _, f in active if f.type in POWER_STAGE_FAULTS)
+        self._stages = tuple(_power_stage(f, self.schedule.starts[i], self.dt) for i, f in active
+                             if f.type in POWER_STAGE_FAULTS)
         for i in [i for i in self._held if i not in dict(active)]:
             del self._held[i]                      # a stuck fault that ended: stuck anew if it comes again
         self._sensor_stages = tuple(self._sensor_stage(i, f) for i, f in active if f.type in SENSOR_FAULTS)
@@ -366,13 +475,14 @@ class PlantFaults:
         return lambda value, k: 0.0          # torque_sensor_dropout
 
 
-def _power_stage(fault: Fault, dt: float):
-    """The power-stage transform ``(value, k) -> value`` of one fault (module docstring, item 2)."""
+def _power_stage(fault: Fault, start: float, dt: float):
+    """The power-stage transform ``(value, k) -> value`` of one fault that started at ``start`` [s]
+    (module docstring, item 2)."""
     kind, params = fault.type, fault.params
     if kind == "assist_loss":
         return lambda value, k: 0.0
     if kind == "assist_ramp_down":
-        start, ramp = fault.start, params.ramp_time
+        ramp = params.ramp_time
         return lambda value, k: value * max(0.0, 1.0 - ((k - 1) * dt - start) / ramp)
     if kind == "assist_limit":
         fraction = params.fraction
@@ -410,6 +520,10 @@ class VehicleFaults:
     def next_change(self) -> float:
         return self.schedule.next_change
 
+    @property
+    def watching(self) -> bool:
+        return self.schedule.watching
+
     def enter(self, k: int) -> bool:
         """Take the faults active from step k; True when the stiffness scales changed."""
         scale = {"front": 1.0, "rear": 1.0}
@@ -443,6 +557,7 @@ def vehicle_faults(faults: Sequence[Fault], dt: float) -> Optional[VehicleFaults
     return VehicleFaults(faults, dt) if any(f.type in TYRE_FAULTS for f in faults) else None
 
 
-__all__ = ["BUS_FAULTS", "COLUMN_FAULTS", "FAULT_TYPES", "Fault", "FaultSchedule", "PLANT_FAULTS", "POWER_STAGE_FAULTS",
+__all__ = ["BUS_FAULTS", "COLUMN_FAULTS", "CONDITION_KINDS", "Condition", "FAULT_TYPES", "Fault", "FaultSchedule",
+           "first_started_step", "condition_signals", "PLANT_FAULTS", "POWER_STAGE_FAULTS",
            "PlantFaults", "SENSOR_FAULTS", "TYRE_FAULTS", "VehicleFaults", "load_faults", "make_fault", "plant_faults",
            "vehicle_faults"]

@@ -94,20 +94,35 @@ def _write_scenario(path: Path, data: dict[str, Any], faults: list[dict[str, Any
     return target
 
 
-def _run(scenario_path: Path, out: Path, ros: bool) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def _run(scenario_path: Path, out: Path, ros: bool, extra: tuple[str, ...] = ()
+         ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(time, the NEEDED signals and ``extra`` ones) of one run."""
     from ..scenario import load_scenario
+    needed = NEEDED + tuple(name for name in extra if name not in NEEDED)
     scenario = load_scenario(scenario_path)
     if not ros:
         from ..batch.engine import BatchEngine
         trajectory = BatchEngine(scenario).run()
-        return trajectory.time, {name: trajectory[name] for name in NEEDED}
+        return trajectory.time, {name: trajectory[name] for name in needed}
     from ..runner import run_scenario
     from .signals import load_signals
     result = run_scenario(scenario, out, overwrite=True)
     if result.returncode != 0:
         raise RuntimeError(f"{scenario_path.name}: {result.message}")
     run = load_signals(out / "bag")
-    return run.time, {name: run[name] for name in NEEDED}
+    return run.time, {name: run[name] for name in needed}
+
+
+def started_at(fault: Any, time: np.ndarray, signals: dict[str, np.ndarray]) -> Optional[float]:
+    """When ``fault`` started in a run [s]: its start time, or for a conditional start the step its
+    condition held in the run's own signals (eps_sim.faults.first_started_step: the plant's rule), None
+    if it never did."""
+    if fault.condition is None:
+        return fault.start
+    from ..faults import first_started_step
+    dt = float(time[1] - time[0])
+    k = first_started_step(fault, signals[fault.condition.signal], dt)
+    return None if k is None else float(time[k - 1])
 
 
 def run_faults(scenario: Path, out: Path, ros: bool = False) -> dict[str, Any]:
@@ -126,10 +141,15 @@ def run_faults(scenario: Path, out: Path, ros: bool = False) -> dict[str, Any]:
     for i, (entry, fault) in enumerate(zip(entries, loaded.faults)):
         name = f"{i}_{fault.type}"
         path = _write_scenario(scenario, data, [entry], work / f"{name}.yaml")
-        time_f, faulted = _run(path, out / "runs" / name, ros)
-        metrics = reaction(free, faulted, time_f, fault.start)
-        plot = _plot(time, free, faulted, fault, out / f"{name}.png")
-        results.append({"name": name, "definition": entry, "metrics": metrics, "plot": plot})
+        extra = (fault.condition.signal,) if fault.condition is not None else ()
+        time_f, faulted = _run(path, out / "runs" / name, ros, extra)
+        start = started_at(fault, time_f, faulted)
+        if start is None:                    # a condition that never held: the fault-free run
+            results.append({"name": name, "definition": entry, "started": False, "metrics": None, "plot": None})
+            continue
+        metrics = reaction(free, faulted, time_f, start)
+        plot = _plot(time, free, faulted, fault, start, out / f"{name}.png")
+        results.append({"name": name, "definition": entry, "started": True, "metrics": metrics, "plot": plot})
     summary = {"scenario": str(scenario), "engine": "ros" if ros else "batch", "faults": results,
                "not_yet": "time to safe state (no supervision), controllability class, ISO 11270 / UN R79 "
                           "verdicts, fault matrices (issue 15)"}
@@ -147,6 +167,9 @@ def _write_table(results: list[dict[str, Any]], path: Path) -> None:
         writer.writerow(head)
         for r in results:
             m = r["metrics"]
+            if m is None:                    # never started
+                writer.writerow([r["name"], r["definition"]["type"], "not started"])
+                continue
             row = [r["name"], r["definition"]["type"], m["start_s"], m["handwheel_torque_step_Nm"],
                    m["handwheel_torque_rate_max_Nm_s"]]
             for d in m["deviations"]:
@@ -154,7 +177,7 @@ def _write_table(results: list[dict[str, Any]], path: Path) -> None:
             writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
 
 
-def _plot(time: np.ndarray, free: dict, faulted: dict, fault: Any, path: Path) -> Optional[str]:
+def _plot(time: np.ndarray, free: dict, faulted: dict, fault: Any, start: float, path: Path) -> Optional[str]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -164,13 +187,13 @@ def _plot(time: np.ndarray, free: dict, faulted: dict, fault: Any, path: Path) -
     for ax, (name, label, scale) in zip(axes, rows):
         ax.plot(time, free[name] * scale, color="0.55", label="fault-free")
         ax.plot(time, faulted[name] * scale, color="tab:red", label=f"{fault.type}")
-        ax.axvline(fault.start, color="black", linewidth=0.7, linestyle=":")
+        ax.axvline(start, color="black", linewidth=0.7, linestyle=":")
         ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("time [s]")
-    ends = "permanent" if math.isinf(fault.end) else f"until {fault.end:g} s"
-    fig.suptitle(f"{fault.type} from {fault.start:g} s ({ends}) against the fault-free run", fontsize=10)
+    ends = "permanent" if math.isinf(fault.duration) else f"until {start + fault.duration:g} s"
+    fig.suptitle(f"{fault.type} from {start:g} s ({ends}) against the fault-free run", fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path.name
@@ -188,8 +211,11 @@ def cmd_faults(args: argparse.Namespace) -> int:
         return 2
     for r in summary["faults"]:
         m = r["metrics"]
+        if m is None:
+            print(f"{r['name']}: not started (its condition never held)")
+            continue
         last = m["deviations"][-1]
-        print(f"{r['name']}: handwheel torque step {m['handwheel_torque_step_Nm']:.3f} N*m (rate up to "
+        print(f"{r['name']}: from {m['start_s']:g} s: handwheel torque step {m['handwheel_torque_step_Nm']:.3f} N*m (rate up to "
               f"{m['handwheel_torque_rate_max_Nm_s']:.1f} N*m/s); within {last['window_s']:g} s: yaw rate "
               f"{last['yaw_rate_deg_s']:.3f} deg/s, lateral position {last['lateral_position_m']:.3f} m off the "
               "fault-free run")

@@ -25,6 +25,8 @@ class SteeringPlantNode(ParticipantNode):
         _, _, self.part, _ = build_parts(scenario)          # (in the scenario's initial state)
         self.column = self.part.column
         taken = (codecs.handwheel_command(self.handwheel_mode), codecs.motor_command(), codecs.steering_axis_moment())
+        if "lateral_acceleration" not in self.part.unread_inputs:     # a fault's conditional start reads a_y
+            taken += (codecs.vehicle_imu(),)
         self.inputs = InputSlots("plant", taken, self.handwheel_mode, unread=self.part.unread_inputs)
         self.start([self.raw_input(codec) for codec in taken])
         self.motor = Publication(codecs.motor_state(), "plant")

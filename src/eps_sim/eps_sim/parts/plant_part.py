@@ -5,12 +5,19 @@ from ..driver import make_driver_config
 from ..faults import plant_faults
 from ..models.steering import SteeringColumn
 from ..scenario import Scenario
+from .wiring import WIRING
+
+#: The plant's input slots that only a fault's conditional start reads (eps_sim.faults), by the
+#: signal they carry: the vehicle's outputs wired to the plant (parts.wiring.WIRING).
+_VEHICLE_INPUTS = {f"{source}.{output}": slot for part, slot, source, output in WIRING
+                   if part == "plant" and source == "vehicle"}
 
 
 class PlantPart:
     """Inputs (step k-1): handwheel command (torque, or angle and rate), motor command,
-    steering-axis moment from the vehicle. With the driver's ``input: road_wheel`` the steering is
-    rigid (SteeringColumn ``rigid``): the road-wheel angle is the driver's.
+    steering-axis moment from the vehicle (and its lateral acceleration, read only when a fault's
+    conditional start names it). With the driver's ``input: road_wheel`` the steering is rigid
+    (SteeringColumn ``rigid``): the road-wheel angle is the driver's.
 
     Outputs: the column's angles, rates and torques (attributes of ``column``).
     """
@@ -18,6 +25,10 @@ class PlantPart:
     OUTPUTS = ("theta_h", "omega_h", "theta_c", "omega_c", "theta_m", "omega_m", "road_wheel_angle",
                "road_wheel_rate", "torsion_bar_torque", "handwheel_torque", "motor_current", "motor_voltage",
                "motor_torque", "assist_torque_column")
+    #: What a conditional start of a plant fault can name: the plant's outputs and the vehicle's inputs.
+    CONDITION_SIGNALS = tuple(f"plant.{output}" for output in OUTPUTS) + tuple(_VEHICLE_INPUTS)
+    #: Input slots only a conditional start reads.
+    CONDITION_INPUTS = tuple(slot for slot in _VEHICLE_INPUTS.values() if slot != "steering_axis_moment")
 
     def __init__(self, scenario: Scenario, handwheel_mode: str, motor_mode: str) -> None:
         rigid = make_driver_config(scenario.driver, str(scenario.path)).input == "road_wheel"
@@ -32,12 +43,22 @@ class PlantPart:
         self.handwheel_rate = 0.0
         self.motor_input = 0.0
         self.steering_axis_moment = 0.0
+        self.lateral_acceleration = 0.0
+        watched = {f.condition.signal for f in scenario.faults if f.condition is not None}
+        self._unread_conditions = tuple(slot for slot in self.CONDITION_INPUTS
+                                        if not any(_VEHICLE_INPUTS.get(signal) == slot for signal in watched))
 
     @property
     def unread_inputs(self) -> tuple[str, ...]:
         """Input slots ``step`` never reads: the handwheel rate in torque mode (the handwheel is
         then a state of the column). The gather leaves these out (see DriverPart.unread_inputs)."""
-        return ("handwheel_rate",) if self.column.handwheel_mode == "torque" else ()
+        rate = ("handwheel_rate",) if self.column.handwheel_mode == "torque" else ()
+        return rate + self._unread_conditions
+
+    def condition_value(self, signal: str) -> float:
+        """The value of step k - 1 of a signal a conditional start names (CONDITION_SIGNALS), at step k's start."""
+        part, name = signal.split(".")
+        return getattr(self.column, name) if part == "plant" else getattr(self, _VEHICLE_INPUTS[signal])
 
     def step(self, k: int) -> None:
         """Step k: the column over [t_k-1, t_k] with the inputs of step k-1 held. With faults
@@ -49,6 +70,8 @@ class PlantPart:
             self._column_step(self.handwheel_input, self.handwheel_rate, self.motor_input, self.steering_axis_moment)
             return
         column = self.column
+        if faults.watching:
+            faults.schedule.watch(k, self.condition_value)
         if k >= faults.next_change and faults.enter(k, column.torsion_bar_torque):
             column.change_parameters(faults.steering)
             self._column_step = column.stepper

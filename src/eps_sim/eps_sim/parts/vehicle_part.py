@@ -33,6 +33,8 @@ class VehiclePart:
 
     OUTPUTS = ("x", "y", "psi", "speed", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r", "F_yf",
                "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle")
+    #: What a conditional start of a tyre fault can name: the vehicle's outputs.
+    CONDITION_SIGNALS = tuple(f"vehicle.{output}" for output in OUTPUTS)
 
     def __init__(self, scenario: Scenario, initial_speed: float) -> None:
         self._vehicle, self._tyre_model = scenario.vehicle, scenario.tyre_model
@@ -52,9 +54,16 @@ class VehiclePart:
         """Step k: the body over [t_k-1, t_k] with the road-wheel angle and speed of step k-1 held (and
         the tyres' cornering stiffness as the active faults change it)."""
         faults = self.faults
-        if faults is not None and k >= faults.next_change and faults.enter(k):
-            scale = faults.stiffness_scale
-            self.body.change_parameters(with_stiffness_scaled(self._vehicle, scale),
-                                        *build_tyres(self._vehicle, self._tyre_model, scale))
-            self._body_step = self.body.stepper
+        if faults is not None:
+            if faults.watching:
+                faults.schedule.watch(k, self.condition_value)
+            if k >= faults.next_change and faults.enter(k):
+                scale = faults.stiffness_scale
+                self.body.change_parameters(with_stiffness_scaled(self._vehicle, scale),
+                                            *build_tyres(self._vehicle, self._tyre_model, scale))
+                self._body_step = self.body.stepper
         self._body_step(self.road_wheel_angle, self.speed)
+
+    def condition_value(self, signal: str) -> float:
+        """The value of step k - 1 of a signal a conditional start names (CONDITION_SIGNALS), at step k's start."""
+        return getattr(self.body, signal.split(".")[1])

@@ -38,6 +38,7 @@ WIRING: tuple[tuple[str, str, str, str], ...] = (
     ("plant", "handwheel_rate", "driver", "handwheel_rate"),
     ("plant", "motor_input", "controller", "motor_command"),
     ("plant", "steering_axis_moment", "vehicle", "steering_axis_moment"),
+    ("plant", "lateral_acceleration", "vehicle", "a_y"),      # a fault's conditional start only
     ("vehicle", "road_wheel_angle", "plant", "road_wheel_angle"),
     ("vehicle", "speed", "driver", "speed"),
 )
