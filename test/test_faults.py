@@ -329,6 +329,20 @@ def test_a_tyre_fault_starts_on_the_vehicles_own_signal(tmp_path):
     assert faulted["vehicle.r"][k0] != free["vehicle.r"][k0]         # step k0 has the dropped stiffness
 
 
+def test_conditional_plant_and_tyre_faults_of_one_section_each_start_in_their_own_part(tmp_path):
+    """An EPS fault on a_y and a tyre fault on the yaw rate in one section: each part watches its own, and the
+    plant's bit mask holds the EPS fault's bit only (bit 1; the tyres' fault 0 is the vehicle's)."""
+    path = with_faults(tmp_path, [{"type": "cornering_stiffness_drop", "axle": "rear", "fraction": 0.5,
+                                   "start": {"when": "vehicle.r", "below": -0.05}},
+                                  {"type": "assist_loss", "start": {"when": "vehicle.a_y", "above": 2.0}}],
+                       driver=WEAVE, initial=None)
+    engine = BatchEngine(load_scenario(path))
+    engine.run()
+    plant, vehicle = engine.plant.faults.schedule, engine.vehicle.faults.schedule
+    assert plant.active_faults == 2.0 and np.isnan(plant.starts[0]) and plant.starts[1] > 0.0
+    assert np.isnan(vehicle.starts[1]) and vehicle.starts[0] > plant.starts[1]   # the right turn comes later
+
+
 def test_a_condition_that_never_holds_leaves_the_run_fault_free(tmp_path, fault_free):
     faulted = run(with_faults(tmp_path, [{"type": "assist_loss", "start": {"when": "vehicle.a_y", "above": 50.0}}]))
     assert all(np.array_equal(faulted[n], fault_free[n], equal_nan=True) for n in fault_free.signals)
@@ -407,6 +421,15 @@ def test_a_faulted_ros_run_equals_the_faulted_batch_run(tmp_path):
     recorded = load_signals(tmp_path / "run" / "bag")
     compared = [name for name in recorded.signals if name in batch.signals]
     assert "plant.motor_current" in compared and len(compared) > 30
+    # /eps/faults: the bit mask of the EPS faults active in each step (the tyre fault, bit 4, is not one)
+    mask = recorded.signals["plant.active_faults"]
+    t = recorded.time
+    bits = {i: ((mask.astype(np.int64) >> i) & 1).astype(bool) for i in range(6)}
+    k_limit = int(np.argmax(bits[5]))
+    assert k_limit > 0 and recorded.signals["vehicle.a_y"][k_limit - 1] > 1.5 >= recorded.signals["vehicle.a_y"][k_limit - 2]
+    for i, start in ((0, 0.5), (1, 0.2), (2, 0.1), (3, 0.3)):
+        np.testing.assert_array_equal(bits[i], t - 0.001 >= start - 1e-9, err_msg=f"fault {i}")
+    assert not bits[4].any() and bits[5][k_limit:].all() and not bits[5][:k_limit].any()
     for name in compared:
         if name in ("vehicle.phi", "vehicle.psi"):      # read back through the odometry's quaternion
             np.testing.assert_allclose(recorded.signals[name], batch[name], rtol=0, atol=1e-12, err_msg=name)

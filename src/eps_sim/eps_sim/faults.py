@@ -40,8 +40,8 @@ The vehicle's step k uses ``cornering_stiffness_drop`` (``axle`` front | rear, `
 
 With a voltage-output controller the power-stage faults act on the voltage the bridge applies
 (0 V for ``assist_loss``: windings shorted through the bridge; opening the motor relay is not
-modelled). ``active_faults`` of :class:`PlantFaults` is the bit mask of the faults of the section
-active in the last step (bit i: the i-th fault). docs/MODEL.md §10a.
+modelled). ``active_faults`` of :class:`PlantFaults` is the bit mask of the section's EPS faults (all
+but the tyres') active in the last step (bit i: the i-th fault). docs/MODEL.md §10a.
 """
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Collection, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -294,17 +294,19 @@ class FaultSchedule:
     conditional start, at the step its condition holds: :meth:`watch`), so a step does only the work of
     the faults active in it."""
 
-    def __init__(self, faults: Sequence[Fault], dt: float) -> None:
+    def __init__(self, faults: Sequence[Fault], dt: float, owned: Collection[str] = FAULT_TYPES) -> None:
+        """``owned``: the fault types of the part keeping this schedule; the others never act here (their
+        bits stay 0), so that bit i is still the section's i-th fault."""
         self.faults = tuple(faults)
         self.dt = dt
-        #: each fault's start [s] (a conditional one's: nan until it starts)
-        self.starts = [math.nan if f.condition is not None else f.start for f in self.faults]
-        self._spans = [(math.inf, math.inf) if f.condition is not None else (_first_step(f.start, dt),
-                                                                             _first_step(f.end, dt))
-                       for f in self.faults]
+        mine = [f.type in owned for f in self.faults]
+        #: each fault's start [s] (a conditional one's: nan until it starts; another part's: nan)
+        self.starts = [f.start if m and f.condition is None else math.nan for f, m in zip(self.faults, mine)]
+        self._spans = [(_first_step(f.start, dt), _first_step(f.end, dt)) if m and f.condition is None
+                       else (math.inf, math.inf) for f, m in zip(self.faults, mine)]
         #: (index, condition, earliest step) of the conditional starts still to come
-        self._pending = [(i, f.condition, _first_step(f.start, dt)) for i, f in enumerate(self.faults)
-                         if f.condition is not None]
+        self._pending = [(i, f.condition, _first_step(f.start, dt)) for i, (f, m) in enumerate(zip(self.faults, mine))
+                         if m and f.condition is not None]
         self._previous = dict.fromkeys([i for i, _, _ in self._pending], math.nan)
         #: whether :meth:`watch` is to be called (a conditional start is still to come)
         self.watching = bool(self._pending)
@@ -376,7 +378,7 @@ class PlantFaults:
     the torque sensor's reading (:meth:`sensor`, when :attr:`sensing`)."""
 
     def __init__(self, faults: Sequence[Fault], dt: float, steering: SteeringParams) -> None:
-        self.schedule = FaultSchedule(faults, dt)
+        self.schedule = FaultSchedule(faults, dt, PLANT_FAULTS)
         self.faults = self.schedule.faults
         self.dt = dt
         self.nominal_steering = steering
@@ -512,7 +514,7 @@ class VehicleFaults:
     stiffness scale of each axle in the steps from the last :meth:`enter`."""
 
     def __init__(self, faults: Sequence[Fault], dt: float) -> None:
-        self.schedule = FaultSchedule(faults, dt)
+        self.schedule = FaultSchedule(faults, dt, TYRE_FAULTS)
         #: (front, rear) cornering stiffness scale
         self.stiffness_scale = (1.0, 1.0)
 
@@ -547,9 +549,15 @@ def _first_step(t: float, dt: float) -> float:
     return k
 
 
+def has_eps_faults(faults: Sequence[Fault]) -> bool:
+    """Whether a section has faults the plant owns (the EPS faults: all but the tyres'). The steering_plant
+    then publishes /eps/faults, and the recorder records it (eps_sim.nodes.topics.FAULT_TOPICS)."""
+    return any(f.type in PLANT_FAULTS for f in faults)
+
+
 def plant_faults(faults: Sequence[Fault], dt: float, steering: SteeringParams) -> Optional[PlantFaults]:
     """The run's :class:`PlantFaults`, or None without faults the plant owns (it then steps as sent)."""
-    return PlantFaults(faults, dt, steering) if any(f.type in PLANT_FAULTS for f in faults) else None
+    return PlantFaults(faults, dt, steering) if has_eps_faults(faults) else None
 
 
 def vehicle_faults(faults: Sequence[Fault], dt: float) -> Optional[VehicleFaults]:
@@ -558,6 +566,6 @@ def vehicle_faults(faults: Sequence[Fault], dt: float) -> Optional[VehicleFaults
 
 
 __all__ = ["BUS_FAULTS", "COLUMN_FAULTS", "CONDITION_KINDS", "Condition", "FAULT_TYPES", "Fault", "FaultSchedule",
-           "first_started_step", "condition_signals", "PLANT_FAULTS", "POWER_STAGE_FAULTS",
+           "first_started_step", "condition_signals", "has_eps_faults", "PLANT_FAULTS", "POWER_STAGE_FAULTS",
            "PlantFaults", "SENSOR_FAULTS", "TYRE_FAULTS", "VehicleFaults", "load_faults", "make_fault", "plant_faults",
            "vehicle_faults"]

@@ -60,8 +60,8 @@ def locate(name: str) -> Signal:
     from .nodes.codecs import topic_layouts
     if name.startswith("/"):
         topic, _, field = name.partition(":")
-        if topic not in {t for t, _, _ in topics.ALL_TOPICS}:
-            raise LayoutError(f"{name!r}: no topic {topic} (the topics are {', '.join(t for t, _, _ in topics.ALL_TOPICS)})")
+        if topic not in {t for t, _, _ in topics.EVERY_TOPIC}:
+            raise LayoutError(f"{name!r}: no topic {topic} (the topics are {', '.join(t for t, _, _ in topics.EVERY_TOPIC)})")
     else:
         part, _, output = name.partition(".")
         carried = [(t, f) for p, o, t, f in topics.CARRIERS if (p, o) == (part, output)]

@@ -39,6 +39,7 @@ NODE_FIELDS: tuple[tuple[str, str, str], ...] = (
     ("vehicle.F_zf", topics.FRONT_AXLE_WRENCH, "force_z"),
     ("vehicle.F_zr", topics.REAR_AXLE_WRENCH, "force_z"),
     ("vehicle.kinematic_steer", topics.UNDERSTEER, "position_kinematic_steer_angle"),
+    ("plant.active_faults", topics.FAULTS, "position_active_faults"),
 )
 #: Signals computed from several fields: name -> (topic, fields, function of them); the yaw is unwrapped.
 CONVERSIONS: dict[str, tuple[str, tuple[str, ...], Callable[..., float]]] = {
@@ -64,7 +65,7 @@ def _readings() -> dict[str, list[tuple[str, str]]]:
 
 #: topic -> [(signal name, field of the topic's layout, eps_sim.nodes.codecs.topic_layouts)].
 READINGS = _readings()
-KNOWN_TOPICS = tuple(t for t, _, _ in topics.ALL_TOPICS if t in READINGS)
+KNOWN_TOPICS = tuple(t for t, _, _ in topics.EVERY_TOPIC if t in READINGS)
 
 
 def _signal_sources() -> dict[str, str]:

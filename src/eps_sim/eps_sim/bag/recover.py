@@ -315,8 +315,8 @@ def _resolve_tables(scan: FileScan, topics: Optional[List[TopicInfo]], notes: Li
 
 def _known_topic_types() -> Dict[str, str]:
     """The simulator's own topics and their types."""
-    from ..nodes.topics import ALL_TOPICS
-    return {topic: type_name for topic, type_name, _ in ALL_TOPICS}
+    from ..nodes.topics import EVERY_TOPIC
+    return {topic: type_name for topic, type_name, _ in EVERY_TOPIC}
 
 
 def _without(records: bytes, drop: Set[int]) -> bytes:

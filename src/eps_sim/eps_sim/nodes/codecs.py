@@ -73,7 +73,7 @@ def handwheel_fields(mode: str) -> tuple[str, ...]:
 
 
 def topic_layouts(handwheel_mode: str) -> dict[str, cdr.Layout]:
-    """The layout of every simulator topic (topics.ALL_TOPICS), by name: the one statement of each
+    """The layout of every simulator topic (topics.EVERY_TOPIC), by name: the one statement of each
     topic's joint names, arrays and frames. ROS-free (the bag analysis reads recordings with it)."""
     joint_state, base = cdr.JointStateLayout, topics.BASE_FRAME
     layouts = {
@@ -90,8 +90,9 @@ def topic_layouts(handwheel_mode: str) -> dict[str, cdr.Layout]:
         topics.STEERING_AXIS_MOMENT: cdr.WrenchStampedLayout("front_axle"),
         topics.SLIP: joint_state(topics.SLIP_NAMES, frame_id=base, fields=("position",)),
         topics.UNDERSTEER: joint_state(topics.UNDERSTEER_NAMES, frame_id=base, fields=("position",)),
+        topics.FAULTS: joint_state(topics.FAULT_NAMES, fields=("position",)),
     }
-    assert set(layouts) == {t for t, _, _ in topics.ALL_TOPICS}, "a topic of ALL_TOPICS has no layout here"
+    assert set(layouts) == {t for t, _, _ in topics.EVERY_TOPIC}, "a topic of EVERY_TOPIC has no layout here"
     return layouts
 
 
@@ -129,6 +130,10 @@ def steering_joints() -> TopicCodec:
 
 def motor_state() -> TopicCodec:
     return codec(topics.MOTOR_STATE)
+
+
+def eps_faults() -> TopicCodec:
+    return codec(topics.FAULTS)
 
 
 def odom() -> TopicCodec:

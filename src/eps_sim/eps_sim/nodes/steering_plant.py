@@ -1,8 +1,9 @@
 """steering_plant: handwheel, torsion bar, column and assist motor, as a lockstep participant.
 
-Inputs (stamped k-1): /driver/handwheel_command, /eps/motor_command, /vehicle/steering_axis_moment.
-Outputs (stamped k): /steering/motor, then /steering/joint_states (the topic sim_clock waits
-for). ``ros2 run eps_sim steering_plant``.
+Inputs (stamped k-1): /driver/handwheel_command, /eps/motor_command, /vehicle/steering_axis_moment
+(and /vehicle/imu when a fault's conditional start names the lateral acceleration).
+Outputs (stamped k): /steering/motor, /eps/faults (a scenario with EPS faults: eps_sim.faults), then
+/steering/joint_states (the topic sim_clock waits for). ``ros2 run eps_sim steering_plant``.
 """
 from __future__ import annotations
 
@@ -33,6 +34,10 @@ class SteeringPlantNode(ParticipantNode):
         # the joints' efforts: the handwheel, torsion-bar and motor torques, and the moment on the road wheels
         self.joints = Publication(codecs.steering_joints(), "plant", named=("effort_road_wheel",))
         self.pub_motor = self.raw_output(self.motor.codec)
+        # the active EPS faults' bit mask, when the scenario has such faults (eps_sim.faults)
+        self.fault_mask = Publication(codecs.eps_faults(), "plant", named=("position_active_faults",)) \
+            if self.part.faults is not None else None
+        self.pub_faults = self.raw_output(self.fault_mask.codec) if self.fault_mask is not None else None
         self.pub_joints = self.raw_output(self.joints.codec)  # last: the topic sim_clock waits for
 
     def compute(self, k: int, inputs: List[Any]) -> None:
@@ -43,6 +48,9 @@ class SteeringPlantNode(ParticipantNode):
         column = self.column
         sec, nsec = self.lockstep.stamp_sec_nsec
         self.pub_motor.publish_serialized(self.motor.encode(sec, nsec, column))
+        if self.fault_mask is not None:
+            self.pub_faults.publish_serialized(self.fault_mask.encode(
+                sec, nsec, column, position_active_faults=part.faults.active_faults))
         self.pub_joints.publish_serialized(self.joints.encode(
             sec, nsec, column, effort_road_wheel=part.steering_axis_moment))
 

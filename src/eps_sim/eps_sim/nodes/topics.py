@@ -27,6 +27,7 @@ ASSIST_TORQUE = "/eps/assist_torque"              # JointState ASSIST_COMPONENTS
 # steering_plant
 STEERING_JOINTS = "/steering/joint_states"        # JointState STEERING_JOINT_NAMES
 MOTOR_STATE = "/steering/motor"                   # JointState MOTOR_STATE_NAMES: effort = current [A], voltage [V], assist at column [N*m]
+FAULTS = "/eps/faults"                            # JointState [active_faults]: position = bit mask (scenarios with EPS faults)
 # vehicle_body
 ODOM = "/vehicle/odom"                            # Odometry odom -> base_link
 IMU = "/vehicle/imu"                              # Imu base_link
@@ -44,6 +45,9 @@ ASSIST_COMPONENTS = ("assist_total", "boost", "damping", "active_return", "inert
 #: /vehicle/slip/front_slip_angle/position, not /vehicle/slip/vector/x (no standard stamped message
 #: holds named scalars, and a custom interface cannot be built against the PyPI wheels)
 MOTOR_STATE_NAMES = ("motor_current", "motor_voltage", "assist_torque_column")
+#: /eps/faults: the bit mask of the scenario's EPS faults (eps_sim.faults: all but the tyres') active in
+#: the plant's step, bit i for faults[i] of the scenario (a float64 holds it exactly: at most 32 faults)
+FAULT_NAMES = ("active_faults",)
 SLIP_NAMES = ("front_slip_angle", "rear_slip_angle", "sideslip_angle")
 UNDERSTEER_NAMES = ("understeer_angle", "road_wheel_angle", "kinematic_steer_angle")
 
@@ -114,8 +118,8 @@ PARTICIPANT_TOPICS = {
     "vehicle_body": ODOM,
 }
 
-#: (topic, type name, publisher) for the README topic table and the recorder's default list; the
-#: message class of a type name: eps_sim.wire.message_class (this module imports no ROS package).
+#: (topic, type name, publisher) of every run, for the README topic table and the recorder's default
+#: list; the message class of a type name: eps_sim.wire.message_class (this module imports no ROS package).
 ALL_TOPICS: tuple[tuple[str, str, str], ...] = (
     (HANDWHEEL_COMMAND, JOINT_STATE, "driver_input"),
     (SPEED_COMMAND, TWIST_STAMPED, "driver_input"),
@@ -131,5 +135,14 @@ ALL_TOPICS: tuple[tuple[str, str, str], ...] = (
     (UNDERSTEER, JOINT_STATE, "vehicle_body"),
     (ODOM, ODOMETRY, "vehicle_body"),
 )
+#: The topics a run adds when its scenario has EPS faults (the steering_plant publishes them every step).
+FAULT_TOPICS: tuple[tuple[str, str, str], ...] = ((FAULTS, JOINT_STATE, "steering_plant"),)
+#: Every topic the simulator can publish (the type of each: the recorder, the bag readers, the layouts).
+EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS
 
-__all__ = [name for name in dir() if name.isupper()]
+
+def recorded_topics(with_faults: bool) -> list[str]:
+    """The recorder's default topics: ALL_TOPICS, and FAULT_TOPICS for a scenario with EPS faults."""
+    return [t for t, _, _ in (EVERY_TOPIC if with_faults else ALL_TOPICS)]
+
+__all__ = [name for name in dir() if name.isupper()] + ["recorded_topics"]

@@ -68,6 +68,7 @@ from ..nodes.cdr import TimeReferenceLayout
 from ..nodes.common import (NodeDiagnostics, StartupError, Status, declare_checked, declare_int, declare_scenario,
                             lean_loop, read_only, rejection_values, run_node)
 from ..driver.driver import make_driver_config
+from ..faults import has_eps_faults
 from ..params.schema import to_plain
 
 ACK_TOPIC = "/recorder/ack"
@@ -105,7 +106,8 @@ class RecorderNode(Node):
         def declare(name, default, description):  # read-only: a change at runtime would not be applied
             declare_checked(self, name, default, read_only(description))
         declare("out", "", "bag directory to write (required)")
-        declare("topics", [t for t, _, _ in topics.ALL_TOPICS], "topics to record")
+        declare("topics", topics.recorded_topics(with_faults=has_eps_faults(scenario.faults)),
+                "topics to record (default: every topic of the run)")
         declare("topic_regex", "", "also record every discovered topic whose name matches (external nodes)")
         declare("lockstep", True, "take part in the lockstep (publish /recorder/ack): lossless")
         declare("overwrite", False, "replace an existing bag in `out`")
@@ -147,7 +149,7 @@ class RecorderNode(Node):
             raise StartupError(f"parameter 'out' = {out!r}: {exc}") from None
         self.loop = lean_loop(self, loop)
         self._clock_entry = self.loop.entry(self.loop.use_sim_time(self, self._on_tick))
-        self.known_types = {t: type_name for t, type_name, _ in topics.ALL_TOPICS}
+        self.known_types = {t: type_name for t, type_name, _ in topics.EVERY_TOPIC}
         self.wanted: List[str] = list(self.get_parameter("topics").value or [])
         self.recorded: Dict[str, int] = {}    # topic -> newest step recorded
         self.counts: Dict[str, int] = {}      # topic -> messages written

@@ -156,5 +156,5 @@ def required_from_names(names: Sequence[str]) -> List[tuple[Any, str]]:
     """(type, topic) for simulator topic names (eps_sim.nodes.topics)."""
     from ..nodes import topics
     from ..wire import message_class
-    table = {t: type_name for t, type_name, _ in topics.ALL_TOPICS}
+    table = {t: type_name for t, type_name, _ in topics.EVERY_TOPIC}
     return [(message_class(table[n]), n) for n in names]
