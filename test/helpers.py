@@ -16,6 +16,27 @@ from eps_sim.runner import PARTICIPANTS, node_command, required_topics, yaml_lis
 from eps_sim.testing.domains import DomainLease, domain_env, reserve_domain
 
 DATA = Path(__file__).parent / "data"
+REPO = Path(__file__).resolve().parents[1]
+#: The shipped assist-loss turn: the base of the fault and supervision tests.
+ASSIST_LOSS = REPO / "config" / "scenarios" / "faults" / "assist_loss.yaml"
+
+
+def fault_scenario(tmp_path: Path, faults, name: str = "faulted.yaml", controller: Optional[Path] = None,
+                   **changes) -> Path:
+    """The shipped assist-loss turn with ``faults`` instead of its own (None: none), its vehicle and
+    ``controller`` (default: its own) as absolute paths, and the top-level ``changes``, as a file."""
+    import yaml
+    data = yaml.safe_load(ASSIST_LOSS.read_text(encoding="utf-8"))
+    data["vehicle"] = str(REPO / "config" / "vehicles" / "seed000_luo2020.yaml")
+    data["controller"] = str(controller or REPO / "config" / "controllers" / "column_eps_default.yaml")
+    if faults is None:
+        data.pop("faults")
+    else:
+        data["faults"] = faults
+    data.update(changes)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return path
 
 _test_leases: list[DomainLease] = []
 

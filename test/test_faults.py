@@ -17,24 +17,12 @@ from eps_sim.params.errors import ParameterError
 from eps_sim.parts import ControllerPart
 from eps_sim.scenario import load_scenario
 
-REPO = Path(__file__).resolve().parents[1]
-ASSIST_LOSS = REPO / "config" / "scenarios" / "faults" / "assist_loss.yaml"
+from helpers import ASSIST_LOSS, REPO, fault_scenario
+
 START_STEP = 2001          # the first step of a fault at 2 s: the step over [2.000, 2.001] s
 
 
-def with_faults(tmp_path: Path, faults, name: str = "faulted.yaml", **changes) -> Path:
-    """The shipped assist-loss turn with ``faults`` instead of its own (None: none), and ``changes``."""
-    data = yaml.safe_load(ASSIST_LOSS.read_text(encoding="utf-8"))
-    data["vehicle"] = str(REPO / "config" / "vehicles" / "seed000_luo2020.yaml")
-    data["controller"] = str(REPO / "config" / "controllers" / "column_eps_default.yaml")
-    if faults is None:
-        data.pop("faults")
-    else:
-        data["faults"] = faults
-    data.update(changes)
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
-    return path
+with_faults = fault_scenario
 
 
 def run(path: Path):

@@ -9,12 +9,14 @@ its start t_f on, against the fault-free run of the same scenario:
   the largest handwheel-torque rate |dT_h/dt| of the faulted run in that window (N*m, N*m/s);
 * what the car does: the largest yaw-rate deviation |r - r_free| and lateral-position deviation
   |y - y_free| within 0.5, 1 and 2 s of t_f (deg/s, m); a window past the end of the run is cut there
-  (``window_s`` says how long it was).
+  (``window_s`` says how long it was);
+* with a supervised controller (eps_sim.control.supervision): the time from t_f to its safe state
+  (``time_to_safe_state_s``; null if it never got there).
 
 Out (``DIR``): ``faults.json`` (the scenario, each fault with its definition and metrics), ``faults.csv``
 (one row a fault) and ``<i>_<type>.png`` (handwheel torque, motor current, yaw rate and lateral position
-of the faulted run over the fault-free one). Not yet (issue 15): the time to a safe state (no
-supervision yet), a controllability class, the ISO 11270 / UN R79 verdicts, fault matrices.
+of the faulted run over the fault-free one). Not yet (issue 15): a controllability class, the
+ISO 11270 / UN R79 verdicts, fault matrices.
 """
 from __future__ import annotations
 
@@ -28,12 +30,16 @@ from typing import Any, Optional
 
 import numpy as np
 
+from ..control.supervision import SAFE_STATE
+
 #: The windows after a fault's start over which the car's deviations are taken [s] (issue 15).
 WINDOWS_S = (0.5, 1.0, 2.0)
 #: The window of the handwheel-torque step and rate [s].
 FEEL_WINDOW_S = 2.0
 #: The signals each run must have (names of the batch trajectory and of a bag read by eps_sim.analysis).
 NEEDED = ("plant.handwheel_torque", "plant.motor_current", "vehicle.r", "vehicle.y")
+#: The supervision's state (eps_sim.control.supervision), when the controller has supervision.
+SUPERVISION_STATE = "controller.supervision_state"
 
 
 def reaction(free: dict[str, np.ndarray], faulted: dict[str, np.ndarray], time: np.ndarray,
@@ -60,6 +66,10 @@ def reaction(free: dict[str, np.ndarray], faulted: dict[str, np.ndarray], time: 
         "handwheel_torque_end_of_window_Nm": float(torque[feel.stop - 1]),
         "deviations": [],
     }
+    state = faulted.get(SUPERVISION_STATE)
+    if state is not None:     # the controller's supervision: when it reached its safe state
+        safe = np.flatnonzero(state[first:] == SAFE_STATE)
+        out["time_to_safe_state_s"] = round(float(time[first + safe[0]] - start), 9) if safe.size else None
     for seconds in WINDOWS_S:
         w = window(seconds)
         out["deviations"].append({
@@ -100,17 +110,18 @@ def _run(scenario_path: Path, out: Path, ros: bool, extra: tuple[str, ...] = ()
     from ..scenario import load_scenario
     needed = NEEDED + tuple(name for name in extra if name not in NEEDED)
     scenario = load_scenario(scenario_path)
+    supervised = scenario.controller_params().supervision is not None
     if not ros:
         from ..batch.engine import BatchEngine
         trajectory = BatchEngine(scenario).run()
-        return trajectory.time, {name: trajectory[name] for name in needed}
+        return trajectory.time, {name: trajectory[name] for name in needed + ((SUPERVISION_STATE,) if supervised else ())}
     from ..runner import run_scenario
     from .signals import load_signals
     result = run_scenario(scenario, out, overwrite=True)
     if result.returncode != 0:
         raise RuntimeError(f"{scenario_path.name}: {result.message}")
     run = load_signals(out / "bag")
-    return run.time, {name: run[name] for name in needed}
+    return run.time, {name: run[name] for name in needed + ((SUPERVISION_STATE,) if supervised else ())}
 
 
 def started_at(fault: Any, time: np.ndarray, signals: dict[str, np.ndarray]) -> Optional[float]:
@@ -151,15 +162,15 @@ def run_faults(scenario: Path, out: Path, ros: bool = False) -> dict[str, Any]:
         plot = _plot(time, free, faulted, fault, start, out / f"{name}.png")
         results.append({"name": name, "definition": entry, "started": True, "metrics": metrics, "plot": plot})
     summary = {"scenario": str(scenario), "engine": "ros" if ros else "batch", "faults": results,
-               "not_yet": "time to safe state (no supervision), controllability class, ISO 11270 / UN R79 "
-                          "verdicts, fault matrices (issue 15)"}
+               "not_yet": "controllability class, ISO 11270 / UN R79 verdicts, fault matrices (issue 15)"}
     (out / "faults.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     _write_table(results, out / "faults.csv")
     return summary
 
 
 def _write_table(results: list[dict[str, Any]], path: Path) -> None:
-    head = ["fault", "type", "start_s", "handwheel_torque_step_Nm", "handwheel_torque_rate_max_Nm_s"]
+    head = ["fault", "type", "start_s", "handwheel_torque_step_Nm", "handwheel_torque_rate_max_Nm_s",
+            "time_to_safe_state_s"]
     head += [f"{quantity}_{w:g}s" for w in WINDOWS_S for quantity in ("yaw_rate_deviation_deg_s",
                                                                          "lateral_deviation_m")]
     with open(path, "w", encoding="utf-8", newline="") as f:
@@ -171,7 +182,7 @@ def _write_table(results: list[dict[str, Any]], path: Path) -> None:
                 writer.writerow([r["name"], r["definition"]["type"], "not started"])
                 continue
             row = [r["name"], r["definition"]["type"], m["start_s"], m["handwheel_torque_step_Nm"],
-                   m["handwheel_torque_rate_max_Nm_s"]]
+                   m["handwheel_torque_rate_max_Nm_s"], m.get("time_to_safe_state_s", "")]
             for d in m["deviations"]:
                 row += [d["yaw_rate_deg_s"], d["lateral_position_m"]]
             writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
@@ -218,7 +229,8 @@ def cmd_faults(args: argparse.Namespace) -> int:
         print(f"{r['name']}: from {m['start_s']:g} s: handwheel torque step {m['handwheel_torque_step_Nm']:.3f} N*m (rate up to "
               f"{m['handwheel_torque_rate_max_Nm_s']:.1f} N*m/s); within {last['window_s']:g} s: yaw rate "
               f"{last['yaw_rate_deg_s']:.3f} deg/s, lateral position {last['lateral_position_m']:.3f} m off the "
-              "fault-free run")
+              "fault-free run" + (f"; safe state {m['time_to_safe_state_s'] * 1000:.0f} ms after the start"
+                                  if m.get("time_to_safe_state_s") is not None else ""))
     print(f"  wrote {out / 'faults.json'}, {out / 'faults.csv'}")
     return 0
 

@@ -126,10 +126,11 @@ def build_parts(scenario: Scenario) -> tuple[DriverPart, ControllerPart, PlantPa
                    x=given.get("x", 0.0), y=given.get("y", 0.0), psi=given.get("psi", 0.0))
         body.derive_outputs(plant.column.road_wheel_angle, driver.speed)
     if initial.steady_state:
-        faults = plant.faults, vehicle.faults
-        plant.faults = vehicle.faults = None             # the steady state of the fault-free car
+        kept = plant.faults, vehicle.faults, controller.supervisor
+        plant.faults = vehicle.faults = controller.supervisor = None   # the steady state of the fault-free car
         settle(scenario, driver, controller, plant, vehicle)
-        plant.faults, vehicle.faults = faults
+        plant.faults, vehicle.faults, controller.supervisor = kept
+    controller.start_supervision()
     return driver, controller, plant, vehicle
 
 

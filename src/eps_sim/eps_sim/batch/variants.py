@@ -148,6 +148,8 @@ class VariantEngine:
             raise NotVectorisable("the variants differ in dt or duration")
         self.steps = self.scenarios[0].timing.steps
         variants = [build_parts(s) for s in self.scenarios]
+        if any(controller.supervisor is not None for _, controller, _, _ in variants):
+            raise NotVectorisable("supervision (eps_sim.control.supervision): its monitors run on floats")
         self.parts = array_copy(variants) if len(variants) > 1 else variants[0]
         driver, _, plant, _ = self.parts
         self._gather = compile_gather(driver.mode, unread={"driver": driver.unread_inputs, "plant": plant.unread_inputs})

@@ -41,6 +41,7 @@ from ..params.errors import ParameterError
 from ..params.schema import choice, load_section, quantity, section, text
 from ..params.vehicle import SteeringParams
 from ..params.yamlfile import memoised_build, read_yaml
+from .supervision import SupervisionParams
 from .tables import BoostCurve, SpeedSchedule, parse_boost_curve, parse_speed_schedule
 
 #: Value of the optional ``format`` key of a controller file.
@@ -101,6 +102,9 @@ class AssistSettings:
                                                        optional=True)
     inertia_compensation: InertiaCompensationParams | None = section(
         InertiaCompensationParams, "inertia compensation; absent: off", optional=True)
+    supervision: SupervisionParams | None = section(
+        SupervisionParams, "monitors, derating and safe state (eps_sim.control.supervision); absent: off",
+        optional=True)
 
 
 class _MissingForAssist(ValueError):
@@ -138,9 +142,33 @@ class AssistParams(AssistSettings):
                 raise _MissingForAssist(name)
 
 
-@memoised_build
 def assist_params_from_mapping(data: Any, origin: Path | str = "<mapping>") -> AssistParams:
-    """Build and validate a controller from a YAML-like mapping; errors name ``origin`` and the key."""
+    """Build and validate a controller from a YAML-like mapping; errors name ``origin`` and the key.
+
+    ``extends: FILE`` (next to ``origin``, then under config/) takes every key of that controller
+    file that this one does not give (a top-level key given here replaces the base's whole entry,
+    e.g. the default controller with a ``supervision`` section); one level: the base extends none."""
+    if isinstance(data, Mapping) and "extends" in data:
+        data = _with_base(data, origin)
+    return _assist_params(data, origin)
+
+
+def _with_base(data: Mapping[str, Any], origin: Path | str) -> dict[str, Any]:
+    from .. import paths
+    name = data["extends"]
+    if not isinstance(name, str) or not name:
+        raise ParameterError(origin, "extends", f"expected a controller file name (got {name!r})")
+    base_path = paths.resolve(name, origin if Path(str(origin)).exists() else None)
+    base = read_yaml(base_path)
+    if not isinstance(base, Mapping):
+        raise ParameterError(base_path, "<top level>", f"expected a mapping, got {type(base).__name__}")
+    if "extends" in base:
+        raise ParameterError(origin, "extends", f"{base_path} extends another file (one level only)")
+    return {**base, **{key: value for key, value in data.items() if key != "extends"}}
+
+
+@memoised_build
+def _assist_params(data: Any, origin: Path | str = "<mapping>") -> AssistParams:
     if not isinstance(data, Mapping):
         raise ParameterError(origin, "<top level>", f"expected a mapping, got {type(data).__name__}")
     scalars = dict(data)
@@ -158,6 +186,9 @@ def assist_params_from_mapping(data: Any, origin: Path | str = "<mapping>") -> A
         tables["damping"] = parse_speed_schedule(scalars.pop("damping"), origin, "damping", DAMPING_UNIT,
                                                  minimum=0.0)
     settings = load_section(AssistSettings, scalars, origin)
+    if settings.supervision is not None and (settings.mode != "assist" or settings.output != "current"):
+        raise ParameterError(origin, "supervision", "needs mode: assist and output: current (the monitors and "
+                                                    "the safe state act on the current command)")
     try:
         return AssistParams(**{f.name: getattr(settings, f.name) for f in fields(AssistSettings)}, **tables)
     except _MissingForAssist as exc:

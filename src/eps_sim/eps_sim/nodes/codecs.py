@@ -91,6 +91,7 @@ def topic_layouts(handwheel_mode: str) -> dict[str, cdr.Layout]:
         topics.SLIP: joint_state(topics.SLIP_NAMES, frame_id=base, fields=("position",)),
         topics.UNDERSTEER: joint_state(topics.UNDERSTEER_NAMES, frame_id=base, fields=("position",)),
         topics.FAULTS: joint_state(topics.FAULT_NAMES, fields=("position",)),
+        topics.STATUS: joint_state(topics.STATUS_NAMES, fields=("position",)),
     }
     assert set(layouts) == {t for t, _, _ in topics.EVERY_TOPIC}, "a topic of EVERY_TOPIC has no layout here"
     return layouts
@@ -134,6 +135,10 @@ def motor_state() -> TopicCodec:
 
 def eps_faults() -> TopicCodec:
     return codec(topics.FAULTS)
+
+
+def eps_status() -> TopicCodec:
+    return codec(topics.STATUS)
 
 
 def odom() -> TopicCodec:

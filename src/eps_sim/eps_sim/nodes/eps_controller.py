@@ -2,7 +2,8 @@
 
 Inputs (stamped k-1): /steering/joint_states (torsion-bar torque = column effort, column angle
 and rate), /steering/motor (current), /vehicle/odom (speed). Outputs (stamped k):
-/eps/assist_torque (telemetry), then /eps/motor_command (the topic sim_clock waits for).
+/eps/assist_torque (telemetry), /eps/status (a controller file with supervision), then
+/eps/motor_command (the topic sim_clock waits for).
 Replace this node by your own controller: see README "External controllers".
 ``ros2 run eps_sim eps_controller``.
 """
@@ -30,6 +31,9 @@ class EpsControllerNode(ParticipantNode):
         self.assist = Publication(codecs.assist_torque(), "controller")
         self.command = Publication(codecs.motor_command(), "controller")
         self.pub_assist = self.raw_output(self.assist.codec)
+        # the supervision's telemetry, when the controller file has supervision
+        self.status = Publication(codecs.eps_status(), "controller") if self.part.supervisor is not None else None
+        self.pub_status = self.raw_output(self.status.codec) if self.status is not None else None
         self.pub_command = self.raw_output(self.command.codec)  # last: the topic sim_clock waits for
 
     def compute(self, k: int, inputs: List[Any]) -> None:
@@ -39,6 +43,8 @@ class EpsControllerNode(ParticipantNode):
             part.step(k)
         sec, nsec = self.lockstep.stamp_sec_nsec
         self.pub_assist.publish_serialized(self.assist.encode(sec, nsec, part))
+        if self.status is not None:
+            self.pub_status.publish_serialized(self.status.encode(sec, nsec, part))
         self.pub_command.publish_serialized(self.command.encode(sec, nsec, part))
 
 

@@ -24,6 +24,7 @@ SPEED_COMMAND = "/driver/speed_command"           # TwistStamped: twist.linear.x
 # eps_controller
 MOTOR_COMMAND = "/eps/motor_command"              # JointState [assist_motor]: effort = current [A] or voltage [V]
 ASSIST_TORQUE = "/eps/assist_torque"              # JointState ASSIST_COMPONENTS: effort = column torque [N*m]
+STATUS = "/eps/status"                            # JointState STATUS_NAMES: position (a controller with supervision)
 # steering_plant
 STEERING_JOINTS = "/steering/joint_states"        # JointState STEERING_JOINT_NAMES
 MOTOR_STATE = "/steering/motor"                   # JointState MOTOR_STATE_NAMES: effort = current [A], voltage [V], assist at column [N*m]
@@ -48,6 +49,10 @@ MOTOR_STATE_NAMES = ("motor_current", "motor_voltage", "assist_torque_column")
 #: /eps/faults: the bit mask of the scenario's EPS faults (eps_sim.faults: all but the tyres') active in
 #: the plant's step, bit i for faults[i] of the scenario (a float64 holds it exactly: at most 32 faults)
 FAULT_NAMES = ("active_faults",)
+#: /eps/status: the supervision's state (0 normal, 1 derating, 2 ramping out, 3 safe state), the monitor
+#: that tripped (0 none, 1 current tracking, 2 torque-sensor range, 3 torque-sensor rate), the assist
+#: scale (1) and the estimated winding temperature [degC] (eps_sim.control.supervision)
+STATUS_NAMES = ("supervision_state", "tripped_monitor", "assist_scale", "winding_temperature")
 SLIP_NAMES = ("front_slip_angle", "rear_slip_angle", "sideslip_angle")
 UNDERSTEER_NAMES = ("understeer_angle", "road_wheel_angle", "kinematic_steer_angle")
 
@@ -71,6 +76,10 @@ CARRIERS: tuple[tuple[str, str, str, str], ...] = (
     ("controller", "damping_component", ASSIST_TORQUE, "effort_damping"),
     ("controller", "return_component", ASSIST_TORQUE, "effort_active_return"),
     ("controller", "inertia_component", ASSIST_TORQUE, "effort_inertia_compensation"),
+    ("controller", "supervision_state", STATUS, "position_supervision_state"),
+    ("controller", "tripped_monitor", STATUS, "position_tripped_monitor"),
+    ("controller", "assist_scale", STATUS, "position_assist_scale"),
+    ("controller", "winding_temperature", STATUS, "position_winding_temperature"),
     ("plant", "theta_h", STEERING_JOINTS, "position_handwheel"),
     ("plant", "theta_c", STEERING_JOINTS, "position_column"),
     ("plant", "theta_m", STEERING_JOINTS, "position_assist_motor"),
@@ -137,12 +146,17 @@ ALL_TOPICS: tuple[tuple[str, str, str], ...] = (
 )
 #: The topics a run adds when its scenario has EPS faults (the steering_plant publishes them every step).
 FAULT_TOPICS: tuple[tuple[str, str, str], ...] = ((FAULTS, JOINT_STATE, "steering_plant"),)
+#: The topics a run adds when its controller has supervision (the eps_controller publishes them every step;
+#: an external controller may publish its own status there).
+STATUS_TOPICS: tuple[tuple[str, str, str], ...] = ((STATUS, JOINT_STATE, "eps_controller"),)
 #: Every topic the simulator can publish (the type of each: the recorder, the bag readers, the layouts).
-EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS
+EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS + STATUS_TOPICS
 
 
-def recorded_topics(with_faults: bool) -> list[str]:
-    """The recorder's default topics: ALL_TOPICS, and FAULT_TOPICS for a scenario with EPS faults."""
-    return [t for t, _, _ in (EVERY_TOPIC if with_faults else ALL_TOPICS)]
+def recorded_topics(with_faults: bool, with_status: bool = False) -> list[str]:
+    """The recorder's default topics: ALL_TOPICS, FAULT_TOPICS for a scenario with EPS faults and
+    STATUS_TOPICS for a controller with supervision."""
+    table = ALL_TOPICS + (FAULT_TOPICS if with_faults else ()) + (STATUS_TOPICS if with_status else ())
+    return [t for t, _, _ in table]
 
 __all__ = [name for name in dir() if name.isupper()] + ["recorded_topics"]

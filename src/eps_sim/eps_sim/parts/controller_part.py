@@ -1,25 +1,33 @@
 """The EPS controller as a lockstep part: sensors -> motor current (or voltage) command."""
 from __future__ import annotations
 
+import math
+
 from ..control import AssistController
+from ..control.supervision import Supervisor
 from ..scenario import Scenario
 
 
 class ControllerPart:
     """Inputs (step k-1): torsion-bar torque, vehicle speed, column angle/rate, motor current.
 
-    Outputs: ``motor_command`` (A, or V when the controller outputs voltage) and the assist
-    telemetry of the controller (``assist_torque``, its components, ``saturated``).
+    Outputs: ``motor_command`` (A, or V when the controller outputs voltage), the assist
+    telemetry of the controller (``assist_torque``, its components, ``saturated``) and its
+    supervision's (``supervision_state``, ``tripped_monitor``, ``assist_scale``, ``winding_temperature``:
+    0, 0, 1, nan without supervision).
     """
 
     OUTPUTS = ("motor_command", "assist_torque", "boost_component", "damping_component", "return_component",
-               "inertia_component")
+               "inertia_component", "supervision_state", "tripped_monitor", "assist_scale", "winding_temperature")
 
     def __init__(self, scenario: Scenario) -> None:
         params = scenario.controller_params()
         self.output_mode = params.output
         self.controller = AssistController(params, scenario.vehicle.steering, scenario.timing.dt)
         self._controller_step = self.controller.step
+        # the controller file's supervision (eps_sim.control.supervision); None: the law's command as it is
+        self.supervisor = Supervisor(params.supervision, scenario.vehicle.steering.motor_resistance,
+                                     scenario.timing.dt) if params.supervision is not None else None
         # input slots
         self.torsion_bar_torque = 0.0
         self.vehicle_speed = 0.0
@@ -30,10 +38,21 @@ class ControllerPart:
         self._copy_telemetry()
 
     def step(self, k: int) -> None:
-        """Step k: the assist law on the inputs of step k-1, then its telemetry."""
-        self.motor_command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
-                                                   self.column_rate, self.motor_current)
+        """Step k: the assist law on the inputs of step k-1 (scaled by the supervision, if any), then its
+        telemetry."""
+        command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
+                                        self.column_rate, self.motor_current)
+        if self.supervisor is not None:
+            command = self.supervisor.step(command, self.torsion_bar_torque, self.motor_current)
+        self.motor_command = command
         self._copy_telemetry()
+
+    def start_supervision(self) -> None:
+        """Before step 1 (the parts in their initial state): the supervision takes the command of step 0
+        as the one sent before it, and its telemetry is the step-0 output."""
+        if self.supervisor is not None:
+            self.supervisor.prime(self.motor_command)
+            self._copy_telemetry()
 
     def _copy_telemetry(self) -> None:
         """The assist law's telemetry of its last step, as the part's outputs."""
@@ -44,3 +63,11 @@ class ControllerPart:
         self.return_component = law.return_component
         self.inertia_component = law.inertia_component
         self.saturated = law.saturated
+        watch = self.supervisor
+        if watch is None:
+            self.supervision_state = self.tripped_monitor = 0.0
+            self.assist_scale = 1.0
+            self.winding_temperature = math.nan
+        else:
+            self.supervision_state, self.tripped_monitor = watch.state, watch.tripped
+            self.assist_scale, self.winding_temperature = watch.assist_scale, watch.winding_temperature

@@ -106,7 +106,8 @@ class RecorderNode(Node):
         def declare(name, default, description):  # read-only: a change at runtime would not be applied
             declare_checked(self, name, default, read_only(description))
         declare("out", "", "bag directory to write (required)")
-        declare("topics", topics.recorded_topics(with_faults=has_eps_faults(scenario.faults)),
+        declare("topics", topics.recorded_topics(with_faults=has_eps_faults(scenario.faults),
+                                                 with_status=scenario.controller_params().supervision is not None),
                 "topics to record (default: every topic of the run)")
         declare("topic_regex", "", "also record every discovered topic whose name matches (external nodes)")
         declare("lockstep", True, "take part in the lockstep (publish /recorder/ack): lossless")

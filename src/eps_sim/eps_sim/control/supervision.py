@@ -1,0 +1,177 @@
+"""EPS supervision of the built-in controller: its monitors, the winding-temperature derating and the
+safe state (the controller file's ``supervision:`` section; docs/MODEL.md §10b).
+
+Every controller step k, on the step's inputs (the plant's outputs of step k - 1):
+
+* **current tracking**: the measured motor current i_(k-1) is the one the plant delivered in its step
+  k - 1, for the command this controller sent in step k - 2; |c_(k-2) - i_(k-1)| > ``error_limit``
+  for ``debounce_time`` (a whole number of steps, at least one) trips it (a lost, delayed or limited
+  power stage; an open motor circuit);
+* **torque sensor**: the reading out of ``range`` (|T| > range) or changing faster than a driver can
+  twist a torsion bar (|T_(k-1) - T_(k-2)| / dt > ``rate_limit``) for ``debounce_time`` trips it (a
+  lost signal's jump to 0, a gross offset or noise); a stuck or slowly drifting reading passes (one
+  channel cannot tell it from the driver: a second channel is issue 15's next step);
+* **winding temperature**: the first-order thermal model C_th dT/dt = R i² - (T - T_amb) / R_th of the
+  motor, estimated from the measured current (as an EPS ECU does: no sensor), stepped exactly for i
+  held over the step: T_k = T_amb + (T_(k-1) - T_amb) e^(-dt/tau) + R i² R_th (1 - e^(-dt/tau)),
+  tau = R_th C_th; above ``derating_start`` the assist is scaled down linearly, to
+  ``minimum_fraction`` at ``derating_end`` and beyond (derating, not a fault).
+
+A tripped monitor starts the **safe state**: the assist scale falls by dt / ``ramp_time`` a step
+(from the step it tripped) to 0 and stays there (latched for the rest of the run). The command sent
+is the assist law's times the scale, min(thermal, safe-state). The states (``state``):
+0 normal, 1 derating, 2 ramping out, 3 safe state (no assist); ``tripped`` names the monitor
+(0 none, 1 current tracking, 2 torque-sensor range, 3 torque-sensor rate). Both travel on /eps/status.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..params.schema import quantity, section
+
+#: ``state`` values.
+NORMAL, DERATING, RAMPING_OUT, SAFE_STATE = 0.0, 1.0, 2.0, 3.0
+STATE_NAMES = ("normal", "derating", "ramping_out", "safe_state")
+#: ``tripped`` values.
+NONE, CURRENT_TRACKING, TORQUE_SENSOR_RANGE, TORQUE_SENSOR_RATE = 0.0, 1.0, 2.0, 3.0
+MONITOR_NAMES = ("none", "current_tracking", "torque_sensor_range", "torque_sensor_rate")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CurrentTrackingParams:
+    error_limit: float = quantity("A", "largest |commanded - measured current| that is normal", gt=0)
+    debounce_time: float = quantity("s", "how long the error must last to trip the monitor", ge=0, le=10)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TorqueSensorCheckParams:
+    range: float = quantity("N*m", "largest plausible |torsion-bar torque reading|", gt=0)
+    rate_limit: float = quantity("N*m/s", "largest plausible |rate of the reading|", gt=0)
+    debounce_time: float = quantity("s", "how long an implausible reading must last to trip the monitor",
+                                    ge=0, le=10)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ThermalParams:
+    thermal_resistance: float = quantity("K/W", "R_th winding to ambient", gt=0)
+    thermal_capacitance: float = quantity("J/K", "C_th of the winding", gt=0)
+    ambient_temperature: float = quantity("degC", "T_amb, also the estimate's start", ge=-60, le=150)
+    derating_start: float = quantity("degC", "winding temperature from which the assist is derated", gt=-60)
+    derating_end: float = quantity("degC", "winding temperature of the deepest derating", gt=-60)
+    minimum_fraction: float = quantity("1", "assist scale at derating_end and beyond", ge=0, le=1)
+
+    def validate(self) -> None:
+        if not self.derating_end > self.derating_start:
+            raise ValueError(f"derating_end ({self.derating_end:g} degC) must be above derating_start "
+                             f"({self.derating_start:g} degC)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SafeStateParams:
+    ramp_time: float = quantity("s", "time the assist takes to ramp from full to none after a trip", gt=0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SupervisionParams:
+    """The ``supervision:`` section of a controller file: each monitor optional (absent: off)."""
+
+    current_tracking: CurrentTrackingParams | None = section(CurrentTrackingParams, "current-tracking monitor",
+                                                             optional=True)
+    torque_sensor: TorqueSensorCheckParams | None = section(TorqueSensorCheckParams,
+                                                            "torque-sensor range and rate plausibility",
+                                                            optional=True)
+    thermal: ThermalParams | None = section(ThermalParams, "winding-temperature estimate and derating",
+                                            optional=True)
+    safe_state: SafeStateParams = section(SafeStateParams, "the safe state a tripped monitor starts")
+
+
+def _debounce_steps(seconds: float, dt: float) -> int:
+    """Steps a condition must hold: round(seconds / dt), at least one."""
+    return max(1, int(round(seconds / dt)))
+
+
+class Supervisor:
+    """The supervision of one controller (module docstring): :meth:`step` scales the assist law's
+    command; ``state``, ``tripped``, ``assist_scale`` and ``winding_temperature`` are its telemetry."""
+
+    def __init__(self, params: SupervisionParams, motor_resistance: float, dt: float) -> None:
+        self.params = params
+        self.dt = dt
+        self._ramp_per_step = dt / params.safe_state.ramp_time
+        tracking, sensor, thermal = params.current_tracking, params.torque_sensor, params.thermal
+        self._tracking = tracking
+        self._tracking_steps = _debounce_steps(tracking.debounce_time, dt) if tracking else 0
+        self._sensor = sensor
+        self._sensor_steps = _debounce_steps(sensor.debounce_time, dt) if sensor else 0
+        self._thermal = thermal
+        if thermal is not None:
+            tau = thermal.thermal_resistance * thermal.thermal_capacitance
+            self._decay = math.exp(-dt / tau)
+            self._heating = motor_resistance * thermal.thermal_resistance * (1.0 - self._decay)   # per A^2
+        self.state = NORMAL
+        self.tripped = NONE
+        self.assist_scale = 1.0
+        self.winding_temperature = thermal.ambient_temperature if thermal is not None else math.nan
+        self._sent = [0.0, 0.0]          # the commands sent in steps k - 1 and k - 2
+        self._previous_torque = math.nan
+        self._tracking_count = 0
+        self._sensor_count = 0
+        self._safe_scale = 1.0
+
+    def prime(self, command: float) -> None:
+        """The command of step 0 (the run's start: the steady state's, or 0), taken as the one the
+        steps before it sent too: what the current-tracking monitor of steps 1 and 2 compares with."""
+        self._sent = [command, command]
+
+    def step(self, command: float, torsion_bar_torque: float, motor_current: float) -> float:
+        """Step k: the command to send, the assist law's ``command`` scaled; the monitors on the step's
+        inputs (the torque-sensor reading and the measured current of step k - 1)."""
+        if self.tripped == NONE:
+            self._check(torsion_bar_torque, motor_current)
+        self._previous_torque = torsion_bar_torque
+        thermal_scale = self._derate(motor_current)
+        if self.tripped != NONE:
+            self._safe_scale = max(0.0, self._safe_scale - self._ramp_per_step)
+        scale = min(thermal_scale, self._safe_scale)
+        if self.tripped != NONE:
+            self.state = SAFE_STATE if self._safe_scale == 0.0 else RAMPING_OUT
+        else:
+            self.state = DERATING if thermal_scale < 1.0 else NORMAL
+        self.assist_scale = scale
+        sent = command * scale
+        self._sent = [sent, self._sent[0]]
+        return sent
+
+    def _check(self, torque: float, current: float) -> None:
+        """The monitors of this step; the first to trip is named in ``tripped``."""
+        tracking = self._tracking
+        if tracking is not None:
+            self._tracking_count = self._tracking_count + 1 if abs(self._sent[1] - current) > tracking.error_limit \
+                else 0
+            if self._tracking_count >= self._tracking_steps:
+                self.tripped = CURRENT_TRACKING
+                return
+        sensor = self._sensor
+        if sensor is not None:
+            out_of_range = abs(torque) > sensor.range
+            too_fast = abs(torque - self._previous_torque) > sensor.rate_limit * self.dt   # False at step 1 (nan)
+            self._sensor_count = self._sensor_count + 1 if (out_of_range or too_fast) else 0
+            if self._sensor_count >= self._sensor_steps:
+                self.tripped = TORQUE_SENSOR_RANGE if out_of_range else TORQUE_SENSOR_RATE
+
+    def _derate(self, current: float) -> float:
+        """The winding temperature after this step (the measured current held over it) and its scale."""
+        thermal = self._thermal
+        if thermal is None:
+            return 1.0
+        ambient = thermal.ambient_temperature
+        temperature = ambient + (self.winding_temperature - ambient) * self._decay + self._heating * current * current
+        self.winding_temperature = temperature
+        fraction = (temperature - thermal.derating_start) / (thermal.derating_end - thermal.derating_start)
+        return 1.0 - min(1.0, max(0.0, fraction)) * (1.0 - thermal.minimum_fraction)
+
+
+__all__ = ["CURRENT_TRACKING", "CurrentTrackingParams", "DERATING", "MONITOR_NAMES", "NONE", "NORMAL", "RAMPING_OUT",
+           "SAFE_STATE", "STATE_NAMES", "SafeStateParams", "SupervisionParams", "Supervisor", "TORQUE_SENSOR_RANGE",
+           "TORQUE_SENSOR_RATE", "ThermalParams", "TorqueSensorCheckParams"]
