@@ -13,15 +13,26 @@ def fields_read(slots: InputSlots) -> dict[str, tuple[str, str]]:
     return {slot: (slots.codecs[i].topic, slots.codecs[i].layout.fields[v]) for i, v, slot in slots.copies}
 
 
+CONTROLLER_READS = {
+    "torsion_bar_torque": (topics.STEERING_JOINTS, "effort_column"),
+    "vehicle_speed": (topics.ODOM, "linear_x"),
+    "column_angle": (topics.STEERING_JOINTS, "position_column"),
+    "column_rate": (topics.STEERING_JOINTS, "velocity_column"),
+    "motor_current": (topics.MOTOR_STATE, "effort_motor_current"),
+}
+
+
 def test_the_controller_reads_each_slot_from_the_field_that_carries_it():
-    slots = InputSlots("controller", (codecs.steering_joints(), codecs.motor_state(), codecs.odom()), "")
-    assert fields_read(slots) == {
-        "torsion_bar_torque": (topics.STEERING_JOINTS, "effort_column"),
-        "vehicle_speed": (topics.ODOM, "linear_x"),
-        "column_angle": (topics.STEERING_JOINTS, "position_column"),
-        "column_rate": (topics.STEERING_JOINTS, "velocity_column"),
-        "motor_current": (topics.MOTOR_STATE, "effort_motor_current"),
-    }
+    slots = InputSlots("controller", (codecs.steering_joints(), codecs.motor_state(), codecs.odom()), "",
+                       unread=("torsion_bar_torque_2",))
+    assert fields_read(slots) == CONTROLLER_READS
+
+
+def test_a_controller_checking_two_sensor_channels_reads_the_second_from_its_topic():
+    slots = InputSlots("controller", (codecs.steering_joints(), codecs.motor_state(), codecs.odom(),
+                                      codecs.torque_sensor_2()), "")
+    assert fields_read(slots) == {**CONTROLLER_READS,
+                                  "torsion_bar_torque_2": (topics.TORQUE_SENSOR_2, "effort_torsion_bar")}
 
 
 @pytest.mark.parametrize("mode, expected", [
@@ -56,7 +67,7 @@ def test_the_closed_loop_driver_reads_the_yaw_through_the_quaternion():
 
 def test_a_slot_no_taken_topic_carries_is_an_error_at_start_up():
     with pytest.raises(ValueError, match=r"vehicle.speed is carried by 0 of the topics"):
-        InputSlots("controller", (codecs.steering_joints(), codecs.motor_state()), "")
+        InputSlots("controller", (codecs.steering_joints(), codecs.motor_state()), "", unread=("torsion_bar_torque_2",))
 
 
 def test_a_publication_writes_each_field_by_name():

@@ -16,7 +16,7 @@ from eps_sim.batch.engine import BatchEngine
 from eps_sim.batch.variants import NotVectorisable, VariantEngine
 from eps_sim.control import load_assist_params
 from eps_sim.control.supervision import (CURRENT_TRACKING, DERATING, NORMAL, RAMPING_OUT, SAFE_STATE,
-                                         TORQUE_SENSOR_RANGE, TORQUE_SENSOR_RATE, Supervisor)
+                                         TORQUE_SENSOR_MISMATCH, TORQUE_SENSOR_RANGE, TORQUE_SENSOR_RATE, Supervisor)
 from eps_sim.params.errors import ParameterError
 from eps_sim.scenario import load_scenario
 
@@ -86,9 +86,9 @@ def test_a_sensor_dropout_trips_the_rate_check_at_once_and_the_range_check_a_gro
                                            "duration": 0.5}], name="a.yaml"))
     tripped = dropout["controller.tripped_monitor"]
     assert np.all(tripped[:START_STEP + 1] == 0.0) and np.all(tripped[START_STEP + 1:] == TORQUE_SENSOR_RATE)
-    offset = run(scenario_file(tmp_path, [{"type": "torque_sensor_offset", "start": {"time": 2.0}, "offset": 9.0}],
+    offset = run(scenario_file(tmp_path, [{"type": "torque_sensor_offset", "start": {"time": 2.0}, "offset": 19.0}],
                                name="b.yaml"))
-    # 2.4 + 9 N*m is out of range, and the 9 N*m jump is too fast: the range check is named first
+    # 2.4 + 19 N*m is out of range, and the 19 N*m jump is too fast: the range check is named first
     assert offset["controller.tripped_monitor"][START_STEP + 1] == TORQUE_SENSOR_RANGE
 
 
@@ -96,6 +96,47 @@ def test_a_slow_drift_the_checks_cannot_see_passes(tmp_path):
     """One channel cannot tell a small offset from the driver: the monitors stay quiet (dual channel: not yet)."""
     faulted = run(scenario_file(tmp_path, [{"type": "torque_sensor_offset", "start": {"time": 2.0}, "offset": 0.3}]))
     assert np.all(faulted["controller.supervision_state"] == NORMAL)
+
+
+def test_a_lost_second_channel_trips_the_channel_check_and_a_stuck_first_one_too(tmp_path):
+    """The law reads channel 1, the check compares it with channel 2: channel 2 lost at 2 s reads 0 against
+    2.4 N*m, tripped in the first controller step that sees it; channel 1 stuck in a weave parts from the
+    true torque (channel 2) and trips once they are 0.5 N*m apart."""
+    lost = run(scenario_file(tmp_path, [{"type": "torque_sensor_dropout", "start": {"time": 2.0}, "channel": 2}],
+                             name="a.yaml"))
+    assert np.all(lost["plant.torsion_bar_torque_2"][START_STEP:] == 0.0)
+    assert np.array_equal(lost["plant.torsion_bar_torque"][:START_STEP], lost["plant.torsion_bar_torque_2"][:START_STEP])
+    tripped = lost["controller.tripped_monitor"]
+    assert np.all(tripped[:START_STEP + 1] == 0.0) and np.all(tripped[START_STEP + 1:] == TORQUE_SENSOR_MISMATCH)
+    weave = {"mode": "angle", "speed": {"type": "constant", "value": 22.222},
+             "manoeuvre": {"type": "sine", "amplitude": 0.4, "frequency": 0.7}}
+    stuck = run(scenario_file(tmp_path, [{"type": "torque_sensor_stuck", "start": {"time": 1.0}, "channel": 1}],
+                              name="b.yaml", driver=weave, initial=None))
+    apart = np.abs(stuck["plant.torsion_bar_torque"] - stuck["plant.torsion_bar_torque_2"]) > 0.5
+    k = int(np.argmax(apart))
+    assert k > 1000 and np.all(stuck["controller.tripped_monitor"][:k + 1] == 0.0)
+    assert stuck["controller.tripped_monitor"][k + 1] == TORQUE_SENSOR_MISMATCH    # one step later: its input
+
+
+def test_a_fault_free_weave_from_rest_trips_nothing(tmp_path):
+    """No false alarm: the robot's 0.7 Hz weave starting at full rate from rest (the torsion bar briefly at
+    10 N*m) leaves every monitor quiet."""
+    weave = {"mode": "angle", "speed": {"type": "constant", "value": 22.222},
+             "manoeuvre": {"type": "sine", "amplitude": 0.4, "frequency": 0.7}}
+    free = run(scenario_file(tmp_path, None, driver=weave, initial=None))
+    assert np.max(np.abs(free["plant.torsion_bar_torque"])) > 9.0
+    assert np.all(free["controller.supervision_state"] == NORMAL) and np.all(free["controller.assist_scale"] == 1.0)
+
+
+def test_a_fault_of_the_second_channel_alone_leaves_an_unchecked_assist_alone(tmp_path):
+    free = run(scenario_file(tmp_path, None, controller=DEFAULT, name="a.yaml"))
+    faulted = run(scenario_file(tmp_path, [{"type": "torque_sensor_offset", "start": {"time": 2.0}, "offset": 1.0,
+                                            "channel": "2"}], controller=DEFAULT, name="b.yaml"))
+    for name in free.signals:
+        if name != "plant.torsion_bar_torque_2":
+            assert np.array_equal(faulted[name], free[name], equal_nan=True), name
+    np.testing.assert_allclose(faulted["plant.torsion_bar_torque_2"][START_STEP:],
+                               free["plant.torsion_bar_torque"][START_STEP:] + 1.0, rtol=1e-12)
 
 
 def test_without_a_fault_the_supervised_controller_is_the_default_one(tmp_path):
@@ -176,9 +217,10 @@ def test_the_supervision_states_on_eps_status_equal_the_batch_run(tmp_path):
     result = run_scenario(scenario, tmp_path / "run", env=isolated_env(), wall_timeout_s=180, composition="processes")
     assert result.returncode == 0, result.message
     recorded = load_signals(tmp_path / "run" / "bag")
-    assert "/eps/status" in recorded.topics
+    assert "/eps/status" in recorded.topics and "/steering/torque_sensor_2" in recorded.topics
     for name in ("controller.supervision_state", "controller.tripped_monitor", "controller.assist_scale",
-                 "controller.winding_temperature", "plant.motor_current", "plant.handwheel_torque"):
+                 "controller.winding_temperature", "plant.motor_current", "plant.handwheel_torque",
+                 "plant.torsion_bar_torque_2"):
         assert np.array_equal(recorded.signals[name], batch[name]), name
     assert recorded.signals["controller.supervision_state"][-1] == SAFE_STATE
     assert math.isfinite(recorded.signals["controller.winding_temperature"][-1])

@@ -1,6 +1,6 @@
 # The default column EPS (column_eps_default.yaml: its boost curve, filters and limits, taken whole by
 # `extends`) with supervision (eps_sim.control.supervision, docs/MODEL.md §10b): a current-tracking
-# monitor, a torque-sensor range and rate check, a winding-temperature estimate that derates the
+# monitor, a torque-sensor range, rate and two-channel check, a winding-temperature estimate that derates the
 # assist, and the safe state a tripped monitor starts (the assist ramped out in 0.2 s, latched).
 # The numbers are chosen (no seed gives an ECU's supervision); `note` says why. The supervision's
 # states are on /eps/status.
@@ -16,12 +16,14 @@ supervision:
     debounce_time: {value: 0.01, unit: s, chosen: true, source: "chosen",
                     note: "10 steps: a single late or lost frame does not trip it"}
   torque_sensor:
-    range:         {value: 10.0, unit: "N*m", chosen: true, source: "chosen",
-                    note: "a torsion-bar sensor's span; drivers apply up to ~6-8 N*m when parking"}
+    range:         {value: 20.0, unit: "N*m", chosen: true, source: "chosen",
+                    note: "beyond the sensor's electrical span: a wiring or sensor fault, not a driver (a robot's 0.7 Hz weave from rest peaks at 10 N*m)"}
     rate_limit:    {value: 500.0, unit: "N*m/s", chosen: true, source: "chosen",
                     note: "0.5 N*m in one 1 ms step: far above a hand's twist rate, below a signal's drop to 0"}
     debounce_time: {value: 0.0, unit: s, chosen: true, source: "chosen",
                     note: "one implausible step trips it"}
+    channel_mismatch: {value: 0.5, unit: "N*m", chosen: true, source: "chosen",
+                       note: "the two channels of a dual torque sensor agree to a few % of its span"}
   thermal:
     thermal_resistance:  {value: 0.8, unit: "K/W", chosen: true, source: "chosen",
                           note: "winding to ambient of a column EPS motor; 30 A continuous settles at the derating start"}

@@ -29,8 +29,8 @@ start <= t_(k-1) < start + duration. In the plant's step k (in this order):
    Coulomb friction), ``motor_friction_increase`` (``friction`` N*m at the motor shaft: G_a times it
    added to the column's), ``torsion_bar_stiffness_change`` (``fraction`` f: K_s times f); the state
    goes on unchanged from the step before;
-4. the torque sensor's reading of the step's torsion-bar torque K_s (theta_h - theta_c), in the
-   order listed: ``torque_sensor_offset`` (``offset`` N*m added), ``torque_sensor_gain`` (``gain``
+4. the torque sensor's two channels' readings of the step's torsion-bar torque K_s (theta_h -
+   theta_c), each fault on the ``channel`` it names (1, 2 or both: the default), in the order listed: ``torque_sensor_offset`` (``offset`` N*m added), ``torque_sensor_gain`` (``gain``
    times), ``torque_sensor_noise`` (``std`` N*m times a seeded standard normal, one draw per step
    from step 1 as for the drops), ``torque_sensor_stuck`` (the reading of the step before the fault
    started, held), ``torque_sensor_dropout`` (0 N*m: the signal lost).
@@ -119,20 +119,37 @@ class StiffnessParams:
     fraction: float = quantity("1", "the torsion bar's stiffness as a fraction of its own", gt=0, le=10)
 
 
+#: The torque sensor's channels a sensor fault acts on (``channel``): the first (the one the assist law
+#: reads, /steering/joint_states), the second (/steering/torque_sensor_2), or both.
+CHANNELS = ("1", "2", "both")
+
+
+def _channel():
+    return choice(CHANNELS, "the sensor channel the fault acts on", default="both")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorParams:
+    channel: str = _channel()
+
+
 @dataclass(frozen=True, kw_only=True)
 class SensorOffsetParams:
     offset: float = quantity("N*m", "added to the sensor's reading", ge=-1000, le=1000)
+    channel: str = _channel()
 
 
 @dataclass(frozen=True, kw_only=True)
 class SensorGainParams:
     gain: float = quantity("1", "the sensor's reading as a multiple of the torque", ge=-100, le=100)
+    channel: str = _channel()
 
 
 @dataclass(frozen=True, kw_only=True)
 class SensorNoiseParams:
     std: float = quantity("N*m", "standard deviation of the white noise added to the reading", gt=0, le=1000)
     seed: float = quantity("1", "seed of the noise draws (numpy PCG64)", ge=0, le=2 ** 63 - 1)
+    channel: str = _channel()
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -147,8 +164,8 @@ PARAMETERS = {"assist_loss": NoParameters, "assist_ramp_down": RampDownParams, "
               "motor_open_phase": OpenPhaseParams, "column_friction_increase": FrictionParams,
               "motor_friction_increase": FrictionParams, "torsion_bar_stiffness_change": StiffnessParams,
               "torque_sensor_offset": SensorOffsetParams, "torque_sensor_gain": SensorGainParams,
-              "torque_sensor_noise": SensorNoiseParams, "torque_sensor_stuck": NoParameters,
-              "torque_sensor_dropout": NoParameters, "cornering_stiffness_drop": CorneringStiffnessParams}
+              "torque_sensor_noise": SensorNoiseParams, "torque_sensor_stuck": SensorParams,
+              "torque_sensor_dropout": SensorParams, "cornering_stiffness_drop": CorneringStiffnessParams}
 COMMON_KEYS = ("type", "start", "duration")
 #: Parameters that are whole numbers.
 WHOLE_NUMBERS = {"command_delay": ("steps",), "command_drop": ("seed",), "torque_sensor_noise": ("seed",)}
@@ -224,6 +241,8 @@ def load_faults(section: Any, path: Path, duration: float, motor_mode: str) -> t
             length = _seconds(entry["duration"], path, f"{where}.duration", low=0.0, strict=True)
         end = start + length if condition is None else math.inf
         parameters = {k: v for k, v in entry.items() if k not in COMMON_KEYS}
+        if isinstance(parameters.get("channel"), int) and not isinstance(parameters["channel"], bool):
+            parameters["channel"] = str(parameters["channel"])      # channel: 1 as written in YAML
         params = load_section(PARAMETERS[kind], parameters, path, f"{where}.")
         for name in WHOLE_NUMBERS.get(kind, ()):
             value = getattr(params, name)
@@ -391,12 +410,12 @@ class PlantFaults:
         self._draws = {i: _Draws(f.params.seed, normal=f.type == "torque_sensor_noise")
                        for i, f in enumerate(self.faults) if f.type in ("command_drop", "torque_sensor_noise")}
         self._delivered = 0.0
-        self._reading = 0.0                 # the sensor's reading of the step before the last enter
-        self._held: dict[int, float] = {}   # a stuck sensor's reading, by fault
+        self._reading = (0.0, 0.0)          # the channels' readings of the step before the last enter
+        self._held: dict[tuple[int, int], float] = {}   # a stuck channel's reading, by (fault, channel)
         self._delay: Optional[int] = None
         self._drops: tuple = ()
         self._stages: tuple = ()
-        self._sensor_stages: tuple = ()
+        self._sensor_stages: tuple = ((), ())   # each channel's transforms
 
     @property
     def next_change(self) -> float:
@@ -413,9 +432,9 @@ class PlantFaults:
         """The bit mask of the section's faults active in the last step entered (bit i: the i-th fault)."""
         return self.schedule.active_faults
 
-    def enter(self, k: int, reading: float) -> bool:
+    def enter(self, k: int, reading: tuple[float, float]) -> bool:
         """Take the faults active from step k (call it at :attr:`next_change`; ``reading``: the sensor's
-        reading of step k - 1): the bus's delay (the last delay fault listed wins) and loss draws, the
+        two channels' readings of step k - 1): the bus's delay (the last delay fault listed wins) and loss draws, the
         power stage's and the sensor's transforms, the column's parameters. True when those parameters
         changed (the column is then to take them)."""
         self._reading = reading
@@ -425,9 +444,11 @@ class PlantFaults:
         self._drops = tuple((self._draws[i], f.params.probability) for i, f in active if f.type == "command_drop")
         self._stages = tuple(_power_stage(f, self.schedule.starts[i], self.dt) for i, f in active
                              if f.type in POWER_STAGE_FAULTS)
-        for i in [i for i in self._held if i not in dict(active)]:
-            del self._held[i]                      # a stuck fault that ended: stuck anew if it comes again
-        self._sensor_stages = tuple(self._sensor_stage(i, f) for i, f in active if f.type in SENSOR_FAULTS)
+        for key in [key for key in self._held if key[0] not in dict(active)]:
+            del self._held[key]                    # a stuck fault that ended: stuck anew if it comes again
+        self._sensor_stages = tuple(tuple(self._sensor_stage(i, f, channel) for i, f in active
+                                          if f.type in SENSOR_FAULTS and f.params.channel in (str(channel + 1), "both"))
+                                    for channel in (0, 1))
         steering = self.nominal_steering
         for _, fault in active:
             if fault.type in COLUMN_FAULTS:
@@ -452,15 +473,18 @@ class PlantFaults:
             value = stage(value, k)
         return value
 
-    def sensor(self, k: int, torque: float) -> float:
-        """The torque sensor's reading of step k's torsion-bar torque ``torque``."""
-        value = torque
-        for stage in self._sensor_stages:
-            value = stage(value, k)
-        return value
+    def sensor(self, k: int, torque: float) -> tuple[float, float]:
+        """The torque sensor's two channels' readings of step k's torsion-bar torque ``torque``."""
+        first, second = self._sensor_stages
+        reading_1 = reading_2 = torque
+        for stage in first:
+            reading_1 = stage(reading_1, k)
+        for stage in second:
+            reading_2 = stage(reading_2, k)
+        return reading_1, reading_2
 
-    def _sensor_stage(self, i: int, fault: Fault):
-        """The sensor transform ``(value, k) -> value`` of the i-th fault (module docstring, item 4)."""
+    def _sensor_stage(self, i: int, fault: Fault, channel: int):
+        """The transform ``(value, k) -> value`` of the i-th fault on a channel (0, 1) (module docstring, item 4)."""
         kind, params = fault.type, fault.params
         if kind == "torque_sensor_offset":
             offset = params.offset
@@ -472,7 +496,7 @@ class PlantFaults:
             std, draws = params.std, self._draws[i]
             return lambda value, k: value + std * draws(k)
         if kind == "torque_sensor_stuck":
-            held = self._held.setdefault(i, self._reading)
+            held = self._held.setdefault((i, channel), self._reading[channel])
             return lambda value, k: held
         return lambda value, k: 0.0          # torque_sensor_dropout
 

@@ -109,6 +109,11 @@ SETTLED_TOLERANCE = 1e-15
 SETTLED_STEPS = 10
 
 
+def unread_inputs(driver: DriverPart, controller: ControllerPart, plant: PlantPart) -> dict[str, tuple[str, ...]]:
+    """The input slots each part's step never reads (the gather leaves them out: eps_sim.parts.wiring)."""
+    return {"driver": driver.unread_inputs, "controller": controller.unread_inputs, "plant": plant.unread_inputs}
+
+
 def build_parts(scenario: Scenario) -> tuple[DriverPart, ControllerPart, PlantPart, VehiclePart]:
     """The four parts of a scenario at step 0, in the order of PARTS, in the scenario's initial
     state (eps_sim.scenario ``initial``): every node and the batch engine start from these."""
@@ -149,7 +154,7 @@ def settle(scenario: Scenario, driver: DriverPart, controller: ControllerPart, p
     inputs of t = 0, as the fixed point of the run's own step (docs/MODEL.md §8.4). The parts' outputs
     are then those of that state, the step-0 outputs of the run. Returns the steps it took; a model
     that does not settle within SETTLE_LIMIT_S is a ParameterError of ``initial.steady_state``."""
-    gather = compile_gather(driver.mode, unread={"driver": driver.unread_inputs, "plant": plant.unread_inputs})
+    gather = compile_gather(driver.mode, unread=unread_inputs(driver, controller, plant))
     column, body = plant.column, vehicle.body
     limit = int(round(SETTLE_LIMIT_S / scenario.timing.dt))
     previous = (*column.state, *body.state)
@@ -185,8 +190,7 @@ class BatchEngine:
         self.scenario = scenario
         self.driver, self.controller, self.plant, self.vehicle = build_parts(scenario)
         parts = (self.driver, self.controller, self.plant, self.vehicle)
-        self._gather = compile_gather(self.driver.mode, unread={"driver": self.driver.unread_inputs,
-                                                                "plant": self.plant.unread_inputs})
+        self._gather = compile_gather(self.driver.mode, unread=unread_inputs(self.driver, self.controller, self.plant))
         self._row_size, self._record = row_recorder(parts)
 
     def run(self, steps: int | None = None) -> Trajectory:

@@ -28,7 +28,8 @@ import numpy as np
 from ..models.ops import ARRAY, SCALAR
 from ..parts.wiring import compile_gather
 from ..scenario import Scenario
-from .engine import PART_CLASSES, PARTS, Trajectory, build_parts, output_holder, signal_names, step_times
+from .engine import (PART_CLASSES, PARTS, Trajectory, build_parts, output_holder, signal_names, step_times,
+                     unread_inputs)
 
 NUMBERS = (float, int, bool, np.floating, np.integer, np.bool_)
 #: Values compared, never copied: equal in every variant, or the variants cannot share a step.
@@ -151,8 +152,8 @@ class VariantEngine:
         if any(controller.supervisor is not None for _, controller, _, _ in variants):
             raise NotVectorisable("supervision (eps_sim.control.supervision): its monitors run on floats")
         self.parts = array_copy(variants) if len(variants) > 1 else variants[0]
-        driver, _, plant, _ = self.parts
-        self._gather = compile_gather(driver.mode, unread={"driver": driver.unread_inputs, "plant": plant.unread_inputs})
+        driver, controller, plant, _ = self.parts
+        self._gather = compile_gather(driver.mode, unread=unread_inputs(driver, controller, plant))
         holders = [output_holder(part, name) for name, part in zip(PARTS, self.parts)]
         self._outputs = [(holder, output) for holder, cls in zip(holders, PART_CLASSES) for output in cls.OUTPUTS]
         self._outputs_names = signal_names()

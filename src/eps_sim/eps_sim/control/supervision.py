@@ -7,10 +7,11 @@ Every controller step k, on the step's inputs (the plant's outputs of step k - 1
   k - 1, for the command this controller sent in step k - 2; |c_(k-2) - i_(k-1)| > ``error_limit``
   for ``debounce_time`` (a whole number of steps, at least one) trips it (a lost, delayed or limited
   power stage; an open motor circuit);
-* **torque sensor**: the reading out of ``range`` (|T| > range) or changing faster than a driver can
-  twist a torsion bar (|T_(k-1) - T_(k-2)| / dt > ``rate_limit``) for ``debounce_time`` trips it (a
-  lost signal's jump to 0, a gross offset or noise); a stuck or slowly drifting reading passes (one
-  channel cannot tell it from the driver: a second channel is issue 15's next step);
+* **torque sensor**: the reading out of ``range`` (|T| > range), changing faster than a driver can
+  twist a torsion bar (|T_(k-1) - T_(k-2)| / dt > ``rate_limit``) or, with ``channel_mismatch``, its
+  two channels apart by more than that (|T_(k-1) - T2_(k-1)|) for ``debounce_time`` trips it (a
+  lost signal's jump to 0, a gross offset or noise; with two channels also a stuck, drifting or lost
+  one); one channel alone cannot tell a stuck or slowly drifting reading from the driver;
 * **winding temperature**: the first-order thermal model C_th dT/dt = R i² - (T - T_amb) / R_th of the
   motor, estimated from the measured current (as an EPS ECU does: no sensor), stepped exactly for i
   held over the step: T_k = T_amb + (T_(k-1) - T_amb) e^(-dt/tau) + R i² R_th (1 - e^(-dt/tau)),
@@ -21,7 +22,8 @@ A tripped monitor starts the **safe state**: the assist scale falls by dt / ``ra
 (from the step it tripped) to 0 and stays there (latched for the rest of the run). The command sent
 is the assist law's times the scale, min(thermal, safe-state). The states (``state``):
 0 normal, 1 derating, 2 ramping out, 3 safe state (no assist); ``tripped`` names the monitor
-(0 none, 1 current tracking, 2 torque-sensor range, 3 torque-sensor rate). Both travel on /eps/status.
+(0 none, 1 current tracking, 2 torque-sensor range, 3 torque-sensor rate, 4 the channels apart).
+Both travel on /eps/status.
 """
 from __future__ import annotations
 
@@ -34,8 +36,15 @@ from ..params.schema import quantity, section
 NORMAL, DERATING, RAMPING_OUT, SAFE_STATE = 0.0, 1.0, 2.0, 3.0
 STATE_NAMES = ("normal", "derating", "ramping_out", "safe_state")
 #: ``tripped`` values.
-NONE, CURRENT_TRACKING, TORQUE_SENSOR_RANGE, TORQUE_SENSOR_RATE = 0.0, 1.0, 2.0, 3.0
-MONITOR_NAMES = ("none", "current_tracking", "torque_sensor_range", "torque_sensor_rate")
+NONE, CURRENT_TRACKING, TORQUE_SENSOR_RANGE, TORQUE_SENSOR_RATE, TORQUE_SENSOR_MISMATCH = 0.0, 1.0, 2.0, 3.0, 4.0
+MONITOR_NAMES = ("none", "current_tracking", "torque_sensor_range", "torque_sensor_rate", "torque_sensor_mismatch")
+
+
+def checks_two_channels(supervision: "SupervisionParams | None") -> bool:
+    """Whether a supervision compares the torque sensor's two channels (the controller then reads the
+    second, which the plant publishes on /steering/torque_sensor_2)."""
+    return supervision is not None and supervision.torque_sensor is not None \
+        and math.isfinite(supervision.torque_sensor.channel_mismatch)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -50,6 +59,8 @@ class TorqueSensorCheckParams:
     rate_limit: float = quantity("N*m/s", "largest plausible |rate of the reading|", gt=0)
     debounce_time: float = quantity("s", "how long an implausible reading must last to trip the monitor",
                                     ge=0, le=10)
+    channel_mismatch: float = quantity("N*m", "largest plausible |difference between the sensor's two channels| "
+                                              "(absent: one channel, no check)", gt=0, default=math.inf)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -124,11 +135,12 @@ class Supervisor:
         steps before it sent too: what the current-tracking monitor of steps 1 and 2 compares with."""
         self._sent = [command, command]
 
-    def step(self, command: float, torsion_bar_torque: float, motor_current: float) -> float:
+    def step(self, command: float, torsion_bar_torque: float, motor_current: float,
+             torsion_bar_torque_2: float = math.nan) -> float:
         """Step k: the command to send, the assist law's ``command`` scaled; the monitors on the step's
-        inputs (the torque-sensor reading and the measured current of step k - 1)."""
+        inputs (the torque sensor's readings and the measured current of step k - 1)."""
         if self.tripped == NONE:
-            self._check(torsion_bar_torque, motor_current)
+            self._check(torsion_bar_torque, motor_current, torsion_bar_torque_2)
         self._previous_torque = torsion_bar_torque
         thermal_scale = self._derate(motor_current)
         if self.tripped != NONE:
@@ -143,7 +155,7 @@ class Supervisor:
         self._sent = [sent, self._sent[0]]
         return sent
 
-    def _check(self, torque: float, current: float) -> None:
+    def _check(self, torque: float, current: float, second: float) -> None:
         """The monitors of this step; the first to trip is named in ``tripped``."""
         tracking = self._tracking
         if tracking is not None:
@@ -156,9 +168,11 @@ class Supervisor:
         if sensor is not None:
             out_of_range = abs(torque) > sensor.range
             too_fast = abs(torque - self._previous_torque) > sensor.rate_limit * self.dt   # False at step 1 (nan)
-            self._sensor_count = self._sensor_count + 1 if (out_of_range or too_fast) else 0
+            mismatch = abs(torque - second) > sensor.channel_mismatch                     # False without a check
+            self._sensor_count = self._sensor_count + 1 if (out_of_range or too_fast or mismatch) else 0
             if self._sensor_count >= self._sensor_steps:
-                self.tripped = TORQUE_SENSOR_RANGE if out_of_range else TORQUE_SENSOR_RATE
+                self.tripped = TORQUE_SENSOR_RANGE if out_of_range else (TORQUE_SENSOR_RATE if too_fast
+                                                                         else TORQUE_SENSOR_MISMATCH)
 
     def _derate(self, current: float) -> float:
         """The winding temperature after this step (the measured current held over it) and its scale."""
@@ -172,6 +186,6 @@ class Supervisor:
         return 1.0 - min(1.0, max(0.0, fraction)) * (1.0 - thermal.minimum_fraction)
 
 
-__all__ = ["CURRENT_TRACKING", "CurrentTrackingParams", "DERATING", "MONITOR_NAMES", "NONE", "NORMAL", "RAMPING_OUT",
+__all__ = ["TORQUE_SENSOR_MISMATCH", "checks_two_channels", "CURRENT_TRACKING", "CurrentTrackingParams", "DERATING", "MONITOR_NAMES", "NONE", "NORMAL", "RAMPING_OUT",
            "SAFE_STATE", "STATE_NAMES", "SafeStateParams", "SupervisionParams", "Supervisor", "TORQUE_SENSOR_RANGE",
            "TORQUE_SENSOR_RATE", "ThermalParams", "TorqueSensorCheckParams"]

@@ -92,6 +92,7 @@ def topic_layouts(handwheel_mode: str) -> dict[str, cdr.Layout]:
         topics.UNDERSTEER: joint_state(topics.UNDERSTEER_NAMES, frame_id=base, fields=("position",)),
         topics.FAULTS: joint_state(topics.FAULT_NAMES, fields=("position",)),
         topics.STATUS: joint_state(topics.STATUS_NAMES, fields=("position",)),
+        topics.TORQUE_SENSOR_2: joint_state(("torsion_bar",), fields=("effort",)),
     }
     assert set(layouts) == {t for t, _, _ in topics.EVERY_TOPIC}, "a topic of EVERY_TOPIC has no layout here"
     return layouts
@@ -139,6 +140,10 @@ def eps_faults() -> TopicCodec:
 
 def eps_status() -> TopicCodec:
     return codec(topics.STATUS)
+
+
+def torque_sensor_2() -> TopicCodec:
+    return codec(topics.TORQUE_SENSOR_2)
 
 
 def odom() -> TopicCodec:

@@ -1,7 +1,8 @@
 """eps_controller: the column-EPS assist law, as a lockstep participant.
 
 Inputs (stamped k-1): /steering/joint_states (torsion-bar torque = column effort, column angle
-and rate), /steering/motor (current), /vehicle/odom (speed). Outputs (stamped k):
+and rate), /steering/motor (current), /vehicle/odom (speed), and /steering/torque_sensor_2 (the
+sensor's second channel) for a supervision that compares the two. Outputs (stamped k):
 /eps/assist_torque (telemetry), /eps/status (a controller file with supervision), then
 /eps/motor_command (the topic sim_clock waits for).
 Replace this node by your own controller: see README "External controllers".
@@ -26,7 +27,9 @@ class EpsControllerNode(ParticipantNode):
         declare_checked(self, "output", self.part.output_mode, read_only(
             "information: the controller file's motor command, current | voltage"))
         taken = (codecs.steering_joints(), codecs.motor_state(), codecs.odom())
-        self.inputs = InputSlots("controller", taken, handwheel_mode="")
+        if "torsion_bar_torque_2" not in self.part.unread_inputs:    # a supervision comparing the sensor's channels
+            taken += (codecs.torque_sensor_2(),)
+        self.inputs = InputSlots("controller", taken, handwheel_mode="", unread=self.part.unread_inputs)
         self.start([self.raw_input(codec) for codec in taken])
         self.assist = Publication(codecs.assist_torque(), "controller")
         self.command = Publication(codecs.motor_command(), "controller")

@@ -2,13 +2,15 @@
 
 Inputs (stamped k-1): /driver/handwheel_command, /eps/motor_command, /vehicle/steering_axis_moment
 (and /vehicle/imu when a fault's conditional start names the lateral acceleration).
-Outputs (stamped k): /steering/motor, /eps/faults (a scenario with EPS faults: eps_sim.faults), then
+Outputs (stamped k): /steering/motor, /steering/torque_sensor_2 (for a controller that checks the
+sensor's two channels), /eps/faults (a scenario with EPS faults: eps_sim.faults), then
 /steering/joint_states (the topic sim_clock waits for). ``ros2 run eps_sim steering_plant``.
 """
 from __future__ import annotations
 
 from typing import Any, List
 
+from ..control.supervision import checks_two_channels
 from ..driver import make_driver_config
 from ..batch.engine import build_parts
 from . import codecs
@@ -38,6 +40,10 @@ class SteeringPlantNode(ParticipantNode):
         self.fault_mask = Publication(codecs.eps_faults(), "plant", named=("position_active_faults",)) \
             if self.part.faults is not None else None
         self.pub_faults = self.raw_output(self.fault_mask.codec) if self.fault_mask is not None else None
+        # the torque sensor's second channel, for a controller whose supervision compares the two
+        self.second_channel = Publication(codecs.torque_sensor_2(), "plant") \
+            if checks_two_channels(scenario.controller_params().supervision) else None
+        self.pub_second_channel = self.raw_output(self.second_channel.codec) if self.second_channel else None
         self.pub_joints = self.raw_output(self.joints.codec)  # last: the topic sim_clock waits for
 
     def compute(self, k: int, inputs: List[Any]) -> None:
@@ -48,6 +54,8 @@ class SteeringPlantNode(ParticipantNode):
         column = self.column
         sec, nsec = self.lockstep.stamp_sec_nsec
         self.pub_motor.publish_serialized(self.motor.encode(sec, nsec, column))
+        if self.second_channel is not None:
+            self.pub_second_channel.publish_serialized(self.second_channel.encode(sec, nsec, column))
         if self.fault_mask is not None:
             self.pub_faults.publish_serialized(self.fault_mask.encode(
                 sec, nsec, column, position_active_faults=part.faults.active_faults))

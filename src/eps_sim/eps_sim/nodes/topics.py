@@ -28,6 +28,7 @@ STATUS = "/eps/status"                            # JointState STATUS_NAMES: pos
 # steering_plant
 STEERING_JOINTS = "/steering/joint_states"        # JointState STEERING_JOINT_NAMES
 MOTOR_STATE = "/steering/motor"                   # JointState MOTOR_STATE_NAMES: effort = current [A], voltage [V], assist at column [N*m]
+TORQUE_SENSOR_2 = "/steering/torque_sensor_2"    # JointState [torsion_bar]: effort = the sensor's 2nd channel [N*m] (a channel check)
 FAULTS = "/eps/faults"                            # JointState [active_faults]: position = bit mask (scenarios with EPS faults)
 # vehicle_body
 ODOM = "/vehicle/odom"                            # Odometry odom -> base_link
@@ -90,6 +91,7 @@ CARRIERS: tuple[tuple[str, str, str, str], ...] = (
     ("plant", "road_wheel_rate", STEERING_JOINTS, "velocity_road_wheel"),
     ("plant", "handwheel_torque", STEERING_JOINTS, "effort_handwheel"),
     ("plant", "torsion_bar_torque", STEERING_JOINTS, "effort_column"),
+    ("plant", "torsion_bar_torque_2", TORQUE_SENSOR_2, "effort_torsion_bar"),
     ("plant", "motor_torque", STEERING_JOINTS, "effort_assist_motor"),
     ("plant", "motor_current", MOTOR_STATE, "effort_motor_current"),
     ("plant", "motor_voltage", MOTOR_STATE, "effort_motor_voltage"),
@@ -149,14 +151,18 @@ FAULT_TOPICS: tuple[tuple[str, str, str], ...] = ((FAULTS, JOINT_STATE, "steerin
 #: The topics a run adds when its controller has supervision (the eps_controller publishes them every step;
 #: an external controller may publish its own status there).
 STATUS_TOPICS: tuple[tuple[str, str, str], ...] = ((STATUS, JOINT_STATE, "eps_controller"),)
+#: The topics a run adds when its controller checks the torque sensor's two channels against each other
+#: (the steering_plant publishes the second every step; the first is /steering/joint_states' column effort).
+SECOND_CHANNEL_TOPICS: tuple[tuple[str, str, str], ...] = ((TORQUE_SENSOR_2, JOINT_STATE, "steering_plant"),)
 #: Every topic the simulator can publish (the type of each: the recorder, the bag readers, the layouts).
-EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS + STATUS_TOPICS
+EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS + STATUS_TOPICS + SECOND_CHANNEL_TOPICS
 
 
-def recorded_topics(with_faults: bool, with_status: bool = False) -> list[str]:
-    """The recorder's default topics: ALL_TOPICS, FAULT_TOPICS for a scenario with EPS faults and
-    STATUS_TOPICS for a controller with supervision."""
-    table = ALL_TOPICS + (FAULT_TOPICS if with_faults else ()) + (STATUS_TOPICS if with_status else ())
+def recorded_topics(with_faults: bool, with_status: bool = False, with_second_channel: bool = False) -> list[str]:
+    """The recorder's default topics: ALL_TOPICS, FAULT_TOPICS for a scenario with EPS faults,
+    STATUS_TOPICS for a controller with supervision, SECOND_CHANNEL_TOPICS for a channel check."""
+    table = ALL_TOPICS + (FAULT_TOPICS if with_faults else ()) + (STATUS_TOPICS if with_status else ()) \
+        + (SECOND_CHANNEL_TOPICS if with_second_channel else ())
     return [t for t, _, _ in table]
 
 __all__ = [name for name in dir() if name.isupper()] + ["recorded_topics"]

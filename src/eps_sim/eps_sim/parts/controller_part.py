@@ -4,12 +4,13 @@ from __future__ import annotations
 import math
 
 from ..control import AssistController
-from ..control.supervision import Supervisor
+from ..control.supervision import Supervisor, checks_two_channels
 from ..scenario import Scenario
 
 
 class ControllerPart:
-    """Inputs (step k-1): torsion-bar torque, vehicle speed, column angle/rate, motor current.
+    """Inputs (step k-1): torsion-bar torque, vehicle speed, column angle/rate, motor current (and the
+    torque sensor's second channel, for a supervision that compares the two).
 
     Outputs: ``motor_command`` (A, or V when the controller outputs voltage), the assist
     telemetry of the controller (``assist_torque``, its components, ``saturated``) and its
@@ -28,8 +29,10 @@ class ControllerPart:
         # the controller file's supervision (eps_sim.control.supervision); None: the law's command as it is
         self.supervisor = Supervisor(params.supervision, scenario.vehicle.steering.motor_resistance,
                                      scenario.timing.dt) if params.supervision is not None else None
+        self._two_channels = checks_two_channels(params.supervision)
         # input slots
         self.torsion_bar_torque = 0.0
+        self.torsion_bar_torque_2 = 0.0
         self.vehicle_speed = 0.0
         self.column_angle = 0.0
         self.column_rate = 0.0
@@ -43,9 +46,16 @@ class ControllerPart:
         command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
                                         self.column_rate, self.motor_current)
         if self.supervisor is not None:
-            command = self.supervisor.step(command, self.torsion_bar_torque, self.motor_current)
+            command = self.supervisor.step(command, self.torsion_bar_torque, self.motor_current,
+                                           self.torsion_bar_torque_2 if self._two_channels else math.nan)
         self.motor_command = command
         self._copy_telemetry()
+
+    @property
+    def unread_inputs(self) -> tuple[str, ...]:
+        """Input slots ``step`` never reads: the torque sensor's second channel without a channel check
+        (eps_sim.control.supervision); the gather leaves it out and the node does not take its topic."""
+        return () if self._two_channels else ("torsion_bar_torque_2",)
 
     def start_supervision(self) -> None:
         """Before step 1 (the parts in their initial state): the supervision takes the command of step 0

@@ -23,8 +23,8 @@ class PlantPart:
     """
 
     OUTPUTS = ("theta_h", "omega_h", "theta_c", "omega_c", "theta_m", "omega_m", "road_wheel_angle",
-               "road_wheel_rate", "torsion_bar_torque", "handwheel_torque", "motor_current", "motor_voltage",
-               "motor_torque", "assist_torque_column")
+               "road_wheel_rate", "torsion_bar_torque", "torsion_bar_torque_2", "handwheel_torque", "motor_current",
+               "motor_voltage", "motor_torque", "assist_torque_column")
     #: What a conditional start of a plant fault can name: the plant's outputs and the vehicle's inputs.
     CONDITION_SIGNALS = tuple(f"plant.{output}" for output in OUTPUTS) + tuple(_VEHICLE_INPUTS)
     #: Input slots only a conditional start reads.
@@ -64,7 +64,7 @@ class PlantPart:
         """Step k: the column over [t_k-1, t_k] with the inputs of step k-1 held. With faults
         (eps_sim.faults): the motor command as the faulted bus and power stage deliver it, the
         column's parameters as the active faults change them, the torsion-bar torque it reports as
-        the torque sensor reads it."""
+        the torque sensor's two channels read it."""
         faults = self.faults
         if faults is None:
             self._column_step(self.handwheel_input, self.handwheel_rate, self.motor_input, self.steering_axis_moment)
@@ -72,10 +72,10 @@ class PlantPart:
         column = self.column
         if faults.watching:
             faults.schedule.watch(k, self.condition_value)
-        if k >= faults.next_change and faults.enter(k, column.torsion_bar_torque):
+        if k >= faults.next_change and faults.enter(k, (column.torsion_bar_torque, column.torsion_bar_torque_2)):
             column.change_parameters(faults.steering)
             self._column_step = column.stepper
         self._column_step(self.handwheel_input, self.handwheel_rate, faults.command(k, self.motor_input),
                           self.steering_axis_moment)
         if faults.sensing:
-            column.torsion_bar_torque = faults.sensor(k, column.torsion_bar_torque)
+            column.torsion_bar_torque, column.torsion_bar_torque_2 = faults.sensor(k, column.torsion_bar_torque)

@@ -30,6 +30,7 @@ WIRING: tuple[tuple[str, str, str, str], ...] = (
     ("driver", "handwheel_angle", "plant", "theta_h"),
     ("driver", "handwheel_rate", "plant", "omega_h"),
     ("controller", "torsion_bar_torque", "plant", "torsion_bar_torque"),
+    ("controller", "torsion_bar_torque_2", "plant", "torsion_bar_torque_2"),   # a channel check only
     ("controller", "vehicle_speed", "vehicle", "speed"),
     ("controller", "column_angle", "plant", "theta_c"),
     ("controller", "column_rate", "plant", "omega_c"),

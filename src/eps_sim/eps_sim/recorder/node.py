@@ -68,6 +68,7 @@ from ..nodes.cdr import TimeReferenceLayout
 from ..nodes.common import (NodeDiagnostics, StartupError, Status, declare_checked, declare_int, declare_scenario,
                             lean_loop, read_only, rejection_values, run_node)
 from ..driver.driver import make_driver_config
+from ..control.supervision import checks_two_channels
 from ..faults import has_eps_faults
 from ..params.schema import to_plain
 
@@ -106,8 +107,10 @@ class RecorderNode(Node):
         def declare(name, default, description):  # read-only: a change at runtime would not be applied
             declare_checked(self, name, default, read_only(description))
         declare("out", "", "bag directory to write (required)")
+        supervision = scenario.controller_params().supervision
         declare("topics", topics.recorded_topics(with_faults=has_eps_faults(scenario.faults),
-                                                 with_status=scenario.controller_params().supervision is not None),
+                                                 with_status=supervision is not None,
+                                                 with_second_channel=checks_two_channels(supervision)),
                 "topics to record (default: every topic of the run)")
         declare("topic_regex", "", "also record every discovered topic whose name matches (external nodes)")
         declare("lockstep", True, "take part in the lockstep (publish /recorder/ack): lossless")

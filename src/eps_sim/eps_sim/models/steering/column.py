@@ -254,8 +254,8 @@ class SteeringColumn:
     Outputs are plain attributes, all at the end of the last step: the state-like ones
     (``theta_h``, ``omega_h``, ``theta_c``, ``omega_c``, ``motor_current``, ``motor_voltage``,
     ``handwheel_torque``) and the ones derived from them (``theta_m``, ``omega_m``,
-    ``torsion_bar_torque``, ``road_wheel_angle``, ``road_wheel_rate``, ``motor_torque``,
-    ``assist_torque_column``), which every step variant and :meth:`reset` update (they are read
+    ``torsion_bar_torque`` and its second sensor channel ``torsion_bar_torque_2``, ``road_wheel_angle``,
+    ``road_wheel_rate``, ``motor_torque``, ``assist_torque_column``), which every step variant and :meth:`reset` update (they are read
     every step by the lockstep exchange and the logs, so they are stored, not properties).
     Read them, do not assign them; use :meth:`reset` to set a state.
     """
@@ -270,6 +270,9 @@ class SteeringColumn:
     theta_m: float  #: motor angle theta_m = G_a theta_c [rad]
     omega_m: float  #: motor speed theta_m' = G_a theta_c' [rad/s]
     torsion_bar_torque: float  #: torque-sensor torque K_s (theta_h - theta_c) [N*m] (001 §1.4)
+    #: the torque sensor's second channel [N*m]: the same K_s (theta_h - theta_c) (a fault may make the
+    #: channels differ: eps_sim.faults; a supervision compares them: eps_sim.control.supervision)
+    torsion_bar_torque_2: float
     road_wheel_angle: float  #: front road-wheel steer angle delta = theta_c / G_b [rad], positive to the left
     road_wheel_rate: float  #: delta' = theta_c' / G_b [rad/s]
     motor_torque: float  #: electromagnetic motor torque T_m = K_a i [N*m] (001 §1.3)
@@ -278,8 +281,8 @@ class SteeringColumn:
     __slots__ = (
         "params", "dt", "handwheel_mode", "motor_mode", "rigid", "consts", "state_names", "input_names",
         "has_friction", "substeps", "theta_h", "omega_h", "theta_c", "omega_c", "motor_current", "motor_voltage",
-        "handwheel_torque", "theta_m", "omega_m", "torsion_bar_torque", "road_wheel_angle", "road_wheel_rate",
-        "motor_torque", "assist_torque_column",
+        "handwheel_torque", "theta_m", "omega_m", "torsion_bar_torque", "torsion_bar_torque_2", "road_wheel_angle",
+        "road_wheel_rate", "motor_torque", "assist_torque_column",
         # step code constants and the bound step variant
         "_step_variant", "_dt", "_inv_dt", "_current_mode", "_has_current_state", "_jh", "_bh", "_ks", "_r", "_l",
         "_inv_r", "_keg", "_g_a", "_inv_g_b", "_ka", "_ga_ka", "_voltage_per_input",
@@ -417,7 +420,8 @@ class SteeringColumn:
 
     #: The state and outputs a parameter change keeps (:meth:`change_parameters`).
     KEPT_OVER_A_PARAMETER_CHANGE = ("theta_h", "omega_h", "theta_c", "omega_c", "motor_current", "motor_voltage",
-                                    "handwheel_torque", "theta_m", "omega_m", "torsion_bar_torque", "road_wheel_angle",
+                                    "handwheel_torque", "theta_m", "omega_m", "torsion_bar_torque",
+                                    "torsion_bar_torque_2", "road_wheel_angle",
                                     "road_wheel_rate", "motor_torque", "assist_torque_column")
 
     def change_parameters(self, params: SteeringParams) -> None:
@@ -454,7 +458,7 @@ class SteeringColumn:
         current = self.motor_current
         self.theta_m = self._g_a * theta_c
         self.omega_m = self._g_a * omega_c
-        self.torsion_bar_torque = self._ks * (self.theta_h - theta_c)
+        self.torsion_bar_torque = self.torsion_bar_torque_2 = self._ks * (self.theta_h - theta_c)
         self.road_wheel_angle = theta_c * self._inv_g_b
         self.road_wheel_rate = omega_c * self._inv_g_b
         self.motor_torque = self._ka * current
@@ -490,7 +494,7 @@ class SteeringColumn:
         g_a = self._g_a
         self.theta_m = g_a * theta_c
         self.omega_m = g_a * omega_c
-        self.torsion_bar_torque = self._ks * (theta_h - theta_c)
+        self.torsion_bar_torque = self.torsion_bar_torque_2 = self._ks * (theta_h - theta_c)
         self.road_wheel_angle = theta_c * self._inv_g_b
         self.road_wheel_rate = omega_c * self._inv_g_b
         self.motor_torque = self._ka * current
@@ -548,7 +552,7 @@ class SteeringColumn:
         g_a = self._g_a
         self.theta_m = g_a * theta_c
         self.omega_m = g_a * omega_c
-        self.torsion_bar_torque = torsion
+        self.torsion_bar_torque = self.torsion_bar_torque_2 = torsion
         self.road_wheel_angle = theta_c * self._inv_g_b
         self.road_wheel_rate = omega_c * self._inv_g_b
         self.motor_torque = self._ka * current
@@ -591,7 +595,7 @@ class SteeringColumn:
         self.motor_voltage = zero
         self.theta_m = self._g_a * theta
         self.omega_m = self._g_a * handwheel_rate
-        self.torsion_bar_torque = zero
+        self.torsion_bar_torque = self.torsion_bar_torque_2 = zero
         self.road_wheel_angle = theta * self._inv_g_b
         self.road_wheel_rate = handwheel_rate * self._inv_g_b
         self.motor_torque = zero
