@@ -507,6 +507,40 @@ def test_eps_sim_faults_reports_a_condition_that_never_held(tmp_path):
     assert rows[2].split(",")[:3] == ["1_assist_loss", "assist_loss", "not started"]
 
 
+def test_a_fault_matrix_runs_every_start_and_speed_against_its_own_fault_free_run(tmp_path):
+    """--start-times 1,2 --speeds 15,25: four results; the one at 2 s and 25 m/s is, figure for figure, the
+    reaction of the two batch runs made by hand at 25 m/s; in the steady turn the start does not matter."""
+    import json
+
+    from eps_sim.analysis.fault_reaction import reaction
+    proc = faults_cli(ASSIST_LOSS, "--out", tmp_path / "out", "--start-times", "1,2", "--speeds", "15,25")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / "out" / "faults.json").read_text())
+    rows = {(r["start_time_s"], r["speed_m_s"]): r["metrics"] for r in summary["faults"]}
+    assert sorted(rows) == [(1.0, 15.0), (1.0, 25.0), (2.0, 15.0), (2.0, 25.0)]
+    at = {"driver.speed.value": 25.0}
+    free = BatchEngine(load_scenario(with_faults(tmp_path, None, "free.yaml"), parameter_overrides=at)).run()
+    faulted = BatchEngine(load_scenario(ASSIST_LOSS, parameter_overrides=at)).run()
+    names = ("plant.handwheel_torque", "plant.motor_current", "vehicle.r", "vehicle.y")
+    by_hand = reaction({n: free[n] for n in names}, {n: faulted[n] for n in names}, faulted.time, 2.0)
+    assert rows[(2.0, 25.0)] == json.loads(json.dumps(by_hand))
+    for speed in (15.0, 25.0):
+        assert rows[(1.0, speed)]["handwheel_torque_step_Nm"] == pytest.approx(
+            rows[(2.0, speed)]["handwheel_torque_step_Nm"], rel=1e-9)
+    assert rows[(2.0, 25.0)]["handwheel_torque_step_Nm"] > 2 * rows[(2.0, 15.0)]["handwheel_torque_step_Nm"]
+    assert (tmp_path / "out" / "0_assist_loss_matrix.png").is_file()
+    assert len((tmp_path / "out" / "faults.csv").read_text().splitlines()) == 5
+
+
+@pytest.mark.parametrize("option, value, reason", [
+    ("--start-times", "9", "--start-times: 9 s is not in [0, 5) s"),
+    ("--speeds", "0.01", "--speeds: 0.01 m/s: driver.speed.value"),
+])
+def test_a_bad_fault_matrix_is_one_error_line(tmp_path, option, value, reason):
+    proc = faults_cli(ASSIST_LOSS, "--out", tmp_path / "out", option, value)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and reason in proc.stderr, proc.stderr
+
+
 def test_one_shipped_example_per_fault_type_and_each_changes_the_run(tmp_path):
     from eps_sim.analysis.fault_reaction import run_faults
     from eps_sim.faults import FAULT_TYPES

@@ -15,8 +15,10 @@ its start t_f on, against the fault-free run of the same scenario:
 
 Out (``DIR``): ``faults.json`` (the scenario, each fault with its definition and metrics), ``faults.csv``
 (one row a fault) and ``<i>_<type>.png`` (handwheel torque, motor current, yaw rate and lateral position
-of the faulted run over the fault-free one). Not yet (issue 15): a controllability class, the
-ISO 11270 / UN R79 verdicts, fault matrices.
+of the faulted run over the fault-free one). A fault matrix (``--start-times``, ``--speeds``): every fault
+at each start time, everything at each constant speed, one result a combination and one plot a fault
+(``<i>_<type>_matrix.png``). Not yet (issue 15): a controllability class, the ISO 11270 / UN R79
+verdicts.
 """
 from __future__ import annotations
 
@@ -136,40 +138,102 @@ def started_at(fault: Any, time: np.ndarray, signals: dict[str, np.ndarray]) -> 
     return None if k is None else float(time[k - 1])
 
 
-def run_faults(scenario: Path, out: Path, ros: bool = False) -> dict[str, Any]:
-    """Run ``scenario`` without faults and with each of its faults alone; write and return the results."""
+def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Optional[list[float]] = None,
+               speeds: Optional[list[float]] = None) -> dict[str, Any]:
+    """Run ``scenario`` without faults and with each of its faults alone; write and return the results.
+
+    A fault matrix: ``start_times`` [s] gives every fault each of these starts instead of its own,
+    ``speeds`` [m/s] runs everything (the fault-free run too) at each of these constant speeds (the
+    scenario's ``driver.speed.value``); each combination is one result, with one plot a fault of its
+    figures over the start times."""
     from ..scenario import load_scenario
     loaded = load_scenario(scenario)                 # checks the whole file, faults included
     if not loaded.faults:
         from ..params.errors import ParameterError
         raise ParameterError(scenario, "faults", "the scenario has no faults to run")
+    _check_matrix(scenario, loaded, start_times, speeds)
     data, entries = fault_entry_variants(scenario)
     out.mkdir(parents=True, exist_ok=True)
     work = out / "scenarios"
     work.mkdir(exist_ok=True)
-    time, free = _run(_write_scenario(scenario, data, [], work / "fault_free.yaml"), out / "runs" / "fault_free", ros)
+    matrix = bool(start_times or speeds)
     results = []
-    for i, (entry, fault) in enumerate(zip(entries, loaded.faults)):
-        name = f"{i}_{fault.type}"
-        path = _write_scenario(scenario, data, [entry], work / f"{name}.yaml")
-        extra = (fault.condition.signal,) if fault.condition is not None else ()
-        time_f, faulted = _run(path, out / "runs" / name, ros, extra)
-        start = started_at(fault, time_f, faulted)
-        if start is None:                    # a condition that never held: the fault-free run
-            results.append({"name": name, "definition": entry, "started": False, "metrics": None, "plot": None})
-            continue
-        metrics = reaction(free, faulted, time_f, start)
-        plot = _plot(time, free, faulted, fault, start, out / f"{name}.png")
-        results.append({"name": name, "definition": entry, "started": True, "metrics": metrics, "plot": plot})
+    for speed in speeds or [None]:
+        at_speed = data if speed is None else dict(data, parameters={
+            **(data.get("parameters") or {}),
+            "driver.speed.value": {"value": speed, "unit": "m/s", "source": "eps-sim faults --speeds"}})
+        tag = "" if speed is None else f"_u{speed:g}"
+        time, free = _run(_write_scenario(scenario, at_speed, [], work / f"fault_free{tag}.yaml"),
+                          out / "runs" / f"fault_free{tag}", ros)
+        for i, entry in enumerate(entries):
+            for start_time in start_times or [None]:
+                definition = entry if start_time is None else dict(entry, start={"time": start_time})
+                name = f"{i}_{entry['type']}" + ("" if start_time is None else f"_t{start_time:g}") + tag
+                path = _write_scenario(scenario, at_speed, [definition], work / f"{name}.yaml")
+                fault = load_scenario(path).faults[0]
+                extra = (fault.condition.signal,) if fault.condition is not None else ()
+                time_f, faulted = _run(path, out / "runs" / name, ros, extra)
+                result = {"name": name, "fault": i, "definition": definition, "start_time_s": start_time,
+                          "speed_m_s": speed}
+                start = started_at(fault, time_f, faulted)
+                if start is None:                    # a condition that never held: the fault-free run
+                    results.append({**result, "started": False, "metrics": None, "plot": None})
+                    continue
+                metrics = reaction(free, faulted, time_f, start)
+                plot = None if matrix else _plot(time, free, faulted, fault, start, out / f"{name}.png")
+                results.append({**result, "started": True, "metrics": metrics, "plot": plot})
+    plots = [_plot_matrix(results, i, entry["type"], out / f"{i}_{entry['type']}_matrix.png")
+             for i, entry in enumerate(entries)] if matrix else []
     summary = {"scenario": str(scenario), "engine": "ros" if ros else "batch", "faults": results,
-               "not_yet": "controllability class, ISO 11270 / UN R79 verdicts, fault matrices (issue 15)"}
+               "matrix": {"start_times_s": start_times, "speeds_m_s": speeds, "plots": plots} if matrix else None,
+               "not_yet": "controllability class, ISO 11270 / UN R79 verdicts (issue 15)"}
     (out / "faults.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     _write_table(results, out / "faults.csv")
     return summary
 
 
+def _check_matrix(path: Path, loaded: Any, start_times: Optional[list[float]], speeds: Optional[list[float]]) -> None:
+    """A start time at or after the run's end, or a speed the scenario cannot take, is one error naming the option."""
+    from ..params.errors import ParameterError
+    from ..scenario import load_scenario
+    for t in start_times or []:
+        if not (math.isfinite(t) and 0.0 <= t < loaded.timing.duration):
+            raise ParameterError(path, "--start-times", f"{t:g} s is not in [0, {loaded.timing.duration:g}) s "
+                                                        "(the run)")
+    for speed in speeds or []:
+        try:
+            load_scenario(path, parameter_overrides={"driver.speed.value": speed})
+        except ParameterError as exc:
+            raise ParameterError(path, "--speeds", f"{speed:g} m/s: {exc.key}: {exc.reason}") from None
+
+
+def _plot_matrix(results: list[dict[str, Any]], fault: int, kind: str, path: Path) -> str:
+    """One fault's handwheel-torque step and yaw-rate deviation (2 s) over the start times, a line a speed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = [r for r in results if r["fault"] == fault and r["metrics"] is not None]
+    fig, axes = plt.subplots(2, 1, figsize=(7.0, 5.5), sharex=True, constrained_layout=True)
+    for speed in sorted({r["speed_m_s"] for r in rows}, key=lambda v: -1.0 if v is None else v):
+        line = sorted((r for r in rows if r["speed_m_s"] == speed), key=lambda r: r["metrics"]["start_s"])
+        starts = [r["metrics"]["start_s"] for r in line]
+        label = "scenario speed" if speed is None else f"{speed:g} m/s"
+        axes[0].plot(starts, [r["metrics"]["handwheel_torque_step_Nm"] for r in line], "o-", label=label)
+        axes[1].plot(starts, [r["metrics"]["deviations"][-1]["yaw_rate_deg_s"] for r in line], "o-", label=label)
+    axes[0].set_ylabel("handwheel torque step [N·m]", fontsize=8)
+    axes[1].set_ylabel("yaw-rate deviation, 2 s [deg/s]", fontsize=8)
+    axes[1].set_xlabel("fault start [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{kind}: what it does over its start time and the speed", fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
+
+
 def _write_table(results: list[dict[str, Any]], path: Path) -> None:
-    head = ["fault", "type", "start_s", "handwheel_torque_step_Nm", "handwheel_torque_rate_max_Nm_s",
+    head = ["fault", "type", "speed_m_s", "start_s", "handwheel_torque_step_Nm", "handwheel_torque_rate_max_Nm_s",
             "time_to_safe_state_s"]
     head += [f"{quantity}_{w:g}s" for w in WINDOWS_S for quantity in ("yaw_rate_deviation_deg_s",
                                                                          "lateral_deviation_m")]
@@ -178,10 +242,11 @@ def _write_table(results: list[dict[str, Any]], path: Path) -> None:
         writer.writerow(head)
         for r in results:
             m = r["metrics"]
+            speed = "" if r["speed_m_s"] is None else r["speed_m_s"]
             if m is None:                    # never started
-                writer.writerow([r["name"], r["definition"]["type"], "not started"])
+                writer.writerow([r["name"], r["definition"]["type"], speed, "not started"])
                 continue
-            row = [r["name"], r["definition"]["type"], m["start_s"], m["handwheel_torque_step_Nm"],
+            row = [r["name"], r["definition"]["type"], speed, m["start_s"], m["handwheel_torque_step_Nm"],
                    m["handwheel_torque_rate_max_Nm_s"], m.get("time_to_safe_state_s", "")]
             for d in m["deviations"]:
                 row += [d["yaw_rate_deg_s"], d["lateral_position_m"]]
@@ -216,7 +281,8 @@ def cmd_faults(args: argparse.Namespace) -> int:
     out = Path(args.out)
     try:
         check_out_dir(out)
-        summary = run_faults(Path(args.scenario), out, ros=args.ros)
+        summary = run_faults(Path(args.scenario), out, ros=args.ros, start_times=args.start_times,
+                             speeds=args.speeds)
     except (ParameterError, OutputDirError, RuntimeError, OSError) as exc:
         print(f"eps-sim faults: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
@@ -226,13 +292,24 @@ def cmd_faults(args: argparse.Namespace) -> int:
             print(f"{r['name']}: not started (its condition never held)")
             continue
         last = m["deviations"][-1]
-        print(f"{r['name']}: from {m['start_s']:g} s: handwheel torque step {m['handwheel_torque_step_Nm']:.3f} N*m (rate up to "
+        print(f"{r['name']}: from {m['start_s']:g} s" + ("" if r["speed_m_s"] is None else f" at {r['speed_m_s']:g} m/s")
+              + f": handwheel torque step {m['handwheel_torque_step_Nm']:.3f} N*m (rate up to "
               f"{m['handwheel_torque_rate_max_Nm_s']:.1f} N*m/s); within {last['window_s']:g} s: yaw rate "
               f"{last['yaw_rate_deg_s']:.3f} deg/s, lateral position {last['lateral_position_m']:.3f} m off the "
               "fault-free run" + (f"; safe state {m['time_to_safe_state_s'] * 1000:.0f} ms after the start"
                                   if m.get("time_to_safe_state_s") is not None else ""))
     print(f"  wrote {out / 'faults.json'}, {out / 'faults.csv'}")
     return 0
+
+
+def _numbers(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas (got {text!r})") from None
+    if not values:
+        raise argparse.ArgumentTypeError("expected at least one number")
+    return values
 
 
 def add_faults_parser(subparsers) -> argparse.ArgumentParser:
@@ -243,6 +320,10 @@ def add_faults_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output directory (faults.json, faults.csv, one plot a fault)")
     p.add_argument("--ros", action="store_true", help="run through the simulator (eps-sim run) instead of the "
                                                       "batch engine")
+    p.add_argument("--start-times", type=_numbers, metavar="T1,T2,...",
+                   help="a fault matrix: every fault at each of these start times [s] instead of its own")
+    p.add_argument("--speeds", type=_numbers, metavar="U1,U2,...",
+                   help="a fault matrix: everything at each of these constant speeds [m/s] (driver.speed.value)")
     p.set_defaults(func=cmd_faults)
     return p
 
