@@ -9,6 +9,12 @@ Three variants of the default scenario (config/scenarios/step_steer.yaml), built
   faults    the default with a delayed, lossy bus and a limited power stage from 0.5 s to the end
             (eps_sim.faults: command_delay 3 steps, command_drop p = 0.1, assist_limit 0.8): a
             fault's cost per step against ``default`` of the same rounds
+  sensor    the default with two torque-sensor faults from 0.5 s (seeded noise on both channels, an
+            offset on channel 2): the sensor's per-step work
+  watched   the default with an assist loss whose conditional start never holds (a_y above 50 m/s^2):
+            the per-step check of a pending condition (and the plant reading a_y)
+  supervised  the default with the supervised controller (config/controllers/column_eps_supervised.yaml:
+            its monitors and thermal estimate every step)
 
 Each variant is run ``--repeat`` times, the variants interleaved round by round (fresh engine
 each time); the first, best and median
@@ -36,7 +42,7 @@ from eps_sim import paths  # noqa: E402
 from eps_sim.batch.engine import BatchEngine  # noqa: E402
 from eps_sim.scenario import ModelChoice, Scenario, load_scenario  # noqa: E402
 
-VARIANTS = ("default", "brush", "torque", "faults")
+VARIANTS = ("default", "brush", "torque", "faults", "sensor", "watched", "supervised")
 
 
 def make_variant(base: Scenario, variant: str) -> Scenario:
@@ -56,13 +62,25 @@ def make_variant(base: Scenario, variant: str) -> Scenario:
         faults = (make_fault("command_delay", 0.5, steps=3), make_fault("command_drop", 0.5, probability=0.1, seed=1),
                   make_fault("assist_limit", 0.5, fraction=0.8))
         return dataclasses.replace(base, name=f"{base.name}_faults", faults=faults)
+    if variant == "sensor":
+        from eps_sim.faults import make_fault
+        faults = (make_fault("torque_sensor_noise", 0.5, std=0.05, seed=1),
+                  make_fault("torque_sensor_offset", 0.5, offset=0.2, channel="2"))
+        return dataclasses.replace(base, name=f"{base.name}_sensor", faults=faults)
+    if variant == "watched":
+        from eps_sim.faults import make_fault
+        return dataclasses.replace(base, name=f"{base.name}_watched",
+                                   faults=(make_fault("assist_loss", {"when": "vehicle.a_y", "above": 50.0}),))
+    if variant == "supervised":
+        return dataclasses.replace(base, name=f"{base.name}_supervised",
+                                   controller_path=paths.config_dir() / "controllers" / "column_eps_supervised.yaml")
     raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", default=str(paths.config_dir() / "scenarios" / "step_steer.yaml"))
-    parser.add_argument("--variant", choices=VARIANTS, action="append", help="default: all three")
+    parser.add_argument("--variant", choices=VARIANTS, action="append", help="default: all of them")
     parser.add_argument("--repeat", type=int, default=7, help="runs per variant (default: %(default)s)")
     parser.add_argument("--save", metavar="DIR", help="write each variant's trajectory to DIR/<variant>.npz")
     args = parser.parse_args(argv)

@@ -504,7 +504,7 @@ def test_eps_sim_faults_reports_a_condition_that_never_held(tmp_path):
     assert "1_assist_loss: not started (its condition never held)" in proc.stdout
     assert "0_assist_loss: from 1 s:" in proc.stdout
     rows = (tmp_path / "out" / "faults.csv").read_text().splitlines()
-    assert rows[2].split(",")[:3] == ["1_assist_loss", "assist_loss", "not started"]
+    assert rows[2].split(",")[:4] == ["1_assist_loss", "assist_loss", "", "not started"]
 
 
 def test_a_fault_matrix_runs_every_start_and_speed_against_its_own_fault_free_run(tmp_path):

@@ -50,7 +50,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Collection, Mapping, Optional, Sequence
+from typing import Any, Callable, Collection, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -189,12 +189,16 @@ class Condition:
 
     def met(self, previous: float, value: float) -> bool:
         """Whether the condition holds with v_(k-2) = ``previous`` (nan at step 1) and v_(k-1) = ``value``."""
+        return self.test()(previous, value)
+
+    def test(self) -> Callable[[float, float], bool]:
+        """:meth:`met` as a function of (previous, value) with the level bound (the per-step form)."""
         level = self.level
         if self.kind == "above":
-            return value > level
+            return lambda previous, value: value > level
         if self.kind == "below":
-            return value < level
-        return previous < level <= value or previous > level >= value
+            return lambda previous, value: value < level
+        return lambda previous, value: previous < level <= value or previous > level >= value
 
 
 @dataclass(frozen=True)
@@ -323,10 +327,12 @@ class FaultSchedule:
         self.starts = [f.start if m and f.condition is None else math.nan for f, m in zip(self.faults, mine)]
         self._spans = [(_first_step(f.start, dt), _first_step(f.end, dt)) if m and f.condition is None
                        else (math.inf, math.inf) for f, m in zip(self.faults, mine)]
-        #: (index, condition, earliest step) of the conditional starts still to come
-        self._pending = [(i, f.condition, _first_step(f.start, dt)) for i, (f, m) in enumerate(zip(self.faults, mine))
-                         if m and f.condition is not None]
-        self._previous = dict.fromkeys([i for i, _, _ in self._pending], math.nan)
+        #: (index, condition, earliest step, reader of its signal, its test) of the conditional starts still
+        #: to come; the readers come from the part (:meth:`read_conditions_with`)
+        self._pending: list[tuple[int, Condition, float, Callable[[], float], Callable[[float, float], bool]]] = [
+            (i, f.condition, _first_step(f.start, dt), _unbound, f.condition.test())
+            for i, (f, m) in enumerate(zip(self.faults, mine)) if m and f.condition is not None]
+        self._previous = dict.fromkeys([entry[0] for entry in self._pending], math.nan)
         #: whether :meth:`watch` is to be called (a conditional start is still to come)
         self.watching = bool(self._pending)
         #: the next step whose active set is to be found (:meth:`enter` is due at it)
@@ -334,20 +340,30 @@ class FaultSchedule:
         #: bit mask of the faults active in the steps from the last :meth:`enter` (bit i: the i-th fault)
         self.active_faults = 0.0
 
-    def watch(self, k: int, value_of) -> None:
-        """Step k's check of the conditional starts still to come: ``value_of(signal)`` is the signal's
-        value of step k - 1 (the part's input or output). A start that holds makes k its first step."""
-        for entry in list(self._pending):
-            i, condition, earliest = entry
-            value = value_of(condition.signal)
-            previous, self._previous[i] = self._previous[i], value
-            if k >= earliest and condition.met(previous, value):
+    def read_conditions_with(self, reader: Callable[[str], Callable[[], float]]) -> None:
+        """Bind each pending condition's signal: ``reader(signal)`` gives a function of no arguments that
+        returns the signal's present value on the part (at step k's start: its value of step k - 1)."""
+        self._pending = [(i, condition, earliest, reader(condition.signal), test)
+                         for i, condition, earliest, _, test in self._pending]
+
+    def watch(self, k: int) -> None:
+        """Step k's check of the conditional starts still to come, on their signals' values of step k - 1
+        (:meth:`read_conditions_with`). A start that holds makes k its first step."""
+        started = []
+        previous_values = self._previous
+        for entry in self._pending:
+            i, _, earliest, read, test = entry
+            value = read()
+            previous, previous_values[i] = previous_values[i], value
+            if k >= earliest and test(previous, value):
                 start = (k - 1) * self.dt
                 self.starts[i] = start
                 self._spans[i] = (k, _first_step(start + self.faults[i].duration, self.dt))
                 self.next_change = min(self.next_change, k)
-                self._pending.remove(entry)
-        self.watching = bool(self._pending)
+                started.append(entry)
+        if started:
+            self._pending = [entry for entry in self._pending if entry not in started]
+            self.watching = bool(self._pending)
 
     def enter(self, k: int) -> list[tuple[int, Fault]]:
         """The faults (index, fault) active from step k until :attr:`next_change`, in the section's order."""
@@ -355,6 +371,10 @@ class FaultSchedule:
         self.next_change = min([b for span in self._spans for b in span if b > k], default=math.inf)
         self.active_faults = float(sum(1 << i for i, _ in active))
         return active
+
+
+def _unbound() -> float:
+    raise RuntimeError("a conditional start's signal is not bound (FaultSchedule.read_conditions_with)")
 
 
 def first_started_step(fault: Fault, values: Sequence[float], dt: float) -> Optional[int]:
@@ -374,58 +394,55 @@ def first_started_step(fault: Fault, values: Sequence[float], dt: float) -> Opti
 
 class _Draws:
     """One seeded stream per fault (numpy PCG64), its k-th number used in step k whether the fault is
-    active or not, drawn in blocks (the same stream as one draw a step)."""
+    active or not: ``values[k - 1]``, drawn ahead for the run's ``steps`` (the same stream as one
+    draw a step); a step beyond them draws on in blocks (:meth:`__call__`)."""
 
     BLOCK = 4096
 
-    def __init__(self, seed: float, normal: bool) -> None:
+    def __init__(self, seed: float, normal: bool, steps: int) -> None:
         generator = np.random.Generator(np.random.PCG64(int(seed)))
-        self._block = (lambda: generator.standard_normal(self.BLOCK)) if normal else \
-            (lambda: generator.random(self.BLOCK))
-        self._values: list[float] = []
+        self._block = (lambda n: generator.standard_normal(n)) if normal else (lambda n: generator.random(n))
+        #: the draws of steps 1, 2, ...: values[k - 1] is step k's
+        self.values: list[float] = self._block(max(steps, 1)).tolist()
 
     def __call__(self, k: int) -> float:
-        values = self._values
+        values = self.values
         while len(values) < k:
-            values.extend(self._block().tolist())
+            values.extend(self._block(self.BLOCK).tolist())
         return values[k - 1]
 
 
 class PlantFaults:
     """The faults of one run that act in the plant (module docstring, items 1–4): the command its step
-    k uses (:meth:`command`), the column's parameters (:attr:`steering`, changed at :meth:`enter`) and
-    the torque sensor's reading (:meth:`sensor`, when :attr:`sensing`)."""
+    k uses (:meth:`command`, or the received one when :attr:`passthrough`), the column's parameters
+    (:attr:`steering`, changed at :meth:`enter`, due at ``schedule.next_change``) and the torque sensor's
+    two channels (:attr:`sensed`)."""
 
-    def __init__(self, faults: Sequence[Fault], dt: float, steering: SteeringParams) -> None:
+    def __init__(self, faults: Sequence[Fault], dt: float, steering: SteeringParams, steps: int = 0) -> None:
+        """``steps``: the run's, for which the seeded draws are made ahead (more are drawn if needed)."""
         self.schedule = FaultSchedule(faults, dt, PLANT_FAULTS)
         self.faults = self.schedule.faults
         self.dt = dt
         self.nominal_steering = steering
         #: the column's parameters of the steps from the last :meth:`enter`
         self.steering = steering
-        #: whether the section has torque-sensor faults (:meth:`sensor` is then called every step)
-        self.sensing = any(f.type in SENSOR_FAULTS for f in self.faults)
         delays = [int(f.params.steps) for f in self.faults if f.type == "command_delay"]
         self._history = deque([0.0] * (max(delays) + 1), maxlen=max(delays) + 1) if delays else None
-        self._draws = {i: _Draws(f.params.seed, normal=f.type == "torque_sensor_noise")
+        self._draws = {i: _Draws(f.params.seed, f.type == "torque_sensor_noise", steps)
                        for i, f in enumerate(self.faults) if f.type in ("command_drop", "torque_sensor_noise")}
-        self._delivered = 0.0
+        #: the command the power stage got last (a lost frame keeps it); the plant sets it in the steps
+        #: it passes the command through (:attr:`passthrough`)
+        self.delivered = 0.0
+        #: no bus or power-stage work this step: the command as received (and no delay to keep history for)
+        self.passthrough = self._history is None
+        #: the sensor channels' transforms ``(torque, k) -> reading`` of the steps from the last :meth:`enter`
+        #: (None: no sensor fault acts; a channel's None: it reads the torque)
+        self.sensed: Optional[tuple] = None
         self._reading = (0.0, 0.0)          # the channels' readings of the step before the last enter
         self._held: dict[tuple[int, int], float] = {}   # a stuck channel's reading, by (fault, channel)
         self._delay: Optional[int] = None
         self._drops: tuple = ()
         self._stages: tuple = ()
-        self._sensor_stages: tuple = ((), ())   # each channel's transforms
-
-    @property
-    def next_change(self) -> float:
-        """The next step at which :meth:`enter` is due."""
-        return self.schedule.next_change
-
-    @property
-    def watching(self) -> bool:
-        """Whether a conditional start is still to come (:meth:`FaultSchedule.watch` each step)."""
-        return self.schedule.watching
 
     @property
     def active_faults(self) -> float:
@@ -444,11 +461,13 @@ class PlantFaults:
         self._drops = tuple((self._draws[i], f.params.probability) for i, f in active if f.type == "command_drop")
         self._stages = tuple(_power_stage(f, self.schedule.starts[i], self.dt) for i, f in active
                              if f.type in POWER_STAGE_FAULTS)
+        self.passthrough = self._history is None and not self._drops and not self._stages
         for key in [key for key in self._held if key[0] not in dict(active)]:
             del self._held[key]                    # a stuck fault that ended: stuck anew if it comes again
-        self._sensor_stages = tuple(tuple(self._sensor_stage(i, f, channel) for i, f in active
-                                          if f.type in SENSOR_FAULTS and f.params.channel in (str(channel + 1), "both"))
-                                    for channel in (0, 1))
+        channels = tuple(_composed([self._sensor_stage(i, f, channel) for i, f in active
+                                    if f.type in SENSOR_FAULTS and f.params.channel in (str(channel + 1), "both")])
+                         for channel in (0, 1))
+        self.sensed = None if channels == (None, None) else channels
         steering = self.nominal_steering
         for _, fault in active:
             if fault.type in COLUMN_FAULTS:
@@ -458,7 +477,8 @@ class PlantFaults:
         return changed
 
     def command(self, k: int, received: float) -> float:
-        """The command the plant's step k uses, the bus's received one being ``received``."""
+        """The command the plant's step k uses, the bus's received one being ``received`` (the plant
+        calls it unless :attr:`passthrough`)."""
         history = self._history
         if history is not None:
             history.append(received)
@@ -466,22 +486,13 @@ class PlantFaults:
         if self._delay is not None:
             value = history[-1 - self._delay]
         for draws, probability in self._drops:
-            if draws(k) < probability:
-                value = self._delivered          # the frame is lost: the power stage keeps the last one
-        self._delivered = value
+            values = draws.values
+            if (values[k - 1] if k <= len(values) else draws(k)) < probability:
+                value = self.delivered           # the frame is lost: the power stage keeps the last one
+        self.delivered = value
         for stage in self._stages:
             value = stage(value, k)
         return value
-
-    def sensor(self, k: int, torque: float) -> tuple[float, float]:
-        """The torque sensor's two channels' readings of step k's torsion-bar torque ``torque``."""
-        first, second = self._sensor_stages
-        reading_1 = reading_2 = torque
-        for stage in first:
-            reading_1 = stage(reading_1, k)
-        for stage in second:
-            reading_2 = stage(reading_2, k)
-        return reading_1, reading_2
 
     def _sensor_stage(self, i: int, fault: Fault, channel: int):
         """The transform ``(value, k) -> value`` of the i-th fault on a channel (0, 1) (module docstring, item 4)."""
@@ -494,11 +505,29 @@ class PlantFaults:
             return lambda value, k: gain * value
         if kind == "torque_sensor_noise":
             std, draws = params.std, self._draws[i]
-            return lambda value, k: value + std * draws(k)
+            values = draws.values
+
+            def noisy(value: float, k: int) -> float:
+                return value + std * (values[k - 1] if k <= len(values) else draws(k))
+            return noisy
         if kind == "torque_sensor_stuck":
             held = self._held.setdefault((i, channel), self._reading[channel])
             return lambda value, k: held
         return lambda value, k: 0.0          # torque_sensor_dropout
+
+
+def _composed(stages: list):
+    """One transform ``(value, k) -> value`` doing ``stages`` in order (None for none)."""
+    if not stages:
+        return None
+    if len(stages) == 1:
+        return stages[0]
+
+    def composed(value: float, k: int) -> float:
+        for stage in stages:
+            value = stage(value, k)
+        return value
+    return composed
 
 
 def _power_stage(fault: Fault, start: float, dt: float):
@@ -542,14 +571,6 @@ class VehicleFaults:
         #: (front, rear) cornering stiffness scale
         self.stiffness_scale = (1.0, 1.0)
 
-    @property
-    def next_change(self) -> float:
-        return self.schedule.next_change
-
-    @property
-    def watching(self) -> bool:
-        return self.schedule.watching
-
     def enter(self, k: int) -> bool:
         """Take the faults active from step k; True when the stiffness scales changed."""
         scale = {"front": 1.0, "rear": 1.0}
@@ -579,9 +600,10 @@ def has_eps_faults(faults: Sequence[Fault]) -> bool:
     return any(f.type in PLANT_FAULTS for f in faults)
 
 
-def plant_faults(faults: Sequence[Fault], dt: float, steering: SteeringParams) -> Optional[PlantFaults]:
+def plant_faults(faults: Sequence[Fault], dt: float, steering: SteeringParams, steps: int = 0
+                 ) -> Optional[PlantFaults]:
     """The run's :class:`PlantFaults`, or None without faults the plant owns (it then steps as sent)."""
-    return PlantFaults(faults, dt, steering) if has_eps_faults(faults) else None
+    return PlantFaults(faults, dt, steering, steps) if has_eps_faults(faults) else None
 
 
 def vehicle_faults(faults: Sequence[Fault], dt: float) -> Optional[VehicleFaults]:

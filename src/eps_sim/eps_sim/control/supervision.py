@@ -111,20 +111,28 @@ class Supervisor:
         self.dt = dt
         self._ramp_per_step = dt / params.safe_state.ramp_time
         tracking, sensor, thermal = params.current_tracking, params.torque_sensor, params.thermal
-        self._tracking = tracking
+        # the monitors' limits as plain floats (an absent monitor: inf, which nothing exceeds)
+        self._tracking_limit = tracking.error_limit if tracking else math.inf
         self._tracking_steps = _debounce_steps(tracking.debounce_time, dt) if tracking else 0
-        self._sensor = sensor
+        self._has_sensor_check = sensor is not None
+        self._range = sensor.range if sensor else math.inf
+        self._rate_per_step = sensor.rate_limit * dt if sensor else math.inf
+        self._mismatch = sensor.channel_mismatch if sensor else math.inf
         self._sensor_steps = _debounce_steps(sensor.debounce_time, dt) if sensor else 0
         self._thermal = thermal
         if thermal is not None:
             tau = thermal.thermal_resistance * thermal.thermal_capacitance
             self._decay = math.exp(-dt / tau)
             self._heating = motor_resistance * thermal.thermal_resistance * (1.0 - self._decay)   # per A^2
+            self._ambient = thermal.ambient_temperature
+            self._derating_start = thermal.derating_start
+            self._derating_span = thermal.derating_end - thermal.derating_start
+            self._derating_depth = 1.0 - thermal.minimum_fraction
         self.state = NORMAL
         self.tripped = NONE
         self.assist_scale = 1.0
         self.winding_temperature = thermal.ambient_temperature if thermal is not None else math.nan
-        self._sent = [0.0, 0.0]          # the commands sent in steps k - 1 and k - 2
+        self._sent = (0.0, 0.0)          # the commands sent in steps k - 1 and k - 2
         self._previous_torque = math.nan
         self._tracking_count = 0
         self._sensor_count = 0
@@ -133,7 +141,7 @@ class Supervisor:
     def prime(self, command: float) -> None:
         """The command of step 0 (the run's start: the steady state's, or 0), taken as the one the
         steps before it sent too: what the current-tracking monitor of steps 1 and 2 compares with."""
-        self._sent = [command, command]
+        self._sent = (command, command)
 
     def step(self, command: float, torsion_bar_torque: float, motor_current: float,
              torsion_bar_torque_2: float = math.nan) -> float:
@@ -142,48 +150,50 @@ class Supervisor:
         if self.tripped == NONE:
             self._check(torsion_bar_torque, motor_current, torsion_bar_torque_2)
         self._previous_torque = torsion_bar_torque
-        thermal_scale = self._derate(motor_current)
-        if self.tripped != NONE:
-            self._safe_scale = max(0.0, self._safe_scale - self._ramp_per_step)
-        scale = min(thermal_scale, self._safe_scale)
-        if self.tripped != NONE:
-            self.state = SAFE_STATE if self._safe_scale == 0.0 else RAMPING_OUT
-        else:
+        thermal_scale = 1.0 if self._thermal is None else self._derate(motor_current)
+        if self.tripped == NONE:
+            scale = thermal_scale
             self.state = DERATING if thermal_scale < 1.0 else NORMAL
+        else:
+            safe = self._safe_scale = max(0.0, self._safe_scale - self._ramp_per_step)
+            scale = min(thermal_scale, safe)
+            self.state = SAFE_STATE if safe == 0.0 else RAMPING_OUT
         self.assist_scale = scale
         sent = command * scale
-        self._sent = [sent, self._sent[0]]
+        sent_before = self._sent
+        self._sent = (sent, sent_before[0])
         return sent
 
     def _check(self, torque: float, current: float, second: float) -> None:
         """The monitors of this step; the first to trip is named in ``tripped``."""
-        tracking = self._tracking
-        if tracking is not None:
-            self._tracking_count = self._tracking_count + 1 if abs(self._sent[1] - current) > tracking.error_limit \
-                else 0
+        if abs(self._sent[1] - current) > self._tracking_limit:
+            self._tracking_count += 1
             if self._tracking_count >= self._tracking_steps:
                 self.tripped = CURRENT_TRACKING
                 return
-        sensor = self._sensor
-        if sensor is not None:
-            out_of_range = abs(torque) > sensor.range
-            too_fast = abs(torque - self._previous_torque) > sensor.rate_limit * self.dt   # False at step 1 (nan)
-            mismatch = abs(torque - second) > sensor.channel_mismatch                     # False without a check
-            self._sensor_count = self._sensor_count + 1 if (out_of_range or too_fast or mismatch) else 0
-            if self._sensor_count >= self._sensor_steps:
-                self.tripped = TORQUE_SENSOR_RANGE if out_of_range else (TORQUE_SENSOR_RATE if too_fast
-                                                                         else TORQUE_SENSOR_MISMATCH)
+        else:
+            self._tracking_count = 0
+        if self._has_sensor_check:
+            out_of_range = abs(torque) > self._range
+            too_fast = abs(torque - self._previous_torque) > self._rate_per_step   # False at step 1 (nan)
+            mismatch = abs(torque - second) > self._mismatch                      # False without a check (nan)
+            if out_of_range or too_fast or mismatch:
+                self._sensor_count += 1
+                if self._sensor_count >= self._sensor_steps:
+                    self.tripped = TORQUE_SENSOR_RANGE if out_of_range else (TORQUE_SENSOR_RATE if too_fast
+                                                                             else TORQUE_SENSOR_MISMATCH)
+            else:
+                self._sensor_count = 0
 
     def _derate(self, current: float) -> float:
         """The winding temperature after this step (the measured current held over it) and its scale."""
-        thermal = self._thermal
-        if thermal is None:
-            return 1.0
-        ambient = thermal.ambient_temperature
+        ambient = self._ambient
         temperature = ambient + (self.winding_temperature - ambient) * self._decay + self._heating * current * current
         self.winding_temperature = temperature
-        fraction = (temperature - thermal.derating_start) / (thermal.derating_end - thermal.derating_start)
-        return 1.0 - min(1.0, max(0.0, fraction)) * (1.0 - thermal.minimum_fraction)
+        if temperature <= self._derating_start:
+            return 1.0
+        fraction = (temperature - self._derating_start) / self._derating_span
+        return 1.0 - min(1.0, fraction) * self._derating_depth
 
 
 __all__ = ["TORQUE_SENSOR_MISMATCH", "checks_two_channels", "CURRENT_TRACKING", "CurrentTrackingParams", "DERATING", "MONITOR_NAMES", "NONE", "NORMAL", "RAMPING_OUT",

@@ -38,18 +38,27 @@ class ControllerPart:
         self.column_rate = 0.0
         self.motor_current = 0.0
         self.motor_command = 0.0
+        # the supervision's outputs: constant without one (0 normal, no monitor tripped, full assist, no estimate)
+        self.supervision_state = self.tripped_monitor = 0.0
+        self.assist_scale = 1.0
+        self.winding_temperature = math.nan
         self._copy_telemetry()
 
     def step(self, k: int) -> None:
-        """Step k: the assist law on the inputs of step k-1 (scaled by the supervision, if any), then its
-        telemetry."""
+        """Step k: the assist law on the inputs of step k-1 (scaled by the supervision, if any), then
+        the telemetry."""
         command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
                                         self.column_rate, self.motor_current)
-        if self.supervisor is not None:
-            command = self.supervisor.step(command, self.torsion_bar_torque, self.motor_current,
-                                           self.torsion_bar_torque_2 if self._two_channels else math.nan)
-        self.motor_command = command
+        watch = self.supervisor
+        if watch is None:
+            self.motor_command = command
+            self._copy_telemetry()
+            return
+        self.motor_command = watch.step(command, self.torsion_bar_torque, self.motor_current,
+                                        self.torsion_bar_torque_2 if self._two_channels else math.nan)
         self._copy_telemetry()
+        self.supervision_state, self.tripped_monitor = watch.state, watch.tripped
+        self.assist_scale, self.winding_temperature = watch.assist_scale, watch.winding_temperature
 
     @property
     def unread_inputs(self) -> tuple[str, ...]:
@@ -60,9 +69,12 @@ class ControllerPart:
     def start_supervision(self) -> None:
         """Before step 1 (the parts in their initial state): the supervision takes the command of step 0
         as the one sent before it, and its telemetry is the step-0 output."""
-        if self.supervisor is not None:
-            self.supervisor.prime(self.motor_command)
+        watch = self.supervisor
+        if watch is not None:
+            watch.prime(self.motor_command)
             self._copy_telemetry()
+            self.supervision_state, self.tripped_monitor = watch.state, watch.tripped
+            self.assist_scale, self.winding_temperature = watch.assist_scale, watch.winding_temperature
 
     def _copy_telemetry(self) -> None:
         """The assist law's telemetry of its last step, as the part's outputs."""
@@ -73,11 +85,3 @@ class ControllerPart:
         self.return_component = law.return_component
         self.inertia_component = law.inertia_component
         self.saturated = law.saturated
-        watch = self.supervisor
-        if watch is None:
-            self.supervision_state = self.tripped_monitor = 0.0
-            self.assist_scale = 1.0
-            self.winding_temperature = math.nan
-        else:
-            self.supervision_state, self.tripped_monitor = watch.state, watch.tripped
-            self.assist_scale, self.winding_temperature = watch.assist_scale, watch.winding_temperature

@@ -1,6 +1,8 @@
 """The steering column / assist motor plant as a lockstep part."""
 from __future__ import annotations
 
+from functools import partial
+
 from ..driver import make_driver_config
 from ..faults import plant_faults
 from ..models.steering import SteeringColumn
@@ -37,7 +39,8 @@ class PlantPart:
         self._column_step = self.column.stepper  # the column's bound step variant
         # the scenario's faults of the bus, the power stage, the column and the torque sensor
         # (eps_sim.faults); None without such faults: the command as sent, the column as built
-        self.faults = plant_faults(scenario.faults, scenario.timing.dt, scenario.vehicle.steering)
+        self.faults = plant_faults(scenario.faults, scenario.timing.dt, scenario.vehicle.steering,
+                                   scenario.timing.steps)
         # input slots
         self.handwheel_input = 0.0
         self.handwheel_rate = 0.0
@@ -47,6 +50,9 @@ class PlantPart:
         watched = {f.condition.signal for f in scenario.faults if f.condition is not None}
         self._unread_conditions = tuple(slot for slot in self.CONDITION_INPUTS
                                         if not any(_VEHICLE_INPUTS.get(signal) == slot for signal in watched))
+        self._schedule = None if self.faults is None else self.faults.schedule
+        if self._schedule is not None:
+            self._schedule.read_conditions_with(self.condition_reader)
 
     @property
     def unread_inputs(self) -> tuple[str, ...]:
@@ -55,10 +61,13 @@ class PlantPart:
         rate = ("handwheel_rate",) if self.column.handwheel_mode == "torque" else ()
         return rate + self._unread_conditions
 
-    def condition_value(self, signal: str) -> float:
-        """The value of step k - 1 of a signal a conditional start names (CONDITION_SIGNALS), at step k's start."""
+    def condition_reader(self, signal: str):
+        """A function of no arguments giving the present value of a signal a conditional start names
+        (CONDITION_SIGNALS): at step k's start, its value of step k - 1 (the column's output or the
+        vehicle's, in its input slot)."""
         part, name = signal.split(".")
-        return getattr(self.column, name) if part == "plant" else getattr(self, _VEHICLE_INPUTS[signal])
+        return partial(getattr, self.column, name) if part == "plant" else \
+            partial(getattr, self, _VEHICLE_INPUTS[signal])
 
     def step(self, k: int) -> None:
         """Step k: the column over [t_k-1, t_k] with the inputs of step k-1 held. With faults
@@ -70,12 +79,22 @@ class PlantPart:
             self._column_step(self.handwheel_input, self.handwheel_rate, self.motor_input, self.steering_axis_moment)
             return
         column = self.column
-        if faults.watching:
-            faults.schedule.watch(k, self.condition_value)
-        if k >= faults.next_change and faults.enter(k, (column.torsion_bar_torque, column.torsion_bar_torque_2)):
+        schedule = self._schedule
+        if schedule.watching:
+            schedule.watch(k)
+        if k >= schedule.next_change and faults.enter(k, (column.torsion_bar_torque, column.torsion_bar_torque_2)):
             column.change_parameters(faults.steering)
             self._column_step = column.stepper
-        self._column_step(self.handwheel_input, self.handwheel_rate, faults.command(k, self.motor_input),
-                          self.steering_axis_moment)
-        if faults.sensing:
-            column.torsion_bar_torque, column.torsion_bar_torque_2 = faults.sensor(k, column.torsion_bar_torque)
+        if faults.passthrough:
+            command = faults.delivered = self.motor_input
+        else:
+            command = faults.command(k, self.motor_input)
+        self._column_step(self.handwheel_input, self.handwheel_rate, command, self.steering_axis_moment)
+        sensed = faults.sensed
+        if sensed is not None:                      # the torque sensor's channels (eps_sim.faults, item 4)
+            torque = column.torsion_bar_torque
+            first, second = sensed
+            if first is not None:
+                column.torsion_bar_torque = first(torque, k)
+            if second is not None:
+                column.torsion_bar_torque_2 = second(torque, k)

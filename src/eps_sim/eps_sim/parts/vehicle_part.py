@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+from functools import partial
 
 from .. import paths
 from ..faults import vehicle_faults
@@ -49,21 +50,25 @@ class VehiclePart:
         self.body.prepare(initial_speed)  # the first step's set-up (discretisation at this speed), done now
         # the scenario's tyre faults (eps_sim.faults); None without them
         self.faults = vehicle_faults(scenario.faults, scenario.timing.dt)
+        if self.faults is not None:
+            self.faults.schedule.read_conditions_with(self.condition_reader)
 
     def step(self, k: int) -> None:
         """Step k: the body over [t_k-1, t_k] with the road-wheel angle and speed of step k-1 held (and
         the tyres' cornering stiffness as the active faults change it)."""
         faults = self.faults
         if faults is not None:
-            if faults.watching:
-                faults.schedule.watch(k, self.condition_value)
-            if k >= faults.next_change and faults.enter(k):
+            schedule = faults.schedule
+            if schedule.watching:
+                schedule.watch(k)
+            if k >= schedule.next_change and faults.enter(k):
                 scale = faults.stiffness_scale
                 self.body.change_parameters(with_stiffness_scaled(self._vehicle, scale),
                                             *build_tyres(self._vehicle, self._tyre_model, scale))
                 self._body_step = self.body.stepper
         self._body_step(self.road_wheel_angle, self.speed)
 
-    def condition_value(self, signal: str) -> float:
-        """The value of step k - 1 of a signal a conditional start names (CONDITION_SIGNALS), at step k's start."""
-        return getattr(self.body, signal.split(".")[1])
+    def condition_reader(self, signal: str):
+        """A function of no arguments giving the present value of a signal a conditional start names
+        (CONDITION_SIGNALS): at step k's start, the body's output of step k - 1."""
+        return partial(getattr, self.body, signal.split(".")[1])
