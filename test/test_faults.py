@@ -523,7 +523,11 @@ def test_a_fault_matrix_runs_every_start_and_speed_against_its_own_fault_free_ru
     faulted = BatchEngine(load_scenario(ASSIST_LOSS, parameter_overrides=at)).run()
     names = ("plant.handwheel_torque", "plant.motor_current", "vehicle.r", "vehicle.y")
     by_hand = reaction({n: free[n] for n in names}, {n: faulted[n] for n in names}, faulted.time, 2.0)
+    limits = rows[(2.0, 25.0)].pop("steering_limits")
     assert rows[(2.0, 25.0)] == json.loads(json.dumps(by_hand))
+    # the limits over [t_f, end]: the faulted turn at 25 m/s is above 3 m/s^2 (its a_y, filtered from 2 s on)
+    assert limits["lateral_acceleration"]["passed"] is False and limits["lateral_acceleration"]["at_s"] >= 2.0
+    assert set(limits) == {"lateral_acceleration", "lateral_jerk", "override_effort", "passed"}
     for speed in (15.0, 25.0):
         assert rows[(1.0, speed)]["handwheel_torque_step_Nm"] == pytest.approx(
             rows[(2.0, speed)]["handwheel_torque_step_Nm"], rel=1e-9)

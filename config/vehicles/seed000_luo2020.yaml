@@ -70,3 +70,4 @@ steering:
   motor_inductance:        {value: 0.0, unit: H, source: "001 §1.3 (inductance neglected)", chosen: true}
   motor_back_emf_constant: {value: 0.02, unit: "V*s/rad", source: "001 §2 (K_e)", chosen: true}
   motor_torque_constant:   {value: 0.02, unit: "N*m/A", source: "001 §2 (K_a)", chosen: true}
+  handwheel_radius:        {value: 0.19, unit: m, source: "chosen", chosen: true, note: "a 380 mm steering wheel (neither seed gives one); the override effort of eps-sim analyze --steering-limits"}

@@ -22,6 +22,12 @@ def _summary(doc: dict) -> str:
     lines = [f"{doc['scenario']}: {doc['manoeuvre']} ({doc['standard']}), {doc['steps']} steps of "
              f"{doc['dt_s'] * 1e3:g} ms"]
     for family, values in doc["metrics"].items():
+        if family == "steering_limits":
+            lines.append(f"  {family}: " + ("PASS" if values["passed"] else "FAIL") + "; " + "; ".join(
+                (f"{k} {v['value']:.3g} {v['unit']} (limit {v['limit']:g}, {v['source']}): "
+                 + ("pass" if v["passed"] else "FAIL")) if v.get("checked", True) else f"{k}: not checked ({v['why']})"
+                for k, v in values.items() if isinstance(v, dict)))
+            continue
         flat = [f"{k}={v}" for k, v in values.items() if isinstance(v, bool)]     # verdicts first
         flat += [f"{k}={v['deg_per_g']:.4g} deg/g" for k, v in values.items()
                  if isinstance(v, dict) and isinstance(v.get("deg_per_g"), float)][:3]        # ISO 4138 gradients
@@ -38,7 +44,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from .metrics import analyze
     try:
         doc = analyze(args.run, args.out, manoeuvre=args.manoeuvre, scenario=args.scenario,
-                      make_plots=not args.no_plots)
+                      make_plots=not args.no_plots, steering_limits=args.steering_limits)
     except (AnalysisError, BagError, ParameterError) as exc:
         message = " ".join(str(exc).split())
         print(f"eps-sim analyze: error: {message}", file=sys.stderr)
@@ -60,6 +66,9 @@ def add_analyze_parser(subparsers) -> argparse.ArgumentParser:
                    help="analyse as this manoeuvre type (default: the run's scenario says)")
     p.add_argument("--scenario", default=None, help="scenario YAML to use instead of the one the run carries")
     p.add_argument("--no-plots", action="store_true", help="write metrics.json only")
+    p.add_argument("--steering-limits", action="store_true",
+                   help="also the verdicts of the limits on automated steering: lateral acceleration, jerk, "
+                        "override effort (ISO 11270, UN R79)")
     p.set_defaults(func=cmd_analyze)
     return p
 

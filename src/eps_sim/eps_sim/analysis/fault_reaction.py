@@ -11,14 +11,15 @@ its start t_f on, against the fault-free run of the same scenario:
   |y - y_free| within 0.5, 1 and 2 s of t_f (deg/s, m); a window past the end of the run is cut there
   (``window_s`` says how long it was);
 * with a supervised controller (eps_sim.control.supervision): the time from t_f to its safe state
-  (``time_to_safe_state_s``; null if it never got there).
+  (``time_to_safe_state_s``; null if it never got there);
+* the limits on automated steering over [t_f, end] (``steering_limits``: lateral acceleration, jerk,
+  override effort; eps_sim.analysis.steering_limits).
 
 Out (``DIR``): ``faults.json`` (the scenario, each fault with its definition and metrics), ``faults.csv``
 (one row a fault) and ``<i>_<type>.png`` (handwheel torque, motor current, yaw rate and lateral position
 of the faulted run over the fault-free one). A fault matrix (``--start-times``, ``--speeds``): every fault
 at each start time, everything at each constant speed, one result a combination and one plot a fault
-(``<i>_<type>_matrix.png``). Not yet (issue 15): a controllability class, the ISO 11270 / UN R79
-verdicts.
+(``<i>_<type>_matrix.png``). Not yet (issue 15): a controllability class.
 """
 from __future__ import annotations
 
@@ -39,7 +40,7 @@ WINDOWS_S = (0.5, 1.0, 2.0)
 #: The window of the handwheel-torque step and rate [s].
 FEEL_WINDOW_S = 2.0
 #: The signals each run must have (names of the batch trajectory and of a bag read by eps_sim.analysis).
-NEEDED = ("plant.handwheel_torque", "plant.motor_current", "vehicle.r", "vehicle.y")
+NEEDED = ("plant.handwheel_torque", "plant.motor_current", "vehicle.r", "vehicle.y", "vehicle.a_y")
 #: The supervision's state (eps_sim.control.supervision), when the controller has supervision.
 SUPERVISION_STATE = "controller.supervision_state"
 
@@ -180,16 +181,27 @@ def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Option
                     results.append({**result, "started": False, "metrics": None, "plot": None})
                     continue
                 metrics = reaction(free, faulted, time_f, start)
+                metrics["steering_limits"] = _limits_after(fault, start, time_f, faulted, path)
                 plot = None if matrix else _plot(time, free, faulted, fault, start, out / f"{name}.png")
                 results.append({**result, "started": True, "metrics": metrics, "plot": plot})
     plots = [_plot_matrix(results, i, entry["type"], out / f"{i}_{entry['type']}_matrix.png")
              for i, entry in enumerate(entries)] if matrix else []
     summary = {"scenario": str(scenario), "engine": "ros" if ros else "batch", "faults": results,
                "matrix": {"start_times_s": start_times, "speeds_m_s": speeds, "plots": plots} if matrix else None,
-               "not_yet": "controllability class, ISO 11270 / UN R79 verdicts (issue 15)"}
+               "not_yet": "controllability class (issue 15)"}
     (out / "faults.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     _write_table(results, out / "faults.csv")
     return summary
+
+
+def _limits_after(fault: Any, start: float, time: np.ndarray, faulted: dict[str, np.ndarray], path: Path
+                  ) -> dict[str, Any]:
+    """The faulted run's steering limits (eps_sim.analysis.steering_limits) from the fault's start on."""
+    from ..scenario import load_scenario
+    from .steering_limits import limit_checks
+    after = time >= start - 1e-12
+    radius = load_scenario(path).vehicle.steering.handwheel_radius
+    return limit_checks(time[after], faulted["vehicle.a_y"][after], faulted["plant.handwheel_torque"][after], radius)
 
 
 def _check_matrix(path: Path, loaded: Any, start_times: Optional[list[float]], speeds: Optional[list[float]]) -> None:

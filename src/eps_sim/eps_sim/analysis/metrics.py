@@ -4,7 +4,8 @@ The manoeuvre (from the scenario the run carries, or ``manoeuvre=``) picks the m
 EPS metrics are added whenever the steering signals are there. Metric families and their
 standards: :mod:`.step` (ISO 7401 step), :mod:`.frequency` (ISO 7401 frequency response),
 :mod:`.steady_state` (ISO 4138), :mod:`.weave` (ISO 13674-1), :mod:`.swd` (FMVSS 126),
-:mod:`.lane_change` (ISO 3888-1, ISO 3888-2: the cones), :mod:`.eps`.
+:mod:`.lane_change` (ISO 3888-1, ISO 3888-2: the cones), :mod:`.eps`; on request the limits on
+automated steering, :mod:`.steering_limits` (ISO 11270, UN R79).
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from .frequency import FrequencyResponse, frequency_response_metrics
 from .lane_change import lane_change_metrics
 from .manoeuvre import ManoeuvreInfo, manoeuvre_info
 from .signals import RunSignals, load_signals
+from .steering_limits import steering_limit_metrics
 from .steady_state import constant_radius_metrics, speed_sweep_metrics, steady_point_metrics, steady_state_metrics
 from .step import step_steer_metrics
 from .swd import sine_with_dwell_metrics
@@ -68,8 +70,11 @@ def compute_metrics(run: RunSignals, info: ManoeuvreInfo) -> tuple[dict[str, Any
 
 
 def analyze(path: str | Path, out: Optional[str | Path] = None, *, manoeuvre: Optional[str] = None,
-            scenario: Optional[str | Path] = None, make_plots: bool = True) -> dict[str, Any]:
+            scenario: Optional[str | Path] = None, make_plots: bool = True, steering_limits: bool = False
+            ) -> dict[str, Any]:
     """Analyse the run at ``path``; with ``out``, write ``metrics.json`` and the PNGs there.
+    ``steering_limits``: also the verdicts of :mod:`.steering_limits` (ISO 11270, UN R79), family
+    ``steering_limits``.
 
     Returns the metrics document: source, scenario, manoeuvre, standard, time base, and
     ``metrics`` = {family: {...}} (keys carry their units). Raises AnalysisError / BagError.
@@ -81,6 +86,8 @@ def analyze(path: str | Path, out: Optional[str | Path] = None, *, manoeuvre: Op
         shown.set_postfix_str("metrics", refresh=True)
         info = manoeuvre_info(run, manoeuvre)
         metrics, responses = compute_metrics(run, info)
+        if steering_limits:
+            metrics["steering_limits"] = steering_limit_metrics(run)
         shown.update(1)
         if out is not None and make_plots:
             shown.set_postfix_str("plots", refresh=True)

@@ -213,6 +213,9 @@ class SteeringParams:
                                               default=0.0)
     friction_velocity_scale: float = quantity("rad/s", "velocity over which Coulomb friction builds up (tanh)",
                                               gt=0, default=0.01)
+    handwheel_radius: float = quantity("m", "steering-wheel rim radius: an effort at the rim is the handwheel "
+                                            "torque over it (the steering limits' override effort); absent: not given",
+                                       gt=0, default=math.nan)
 
 
 
