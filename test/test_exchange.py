@@ -24,13 +24,20 @@ CONTROLLER_READS = {
 
 def test_the_controller_reads_each_slot_from_the_field_that_carries_it():
     slots = InputSlots("controller", (codecs.steering_joints(), codecs.motor_state(), codecs.odom()), "",
-                       unread=("torsion_bar_torque_2",))
+                       unread=("torsion_bar_torque_2", "vehicle_speed_signal"))
     assert fields_read(slots) == CONTROLLER_READS
+
+
+def test_with_speed_signal_faults_the_controller_reads_the_speed_from_the_signal():
+    slots = InputSlots("controller", (codecs.steering_joints(), codecs.motor_state(), codecs.speed_signal()), "",
+                       unread=("torsion_bar_torque_2", "vehicle_speed"))
+    read = fields_read(slots)
+    assert read["vehicle_speed_signal"] == (topics.SPEED_SIGNAL, "linear_x") and "vehicle_speed" not in read
 
 
 def test_a_controller_checking_two_sensor_channels_reads_the_second_from_its_topic():
     slots = InputSlots("controller", (codecs.steering_joints(), codecs.motor_state(), codecs.odom(),
-                                      codecs.torque_sensor_2()), "")
+                                      codecs.torque_sensor_2()), "", unread=("vehicle_speed_signal",))
     assert fields_read(slots) == {**CONTROLLER_READS,
                                   "torsion_bar_torque_2": (topics.TORQUE_SENSOR_2, "effort_torsion_bar")}
 
@@ -67,7 +74,8 @@ def test_the_closed_loop_driver_reads_the_yaw_through_the_quaternion():
 
 def test_a_slot_no_taken_topic_carries_is_an_error_at_start_up():
     with pytest.raises(ValueError, match=r"vehicle.speed is carried by 0 of the topics"):
-        InputSlots("controller", (codecs.steering_joints(), codecs.motor_state()), "", unread=("torsion_bar_torque_2",))
+        InputSlots("controller", (codecs.steering_joints(), codecs.motor_state()), "",
+                   unread=("torsion_bar_torque_2", "vehicle_speed_signal"))
 
 
 def test_a_publication_writes_each_field_by_name():

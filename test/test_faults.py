@@ -174,6 +174,37 @@ def test_seeded_sensor_noise_is_the_same_under_the_same_seed_whatever_the_start(
         np.testing.assert_allclose(noise_added, 0.2 * draws[k - 1], rtol=1e-9, atol=1e-12)
 
 
+# ------------------------------------------------------------------ the vehicle-speed signal
+def test_a_lost_speed_signal_makes_the_law_schedule_its_assist_for_standstill(tmp_path, fault_free):
+    """The signal the controller reads is 0 m/s from the fault's first step (the car's own speed and the odometry
+    stay 22.2 m/s); the law's commands are its law on that signal; the parking assist makes the handwheel light."""
+    path = with_faults(tmp_path, [{"type": "vehicle_speed_lost", "start": {"time": 2.0}, "duration": 1.0}])
+    scenario = load_scenario(path)
+    faulted = BatchEngine(scenario).run()
+    signal, speed = faulted["vehicle.speed_signal"], faulted["vehicle.speed"]
+    during = slice(START_STEP, START_STEP + 1000)
+    assert np.all(signal[during] == 0.0) and np.all(speed == pytest.approx(22.222))
+    assert np.array_equal(signal[:START_STEP], speed[:START_STEP]) and np.array_equal(signal[START_STEP + 1000:],
+                                                                                     speed[START_STEP + 1000:])
+    from eps_sim.batch.engine import build_parts
+    _, settled, _, _ = build_parts(scenario)                 # the controller in the run's steady start
+    commands = [settled.controller.step(faulted["plant.torsion_bar_torque"][j - 1], signal[j - 1],
+                                        faulted["plant.theta_c"][j - 1], faulted["plant.omega_c"][j - 1],
+                                        faulted["plant.motor_current"][j - 1]) for j in range(1, START_STEP + 1100)]
+    np.testing.assert_array_equal(commands, faulted["controller.motor_command"][1:START_STEP + 1100])
+    assert faulted["plant.handwheel_torque"][START_STEP + 999] < fault_free["plant.handwheel_torque"][-1] - 0.5
+
+
+def test_a_frozen_speed_signal_holds_the_value_of_the_step_before(tmp_path):
+    accelerating = {"mode": "angle", "speed": {"type": "table", "time": [0.0, 5.0], "speed": [15.0, 30.0]},
+                    "manoeuvre": {"type": "constant", "value": 0.4}}
+    faulted = run(with_faults(tmp_path, [{"type": "vehicle_speed_frozen", "start": {"time": 2.0}}],
+                              driver=accelerating, initial=None))
+    signal, speed = faulted["vehicle.speed_signal"], faulted["vehicle.speed"]
+    assert np.all(signal[START_STEP:] == speed[START_STEP - 1]) and speed[-1] > speed[START_STEP - 1] + 8.0
+    assert np.array_equal(signal[:START_STEP], speed[:START_STEP])
+
+
 # ------------------------------------------------------------------ the column's and the tyres' parameters
 def changed_vehicle(tmp_path: Path, section: str, **values) -> str:
     """The seed car with ``section`` values multiplied (a key ending in ``+``: added), as a file."""
@@ -388,7 +419,8 @@ def test_a_faulted_ros_run_equals_the_faulted_batch_run(tmp_path):
     """The faults act in the plant and vehicle parts, which the nodes step as the batch engine does (the bus,
     the power stage, the torque sensor, the column's and the tyres' parameters): the recorded bag carries the
     batch trajectory, field by field (every node its own process). The conditional start on a_y makes the
-    plant take /vehicle/imu."""
+    plant take /vehicle/imu; the speed-signal fault makes the vehicle publish /vehicle/speed_signal, which the
+    controller then reads instead of the odometry."""
     from helpers import isolated_env
 
     from eps_sim.analysis.signals import load_signals
@@ -400,7 +432,8 @@ def test_a_faulted_ros_run_equals_the_faulted_batch_run(tmp_path):
                                   {"type": "cornering_stiffness_drop", "start": {"time": 0.4}, "axle": "rear",
                                    "fraction": 0.8},
                                   {"type": "assist_limit", "start": {"when": "vehicle.a_y", "above": 1.5},
-                                   "fraction": 0.7}],
+                                   "fraction": 0.7},
+                                  {"type": "vehicle_speed_lost", "start": {"time": 0.8}}],
                        timing={"dt": 0.001, "duration": 1.0}, driver=WEAVE, initial=None)
     scenario = load_scenario(path)
     batch = BatchEngine(scenario).run()

@@ -30,13 +30,17 @@ start <= t_(k-1) < start + duration. In the plant's step k (in this order):
    added to the column's), ``torsion_bar_stiffness_change`` (``fraction`` f: K_s times f); the state
    goes on unchanged from the step before;
 4. the torque sensor's two channels' readings of the step's torsion-bar torque K_s (theta_h -
-   theta_c), each fault on the ``channel`` it names (1, 2 or both: the default), in the order listed: ``torque_sensor_offset`` (``offset`` N*m added), ``torque_sensor_gain`` (``gain``
+   theta_c), each fault on the ``channel`` it names (1, 2 or both: the default), in the order
+   listed: ``torque_sensor_offset`` (``offset`` N*m added), ``torque_sensor_gain`` (``gain``
    times), ``torque_sensor_noise`` (``std`` N*m times a seeded standard normal, one draw per step
    from step 1 as for the drops), ``torque_sensor_stuck`` (the reading of the step before the fault
    started, held), ``torque_sensor_dropout`` (0 N*m: the signal lost).
 
 The vehicle's step k uses ``cornering_stiffness_drop`` (``axle`` front | rear, ``fraction`` f in (0,
-1]: that axle's cornering stiffness times f, a tyre losing pressure; the friction limit unchanged).
+1]: that axle's cornering stiffness times f, a tyre losing pressure; the friction limit unchanged),
+and reports the **vehicle-speed signal** (the speed the EPS reads, as on the car's bus; the body's own
+speed and the driver's view of it are not faulted): ``vehicle_speed_lost`` (0 m/s), ``vehicle_speed_frozen``
+(the signal of the step before the fault, held).
 
 With a voltage-output controller the power-stage faults act on the voltage the bridge applies
 (0 V for ``assist_loss``: windings shorted through the bridge; opening the motor relay is not
@@ -67,7 +71,9 @@ SENSOR_FAULTS = ("torque_sensor_offset", "torque_sensor_gain", "torque_sensor_no
                  "torque_sensor_dropout")
 PLANT_FAULTS = BUS_FAULTS + POWER_STAGE_FAULTS + COLUMN_FAULTS + SENSOR_FAULTS
 TYRE_FAULTS = ("cornering_stiffness_drop",)
-FAULT_TYPES = PLANT_FAULTS + TYRE_FAULTS
+SPEED_SIGNAL_FAULTS = ("vehicle_speed_lost", "vehicle_speed_frozen")
+VEHICLE_FAULTS = TYRE_FAULTS + SPEED_SIGNAL_FAULTS
+FAULT_TYPES = PLANT_FAULTS + VEHICLE_FAULTS
 #: Most faults of one scenario (the bit mask of ``active_faults`` is exact in a float64 up to 2^53).
 MOST_FAULTS = 32
 
@@ -165,7 +171,8 @@ PARAMETERS = {"assist_loss": NoParameters, "assist_ramp_down": RampDownParams, "
               "motor_friction_increase": FrictionParams, "torsion_bar_stiffness_change": StiffnessParams,
               "torque_sensor_offset": SensorOffsetParams, "torque_sensor_gain": SensorGainParams,
               "torque_sensor_noise": SensorNoiseParams, "torque_sensor_stuck": SensorParams,
-              "torque_sensor_dropout": SensorParams, "cornering_stiffness_drop": CorneringStiffnessParams}
+              "torque_sensor_dropout": SensorParams, "cornering_stiffness_drop": CorneringStiffnessParams,
+              "vehicle_speed_lost": NoParameters, "vehicle_speed_frozen": NoParameters}
 COMMON_KEYS = ("type", "start", "duration")
 #: Parameters that are whole numbers.
 WHOLE_NUMBERS = {"command_delay": ("steps",), "command_drop": ("seed",), "torque_sensor_noise": ("seed",)}
@@ -552,8 +559,9 @@ def _changed_column(steering: SteeringParams, fault: Fault) -> SteeringParams:
     """The column's parameters with one column fault applied (module docstring, item 3)."""
     kind, params = fault.type, fault.params
     if kind == "motor_open_phase":
-        return dataclasses.replace(steering, motor_torque_constant=steering.motor_torque_constant * params.torque_fraction,
-                                   motor_back_emf_constant=steering.motor_back_emf_constant * params.torque_fraction)
+        fraction = params.torque_fraction
+        return dataclasses.replace(steering, motor_torque_constant=steering.motor_torque_constant * fraction,
+                                   motor_back_emf_constant=steering.motor_back_emf_constant * fraction)
     if kind == "column_friction_increase":
         return dataclasses.replace(steering, column_coulomb_friction=steering.column_coulomb_friction + params.friction)
     if kind == "motor_friction_increase":      # reflected through the reduction gear: G_a T at the column
@@ -563,20 +571,33 @@ def _changed_column(steering: SteeringParams, fault: Fault) -> SteeringParams:
 
 
 class VehicleFaults:
-    """The faults of one run that act in the vehicle (``cornering_stiffness_drop``): the cornering
-    stiffness scale of each axle in the steps from the last :meth:`enter`."""
+    """The faults of one run that act in the vehicle: the cornering stiffness scale of each axle
+    (``cornering_stiffness_drop``) and the vehicle-speed signal (``vehicle_speed_lost``: 0 m/s;
+    ``vehicle_speed_frozen``: the signal of the step before the fault, held; the last listed wins) in
+    the steps from the last :meth:`enter`."""
 
     def __init__(self, faults: Sequence[Fault], dt: float) -> None:
-        self.schedule = FaultSchedule(faults, dt, TYRE_FAULTS)
+        self.schedule = FaultSchedule(faults, dt, VEHICLE_FAULTS)
         #: (front, rear) cornering stiffness scale
         self.stiffness_scale = (1.0, 1.0)
+        #: the vehicle-speed signal of the steps from the last :meth:`enter`: None, the speed as it is
+        self.speed_signal: Optional[float] = None
+        self._frozen: dict[int, float] = {}
 
-    def enter(self, k: int) -> bool:
-        """Take the faults active from step k; True when the stiffness scales changed."""
+    def enter(self, k: int, speed_signal: float) -> bool:
+        """Take the faults active from step k (``speed_signal``: the signal of step k - 1); True when the
+        stiffness scales changed."""
         scale = {"front": 1.0, "rear": 1.0}
-        for _, fault in self.schedule.enter(k):
+        active = self.schedule.enter(k)
+        self._frozen = {i: self._frozen.get(i, speed_signal) for i, f in active if f.type == "vehicle_speed_frozen"}
+        self.speed_signal = None
+        for i, fault in active:
             if fault.type == "cornering_stiffness_drop":
                 scale[fault.params.axle] *= fault.params.fraction
+            elif fault.type == "vehicle_speed_lost":
+                self.speed_signal = 0.0
+            elif fault.type == "vehicle_speed_frozen":
+                self.speed_signal = self._frozen[i]
         changed = (scale["front"], scale["rear"]) != self.stiffness_scale
         self.stiffness_scale = (scale["front"], scale["rear"])
         return changed
@@ -607,11 +628,18 @@ def plant_faults(faults: Sequence[Fault], dt: float, steering: SteeringParams, s
 
 
 def vehicle_faults(faults: Sequence[Fault], dt: float) -> Optional[VehicleFaults]:
-    """The run's :class:`VehicleFaults`, or None without tyre faults."""
-    return VehicleFaults(faults, dt) if any(f.type in TYRE_FAULTS for f in faults) else None
+    """The run's :class:`VehicleFaults`, or None without tyre or speed-signal faults."""
+    return VehicleFaults(faults, dt) if any(f.type in VEHICLE_FAULTS for f in faults) else None
+
+
+def has_speed_signal_faults(faults: Sequence[Fault]) -> bool:
+    """Whether a section has vehicle-speed signal faults: the vehicle_body then publishes the signal
+    (/vehicle/speed_signal) and the controller reads the speed from it (eps_sim.nodes.topics)."""
+    return any(f.type in SPEED_SIGNAL_FAULTS for f in faults)
 
 
 __all__ = ["BUS_FAULTS", "COLUMN_FAULTS", "CONDITION_KINDS", "Condition", "FAULT_TYPES", "Fault", "FaultSchedule",
-           "first_started_step", "condition_signals", "has_eps_faults", "PLANT_FAULTS", "POWER_STAGE_FAULTS",
+           "first_started_step", "condition_signals", "has_eps_faults", "has_speed_signal_faults",
+           "SPEED_SIGNAL_FAULTS", "VEHICLE_FAULTS", "PLANT_FAULTS", "POWER_STAGE_FAULTS",
            "PlantFaults", "SENSOR_FAULTS", "TYRE_FAULTS", "VehicleFaults", "load_faults", "make_fault", "plant_faults",
            "vehicle_faults"]

@@ -111,20 +111,20 @@ def _run(scenario_path: Path, out: Path, ros: bool, extra: tuple[str, ...] = ()
          ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(time, the NEEDED signals and ``extra`` ones) of one run."""
     from ..scenario import load_scenario
-    needed = NEEDED + tuple(name for name in extra if name not in NEEDED)
     scenario = load_scenario(scenario_path)
     supervised = scenario.controller_params().supervision is not None
+    needed = NEEDED + tuple(name for name in extra if name not in NEEDED) + ((SUPERVISION_STATE,) if supervised else ())
     if not ros:
         from ..batch.engine import BatchEngine
         trajectory = BatchEngine(scenario).run()
-        return trajectory.time, {name: trajectory[name] for name in needed + ((SUPERVISION_STATE,) if supervised else ())}
+        return trajectory.time, {name: trajectory[name] for name in needed}
     from ..runner import run_scenario
     from .signals import load_signals
     result = run_scenario(scenario, out, overwrite=True)
     if result.returncode != 0:
         raise RuntimeError(f"{scenario_path.name}: {result.message}")
     run = load_signals(out / "bag")
-    return run.time, {name: run[name] for name in needed + ((SUPERVISION_STATE,) if supervised else ())}
+    return run.time, {name: run[name] for name in needed}
 
 
 def started_at(fault: Any, time: np.ndarray, signals: dict[str, np.ndarray]) -> Optional[float]:
@@ -304,8 +304,9 @@ def cmd_faults(args: argparse.Namespace) -> int:
             print(f"{r['name']}: not started (its condition never held)")
             continue
         last = m["deviations"][-1]
-        print(f"{r['name']}: from {m['start_s']:g} s" + ("" if r["speed_m_s"] is None else f" at {r['speed_m_s']:g} m/s")
-              + f": handwheel torque step {m['handwheel_torque_step_Nm']:.3f} N*m (rate up to "
+        speed = "" if r["speed_m_s"] is None else f" at {r['speed_m_s']:g} m/s"
+        print(f"{r['name']}: from {m['start_s']:g} s{speed}: handwheel torque step "
+              f"{m['handwheel_torque_step_Nm']:.3f} N*m (rate up to "
               f"{m['handwheel_torque_rate_max_Nm_s']:.1f} N*m/s); within {last['window_s']:g} s: yaw rate "
               f"{last['yaw_rate_deg_s']:.3f} deg/s, lateral position {last['lateral_position_m']:.3f} m off the "
               "fault-free run" + (f"; safe state {m['time_to_safe_state_s'] * 1000:.0f} ms after the start"

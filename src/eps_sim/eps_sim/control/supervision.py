@@ -196,6 +196,7 @@ class Supervisor:
         return 1.0 - min(1.0, fraction) * self._derating_depth
 
 
-__all__ = ["TORQUE_SENSOR_MISMATCH", "checks_two_channels", "CURRENT_TRACKING", "CurrentTrackingParams", "DERATING", "MONITOR_NAMES", "NONE", "NORMAL", "RAMPING_OUT",
-           "SAFE_STATE", "STATE_NAMES", "SafeStateParams", "SupervisionParams", "Supervisor", "TORQUE_SENSOR_RANGE",
-           "TORQUE_SENSOR_RATE", "ThermalParams", "TorqueSensorCheckParams"]
+__all__ = ["CURRENT_TRACKING", "CurrentTrackingParams", "DERATING", "MONITOR_NAMES", "NONE", "NORMAL", "RAMPING_OUT",
+           "SAFE_STATE", "STATE_NAMES", "SafeStateParams", "SupervisionParams", "Supervisor", "TORQUE_SENSOR_MISMATCH",
+           "TORQUE_SENSOR_RANGE", "TORQUE_SENSOR_RATE", "ThermalParams", "TorqueSensorCheckParams",
+           "checks_two_channels"]

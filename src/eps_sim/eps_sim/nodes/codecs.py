@@ -93,6 +93,7 @@ def topic_layouts(handwheel_mode: str) -> dict[str, cdr.Layout]:
         topics.FAULTS: joint_state(topics.FAULT_NAMES, fields=("position",)),
         topics.STATUS: joint_state(topics.STATUS_NAMES, fields=("position",)),
         topics.TORQUE_SENSOR_2: joint_state(("torsion_bar",), fields=("effort",)),
+        topics.SPEED_SIGNAL: cdr.TwistStampedLayout(base),
     }
     assert set(layouts) == {t for t, _, _ in topics.EVERY_TOPIC}, "a topic of EVERY_TOPIC has no layout here"
     return layouts
@@ -144,6 +145,10 @@ def eps_status() -> TopicCodec:
 
 def torque_sensor_2() -> TopicCodec:
     return codec(topics.TORQUE_SENSOR_2)
+
+
+def speed_signal() -> TopicCodec:
+    return codec(topics.SPEED_SIGNAL)
 
 
 def odom() -> TopicCodec:

@@ -1,8 +1,9 @@
 """eps_controller: the column-EPS assist law, as a lockstep participant.
 
 Inputs (stamped k-1): /steering/joint_states (torsion-bar torque = column effort, column angle
-and rate), /steering/motor (current), /vehicle/odom (speed), and /steering/torque_sensor_2 (the
-sensor's second channel) for a supervision that compares the two. Outputs (stamped k):
+and rate), /steering/motor (current), /vehicle/odom (speed; /vehicle/speed_signal instead in a scenario
+with vehicle-speed signal faults), and /steering/torque_sensor_2 (the sensor's second channel) for a
+supervision that compares the two. Outputs (stamped k):
 /eps/assist_torque (telemetry), /eps/status (a controller file with supervision), then
 /eps/motor_command (the topic sim_clock waits for).
 Replace this node by your own controller: see README "External controllers".
@@ -26,8 +27,10 @@ class EpsControllerNode(ParticipantNode):
         _, self.part, _, _ = build_parts(self.scenario)     # (in the scenario's initial state)
         declare_checked(self, "output", self.part.output_mode, read_only(
             "information: the controller file's motor command, current | voltage"))
-        taken = (codecs.steering_joints(), codecs.motor_state(), codecs.odom())
-        if "torsion_bar_torque_2" not in self.part.unread_inputs:    # a supervision comparing the sensor's channels
+        unread = self.part.unread_inputs
+        taken = (codecs.steering_joints(), codecs.motor_state())
+        taken += (codecs.odom(),) if "vehicle_speed" not in unread else (codecs.speed_signal(),)   # speed faults
+        if "torsion_bar_torque_2" not in unread:    # a supervision comparing the sensor's channels
             taken += (codecs.torque_sensor_2(),)
         self.inputs = InputSlots("controller", taken, handwheel_mode="", unread=self.part.unread_inputs)
         self.start([self.raw_input(codec) for codec in taken])

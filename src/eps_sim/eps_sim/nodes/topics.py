@@ -24,15 +24,16 @@ SPEED_COMMAND = "/driver/speed_command"           # TwistStamped: twist.linear.x
 # eps_controller
 MOTOR_COMMAND = "/eps/motor_command"              # JointState [assist_motor]: effort = current [A] or voltage [V]
 ASSIST_TORQUE = "/eps/assist_torque"              # JointState ASSIST_COMPONENTS: effort = column torque [N*m]
-STATUS = "/eps/status"                            # JointState STATUS_NAMES: position (a controller with supervision)
+STATUS = "/eps/status"                            # JointState STATUS_NAMES: position (supervision)
 # steering_plant
 STEERING_JOINTS = "/steering/joint_states"        # JointState STEERING_JOINT_NAMES
 MOTOR_STATE = "/steering/motor"                   # JointState MOTOR_STATE_NAMES: effort = current [A], voltage [V], assist at column [N*m]
-TORQUE_SENSOR_2 = "/steering/torque_sensor_2"    # JointState [torsion_bar]: effort = the sensor's 2nd channel [N*m] (a channel check)
-FAULTS = "/eps/faults"                            # JointState [active_faults]: position = bit mask (scenarios with EPS faults)
+TORQUE_SENSOR_2 = "/steering/torque_sensor_2"    # JointState [torsion_bar]: effort = 2nd sensor channel [N*m]
+FAULTS = "/eps/faults"                            # JointState [active_faults]: position = active faults' bit mask
 # vehicle_body
 ODOM = "/vehicle/odom"                            # Odometry odom -> base_link
 IMU = "/vehicle/imu"                              # Imu base_link
+SPEED_SIGNAL = "/vehicle/speed_signal"            # TwistStamped: twist.linear.x = vehicle-speed signal [m/s]
 FRONT_AXLE_WRENCH = "/vehicle/front_axle/wrench"  # WrenchStamped front_axle: force.y F_yf, force.z F_zf, torque.z M_zf
 REAR_AXLE_WRENCH = "/vehicle/rear_axle/wrench"    # WrenchStamped rear_axle
 STEERING_AXIS_MOMENT = "/vehicle/steering_axis_moment"  # WrenchStamped front_axle: torque.z M_sa, force.y F_yf
@@ -99,6 +100,7 @@ CARRIERS: tuple[tuple[str, str, str, str], ...] = (
     ("vehicle", "x", ODOM, "position_x"),
     ("vehicle", "y", ODOM, "position_y"),
     ("vehicle", "speed", ODOM, "linear_x"),
+    ("vehicle", "speed_signal", SPEED_SIGNAL, "linear_x"),
     ("vehicle", "v", ODOM, "linear_y"),
     ("vehicle", "phi_dot", ODOM, "angular_x"),
     ("vehicle", "r", ODOM, "angular_z"),
@@ -154,15 +156,20 @@ STATUS_TOPICS: tuple[tuple[str, str, str], ...] = ((STATUS, JOINT_STATE, "eps_co
 #: The topics a run adds when its controller checks the torque sensor's two channels against each other
 #: (the steering_plant publishes the second every step; the first is /steering/joint_states' column effort).
 SECOND_CHANNEL_TOPICS: tuple[tuple[str, str, str], ...] = ((TORQUE_SENSOR_2, JOINT_STATE, "steering_plant"),)
+#: The topics a run adds when its scenario has vehicle-speed signal faults (the vehicle_body publishes the
+#: signal every step; the controller then reads the speed from it instead of the odometry).
+SPEED_SIGNAL_TOPICS: tuple[tuple[str, str, str], ...] = ((SPEED_SIGNAL, TWIST_STAMPED, "vehicle_body"),)
 #: Every topic the simulator can publish (the type of each: the recorder, the bag readers, the layouts).
-EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS + STATUS_TOPICS + SECOND_CHANNEL_TOPICS
+EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS + STATUS_TOPICS + SECOND_CHANNEL_TOPICS + SPEED_SIGNAL_TOPICS
 
 
-def recorded_topics(with_faults: bool, with_status: bool = False, with_second_channel: bool = False) -> list[str]:
+def recorded_topics(with_faults: bool, with_status: bool = False, with_second_channel: bool = False,
+                    with_speed_signal: bool = False) -> list[str]:
     """The recorder's default topics: ALL_TOPICS, FAULT_TOPICS for a scenario with EPS faults,
-    STATUS_TOPICS for a controller with supervision, SECOND_CHANNEL_TOPICS for a channel check."""
+    STATUS_TOPICS for a controller with supervision, SECOND_CHANNEL_TOPICS for a channel check,
+    SPEED_SIGNAL_TOPICS for vehicle-speed signal faults."""
     table = ALL_TOPICS + (FAULT_TOPICS if with_faults else ()) + (STATUS_TOPICS if with_status else ()) \
-        + (SECOND_CHANNEL_TOPICS if with_second_channel else ())
+        + (SECOND_CHANNEL_TOPICS if with_second_channel else ()) + (SPEED_SIGNAL_TOPICS if with_speed_signal else ())
     return [t for t, _, _ in table]
 
 __all__ = [name for name in dir() if name.isupper()] + ["recorded_topics"]

@@ -16,6 +16,7 @@ from ..lockstep import protocol
 from ..batch.engine import build_parts
 from ..parts.frames import quaternion_from_roll_yaw
 from . import codecs, topics
+from ..faults import has_speed_signal_faults
 from .exchange import InputSlots, Publication, zeros
 from .common import declare_int, declare_parameter_sets, run_node
 from .participant_node import ParticipantNode
@@ -60,8 +61,11 @@ class VehicleBodyNode(ParticipantNode):
         self.understeer = Publication(codecs.understeer(), "vehicle", named=("position_kinematic_steer_angle",))   # l r/u
         self.odom = Publication(codecs.odom(), "vehicle", zeros("position_z", "linear_z", "angular_y"),
                                 named=orientation)
-        self.publications = [(self.raw_output(p.codec), p) for p in (self.imu, self.front, self.rear, self.moment,
-                                                                   self.slip, self.understeer, self.odom)]
+        published = [self.imu, self.front, self.rear, self.moment, self.slip, self.understeer]
+        if has_speed_signal_faults(scenario.faults):    # the vehicle-speed signal the EPS reads (eps_sim.faults)
+            published.append(Publication(codecs.speed_signal(), "vehicle",
+                                         zeros("linear_y", "linear_z", "angular_x", "angular_y", "angular_z")))
+        self.publications = [(self.raw_output(p.codec), p) for p in (*published, self.odom)]
         self.tf = None
         if self.tf_period and TFMessage is None:
             self.get_logger().info("no /tf: tf2_msgs is not installed (it is in a ROS install and the Docker image)")

@@ -5,6 +5,7 @@ import math
 
 from ..control import AssistController
 from ..control.supervision import Supervisor, checks_two_channels
+from ..faults import has_speed_signal_faults
 from ..scenario import Scenario
 
 
@@ -30,10 +31,13 @@ class ControllerPart:
         self.supervisor = Supervisor(params.supervision, scenario.vehicle.steering.motor_resistance,
                                      scenario.timing.dt) if params.supervision is not None else None
         self._two_channels = checks_two_channels(params.supervision)
+        # with vehicle-speed signal faults the law reads the speed from that signal (eps_sim.faults)
+        self._speed_signal = has_speed_signal_faults(scenario.faults)
         # input slots
         self.torsion_bar_torque = 0.0
         self.torsion_bar_torque_2 = 0.0
         self.vehicle_speed = 0.0
+        self.vehicle_speed_signal = 0.0
         self.column_angle = 0.0
         self.column_rate = 0.0
         self.motor_current = 0.0
@@ -47,8 +51,9 @@ class ControllerPart:
     def step(self, k: int) -> None:
         """Step k: the assist law on the inputs of step k-1 (scaled by the supervision, if any), then
         the telemetry."""
-        command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
-                                        self.column_rate, self.motor_current)
+        command = self._controller_step(self.torsion_bar_torque,
+                                        self.vehicle_speed_signal if self._speed_signal else self.vehicle_speed,
+                                        self.column_angle, self.column_rate, self.motor_current)
         watch = self.supervisor
         if watch is None:
             self.motor_command = command
@@ -63,8 +68,11 @@ class ControllerPart:
     @property
     def unread_inputs(self) -> tuple[str, ...]:
         """Input slots ``step`` never reads: the torque sensor's second channel without a channel check
-        (eps_sim.control.supervision); the gather leaves it out and the node does not take its topic."""
-        return () if self._two_channels else ("torsion_bar_torque_2",)
+        (eps_sim.control.supervision), and the odometry's speed or the vehicle-speed signal (the latter
+        with speed-signal faults, eps_sim.faults); the gather leaves them out, the node takes no topic
+        for them."""
+        return (() if self._two_channels else ("torsion_bar_torque_2",)) + \
+            (("vehicle_speed",) if self._speed_signal else ("vehicle_speed_signal",))
 
     def start_supervision(self) -> None:
         """Before step 1 (the parts in their initial state): the supervision takes the command of step 0

@@ -30,10 +30,11 @@ def with_stiffness_scaled(vehicle: VehicleParams, stiffness_scale: tuple[float, 
 
 
 class VehiclePart:
-    """Inputs (step k-1): road-wheel angle (plant) and speed (driver). Outputs: attributes of ``body``."""
+    """Inputs (step k-1): road-wheel angle (plant) and speed (driver). Outputs: attributes of ``body`` (its
+    ``speed_signal``: the vehicle-speed signal the EPS reads, faulted by a speed-signal fault)."""
 
-    OUTPUTS = ("x", "y", "psi", "speed", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r", "F_yf",
-               "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle")
+    OUTPUTS = ("x", "y", "psi", "speed", "speed_signal", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f",
+               "alpha_r", "F_yf", "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle")
     #: What a conditional start of a tyre fault can name: the vehicle's outputs.
     CONDITION_SIGNALS = tuple(f"vehicle.{output}" for output in OUTPUTS)
 
@@ -45,7 +46,7 @@ class VehiclePart:
         self.road_wheel_angle = 0.0
         self.speed = initial_speed
         self.body.reset()
-        self.body.speed = initial_speed  # step-0 output: the driver's initial speed
+        self.body.speed = self.body.speed_signal = initial_speed  # step-0 outputs: the driver's initial speed
         self._body_step = self.body.stepper  # the body's bound step variant
         self.body.prepare(initial_speed)  # the first step's set-up (discretisation at this speed), done now
         # the scenario's tyre faults (eps_sim.faults); None without them
@@ -61,11 +62,15 @@ class VehiclePart:
             schedule = faults.schedule
             if schedule.watching:
                 schedule.watch(k)
-            if k >= schedule.next_change and faults.enter(k):
+            if k >= schedule.next_change and faults.enter(k, self.body.speed_signal):
                 scale = faults.stiffness_scale
                 self.body.change_parameters(with_stiffness_scaled(self._vehicle, scale),
                                             *build_tyres(self._vehicle, self._tyre_model, scale))
                 self._body_step = self.body.stepper
+            self._body_step(self.road_wheel_angle, self.speed)
+            if faults.speed_signal is not None:
+                self.body.speed_signal = faults.speed_signal
+            return
         self._body_step(self.road_wheel_angle, self.speed)
 
     def condition_reader(self, signal: str):

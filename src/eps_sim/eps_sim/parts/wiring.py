@@ -32,6 +32,7 @@ WIRING: tuple[tuple[str, str, str, str], ...] = (
     ("controller", "torsion_bar_torque", "plant", "torsion_bar_torque"),
     ("controller", "torsion_bar_torque_2", "plant", "torsion_bar_torque_2"),   # a channel check only
     ("controller", "vehicle_speed", "vehicle", "speed"),
+    ("controller", "vehicle_speed_signal", "vehicle", "speed_signal"),       # speed-signal faults only
     ("controller", "column_angle", "plant", "theta_c"),
     ("controller", "column_rate", "plant", "omega_c"),
     ("controller", "motor_current", "plant", "motor_current"),

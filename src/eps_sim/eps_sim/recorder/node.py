@@ -69,7 +69,7 @@ from ..nodes.common import (NodeDiagnostics, StartupError, Status, declare_check
                             lean_loop, read_only, rejection_values, run_node)
 from ..driver.driver import make_driver_config
 from ..control.supervision import checks_two_channels
-from ..faults import has_eps_faults
+from ..faults import has_eps_faults, has_speed_signal_faults
 from ..params.schema import to_plain
 
 ACK_TOPIC = "/recorder/ack"
@@ -110,7 +110,8 @@ class RecorderNode(Node):
         supervision = scenario.controller_params().supervision
         declare("topics", topics.recorded_topics(with_faults=has_eps_faults(scenario.faults),
                                                  with_status=supervision is not None,
-                                                 with_second_channel=checks_two_channels(supervision)),
+                                                 with_second_channel=checks_two_channels(supervision),
+                                                 with_speed_signal=has_speed_signal_faults(scenario.faults)),
                 "topics to record (default: every topic of the run)")
         declare("topic_regex", "", "also record every discovered topic whose name matches (external nodes)")
         declare("lockstep", True, "take part in the lockstep (publish /recorder/ack): lossless")

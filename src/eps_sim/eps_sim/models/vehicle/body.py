@@ -54,7 +54,8 @@ class VehicleBody:
     """Fixed-step lateral/yaw(/roll) vehicle body with world pose; see the module docstring.
 
     After each :meth:`step` these attributes hold the post-step values (plain floats, SI, ISO):
-    ``speed`` u, ``v``, ``r``, ``phi``, ``phi_dot`` (0 for the bicycle), ``beta`` = atan2(v, u),
+    ``speed`` u (and ``speed_signal``, the vehicle-speed signal the car's bus carries: u, unless a fault
+    acts on it, eps_sim.faults), ``v``, ``r``, ``phi``, ``phi_dot`` (0 for the bicycle), ``beta`` = atan2(v, u),
     ``a_y`` = v' + u r (post-step state, held input), ``alpha_f``, ``alpha_r`` (axle slip angles),
     ``F_yf``, ``F_yr`` (axle lateral forces in the wheel frames), ``M_zf``, ``M_zr`` (axle aligning
     moments), ``steering_axis_moment`` = M_zf - t_m F_yf (z up; negative = restoring in a left
@@ -72,7 +73,7 @@ class VehicleBody:
     CACHE_SIZE = 4096
 
     __slots__ = (
-        "dof", "linear", "dt", "speed", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r",
+        "dof", "linear", "dt", "speed", "speed_signal", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r",
         "F_yf", "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle", "road_wheel_angle",
         "x", "y", "psi", "_vehicle", "_roll", "_model", "_cache", "_selected_speed", "_coefficients",
         "_substeps", "_rk4_step", "_step_impl", "_l", "_tm", "_output_rows", "_ops",
@@ -119,7 +120,7 @@ class VehicleBody:
             ("roll3dof", False): self._step_nonlinear_roll3dof,
         }
         self._step_impl = steppers[(dof, self.linear)]
-        self.speed = math.nan
+        self.speed = self.speed_signal = math.nan
         self.reset()
 
     # ------------------------------------------------------------------ public API
@@ -136,7 +137,7 @@ class VehicleBody:
         return (self.v, self.r, self.phi, self.phi_dot)
 
     #: The state and outputs a parameter change keeps (:meth:`change_parameters`).
-    KEPT_OVER_A_PARAMETER_CHANGE = ("speed", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r", "F_yf",
+    KEPT_OVER_A_PARAMETER_CHANGE = ("speed", "speed_signal", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r", "F_yf",
                                     "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle",
                                     "road_wheel_angle", "x", "y", "psi")
 
@@ -185,7 +186,7 @@ class VehicleBody:
         else:
             outputs = list(roll3dof_rates(self.v, self.r, self.phi, self.phi_dot, delta, speed,  # type: ignore[arg-type]
                                           self._model, self._ops)[4:11])
-        self.speed = speed
+        self.speed = self.speed_signal = speed
         self.road_wheel_angle = delta
         self._set_outputs(delta, speed, *outputs)
 
@@ -280,7 +281,7 @@ class VehicleBody:
         self._advance_pose(psi, v0, v, speed)
         self.v = v
         self.r = r
-        self.speed = speed
+        self.speed = self.speed_signal = speed
         self.road_wheel_angle = delta
         # the linearised outputs of bicycle_rates (000 eq. 9, 11–14): one row of _output_rows each,
         # over [v, r, delta] (unpacked into locals: the step's hot path)
@@ -326,7 +327,7 @@ class VehicleBody:
         self.r = r
         self.phi = phi
         self.phi_dot = phi_dot
-        self.speed = speed
+        self.speed = self.speed_signal = speed
         self.road_wheel_angle = delta
         # the linearised outputs of roll3dof_rates (000 eq. 21, 24–32): one row of _output_rows each,
         # over [v, r, phi, phi_dot, delta] (unpacked into locals: the step's hot path)
@@ -379,7 +380,7 @@ class VehicleBody:
         self.v, self.r = new[0], new[1]
         if n == 4:
             self.phi, self.phi_dot = new[2], new[3]
-        self.speed = speed
+        self.speed = self.speed_signal = speed
         self.road_wheel_angle = delta
         rows = _per_variant(self._output_rows).reshape((len(LINEAR_OUTPUTS), n + 1) + variants)
         outputs = np.einsum(_PRODUCT, rows, _stacked((*new, delta)))   # the rows over [state, delta]
@@ -412,7 +413,7 @@ class VehicleBody:
         self._advance_pose(psi, v0, v, speed)
         self.v = v
         self.r = r
-        self.speed = speed
+        self.speed = self.speed_signal = speed
         self.road_wheel_angle = delta
         _, _, a_y, alpha_f, alpha_r, fyf, mzf, fyr, mzr = bicycle_rates(v, r, delta, speed, p, ops)  # type: ignore[arg-type]
         self._set_outputs(delta, speed, a_y, alpha_f, alpha_r, fyf, mzf, fyr, mzr)
@@ -439,7 +440,7 @@ class VehicleBody:
         self.r = r
         self.phi = phi
         self.phi_dot = phi_dot
-        self.speed = speed
+        self.speed = self.speed_signal = speed
         self.road_wheel_angle = delta
         out = roll3dof_rates(v, r, phi, phi_dot, delta, speed, p, ops)  # type: ignore[arg-type]
         self._set_outputs(delta, speed, *out[4:11])
