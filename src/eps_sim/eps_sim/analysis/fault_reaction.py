@@ -19,7 +19,8 @@ Out (``DIR``): ``faults.json`` (the scenario, each fault with its definition and
 (one row a fault) and ``<i>_<type>.png`` (handwheel torque, motor current, yaw rate and lateral position
 of the faulted run over the fault-free one). A fault matrix (``--start-times``, ``--speeds``): every fault
 at each start time, everything at each constant speed, one result a combination and one plot a fault
-(``<i>_<type>_matrix.png``). Not yet (issue 15): a controllability class.
+(``<i>_<type>_matrix.png``). Each result has a controllability class (C0-C3) by a stated proxy criterion
+(eps_sim.analysis.controllability, ``--controllability FILE``).
 """
 from __future__ import annotations
 
@@ -140,14 +141,20 @@ def started_at(fault: Any, time: np.ndarray, signals: dict[str, np.ndarray]) -> 
 
 
 def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Optional[list[float]] = None,
-               speeds: Optional[list[float]] = None) -> dict[str, Any]:
+               speeds: Optional[list[float]] = None, controllability: Optional[Path] = None) -> dict[str, Any]:
     """Run ``scenario`` without faults and with each of its faults alone; write and return the results.
 
     A fault matrix: ``start_times`` [s] gives every fault each of these starts instead of its own,
     ``speeds`` [m/s] runs everything (the fault-free run too) at each of these constant speeds (the
     scenario's ``driver.speed.value``); each combination is one result, with one plot a fault of its
-    figures over the start times."""
+    figures over the start times. ``controllability``: the criterion file of each result's class
+    (eps_sim.analysis.controllability; default config/controllability/lane_margin.yaml)."""
+    from .. import paths
     from ..scenario import load_scenario
+    from .controllability import classify, load_criterion
+    criterion_file = Path(controllability) if controllability is not None else \
+        paths.config_dir() / "controllability" / "lane_margin.yaml"
+    criterion = load_criterion(criterion_file)
     loaded = load_scenario(scenario)                 # checks the whole file, faults included
     if not loaded.faults:
         from ..params.errors import ParameterError
@@ -183,12 +190,13 @@ def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Option
                 metrics = reaction(free, faulted, time_f, start)
                 metrics["steering_limits"] = _limits_after(fault, start, time_f, faulted, path)
                 plot = None if matrix else _plot(time, free, faulted, fault, start, out / f"{name}.png")
-                results.append({**result, "started": True, "metrics": metrics, "plot": plot})
+                results.append({**result, "started": True, "metrics": metrics, "plot": plot,
+                                "controllability": classify(metrics, criterion, str(criterion_file))})
     plots = [_plot_matrix(results, i, entry["type"], out / f"{i}_{entry['type']}_matrix.png")
              for i, entry in enumerate(entries)] if matrix else []
     summary = {"scenario": str(scenario), "engine": "ros" if ros else "batch", "faults": results,
                "matrix": {"start_times_s": start_times, "speeds_m_s": speeds, "plots": plots} if matrix else None,
-               "not_yet": "controllability class (issue 15)"}
+               "controllability_criterion": str(criterion_file)}
     (out / "faults.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     _write_table(results, out / "faults.csv")
     return summary
@@ -245,8 +253,8 @@ def _plot_matrix(results: list[dict[str, Any]], fault: int, kind: str, path: Pat
 
 
 def _write_table(results: list[dict[str, Any]], path: Path) -> None:
-    head = ["fault", "type", "speed_m_s", "start_s", "handwheel_torque_step_Nm", "handwheel_torque_rate_max_Nm_s",
-            "time_to_safe_state_s"]
+    head = ["fault", "type", "speed_m_s", "start_s", "controllability", "handwheel_torque_step_Nm",
+            "handwheel_torque_rate_max_Nm_s", "time_to_safe_state_s"]
     head += [f"{quantity}_{w:g}s" for w in WINDOWS_S for quantity in ("yaw_rate_deviation_deg_s",
                                                                          "lateral_deviation_m")]
     with open(path, "w", encoding="utf-8", newline="") as f:
@@ -258,7 +266,8 @@ def _write_table(results: list[dict[str, Any]], path: Path) -> None:
             if m is None:                    # never started
                 writer.writerow([r["name"], r["definition"]["type"], speed, "not started"])
                 continue
-            row = [r["name"], r["definition"]["type"], speed, m["start_s"], m["handwheel_torque_step_Nm"],
+            row = [r["name"], r["definition"]["type"], speed, m["start_s"], r["controllability"]["class"],
+                   m["handwheel_torque_step_Nm"],
                    m["handwheel_torque_rate_max_Nm_s"], m.get("time_to_safe_state_s", "")]
             for d in m["deviations"]:
                 row += [d["yaw_rate_deg_s"], d["lateral_position_m"]]
@@ -294,7 +303,7 @@ def cmd_faults(args: argparse.Namespace) -> int:
     try:
         check_out_dir(out)
         summary = run_faults(Path(args.scenario), out, ros=args.ros, start_times=args.start_times,
-                             speeds=args.speeds)
+                             speeds=args.speeds, controllability=args.controllability)
     except (ParameterError, OutputDirError, RuntimeError, OSError) as exc:
         print(f"eps-sim faults: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
@@ -310,7 +319,8 @@ def cmd_faults(args: argparse.Namespace) -> int:
               f"{m['handwheel_torque_rate_max_Nm_s']:.1f} N*m/s); within {last['window_s']:g} s: yaw rate "
               f"{last['yaw_rate_deg_s']:.3f} deg/s, lateral position {last['lateral_position_m']:.3f} m off the "
               "fault-free run" + (f"; safe state {m['time_to_safe_state_s'] * 1000:.0f} ms after the start"
-                                  if m.get("time_to_safe_state_s") is not None else ""))
+                                  if m.get("time_to_safe_state_s") is not None else "")
+              + f"; {r['controllability']['class']} ({r['controllability']['criterion']})")
     print(f"  wrote {out / 'faults.json'}, {out / 'faults.csv'}")
     return 0
 
@@ -335,6 +345,9 @@ def add_faults_parser(subparsers) -> argparse.ArgumentParser:
                                                       "batch engine")
     p.add_argument("--start-times", type=_numbers, metavar="T1,T2,...",
                    help="a fault matrix: every fault at each of these start times [s] instead of its own")
+    p.add_argument("--controllability", metavar="FILE", default=None,
+                   help="the criterion of each fault's controllability class (default: "
+                        "config/controllability/lane_margin.yaml; eps_sim.analysis.controllability)")
     p.add_argument("--speeds", type=_numbers, metavar="U1,U2,...",
                    help="a fault matrix: everything at each of these constant speeds [m/s] (driver.speed.value)")
     p.set_defaults(func=cmd_faults)
