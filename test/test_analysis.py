@@ -512,6 +512,8 @@ def test_recorded_step_steer_analysis_equals_the_batch_engine(tmp_path):
         if name in traj.signals:
             np.testing.assert_allclose(values, traj[name], rtol=0, atol=1e-12, err_msg=name)
     from eps_sim.nodes import topics
-    carried = {f"{part}.{output}" for part, output, _, _ in topics.CARRIERS} - {"driver.handwheel_torque"}  # angle mode
+    every_run = {t for t, _, _ in topics.ALL_TOPICS}     # not the topics only some scenarios add (faults, supervision)
+    carried = {f"{part}.{output}" for part, output, topic, _ in topics.CARRIERS
+               if topic in every_run} - {"driver.handwheel_torque"}  # angle mode
     assert carried <= set(run.signals), carried - set(run.signals)     # every carried output read, and
     assert carried - set(traj.signals) == {"vehicle.road_wheel_angle"}   # the rest compared above (the body's copy of its input)
