@@ -88,6 +88,24 @@ def test_power_stage_faults_deliver_the_command_so_transformed(tmp_path, fault, 
     assert not np.array_equal(current[during], command[during])
 
 
+def test_a_thermal_derating_scales_the_command_by_its_winding_models_derating(tmp_path):
+    """The power stage's protection from 2 s with the winding at 140 degC: step by step, an independent
+    recursion of C_th dT/dt = R i^2 - (T - T_amb)/R_th on the delivered current of the step before and the
+    derating 1 - clip((T - 110)/40) (1 - 0.3) give the delivered current."""
+    thermal = {"thermal_resistance": 0.8, "thermal_capacitance": 250.0, "ambient_temperature": 25.0,
+               "initial_temperature": 140.0, "derating_start": 110.0, "derating_end": 150.0, "minimum_fraction": 0.3}
+    faulted = run(with_faults(tmp_path, [{"type": "thermal_derating", "start": {"time": 2.0}, **thermal}]))
+    command, current = received(faulted), faulted["plant.motor_current"]
+    decay = np.exp(-0.001 / (0.8 * 250.0))
+    temperature, expected = 140.0, []
+    for k in range(START_STEP, len(current)):
+        temperature = 25.0 + (temperature - 25.0) * decay + 0.15 * 0.8 * (1.0 - decay) * current[k - 1] ** 2
+        expected.append(command[k] * (1.0 - min(1.0, max(0.0, (temperature - 110.0) / 40.0)) * 0.7))
+    np.testing.assert_allclose(current[START_STEP:], expected, rtol=1e-12)
+    assert np.array_equal(current[:START_STEP], command[:START_STEP])
+    assert 0.45 < current[START_STEP] / command[START_STEP] < 0.5          # 140 degC: 1 - 0.75 x 0.7 = 0.475
+
+
 def test_the_active_faults_are_a_bit_mask_of_the_sections_faults(tmp_path):
     faults = [{"type": "assist_limit", "start": {"time": 1.0}, "fraction": 0.5},
               {"type": "command_delay", "start": {"time": 2.0}, "duration": 1.0, "steps": 2}]
@@ -376,6 +394,9 @@ def test_a_condition_that_never_holds_leaves_the_run_fault_free(tmp_path, fault_
     ([{"type": "assist_limit", "start": {"time": 1.0}, "fraction": 1.5}], "faults[0].fraction", "<= 1"),
     ([{"type": "command_delay", "start": {"time": 1.0}, "steps": 2.5}], "faults[0].steps", "whole number"),
     ([{"type": "assist_loss", "start": {"time": 1.0}, "gain": 2}], "faults[0].gain", "unknown key"),
+    ([{"type": "thermal_derating", "start": {"time": 1.0}, "thermal_resistance": 0.8, "thermal_capacitance": 250.0,
+       "ambient_temperature": 25.0, "derating_start": 110.0, "derating_end": 100.0, "minimum_fraction": 0.3}],
+     "faults[0]", "must be above derating_start"),
     ([{"type": "cornering_stiffness_drop", "start": {"time": 1.0}, "axle": "middle", "fraction": 0.5}],
      "faults[0].axle", "middle"),
     ([{"type": "cornering_stiffness_drop", "start": {"time": 1.0}, "axle": "front"}], "faults[0].fraction", "missing"),

@@ -22,7 +22,10 @@ start <= t_(k-1) < start + duration. In the plant's step k (in this order):
 2. the power stage: ``assist_loss`` (0), ``assist_ramp_down`` (``ramp_time`` T: the command times
    max(0, 1 - (t_(k-1) - start) / T)), ``assist_limit`` (``fraction`` f in [0, 1]: f times the
    command), ``assist_wrong_sign`` (minus the command: a runaway), ``motor_current_limit``
-   (``limit`` A: the current command clipped to +-limit; current-output controllers only);
+   (``limit`` A: the current command clipped to +-limit; current-output controllers only),
+   ``thermal_derating`` (the power stage's own thermal protection: the command times the derating
+   scale of the winding-temperature model of eps_sim.models.steering.thermal, with the fault's
+   parameters, heated by the motor current from the fault's start at ``initial_temperature``);
 3. the column's step with its parameters changed by the active ones of: ``motor_open_phase``
    (``torque_fraction`` f: the motor's torque and back-EMF constants times f, the mean torque of a
    motor with a phase open), ``column_friction_increase`` (``friction`` N*m: added to the column's
@@ -59,12 +62,14 @@ from typing import Any, Callable, Collection, Mapping, Optional, Sequence
 import numpy as np
 
 from .params.errors import ParameterError
+from .models.steering.thermal import ThermalParams, WindingTemperature
 from .params.vehicle import SteeringParams
 from .params.schema import choice, load_section, quantity
 
 #: Where each fault type acts.
 BUS_FAULTS = ("command_delay", "command_drop")
-POWER_STAGE_FAULTS = ("assist_loss", "assist_ramp_down", "assist_limit", "assist_wrong_sign", "motor_current_limit")
+POWER_STAGE_FAULTS = ("assist_loss", "assist_ramp_down", "assist_limit", "assist_wrong_sign", "motor_current_limit",
+                      "thermal_derating")
 COLUMN_FAULTS = ("motor_open_phase", "column_friction_increase", "motor_friction_increase",
                  "torsion_bar_stiffness_change")
 SENSOR_FAULTS = ("torque_sensor_offset", "torque_sensor_gain", "torque_sensor_noise", "torque_sensor_stuck",
@@ -172,7 +177,8 @@ PARAMETERS = {"assist_loss": NoParameters, "assist_ramp_down": RampDownParams, "
               "torque_sensor_offset": SensorOffsetParams, "torque_sensor_gain": SensorGainParams,
               "torque_sensor_noise": SensorNoiseParams, "torque_sensor_stuck": SensorParams,
               "torque_sensor_dropout": SensorParams, "cornering_stiffness_drop": CorneringStiffnessParams,
-              "vehicle_speed_lost": NoParameters, "vehicle_speed_frozen": NoParameters}
+              "vehicle_speed_lost": NoParameters, "vehicle_speed_frozen": NoParameters,
+              "thermal_derating": ThermalParams}
 COMMON_KEYS = ("type", "start", "duration")
 #: Parameters that are whole numbers.
 WHOLE_NUMBERS = {"command_delay": ("steps",), "command_drop": ("seed",), "torque_sensor_noise": ("seed",)}
@@ -450,6 +456,7 @@ class PlantFaults:
         self._delay: Optional[int] = None
         self._drops: tuple = ()
         self._stages: tuple = ()
+        self._thermal_models: dict[int, WindingTemperature] = {}   # a thermal derating's winding, by fault
 
     @property
     def active_faults(self) -> float:
@@ -466,11 +473,12 @@ class PlantFaults:
         delays = [int(f.params.steps) for _, f in active if f.type == "command_delay"]
         self._delay = delays[-1] if delays else None
         self._drops = tuple((self._draws[i], f.params.probability) for i, f in active if f.type == "command_drop")
-        self._stages = tuple(_power_stage(f, self.schedule.starts[i], self.dt) for i, f in active
-                             if f.type in POWER_STAGE_FAULTS)
+        self._stages = tuple(self._power_stage(i, f) for i, f in active if f.type in POWER_STAGE_FAULTS)
         self.passthrough = self._history is None and not self._drops and not self._stages
         for key in [key for key in self._held if key[0] not in dict(active)]:
             del self._held[key]                    # a stuck fault that ended: stuck anew if it comes again
+        for i in [i for i in self._thermal_models if i not in dict(active)]:
+            del self._thermal_models[i]            # (a derating that ended: its winding model starts anew)
         channels = tuple(_composed([self._sensor_stage(i, f, channel) for i, f in active
                                     if f.type in SENSOR_FAULTS and f.params.channel in (str(channel + 1), "both")])
                          for channel in (0, 1))
@@ -483,9 +491,10 @@ class PlantFaults:
         self.steering = steering
         return changed
 
-    def command(self, k: int, received: float) -> float:
+    def command(self, k: int, received: float, current: float) -> float:
         """The command the plant's step k uses, the bus's received one being ``received`` (the plant
-        calls it unless :attr:`passthrough`)."""
+        calls it unless :attr:`passthrough`); ``current``: the motor current of step k - 1 (what a
+        thermal derating heats by)."""
         history = self._history
         if history is not None:
             history.append(received)
@@ -498,8 +507,18 @@ class PlantFaults:
                 value = self.delivered           # the frame is lost: the power stage keeps the last one
         self.delivered = value
         for stage in self._stages:
-            value = stage(value, k)
+            value = stage(value, k, current)
         return value
+
+    def _power_stage(self, i: int, fault: Fault):
+        """The power-stage transform ``(value, k, current) -> value`` of the i-th fault (module docstring,
+        item 2); a thermal derating's winding model lives as long as the fault acts."""
+        if fault.type == "thermal_derating":
+            model = self._thermal_models.setdefault(
+                i, WindingTemperature(fault.params, self.nominal_steering.motor_resistance, self.dt))
+            return lambda value, k, current: value * model.step(current)
+        stage = _power_stage(fault, self.schedule.starts[i], self.dt)
+        return lambda value, k, current: stage(value, k)
 
     def _sensor_stage(self, i: int, fault: Fault, channel: int):
         """The transform ``(value, k) -> value`` of the i-th fault on a channel (0, 1) (module docstring, item 4)."""

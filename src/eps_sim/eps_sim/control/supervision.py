@@ -12,11 +12,10 @@ Every controller step k, on the step's inputs (the plant's outputs of step k - 1
   two channels apart by more than that (|T_(k-1) - T2_(k-1)|) for ``debounce_time`` trips it (a
   lost signal's jump to 0, a gross offset or noise; with two channels also a stuck, drifting or lost
   one); one channel alone cannot tell a stuck or slowly drifting reading from the driver;
-* **winding temperature**: the first-order thermal model C_th dT/dt = R i² - (T - T_amb) / R_th of the
-  motor, estimated from the measured current (as an EPS ECU does: no sensor), stepped exactly for i
-  held over the step: T_k = T_amb + (T_(k-1) - T_amb) e^(-dt/tau) + R i² R_th (1 - e^(-dt/tau)),
-  tau = R_th C_th; above ``derating_start`` the assist is scaled down linearly, to
-  ``minimum_fraction`` at ``derating_end`` and beyond (derating, not a fault).
+* **winding temperature**: the motor's first-order thermal model (eps_sim.models.steering.thermal),
+  estimated from the measured current (as an EPS ECU does: no sensor); above ``derating_start`` the
+  assist is scaled down linearly, to ``minimum_fraction`` at ``derating_end`` and beyond (derating,
+  not a fault).
 
 A tripped monitor starts the **safe state**: the assist scale falls by dt / ``ramp_time`` a step
 (from the step it tripped) to 0 and stays there (latched for the rest of the run). The command sent
@@ -30,6 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..models.steering.thermal import ThermalParams, WindingTemperature
 from ..params.schema import quantity, section
 
 #: ``state`` values.
@@ -61,21 +61,6 @@ class TorqueSensorCheckParams:
                                     ge=0, le=10)
     channel_mismatch: float = quantity("N*m", "largest plausible |difference between the sensor's two channels| "
                                               "(absent: one channel, no check)", gt=0, default=math.inf)
-
-
-@dataclass(frozen=True, kw_only=True)
-class ThermalParams:
-    thermal_resistance: float = quantity("K/W", "R_th winding to ambient", gt=0)
-    thermal_capacitance: float = quantity("J/K", "C_th of the winding", gt=0)
-    ambient_temperature: float = quantity("degC", "T_amb, also the estimate's start", ge=-60, le=150)
-    derating_start: float = quantity("degC", "winding temperature from which the assist is derated", gt=-60)
-    derating_end: float = quantity("degC", "winding temperature of the deepest derating", gt=-60)
-    minimum_fraction: float = quantity("1", "assist scale at derating_end and beyond", ge=0, le=1)
-
-    def validate(self) -> None:
-        if not self.derating_end > self.derating_start:
-            raise ValueError(f"derating_end ({self.derating_end:g} degC) must be above derating_start "
-                             f"({self.derating_start:g} degC)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -119,19 +104,11 @@ class Supervisor:
         self._rate_per_step = sensor.rate_limit * dt if sensor else math.inf
         self._mismatch = sensor.channel_mismatch if sensor else math.inf
         self._sensor_steps = _debounce_steps(sensor.debounce_time, dt) if sensor else 0
-        self._thermal = thermal
-        if thermal is not None:
-            tau = thermal.thermal_resistance * thermal.thermal_capacitance
-            self._decay = math.exp(-dt / tau)
-            self._heating = motor_resistance * thermal.thermal_resistance * (1.0 - self._decay)   # per A^2
-            self._ambient = thermal.ambient_temperature
-            self._derating_start = thermal.derating_start
-            self._derating_span = thermal.derating_end - thermal.derating_start
-            self._derating_depth = 1.0 - thermal.minimum_fraction
+        self._thermal = WindingTemperature(thermal, motor_resistance, dt) if thermal is not None else None
         self.state = NORMAL
         self.tripped = NONE
         self.assist_scale = 1.0
-        self.winding_temperature = thermal.ambient_temperature if thermal is not None else math.nan
+        self.winding_temperature = self._thermal.temperature if self._thermal is not None else math.nan
         self._sent = (0.0, 0.0)          # the commands sent in steps k - 1 and k - 2
         self._previous_torque = math.nan
         self._tracking_count = 0
@@ -150,7 +127,12 @@ class Supervisor:
         if self.tripped == NONE:
             self._check(torsion_bar_torque, motor_current, torsion_bar_torque_2)
         self._previous_torque = torsion_bar_torque
-        thermal_scale = 1.0 if self._thermal is None else self._derate(motor_current)
+        thermal = self._thermal
+        if thermal is None:
+            thermal_scale = 1.0
+        else:
+            thermal_scale = thermal.step(motor_current)
+            self.winding_temperature = thermal.temperature
         if self.tripped == NONE:
             scale = thermal_scale
             self.state = DERATING if thermal_scale < 1.0 else NORMAL
@@ -184,16 +166,6 @@ class Supervisor:
                                                                              else TORQUE_SENSOR_MISMATCH)
             else:
                 self._sensor_count = 0
-
-    def _derate(self, current: float) -> float:
-        """The winding temperature after this step (the measured current held over it) and its scale."""
-        ambient = self._ambient
-        temperature = ambient + (self.winding_temperature - ambient) * self._decay + self._heating * current * current
-        self.winding_temperature = temperature
-        if temperature <= self._derating_start:
-            return 1.0
-        fraction = (temperature - self._derating_start) / self._derating_span
-        return 1.0 - min(1.0, fraction) * self._derating_depth
 
 
 __all__ = ["CURRENT_TRACKING", "CurrentTrackingParams", "DERATING", "MONITOR_NAMES", "NONE", "NORMAL", "RAMPING_OUT",

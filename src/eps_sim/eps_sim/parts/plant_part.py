@@ -88,7 +88,7 @@ class PlantPart:
         if faults.passthrough:
             command = faults.delivered = self.motor_input
         else:
-            command = faults.command(k, self.motor_input)
+            command = faults.command(k, self.motor_input, column.motor_current)
         self._column_step(self.handwheel_input, self.handwheel_rate, command, self.steering_axis_moment)
         sensed = faults.sensed
         if sensed is not None:                      # the torque sensor's channels (eps_sim.faults, item 4)
