@@ -47,10 +47,19 @@ class ControllerPart:
         self.assist_scale = 1.0
         self.winding_temperature = math.nan
         self._copy_telemetry()
+        if self.supervisor is not None or self._speed_signal:
+            self.step = self._step_watched          # type: ignore[method-assign]  (the plain one has no checks)
 
     def step(self, k: int) -> None:
-        """Step k: the assist law on the inputs of step k-1 (scaled by the supervision, if any), then
-        the telemetry."""
+        """Step k: the assist law on the inputs of step k-1, then its telemetry (a controller with
+        supervision or a speed-signal fault steps :meth:`_step_watched` instead)."""
+        self.motor_command = self._controller_step(self.torsion_bar_torque, self.vehicle_speed, self.column_angle,
+                                                   self.column_rate, self.motor_current)
+        self._copy_telemetry()
+
+    def _step_watched(self, k: int) -> None:
+        """Step k: the law on the vehicle-speed signal (with speed-signal faults), its command scaled by the
+        supervision (if any: None while the start settles), then the telemetries."""
         command = self._controller_step(self.torsion_bar_torque,
                                         self.vehicle_speed_signal if self._speed_signal else self.vehicle_speed,
                                         self.column_angle, self.column_rate, self.motor_current)

@@ -53,25 +53,31 @@ class VehiclePart:
         self.faults = vehicle_faults(scenario.faults, scenario.timing.dt)
         if self.faults is not None:
             self.faults.schedule.read_conditions_with(self.condition_reader)
+            self.step = self._step_faulted          # type: ignore[method-assign]  (the plain one has no checks)
 
     def step(self, k: int) -> None:
-        """Step k: the body over [t_k-1, t_k] with the road-wheel angle and speed of step k-1 held (and
-        the tyres' cornering stiffness as the active faults change it)."""
-        faults = self.faults
-        if faults is not None:
-            schedule = faults.schedule
-            if schedule.watching:
-                schedule.watch(k)
-            if k >= schedule.next_change and faults.enter(k, self.body.speed_signal):
-                scale = faults.stiffness_scale
-                self.body.change_parameters(with_stiffness_scaled(self._vehicle, scale),
-                                            *build_tyres(self._vehicle, self._tyre_model, scale))
-                self._body_step = self.body.stepper
-            self._body_step(self.road_wheel_angle, self.speed)
-            if faults.speed_signal is not None:
-                self.body.speed_signal = faults.speed_signal
-            return
+        """Step k: the body over [t_k-1, t_k] with the road-wheel angle and speed of step k-1 held (a
+        scenario with vehicle faults steps :meth:`_step_faulted` instead)."""
         self._body_step(self.road_wheel_angle, self.speed)
+
+    def _step_faulted(self, k: int) -> None:
+        """Step k with the active faults: the tyres' cornering stiffness they change and the speed signal
+        they report (the faults are None while the start settles)."""
+        faults = self.faults
+        if faults is None:
+            self._body_step(self.road_wheel_angle, self.speed)
+            return
+        schedule = faults.schedule
+        if schedule.watching:
+            schedule.watch(k)
+        if k >= schedule.next_change and faults.enter(k, self.body.speed_signal):
+            scale = faults.stiffness_scale
+            self.body.change_parameters(with_stiffness_scaled(self._vehicle, scale),
+                                        *build_tyres(self._vehicle, self._tyre_model, scale))
+            self._body_step = self.body.stepper
+        self._body_step(self.road_wheel_angle, self.speed)
+        if faults.speed_signal is not None:
+            self.body.speed_signal = faults.speed_signal
 
     def condition_reader(self, signal: str):
         """A function of no arguments giving the present value of a signal a conditional start names
