@@ -224,3 +224,20 @@ def test_the_supervision_states_on_eps_status_equal_the_batch_run(tmp_path):
         assert np.array_equal(recorded.signals[name], batch[name]), name
     assert recorded.signals["controller.supervision_state"][-1] == SAFE_STATE
     assert math.isfinite(recorded.signals["controller.winding_temperature"][-1])
+
+
+def test_the_recorder_waits_for_eps_status_only_when_the_built_in_controller_publishes_it(tmp_path):
+    """A supervised scenario records /eps/status by default; run with an external controller in the built-in's
+    place, the recorder is not told to wait for it (only the built-in one is sure to publish it)."""
+    from eps_sim.nodes import topics
+    from eps_sim.runner import run_plan
+    scenario = load_scenario(scenario_file(tmp_path, [{"type": "assist_loss", "start": {"time": 2.0}}]))
+    assert {"/eps/status", "/eps/faults", "/steering/torque_sensor_2"} <= set(topics.run_topics(scenario))
+    plan = run_plan(scenario, tmp_path / "out", participants=("driver_input", "steering_plant", "vehicle_body"),
+                    composition="processes")
+    (recorder,) = [p for p in plan.processes if p.name == "recorder"]
+    (listed,) = [a for a in recorder.arguments if a.startswith("topics:=")]
+    assert "/eps/status" not in listed and "/eps/faults" in listed and "/steering/torque_sensor_2" in listed
+    builtin = run_plan(scenario, tmp_path / "out", composition="processes")
+    (recorder,) = [p for p in builtin.processes if p.name == "recorder"]
+    assert not [a for a in recorder.arguments if a.startswith("topics:=")]        # its default: run_topics

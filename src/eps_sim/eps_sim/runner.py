@@ -204,6 +204,9 @@ def run_plan(scenario: Scenario, out: Path, *, participants: Sequence[str] = PAR
         from .recorder.node import ACK_STRIDE    # (its ack is required with a lag: see required_topics)
         rec = [f"out:={out / 'bag'}", "overwrite:=false", own_stats("recorder"), f"ack_stride:={ACK_STRIDE}",
                f"compression:={compression}"]
+        if record_topics is None and "eps_controller" not in participants:   # an external controller instead
+            from .nodes.topics import run_topics
+            record_topics = run_topics(scenario, builtin_controller=False)
         if record_topics is not None:
             rec.append(f"topics:={yaml_list(record_topics)}")
         builtin.append(("recorder", rec))

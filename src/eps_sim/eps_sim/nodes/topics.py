@@ -172,4 +172,17 @@ def recorded_topics(with_faults: bool, with_status: bool = False, with_second_ch
         + (SECOND_CHANNEL_TOPICS if with_second_channel else ()) + (SPEED_SIGNAL_TOPICS if with_speed_signal else ())
     return [t for t, _, _ in table]
 
-__all__ = [name for name in dir() if name.isupper()] + ["recorded_topics"]
+
+def run_topics(scenario, builtin_controller: bool = True) -> list[str]:
+    """The topics a run of ``scenario`` (eps_sim.scenario.Scenario) has every step: the recorder's default.
+    ``builtin_controller`` False (an external controller in its place): no /eps/status, which only the
+    built-in controller is sure to publish."""
+    from ..control.supervision import checks_two_channels
+    from ..faults import has_eps_faults, has_speed_signal_faults
+    supervision = scenario.controller_params().supervision
+    return recorded_topics(with_faults=has_eps_faults(scenario.faults),
+                           with_status=builtin_controller and supervision is not None,
+                           with_second_channel=checks_two_channels(supervision),
+                           with_speed_signal=has_speed_signal_faults(scenario.faults))
+
+__all__ = [name for name in dir() if name.isupper()] + ["recorded_topics", "run_topics"]

@@ -68,8 +68,6 @@ from ..nodes.cdr import TimeReferenceLayout
 from ..nodes.common import (NodeDiagnostics, StartupError, Status, declare_checked, declare_int, declare_scenario,
                             lean_loop, read_only, rejection_values, run_node)
 from ..driver.driver import make_driver_config
-from ..control.supervision import checks_two_channels
-from ..faults import has_eps_faults, has_speed_signal_faults
 from ..params.schema import to_plain
 
 ACK_TOPIC = "/recorder/ack"
@@ -107,12 +105,7 @@ class RecorderNode(Node):
         def declare(name, default, description):  # read-only: a change at runtime would not be applied
             declare_checked(self, name, default, read_only(description))
         declare("out", "", "bag directory to write (required)")
-        supervision = scenario.controller_params().supervision
-        declare("topics", topics.recorded_topics(with_faults=has_eps_faults(scenario.faults),
-                                                 with_status=supervision is not None,
-                                                 with_second_channel=checks_two_channels(supervision),
-                                                 with_speed_signal=has_speed_signal_faults(scenario.faults)),
-                "topics to record (default: every topic of the run)")
+        declare("topics", topics.run_topics(scenario), "topics to record (default: every topic of the run)")
         declare("topic_regex", "", "also record every discovered topic whose name matches (external nodes)")
         declare("lockstep", True, "take part in the lockstep (publish /recorder/ack): lossless")
         declare("overwrite", False, "replace an existing bag in `out`")
