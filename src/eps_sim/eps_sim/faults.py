@@ -200,12 +200,9 @@ class Condition:
     kind: str
     level: float
 
-    def met(self, previous: float, value: float) -> bool:
-        """Whether the condition holds with v_(k-2) = ``previous`` (nan at step 1) and v_(k-1) = ``value``."""
-        return self.test()(previous, value)
-
     def test(self) -> Callable[[float, float], bool]:
-        """:meth:`met` as a function of (previous, value) with the level bound (the per-step form)."""
+        """Whether the condition holds, as a function of (v_(k-2), v_(k-1)) with the level bound
+        (v_(k-2) is nan at step 1)."""
         level = self.level
         if self.kind == "above":
             return lambda previous, value: value > level
@@ -396,10 +393,11 @@ def first_started_step(fault: Fault, values: Sequence[float], dt: float) -> Opti
     condition = fault.condition
     assert condition is not None
     earliest = _first_step(fault.start, dt)
+    test = condition.test()
     previous = math.nan
     for k in range(1, len(values)):
         value = float(values[k - 1])
-        if k >= earliest and condition.met(previous, value):
+        if k >= earliest and test(previous, value):
             return k
         previous = value
     return None

@@ -108,11 +108,9 @@ def _write_scenario(path: Path, data: dict[str, Any], faults: list[dict[str, Any
     return target
 
 
-def _run(scenario_path: Path, out: Path, ros: bool, extra: tuple[str, ...] = ()
+def _run(scenario: Any, out: Path, ros: bool, extra: tuple[str, ...] = ()
          ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """(time, the NEEDED signals and ``extra`` ones) of one run."""
-    from ..scenario import load_scenario
-    scenario = load_scenario(scenario_path)
+    """(time, the NEEDED signals and ``extra`` ones) of one run of the loaded ``scenario``."""
     supervised = scenario.controller_params().supervision is not None
     needed = NEEDED + tuple(name for name in extra if name not in NEEDED) + ((SUPERVISION_STATE,) if supervised else ())
     if not ros:
@@ -123,7 +121,7 @@ def _run(scenario_path: Path, out: Path, ros: bool, extra: tuple[str, ...] = ()
     from .signals import load_signals
     result = run_scenario(scenario, out, overwrite=True)
     if result.returncode != 0:
-        raise RuntimeError(f"{scenario_path.name}: {result.message}")
+        raise RuntimeError(f"{scenario.path.name}: {result.message}")
     run = load_signals(out / "bag")
     return run.time, {name: run[name] for name in needed}
 
@@ -171,16 +169,17 @@ def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Option
             **(data.get("parameters") or {}),
             "driver.speed.value": {"value": speed, "unit": "m/s", "source": "eps-sim faults --speeds"}})
         tag = "" if speed is None else f"_u{speed:g}"
-        time, free = _run(_write_scenario(scenario, at_speed, [], work / f"fault_free{tag}.yaml"),
+        time, free = _run(load_scenario(_write_scenario(scenario, at_speed, [], work / f"fault_free{tag}.yaml")),
                           out / "runs" / f"fault_free{tag}", ros)
         for i, entry in enumerate(entries):
             for start_time in start_times or [None]:
                 definition = entry if start_time is None else dict(entry, start={"time": start_time})
                 name = f"{i}_{entry['type']}" + ("" if start_time is None else f"_t{start_time:g}") + tag
                 path = _write_scenario(scenario, at_speed, [definition], work / f"{name}.yaml")
-                fault = load_scenario(path).faults[0]
+                variant = load_scenario(path)
+                fault = variant.faults[0]
                 extra = (fault.condition.signal,) if fault.condition is not None else ()
-                time_f, faulted = _run(path, out / "runs" / name, ros, extra)
+                time_f, faulted = _run(variant, out / "runs" / name, ros, extra)
                 result = {"name": name, "fault": i, "definition": definition, "start_time_s": start_time,
                           "speed_m_s": speed}
                 start = started_at(fault, time_f, faulted)
@@ -188,7 +187,8 @@ def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Option
                     results.append({**result, "started": False, "metrics": None, "plot": None})
                     continue
                 metrics = reaction(free, faulted, time_f, start)
-                metrics["steering_limits"] = _limits_after(fault, start, time_f, faulted, path)
+                metrics["steering_limits"] = _limits_after(start, time_f, faulted,
+                                                           variant.vehicle.steering.handwheel_radius)
                 plot = None if matrix else _plot(time, free, faulted, fault, start, out / f"{name}.png")
                 results.append({**result, "started": True, "metrics": metrics, "plot": plot,
                                 "controllability": classify(metrics, criterion, str(criterion_file))})
@@ -202,13 +202,11 @@ def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Option
     return summary
 
 
-def _limits_after(fault: Any, start: float, time: np.ndarray, faulted: dict[str, np.ndarray], path: Path
+def _limits_after(start: float, time: np.ndarray, faulted: dict[str, np.ndarray], radius: float
                   ) -> dict[str, Any]:
     """The faulted run's steering limits (eps_sim.analysis.steering_limits) from the fault's start on."""
-    from ..scenario import load_scenario
     from .steering_limits import limit_checks
     after = time >= start - 1e-12
-    radius = load_scenario(path).vehicle.steering.handwheel_radius
     return limit_checks(time[after], faulted["vehicle.a_y"][after], faulted["plant.handwheel_torque"][after], radius)
 
 
