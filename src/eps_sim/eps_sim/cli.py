@@ -8,6 +8,8 @@
     eps-sim analyze BAG --out DIR           ISO 7401/4138/13674-1, FMVSS 126 and EPS metrics + plots
     eps-sim report --out DIR                seed 000's Figs. 1-8 from recorded bags, claims checked
     eps-sim stability --vehicle FILE ...    eigenvalues, critical speed, Lyapunov, stability maps
+    eps-sim fit SPEC.yaml --out DIR         fit vehicle/controller values to recorded bags, with a report
+    eps-sim validate BAG... --out DIR       replay recorded bags with a parameter set and score the match
 """
 from __future__ import annotations
 
@@ -207,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .analysis.fault_reaction import add_faults_parser
     from .analysis.fmvss126 import add_fmvss126_parser
     from .bag.cli import add_bag_parser
+    from .fit.cli import add_fit_parsers
     from .player.cli import add_replay_parser
     from .report.cli import add_report_parser
     from .stability.cli import add_stability_parser
@@ -219,6 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_report_parser(sub)
     add_stability_parser(sub)
     add_sweep_parser(sub)
+    add_fit_parsers(sub)
     for command in sub.choices.values():      # every --help says what its exit status means
         if not command.epilog:
             command.epilog = GENERIC_EXIT_STATUSES

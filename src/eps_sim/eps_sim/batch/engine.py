@@ -114,11 +114,13 @@ def unread_inputs(driver: DriverPart, controller: ControllerPart, plant: PlantPa
     return {"driver": driver.unread_inputs, "controller": controller.unread_inputs, "plant": plant.unread_inputs}
 
 
-def build_parts(scenario: Scenario) -> tuple[DriverPart, ControllerPart, PlantPart, VehiclePart]:
+def build_parts(scenario: Scenario, controller_part: Callable[[Scenario], ControllerPart] = ControllerPart,
+                ) -> tuple[DriverPart, ControllerPart, PlantPart, VehiclePart]:
     """The four parts of a scenario at step 0, in the order of PARTS, in the scenario's initial
-    state (eps_sim.scenario ``initial``): every node and the batch engine start from these."""
+    state (eps_sim.scenario ``initial``): every node and the batch engine start from these.
+    ``controller_part``: what builds the controller (eps_sim.fit.replay: a recording's motor current)."""
     driver = DriverPart(scenario)
-    controller = ControllerPart(scenario)
+    controller = controller_part(scenario)
     plant = PlantPart(scenario, handwheel_mode=driver.mode, motor_mode=controller.output_mode)
     vehicle = VehiclePart(scenario, initial_speed=driver.speed)
     initial = scenario.initial
@@ -161,9 +163,9 @@ def settle(scenario: Scenario, driver: DriverPart, controller: ControllerPart, p
     calm = 0
     for k in range(1, limit + 1):
         gather(driver, controller, plant, vehicle)
-        controller.step(k)
-        plant.step(k)
-        vehicle.step(k)
+        controller.step(0)     # step 0 again and again: the inputs of t = 0 held (no fault, no schedule acts)
+        plant.step(0)
+        vehicle.step(0)
         state = (*column.state, *body.state)
         moved = max((abs(a - b) / max(1.0, abs(a)) for a, b in zip(state, previous)), default=0.0)
         if not math.isfinite(moved):
@@ -186,9 +188,10 @@ def signal_names() -> list[str]:
 class BatchEngine:
     """Build the four parts of a scenario and step them in lockstep."""
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, controller_part: Callable[[Scenario], ControllerPart] = ControllerPart,
+                 ) -> None:
         self.scenario = scenario
-        self.driver, self.controller, self.plant, self.vehicle = build_parts(scenario)
+        self.driver, self.controller, self.plant, self.vehicle = build_parts(scenario, controller_part)
         parts = (self.driver, self.controller, self.plant, self.vehicle)
         self._gather = compile_gather(self.driver.mode, unread=unread_inputs(self.driver, self.controller, self.plant))
         self._row_size, self._record = row_recorder(parts)

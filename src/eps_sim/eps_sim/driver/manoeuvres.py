@@ -29,7 +29,14 @@ YAML (``type:`` selects the manoeuvre, the other keys are the fields of its para
 Types: ``step`` (ISO 7401 step input), ``ramp``, ``sine``, ``chirp`` (ISO 7401 frequency
 response, swept sine), ``sine_with_dwell`` (FMVSS 126 sine with dwell), ``slowly_increasing``
 (FMVSS 126 slowly increasing steer; also the ISO 4138 steer-angle ramp method),
-``weave`` (ISO 13674-1 on-centre weave), ``constant``, ``none``.
+``weave`` (ISO 13674-1 on-centre weave), ``constant``, ``none``, and ``table``: a recorded or
+tabulated command, piecewise linear through breakpoints (the rate is the segment's slope), held
+before the first and after the last::
+
+    manoeuvre: {type: table, time: {value: [0.0, 1.0, 1.5], unit: s}, value: {value: [0.0, 0.0, 0.4], unit: rad}}
+
+(a bare list is in SI units: s, and rad or N*m by mode). ``eps-sim fit`` / ``validate`` replay a
+recording's handwheel angle or torque this way, one breakpoint per step (eps_sim.fit.replay).
 
 All shapes are zero before their ``start_time`` (except ``constant``). They are evaluated once
 per lockstep step, so the hot path is plain ``math`` on precomputed constants.
@@ -42,7 +49,8 @@ from dataclasses import dataclass, fields
 from typing import Any, ClassVar, Mapping
 
 from ..params.errors import ParameterError
-from ..params.schema import choice, load_section, parse_quantity, quantity
+from ..params.schema import Bounds, choice, load_section, parse_quantity, quantity
+from .speed import PiecewiseLinear, parse_breakpoints
 
 #: Unit placeholder of a command-valued field: rad in angle mode, N*m in torque mode.
 COMMAND_UNIT = "rad|N*m"
@@ -512,6 +520,40 @@ class NoSteer(Manoeuvre):
         return 0.0
 
 
+@dataclass(frozen=True)
+class TableParams:
+    """A tabulated command: breakpoint times [s] and commands (rad or N*m by mode). No quantity a
+    parameter override can change (``driver.manoeuvre.*``): the lists are data."""
+
+    time: tuple[float, ...]
+    value: tuple[float, ...]
+
+
+class Table(Manoeuvre):
+    """Piecewise linear through (time, value) breakpoints (eps_sim.driver.speed.PiecewiseLinear)."""
+
+    type_name = "table"
+
+    def __init__(self, params: TableParams) -> None:
+        self.params = params
+        self._table = PiecewiseLinear(params.time, params.value)
+        self.value = self._table.value          # type: ignore[method-assign]  (the per-step call, bound once)
+        self.rate = self._table.slope           # type: ignore[method-assign]
+
+    def value(self, t: float) -> float:
+        return self._table.value(t)
+
+    def rate(self, t: float) -> float:
+        return self._table.slope(t)
+
+    @property
+    def completion_time(self) -> float | None:
+        return self.params.time[-1]
+
+    def __repr__(self) -> str:
+        return f"Table({len(self.params.time)} breakpoints, {self.params.time[0]:g}..{self.params.time[-1]:g} s)"
+
+
 #: YAML ``type`` -> (parameter dataclass, shape class).
 MANOEUVRE_TYPES: dict[str, tuple[type, type[Manoeuvre]]] = {
     "step": (StepParams, Step),
@@ -523,6 +565,7 @@ MANOEUVRE_TYPES: dict[str, tuple[type, type[Manoeuvre]]] = {
     "weave": (WeaveParams, Weave),
     "constant": (ConstantParams, Constant),
     "none": (NoSteerParams, NoSteer),
+    "table": (TableParams, Table),
 }
 
 
@@ -547,12 +590,20 @@ def make_manoeuvre(mapping: Mapping[str, Any], file: str, mode: str, *, prefix: 
         raise ParameterError(file, f"{prefix}type", f"unknown manoeuvre type {kind!r}; known: {known}")
     params_cls, shape_cls = MANOEUVRE_TYPES[kind]
     data = {key: value for key, value in mapping.items() if key != "type"}
+    if shape_cls is Table:
+        return Table(_table_params(data, file, mode, prefix))
     if mode == "angle":
         for key, default in getattr(params_cls, "ANGLE_MODE_DEFAULTS", {}).items():
             data.setdefault(key, default)
     _resolve_command_units(params_cls, data, file, mode, prefix)
     params = load_section(params_cls, data, file, prefix)
     return shape_cls(params)
+
+
+def _table_params(data: Mapping[str, Any], file: str, mode: str, prefix: str) -> TableParams:
+    """The ``time`` and ``value`` lists of a table manoeuvre, checked as the speed table's."""
+    times, values = parse_breakpoints(data, "value", MODE_UNITS[mode][0], Bounds(), file, prefix)
+    return TableParams(time=tuple(times), value=tuple(values))
 
 
 def _resolve_command_units(params_cls: type, data: dict[str, Any], file: str, mode: str, prefix: str) -> None:
@@ -574,5 +625,5 @@ __all__ = [
     "COMMAND_RATE_UNIT", "COMMAND_UNIT", "Chirp", "ChirpParams", "Constant", "ConstantParams", "MANOEUVRE_TYPES",
     "MODE_UNITS", "Manoeuvre", "NoSteer", "NoSteerParams", "Ramp", "RampParams", "SIS_STEER_RATE", "Sine",
     "SineParams", "SineWithDwell", "SineWithDwellParams", "SlowlyIncreasingSteer", "SlowlyIncreasingSteerParams",
-    "Step", "StepParams", "Weave", "WeaveParams", "make_manoeuvre",
+    "Step", "StepParams", "Table", "TableParams", "Weave", "WeaveParams", "make_manoeuvre",
 ]

@@ -68,40 +68,54 @@ class ConstantSpeed(SpeedProfile):
         return f"ConstantSpeed({self.value!r})"
 
 
+class PiecewiseLinear:
+    """f(t) through (time, value) breakpoints, linear between them, held before the first and after
+    the last; ``slope(t)`` is its exact derivative (the segment's slope, right-continuous at a
+    breakpoint, zero outside). At a breakpoint time f is the breakpoint's value exactly. Shared by
+    the speed table and the manoeuvre table (eps_sim.driver.manoeuvres)."""
+
+    def __init__(self, times: Sequence[float], values: Sequence[float]) -> None:
+        times = tuple(float(t) for t in times)
+        values = tuple(float(v) for v in values)
+        if len(times) != len(values) or len(times) < 2:
+            raise ValueError("need at least two (time, value) breakpoints of equal count")
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise ValueError("breakpoint times must increase strictly")
+        self.times = times
+        self.values = values
+        self._slopes = tuple((v1 - v0) / (t1 - t0) for t0, t1, v0, v1 in zip(times, times[1:], values, values[1:]))
+        self._last = len(times) - 1
+
+    def value(self, t: float) -> float:
+        i = bisect_right(self.times, t) - 1        # the segment [t_i, t_i+1) holding t
+        if i < 0:
+            return self.values[0]
+        if i >= self._last:
+            return self.values[-1]
+        return self.values[i] + self._slopes[i] * (t - self.times[i])
+
+    def slope(self, t: float) -> float:
+        i = bisect_right(self.times, t) - 1
+        if i < 0 or i >= self._last:
+            return 0.0
+        return self._slopes[i]
+
+
 class SpeedTable(SpeedProfile):
     """Piecewise-linear u(t) through (time, speed) breakpoints, held before the first and after the last."""
 
     def __init__(self, times: Sequence[float], speeds: Sequence[float]) -> None:
-        times = tuple(float(t) for t in times)
-        speeds = tuple(float(v) for v in speeds)
-        if len(times) != len(speeds) or len(times) < 2:
-            raise ValueError("need at least two (time, speed) breakpoints of equal count")
-        if any(b <= a for a, b in zip(times, times[1:])):
-            raise ValueError("breakpoint times must increase strictly")
         if not all(v > 0.0 for v in speeds):
             raise ValueError("every speed must be > 0 m/s")
-        self.times = times
-        self.speeds = speeds
-        self._slopes = tuple((v1 - v0) / (t1 - t0) for t0, t1, v0, v1 in zip(times, times[1:], speeds, speeds[1:]))
-        self._last = len(times) - 1
-
-    def _segment(self, t: float) -> int:
-        """Index i of the segment [t_i, t_{i+1}) holding t, or -1 before / last index after."""
-        return bisect_right(self.times, t) - 1
+        self._table = PiecewiseLinear(times, speeds)
+        self.times = self._table.times
+        self.speeds = self._table.values
 
     def speed(self, t: float) -> float:
-        i = self._segment(t)
-        if i < 0:
-            return self.speeds[0]
-        if i >= self._last:
-            return self.speeds[-1]
-        return self.speeds[i] + self._slopes[i] * (t - self.times[i])
+        return self._table.value(t)
 
     def acceleration(self, t: float) -> float:
-        i = self._segment(t)
-        if i < 0 or i >= self._last:
-            return 0.0
-        return self._slopes[i]
+        return self._table.slope(t)
 
     def __repr__(self) -> str:
         return f"SpeedTable(times={self.times!r}, speeds={self.speeds!r})"
@@ -120,23 +134,32 @@ def make_speed_profile(mapping: Any, file: str, *, prefix: str = "") -> SpeedPro
     data = {key: value for key, value in mapping.items() if key != "type"}
     if kind == "constant":
         return ConstantSpeed(load_section(ConstantSpeedParams, data, file, prefix).value)
-    unknown = sorted(set(data) - {"time", "speed"})
+    times, speeds = parse_breakpoints(data, "speed", "m/s", _DRIVABLE, file, prefix)
+    return SpeedTable(times, speeds)
+
+
+def parse_breakpoints(data: Mapping[str, Any], value_key: str, unit: str, bounds: Bounds, file: str,
+                      prefix: str) -> tuple[list[float], list[float]]:
+    """The ``time`` list [s] and the ``value_key`` list [``unit``] of a table (``type`` left out of
+    ``data``): equal lengths, at least two breakpoints, strictly increasing times."""
+    unknown = sorted(set(data) - {"time", value_key})
     if unknown:
-        raise ParameterError(file, f"{prefix}{unknown[0]}", "unknown key; known keys: speed, time, type")
-    for key in ("time", "speed"):
+        known = ", ".join(sorted(("time", "type", value_key)))
+        raise ParameterError(file, f"{prefix}{unknown[0]}", f"unknown key; known keys: {known}")
+    for key in ("time", value_key):
         if key not in data:
             raise ParameterError(file, f"{prefix}{key}", "missing")
     times = parse_quantity_list(data["time"], "s", _NON_NEGATIVE, file, f"{prefix}time")
-    speeds = parse_quantity_list(data["speed"], "m/s", _DRIVABLE, file, f"{prefix}speed")
-    if len(times) != len(speeds):
-        raise ParameterError(file, f"{prefix}speed", f"has {len(speeds)} entries, time has {len(times)}")
+    values = parse_quantity_list(data[value_key], unit, bounds, file, f"{prefix}{value_key}")
+    if len(times) != len(values):
+        raise ParameterError(file, f"{prefix}{value_key}", f"has {len(values)} entries, time has {len(times)}")
     if len(times) < 2:
         raise ParameterError(file, f"{prefix}time", "needs at least two breakpoints (use type: constant)")
     for i in range(1, len(times)):
         if times[i] <= times[i - 1]:
             raise ParameterError(file, f"{prefix}time[{i}]",
                                  f"must be > the previous breakpoint {times[i - 1]:g} s (got {times[i]:g})")
-    return SpeedTable(times, speeds)
+    return times, values
 
 
 def parse_quantity_list(raw: Any, unit: str, bounds: Bounds, file: str, key: str) -> list[float]:
@@ -164,5 +187,5 @@ def parse_quantity_list(raw: Any, unit: str, bounds: Bounds, file: str, key: str
     return values
 
 
-__all__ = ["ConstantSpeed", "ConstantSpeedParams", "SPEED_TYPES", "SpeedProfile", "SpeedTable",
-           "make_speed_profile", "parse_quantity_list"]
+__all__ = ["ConstantSpeed", "ConstantSpeedParams", "PiecewiseLinear", "SPEED_TYPES", "SpeedProfile", "SpeedTable",
+           "make_speed_profile", "parse_breakpoints", "parse_quantity_list"]

@@ -11,7 +11,8 @@ A YAML entry is either a bare number (taken in the field's SI unit) or a mapping
     mass: {value: 1000.0, unit: kg, source: "000 §1.1, M"}
 
 in which ``unit`` must equal the field's unit exactly (no silent conversion) and
-``source`` / ``note`` / ``chosen`` are free documentation the loader keeps out of the model.
+``source`` / ``note`` / ``chosen`` / ``standard_error`` (eps-sim fit writes it) are free documentation
+the loader keeps out of the model.
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ from typing import Any, Iterator, Mapping
 from .errors import ParameterError
 
 #: Keys allowed in the mapping form of a quantity entry besides ``value``.
-DOC_KEYS = frozenset({"unit", "source", "note", "chosen"})
+DOC_KEYS = frozenset({"unit", "source", "note", "chosen", "standard_error"})
 
 
 @dataclass(frozen=True)

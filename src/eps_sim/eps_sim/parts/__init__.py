@@ -14,9 +14,9 @@ same floats travel either way (float64 message fields), so the trajectories are 
 
 Step 0 is the initial condition: each part's outputs right after construction.
 """
-from .controller_part import ControllerPart
+from .controller_part import ControllerPart, ReplayedCommand
 from .driver_part import DriverPart
 from .plant_part import PlantPart
 from .vehicle_part import VehiclePart
 
-__all__ = ["ControllerPart", "DriverPart", "PlantPart", "VehiclePart"]
+__all__ = ["ControllerPart", "DriverPart", "PlantPart", "ReplayedCommand", "VehiclePart"]

@@ -102,3 +102,30 @@ class ControllerPart:
         self.return_component = law.return_component
         self.inertia_component = law.inertia_component
         self.saturated = law.saturated
+
+
+class ReplayedCommand(ControllerPart):
+    """A given motor current in place of the assist law (eps-sim fit / validate with ``motor_current``
+    an input; the controller file must command current): step k sends ``currents[k]`` (the last one
+    after the end), which the plant's ideal current loop applies over step k + 1 (eps_sim.fit.replay
+    gives the recording one step ahead). The law's telemetry is NaN: no law runs.
+    """
+
+    def __init__(self, scenario: Scenario, currents) -> None:
+        super().__init__(scenario)
+        self.supervisor = None                          # nothing to supervise: the command is the recording's
+        if self.output_mode != "current":
+            raise ValueError(f"a recorded motor current replaces a controller that commands current "
+                             f"(this one commands {self.output_mode})")
+        self._currents = tuple(float(i) for i in currents)
+        self._last = len(self._currents) - 1
+        self.step = self._step_replayed                 # type: ignore[method-assign]
+        self._step_replayed(0)
+
+    def _step_replayed(self, k: int) -> None:
+        self.motor_command = self._currents[min(k, self._last)]
+
+    def _copy_telemetry(self) -> None:
+        self.assist_torque = self.boost_component = self.damping_component = math.nan
+        self.return_component = self.inertia_component = math.nan
+        self.saturated = False

@@ -110,7 +110,7 @@ class StabilityReport:
 
     def write_json(self, path: str | Path) -> Path:
         path = Path(path)
-        text = json.dumps(_clean(self.to_dict()), indent=1, allow_nan=False, default=_json_default)
+        text = json.dumps(json_safe(self.to_dict()), indent=1, allow_nan=False, default=_json_default)
         path.write_text(text, encoding="utf-8")
         return path
 
@@ -194,18 +194,18 @@ def _boundary_text(mp: StabilityMap) -> str:
     return "; ".join(parts)
 
 
-def _clean(value: object) -> object:
+def json_safe(value: object) -> object:
     """Non-finite floats -> None (strict JSON), recursively; tuples -> lists."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _clean(value.tolist())
+        return json_safe(value.tolist())
     if isinstance(value, np.floating):
-        return _clean(float(value))
+        return json_safe(float(value))
     return value
 
 
