@@ -119,6 +119,25 @@ def test_replaying_a_runs_own_inputs_gives_its_outputs_again(tmp_path, inputs):
         assert np.isnan(replayed["controller.assist_torque"][1:]).all()
 
 
+def test_a_torque_mode_replay_gives_the_runs_outputs_again(tmp_path):
+    # the handwheel torque is held over the next step (as the speed): the replay commands it one step ahead
+    scenario_path = write_variant(DATA / "fit_step.yaml", tmp_path, driver={
+        "mode": "torque", "speed": {"type": "constant", "value": 22.222},
+        "manoeuvre": {"type": "table", "time": [0.0, 0.5, 0.7, 4.0], "value": [0.0, 0.0, 2.5, 2.5]}})
+    scenario = load_scenario(scenario_path)
+    source = BatchEngine(scenario).run()
+    values = {name: np.asarray(source[q.simulated]) for name, q in QUANTITIES.items()}
+    replay = SegmentReplay(Segment("run", "train", 0.0, values, scenario.timing.dt), ("handwheel_torque", "speed"),
+                           "torque", "rest")
+    base = write_base_scenario(tmp_path, "replay", scenario.vehicle_path, scenario.controller_path,
+                               {"dof": "roll3dof", "linear": True}, scenario.timing.dt)
+    replayed = replay.run(base_with(base, {}))
+    for name in ("handwheel_torque", "handwheel_angle", "torsion_bar_torque", "yaw_rate"):
+        simulated = QUANTITIES[name].simulated
+        np.testing.assert_allclose(replayed[simulated], source[simulated], rtol=1e-9,
+                                   atol=1e-12 * np.abs(source[simulated]).max(), err_msg=name)
+
+
 def test_a_replay_that_would_change_the_inputs_would_be_seen(tmp_path):
     # the check above can fail: a replay one step late is far from the run
     scenario, source = _source_run(tmp_path)
@@ -208,6 +227,38 @@ def test_a_parameter_without_effect_is_reported_as_not_determined_and_not_writte
     assert "fitted" in written["steering"]["torsion_bar_stiffness"]["source"]
 
 
+def test_a_controller_value_is_fitted_and_written_into_a_controller_file(small_bags, tmp_path):
+    # the bag's controller is the file's (active-return gain 2 N*m/rad); the fit starts it at 3
+    params = yaml.safe_load(SMALL_SPEC.read_text())["parameters"]
+    params["controller.active_return.gain"] = {"low": 0.0, "high": 10.0, "start": 3.0}
+    spec = spec_variant(tmp_path, parameters=params, solver={"starts": 2, "seed": 3, "max_evaluations": 30})
+    out = tmp_path / "out"
+    proc = eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((out / "report.json").read_text())
+    gain = next(p for p in report["parameters"] if p["name"] == "controller.active_return.gain")
+    assert gain["start"] == 3.0 and abs(gain["fitted"] - 2.0) < 3 * gain["standard_error"], gain
+    from eps_sim.control.assist import load_assist_params
+    written = load_assist_params(out / "column_eps_default_fitted.yaml")
+    assert written.active_return.gain == gain["fitted"]
+    assert len(report["starts"]) == 2 and report["cost"] == min(s["cost"] for s in report["starts"])
+    assert report["starts"][1]["start"] != report["starts"][0]["start"]       # drawn inside the bounds
+
+
+def test_a_robust_loss_and_a_transient_are_taken(small_bags, tmp_path):
+    spec = spec_variant(tmp_path, solver={"loss": "soft_l1", "f_scale": 2.0}, transient=0.4)
+    out = tmp_path / "out"
+    proc = eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((out / "report.json").read_text())
+    truth = load_known_answer(SMALL_ANSWER).car
+    for p in report["parameters"]:
+        if p["name"] in truth:
+            assert abs(p["fitted"] - truth[p["name"]]) < 3 * p["standard_error"], p
+    scored = report["scores"]["train:fitted"]["yaw_rate"]["samples"]
+    assert scored == 3000 - 400 + 1          # the train segment 0-3 s less its first 0.4 s
+
+
 def test_a_fit_that_does_not_converge_says_so_and_writes_no_fitted_file(small_bags, tmp_path):
     spec = spec_variant(tmp_path, solver={"max_evaluations": 2})
     out = tmp_path / "out"
@@ -238,10 +289,13 @@ def test_validate_scores_a_parameter_set_against_the_bags(small_bags, tmp_path):
     proc = eps_sim("validate", "--spec", str(spec), "--bag-dir", str(small_bags), "--vehicle", str(true_vehicle),
                    "--out", str(tmp_path / "val_true"))
     assert proc.returncode == 0, proc.stderr
-    true = json.loads((tmp_path / "val_true" / "validation.json").read_text())["scores"]["all:given"]
+    validation = json.loads((tmp_path / "val_true" / "validation.json").read_text())
+    true = validation["scores"]["all:given"]
     assert true["yaw_rate"]["rmse"] == pytest.approx(np.radians(0.1), rel=0.1)          # the logger's noise
     assert true["lateral_acceleration"]["rmse"] == pytest.approx(0.05, rel=0.1)
-    assert true["torsion_bar_torque"]["rmse"] == pytest.approx(np.hypot(0.3, 0.05), rel=0.1)   # offset and noise
+    # the spec fits the torque sensor's offset: validate estimates it, and what is left is the noise
+    assert validation["estimated_offsets"]["torsion_bar_torque"] == pytest.approx(0.3, abs=0.01)
+    assert true["torsion_bar_torque"]["rmse"] == pytest.approx(0.05, rel=0.1)
     for output in ("yaw_rate", "lateral_acceleration"):
         assert nominal[output]["nrmse"] > 3 * true[output]["nrmse"], output
     assert "NRMSE" in proc.stdout and (tmp_path / "val_true" / "plots" / "00_step_train.png").is_file()
@@ -340,3 +394,11 @@ def test_the_shipped_known_answer_recovers_every_changed_value(tmp_path):
         assert fitted[name]["determined"] and abs(fitted[name]["fitted"] - true) < 3 * fitted[name]["standard_error"], \
             (name, fitted[name], true)
     assert not fitted["vehicle.steering.handwheel_inertia"]["determined"]
+    # README's worked example goes on: the fitted file validated against the same bags
+    proc = eps_sim("validate", "--spec", str(REPO / "config" / "fit" / "known_answer.yaml"), "--bag-dir", str(bags),
+                   "--vehicle", str(out / "seed000_luo2020_fitted.yaml"), "--out", str(tmp_path / "validation"))
+    assert proc.returncode == 0, proc.stderr
+    scores = json.loads((tmp_path / "validation" / "validation.json").read_text())["scores"]
+    for output, noise in (("torsion_bar_torque", 0.05), ("lateral_acceleration", 0.05), ("motor_current", 0.2)):
+        assert scores["test:given"][output]["rmse"] == pytest.approx(noise, rel=0.15), output
+    assert (tmp_path / "validation" / "validation.md").is_file()

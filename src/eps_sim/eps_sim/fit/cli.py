@@ -178,11 +178,13 @@ def _validate(args: argparse.Namespace) -> int:
     import datetime
 
     from .output import plot_segments, validation_markdown, write_json
+    from .signals import QUANTITIES
     out = _out_dir(args.out)
     spec = _validation_spec(args)
     problem = _problem(spec, out)
     every = list(range(len(problem.segments)))
     simulated = problem.simulate([], every)
+    offsets = problem.estimate_offsets(simulated, every)      # the spec's ``offset: fit`` outputs
     scores = {"all:given": problem.score(simulated, every)}
     for role, which in (("train", problem.train), ("test", problem.test)):
         if which and len(which) < len(every):
@@ -193,13 +195,15 @@ def _validate(args: argparse.Namespace) -> int:
     report = {"format": "eps_sim/validation/1", "name": spec.name,
               "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
               "vehicle": str(spec.vehicle), "controller": str(spec.controller or "none"),
-              "segments": [s.label for s in problem.segments], "scores": scores}
+              "segments": [s.label for s in problem.segments], "estimated_offsets": offsets, "scores": scores}
     write_json(out / "validation.json", report)
     (out / "validation.md").write_text(validation_markdown(report), encoding="utf-8")
     plot_segments(problem, {"simulated": simulated}, out / "plots")
     for name, s in scores["all:given"].items():
         print(f"  {name}: NRMSE {s['nrmse']:.2%}, RMSE {s['rmse']:.4g} {s['unit']}, max error {s['max_error']:.4g} "
               f"{s['unit']}, fit {s['fit_percent']:.1f} %")
+    for name, offset in offsets.items():
+        print(f"  {name}: offset {offset:.4g} {QUANTITIES[name].unit} (offset: fit, estimated from the replay)")
     print(f"{len(problem.segments)} segment(s) replayed -> {out}/validation.md")
     return 0
 

@@ -139,6 +139,9 @@ def validation_markdown(report: dict[str, Any]) -> str:
              f"segment(s) with `{report['vehicle']}` and `{report['controller']}`.", "",
              "NRMSE = RMSE / (max - min of the measured signal); fit = 100 (1 - |e| / |y - mean y|).", ""]
     lines += _score_rows(report["scores"])
+    if report.get("estimated_offsets"):
+        lines += ["", "Offsets (`offset: fit`), estimated from the replay: "
+                  + ", ".join(f"{k} {v:.4g}" for k, v in report["estimated_offsets"].items()) + "."]
     lines += ["", "Plots: `plots/`.", ""]
     return "\n".join(lines)
 

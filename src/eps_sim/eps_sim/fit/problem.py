@@ -162,6 +162,20 @@ class FitProblem:
             out.append({o.name: trajectory[QUANTITIES[o.name].simulated] + offsets[o.name] for o in self.spec.outputs})
         return out
 
+    def estimate_offsets(self, simulated: Sequence[dict[str, np.ndarray]], which: Sequence[int]) -> dict[str, float]:
+        """For each output whose offset the spec fits (``offset: fit``), its least-squares value given the
+        simulation: the mean of measured - simulated over the scored samples; added to ``simulated``
+        in place (what ``eps-sim validate`` does: a sensor offset is no property of the car's files)."""
+        found = {}
+        for o in self.spec.outputs:
+            if o.offset is None:
+                gap = np.concatenate([self.segments[i].values[o.name][self.scored[i]] - sim[o.name][self.scored[i]]
+                                      for sim, i in zip(simulated, which)])
+                found[o.name] = float(gap.mean())
+                for sim in simulated:
+                    sim[o.name] = sim[o.name] + found[o.name]
+        return found
+
     def residuals(self, simulated: Sequence[dict[str, np.ndarray]], which: Sequence[int]) -> np.ndarray:
         parts = []
         for sim, i in zip(simulated, which):

@@ -1,4 +1,4 @@
-"""Replaying a recording's inputs into the batch engine (docs/MODEL.md §11).
+"""Replaying a recording's inputs into the batch engine (docs/MODEL.md §10e).
 
 A segment is replayed as a scenario of its own: the spec's vehicle, controller and model, the step
 ``dt``, and a driver whose handwheel command (angle or torque, by the handwheel input) and speed

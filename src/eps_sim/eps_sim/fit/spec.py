@@ -292,7 +292,7 @@ def _file(path: Path, key: str, value: Any) -> Path:
     resolved = paths.resolve(value, path)
     if not resolved.is_file():
         raise ParameterError(path, key, f"no such file: {value}")
-    return resolved
+    return resolved.resolve()
 
 
 def load_spec(path: str | Path, bag_dir: str | Path | None = None, *, fitting: bool = True) -> FitSpec:
