@@ -347,6 +347,54 @@ def test_a_bad_spec_or_bag_is_one_line_naming_the_key(small_bags, tmp_path, chan
     assert not list(out.glob("*_fitted.yaml")) and not (out / "report.json").exists()
 
 
+def copy_bag(source: Path, target: Path, keep=lambda topic, t_s: True, change=lambda topic, message: None) -> Path:
+    """A copy of a rosbags-readable bag (mcap), messages left out (``keep``) or changed in place (``change``)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with AnyReader([source], default_typestore=store) as reader, \
+            Writer(target, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+        out = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=store) for c in reader.connections}
+        first = None
+        for connection, t_ns, raw in reader.messages():
+            first = t_ns if first is None else first
+            if not keep(connection.topic, (t_ns - first) * 1e-9):
+                continue
+            message = reader.deserialize(raw, connection.msgtype)
+            change(connection.topic, message)
+            writer.write(out[connection.topic], t_ns, store.serialize_cdr(message, connection.msgtype))
+    return target
+
+
+def test_a_gap_in_a_topic_inside_a_segment_is_one_line_and_can_be_skipped(small_bags, tmp_path):
+    copy_bag(small_bags / "step", tmp_path / "bags" / "step",
+             keep=lambda topic, t: not (topic == "/imu/data" and 1.0 < t < 1.5))
+    spec = spec_variant(tmp_path)
+    printed = refusal(eps_sim("fit", str(spec), "--bag-dir", str(tmp_path / "bags"), "--out", str(tmp_path / "out")))
+    assert "recordings[0] (step).map.yaw_rate: no sample from 1 to 1.5 s, inside train[0] [0, 3] s" in printed, printed
+    recording = yaml.safe_load(SMALL_SPEC.read_text())["recordings"][0]
+    skipping = spec_variant(tmp_path, recordings=[dict(recording, skip=[[0.9, 1.6]])])
+    proc = eps_sim("fit", str(skipping), "--bag-dir", str(tmp_path / "bags"), "--out", str(tmp_path / "out2"))
+    assert proc.returncode == 0, proc.stderr
+    segments = json.loads((tmp_path / "out2" / "report.json").read_text())["segments"]
+    assert [s["label"] for s in segments] == ["step train 0-0.9 s", "step train 1.6-3 s", "step test 3-4 s"]
+
+
+def test_a_value_that_is_not_a_number_is_one_line_naming_its_time(small_bags, tmp_path):
+    count = {"n": 0}
+
+    def spoil(topic, message):
+        if topic == "/imu/data":
+            count["n"] += 1
+            if count["n"] == 2001:
+                message.angular_velocity.z = float("nan")
+    copy_bag(small_bags / "step", tmp_path / "bags" / "step", change=spoil)
+    printed = refusal(eps_sim("fit", str(spec_variant(tmp_path)), "--bag-dir", str(tmp_path / "bags"),
+                              "--out", str(tmp_path / "out")))
+    assert "map.yaw_rate: /imu/data angular_velocity.z is not a finite number (nan) at 2 s, 1 sample(s)" in printed
+
+
 def test_a_corrupted_bag_is_one_line(small_bags, tmp_path):
     broken = tmp_path / "bags" / "step"
     broken.mkdir(parents=True)

@@ -89,6 +89,9 @@ def fit_report(problem: FitProblem, result: FitResult, scores: dict[str, Any], f
         "wall_time_s": result.wall_time_s, "cost_start": result.cost_start, "cost": result.cost,
         "parameters": parameters,
         "correlation": {"names": names, "matrix": [[_finite(v) for v in row] for row in result.correlation]},
+        "covariance": {"names": names, "matrix": [[_finite(v) for v in row] for row in
+                                                  result.correlation * np.outer(result.standard_errors,
+                                                                                result.standard_errors)]},
         "warnings": result.warnings, "starts": result.starts, "scores": scores,
         "segments": [{"label": s.label, "recording": s.recording, "role": s.role, "start_s": s.start,
                       "duration_s": s.steps * s.dt} for s in problem.segments],

@@ -27,14 +27,21 @@ class RecordingError(ValueError):
     """A recording cannot give what the fit needs (the message names it and why)."""
 
 
+#: A foreign bag's topic without a sample for longer than this many of its median sample spacings
+#: (and at least 2 steps) has a gap: interpolating over it would invent the signal.
+GAP_SPACINGS = 5.0
+
+
 @dataclass
 class Recording:
-    """One recording on a uniform grid: ``values[quantity][k]`` at t = k·dt [s] from its start."""
+    """One recording on a uniform grid: ``values[quantity][k]`` at t = k·dt [s] from its start;
+    ``gaps``: (quantity, from, to) [s] where a foreign bag had no sample (a segment may not hold one)."""
 
     name: str
     source: str
     dt: float
     values: dict[str, np.ndarray]
+    gaps: tuple[tuple[str, float, float], ...] = ()
 
     @property
     def duration(self) -> float:
@@ -87,6 +94,9 @@ def _own_bag(spec: RecordingSpec, quantities: tuple[str, ...], dt: Optional[floa
         if simulated not in run.signals:
             raise RecordingError(f"{where}: bag {spec.bag} has no {name} ({simulated}; its topics: "
                                  f"{', '.join(run.topics) or 'none'}); map it from a topic with map:")
+        if run.interpolated.get(simulated):
+            raise RecordingError(f"{where}: bag {spec.bag} lacks {run.interpolated[simulated]} step(s) of {name} "
+                                 f"({simulated}); a fit needs every step (eps-sim bag info; recover or skip)")
         values[name] = np.asarray(run.signals[simulated], dtype=float)
     if dt is None or abs(dt - run.dt) <= 1e-12 * run.dt:
         return Recording(spec.name, str(spec.bag), run.dt, values)
@@ -150,15 +160,26 @@ def _foreign_bag(spec: RecordingSpec, quantities: tuple[str, ...], dt: Optional[
         t, v = t[order], v[order]
         keep = np.concatenate(([True], np.diff(t) > 0))           # one sample per stamp
         arrays[q] = (t[keep], v[keep])
+    for q, (t, v) in arrays.items():
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise RecordingError(f"{where}.map.{q}: {wanted[q].topic} {wanted[q].field} is not a finite number "
+                                 f"({float(v[bad[0]])!r}) at {t[bad[0]]:g} s, {bad.size} sample(s) in all; skip: that time")
     start = min(t[0] for t, _ in arrays.values())
     end = min(t[-1] for t, _ in arrays.values())
     step = dt if dt is not None else float(np.median(np.diff(arrays[quantities[0]][0])))
+    gaps = []
+    for q, (t, _) in arrays.items():
+        spacing = np.diff(t)
+        limit = max(GAP_SPACINGS * float(np.median(spacing)), 2.0 * step)
+        gaps += [(q, float(t[i] - start), float(t[i + 1] - start)) for i in np.flatnonzero(spacing > limit)]
     if not end - start >= 2 * step:
         raise RecordingError(f"{where}: the mapped topics of bag {spec.bag} overlap for {max(end - start, 0):g} s "
                              f"only; nothing to replay")
     steps = int(math.floor((end - start) / step + 1e-9))
     grid = start + np.arange(steps + 1) * step
-    return Recording(spec.name, str(spec.bag), step, {q: np.interp(grid, t, v) for q, (t, v) in arrays.items()})
+    return Recording(spec.name, str(spec.bag), step, {q: np.interp(grid, t, v) for q, (t, v) in arrays.items()},
+                     tuple(gaps))
 
 
 def _subtract(intervals: list[tuple[float, float]], holes: tuple[tuple[float, float], ...]) -> list[tuple[float, float]]:
@@ -189,6 +210,10 @@ def segments_of(recording: Recording, spec: RecordingSpec, where: str) -> list[S
                 raise RecordingError(f"{where}.{role}[{i}]: [{start:g}, {end:g}] s is outside the recording "
                                      f"({recording.name} lasts {duration:g} s)")
             for piece_start, piece_end in _subtract([(start, end)], spec.skip):
+                for quantity, gap_from, gap_to in recording.gaps:
+                    if gap_from < piece_end and gap_to > piece_start:
+                        raise RecordingError(f"{where}.map.{quantity}: no sample from {gap_from:g} to {gap_to:g} s, "
+                                             f"inside {role}[{i}] [{start:g}, {end:g}] s; skip: that time")
                 first = int(round(piece_start / recording.dt))
                 last = min(int(round(piece_end / recording.dt)), recording.steps)
                 if last - first < 2:
