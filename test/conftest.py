@@ -18,7 +18,7 @@ import rclpy.context
 import helpers
 
 ROS_FIXTURES = frozenset({
-    "ros_context", "ros_node", "ros_executor", "sim_clock", "sim_nodes", "topic_capture",  # eps_sim plugin
+    "ros_context", "ros_node", "ros_executor", "sim_clock", "sim_nodes", "topic_capture", "node_replay",  # plugin
     "ros",         # test_lockstep_transport: a context, a topic prefix, a loop
     "step_runs",   # test_run: the short step steer run twice by `eps-sim run`
     "recorded",    # test_player: the short step steer run and recorded

@@ -93,8 +93,7 @@ def _fit(args: argparse.Namespace) -> int:
             for label in runs:
                 scores[f"{role}:{label}"] = problem.score([runs[label][i] for i in which], which)
     files = write_fitted_files(problem, result, out) if result.converged else []
-    command = "eps-sim fit " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["fit"] else \
-        f"eps-sim fit {args.spec} --out {args.out}"
+    command = shlex.join(["eps-sim", *sys.argv[1:]])
     report = fit_report(problem, result, scores, files, command)
     write_json(out / "report.json", report)
     (out / "report.md").write_text(fit_markdown(report), encoding="utf-8")
@@ -208,18 +207,28 @@ def _validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def quantities_epilog() -> str:
+    from .signals import INPUTS, QUANTITIES
+    rows = [f"  {q.name:21s} {q.unit:6s} {q.meaning}{' (can be replayed)' if q.name in INPUTS else ''}"
+            for q in QUANTITIES.values()]
+    return "quantities (a map's keys, inputs and outputs):\n" + "\n".join(rows)
+
+
 def add_fit_parsers(sub: Any) -> None:
+    from ..sweep.cli import positive_int
     p = sub.add_parser("fit", help="fit vehicle/controller values to recorded bags (least squares), with a report",
-                       epilog=FIT_EXIT)
+                       epilog=quantities_epilog() + "\n\n" + FIT_EXIT,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("spec", help="fit spec YAML (format eps_sim/fit/1)")
     p.add_argument("--out", required=True, help="output directory: fitted files, report.md/json, plots/")
     p.add_argument("--bag-dir", default=None, metavar="DIR", help="where the spec's relative bag paths start "
                                                                   "(default: the spec's bag_dir)")
-    p.add_argument("--jobs", type=int, default=None, metavar="N",
+    p.add_argument("--jobs", type=positive_int, default=None, metavar="N",
                    help="worker processes for the Jacobian's replays (default: the CPUs; 1: none)")
     p.set_defaults(func=cmd_fit)
 
-    p = sub.add_parser("validate", help="replay recorded bags with a vehicle/controller and score the match")
+    p = sub.add_parser("validate", help="replay recorded bags with a vehicle/controller and score the match",
+                       epilog=quantities_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("bags", nargs="*", metavar="BAG", help="the simulator's own bags (foreign bags: --spec)")
     p.add_argument("--vehicle", default=None, help="vehicle file (default with --spec: the spec's)")
     p.add_argument("--controller", default=None, help="controller file, or none (default with --spec: the spec's)")

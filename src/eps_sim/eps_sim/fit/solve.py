@@ -10,7 +10,8 @@ bounds from ``seed``; the lowest cost wins.
 Uncertainty at the solution, from the weighted Jacobian J and the residuals r: with each output's
 residual variance s_j² (its mean r²), the covariance of the estimate is the sandwich
 (JᵀJ)⁻¹ Jᵀ S J (JᵀJ)⁻¹ (S = diag s_j² by row), which is s²(JᵀJ)⁻¹ when every output fits
-equally well. It assumes white residuals: a model error that is not white makes it optimistic.
+equally well. It assumes white residuals: a model error that is not white makes it optimistic; with a
+robust loss it is that of the plain least squares at the solution (an approximation).
 
 A parameter is *not determined* by the data when its column is (numerically) zero, when it lies in
 a direction of J that the data do not see (singular value below :data:`RANK_TOLERANCE` of the
@@ -36,10 +37,6 @@ RELATIVE_STEP = 1e-6
 RANK_TOLERANCE = 1e-8
 UNDETERMINED_SE = 0.5
 CORRELATION_WARNING = 0.95
-
-
-class FitDidNotConverge(RuntimeError):
-    """The solver stopped without meeting its tolerances (the message has the last cost)."""
 
 
 @dataclass
@@ -263,4 +260,4 @@ def _fit(problem: FitProblem, on_evaluation: Callable[[int, float], None], pool:
                      wall_time_s=time.perf_counter() - started)
 
 
-__all__ = ["FitDidNotConverge", "FitResult", "fit", "uncertainty"]
+__all__ = ["FitResult", "fit", "uncertainty"]

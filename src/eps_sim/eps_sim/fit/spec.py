@@ -251,7 +251,6 @@ def _inputs(path: Path, body: Any) -> tuple[str, ...]:
 
 
 def _parameters(path: Path, body: Any) -> tuple[ParameterSpec, ...]:
-    from ..scenario import OVERRIDE_PREFIXES
     if not isinstance(body, dict) or not body:
         raise ParameterError(path, "parameters", "must map at least one parameter to {low, high}")
     out = []
@@ -260,7 +259,6 @@ def _parameters(path: Path, body: Any) -> tuple[ParameterSpec, ...]:
         if not isinstance(name, str) or not name.startswith(("vehicle.", "controller.")):
             raise ParameterError(path, key, "must name a numeric value of the vehicle or controller file "
                                             "(vehicle.* or controller.*)")
-        assert name.startswith(OVERRIDE_PREFIXES)
         entry = _mapping(path, key, entry, {"low", "high", "start"})
         if "low" not in entry or "high" not in entry:
             raise ParameterError(path, key, "needs bounds: {low: L, high: H}")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any, Dict, Mapping
 
 from .plan import OPTION_NAMES, PlayerError, ReplayOptions
@@ -29,7 +30,10 @@ EPILOG = """modes:
   --lockstep --own-clock --required /topic ...
                        the player is the lockstep clock of live nodes: bag step k, then /clock k, then wait
                        for every required topic stamped k
-exit status: 0 done, 2 bad bag or option, 3 lockstep timeout (own-clock)"""
+  --through CMD --outputs /topic ... [--compare REF_BAG]
+                       regression of a node: own-clock through the node CMD, its outputs recorded and compared
+exit status: 0 done, 2 bad bag or option, 3 lockstep timeout (own-clock; --through: the node did not
+answer); with --through: 0 the outputs match, 1 they differ (the first difference is printed)"""
 
 
 def add_replay_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -140,6 +144,17 @@ def coerce_options(values: Mapping[str, Any]) -> ReplayOptions:
 # eps-sim replay
 # ---------------------------------------------------------------------------------------------
 def cmd_replay(args: argparse.Namespace) -> int:
+    if args.through is not None:
+        from .through import cmd_through
+        if not hasattr(args, "bag"):
+            print("eps-sim replay: error: --through needs the BAG to replay", file=sys.stderr)
+            return 2
+        return cmd_through(args)
+    given = [flag for flag, value in (("--outputs", args.outputs), ("--compare", args.compare), ("--out", args.out))
+             if value is not None]
+    if given:
+        print(f"eps-sim replay: error: {given[0]} is for a replay --through a node", file=sys.stderr)
+        return 2
     from .node import run_player
     return run_player(explicit_options(args), ros_argv=["eps-sim"], prog="eps-sim replay")
 
@@ -150,5 +165,17 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
                               description="Replay a rosbag2 (MCAP) bag with its recorded QoS as raw CDR.",
                               epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_replay_arguments(p)
+    through = p.add_argument_group("replay through a node (regression test of a node against a recorded drive)")
+    through.add_argument("--through", default=None, metavar="CMD",
+                         help="start CMD (a node, a lockstep participant) and play the bag's other topics "
+                              "into it, the player as its clock")
+    through.add_argument("--outputs", nargs="+", default=None, metavar="TOPIC",
+                         help="the topics the node publishes (recorded, compared; not replayed)")
+    through.add_argument("--compare", default=None, metavar="REF_BAG",
+                         help="the bag the outputs must match (default: BAG itself)")
+    through.add_argument("--out", default=None, metavar="DIR",
+                         help="where the outputs' bag (DIR/bag) and the node's log go (default: out/replay_through)")
+    through.add_argument("--rtol", type=float, default=0.0, help="relative tolerance of the comparison (default 0)")
+    through.add_argument("--atol", type=float, default=0.0, help="absolute tolerance of the comparison (default 0)")
     p.set_defaults(func=cmd_replay)
     return p

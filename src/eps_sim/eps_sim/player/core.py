@@ -95,6 +95,9 @@ class BagPlayer:
         self.clock_rejected = 0
         self.resends = 0
         self._recent: Tuple[List, List] = ([], [])     # the last two steps published (repair re-sends)
+        #: own-clock mode, when a list: every completed step's sample of each required topic is
+        #: appended as (topic, k * dt_ns, CDR bytes) (``eps-sim replay --through`` records them)
+        self.captured: Optional[List[Tuple[str, int, bytes]]] = None
 
     # ------------------------------------------------------------------ public
     def describe(self) -> str:
@@ -292,6 +295,12 @@ class BagPlayer:
     def _on_step(self, k: int) -> None:
         """Step k is complete; the coordinator publishes /clock k+1 right after this returns:
         publish the bag's step k+1 first."""
+        if self.captured is not None:
+            required = self.coordinator.required
+            slot = k & (protocol.MEMORY_STEPS - 1)
+            for topic, memory in zip(required.topics, required.memory):
+                if memory.steps[slot] == k:
+                    self.captured.append((topic, k * self.plan.dt_ns, bytes(memory.data[slot])))
         if k >= self.plan.last_step:
             self.k = max(self.k, k)
             self.done = True

@@ -11,7 +11,13 @@ Fixtures, all cleaned up even when the test fails:
 * ``sim_nodes`` — ``sim_nodes(scenario_file, names=..., mode="process"|"inprocess")`` starts the
   simulator's participants (no sim_clock: the test's ``sim_clock`` drives them);
 * ``topic_capture`` — ``topic_capture([(Type, "/topic"), ...])`` captures messages; with
-  ``--eps-sim-keep-bags`` (or on failure) the capture is kept as a bag under the test's tmp dir.
+  ``--eps-sim-keep-bags`` (or on failure) the capture is kept as a bag under the test's tmp dir;
+* ``node_replay`` — ``node_replay(bag, "python3 my_node.py", outputs=["/eps/motor_command"],
+  compare=None, rtol=0, atol=0)`` plays a bag's other topics through your node in lockstep on a
+  domain of its own (``eps-sim replay --through``, :mod:`eps_sim.player.through`) and returns a
+  :class:`~eps_sim.player.through.ThroughResult` (``.bag``: what the node published, ``.difference``:
+  the first difference to the reference, None if they match); a node that does not answer fails
+  the test with the reason and its log.
 
 Signal assertions: :mod:`eps_sim.testing.signals`; bag as oracle: :mod:`eps_sim.testing.oracle`.
 """
@@ -115,6 +121,42 @@ def topic_capture(request, ros_node, ros_executor, tmp_path):
             if cap.messages:
                 path = cap.save_bag(tmp_path / f"capture_{i}")
                 print(f"eps_sim: kept the captured topics as a bag: {path}")
+
+
+@pytest.fixture
+def node_replay(tmp_path):
+    import subprocess
+    import sys
+
+    from ..bag import read_bag
+    from ..player.through import EXIT_DIFFERS, EXIT_MATCH, ThroughResult
+    from .domains import domain_env, reserve_domain
+    from .oracle import first_difference
+    leases = []
+    runs = [0]
+
+    def replay(bag: str | Path, command: str, outputs, compare: str | Path | None = None, *, rtol: float = 0.0,
+               atol: float = 0.0, timeout_s: float = 5.0) -> ThroughResult:
+        lease = reserve_domain()
+        leases.append(lease)
+        runs[0] += 1
+        out = tmp_path / f"replay_{runs[0]}"
+        reference = Path(compare) if compare is not None else Path(bag)
+        argv = [sys.executable, "-m", "eps_sim.cli", "replay", str(bag), "--through", command,
+                "--outputs", *outputs, "--out", str(out), "--compare", str(reference), "--rtol", repr(rtol),
+                "--atol", repr(atol), "--timeout", repr(timeout_s)]
+        proc = subprocess.run(argv, env=domain_env(lease.domain_id), capture_output=True, text=True)
+        if proc.returncode not in (EXIT_MATCH, EXIT_DIFFERS):
+            pytest.fail(f"node_replay: {proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else proc.returncode}",
+                        pytrace=False)
+        bag_out = out / "bag"
+        steps = sum(1 for _ in read_bag(bag_out, [outputs[0]])) - 1      # the last step the node answered
+        return ThroughResult(bag_out, steps, first_difference(bag_out, reference, outputs, rtol=rtol, atol=atol),
+                             reference)
+
+    yield replay
+    for lease in leases:
+        lease.release()
 
 
 _ = Callable

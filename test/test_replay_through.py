@@ -1,0 +1,91 @@
+"""Replay regression of a node: `eps-sim replay BAG --through CMD` and the `node_replay` fixture, with
+scripts/external_eps_controller.py as the user's node and a recorded short step steer as the drive."""
+from __future__ import annotations
+
+import filecmp
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from helpers import isolated_env
+
+from eps_sim.bag import read_messages
+from eps_sim.runner import run_scenario
+from eps_sim.scenario import load_scenario
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+DATA = Path(__file__).parent / "data"
+REPO = Path(__file__).resolve().parents[1]
+CONTROLLER = f"{sys.executable} {REPO / 'scripts' / 'external_eps_controller.py'}"
+OUTPUT = "/eps/motor_command"
+
+
+@pytest.fixture(scope="module")
+def drive(tmp_path_factory) -> Path:
+    """The short step steer with the built-in controller, recorded: the drive to replay."""
+    out = tmp_path_factory.mktemp("drive")
+    result = run_scenario(load_scenario(DATA / "short_step.yaml"), out, env=isolated_env(), wall_timeout_s=120)
+    assert result.returncode == 0, result.message
+    return out / "bag"
+
+
+def replay(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "eps_sim.cli", "replay", *args], env=isolated_env(),
+                          capture_output=True, text=True, timeout=180)
+
+
+def test_a_node_is_replayed_in_lockstep_and_its_first_difference_named(drive, tmp_path):
+    # the external controller's law is not the built-in one: its command differs from the recorded one
+    proc = replay(str(drive), "--through", CONTROLLER, "--outputs", OUTPUT, "--out", str(tmp_path / "a"))
+    assert proc.returncode == 1, proc.stderr
+    line = proc.stdout.strip().splitlines()[-1]
+    assert "1001 steps of" in line and f"first difference to {drive}: {OUTPUT} at t = " in line, line
+    assert "effort[0] = " in line and "reference " in line
+    steps = [t for _, t, _ in read_messages(tmp_path / "a" / "bag", [OUTPUT])]
+    assert steps == [k * 1_000_000 for k in range(1001)]             # one command per step, stamped on the grid
+
+
+def test_a_replay_again_is_identical_byte_for_byte(drive, tmp_path):
+    first = replay(str(drive), "--through", CONTROLLER, "--outputs", OUTPUT, "--out", str(tmp_path / "a"))
+    assert first.returncode == 1, first.stderr
+    again = replay(str(drive), "--through", CONTROLLER, "--outputs", OUTPUT, "--out", str(tmp_path / "b"),
+                   "--compare", str(tmp_path / "a" / "bag"))
+    assert again.returncode == 0, again.stderr
+    assert "they match" in again.stdout
+    assert filecmp.cmp(tmp_path / "a" / "bag" / "bag_0.mcap", tmp_path / "b" / "bag" / "bag_0.mcap", shallow=False)
+
+
+def test_tolerances_decide_the_match(drive, tmp_path):
+    loose = replay(str(drive), "--through", CONTROLLER, "--outputs", OUTPUT, "--out", str(tmp_path / "a"),
+                   "--atol", "1e3")
+    assert loose.returncode == 0, loose.stderr + loose.stdout
+
+
+def test_a_node_that_exits_is_named_with_its_status(drive, tmp_path):
+    proc = replay(str(drive), "--through", f"{sys.executable} -c 'raise SystemExit(4)'", "--outputs", OUTPUT,
+                  "--out", str(tmp_path / "a"), "--discovery-timeout", "20")
+    assert proc.returncode == 3, proc.stderr
+    assert "exited with status 4" in proc.stderr and "node.log" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_an_output_the_reference_lacks_is_one_line(drive, tmp_path):
+    proc = replay(str(drive), "--through", CONTROLLER, "--outputs", "/eps/nothing", "--out", str(tmp_path / "a"))
+    assert proc.returncode == 2
+    assert [line for line in proc.stderr.splitlines() if line.strip()] == [
+        f"eps-sim replay: error: --outputs /eps/nothing: not in the reference bag {drive} (its topics: "
+        + proc.stderr.split("(its topics: ", 1)[1].strip()]
+
+
+def test_the_node_replay_fixture_compares_a_changed_node_with_a_reference(drive, node_replay):
+    reference = node_replay(drive, CONTROLLER, [OUTPUT])
+    assert reference.difference is not None and reference.steps == 1000       # not the built-in law
+    same = node_replay(drive, CONTROLLER, [OUTPUT], compare=reference.bag)
+    assert same.difference is None
+    changed = node_replay(drive, f"{CONTROLLER} --ros-args -p assist_gain:=4.0", [OUTPUT], compare=reference.bag)
+    assert changed.difference is not None
+    assert changed.difference.topic == OUTPUT and changed.difference.field == "effort[0]"
+    assert changed.difference.value != changed.difference.reference
