@@ -450,3 +450,55 @@ def test_the_shipped_known_answer_recovers_every_changed_value(tmp_path):
     for output, noise in (("torsion_bar_torque", 0.05), ("lateral_acceleration", 0.05), ("motor_current", 0.2)):
         assert scores["test:given"][output]["rmse"] == pytest.approx(noise, rel=0.15), output
     assert (tmp_path / "validation" / "validation.md").is_file()
+
+
+def test_a_bound_the_files_refuse_is_one_line_naming_it(small_bags, tmp_path):
+    spec = spec_variant(tmp_path, parameters={"vehicle.steering.torsion_bar_stiffness": {"low": 0.0, "high": 400.0}})
+    printed = refusal(eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(tmp_path / "out")))
+    assert "parameters.vehicle.steering.torsion_bar_stiffness.low: the files refuse the lower bound 0 N*m/rad" in printed
+
+
+def test_a_worker_that_dies_does_not_stop_the_fit(small_bags, tmp_path, capfd):
+    """A Jacobian worker killed mid-fit: the fit goes on in its own process, with the same result."""
+    import os
+    import signal as signals
+
+    from eps_sim.fit import solve
+    spec = load_spec(spec_variant(tmp_path), bag_dir=small_bags)
+    problem = FitProblem(spec, tmp_path / "work")
+    alone = solve.fit(problem, jobs=1)
+    killed = []
+
+    def kill_a_worker(evaluations, cost):
+        import multiprocessing
+        workers = multiprocessing.active_children()
+        if evaluations >= 2 and not killed and workers:
+            os.kill(workers[0].pid, signals.SIGKILL)
+            killed.append(workers[0].pid)
+    survived = solve.fit(problem, kill_a_worker, jobs=2)
+    assert killed
+    np.testing.assert_allclose(survived.x, alone.x, rtol=1e-9)
+    assert survived.converged
+    assert "a worker process died; the fit goes on in this process" in capfd.readouterr().err
+
+
+def test_ctrl_c_stops_a_fit_with_one_line_and_no_worker_traceback(small_bags, tmp_path):
+    import signal as signals
+    out = tmp_path / "out"
+    spec = spec_variant(tmp_path, solver={"starts": 50, "max_evaluations": 30})     # long enough to be stopped
+    proc = subprocess.Popen([sys.executable, "-m", "eps_sim.cli", "-v", "fit", str(spec), "--bag-dir",
+                             str(small_bags), "--out", str(out), "--jobs", "2"],
+                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                            # as at a terminal: a background job (CI, a script's `&`) starts with SIGINT ignored
+                            preexec_fn=lambda: signals.signal(signals.SIGINT, signals.SIG_DFL))
+    lines = []
+    for line in proc.stderr:                       # wait until it is replaying
+        lines += [line] if line.startswith("eps-sim fit: replay ") else []
+        if len(lines) == 3:
+            break
+    proc.send_signal(signals.SIGINT)
+    _, rest = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, rest)
+    assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
+    assert rest.strip().splitlines()[-1] == "eps-sim: interrupted"
+    assert not list(out.glob("*_fitted.yaml"))

@@ -107,10 +107,13 @@ class FitProblem:
                 raise ParameterError(self.spec.path, key, f"the bounds [{p.low:g}, {p.high:g}] {unit} exclude the "
                                      f"start value {start:g} {unit}"
                                      f"{' (the file value)' if p.start is None else ''}")
-            try:
-                base_with(self.base_path, {p.name: start})
-            except ParameterError as exc:
-                raise ParameterError(self.spec.path, key, f"the start value {start:g} is refused: {exc}") from None
+            for what, value, where in (("start value", start, key), ("lower bound", p.low, f"{key}.low"),
+                                       ("upper bound", p.high, f"{key}.high")):
+                try:   # the solver may go anywhere between the bounds: the files must take both
+                    base_with(self.base_path, {p.name: value})
+                except ParameterError as exc:
+                    raise ParameterError(self.spec.path, where, f"the files refuse the {what} {value:g} {unit}: "
+                                         f"{exc.reason}") from None
             out.append(Parameter(p.name, start, p.low, p.high, unit))
         for o in self.spec.outputs:
             if o.offset is None:

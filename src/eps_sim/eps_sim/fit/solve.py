@@ -23,8 +23,11 @@ from __future__ import annotations
 
 import math
 import os
+import signal
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any, Callable, Optional, Sequence
 
@@ -62,6 +65,7 @@ _WORKER_PROBLEM: FitProblem | None = None
 def _start_worker(problem: FitProblem) -> None:
     global _WORKER_PROBLEM
     _WORKER_PROBLEM = problem
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's to handle (no worker tracebacks)
 
 
 def train_residuals(problem: FitProblem, x: np.ndarray) -> np.ndarray:
@@ -118,8 +122,15 @@ class _Objective:
             shifted.append((index, point))
             steps.append(h)
         points = [point for _, point in shifted]
-        replayed = self.pool.map(_worker_residuals, points) if self.pool is not None and len(points) > 1 else \
-            (train_residuals(self.problem, point) for point in points)
+        replayed = None
+        if self.pool is not None and len(points) > 1:
+            try:
+                replayed = list(self.pool.map(_worker_residuals, points))
+            except BrokenProcessPool:             # a worker died (killed, out of memory): go on without them
+                print("eps-sim fit: a worker process died; the fit goes on in this process", file=sys.stderr)
+                self.pool = None
+        if replayed is None:
+            replayed = [train_residuals(self.problem, point) for point in points]
         for (index, _), h, r in zip(shifted, steps, replayed):
             columns[index] = (r - base) / h * self.scales[index]
         self.evaluations += len(points)
