@@ -45,9 +45,11 @@ def _fields(msg: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
         value = getattr(msg, name)
         path = f"{prefix}.{name}" if prefix else name
         if isinstance(value, np.ndarray):
+            yield f"len({path})", value.size          # before the elements: an extra or missing one differs
             for i, v in enumerate(value.tolist()):
                 yield f"{path}[{i}]", v
         elif isinstance(value, (list, tuple)):
+            yield f"len({path})", len(value)
             for i, v in enumerate(value):
                 yield from _fields(v, f"{path}[{i}]")
         else:
@@ -55,6 +57,8 @@ def _fields(msg: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
 
 
 def _close(a: Any, b: Any, rtol: float, atol: float) -> bool:
+    if a == b:                                        # also inf == inf (whose difference is NaN)
+        return True
     if isinstance(a, float) or isinstance(b, float):
         if math.isnan(a) and math.isnan(b):
             return True

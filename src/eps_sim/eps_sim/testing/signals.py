@@ -10,7 +10,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..analysis._numeric import crossing_time, tail_mean
-from ..analysis.step import StepInput, step_response
+from ..analysis.errors import AnalysisError
+from ..analysis.step import StepInput, StepResponse, step_response
 
 
 def _arrays(t: Sequence[float], y: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
@@ -46,18 +47,33 @@ def overshoot(t: Sequence[float], y: Sequence[float], step_time: float = 0.0, wi
 
 def assert_settles(t, y, value: float, *, tol: float, window_s: float = 0.5) -> None:
     got = settle_value(t, y, window_s)
-    assert abs(got - value) <= tol, f"settles at {got:.6g}, expected {value:.6g} ± {tol:g}"
+    end = float(np.asarray(t, dtype=float)[-1])
+    assert abs(got - value) <= tol, (f"settles at {got:.6g} (mean of t = {end - window_s:.4g} to {end:.4g} s), "
+                                     f"expected {value:.6g} ± {tol:g}")
+
+
+def _response(t, y, step_time: float, window_s: float) -> StepResponse:
+    """step_metrics, with a response that does not move failing the test (not an AnalysisError)."""
+    try:
+        return step_metrics(t, y, step_time, window_s)
+    except AnalysisError:
+        raise AssertionError(f"no response to the step at t = {step_time:g} s: stays at "
+                             f"{settle_value(t, y, window_s):.6g}") from None
 
 
 def assert_rise_time(t, y, *, below: float, step_time: float = 0.0, window_s: float = 0.5) -> None:
-    got = rise_time(t, y, step_time, window_s)
-    assert got is not None, "never reaches 90 % of its steady-state change"
-    assert got <= below, f"rise time {got:.4g} s, required <= {below:g} s"
+    m = _response(t, y, step_time, window_s)
+    change = f"{m.initial:.6g} -> {m.steady_state:.6g}, from the step at t = {step_time:g} s"
+    got = m.response_time_s
+    assert got is not None, f"never reaches 90 % of its steady-state change ({change})"
+    assert got <= below, f"rise time {got:.4g} s (to 90 % of {change}), required <= {below:g} s"
 
 
 def assert_overshoot(t, y, *, below: float, step_time: float = 0.0, window_s: float = 0.5) -> None:
-    got = overshoot(t, y, step_time, window_s)
-    assert got <= below, f"overshoot {100 * got:.3g} %, required <= {100 * below:g} %"
+    m = _response(t, y, step_time, window_s)
+    peak = "" if m.peak_value is None else (f" (peak {m.peak_value:.6g} at t = {step_time + m.peak_response_time_s:.4f}"
+                                            f" s, steady {m.steady_state:.6g})")
+    assert m.overshoot <= below, f"overshoot {100 * m.overshoot:.3g} %{peak}, required <= {100 * below:g} %"
 
 
 def assert_within_band(t, y, low: float, high: float, *, after: float = -np.inf) -> None:

@@ -1,0 +1,188 @@
+"""Bag as oracle (eps_sim.testing.oracle), used as a user would: bags written with eps_sim.bag.BagWriter
+from rclpy messages, compared with ``first_difference`` and ``assert_bags_match``. No ROS graph.
+
+Each check passes on equal bags and fails on bags that differ in one message, naming topic, time and
+field with both values.
+"""
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Callable, Optional
+
+import pytest
+from geometry_msgs.msg import TwistStamped
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from eps_sim.bag import BagWriter
+from eps_sim.testing.oracle import BagMismatch, Difference, assert_bags_match, first_difference
+
+JOINTS, SPEED = "/steering/joint_states", "/driver/speed_command"
+TYPES = {JOINTS: "sensor_msgs/msg/JointState", SPEED: "geometry_msgs/msg/TwistStamped"}
+DT_NS = 1_000_000            # 1 kHz
+STEPS = 5
+
+
+def joint_state(k: int) -> JointState:
+    m = JointState(name=["handwheel", "column"], position=[k / 10, k / 5], velocity=[1.0, 2.0],
+                   effort=[0.5 * k, -1.0])
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * DT_NS, 1_000_000_000)
+    m.header.frame_id = "steering"
+    return m
+
+
+def speed(k: int) -> TwistStamped:
+    m = TwistStamped()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * DT_NS, 1_000_000_000)
+    m.twist.linear.x = 22.222
+    return m
+
+
+Edit = Callable[[str, int, object], Optional[object]]
+
+
+def write_bag(path: Path, edit: Optional[Edit] = None, steps: int = STEPS) -> Path:
+    """Steps 0..steps-1 of both topics, log time = header stamp; ``edit(topic, k, msg)`` may change a
+    message in place or return None to leave it out."""
+    with BagWriter(path) as writer:
+        for topic, type_name in TYPES.items():
+            writer.add_topic(topic, type_name)
+        for k in range(steps):
+            for topic, make in ((JOINTS, joint_state), (SPEED, speed)):
+                msg = make(k)
+                if edit is not None and edit(topic, k, msg) is None:
+                    continue
+                writer.write(topic, k * DT_NS, serialize_message(msg))
+    return path
+
+
+def at(topic: str, k: int, change: Callable[[object], None]) -> Edit:
+    """An edit that applies ``change`` to the message of ``topic`` at step ``k``."""
+    def edit(t: str, i: int, msg: object) -> object:
+        if (t, i) == (topic, k):
+            change(msg)
+        return msg
+    return edit
+
+
+def set_position_1(value: float) -> Callable[[JointState], None]:
+    def change(m: JointState) -> None:
+        m.position = [m.position[0], value]
+    return change
+
+
+@pytest.fixture
+def reference(tmp_path) -> Path:
+    return write_bag(tmp_path / "reference")
+
+
+def test_equal_bags_match(reference, tmp_path):
+    run = write_bag(tmp_path / "run")                     # written again: equal content, not the same file
+    assert first_difference(run, reference) is None
+    assert_bags_match(run, reference)
+    assert first_difference(run, reference, [JOINTS]) is None
+
+
+def test_one_differing_field_is_named_with_topic_time_and_both_values(reference, tmp_path):
+    run = write_bag(tmp_path / "run", at(JOINTS, 3, set_position_1(0.601)))
+    diff = first_difference(run, reference)
+    assert diff == Difference(JOINTS, 3 * DT_NS, "position[1]", 0.601, 0.6)
+    expected = re.escape(f"{JOINTS} at t = 0.003000 s: position[1] = 0.601, reference 0.6")
+    with pytest.raises(BagMismatch, match=expected) as excinfo:
+        assert_bags_match(run, reference)
+    assert isinstance(excinfo.value, AssertionError)       # pytest reports it as a failed assertion
+    assert excinfo.value.difference == diff
+
+
+@pytest.mark.parametrize("change, field, value, ref", [
+    pytest.param(lambda m: setattr(m.header, "frame_id", "other"), "header.frame_id", "other", "steering",
+                 id="string"),
+    pytest.param(lambda m: setattr(m, "name", ["handwheel", "pinion"]), "name[1]", "pinion", "column",
+                 id="string-array"),
+    pytest.param(lambda m: setattr(m, "velocity", [1.0, 2.0, 3.0]), "len(velocity)", 3, 2, id="array-longer"),
+    pytest.param(lambda m: setattr(m, "effort", [1.0]), "len(effort)", 1, 2, id="last-array-shorter"),
+])
+def test_every_kind_of_field_is_compared(reference, tmp_path, change, field, value, ref):
+    run = write_bag(tmp_path / "run", at(JOINTS, 2, change))
+    assert first_difference(run, reference) == Difference(JOINTS, 2 * DT_NS, field, value, ref)
+    with pytest.raises(BagMismatch, match=rf"{JOINTS} at t = 0\.002000 s: {re.escape(field)} = "):
+        assert_bags_match(run, reference)
+
+
+# position[1] at step 3 is 0.6 in the reference, 0.601 in the run: |difference| 1e-3, relative 1/600
+@pytest.mark.parametrize("kw, passes", [
+    pytest.param(dict(atol=2e-3), True, id="atol-inside"),
+    pytest.param(dict(atol=5e-4), False, id="atol-outside"),
+    pytest.param(dict(rtol=2e-3), True, id="rtol-inside"),
+    pytest.param(dict(rtol=1e-3), False, id="rtol-outside"),
+    pytest.param(dict(rtol=1e-3, atol=5e-4), True, id="rtol-plus-atol-inside"),
+    pytest.param(dict(tolerances={JOINTS: (0.0, 2e-3)}), True, id="per-topic-inside"),
+    pytest.param(dict(atol=2e-3, tolerances={JOINTS: (0.0, 5e-4)}), False, id="per-topic-overrides"),
+    pytest.param(dict(tolerances={SPEED: (0.0, 1.0)}), False, id="other-topic-tolerance"),
+])
+def test_tolerances(reference, tmp_path, kw, passes):
+    run = write_bag(tmp_path / "run", at(JOINTS, 3, set_position_1(0.601)))
+    if passes:
+        assert first_difference(run, reference, **kw) is None
+        assert_bags_match(run, reference, **kw)
+    else:
+        with pytest.raises(BagMismatch, match=rf"{JOINTS} at t = 0\.003000 s: position\[1\] = 0\.601, reference 0\.6"):
+            assert_bags_match(run, reference, **kw)
+
+
+@pytest.mark.parametrize("run_value, ref_value, same", [
+    pytest.param(math.nan, math.nan, True, id="nan-nan"),
+    pytest.param(math.inf, math.inf, True, id="inf-inf"),
+    pytest.param(-math.inf, math.inf, False, id="-inf-inf"),
+    pytest.param(math.nan, 0.6, False, id="nan-number"),
+    pytest.param(0.6, math.nan, False, id="number-nan"),
+])
+def test_non_finite_values(tmp_path, run_value, ref_value, same):
+    run = write_bag(tmp_path / "run", at(JOINTS, 1, set_position_1(run_value)))
+    ref = write_bag(tmp_path / "ref", at(JOINTS, 1, set_position_1(ref_value)))
+    diff = first_difference(run, ref, atol=1.0)
+    if same:
+        assert diff is None
+    else:
+        assert (diff.topic, diff.time_ns, diff.field) == (JOINTS, DT_NS, "position[1]")
+
+
+def drop(topic: str, k: int) -> Edit:
+    return lambda t, i, msg: None if (t, i) == (topic, k) else msg
+
+
+@pytest.mark.parametrize("edit, steps, expected", [
+    pytest.param(drop(SPEED, 2), STEPS, Difference(SPEED, 2 * DT_NS, "<log time>", 3 * DT_NS, 2 * DT_NS),
+                 id="missing-in-the-middle"),
+    pytest.param(None, STEPS - 1, Difference(SPEED, 4 * DT_NS, "<message count>", 4, 5), id="missing-at-the-end"),
+    pytest.param(None, STEPS + 1, Difference(SPEED, 5 * DT_NS, "<message count>", 6, 5), id="one-extra"),
+    pytest.param(lambda t, i, msg: None if t == SPEED else msg, STEPS,
+                 Difference(SPEED, 0, "<message count>", 0, 5), id="topic-missing"),
+])
+def test_a_missing_or_extra_message(reference, tmp_path, edit, steps, expected):
+    run = write_bag(tmp_path / "run", edit, steps)
+    assert first_difference(run, reference) == expected
+    with pytest.raises(BagMismatch, match=rf"{expected.topic} at t = {expected.time_ns / 1e9:.6f} s: "
+                                          rf"{expected.field} = {expected.value}, reference {expected.reference}"):
+        assert_bags_match(run, reference)
+
+
+def test_only_the_topics_asked_for_are_compared(reference, tmp_path):
+    run = write_bag(tmp_path / "run", at(JOINTS, 3, set_position_1(0.601)))
+    assert first_difference(run, reference, [SPEED]) is None
+    assert_bags_match(run, reference, [SPEED])
+    assert first_difference(run, reference, [JOINTS]).field == "position[1]"
+    with pytest.raises(BagMismatch, match=r"position\[1\]"):
+        assert_bags_match(run, reference, topics=[JOINTS, SPEED])
+
+
+def test_the_difference_reported_is_the_first_of_its_topic(reference, tmp_path):
+    def two_changes(t, i, msg):
+        if t == JOINTS and i in (1, 3):
+            msg.effort = [msg.effort[0] + 1.0, msg.effort[1]]
+        return msg
+    run = write_bag(tmp_path / "run", two_changes)
+    diff = first_difference(run, reference)
+    assert (diff.time_ns, diff.field, diff.value, diff.reference) == (DT_NS, "effort[0]", 1.5, 0.5)
