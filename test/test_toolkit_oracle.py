@@ -186,3 +186,24 @@ def test_the_difference_reported_is_the_first_of_its_topic(reference, tmp_path):
     run = write_bag(tmp_path / "run", two_changes)
     diff = first_difference(run, reference)
     assert (diff.time_ns, diff.field, diff.value, diff.reference) == (DT_NS, "effort[0]", 1.5, 0.5)
+
+
+def test_the_first_difference_is_the_earliest_in_time_over_every_topic(tmp_path, reference):
+    # /steering/joint_states (first by name) differs at step 3, /driver/speed_command at step 1: step 1 is first
+    def two_changes(topic, k, msg):
+        if (topic, k) == (JOINTS, 3):
+            msg.effort = [99.0, -1.0]
+        if (topic, k) == (SPEED, 1):
+            msg.twist.linear.x = 30.0
+        return msg
+    d = first_difference(write_bag(tmp_path / "bag", two_changes), reference)
+    assert (d.topic, d.time_ns, d.field, d.value, d.reference) == (SPEED, 1 * DT_NS, "twist.linear.x", 30.0, 22.222)
+    # at equal times the topic first by name
+    def same_step(topic, k, msg):
+        if k == 2:
+            if topic == JOINTS:
+                msg.effort = [99.0, -1.0]
+            else:
+                msg.twist.linear.x = 30.0
+        return msg
+    assert first_difference(write_bag(tmp_path / "bag2", same_step), reference).topic == SPEED

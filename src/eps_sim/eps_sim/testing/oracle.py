@@ -69,7 +69,8 @@ def _close(a: Any, b: Any, rtol: float, atol: float) -> bool:
 def first_difference(bag: str | Path, reference: str | Path, topics: Optional[Iterable[str]] = None, *,
                      rtol: float = 0.0, atol: float = 0.0,
                      tolerances: Optional[Mapping[str, tuple[float, float]]] = None) -> Optional[Difference]:
-    """The first differing message field (``None`` if the bags agree). ``tolerances``: per topic (rtol, atol)."""
+    """The first differing message field in time, over every topic (``None`` if the bags agree; at equal
+    times the topic first by name). ``tolerances``: per topic (rtol, atol)."""
     wanted = None if topics is None else list(topics)
     runs: dict[str, list] = {}
     refs: dict[str, list] = {}
@@ -77,18 +78,22 @@ def first_difference(bag: str | Path, reference: str | Path, topics: Optional[It
         runs.setdefault(topic, []).append((t, msg))
     for topic, t, msg in read_messages(reference, wanted):
         refs.setdefault(topic, []).append((t, msg))
-    for topic in sorted(set(runs) | set(refs)):
-        got, ref = runs.get(topic, []), refs.get(topic, [])
-        rt, at = (tolerances or {}).get(topic, (rtol, atol))
-        for (t, m), (t_ref, m_ref) in zip(got, ref):
-            if t != t_ref:
-                return Difference(topic, t_ref, "<log time>", t, t_ref)
-            for (path, v), (_, v_ref) in zip(_fields(m), _fields(m_ref)):
-                if not _close(v, v_ref, rt, at):
-                    return Difference(topic, t, path, v, v_ref)
-        if len(got) != len(ref):
-            t = (ref[len(got)][0] if len(ref) > len(got) else got[len(ref)][0])
-            return Difference(topic, t, "<message count>", len(got), len(ref))
+    found = [d for d in (_topic_difference(topic, runs.get(topic, []), refs.get(topic, []),
+                                           *(tolerances or {}).get(topic, (rtol, atol)))
+                         for topic in sorted(set(runs) | set(refs))) if d is not None]
+    return min(found, key=lambda d: d.time_ns) if found else None
+
+
+def _topic_difference(topic: str, got: list, ref: list, rt: float, at: float) -> Optional[Difference]:
+    for (t, m), (t_ref, m_ref) in zip(got, ref):
+        if t != t_ref:
+            return Difference(topic, min(t, t_ref), "<log time>", t, t_ref)
+        for (path, v), (_, v_ref) in zip(_fields(m), _fields(m_ref)):
+            if not _close(v, v_ref, rt, at):
+                return Difference(topic, t, path, v, v_ref)
+    if len(got) != len(ref):
+        t = (ref[len(got)][0] if len(ref) > len(got) else got[len(ref)][0])
+        return Difference(topic, t, "<message count>", len(got), len(ref))
     return None
 
 
