@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -425,7 +426,7 @@ def test_bad_file_raises_parameter_error_naming_file_and_key(tmp_path: Path, spo
     spoil(data)
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(data), encoding="utf-8")
-    with pytest.raises(ParameterError) as info:
+    with pytest.raises(ParameterError, match=re.escape(f"{path}: {key}: ")) as info:
         load_assist_params(path)
     assert info.value.file == str(path)
     assert info.value.key == key, info.value

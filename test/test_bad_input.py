@@ -7,6 +7,7 @@ domain with localhost discovery; they fail at start, so they need no peers.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -96,7 +97,7 @@ def test_a_misspelt_parameter_is_an_error_naming_the_closest_valid_name(node_env
 
 
 def test_a_field_that_is_no_number_is_not_a_parameter():
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape("vehicle.tyres.model: not a numeric quantity")) as err:
         load_scenario(paths.resolve(SCENARIO), {"vehicle.tyres.model": "brush"})
     assert str(err.value) == ("ROS parameters: vehicle.tyres.model: not a numeric quantity: only those are "
                               "parameters; change it in the file")
@@ -322,7 +323,7 @@ def test_the_magic_formula_file_is_resolved_next_to_the_vehicle_file_first(tmp_p
 
 def test_a_missing_referenced_file_is_an_error_of_the_file_and_key_that_name_it(tmp_path):
     car = _vehicle_copy(tmp_path, model="magic_formula", magic_formula_file="tyres/nope.yaml")
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(f"{car}: tyres.magic_formula_file: no such file")) as err:
         load_vehicle(car)
     assert str(err.value) == (f"{car}: tyres.magic_formula_file: no such file 'tyres/nope.yaml' (tried "
                               f"{tmp_path / 'tyres/nope.yaml'}, {paths.config_dir() / 'tyres/nope.yaml'})")
@@ -344,7 +345,7 @@ def test_the_report_honours_ros_domain_id(monkeypatch):
     with runs.run_domains(3) as ids:  # unset: ids reserved for the runs, held while they run
         assert len(set(ids)) == 3
         for i in ids:
-            with pytest.raises(DomainReservationError):
+            with pytest.raises(DomainReservationError, match="no free ROS domain id"):
                 reserve_domain(pool=(i,))
     reserve_domain(pool=(ids[0],)).release()  # given back afterwards
 
@@ -453,7 +454,7 @@ def test_every_node_uses_the_scenarios_parameters(ros_context, tmp_path):
 ])
 def test_a_bad_scenario_parameter_names_the_scenario_file_and_key(tmp_path, parameters, key, why):
     path = _with_parameters(tmp_path, parameters)
-    with pytest.raises(ParameterError) as caught:
+    with pytest.raises(ParameterError, match=re.escape(f"{path}: {key}: ") + ".*" + re.escape(why)) as caught:
         load_scenario(path)
     assert caught.value.file == str(path) and caught.value.key == key and why in caught.value.reason, caught.value
     out = tmp_path / "out"

@@ -516,7 +516,7 @@ def test_serialize_message_padding_is_kept_and_still_readable(tmp_path):
     m.name = ["a"]
     m.position = [1.0]
     data = serialize_message(m)
-    with pytest.raises(SerdeError):
+    with pytest.raises(SerdeError, match="CDR message size mismatch"):
         get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(data, "sensor_msgs/msg/JointState")
     with BagWriter(tmp_path / "b") as w:
         w.add_topic("/js", "sensor_msgs/msg/JointState")
@@ -571,7 +571,7 @@ def test_refuses_to_overwrite_unless_asked(tmp_path):
         BagWriter(other, overwrite=True)
     assert (other / "thesis.tex").read_text() == "keep me"
     (tmp_path / "file").write_text("x")
-    with pytest.raises(BagExistsError):
+    with pytest.raises(BagExistsError, match="file exists and is not a directory"):
         BagWriter(tmp_path / "file", overwrite=True)
 
 
@@ -881,7 +881,7 @@ def test_recover_an_interrupted_recovery_and_a_bag_killed_before_the_first_chunk
     w._fd = None                                                        # the process "dies"
     report = recover_bag(tmp_path / "early")
     assert report.message_count == 0 and report.messages_per_topic == {"/clock": 0}
-    with pytest.raises(BagEmptyError):
+    with pytest.raises(BagEmptyError, match="the bag holds no messages"):
         read_bag(tmp_path / "early")
     assert bag_summary(tmp_path / "early").topics[0].type == "rosgraph_msgs/msg/Clock"
 
@@ -926,9 +926,9 @@ def test_reader_errors_are_clear(tmp_path, standard_bag):
         f.truncate(1000)
     with pytest.raises(BagTruncatedError, match="eps-sim bag recover"):
         read_bag(cut)
-    with pytest.raises(BagTruncatedError):
+    with pytest.raises(BagTruncatedError, match=r"truncated \(no MCAP footer"):
         bag_summary(cut)
-    with pytest.raises(BagNotFoundError):
+    with pytest.raises(BagNotFoundError, match="no such bag directory"):
         recover_bag(tmp_path / "missing")
 
 

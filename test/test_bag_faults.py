@@ -183,7 +183,8 @@ def check_flip(lay: Layout, tmp: Path, pos: int) -> Tuple[int, int]:
     damaged chunk) -- (0, 0) when no chunk's records were hit."""
     bag = damaged_copy(lay, tmp, pos)
     before = sha(bag)
-    with pytest.raises((BagCorruptError, BagTruncatedError)):
+    with pytest.raises((BagCorruptError, BagTruncatedError),
+                       match=re.escape(f"{bag / 'bag_0.mcap'}: ") + r"(damaged: |truncated \(no MCAP footer)"):
         verify_file(bag / "bag_0.mcap", bag)                      # the damage is seen ...
     report = recover_bag(bag, out=tmp / "fixed")
     assert sha(bag) == before                                       # ... the original is untouched
@@ -313,7 +314,9 @@ def test_truncation_at_many_offsets_keeps_every_complete_chunk(layout, tmp_path)
         (bag / "bag_0.mcap").write_bytes(layout.data[:cut])
         if i % 2:
             (bag / "metadata.yaml").unlink()                        # a crash before metadata.yaml
-        with pytest.raises(BagError):
+        seen = (r"no metadata\.yaml next to bag_0\.mcap: the recording was not closed" if i % 2
+                else r"not an MCAP file" if cut < 8 else r"truncated \(no MCAP footer")
+        with pytest.raises(BagError, match=seen):
             bag_summary(bag)
         if cut < 8:
             with pytest.raises(BagCorruptError, match="not an MCAP file"):

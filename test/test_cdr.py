@@ -416,20 +416,20 @@ def test_clock_layout_equals_protocol_clock_cdr():
 
 
 def test_constructor_and_encode_validation():
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"\('velocity', 'position'\) must be in message order"):
         cdr.JointStateLayout(("a",), fields=("velocity", "position"))   # not message order
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"\('position', 'position'\) must be distinct members"):
         cdr.JointStateLayout(("a",), fields=("position", "position"))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"\('acceleration',\) must be distinct members"):
         cdr.JointStateLayout(("a",), fields=("acceleration",))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="contains a NUL character"):
         cdr.JointStateLayout(("a\x00b",))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="orientation_covariance needs 9 values, got 8"):
         cdr.ImuLayout("b", orientation_covariance=[0.0] * 8)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="twist_covariance needs 36 values, got 37"):
         cdr.OdometryLayout("o", "b", twist_covariance=[0.0] * 37)
     v3 = cdr.Vector3StampedLayout("b")
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="missing 1 required positional argument: 'z'"):
         v3.encode(1, 2, 3.0, 4.0)                      # wrong number of values
     with pytest.raises(struct.error):
         v3.encode(1, -1, 0.0, 0.0, 0.0)                # nanosec is uint32

@@ -68,6 +68,6 @@ def test_a_circle_without_a_radius_names_the_key(tmp_path):
     data = yaml.safe_load(path.read_text())
     del data["driver"]["path"]["radius"]
     path.write_text(yaml.safe_dump(data, sort_keys=False))
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=r"driver\.path\.radius: missing") as err:
         load_scenario(path)
     assert err.value.key == "driver.path.radius"

@@ -4,6 +4,7 @@ shipped assist loss against its printed figures."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -45,7 +46,7 @@ def test_a_bad_criterion_file_is_refused_naming_the_key(tmp_path, change, key, r
     data = {**yaml.safe_load(CRITERION.read_text(encoding="utf-8")), **change}
     path = tmp_path / "criterion.yaml"
     path.write_text(yaml.safe_dump(data), encoding="utf-8")
-    with pytest.raises(ParameterError) as caught:
+    with pytest.raises(ParameterError, match=re.escape(f"{path}: {key}: ") + ".*" + re.escape(reason)) as caught:
         load_criterion(path)
     assert caught.value.key == key and reason in caught.value.reason, str(caught.value)
 

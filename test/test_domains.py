@@ -71,7 +71,7 @@ def test_a_killed_holder_frees_its_id_at_once(tmp_path):
     holder = _holder(1, [7], tmp_path)
     try:
         assert _held_ids(holder) == [7]
-        with pytest.raises(DomainReservationError):
+        with pytest.raises(DomainReservationError, match="no free ROS domain id"):
             reserve_domain([7], tmp_path)
         holder.send_signal(signal.SIGKILL)
         assert holder.wait(timeout=10) == -signal.SIGKILL
@@ -83,7 +83,7 @@ def test_a_killed_holder_frees_its_id_at_once(tmp_path):
 
 def test_release_gives_the_id_back_and_is_idempotent(tmp_path):
     lease = reserve_domain([3], tmp_path)
-    with pytest.raises(DomainReservationError):
+    with pytest.raises(DomainReservationError, match="no free ROS domain id"):
         reserve_domain([3], tmp_path)            # also within one process (a flock per open file)
     lease.release()
     lease.release()
@@ -105,9 +105,9 @@ def test_the_callers_own_ros_domain_id_is_never_handed_out(tmp_path, monkeypatch
     monkeypatch.setenv("ROS_DOMAIN_ID", "5")
     with reserve_domain([5, 6], tmp_path) as lease:
         assert lease.domain_id == 6
-    with pytest.raises(DomainReservationError):
+    with pytest.raises(DomainReservationError, match="no free ROS domain id"):
         reserve_domain([5], tmp_path)
-    with pytest.raises(DomainReservationError):
+    with pytest.raises(DomainReservationError, match="no free ROS domain id"):
         reserve_domain([6], tmp_path, exclude=[6])
 
 

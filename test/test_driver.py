@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import random
+import re
 
 import numpy as np
 import pytest
@@ -85,7 +86,7 @@ def test_slowly_increasing_steer_defaults_to_13_5_deg_per_s_in_angle_mode():
 
 
 def test_slowly_increasing_steer_needs_a_rate_in_torque_mode():
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": rate: missing")) as err:
         make_manoeuvre({"type": "slowly_increasing", "max_amplitude": 3.0}, FILE, "torque")
     assert err.value.key == "rate" and "missing" in err.value.reason
     sis = make_manoeuvre({"type": "slowly_increasing", "max_amplitude": {"value": 3.0, "unit": "N*m"},
@@ -236,51 +237,53 @@ def test_rate_is_the_derivative_of_value(mapping, kinks, window):
 # --------------------------------------------------------------------------- units and errors
 def test_amplitude_unit_must_match_the_mode():
     step_nm = {"type": "step", "amplitude": {"value": 2.0, "unit": "N*m"}}
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError,
+                       match=re.escape("driver.manoeuvre.amplitude: unit is 'N*m', expected 'rad'")) as err:
         make_manoeuvre(step_nm, FILE, "angle", prefix="driver.manoeuvre.")
     assert err.value.key == "driver.manoeuvre.amplitude"
     assert "'N*m'" in err.value.reason and "'rad'" in err.value.reason and "angle mode" in err.value.reason
     assert make_manoeuvre(step_nm, FILE, "torque").value(10.0) == 2.0
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": amplitude: unit is 'rad', expected 'N*m'")) as err:
         make_manoeuvre({"type": "sine", "amplitude": {"value": 0.1, "unit": "rad"}, "frequency": 1.0}, FILE,
                        "torque")
     assert err.value.key == "amplitude"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": rate: unit is 'rad', expected 'rad/s'")) as err:
         make_manoeuvre({"type": "ramp", "rate": {"value": 0.1, "unit": "rad"}, "max_amplitude": 1.0}, FILE, "angle")
     assert err.value.key == "rate" and "'rad/s'" in err.value.reason
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": frequency: unit is 'rad/s', expected 'Hz'")) as err:
         angle({"type": "sine", "amplitude": 0.1, "frequency": {"value": 1.0, "unit": "rad/s"}})
     assert err.value.key == "frequency"
 
 
 def test_unknown_type_lists_the_known_ones():
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError,
+                       match=re.escape("driver.manoeuvre.type: unknown manoeuvre type 'fishhook'")) as err:
         make_manoeuvre({"type": "fishhook"}, FILE, "angle", prefix="driver.manoeuvre.")
     assert err.value.key == "driver.manoeuvre.type"
     for known in ("step", "ramp", "sine", "chirp", "sine_with_dwell", "slowly_increasing", "weave", "constant",
                   "none"):
         assert known in err.value.reason
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": type: missing; known manoeuvre types")) as err:
         angle({"amplitude": 1.0})
     assert err.value.key == "type" and "missing" in err.value.reason
 
 
 def test_missing_unknown_and_out_of_range_keys_are_named():
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape("driver.manoeuvre.amplitude: missing")) as err:
         make_manoeuvre({"type": "sine_with_dwell", "direction": "left"}, FILE, "angle", prefix="driver.manoeuvre.")
     assert err.value.key == "driver.manoeuvre.amplitude" and "missing" in err.value.reason
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": rise: unknown key")) as err:
         angle({"type": "step", "amplitude": 0.1, "rise": 0.1})
     assert err.value.key == "rise" and "unknown" in err.value.reason
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": rise_time: must be > 0 s (got 0)")) as err:
         angle({"type": "step", "amplitude": 0.1, "rise_time": 0.0})
     assert err.value.key == "rise_time"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": amplitude: must be > 0 rad (got -1)")) as err:
         angle({"type": "sine_with_dwell", "amplitude": -1.0})
     assert err.value.key == "amplitude"
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match=re.escape("rate must be non-zero")):
         angle({"type": "ramp", "rate": 0.0, "max_amplitude": 1.0})
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": amplitude: not a number: 'big'")) as err:
         angle({"type": "step", "amplitude": "big"})
     assert err.value.key == "amplitude"
 
@@ -301,22 +304,22 @@ def test_speed_table_interpolates_and_holds():
 
 
 def test_speed_must_be_positive_and_times_increasing():
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape("driver.speed.value: must be >= 0.1 m/s (got 0)")) as err:
         make_speed_profile({"type": "constant", "value": 0.0}, FILE, prefix="driver.speed.")
     assert err.value.key == "driver.speed.value"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape("driver.speed.speed[1]: must be >= 0.1 m/s (got -1)")) as err:
         make_speed_profile({"type": "table", "time": [0, 1, 2], "speed": [10, -1, 5]}, FILE, prefix="driver.speed.")
     assert err.value.key == "driver.speed.speed[1]"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": time[2]: must be > the previous breakpoint")) as err:
         make_speed_profile({"type": "table", "time": [0, 2, 2], "speed": [10, 11, 12]}, FILE)
     assert err.value.key == "time[2]"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": speed: has 3 entries, time has 2")) as err:
         make_speed_profile({"type": "table", "time": [0, 1], "speed": [10, 11, 12]}, FILE)
     assert err.value.key == "speed"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": time: unit is 'ms', expected 's'")) as err:
         make_speed_profile({"type": "table", "time": {"value": [0, 1], "unit": "ms"}, "speed": [10, 11]}, FILE)
     assert err.value.key == "time" and "'ms'" in err.value.reason
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape(": type: unknown speed profile type 'cruise'")) as err:
         make_speed_profile({"type": "cruise", "value": 10.0}, FILE)
     assert err.value.key == "type" and "constant" in err.value.reason and "table" in err.value.reason
 
@@ -597,7 +600,7 @@ def test_closed_loop_driver_is_reproducible_bit_for_bit_and_idempotent_per_step(
     again = driver.step(0, obs).as_tuple()  # the same step twice: same command
     assert first[:2] == again[:2]
     driver.step(1, obs)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=re.escape("step 0 after step 1: steps must not go back")):
         driver.step(0, obs)
     driver.reset()
     assert driver.step(0, obs).as_tuple()[:2] == first[:2]
@@ -605,31 +608,34 @@ def test_closed_loop_driver_is_reproducible_bit_for_bit_and_idempotent_per_step(
 
 def test_driver_config_errors_name_the_key():
     good = swd_config()
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError,
+                       match=re.escape(": driver: give exactly one of 'manoeuvre' (open loop) and 'path'")) as err:
         make_driver_config({**good, "path": dlc_config()["path"]}, FILE)
     assert err.value.key == "driver"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape("driver.mode: missing")) as err:
         make_driver_config({k: v for k, v in good.items() if k != "mode"}, FILE)
     assert err.value.key == "driver.mode"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError,
+                       match=re.escape("driver.mode: must be one of ['angle', 'torque'] (got 'throttle')")) as err:
         make_driver_config({**good, "mode": "throttle"}, FILE)
     assert err.value.key == "driver.mode"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape("driver.brake: unknown key")) as err:
         make_driver_config({**good, "brake": 1.0}, FILE)
     assert err.value.key == "driver.brake"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError,
+                       match=re.escape("driver.manoeuvre.amplitude: unit is 'N*m', expected 'rad'")) as err:
         make_driver_config({**good, "manoeuvre": {"type": "step", "amplitude": {"value": 1, "unit": "N*m"}}}, FILE)
     assert err.value.key == "driver.manoeuvre.amplitude"
     bad_path = dlc_config()
     bad_path["path"] = {**bad_path["path"], "type": "moose_test"}
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape("driver.path.type: unknown path type 'moose_test'")) as err:
         make_driver_config(bad_path, FILE)
     assert err.value.key == "driver.path.type" and "double_lane_change" in err.value.reason
     no_width = dlc_config()
     del no_width["path"]["vehicle_width"]
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape("driver.path.vehicle_width: missing")) as err:
         make_driver_config(no_width, FILE)
     assert err.value.key == "driver.path.vehicle_width"
-    with pytest.raises(ParameterError) as err:
+    with pytest.raises(ParameterError, match=re.escape("driver.speed.value: must be >= 0.1 m/s (got -3)")) as err:
         make_driver_config({**good, "speed": {"type": "constant", "value": -3.0}}, FILE)
     assert err.value.key == "driver.speed.value"

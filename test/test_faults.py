@@ -3,6 +3,7 @@ calculation, a fault's start and end, seeded faults deterministic, bad definitio
 key and reason, and a faulted ROS run equal to the faulted batch run."""
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -420,7 +421,7 @@ def test_a_condition_that_never_holds_leaves_the_run_fault_free(tmp_path, fault_
 ])
 def test_a_bad_fault_definition_is_refused_naming_file_key_and_reason(tmp_path, faults, key, reason):
     path = with_faults(tmp_path, faults)
-    with pytest.raises(ParameterError) as caught:
+    with pytest.raises(ParameterError, match=re.escape(f"{path}: {key}: ") + ".*" + re.escape(reason)) as caught:
         load_scenario(path)
     assert caught.value.key == key and reason in caught.value.reason, str(caught.value)
     proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "batch", str(path), "--out", str(tmp_path / "o")],

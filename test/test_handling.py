@@ -51,11 +51,11 @@ def test_characteristic_and_critical_speed(car, oversteer_body):
     k_os = hd.understeer_gradient(oversteer_body, car.tyres)
     assert k_os == pytest.approx(-0.0024, rel=1e-12)
     assert hd.critical_speed(2.5, k_os) == pytest.approx(math.sqrt(2.5 / 0.0024), rel=1e-12)   # 32.27 m/s
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"a characteristic speed needs understeer \(k_us > 0\); got -"):
         hd.characteristic_speed(2.5, k_os)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"a critical speed needs oversteer \(k_us < 0\); got "):
         hd.critical_speed(2.5, K_US_SEED000)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"a characteristic speed needs understeer \(k_us > 0\); got 0\.0$"):
         hd.characteristic_speed(2.5, 0.0)
 
 

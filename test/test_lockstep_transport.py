@@ -8,6 +8,7 @@ topic prefix (also for /clock: the classes take ``clock_topic`` for this), local
 import itertools
 import math
 import os
+import re
 import threading
 import time
 
@@ -145,15 +146,15 @@ def test_step_stamp_arithmetic_is_exact():
     # float accumulation would drift here; integer ns does not
     k = 123_456_789
     assert protocol.step_to_stamp(k).sec == 123_456 and protocol.step_to_stamp(k).nanosec == 789_000_000
-    with pytest.raises(protocol.OffGridError):
+    with pytest.raises(protocol.OffGridError, match="1000001 ns is not a multiple of dt=1000000 ns"):
         protocol.ns_to_step(1_000_001, DT)
     out = TimeMsg()
     assert protocol.ns_to_stamp(2_500_000_000, out) is out and (out.sec, out.nanosec) == (2, 500_000_000)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="negative sim time"):
         protocol.ns_to_stamp(-1)
     assert protocol.dt_ns_from_seconds(0.001) == 1_000_000
     assert protocol.dt_ns_from_seconds(2.5e-4) == 250_000
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=re.escape("dt=1e-10 s is not a positive whole number of nanoseconds")):
         protocol.dt_ns_from_seconds(1e-10)
     g = protocol.StepGrid(DT)
     assert g.ns(7) == 7_000_000 and g.step(7_000_000) == 7 and g.step_of(g.stamp(7)) == 7
@@ -164,7 +165,7 @@ def test_stamping_rule_and_multirate_helpers():
     # a period-5 producer holds its value: consumer at k uses the latest multiple of 5 <= k-1
     assert [protocol.input_step(k, 5) for k in range(1, 13)] == [0, 0, 0, 0, 0, 5, 5, 5, 5, 5, 10, 10]
     assert protocol.is_due(10, 5) and not protocol.is_due(11, 5) and protocol.is_due(0, 7)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=re.escape("inputs exist only for k >= 1 (step 0 has none)")):
         protocol.input_step(0)
 
 
@@ -179,7 +180,7 @@ def test_cdr_stamp_peek_and_clock_bytes():
     assert wire.clock_cdr(5 * DT) == serialize_message(Clock(clock=protocol.step_to_stamp(5)))
     assert wire.peek_stamp_ns(b"\x00\x01") is None and wire.peek_stamp_ns(b"\x00\x0b" + bytes(12)) is None
     protocol.check_stamped_type(Vector3Stamped)
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="rosgraph_msgs/msg/Clock cannot carry a lockstep stamp"):
         protocol.check_stamped_type(Clock)
     assert wire.type_name_of(Vector3Stamped) == "geometry_msgs/msg/Vector3Stamped"
     assert wire.message_class("geometry_msgs/msg/Vector3Stamped") is Vector3Stamped
@@ -210,7 +211,7 @@ def test_required_topics_bookkeeping():
     c = r.rejected_counts()
     assert c == {"duplicate": {"/a": 2}, "future": {"/a": 1, "/b": 1}, "stale": {"/b": 1}}
     assert r.resent == [2, 0, 0]                                # the copy of step 1 and of step 0
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=re.escape("duplicate required topics in ('/a', '/a')")):
         protocol.RequiredTopics(["/a", "/a"])
     big = protocol.RequiredTopics(["/a", "/gate", "/c"], {"/gate": 100_001, "/c": 7})   # lcm > table
     assert [big.due_at(k) for k in (0, 1, 7, 100_001, 700_007)] == [(0, 1, 2), (0,), (0, 2), (0, 1), (0, 1, 2)]
@@ -449,7 +450,7 @@ def test_missing_participant_reported_with_topic_and_step(ros):
     coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta, tg], dt_ns=DT, timeout_s=0.4,
                         on_timeout="error", clock_topic=ros.clock)
     t0 = time.monotonic()
-    with pytest.raises(LockstepTimeout) as ei:
+    with pytest.raises(LockstepTimeout, match=r"lockstep stalled at step 0 \(t=") as ei:
         ros.loop.spin(timeout_s=10.0)
     waited = time.monotonic() - t0
     assert ei.value.step == 0 and ei.value.topics == [tg]
@@ -466,7 +467,7 @@ def test_the_step0_handshake_has_its_own_longer_timeout(ros):
     ghost.create_publisher(Vector3Stamped, tg, protocol.qos_lockstep_writer())   # never answers
     Coordinator(ros.node("sim_clock"), ros.loop, [ta, tg], dt_ns=DT, timeout_s=0.2, handshake_timeout_s=1.2,
                 on_timeout="error", clock_topic=ros.clock)
-    with pytest.raises(LockstepTimeout) as ei:
+    with pytest.raises(LockstepTimeout, match=r"lockstep stalled at step 0 \(t=") as ei:
         ros.loop.spin(timeout_s=10.0)
     assert ei.value.step == 0 and ei.value.topics == [tg]
     assert 1.2 <= ei.value.report.waited_s < 3.0
@@ -490,7 +491,7 @@ def test_a_lagged_ack_holds_the_barrier_beyond_its_lag_and_at_the_last_step(ros,
     pub = part.create_publisher(Vector3Stamped, tack)
     coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta, f"{tack}:lag=5"], dt_ns=DT, timeout_s=0.3,
                         on_timeout="error", clock_topic=ros.clock, max_steps=max_steps)
-    with pytest.raises(LockstepTimeout) as ei:
+    with pytest.raises(LockstepTimeout, match=rf"lockstep stalled at step {stalled_at} \(t=") as ei:
         ros.loop.spin(timeout_s=10.0)
     assert coord.completed == stalled_at - 1 and not coord.done
     assert ei.value.step == stalled_at and ei.value.topics == [tack]
@@ -922,7 +923,8 @@ def test_a_tick_ahead_names_a_second_publisher_of_the_participants_output(ros):
     clock_pub.publish(Clock(clock=protocol.step_to_stamp(0)))
     spin_until(ros, lambda: b.steps_computed == 1)
     clock_pub.publish(Clock(clock=protocol.step_to_stamp(5)))          # ahead of step 1
-    with pytest.raises(protocol.LockstepIntegrityError) as err:
+    with pytest.raises(protocol.LockstepIntegrityError,
+                       match=re.escape(f"foreign tick sample on {ros.clock} at step 1: stamped step 5")) as err:
         ros.loop.spin(timeout_s=5.0)
     text = str(err.value)
     assert "ahead of step 1" in text and f"{tb} has a second publisher" in text and "foreign_b" in text, text

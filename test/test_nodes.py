@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 from geometry_msgs.msg import TwistStamped, WrenchStamped
@@ -100,7 +101,8 @@ def test_vehicle_body_computes_step_k_only_from_inputs_stamped_k_minus_1(ctx):
         h.tick(0)
         h.wait_for(topics.ODOM, 0)
         h.tick(1)  # tick first, inputs later: order must not matter
-        with pytest.raises(HarnessTimeout):
+        with pytest.raises(HarnessTimeout,
+                           match=re.escape(f"not within 0.3 s: no message on {topics.ODOM} stamped step 1")):
             h.wait_for(topics.ODOM, 1, timeout_s=0.3)
         h.publish(topics.SPEED_COMMAND, speed_command(), 0)
         h.publish(topics.STEERING_JOINTS, joint_states(0.02), 0)
@@ -134,7 +136,8 @@ def test_bad_messages_are_rejected_counted_and_change_nothing(ctx, bad, kind):
         h.publish(topics.STEERING_JOINTS, msg, 0)
         h.publish(topics.SPEED_COMMAND, speed_command(), 0)
         h.tick(1)
-        with pytest.raises(HarnessTimeout):
+        with pytest.raises(HarnessTimeout,
+                           match=re.escape(f"not within 0.3 s: no message on {topics.ODOM} stamped step 1")):
             h.wait_for(topics.ODOM, 1, timeout_s=0.3)
         assert node.lockstep.rejected_by_topic[topics.STEERING_JOINTS][kind] == 1
         h.publish(topics.STEERING_JOINTS, joint_states(0.01), 0)  # the good sample of step 0

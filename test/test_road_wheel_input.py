@@ -2,6 +2,8 @@
 steering rigid (SteeringColumn rigid), so the linear bicycle follows its textbook equations exactly."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import yaml
@@ -82,7 +84,7 @@ def _write(data) -> "Path":
 ])
 def test_a_road_wheel_input_the_model_cannot_take_is_one_error(change, key, why):
     driver = dict(yaml.safe_load(SCENARIO.read_text())["driver"], **change)
-    with pytest.raises(ParameterError) as caught:
+    with pytest.raises(ParameterError, match=re.escape(f"my.yaml: {key}: ") + ".*" + re.escape(why)) as caught:
         make_driver_config(driver, "my.yaml")
     assert caught.value.key == key and why in caught.value.reason and caught.value.file == "my.yaml"
 
@@ -134,7 +136,7 @@ def test_the_rate_limit_caps_the_commanded_angle_rate_and_reaches_the_manoeuvres
 ])
 def test_a_rate_limit_the_driver_cannot_apply_is_one_error(change, key, why):
     driver = dict(yaml.safe_load(SCENARIO.read_text())["driver"], **change)
-    with pytest.raises(ParameterError) as caught:
+    with pytest.raises(ParameterError, match=re.escape(f"my.yaml: {key}: ") + ".*" + re.escape(why)) as caught:
         make_driver_config(driver, "my.yaml")
     assert caught.value.key == key and why in caught.value.reason, caught.value
 

@@ -360,7 +360,7 @@ def test_the_console_script_says_it_in_one_line(tmp_path):
 
 
 def test_run_help_documents_the_exit_statuses(capsys):
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit, match="^0$"):                    # --help exits with status 0
         cli.main(["run", "--help"])
     text = capsys.readouterr().out
     for status in ("0", "1", "2", "3", "4", "124", "128+N"):

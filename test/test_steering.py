@@ -424,13 +424,13 @@ def test_reset_and_invalid_arguments(seed: SteeringParams) -> None:
     col.step(0.1, 0.2, 1.0, 3.0)
     SteeringColumn.step(twin, 0.1, 0.2, 1.0, 3.0)  # the class method reaches the same variant
     assert twin.state == col.state and twin.handwheel_torque == col.handwheel_torque
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"handwheel_mode must be one of .* \(got 'position'\)"):
         SteeringColumn(seed, DT, "position", "current")
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"motor_mode must be one of .* \(got 'pwm'\)"):
         SteeringColumn(seed, DT, "torque", "pwm")
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"dt must be > 0 s \(got 0\.0\)"):
         SteeringColumn(seed, 0.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"substeps must be >= 1 \(got 0\)"):
         SteeringColumn(with_(seed, column_coulomb_friction=1.0), DT, substeps=0)
 
 

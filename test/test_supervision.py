@@ -4,6 +4,7 @@ ramp, a fault-free run untouched, the states on /eps/status equal to the batch r
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -180,7 +181,7 @@ def controller_file(tmp_path: Path, **changes) -> Path:
 ])
 def test_a_bad_supervision_section_is_refused_naming_file_key_and_reason(tmp_path, changes, key, reason):
     path = controller_file(tmp_path, **changes)
-    with pytest.raises(ParameterError) as caught:
+    with pytest.raises(ParameterError, match=re.escape(f": {key}: ") + ".*" + re.escape(reason)) as caught:
         load_assist_params(path)
     assert caught.value.key == key and reason in caught.value.reason, str(caught.value)
 

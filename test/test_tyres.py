@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +45,7 @@ def test_linear_force_and_moment_values() -> None:
 @pytest.mark.parametrize("kwargs", [dict(cornering_stiffness=0.0), dict(cornering_stiffness=1e4, camber_stiffness=-1.0),
                                     dict(cornering_stiffness=1e4, pneumatic_trail=-0.01)])
 def test_linear_rejects_impossible_parameters(kwargs: dict) -> None:
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=f"^{list(kwargs)[-1]} must be "):     # the last argument is the bad one
         LinearAxleTyre(**kwargs)
 
 
@@ -260,7 +261,7 @@ def test_mf_lifted_axle_and_tyre_count(shipped: MagicFormulaCoefficients) -> Non
     single = MagicFormulaAxleTyre(shipped, tyres_per_axle=1)
     fy1, mz1 = single.lateral(0.07, 4500.0, 0.01)
     assert tyre.lateral(0.07, 9000.0, 0.01) == pytest.approx((2 * fy1, 2 * mz1), rel=1e-12)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"tyres_per_axle must be an integer >= 1 \(got 0\)"):
         MagicFormulaAxleTyre(shipped, tyres_per_axle=0)
 
 
@@ -294,7 +295,7 @@ def _delete_pdy1(d: dict) -> None:
 ])
 def test_bad_coefficient_files_name_file_and_key(tmp_path: Path, edit, key: str) -> None:
     path = write_modified(tmp_path, edit)
-    with pytest.raises(ParameterError) as info:
+    with pytest.raises(ParameterError, match=re.escape(f"{path}: {key}: ")) as info:
         load_magic_formula(path)
     assert info.value.key == key
     assert str(path) in str(info.value) and key in str(info.value)
@@ -349,7 +350,7 @@ def test_read_tir_refuses_mf61_and_bad_values(tmp_path: Path, shipped: MagicForm
     bad = tmp_path / "bad.tir"
     write_tir(shipped, bad)
     bad.write_text(bad.read_text().replace("PCY1                     = 1.193", "PCY1                     = 'x'"))
-    with pytest.raises(ParameterError) as info:
+    with pytest.raises(ParameterError, match=re.escape(f"{bad}: LATERAL_COEFFICIENTS.PCY1: not a number: 'x'")) as info:
         read_tir(bad)
     assert info.value.key == "LATERAL_COEFFICIENTS.PCY1" and str(bad) in str(info.value)
 
@@ -470,7 +471,7 @@ def test_a_vehicle_with_simple_magic_formula_tyres_builds_them_from_its_file(tmp
 ])
 def test_a_bad_simple_magic_formula_coefficient_names_file_and_key(tmp_path: Path, edit, key, why) -> None:
     path = simple_mf_vehicle(tmp_path, **edit)
-    with pytest.raises(ParameterError) as info:
+    with pytest.raises(ParameterError, match=re.escape(f"{path}: {key}: ") + ".*" + re.escape(why)) as info:
         load_vehicle(path)
     assert info.value.key == key and why in info.value.reason and str(path) in str(info.value), info.value
 

@@ -227,8 +227,10 @@ def add_fit_parsers(sub: Any) -> None:
                    help="worker processes for the Jacobian's replays (default: the CPUs; 1: none)")
     p.set_defaults(func=cmd_fit)
 
+    from ..cli import GENERIC_EXIT_STATUSES
     p = sub.add_parser("validate", help="replay recorded bags with a vehicle/controller and score the match",
-                       epilog=quantities_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
+                       epilog=quantities_epilog() + "\n\n" + GENERIC_EXIT_STATUSES,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("bags", nargs="*", metavar="BAG", help="the simulator's own bags (foreign bags: --spec)")
     p.add_argument("--vehicle", default=None, help="vehicle file (default with --spec: the spec's)")
     p.add_argument("--controller", default=None, help="controller file, or none (default with --spec: the spec's)")
