@@ -38,6 +38,25 @@ def fault_scenario(tmp_path: Path, faults, name: str = "faulted.yaml", controlle
     path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
     return path
 
+def doc_golden(name: str, doc: Path = REPO / "docs" / "STABILITY.md"):
+    """The numbers a document states for ``name`` (written ``0.0496 / 0.0566<!-- golden NAME -->``), as a
+    pytest.approx to the document's own rounding (half a unit of each number's last digit): the document
+    is the one source of its numbers, a test reads them instead of restating them."""
+    import re
+
+    import pytest
+    number = r"[-+]?\d[\d.]*(?:[eE][-+]?\d+)?"
+    found = re.findall(rf"((?:{number}\s*/\s*)*{number})<!-- golden {re.escape(name)} -->",
+                       doc.read_text(encoding="utf-8"))
+    if len(found) != 1:
+        raise LookupError(f"{doc}: {len(found)} goldens named {name!r} (need one)")
+    texts = [t.strip() for t in found[0].split("/")]
+    values = [float(t) for t in texts]
+    half_units = [0.5 * 10.0 ** -len(t.split(".")[1]) if "." in t else 0.5 for t in texts]
+    approx = [pytest.approx(v, abs=h * (1 + 1e-9)) for v, h in zip(values, half_units)]
+    return approx[0] if len(approx) == 1 else approx
+
+
 _test_leases: list[DomainLease] = []
 
 

@@ -586,11 +586,14 @@ def test_linearisation_matches_the_controller(default_params, steering, torque: 
     assert not controller.saturated
 
 
-@pytest.mark.parametrize("speed, driver_torque", [(0.0, 3.0), (10.0, 2.0), (0.0, 8.0)])
+@pytest.mark.parametrize("speed, driver_torque", [(0.0, 3.0), (10.0, 2.0), (0.0, 8.0), (10.0, 0.5), (10.0, 1.5)],
+                         ids=["parking", "fading-out-return", "parking-high-torque", "full-return", "half-return"])
 def test_default_controller_settles_in_closed_loop(default_params, steering, speed: float,
                                                    driver_torque: float) -> None:
     """The real controller on the 2-mass plant (hands off, driver torque step) settles at the
-    static balance K_road th_c = T_s + assist(T_s), with T_s = driver torque."""
+    static balance K_road th_c = T_s + assist(T_s) + T_return(th_c), with T_s = driver torque and the
+    active return of the controller file's formula (eps_sim.control.assist, module docstring):
+    T_return = -K_r th_c fade_v fade_T, the fades linear from their start to their full value."""
     road = 50.0
     a, b = plant(steering, road, DRIVERS["hands_off"])
     ad, bd = zoh_discretise(a, b, DT)
@@ -606,6 +609,11 @@ def test_default_controller_settles_in_closed_loop(default_params, steering, spe
     torsion = k_s * (x[0] - x[2])
     assert torsion == pytest.approx(driver_torque, abs=1e-3)
     assist = min(default_params.boost_curve.assist_torque(driver_torque, speed), default_params.assist_torque_limit)
-    centring = controller.return_component
-    assert x[2] == pytest.approx((driver_torque + assist + centring) / road, abs=1e-3)
+    ret = default_params.active_return
+    fade_v = min(max((speed - ret.fade_in_start_speed) / (ret.fade_in_full_speed - ret.fade_in_start_speed), 0.0), 1.0)
+    fade_t = min(max(1.0 - (driver_torque - ret.torque_threshold) / ret.torque_fade_width, 0.0), 1.0)
+    # K_road th = T_s + assist - K_r fade_v fade_t th, solved for th (the return's limit is not reached here)
+    expected = (driver_torque + assist) / (road + ret.gain * fade_v * fade_t)
+    assert ret.gain * fade_v * fade_t * abs(expected) < ret.torque_limit
+    assert x[2] == pytest.approx(expected, abs=1e-3 * max(abs(expected), 1e-3))
     assert abs(x[1]) < 1e-4 and abs(x[3]) < 1e-4

@@ -39,6 +39,7 @@ from eps_sim.stability.fit import fit_damped_sinusoid, zero_crossing_estimate
 from eps_sim.stability.gains import boost_curve_slope, controller_gains
 from eps_sim.stability.model import LinearModel
 from eps_sim.stability.seed001 import PAPER_CRITICAL_SPEED, printed_closed_form_speed, printed_system
+from helpers import doc_golden
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -242,7 +243,7 @@ def test_seed001_printed_system_is_block_triangular_and_stable(seed001) -> None:
         assert np.sum(np.abs(values) < 1e-9) == 1
         assert np.max(values[np.abs(values) >= 1e-9].real) < 0.0
     # the printed closed-form speed condition, evaluated as printed, is not 33.14 m/s either
-    assert printed_closed_form_speed(seed001) == pytest.approx(57.04, abs=0.01)
+    assert printed_closed_form_speed(seed001) == doc_golden("printed_closed_form_speed")
 
 
 def handwheel_mode(vehicle: VehicleParams, controller, speed: float, options: StabilityOptions | None = None):
@@ -252,14 +253,14 @@ def handwheel_mode(vehicle: VehicleParams, controller, speed: float, options: St
 def test_effect_of_handwheel_damping_on_the_printed_set(seed001) -> None:
     """B_h does not create or move a critical speed here: it damps the 10 Hz handwheel mode."""
     zetas = []
-    for b_h in (0.0, 0.0261, 0.1):
+    for b_h in (0.0, 0.0261, 0.1, 0.5, 1.0):
         vehicle = steering_variant(seed001, handwheel_damping=b_h)
         assert critical_speeds(vehicle, None, grid=SPEEDS) == []
         mode = handwheel_mode(vehicle, None, 30.0)
         expected = [s for s in eigvals(hand_assembled_seed001(30.0, b_h=b_h)) if s.imag > 50.0][0]
         assert mode.eigenvalue == pytest.approx(expected, rel=1e-9)
         zetas.append(mode.damping_ratio)
-    assert zetas == pytest.approx([0.0497, 0.0566, 0.0762], abs=2e-4)
+    assert zetas == doc_golden("handwheel_mode_zeta")          # docs/STABILITY.md §5.3, each to its rounding
     # the handwheel mode needs a negative B_h to go unstable, at about -0.185 N*m*s/rad at any speed
     mp = stability_map(seed001, None, None, [1.0, 30.0, 60.0], "damping", np.linspace(-0.3, 0.1, 21))
     for _, values in mp.boundary:
@@ -404,7 +405,7 @@ def test_release_oscillates_at_the_predicted_handwheel_mode(name, seed001) -> No
     assert fitted.rms_residual < 1e-3
     assert_mode_close(fitted, predicted)
     assert_mode_close(rough, predicted, tolerance=0.05)     # zero crossings + log decrement, coarser
-    # the check can fail: the model without handwheel damping predicts zeta 0.0497, 12 % off
+    # the check can fail: the model without handwheel damping predicts zeta 0.0496, 12 % off
     wrong = handwheel_mode(steering_variant(seed001, handwheel_damping=0.0), None, 30.0)
     assert abs(fitted.damping_ratio / wrong.damping_ratio - 1.0) > 0.05
 
@@ -436,7 +437,7 @@ def test_lightly_damped_steer_yaw_mode_and_its_critical_speed_in_the_simulator(s
     fitted = fit_damped_sinusoid(t[window], r[window])
     sampled = modes_of(linear_model(vehicle, None, 30.0, StabilityOptions(delay="discrete")))[0]
     continuous = modes_of(linear_model(vehicle, None, 30.0))[0]
-    assert sampled.name == "column" and sampled.frequency_hz == pytest.approx(1.048, abs=1e-3)
+    assert sampled.name == "column" and sampled.frequency_hz == doc_golden("steer_yaw_mode_hz")
     assert_mode_close(fitted, sampled, tolerance=0.01)
     assert abs(fitted.damping_ratio / continuous.damping_ratio - 1.0) > 0.03
     crit = critical_speed(vehicle, None, StabilityOptions(delay="discrete"), speed_range=(20.0, 50.0), samples=31)
