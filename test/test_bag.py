@@ -579,7 +579,12 @@ def test_unwritable_directory_raises_bag_write_error(tmp_path):
     (tmp_path / "plainfile").write_text("x")
     with pytest.raises(BagWriteError, match="cannot create bag directory"):
         BagWriter(tmp_path / "plainfile" / "bag")
-    if os.geteuid() != 0:                                               # root ignores permissions
+    # a directory nobody may create one in, root included: sysfs refuses mkdir (EPERM; EROFS where /sys is
+    # mounted read-only, as in Docker), so the refusal path runs as root here and in the image too
+    with pytest.raises(BagWriteError, match="cannot create bag directory /sys/eps_sim_bag: "
+                                            "(Operation not permitted|Read-only file system|Permission denied)"):
+        BagWriter(Path("/sys/eps_sim_bag"))
+    if os.geteuid() != 0:                                               # root ignores file modes
         ro = tmp_path / "ro"
         ro.mkdir()
         ro.chmod(0o500)
