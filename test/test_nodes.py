@@ -93,6 +93,13 @@ def test_vehicle_body_steps_like_the_part(ctx):
         node.close()
 
 
+def took_tick(h: StepHarness, node, k: int) -> None:
+    """Spin until the in-process ``node`` has taken /clock k (its clock is at step k): a "no output"
+    check after it cannot pass merely because the node had not got round to the tick yet."""
+    h.spin_until(lambda: node.get_clock().now().nanoseconds >= k * h.dt_ns, 5.0,
+                 lambda: f"the node never took /clock {k} (its clock: {node.get_clock().now().nanoseconds} ns)")
+
+
 def test_vehicle_body_computes_step_k_only_from_inputs_stamped_k_minus_1(ctx):
     node = make_vehicle(ctx)
     h = vehicle_harness(node)
@@ -101,6 +108,7 @@ def test_vehicle_body_computes_step_k_only_from_inputs_stamped_k_minus_1(ctx):
         h.tick(0)
         h.wait_for(topics.ODOM, 0)
         h.tick(1)  # tick first, inputs later: order must not matter
+        took_tick(h, node, 1)             # the positive barrier: the node has the tick, so its silence counts
         with pytest.raises(HarnessTimeout,
                            match=re.escape(f"not within 0.3 s: no message on {topics.ODOM} stamped step 1")):
             h.wait_for(topics.ODOM, 1, timeout_s=0.3)
@@ -136,6 +144,7 @@ def test_bad_messages_are_rejected_counted_and_change_nothing(ctx, bad, kind):
         h.publish(topics.STEERING_JOINTS, msg, 0)
         h.publish(topics.SPEED_COMMAND, speed_command(), 0)
         h.tick(1)
+        took_tick(h, node, 1)
         with pytest.raises(HarnessTimeout,
                            match=re.escape(f"not within 0.3 s: no message on {topics.ODOM} stamped step 1")):
             h.wait_for(topics.ODOM, 1, timeout_s=0.3)
