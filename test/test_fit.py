@@ -344,7 +344,7 @@ def test_a_bad_spec_or_bag_is_one_line_naming_the_key(small_bags, tmp_path, chan
     out = tmp_path / "out"
     printed = refusal(eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(out)))
     assert printed.startswith("eps-sim fit: error: ") and line in printed, printed
-    assert not list(out.glob("*_fitted.yaml")) and not (out / "report.json").exists()
+    assert not out.exists()                       # bad input writes nothing, not even the directory
 
 
 def copy_bag(source: Path, target: Path, keep=lambda topic, t_s: True, change=lambda topic, message: None) -> Path:

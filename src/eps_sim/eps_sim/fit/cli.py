@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -33,19 +35,23 @@ def _refusing(command: str, run: Any, args: argparse.Namespace) -> int:
 
 
 def _out_dir(out: str) -> Path:
+    """``--out``, checked (it is created only once there is something to write into it)."""
     from ..outdir import OutputDirError, check_out_dir
     path = Path(out)
     try:
         check_out_dir(path)
-        path.mkdir(parents=True, exist_ok=True)
-    except (OutputDirError, OSError) as exc:
+    except OutputDirError as exc:
         raise CliError(f"--out {exc}") from None
     return path
 
 
-def _problem(spec: Any, out: Path) -> Any:
-    from .problem import FitProblem
-    return FitProblem(spec, out)
+def _create(out: Path, work: Path) -> None:
+    """Create ``out`` and put the replay's base scenario into it (from the work directory)."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(work / "replay_base.yaml", out / "replay_base.yaml")
+    except OSError as exc:
+        raise CliError(f"--out {out}: cannot be written ({exc.strerror or exc})") from None
 
 
 class _Shown:
@@ -72,13 +78,19 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _fit(args: argparse.Namespace) -> int:
-    from .. import progress
-    from .output import fit_markdown, fit_report, plot_segments, write_fitted_files, write_json
-    from .solve import fit
     from .spec import load_spec
     out = _out_dir(args.out)
     spec = load_spec(args.spec, bag_dir=args.bag_dir)
-    problem = _problem(spec, out)
+    with tempfile.TemporaryDirectory(prefix="eps_sim_fit_") as work:   # bad input writes nothing into --out
+        return _fit_in(args, spec, out, Path(work))
+
+
+def _fit_in(args: argparse.Namespace, spec: Any, out: Path, work: Path) -> int:
+    from .. import progress
+    from .output import fit_markdown, fit_report, plot_segments, write_fitted_files, write_json
+    from .problem import FitProblem
+    from .solve import fit
+    problem = FitProblem(spec, work)
     train_s = sum(problem.segments[i].steps * problem.dt for i in problem.train)
     print(f"{spec.name}: {len(problem.parameters)} parameter(s), {len(problem.train)} train / {len(problem.test)} "
           f"test segment(s), {train_s:g} s of train data at {problem.dt * 1e3:g} ms")
@@ -92,6 +104,7 @@ def _fit(args: argparse.Namespace) -> int:
         if which:
             for label in runs:
                 scores[f"{role}:{label}"] = problem.score([runs[label][i] for i in which], which)
+    _create(out, work)
     files = write_fitted_files(problem, result, out) if result.converged else []
     command = shlex.join(["eps-sim", *sys.argv[1:]])
     report = fit_report(problem, result, scores, files, command)
@@ -174,13 +187,19 @@ def _validation_spec(args: argparse.Namespace) -> Any:
 
 
 def _validate(args: argparse.Namespace) -> int:
+    out = _out_dir(args.out)
+    spec = _validation_spec(args)
+    with tempfile.TemporaryDirectory(prefix="eps_sim_validate_") as work:
+        return _validate_in(spec, out, Path(work))
+
+
+def _validate_in(spec: Any, out: Path, work: Path) -> int:
     import datetime
 
     from .output import plot_segments, validation_markdown, write_json
+    from .problem import FitProblem
     from .signals import QUANTITIES
-    out = _out_dir(args.out)
-    spec = _validation_spec(args)
-    problem = _problem(spec, out)
+    problem = FitProblem(spec, work)
     every = list(range(len(problem.segments)))
     simulated = problem.simulate([], every)
     offsets = problem.estimate_offsets(simulated, every)      # the spec's ``offset: fit`` outputs
@@ -195,6 +214,7 @@ def _validate(args: argparse.Namespace) -> int:
               "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
               "vehicle": str(spec.vehicle), "controller": str(spec.controller or "none"),
               "segments": [s.label for s in problem.segments], "estimated_offsets": offsets, "scores": scores}
+    _create(out, work)
     write_json(out / "validation.json", report)
     (out / "validation.md").write_text(validation_markdown(report), encoding="utf-8")
     plot_segments(problem, {"simulated": simulated}, out / "plots")
