@@ -217,6 +217,6 @@ def test_hung_participant_times_out_naming_topic_and_step(tmp_path):
     result = run_scenario(scenario, tmp_path, participants=("driver_input", "steering_plant", "vehicle_body"),
                           extra_required=[topics.MOTOR_COMMAND], record=False, env=isolated_env(),
                           wall_timeout_s=120, sim_clock_params=["discovery_timeout:=3.0"])
-    assert result.returncode != 0
+    assert result.returncode == 3, result.message          # lockstep timeout (sim_clock), not just non-zero
     assert "sim_clock" in result.failed
     assert topics.MOTOR_COMMAND in result.message
