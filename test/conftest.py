@@ -1,10 +1,14 @@
-"""Markers and ROS isolation of the suite.
+"""Markers, ROS isolation and the shared fixtures of the suite.
 
 Markers (registered in pytest.ini): ``ros`` — the test starts ROS (an rclpy context, nodes, or
 simulator processes); ``slow`` — a whole simulator run, a report or a package build. A module whose
 every test starts ROS says so with a module-level ``pytestmark``, a single test with
 ``@pytest.mark.ros``; a test using one of :data:`ROS_FIXTURES` (the eps_sim plugin's and this suite's
 fixtures that start ROS) is marked here. ``python -m pytest -m "not ros"`` runs the pure tests alone.
+
+The shipped vehicles, loaded once for the session (their parameters are frozen dataclasses):
+``seed000`` and ``seed001`` (:class:`~eps_sim.params.vehicle.VehicleParams`), ``seed001_steering``.
+Helpers the modules share live in ``helpers.py``; no test module imports another.
 
 A ``ros`` test runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, restored after it; the domains
 :func:`helpers.isolated_env` reserved for it are released once it is torn down. A test that is not
@@ -15,7 +19,10 @@ from __future__ import annotations
 import pytest
 import rclpy.context
 
-import helpers
+pytest.register_assert_rewrite("helpers")   # its asserts report like the tests' own (before the import)
+
+import helpers  # noqa: E402
+from eps_sim.params.vehicle import SteeringParams, VehicleParams, load_vehicle  # noqa: E402
 
 ROS_FIXTURES = frozenset({
     "ros_context", "ros_node", "ros_executor", "sim_clock", "sim_nodes", "topic_capture", "node_replay",  # plugin
@@ -24,6 +31,11 @@ ROS_FIXTURES = frozenset({
     "recorded",    # test_player: the short step steer run and recorded
 })
 SLOW_FIXTURES = frozenset({"step_runs", "recorded", "colcon_install"})
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    from eps_sim.models.integrators import one_blas_thread
+    one_blas_thread()    # as eps-sim's commands do: the batch runs in this process take tiny expm's
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
@@ -51,3 +63,22 @@ def _ros_isolation(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPat
         monkeypatch.setattr(helpers, "reserve_domain", _unmarked("starts ROS processes", request.node.nodeid))
     yield
     helpers.release_test_domains()
+
+
+@pytest.fixture(scope="session")
+def seed000() -> VehicleParams:
+    """The seed-000 car (config/vehicles/seed000_luo2020.yaml)."""
+    return load_vehicle(helpers.SEED000)
+
+
+@pytest.fixture(scope="session")
+def seed001() -> VehicleParams:
+    """The seed-001 car (config/vehicles/seed001_ning2013.yaml)."""
+    return load_vehicle(helpers.SEED001)
+
+
+@pytest.fixture(scope="session")
+def seed001_steering(seed001: VehicleParams) -> SteeringParams:
+    """Seed-001 steering: J_h 0.0298, B_h 0.0261, K_s 115, J_c 0.0044, B_c 0.3, J_m 5e-5, B_m 0.02,
+    G_a 30, G_b 15, R 0.15, K_e = K_a = 0.02, L = 0."""
+    return seed001.steering

@@ -21,17 +21,12 @@ import yaml
 from eps_sim.control import (AssistController, BoostCurve, SpeedSchedule, TableError, assist_params_from_mapping,
                              first_order_gain, load_assist_params)
 from eps_sim.models.integrators import zoh_discretise
-from eps_sim.params import ParameterError, SteeringParams, load_vehicle
+from eps_sim.params import ParameterError, SteeringParams
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 DEFAULT_FILE = CONFIG / "controllers" / "column_eps_default.yaml"
 MANUAL_FILE = CONFIG / "controllers" / "manual.yaml"
 DT = 0.001
-
-
-@pytest.fixture(scope="module")
-def steering() -> SteeringParams:
-    return load_vehicle(CONFIG / "vehicles" / "seed001_ning2013.yaml").steering
 
 
 @pytest.fixture(scope="module")
@@ -146,8 +141,8 @@ def test_speed_schedule_interpolates_and_clamps() -> None:
 # Controller terms
 # --------------------------------------------------------------------------------------------
 
-def test_boost_through_the_controller_is_current_over_torque_per_amp(steering) -> None:
-    controller = AssistController(assist_params_from_mapping(controller_mapping()), steering, DT)
+def test_boost_through_the_controller_is_current_over_torque_per_amp(seed001_steering) -> None:
+    controller = AssistController(assist_params_from_mapping(controller_mapping()), seed001_steering, DT)
     command = settled(controller, 2.0, 0.0)
     assert controller.boost_component == pytest.approx(10.0)
     assert command == pytest.approx(10.0 / (30.0 * 0.02))          # i = T / (G_a K_a)
@@ -158,9 +153,9 @@ def test_boost_through_the_controller_is_current_over_torque_per_amp(steering) -
     assert settled(controller, 2.0, -20.0) == pytest.approx(settled(controller, 2.0, 20.0))
 
 
-def test_assist_torque_limit(steering) -> None:
+def test_assist_torque_limit(seed001_steering) -> None:
     controller = AssistController(assist_params_from_mapping(controller_mapping(assist_torque_limit=9.0)),
-                                  steering, DT)
+                                  seed001_steering, DT)
     settled(controller, 2.0, 0.0)                                    # boost 10 N*m > 9
     assert controller.boost_component == pytest.approx(10.0)
     assert controller.assist_torque_column == pytest.approx(9.0)
@@ -172,9 +167,9 @@ def test_assist_torque_limit(steering) -> None:
     assert controller.assist_torque_column == pytest.approx(4.0) and not controller.saturated
 
 
-def test_current_limit(steering) -> None:
+def test_current_limit(seed001_steering) -> None:
     controller = AssistController(assist_params_from_mapping(controller_mapping(current_limit=5.0)),
-                                  steering, DT)
+                                  seed001_steering, DT)
     command = settled(controller, -2.0, 0.0)                         # wants -10 N*m = -16.7 A
     assert command == -5.0
     assert controller.assist_torque_column == pytest.approx(-3.0)    # 5 A x 0.6 N*m/A
@@ -183,9 +178,9 @@ def test_current_limit(steering) -> None:
     assert not controller.saturated
 
 
-def test_damping_opposes_column_rate(steering) -> None:
+def test_damping_opposes_column_rate(seed001_steering) -> None:
     mapping = controller_mapping(damping={"speed_breakpoints": [0.0, 20.0], "gain": [0.2, 0.6]})
-    controller = AssistController(assist_params_from_mapping(mapping), steering, DT)
+    controller = AssistController(assist_params_from_mapping(mapping), seed001_steering, DT)
     settled(controller, 0.0, 10.0, rate=2.0)
     assert controller.damping_component == pytest.approx(-0.4 * 2.0)    # gain 0.4 at 10 m/s
     assert controller.assist_torque_column == pytest.approx(-0.8)
@@ -201,8 +196,8 @@ def return_controller(steering) -> AssistController:
     return AssistController(assist_params_from_mapping(mapping), steering, DT)
 
 
-def test_return_pulls_toward_centre(steering) -> None:
-    controller = return_controller(steering)
+def test_return_pulls_toward_centre(seed001_steering) -> None:
+    controller = return_controller(seed001_steering)
     settled(controller, 0.0, 10.0, angle=0.5)
     assert controller.return_component == pytest.approx(-1.0)             # -2 N*m/rad x 0.5 rad
     settled(controller, 0.0, 10.0, angle=-0.25)
@@ -211,23 +206,23 @@ def test_return_pulls_toward_centre(steering) -> None:
     assert controller.return_component == pytest.approx(-3.0)             # torque limit
 
 
-def test_return_fades_in_with_speed(steering) -> None:
-    controller = return_controller(steering)
+def test_return_fades_in_with_speed(seed001_steering) -> None:
+    controller = return_controller(seed001_steering)
     for speed, fade in ((0.0, 0.0), (1.0, 0.0), (2.0, 0.25), (3.0, 0.5), (5.0, 1.0), (30.0, 1.0)):
         settled(controller, 0.0, speed, angle=0.5)
         assert controller.return_component == pytest.approx(-1.0 * fade), speed
 
 
-def test_return_fades_out_with_driver_torque(steering) -> None:
-    controller = return_controller(steering)
+def test_return_fades_out_with_driver_torque(seed001_steering) -> None:
+    controller = return_controller(seed001_steering)
     for torque, fade in ((0.5, 1.0), (1.0, 1.0), (2.0, 0.5), (-2.5, 0.25), (3.0, 0.0), (5.0, 0.0)):
         settled(controller, torque, 10.0, angle=0.5)
         assert controller.return_component == pytest.approx(-1.0 * fade, abs=1e-12), torque
 
 
-def test_inertia_compensation_follows_column_acceleration(steering) -> None:
+def test_inertia_compensation_follows_column_acceleration(seed001_steering) -> None:
     mapping = controller_mapping(inertia_compensation={"gain": 0.01, "acceleration_filter_cutoff": 40.0})
-    controller = AssistController(assist_params_from_mapping(mapping), steering, DT)
+    controller = AssistController(assist_params_from_mapping(mapping), seed001_steering, DT)
     acceleration = 20.0                                               # rad/s^2, constant
     controller.step(0.0, 0.0, 0.0, 0.0, 0.0)
     assert controller.inertia_component == 0.0                        # first step: no difference yet
@@ -244,16 +239,16 @@ def test_inertia_compensation_follows_column_acceleration(steering) -> None:
     assert controller.column_acceleration == pytest.approx(expected, rel=1e-12)
 
 
-def test_inertia_gain_above_column_inertia_is_refused(steering) -> None:
+def test_inertia_gain_above_column_inertia_is_refused(seed001_steering) -> None:
     mapping = controller_mapping(inertia_compensation={"gain": 0.05, "acceleration_filter_cutoff": 40.0})
     with pytest.raises(ValueError, match="inertia"):                  # J_c + G_a^2 J_m = 0.0494
-        AssistController(assist_params_from_mapping(mapping), steering, DT)
+        AssistController(assist_params_from_mapping(mapping), seed001_steering, DT)
 
 
-def test_torque_filter_step_response_is_exact(steering) -> None:
+def test_torque_filter_step_response_is_exact(seed001_steering) -> None:
     cutoff = 50.0
     controller = AssistController(assist_params_from_mapping(controller_mapping(
-        torque_sensor_cutoff_frequency=cutoff)), steering, DT)
+        torque_sensor_cutoff_frequency=cutoff)), seed001_steering, DT)
     tau = 1.0 / (2.0 * math.pi * cutoff)
     for n in range(1, 61):
         controller.step(2.0, 0.0, 0.0, 0.0, 0.0)
@@ -262,9 +257,9 @@ def test_torque_filter_step_response_is_exact(steering) -> None:
     assert first_order_gain(cutoff, DT) == pytest.approx(1.0 - math.exp(-DT / tau), rel=1e-15)
 
 
-def test_reset_forgets_the_filter(steering) -> None:
+def test_reset_forgets_the_filter(seed001_steering) -> None:
     controller = AssistController(assist_params_from_mapping(controller_mapping(
-        torque_sensor_cutoff_frequency=20.0)), steering, DT)
+        torque_sensor_cutoff_frequency=20.0)), seed001_steering, DT)
     settled(controller, 2.0, 0.0)
     controller.reset()
     assert controller.filtered_torque == 0.0 and controller.current_command == 0.0
@@ -272,24 +267,25 @@ def test_reset_forgets_the_filter(steering) -> None:
     assert controller.filtered_torque == pytest.approx(2.0 * first_order_gain(20.0, DT))
 
 
-def test_manual_mode_gives_zero(steering) -> None:
-    controller = AssistController(load_assist_params(MANUAL_FILE), steering, DT)
+def test_manual_mode_gives_zero(seed001_steering) -> None:
+    controller = AssistController(load_assist_params(MANUAL_FILE), seed001_steering, DT)
     for torque, speed, angle, rate in ((5.0, 0.0, 1.0, 3.0), (-3.0, 30.0, -0.2, -1.0)):
         assert controller.step(torque, speed, angle, rate, 0.0) == 0.0
         assert controller.current_command == 0.0 and controller.assist_torque_column == 0.0
         assert not controller.saturated
 
 
-def test_manual_mode_with_voltage_output_keeps_the_current_zero(steering) -> None:
+def test_manual_mode_with_voltage_output_keeps_the_current_zero(seed001_steering) -> None:
     params = dataclasses.replace(load_assist_params(MANUAL_FILE), output="voltage")
-    controller = AssistController(params, steering, DT)
+    controller = AssistController(params, seed001_steering, DT)
     voltage = controller.step(5.0, 0.0, 0.0, 2.0, 0.0)
     assert voltage == pytest.approx(0.02 * 30.0 * 2.0)               # U = K_e G_a w_c: back-EMF only
     assert controller.current_command == 0.0
 
 
-def test_voltage_output_feed_forward(steering) -> None:
-    controller = AssistController(assist_params_from_mapping(controller_mapping(output="voltage")), steering, DT)
+def test_voltage_output_feed_forward(seed001_steering) -> None:
+    controller = AssistController(assist_params_from_mapping(controller_mapping(output="voltage")), seed001_steering,
+                                  DT)
     rate = 1.5
     voltage = settled(controller, 2.0, 0.0, rate=rate)
     current = 10.0 / 0.6
@@ -299,9 +295,9 @@ def test_voltage_output_feed_forward(steering) -> None:
     assert not controller.saturated
 
 
-def test_voltage_limit(steering) -> None:
+def test_voltage_limit(seed001_steering) -> None:
     controller = AssistController(assist_params_from_mapping(controller_mapping(
-        output="voltage", voltage_limit=2.0)), steering, DT)
+        output="voltage", voltage_limit=2.0)), seed001_steering, DT)
     assert settled(controller, -2.0, 0.0, rate=-1.0) == -2.0
     assert controller.saturated
     assert controller.current_command == pytest.approx(-10.0 / 0.6)   # the current request is unchanged
@@ -433,17 +429,21 @@ def test_bad_file_raises_parameter_error_naming_file_and_key(tmp_path: Path, spo
     assert str(path) in str(info.value) and key in str(info.value)
 
 
-def test_bad_file_reasons_are_specific(tmp_path: Path) -> None:
-    cases = [(_nonmonotonic_torques, "strictly increasing"), (_missing_row, "rows = speeds"),
-             (_negative_assist, ">= 0"), (_falling_curve, "decreases with torque"), (_string_in_table, "not a number: 'ten'"),
-             (_wrong_unit, "expected 'm/s'")]
-    for spoil, reason in cases:
-        data = copy.deepcopy(default_data())
-        spoil(data)
-        path = tmp_path / "bad.yaml"
-        path.write_text(yaml.safe_dump(data), encoding="utf-8")
-        with pytest.raises(ParameterError, match=reason):
-            load_assist_params(path)
+@pytest.mark.parametrize("spoil, reason", [
+    pytest.param(_nonmonotonic_torques, "strictly increasing", id="nonmonotonic-torques"),
+    pytest.param(_missing_row, "rows = speeds", id="missing-row"),
+    pytest.param(_negative_assist, ">= 0", id="negative-assist"),
+    pytest.param(_falling_curve, "decreases with torque", id="falling-curve"),
+    pytest.param(_string_in_table, "not a number: 'ten'", id="string-in-table"),
+    pytest.param(_wrong_unit, "expected 'm/s'", id="wrong-unit"),
+])
+def test_bad_file_reasons_are_specific(tmp_path: Path, spoil, reason: str) -> None:
+    data = copy.deepcopy(default_data())
+    spoil(data)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    with pytest.raises(ParameterError, match=reason):
+        load_assist_params(path)
 
 
 # --------------------------------------------------------------------------------------------
@@ -552,25 +552,25 @@ def worst_spectral_radius(params, steering: SteeringParams, speed: float, boost_
 
 
 @pytest.mark.parametrize("speed", [0.0, 10.0, 30.0])
-def test_default_file_closed_loop_is_stable(default_params, steering, speed: float) -> None:
-    assert worst_spectral_radius(default_params, steering, speed) < 1.0
+def test_default_file_closed_loop_is_stable(default_params, seed001_steering, speed: float) -> None:
+    assert worst_spectral_radius(default_params, seed001_steering, speed) < 1.0
     # and keeps a gain margin of at least 6 dB on the boost slope
-    assert worst_spectral_radius(default_params, steering, speed, boost_scale=2.0) < 1.0
+    assert worst_spectral_radius(default_params, seed001_steering, speed, boost_scale=2.0) < 1.0
 
 
-def test_stability_check_detects_an_unstable_loop(default_params, steering) -> None:
+def test_stability_check_detects_an_unstable_loop(default_params, seed001_steering) -> None:
     """The check can fail: too steep a boost curve, or the same curve on a motor with little
     friction (B_m = 0.0005 N*m*s/rad instead of 0.02) close an unstable loop round the torsion bar."""
-    assert worst_spectral_radius(default_params, steering, 0.0, boost_scale=20.0) > 1.0
-    light_motor = dataclasses.replace(steering, motor_damping=0.0005)
+    assert worst_spectral_radius(default_params, seed001_steering, 0.0, boost_scale=20.0) > 1.0
+    light_motor = dataclasses.replace(seed001_steering, motor_damping=0.0005)
     assert worst_spectral_radius(default_params, light_motor, 0.0) > 1.0
 
 
 @pytest.mark.parametrize("torque, speed", [(0.65, 10.0), (2.5, 10.0), (3.5, 30.0), (4.5, 0.0)])
-def test_linearisation_matches_the_controller(default_params, steering, torque: float, speed: float) -> None:
+def test_linearisation_matches_the_controller(default_params, seed001_steering, torque: float, speed: float) -> None:
     """The linear controller of the stability check is the real one, to rounding, for small signals."""
-    k_s = steering.torsion_bar_stiffness
-    controller = AssistController(default_params, steering, DT)
+    k_s = seed001_steering.torsion_bar_stiffness
+    controller = AssistController(default_params, seed001_steering, DT)
     settled(controller, torque, speed, steps=500)
     base = controller.assist_torque_column
     ac, bc, cc, dc = controller_matrices(linearised_gains(default_params, torque, speed), k_s)
@@ -588,24 +588,24 @@ def test_linearisation_matches_the_controller(default_params, steering, torque: 
 
 @pytest.mark.parametrize("speed, driver_torque", [(0.0, 3.0), (10.0, 2.0), (0.0, 8.0), (10.0, 0.5), (10.0, 1.5)],
                          ids=["parking", "fading-out-return", "parking-high-torque", "full-return", "half-return"])
-def test_default_controller_settles_in_closed_loop(default_params, steering, speed: float,
+def test_default_controller_settles_in_closed_loop(default_params, seed001_steering, speed: float,
                                                    driver_torque: float) -> None:
     """The real controller on the 2-mass plant (hands off, driver torque step) settles at the
     static balance K_road th_c = T_s + assist(T_s) + T_return(th_c), with T_s = driver torque and the
     active return of the controller file's formula (eps_sim.control.assist, module docstring):
     T_return = -K_r th_c fade_v fade_T, the fades linear from their start to their full value."""
     road = 50.0
-    a, b = plant(steering, road, DRIVERS["hands_off"])
+    a, b = plant(seed001_steering, road, DRIVERS["hands_off"])
     ad, bd = zoh_discretise(a, b, DT)
-    controller = AssistController(default_params, steering, DT)
-    k_s = steering.torsion_bar_stiffness
+    controller = AssistController(default_params, seed001_steering, DT)
+    k_s = seed001_steering.torsion_bar_stiffness
     x = np.zeros(4)
     applied = 0.0
     for _ in range(6000):
         torsion = k_s * (x[0] - x[2])
         current = controller.step(torsion, speed, x[2], x[3], applied / 0.6)
         x = ad @ x + bd @ np.array([applied, driver_torque])
-        applied = current * steering.motor_gear_ratio * steering.motor_torque_constant
+        applied = current * seed001_steering.motor_gear_ratio * seed001_steering.motor_torque_constant
     torsion = k_s * (x[0] - x[2])
     assert torsion == pytest.approx(driver_torque, abs=1e-3)
     assist = min(default_params.boost_curve.assist_torque(driver_torque, speed), default_params.assist_torque_limit)

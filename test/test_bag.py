@@ -33,90 +33,13 @@ from eps_sim.bag import (BagEmptyError, BagError, BagExistsError, BagNotFoundErr
                          read_messages, recover_bag)
 from eps_sim.bag import writer as writer_mod
 
+from helpers import DT, TOPICS, make_msg, write_standard_bag
+
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 
-NS = 1_000_000_000
-DT = 1_000_000                      # 1 kHz
 INF = {"sec": 9223372036, "nsec": 854775807}
-
-TOPICS = {
-    "/joint_states": ("sensor_msgs/msg/JointState", JointState),
-    "/odom": ("nav_msgs/msg/Odometry", Odometry),
-    "/tyre_fl/wrench": ("geometry_msgs/msg/WrenchStamped", WrenchStamped),
-    "/clock": ("rosgraph_msgs/msg/Clock", Clock),
-    "/imu": ("sensor_msgs/msg/Imu", Imu),
-}
-
-
-def _stamp(st, t_ns):
-    st.sec, st.nanosec = divmod(t_ns, NS)
-
-
-def make_msg(topic: str, k: int):
-    """Message k of ``topic`` (distinct values everywhere, non-empty arrays)."""
-    t = k * DT
-    x = 0.001 * k
-    if topic == "/joint_states":
-        m = JointState()
-        _stamp(m.header.stamp, t)
-        m.header.frame_id = "base_link"
-        m.name = ["steering_column", "pinion", "motor"]
-        m.position = [x, 2 * x, -x]
-        m.velocity = [1.0 + x, 2.0, 3.0]
-        m.effort = [0.5, -0.25 * k, 1e-3]
-    elif topic == "/odom":
-        m = Odometry()
-        _stamp(m.header.stamp, t)
-        m.header.frame_id = "odom"
-        m.child_frame_id = "base_link"
-        m.pose.pose.position.x = 20.0 * x
-        m.pose.pose.position.y = math.sin(x)
-        m.pose.pose.orientation.z = math.sin(x / 2)
-        m.pose.pose.orientation.w = math.cos(x / 2)
-        m.pose.covariance = [float(i) + x for i in range(36)]
-        m.twist.twist.linear.x = 20.0
-        m.twist.twist.angular.z = 0.1 * x
-        m.twist.covariance = [float(-i) for i in range(36)]
-    elif topic == "/tyre_fl/wrench":
-        m = WrenchStamped()
-        _stamp(m.header.stamp, t)
-        m.header.frame_id = "tyre_fl"
-        m.wrench.force.x, m.wrench.force.y, m.wrench.force.z = 100.0 + k, -2500.0 * x, 4000.0
-        m.wrench.torque.z = 12.5 - x
-    elif topic == "/clock":
-        m = Clock()
-        _stamp(m.clock, t)
-    else:
-        m = Imu()
-        _stamp(m.header.stamp, t)
-        m.header.frame_id = "imu_link"
-        m.orientation.w = 1.0
-        m.angular_velocity.z = 0.1 * x
-        m.linear_acceleration.y = 3.0 * x
-        m.orientation_covariance = [0.01 * i for i in range(9)]
-        m.linear_acceleration_covariance = [-1.0] + [0.0] * 8
-    return m
-
-
-def write_standard_bag(path: Path, n: int = 400, **kw):
-    """A bag with the five standard types at 1 kHz; returns {topic: [(t, msg, cdr), ...]}."""
-    kw.setdefault("flush_interval_messages", 300)
-    kw.setdefault("custom_data", {"scenario": "step_steer", "seed": "3", "flag": "true"})
-    sent = {topic: [] for topic in TOPICS}
-    with BagWriter(path, **kw) as w:
-        for topic, (typ, _cls) in TOPICS.items():
-            w.add_topic(topic, typ)
-        for k in range(n):
-            for topic in TOPICS:
-                msg = make_msg(topic, k)
-                data = serialize_message(msg)
-                w.write(topic, k * DT, data)
-                sent[topic].append((k * DT, msg, data))
-    return sent
 
 
 @pytest.fixture(scope="module")
@@ -242,40 +165,61 @@ def share_text(pkg: str, name: str) -> str:
     pytest.skip(f"{pkg}/msg/{name}.msg not installed")
 
 
-def test_mcap_profile_schemas_channels_summary_and_indexes(standard_bag):
+@pytest.fixture(scope="module")
+def mcap_summary(standard_bag):
+    """The summary section of the standard bag's MCAP file, as the mcap library reads it."""
     from mcap.reader import make_reader
-    from mcap.records import Chunk, Footer, MessageIndex, Metadata
-    from mcap.stream_reader import StreamReader
+    with open(mcap_file(standard_bag[0]), "rb") as f:
+        return make_reader(f).get_summary()
 
-    path, sent = standard_bag
+
+def test_mcap_profile_is_ros2_and_the_rosbag2_metadata_record_is_there(standard_bag):
+    from mcap.reader import make_reader
+
+    path, _sent = standard_bag
     with open(mcap_file(path), "rb") as f:
         reader = make_reader(f)
         assert reader.get_header().profile == "ros2"
-        summary = reader.get_summary()
-        assert summary is not None
-        schemas = {s.name: s for s in summary.schemas.values()}
-        assert set(schemas) == {t for t, _ in TOPICS.values()}
-        assert all(s.encoding == "ros2msg" for s in schemas.values())
-        for ch in summary.channels.values():
-            assert ch.message_encoding == "cdr"
-            assert summary.schemas[ch.schema_id].name == TOPICS[ch.topic][0]
-            assert set(ch.metadata) == {"offered_qos_profiles", "topic_type_hash"}
-            check_qos_list(yaml.safe_load(ch.metadata["offered_qos_profiles"]))       # YAML string
-            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
-        st = summary.statistics
-        assert st.message_count == sum(len(v) for v in sent.values())
-        assert st.channel_count == len(TOPICS) and st.schema_count == len(TOPICS)
-        by_topic = {summary.channels[c].topic: n for c, n in st.channel_message_counts.items()}
-        assert by_topic == {t: len(v) for t, v in sent.items()}
-        assert st.chunk_count == len(summary.chunk_indexes) > 1
-        assert st.message_start_time == 0 and st.message_end_time == (len(sent["/clock"]) - 1) * DT
-        for ci in summary.chunk_indexes:
-            assert ci.message_index_offsets and ci.message_index_length > 0
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
         assert "serialized_metadata" in meta["rosbag2"]
         ser = yaml.safe_load(meta["rosbag2"]["serialized_metadata"])
         assert ser["version"] == 9 and ser["ros_distro"] == "jazzy"
 
+
+def test_mcap_schemas_and_channels_carry_the_types_qos_and_type_hashes(mcap_summary):
+    summary = mcap_summary
+    assert summary is not None
+    schemas = {s.name: s for s in summary.schemas.values()}
+    assert set(schemas) == {t for t, _ in TOPICS.values()}
+    assert all(s.encoding == "ros2msg" for s in schemas.values())
+    for ch in summary.channels.values():
+        assert ch.message_encoding == "cdr"
+        assert summary.schemas[ch.schema_id].name == TOPICS[ch.topic][0]
+        assert set(ch.metadata) == {"offered_qos_profiles", "topic_type_hash"}
+        check_qos_list(yaml.safe_load(ch.metadata["offered_qos_profiles"]))       # YAML string
+        assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+
+
+def test_mcap_statistics_and_chunk_indexes_count_what_was_written(standard_bag, mcap_summary):
+    _path, sent = standard_bag
+    summary = mcap_summary
+    st = summary.statistics
+    assert st.message_count == sum(len(v) for v in sent.values())
+    assert st.channel_count == len(TOPICS) and st.schema_count == len(TOPICS)
+    by_topic = {summary.channels[c].topic: n for c, n in st.channel_message_counts.items()}
+    assert by_topic == {t: len(v) for t, v in sent.items()}
+    assert st.chunk_count == len(summary.chunk_indexes) > 1
+    assert st.message_start_time == 0 and st.message_end_time == (len(sent["/clock"]) - 1) * DT
+    for ci in summary.chunk_indexes:
+        assert ci.message_index_offsets and ci.message_index_length > 0
+
+
+def test_mcap_records_pass_their_crcs_with_a_message_index_per_chunk(standard_bag, mcap_summary):
+    from mcap.records import Chunk, Footer, MessageIndex, Metadata
+    from mcap.stream_reader import StreamReader
+
+    path, _sent = standard_bag
+    st = mcap_summary.statistics
     kinds = {}
     with open(mcap_file(path), "rb") as f:
         for rec in StreamReader(f, validate_crcs=True, emit_chunks=True).records:
@@ -715,7 +659,7 @@ CHILD = textwrap.dedent("""
     import sys, time
     from rclpy.serialization import serialize_message
     sys.path.insert(0, {test_dir!r})
-    from test_bag import TOPICS, DT, make_msg
+    from helpers import TOPICS, DT, make_msg
     from eps_sim.bag import BagWriter
     w = BagWriter(sys.argv[1], flush_interval_messages={flush_n}, flush_interval_seconds=None,
                   chunk_size=1 << 30, custom_data={{"run": "killed"}})
@@ -823,58 +767,59 @@ def _messages_in_chunk(mcap_path: Path, ci):
     return [r for r in breakup_chunk(rec) if type(r).__name__ == "Message"]
 
 
-def test_truncated_file_recovers(tmp_path, standard_bag):
+@pytest.mark.parametrize("name", ["in-summary", "before-footer-magic", "in-last-message-index", "in-last-chunk",
+                                  "chunk-header-only", "after-data"])
+def test_truncated_file_recovers(tmp_path, standard_bag, name):
     src, sent = standard_bag
     total = sum(len(v) for v in sent.values())
     chunks, counts = _chunk_layout(mcap_file(src))
     last = chunks[-1]
     data_end = last.chunk_start_offset + last.chunk_length + last.message_index_length
     size = mcap_file(src).stat().st_size
-    cases = {
+    cut, n_expected = {
         "in-summary": (size - 100, total),                            # footer/summary torn: nothing lost
         "before-footer-magic": (size - 1, total),
         "in-last-message-index": (last.chunk_start_offset + last.chunk_length + 20, total),
         "in-last-chunk": (last.chunk_start_offset + last.chunk_length // 2, total - counts[-1]),
         "chunk-header-only": (last.chunk_start_offset + 5, total - counts[-1]),
         "after-data": (data_end + 3, total),
-    }
+    }[name]
     expected_all = sorted((ts, list(TOPICS).index(t), d) for t, v in sent.items() for ts, _m, d in v)
-    for name, (cut, n_expected) in cases.items():
-        path = tmp_path / name
-        shutil.copytree(src, path)
-        for f in path.glob("*.mcap"):
-            f.rename(path / f"{name}_0.mcap")                       # keep rosbag2's naming
-        meta = path / "metadata.yaml"
-        doc = yaml.safe_load(meta.read_text())
-        doc["rosbag2_bagfile_information"]["relative_file_paths"] = [f"{name}_0.mcap"]
-        doc["rosbag2_bagfile_information"]["files"][0]["path"] = f"{name}_0.mcap"
-        meta.write_text(yaml.safe_dump(doc))
-        with open(mcap_file(path), "r+b") as f:
-            f.truncate(cut)
-        with pytest.raises(BagTruncatedError, match="truncated"):
-            read_bag(path)
-        if name == "in-last-chunk":
-            meta.unlink()                                               # crash before metadata.yaml
-        report = recover_bag(path)
-        assert report.message_count == n_expected, name
-        got = sorted((ts, list(TOPICS).index(t), d) for t, ts, _ty, d in read_bag(path))
-        assert got == expected_all[:n_expected], name                 # a prefix, bytes intact
-        if name == "in-last-message-index":
-            assert report.files[0].regenerated_message_indexes
-        if name == "in-last-chunk":
-            assert report.bytes_discarded == cut - last.chunk_start_offset
-        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-        assert info["message_count"] == n_expected
-        assert info["custom_data"] == {"scenario": "step_steer", "seed": "3", "flag": "true"}
-        # indexes are complete again: mcap's indexed reader and rosbags both read it
-        from mcap.reader import make_reader
-        with open(mcap_file(path), "rb") as f:
-            s = make_reader(f).get_summary()
-            assert s.statistics.message_count == n_expected
-            assert all(ci.message_index_length > 0 for ci in s.chunk_indexes)
-        h = hashlib.sha256(mcap_file(path).read_bytes()).hexdigest()
-        assert recover_bag(path).already_complete                     # idempotent
-        assert hashlib.sha256(mcap_file(path).read_bytes()).hexdigest() == h
+    path = tmp_path / name
+    shutil.copytree(src, path)
+    for f in path.glob("*.mcap"):
+        f.rename(path / f"{name}_0.mcap")                       # keep rosbag2's naming
+    meta = path / "metadata.yaml"
+    doc = yaml.safe_load(meta.read_text())
+    doc["rosbag2_bagfile_information"]["relative_file_paths"] = [f"{name}_0.mcap"]
+    doc["rosbag2_bagfile_information"]["files"][0]["path"] = f"{name}_0.mcap"
+    meta.write_text(yaml.safe_dump(doc))
+    with open(mcap_file(path), "r+b") as f:
+        f.truncate(cut)
+    with pytest.raises(BagTruncatedError, match="truncated"):
+        read_bag(path)
+    if name == "in-last-chunk":
+        meta.unlink()                                               # crash before metadata.yaml
+    report = recover_bag(path)
+    assert report.message_count == n_expected, name
+    got = sorted((ts, list(TOPICS).index(t), d) for t, ts, _ty, d in read_bag(path))
+    assert got == expected_all[:n_expected], name                 # a prefix, bytes intact
+    if name == "in-last-message-index":
+        assert report.files[0].regenerated_message_indexes
+    if name == "in-last-chunk":
+        assert report.bytes_discarded == cut - last.chunk_start_offset
+    info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+    assert info["message_count"] == n_expected
+    assert info["custom_data"] == {"scenario": "step_steer", "seed": "3", "flag": "true"}
+    # indexes are complete again: mcap's indexed reader and rosbags both read it
+    from mcap.reader import make_reader
+    with open(mcap_file(path), "rb") as f:
+        s = make_reader(f).get_summary()
+        assert s.statistics.message_count == n_expected
+        assert all(ci.message_index_length > 0 for ci in s.chunk_indexes)
+    h = hashlib.sha256(mcap_file(path).read_bytes()).hexdigest()
+    assert recover_bag(path).already_complete                     # idempotent
+    assert hashlib.sha256(mcap_file(path).read_bytes()).hexdigest() == h
 
 
 def test_recover_an_interrupted_recovery_and_a_bag_killed_before_the_first_chunk(tmp_path):

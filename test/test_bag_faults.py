@@ -36,7 +36,7 @@ from eps_sim.bag import (BagCorruptError, BagError, BagExistsError, BagTruncated
 from eps_sim.bag.reader import verify_file
 from eps_sim.bag.recover import default_out
 
-from test_bag import make_msg, write_standard_bag
+from helpers import make_msg, write_standard_bag
 
 Msg = Tuple[str, int, bytes]                 # topic, log time, CDR bytes
 

@@ -407,12 +407,13 @@ def test_the_wire_names_message_classes():
         wire.restamp(cdr.ClockLayout().encode(0, 0), -1)
 
 
-def test_clock_layout_equals_protocol_clock_cdr():
+@pytest.mark.parametrize("ns", [0, 1_000_000, 1_999_999_999, 123 * protocol.NS_PER_S + 7],
+                         ids=["zero", "1ms", "just-under-2s", "123s+7ns"])
+def test_clock_layout_equals_protocol_clock_cdr(ns):
     clock = cdr.ClockLayout()
-    for ns in (0, 1_000_000, 1_999_999_999, 123 * protocol.NS_PER_S + 7):
-        sec, nsec = divmod(ns, protocol.NS_PER_S)
-        assert clock.encode(sec, nsec) == wire.clock_cdr(ns)
-        assert clock.decode(wire.clock_cdr(ns)) == (sec, nsec)
+    sec, nsec = divmod(ns, protocol.NS_PER_S)
+    assert clock.encode(sec, nsec) == wire.clock_cdr(ns)
+    assert clock.decode(wire.clock_cdr(ns)) == (sec, nsec)
 
 
 def test_constructor_and_encode_validation():

@@ -18,10 +18,8 @@ from eps_sim.nodes import topics
 from eps_sim.procs import spawn_child
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario, write_variant
-from helpers import DATA, by_topic, isolated_env
-from test_integrity import start_foreign
-from test_run_faults import (EPS_SIM, assert_bag_closed_and_readable, bag_bytes, cmdline, descendants,
-                             long_scenario, stopped_on_exit, wait_gone, wait_until)
+from helpers import (DATA, EPS_SIM, assert_bag_closed_and_readable, bag_bytes, by_topic, cmdline, descendants,
+                     isolated_env, long_scenario, start_foreign, stopped_on_exit, wait_gone, wait_until)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -606,36 +606,41 @@ def test_closed_loop_driver_is_reproducible_bit_for_bit_and_idempotent_per_step(
     assert driver.step(0, obs).as_tuple()[:2] == first[:2]
 
 
-def test_driver_config_errors_name_the_key():
-    good = swd_config()
-    with pytest.raises(ParameterError,
-                       match=re.escape(": driver: give exactly one of 'manoeuvre' (open loop) and 'path'")) as err:
-        make_driver_config({**good, "path": dlc_config()["path"]}, FILE)
-    assert err.value.key == "driver"
-    with pytest.raises(ParameterError, match=re.escape("driver.mode: missing")) as err:
-        make_driver_config({k: v for k, v in good.items() if k != "mode"}, FILE)
-    assert err.value.key == "driver.mode"
-    with pytest.raises(ParameterError,
-                       match=re.escape("driver.mode: must be one of ['angle', 'torque'] (got 'throttle')")) as err:
-        make_driver_config({**good, "mode": "throttle"}, FILE)
-    assert err.value.key == "driver.mode"
-    with pytest.raises(ParameterError, match=re.escape("driver.brake: unknown key")) as err:
-        make_driver_config({**good, "brake": 1.0}, FILE)
-    assert err.value.key == "driver.brake"
-    with pytest.raises(ParameterError,
-                       match=re.escape("driver.manoeuvre.amplitude: unit is 'N*m', expected 'rad'")) as err:
-        make_driver_config({**good, "manoeuvre": {"type": "step", "amplitude": {"value": 1, "unit": "N*m"}}}, FILE)
-    assert err.value.key == "driver.manoeuvre.amplitude"
-    bad_path = dlc_config()
-    bad_path["path"] = {**bad_path["path"], "type": "moose_test"}
+def _with_path_type(config: dict, path_type: str) -> dict:
+    config["path"] = {**config["path"], "type": path_type}
+    return config
+
+
+def _without_vehicle_width(config: dict) -> dict:
+    del config["path"]["vehicle_width"]
+    return config
+
+
+@pytest.mark.parametrize("config, message, key", [
+    pytest.param(lambda: {**swd_config(), "path": dlc_config()["path"]},
+                 ": driver: give exactly one of 'manoeuvre' (open loop) and 'path'", "driver", id="manoeuvre-and-path"),
+    pytest.param(lambda: {k: v for k, v in swd_config().items() if k != "mode"},
+                 "driver.mode: missing", "driver.mode", id="no-mode"),
+    pytest.param(lambda: {**swd_config(), "mode": "throttle"},
+                 "driver.mode: must be one of ['angle', 'torque'] (got 'throttle')", "driver.mode", id="unknown-mode"),
+    pytest.param(lambda: {**swd_config(), "brake": 1.0}, "driver.brake: unknown key", "driver.brake", id="unknown-key"),
+    pytest.param(lambda: {**swd_config(), "manoeuvre": {"type": "step", "amplitude": {"value": 1, "unit": "N*m"}}},
+                 "driver.manoeuvre.amplitude: unit is 'N*m', expected 'rad'", "driver.manoeuvre.amplitude",
+                 id="amplitude-unit"),
+    pytest.param(lambda: _with_path_type(dlc_config(), "moose_test"),
+                 "driver.path.type: unknown path type 'moose_test'", "driver.path.type", id="unknown-path-type"),
+    pytest.param(lambda: _without_vehicle_width(dlc_config()),
+                 "driver.path.vehicle_width: missing", "driver.path.vehicle_width", id="no-vehicle-width"),
+    pytest.param(lambda: {**swd_config(), "speed": {"type": "constant", "value": -3.0}},
+                 "driver.speed.value: must be >= 0.1 m/s (got -3)", "driver.speed.value", id="negative-speed"),
+])
+def test_driver_config_errors_name_the_key(config, message: str, key: str):
+    with pytest.raises(ParameterError, match=re.escape(message)) as err:
+        make_driver_config(config(), FILE)
+    assert err.value.key == key
+
+
+def test_an_unknown_path_type_error_lists_the_known_ones():
     with pytest.raises(ParameterError, match=re.escape("driver.path.type: unknown path type 'moose_test'")) as err:
-        make_driver_config(bad_path, FILE)
-    assert err.value.key == "driver.path.type" and "double_lane_change" in err.value.reason
-    no_width = dlc_config()
-    del no_width["path"]["vehicle_width"]
-    with pytest.raises(ParameterError, match=re.escape("driver.path.vehicle_width: missing")) as err:
-        make_driver_config(no_width, FILE)
-    assert err.value.key == "driver.path.vehicle_width"
-    with pytest.raises(ParameterError, match=re.escape("driver.speed.value: must be >= 0.1 m/s (got -3)")) as err:
-        make_driver_config({**good, "speed": {"type": "constant", "value": -3.0}}, FILE)
-    assert err.value.key == "driver.speed.value"
+        make_driver_config(_with_path_type(dlc_config(), "moose_test"), FILE)
+    assert "double_lane_change" in err.value.reason

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,40 +14,33 @@ import pytest
 from eps_sim.models import handling as hd
 from eps_sim.models.suspension import roll_parameters
 from eps_sim.models.vehicle import bicycle_matrices, roll3dof_matrices
-from eps_sim.params import RollKinematicsParams, load_vehicle
+from eps_sim.params import RollKinematicsParams
 
-CONFIG = Path(__file__).resolve().parents[1] / "config" / "vehicles"
 K_US_SEED000 = 0.0008                  # rad/(m/s²), 000 eq. 18 worked example
 K_US_DEG_PER_G = 0.44951976774783865   # 000 §2.1.2 (printed to 32 digits)
 
 
 @pytest.fixture(scope="module")
-def car():
-    return load_vehicle(CONFIG / "seed000_luo2020.yaml")
-
-
-@pytest.fixture(scope="module")
-def oversteer_body(car):
+def oversteer_body(seed000):
     # a = 1.4, b = 1.1, C_F = C_R = 50 kN/rad: k_us = 1000 (1.1 - 1.4) 5e4 / (2.5 · 2.5e9) = -0.0024
-    return dataclasses.replace(car.body, cg_to_front_axle=1.4, cg_to_rear_axle=1.1)
+    return dataclasses.replace(seed000.body, cg_to_front_axle=1.4, cg_to_rear_axle=1.1)
 
 
-def test_understeer_gradient_seed000(car):
-    k = hd.understeer_gradient(car.body, car.tyres)
+def test_understeer_gradient_seed000(seed000):
+    k = hd.understeer_gradient(seed000.body, seed000.tyres)
     assert k == pytest.approx(K_US_SEED000, rel=1e-12)
     assert hd.to_deg_per_g(k, 9.807) == pytest.approx(K_US_DEG_PER_G, rel=1e-12)
     assert hd.to_deg_per_g(k, 9.807) == pytest.approx(0.44952, abs=5e-6)
 
 
-def test_understeer_gradient_seed001():
-    car001 = load_vehicle(CONFIG / "seed001_ning2013.yaml")
+def test_understeer_gradient_seed001(seed001):
     # 2000 (1.8 · 140000 - 1.0 · 140000) / (2.8 · 140000²) = 1600 / 392000
-    assert hd.understeer_gradient(car001.body, car001.tyres) == pytest.approx(1600.0 / 392000.0, rel=1e-12)
+    assert hd.understeer_gradient(seed001.body, seed001.tyres) == pytest.approx(1600.0 / 392000.0, rel=1e-12)
 
 
-def test_characteristic_and_critical_speed(car, oversteer_body):
+def test_characteristic_and_critical_speed(seed000, oversteer_body):
     assert hd.characteristic_speed(2.5, K_US_SEED000) == pytest.approx(55.9017, abs=1e-4)
-    k_os = hd.understeer_gradient(oversteer_body, car.tyres)
+    k_os = hd.understeer_gradient(oversteer_body, seed000.tyres)
     assert k_os == pytest.approx(-0.0024, rel=1e-12)
     assert hd.critical_speed(2.5, k_os) == pytest.approx(math.sqrt(2.5 / 0.0024), rel=1e-12)   # 32.27 m/s
     with pytest.raises(ValueError, match=r"a characteristic speed needs understeer \(k_us > 0\); got -"):
@@ -85,55 +77,62 @@ def test_yaw_rate_gain_curve_peak_fig1():
     assert abs(peak_gain - 10.6) > 0.5
 
 
-def test_routh_coefficients_seed000_by_hand(car):
-    rc = hd.routh_coefficients(car.body, car.tyres, 20.0)
+def test_routh_coefficients_seed000_by_hand(seed000):
+    rc = hd.routh_coefficients(seed000.body, seed000.tyres, 20.0)
     # a1 = [(1.2²·5e4 + 1.3²·5e4)/1560 + 1e5/1000] / 20
     assert rc.a1 == pytest.approx(((72_000 + 84_500) / 1560 + 100.0) / 20.0, rel=1e-12)
     # a0 = [2.5²·5e4·5e4/20² - 1000 (1.2·5e4 - 1.3·5e4)] / (1000·1560)
     assert rc.a0 == pytest.approx((39_062_500 + 5_000_000) / 1.56e6, rel=1e-12)
     assert rc.stable
-    a_matrix, _ = bicycle_matrices(car.body, car.tyres, 20.0)
+    a_matrix, _ = bicycle_matrices(seed000.body, seed000.tyres, 20.0)
     assert rc.a1 == pytest.approx(-np.trace(a_matrix), rel=1e-12)
     assert rc.a0 == pytest.approx(np.linalg.det(a_matrix), rel=1e-12)
 
 
-def test_printed_a0_has_c_af_for_c_ar(car):
+def test_printed_a0_has_c_af_for_c_ar(seed000):
     """With C_F != C_R the printed ``a C_af - b C_af`` differs from det(A); ``b C_ar`` matches."""
-    tyres = dataclasses.replace(car.tyres, front_cornering_stiffness=40_000.0, rear_cornering_stiffness=60_000.0)
+    tyres = dataclasses.replace(seed000.tyres, front_cornering_stiffness=40_000.0, rear_cornering_stiffness=60_000.0)
     m, iz, a, b, l, u = 1000.0, 1560.0, 1.2, 1.3, 2.5, 20.0
     corrected = (l**2 * 40_000 * 60_000 / u**2 - m * (a * 40_000 - b * 60_000)) / (m * iz)   # 43.269
     as_printed = (l**2 * 40_000 * 60_000 / u**2 - m * (a * 40_000 - b * 40_000)) / (m * iz)  # 26.603
-    a_matrix, _ = bicycle_matrices(car.body, tyres, u)
+    a_matrix, _ = bicycle_matrices(seed000.body, tyres, u)
     assert np.linalg.det(a_matrix) == pytest.approx(corrected, rel=1e-12)
-    assert hd.routh_coefficients(car.body, tyres, u).a0 == pytest.approx(corrected, rel=1e-12)
+    assert hd.routh_coefficients(seed000.body, tyres, u).a0 == pytest.approx(corrected, rel=1e-12)
     assert abs(as_printed - corrected) > 10.0
 
 
-def test_understeering_car_is_stable_at_all_speeds(car):
-    for u in (0.5, 5.0, 20.0, 55.9, 100.0, 250.0):
-        assert hd.routh_coefficients(car.body, car.tyres, u).stable
-        a_matrix, _ = bicycle_matrices(car.body, car.tyres, u)
-        assert np.max(np.linalg.eigvals(a_matrix).real) < 0.0
+@pytest.mark.parametrize("u", [0.5, 5.0, 20.0, 55.9, 100.0, 250.0], ids=lambda u: f"u={u:g}")
+def test_understeering_car_is_stable_at_all_speeds(seed000, u):
+    assert hd.routh_coefficients(seed000.body, seed000.tyres, u).stable
+    a_matrix, _ = bicycle_matrices(seed000.body, seed000.tyres, u)
+    assert np.max(np.linalg.eigvals(a_matrix).real) < 0.0
 
 
-def test_oversteering_car_unstable_above_critical_speed(car, oversteer_body):
-    v_crit = math.sqrt(2.5 / 0.0024)     # 32.275 m/s
-    for u, expect_stable in ((10.0, True), (v_crit - 0.2, True), (v_crit + 0.2, False), (60.0, False)):
-        rc = hd.routh_coefficients(oversteer_body, car.tyres, u)
-        assert rc.stable is expect_stable, u
-        a_matrix, _ = bicycle_matrices(oversteer_body, car.tyres, u)
-        assert bool(np.max(np.linalg.eigvals(a_matrix).real) < 0.0) is expect_stable, u
-    assert hd.routh_coefficients(oversteer_body, car.tyres, v_crit).a0 == pytest.approx(0.0, abs=1e-9)
+V_CRIT_OVERSTEER = math.sqrt(2.5 / 0.0024)     # 32.275 m/s: the critical speed of ``oversteer_body``
 
 
-def test_bicycle_sideslip_gain(car):
+@pytest.mark.parametrize("u, expect_stable", [
+    (10.0, True), (V_CRIT_OVERSTEER - 0.2, True), (V_CRIT_OVERSTEER + 0.2, False), (60.0, False),
+], ids=["u=10", "v_crit-0.2", "v_crit+0.2", "u=60"])
+def test_oversteering_car_unstable_above_critical_speed(seed000, oversteer_body, u, expect_stable):
+    rc = hd.routh_coefficients(oversteer_body, seed000.tyres, u)
+    assert rc.stable is expect_stable, u
+    a_matrix, _ = bicycle_matrices(oversteer_body, seed000.tyres, u)
+    assert bool(np.max(np.linalg.eigvals(a_matrix).real) < 0.0) is expect_stable, u
+
+
+def test_oversteering_car_routh_a0_vanishes_at_the_critical_speed(seed000, oversteer_body):
+    assert hd.routh_coefficients(oversteer_body, seed000.tyres, V_CRIT_OVERSTEER).a0 == pytest.approx(0.0, abs=1e-9)
+
+
+def test_bicycle_sideslip_gain(seed000):
     # (b - m a u² / (l C_R)) / (l + k u²) at 20 m/s: (1.3 - 3.84) / 2.82
-    assert hd.sideslip_gain(car.body, car.tyres, 20.0) == pytest.approx(-2.54 / 2.82, rel=1e-12)
+    assert hd.sideslip_gain(seed000.body, seed000.tyres, 20.0) == pytest.approx(-2.54 / 2.82, rel=1e-12)
     # zero-sideslip speed sqrt(b l C_R / (m a)) = sqrt(1.3 · 2.5 · 5e4 / 1200)
     u0 = math.sqrt(1.3 * 2.5 * 50_000 / 1200.0)
-    assert hd.sideslip_gain(car.body, car.tyres, u0) == pytest.approx(0.0, abs=1e-12)
-    numeric = hd.bicycle_steady_state_gains_numeric(car.body, car.tyres, 20.0)
-    closed = hd.bicycle_steady_state_gains(car.body, car.tyres, 20.0)
+    assert hd.sideslip_gain(seed000.body, seed000.tyres, u0) == pytest.approx(0.0, abs=1e-12)
+    numeric = hd.bicycle_steady_state_gains_numeric(seed000.body, seed000.tyres, 20.0)
+    closed = hd.bicycle_steady_state_gains(seed000.body, seed000.tyres, 20.0)
     assert numeric.yaw_rate == pytest.approx(20.0 / 2.82, rel=1e-12)
     assert closed.yaw_rate == pytest.approx(20.0 / 2.82, rel=1e-12)
     assert numeric.sideslip == pytest.approx(-2.54 / 2.82, rel=1e-12)
@@ -144,10 +143,10 @@ def _roll_gain(body_ms=900.0, h=0.5, kt=54_984.12387, g=9.807):
     return body_ms * h / (kt - body_ms * g * h)
 
 
-def test_roll3dof_steady_state_with_roll_steer_and_camber(car):
-    roll = roll_parameters(car)
+def test_roll3dof_steady_state_with_roll_steer_and_camber(seed000):
+    roll = roll_parameters(seed000)
     u = 20.0
-    gains = hd.roll3dof_steady_state_gains(car.body, car.tyres, car.kinematics, roll, u)
+    gains = hd.roll3dof_steady_state_gains(seed000.body, seed000.tyres, seed000.kinematics, roll, u)
     # By hand: k_eff = k_us + G [(K_SBR,f + C_gF K_CBR,f / C_F) - (K_SBR,r + C_gR K_CBR,r / C_R)]
     #                = 0.0008 + G [(0.1 + 5000·0.8/50000) - (0 + 0.08)] = 0.0008 + 0.1 G
     g_roll = _roll_gain()
@@ -161,25 +160,25 @@ def test_roll3dof_steady_state_with_roll_steer_and_camber(car):
     phi, ay = g_roll * u * yaw, u * yaw
     beta = 1.3 * yaw / u - (1000 * 1.2 * ay / 2.5 + 5000 * 0.8 * phi) / 50_000
     assert gains.sideslip == pytest.approx(beta, rel=1e-6)
-    assert hd.roll_understeer_gradient(car.body, car.tyres, car.kinematics, roll) == \
+    assert hd.roll_understeer_gradient(seed000.body, seed000.tyres, seed000.kinematics, roll) == \
         pytest.approx(0.1 * g_roll, rel=1e-6)
     # roll steer/camber weakens the yaw response relative to the bicycle (000 Fig. 3 text)
     assert gains.yaw_rate < hd.yaw_rate_gain(2.5, 0.0008, u)
 
 
-def test_roll3dof_without_roll_kinematics_has_bicycle_gains(car):
-    roll = roll_parameters(car)
-    for u in (5.0, 20.0, 40.0):
-        gains = hd.roll3dof_steady_state_gains(car.body, car.tyres, RollKinematicsParams(), roll, u)
-        yaw = u / (2.5 + 0.0008 * u * u)
-        assert gains.yaw_rate == pytest.approx(yaw, rel=1e-10)
-        assert gains.sideslip == pytest.approx((1.3 - 1000 * 1.2 * u * u / (2.5 * 50_000)) / (2.5 + 0.0008 * u * u),
-                                               rel=1e-10)
-        assert gains.roll_angle == pytest.approx(_roll_gain() * u * yaw, rel=1e-6)
+@pytest.mark.parametrize("u", [5.0, 20.0, 40.0], ids=lambda u: f"u={u:g}")
+def test_roll3dof_without_roll_kinematics_has_bicycle_gains(seed000, u):
+    roll = roll_parameters(seed000)
+    gains = hd.roll3dof_steady_state_gains(seed000.body, seed000.tyres, RollKinematicsParams(), roll, u)
+    yaw = u / (2.5 + 0.0008 * u * u)
+    assert gains.yaw_rate == pytest.approx(yaw, rel=1e-10)
+    assert gains.sideslip == pytest.approx((1.3 - 1000 * 1.2 * u * u / (2.5 * 50_000)) / (2.5 + 0.0008 * u * u),
+                                           rel=1e-10)
+    assert gains.roll_angle == pytest.approx(_roll_gain() * u * yaw, rel=1e-6)
 
 
-def test_roll3dof_matrix_singular_speed_refused(car):
+def test_roll3dof_matrix_singular_speed_refused(seed000):
     with pytest.raises(ValueError, match="speed"):
-        roll3dof_matrices(car.body, car.tyres, car.kinematics, roll_parameters(car), 0.0)
+        roll3dof_matrices(seed000.body, seed000.tyres, seed000.kinematics, roll_parameters(seed000), 0.0)
     with pytest.raises(ValueError, match="speed"):
-        hd.routh_coefficients(car.body, car.tyres, -1.0)
+        hd.routh_coefficients(seed000.body, seed000.tyres, -1.0)

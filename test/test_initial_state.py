@@ -2,8 +2,6 @@
 the inputs of t = 0 (eps_sim.scenario, eps_sim.batch.engine.build_parts), checked against the closed
 form of the linear bicycle (seed 000 eq. 20) and the ROS run."""
 import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,10 +12,8 @@ from eps_sim.batch.engine import BatchEngine
 from eps_sim.models import handling
 from eps_sim.params.errors import ParameterError
 from eps_sim.scenario import load_scenario, write_variant
-from helpers import isolated_env
+from helpers import DATA, EPS_SIM, isolated_env
 
-DATA = Path(__file__).parent / "data"
-EPS_SIM = Path(sys.executable).parent / "eps-sim"
 ROAD_WHEEL = DATA / "short_road_wheel_step.yaml"
 DELTA = 0.02      # rad at the road wheels
 

@@ -10,7 +10,6 @@ import os
 import random
 import signal
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -21,24 +20,16 @@ from eps_sim.bag import read_messages
 from eps_sim.nodes import topics
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario, write_variant
-from helpers import DATA, by_topic, isolated_env
+from helpers import DATA, by_topic, isolated_env, start_foreign
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-FOREIGN = DATA / "foreign_publisher.py"
 EXIT_INTEGRITY = 4
 
 
 def scenario(tmp_path: Path, duration: float):
     return load_scenario(write_variant(DATA / "short_step.yaml", tmp_path, timing={"duration": duration},
                                        lockstep={"timeout": 10.0}))
-
-
-def start_foreign(env: dict, *args: str) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, str(FOREIGN), *args], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-    assert proc.stdout.readline().strip() == "foreign publisher up"
-    return proc
 
 
 def when_bag_grows(out: Path, action, min_bytes: int = 50_000):

@@ -255,9 +255,14 @@ def test_the_final_step_waits_for_a_lagged_ack_to_reach_it():
 
 
 # =============================================================================== loop
-def test_loop_sim_time_timers_services_and_shutdown(ros):
-    from std_srvs.srv import Trigger
-    node = ros.node("timekeeper")
+@pytest.fixture
+def timekeeper(ros):
+    """A node on the test's loop (``ros.loop`` is made with its first node)."""
+    return ros.node("timekeeper")
+
+
+def test_loop_sim_time_drives_the_clock_and_the_timers(ros, timekeeper):
+    node = timekeeper
     clock_pub = node.create_publisher(Clock, ros.clock, protocol.qos_lockstep_writer())
     ticks = []
     sub = ros.loop.use_sim_time(node, ticks.append, clock_topic=ros.clock)
@@ -267,13 +272,6 @@ def test_loop_sim_time_timers_services_and_shutdown(ros):
     fired = []
     timer = node.create_timer(0.005, lambda: fired.append(node.get_clock().now().nanoseconds))
     ros.loop.attach_timer(timer)
-    served = []
-
-    def on_ping(req, resp):
-        served.append(1)
-        resp.success, resp.message = True, "pong"
-        return resp
-    ros.loop.add_service(node, Trigger, "~/ping", on_ping)
     ros.loop.spin(timeout_s=0.05)
     assert not fired                                          # sim time frozen at 0
     spin_until(ros, lambda: sub.get_publisher_count() >= 1)
@@ -285,7 +283,9 @@ def test_loop_sim_time_timers_services_and_shutdown(ros):
     ros.loop.spin(timeout_s=0.05)
     assert fired and all(t % DT == 0 and t > 0 for t in fired)
 
-    # a passive subscription never wakes the loop; it is drained when something else does
+
+def test_loop_passive_subscription_never_wakes_it_and_is_drained_when_something_else_does(ros, timekeeper):
+    node = timekeeper
     got = []
     probe = ros.loop.add_subscription(node, Vector3Stamped, ros.t("/probe"), got.append,
                                       protocol.qos_lockstep_reader(), passive=True)
@@ -302,10 +302,23 @@ def test_loop_sim_time_timers_services_and_shutdown(ros):
     probe_pub.publish(Vector3Stamped())
     t0 = time.monotonic()
     assert ros.loop.spin_once(timeout_s=5.0) == 1 and time.monotonic() - t0 < 2.0   # now it wakes
+
+
+def test_parse_cpus_reads_a_cpu_list():
     from eps_sim.lockstep.loop import parse_cpus
     assert parse_cpus("") == () and parse_cpus("1") == (1,) and parse_cpus("0-2,5") == (0, 1, 2, 5)
 
-    # a service call from another context, served by the loop
+
+def test_loop_serves_a_service_call_from_another_context(ros, timekeeper):
+    from std_srvs.srv import Trigger
+    node = timekeeper
+    served = []
+
+    def on_ping(req, resp):
+        served.append(1)
+        resp.success, resp.message = True, "pong"
+        return resp
+    ros.loop.add_service(node, Trigger, "~/ping", on_ping)
     result = {}
 
     def client():
@@ -330,7 +343,8 @@ def test_loop_sim_time_timers_services_and_shutdown(ros):
     th.join()
     assert result["resp"].success and result["resp"].message == "pong"
 
-    # stop() from another thread, then context shutdown from another thread
+
+def test_loop_stops_on_stop_then_on_context_shutdown_from_another_thread(ros, timekeeper):
     threading.Timer(0.1, ros.loop.stop).start()
     assert ros.loop.spin(timeout_s=5.0) == StopReason.STOPPED
     threading.Timer(0.1, ros.ctx.try_shutdown).start()
@@ -611,6 +625,20 @@ def test_coordinator_counts_duplicate_outputs(ros):
     # the same sample (30 ends the run, its second sample may come after)
     assert coord.required.rejected_counts()["duplicate"][ta] in (30, 31)
     assert coord.completed == 30
+
+
+def test_a_step_asked_for_during_the_handshake_counts_from_step_0(ros):
+    """step(3) before the start-up handshake is complete: the run holds at step 3, three steps after
+    the step it is held at once started (step 0 is the handshake's, not one of the three)."""
+    ta = ros.t("/a/out")
+    make_participant(ros, "a", [], lambda k, v: k)
+    coord = Coordinator(ros.node("sim_clock"), ros.loop, [ta], dt_ns=DT, max_steps=40, timeout_s=5.0,
+                        start_paused=True, clock_topic=ros.clock)
+    assert coord.state == "discovery"
+    coord.step(3)
+    spin_until(ros, lambda: coord.completed == 3)
+    ros.loop.spin(timeout_s=0.2)
+    assert coord.completed == 3 and coord.paused and coord.k == 3
 
 
 def test_pause_resume_and_step_n(ros):

@@ -1,8 +1,10 @@
 """Each node in-process with its own Context and domain id, the clock stepped by the test."""
 from __future__ import annotations
 
+import contextlib
 import math
 import re
+from typing import Any, Iterator
 
 import pytest
 from geometry_msgs.msg import TwistStamped, WrenchStamped
@@ -54,10 +56,26 @@ def make_vehicle(ctx, **overrides):
     return VehicleBodyNode(context=ctx, parameter_overrides=params)
 
 
-def vehicle_harness(node):
-    return StepHarness(node.loop, node.dt_ns,
-                       inputs=[(JointState, topics.STEERING_JOINTS), (TwistStamped, topics.SPEED_COMMAND)],
-                       outputs=[(Odometry, topics.ODOM), (WrenchStamped, topics.STEERING_AXIS_MOMENT)])
+@contextlib.contextmanager
+def stepped(node, inputs, outputs) -> Iterator[tuple[StepHarness, Any]]:
+    """A StepHarness on ``node``: matched, /clock 0 ticked and the first of ``outputs`` at step 0 taken;
+    yields the harness and that message. The harness and the node are closed on the way out."""
+    try:
+        h = StepHarness(node.loop, node.dt_ns, inputs=inputs, outputs=outputs)
+        try:
+            h.wait_matched()
+            h.tick(0)
+            yield h, h.wait_for(outputs[0][1], 0)
+        finally:
+            h.close()
+    finally:
+        node.close()
+
+
+def stepped_vehicle(node: VehicleBodyNode):
+    """:func:`stepped` on a vehicle_body node: joint states and speed in, /odom (step 0's) and the moment out."""
+    return stepped(node, inputs=[(JointState, topics.STEERING_JOINTS), (TwistStamped, topics.SPEED_COMMAND)],
+                   outputs=[(Odometry, topics.ODOM), (WrenchStamped, topics.STEERING_AXIS_MOMENT)])
 
 
 def reference_vehicle() -> VehiclePart:
@@ -66,11 +84,7 @@ def reference_vehicle() -> VehiclePart:
 
 def test_vehicle_body_steps_like_the_part(ctx):
     node = make_vehicle(ctx)
-    h = vehicle_harness(node)
-    try:
-        h.wait_matched()
-        h.tick(0)
-        odom0 = h.wait_for(topics.ODOM, 0)
+    with stepped_vehicle(node) as (h, odom0):
         assert odom0.twist.twist.linear.x == SPEED
         ref = reference_vehicle()
         for k in range(1, 41):
@@ -88,9 +102,6 @@ def test_vehicle_body_steps_like_the_part(ctx):
             assert moment.wrench.torque.z == ref.body.steering_axis_moment
         assert ref.body.r > 0.0  # the car turned left
         assert node.get_clock().now().nanoseconds == 40 * node.dt_ns  # node clock on sim time
-    finally:
-        h.close()
-        node.close()
 
 
 def took_tick(h: StepHarness, node, k: int) -> None:
@@ -102,11 +113,7 @@ def took_tick(h: StepHarness, node, k: int) -> None:
 
 def test_vehicle_body_computes_step_k_only_from_inputs_stamped_k_minus_1(ctx):
     node = make_vehicle(ctx)
-    h = vehicle_harness(node)
-    try:
-        h.wait_matched()
-        h.tick(0)
-        h.wait_for(topics.ODOM, 0)
+    with stepped_vehicle(node) as (h, _odom0):
         h.tick(1)  # tick first, inputs later: order must not matter
         took_tick(h, node, 1)             # the positive barrier: the node has the tick, so its silence counts
         with pytest.raises(HarnessTimeout,
@@ -119,9 +126,6 @@ def test_vehicle_body_computes_step_k_only_from_inputs_stamped_k_minus_1(ctx):
         ref.road_wheel_angle, ref.speed = 0.02, SPEED
         ref.step(1)
         assert odom.twist.twist.angular.z == ref.body.r
-    finally:
-        h.close()
-        node.close()
 
 
 @pytest.mark.parametrize("bad, kind", [
@@ -134,11 +138,7 @@ def test_bad_messages_are_rejected_counted_and_change_nothing(ctx, bad, kind):
     """With ``strict:=false`` a bad sample is only rejected and counted (the default stops the
     node: see test_a_bad_sample_stops_a_strict_node_naming_topic_step_and_publishers)."""
     node = make_vehicle(ctx, strict=False)
-    h = vehicle_harness(node)
-    try:
-        h.wait_matched()
-        h.tick(0)
-        h.wait_for(topics.ODOM, 0)
+    with stepped_vehicle(node) as (h, _odom0):
         msg = joint_states(0.5)
         bad(msg)
         h.publish(topics.STEERING_JOINTS, msg, 0)
@@ -155,19 +155,12 @@ def test_bad_messages_are_rejected_counted_and_change_nothing(ctx, bad, kind):
         ref.road_wheel_angle, ref.speed = 0.01, SPEED
         ref.step(1)
         assert odom.twist.twist.angular.z == ref.body.r  # the bad message did not touch the state
-    finally:
-        h.close()
-        node.close()
 
 
 def test_a_bad_sample_stops_a_strict_node_naming_topic_step_and_publishers(ctx):
     from eps_sim.lockstep.protocol import LockstepIntegrityError
     node = make_vehicle(ctx)                                     # strict by default
-    h = vehicle_harness(node)
-    try:
-        h.wait_matched()
-        h.tick(0)
-        h.wait_for(topics.ODOM, 0)
+    with stepped_vehicle(node) as (h, _odom0):
         msg = joint_states(0.5)
         msg.position = [0.0, 0.0, 0.0, math.nan]
         h.publish(topics.STEERING_JOINTS, msg, 0)
@@ -176,18 +169,11 @@ def test_a_bad_sample_stops_a_strict_node_naming_topic_step_and_publishers(ctx):
             h.spin_until(lambda: False, 5.0, lambda: "no integrity error")
         assert node.lockstep.rejected_by_topic == {topics.STEERING_JOINTS: {"invalid": 1}}
         assert node.lockstep.steps_computed == 1                  # step 0 only: nothing computed from it
-    finally:
-        h.close()
-        node.close()
 
 
 def test_stale_duplicate_and_future_stamps_are_rejected(ctx):
     node = make_vehicle(ctx, strict=False)
-    h = vehicle_harness(node)
-    try:
-        h.wait_matched()
-        h.tick(0)
-        h.wait_for(topics.ODOM, 0)
+    with stepped_vehicle(node) as (h, _odom0):
         for k in (1, 2, 3):
             h.publish(topics.STEERING_JOINTS, joint_states(0.01), k - 1)
             h.publish(topics.SPEED_COMMAND, speed_command(), k - 1)
@@ -209,9 +195,6 @@ def test_stale_duplicate_and_future_stamps_are_rejected(ctx):
         h.publish(topics.SPEED_COMMAND, speed_command(), 3)
         h.tick(4)
         assert h.wait_for(topics.ODOM, 4).twist.twist.angular.z == ref.body.r
-    finally:
-        h.close()
-        node.close()
 
 
 def test_out_of_range_parameter_stops_the_node_naming_it_and_its_range(ctx):
@@ -237,15 +220,10 @@ def test_missing_scenario_file_is_a_clear_error(ctx):
 
 def test_steering_plant_steps_like_its_part(ctx):
     plant = SteeringPlantNode(context=ctx, parameter_overrides=scenario_param())
-    h = StepHarness(plant.loop, plant.dt_ns,
-                    inputs=[(JointState, topics.HANDWHEEL_COMMAND), (JointState, topics.MOTOR_COMMAND),
-                            (WrenchStamped, topics.STEERING_AXIS_MOMENT)],
-                    outputs=[(JointState, topics.STEERING_JOINTS), (JointState, topics.MOTOR_STATE)])
-    try:
-        h.wait_matched()
-        ref = PlantPart(load_scenario(paths.config_dir() / SCENARIO), "angle", "current")
-        h.tick(0)
-        h.wait_for(topics.STEERING_JOINTS, 0)
+    ref = PlantPart(load_scenario(paths.config_dir() / SCENARIO), "angle", "current")
+    with stepped(plant, inputs=[(JointState, topics.HANDWHEEL_COMMAND), (JointState, topics.MOTOR_COMMAND),
+                                (WrenchStamped, topics.STEERING_AXIS_MOMENT)],
+                 outputs=[(JointState, topics.STEERING_JOINTS), (JointState, topics.MOTOR_STATE)]) as (h, _joints0):
         for k in range(1, 31):
             angle, rate, current = 0.01 * k, 10.0, 2.0
             h.publish(topics.HANDWHEEL_COMMAND, JointState(name=["handwheel"], position=[angle], velocity=[rate]), k - 1)
@@ -265,22 +243,14 @@ def test_steering_plant_steps_like_its_part(ctx):
             assert list(motor.effort) == [c.motor_current, c.motor_voltage, c.assist_torque_column]
             assert motor.effort[0] == current
         assert ref.column.theta_c > 0.0
-    finally:
-        h.close()
-        plant.close()
 
 
 def test_eps_controller_steps_like_its_part(ctx):
     node = EpsControllerNode(context=ctx, parameter_overrides=scenario_param())
-    h = StepHarness(node.loop, node.dt_ns,
-                    inputs=[(JointState, topics.STEERING_JOINTS), (JointState, topics.MOTOR_STATE),
-                            (Odometry, topics.ODOM)],
-                    outputs=[(JointState, topics.MOTOR_COMMAND), (JointState, topics.ASSIST_TORQUE)])
-    try:
-        h.wait_matched()
-        ref = ControllerPart(load_scenario(paths.config_dir() / SCENARIO))
-        h.tick(0)
-        h.wait_for(topics.MOTOR_COMMAND, 0)
+    ref = ControllerPart(load_scenario(paths.config_dir() / SCENARIO))
+    with stepped(node, inputs=[(JointState, topics.STEERING_JOINTS), (JointState, topics.MOTOR_STATE),
+                               (Odometry, topics.ODOM)],
+                 outputs=[(JointState, topics.MOTOR_COMMAND), (JointState, topics.ASSIST_TORQUE)]) as (h, _command0):
         for k in range(1, 31):
             torsion, theta_c, omega_c = 0.2 * k, 0.002 * k, 0.5
             h.publish(topics.STEERING_JOINTS, joint_states(theta_c / 15, theta_c, omega_c, torsion), k - 1)
@@ -297,6 +267,3 @@ def test_eps_controller_steps_like_its_part(ctx):
             assert command.effort[0] == ref.motor_command
             assert assist.effort[0] == ref.assist_torque
         assert ref.motor_command > 0.0  # assists to the left when the driver twists left
-    finally:
-        h.close()
-        node.close()

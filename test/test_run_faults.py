@@ -11,62 +11,20 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Iterator
 
 import pytest
 
 from eps_sim import cli
-from eps_sim.bag import read_bag
 from eps_sim.nodestats import read_node_stats, summarise
 from eps_sim.procs import spawn_child
 from eps_sim.runner import run_scenario
-from eps_sim.scenario import load_scenario, write_variant
-from helpers import DATA, isolated_env
+from eps_sim.scenario import load_scenario
+from helpers import (DATA, EPS_SIM, alive, assert_bag_closed_and_readable, bag_bytes, cmdline, descendants, isolated_env,
+                     long_scenario, proc_table, stopped_on_exit, wait_gone, wait_until)
 
-EPS_SIM = Path(sys.executable).parent / "eps-sim"
 NODES = ("driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder", "sim_clock")
 SHORT = DATA / "short_step.yaml"
-#: how long the nodes of a killed parent may take to exit [s]
-PROMPTLY_S = 15.0
-
-
-# ---------------------------------------------------------------------------------------------
-# processes, by pid (a pid counts as the same process only with the same start time)
-# ---------------------------------------------------------------------------------------------
-def proc_table() -> dict[int, tuple[int, str, int]]:
-    """pid -> (parent pid, state, start time) of every process."""
-    table = {}
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            stat = Path(f"/proc/{entry}/stat").read_text()
-        except OSError:
-            continue
-        fields = stat[stat.rindex(")") + 2:].split()
-        table[int(entry)] = (int(fields[1]), fields[0], int(fields[19]))
-    return table
-
-
-def descendants(pid: int) -> dict[int, int]:
-    """pid -> start time of every process below ``pid``."""
-    table = proc_table()
-    children: dict[int, list[int]] = {}
-    for p, (ppid, _, _) in table.items():
-        children.setdefault(ppid, []).append(p)
-    found, todo = {}, list(children.get(pid, []))
-    while todo:
-        p = todo.pop()
-        found[p] = table[p][2]
-        todo += children.get(p, [])
-    return found
-
-
-def cmdline(pid: int) -> list[str]:
-    try:
-        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
-    except OSError:
-        return []
 
 
 def node_name(pid: int) -> str:
@@ -75,22 +33,8 @@ def node_name(pid: int) -> str:
     return Path(names[0]).name if names else ""
 
 
-def alive(procs: dict[int, int]) -> dict[int, int]:
-    """Those of ``procs`` still running (not gone, not a zombie, not a reused pid)."""
-    table = proc_table()
-    return {p: t for p, t in procs.items() if p in table and table[p][2] == t and table[p][1] != "Z"}
-
-
-def wait_gone(procs: dict[int, int], timeout_s: float = PROMPTLY_S) -> tuple[dict[int, int], float]:
-    """(those still alive after at most ``timeout_s``, seconds it took)."""
-    t0 = time.monotonic()
-    while alive(procs) and time.monotonic() - t0 < timeout_s:
-        time.sleep(0.05)
-    return alive(procs), time.monotonic() - t0
-
-
 def assert_killing_leaves_none(parent: subprocess.Popen, procs: dict[int, int], what: str, capsys) -> None:
-    """SIGKILL ``parent``: every one of ``procs`` (alive now) must be gone within :data:`PROMPTLY_S`."""
+    """SIGKILL ``parent``: every one of ``procs`` (alive now) must be gone within :data:`helpers.PROMPTLY_S`."""
     assert alive(procs) == procs
     parent.kill()
     parent.wait()
@@ -98,21 +42,6 @@ def assert_killing_leaves_none(parent: subprocess.Popen, procs: dict[int, int], 
     assert left == {}, f"left running {took:.1f} s after SIGKILL of {what}: {[cmdline(p) for p in left]}"
     with capsys.disabled():
         print(f"\n  {len(procs)} processes gone {took:.2f} s after SIGKILL of {what}")
-
-
-def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str, proc: subprocess.Popen) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if proc.poll() is not None:
-            out = proc.stdout.read() if proc.stdout else ""
-            pytest.fail(f"{what}: the process ended first (exit {proc.returncode}): {out}")
-        if time.monotonic() > deadline:
-            pytest.fail(f"{what}: not within {timeout_s} s")
-        time.sleep(0.05)
-
-
-def bag_bytes(bag: Path) -> int:
-    return sum(f.stat().st_size for f in bag.glob("*.mcap")) if bag.is_dir() else 0
 
 
 def running_nodes(parent: subprocess.Popen, bag: Path, names=NODES, timeout_s: float = 90.0) -> dict[int, int]:
@@ -126,32 +55,10 @@ def running_nodes(parent: subprocess.Popen, bag: Path, names=NODES, timeout_s: f
     return procs
 
 
-@contextlib.contextmanager
-def stopped_on_exit(proc: subprocess.Popen) -> Iterator[subprocess.Popen]:
-    try:
-        yield proc
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-
-
-def long_scenario(tmp_path: Path) -> Path:
-    """The short step steer lasting a minute: the run is still going when it is signalled."""
-    return write_variant(SHORT, tmp_path, timing={"duration": 60.0})
-
-
 def start_run(scenario: Path, out: Path, env: dict) -> subprocess.Popen:
     """`eps-sim run` with every node its own process (the one process of `single`: test_composition)."""
     return spawn_child([str(EPS_SIM), "run", str(scenario), "--out", str(out), "--composition", "processes"],
                        env=env, stdout=subprocess.PIPE)
-
-
-def assert_bag_closed_and_readable(bag: Path) -> int:
-    assert (bag / "metadata.yaml").exists(), f"{bag}: not closed (no metadata.yaml)"
-    n = sum(1 for _ in read_bag(bag))
-    assert n > 1000
-    return n
 
 
 # ---------------------------------------------------------------------------------------------

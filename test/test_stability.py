@@ -28,7 +28,7 @@ from scipy.optimize import brentq
 
 from eps_sim.batch.engine import BatchEngine
 from eps_sim.control import AssistParams, BoostCurve, load_assist_params
-from eps_sim.params.vehicle import VehicleParams, load_vehicle
+from eps_sim.params.vehicle import VehicleParams
 from eps_sim.scenario import load_scenario
 from eps_sim.stability import (ControllerGains, StabilityError, StabilityOptions, analyse_stability, critical_speed,
                                critical_speeds, exact_lyapunov_test, linear_model, modes_of, seed_lyapunov_test,
@@ -44,16 +44,6 @@ from helpers import doc_golden
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
 SPEEDS = np.linspace(1.0, 100.0, 100)
-
-
-@pytest.fixture(scope="module")
-def seed001() -> VehicleParams:
-    return load_vehicle(CONFIG / "vehicles" / "seed001_ning2013.yaml")
-
-
-@pytest.fixture(scope="module")
-def seed000() -> VehicleParams:
-    return load_vehicle(CONFIG / "vehicles" / "seed000_luo2020.yaml")
 
 
 @pytest.fixture(scope="module")
@@ -188,12 +178,15 @@ def test_boost_slope_from_the_table(default_controller) -> None:
 SEED001_30MS = [-363.9506, -5.5904 - 5.7023j, -5.5904 + 5.7023j, -3.5469 - 62.5801j, -3.5469 + 62.5801j, -0.3582]
 
 
-def test_seed001_eigenvalues_equal_the_hand_assembled_matrix(seed001) -> None:
-    for u in (5.0, 30.0, 33.14, 60.0):
-        ours = linear_model(seed001, None, u)
-        assert ours.state_names == ("v", "r", "theta_h", "omega_h", "theta_c", "omega_c")
-        assert np.allclose(sorted_eigenvalues(ours.matrix), sorted_eigenvalues(hand_assembled_seed001(u)),
-                           rtol=1e-9, atol=1e-9)
+@pytest.mark.parametrize("u", [5.0, 30.0, 33.14, 60.0], ids=lambda u: f"u={u:g}")
+def test_seed001_eigenvalues_equal_the_hand_assembled_matrix(seed001, u) -> None:
+    ours = linear_model(seed001, None, u)
+    assert ours.state_names == ("v", "r", "theta_h", "omega_h", "theta_c", "omega_c")
+    assert np.allclose(sorted_eigenvalues(ours.matrix), sorted_eigenvalues(hand_assembled_seed001(u)),
+                       rtol=1e-9, atol=1e-9)
+
+
+def test_seed001_eigenvalues_at_30_m_s_are_the_documented_ones(seed001) -> None:
     at30 = sorted_eigenvalues(linear_model(seed001, None, 30.0).matrix)
     assert np.allclose(at30, sorted_eigenvalues(np.diag(SEED001_30MS)), atol=1e-4)
 
@@ -493,43 +486,42 @@ def test_boost_gain_limit_depends_on_the_delay_model_and_the_simulator_agrees(tm
         assert (late > 10.0 * np.max(np.abs(sim[:100]))) == (gain > boundary)
 
 
-def test_pade_block_is_an_all_pass_delay() -> None:
+@pytest.mark.parametrize("order", [1, 2, 4], ids=lambda order: f"order={order}")
+def test_pade_block_is_an_all_pass_delay(order) -> None:
     tau = 1.5e-3
-    for order in (1, 2, 4):
-        a, b, c, d = pade_delay(tau, order)
-        for w in (1.0, 100.0, 500.0):
-            h = (c @ np.linalg.solve(1j * w * np.eye(order) - a, b) + d)[0, 0]
-            assert abs(h) == pytest.approx(1.0, rel=1e-9)
-            assert np.angle(h) == pytest.approx(-w * tau, abs=(w * tau) ** (2 * order + 1) + 1e-12)
+    a, b, c, d = pade_delay(tau, order)
+    for w in (1.0, 100.0, 500.0):
+        h = (c @ np.linalg.solve(1j * w * np.eye(order) - a, b) + d)[0, 0]
+        assert abs(h) == pytest.approx(1.0, rel=1e-9)
+        assert np.angle(h) == pytest.approx(-w * tau, abs=(w * tau) ** (2 * order + 1) + 1e-12)
 
 
 # --------------------------------------------------------------------------------------------
 # Lyapunov tests
 # --------------------------------------------------------------------------------------------
 
+@pytest.mark.parametrize("assisted", [False, True], ids=["manual", "default-controller"])
 def test_seed_lyapunov_never_certifies_the_car_and_the_exact_one_certifies_every_stable_speed(
-        seed001, default_controller) -> None:
-    for controller in (None, default_controller):
-        report = analyse_stability(seed001, controller, np.linspace(1, 60, 12))
-        summary = report.lyapunov_summary()
-        assert summary["stable_speeds"] == 12
-        assert summary["seed_certified"] == 0            # V = ½Σx² certifies nothing ...
-        assert {"theta_h", "theta_c"} <= set(summary["zero_diagonal_states"])   # ... because B_ii = A_ii = 0
-        assert summary["exact_certified"] == 12          # P > 0 at every stable speed
-        assert report.exact_lyapunov_intervals() == [(1.0, 60.0)]
+        seed001, default_controller, assisted) -> None:
+    controller = default_controller if assisted else None
+    report = analyse_stability(seed001, controller, np.linspace(1, 60, 12))
+    summary = report.lyapunov_summary()
+    assert summary["stable_speeds"] == 12
+    assert summary["seed_certified"] == 0            # V = ½Σx² certifies nothing ...
+    assert {"theta_h", "theta_c"} <= set(summary["zero_diagonal_states"])   # ... because B_ii = A_ii = 0
+    assert summary["exact_certified"] == 12          # P > 0 at every stable speed
+    assert report.exact_lyapunov_intervals() == [(1.0, 60.0)]
 
 
-def test_exact_lyapunov_matches_the_eigenvalues_across_a_critical_speed(seed001) -> None:
-    vehicle = oversteering(seed001)
-    options = StabilityOptions(subsystem="vehicle")
-    for u in (10.0, 19.0, 20.5, 40.0):
-        model = linear_model(vehicle, None, u, options)
-        exact = exact_lyapunov_test(model)
-        assert exact.certified == (model.spectral_abscissa() < 0.0)
-        if exact.certified:
-            p = solve_continuous_lyapunov(model.matrix.T, -np.eye(2))
-            assert exact.smallest_eigenvalue == pytest.approx(np.min(np.linalg.eigvalsh(p)), rel=1e-9)
-        assert not seed_lyapunov_test(model).certified or model.spectral_abscissa() < 0.0
+@pytest.mark.parametrize("u", [10.0, 19.0, 20.5, 40.0], ids=lambda u: f"u={u:g}")
+def test_exact_lyapunov_matches_the_eigenvalues_across_a_critical_speed(seed001, u) -> None:
+    model = linear_model(oversteering(seed001), None, u, StabilityOptions(subsystem="vehicle"))
+    exact = exact_lyapunov_test(model)
+    assert exact.certified == (model.spectral_abscissa() < 0.0)
+    if exact.certified:
+        p = solve_continuous_lyapunov(model.matrix.T, -np.eye(2))
+        assert exact.smallest_eigenvalue == pytest.approx(np.min(np.linalg.eigvalsh(p)), rel=1e-9)
+    assert not seed_lyapunov_test(model).certified or model.spectral_abscissa() < 0.0
 
 
 def test_seed_lyapunov_depends_on_the_units_of_the_states(seed001) -> None:
@@ -638,7 +630,7 @@ def test_cli_runs_and_writes_outputs(tmp_path, capsys) -> None:
 
 
 @pytest.mark.parametrize("speed", [10.0, 30.0, 55.0])
-def test_cli_subsystem_vehicle_is_the_bicycle_with_its_steering_locked(tmp_path, capsys, speed) -> None:
+def test_cli_subsystem_vehicle_is_the_bicycle_with_its_steering_locked(tmp_path, capsys, speed, seed001) -> None:
     """--subsystem vehicle: the states v, r and the eigenvalues of the closed-form bicycle (locked
     steering, delta = 0: Genta/Milliken) s^2 - tr(A) s + det(A) = 0 with
     A = [[-(Cf+Cr)/(m u), -u - (a Cf - b Cr)/(m u)], [-(a Cf - b Cr)/(I u), -(a^2 Cf + b^2 Cr)/(I u)]]."""
@@ -647,8 +639,7 @@ def test_cli_subsystem_vehicle_is_the_bicycle_with_its_steering_locked(tmp_path,
     assert code == 0 and "subsystem vehicle" in capsys.readouterr().out
     data = json.loads((tmp_path / "stability.json").read_text())
     assert data["states"] == ["v", "r"] and data["options"]["subsystem"] == "vehicle"
-    body = load_vehicle(CONFIG / "vehicles" / "seed001_ning2013.yaml").body
-    tyres = load_vehicle(CONFIG / "vehicles" / "seed001_ning2013.yaml").tyres
+    body, tyres = seed001.body, seed001.tyres
     m, i_z, a, b = body.mass, body.yaw_inertia, body.cg_to_front_axle, body.cg_to_rear_axle
     cf, cr, u = tyres.front_cornering_stiffness, tyres.rear_cornering_stiffness, speed
     matrix = np.array([[-(cf + cr) / (m * u), -u - (a * cf - b * cr) / (m * u)],

@@ -8,12 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from eps_sim.params.vehicle import load_vehicle
 from eps_sim.stability.analysis import critical_speed
 
 REPO = Path(__file__).resolve().parents[1]
 DOC = REPO / "docs" / "STABILITY.md"
-SEED001 = REPO / "config" / "vehicles" / "seed001_ning2013.yaml"
 
 
 def _number(text: str) -> float:
@@ -40,9 +38,8 @@ def test_the_table_has_the_four_readings():
 
 
 @pytest.mark.parametrize("name, steering, expected", readings(), ids=lambda v: v if isinstance(v, str) else None)
-def test_each_reading_gives_the_critical_speed_the_table_states(name, steering, expected):
-    vehicle = load_vehicle(SEED001)
-    variant = dataclasses.replace(vehicle, steering=dataclasses.replace(vehicle.steering, **steering))
+def test_each_reading_gives_the_critical_speed_the_table_states(name, steering, expected, seed001):
+    variant = dataclasses.replace(seed001, steering=dataclasses.replace(seed001.steering, **steering))
     found = critical_speed(variant, None, speed_range=(1.0, 150.0), samples=300)
     if expected is None:
         assert found is None, (name, found.speed)
@@ -51,9 +48,9 @@ def test_each_reading_gives_the_critical_speed_the_table_states(name, steering, 
         assert found.speed == pytest.approx(expected, abs=0.005), name
 
 
-def test_the_shorted_reading_is_the_back_emf_damping_of_the_file():
+def test_the_shorted_reading_is_the_back_emf_damping_of_the_file(seed001_steering):
     # the 2.4 of the table's last row is K_a K_e G_a^2 / R of the vehicle file, not a number of its own
-    s = load_vehicle(SEED001).steering
+    s = seed001_steering
     shorted = readings()[3][1]["column_damping"] - s.column_damping
     assert shorted == pytest.approx(s.motor_torque_constant * s.motor_back_emf_constant * s.motor_gear_ratio ** 2
                                     / s.motor_resistance, rel=1e-12)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -17,17 +16,9 @@ from scipy.optimize import brentq
 
 from eps_sim.models.steering import (ColumnConstants, SteeringColumn, column_derivatives, continuous_matrices,
                                      default_friction_substeps)
-from eps_sim.params.vehicle import SteeringParams, load_vehicle
+from eps_sim.params.vehicle import SteeringParams
 
-ROOT = Path(__file__).resolve().parents[1]
 DT = 1e-3
-
-
-@pytest.fixture(scope="module")
-def seed() -> SteeringParams:
-    """Seed-001 steering: J_h 0.0298, B_h 0.0261, K_s 115, J_c 0.0044, B_c 0.3, J_m 5e-5, B_m 0.02,
-    G_a 30, G_b 15, R 0.15, K_e = K_a = 0.02, L = 0."""
-    return load_vehicle(ROOT / "config" / "vehicles" / "seed001_ning2013.yaml").steering
 
 
 def with_(params: SteeringParams, **changes: float) -> SteeringParams:
@@ -116,41 +107,42 @@ CONFIGS = [("torque", "current", 0.0), ("torque", "voltage", 0.0), ("torque", "v
 
 # ---------------------------------------------------------------------------- (1) static balance
 @pytest.mark.parametrize("motor_mode", ["current", "voltage"])
-def test_static_balance_torque_mode_with_spring_load(seed: SteeringParams, motor_mode: str) -> None:
+def test_static_balance_torque_mode_with_spring_load(seed001_steering: SteeringParams, motor_mode: str) -> None:
     """Constant T_h and motor input against a test-only road-wheel spring M_sa = -k delta."""
-    col = SteeringColumn(seed, DT, "torque", motor_mode)
+    col = SteeringColumn(seed001_steering, DT, "torque", motor_mode)
     torque_h, motor_input, k = 2.0, (10.0 if motor_mode == "current" else 1.5), 20000.0
     moment = 0.0
     for _ in range(15000):  # slowest decay: the handwheel mode, ~3 1/s through the column damping
         col.step(torque_h, 0.0, motor_input, moment)
         moment = -k * col.road_wheel_angle  # from the output, applied next step
-    current = motor_input if motor_mode == "current" else motor_input / seed.motor_resistance  # at rest: i = U/R
-    assist = seed.motor_gear_ratio * seed.motor_torque_constant * current
+    current = (motor_input if motor_mode == "current"
+               else motor_input / seed001_steering.motor_resistance)  # at rest: i = U/R
+    assist = seed001_steering.motor_gear_ratio * seed001_steering.motor_torque_constant * current
     assert abs(col.omega_c) < 1e-9 and abs(col.omega_h) < 1e-9
     assert col.motor_current == pytest.approx(current, rel=1e-9)
     # column balance K_s(th - tc) + G_a K_a i + M_sa/G_b = 0
-    residual = col.torsion_bar_torque + assist + moment / seed.steering_ratio
+    residual = col.torsion_bar_torque + assist + moment / seed001_steering.steering_ratio
     assert abs(residual) < 1e-9
     assert col.torsion_bar_torque == pytest.approx(torque_h, rel=1e-9)
     # closed form: tc = G_b^2 (T_h + G_a K_a i) / k; th = tc + T_h / K_s
-    theta_c = seed.steering_ratio ** 2 * (torque_h + assist) / k
+    theta_c = seed001_steering.steering_ratio ** 2 * (torque_h + assist) / k
     assert col.theta_c == pytest.approx(theta_c, rel=1e-9)
-    assert col.theta_h == pytest.approx(theta_c + torque_h / seed.torsion_bar_stiffness, rel=1e-9)
+    assert col.theta_h == pytest.approx(theta_c + torque_h / seed001_steering.torsion_bar_stiffness, rel=1e-9)
     assert col.road_wheel_angle == pytest.approx(theta_c / 15.0, rel=1e-9)
     assert col.theta_m == pytest.approx(30.0 * theta_c, rel=1e-9)
     assert col.assist_torque_column == pytest.approx(assist, rel=1e-9)
     assert col.motor_torque == pytest.approx(0.02 * current, rel=1e-9)
 
 
-def test_iso_signs(seed: SteeringParams) -> None:
+@pytest.mark.parametrize("motor_input, moment", [(0.0, 5.0), (5.0, 0.0)], ids=["steering-axis-moment", "motor-current"])
+def test_iso_signs(seed001_steering: SteeringParams, motor_input: float, moment: float) -> None:
     """Positive M_sa and positive current turn the road wheels to the left (positive delta)."""
-    for motor_input, moment in ((0.0, 5.0), (5.0, 0.0)):
-        col = SteeringColumn(seed, DT, "angle", "current")
-        col.reset(motor_current=motor_input)
-        for _ in range(50):
-            col.step(0.0, 0.0, motor_input, moment)
-        assert col.road_wheel_angle > 0.0 and col.road_wheel_rate > 0.0
-        assert col.torsion_bar_torque < 0.0  # the held handwheel resists
+    col = SteeringColumn(seed001_steering, DT, "angle", "current")
+    col.reset(motor_current=motor_input)
+    for _ in range(50):
+        col.step(0.0, 0.0, motor_input, moment)
+    assert col.road_wheel_angle > 0.0 and col.road_wheel_rate > 0.0
+    assert col.torsion_bar_torque < 0.0  # the held handwheel resists
 
 
 # ---------------------------------------------------------------------------- (2) free response
@@ -167,8 +159,9 @@ def zero_crossing_frequency(samples: list[float], dt: float) -> float:
 
 
 @pytest.mark.parametrize("handwheel_damping", [None, 1.0])
-def test_handwheel_free_response_against_held_column(seed: SteeringParams, handwheel_damping: float | None) -> None:
-    p = with_(seed, column_inertia=1e6)  # the column does not move
+def test_handwheel_free_response_against_held_column(seed001_steering: SteeringParams,
+                                                     handwheel_damping: float | None) -> None:
+    p = with_(seed001_steering, column_inertia=1e6)  # the column does not move
     if handwheel_damping is not None:
         p = with_(p, handwheel_damping=handwheel_damping)
     col = SteeringColumn(p, DT, "torque", "current")
@@ -195,8 +188,8 @@ def stored_energy(p: SteeringParams, col: SteeringColumn) -> float:
 
 
 @pytest.mark.parametrize("motor_mode, inductance", [("current", 0.0), ("voltage", 0.0), ("voltage", 5e-4)])
-def test_energy_never_increases(seed: SteeringParams, motor_mode: str, inductance: float) -> None:
-    p = with_(seed, motor_inductance=inductance)
+def test_energy_never_increases(seed001_steering: SteeringParams, motor_mode: str, inductance: float) -> None:
+    p = with_(seed001_steering, motor_inductance=inductance)
     col = SteeringColumn(p, DT, "torque", motor_mode)
     col.reset(theta_h=0.05, omega_c=-1.0, motor_current=3.0 if inductance > 0 else 0.0)
     energy = [stored_energy(p, col)]
@@ -208,27 +201,30 @@ def test_energy_never_increases(seed: SteeringParams, motor_mode: str, inductanc
     assert energy[-1] < 1e-3 * energy[0]
 
 
-def test_back_emf_dissipates_and_energy_balance(seed: SteeringParams) -> None:
+def test_back_emf_dissipates_and_energy_balance(seed001_steering: SteeringParams) -> None:
     """E0 - E(t) = integral of B_h wh^2 + B_eq wc^2 + R i^2; in voltage mode with U = 0,
     i = -K_e G_a wc / R and the R i^2 (back-EMF) share is needed to close the balance."""
     fine_dt = 1e-5
     for motor_mode in ("current", "voltage"):
-        col = SteeringColumn(seed, fine_dt, "torque", motor_mode)
+        col = SteeringColumn(seed001_steering, fine_dt, "torque", motor_mode)
         col.reset(theta_h=0.05, omega_c=-0.5)
-        e0 = stored_energy(seed, col)
+        e0 = stored_energy(seed001_steering, col)
         mechanical, electrical = [0.0], [0.0]  # at t = 0 (omega_c = -0.5)
-        mechanical[0] = column_damping_total(seed) * 0.25
-        electrical[0] = (seed.motor_back_emf_constant * 30 * 0.5) ** 2 / 0.15 if motor_mode == "voltage" else 0.0
+        mechanical[0] = column_damping_total(seed001_steering) * 0.25
+        electrical[0] = ((seed001_steering.motor_back_emf_constant * 30 * 0.5) ** 2 / 0.15 if motor_mode == "voltage"
+                         else 0.0)
         for _ in range(20000):  # 0.2 s
             col.step(0.0, 0.0, 0.0, 0.0)
-            mechanical.append(seed.handwheel_damping * col.omega_h ** 2 + column_damping_total(seed) * col.omega_c ** 2)
-            electrical.append(seed.motor_resistance * col.motor_current ** 2)
-        lost = e0 - stored_energy(seed, col)
+            mechanical.append(seed001_steering.handwheel_damping * col.omega_h ** 2
+                              + column_damping_total(seed001_steering) * col.omega_c ** 2)
+            electrical.append(seed001_steering.motor_resistance * col.motor_current ** 2)
+        lost = e0 - stored_energy(seed001_steering, col)
         dissipated_mechanical = float(trapezoid(mechanical, dx=fine_dt))
         dissipated_electrical = float(trapezoid(electrical, dx=fine_dt))
         assert lost == pytest.approx(dissipated_mechanical + dissipated_electrical, rel=1e-6)
         if motor_mode == "voltage":
-            assert col.motor_current == pytest.approx(-seed.motor_back_emf_constant * 30 * col.omega_c / 0.15, rel=1e-12)
+            back_emf = seed001_steering.motor_back_emf_constant
+            assert col.motor_current == pytest.approx(-back_emf * 30 * col.omega_c / 0.15, rel=1e-12)
             assert dissipated_electrical > 0.05 * lost
         else:
             assert dissipated_electrical == 0.0
@@ -236,9 +232,9 @@ def test_back_emf_dissipates_and_energy_balance(seed: SteeringParams) -> None:
 
 # ---------------------------------------------------------------------------- (4) exactness
 @pytest.mark.parametrize("handwheel_mode, motor_mode, inductance", CONFIGS)
-def test_zoh_equals_fine_rk4_reference(seed: SteeringParams, handwheel_mode: str, motor_mode: str,
+def test_zoh_equals_fine_rk4_reference(seed001_steering: SteeringParams, handwheel_mode: str, motor_mode: str,
                                        inductance: float) -> None:
-    p = with_(seed, motor_inductance=inductance)
+    p = with_(seed001_steering, motor_inductance=inductance)
     col = SteeringColumn(p, DT, handwheel_mode, motor_mode)
     assert col.substeps == 0  # linear: exact ZOH
     x = list(col.state)
@@ -275,9 +271,9 @@ def test_zoh_equals_fine_rk4_reference(seed: SteeringParams, handwheel_mode: str
 
 
 @pytest.mark.parametrize("handwheel_mode, motor_mode, inductance", CONFIGS)
-def test_derivatives_and_matrices_match_reference(seed: SteeringParams, handwheel_mode: str, motor_mode: str,
-                                                  inductance: float) -> None:
-    p = with_(seed, motor_inductance=inductance, column_coulomb_friction=0.7)
+def test_derivatives_and_matrices_match_reference(seed001_steering: SteeringParams, handwheel_mode: str,
+                                                  motor_mode: str, inductance: float) -> None:
+    p = with_(seed001_steering, motor_inductance=inductance, column_coulomb_friction=0.7)
     consts = ColumnConstants.from_params(p, handwheel_mode, motor_mode)
     a, b, names, inputs = continuous_matrices(consts)
     assert names == SteeringColumn(p, DT, handwheel_mode, motor_mode).state_names
@@ -295,9 +291,9 @@ def test_derivatives_and_matrices_match_reference(seed: SteeringParams, handwhee
         assert linear == pytest.approx(expected, rel=1e-12, abs=1e-9)
 
 
-def test_angle_mode_eigenvalues_closed_form(seed: SteeringParams) -> None:
+def test_angle_mode_eigenvalues_closed_form(seed001_steering: SteeringParams) -> None:
     """Held handwheel, current mode: J_eq s^2 + B_eq s + K_s = 0."""
-    a, _, _, _ = SteeringColumn(seed, DT, "angle", "current").continuous_matrices()
+    a, _, _, _ = SteeringColumn(seed001_steering, DT, "angle", "current").continuous_matrices()
     jeq, beq, ks = 0.0044 + 900 * 5e-5, 0.3 + 900 * 0.02, 115.0
     disc = math.sqrt(beq ** 2 - 4 * jeq * ks)
     expected = sorted([(-beq - disc) / (2 * jeq), (-beq + disc) / (2 * jeq)])
@@ -305,15 +301,16 @@ def test_angle_mode_eigenvalues_closed_form(seed: SteeringParams) -> None:
 
 
 # ---------------------------------------------------------------------------- (5) angle mode
-def test_angle_mode_static_reaction_and_column_follows(seed: SteeringParams) -> None:
-    col = SteeringColumn(seed, DT, "angle", "current")
+def test_angle_mode_static_reaction_and_column_follows(seed001_steering: SteeringParams) -> None:
+    col = SteeringColumn(seed001_steering, DT, "angle", "current")
     theta_h, current, moment = 0.05, 5.0, -20.0
     col.reset(motor_current=current)
     for _ in range(6000):  # slow pole of J_eq s^2 + B_eq s + K_s: -6.5 1/s
         col.step(theta_h, 0.0, current, moment)
-    external = seed.motor_gear_ratio * seed.motor_torque_constant * current + moment / seed.steering_ratio
+    external = (seed001_steering.motor_gear_ratio * seed001_steering.motor_torque_constant * current
+                + moment / seed001_steering.steering_ratio)
     assert abs(col.omega_c) < 1e-9
-    assert col.theta_c == pytest.approx(theta_h + external / seed.torsion_bar_stiffness, rel=1e-9)
+    assert col.theta_c == pytest.approx(theta_h + external / seed001_steering.torsion_bar_stiffness, rel=1e-9)
     assert col.handwheel_torque == pytest.approx(col.torsion_bar_torque, rel=1e-9)
     assert col.handwheel_torque == pytest.approx(-external, rel=1e-9)
     assert col.theta_h == theta_h and col.omega_h == 0.0
@@ -325,27 +322,29 @@ def test_angle_mode_static_reaction_and_column_follows(seed: SteeringParams) -> 
 
 
 @pytest.mark.parametrize("motor_mode, back_emf_damping", [("current", 0.0), ("voltage", 900 * 0.02 * 0.02 / 0.15)])
-def test_angle_mode_ramp_lag_and_reaction(seed: SteeringParams, motor_mode: str, back_emf_damping: float) -> None:
+def test_angle_mode_ramp_lag_and_reaction(seed001_steering: SteeringParams, motor_mode: str,
+                                          back_emf_damping: float) -> None:
     """Steady handwheel ramp: wc = rate, K_s lag = B_total rate, T_h = (B_h + B_total) rate."""
     rate = 0.5
-    col = SteeringColumn(seed, DT, "angle", motor_mode)
+    col = SteeringColumn(seed001_steering, DT, "angle", motor_mode)
     col.reset(omega_h=rate)
     for k in range(6000):
         col.step(rate * k * DT, rate, 0.0, 0.0)
-    damping = column_damping_total(seed) + back_emf_damping
+    damping = column_damping_total(seed001_steering) + back_emf_damping
     assert col.theta_h == pytest.approx(rate * 6000 * DT, rel=1e-12)
     assert col.omega_c == pytest.approx(rate, rel=1e-9)
-    assert col.theta_h - col.theta_c == pytest.approx(damping * rate / seed.torsion_bar_stiffness, rel=1e-9)
-    assert col.handwheel_torque == pytest.approx((seed.handwheel_damping + damping) * rate, rel=1e-9)
+    assert col.theta_h - col.theta_c == pytest.approx(damping * rate / seed001_steering.torsion_bar_stiffness, rel=1e-9)
+    assert col.handwheel_torque == pytest.approx((seed001_steering.handwheel_damping + damping) * rate, rel=1e-9)
 
 
 # ---------------------------------------------------------------------------- (6) inductance
 @pytest.mark.parametrize("handwheel_mode", ["torque", "angle"])
-def test_voltage_mode_inductance_negligible_for_slow_input(seed: SteeringParams, handwheel_mode: str) -> None:
+def test_voltage_mode_inductance_negligible_for_slow_input(seed001_steering: SteeringParams,
+                                                           handwheel_mode: str) -> None:
     """L/R = 0.67 ms against a 0.5 Hz voltage: the L > 0 and L = 0 models agree to ~0.2 %."""
     runs = {}
     for inductance in (0.0, 1e-4):
-        col = SteeringColumn(with_(seed, motor_inductance=inductance), DT, handwheel_mode, "voltage")
+        col = SteeringColumn(with_(seed001_steering, motor_inductance=inductance), DT, handwheel_mode, "voltage")
         currents, angles = [], []
         for k in range(4000):
             u = 2.0 * math.sin(2 * math.pi * 0.5 * k * DT)
@@ -360,12 +359,12 @@ def test_voltage_mode_inductance_negligible_for_slow_input(seed: SteeringParams,
 
 
 # ---------------------------------------------------------------------------- (7) friction
-def test_friction_small_torque_barely_moves_column(seed: SteeringParams) -> None:
+def test_friction_small_torque_barely_moves_column(seed001_steering: SteeringParams) -> None:
     """T_h = 0.5 N*m < F_c = 1 N*m: creep speed solves T_h = (B_h + B_eq) w + F_c tanh(w / v_s)."""
-    p = with_(seed, column_coulomb_friction=1.0)
+    p = with_(seed001_steering, column_coulomb_friction=1.0)
     torque_h = 0.5
     col = SteeringColumn(p, DT, "torque", "current")
-    free = SteeringColumn(seed, DT, "torque", "current")
+    free = SteeringColumn(seed001_steering, DT, "torque", "current")
     assert col.substeps == default_friction_substeps(col.consts, DT) == 3
     for _ in range(20000):  # the handwheel rings against the stuck column, decaying at ~0.9 1/s
         col.step(torque_h, 0.0, 0.0, 0.0)
@@ -379,10 +378,10 @@ def test_friction_small_torque_barely_moves_column(seed: SteeringParams) -> None
 
 
 @pytest.mark.parametrize("handwheel_mode, motor_mode, inductance", CONFIGS)
-def test_rk4_variants_with_negligible_friction_match_zoh(seed: SteeringParams, handwheel_mode: str,
+def test_rk4_variants_with_negligible_friction_match_zoh(seed001_steering: SteeringParams, handwheel_mode: str,
                                                          motor_mode: str, inductance: float) -> None:
     """The RK4 friction code, with F_c -> 0, reproduces the exact linear update."""
-    p = with_(seed, motor_inductance=inductance)
+    p = with_(seed001_steering, motor_inductance=inductance)
     exact = SteeringColumn(p, DT, handwheel_mode, motor_mode)
     rk4 = SteeringColumn(with_(p, column_coulomb_friction=1e-12), DT, handwheel_mode, motor_mode, substeps=20)
     for k in range(1000):
@@ -396,10 +395,10 @@ def test_rk4_variants_with_negligible_friction_match_zoh(seed: SteeringParams, h
 
 @pytest.mark.parametrize("handwheel_mode, motor_mode, inductance",
                          [("torque", "current", 0.0), ("angle", "voltage", 0.0), ("torque", "voltage", 5e-4)])
-def test_friction_default_substeps_against_reference(seed: SteeringParams, handwheel_mode: str, motor_mode: str,
-                                                     inductance: float) -> None:
+def test_friction_default_substeps_against_reference(seed001_steering: SteeringParams, handwheel_mode: str,
+                                                     motor_mode: str, inductance: float) -> None:
     """Default sub-stepping vs an independent RK4 reference with 40 sub-steps, through velocity reversals."""
-    p = with_(seed, motor_inductance=inductance, column_coulomb_friction=1.0)
+    p = with_(seed001_steering, motor_inductance=inductance, column_coulomb_friction=1.0)
     col = SteeringColumn(p, DT, handwheel_mode, motor_mode)
     assert col.substeps >= 3
     x = list(col.state)
@@ -413,31 +412,31 @@ def test_friction_default_substeps_against_reference(seed: SteeringParams, handw
 
 
 # ---------------------------------------------------------------------------- API details
-def test_reset_and_invalid_arguments(seed: SteeringParams) -> None:
-    col = SteeringColumn(seed, DT, "angle", "current")
+def test_reset_and_invalid_arguments(seed001_steering: SteeringParams) -> None:
+    col = SteeringColumn(seed001_steering, DT, "angle", "current")
     col.reset(theta_h=0.1, omega_h=0.2, theta_c=0.05, motor_current=2.0)
     assert col.handwheel_torque == pytest.approx(0.0261 * 0.2 + 115.0 * 0.05)
     assert col.motor_voltage == pytest.approx(0.15 * 2.0)
     assert col.state == (0.05, 0.0)
-    twin = SteeringColumn(seed, DT, "angle", "current")
+    twin = SteeringColumn(seed001_steering, DT, "angle", "current")
     twin.reset(theta_h=0.1, omega_h=0.2, theta_c=0.05, motor_current=2.0)
     col.step(0.1, 0.2, 1.0, 3.0)
     SteeringColumn.step(twin, 0.1, 0.2, 1.0, 3.0)  # the class method reaches the same variant
     assert twin.state == col.state and twin.handwheel_torque == col.handwheel_torque
     with pytest.raises(ValueError, match=r"handwheel_mode must be one of .* \(got 'position'\)"):
-        SteeringColumn(seed, DT, "position", "current")
+        SteeringColumn(seed001_steering, DT, "position", "current")
     with pytest.raises(ValueError, match=r"motor_mode must be one of .* \(got 'pwm'\)"):
-        SteeringColumn(seed, DT, "torque", "pwm")
+        SteeringColumn(seed001_steering, DT, "torque", "pwm")
     with pytest.raises(ValueError, match=r"dt must be > 0 s \(got 0\.0\)"):
-        SteeringColumn(seed, 0.0)
+        SteeringColumn(seed001_steering, 0.0)
     with pytest.raises(ValueError, match=r"substeps must be >= 1 \(got 0\)"):
-        SteeringColumn(with_(seed, column_coulomb_friction=1.0), DT, substeps=0)
+        SteeringColumn(with_(seed001_steering, column_coulomb_friction=1.0), DT, substeps=0)
 
 
-def test_step_cost_is_small(seed: SteeringParams) -> None:
+def test_step_cost_is_small(seed001_steering: SteeringParams) -> None:
     """Loose guard on the hot path (the measured cost is ~1 us/step; see the report)."""
     import time
-    col = SteeringColumn(seed, DT)
+    col = SteeringColumn(seed001_steering, DT)
     step: Callable[[float, float, float, float], None] = col.step
     best = math.inf
     for _ in range(5):

@@ -7,14 +7,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import pytest
 
 from eps_sim.models import suspension as susp
-from eps_sim.params import load_vehicle
-
-CONFIG = Path(__file__).resolve().parents[1] / "config" / "vehicles"
 
 # Seed 000 §1 inputs, typed in from the paper.
 SPRUNG_MASS = 900.0          # m_s, kg (§1.3; NOTES.md: also the corner mass of eq. 3–4)
@@ -31,16 +27,6 @@ TOTAL_ROLL_STIFFNESS = 54984.12   # N·m/rad, §1.3
 FRONT_BAR = 35323.25         # N·m/rad, §1.3
 PRINTED_ROLL_DAMPING = 1580.15    # N·m·s/rad, §1.4 (does not follow from eq. 6)
 EQ6_ROLL_DAMPING = 1664.65        # ½·1.3²·(920 + 1050), NOTES.md
-
-
-@pytest.fixture(scope="module")
-def seed000():
-    return load_vehicle(CONFIG / "seed000_luo2020.yaml")
-
-
-@pytest.fixture(scope="module")
-def seed001():
-    return load_vehicle(CONFIG / "seed001_ning2013.yaml")
 
 
 def test_front_and_rear_spring_rates_match_seed_with_sprung_corner_mass():

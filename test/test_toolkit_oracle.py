@@ -9,69 +9,11 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
-from typing import Callable, Optional
 
 import pytest
-from geometry_msgs.msg import TwistStamped
-from rclpy.serialization import serialize_message
-from sensor_msgs.msg import JointState
 
-from eps_sim.bag import BagWriter
 from eps_sim.testing.oracle import BagMismatch, Difference, assert_bags_match, first_difference
-
-JOINTS, SPEED = "/steering/joint_states", "/driver/speed_command"
-TYPES = {JOINTS: "sensor_msgs/msg/JointState", SPEED: "geometry_msgs/msg/TwistStamped"}
-DT_NS = 1_000_000            # 1 kHz
-STEPS = 5
-
-
-def joint_state(k: int) -> JointState:
-    m = JointState(name=["handwheel", "column"], position=[k / 10, k / 5], velocity=[1.0, 2.0],
-                   effort=[0.5 * k, -1.0])
-    m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * DT_NS, 1_000_000_000)
-    m.header.frame_id = "steering"
-    return m
-
-
-def speed(k: int) -> TwistStamped:
-    m = TwistStamped()
-    m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * DT_NS, 1_000_000_000)
-    m.twist.linear.x = 22.222
-    return m
-
-
-Edit = Callable[[str, int, object], Optional[object]]
-
-
-def write_bag(path: Path, edit: Optional[Edit] = None, steps: int = STEPS) -> Path:
-    """Steps 0..steps-1 of both topics, log time = header stamp; ``edit(topic, k, msg)`` may change a
-    message in place or return None to leave it out."""
-    with BagWriter(path) as writer:
-        for topic, type_name in TYPES.items():
-            writer.add_topic(topic, type_name)
-        for k in range(steps):
-            for topic, make in ((JOINTS, joint_state), (SPEED, speed)):
-                msg = make(k)
-                if edit is not None and edit(topic, k, msg) is None:
-                    continue
-                writer.write(topic, k * DT_NS, serialize_message(msg))
-    return path
-
-
-def at(topic: str, k: int, change: Callable[[object], None]) -> Edit:
-    """An edit that applies ``change`` to the message of ``topic`` at step ``k``."""
-    def edit(t: str, i: int, msg: object) -> object:
-        if (t, i) == (topic, k):
-            change(msg)
-        return msg
-    return edit
-
-
-def set_position_1(value: float) -> Callable[[JointState], None]:
-    def change(m: JointState) -> None:
-        m.position = [m.position[0], value]
-    return change
-
+from helpers import DT_NS, JOINTS, SPEED, STEPS, Edit, at, set_position_1, write_bag
 
 @pytest.fixture
 def reference(tmp_path) -> Path:

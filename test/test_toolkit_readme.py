@@ -25,8 +25,7 @@ from eps_sim.testing import oracle, plugin, signals
 from eps_sim.testing.capture import TopicCapture
 from eps_sim.testing.clock import SteppedClock
 from eps_sim.testing.sim import InProcessNodes, NodeProcesses
-from test_toolkit_oracle import JOINTS, at, set_position_1, write_bag
-from test_toolkit_signals import first_order, second_order_formula, time_axis
+from helpers import JOINTS, at, first_order, second_order_formula, set_position_1, time_axis, write_bag
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 SCENARIO = Path(__file__).resolve().parent / "data" / "short_step.yaml"

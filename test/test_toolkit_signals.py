@@ -26,25 +26,8 @@ from eps_sim.testing.signals import (
     assert_overshoot, assert_rise_time, assert_settles, assert_within_band, overshoot, rise_time, settle_value,
     step_metrics,
 )
-
-DT = 1e-3
-STEP_AT = 0.2
-TAU = 0.05
-WN = 20.0
-
-
-def time_axis(duration: float) -> np.ndarray:
-    return np.arange(round(duration / DT) + 1) * DT
-
-
-def first_order(t: np.ndarray, tau: float = TAU, step_at: float = STEP_AT) -> np.ndarray:
-    s = np.maximum(t - step_at, 0.0)
-    return 1.0 - np.exp(-s / tau)
-
-
-def second_order_formula(s, zeta: float, wn: float = WN):
-    wd = wn * math.sqrt(1.0 - zeta * zeta)
-    return 1.0 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / math.sqrt(1.0 - zeta * zeta) * np.sin(wd * s))
+from helpers import SIGNAL_DT as DT
+from helpers import STEP_AT, TAU, WN, first_order, second_order_formula, time_axis
 
 
 def second_order(t: np.ndarray, zeta: float, step_at: float = STEP_AT) -> np.ndarray:

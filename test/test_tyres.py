@@ -140,11 +140,11 @@ def test_brush_camber_thrust_is_linear_then_saturates() -> None:
     assert tyre.sliding_slip_angle(FZ_BRUSH, 0.3) == pytest.approx(math.atan(0.36 - 0.15), rel=1e-12)
 
 
-def test_brush_axle_equals_two_half_tyres(brush: BrushAxleTyre) -> None:
+@pytest.mark.parametrize("alpha", [0.01, 0.1, 0.4], ids=lambda a: f"alpha={a:g}")
+def test_brush_axle_equals_two_half_tyres(brush: BrushAxleTyre, alpha: float) -> None:
     half = BrushAxleTyre(C_BRUSH / 2, MU_BRUSH, A_BRUSH)
-    for alpha in (0.01, 0.1, 0.4):
-        fy_half, mz_half = half.lateral(alpha, FZ_BRUSH / 2)
-        assert brush.lateral(alpha, FZ_BRUSH) == pytest.approx((2 * fy_half, 2 * mz_half), rel=1e-12)
+    fy_half, mz_half = half.lateral(alpha, FZ_BRUSH / 2)
+    assert brush.lateral(alpha, FZ_BRUSH) == pytest.approx((2 * fy_half, 2 * mz_half), rel=1e-12)
 
 
 # ---------------------------------------------------------------------------- magic formula
@@ -173,7 +173,8 @@ def test_shipped_file_loads(shipped: MagicFormulaCoefficients) -> None:
     assert dataclasses.astuple(shipped.scaling) == (1.0,) * 11
 
 
-def test_mf_matches_hand_formula_at_nominal_load(symmetric: MagicFormulaCoefficients) -> None:
+@pytest.mark.parametrize("alpha", [0.01, 0.05, 0.15, -0.3], ids=lambda a: f"alpha={a:g}")
+def test_mf_matches_hand_formula_at_nominal_load(symmetric: MagicFormulaCoefficients, alpha: float) -> None:
     lat, alg = symmetric.lateral, symmetric.aligning
     fz0 = 4000.0  # per tyre, dfz = 0
     peak = lat.PDY1 * fz0
@@ -181,22 +182,21 @@ def test_mf_matches_hand_formula_at_nominal_load(symmetric: MagicFormulaCoeffici
     b, c, e = stiffness / (lat.PCY1 * peak), lat.PCY1, lat.PEY1
     trail_peak = alg.QDZ1 * symmetric.dimension.UNLOADED_RADIUS  # D_t = F_z QDZ1 R0 / F_z0
     tyre = MagicFormulaAxleTyre(symmetric)
-    for alpha in (0.01, 0.05, 0.15, -0.3):
-        x = b * alpha
-        fy = 2.0 * peak * math.sin(c * math.atan(x - e * (x - math.atan(x))))
-        xt = alg.QBZ1 * abs(alpha)
-        trail = trail_peak * math.cos(alg.QCZ1 * math.atan(xt - alg.QEZ1 * (xt - math.atan(xt)))) * math.cos(alpha)
-        assert tyre.lateral(alpha, 2.0 * fz0) == pytest.approx((fy, -trail * fy), rel=1e-12)
+    x = b * alpha
+    fy = 2.0 * peak * math.sin(c * math.atan(x - e * (x - math.atan(x))))
+    xt = alg.QBZ1 * abs(alpha)
+    trail = trail_peak * math.cos(alg.QCZ1 * math.atan(xt - alg.QEZ1 * (xt - math.atan(xt)))) * math.cos(alpha)
+    assert tyre.lateral(alpha, 2.0 * fz0) == pytest.approx((fy, -trail * fy), rel=1e-12)
 
 
-def test_mf_symmetric_set_is_odd_in_slip(symmetric: MagicFormulaCoefficients) -> None:
+@pytest.mark.parametrize("load", [3000.0, 8000.0, 13000.0], ids=lambda load: f"load={load:g}")
+def test_mf_symmetric_set_is_odd_in_slip(symmetric: MagicFormulaCoefficients, load: float) -> None:
     tyre = MagicFormulaAxleTyre(symmetric)
-    for load in (3000.0, 8000.0, 13000.0):
-        for alpha in grid(0.0, 1.2, 61):
-            fy_pos, mz_pos = tyre.lateral(alpha, load)
-            fy_neg, mz_neg = tyre.lateral(-alpha, load)
-            assert fy_neg == pytest.approx(-fy_pos, abs=1e-9)
-            assert mz_neg == pytest.approx(-mz_pos, abs=1e-9)
+    for alpha in grid(0.0, 1.2, 61):
+        fy_pos, mz_pos = tyre.lateral(alpha, load)
+        fy_neg, mz_neg = tyre.lateral(-alpha, load)
+        assert fy_neg == pytest.approx(-fy_pos, abs=1e-9)
+        assert mz_neg == pytest.approx(-mz_pos, abs=1e-9)
 
 
 @pytest.mark.parametrize("tyre_load", [2000.0, 4000.0, 6000.0])
@@ -499,12 +499,11 @@ def per_tyre_vehicle(tmp_path: Path, per: str = "tyre") -> Path:
     return path
 
 
-def test_stiffnesses_given_per_tyre_are_the_axles_halves_and_drive_the_same_car(tmp_path):
+def test_stiffnesses_given_per_tyre_are_the_axles_halves_and_drive_the_same_car(tmp_path, seed000):
     from eps_sim.batch.engine import BatchEngine
     from eps_sim.scenario import load_scenario
-    seed = load_vehicle(REPO / "config" / "vehicles" / "seed000_luo2020.yaml")
     per_tyre = load_vehicle(per_tyre_vehicle(tmp_path))
-    assert per_tyre.tyres == seed.tyres and per_tyre.tyres.per == "axle"     # converted once, to per axle
+    assert per_tyre.tyres == seed000.tyres and per_tyre.tyres.per == "axle"     # converted once, to per axle
     assert per_tyre.tyres.front_cornering_stiffness == 50000.0 and per_tyre.tyres.rear_camber_stiffness == 5000.0
     assert dataclasses.replace(per_tyre.tyres, model="brush").front_cornering_stiffness == 50000.0   # not twice
     scenario_text = (REPO / "config" / "scenarios" / "step_steer.yaml").read_text(encoding="utf-8")

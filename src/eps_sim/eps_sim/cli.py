@@ -243,6 +243,8 @@ def add_verbosity_options(parser: argparse.ArgumentParser, default: object) -> N
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from .models.integrators import one_blas_thread
+    one_blas_thread()
     func: Callable[[argparse.Namespace], int] = args.func
     progress.set_verbosity(args.verbosity)
     try:

@@ -34,6 +34,7 @@ from typing import Any, Callable, Optional, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..models.integrators import one_blas_thread
 from .problem import FitProblem
 
 RELATIVE_STEP = 1e-6
@@ -66,6 +67,7 @@ def _start_worker(problem: FitProblem) -> None:
     global _WORKER_PROBLEM
     _WORKER_PROBLEM = problem
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's to handle (no worker tracebacks)
+    one_blas_thread()
 
 
 def train_residuals(problem: FitProblem, x: np.ndarray) -> np.ndarray:

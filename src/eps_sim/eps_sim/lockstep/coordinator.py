@@ -337,7 +337,8 @@ class Coordinator:
         while True:
             k = self.k
             self.completed = k
-            if k == 0 and self.state == "handshake":
+            handshake_done = k == 0 and self.state == "handshake"
+            if handshake_done:
                 self.state = "running"
                 self._t_first = time.perf_counter()
                 self._t_first_unix = time.time()
@@ -348,7 +349,7 @@ class Coordinator:
                 self.state = "done"
                 self.loop.stop()
                 return
-            if self._budget is not None:
+            if self._budget is not None and not handshake_done:   # step(n) asked in the handshake: n after step 0
                 if self._budget <= 0:
                     self._budget = None
                     self.paused = True

@@ -47,6 +47,22 @@ def rk4_sequence_step(f: Callable[[float, Sequence[Any]], Sequence[Any]], t: flo
     return [xi + sixth * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
 
 
+_BLAS_LIMITED = False
+
+
+def one_blas_thread() -> None:
+    """Limit BLAS (OpenBLAS, under scipy's matrix exponentials) to one thread in this process, once.
+    The simulator's matrices have a few rows: BLAS threads only cost wake-ups, and on a busy machine
+    their spinning made one 5x5 ``expm`` take 3.6 ms instead of 0.07 ms (a linear body whose speed
+    changes takes one a step: docs/SWEEPS.md, README "Speed"). eps-sim's commands and workers call it;
+    a program importing eps_sim decides for itself."""
+    global _BLAS_LIMITED
+    if not _BLAS_LIMITED:
+        from threadpoolctl import threadpool_limits
+        threadpool_limits(limits=1, user_api="blas")
+        _BLAS_LIMITED = True
+
+
 def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact ZOH discretisation: ``Ad = e^{A dt}``, ``Bd = (∫_0^dt e^{A s} ds) B``."""
     a = np.asarray(a, dtype=float)

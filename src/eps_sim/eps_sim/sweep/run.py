@@ -31,6 +31,7 @@ import numpy as np
 
 from .. import __version__
 from ..params.errors import ParameterError
+from ..models.integrators import one_blas_thread
 from ..scenario import write_variant
 from .spec import SweepSpec
 
@@ -206,7 +207,7 @@ def _count(how: dict[str, int], key: str, n: int = 1) -> None:
 def run_task(base: str, chunk: list[tuple[int, dict[str, float]]],
              metrics: Optional[tuple[str, ...]]) -> tuple[list[tuple[int, str, dict]], dict[str, int]]:
     """A worker's task: (:func:`run_chunk`'s rows, how its variants ran)."""
-    _one_blas_thread()
+    one_blas_thread()
     how: dict[str, int] = {}
     return run_chunk(base, chunk, metrics, how), how
 
@@ -234,20 +235,6 @@ def _run_group(group: list, metrics: Optional[tuple[str, ...]], how: dict[str, i
             rows.append((i, _failed(exc), {}))
             _count(how, "as arrays")
     return rows
-
-
-_BLAS_LIMITED = False
-
-
-def _one_blas_thread() -> None:
-    """Limit BLAS (OpenBLAS, under scipy's matrix exponentials) to one thread in this worker process,
-    once: the sweep runs a task per CPU already, and BLAS threads of several workers spinning for
-    the CPUs made the sweep 1.45x slower (docs/SWEEPS.md)."""
-    global _BLAS_LIMITED
-    if not _BLAS_LIMITED:
-        from threadpoolctl import threadpool_limits
-        threadpool_limits(limits=1, user_api="blas")
-        _BLAS_LIMITED = True
 
 
 def _ignore_sigint() -> None:
