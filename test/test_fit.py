@@ -138,6 +138,26 @@ def test_a_torque_mode_replay_gives_the_runs_outputs_again(tmp_path):
                                    atol=1e-12 * np.abs(source[simulated]).max(), err_msg=name)
 
 
+def test_a_noisy_recorded_speed_is_replayed_to_its_resolution(tmp_path):
+    # a real car's speed differs every step: the replay rounds it (speed_resolution, default 0.01 m/s), so a
+    # linear body takes a matrix exponential per distinct speed, not per step; the outputs barely move
+    scenario, source = _source_run(tmp_path)
+    values = {name: np.asarray(source[q.simulated]) for name, q in QUANTITIES.items()}
+    values["speed"] = values["speed"] + np.random.default_rng(3).normal(0.0, 0.02, values["speed"].size)
+    base = write_base_scenario(tmp_path, "replay", scenario.vehicle_path, scenario.controller_path,
+                               {"dof": "roll3dof", "linear": True}, scenario.timing.dt)
+    segment = Segment("run", "train", 0.0, values, scenario.timing.dt)
+    rounded = SegmentReplay(segment, ("handwheel_angle", "speed"), "angle", "rest", 0.01).run(base_with(base, {}))
+    exact = SegmentReplay(segment, ("handwheel_angle", "speed"), "angle", "rest", 0.0).run(base_with(base, {}))
+    speeds = rounded["vehicle.speed"][1:]
+    first = rounded["vehicle.speed"][1]        # (the speed of step 1 is the command of step 0)
+    np.testing.assert_allclose(speeds - first, np.round((speeds - first) / 0.01) * 0.01, rtol=0, atol=1e-9)
+    assert np.unique(speeds).size < 0.2 * np.unique(exact["vehicle.speed"]).size
+    assert np.abs(speeds - exact["vehicle.speed"][1:]).max() <= 0.005 + 1e-12
+    for name in ("plant.torsion_bar_torque", "vehicle.r", "vehicle.a_y"):
+        np.testing.assert_allclose(rounded[name], exact[name], rtol=0, atol=1e-3 * np.abs(exact[name]).max())
+
+
 def test_a_replay_that_would_change_the_inputs_would_be_seen(tmp_path):
     # the check above can fail: a replay one step late is far from the run
     scenario, source = _source_run(tmp_path)

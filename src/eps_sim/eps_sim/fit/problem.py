@@ -84,7 +84,8 @@ class FitProblem:
         self.train = [i for i, s in enumerate(self.segments) if s.role == "train"]
         self.test = [i for i, s in enumerate(self.segments) if s.role == "test"]
         self.parameters = self._parameters(spec.parameters)
-        self.replays = [SegmentReplay(s, spec.inputs, spec.mode, spec.initial) for s in self.segments]
+        self.replays = [SegmentReplay(s, spec.inputs, spec.mode, spec.initial, spec.speed_resolution)
+                        for s in self.segments]
         self.scored = [self._scored_mask(s) for s in self.segments]
         self.scales = {o.name: self._scale(o) for o in spec.outputs}
 

@@ -7,8 +7,10 @@ replaces the controller (eps_sim.parts.ReplayedCommand). Each input leads the re
 :data:`~eps_sim.fit.signals.REPLAY_LEAD` steps, so that the simulated quantity of every step after
 the first is the recorded one: the handwheel angle of step k is commanded at step k (with the rate
 towards step k + 1, which the column ends the next step at); the speed, the handwheel torque and
-the motor current of step k are commanded at step k - 1 (held over step k). The run starts in the
-steady state of the segment's first commands (``initial: steady_state``) or at rest.
+the motor current of step k are commanded at step k - 1 (held over step k). The speed is rounded to
+the spec's ``speed_resolution`` on a grid through its first sample (a recorded speed's noise would make every step a new speed, and a
+linear body's exact discretisation one matrix exponential a step). The run starts in the steady
+state of the segment's first commands (``initial: steady_state``) or at rest.
 """
 from __future__ import annotations
 
@@ -49,13 +51,17 @@ def write_base_scenario(directory: Path, name: str, vehicle: Path, controller: P
 class SegmentReplay:
     """One segment's recorded inputs as a driver section, and its replay for given parameter values."""
 
-    def __init__(self, segment: Segment, inputs: tuple[str, ...], mode: str, initial: str) -> None:
+    def __init__(self, segment: Segment, inputs: tuple[str, ...], mode: str, initial: str,
+                 speed_resolution: float = 0.0) -> None:
         self.segment = segment
         n = segment.steps
         times = [k * segment.dt for k in range(n + 1)]        # t = k dt, as the driver computes it
         handwheel = next(name for name in inputs if INPUTS[name] == mode)
         commands = {name: _leading(segment.values[name], REPLAY_LEAD[name]) for name in inputs}
         speed = commands["speed"]
+        if speed_resolution > 0.0:     # a linear body takes one matrix exponential per distinct speed
+            first = speed[0]           # on a grid through the first sample: a constant speed stays exact
+            speed = commands["speed"] = first + np.round((speed - first) / speed_resolution) * speed_resolution
         slow = np.flatnonzero(speed < MINIMUM_SPEED)
         if slow.size:
             raise RecordingError(f"{segment.label}: the speed is {speed[slow[0]]:.3g} m/s at "

@@ -25,6 +25,7 @@
       vehicle.tyres.front_cornering_stiffness: {low: 2.0e4, high: 1.2e5, start: 4.0e4}
     initial: steady_state                            # each segment starts in the steady state of its inputs (or rest)
     transient: 0.0                                   # s at each segment's start left out of the cost
+    speed_resolution: 0.01                           # m/s: the replayed speed rounded to it (0: as recorded)
     solver: {loss: linear, f_scale: 1.0, starts: 1, seed: 0, max_evaluations: 60, tolerance: 1e-8}
 
 A bad spec is one :class:`~eps_sim.params.errors.ParameterError` naming the file, the key and the reason.
@@ -43,7 +44,10 @@ from .signals import HANDWHEEL_INPUTS, INPUTS, QUANTITIES, parse_field, unit_fac
 
 FORMAT = "eps_sim/fit/1"
 KEYS = {"format", "name", "description", "vehicle", "controller", "model", "dt", "bag_dir", "recordings",
-        "inputs", "outputs", "parameters", "initial", "transient", "solver"}
+        "inputs", "outputs", "parameters", "initial", "transient", "speed_resolution", "solver"}
+#: The replayed speed's default resolution [m/s] (``speed_resolution``): finer than wheel-speed sensors
+#: resolve; a linear body's exact discretisation takes one matrix exponential per distinct speed.
+DEFAULT_SPEED_RESOLUTION = 0.01
 LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
 INITIAL = ("steady_state", "rest")
 STAMPS = ("header", "log")
@@ -114,6 +118,7 @@ class FitSpec:
     initial: str = "steady_state"
     transient: float = 0.0
     solver: SolverSpec = field(default_factory=SolverSpec)
+    speed_resolution: float = DEFAULT_SPEED_RESOLUTION
 
     @property
     def mode(self) -> str:
@@ -328,6 +333,8 @@ def load_spec(path: str | Path, bag_dir: str | Path | None = None, *, fitting: b
     if initial not in INITIAL:
         raise ParameterError(path, "initial", f"must be one of {', '.join(INITIAL)} (got {initial!r})")
     transient = _number(path, "transient", data.get("transient", 0.0), non_negative=True)
+    speed_resolution = _number(path, "speed_resolution", data.get("speed_resolution", DEFAULT_SPEED_RESOLUTION),
+                               non_negative=True)
     parameters = _parameters(path, data.get("parameters")) if fitting else ()
     for rec_index, rec in enumerate(recs):
         if rec.map is not None:
@@ -337,8 +344,8 @@ def load_spec(path: str | Path, bag_dir: str | Path | None = None, *, fitting: b
                                      f"does not map {missing[0]}, which the fit {'replays' if missing[0] in inputs else 'compares'}")
     return FitSpec(path=path, name=name, vehicle=vehicle, controller=controller, model=model, dt=dt,
                    recordings=recs, inputs=inputs, outputs=outputs, parameters=parameters, initial=initial,
-                   transient=transient, solver=_solver(path, data.get("solver")))
+                   transient=transient, solver=_solver(path, data.get("solver")), speed_resolution=speed_resolution)
 
 
-__all__ = ["DEFAULT_DT", "FORMAT", "FieldMap", "FitSpec", "OutputSpec", "ParameterSpec", "RecordingSpec",
+__all__ = ["DEFAULT_DT", "DEFAULT_SPEED_RESOLUTION", "FORMAT", "FieldMap", "FitSpec", "OutputSpec", "ParameterSpec", "RecordingSpec",
            "SolverSpec", "load_spec"]
