@@ -522,3 +522,48 @@ def test_ctrl_c_stops_a_fit_with_one_line_and_no_worker_traceback(small_bags, tm
     assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
     assert rest.strip().splitlines()[-1] == "eps-sim: interrupted"
     assert not list(out.glob("*_fitted.yaml"))
+
+
+def test_a_magic_formula_coefficient_is_fitted_into_a_tyre_file(tmp_path):
+    """tyre.* names a value of the vehicle's Magic Formula file: a car whose tyres have 15 % less cornering
+    stiffness (LKY 0.85) logged, the nominal file fitted, the fitted tyre file written and referred to."""
+    import dataclasses
+
+    from eps_sim.fit.known_answer import write_logger_bag
+    from eps_sim.models.tyres import load_magic_formula
+    tyre_file = REPO / "config" / "tyres" / "passenger_205_55r16.yaml"
+    true_tyre = tmp_path / "true_tyre.yaml"
+    data = yaml.safe_load(tyre_file.read_text())
+    data["scaling"]["LKY"] = 0.85
+    true_tyre.write_text(yaml.safe_dump(data), encoding="utf-8")
+    car = yaml.safe_load((REPO / "config" / "vehicles" / "seed000_luo2020.yaml").read_text())
+    car["tyres"]["magic_formula_file"] = str(true_tyre)
+    true_car = tmp_path / "true_car.yaml"
+    true_car.write_text(yaml.safe_dump(car), encoding="utf-8")
+    step = yaml.safe_load((DATA / "fit_step.yaml").read_text())
+    step.update(vehicle=str(true_car), controller=str(REPO / "config" / "controllers" / "column_eps_default.yaml"),
+                model={"dof": "roll3dof", "linear": False, "tyre_model": "magic_formula"})
+    (tmp_path / "mf.yaml").write_text(yaml.safe_dump(step), encoding="utf-8")
+    scenario = load_scenario(tmp_path / "mf.yaml")
+    known = dataclasses.replace(load_known_answer(SMALL_ANSWER), car={})
+    trajectory = BatchEngine(scenario).run()
+    write_logger_bag(known, trajectory.signals, scenario.timing.dt, tmp_path / "bags" / "step", np.random.default_rng(5))
+    spec = spec_variant(tmp_path, model={"dof": "roll3dof", "linear": False, "tyre_model": "magic_formula"},
+                        parameters={"tyre.scaling.LKY": {"low": 0.5, "high": 1.5}})
+    out = tmp_path / "out"
+    proc = eps_sim("fit", str(spec), "--bag-dir", str(tmp_path / "bags"), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    lky = next(p for p in json.loads((out / "report.json").read_text())["parameters"] if p["name"] == "tyre.scaling.LKY")
+    assert lky["start"] == 1.0 and abs(lky["fitted"] - 0.85) < 3 * lky["standard_error"], lky
+    fitted_tyre = out / "passenger_205_55r16_fitted.yaml"
+    assert load_magic_formula(fitted_tyre).scaling.LKY == lky["fitted"]
+    assert yaml.safe_load(fitted_tyre.read_text())["scaling"]["LKY"]["source"].startswith("fitted from step on ")
+    vehicle = load_vehicle(out / "seed000_luo2020_fitted.yaml")            # refers to the fitted tyre file
+    assert Path(vehicle.tyres.magic_formula_file) == fitted_tyre.resolve()
+
+
+def test_a_tyre_coefficient_of_a_car_without_magic_formula_tyres_is_one_line(small_bags, tmp_path):
+    spec = spec_variant(tmp_path, parameters={"tyre.scaling.LKY": {"low": 0.5, "high": 1.5}})
+    printed = refusal(eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(tmp_path / "out")))
+    assert "parameters.tyre.scaling.LKY: tyre.* names a Magic Formula coefficient, and this model's tyres are " \
+           "'linear' (model.tyre_model)" in printed

@@ -35,14 +35,21 @@ def _refer_absolutely(data: dict, original: Path) -> dict:
 
 
 def write_fitted_files(problem: FitProblem, result: FitResult, out: Path) -> list[Path]:
-    """The fitted vehicle / controller files in ``out`` (only those with a determined fitted value)."""
+    """The fitted files in ``out``, each only with a determined fitted value: the Magic Formula file
+    (``tyre.*``), then the vehicle file (which refers to the fitted Magic Formula file when there is one)
+    and the controller file."""
     from ..control.assist import load_assist_params
+    from ..models.tyres import load_magic_formula
     from ..params.vehicle import load_vehicle
+    from .spec import TYRE_PREFIX
     spec = problem.spec
     bags = ", ".join(sorted({Path(r.source).name for r in problem.recordings}))
     today = datetime.date.today().isoformat()
-    written = []
-    for prefix, original, loader in (("vehicle.", spec.vehicle, load_vehicle),
+    written: list[Path] = []
+    fitted_tyre: Optional[Path] = None
+    tyre_file = problem.tyre_file() if any(p.name.startswith(TYRE_PREFIX) for p in problem.parameters) else None
+    for prefix, original, loader in ((TYRE_PREFIX, tyre_file, load_magic_formula),
+                                     ("vehicle.", spec.vehicle, load_vehicle),
                                      ("controller.", spec.controller, load_assist_params)):
         updates = {}
         for p, value, se, determined in zip(problem.parameters, result.x, result.standard_errors, result.determined):
@@ -50,9 +57,13 @@ def write_fitted_files(problem: FitProblem, result: FitResult, out: Path) -> lis
                 updates[p.name[len(prefix):]] = {
                     "value": float(value), "unit": p.unit, "source": f"fitted from {bags} on {today}",
                     "standard_error": float(se), "note": f"eps-sim fit {spec.name}: start {p.start:g} {p.unit}"}
+        if prefix == "vehicle." and fitted_tyre is not None:
+            updates["tyres.magic_formula_file"] = fitted_tyre.name       # next to the fitted vehicle file
         if not updates or original is None:
             continue
         data = _refer_absolutely(overrides.apply(read_yaml(original), updates), original)
+        if prefix == "vehicle." and fitted_tyre is not None:
+            data["tyres"]["magic_formula_file"] = fitted_tyre.name
         if isinstance(data.get("name"), str):
             data["name"] = f"{data['name']}_fitted"
         target = out / f"{original.stem}_fitted.yaml"
@@ -61,6 +72,8 @@ def write_fitted_files(problem: FitProblem, result: FitResult, out: Path) -> lis
         target.write_text(header + yaml.safe_dump(data, sort_keys=False, width=110), encoding="utf-8")
         loader(target)
         written.append(target)
+        if prefix == TYRE_PREFIX:
+            fitted_tyre = target
     return written
 
 

@@ -14,6 +14,7 @@ measured signal), the largest absolute error, and the fit percentage 100·(1 - |
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +27,7 @@ from ..scenario import Scenario
 from .recordings import Recording, RecordingError, Segment, read_recording, segments_of
 from .replay import SegmentReplay, base_with, write_base_scenario
 from .signals import QUANTITIES
-from .spec import DEFAULT_DT, FitSpec, ParameterSpec
+from .spec import DEFAULT_DT, TYRE_PREFIX, FitSpec, ParameterSpec
 
 
 @dataclass(frozen=True)
@@ -94,7 +95,8 @@ class FitProblem:
         out = []
         for p in given:
             key = f"parameters.{p.name}"
-            found = quantity_value(self.base, p.name)
+            found = self._tyre_quantity(p.name, key) if p.name.startswith(TYRE_PREFIX) else \
+                quantity_value(self.base, p.name)
             if found is None:
                 try:
                     base_with(self.base_path, {p.name: 0.0})
@@ -111,7 +113,7 @@ class FitProblem:
             for what, value, where in (("start value", start, key), ("lower bound", p.low, f"{key}.low"),
                                        ("upper bound", p.high, f"{key}.high")):
                 try:   # the solver may go anywhere between the bounds: the files must take both
-                    base_with(self.base_path, {p.name: value})
+                    self.scenario_at({p.name: value})
                 except ParameterError as exc:
                     raise ParameterError(self.spec.path, where, f"the files refuse the {what} {value:g} {unit}: "
                                          f"{exc.reason}") from None
@@ -125,6 +127,22 @@ class FitProblem:
             raise RecordingError(f"{self.spec.path}: no train segment (every train interval is skipped, "
                                  f"empty or shorter than 2 steps)")
         return out
+
+    def _tyre_quantity(self, name: str, key: str) -> tuple[float, str] | None:
+        """(value, unit) of ``tyre.<section>.<NAME>`` in the vehicle's Magic Formula file."""
+        from ..models.tyres import load_magic_formula
+        from ..params.schema import iter_quantities
+        if self.base.tyre_model != "magic_formula":
+            raise ParameterError(self.spec.path, key, f"tyre.* names a Magic Formula coefficient, and this model's "
+                                                      f"tyres are {self.base.tyre_model!r} (model.tyre_model)")
+        path = self.tyre_file()
+        if path.suffix.lower() == ".tir":
+            raise ParameterError(self.spec.path, key, f"{path.name} is a .tir file: fitting its coefficients needs "
+                                                      f"the YAML form (eps_sim/magic_formula/1)")
+        for info, value in iter_quantities(load_magic_formula(path)):
+            if TYRE_PREFIX + info.name == name and value is not None:
+                return float(value), info.unit
+        return None
 
     def _measured_span(self, name: str) -> float:
         values = np.concatenate([self.segments[i].values[name] for i in self.train])
@@ -151,6 +169,44 @@ class FitProblem:
     def file_values(self, x: Sequence[float]) -> dict[str, float]:
         return {p.name: float(v) for p, v in zip(self.parameters, x) if p.offset_of is None}
 
+    def scenario_at(self, values: dict[str, float]) -> Scenario:
+        """The base scenario with parameter values: ``vehicle.*``/``controller.*`` as overrides of their
+        files, ``tyre.*`` in a copy of the Magic Formula file (written once per set of values)."""
+        tyre = {name[len(TYRE_PREFIX):]: v for name, v in values.items() if name.startswith(TYRE_PREFIX)}
+        scenario = base_with(self.base_path, {n: v for n, v in values.items() if not n.startswith(TYRE_PREFIX)})
+        if not tyre:
+            return scenario
+        tyres = dataclasses.replace(scenario.vehicle.tyres, magic_formula_file=str(self._tyre_file(tyre)))
+        return dataclasses.replace(scenario, vehicle=dataclasses.replace(scenario.vehicle, tyres=tyres))
+
+    def tyre_file(self) -> Path:
+        """The Magic Formula file of the base vehicle (a YAML one: its values are what ``tyre.*`` names)."""
+        return Path(self.base.vehicle.tyres.magic_formula_file)
+
+    def _tyre_file(self, values: dict[str, float]) -> Path:
+        """The Magic Formula file with ``values`` (keys as in the file: ``lateral.PKY1``), checked by its loader."""
+        import hashlib
+        import os
+
+        import yaml
+
+        from ..models.tyres import load_magic_formula
+        from ..params import overrides
+        from ..params.yamlfile import read_yaml
+        digest = hashlib.sha1(repr(sorted(values.items())).encode()).hexdigest()[:16]
+        target = self.base_path.parent / f"tyre_{digest}.yaml"
+        if not target.exists():          # (a worker process may write the same one: write, then rename)
+            data = overrides.apply(read_yaml(self.tyre_file()), values)
+            scratch = target.with_suffix(f".{os.getpid()}.tmp")
+            scratch.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+            try:
+                load_magic_formula(scratch)
+            except ParameterError as exc:
+                scratch.unlink()
+                raise ParameterError(self.tyre_file(), exc.key, exc.reason) from None
+            os.replace(scratch, target)
+        return target
+
     def offsets(self, x: Sequence[float]) -> dict[str, float]:
         given = {o.name: (o.offset or 0.0) for o in self.spec.outputs}
         given.update({p.offset_of: float(v) for p, v in zip(self.parameters, x) if p.offset_of is not None})
@@ -158,7 +214,7 @@ class FitProblem:
 
     def simulate(self, x: Sequence[float], which: Sequence[int]) -> list[dict[str, np.ndarray]]:
         """The simulated outputs of segments ``which`` with the parameter values ``x`` (offsets added)."""
-        base = base_with(self.base_path, self.file_values(x))
+        base = self.scenario_at(self.file_values(x))
         offsets = self.offsets(x)
         out = []
         for i in which:

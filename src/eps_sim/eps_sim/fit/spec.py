@@ -20,7 +20,7 @@
     outputs:                                         # compared
       torsion_bar_torque: {weight: 1.0, offset: fit} # offset: fit (a sensor offset fitted too) or a number
       yaw_rate: {}
-    parameters:                                      # any numeric value of the files, with bounds
+    parameters:                                      # any numeric value of the files (tyre.*: the MF file's), with bounds
       vehicle.steering.torsion_bar_stiffness: {low: 50.0, high: 400.0}
       vehicle.tyres.front_cornering_stiffness: {low: 2.0e4, high: 1.2e5, start: 4.0e4}
     initial: steady_state                            # each segment starts in the steady state of its inputs (or rest)
@@ -48,6 +48,8 @@ KEYS = {"format", "name", "description", "vehicle", "controller", "model", "dt",
 #: The replayed speed's default resolution [m/s] (``speed_resolution``): finer than wheel-speed sensors
 #: resolve; a linear body's exact discretisation takes one matrix exponential per distinct speed.
 DEFAULT_SPEED_RESOLUTION = 0.01
+#: Parameter names of the vehicle's Magic Formula file (``tyre.lateral.PKY1``, ``tyre.scaling.LKY``).
+TYRE_PREFIX = "tyre."
 LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
 INITIAL = ("steady_state", "rest")
 STAMPS = ("header", "log")
@@ -261,9 +263,9 @@ def _parameters(path: Path, body: Any) -> tuple[ParameterSpec, ...]:
     out = []
     for name, entry in body.items():
         key = f"parameters.{name}"
-        if not isinstance(name, str) or not name.startswith(("vehicle.", "controller.")):
-            raise ParameterError(path, key, "must name a numeric value of the vehicle or controller file "
-                                            "(vehicle.* or controller.*)")
+        if not isinstance(name, str) or not name.startswith(("vehicle.", "controller.", TYRE_PREFIX)):
+            raise ParameterError(path, key, "must name a numeric value of the vehicle, controller or Magic Formula "
+                                            "file (vehicle.*, controller.*, tyre.*)")
         entry = _mapping(path, key, entry, {"low", "high", "start"})
         if "low" not in entry or "high" not in entry:
             raise ParameterError(path, key, "needs bounds: {low: L, high: H}")
