@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from eps_sim.bag import read_bag, recover_bag
-from eps_sim.runner import run_scenario
+from eps_sim.runner import EXIT_NODE_FAILED, run_scenario
 from eps_sim.scenario import load_scenario, write_variant
 
 from helpers import DATA, isolated_env
@@ -82,7 +82,9 @@ def test_sigkill_mid_run_then_recover_keeps_every_message_up_to_the_lost_tail(tm
 
 def test_sigint_mid_run_closes_the_bag_cleanly(tmp_path):
     result = signal_recorder_midrun(tmp_path, signal.SIGINT)
-    assert result.returncode != 0  # sim_clock can no longer complete a step: reported, not silent
+    # the recorder stops cleanly (its own exit 0), but the run has lost a participant: reported, not silent
+    assert result.returncode == EXIT_NODE_FAILED and result.failed == ["recorder"], result.message
+    assert "node recorder exited early" in result.message
     assert (tmp_path / "bag" / "metadata.yaml").exists()
     assert_contiguous_from_zero(steps_per_topic(tmp_path / "bag"))
 
