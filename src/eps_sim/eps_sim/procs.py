@@ -52,6 +52,14 @@ def die_with_parent(parent_pid: int) -> None:
         os._exit(ORPHANED_AT_START)
 
 
+def interrupt_on_sigterm() -> None:
+    """SIGTERM as Ctrl-C in this process (KeyboardInterrupt): a command's own clean-up and its one
+    line ("interrupted", exit 130) run for both."""
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, interrupt)
+
+
 def die_of(signum: int) -> None:
     """End this process by ``signum``'s default action, after a handler has done its cleanup (so
     the parent sees the signal; a pool worker told to stop does not go on with the next task)."""

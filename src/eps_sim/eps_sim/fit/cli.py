@@ -26,7 +26,9 @@ class CliError(ValueError):
 def _refusing(command: str, run: Any, args: argparse.Namespace) -> int:
     """``run(args)``, a bad spec, bag or option printed as one line (exit status 2)."""
     from ..params.errors import ParameterError
+    from ..procs import interrupt_on_sigterm
     from .recordings import RecordingError
+    interrupt_on_sigterm()
     try:
         return run(args)
     except (ParameterError, RecordingError, CliError) as exc:

@@ -35,6 +35,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..models.integrators import one_blas_thread
+from ..procs import die_with_parent
 from .problem import FitProblem
 
 RELATIVE_STEP = 1e-6
@@ -63,10 +64,11 @@ class FitResult:
 _WORKER_PROBLEM: FitProblem | None = None
 
 
-def _start_worker(problem: FitProblem) -> None:
+def _start_worker(problem: FitProblem, parent: int) -> None:
     global _WORKER_PROBLEM
     _WORKER_PROBLEM = problem
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's to handle (no worker tracebacks)
+    die_with_parent(parent)                           # a killed fit leaves no worker behind
     one_blas_thread()
 
 
@@ -220,7 +222,7 @@ def fit(problem: FitProblem, on_evaluation: Callable[[int, float], None] = lambd
     simulated_columns = sum(p.offset_of is None for p in problem.parameters)
     if jobs > 1 and simulated_columns > 1:
         with ProcessPoolExecutor(max_workers=min(jobs, simulated_columns), initializer=_start_worker,
-                                 initargs=(problem,)) as pool:
+                                 initargs=(problem, os.getpid())) as pool:
             return _fit(problem, on_evaluation, pool)
     return _fit(problem, on_evaluation, None)
 

@@ -159,6 +159,17 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return run_player(explicit_options(args), ros_argv=["eps-sim"], prog="eps-sim replay")
 
 
+def tolerance(text: str) -> float:
+    """argparse type of --rtol/--atol: a finite number >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0 (got {text!r})")
+    return value
+
+
 def add_replay_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``replay`` (``eps-sim replay BAG [options]``); returns its parser."""
     p = subparsers.add_parser("replay", help="replay a bag (free, or lockstep with live nodes)",
@@ -175,7 +186,7 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
                          help="the bag the outputs must match (default: BAG itself)")
     through.add_argument("--out", default=None, metavar="DIR",
                          help="where the outputs' bag (DIR/bag) and the node's log go (default: out/replay_through)")
-    through.add_argument("--rtol", type=float, default=0.0, help="relative tolerance of the comparison (default 0)")
-    through.add_argument("--atol", type=float, default=0.0, help="absolute tolerance of the comparison (default 0)")
+    through.add_argument("--rtol", type=tolerance, default=0.0, help="relative tolerance of the comparison (default 0)")
+    through.add_argument("--atol", type=tolerance, default=0.0, help="absolute tolerance of the comparison (default 0)")
     p.set_defaults(func=cmd_replay)
     return p

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import os
 import shlex
-import signal
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -51,6 +50,7 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
     from rclpy.node import Node
 
     from ..bag import BagWriter
+    from ..procs import spawn_child, stop_children
     from ..lockstep.coordinator import DiscoveryTimeout, LockstepTimeout
     from ..lockstep.loop import LeanLoop
     from ..testing.oracle import first_difference
@@ -77,12 +77,9 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
     options = ReplayOptions(bag=str(bag), lockstep=True, own_clock=True, required=tuple(outputs),
                             exclude_topics=tuple(outputs), timeout=timeout_s, discovery_timeout=discovery_timeout_s)
     plan = build_plan(options)
-    log = open(out / "node.log", "wb")
-    try:
-        node_process = subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                        start_new_session=True)
+    try:   # its own session, tied to this process: a killed replay leaves no node running
+        node_process = spawn_child(argv, env=env, log_path=out / "node.log")
     except OSError as exc:
-        log.close()
         raise PlayerError(f"--through {command!r}: cannot start it ({exc.strerror or exc})") from None
     context = rclpy.context.Context()
     rclpy.init(args=["eps-sim"], context=context)
@@ -103,8 +100,7 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
         node.destroy_node()
     finally:
         context.try_shutdown()
-        _stop(node_process)
-        log.close()
+        stop_children([node_process])
     with BagWriter(target, overwrite=True, custom_data={"replayed_bag": str(bag), "through": command,
                                                         "dt_ns": str(plan.dt_ns)}) as writer:
         for topic in outputs:
@@ -125,22 +121,11 @@ def _why(process: subprocess.Popen, command: str, out: Path, detail: str) -> str
     return f"the node ({command}) {state}: {' '.join(detail.split())}; its output: {out / 'node.log'}"
 
 
-def _stop(process: subprocess.Popen) -> None:
-    if process.poll() is None:
-        try:
-            os.killpg(process.pid, signal.SIGTERM)
-            process.wait(timeout=10)
-        except (ProcessLookupError, subprocess.TimeoutExpired):
-            try:
-                os.killpg(process.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            process.wait()
-
-
 def cmd_through(args) -> int:
     """``eps-sim replay BAG --through CMD ...``."""
     from ..nodes.common import DEFAULT_DISCOVERY_RANGE
+    from ..procs import interrupt_on_sigterm
+    interrupt_on_sigterm()       # SIGTERM as Ctrl-C: the node is stopped, one line, exit 130
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DEFAULT_DISCOVERY_RANGE)   # the node inherits it
     try:
         result = replay_through(args.bag, args.through, args.outputs or (), args.out or "out/replay_through",
