@@ -13,8 +13,16 @@ Helpers the modules share live in ``helpers.py``; no test module imports another
 A ``ros`` test runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, restored after it; the domains
 :func:`helpers.isolated_env` reserved for it are released once it is torn down. A test that is not
 marked ``ros`` and starts ROS anyway fails, naming the marker: ``-m "not ros"`` cannot start ROS.
+
+Under pytest-xdist (``scripts/test`` starts one worker per CPU) each worker and everything it starts is
+pinned to a CPU of its own (:func:`helpers.pin_to_one_cpu`); a test that needs the suite's CPUs runs
+its block in :func:`helpers.on_all_cpus`. Command lines run through :func:`helpers.run_python_m` (a
+process forked from ``cli_server.py``, eps_sim already imported) unless the test is about what a
+process start does.
 """
 from __future__ import annotations
+
+import os
 
 import pytest
 import rclpy.context
@@ -36,6 +44,9 @@ SLOW_FIXTURES = frozenset({"step_runs", "recorded", "colcon_install"})
 def pytest_configure(config: pytest.Config) -> None:
     from eps_sim.models.integrators import one_blas_thread
     one_blas_thread()    # as eps-sim's commands do: the batch runs in this process take tiny expm's
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if worker:
+        helpers.pin_to_one_cpu(worker, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import subprocess
@@ -33,6 +34,28 @@ ASSIST_LOSS = REPO / "config" / "scenarios" / "faults" / "assist_loss.yaml"
 #: The two shipped vehicles: seed 000 (Luo 2020) and seed 001 (Ning 2013); conftest.py loads them once.
 SEED000 = REPO / "config" / "vehicles" / "seed000_luo2020.yaml"
 SEED001 = REPO / "config" / "vehicles" / "seed001_ning2013.yaml"
+#: The CPUs the suite was started on (conftest pins each pytest-xdist worker to one of them).
+SUITE_CPUS: tuple[int, ...] = tuple(sorted(os.sched_getaffinity(0)))
+
+
+def pin_to_one_cpu(worker: str, workers: int) -> None:
+    """Pin this pytest-xdist worker (``gw<i>`` of ``workers``) and what it starts to CPU i of
+    :data:`SUITE_CPUS`, when there is one CPU per worker: each worker then has a CPU of its own, like a
+    one-CPU machine (the lockstep of a run keeps its wake-ups on one CPU, see runner.placement),
+    instead of two workers' runs crowding the same "last" CPU."""
+    if workers > 1 and len(SUITE_CPUS) >= workers:
+        os.sched_setaffinity(0, {SUITE_CPUS[int(worker.removeprefix("gw")) % len(SUITE_CPUS)]})
+
+
+@contextlib.contextmanager
+def on_all_cpus() -> Iterator[None]:
+    """Run the block (and what it starts) on every CPU of :data:`SUITE_CPUS`, as without pytest-xdist."""
+    pinned = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, SUITE_CPUS)
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, pinned)
 
 
 def fault_scenario(tmp_path: Path, faults, name: str = "faulted.yaml", controller: Optional[Path] = None,
@@ -431,3 +454,48 @@ def first_order(t: np.ndarray, tau: float = TAU, step_at: float = STEP_AT) -> np
 def second_order_formula(s, zeta: float, wn: float = WN):
     wd = wn * math.sqrt(1.0 - zeta * zeta)
     return 1.0 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / math.sqrt(1.0 - zeta * zeta) * np.sin(wd * s))
+
+
+_cli_server: Optional[subprocess.Popen] = None
+
+
+def _server() -> subprocess.Popen:
+    global _cli_server
+    if _cli_server is None or _cli_server.poll() is not None:
+        _cli_server = subprocess.Popen([sys.executable, str(Path(__file__).with_name("cli_server.py"))],
+                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
+    return _cli_server
+
+
+def run_python_m(module: str, *args, timeout: float = 300, env: Optional[dict] = None,
+                 cwd: Optional[Path] = None, input: Optional[str] = None) -> subprocess.CompletedProcess:
+    """What ``subprocess.run([python, "-m", module, *args], capture_output=True, text=True, timeout=...)``
+    returns, from a process that ``cli_server.py`` forks with eps_sim already imported: a command costs
+    its own work, not the interpreter's start-up again. The child is a process of its own (streams, exit
+    status, working directory, environment: ``os.environ`` at the call unless given). A test of what a
+    process start itself does (start-up time, signals) uses ``subprocess``."""
+    import select
+    import signal
+    import tempfile
+    argv = [sys.executable, "-m", module, *map(str, args)]
+    with tempfile.TemporaryDirectory(prefix="eps_sim_cli_") as tmp:
+        files = {name: Path(tmp, name) for name in ("stdin", "stdout", "stderr")}
+        for name, path in files.items():
+            path.write_text(input or "" if name == "stdin" else "", encoding="utf-8")
+        server = _server()
+        server.stdin.write(json.dumps({"module": module, "args": argv[3:], "cwd": str(cwd or os.getcwd()),
+                                       "env": dict(os.environ if env is None else env),
+                                       **{name: str(path) for name, path in files.items()}}) + "\n")
+        pid = int(server.stdout.readline())
+        status = None
+        try:
+            if select.select([server.stdout], [], [], timeout)[0]:
+                status = int(server.stdout.readline())
+        finally:
+            if status is None:                       # timed out, or the test was interrupted
+                os.kill(pid, signal.SIGKILL)
+                int(server.stdout.readline())
+        out, err = (files[name].read_text(encoding="utf-8", errors="replace") for name in ("stdout", "stderr"))
+        if status is None:
+            raise subprocess.TimeoutExpired(argv, timeout, output=out, stderr=err)
+        return subprocess.CompletedProcess(argv, os.waitstatus_to_exitcode(status), out, err)

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +24,7 @@ from eps_sim.analysis.weave import weave_loop_metrics
 from eps_sim.batch.engine import BatchEngine
 from eps_sim.driver.manoeuvres import Chirp, ChirpParams, SineWithDwell, SineWithDwellParams
 from eps_sim.scenario import load_scenario
+from helpers import run_python_m
 
 SCENARIOS = paths.config_dir() / "scenarios"
 DT = 0.001
@@ -420,8 +419,7 @@ def test_bag_fields_map_to_trajectory_names(tmp_path):
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "eps_sim.analysis.cli", *map(str, args)], capture_output=True,
-                          text=True, timeout=120)
+    return run_python_m("eps_sim.analysis.cli", *args, timeout=120)
 
 
 def assert_clean_error(proc: subprocess.CompletedProcess, *fragments: str) -> None:

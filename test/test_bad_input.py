@@ -28,6 +28,7 @@ from eps_sim.params.yamlfile import read_yaml
 from eps_sim.report import runs
 from eps_sim.scenario import load_scenario, write_variant
 from eps_sim.testing.domains import DomainReservationError, reserve_domain
+from helpers import run_python_m
 
 SCENARIO = "scenarios/step_steer.yaml"
 NODES = {"driver_input": "eps_sim.nodes.driver_input", "eps_controller": "eps_sim.nodes.eps_controller",
@@ -61,7 +62,7 @@ def assert_one_line(proc: subprocess.CompletedProcess, line: str, status: int = 
 
 
 def eps_sim(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "eps_sim.cli", *args], capture_output=True, text=True, timeout=120)
+    return run_python_m("eps_sim.cli", *args, timeout=120)
 
 
 def batch_refuses(scenario_file: Path, line: str, tmp_path: Path) -> None:
@@ -352,8 +353,8 @@ def test_the_report_honours_ros_domain_id(monkeypatch):
 
 def test_the_report_refuses_a_bad_ros_domain_id_before_writing_anything(tmp_path):
     out = tmp_path / "report"
-    proc = subprocess.run([sys.executable, "-m", "eps_sim.report.cli", "--out", str(out), "--quick"],
-                          capture_output=True, text=True, timeout=60, env=dict(os.environ, ROS_DOMAIN_ID="abc"))
+    proc = run_python_m("eps_sim.report.cli", "--out", out, "--quick", timeout=60,
+                        env=dict(os.environ, ROS_DOMAIN_ID="abc"))
     assert_one_line(proc, "eps-sim report: error: ROS_DOMAIN_ID = 'abc': must be an integer from 0 to 232")
     assert not out.exists()
 

@@ -36,7 +36,7 @@ from eps_sim.bag import (BagCorruptError, BagError, BagExistsError, BagTruncated
 from eps_sim.bag.reader import verify_file
 from eps_sim.bag.recover import default_out
 
-from helpers import make_msg, write_standard_bag
+from helpers import make_msg, write_standard_bag, run_python_m
 
 Msg = Tuple[str, int, bytes]                 # topic, log time, CDR bytes
 
@@ -73,11 +73,14 @@ class Layout:
 
 
 def mcap_messages(path: Path) -> List[Msg]:
-    """Every message of an MCAP file, by the mcap library with CRC checks on."""
+    """Every message of an MCAP file, by the mcap library with CRC checks on (in file order, then sorted
+    here: the library's own log-time merge of the chunks is a heap of Python tuples, most of this oracle's
+    time, and gives the same set)."""
     from mcap.reader import make_reader
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=True)
-        return sorted((ch.topic, m.log_time, bytes(m.data)) for _s, ch, m in reader.iter_messages())
+        return sorted((ch.topic, m.log_time, bytes(m.data))
+                      for _s, ch, m in reader.iter_messages(log_time_order=False))
 
 
 def build_layout(bag: Path, compression: str = "") -> Layout:
@@ -720,8 +723,7 @@ def test_cli_processes_on_a_damaged_bag_print_one_line(layout, tmp_path):
     bag = damaged_copy(layout, tmp_path, layout.chunks[1].data_start + 5)
     for argv in (["bag", "info", str(bag)], ["analyze", str(bag), "--out", str(tmp_path / "a")],
                  ["replay", str(bag)]):
-        p = subprocess.run([sys.executable, "-m", "eps_sim.cli", *argv], capture_output=True, text=True,
-                           timeout=120)
+        p = run_python_m("eps_sim.cli", *argv, timeout=120)
         assert p.returncode == 2 and "Traceback" not in p.stderr and len(p.stderr.splitlines()) == 1, p.stderr
         assert "fails its CRC" in p.stderr and str(bag) in p.stderr
 
@@ -751,6 +753,5 @@ def test_bag_recover_cli_writes_beside_by_default_and_exits_1_on_loss(layout, tm
     assert "2000 kept, 0 lost" in out and sum(1 for _ in read_bag(cut)) == 2000
     rc, out, _ = run_main(["bag", "recover", str(cut), "--in-place"])
     assert rc == 0 and "intact" in out
-    p = subprocess.run([sys.executable, "-m", "eps_sim.cli", "bag", "recover", "--help"], capture_output=True,
-                       text=True, timeout=60)
+    p = run_python_m("eps_sim.cli", "bag", "recover", "--help", timeout=60)
     assert "DIR_recovered" in p.stdout and "--in-place" in p.stdout and "backup" in p.stdout

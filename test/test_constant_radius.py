@@ -9,13 +9,16 @@ import yaml
 
 from eps_sim import paths
 from eps_sim.analysis.metrics import analyze
-from eps_sim.batch.engine import run_batch
+from eps_sim.batch.engine import BatchEngine, run_batch
 from eps_sim.driver.lane_change import CircleCourse
 from eps_sim.models import handling
 from eps_sim.params.errors import ParameterError
 from eps_sim.scenario import load_scenario, write_variant
 
 SHIPPED = paths.config_dir() / "scenarios" / "iso4138_constant_radius.yaml"
+#: The shipped run's a_y passes the fit's 4 m/s^2 at u = 20 m/s (56.4 s on its 8 -> 22 m/s ramp from 5 to
+#: 65 s); the samples after it are outside every figure these tests read (the fit and the radius driven).
+FIT_END_S = 57.0
 
 
 def variant(tmp_path: Path, **changes) -> Path:
@@ -41,7 +44,11 @@ def test_the_target_is_on_the_circle_ahead_along_the_arc():
 
 
 def test_the_linear_bicycle_gives_its_closed_form_understeer_gradient(tmp_path):
-    path = variant(tmp_path, model={"dof": "bicycle", "linear": True})
+    """The shipped manoeuvre (the same 60 s speed ramp: quasi-steady) with the linear bicycle, at 10 ms steps
+    and to FIT_END_S: the gradient is a steady-state property (the body's ZOH is exact at any step; at 1 ms
+    the gradient differs by 0.06 %, r2 and the radius driven by less), and every body step on the ramp
+    re-discretises the body at its new speed."""
+    path = variant(tmp_path, model={"dof": "bicycle", "linear": True}, timing={"dt": 0.01, "duration": FIT_END_S})
     scenario = load_scenario(path)
     run_batch(scenario, tmp_path / "run")
     m = analyze(tmp_path / "run" / "trajectory.npz", tmp_path / "analysis")["metrics"]["constant_radius"]
@@ -54,8 +61,11 @@ def test_the_linear_bicycle_gives_its_closed_form_understeer_gradient(tmp_path):
 
 
 def test_the_shipped_run_of_the_car_on_brush_tyres(tmp_path):
-    run_batch(load_scenario(SHIPPED), tmp_path / "run")
-    m = analyze(tmp_path / "run" / "trajectory.npz", tmp_path / "analysis")["metrics"]["constant_radius"]
+    """The shipped file, run to FIT_END_S (the figures are those of the whole run, bit for bit), analysed
+    without plots (none is checked here)."""
+    BatchEngine(load_scenario(SHIPPED)).run(int(round(FIT_END_S / 0.001))).save(tmp_path / "trajectory.npz")
+    m = analyze(tmp_path / "trajectory.npz", tmp_path / "analysis", scenario=SHIPPED,
+                make_plots=False)["metrics"]["constant_radius"]
     linear = handling.understeer_gradient(load_scenario(SHIPPED).vehicle.body, load_scenario(SHIPPED).vehicle.tyres)
     # the brush tyres lose cornering stiffness with load and slip: more understeer than the linear car's
     assert m["understeer_gradient"]["rad_per_mps2"] > linear

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,6 +12,7 @@ import yaml
 
 from eps_sim.analysis.controllability import classify, load_criterion
 from eps_sim.params.errors import ParameterError
+from helpers import run_python_m
 
 REPO = Path(__file__).resolve().parents[1]
 CRITERION = REPO / "config" / "controllability" / "lane_margin.yaml"
@@ -53,9 +52,8 @@ def test_a_bad_criterion_file_is_refused_naming_the_key(tmp_path, change, key, r
 
 def test_eps_sim_faults_classes_each_fault_by_its_own_figures(tmp_path):
     """The shipped assist loss: 0.31 m and 3.31 N*m are beyond C1's 0.3 m and 3 N*m and within C2's: C2."""
-    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "faults",
-                           str(REPO / "config" / "scenarios" / "faults" / "assist_loss.yaml"), "--out",
-                           str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    proc = run_python_m("eps_sim.cli", "faults", REPO / "config" / "scenarios" / "faults" / "assist_loss.yaml",
+                        "--out", tmp_path / "out", timeout=300)
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "out" / "faults.json").read_text())["faults"][0]
     figures = result["controllability"]

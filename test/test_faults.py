@@ -18,7 +18,7 @@ from eps_sim.params.errors import ParameterError
 from eps_sim.parts import ControllerPart
 from eps_sim.scenario import load_scenario
 
-from helpers import ASSIST_LOSS, REPO, fault_scenario
+from helpers import ASSIST_LOSS, REPO, fault_scenario, run_python_m
 
 START_STEP = 2001          # the first step of a fault at 2 s: the step over [2.000, 2.001] s
 
@@ -424,8 +424,7 @@ def test_a_bad_fault_definition_is_refused_naming_file_key_and_reason(tmp_path, 
     with pytest.raises(ParameterError, match=re.escape(f"{path}: {key}: ") + ".*" + re.escape(reason)) as caught:
         load_scenario(path)
     assert caught.value.key == key and reason in caught.value.reason, str(caught.value)
-    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "batch", str(path), "--out", str(tmp_path / "o")],
-                          capture_output=True, text=True, timeout=120)
+    proc = run_python_m("eps_sim.cli", "batch", path, "--out", tmp_path / "o", timeout=120)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert str(path) in proc.stderr and key in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "o").exists()
@@ -482,8 +481,7 @@ def test_a_faulted_ros_run_equals_the_faulted_batch_run(tmp_path):
 
 # ------------------------------------------------------------------ eps-sim faults: what each fault does
 def faults_cli(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "eps_sim.cli", "faults", *map(str, args)], capture_output=True,
-                          text=True, timeout=300)
+    return run_python_m("eps_sim.cli", "faults", *args, timeout=300)
 
 
 def test_eps_sim_faults_measures_each_fault_against_the_fault_free_run(tmp_path, fault_free):
@@ -601,14 +599,36 @@ def test_a_bad_fault_matrix_is_one_error_line(tmp_path, option, value, reason):
 
 
 def test_one_shipped_example_per_fault_type_and_each_changes_the_run(tmp_path):
-    from eps_sim.analysis.fault_reaction import run_faults
+    """Each example of config/scenarios/faults has one fault and is named after it, every fault type has one,
+    and each changes the run: its handwheel-torque step against the fault-free run (eps-sim faults' figure,
+    fault_reaction.reaction) is above 0.01 N*m. Each example runs as shipped up to 0.5 s after its fault's
+    start (a copy with that duration in tmp_path; the step is then taken over those 0.5 s of its 2 s window,
+    and a run's first 0.5 s after the start are the same steps whatever its end), against the fault-free run
+    of the copy, made once for the examples that differ in their fault only."""
+    from eps_sim import paths
+    from eps_sim.analysis.fault_reaction import NEEDED, reaction, started_at
     from eps_sim.faults import FAULT_TYPES
     examples = sorted((REPO / "config" / "scenarios" / "faults").glob("*.yaml"))
-    kinds = {}
+    kinds, free_runs = {}, {}
     for path in examples:
         faults = load_scenario(path).faults
         assert len(faults) == 1 and path.stem == faults[0].type, path.name      # named after its fault
         kinds[faults[0].type] = path
-        summary = run_faults(path, tmp_path / path.stem)
-        assert summary["faults"][0]["metrics"]["handwheel_torque_step_Nm"] > 0.01, path.name
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        for key in ("vehicle", "controller"):
+            data[key] = str(paths.resolve(data[key], path).resolve())
+        if faults[0].condition is None:          # (a conditional start: the whole run)
+            data["timing"]["duration"] = {"value": faults[0].start + 0.5, "unit": "s"}
+        copy = tmp_path / path.name
+        copy.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+        free = {key: value for key, value in data.items() if key != "faults"}
+        same = yaml.safe_dump({key: value for key, value in free.items() if key not in ("name", "description")})
+        if same not in free_runs:
+            free_path = tmp_path / f"fault_free_{len(free_runs)}.yaml"
+            free_path.write_text(yaml.safe_dump(free, sort_keys=False), encoding="utf-8")
+            free_runs[same] = run(free_path)
+        fault_free, faulted = free_runs[same], run(copy)
+        start = started_at(load_scenario(copy).faults[0], faulted.time, faulted.signals)
+        figures = reaction({n: fault_free[n] for n in NEEDED}, {n: faulted[n] for n in NEEDED}, faulted.time, start)
+        assert figures["handwheel_torque_step_Nm"] > 0.01, path.name
     assert set(kinds) == set(FAULT_TYPES)

@@ -23,6 +23,7 @@ from eps_sim.fit.spec import load_spec
 from eps_sim.params.errors import ParameterError
 from eps_sim.params.vehicle import load_vehicle
 from eps_sim.scenario import load_scenario, write_variant
+from helpers import run_python_m
 
 DATA = Path(__file__).parent / "data"
 REPO = Path(__file__).resolve().parents[1]
@@ -31,8 +32,7 @@ SMALL_ANSWER = DATA / "fit_small_recordings.yaml"
 
 
 def eps_sim(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "eps_sim.cli", *args], capture_output=True, text=True,
-                          timeout=timeout)
+    return run_python_m("eps_sim.cli", *args, timeout=timeout)
 
 
 def refusal(proc: subprocess.CompletedProcess) -> str:
@@ -235,7 +235,7 @@ def test_a_parameter_without_effect_is_reported_as_not_determined_and_not_writte
     params["vehicle.steering.handwheel_inertia"] = {"low": 0.005, "high": 0.2}
     spec = spec_variant(tmp_path, parameters=params, recordings=[dict(
         yaml.safe_load(SMALL_SPEC.read_text())["recordings"][0], test=None)])
-    proc = eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(tmp_path / "out"))
+    proc = eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(tmp_path / "out"), "--jobs", "1")
     assert proc.returncode == 0, proc.stderr
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     inertia = next(p for p in report["parameters"] if p["name"] == "vehicle.steering.handwheel_inertia")
@@ -253,7 +253,7 @@ def test_a_controller_value_is_fitted_and_written_into_a_controller_file(small_b
     params["controller.active_return.gain"] = {"low": 0.0, "high": 10.0, "start": 3.0}
     spec = spec_variant(tmp_path, parameters=params, solver={"starts": 2, "seed": 3, "max_evaluations": 30})
     out = tmp_path / "out"
-    proc = eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(out))
+    proc = eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(out), "--jobs", "1")
     assert proc.returncode == 0, proc.stderr
     report = json.loads((out / "report.json").read_text())
     gain = next(p for p in report["parameters"] if p["name"] == "controller.active_return.gain")
@@ -268,7 +268,7 @@ def test_a_controller_value_is_fitted_and_written_into_a_controller_file(small_b
 def test_a_robust_loss_and_a_transient_are_taken(small_bags, tmp_path):
     spec = spec_variant(tmp_path, solver={"loss": "soft_l1", "f_scale": 2.0}, transient=0.4)
     out = tmp_path / "out"
-    proc = eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(out))
+    proc = eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(out), "--jobs", "1")
     assert proc.returncode == 0, proc.stderr
     report = json.loads((out / "report.json").read_text())
     truth = load_known_answer(SMALL_ANSWER).car
@@ -282,7 +282,7 @@ def test_a_robust_loss_and_a_transient_are_taken(small_bags, tmp_path):
 def test_a_fit_that_does_not_converge_says_so_and_writes_no_fitted_file(small_bags, tmp_path):
     spec = spec_variant(tmp_path, solver={"max_evaluations": 2})
     out = tmp_path / "out"
-    proc = eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(out))
+    proc = eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(out), "--jobs", "1")
     assert proc.returncode == 3, proc.stderr
     assert "Traceback" not in proc.stderr
     assert "did not converge" in proc.stderr and "last cost" in proc.stderr
@@ -395,7 +395,8 @@ def test_a_gap_in_a_topic_inside_a_segment_is_one_line_and_can_be_skipped(small_
     assert "recordings[0] (step).map.yaw_rate: no sample from 1 to 1.5 s, inside train[0] [0, 3] s" in printed, printed
     recording = yaml.safe_load(SMALL_SPEC.read_text())["recordings"][0]
     skipping = spec_variant(tmp_path, recordings=[dict(recording, skip=[[0.9, 1.6]])])
-    proc = eps_sim("fit", str(skipping), "--bag-dir", str(tmp_path / "bags"), "--out", str(tmp_path / "out2"))
+    proc = eps_sim("fit", str(skipping), "--bag-dir", str(tmp_path / "bags"), "--out", str(tmp_path / "out2"),
+                   "--jobs", "1")
     assert proc.returncode == 0, proc.stderr
     segments = json.loads((tmp_path / "out2" / "report.json").read_text())["segments"]
     assert [s["label"] for s in segments] == ["step train 0-0.9 s", "step train 1.6-3 s", "step test 3-4 s"]
@@ -451,7 +452,9 @@ def test_the_shipped_known_answer_recovers_every_changed_value(tmp_path):
     assert yaml.safe_load((bags / "step" / "metadata.yaml").read_text())[
         "rosbag2_bagfile_information"]["storage_identifier"] == "sqlite3"
     out = tmp_path / "fit"
-    proc = eps_sim("fit", str(REPO / "config" / "fit" / "known_answer.yaml"), "--bag-dir", str(bags), "--out", str(out))
+    # --jobs 1: the same fit as with workers (test_a_worker_that_dies_...), on one pytest-xdist worker's CPU
+    proc = eps_sim("fit", str(REPO / "config" / "fit" / "known_answer.yaml"), "--bag-dir", str(bags), "--out", str(out),
+                   "--jobs", "1")
     assert proc.returncode == 0, proc.stderr
     report = json.loads((out / "report.json").read_text())
     known = load_known_answer(REPO / "config" / "fit" / "known_answer_recordings.yaml")
@@ -542,16 +545,21 @@ def test_a_magic_formula_coefficient_is_fitted_into_a_tyre_file(tmp_path):
     true_car.write_text(yaml.safe_dump(car), encoding="utf-8")
     step = yaml.safe_load((DATA / "fit_step.yaml").read_text())
     step.update(vehicle=str(true_car), controller=str(REPO / "config" / "controllers" / "column_eps_default.yaml"),
-                model={"dof": "roll3dof", "linear": False, "tyre_model": "magic_formula"})
+                model={"dof": "roll3dof", "linear": False, "tyre_model": "magic_formula"},
+                timing=dict(step["timing"], duration=2.0))    # the step and its settling: MF steps are dear
     (tmp_path / "mf.yaml").write_text(yaml.safe_dump(step), encoding="utf-8")
     scenario = load_scenario(tmp_path / "mf.yaml")
     known = dataclasses.replace(load_known_answer(SMALL_ANSWER), car={})
     trajectory = BatchEngine(scenario).run()
     write_logger_bag(known, trajectory.signals, scenario.timing.dt, tmp_path / "bags" / "step", np.random.default_rng(5))
+    recording = yaml.safe_load(SMALL_SPEC.read_text())["recordings"][0]
     spec = spec_variant(tmp_path, model={"dof": "roll3dof", "linear": False, "tyre_model": "magic_formula"},
-                        parameters={"tyre.scaling.LKY": {"low": 0.5, "high": 1.5}})
+                        parameters={"tyre.scaling.LKY": {"low": 0.5, "high": 1.5}},
+                        recordings=[dict(recording, test=[[1.5, 2.0]])],
+                        initial="rest")      # as the recording began (a Magic Formula car's straight-ahead
+                                             # steady state drifts with its shifts: 12 s of sim to settle)
     out = tmp_path / "out"
-    proc = eps_sim("fit", str(spec), "--bag-dir", str(tmp_path / "bags"), "--out", str(out))
+    proc = eps_sim("fit", str(spec), "--bag-dir", str(tmp_path / "bags"), "--out", str(out), "--jobs", "1")
     assert proc.returncode == 0, proc.stderr
     lky = next(p for p in json.loads((out / "report.json").read_text())["parameters"] if p["name"] == "tyre.scaling.LKY")
     assert lky["start"] == 1.0 and abs(lky["fitted"] - 0.85) < 3 * lky["standard_error"], lky

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,7 @@ import pytest
 from eps_sim.analysis.errors import AnalysisError
 from eps_sim.analysis.fmvss126 import a_from_sis, run_procedure, series_multiples
 from eps_sim.analysis.swd import DISPLACEMENT_LIMIT_M
+from helpers import run_python_m
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
@@ -39,9 +39,31 @@ def test_a_is_the_regression_angle_at_0_3_g():
         a_from_sis(angle[:300], a_y[:300], g)
 
 
+#: The procedure's step here [s]: its ~46 runs a car (SIS 12 s, SWD 5.5 s each) at the cars' 1 ms took most of
+#: this module's time. At 10 ms (as at 5 and 2.5 ms) each car's verdicts are those of 1 ms: A 22.5 deg for the
+#: linear car (1 ms: 22.5), 23.5 for the brush-tyred one (1 ms: 23.4); the linear car passes every run (its
+#: displacements within 1.1 % of 1 ms'), the brush-tyred one fails from 4 A on, yaw-rate ratios within 0.03.
+STEP_S = 0.01
+
+
+@pytest.fixture(scope="module")
+def procedures(tmp_path_factory) -> dict:
+    """The shipped linear car (step_steer.yaml) and brush-tyred car (analysis_swd.yaml) at STEP_S: the file
+    and run_procedure's result of each, made once for the two tests below."""
+    from eps_sim.scenario import write_variant
+    directory = tmp_path_factory.mktemp("fmvss126")
+    out = {}
+    for car, name in (("linear", "step_steer.yaml"), ("brush", "analysis_swd.yaml")):
+        path = write_variant(CONFIG / "scenarios" / name, directory, file_name=f"{car}.yaml",
+                             timing={"dt": STEP_S})
+        out[car] = (path, run_procedure(path))
+    return out
+
+
 @pytest.mark.slow
-def test_the_linear_car_passes_and_the_brush_tyred_car_without_esc_fails_at_large_amplitudes():
-    linear = run_procedure(CONFIG / "scenarios" / "step_steer.yaml")
+def test_the_linear_car_passes_and_the_brush_tyred_car_without_esc_fails_at_large_amplitudes(procedures):
+    """The two shipped cars, each at STEP_S (module fixture ``procedures``)."""
+    linear = procedures["linear"][1]
     assert linear["pass"] and linear["failed_runs"] == []
     assert linear["A_deg"] == pytest.approx(math.degrees(0.5 * sum(math.radians(v) for v in linear["sis_A_deg"].values())),
                                             abs=0.05)
@@ -51,7 +73,7 @@ def test_the_linear_car_passes_and_the_brush_tyred_car_without_esc_fails_at_larg
     assert judged and all(r["responsiveness_pass"] and r["lateral_displacement_1_07s_m"] >= DISPLACEMENT_LIMIT_M
                           for r in judged)
     assert all(r["responsiveness_pass"] is None for r in linear["runs"] if r["multiple_of_A"] < 5.0)
-    brush = run_procedure(CONFIG / "scenarios" / "analysis_swd.yaml")
+    brush = procedures["brush"][1]
     assert not brush["pass"] and brush["failed_runs"]
     first = next(r for r in brush["runs"] if not r["pass"])
     assert first["yaw_rate_ratio_1_00s"] > 0.35 or first["yaw_rate_ratio_1_75s"] > 0.20
@@ -59,17 +81,20 @@ def test_the_linear_car_passes_and_the_brush_tyred_car_without_esc_fails_at_larg
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "eps_sim.cli", "fmvss126", *map(str, args)], capture_output=True,
-                          text=True, timeout=300)
+    return run_python_m("eps_sim.cli", "fmvss126", *args, timeout=300)
 
 
 @pytest.mark.slow
-def test_the_command_writes_the_result_and_exits_with_the_verdict(tmp_path):
-    done = cli(CONFIG / "scenarios" / "analysis_swd.yaml", "--out", tmp_path)
+def test_the_command_writes_the_result_and_exits_with_the_verdict(tmp_path, procedures):
+    """The brush-tyred car at STEP_S fails: exit 1, the verdict printed, and fmvss126.json is run_procedure's
+    result for the same file, figure for figure."""
+    path, brush = procedures["brush"]
+    done = cli(path, "--out", tmp_path)
     assert done.returncode == 1, done.stderr
     assert "verdict: FAIL" in done.stdout and "A = " in done.stdout
     result = json.loads((tmp_path / "fmvss126.json").read_text())
     assert result["pass"] is False and len(result["runs"]) == 2 * len(series_multiples(result["A_deg"]))
+    assert result == json.loads(json.dumps(brush))
     missing = cli(tmp_path / "nope.yaml", "--out", tmp_path / "x")
     assert missing.returncode == 2 and missing.stderr.strip().splitlines() == [
         f"eps-sim fmvss126: error: {tmp_path / 'nope.yaml'}: no such file"]

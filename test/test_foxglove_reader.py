@@ -20,7 +20,7 @@ from eps_sim.nodes import topics
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario
 
-from helpers import DATA, isolated_env
+from helpers import DATA, isolated_env, run_python_m
 
 FOXGLOVE = Path(__file__).parent / "foxglove"
 PLAYER = [sys.executable, "-m", "eps_sim.player.node"]
@@ -79,8 +79,7 @@ def bags(tmp_path_factory):
     (mcap,) = cut.glob("*.mcap")
     data = mcap.read_bytes()
     mcap.write_bytes(data[: len(data) * 2 // 3])
-    done = subprocess.run([sys.executable, "-m", "eps_sim.cli", "bag", "recover", str(cut), "--out",
-                           str(root / "recovered")], capture_output=True, text=True, timeout=120)
+    done = run_python_m("eps_sim.cli", "bag", "recover", cut, "--out", root / "recovered", timeout=120)
     assert done.returncode == 1 and "lost" in done.stdout, done.stderr     # 1: repaired, messages lost
     out["recovered"] = root / "recovered"
     cmd = PLAYER + [str(out["none"]), "--lockstep", "--topics", *DRIVER]   # re-simulated from a replay

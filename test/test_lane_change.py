@@ -3,7 +3,6 @@ eps_sim.analysis.lane_change): the geometry against the standards' Table 1, the 
 whose answer is known, and the shipped closed-loop scenarios."""
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest

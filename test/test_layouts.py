@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -15,13 +13,13 @@ from rclpy.serialization import deserialize_message
 from eps_sim import layouts, paths
 from eps_sim.nodes import cdr, topics
 from eps_sim.nodes.codecs import every_topic
+from helpers import run_python_m
 
 
 @pytest.mark.parametrize("fmt", layouts.FORMATS)
 def test_the_shipped_layouts_are_what_eps_sim_layout_writes(fmt, tmp_path):
     out = tmp_path / "layout"
-    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "layout", fmt, "--out", str(out)],
-                          capture_output=True, text=True, timeout=120)
+    proc = run_python_m("eps_sim.cli", "layout", fmt, "--out", out, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert out.read_text() == (paths.config_dir() / layouts.SHIPPED[fmt]).read_text()
 
@@ -120,8 +118,7 @@ def test_an_added_signal_gets_its_own_panel(signal):
 ], ids=["output", "topic", "field"])
 def test_a_signal_that_does_not_exist_is_one_line_and_writes_nothing(signal, why, tmp_path):
     out = tmp_path / "layout.json"
-    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "layout", "foxglove", "--out", str(out), "--add", signal],
-                          capture_output=True, text=True, timeout=120)
+    proc = run_python_m("eps_sim.cli", "layout", "foxglove", "--out", out, "--add", signal, timeout=120)
     assert proc.returncode == 2 and not out.exists()
     (line,) = proc.stderr.splitlines()
     assert line.startswith(f"eps-sim: error: --add {why}")

@@ -15,7 +15,7 @@ from eps_sim.nodes import topics
 from eps_sim.runner import RunError, check_namespace, run_plan
 from eps_sim.scenario import load_scenario
 
-from helpers import DATA, by_topic, isolated_env
+from helpers import DATA, by_topic, isolated_env, run_python_m
 
 
 def test_names_are_relative_and_map_back_at_any_namespace():
@@ -37,8 +37,8 @@ def test_a_namespace_is_made_absolute(given, full):
 def test_an_invalid_namespace_is_one_line_naming_it(bad, why):
     with pytest.raises(RunError, match=f"--namespace '{bad}': not a valid ROS namespace: .*{why}"):
         check_namespace(bad, what="--namespace")
-    done = subprocess.run([sys.executable, "-m", "eps_sim.cli", "run", str(DATA / "short_step.yaml"), "--out",
-                           "never_made", "--namespace", bad], capture_output=True, text=True, timeout=60)
+    done = run_python_m("eps_sim.cli", "run", DATA / "short_step.yaml", "--out", "never_made",
+                        "--namespace", bad, timeout=60)
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert f"--namespace '{bad}': not a valid ROS namespace" in done.stderr
 

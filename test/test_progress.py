@@ -12,14 +12,13 @@ import pytest
 
 from eps_sim import paths, progress
 from eps_sim.scenario import write_variant
-from helpers import DATA, isolated_env
+from helpers import DATA, isolated_env, run_python_m
 
 SCENARIO = str(paths.config_dir() / "scenarios" / "step_steer.yaml")
 
 
 def eps_sim(*args: str, env=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "eps_sim.cli", *map(str, args)], capture_output=True, text=True,
-                          timeout=180, env=env)
+    return run_python_m("eps_sim.cli", *args, timeout=180, env=env)
 
 
 @pytest.mark.parametrize("where", ["before the command", "after it"])

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import re
 import shlex
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from eps_sim.cli import build_parser
+from helpers import run_python_m
 
 REPO = Path(__file__).resolve().parents[1]
 ROW = re.compile(r"^\| `([a-z][a-z0-9 ]*)` \| `(eps-sim [^`]+)` \|$")
@@ -51,7 +50,7 @@ def test_each_example_parses_and_names_existing_files(verb):
 def test_the_quick_examples_run(verb, tmp_path):
     argv = shlex.split(command_table()[verb])[1:]
     argv[argv.index("--out") + 1] = str(tmp_path / "out")
-    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", *argv, *(["--no-plots"] if verb == "stability" else [])],
-                          cwd=REPO, capture_output=True, text=True, timeout=600)
+    proc = run_python_m("eps_sim.cli", *argv, *(["--no-plots"] if verb == "stability" else []),
+                        cwd=REPO, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert any((tmp_path / "out").iterdir())

@@ -39,7 +39,7 @@ from eps_sim.procs import spawn_child, stop_children
 from eps_sim.runner import PARTICIPANTS, composed_arguments, executable, node_command, yaml_list
 from eps_sim.scenario import write_variant
 from eps_sim.testing.domains import domain_env
-from helpers import DATA, REPO, isolated_env
+from helpers import DATA, REPO, isolated_env, run_python_m
 
 SHORT = DATA / "short_step.yaml"          # 1 ms steps; driver_input: open loop, no inputs
 DT_NS = 1_000_000
@@ -325,8 +325,8 @@ def test_the_readmes_bad_vehicle_file_gives_the_readmes_line(tmp_path, verb):
     scenario["vehicle"] = file                    # found next to the scenario: the README's relative name
     (tmp_path / "scenario.yaml").write_text(yaml.safe_dump(scenario, sort_keys=False), encoding="utf-8")
     env = isolated_env() if verb == "run" else None
-    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", verb, "scenario.yaml", "--out", "out"], cwd=tmp_path,
-                          env=env, capture_output=True, text=True, timeout=120)
+    proc = run_python_m("eps_sim.cli", verb, "scenario.yaml", "--out", "out", cwd=tmp_path, env=env,
+                        timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr == f"eps-sim: error: {line}\n"
     assert proc.stdout == ""

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import sys
 import threading
 import time
 from collections import defaultdict
@@ -15,7 +14,7 @@ from eps_sim.bag import read_bag, recover_bag
 from eps_sim.runner import EXIT_NODE_FAILED, run_scenario
 from eps_sim.scenario import load_scenario, write_variant
 
-from helpers import DATA, isolated_env
+from helpers import DATA, isolated_env, run_python_m
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -75,8 +74,7 @@ def test_sigkill_mid_run_then_recover_keeps_every_message_up_to_the_lost_tail(tm
     stamps = steps_per_topic(tmp_path / "bag")
     assert_contiguous_from_zero(stamps)
     assert sum(len(v) for v in stamps.values()) == sum(report.messages_per_topic.values())
-    info = subprocess.run([sys.executable, "-m", "eps_sim.cli", "bag", "info", str(tmp_path / "bag")],
-                          capture_output=True, text=True, timeout=60)
+    info = run_python_m("eps_sim.cli", "bag", "info", tmp_path / "bag", timeout=60)
     assert info.returncode == 0 and "/vehicle/odom" in info.stdout
 
 

@@ -50,10 +50,10 @@ def test_a_node_is_replayed_in_lockstep_and_its_first_difference_named(drive, tm
 
 def test_a_replay_again_is_identical_byte_for_byte(drive, tmp_path):
     first = replay(str(drive), "--through", CONTROLLER, "--outputs", OUTPUT, "--out", str(tmp_path / "a"))
-    assert first.returncode == 1, first.stderr
+    assert first.returncode == 1, first.stdout + first.stderr[-3000:]
     again = replay(str(drive), "--through", CONTROLLER, "--outputs", OUTPUT, "--out", str(tmp_path / "b"),
                    "--compare", str(tmp_path / "a" / "bag"))
-    assert again.returncode == 0, again.stderr
+    assert again.returncode == 0, again.stdout + again.stderr[-3000:]     # the difference is on stdout
     assert "they match" in again.stdout
     assert filecmp.cmp(tmp_path / "a" / "bag" / "bag_0.mcap", tmp_path / "b" / "bag" / "bag_0.mcap", shallow=False)
 

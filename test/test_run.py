@@ -2,7 +2,6 @@
 failures reported by name."""
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -17,7 +16,7 @@ from eps_sim.batch.engine import BatchEngine
 from eps_sim.nodes import topics
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario, write_variant
-from helpers import DATA, by_topic, isolated_env, signals_from_bag
+from helpers import DATA, SUITE_CPUS, by_topic, isolated_env, on_all_cpus, signals_from_bag
 
 
 def run(scenario_file: str, out: Path, **kwargs):
@@ -33,7 +32,8 @@ def step_runs(tmp_path_factory):
     runs = []
     for i in range(2):
         out = tmp_path_factory.mktemp(f"run{i}")
-        scenario, result = run("short_step.yaml", out)
+        with on_all_cpus():      # the placement below is that of the suite's CPUs, not one worker's
+            scenario, result = run("short_step.yaml", out)
         assert result.returncode == 0, result.message
         runs.append(out)
     return scenario, runs, BatchEngine(scenario).run()
@@ -45,7 +45,7 @@ def test_the_lockstep_shares_one_cpu_and_the_recorder_gets_the_others(step_runs,
     import json
     from eps_sim.runner import placement
     scenario, runs, _ = step_runs
-    cpus = sorted(os.sched_getaffinity(0))
+    cpus = list(SUITE_CPUS)
     ran = json.loads((runs[0] / "run.json").read_text())["sim_clock"]["placement"]
     if len(cpus) >= 2:
         assert ran == {"cpus": cpus[-1:], "sched_batch": True}

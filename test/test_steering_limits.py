@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,7 @@ import yaml
 
 from eps_sim.analysis.steering_limits import filtered_lateral_acceleration, lateral_jerk
 
-from helpers import REPO, fault_scenario
+from helpers import REPO, fault_scenario, run_python_m
 
 DT = 0.001
 
@@ -46,14 +45,13 @@ def test_a_moving_average_of_a_derivative_spike_spreads_it_over_half_a_second():
 
 
 def analyze(run: Path, out: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "eps_sim.cli", "analyze", str(run), "--out", str(out),
-                           "--steering-limits", "--no-plots"], capture_output=True, text=True, timeout=300)
+    return run_python_m("eps_sim.cli", "analyze", run, "--out", out, "--steering-limits", "--no-plots",
+                        timeout=300)
 
 
 def batch(scenario: Path, out: Path):
     from eps_sim.analysis.signals import load_signals
-    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "batch", str(scenario), "--out", str(out)],
-                          capture_output=True, text=True, timeout=300)
+    proc = run_python_m("eps_sim.cli", "batch", scenario, "--out", out, timeout=300)
     assert proc.returncode == 0, proc.stderr
     return load_signals(out / "trajectory.npz").signals
 

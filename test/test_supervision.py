@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import math
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +19,7 @@ from eps_sim.control.supervision import (CURRENT_TRACKING, DERATING, NORMAL, RAM
 from eps_sim.params.errors import ParameterError
 from eps_sim.scenario import load_scenario
 
-from helpers import REPO, fault_scenario
+from helpers import REPO, fault_scenario, run_python_m
 
 SUPERVISED = REPO / "config" / "controllers" / "column_eps_supervised.yaml"
 DEFAULT = REPO / "config" / "controllers" / "column_eps_default.yaml"
@@ -194,8 +192,7 @@ def test_extends_takes_the_base_files_keys_and_this_files_replace_them():
 
 def test_eps_sim_faults_reports_the_time_to_the_safe_state(tmp_path):
     path = scenario_file(tmp_path, [{"type": "assist_loss", "start": {"time": 2.0}}])
-    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "faults", str(path), "--out", str(tmp_path / "out")],
-                          capture_output=True, text=True, timeout=300)
+    proc = run_python_m("eps_sim.cli", "faults", path, "--out", tmp_path / "out", timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "safe state 210 ms after the start" in proc.stdout        # trip at 2.010 s + 0.2 s of ramp
     import json

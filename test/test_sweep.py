@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from eps_sim.batch.engine import BatchEngine
 from eps_sim.scenario import load_scenario
 from eps_sim.sweep.run import run_variant
 from eps_sim.sweep.spec import load_spec
+from helpers import run_python_m
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO = REPO / "config" / "scenarios" / "step_steer.yaml"
@@ -35,8 +37,7 @@ sampling: {method: lhs, n: 5, seed: 3}
 
 
 def sweep(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "eps_sim.cli", "sweep", *map(str, args)], capture_output=True,
-                          text=True, timeout=300)
+    return run_python_m("eps_sim.cli", "sweep", *args, timeout=300)
 
 
 def rows(path: Path) -> list[dict]:
@@ -215,9 +216,19 @@ def test_a_sweep_on_a_dask_cluster_gives_the_table_of_the_local_run(tmp_path):
 
 
 def test_a_scheduler_that_is_not_there_is_one_line(tmp_path):
-    done = sweep(write_spec(tmp_path, LHS), "--out", tmp_path / "out", "--scheduler", "tcp://127.0.0.1:9")
+    """Nothing listens at the address: after --scheduler-timeout (not the 10 s default), one line, exit 2."""
+    started = time.monotonic()
+    done = sweep(write_spec(tmp_path, LHS), "--out", tmp_path / "out", "--scheduler", "tcp://127.0.0.1:9",
+                 "--scheduler-timeout", "0.5")
     assert done.returncode == 2 and done.stderr.startswith("eps-sim sweep: error: --scheduler tcp://127.0.0.1:9: ")
     assert done.stderr.count("\n") == 1
+    assert time.monotonic() - started < 8.0
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "soon"])
+def test_a_scheduler_timeout_that_is_not_a_positive_number_is_refused(tmp_path, value):
+    done = sweep(write_spec(tmp_path, LHS), "--out", tmp_path / "out", "--scheduler-timeout", value)
+    assert done.returncode == 2 and "argument --scheduler-timeout: must be a number of seconds > 0" in done.stderr
 
 
 def test_each_variant_is_analysed_with_its_own_vehicle(tmp_path):
@@ -323,7 +334,7 @@ def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):
     import os
     import signal
     import time
-    spec = write_spec(tmp_path, LHS.replace("n: 5", "n: 400"))
+    spec = write_spec(tmp_path, LHS.replace("n: 5", "n: 200"))    # four tasks of 50 on two workers
     out = tmp_path / "cut"
     proc = subprocess.Popen([sys.executable, "-m", "eps_sim.cli", "sweep", str(spec), "--out", str(out), "--jobs", "2"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -339,7 +350,7 @@ def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):
     assert time.monotonic() - t0 < 10
     assert f"eps-sim sweep {spec} --out {out} --resume" in stderr and "Traceback" not in stderr
     kept = partial.read_text().splitlines()
-    assert 1 <= len(kept) < 400 and not (out / "results.csv").exists()
+    assert 1 <= len(kept) < 200 and not (out / "results.csv").exists()
     assert sweep(spec, "--out", out, "--resume", "--quiet").returncode == 0
     assert sweep(spec, "--out", tmp_path / "full", "--quiet").returncode == 0
     assert (out / "results.csv").read_bytes() == (tmp_path / "full" / "results.csv").read_bytes()

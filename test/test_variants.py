@@ -39,11 +39,16 @@ def assert_same_trajectory(got, expected):
                      "driver.manoeuvre.amplitude": (1.0, 2.0, 3.0)}),
 ])
 def test_each_variant_of_an_array_run_is_its_single_run(scenario, overrides, tmp_path):
-    """Linear 3-DOF and bicycle bodies, angle and torque mode, the assist law with every term, a chirp:
+    """Linear 3-DOF and bicycle bodies, angle and torque mode, the assist law with every term, a chirp (the
+    shipped one's 0.1-3 Hz sweep in 3 s instead of 24, in a 5 s run: before, in and after the sweep):
     three variants each, every signal against the variant run alone in the batch engine."""
     if scenario == "torque_sine":   # torque mode: the driver's hands put a 0.5 Hz sine on the handwheel
         scenario = write_variant(SCENARIOS / "stability_release_assist.yaml", tmp_path, driver={
             "manoeuvre": {"type": "sine", "amplitude": 2.0, "frequency": 0.5, "start_time": 0.5}})
+    if scenario == "analysis_chirp.yaml":
+        scenario = write_variant(SCENARIOS / scenario, tmp_path, timing={"duration": 5.0}, driver={
+            "manoeuvre": {"type": "chirp", "amplitude": 0.1, "start_frequency": 0.1, "end_frequency": 3.0,
+                          "sweep_duration": 3.0, "start_time": 1.0, "sweep": "logarithmic"}})
     names = list(overrides)
     scenarios = [load_scenario(SCENARIOS / scenario, {name: overrides[name][i] for name in names})
                  for i in range(3)]
@@ -170,10 +175,11 @@ def test_the_array_forms_of_the_operations_are_the_scalar_forms_element_wise():
 
 def test_column_friction_runs_as_arrays_too(tmp_path):
     """The friction's RK4 steps column_derivatives, whose tanh goes through ops: arrays of variants (of one
-    RK4 sub-step count: variants whose friction asks for different counts are refused)."""
-    scenarios = [load_scenario(SCENARIOS / "step_steer.yaml", {"vehicle.steering.column_coulomb_friction": 0.4,
-                                                               "vehicle.steering.motor_torque_constant": k,
-                                                               "driver.manoeuvre.amplitude": a})
+    RK4 sub-step count: variants whose friction asks for different counts are refused). The step steer's
+    first 2 s (the step at 1 s and its first 0.85 s), the array run costing a few 100 us a step."""
+    short = write_variant(SCENARIOS / "step_steer.yaml", tmp_path, timing={"duration": 2.0})
+    scenarios = [load_scenario(short, {"vehicle.steering.column_coulomb_friction": 0.4,
+                                       "vehicle.steering.motor_torque_constant": k, "driver.manoeuvre.amplitude": a})
                  for k, a in ((0.04, 0.2), (0.05, 0.4), (0.07, 0.5))]
     runs = VariantEngine(scenarios).run()
     for variant, run in zip(scenarios, runs):

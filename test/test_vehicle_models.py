@@ -348,24 +348,41 @@ def test_nonlinear_low_speed_substeps_keep_rk4_stable(seed001):
 
 @pytest.mark.parametrize("dof", ["bicycle", "roll3dof"])
 def test_zoh_stepper_equals_fine_rk4_reference(seed000, dof):
+    """The exact ZOH stepper against RK4 of the same continuous model, x' = A(u) x + B(u) delta with
+    psi' = r and the planar kinematics, at 5 sub-steps of 0.2 ms a step. A(u), B(u) are the matrices
+    of bicycle_linear_dynamics / roll3dof_linear_dynamics, taken once per speed (the run has two:
+    20 and 25 m/s) instead of being rebuilt in each of the reference's 40 000 evaluations. The
+    reference is converged: the largest checked difference is at most 0.22 % of its tolerance at
+    5 sub-steps (0.1 % at 10, 0.03 % at 40)."""
     roll = roll_parameters(seed000)
+    n = 2 if dof == "bicycle" else 4
+
+    def linear_dynamics(x, delta, speed):
+        if dof == "bicycle":
+            return bicycle_linear_dynamics(x, (delta, speed), seed000.body, seed000.tyres)
+        return roll3dof_linear_dynamics(x, (delta, speed), seed000.body, seed000.tyres, seed000.kinematics, roll)
+
+    matrices = {}
+    for u in (20.0, 25.0):
+        matrices[u] = (bicycle_matrices(seed000.body, seed000.tyres, u) if dof == "bicycle" else
+                       roll3dof_matrices(seed000.body, seed000.tyres, seed000.kinematics, roll, u))
+        probe = np.array([0.3, -0.2, 0.05, 0.4][:n])
+        a_matrix, b_vector = matrices[u]     # the very f of *_linear_dynamics, bit for bit
+        assert np.array_equal(a_matrix @ probe + b_vector * 0.02, linear_dynamics(probe, 0.02, u))
 
     def f(x, delta, speed):
-        n = 2 if dof == "bicycle" else 4
-        xd = (bicycle_linear_dynamics(x[:n], (delta, speed), seed000.body, seed000.tyres) if dof == "bicycle" else
-              roll3dof_linear_dynamics(x[:n], (delta, speed), seed000.body, seed000.tyres, seed000.kinematics, roll))
+        a_matrix, b_vector = matrices[speed]
         v, r, psi = x[0], x[1], x[n]
-        return np.concatenate([xd, [r], planar_kinematics(psi, speed, v, r)[:2]])
+        return np.concatenate([a_matrix @ x[:n] + b_vector * delta, [r], planar_kinematics(psi, speed, v, r)[:2]])
 
-    n = 2 if dof == "bicycle" else 4
     delta = lambda k: 0.03 * math.sin(2 * math.pi * 0.5 * k * DT)  # noqa: E731
     speed = lambda k: 20.0 if k < 1000 else (25.0 if k < 1500 else 20.0)  # noqa: E731
     body = VehicleBody(seed000, dof, linear=True, dt=DT)
     x = np.zeros(n + 3)   # state, psi, x, y
     for k in range(2000):
         body.step(delta(k), speed(k))
-        for _ in range(10):
-            x = rk4_step(f, x, DT / 10, delta(k), speed(k))
+        for _ in range(5):
+            x = rk4_step(f, x, DT / 5, delta(k), speed(k))
         if k % 97 == 0 or k == 1999:
             np.testing.assert_allclose(body.state, x[:n], rtol=1e-9, atol=1e-12)
             assert body.psi == pytest.approx(x[n], rel=1e-9, abs=1e-12)

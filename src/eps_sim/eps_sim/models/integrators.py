@@ -58,6 +58,7 @@ def one_blas_thread() -> None:
     a program importing eps_sim decides for itself."""
     global _BLAS_LIMITED
     if not _BLAS_LIMITED:
+        import scipy.linalg  # noqa: F401 - threadpoolctl limits the libraries loaded: scipy's own OpenBLAS too
         from threadpoolctl import threadpool_limits
         threadpool_limits(limits=1, user_api="blas")
         _BLAS_LIMITED = True

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -22,7 +23,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         out = Path(args.out)
         try:
             summary = run_sweep(spec, out, jobs=args.jobs, resume=args.resume, progress=True,
-                                scheduler=args.scheduler)
+                                scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout)
         except KeyboardInterrupt:
             print(f"eps-sim sweep: interrupted; the finished variants are kept in {out}; go on with: "
                   f"eps-sim sweep {args.spec} --out {out} --resume", file=sys.stderr)
@@ -46,7 +47,18 @@ def positive_int(text: str) -> int:
     return value
 
 
+def positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds > 0 (got {text!r})") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a number of seconds > 0 (got {text})")
+    return value
+
+
 def add_sweep_parser(sub) -> None:
+    from .run import SCHEDULER_TIMEOUT_S
     p = sub.add_parser("sweep", help="run a parameter sweep in the batch engine (a metrics table), or export a variant",
                        description="Run every variant of a sweep spec (config/sweeps/) through the batch engine and "
                                    "the analysis: one row per variant in DIR/results.csv. Exit status: 0 done, "
@@ -57,6 +69,8 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on the Dask distributed cluster of this scheduler (default: $DASK_SCHEDULER_ADDRESS; "
                         "unset: worker processes here)")
+    p.add_argument("--scheduler-timeout", type=positive_seconds, default=SCHEDULER_TIMEOUT_S, metavar="SECONDS",
+                   help=f"how long to wait for the scheduler to answer (default {SCHEDULER_TIMEOUT_S:g} s)")
     p.add_argument("--resume", action="store_true", help="run only the variants an interrupted sweep in --out lacks")
     p.add_argument("--export", type=int, default=None, metavar="VARIANT",
                    help="write this variant's scenario to --out (eps-sim batch / run reproduce its row)")

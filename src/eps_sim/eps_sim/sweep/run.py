@@ -302,14 +302,18 @@ class _Local:
         self.pool.shutdown(wait=True, cancel_futures=cancel)
 
 
+#: s: how long a sweep waits for the Dask scheduler to answer before it gives up (one line, exit 2).
+SCHEDULER_TIMEOUT_S = 10.0
+
+
 class _Dask:
     """A Dask distributed cluster at ``address``. Its workers need eps_sim and the scenario's files
     at the same paths (a shared file system, the same image)."""
 
-    def __init__(self, address: str):
+    def __init__(self, address: str, timeout_s: float):
         try:
             from distributed import Client
-            self.client = Client(address, timeout="10s")
+            self.client = Client(address, timeout=f"{timeout_s}s")
         except (OSError, TimeoutError, ValueError, ImportError) as exc:
             raise SweepError(f"--scheduler {address}: {' '.join(str(exc).split()) or type(exc).__name__}") from None
         self.jobs = max(1, sum(self.client.nthreads().values()))
@@ -328,7 +332,8 @@ class _Dask:
 
 
 def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume: bool = False,
-              progress: bool = True, scheduler: Optional[str] = None) -> dict[str, Any]:
+              progress: bool = True, scheduler: Optional[str] = None,
+              scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S) -> dict[str, Any]:
     """Run every variant of ``spec`` not yet in ``out`` (``resume``); returns the sweep's summary.
     ``scheduler``: a Dask distributed scheduler's address (default: ``DASK_SCHEDULER_ADDRESS``, else
     worker processes here). KeyboardInterrupt leaves the finished variants in ``out`` (see the
@@ -342,7 +347,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
     base = str(base_scenario(spec, out))
     todo = [i for i in range(len(variants)) if i not in done]
     t0 = time.monotonic()
-    runner = _Dask(scheduler) if scheduler else _Local(jobs)
+    runner = _Dask(scheduler, scheduler_timeout_s) if scheduler else _Local(jobs)
     jobs = runner.jobs
     bar = _progress(len(variants), len(done), progress)
     cancelled = False
