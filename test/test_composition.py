@@ -120,21 +120,24 @@ def test_a_foreign_publisher_fails_a_single_run_naming_the_node_that_saw_it(tmp_
     assert (out / "bag" / "metadata.yaml").exists()
 
 
-def run_with_a_foreign_slip_publisher(tmp_path: Path, composition: str):
+def run_with_a_foreign_slip_publisher(tmp_path: Path, composition: str, duration_s: float):
+    """The run, and whether the foreign node answered a /clock of it (it had joined the run)."""
     env = isolated_env()
     foreign = start_foreign(env, "slip", "same")
-    try:        # 30 s of sim time: ~8 s of stepping in `single`, time for the foreign node to join (see above)
-        return run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": 30.0})), tmp_path / "out",
-                            env=env, wall_timeout_s=120, composition=composition)
+    try:
+        result = run_scenario(load_scenario(write_variant(SHORT, tmp_path, timing={"duration": duration_s})),
+                              tmp_path / "out", env=env, wall_timeout_s=120, composition=composition)
     finally:
         foreign.kill()
-        foreign.wait()
+        said, _ = foreign.communicate()
+    return result, "foreign publisher answered /clock" in said
 
 
 def test_a_foreign_publisher_of_a_topic_only_the_recorder_reads_fails_a_single_run(tmp_path):
     """/vehicle/slip has no consumer but the recorder; in `single` the recorder takes its samples from
     the in-process publisher, and still sees a second publisher's (it then subscribes over DDS too)."""
-    result = run_with_a_foreign_slip_publisher(tmp_path, "single")
+    # 30 s of sim time: ~8 s of stepping in `single`, time for the foreign node to join (see above)
+    result, _ = run_with_a_foreign_slip_publisher(tmp_path, "single", 30.0)
     assert result.returncode == 4, result.message
     line = result.message.splitlines()[0]
     assert result.failed[0] == "recorder", line
@@ -150,10 +153,13 @@ def test_a_foreign_publisher_of_a_topic_only_the_recorder_reads_fails_a_single_r
 def test_a_volatile_foreign_publisher_of_a_topic_only_the_recorder_reads_changes_nothing_in_processes(tmp_path):
     """In `processes` the recorder's readers are transient-local (see lockstep/README.md, QoS), which a
     volatile writer does not match: its samples are neither recorded nor used, the run is the clean one."""
-    result = run_with_a_foreign_slip_publisher(tmp_path, "processes")
+    # 10 s of sim time (~1x real time in `processes`): the foreign node joins and answers within it, and
+    # must have (else the run was clean because nothing foreign was there: the check would be vacuous)
+    result, answered = run_with_a_foreign_slip_publisher(tmp_path, "processes", 10.0)
     assert result.returncode == 0, result.message
+    assert answered, "the foreign node never answered a /clock of the run"
     slips = [(t, m.position[0]) for _, t, m in read_messages(tmp_path / "out" / "bag", [topics.SLIP])]
-    assert [t for t, _ in slips] == [k * 1_000_000 for k in range(30_001)]
+    assert [t for t, _ in slips] == [k * 1_000_000 for k in range(10_001)]
     assert 0.5 not in [x for _, x in slips]
 
 

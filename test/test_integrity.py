@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from eps_sim.bag import read_messages
+from eps_sim.bag.errors import BagEmptyError
 from eps_sim.nodes import topics
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario, write_variant
@@ -87,9 +88,15 @@ def test_a_foreign_publisher_fails_the_run_naming_topic_step_and_publisher(tmp_p
     run = json.loads((tmp_path / "out" / "run.json").read_text())
     assert run["returncode"] == EXIT_INTEGRITY
     assert any(stats.get("integrity") for stats in run["nodes"].values()) or run["sim_clock"].get("integrity")
-    # nothing recorded is lost, and the bag holds no sample a participant rejected
-    commands = [(t, m.effort[0]) for _, t, m in read_messages(tmp_path / "out" / "bag", [topics.MOTOR_COMMAND])]
-    assert commands and commands[0][0] == 0 and (not midway or len(commands) > 100)
+    # nothing recorded is lost, and the bag holds no sample a participant rejected. A foreign node there
+    # from the start may fail the run at the handshake (its step-0 copy differs): the bag, closed and
+    # readable, may then hold nothing yet; one that joins midway comes after the bag's first chunks
+    try:
+        commands = [(t, m.effort[0]) for _, t, m in read_messages(out / "bag", [topics.MOTOR_COMMAND])]
+    except BagEmptyError:
+        commands = []
+    assert len(commands) > 100 if midway else (out / "bag" / "metadata.yaml").is_file()
+    assert not commands or commands[0][0] == 0
     assert all(t % 1_000_000 == 0 and math.isfinite(effort) for t, effort in commands)
     assert [t for t, _ in commands] == [k * 1_000_000 for k in range(len(commands))]
 

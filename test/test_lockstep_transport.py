@@ -186,6 +186,26 @@ def test_cdr_stamp_peek_and_clock_bytes():
     assert wire.message_class("geometry_msgs/msg/Vector3Stamped") is Vector3Stamped
 
 
+@pytest.mark.parametrize("first, booked, rejected", [
+    (b"mine", b"mine", {}),                                  # the handshake's repeats of one publisher
+    (b"mine", b"foreign", {"duplicate": {"/a": 1}}),         # another step-0 sample wins the booking
+    (b"foreign", b"mine", {"duplicate": {"/a": 1}}),
+], ids=["one-publisher", "other-at-booking", "other-before"])
+def test_a_step0_copy_unlike_the_first_before_the_handshake_is_a_duplicate(first, booked, rejected):
+    """Copies of step 0 that come before step 0 is armed are not booked; the first is remembered, so a
+    different one -- before the arming or as the sample that would be booked -- is a duplicate, not a
+    silent win for whichever publisher answered first after the arming."""
+    r = protocol.RequiredTopics(["/a"])
+    r.arrived(0, 0, first)                                   # before begin(0): the handshake's early copy
+    r.arrived(0, 0, first)
+    assert r.rejected_counts() == {}
+    r.begin(0)
+    assert r.arrived(0, 0, booked) is (first == booked)
+    assert r.rejected_counts() == rejected
+    if first != booked:
+        assert r.arrived(0, 0, first) and r.memory[0].seen(0, first)   # the first publisher's copy is booked
+
+
 def test_required_topics_bookkeeping():
     topics, periods, types, lags = protocol.parse_required(["/a", "/b:2", ("c", 3, "geometry_msgs/msg/Vector3Stamped")])
     assert topics == ["/a", "/b", "/c"] and periods == {"/b": 2, "/c": 3}

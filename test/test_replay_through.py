@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import isolated_env
+from helpers import isolated_env, start_foreign
 
 from eps_sim.bag import read_messages
 from eps_sim.runner import run_scenario
@@ -32,8 +32,8 @@ def drive(tmp_path_factory) -> Path:
     return out / "bag"
 
 
-def replay(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "eps_sim.cli", "replay", *args], env=isolated_env(),
+def replay(*args: str, env=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "eps_sim.cli", "replay", *args], env=env or isolated_env(),
                           capture_output=True, text=True, timeout=180)
 
 
@@ -46,6 +46,26 @@ def test_a_node_is_replayed_in_lockstep_and_its_first_difference_named(drive, tm
     assert "effort[0] = " in line and "reference " in line
     steps = [t for _, t, _ in read_messages(tmp_path / "a" / "bag", [OUTPUT])]
     assert steps == [k * 1_000_000 for k in range(1001)]             # one command per step, stamped on the grid
+
+
+def test_a_foreign_publisher_of_an_output_fails_the_replay_naming_it(drive, tmp_path):
+    """A leftover node on the domain publishing /eps/motor_command (NaN currents on each /clock k): its
+    samples are not the node's answers, so the replay fails (exit 4) naming both publishers, instead of
+    comparing them as the node's (a first difference "effort[0] = nan" that the node never sent)."""
+    env = isolated_env()
+    foreign = start_foreign(env, "motor", "nan")
+    try:
+        proc = replay(str(drive), "--through", CONTROLLER, "--outputs", OUTPUT, "--out", str(tmp_path / "a"), env=env)
+    finally:
+        foreign.kill()
+        foreign.wait()
+    assert proc.returncode == 4, proc.stdout + proc.stderr[-3000:]
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("eps-sim replay:")]
+    assert len(errors) == 1 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    assert errors[0].startswith("eps-sim replay: error: lockstep integrity: replay_through: ")
+    assert f"sample on {OUTPUT} at step" in errors[0] and "/foreign_motor" in errors[0], errors[0]
+    assert "/external_eps_controller" in errors[0] and errors[0].endswith("nothing was compared")
+    assert not (tmp_path / "a" / "bag").exists()
 
 
 def test_a_replay_again_is_identical_byte_for_byte(drive, tmp_path):

@@ -9,7 +9,7 @@
 ``/clock k`` (``same``), (k+3)*dt (``ahead``), k*dt + 1 ns (``offgrid``), k*dt with a NaN current
 (``nan``), or 10^6 steps ahead (``far``). ``clock``: its own ticks 0, 1, 2, ... every 2 ms.
 ``slip``: sensor_msgs/JointState on ``/vehicle/slip`` (a topic only the recorder reads), as
-``motor``.
+``motor``; on its first answer to a /clock it prints ``foreign publisher answered /clock``.
 Only rclpy and message packages, like a user's node.
 """
 import math
@@ -35,6 +35,7 @@ class Foreign(Node):
             self.create_timer(0.002, self.tick)
         else:
             self.slip = kind == "slip"
+            self.published = False
             self.pub = (self.create_publisher(JointState, "/vehicle/slip", 1000) if self.slip
                         else self.create_publisher(JointState, "/eps/motor_command", 1000))
             self.create_subscription(Clock, "/clock", self.on_clock,
@@ -60,6 +61,9 @@ class Foreign(Node):
             msg.effort = [math.nan if self.mode == "nan" else 30.0]
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns + shift, 10**9)
         self.pub.publish(msg)
+        if not self.published:
+            print("foreign publisher answered /clock", flush=True)   # it had joined the run
+            self.published = True
 
 
 def main():

@@ -290,6 +290,9 @@ EXIT_INTEGRITY = 4
 MEMORY_STEPS = 1024
 
 
+_NOTHING = object()
+
+
 class SampleMemory:
     """The bytes of the samples taken on one topic over the last :data:`MEMORY_STEPS` steps.
 
@@ -390,7 +393,9 @@ class RequiredTopics:
     Extra copies of step 0 (the handshake repeats it) are not counted, nor is a copy identical,
     byte for byte, to the sample booked at its step (a re-send answering a repeated tick, however
     late it arrives: see :class:`SampleMemory`); a *different* sample at a booked step is a
-    duplicate.
+    duplicate, and so is a step-0 copy that differs from the first one that came before step 0 was
+    armed (two publishers answering the handshake: whichever came first after arming would
+    otherwise be booked).
 
     A topic with a *lag* L (``lags``, period 1) is a cumulative acknowledgement, like the
     recorder's ``/recorder/ack`` ("I hold every step up to s"): step k needs a sample stamped
@@ -403,7 +408,7 @@ class RequiredTopics:
 
     __slots__ = ("topics", "periods", "lags", "index", "last", "k", "pending", "_due_lists", "_lcm",
                  "_distinct", "_by_mask", "final",
-                 "_due_now", "rejected", "accepted", "resent", "memory", "on_reject")
+                 "_due_now", "rejected", "accepted", "resent", "memory", "early", "on_reject")
 
     def __init__(self, topics: Sequence[str], periods: Optional[Mapping[str, int]] = None,
                  lags: Optional[Mapping[str, int]] = None):
@@ -435,6 +440,9 @@ class RequiredTopics:
         #: identical re-sent copies (answers to repeated ticks), not rejections
         self.resent: List[int] = [0] * len(topics)
         self.memory: List[SampleMemory] = [SampleMemory() for _ in topics]
+        #: the first step-0 copy of each topic that came before step 0 was armed (_NOTHING: none): a
+        #: different one, before or at the booking, is a duplicate (a second publisher at the handshake)
+        self.early: List[object] = [_NOTHING] * len(topics)
         #: called as ``on_reject(i, s, kind)`` after a rejection is counted (e.g. to fail the run)
         self.on_reject: Optional[Callable[[int, int, str], None]] = None
         lcm = 1
@@ -505,6 +513,9 @@ class RequiredTopics:
         if self.lags[i]:
             return self._arrived_lagged(i, s, data)
         if s == k and self.last[i] != k and k % self.periods[i] == 0:
+            if s == 0 and self.early[i] is not _NOTHING and self.early[i] != data:
+                self._count_rejection(i, 0, "duplicate")    # not the step-0 sample seen before
+                return False
             self.last[i] = k
             self.memory[i].take(s, data)
             self.accepted[i] += 1
@@ -538,9 +549,17 @@ class RequiredTopics:
         if seen:
             self.resent[i] += 1   # an identical copy: a re-send, or a handshake repeat of step 0
             return
-        if s == 0 and seen is None:
-            return                # a step-0 copy the handshake repeated before step 0 was booked
-        kind = self.kind_of(i, s, seen)
+        if s == 0 and seen is None:   # a step-0 copy the handshake repeated before step 0 was booked
+            if self.early[i] is _NOTHING:
+                self.early[i] = data
+                return
+            if self.early[i] == data:
+                return
+            self._count_rejection(i, 0, "duplicate")
+            return
+        self._count_rejection(i, s, self.kind_of(i, s, seen))
+
+    def _count_rejection(self, i: int, s: int, kind: str) -> None:
         self.rejected[kind][i] += 1
         if self.on_reject is not None:
             self.on_reject(i, s, kind)

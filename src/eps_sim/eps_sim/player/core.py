@@ -281,7 +281,8 @@ class BagPlayer:
         self.coordinator = Coordinator(
             self.node, self.loop, list(self.options.required), dt_ns=p.dt_ns, timeout_s=self.options.timeout,
             on_timeout="error", max_steps=p.last_step, on_step=self._on_step,
-            discovery_timeout_s=self.options.discovery_timeout)
+            discovery_timeout_s=self.options.discovery_timeout,
+            strict=True)   # as sim_clock: a sample the participants did not send fails the replay, named
         self._hook = self.loop.add_periodic(HANDSHAKE_PERIOD_S, self._repeat_step0)
 
     def _repeat_step0(self) -> None:

@@ -7,7 +7,7 @@ Every option is also a ROS parameter of the node ``bag_player`` (``bag``, ``rate
 ``start_offset``, ``topics``, ``lockstep``, ``own_clock``, ``required``, ... -- see
 config/ros/bag_player.yaml); an option given on the command line wins.  Errors in the bag or
 the options are one line on stderr and exit status 2; a lockstep timeout in own-clock mode
-exits 3 (as sim_clock).  See :mod:`eps_sim.player` for the modes.
+exits 3, a required sample the live nodes did not send (a foreign publisher's) 4 (as sim_clock).  See :mod:`eps_sim.player` for the modes.
 """
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from ..lockstep import protocol
 from ..lockstep.coordinator import DiscoveryTimeout, LockstepTimeout
 from ..lockstep.loop import LeanLoop, StopReason
 from ..nodes.common import DEFAULT_DISCOVERY_RANGE
@@ -31,6 +32,7 @@ NODE_NAME = "bag_player"
 EXIT_OK = 0
 EXIT_USAGE = 2
 EXIT_TIMEOUT = 3
+EXIT_INTEGRITY = protocol.EXIT_INTEGRITY
 
 
 def declare_options(node: Node, explicit: Dict[str, Any]) -> ReplayOptions:
@@ -67,6 +69,9 @@ class BagPlayerNode(Node):
         except (LockstepTimeout, DiscoveryTimeout) as exc:
             print(f"[{NODE_NAME}] error: {exc}", file=sys.stderr)
             return EXIT_TIMEOUT
+        except protocol.LockstepIntegrityError as exc:
+            print(f"[{NODE_NAME}] error: {exc}", file=sys.stderr)
+            return EXIT_INTEGRITY
         stats = self.player.stats()
         if reason not in (StopReason.INTERRUPT, StopReason.SHUTDOWN):
             self.get_logger().info(f"done: {stats['messages']} messages in {stats['groups']} "

@@ -13,7 +13,8 @@ controller sent), field by field within ``rtol``/``atol`` (eps_sim.testing.oracl
 difference is printed with topic, time, field and both values. The lockstep makes a replay
 deterministic: the same node gives the same bag, byte for byte (rosbag2's player gives no such
 guarantee). Exit status: 0 the outputs match, 1 they differ, 2 bad bag or option, 3 the node did
-not answer (it exited, or a step's output did not come within ``--timeout``).
+not answer (it exited, or a step's output did not come within ``--timeout``), 4 an output sample the
+node did not send (another publisher of the topic on the domain: named, and nothing is compared).
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ from typing import Optional, Sequence
 
 from .plan import PlayerError
 
-EXIT_MATCH, EXIT_DIFFERS, EXIT_USAGE, EXIT_NO_ANSWER = 0, 1, 2, 3
+EXIT_MATCH, EXIT_DIFFERS, EXIT_USAGE, EXIT_NO_ANSWER, EXIT_INTEGRITY = 0, 1, 2, 3, 4
 
 
 @dataclass
@@ -45,7 +46,8 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
                    timeout_s: float = 5.0, discovery_timeout_s: float = 30.0,
                    env: Optional[dict] = None) -> ThroughResult:
     """Play ``bag`` through the node ``command`` (see the module docstring); raises PlayerError for a bad
-    bag or option and :class:`NodeDidNotAnswer` when the node exits or stops answering."""
+    bag or option, :class:`NodeDidNotAnswer` when the node exits or stops answering and
+    :class:`NotTheNodesOutput` for an output sample another publisher sent."""
     import rclpy
     from rclpy.node import Node
 
@@ -53,6 +55,7 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
     from ..procs import spawn_child, stop_children
     from ..lockstep.coordinator import DiscoveryTimeout, LockstepTimeout
     from ..lockstep.loop import LeanLoop
+    from ..lockstep.protocol import LockstepIntegrityError
     from ..testing.oracle import first_difference
     from .core import BagPlayer
     from .plan import ReplayOptions, build_plan, open_bag
@@ -94,6 +97,8 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
             loop.spin(until=lambda: player.done or node_process.poll() is not None)
         except (LockstepTimeout, DiscoveryTimeout) as exc:
             raise NodeDidNotAnswer(_why(node_process, command, out, str(exc))) from None
+        except LockstepIntegrityError as exc:
+            raise NotTheNodesOutput(f"{' '.join(str(exc).split())}; nothing was compared") from None
         if not player.done:
             raise NodeDidNotAnswer(_why(node_process, command, out, f"after step {player.coordinator.completed}"))
         loop.close()
@@ -113,6 +118,10 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
 
 class NodeDidNotAnswer(RuntimeError):
     """The node under replay exited or did not publish a step's output in time."""
+
+
+class NotTheNodesOutput(RuntimeError):
+    """An output sample the node under replay did not send (another publisher of the topic)."""
 
 
 def _why(process: subprocess.Popen, command: str, out: Path, detail: str) -> str:
@@ -139,6 +148,9 @@ def cmd_through(args) -> int:
     except NodeDidNotAnswer as exc:
         print(f"eps-sim replay: {exc}", file=sys.stderr)
         return EXIT_NO_ANSWER
+    except NotTheNodesOutput as exc:
+        print(f"eps-sim replay: error: {exc}", file=sys.stderr)
+        return EXIT_INTEGRITY
     d = result.difference
     head = f"{result.steps + 1} steps of {args.bag} through {args.through}: outputs in {result.bag}"
     if d is None:
@@ -148,4 +160,4 @@ def cmd_through(args) -> int:
     return EXIT_DIFFERS
 
 
-__all__ = ["NodeDidNotAnswer", "ThroughResult", "cmd_through", "replay_through"]
+__all__ = ["NodeDidNotAnswer", "NotTheNodesOutput", "ThroughResult", "cmd_through", "replay_through"]
