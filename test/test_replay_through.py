@@ -13,7 +13,7 @@ from helpers import isolated_env, start_foreign
 
 from eps_sim.bag import read_messages
 from eps_sim.runner import run_scenario
-from eps_sim.scenario import load_scenario
+from eps_sim.scenario import load_scenario, write_variant
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -48,17 +48,21 @@ def test_a_node_is_replayed_in_lockstep_and_its_first_difference_named(drive, tm
     assert steps == [k * 1_000_000 for k in range(1001)]             # one command per step, stamped on the grid
 
 
-def test_a_foreign_publisher_of_an_output_fails_the_replay_naming_it(drive, tmp_path):
+def test_a_foreign_publisher_of_an_output_fails_the_replay_naming_it(tmp_path):
     """A leftover node on the domain publishing /eps/motor_command (NaN currents on each /clock k): its
     samples are not the node's answers, so the replay fails (exit 4) naming both publishers, instead of
-    comparing them as the node's (a first difference "effort[0] = nan" that the node never sent)."""
+    comparing them as the node's (a first difference "effort[0] = nan" that the node never sent). The
+    drive lasts 4 s (the 1 s one can end before the foreign node has joined: test_integrity's reason)."""
     env = isolated_env()
+    long_drive = load_scenario(write_variant(DATA / "short_step.yaml", tmp_path, timing={"duration": 4.0}))
+    assert run_scenario(long_drive, tmp_path / "drive", env=env, wall_timeout_s=120).returncode == 0
     foreign = start_foreign(env, "motor", "nan")
     try:
-        proc = replay(str(drive), "--through", CONTROLLER, "--outputs", OUTPUT, "--out", str(tmp_path / "a"), env=env)
+        proc = replay(str(tmp_path / "drive" / "bag"), "--through", CONTROLLER, "--outputs", OUTPUT,
+                      "--out", str(tmp_path / "a"), env=env)
     finally:
         foreign.kill()
-        foreign.wait()
+        foreign.communicate()
     assert proc.returncode == 4, proc.stdout + proc.stderr[-3000:]
     errors = [line for line in proc.stderr.splitlines() if line.startswith("eps-sim replay:")]
     assert len(errors) == 1 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
