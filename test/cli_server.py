@@ -53,6 +53,7 @@ def run_as_main(request: dict) -> None:
     sys.stdout = open(1, "w", encoding="utf-8", closefd=False)
     sys.stderr = open(2, "w", encoding="utf-8", closefd=False, buffering=1)
     sys.argv = [request["module"], *request["args"]]
+    sys.path[0] = os.getcwd()        # as -m: the working directory first (here: this file's directory)
     code = 0
     try:
         runpy.run_module(request["module"], run_name="__main__", alter_sys=True)
