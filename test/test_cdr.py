@@ -371,7 +371,7 @@ def test_big_endian_xcdr2_truncated_do_not_match():
     assert not v3.matches(le[:-1])
     assert not v3.matches(b"")
     assert v3.matches(le[:v3.size])
-    with pytest.raises(struct.error):
+    with pytest.raises(struct.error, match=r"requires a buffer of at least \d+ bytes"):
         v3.decode(le[:-1])
 
 
@@ -432,9 +432,9 @@ def test_constructor_and_encode_validation():
     v3 = cdr.Vector3StampedLayout("b")
     with pytest.raises(TypeError, match="missing 1 required positional argument: 'z'"):
         v3.encode(1, 2, 3.0, 4.0)                      # wrong number of values
-    with pytest.raises(struct.error):
+    with pytest.raises(struct.error, match="argument out of range"):
         v3.encode(1, -1, 0.0, 0.0, 0.0)                # nanosec is uint32
-    with pytest.raises(struct.error):
+    with pytest.raises(struct.error, match=r"'i' format requires -2147483648 <= number <= 2147483647"):
         v3.encode(2**31, 0, 0.0, 0.0, 0.0)             # sec is int32
     assert v3.encode(1, 2, 3, 4, np.float32(0.5)) == v3.encode(1, 2, 3.0, 4.0, 0.5)
     # keyword arguments use the field names
