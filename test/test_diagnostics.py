@@ -73,3 +73,31 @@ def test_a_participant_without_sim_clock_says_what_it_waits_for(ros_context, ros
     level, message, values, _ = seen["vehicle_body"][0]
     assert level == DiagnosticStatus.OK and message == "waiting for sim_clock's /clock (step 0)"
     assert values["step"] == "-1" and values["waiting_for"].startswith("/clock@0")
+
+
+@pytest.mark.ros
+def test_a_rejected_input_is_a_warning_naming_topic_and_kind(ros_context, ros_node, ros_executor, sim_nodes):
+    """vehicle_body (strict:=false: it counts instead of failing) given joint-state samples without the
+    steering's joints (a malformed input): WARN, "N input messages rejected", and
+    rejected/steering/joint_states/invalid = N among its values; before them, the same node said OK (the
+    positive barrier of the check)."""
+    from sensor_msgs.msg import JointState
+
+    from eps_sim.lockstep import protocol
+    seen = monitor(ros_node)
+    ros_executor.add_node(ros_node)
+    sim_nodes("scenarios/step_steer.yaml", names=["vehicle_body"], mode="inprocess", parameters={"strict": False})
+    deadline = time.monotonic() + 60
+    while not seen["vehicle_body"] and time.monotonic() < deadline:
+        ros_executor.spin_once(timeout_sec=0.1)
+    assert seen["vehicle_body"] and seen["vehicle_body"][-1][0] == DiagnosticStatus.OK, seen["vehicle_body"]
+    publisher = ros_node.create_publisher(JointState, topics.STEERING_JOINTS, protocol.qos_lockstep_writer())
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not any(level == DiagnosticStatus.WARN for level, *_ in seen["vehicle_body"]):
+        publisher.publish(JointState())      # stamped 0, no joints (again until matched: each copy is counted)
+        ros_executor.spin_once(timeout_sec=0.2)
+    level, message, values, _ = next(s for s in seen["vehicle_body"] if s[0] == DiagnosticStatus.WARN)
+    assert message.endswith(f"; {values['rejected']} input messages rejected"), message
+    assert int(values.get("rejected/steering/joint_states/invalid", 0)) >= 1, sorted(values.items())
+    assert values["rejected"] == values["rejected/steering/joint_states/invalid"], sorted(values.items())
+
