@@ -552,10 +552,8 @@ class RequiredTopics:
         if s == 0 and seen is None:   # a step-0 copy the handshake repeated before step 0 was booked
             if self.early[i] is _NOTHING:
                 self.early[i] = data
-                return
-            if self.early[i] == data:
-                return
-            self._count_rejection(i, 0, "duplicate")
+            elif self.early[i] != data:
+                self._count_rejection(i, 0, "duplicate")
             return
         self._count_rejection(i, s, self.kind_of(i, s, seen))
 

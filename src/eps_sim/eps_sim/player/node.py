@@ -7,7 +7,8 @@ Every option is also a ROS parameter of the node ``bag_player`` (``bag``, ``rate
 ``start_offset``, ``topics``, ``lockstep``, ``own_clock``, ``required``, ... -- see
 config/ros/bag_player.yaml); an option given on the command line wins.  Errors in the bag or
 the options are one line on stderr and exit status 2; a lockstep timeout in own-clock mode
-exits 3, a required sample the live nodes did not send (a foreign publisher's) 4 (as sim_clock).  See :mod:`eps_sim.player` for the modes.
+exits 3, a required sample the live nodes did not send (a foreign publisher's) 4, as sim_clock.
+See :mod:`eps_sim.player` for the modes.
 """
 from __future__ import annotations
 

@@ -26,9 +26,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence
 
+from ..lockstep.protocol import EXIT_INTEGRITY, LockstepIntegrityError
 from .plan import PlayerError
 
-EXIT_MATCH, EXIT_DIFFERS, EXIT_USAGE, EXIT_NO_ANSWER, EXIT_INTEGRITY = 0, 1, 2, 3, 4
+EXIT_MATCH, EXIT_DIFFERS, EXIT_USAGE, EXIT_NO_ANSWER = 0, 1, 2, 3
 
 
 @dataclass
@@ -55,7 +56,6 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
     from ..procs import spawn_child, stop_children
     from ..lockstep.coordinator import DiscoveryTimeout, LockstepTimeout
     from ..lockstep.loop import LeanLoop
-    from ..lockstep.protocol import LockstepIntegrityError
     from ..testing.oracle import first_difference
     from .core import BagPlayer
     from .plan import ReplayOptions, build_plan, open_bag
