@@ -56,6 +56,9 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.ros)
         if used & SLOW_FIXTURES:
             item.add_marker(pytest.mark.slow)
+    # the slow tests first (stable: a module's tests stay together): with pytest-xdist's work stealing
+    # (scripts/test) no worker starts a minute-long test while the other runs out of work
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 def _unmarked(what: str, nodeid: str):

@@ -324,6 +324,31 @@ def test_speed_must_be_positive_and_times_increasing():
     assert err.value.key == "type" and "constant" in err.value.reason and "table" in err.value.reason
 
 
+@pytest.mark.parametrize("bad, reason", [
+    (True, "not a finite number: True"), ("7", "not a finite number: '7'"), (math.nan, "not a finite number: nan"),
+    (math.inf, "not a finite number: inf"), (0.05, "must be >= 0.1 m/s (got 0.05)")],
+    ids=["bool", "string", "nan", "inf", "below-bound"])
+def test_a_bad_entry_of_a_long_table_is_named_by_its_index(bad, reason):
+    """A recorded table (one breakpoint a step) is checked as an array; a bad entry still gets its index."""
+    speeds = [20.0] * 5000
+    speeds[3217] = bad
+    with pytest.raises(ParameterError, match=re.escape(f"driver.speed.speed[3217]: {reason}")):
+        make_speed_profile({"type": "table", "time": [0.001 * k for k in range(5000)], "speed": speeds}, FILE,
+                           prefix="driver.speed.")
+    times = [0.001 * k for k in range(5000)]
+    times[4000] = times[3999]
+    with pytest.raises(ParameterError, match=re.escape("driver.speed.time[4000]: must be > the previous breakpoint")):
+        make_speed_profile({"type": "table", "time": times, "speed": [20.0] * 5000}, FILE, prefix="driver.speed.")
+
+
+def test_a_long_table_interpolates_as_its_breakpoints_say():
+    times = [0.001 * k for k in range(3001)]
+    profile = make_speed_profile({"type": "table", "time": times, "speed": [10.0 + 0.5 * t for t in times]}, FILE)
+    assert profile.speed(times[1234]) == 10.0 + 0.5 * times[1234]      # at a breakpoint: its value exactly
+    assert profile.acceleration(1.2345) == pytest.approx(0.5, rel=1e-9)
+    assert profile.speed(10.0) == 10.0 + 0.5 * times[-1] and profile.acceleration(10.0) == 0.0
+
+
 # --------------------------------------------------------------------------- ISO 3888-1 geometry
 def test_iso_3888_1_gate_geometry_for_a_1_8_m_wide_car():
     course = DoubleLaneChangeCourse(vehicle_width=1.8, start_x=30.0)

@@ -22,6 +22,8 @@ from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
+import numpy as np
+
 from ..models import MINIMUM_SPEED
 from ..params.errors import ParameterError
 from ..params.schema import Bounds, load_section, quantity
@@ -75,16 +77,17 @@ class PiecewiseLinear:
     the speed table and the manoeuvre table (eps_sim.driver.manoeuvres)."""
 
     def __init__(self, times: Sequence[float], values: Sequence[float]) -> None:
-        times = tuple(float(t) for t in times)
-        values = tuple(float(v) for v in values)
-        if len(times) != len(values) or len(times) < 2:
+        t = np.asarray(times, dtype=float)
+        v = np.asarray(values, dtype=float)
+        if t.ndim != 1 or t.shape != v.shape or len(t) < 2:
             raise ValueError("need at least two (time, value) breakpoints of equal count")
-        if any(b <= a for a, b in zip(times, times[1:])):
+        if not np.all(np.diff(t) > 0.0):
             raise ValueError("breakpoint times must increase strictly")
-        self.times = times
-        self.values = values
-        self._slopes = tuple((v1 - v0) / (t1 - t0) for t0, t1, v0, v1 in zip(times, times[1:], values, values[1:]))
-        self._last = len(times) - 1
+        self.times = tuple(t.tolist())
+        self.values = tuple(v.tolist())
+        # (v1 - v0) / (t1 - t0) per segment: element-wise IEEE operations, as the scalar expression
+        self._slopes = tuple((np.diff(v) / np.diff(t)).tolist())
+        self._last = len(t) - 1
 
     def value(self, t: float) -> float:
         i = bisect_right(self.times, t) - 1        # the segment [t_i, t_i+1) holding t
@@ -155,10 +158,10 @@ def parse_breakpoints(data: Mapping[str, Any], value_key: str, unit: str, bounds
         raise ParameterError(file, f"{prefix}{value_key}", f"has {len(values)} entries, time has {len(times)}")
     if len(times) < 2:
         raise ParameterError(file, f"{prefix}time", "needs at least two breakpoints (use type: constant)")
-    for i in range(1, len(times)):
-        if times[i] <= times[i - 1]:
-            raise ParameterError(file, f"{prefix}time[{i}]",
-                                 f"must be > the previous breakpoint {times[i - 1]:g} s (got {times[i]:g})")
+    if not np.all(np.diff(times) > 0.0):       # (a recorded table has one breakpoint a step: checked at once)
+        i = 1 + int(np.flatnonzero(np.diff(times) <= 0.0)[0])
+        raise ParameterError(file, f"{prefix}time[{i}]",
+                             f"must be > the previous breakpoint {times[i - 1]:g} s (got {times[i]:g})")
     return times, values
 
 
@@ -176,6 +179,10 @@ def parse_quantity_list(raw: Any, unit: str, bounds: Bounds, file: str, key: str
         raw = raw["value"]
     if not isinstance(raw, (list, tuple)):
         raise ParameterError(file, key, f"expected a list of numbers, got {type(raw).__name__}")
+    if all(type(item) is float or type(item) is int for item in raw):   # the usual list: checked as an array
+        array = np.asarray(raw, dtype=float)
+        if np.all(np.isfinite(array)) and np.all(bounds.admits(array)):
+            return array.tolist()
     values: list[float] = []
     for i, item in enumerate(raw):
         if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):

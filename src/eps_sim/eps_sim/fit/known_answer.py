@@ -140,18 +140,22 @@ def write_logger_bag(known: KnownAnswer, signals: dict[str, np.ndarray], dt: flo
                        for topic, msgtype in known.topics.items()}
         header_type = store.types["std_msgs/msg/Header"]
         time_type = store.types["builtin_interfaces/msg/Time"]
+        # one message per topic, its stamp and logged fields set anew each step (and serialized at once)
+        messages = {topic: _blank(store, msgtype) for topic, msgtype in known.topics.items()}
+        for topic, msgtype in known.topics.items():
+            if msgtype == "sensor_msgs/msg/JointState":
+                messages[topic].name = ["steering_wheel"]
+        fields = {topic: [(q.steps, logged[q.quantity]) for q in known.logger if q.topic == topic]
+                  for topic in known.topics}
         for k in range(steps):
             stamp = known.epoch_ns + int(round(k * dt * 1e9))
             for topic, msgtype in known.topics.items():
-                message = _blank(store, msgtype)
+                message = messages[topic]
                 if hasattr(message, "header"):
                     message.header = header_type(stamp=time_type(sec=stamp // 1_000_000_000,
                                                                   nanosec=stamp % 1_000_000_000), frame_id="logger")
-                if msgtype == "sensor_msgs/msg/JointState":
-                    message.name = ["steering_wheel"]
-                for q in known.logger:
-                    if q.topic == topic:
-                        _set(message, q.steps, float(logged[q.quantity][k]))
+                for steps_of_field, values in fields[topic]:
+                    _set(message, steps_of_field, float(values[k]))
                 writer.write(connections[topic], stamp, store.serialize_cdr(message, msgtype))
     return out
 

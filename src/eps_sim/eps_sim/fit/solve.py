@@ -98,6 +98,7 @@ class _Objective:
         self.evaluations = 0
         self.on_evaluation = on_evaluation
         self._last: tuple[bytes, np.ndarray] | None = None
+        self._columns: tuple[bytes, dict[int, np.ndarray]] = (b"", {})   # the Jacobian columns at one x
 
     def residuals_at(self, x: np.ndarray) -> np.ndarray:
         key = x.tobytes()
@@ -112,9 +113,14 @@ class _Objective:
     def jacobian(self, x: np.ndarray, which: Sequence[int]) -> np.ndarray:
         """d residual / d z of the parameters ``which`` at ``x`` (z = x / scale)."""
         base = self.residuals_at(x)
-        columns: dict[int, np.ndarray] = {}
+        key = x.tobytes()
+        if self._columns[0] != key:       # the solver asks again at its start and at its solution
+            self._columns = (key, {})
+        columns = self._columns[1]
         shifted, steps = [], []
         for index in which:
+            if index in columns:
+                continue
             if index in self.offsets:
                 columns[index] = self.offsets[index] * self.scales[index]
                 continue

@@ -50,6 +50,12 @@ class Bounds:
             return f"must be < {self.high:g}"
         return None
 
+    def admits(self, x: Any) -> Any:
+        """Whether ``x`` (a number or an array, element-wise) is inside the range: :meth:`violation` is None."""
+        above = x >= self.low if self.low_inclusive else x > self.low
+        below = x <= self.high if self.high_inclusive else x < self.high
+        return above & below
+
     def describe(self) -> str:
         lo = "[" if self.low_inclusive else "("
         hi = "]" if self.high_inclusive else ")"
