@@ -6,6 +6,7 @@ domain with localhost discovery; they fail at start, so they need no peers.
 """
 from __future__ import annotations
 
+import argparse
 import os
 import re
 import subprocess
@@ -206,7 +207,8 @@ def test_one_wildcard_parameter_file_reaches_every_node(ros_context, tmp_path):
             assert node.scenario.vehicle.steering.torsion_bar_stiffness == 120.0, node.get_name()
         plant = next(n for n in nodes if n.get_name() == "steering_plant")
         assert plant.part.column.params.torsion_bar_stiffness == 120.0
-        assert plant.get_parameter("vehicle.steering.torsion_bar_stiffness").value == 120.0
+        declared = plant.get_parameter("vehicle.steering.torsion_bar_stiffness")   # (README: an integer is taken)
+        assert declared.value == 120.0 and declared.type_ == Parameter.Type.DOUBLE
     finally:
         for node in nodes:
             node.close()
@@ -403,8 +405,16 @@ def test_the_version_and_every_commands_exit_statuses_are_in_the_help():
     parser = build_parser()
     commands = next(a for a in parser._actions if a.dest == "command").choices
     assert {"quickstart", "batch", "run", "bag", "replay", "analyze", "report", "stability", "sweep"} <= set(commands)
-    for name, command in commands.items():
-        assert "exit status" in command.format_help(), name
+    def every_command(parser, name):
+        yield name, parser
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub, command in action.choices.items():
+                    yield from every_command(command, f"{name} {sub}")
+    checked = dict(every_command(parser, "eps-sim"))
+    assert {"eps-sim bag info", "eps-sim bag recover", "eps-sim replay"} <= set(checked)
+    for name, command in checked.items():     # README: every command's --help ends with its exit statuses
+        assert command.format_help().strip().split("\n\n")[-1].startswith("exit status"), name
 
 
 # ------------------------------------------------------------------ a scenario's own parameters

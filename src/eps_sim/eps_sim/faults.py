@@ -49,10 +49,16 @@ With a voltage-output controller the power-stage faults act on the voltage the b
 (0 V for ``assist_loss``: windings shorted through the bridge; opening the motor relay is not
 modelled). ``active_faults`` of :class:`PlantFaults` is the bit mask of the section's EPS faults (all
 but the tyres') active in the last step (bit i: the i-th fault). docs/MODEL.md §10a.
+
+A fault's numbers are parameters named by its place in the list (:func:`parameter_sets`):
+``faults.<i>.<parameter>``, ``faults.<i>.duration`` and ``faults.<i>.start.time`` (a conditional
+start's ``faults.<i>.start.after``), overridden as a file's values are (eps_sim.scenario.load_scenario:
+written into the entry, which :func:`load_faults` checks again).
 """
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -182,6 +188,65 @@ PARAMETERS = {"assist_loss": NoParameters, "assist_ramp_down": RampDownParams, "
 COMMON_KEYS = ("type", "start", "duration")
 #: Parameters that are whole numbers.
 WHOLE_NUMBERS = {"command_delay": ("steps",), "command_drop": ("seed",), "torque_sensor_noise": ("seed",)}
+
+
+@dataclass(frozen=True, kw_only=True)
+class TimeStart:
+    """A fault's start ``{time: s}``: the parameter ``faults.<i>.start.time``."""
+    time: float = quantity("s", "sim time the fault starts", ge=0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ConditionalStart:
+    """A conditional start's earliest time ``{when: ..., after: s}``: the parameter ``faults.<i>.start.after``
+    (the level is no parameter: change it in the file)."""
+    after: float = quantity("s", "sim time from which the start condition is tested", ge=0)
+
+
+@functools.cache
+def numbers_class(kind: str) -> type:
+    """The parameter set ``faults.<i>`` of a fault of type ``kind``: its parameters (PARAMETERS) and
+    its ``duration`` (inf: permanent)."""
+    return dataclasses.make_dataclass(
+        f"{PARAMETERS[kind].__name__}AndDuration",
+        [("duration", float, quantity("s", "how long the fault acts (inf: permanent)", gt=0, default=math.inf))],
+        bases=(PARAMETERS[kind],), frozen=True, kw_only=True)
+
+
+def parameter_classes(faults: Sequence["Fault"]) -> dict[str, type]:
+    """The parameter-set class of each fault's numbers by name prefix (``faults.0.``, ``faults.0.start.``):
+    what a ``faults.<i>.<name>`` override may name (eps_sim.params.overrides.check_names)."""
+    classes: dict[str, type] = {}
+    for i, fault in enumerate(faults):
+        classes[f"faults.{i}."] = numbers_class(fault.type)
+        classes[f"faults.{i}.start."] = TimeStart if fault.condition is None else ConditionalStart
+    return classes
+
+
+def parameter_sets(faults: Sequence["Fault"]) -> dict[str, Any]:
+    """Each fault's numbers as parameter sets by prefix (``faults.0``: its parameters and duration,
+    ``faults.0.start``: its start time, or a conditional start's ``after``), as Scenario.parameter_sets."""
+    sets: dict[str, Any] = {}
+    for i, fault in enumerate(faults):
+        values = {f.name: getattr(fault.params, f.name) for f in dataclasses.fields(fault.params)}
+        sets[f"faults.{i}"] = numbers_class(fault.type)(**values, duration=fault.duration)
+        sets[f"faults.{i}.start"] = (TimeStart(time=fault.start) if fault.condition is None
+                                     else ConditionalStart(after=fault.start))
+    return sets
+
+
+def owned_prefixes(faults: Sequence["Fault"], owned: Collection[str]) -> tuple[str, ...]:
+    """The parameter-set prefixes (``faults.<i>``) of the faults of types ``owned``: those the node that
+    applies them declares as its parameters."""
+    return tuple(f"faults.{i}" for i, fault in enumerate(faults) if fault.type in owned)
+
+
+def overridden_section(section: Sequence[Mapping[str, Any]], updates: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The ``faults`` list with ``updates`` keyed ``<i>.<key>`` (``0.fraction``, ``0.start.time``) written
+    into its entries (a ``{value, unit}`` entry keeps its unit), for :func:`load_faults` to check."""
+    from .params import overrides
+    by_index = overrides.apply({str(i): entry for i, entry in enumerate(section)}, updates)
+    return [by_index[str(i)] for i in range(len(section))]
 
 
 #: How a conditional start compares its signal's value of the step before, v_(k-1), with its level L.

@@ -49,7 +49,7 @@ SCENARIO_FORMAT = "eps_sim/scenario/1"
 #: What ``controller: none`` means.
 MANUAL_CONTROLLER = "controllers/manual.yaml"
 #: The parameter-name prefixes of the files' values (see :func:`load_scenario`).
-OVERRIDE_PREFIXES = ("vehicle.", "controller.", "driver.")
+OVERRIDE_PREFIXES = ("vehicle.", "controller.", "driver.", "faults.")
 TOP_LEVEL_KEYS = {"format", "name", "description", "vehicle", "controller", "model", "timing", "driver",
                   "lockstep", "record", "parameters", "initial", "faults"}
 
@@ -184,6 +184,9 @@ class Scenario:
         sets["controller"] = self.controller_params()
         config = make_driver_config(self.driver, str(self.path))
         sets.update({f"driver.{name}": params for name, params in driver_parameter_sets(config).items()})
+        if self.faults:
+            from .faults import parameter_sets as fault_parameter_sets
+            sets.update(fault_parameter_sets(self.faults))
         return sets
 
 
@@ -253,6 +256,11 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
     plain_driver = make_driver_config(driver, str(path))
     parameter_sets = {"vehicle.": VehicleParams, "controller.": AssistParams,
                       **{f"driver.{name}.": type(params) for name, params in driver_parameter_sets(plain_driver).items()}}
+    plain_faults: tuple = ()
+    if data.get("faults") is not None:        # the file's faults first: an error of the file names the file
+        from .faults import load_faults, parameter_classes
+        plain_faults = load_faults(data["faults"], path, timing.duration, controller.output)
+        parameter_sets.update(parameter_classes(plain_faults))
     try:
         overrides.check_names(stated, parameter_sets)
     except ParameterError as exc:
@@ -266,11 +274,32 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
     _check_controller_fits_steering(scenario, controller)
     _check_manoeuvre_starts_in_time(scenario)
     _check_initial_fits_the_model(scenario, controller)
-    if data.get("faults") is not None:
-        from .faults import load_faults
-        scenario = dataclasses.replace(scenario, faults=load_faults(data["faults"], path, timing.duration,
-                                                                    controller.output))
+    if plain_faults:
+        faults = _faults_with_overrides(data["faults"], scenario, controller.output, given, stated,
+                                        parameter_overrides or {})
+        scenario = dataclasses.replace(scenario, faults=faults or plain_faults)
     return scenario
+
+
+def _faults_with_overrides(section: list, scenario: Scenario, motor_mode: str, given: Mapping[str, Any],
+                           stated: Mapping[str, Any], from_caller: Mapping[str, Any]) -> tuple | None:
+    """The ``faults`` section loaded with the ``faults.<i>.<key>`` values of ``given`` (None: there are
+    none); a refused value names the parameter (``faults.0.fraction``), and the scenario file for one
+    the scenario's own ``parameters`` stated."""
+    from .faults import load_faults, overridden_section
+    updates = overrides.under(given, "faults.")
+    if not updates:
+        return None
+    try:
+        return load_faults(overridden_section(section, updates), scenario.path, scenario.timing.duration, motor_mode)
+    except ParameterError as exc:
+        key = exc.key.replace("[", ".").replace("]", "")          # faults[0].fraction -> faults.0.fraction
+        if key in stated and key not in from_caller:
+            raise ParameterError(scenario.path, f"parameters.{key}", exc.reason) from None
+        reason = exc.reason
+        if key not in given:    # a check across values (a start after the end): say which were given
+            reason += " (given: " + ", ".join(f"faults.{k}:={v!r}" for k, v in sorted(updates.items())) + ")"
+        raise ParameterError(f"{overrides.SOURCE} over {scenario.path}", key, reason) from None
 
 
 def _load_initial(section: Any, path: Path) -> InitialState:

@@ -78,7 +78,9 @@ def add_bag_parser(subparsers) -> argparse.ArgumentParser:
                    help="rebuild even if every check passes (in place: rewrite metadata.yaml only)")
     r.set_defaults(func=cmd_bag_recover)
 
-    i = bag_sub.add_parser("info", help="print what `ros2 bag info` prints (after checking the whole bag)")
+    i = bag_sub.add_parser("info", help="print what `ros2 bag info` prints (after checking the whole bag)",
+                           epilog="exit status: 0 printed, 2 not a bag it can read (one line names the file "
+                                  "and why; `eps-sim bag recover` repairs a damaged one)")
     i.add_argument("dir", help="bag directory")
     i.set_defaults(func=cmd_bag_info)
     return p

@@ -12,6 +12,7 @@ from typing import Any, List
 
 from ..control.supervision import checks_two_channels
 from ..driver import make_driver_config
+from ..faults import PLANT_FAULTS, owned_prefixes
 from ..batch.engine import build_parts
 from . import codecs
 from .exchange import InputSlots, Publication
@@ -23,7 +24,7 @@ class SteeringPlantNode(ParticipantNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("steering_plant", **kwargs)
         scenario = self.scenario
-        declare_parameter_sets(self, scenario, ("vehicle.steering",))
+        declare_parameter_sets(self, scenario, ("vehicle.steering", *owned_prefixes(scenario.faults, PLANT_FAULTS)))
         self.handwheel_mode = make_driver_config(scenario.driver, str(scenario.path)).mode
         _, _, self.part, _ = build_parts(scenario)          # (in the scenario's initial state)
         self.column = self.part.column

@@ -16,7 +16,7 @@ from ..lockstep import protocol
 from ..batch.engine import build_parts
 from ..parts.frames import quaternion_from_roll_yaw
 from . import codecs, topics
-from ..faults import has_speed_signal_faults
+from ..faults import VEHICLE_FAULTS, has_speed_signal_faults, owned_prefixes
 from .exchange import InputSlots, Publication, zeros
 from .common import declare_int, declare_parameter_sets, run_node
 from .participant_node import ParticipantNode
@@ -38,7 +38,7 @@ class VehicleBodyNode(ParticipantNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("vehicle_body", **kwargs)
         scenario = self.scenario
-        declare_parameter_sets(self, scenario, PARAMETER_SETS)
+        declare_parameter_sets(self, scenario, PARAMETER_SETS + owned_prefixes(scenario.faults, VEHICLE_FAULTS))
         _, _, _, self.part = build_parts(scenario)          # (in the scenario's initial state)
         self.body = self.part.body
         front_load, rear_load = scenario.vehicle.body.static_axle_loads()

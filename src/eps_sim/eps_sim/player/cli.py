@@ -32,6 +32,7 @@ EPILOG = """modes:
                        for every required topic stamped k
   --through CMD --outputs /topic ... [--compare REF_BAG]
                        regression of a node: own-clock through the node CMD, its outputs recorded and compared
+
 exit status: 0 done, 2 bad bag or option, 3 lockstep timeout (own-clock; --through: the node did not
 answer), 4 a required sample the live nodes did not send (a foreign publisher on the topic, named);
 with --through: 0 the outputs match, 1 they differ (the first difference is printed)"""

@@ -71,6 +71,9 @@ def export_variant(spec: SweepSpec, variant: int, out_file: Path) -> list[Path]:
         kind, _, rest = name.partition(".")
         if kind == "driver":
             _set(data.setdefault("driver", {}), rest.split("."), value, _unit(reference, name), source)
+        elif kind == "faults":                      # faults.<i>.<key>: into the i-th entry of the section
+            index, _, key = rest.partition(".")
+            _set(data["faults"][int(index)], key.split("."), value, _unit(reference, name), source)
         else:
             if kind not in copies:
                 copies[kind] = read_yaml(files[kind])

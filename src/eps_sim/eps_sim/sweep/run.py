@@ -1,6 +1,6 @@
 """Running a sweep: every variant through the batch engine and the analysis, rows into a table.
 
-A variant is the base scenario with the spec's parameters as overrides (what ``eps-sim run -p``
+A variant is the base scenario with the spec's parameters as overrides (what a node's ``-p``
 applies). Its row: ``variant`` (the id), the parameter values, ``status`` (``ok``, ``invalid: ...``
 for a value the parameter checks refuse, ``failed: ...`` for a run or analysis that raised) and
 the metrics (``family.name`` of :func:`eps_sim.analysis.compute_metrics`, numbers only).

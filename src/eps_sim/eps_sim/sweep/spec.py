@@ -4,7 +4,7 @@
     name: step_steer_stiffness_speed
     scenario: scenarios/step_steer.yaml       # relative to this file, or to eps_sim's config/
     duration: 3.0                             # optional: the scenario's timing.duration
-    parameters:                               # any quantity `eps-sim run -p` accepts (vehicle.*, controller.*, driver.*)
+    parameters:                               # any quantity a node's -p accepts (vehicle.*, controller.*, driver.*, faults.*)
       vehicle.steering.torsion_bar_stiffness: {low: 80.0, high: 200.0}      # a range (random, lhs; grid: `steps` points)
       driver.speed.value: {values: [15.0, 22.2, 30.0]}                     # explicit values (grid only)
     sampling: {method: lhs, n: 1000, seed: 1}  # grid | random | lhs (scipy.stats.qmc.LatinHypercube)
