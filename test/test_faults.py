@@ -16,7 +16,7 @@ from eps_sim.batch.engine import BatchEngine
 from eps_sim.batch.variants import NotVectorisable, VariantEngine
 from eps_sim.params.errors import ParameterError
 from eps_sim.parts import ControllerPart
-from eps_sim.scenario import load_scenario
+from eps_sim.scenario import load_scenario, write_variant
 
 from helpers import ASSIST_LOSS, REPO, fault_scenario, run_python_m
 
@@ -587,6 +587,36 @@ def test_a_fault_matrix_runs_every_start_and_speed_against_its_own_fault_free_ru
     assert rows[(2.0, 25.0)]["handwheel_torque_step_Nm"] > 2 * rows[(2.0, 15.0)]["handwheel_torque_step_Nm"]
     assert (tmp_path / "out" / "0_assist_loss_matrix.png").is_file()
     assert len((tmp_path / "out" / "faults.csv").read_text().splitlines()) == 5
+
+
+def test_a_fault_matrix_on_worker_processes_or_a_dask_cluster_gives_the_results_of_one_process(tmp_path):
+    """The matrix's batch runs on the sweep's workers (--jobs 2, a Dask LocalCluster of two worker
+    processes): faults.json and faults.csv as in one process (--jobs 1), figure for figure."""
+    import json
+
+    distributed = pytest.importorskip("distributed")
+    from eps_sim.analysis.fault_reaction import run_faults
+    short = write_variant(ASSIST_LOSS, tmp_path, file_name="assist_loss_short.yaml", timing={"duration": 3.0})
+    matrix = {"start_times": [1.0, 2.0], "speeds": [15.0, 25.0]}
+    alone = run_faults(short, tmp_path / "one", jobs=1, **matrix)
+    on_workers = run_faults(short, tmp_path / "two", jobs=2, **matrix)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        on_cluster = run_faults(short, tmp_path / "dask", scheduler=cluster.scheduler_address, **matrix)
+    assert len(alone["faults"]) == 4 and all(r["started"] for r in alone["faults"])
+    for other, where in ((on_workers, "two"), (on_cluster, "dask")):
+        assert json.dumps(other["faults"]) == json.dumps(alone["faults"]), where
+        assert (tmp_path / where / "faults.csv").read_bytes() == (tmp_path / "one" / "faults.csv").read_bytes()
+
+
+@pytest.mark.parametrize("args, line", [
+    (("--ros", "--jobs", "2"), "eps-sim faults: error: --ros runs through the simulator one run after another; "
+                               "--jobs and --scheduler are for the batch engine\n"),
+    (("--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "0.5"),
+     "eps-sim faults: error: --scheduler tcp://127.0.0.1:9: "),
+], ids=["ros-with-jobs", "no-scheduler"])
+def test_where_the_runs_go_is_refused_in_one_line(tmp_path, args, line):
+    proc = faults_cli(ASSIST_LOSS, "--out", tmp_path / "out", *args)
+    assert proc.returncode == 2 and proc.stderr.startswith(line) and proc.stderr.count("\n") == 1, proc.stderr
 
 
 @pytest.mark.parametrize("option, value, reason", [

@@ -363,8 +363,8 @@ def test_stopping_the_workers_while_one_sends_a_result_does_not_hang(tmp_path):
     script = tmp_path / "half_sent.py"
     script.write_text(
         "import struct, time\n"
-        "from eps_sim.sweep.run import _Local\n"
-        "local = _Local(2)\n"
+        "from eps_sim.sweep.run import LocalWorkers\n"
+        "local = LocalWorkers(2)\n"
         "local.pool.submit(time.sleep, 60)\n"
         "time.sleep(1.0)\n"
         "local.pool._result_queue._writer._send(struct.pack('!i', 1_000_000) + b'x' * 10)  # the header and 10 bytes\n"

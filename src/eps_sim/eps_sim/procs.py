@@ -12,6 +12,7 @@ each one's process group, each after a grace period.
 
 :func:`die_with_parent` gives the calling process the same tie to its parent (a worker of a
 process pool, which the pool starts itself); :func:`die_of` ends it by a signal it has handled.
+:func:`usable_cpus`: how many worker processes "every CPU" is.
 """
 from __future__ import annotations
 
@@ -38,6 +39,14 @@ if sys.platform.startswith("linux"):
     _prctl = _libc.prctl
     _prctl.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong]
     _prctl.restype = ctypes.c_int
+
+
+def usable_cpus() -> int:
+    """How many CPUs this process may run on (its affinity: a ``taskset``, a container's cpuset), the
+    default count of worker processes."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
 
 
 def die_with_parent(parent_pid: int) -> None:

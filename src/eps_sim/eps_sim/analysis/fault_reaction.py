@@ -1,8 +1,9 @@
 """``eps-sim faults SCENARIO --out DIR``: the scenario without its faults and with each one alone, and
 what each fault does against the fault-free run.
 
-Runs are made in the batch engine (``--ros``: through the simulator, `eps-sim run`, each recorded and
-read back from its bag). For each fault of the scenario's ``faults:`` section (eps_sim.faults), from
+Runs are made in the batch engine, on the sweep's worker processes or Dask cluster (``--jobs``,
+``--scheduler``; eps_sim.sweep.run), or with ``--ros`` through the simulator (`eps-sim run`, one after
+another, each recorded and read back from its bag). For each fault of the scenario's ``faults:`` section (eps_sim.faults), from
 its start t_f on, against the fault-free run of the same scenario:
 
 * what the driver feels: the handwheel-torque step, max |T_h - T_h,free| over [t_f, t_f + 2 s], and
@@ -35,6 +36,7 @@ from typing import Any, Optional
 import numpy as np
 
 from ..control.supervision import SAFE_STATE
+from ..procs import usable_cpus
 
 #: The windows after a fault's start over which the car's deviations are taken [s] (issue 15).
 WINDOWS_S = (0.5, 1.0, 2.0)
@@ -108,15 +110,25 @@ def _write_scenario(path: Path, data: dict[str, Any], faults: list[dict[str, Any
     return target
 
 
-def _run(scenario: Any, out: Path, ros: bool, extra: tuple[str, ...] = ()
-         ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """(time, the NEEDED signals and ``extra`` ones) of one run of the loaded ``scenario``."""
+def _needed(scenario: Any, extra: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """The signals a run of the loaded ``scenario`` must give: NEEDED, ``extra`` (a conditional start's
+    signal), and the supervision's state with a supervised controller."""
     supervised = scenario.controller_params().supervision is not None
-    needed = NEEDED + tuple(name for name in extra if name not in NEEDED) + ((SUPERVISION_STATE,) if supervised else ())
-    if not ros:
-        from ..batch.engine import BatchEngine
-        trajectory = BatchEngine(scenario).run()
-        return trajectory.time, {name: trajectory[name] for name in needed}
+    return NEEDED + tuple(name for name in extra if name not in NEEDED) + ((SUPERVISION_STATE,) if supervised else ())
+
+
+def batch_signals(path: str, needed: tuple[str, ...]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(time, the ``needed`` signals) of the batch run of scenario file ``path`` (a worker's task)."""
+    from ..batch.engine import BatchEngine
+    from ..models.integrators import one_blas_thread
+    from ..scenario import load_scenario
+    one_blas_thread()                  # (as a sweep's task: a Dask worker is no process eps-sim started)
+    trajectory = BatchEngine(load_scenario(path)).run()
+    return trajectory.time, {name: trajectory[name] for name in needed}
+
+
+def _ros_signals(scenario: Any, out: Path, needed: tuple[str, ...]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(time, the ``needed`` signals) of the loaded ``scenario`` run through the simulator, from its bag."""
     from ..runner import run_scenario
     from .signals import load_signals
     result = run_scenario(scenario, out, overwrite=True)
@@ -124,6 +136,28 @@ def _run(scenario: Any, out: Path, ros: bool, extra: tuple[str, ...] = ()
         raise RuntimeError(f"{scenario.path.name}: {result.message}")
     run = load_signals(out / "bag")
     return run.time, {name: run[name] for name in needed}
+
+
+def _run_all(runs: list[tuple[Any, Path, tuple[str, ...]]], ros: bool, jobs: Optional[int],
+             scheduler: Optional[str], scheduler_timeout_s: float) -> list[tuple[np.ndarray, dict[str, np.ndarray]]]:
+    """Every run of ``runs`` (loaded scenario, its ``--ros`` output directory, its needed signals), in
+    their order: through the simulator one after another, or in the batch engine on this process
+    (``jobs`` 1), on worker processes (the sweep's, eps_sim.sweep.run) or on a Dask cluster."""
+    if ros:
+        return [_ros_signals(scenario, out, needed) for scenario, out, needed in runs]
+    workers = min(jobs or usable_cpus(), len(runs))
+    if scheduler is None and workers <= 1:
+        return [batch_signals(str(scenario.path), needed) for scenario, _, needed in runs]
+    from ..sweep.run import DaskWorkers, LocalWorkers
+    runner = DaskWorkers(scheduler, scheduler_timeout_s) if scheduler else LocalWorkers(workers)
+    finished = False
+    try:
+        futures = [runner.submit(batch_signals, str(scenario.path), needed) for scenario, _, needed in runs]
+        results = [future.result() for future in futures]
+        finished = True
+        return results
+    finally:
+        runner.close(cancel=not finished)
 
 
 def started_at(fault: Any, time: np.ndarray, signals: dict[str, np.ndarray]) -> Optional[float]:
@@ -139,14 +173,18 @@ def started_at(fault: Any, time: np.ndarray, signals: dict[str, np.ndarray]) -> 
 
 
 def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Optional[list[float]] = None,
-               speeds: Optional[list[float]] = None, controllability: Optional[Path] = None) -> dict[str, Any]:
+               speeds: Optional[list[float]] = None, controllability: Optional[Path] = None, *,
+               jobs: Optional[int] = None, scheduler: Optional[str] = None,
+               scheduler_timeout_s: float = 10.0) -> dict[str, Any]:
     """Run ``scenario`` without faults and with each of its faults alone; write and return the results.
 
     A fault matrix: ``start_times`` [s] gives every fault each of these starts instead of its own,
     ``speeds`` [m/s] runs everything (the fault-free run too) at each of these constant speeds (the
     scenario's ``driver.speed.value``); each combination is one result, with one plot a fault of its
     figures over the start times. ``controllability``: the criterion file of each result's class
-    (eps_sim.analysis.controllability; default config/controllability/lane_margin.yaml)."""
+    (eps_sim.analysis.controllability; default config/controllability/lane_margin.yaml). The batch runs
+    go to ``jobs`` worker processes (default: every CPU this process may use; 1: this process) or to the Dask cluster at
+    ``scheduler`` (the sweep's workers, eps_sim.sweep.run); the results do not depend on where they ran."""
     from .. import paths
     from ..scenario import load_scenario
     from .controllability import classify, load_criterion
@@ -163,35 +201,44 @@ def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Option
     work = out / "scenarios"
     work.mkdir(exist_ok=True)
     matrix = bool(start_times or speeds)
-    results = []
+    # every run, written and loaded first: a fault-free run a speed, then its faulted ones
+    runs: list[tuple[Any, Path, tuple[str, ...]]] = []
+    plan: list[tuple[int, Optional[dict[str, Any]]]] = []     # (the run's fault-free run, its result) in order
     for speed in speeds or [None]:
         at_speed = data if speed is None else dict(data, parameters={
             **(data.get("parameters") or {}),
             "driver.speed.value": {"value": speed, "unit": "m/s", "source": "eps-sim faults --speeds"}})
         tag = "" if speed is None else f"_u{speed:g}"
-        time, free = _run(load_scenario(_write_scenario(scenario, at_speed, [], work / f"fault_free{tag}.yaml")),
-                          out / "runs" / f"fault_free{tag}", ros)
+        free_run = len(runs)
+        free = load_scenario(_write_scenario(scenario, at_speed, [], work / f"fault_free{tag}.yaml"))
+        runs.append((free, out / "runs" / f"fault_free{tag}", _needed(free)))
+        plan.append((free_run, None))
         for i, entry in enumerate(entries):
             for start_time in start_times or [None]:
                 definition = entry if start_time is None else dict(entry, start={"time": start_time})
                 name = f"{i}_{entry['type']}" + ("" if start_time is None else f"_t{start_time:g}") + tag
-                path = _write_scenario(scenario, at_speed, [definition], work / f"{name}.yaml")
-                variant = load_scenario(path)
+                variant = load_scenario(_write_scenario(scenario, at_speed, [definition], work / f"{name}.yaml"))
                 fault = variant.faults[0]
                 extra = (fault.condition.signal,) if fault.condition is not None else ()
-                time_f, faulted = _run(variant, out / "runs" / name, ros, extra)
-                result = {"name": name, "fault": i, "definition": definition, "start_time_s": start_time,
-                          "speed_m_s": speed}
-                start = started_at(fault, time_f, faulted)
-                if start is None:                    # a condition that never held: the fault-free run
-                    results.append({**result, "started": False, "metrics": None, "plot": None})
-                    continue
-                metrics = reaction(free, faulted, time_f, start)
-                metrics["steering_limits"] = _limits_after(start, time_f, faulted,
-                                                           variant.vehicle.steering.handwheel_radius)
-                plot = None if matrix else _plot(time, free, faulted, fault, start, out / f"{name}.png")
-                results.append({**result, "started": True, "metrics": metrics, "plot": plot,
-                                "controllability": classify(metrics, criterion, str(criterion_file))})
+                runs.append((variant, out / "runs" / name, _needed(variant, extra)))
+                plan.append((free_run, {"name": name, "fault": i, "definition": definition,
+                                        "start_time_s": start_time, "speed_m_s": speed}))
+    signals = _run_all(runs, ros, jobs, scheduler, scheduler_timeout_s)
+    results = []
+    for (variant, _, _), (time_f, faulted), (free_run, result) in zip(runs, signals, plan):
+        if result is None:
+            continue
+        time, free = signals[free_run]
+        fault = variant.faults[0]
+        start = started_at(fault, time_f, faulted)
+        if start is None:                    # a condition that never held: the fault-free run
+            results.append({**result, "started": False, "metrics": None, "plot": None})
+            continue
+        metrics = reaction(free, faulted, time_f, start)
+        metrics["steering_limits"] = _limits_after(start, time_f, faulted, variant.vehicle.steering.handwheel_radius)
+        plot = None if matrix else _plot(time, free, faulted, fault, start, out / f"{result['name']}.png")
+        results.append({**result, "started": True, "metrics": metrics, "plot": plot,
+                        "controllability": classify(metrics, criterion, str(criterion_file))})
     plots = [_plot_matrix(results, i, entry["type"], out / f"{i}_{entry['type']}_matrix.png")
              for i, entry in enumerate(entries)] if matrix else []
     summary = {"scenario": str(scenario), "engine": "ros" if ros else "batch", "faults": results,
@@ -298,11 +345,16 @@ def cmd_faults(args: argparse.Namespace) -> int:
     from ..outdir import OutputDirError, check_out_dir
     from ..params.errors import ParameterError
     out = Path(args.out)
+    if args.ros and (args.jobs is not None or args.scheduler is not None):
+        print("eps-sim faults: error: --ros runs through the simulator one run after another; --jobs and "
+              "--scheduler are for the batch engine", file=sys.stderr)
+        return 2
     try:
         check_out_dir(out)
         summary = run_faults(Path(args.scenario), out, ros=args.ros, start_times=args.start_times,
-                             speeds=args.speeds, controllability=args.controllability)
-    except (ParameterError, OutputDirError, RuntimeError, OSError) as exc:
+                             speeds=args.speeds, controllability=args.controllability, jobs=args.jobs,
+                             scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout)
+    except (ParameterError, OutputDirError, RuntimeError, OSError) as exc:     # (SweepError: a RuntimeError)
         print(f"eps-sim faults: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     for r in summary["faults"]:
@@ -334,6 +386,8 @@ def _numbers(text: str) -> list[float]:
 
 
 def add_faults_parser(subparsers) -> argparse.ArgumentParser:
+    from ..sweep.cli import positive_int, positive_seconds
+    from ..sweep.run import SCHEDULER_TIMEOUT_S
     p = subparsers.add_parser("faults", help="run a scenario without and with each of its faults: what each does",
                               description=__doc__.split("\n\n")[0],
                               epilog="exit status: 0 done, 2 bad input (one line names it)")
@@ -348,6 +402,12 @@ def add_faults_parser(subparsers) -> argparse.ArgumentParser:
                         "config/controllability/lane_margin.yaml; eps_sim.analysis.controllability)")
     p.add_argument("--speeds", type=_numbers, metavar="U1,U2,...",
                    help="a fault matrix: everything at each of these constant speeds [m/s] (driver.speed.value)")
+    p.add_argument("--jobs", type=positive_int, default=None,
+                   help="worker processes for the batch runs (default: every CPU this process may use; 1: this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the batch runs on the Dask cluster at ADDRESS (e.g. tcp://host:8786), as eps-sim sweep")
+    p.add_argument("--scheduler-timeout", type=positive_seconds, default=SCHEDULER_TIMEOUT_S, metavar="SECONDS",
+                   help="how long to wait for the scheduler to answer (default: %(default)g s)")
     p.set_defaults(func=cmd_faults)
     return p
 

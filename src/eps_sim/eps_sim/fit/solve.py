@@ -35,7 +35,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..models.integrators import one_blas_thread
-from ..procs import die_with_parent
+from ..procs import die_with_parent, usable_cpus
 from .problem import FitProblem
 
 RELATIVE_STEP = 1e-6
@@ -224,7 +224,7 @@ def fit(problem: FitProblem, on_evaluation: Callable[[int, float], None] = lambd
         jobs: int | None = None) -> FitResult:
     """Fit ``problem`` (see the module docstring); the result says whether the solver converged.
     ``jobs``: worker processes for the Jacobian's replays (default: the CPUs; 1: none)."""
-    jobs = (os.cpu_count() or 1) if jobs is None else jobs
+    jobs = usable_cpus() if jobs is None else jobs
     simulated_columns = sum(p.offset_of is None for p in problem.parameters)
     if jobs > 1 and simulated_columns > 1:
         with ProcessPoolExecutor(max_workers=min(jobs, simulated_columns), initializer=_start_worker,

@@ -30,7 +30,7 @@ import yaml
 from .. import paths
 from ..params.yamlfile import read_yaml
 from ..lockstep.protocol import EXIT_INTEGRITY
-from ..procs import die_of, die_with_parent
+from ..procs import die_of, die_with_parent, usable_cpus
 from ..testing.domains import DomainLease, DomainReservationError, reserve_domain
 
 SWEEP_SPEEDS = (5.0, 10.0, 20.0, 30.0, 40.0, 50.0, 55.9017, 65.0, 80.0, 100.0)
@@ -214,7 +214,7 @@ def run_all(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, *, 
     pending = list(specs)
     why: dict[str, str] = {}
     for attempt in range(1, attempts + 1):
-        done = _attempt(pending, scenarios, out, max(1, min(len(pending), jobs or os.cpu_count() or 1)),
+        done = _attempt(pending, scenarios, out, max(1, min(len(pending), jobs or usable_cpus())),
                         wall_timeout_s, on_done)
         retry = []
         for spec in pending:

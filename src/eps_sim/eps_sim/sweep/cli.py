@@ -65,7 +65,7 @@ def add_sweep_parser(sub) -> None:
                                    "2 bad spec or option, 130 interrupted (the finished variants are kept: --resume).")
     p.add_argument("spec", help="sweep spec YAML (format eps_sim/sweep/1)")
     p.add_argument("--out", required=True, help="output directory; with --export, the scenario file to write")
-    p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: every CPU)")
+    p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: every CPU this process may use)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on the Dask distributed cluster of this scheduler (default: $DASK_SCHEDULER_ADDRESS; "
                         "unset: worker processes here)")

@@ -32,6 +32,7 @@ import numpy as np
 from .. import __version__
 from ..params.errors import ParameterError
 from ..models.integrators import one_blas_thread
+from ..procs import usable_cpus
 from ..scenario import write_variant
 from .spec import SweepSpec
 
@@ -268,17 +269,17 @@ def chunk_size(variants: int, jobs: int) -> int:
     return max(1, min(variants, max(FEWEST_PER_RUN + 1, min(MOST_PER_RUN, math.ceil(variants / (2 * jobs))))))
 
 
-class _Local:
+class LocalWorkers:
     """Worker processes of this machine (a Ctrl-C stops the tasks under way: they are run again
     on --resume)."""
 
     def __init__(self, jobs: Optional[int]):
-        self.jobs = max(1, jobs or os.cpu_count() or 1)
+        self.jobs = max(1, jobs or usable_cpus())
         self.pool = ProcessPoolExecutor(max_workers=self.jobs, initializer=_ignore_sigint)
         self.slots = self.jobs * IN_FLIGHT_PER_JOB
 
-    def submit(self, *args):
-        return self.pool.submit(run_task, *args)
+    def submit(self, function, *args):
+        return self.pool.submit(function, *args)
 
     @staticmethod
     def wait_any(futures):
@@ -306,7 +307,7 @@ class _Local:
 SCHEDULER_TIMEOUT_S = 10.0
 
 
-class _Dask:
+class DaskWorkers:
     """A Dask distributed cluster at ``address``. Its workers need eps_sim and the scenario's files
     at the same paths (a shared file system, the same image)."""
 
@@ -319,8 +320,8 @@ class _Dask:
         self.jobs = max(1, sum(self.client.nthreads().values()))
         self.slots = 2 * self.jobs
 
-    def submit(self, *args):
-        return self.client.submit(run_task, *args, pure=False)
+    def submit(self, function, *args):
+        return self.client.submit(function, *args, pure=False)
 
     @staticmethod
     def wait_any(futures):
@@ -347,7 +348,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
     base = str(base_scenario(spec, out))
     todo = [i for i in range(len(variants)) if i not in done]
     t0 = time.monotonic()
-    runner = _Dask(scheduler, scheduler_timeout_s) if scheduler else _Local(jobs)
+    runner = DaskWorkers(scheduler, scheduler_timeout_s) if scheduler else LocalWorkers(jobs)
     jobs = runner.jobs
     bar = _progress(len(variants), len(done), progress)
     cancelled = False
@@ -362,7 +363,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
                     chunk = next(chunks, None)
                     if chunk is None:
                         break
-                    pending[runner.submit(base, [(i, variants[i]) for i in chunk], spec.metrics)] = len(chunk)
+                    pending[runner.submit(run_task, base, [(i, variants[i]) for i in chunk], spec.metrics)] = len(chunk)
                 if not pending:
                     break
                 for future in runner.wait_any(pending):
