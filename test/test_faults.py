@@ -118,6 +118,21 @@ def test_the_active_faults_are_a_bit_mask_of_the_sections_faults(tmp_path):
     assert masks == {1000: 0.0, 1001: 1.0, 2001: 3.0, 3000: 3.0, 3001: 1.0}
 
 
+def test_the_vehicles_faults_have_their_own_mask_with_the_sections_bits(tmp_path):
+    """The plant's mask holds the EPS faults, the vehicle's the tyre and speed-signal faults, each at
+    its index in the section (what /eps/faults and /vehicle/faults carry)."""
+    faults = [{"type": "cornering_stiffness_drop", "start": {"time": 1.0}, "axle": "front", "fraction": 0.8},
+              {"type": "assist_limit", "start": {"time": 1.5}, "fraction": 0.5},
+              {"type": "vehicle_speed_frozen", "start": {"time": 2.0}, "duration": 1.0}]
+    masks = {}
+    for steps in (1000, 1001, 1501, 2001, 3000, 3001):
+        engine = BatchEngine(load_scenario(with_faults(tmp_path, faults)))
+        engine.run(steps)
+        masks[steps] = (engine.plant.faults.active_faults, engine.vehicle.faults.active_faults)
+    assert masks == {1000: (0.0, 0.0), 1001: (0.0, 1.0), 1501: (2.0, 1.0), 2001: (2.0, 5.0), 3000: (2.0, 5.0),
+                     3001: (2.0, 1.0)}
+
+
 def test_a_delayed_command_arrives_n_steps_late(tmp_path):
     faulted = run(with_faults(tmp_path, [{"type": "command_delay", "start": {"time": 2.0}, "steps": 7}],
                               driver=WEAVE, initial=None))
@@ -472,6 +487,11 @@ def test_a_faulted_ros_run_equals_the_faulted_batch_run(tmp_path):
     for i, start in ((0, 0.5), (1, 0.2), (2, 0.1), (3, 0.3)):
         np.testing.assert_array_equal(bits[i], t - 0.001 >= start - 1e-9, err_msg=f"fault {i}")
     assert not bits[4].any() and bits[5][k_limit:].all() and not bits[5][:k_limit].any()
+    # /vehicle/faults: the vehicle's (the rear tyres from 0.4 s: bit 4; the speed signal lost from 0.8 s: bit 6)
+    vehicle_mask = recorded.signals["vehicle.active_faults"].astype(np.int64)
+    acting = {start: (t - 0.001 >= start - 1e-9).astype(np.int64) for start in (0.4, 0.8)}
+    np.testing.assert_array_equal(vehicle_mask, (acting[0.4] << 4) | (acting[0.8] << 6))
+    assert not ((mask.astype(np.int64) >> 6) & 1).any()
     for name in compared:
         if name in ("vehicle.phi", "vehicle.psi"):      # read back through the odometry's quaternion
             np.testing.assert_allclose(recorded.signals[name], batch[name], rtol=0, atol=1e-12, err_msg=name)

@@ -95,6 +95,23 @@ def test_a_signal_to_eps_sim_run_stops_every_node_and_closes_the_bag(sig, tmp_pa
 
 @pytest.mark.ros
 @pytest.mark.slow
+def test_a_run_past_its_wall_timeout_exits_124_with_every_node_stopped_and_the_bag_closed(tmp_path):
+    """README's exit status 124: `eps-sim run --wall-timeout S` stops a run still stepping after S s."""
+    out = tmp_path / "out"
+    runner = spawn_child([str(EPS_SIM), "run", str(long_scenario(tmp_path)), "--out", str(out), "--composition",
+                          "processes", "--wall-timeout", "8"], env=isolated_env(), stdout=subprocess.PIPE)
+    with stopped_on_exit(runner):
+        nodes = running_nodes(runner, out / "bag")
+        output = runner.communicate(timeout=90)[0].decode()      # (stdout and stderr)
+    assert runner.returncode == 124, output
+    assert "wall-clock timeout after 8.0 s" in output
+    assert alive(nodes) == {}, f"left running: {[cmdline(p) for p in alive(nodes)]}"
+    assert_bag_closed_and_readable(out / "bag")
+    assert json.loads((out / "run.json").read_text())["returncode"] == 124
+
+
+@pytest.mark.ros
+@pytest.mark.slow
 def test_a_killed_eps_sim_run_takes_every_node_with_it_and_the_next_run_works(tmp_path, capsys):
     """SIGKILL: the runner cannot stop anything; the kernel's parent-death signal (SIGTERM) does,
     through the `exec` of each node's console script. The recorder closes its bag on it, and the

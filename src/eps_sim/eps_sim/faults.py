@@ -48,7 +48,9 @@ speed and the driver's view of it are not faulted): ``vehicle_speed_lost`` (0 m/
 With a voltage-output controller the power-stage faults act on the voltage the bridge applies
 (0 V for ``assist_loss``: windings shorted through the bridge; opening the motor relay is not
 modelled). ``active_faults`` of :class:`PlantFaults` is the bit mask of the section's EPS faults (all
-but the tyres') active in the last step (bit i: the i-th fault). docs/MODEL.md §10a.
+but the vehicle's) active in the last step (bit i: the i-th fault), that of :class:`VehicleFaults` the
+mask of its tyre and speed-signal faults (the same bits): the steering_plant publishes the first on
+/eps/faults, the vehicle_body the second on /vehicle/faults. docs/MODEL.md §10a.
 
 A fault's numbers are parameters named by its place in the list (:func:`parameter_sets`):
 ``faults.<i>.<parameter>``, ``faults.<i>.duration`` and ``faults.<i>.start.time`` (a conditional
@@ -684,6 +686,12 @@ class VehicleFaults:
         self.stiffness_scale = (scale["front"], scale["rear"])
         return changed
 
+    @property
+    def active_faults(self) -> float:
+        """The bit mask of the section's vehicle faults active in the last step entered (bit i: the i-th
+        fault of the section, as in the plant's mask)."""
+        return self.schedule.active_faults
+
 
 def _first_step(t: float, dt: float) -> float:
     """The first step k whose start t_(k-1) = (k - 1) dt is at or after ``t`` (inf for inf)."""
@@ -712,6 +720,12 @@ def plant_faults(faults: Sequence[Fault], dt: float, steering: SteeringParams, s
 def vehicle_faults(faults: Sequence[Fault], dt: float) -> Optional[VehicleFaults]:
     """The run's :class:`VehicleFaults`, or None without tyre or speed-signal faults."""
     return VehicleFaults(faults, dt) if any(f.type in VEHICLE_FAULTS for f in faults) else None
+
+
+def has_vehicle_faults(faults: Sequence[Fault]) -> bool:
+    """Whether a section has faults the vehicle owns (tyres, the speed signal): the vehicle_body then
+    publishes their mask on /vehicle/faults, and the recorder records it (eps_sim.nodes.topics)."""
+    return any(f.type in VEHICLE_FAULTS for f in faults)
 
 
 def has_speed_signal_faults(faults: Sequence[Fault]) -> bool:

@@ -40,6 +40,7 @@ NODE_FIELDS: tuple[tuple[str, str, str], ...] = (
     ("vehicle.F_zr", topics.REAR_AXLE_WRENCH, "force_z"),
     ("vehicle.kinematic_steer", topics.UNDERSTEER, "position_kinematic_steer_angle"),
     ("plant.active_faults", topics.FAULTS, "position_active_faults"),
+    ("vehicle.active_faults", topics.VEHICLE_FAULTS, "position_active_faults"),
 )
 #: Signals computed from several fields: name -> (topic, fields, function of them); the yaw is unwrapped.
 CONVERSIONS: dict[str, tuple[str, tuple[str, ...], Callable[..., float]]] = {

@@ -94,6 +94,7 @@ def topic_layouts(handwheel_mode: str) -> dict[str, cdr.Layout]:
         topics.STATUS: joint_state(topics.STATUS_NAMES, fields=("position",)),
         topics.TORQUE_SENSOR_2: joint_state(("torsion_bar",), fields=("effort",)),
         topics.SPEED_SIGNAL: cdr.TwistStampedLayout(base),
+        topics.VEHICLE_FAULTS: joint_state(topics.FAULT_NAMES, fields=("position",)),
     }
     assert set(layouts) == {t for t, _, _ in topics.EVERY_TOPIC}, "a topic of EVERY_TOPIC has no layout here"
     return layouts
@@ -137,6 +138,10 @@ def motor_state() -> TopicCodec:
 
 def eps_faults() -> TopicCodec:
     return codec(topics.FAULTS)
+
+
+def vehicle_faults() -> TopicCodec:
+    return codec(topics.VEHICLE_FAULTS)
 
 
 def eps_status() -> TopicCodec:

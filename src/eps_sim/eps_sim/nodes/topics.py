@@ -34,6 +34,7 @@ FAULTS = "/eps/faults"                            # JointState [active_faults]: 
 ODOM = "/vehicle/odom"                            # Odometry odom -> base_link
 IMU = "/vehicle/imu"                              # Imu base_link
 SPEED_SIGNAL = "/vehicle/speed_signal"            # TwistStamped: twist.linear.x = vehicle-speed signal [m/s]
+VEHICLE_FAULTS = "/vehicle/faults"                # JointState [active_faults]: position = active vehicle faults' bit mask
 FRONT_AXLE_WRENCH = "/vehicle/front_axle/wrench"  # WrenchStamped front_axle: force.y F_yf, force.z F_zf, torque.z M_zf
 REAR_AXLE_WRENCH = "/vehicle/rear_axle/wrench"    # WrenchStamped rear_axle
 STEERING_AXIS_MOMENT = "/vehicle/steering_axis_moment"  # WrenchStamped front_axle: torque.z M_sa, force.y F_yf
@@ -159,17 +160,22 @@ SECOND_CHANNEL_TOPICS: tuple[tuple[str, str, str], ...] = ((TORQUE_SENSOR_2, JOI
 #: The topics a run adds when its scenario has vehicle-speed signal faults (the vehicle_body publishes the
 #: signal every step; the controller then reads the speed from it instead of the odometry).
 SPEED_SIGNAL_TOPICS: tuple[tuple[str, str, str], ...] = ((SPEED_SIGNAL, TWIST_STAMPED, "vehicle_body"),)
+#: The topics a run adds when its scenario has tyre or speed-signal faults (the vehicle_body publishes their
+#: bit mask every step, as the steering_plant the EPS faults' on /eps/faults).
+VEHICLE_FAULT_TOPICS: tuple[tuple[str, str, str], ...] = ((VEHICLE_FAULTS, JOINT_STATE, "vehicle_body"),)
 #: Every topic the simulator can publish (the type of each: the recorder, the bag readers, the layouts).
-EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS + STATUS_TOPICS + SECOND_CHANNEL_TOPICS + SPEED_SIGNAL_TOPICS
+EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS + STATUS_TOPICS + SECOND_CHANNEL_TOPICS + SPEED_SIGNAL_TOPICS \
+    + VEHICLE_FAULT_TOPICS
 
 
 def recorded_topics(with_faults: bool, with_status: bool = False, with_second_channel: bool = False,
-                    with_speed_signal: bool = False) -> list[str]:
+                    with_speed_signal: bool = False, with_vehicle_faults: bool = False) -> list[str]:
     """The recorder's default topics: ALL_TOPICS, FAULT_TOPICS for a scenario with EPS faults,
     STATUS_TOPICS for a controller with supervision, SECOND_CHANNEL_TOPICS for a channel check,
-    SPEED_SIGNAL_TOPICS for vehicle-speed signal faults."""
+    SPEED_SIGNAL_TOPICS for vehicle-speed signal faults, VEHICLE_FAULT_TOPICS for any vehicle faults."""
     table = ALL_TOPICS + (FAULT_TOPICS if with_faults else ()) + (STATUS_TOPICS if with_status else ()) \
-        + (SECOND_CHANNEL_TOPICS if with_second_channel else ()) + (SPEED_SIGNAL_TOPICS if with_speed_signal else ())
+        + (SECOND_CHANNEL_TOPICS if with_second_channel else ()) + (SPEED_SIGNAL_TOPICS if with_speed_signal else ()) \
+        + (VEHICLE_FAULT_TOPICS if with_vehicle_faults else ())
     return [t for t, _, _ in table]
 
 
@@ -178,11 +184,12 @@ def run_topics(scenario, builtin_controller: bool = True) -> list[str]:
     ``builtin_controller`` False (an external controller in its place): no /eps/status, which only the
     built-in controller is sure to publish."""
     from ..control.supervision import checks_two_channels
-    from ..faults import has_eps_faults, has_speed_signal_faults
+    from ..faults import has_eps_faults, has_speed_signal_faults, has_vehicle_faults
     supervision = scenario.controller_params().supervision
     return recorded_topics(with_faults=has_eps_faults(scenario.faults),
                            with_status=builtin_controller and supervision is not None,
                            with_second_channel=checks_two_channels(supervision),
-                           with_speed_signal=has_speed_signal_faults(scenario.faults))
+                           with_speed_signal=has_speed_signal_faults(scenario.faults),
+                           with_vehicle_faults=has_vehicle_faults(scenario.faults))
 
 __all__ = [name for name in dir() if name.isupper()] + ["recorded_topics", "run_topics"]

@@ -1,7 +1,8 @@
 """vehicle_body: the 2-DOF or 3-DOF vehicle with its tyres, as a lockstep participant.
 
 Inputs (stamped k-1): /steering/joint_states (road_wheel position = delta), /driver/speed_command.
-Outputs (stamped k): /vehicle/imu, axle wrenches, steering-axis moment, slip, understeer, and
+Outputs (stamped k): /vehicle/imu, axle wrenches, steering-axis moment, slip, understeer,
+/vehicle/speed_signal and /vehicle/faults (a scenario with such faults: eps_sim.faults), and
 last /vehicle/odom (the topic sim_clock waits for); odom -> base_link on /tf every ``tf_period`` steps
 where tf2_msgs is installed (not a lockstep output). ``ros2 run eps_sim vehicle_body``.
 """
@@ -65,6 +66,9 @@ class VehicleBodyNode(ParticipantNode):
         if has_speed_signal_faults(scenario.faults):    # the vehicle-speed signal the EPS reads (eps_sim.faults)
             published.append(Publication(codecs.speed_signal(), "vehicle",
                                          zeros("linear_y", "linear_z", "angular_x", "angular_y", "angular_z")))
+        self.faults = self.part.faults             # (None without tyre and speed-signal faults)
+        if self.faults is not None:                # their bit mask (eps_sim.faults), as the plant's /eps/faults
+            published.append(Publication(codecs.vehicle_faults(), "vehicle", named=("position_active_faults",)))
         self.publications = [(self.raw_output(p.codec), p) for p in (*published, self.odom)]
         self.tf = None
         if self.tf_period and TFMessage is None:
@@ -82,6 +86,8 @@ class VehicleBodyNode(ParticipantNode):
         qx, qy, qz, qw = quaternion_from_roll_yaw(body.phi, body.psi)
         named = {"orientation_x": qx, "orientation_y": qy, "orientation_z": qz, "orientation_w": qw,
                  "position_kinematic_steer_angle": body.road_wheel_angle - body.understeer_angle}
+        if self.faults is not None:
+            named["position_active_faults"] = self.faults.active_faults
         for publisher, publication in self.publications:   # odometry last: the topic sim_clock waits for
             publisher.publish_serialized(publication.encode(sec, nsec, body, **named))
         if self.tf is not None and k % self.tf_period == 0:    # for RViz and Foxglove's 3D panel
