@@ -29,8 +29,10 @@ supervision:
                           note: "winding to ambient of a column EPS motor; 30 A continuous settles at the derating start"}
     thermal_capacitance: {value: 250.0, unit: "J/K", chosen: true, source: "chosen",
                           note: "tau = 200 s; 60 A of parking effort heats it by ~1.7 K/s"}
-    ambient_temperature: {value: 25.0, unit: degC, chosen: true, source: "chosen"}
-    derating_start:      {value: 110.0, unit: degC, chosen: true, source: "chosen"}
+    ambient_temperature: {value: 25.0, unit: degC, chosen: true, source: "chosen",
+                          note: "a mild day under the dashboard"}
+    derating_start:      {value: 110.0, unit: degC, chosen: true, source: "chosen",
+                          note: "40 K of linear derating below derating_end"}
     derating_end:        {value: 150.0, unit: degC, chosen: true, source: "chosen",
                           note: "below class-F insulation (155 degC)"}
     minimum_fraction:    {value: 0.3, unit: "1", chosen: true, source: "chosen",

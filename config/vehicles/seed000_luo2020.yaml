@@ -58,16 +58,17 @@ suspension:
 steering:
   handwheel_inertia:       {value: 0.0298, unit: "kg*m^2", source: "001 §2 parameter list (J_h)", chosen: true,
                             note: "seed 000 has no steering data; the seed-001 column EPS is used"}
-  handwheel_damping:       {value: 0.0261, unit: "N*m*s/rad", source: "001 §2 (B_h)", chosen: true}
-  torsion_bar_stiffness:   {value: 115.0, unit: "N*m/rad", source: "001 §2 (K_s; printed N*m*s/rad)", chosen: true}
-  column_inertia:          {value: 0.0044, unit: "kg*m^2", source: "001 §2 (J_c)", chosen: true}
-  column_damping:          {value: 0.3, unit: "N*m*s/rad", source: "001 §2 (B_c)", chosen: true}
-  motor_inertia:           {value: 0.00005, unit: "kg*m^2", source: "001 §2 (J_m)", chosen: true}
-  motor_damping:           {value: 0.02, unit: "N*m*s/rad", source: "001 §2 (B_m)", chosen: true}
-  motor_gear_ratio:        {value: 30.0, unit: "1", source: "001 §2 (G_a)", chosen: true}
-  steering_ratio:          {value: 15.0, unit: "1", source: "001 §2 (G_b)", chosen: true}
-  motor_resistance:        {value: 0.15, unit: ohm, source: "001 §2 (R)", chosen: true}
-  motor_inductance:        {value: 0.0, unit: H, source: "001 §1.3 (inductance neglected)", chosen: true}
-  motor_back_emf_constant: {value: 0.02, unit: "V*s/rad", source: "001 §2 (K_e)", chosen: true}
-  motor_torque_constant:   {value: 0.02, unit: "N*m/A", source: "001 §2 (K_a)", chosen: true}
+  handwheel_damping:       {value: 0.0261, unit: "N*m*s/rad", source: "001 §2 (B_h)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
+  torsion_bar_stiffness:   {value: 115.0, unit: "N*m/rad", source: "001 §2 (K_s; printed N*m*s/rad)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
+  column_inertia:          {value: 0.0044, unit: "kg*m^2", source: "001 §2 (J_c)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
+  column_damping:          {value: 0.3, unit: "N*m*s/rad", source: "001 §2 (B_c)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
+  motor_inertia:           {value: 0.00005, unit: "kg*m^2", source: "001 §2 (J_m)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
+  motor_damping:           {value: 0.02, unit: "N*m*s/rad", source: "001 §2 (B_m)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
+  motor_gear_ratio:        {value: 30.0, unit: "1", source: "001 §2 (G_a)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
+  steering_ratio:          {value: 15.0, unit: "1", source: "001 §2 (G_b)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
+  motor_resistance:        {value: 0.15, unit: ohm, source: "001 §2 (R)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
+  motor_inductance:        {value: 0.0, unit: H, source: "001 §1.3 (inductance neglected)", chosen: true,
+                            note: "seed 001 neglects it: the motor current follows the voltage at once"}
+  motor_back_emf_constant: {value: 0.02, unit: "V*s/rad", source: "001 §2 (K_e)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
+  motor_torque_constant:   {value: 0.02, unit: "N*m/A", source: "001 §2 (K_a)", chosen: true, note: "seed 001's column EPS (as handwheel_inertia)"}
   handwheel_radius:        {value: 0.19, unit: m, source: "chosen", chosen: true, note: "a 380 mm steering wheel (neither seed gives one); the override effort of eps-sim analyze --steering-limits"}

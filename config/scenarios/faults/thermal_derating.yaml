@@ -21,11 +21,11 @@ initial: {steady_state: true}
 faults:
   - type: thermal_derating
     start: {time: 2.0}
-    thermal_resistance: {value: 0.8, unit: K/W, chosen: true, source: chosen}
-    thermal_capacitance: {value: 250.0, unit: J/K, chosen: true, source: chosen}
-    ambient_temperature: {value: 25.0, unit: degC, chosen: true, source: chosen}
+    thermal_resistance: {value: 0.8, unit: K/W, chosen: true, source: chosen, note: "as config/controllers/column_eps_supervised.yaml's estimate"}
+    thermal_capacitance: {value: 250.0, unit: J/K, chosen: true, source: chosen, note: "as the supervision's estimate (tau = 200 s)"}
+    ambient_temperature: {value: 25.0, unit: degC, chosen: true, source: chosen, note: "as the supervision's estimate"}
     initial_temperature: {value: 140.0, unit: degC, chosen: true, source: chosen, note: "hot from parking"}
-    derating_start: {value: 110.0, unit: degC, chosen: true, source: chosen}
-    derating_end: {value: 150.0, unit: degC, chosen: true, source: chosen}
-    minimum_fraction: {value: 0.3, unit: "1", chosen: true, source: chosen}
+    derating_start: {value: 110.0, unit: degC, chosen: true, source: chosen, note: "as the supervision's estimate"}
+    derating_end: {value: 150.0, unit: degC, chosen: true, source: chosen, note: "as the supervision's estimate: below class-F insulation (155 degC)"}
+    minimum_fraction: {value: 0.3, unit: "1", chosen: true, source: chosen, note: "limp assist: 30 % of the law's"}
 lockstep: {timeout: 10.0, on_timeout: error}
