@@ -398,7 +398,7 @@ def test_release_oscillates_at_the_predicted_handwheel_mode(name, seed001) -> No
     assert fitted.rms_residual < 1e-3
     assert_mode_close(fitted, predicted)
     assert_mode_close(rough, predicted, tolerance=0.05)     # zero crossings + log decrement, coarser
-    # the check can fail: the model without handwheel damping predicts zeta 0.0496, 12 % off
+    # the check can fail: the model without handwheel damping predicts zeta 0.0496 (docs/STABILITY.md: 14 % off)
     wrong = handwheel_mode(steering_variant(seed001, handwheel_damping=0.0), None, 30.0)
     assert abs(fitted.damping_ratio / wrong.damping_ratio - 1.0) > 0.05
 
@@ -419,8 +419,8 @@ def weave_variant(vehicle: VehicleParams) -> VehicleParams:
 
 
 def test_lightly_damped_steer_yaw_mode_and_its_critical_speed_in_the_simulator(seed001) -> None:
-    """r(t) after release: a 1.05 Hz mode with zeta 0.064, as the sampled-lockstep model predicts; the
-    continuous model is 5 % more damped (the one-step exchange between the parts costs phase), so
+    """r(t) after release: the ~1.05 Hz mode with zeta ~0.064 (docs/STABILITY.md §6: 1.048 Hz, 0.0636), as the
+    sampled-lockstep model predicts; the continuous model is ~5 % more damped (the one-step exchange costs phase), so
     for this lightly damped mode the comparison needs delay='discrete'. Below the critical speed the
     simulation decays, above it grows."""
     vehicle = weave_variant(seed001)

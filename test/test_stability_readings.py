@@ -33,8 +33,10 @@ def readings() -> list[tuple[str, dict[str, float], float | None]]:
     return out
 
 
-def test_the_table_has_the_four_readings():
-    assert [expected for _, _, expected in readings()] == [None, 36.17, 54.33, None]
+def test_the_table_has_the_four_readings_two_of_them_with_a_critical_speed():
+    """(the speeds themselves are the table's: each row's is checked below, read from the doc alone)"""
+    found = readings()
+    assert len(found) == 4 and [expected is None for _, _, expected in found] == [True, False, False, True]
 
 
 @pytest.mark.parametrize("name, steering, expected", readings(), ids=lambda v: v if isinstance(v, str) else None)
