@@ -190,9 +190,20 @@ def load_section(cls: type[T], data: Any, file: Path | str, prefix: str = "") ->
             check()
         except ParameterError:
             raise
+        except CrossFieldError as exc:
+            raise ParameterError(file, f"{prefix}{exc.key}", str(exc)) from None
         except ValueError as exc:
             raise ParameterError(file, where, str(exc)) from None
     return obj
+
+
+class CrossFieldError(ValueError):
+    """A ``validate`` check that fails on one key of the set (``suspension``): the loader's error names
+    that key, not the whole set."""
+
+    def __init__(self, key: str, reason: str) -> None:
+        super().__init__(reason)
+        self.key = key
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from typing import Any
 
 from .errors import ParameterError
 from .references import referenced_file
-from .schema import choice, load_section, quantity, section, text
+from .schema import CrossFieldError, choice, load_section, quantity, section, text
 from .yamlfile import memoised_build, read_yaml
 
 
@@ -240,7 +240,7 @@ class VehicleParams:
             try:
                 derived_roll_parameters(self.body, self.suspension)
             except ValueError as exc:
-                raise ValueError(f"suspension: {exc}") from None
+                raise CrossFieldError("suspension", str(exc)) from None
 
     @property
     def kinematics(self) -> RollKinematicsParams:
