@@ -50,9 +50,11 @@ def test_a_node_is_replayed_in_lockstep_and_its_first_difference_named(drive, tm
 
 def test_a_foreign_publisher_of_an_output_fails_the_replay_naming_it(tmp_path):
     """A leftover node on the domain publishing /eps/motor_command (NaN currents on each /clock k): its
-    samples are not the node's answers, so the replay fails (exit 4) naming both publishers, instead of
-    comparing them as the node's (a first difference "effort[0] = nan" that the node never sent). The
-    drive lasts 4 s (the 1 s one can end before the foreign node has joined: test_integrity's reason)."""
+    samples are not the node's answers, so the replay fails (exit 4) naming it, instead of comparing
+    them as the node's (a first difference "effort[0] = nan" that the node never sent; found in CI when
+    the node came up only after the leftover had answered all 4001 steps). The replay sees it before it
+    starts the node (a publisher of the output already discovered), as a second sample at a step, or as
+    a second publisher of the output at the end."""
     env = isolated_env()
     long_drive = load_scenario(write_variant(DATA / "short_step.yaml", tmp_path, timing={"duration": 4.0}))
     assert run_scenario(long_drive, tmp_path / "drive", env=env, wall_timeout_s=120).returncode == 0
@@ -67,8 +69,11 @@ def test_a_foreign_publisher_of_an_output_fails_the_replay_naming_it(tmp_path):
     errors = [line for line in proc.stderr.splitlines() if line.startswith("eps-sim replay:")]
     assert len(errors) == 1 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
     assert errors[0].startswith("eps-sim replay: error: lockstep integrity: replay_through: ")
-    assert f"sample on {OUTPUT} at step" in errors[0] and "/foreign_motor" in errors[0], errors[0]
-    assert "/external_eps_controller" in errors[0] and errors[0].endswith("nothing was compared")
+    assert OUTPUT in errors[0] and "/foreign_motor" in errors[0], errors[0]
+    assert errors[0].endswith("nothing was compared")
+    assert any(why in errors[0] for why in (f"{OUTPUT} has a publisher before the node was started",
+                                             f"sample on {OUTPUT} at step",
+                                             f"{OUTPUT} has more than one publisher after")), errors[0]
     assert not (tmp_path / "a" / "bag").exists()
 
 

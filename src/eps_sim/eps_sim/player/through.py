@@ -14,7 +14,9 @@ difference is printed with topic, time, field and both values. The lockstep make
 deterministic: the same node gives the same bag, byte for byte (rosbag2's player gives no such
 guarantee). Exit status: 0 the outputs match, 1 they differ, 2 bad bag or option, 3 the node did
 not answer (it exited, or a step's output did not come within ``--timeout``), 4 an output sample the
-node did not send (another publisher of the topic on the domain: named, and nothing is compared).
+node did not send (another publisher of the topic on the domain: named, and nothing is compared): a
+publisher of an output discovered before the node is started, a second sample at a step, or a
+second publisher of an output within :data:`SECOND_PUBLISHER_LOOK_S` after the last step.
 """
 from __future__ import annotations
 
@@ -80,15 +82,17 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
     options = ReplayOptions(bag=str(bag), lockstep=True, own_clock=True, required=tuple(outputs),
                             exclude_topics=tuple(outputs), timeout=timeout_s, discovery_timeout=discovery_timeout_s)
     plan = build_plan(options)
-    try:   # its own session, tied to this process: a killed replay leaves no node running
-        node_process = spawn_child(argv, env=env, log_path=out / "node.log")
-    except OSError as exc:
-        raise PlayerError(f"--through {command!r}: cannot start it ({exc.strerror or exc})") from None
     context = rclpy.context.Context()
     rclpy.init(args=["eps-sim"], context=context)
     captured: list = []
+    node_process = None
     try:
         node = Node("replay_through", context=context)
+        _no_publisher_before_the_node(node, outputs)
+        try:   # its own session, tied to this process: a killed replay leaves no node running
+            node_process = spawn_child(argv, env=env, log_path=out / "node.log")
+        except OSError as exc:
+            raise PlayerError(f"--through {command!r}: cannot start it ({exc.strerror or exc})") from None
         loop = LeanLoop(node)
         player = BagPlayer(node, loop, plan)
         player.captured = captured
@@ -101,11 +105,13 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
             raise NotTheNodesOutput(f"{' '.join(str(exc).split())}; nothing was compared") from None
         if not player.done:
             raise NodeDidNotAnswer(_why(node_process, command, out, f"after step {player.coordinator.completed}"))
+        _one_publisher_each(node, outputs, player.coordinator.completed)
         loop.close()
         node.destroy_node()
     finally:
         context.try_shutdown()
-        stop_children([node_process])
+        if node_process is not None:
+            stop_children([node_process])
     with BagWriter(target, overwrite=True, custom_data={"replayed_bag": str(bag), "through": command,
                                                         "dt_ns": str(plan.dt_ns)}) as writer:
         for topic in outputs:
@@ -114,6 +120,43 @@ def replay_through(bag: str | Path, command: str, outputs: Sequence[str], out: s
             writer.write(topic, log_ns, data)
     difference = first_difference(target, reference, outputs, rtol=rtol, atol=atol)
     return ThroughResult(target, plan.last_step, difference, reference)
+
+
+#: s: how long the replay, once it has run, waits for a second publisher of an output to be discovered
+#: (a node that is on the domain is discovered well within this on one machine)
+SECOND_PUBLISHER_LOOK_S = 1.0
+
+
+def _no_publisher_before_the_node(node, outputs: Sequence[str]) -> None:
+    """Before the node is started, nothing may publish its outputs: a publisher discovered there now is
+    another node's (a leftover on the domain), whose samples the lockstep could take for the node's
+    answers: :class:`NotTheNodesOutput`, naming it."""
+    from ..lockstep import protocol
+    for topic in outputs:
+        if node.count_publishers(protocol.ros_name(topic)) > 0:
+            raise NotTheNodesOutput(f"lockstep integrity: replay_through: {topic} has a publisher before the node "
+                                    f"was started ({protocol.describe_publishers(node, topic)}): another node "
+                                    "on the domain publishes the node's output; nothing was compared")
+
+
+def _one_publisher_each(node, outputs: Sequence[str], steps: int, look_s: float = SECOND_PUBLISHER_LOOK_S) -> None:
+    """After the replay, each output has one publisher, the node: a second one (another node on the
+    domain not yet discovered when the replay started, which answered every step before the node under
+    replay came up: seen in CI) makes the recorded answers ambiguous: :class:`NotTheNodesOutput`,
+    naming both. Looked for during ``look_s`` (discovery is not instantaneous)."""
+    import time
+
+    from ..lockstep import protocol
+    deadline = time.monotonic() + look_s
+    while True:
+        for topic in outputs:
+            if node.count_publishers(protocol.ros_name(topic)) > 1:
+                raise NotTheNodesOutput(f"lockstep integrity: replay_through: {topic} has more than one publisher "
+                                        f"after {steps} steps ({protocol.describe_publishers(node, topic)}): "
+                                        "which sent the recorded answers is not known; nothing was compared")
+        if time.monotonic() >= deadline:
+            return
+        time.sleep(0.05)
 
 
 class NodeDidNotAnswer(RuntimeError):
