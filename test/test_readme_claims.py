@@ -386,3 +386,41 @@ def test_driver_input_and_sim_clock_in_one_composed_process_are_nodes_of_their_o
     assert speed.steps == list(range(steps + 1))                # driver_input answered every tick, once each
     assert set(values) == {22.222}                               # the scenario's constant speed
 
+
+
+# ------------------------------------------------------------------- a node by hand: EPS_SIM_CPUS, _SCHED_BATCH
+def thread_placement(pid: int) -> set[tuple[frozenset, bool]]:
+    """(the CPUs it may run on, under SCHED_BATCH) of every thread of process ``pid``."""
+    import os
+    out = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            out.add((frozenset(os.sched_getaffinity(int(task.name))),
+                     os.sched_getscheduler(int(task.name)) == os.SCHED_BATCH))
+        except OSError:
+            continue                      # a thread that ended meanwhile
+    return out
+
+
+@pytest.mark.ros
+def test_a_node_started_by_hand_takes_its_cpus_and_sched_batch_from_the_environment(ros_context, tmp_path):
+    """README: "a node started by hand reads the same two variables" (EPS_SIM_CPUS, EPS_SIM_SCHED_BATCH):
+    every thread of a hand-started sim_clock on the CPU named and under SCHED_BATCH; without them it keeps
+    the placement it was started with."""
+    from helpers import SUITE_CPUS, on_all_cpus
+    chosen = SUITE_CPUS[-1]
+    scenario = write_variant(SHORT, tmp_path, lockstep={"startup_timeout": 60.0})
+    env = domain_env(ros_context.get_domain_id())
+    with on_all_cpus():                   # (started on every CPU: the variable, not the suite's pin, places it)
+        placed = start_sim_clock(scenario, dict(env, EPS_SIM_CPUS=str(chosen), EPS_SIM_SCHED_BATCH="1"),
+                                 tmp_path / "placed.log", required("/nobody"))
+        free = start_sim_clock(scenario, env, tmp_path / "free.log", required("/nobody"))
+    try:
+        want = {(frozenset({chosen}), True)}
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and thread_placement(placed.pid) != want:
+            time.sleep(0.2)
+        assert thread_placement(placed.pid) == want, (tmp_path / "placed.log").read_text()
+        assert thread_placement(free.pid) == {(frozenset(SUITE_CPUS), False)}
+    finally:
+        stop_children([placed, free])
