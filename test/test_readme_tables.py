@@ -69,3 +69,19 @@ def test_the_readmes_user_example_is_the_tests_own_code():
 @pytest.mark.parametrize("heading", ["Layout", "Topics"])
 def test_a_table_is_found_under_its_heading(heading):
     assert len(table_rows(heading)) >= 15     # (a renamed heading would make the checks above vacuous)
+
+
+def test_the_lockstep_defaults_the_readme_gives_are_the_scenarios():
+    """"`lockstep.repair_after` (default 0.1 s)", "`lockstep.startup_timeout` (default 30 s)", "over the
+    last 1024 steps", best_effort transport, `cpu: auto` and `single` composition: as README says them."""
+    from eps_sim.lockstep.protocol import MEMORY_STEPS
+    from eps_sim.scenario import LockstepOptions
+    defaults = LockstepOptions()
+    for key in ("repair_after", "startup_timeout"):
+        given = re.search(rf"`lockstep\.{key}` \(default ([\d.]+) s\)", README)
+        assert given, key
+        assert getattr(defaults, key) == float(given.group(1)), key
+    assert int(re.search(r"each sample it took over the\s+last (\d+) steps", README).group(1)) == MEMORY_STEPS
+    assert (defaults.transport, defaults.cpu, defaults.composition) == ("best_effort", "auto", "single")
+    assert "`lockstep.transport: best_effort`, the default" in README
+    assert "The default, `single`," in README and "`cpu: auto` (default)" in README
