@@ -23,6 +23,17 @@ def test_quickstart_runs_the_nodes_prints_key_results_and_writes_a_plot(tmp_path
     assert results["processes_same_bag"] is True and results["processes_real_time_factor"] > 0.0
     assert "every node in one process" in proc.stdout and "(the same bag: yes)" in proc.stdout
     assert results["yaw_rate_dps"] > 5.0
+    # README: "prints the steady-state yaw rate, lateral acceleration, sideslip, roll, torsion-bar and assist
+    # torque and motor current (the yaw rate and lateral acceleration next to the linear model's analytic values)"
+    printed = {line[2:26].strip(): line[26:].split() for line in proc.stdout.splitlines() if line.startswith("  ")}
+    for row, key in (("yaw rate", "yaw_rate_dps"), ("lateral acceleration", "lateral_acceleration_mps2"),
+                     ("sideslip angle", "sideslip_deg"), ("roll angle", "roll_angle_deg"),
+                     ("torsion-bar torque", "torsion_bar_torque_Nm"), ("assist torque (column)", "assist_torque_Nm"),
+                     ("motor current", "motor_current_A")):
+        assert printed[row][0] == f"{results[key]:.4f}", (row, printed.get(row))
+    assert printed["yaw rate"][2] == f"{results['yaw_rate_analytic_dps']:.4f}"
+    assert printed["lateral acceleration"][2] == f"{results['lateral_acceleration_analytic_mps2']:.4f}"
+    assert len(printed["sideslip angle"]) == 2               # (value and unit: no analytic value)
     assert (tmp_path / "step_steer.png").stat().st_size > 10_000
     assert (tmp_path / "bag" / "metadata.yaml").exists()
 
