@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from eps_sim.bag import read_bag, recover_bag
+from eps_sim.bag.writer import DEFAULT_CHUNK_SIZE
 from eps_sim.runner import EXIT_NODE_FAILED, run_scenario
 from eps_sim.scenario import load_scenario, write_variant
 
@@ -27,8 +28,7 @@ def long_scenario(directory: Path):
 
 def when_bag_reaches(tmp_path, size_bytes, action):
     """An ``on_started`` for run_scenario: ``action(procs)`` in a thread once the bag file has
-    ``size_bytes`` on disk (chunks are written whole, so: that far into the run); returns
-    (on_started, done event)."""
+    ``size_bytes`` on disk (that far into the run); returns (on_started, done event)."""
     done = threading.Event()
 
     def on_started(procs):
@@ -43,8 +43,14 @@ def when_bag_reaches(tmp_path, size_bytes, action):
     return on_started, done
 
 
+#: The bag's size on disk at which the recorder is signalled: past two whole chunks, so that at least one
+#: chunk is complete on disk (st_size grows page by page while a chunk's one ``write`` is copied, and a
+#: SIGKILL ends that write short: the chunk being written is torn, and recovery drops it, by design).
+SIGNAL_AT_BYTES = 2 * DEFAULT_CHUNK_SIZE + 300_000
+
+
 def signal_recorder_midrun(tmp_path, sig):
-    on_started, done = when_bag_reaches(tmp_path, 300_000, lambda procs: procs["recorder"].send_signal(sig))
+    on_started, done = when_bag_reaches(tmp_path, SIGNAL_AT_BYTES, lambda procs: procs["recorder"].send_signal(sig))
     result = run_scenario(long_scenario(tmp_path), tmp_path, env=isolated_env(), wall_timeout_s=120, on_started=on_started,
                           composition="processes")
     assert done.is_set()
