@@ -342,10 +342,15 @@ def test_read_tir_round_trip(tmp_path: Path, shipped: MagicFormulaCoefficients) 
     assert read.name == "example"
 
 
-def test_read_tir_refuses_mf61_and_bad_values(tmp_path: Path, shipped: MagicFormulaCoefficients) -> None:
-    path = tmp_path / "mf61.tir"
+def test_read_tir_refuses_other_mf6_files_an_mf52_set_called_mf61_and_bad_values(
+        tmp_path: Path, shipped: MagicFormulaCoefficients) -> None:
+    path = tmp_path / "mf62.tir"
+    write_tir(shipped, path, fittyp=62)
+    with pytest.raises(ParameterError, match=re.escape(f"{path}: MODEL.FITTYP: FITTYP 62 is not a Magic Formula")):
+        read_tir(path)
+    path = tmp_path / "mf61.tir"       # MF 6.1 reads its own sections (test_tyres_mf61.py): an MF 5.2 set lacks them
     write_tir(shipped, path, fittyp=61)
-    with pytest.raises(ParameterError, match="MODEL.FITTYP"):
+    with pytest.raises(ParameterError, match=re.escape(f"{path}: OPERATING_CONDITIONS.INFLPRES: missing")):
         read_tir(path)
     bad = tmp_path / "bad.tir"
     write_tir(shipped, bad)

@@ -1,4 +1,4 @@
-"""Axle tyre models: linear (000 eq. 11–12, 24, 29), brush / Fiala (001 §1.2), Magic Formula 5.2,
+"""Axle tyre models: linear (000 eq. 11–12, 24, 29), brush / Fiala (001 §1.2), Magic Formula 5.2 and 6.1,
 and the constant-coefficient B, C, D, E Magic Formula.
 
 Every model implements :class:`AxleTyre` (base.py): ``lateral(alpha, F_z, gamma) -> (F_y, M_z)``
@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 from ...params.vehicle import VehicleParams
 from .base import AxleTyre
 from .brush import BrushAxleTyre
 from .linear import LinearAxleTyre
 from .simple_magic_formula import SimpleMagicFormulaAxleTyre
+from .magic_formula_61 import MagicFormula61AxleTyre, MagicFormula61Coefficients
 from .magic_formula import (MagicFormulaAxleTyre, MagicFormulaCoefficients, load_magic_formula,
                             load_tyre_coefficients, read_tir)
 
@@ -36,7 +38,8 @@ def make_axle_tyres(vehicle: VehicleParams, config_dir: Path, stiffness_scale: t
       common ``pneumatic_trail``.
     * ``brush``: :class:`BrushAxleTyre` with the axle's cornering and camber stiffness,
       ``friction_coefficient`` and ``contact_half_length``.
-    * ``magic_formula``: :class:`MagicFormulaAxleTyre` (two tyres per axle) on both axles, from
+    * ``magic_formula``: :class:`MagicFormulaAxleTyre` (MF 5.2) or :class:`MagicFormula61AxleTyre`
+      (MF 6.1: a FITTYP 61 .tir), two tyres per axle, on both axles, from
       ``tyres.magic_formula_file`` (YAML, or a ``.tir`` file) resolved against ``config_dir``.
       The tyre then comes entirely from its coefficients: the vehicle's cornering and camber
       stiffness, friction coefficient, contact half-length and pneumatic trail are NOT used
@@ -61,8 +64,8 @@ def make_axle_tyres(vehicle: VehicleParams, config_dir: Path, stiffness_scale: t
                               tyres.contact_half_length, tyres.rear_camber_stiffness))
     if tyres.model == "magic_formula":
         coefficients = load_tyre_coefficients(magic_formula_path(vehicle, config_dir))
-        return (MagicFormulaAxleTyre(_stiffness_scaled(coefficients, front_scale)),
-                MagicFormulaAxleTyre(_stiffness_scaled(coefficients, rear_scale)))
+        return (magic_formula_axle_tyre(_stiffness_scaled(coefficients, front_scale)),
+                magic_formula_axle_tyre(_stiffness_scaled(coefficients, rear_scale)))
     if tyres.model == "simple_magic_formula":
         if tyres.front_simple_magic_formula is None or tyres.rear_simple_magic_formula is None:
             raise ValueError("tyre model simple_magic_formula needs tyres.front_simple_magic_formula and "
@@ -75,7 +78,15 @@ def make_axle_tyres(vehicle: VehicleParams, config_dir: Path, stiffness_scale: t
     raise ValueError(f"unknown tyre model {tyres.model!r}")
 
 
-def _stiffness_scaled(coefficients: MagicFormulaCoefficients, scale: float) -> MagicFormulaCoefficients:
+def magic_formula_axle_tyre(coefficients: MagicFormulaCoefficients | MagicFormula61Coefficients,
+                            ) -> MagicFormulaAxleTyre | MagicFormula61AxleTyre:
+    """The axle tyre of a coefficient set: MF 6.1 for :class:`MagicFormula61Coefficients`, else MF 5.2."""
+    if isinstance(coefficients, MagicFormula61Coefficients):
+        return MagicFormula61AxleTyre(coefficients)
+    return MagicFormulaAxleTyre(coefficients)
+
+
+def _stiffness_scaled(coefficients: Any, scale: float) -> Any:
     """The coefficients with the cornering stiffness scale LKY times ``scale`` (the same object at 1)."""
     if scale == 1.0:
         return coefficients
@@ -84,7 +95,8 @@ def _stiffness_scaled(coefficients: MagicFormulaCoefficients, scale: float) -> M
 
 
 __all__ = [
-    "AxleTyre", "BrushAxleTyre", "LinearAxleTyre", "MagicFormulaAxleTyre", "MagicFormulaCoefficients",
+    "AxleTyre", "BrushAxleTyre", "LinearAxleTyre", "MagicFormula61AxleTyre", "MagicFormula61Coefficients",
+    "MagicFormulaAxleTyre", "MagicFormulaCoefficients", "magic_formula_axle_tyre",
     "SimpleMagicFormulaAxleTyre",
     "load_magic_formula", "load_tyre_coefficients", "magic_formula_path", "make_axle_tyres", "read_tir",
 ]

@@ -186,27 +186,35 @@ class MagicFormulaCoefficients:
     aligning: MagicFormulaAligning = section(MagicFormulaAligning, "[ALIGNING_COEFFICIENTS]")
 
     def __post_init__(self) -> None:
-        if self.scaling is None:  # an absent scaling section means all factors 1
-            object.__setattr__(self, "scaling", MagicFormulaScaling())
+        if self.scaling is None:  # an absent scaling section means all factors 1 (of this set's scaling class)
+            scaling_class = next(f.metadata["cls"] for f in fields(self) if f.name == "scaling")
+            object.__setattr__(self, "scaling", scaling_class())
 
 
-def load_magic_formula(path: str | Path) -> MagicFormulaCoefficients:
-    """Read and validate a Magic Formula coefficient YAML file (format ``eps_sim/magic_formula/1``).
+def load_magic_formula(path: str | Path) -> Any:
+    """Read and validate a Magic Formula coefficient YAML file: format ``eps_sim/magic_formula/1``
+    (MF 5.2, :class:`MagicFormulaCoefficients`; the default without a ``format``) or
+    ``eps_sim/magic_formula_61/1`` (MF 6.1, magic_formula_61.MagicFormula61Coefficients).
 
     Raises :class:`ParameterError` naming the file, the key and the reason for a missing,
     unknown, non-numeric, non-finite or impossible value (e.g. FNOMIN <= 0, PDY1 = 0, PKY1 >= 0).
     """
+    from .magic_formula_61 import MAGIC_FORMULA_61_FORMAT, MagicFormula61Coefficients
     data = read_yaml(path)
+    coefficients_class: type = MagicFormulaCoefficients
     if isinstance(data, dict) and "format" in data:
         data = dict(data)
         tag = data.pop("format")
-        if tag != MAGIC_FORMULA_FORMAT:
-            raise ParameterError(path, "format", f"expected {MAGIC_FORMULA_FORMAT!r} (got {tag!r})")
-    return load_section(MagicFormulaCoefficients, data, path)
+        if tag == MAGIC_FORMULA_61_FORMAT:
+            coefficients_class = MagicFormula61Coefficients
+        elif tag != MAGIC_FORMULA_FORMAT:
+            raise ParameterError(path, "format", f"expected {MAGIC_FORMULA_FORMAT!r} or {MAGIC_FORMULA_61_FORMAT!r} "
+                                                 f"(got {tag!r})")
+    return load_section(coefficients_class, data, path)
 
 
 #: .tir section -> (our section field, its dataclass).
-_TIR_SECTIONS: dict[str, tuple[str, type]] = {
+TIR_SECTIONS: dict[str, tuple[str, type]] = {
     "DIMENSION": ("dimension", MagicFormulaDimension),
     "VERTICAL": ("vertical", MagicFormulaVertical),
     "SCALING_COEFFICIENTS": ("scaling", MagicFormulaScaling),
@@ -224,13 +232,15 @@ def _tir_value(raw: str) -> float | str:
         return value
 
 
-def read_tir(path: str | Path) -> MagicFormulaCoefficients:
-    """Read the MF 5.2 pure-lateral coefficients from a text .tir property file (MF 5.2 / PAC2002).
+def read_tir(path: str | Path) -> Any:
+    """Read the pure-lateral coefficients from a text .tir property file: MF 5.2 / PAC2002
+    (:class:`MagicFormulaCoefficients`), or MF 6.1 for FITTYP 61 (its [OPERATING_CONDITIONS] too:
+    eps_sim.models.tyres.magic_formula_61.MagicFormula61Coefficients).
 
     Keeps the names this model uses from [DIMENSION], [VERTICAL], [SCALING_COEFFICIENTS],
     [LATERAL_COEFFICIENTS] and [ALIGNING_COEFFICIENTS] and ignores every other entry (longitudinal,
     combined slip, relaxation, ...). Values are validated as by :func:`load_magic_formula`; error
-    keys read ``SECTION.NAME``. An MF 6.x file (FITTYP 61/62) is refused: its equations differ.
+    keys read ``SECTION.NAME``. Another MF 6.x file (FITTYP 62 ...) is refused: its equations differ.
     """
     p = Path(path)
     try:
@@ -253,14 +263,19 @@ def read_tir(path: str | Path) -> MagicFormulaCoefficients:
         name, _, rhs = stripped.partition("=")
         entries.setdefault(current, {})[name.strip().upper()] = _tir_value(rhs.split("$", 1)[0])
     fittyp = entries.get("MODEL", {}).get("FITTYP")
-    if isinstance(fittyp, float) and fittyp >= 60:
-        raise ParameterError(p, "MODEL.FITTYP", f"MF 6.x file (FITTYP {fittyp:g}); this reader implements MF 5.2")
+    coefficients_class, sections = MagicFormulaCoefficients, TIR_SECTIONS
+    if isinstance(fittyp, float) and fittyp == 61:
+        from .magic_formula_61 import TIR_SECTIONS_61, MagicFormula61Coefficients
+        coefficients_class, sections = MagicFormula61Coefficients, TIR_SECTIONS_61
+    elif isinstance(fittyp, float) and fittyp >= 60:
+        raise ParameterError(p, "MODEL.FITTYP", f"FITTYP {fittyp:g} is not a Magic Formula this reader implements "
+                                                f"(MF 5.2, and MF 6.1: FITTYP 61)")
     built: dict[str, Any] = {}
-    for tir_section, (field_name, cls) in _TIR_SECTIONS.items():
+    for tir_section, (field_name, cls) in sections.items():
         names = {f.name for f in fields(cls)}
         values = {k: v for k, v in entries.get(tir_section, {}).items() if k in names}
         built[field_name] = load_section(cls, values, p, f"{tir_section}.")
-    return MagicFormulaCoefficients(name=p.stem, source=f"read from {p.name}", **built)
+    return coefficients_class(name=p.stem, source=f"read from {p.name}", **built)
 
 
 def load_tyre_coefficients(path: str | Path) -> MagicFormulaCoefficients:
