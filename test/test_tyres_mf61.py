@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -154,6 +155,21 @@ def test_an_mf61_file_without_one_of_its_coefficients_is_one_error(tmp_path: Pat
     with pytest.raises(ParameterError, match=f"{key}: missing") as caught:
         read_tir(path)
     assert caught.value.key == key and str(path) in str(caught.value)
+
+
+def test_a_coefficient_given_twice_in_its_section_is_one_error_naming_both_lines(tmp_path: Path) -> None:
+    """A section repeated further down (or a line pasted twice) would leave the reader to pick one value."""
+    text = TIR.read_text()
+    path = tmp_path / "twice.tir"
+    path.write_text(text + "[LATERAL_COEFFICIENTS]\nPKY1                     = -20.0\n")
+    first = next(i for i, line in enumerate(text.splitlines(), start=1) if line.startswith("PKY1 "))
+    last = len(text.splitlines()) + 2
+    with pytest.raises(ParameterError, match=re.escape(f"{path}: LATERAL_COEFFICIENTS.PKY1: given twice "
+                                                       f"(lines {first} and {last})")):
+        read_tir(path)
+    elsewhere = tmp_path / "elsewhere.tir"     # the same name in another section is another entry
+    elsewhere.write_text(text + "[USER_NOTES]\nPKY1                     = -20.0\n")
+    assert read_tir(elsewhere).lateral == read_tir(TIR).lateral
 
 
 def test_an_mf62_file_is_refused_naming_fittyp(tmp_path: Path) -> None:

@@ -251,7 +251,8 @@ def read_tir(path: str | Path) -> Any:
         raise ParameterError(p, "<file>", f"cannot read: {exc.strerror or exc}") from None
     entries: dict[str, dict[str, float | str]] = {}
     current = ""
-    for line in lines:
+    first_line: dict[tuple[str, str], int] = {}   # (section, name) -> the line that gave it
+    for number, line in enumerate(lines, start=1):
         stripped = line.strip()
         if not stripped or stripped[0] in "!$":
             continue
@@ -261,7 +262,12 @@ def read_tir(path: str | Path) -> Any:
         if "=" not in stripped:
             continue  # table rows such as [SHAPE]
         name, _, rhs = stripped.partition("=")
-        entries.setdefault(current, {})[name.strip().upper()] = _tir_value(rhs.split("$", 1)[0])
+        name = name.strip().upper()
+        if (current, name) in first_line:   # which of the two counts is not for the reader to guess
+            raise ParameterError(p, f"{current}.{name}" if current else name,
+                                 f"given twice (lines {first_line[current, name]} and {number})")
+        first_line[current, name] = number
+        entries.setdefault(current, {})[name] = _tir_value(rhs.split("$", 1)[0])
     fittyp = entries.get("MODEL", {}).get("FITTYP")
     coefficients_class, sections = MagicFormulaCoefficients, TIR_SECTIONS
     if isinstance(fittyp, float) and fittyp == 61:
