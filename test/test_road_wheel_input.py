@@ -164,3 +164,52 @@ def test_simple_magic_formula_tyres_at_small_slip_give_the_linear_bicycle_of_the
     k_us = body.mass / l * (b / cf - a / cr)
     gain = run["vehicle.r"][-1] / run["plant.road_wheel_angle"][-1]
     assert gain == pytest.approx(u / (l + k_us * u * u), rel=2e-3)
+
+
+def _frequency_response(tmp_path, dt: float, frequency: float = 1.0) -> tuple[complex, complex, complex, complex]:
+    """(r/delta, a_y/delta) of the linear bicycle at ``frequency`` from a run's samples (a least-squares
+    sine fit over the last 6 s of 12), and the textbook's continuous H(j omega) of each."""
+    data = yaml.safe_load(SCENARIO.read_text())
+    data["vehicle"] = str(DATA.parents[1] / "config" / "vehicles" / "seed000_luo2020.yaml")
+    data.update(controller="none", timing={"dt": dt, "duration": 12.0}, model={"dof": "bicycle", "linear": True})
+    data["driver"].pop("rate_limit")
+    data["driver"]["manoeuvre"] = {"type": "sine", "amplitude": 0.01, "frequency": frequency, "start_time": 0.0}
+    path = tmp_path / f"sine_{dt}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    scenario = load_scenario(path)
+    run = BatchEngine(scenario).run()
+    kept = run.time >= 6.0
+    omega_t = 2.0 * np.pi * frequency * run.time[kept]
+    basis = np.column_stack([np.sin(omega_t), np.cos(omega_t), np.ones(kept.sum())])
+
+    def phasor(signal):
+        sine, cosine, _ = np.linalg.lstsq(basis, run[signal][kept], rcond=None)[0]
+        return sine + 1j * cosine
+    delta = phasor("plant.road_wheel_angle")
+    car = scenario.vehicle
+    m, i_z = car.body.mass, car.body.yaw_inertia
+    a, b = car.body.cg_to_front_axle, car.body.cg_to_rear_axle
+    cf, cr, u = car.tyres.front_cornering_stiffness, car.tyres.rear_cornering_stiffness, 22.222
+    matrix = np.array([[-(cf + cr) / (m * u), -u - (a * cf - b * cr) / (m * u)],
+                       [-(a * cf - b * cr) / (i_z * u), -(a * a * cf + b * b * cr) / (i_z * u)]])
+    s = 2j * np.pi * frequency
+    v, r = np.linalg.solve(s * np.eye(2) - matrix, np.array([cf / m, a * cf / i_z]))
+    return phasor("vehicle.r") / delta, phasor("vehicle.a_y") / delta, r, s * v + u * r
+
+
+def test_the_exchange_delays_the_yaw_rate_half_a_step_and_a_ys_error_is_first_order_in_dt(tmp_path):
+    """docs/MODEL.md §8.2: the body holds the plant's delta of step k-1 over its step k (ZOH): its states
+    lag the recorded delta by half a step (r: gain exact, phase -omega dt/2), while a_y's direct term
+    C_f delta / m is the held delta_{k-1} at t_k, a full step: the two delays mix, and a_y/delta errs in
+    gain and phase by amounts proportional to dt (+0.35 %, -0.25 deg at 1 Hz and 1 ms)."""
+    errors = {}
+    for dt in (0.001, 0.0005):
+        r_measured, a_y_measured, r_exact, a_y_exact = _frequency_response(tmp_path, dt)
+        half_step = -np.degrees(np.pi * dt)           # -omega dt / 2 at 1 Hz, in degrees
+        assert abs(r_measured / r_exact) == pytest.approx(1.0, abs=1e-5)
+        assert np.degrees(np.angle(r_measured / r_exact)) == pytest.approx(half_step, abs=0.002)
+        errors[dt] = (abs(a_y_measured / a_y_exact) - 1.0, np.degrees(np.angle(a_y_measured / a_y_exact)))
+    gain, phase = errors[0.001]
+    assert 0.003 < gain < 0.004 and -0.27 < phase < -0.23
+    assert errors[0.001][0] / errors[0.0005][0] == pytest.approx(2.0, rel=0.02)   # first order in dt
+    assert errors[0.001][1] / errors[0.0005][1] == pytest.approx(2.0, rel=0.02)
