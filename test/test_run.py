@@ -78,6 +78,26 @@ def test_bag_holds_exactly_one_message_per_topic_per_step(step_runs):
         assert stamps == [k * scenario.timing.dt_ns for k in range(n)], topic
 
 
+def test_the_bags_custom_data_holds_the_scenario_the_vehicle_and_the_version(step_runs):
+    """README (Bags): custom_data holds the scenario, the vehicle parameters and the eps_sim version --
+    read back from metadata.yaml as any rosbag2 tool reads it, each equal to its source."""
+    import json
+
+    import yaml
+
+    import eps_sim
+    from eps_sim.params.schema import to_plain
+    scenario, runs, _ = step_runs
+    custom = yaml.safe_load((runs[0] / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert custom["eps_sim_version"] == eps_sim.__version__
+    assert custom["scenario"] == (DATA / "short_step.yaml").read_text(encoding="utf-8")
+    assert Path(custom["scenario_file"]) == scenario.path
+    as_text = lambda plain: json.dumps(plain, sort_keys=True)       # noqa: E731 - NaN (no anti-roll bar) == NaN
+    assert as_text(json.loads(custom["vehicle"])) == as_text(to_plain(scenario.vehicle))
+    assert custom["controller"] == scenario.controller_path.read_text(encoding="utf-8")
+    assert int(custom["dt_ns"]) == scenario.timing.dt_ns
+
+
 def test_two_runs_give_identical_bags(step_runs):
     _, runs, _ = step_runs
     a, b = by_topic(runs[0] / "bag"), by_topic(runs[1] / "bag")  # raw bytes: our encoders zero the padding

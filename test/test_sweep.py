@@ -225,6 +225,21 @@ def test_a_scheduler_that_is_not_there_is_one_line(tmp_path):
     assert time.monotonic() - started < 8.0
 
 
+def test_dask_scheduler_address_is_the_default_scheduler(tmp_path):
+    """README: `--scheduler ADDRESS` or DASK_SCHEDULER_ADDRESS. With only the variable set, the sweep goes to
+    that address (nothing listens there: the one line names it); with the variable empty it runs here."""
+    import os
+    env = dict(os.environ, DASK_SCHEDULER_ADDRESS="tcp://127.0.0.1:9")
+    spec = write_spec(tmp_path, LHS)
+    done = run_python_m("eps_sim.cli", "sweep", spec, "--out", tmp_path / "out", "--scheduler-timeout", "0.5",
+                        env=env, timeout=120)
+    assert done.returncode == 2 and done.stderr.startswith("eps-sim sweep: error: --scheduler tcp://127.0.0.1:9: ")
+    env["DASK_SCHEDULER_ADDRESS"] = ""
+    done = run_python_m("eps_sim.cli", "sweep", spec, "--out", tmp_path / "here", "--quiet", env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert len(rows(tmp_path / "here" / "results.csv")) == 5
+
+
 @pytest.mark.parametrize("value", ["0", "-1", "nan", "soon"])
 def test_a_scheduler_timeout_that_is_not_a_positive_number_is_refused(tmp_path, value):
     done = sweep(write_spec(tmp_path, LHS), "--out", tmp_path / "out", "--scheduler-timeout", value)
