@@ -147,6 +147,24 @@ def test_brush_axle_equals_two_half_tyres(brush: BrushAxleTyre, alpha: float) ->
     assert brush.lateral(alpha, FZ_BRUSH) == pytest.approx((2 * fy_half, 2 * mz_half), rel=1e-12)
 
 
+def test_brush_on_arrays_of_variants_is_the_float_form_element_by_element() -> None:
+    """One statement for floats and arrays (eps_sim.batch.variants): each regime (adhesion, partial and
+    full sliding, sideways, backwards, a lifted axle, camber alone saturating) in one array call."""
+    from eps_sim.models.ops import ARRAY
+    tyres = BrushAxleTyre(C_BRUSH, MU_BRUSH, A_BRUSH, 30000.0)
+    on_arrays = BrushAxleTyre(C_BRUSH, MU_BRUSH, A_BRUSH, 30000.0)
+    on_arrays._ops = ARRAY        # what array_copy does to the tyre of a sweep's variants
+    cases = [(alpha, load, camber) for alpha in (0.0, 1e-4, -0.05, 0.15, ALPHA_SLIDE, -0.5, 1.2, math.pi / 2,
+                                                 -math.pi / 2, 2.0, -2.5, math.pi)
+             for load in (FZ_BRUSH, 800.0, 0.0, -250.0) for camber in (0.0, -0.04, 1.0)]
+    alphas, loads, cambers = (np.array(column) for column in zip(*cases))
+    fy, mz = on_arrays.lateral(alphas, loads, cambers)
+    for i, case in enumerate(cases):
+        expected = tyres.lateral(*case)
+        assert (fy[i], mz[i]) == pytest.approx(expected, rel=1e-12, abs=1e-9), case   # np.tan may round apart
+    assert np.count_nonzero(np.abs(fy) == MU_BRUSH * loads.clip(0.0)) > 40    # full sliding was among them
+
+
 # ---------------------------------------------------------------------------- magic formula
 
 

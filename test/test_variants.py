@@ -37,11 +37,19 @@ def assert_same_trajectory(got, expected):
                              "vehicle.steering.motor_torque_constant": (0.03, 0.05, 0.07)}),
     ("torque_sine", {"vehicle.steering.column_damping": (0.05, 0.2, 0.5), "driver.speed.value": (10.0, 20.0, 30.0),
                      "driver.manoeuvre.amplitude": (1.0, 2.0, 3.0)}),
+    # nonlinear bodies (RK4) on brush tyres, from the linear range into full sliding (alpha_f up to 0.68 rad)
+    ("brush_bicycle", {"vehicle.tyres.friction_coefficient": (0.3, 0.6, 1.0), "driver.manoeuvre.amplitude": (0.5, 2.0, 3.0)}),
+    ("brush_roll3dof", {"vehicle.tyres.friction_coefficient": (1.0, 0.6, 0.3), "vehicle.body.mass": (1200.0, 1500.0, 1800.0),
+                        "driver.manoeuvre.amplitude": (0.5, 2.0, -3.0)}),
+    ("analysis_swd.yaml", {"vehicle.tyres.friction_coefficient": (0.5, 0.7, 0.9)}),
 ])
 def test_each_variant_of_an_array_run_is_its_single_run(scenario, overrides, tmp_path):
-    """Linear 3-DOF and bicycle bodies, angle and torque mode, the assist law with every term, a chirp (the
-    shipped one's 0.1-3 Hz sweep in 3 s instead of 24, in a 5 s run: before, in and after the sweep):
-    three variants each, every signal against the variant run alone in the batch engine."""
+    """Linear 3-DOF and bicycle bodies, nonlinear ones on brush tyres, angle and torque mode, the assist law
+    with every term, a chirp (the shipped one's 0.1-3 Hz sweep in 3 s instead of 24, in a 5 s run: before,
+    in and after the sweep), a sine with dwell: three variants each, every signal against the variant run alone in the batch engine."""
+    if scenario.startswith("brush_"):
+        scenario = write_variant(SCENARIOS / "step_steer.yaml", tmp_path, timing={"duration": 3.0}, model={
+            "dof": scenario.removeprefix("brush_"), "linear": False, "tyre_model": "brush"})
     if scenario == "torque_sine":   # torque mode: the driver's hands put a 0.5 Hz sine on the handwheel
         scenario = write_variant(SCENARIOS / "stability_release_assist.yaml", tmp_path, driver={
             "manoeuvre": {"type": "sine", "amplitude": 2.0, "frequency": 0.5, "start_time": 0.5}})
@@ -75,14 +83,19 @@ def test_an_array_run_records_the_signals_asked_for_into_a_given_buffer():
 
 
 @pytest.mark.parametrize("scenario, overrides, reason", [
-    # the brush tyre's branch on the slip angle: one truth value per variant
-    ("stability_release_manual_brush.yaml", {"vehicle.steering.torsion_bar_stiffness": (100.0, 130.0)},
-     "truth value of an array"),
+    # the Magic Formula tyre's branches (lifted axle, |alpha| >= pi/2) on the slip angle: a truth value per variant
+    ("magic_formula_step", {"vehicle.steering.torsion_bar_stiffness": (100.0, 130.0)}, "truth value of an array"),
+    # the path-following driver reads the car's yaw through the pose's quaternion (parts/frames.py, on floats)
+    ("iso3888_1_double_lane_change.yaml", {"vehicle.tyres.friction_coefficient": (0.5, 0.9)},
+     "only 0-dimensional arrays can be converted to Python scalars"),
     # the step's timing differs between the variants: the manoeuvre branches on it
     ("step_steer.yaml", {"driver.manoeuvre.start_time": (0.5, 1.0)}, "truth value of an array"),
 ])
-def test_what_an_array_run_cannot_do_is_refused_by_name(scenario, overrides, reason):
+def test_what_an_array_run_cannot_do_is_refused_by_name(scenario, overrides, reason, tmp_path):
     name, values = next(iter(overrides.items()))
+    if scenario == "magic_formula_step":
+        scenario = write_variant(SCENARIOS / "step_steer.yaml", tmp_path, timing={"duration": 2.0},
+                                 model={"dof": "roll3dof", "linear": False, "tyre_model": "magic_formula"})
     scenarios = [load_scenario(SCENARIOS / scenario, {name: value}) for value in values]
     with pytest.raises(NotVectorisable, match=reason):
         VariantEngine(scenarios).run()
@@ -197,12 +210,14 @@ def test_the_exact_derivatives_of_the_dual_operations():
 
     def f(z):
         x, y, w = z
-        return [DUAL.atan2(y, x) * w, DUAL.cos(x * y) - DUAL.sin(w) / x, DUAL.tanh(w - y) + 2.0 - x, 5.0]
+        return [DUAL.atan2(y, x) * w, DUAL.cos(x * y) - DUAL.sin(w) / x, DUAL.tanh(w - y) + 2.0 - x, 5.0,
+                DUAL.tan(x * w)]
     x, y, w = point
     expected = [
         [-y / (x * x + y * y) * w, x / (x * x + y * y) * w, math.atan2(y, x)],
         [-math.sin(x * y) * y + math.sin(w) / (x * x), -math.sin(x * y) * x, -math.cos(w) / x],
         [-1.0, -(1.0 - math.tanh(w - y) ** 2), 1.0 - math.tanh(w - y) ** 2],
         [0.0, 0.0, 0.0],
+        [w / math.cos(x * w) ** 2, 0.0, x / math.cos(x * w) ** 2],
     ]
     assert np.allclose(jacobian(f, point), expected, rtol=1e-14, atol=1e-15)

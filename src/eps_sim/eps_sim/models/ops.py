@@ -32,6 +32,7 @@ class ScalarOps(_Operations):
 
     cos = staticmethod(math.cos)
     sin = staticmethod(math.sin)
+    tan = staticmethod(math.tan)
     tanh = staticmethod(math.tanh)
     atan2 = staticmethod(math.atan2)
 
@@ -105,6 +106,7 @@ class ArrayOps(_Operations):
 
     cos = staticmethod(np.cos)
     sin = staticmethod(np.sin)
+    tan = staticmethod(np.tan)
     tanh = staticmethod(np.tanh)
     atan2 = staticmethod(np.arctan2)
     where = staticmethod(np.where)
@@ -227,6 +229,12 @@ class DualOps(ScalarOps):
     def sin(x: Any) -> Any:
         x = Dual._of(x)
         return Dual(math.sin(x.value), math.cos(x.value) * x.slope)
+
+    @staticmethod
+    def tan(x: Any) -> Any:
+        x = Dual._of(x)
+        t = math.tan(x.value)
+        return Dual(t, (1.0 + t * t) * x.slope)
 
     @staticmethod
     def tanh(x: Any) -> Any:

@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import math
 
+from ..inline import scalar_inlined
+from ..ops import SCALAR
 from .base import HALF_PI
 
 _MINUS_HALF_PI = -HALF_PI
@@ -41,7 +43,7 @@ class BrushAxleTyre:
     """Brush-model axle tyre: saturating F_y and M_z, load-dependent through theta = C/(3 mu F_z)."""
 
     __slots__ = ("_cornering_stiffness", "_friction_coefficient", "_contact_half_length",
-                 "_camber_stiffness", "_stiffness_over_3mu", "_camber_slip_per_rad")
+                 "_camber_stiffness", "_stiffness_over_3mu", "_camber_slip_per_rad", "_ops")
 
     def __init__(self, cornering_stiffness: float, friction_coefficient: float, contact_half_length: float,
                  camber_stiffness: float = 0.0) -> None:
@@ -63,23 +65,27 @@ class BrushAxleTyre:
         self._stiffness_over_3mu = self._cornering_stiffness / (3.0 * self._friction_coefficient)
         # sigma_eff = tan(alpha) + (C_gamma / C_alpha) gamma
         self._camber_slip_per_rad = self._camber_stiffness / self._cornering_stiffness
+        self._ops = SCALAR  # floats; an array copy of the tyre (eps_sim.batch.variants) has ARRAY
 
+    @scalar_inlined
     def lateral(self, slip_angle: float, vertical_load: float, camber: float = 0.0) -> tuple[float, float]:
-        """(F_y, M_z) of the axle at ``slip_angle`` (rad), axle ``vertical_load`` (N), ``camber`` (rad)."""
-        if vertical_load <= 0.0:  # lifted axle (also avoids theta = C/(3 mu * 0))
-            return 0.0, 0.0
-        sliding_force = self._friction_coefficient * vertical_load  # mu F_z
-        # |alpha| >= pi/2, as two comparisons (no call): sideways / backwards, full sliding (NaN falls through)
-        if slip_angle >= HALF_PI or slip_angle <= _MINUS_HALF_PI:
-            sine = math.sin(slip_angle)
-            return (math.copysign(sliding_force, sine) if sine != 0.0 else 0.0), 0.0
-        slip = math.tan(slip_angle)  # sigma = tan(alpha)
-        effective_slip = slip + self._camber_slip_per_rad * camber  # sigma_eff
-        theta = self._stiffness_over_3mu / vertical_load  # theta = C / (3 mu F_z)
-        z = theta * effective_slip
+        """(F_y, M_z) of the axle at ``slip_angle`` (rad), axle ``vertical_load`` (N), ``camber`` (rad).
+
+        One expression for every regime (floats, or arrays of variants through ``ops``): z = theta sigma_eff
+        held to [-1, 1] gives full sliding, F_y = mu F_z sign(z) and M_z = 0, from the partial-sliding
+        formulas themselves (3 - 3|z| + z^2 = 1 and 1 - |z| = 0 at |z| = 1); a wheel moving sideways or
+        backwards (|alpha| >= pi/2) is z = sign(sin alpha) with no moment; a lifted axle (F_z <= 0) has
+        no force (NaN stays NaN)."""
+        ops = self._ops
+        lifted = vertical_load <= 0.0
+        sliding_force = ops.where(lifted, 0.0, self._friction_coefficient * vertical_load)  # mu F_z
+        theta = self._stiffness_over_3mu / ops.where(lifted, 1.0, vertical_load)  # C / (3 mu F_z)
+        sideways = (slip_angle >= HALF_PI) | (slip_angle <= _MINUS_HALF_PI)      # |alpha| >= pi/2
+        slip = ops.where(sideways, 0.0, ops.tan(slip_angle))  # sigma = tan(alpha)
+        z = ops.clip(ops.where(sideways, ops.where(ops.sin(slip_angle) > 0.0, 1.0,
+                                                   ops.where(ops.sin(slip_angle) < 0.0, -1.0, 0.0)),
+                               theta * (slip + self._camber_slip_per_rad * camber)), -1.0, 1.0)  # theta sigma_eff
         abs_z = abs(z)
-        if abs_z >= 1.0:  # full sliding
-            return math.copysign(sliding_force, effective_slip), 0.0
         lateral_force = sliding_force * z * (3.0 - 3.0 * abs_z + z * z)  # mu F_z (3z - 3z|z| + z^3)
         adhesion = 1.0 - abs_z
         aligning_moment = (-sliding_force * self._contact_half_length * theta * slip

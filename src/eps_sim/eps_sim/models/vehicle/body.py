@@ -394,10 +394,10 @@ class VehicleBody:
         self.understeer_angle = delta - self._l * new[1] * inv_u
 
     def _step_nonlinear_bicycle(self, delta: float, speed: float) -> None:
-        if speed != self._selected_speed:
+        ops = self._ops
+        if ops.changed(speed, self._selected_speed):
             self._select_speed(speed)
         p = self._model
-        ops = self._ops
 
         def rates(s: float, x: Sequence[float]) -> list[float]:   # [v', r', psi'] (psi' = r)
             v_dot, r_dot = bicycle_rates(x[0], x[1], delta, speed, p, ops)[:2]  # type: ignore[arg-type]
@@ -419,10 +419,10 @@ class VehicleBody:
         self._set_outputs(delta, speed, a_y, alpha_f, alpha_r, fyf, mzf, fyr, mzr)
 
     def _step_nonlinear_roll3dof(self, delta: float, speed: float) -> None:
-        if speed != self._selected_speed:
+        ops = self._ops
+        if ops.changed(speed, self._selected_speed):
             self._select_speed(speed)
         p = self._model
-        ops = self._ops
 
         def rates(s: float, x: Sequence[float]) -> list[float]:   # [v', r', phi', phi'', psi'] (psi' = r)
             v_dot, r_dot, phi_dot, phi_ddot = roll3dof_rates(x[0], x[1], x[2], x[3], delta, speed, p, ops)[:4]  # type: ignore[arg-type]
