@@ -287,6 +287,20 @@ def test_scientific_notation_is_a_number_in_every_yaml_file(tmp_path):
     assert "mass: 1e3\n" in copy.read_text() and load_vehicle(copy).body.mass == 1000.0
 
 
+@pytest.mark.parametrize("tag", ["eps_sim/controller/1", "eps_sim/vehicle/2", None, 1])
+def test_a_vehicle_file_of_another_format_is_refused(tmp_path, tag):
+    vehicle = read_yaml(paths.config_dir() / "vehicles" / "seed000_luo2020.yaml")
+    vehicle["format"] = tag
+    car = tmp_path / "car.yaml"
+    car.write_text(yaml.safe_dump(vehicle))
+    with pytest.raises(ParameterError, match=rf"^{re.escape(str(car))}: format: must be 'eps_sim/vehicle/1' "
+                                             rf"\(got {re.escape(repr(tag))}\)$"):
+        load_vehicle(car)
+    del vehicle["format"]                          # optional, as in the other files
+    car.write_text(yaml.safe_dump(vehicle))
+    assert load_vehicle(car).body.mass == read_yaml(paths.config_dir() / "vehicles" / "seed000_luo2020.yaml")["body"]["mass"]["value"]
+
+
 def test_a_duration_that_is_not_a_whole_number_of_steps_is_refused(tmp_path):
     bad = write_variant(paths.resolve(SCENARIO), tmp_path, timing={"duration": 1.0005})
     batch_refuses(bad, f"{bad}: timing.duration: 1.0005 s is not a whole number of steps of timing.dt = 0.001 s "

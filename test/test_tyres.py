@@ -283,6 +283,22 @@ def test_mf_lifted_axle_and_tyre_count(shipped: MagicFormulaCoefficients) -> Non
         MagicFormulaAxleTyre(shipped, tyres_per_axle=0)
 
 
+def test_mf_on_arrays_of_variants_is_the_float_form_element_by_element(shipped: MagicFormulaCoefficients) -> None:
+    """One statement for floats and arrays (eps_sim.batch.variants): small and large slip past the
+    peak, both signs, camber, light to three times nominal loads, a lifted axle, in one array call."""
+    from eps_sim.models.ops import ARRAY
+    tyre = MagicFormulaAxleTyre(shipped)
+    on_arrays = MagicFormulaAxleTyre(shipped)
+    on_arrays._ops = ARRAY        # what array_copy does to the tyre of a sweep's variants
+    cases = [(alpha, load, camber) for alpha in (0.0, 1e-4, -0.03, 0.12, -0.4, 1.2, math.pi / 2, -3.0)
+             for load in (9000.0, 2500.0, 30000.0, 0.0, -100.0) for camber in (0.0, 0.04, -0.3)]
+    alphas, loads, cambers = (np.array(column) for column in zip(*cases))
+    fy, mz = on_arrays.lateral(alphas, loads, cambers)
+    for i, case in enumerate(cases):
+        assert (fy[i], mz[i]) == pytest.approx(tyre.lateral(*case), rel=1e-12, abs=1e-9), case
+    assert np.all(fy[loads <= 0.0] == 0.0) and np.all(mz[loads <= 0.0] == 0.0)
+
+
 # -------------------------------------------------------------------- coefficient file errors
 
 

@@ -42,14 +42,19 @@ def assert_same_trajectory(got, expected):
     ("brush_roll3dof", {"vehicle.tyres.friction_coefficient": (1.0, 0.6, 0.3), "vehicle.body.mass": (1200.0, 1500.0, 1800.0),
                         "driver.manoeuvre.amplitude": (0.5, 2.0, -3.0)}),
     ("analysis_swd.yaml", {"vehicle.tyres.friction_coefficient": (0.5, 0.7, 0.9)}),
+    # ... and on Magic Formula 5.2 tyres (config/tyres/passenger_205_55r16.yaml), past the force peak
+    ("magic_formula_bicycle", {"vehicle.body.mass": (1200.0, 1500.0, 1800.0), "driver.manoeuvre.amplitude": (0.5, 2.0, 3.0)}),
+    ("magic_formula_roll3dof", {"vehicle.steering.torsion_bar_stiffness": (80.0, 115.0, 200.0),
+                                "driver.manoeuvre.amplitude": (0.5, -2.0, 3.0)}),
 ])
 def test_each_variant_of_an_array_run_is_its_single_run(scenario, overrides, tmp_path):
-    """Linear 3-DOF and bicycle bodies, nonlinear ones on brush tyres, angle and torque mode, the assist law
+    """Linear 3-DOF and bicycle bodies, nonlinear ones on brush and Magic Formula tyres, angle and torque mode, the assist law
     with every term, a chirp (the shipped one's 0.1-3 Hz sweep in 3 s instead of 24, in a 5 s run: before,
     in and after the sweep), a sine with dwell: three variants each, every signal against the variant run alone in the batch engine."""
-    if scenario.startswith("brush_"):
+    if scenario.startswith(("brush_", "magic_formula_")):   # a nonlinear body on these tyres
+        tyre_model, dof = scenario.rsplit("_", 1)
         scenario = write_variant(SCENARIOS / "step_steer.yaml", tmp_path, timing={"duration": 3.0}, model={
-            "dof": scenario.removeprefix("brush_"), "linear": False, "tyre_model": "brush"})
+            "dof": dof, "linear": False, "tyre_model": tyre_model})
     if scenario == "torque_sine":   # torque mode: the driver's hands put a 0.5 Hz sine on the handwheel
         scenario = write_variant(SCENARIOS / "stability_release_assist.yaml", tmp_path, driver={
             "manoeuvre": {"type": "sine", "amplitude": 2.0, "frequency": 0.5, "start_time": 0.5}})
@@ -83,19 +88,14 @@ def test_an_array_run_records_the_signals_asked_for_into_a_given_buffer():
 
 
 @pytest.mark.parametrize("scenario, overrides, reason", [
-    # the Magic Formula tyre's branches (lifted axle, |alpha| >= pi/2) on the slip angle: a truth value per variant
-    ("magic_formula_step", {"vehicle.steering.torsion_bar_stiffness": (100.0, 130.0)}, "truth value of an array"),
     # the path-following driver reads the car's yaw through the pose's quaternion (parts/frames.py, on floats)
     ("iso3888_1_double_lane_change.yaml", {"vehicle.tyres.friction_coefficient": (0.5, 0.9)},
      "only 0-dimensional arrays can be converted to Python scalars"),
     # the step's timing differs between the variants: the manoeuvre branches on it
     ("step_steer.yaml", {"driver.manoeuvre.start_time": (0.5, 1.0)}, "truth value of an array"),
 ])
-def test_what_an_array_run_cannot_do_is_refused_by_name(scenario, overrides, reason, tmp_path):
+def test_what_an_array_run_cannot_do_is_refused_by_name(scenario, overrides, reason):
     name, values = next(iter(overrides.items()))
-    if scenario == "magic_formula_step":
-        scenario = write_variant(SCENARIOS / "step_steer.yaml", tmp_path, timing={"duration": 2.0},
-                                 model={"dof": "roll3dof", "linear": False, "tyre_model": "magic_formula"})
     scenarios = [load_scenario(SCENARIOS / scenario, {name: value}) for value in values]
     with pytest.raises(NotVectorisable, match=reason):
         VariantEngine(scenarios).run()

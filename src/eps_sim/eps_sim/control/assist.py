@@ -213,7 +213,7 @@ def inertia_compensation_violation(params: AssistParams, steering: SteeringParam
     inertia = params.inertia_compensation
     if params.mode != "assist" or inertia is None or not inertia.gain > 0.0:
         return None
-    reflected = steering.column_inertia + steering.motor_gear_ratio ** 2 * steering.motor_inertia
+    reflected = steering.column_inertia + steering.motor_gear_ratio * steering.motor_gear_ratio * steering.motor_inertia
     if inertia.gain < reflected:
         return None
     return (f"{inertia.gain:g} kg*m^2 must be below the column's inertia J_c + G_a^2 J_m ({reflected:g} kg*m^2): "

@@ -34,6 +34,8 @@ class ScalarOps(_Operations):
     sin = staticmethod(math.sin)
     tan = staticmethod(math.tan)
     tanh = staticmethod(math.tanh)
+    atan = staticmethod(math.atan)
+    sqrt = staticmethod(math.sqrt)
     atan2 = staticmethod(math.atan2)
 
     @staticmethod
@@ -108,6 +110,8 @@ class ArrayOps(_Operations):
     sin = staticmethod(np.sin)
     tan = staticmethod(np.tan)
     tanh = staticmethod(np.tanh)
+    atan = staticmethod(np.arctan)
+    sqrt = staticmethod(np.sqrt)
     atan2 = staticmethod(np.arctan2)
     where = staticmethod(np.where)
 
@@ -241,6 +245,17 @@ class DualOps(ScalarOps):
         x = Dual._of(x)
         t = math.tanh(x.value)
         return Dual(t, (1.0 - t * t) * x.slope)
+
+    @staticmethod
+    def atan(x: Any) -> Any:
+        x = Dual._of(x)
+        return Dual(math.atan(x.value), x.slope / (1.0 + x.value * x.value))
+
+    @staticmethod
+    def sqrt(x: Any) -> Any:
+        x = Dual._of(x)
+        root = math.sqrt(x.value)
+        return Dual(root, 0.5 * x.slope / root)
 
     @staticmethod
     def atan2(y: Any, x: Any) -> Any:

@@ -248,6 +248,8 @@ class VehicleParams:
 
 
 MAGIC_FORMULA_KEY = "tyres.magic_formula_file"
+#: The ``format`` tag of a vehicle file (optional; another value is refused).
+VEHICLE_FORMAT = "eps_sim/vehicle/1"
 
 
 def load_vehicle(path: str | Path) -> VehicleParams:
@@ -263,6 +265,9 @@ def load_vehicle(path: str | Path) -> VehicleParams:
 def vehicle_from_mapping(data: Any, origin: Path | str = "<mapping>") -> VehicleParams:
     """Build a vehicle from the data of a vehicle file named ``origin`` (tests, parameter overrides)."""
     if isinstance(data, dict):
+        file_format = data.get("format", VEHICLE_FORMAT)
+        if file_format != VEHICLE_FORMAT:
+            raise ParameterError(origin, "format", f"must be {VEHICLE_FORMAT!r} (got {file_format!r})")
         data = {k: v for k, v in data.items() if k != "format"}
     vehicle = _vehicle_section(data, origin)
     return with_magic_formula_file(vehicle, Path(origin), required=vehicle.tyres.model == "magic_formula")
@@ -290,6 +295,6 @@ def with_magic_formula_file(vehicle: VehicleParams, origin: Path, *, required: b
 
 __all__ = [
     "TYRE_MODELS", "SimpleMagicFormulaParams", "AxleTyreParams", "BodyParams", "ParameterError", "RollKinematicsParams", "RollParams",
-    "SteeringParams", "SuspensionParams", "VehicleParams", "load_vehicle", "vehicle_from_mapping",
+    "SteeringParams", "SuspensionParams", "VEHICLE_FORMAT", "VehicleParams", "load_vehicle", "vehicle_from_mapping",
     "with_magic_formula_file",
 ]

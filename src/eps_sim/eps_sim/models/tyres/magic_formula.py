@@ -55,6 +55,8 @@ from typing import Any
 from ...params.errors import ParameterError
 from ...params.schema import load_section, quantity, section, text
 from ...params.yamlfile import read_yaml
+from ..inline import scalar_inlined
+from ..ops import SCALAR
 
 #: The ``format`` tag of a Magic Formula coefficient YAML file.
 MAGIC_FORMULA_FORMAT = "eps_sim/magic_formula/1"
@@ -363,13 +365,19 @@ class MagicFormulaAxleTyre:
         self._dr_dfz = alg.QDZ7 * scale.LRES * residual_scale
         self._dr_gamma = alg.QDZ8 * residual_scale
         self._dr_gamma_dfz = alg.QDZ9 * residual_scale
+        self._ops = SCALAR  # floats; an array copy of the tyre (eps_sim.batch.variants) has ARRAY
 
+    @scalar_inlined
     def lateral(self, slip_angle: float, vertical_load: float, camber: float = 0.0) -> tuple[float, float]:
-        """(F_y, M_z) of the axle; eps_sim signs in and out (module docstring)."""
-        if vertical_load <= 0.0:  # lifted axle
-            return 0.0, 0.0
-        atan = math.atan
-        fz = vertical_load * self._per_tyre
+        """(F_y, M_z) of the axle; eps_sim signs in and out (module docstring).
+
+        Floats, or arrays of variants through ``ops`` (eps_sim.batch.variants): the limits E <= 1 and
+        the lifted axle (F_z <= 0: no force) are ``ops.where``; a quotient whose divisor is 0 (B_y at
+        D_y = 0, S_Vy / K_y at K_y = 0) is 0."""
+        ops = self._ops
+        atan = ops.atan
+        lifted = vertical_load <= 0.0
+        fz = ops.where(lifted, 0.0, vertical_load * self._per_tyre)
         alpha = -slip_angle  # alpha_iso
         dfz = (fz - self._nominal_load) * self._inv_nominal_load
         # --- lateral force F_y0 (4.E19–4.E29), gamma_iso = -camber
@@ -377,19 +385,19 @@ class MagicFormulaAxleTyre:
         shift_h = self._shy_0 + self._shy_dfz * dfz + self._shy_gamma * gamma_y  # S_Hy
         alpha_y = alpha + shift_h
         peak = (self._mu_0 + self._mu_dfz * dfz) * (1.0 - self._mu_gamma2 * gamma_y * gamma_y) * fz  # D_y
-        sign_alpha_y = 1.0 if alpha_y > 0.0 else (-1.0 if alpha_y < 0.0 else 0.0)
+        sign_alpha_y = ops.where(alpha_y > 0.0, 1.0, ops.where(alpha_y < 0.0, -1.0, 0.0))
         curvature = ((self._ey_0 + self._ey_dfz * dfz)
                      * (1.0 - (self._ey_sign + self._ey_sign_gamma * gamma_y) * sign_alpha_y))  # E_y
-        if curvature > 1.0:
-            curvature = 1.0
-        stiffness = (self._ky_peak * math.sin(2.0 * atan(fz * self._ky_inv_load))
+        curvature = ops.where(curvature > 1.0, 1.0, curvature)  # E_y <= 1
+        stiffness = (self._ky_peak * ops.sin(2.0 * atan(fz * self._ky_inv_load))
                      * (1.0 - self._ky_gamma * abs(gamma_y)))  # K_y
         shape_times_peak = self._cy * peak
-        stiffness_factor = stiffness / shape_times_peak if shape_times_peak != 0.0 else 0.0  # B_y
+        stiffness_factor = ops.where(shape_times_peak != 0.0,  # B_y = K_y / (C_y D_y)
+                                     stiffness / ops.where(shape_times_peak != 0.0, shape_times_peak, 1.0), 0.0)
         shift_v = fz * (self._svy_0 + self._svy_dfz * dfz
                         + (self._svy_gamma + self._svy_gamma_dfz * dfz) * gamma_y)  # S_Vy
         x = stiffness_factor * alpha_y
-        force = peak * math.sin(self._cy * atan(x - curvature * (x - atan(x)))) + shift_v  # F_y0
+        force = peak * ops.sin(self._cy * atan(x - curvature * (x - atan(x)))) + shift_v  # F_y0
         # --- aligning moment M_z0 (4.E31–4.E49)
         gamma_z = -camber * self._gamma_z_scale
         alpha_t = alpha + self._sht_0 + self._sht_dfz * dfz + (self._sht_gamma + self._sht_gamma_dfz * dfz) * gamma_z
@@ -399,19 +407,19 @@ class MagicFormulaAxleTyre:
                    * (1.0 + (self._dt_gamma + self._dt_gamma2 * gamma_z) * gamma_z))  # D_t
         trail_e = ((self._et_0 + (self._et_dfz + self._et_dfz2 * dfz) * dfz)
                    * (1.0 + (self._et_sign + self._et_sign_gamma * gamma_z) * atan(trail_b * self._ct * alpha_t)))
-        if trail_e > 1.0:
-            trail_e = 1.0
-        cos_alpha = math.cos(alpha)
+        trail_e = ops.where(trail_e > 1.0, 1.0, trail_e)  # E_t <= 1
+        cos_alpha = ops.cos(alpha)
         xt = trail_b * alpha_t
-        trail = trail_d * math.cos(self._ct * atan(xt - trail_e * (xt - atan(xt)))) * cos_alpha  # t
-        alpha_r = alpha_y + (shift_v / stiffness if stiffness != 0.0 else 0.0)  # alpha + S_Hy + S_Vy/K_y
+        trail = trail_d * ops.cos(self._ct * atan(xt - trail_e * (xt - atan(xt)))) * cos_alpha  # t
+        alpha_r = alpha_y + ops.where(stiffness != 0.0,  # alpha + S_Hy + S_Vy/K_y
+                                      shift_v / ops.where(stiffness != 0.0, stiffness, 1.0), 0.0)
         residual_b = self._br_0 + self._br_bycy * stiffness_factor * self._cy  # B_r
         residual_d = fz * (self._dr_0 + self._dr_dfz * dfz
                            + (self._dr_gamma + self._dr_gamma_dfz * dfz) * gamma_z)  # D_r
         u = residual_b * alpha_r
-        residual = residual_d * cos_alpha / math.sqrt(1.0 + u * u)  # D_r cos(atan(B_r alpha_r)) cos(alpha)
+        residual = residual_d * cos_alpha / ops.sqrt(1.0 + u * u)  # D_r cos(atan(B_r alpha_r)) cos(alpha)
         moment = residual - trail * force  # M_z0 = -t F_y0 + M_zr
-        count = self._count
+        count = ops.where(lifted, 0.0, self._count)
         return count * force, count * moment
 
     def cornering_stiffness(self, vertical_load: float) -> float:
