@@ -7,12 +7,14 @@ domain with localhost discovery; they fail at start, so they need no peers.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from rclpy.parameter import Parameter
@@ -409,6 +411,53 @@ def test_a_value_a_model_refuses_during_a_batch_run_is_one_line(tmp_path, monkey
     assert capsys.readouterr().err == (f"eps-sim: error: {paths.resolve(SCENARIO)}: the run stopped: VehicleBody "
                                        "needs a longitudinal speed >= 0.1 m/s (got 0.02)\n")
     assert not (tmp_path / "out").exists()
+
+
+def a_car_with(tmp_path: Path, section: str, key: str, value: float) -> Path:
+    """The default scenario, 1.2 s, on a copy of its car with one value changed."""
+    vehicle = read_yaml(paths.config_dir() / "vehicles" / "seed000_luo2020.yaml")
+    vehicle[section][key]["value"] = value
+    car = tmp_path / "car.yaml"
+    car.write_text(yaml.safe_dump(vehicle))
+    path = write_variant(paths.resolve(SCENARIO), tmp_path, file_name="scenario.yaml", timing={"duration": 1.2})
+    data = read_yaml(path)
+    data["vehicle"] = str(car)
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+DIVERGED = ("the run diverged: vehicle.x is not finite from t = 0.001 s (step 1) on; a parameter or input beyond "
+            "the model's range, or a dt too large for it")
+
+
+def test_a_run_whose_state_stops_being_finite_raises_naming_the_signal_and_step(tmp_path):
+    """g = 1e300 m/s^2 passes the checks (> 0) but overflows the loads at the first step: the run is
+    not a trajectory of NaN that reads as done, it is Diverged, with the run up to there attached."""
+    from eps_sim.batch.engine import BatchEngine, Diverged
+    with pytest.raises(Diverged, match=f"^{re.escape(DIVERGED)}$") as raised:
+        BatchEngine(load_scenario(a_car_with(tmp_path, "body", "gravity", 1e300))).run()
+    trajectory = raised.value.trajectory
+    assert (raised.value.signal, raised.value.step, raised.value.time_s) == ("vehicle.x", 1, 0.001)
+    assert len(trajectory.time) == 1201 and np.isfinite(trajectory["vehicle.r"][0])
+    assert np.isnan(trajectory["vehicle.r"][1:]).all()
+    BatchEngine(load_scenario(a_car_with(tmp_path, "body", "gravity", 9.81))).run()   # the same car, sane: runs
+
+
+def test_eps_sim_batch_of_a_diverging_run_keeps_the_run_and_says_where_in_one_line(tmp_path):
+    scenario_file = a_car_with(tmp_path, "body", "gravity", 1e300)
+    out = tmp_path / "out"
+    assert_one_line(eps_sim("batch", str(scenario_file), "--out", str(out)),
+                    f"eps-sim: error: {scenario_file}: {DIVERGED} (the run is in {out / 'trajectory.npz'})")
+    assert json.loads((out / "run.json").read_text())["diverged"] == {"signal": "vehicle.x", "step": 1, "time_s": 0.001}
+    with np.load(out / "trajectory.npz") as saved:
+        assert saved["time"].shape == (1201,) and np.isnan(saved["vehicle__r"][1:]).all()
+
+
+def test_a_gear_ratio_too_large_for_a_float_squared_is_one_line_not_a_traceback(tmp_path):
+    """G_a = 1e300 (> 0, accepted) once raised OverflowError in G_a ** 2 past the CLI."""
+    proc = eps_sim("batch", str(a_car_with(tmp_path, "steering", "motor_gear_ratio", 1e300)), "--out", str(tmp_path / "out"))
+    assert "Traceback" not in proc.stderr and proc.returncode == 2, proc.stderr
+    assert [x for x in proc.stderr.splitlines() if x.strip()][0].startswith("eps-sim: error: "), proc.stderr
 
 
 def test_the_version_and_every_commands_exit_statuses_are_in_the_help():

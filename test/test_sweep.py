@@ -322,12 +322,12 @@ def test_a_variant_whose_analysis_reads_an_unrecorded_signal_is_run_alone(tmp_pa
 
 
 def test_variants_an_array_run_cannot_take_are_run_alone_with_the_same_rows(tmp_path):
-    """Brush tyres (nonlinear, a branch per slip angle) are not run as arrays: the task runs its variants
-    one by one; a refused value among them is its row's status, as always."""
+    """The path-following driver (the car's yaw through the pose's quaternion, on floats) is not run as
+    arrays: the task runs its variants one by one; a refused value among them is its row's status, as always."""
     from eps_sim.sweep import run as sweep_run
-    path = tmp_path / "brush.yaml"
+    path = tmp_path / "lane_change.yaml"
     path.write_text(f"""format: eps_sim/sweep/1
-scenario: {REPO / "config" / "scenarios" / "stability_release_manual_brush.yaml"}
+scenario: {REPO / "config" / "scenarios" / "iso3888_1_double_lane_change.yaml"}
 duration: 0.5
 parameters:
   vehicle.steering.torsion_bar_stiffness: {{values: [-1.0, {', '.join(str(80.0 + i) for i in range(49))}]}}
@@ -336,10 +336,40 @@ sampling: {{method: grid}}
     spec = load_spec(path)
     base = str(sweep_run.base_scenario(spec, tmp_path))
     variants = spec.variants()
-    got = sweep_run.run_chunk(base, list(enumerate(variants)), spec.metrics)
+    how: dict[str, int] = {}
+    got = sweep_run.run_chunk(base, list(enumerate(variants)), spec.metrics, how)
     assert got[0][1].startswith("invalid: ") and {status for _, status, _ in got[1:]} == {"ok"}
+    ways = {way.split(" (")[0]: n for way, n in how.items()}   # (a worker's first variant runs alone, to learn)
+    assert set(ways) <= {"alone: the first of a worker", "alone: not as arrays"} and sum(ways.values()) == 49, how
+    assert ways["alone: not as arrays"] >= 48, how
     for i in (1, 25, 49):
         assert got[i][1:] == run_variant(base, variants[i], spec.metrics)
+
+
+def test_a_variant_that_diverges_in_an_array_run_is_a_failed_row_naming_the_step(tmp_path, monkeypatch):
+    """A value the parameter checks let through but the model cannot carry (g = 1e300 m/s^2: the loads
+    overflow at the first step) diverges within the array run; its row says so, run alone for the step,
+    and the other variants of the run are their single runs' rows."""
+    from eps_sim.sweep import run as sweep_run
+    path = tmp_path / "gravity.yaml"
+    path.write_text(f"""format: eps_sim/sweep/1
+scenario: {SCENARIO}
+duration: 1.5
+parameters:
+  vehicle.body.gravity: {{values: [9.81, 1.0e+300, 9.7, 9.9]}}
+sampling: {{method: grid}}
+""", encoding="utf-8")
+    monkeypatch.setattr(sweep_run, "FEWEST_PER_RUN", 2)
+    spec = load_spec(path)
+    base = str(sweep_run.base_scenario(spec, tmp_path))
+    variants = spec.variants()
+    how: dict[str, int] = {}
+    got = sweep_run.run_chunk(base, list(enumerate(variants)), spec.metrics, how)
+    assert got[1][1] == ("failed: Diverged: the run diverged: vehicle.x is not finite from t = 0.001 s (step 1) on; "
+                         "a parameter or input beyond the model's range, or a dt too large for it") and got[1][2] == {}
+    assert how["alone: its state diverged in the array run"] == 1 and how["as arrays"] >= 2, how
+    for i in (0, 2, 3):
+        assert got[i][1] == "ok" and got[i][1:] == run_variant(base, variants[i], spec.metrics)
 
 
 def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):

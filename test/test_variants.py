@@ -42,6 +42,8 @@ def assert_same_trajectory(got, expected):
     ("brush_roll3dof", {"vehicle.tyres.friction_coefficient": (1.0, 0.6, 0.3), "vehicle.body.mass": (1200.0, 1500.0, 1800.0),
                         "driver.manoeuvre.amplitude": (0.5, 2.0, -3.0)}),
     ("analysis_swd.yaml", {"vehicle.tyres.friction_coefficient": (0.5, 0.7, 0.9)}),
+    # g enters the roll rows of the ZOH matrices, not the output rows: the matrices per variant, the rows shared
+    ("step_steer.yaml", {"vehicle.body.gravity": (9.7, 9.81, 9.9)}),
     # ... and on Magic Formula 5.2 tyres (config/tyres/passenger_205_55r16.yaml), past the force peak
     ("magic_formula_bicycle", {"vehicle.body.mass": (1200.0, 1500.0, 1800.0), "driver.manoeuvre.amplitude": (0.5, 2.0, 3.0)}),
     ("magic_formula_roll3dof", {"vehicle.steering.torsion_bar_stiffness": (80.0, 115.0, 200.0),

@@ -71,7 +71,7 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
-    from .batch.engine import run_batch
+    from .batch.engine import Diverged, run_batch
     from .outdir import check_out_dir
     from .scenario import load_scenario
     scenario = load_scenario(_scenario_path(args.scenario))
@@ -83,6 +83,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
         traj = run_batch(scenario, Path(args.out))
     except ParameterError:
         raise                                      # bad input found building the run (e.g. initial.steady_state)
+    except Diverged as exc:                        # written whole (run.json says where), then one line
+        raise CliError(f"{scenario.path}: {exc} (the run is in {Path(args.out) / 'trajectory.npz'})") from None
     except (ValueError, ArithmeticError) as exc:   # a model refusing a value the run reached (e.g. a speed)
         raise CliError(f"{scenario.path}: the run stopped: {' '.join(str(exc).split())}") from None
     print(f"{scenario.name}: {len(traj.time) - 1} steps of {scenario.timing.dt * 1e3:g} ms "
@@ -156,7 +158,8 @@ def _report(line: str, stream) -> None:
 
 
 #: What a command's exit status means when its --help says nothing more particular.
-GENERIC_EXIT_STATUSES = ("exit status: 0 done, 2 bad input (a file, key or option: one line names it), "
+GENERIC_EXIT_STATUSES = ("exit status: 0 done, 2 bad input (a file, key or option: one line names it) or a "
+                         "run that stopped (a diverged state, a value a model refused: one line says where), "
                          "130 interrupted (Ctrl-C)")
 
 

@@ -100,6 +100,38 @@ class Trajectory:
         return cls(scenario=str(path), dt=float(t[1] - t[0]) if len(t) > 1 else 0.0, time=t, signals=signals)
 
 
+class Diverged(ArithmeticError):
+    """A run whose state is no longer finite (NaN or inf): the first signal that went, and when.
+    ``trajectory`` holds the whole run, the steps before it included."""
+
+    def __init__(self, signal: str, step: int, time_s: float, trajectory: Trajectory) -> None:
+        super().__init__(f"the run diverged: {signal} is not finite from t = {time_s:.6g} s (step {step}) on; "
+                         f"a parameter or input beyond the model's range, or a dt too large for it")
+        self.signal, self.step, self.time_s, self.trajectory = signal, step, time_s, trajectory
+
+
+def first_divergence(trajectory: Trajectory) -> tuple[str, int] | None:
+    """(signal, step) of the first value that is not finite in a signal that was finite at step 0
+    (signals with nothing to say, such as the handwheel torque of an angle-mode driver, are NaN
+    throughout), the first such signal in log order at that step; None if there is none."""
+    first: tuple[int, str] | None = None
+    for name, values in trajectory.signals.items():
+        if not math.isfinite(values[0]):
+            continue
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size and (first is None or bad[0] < first[0]):
+            first = (int(bad[0]), name)
+    return None if first is None else (first[1], first[0])
+
+
+def check_finite(trajectory: Trajectory, states: Any) -> Trajectory:
+    """``trajectory``, or :class:`Diverged` if a value of the final ``states`` is not finite."""
+    if all(math.isfinite(x) for x in states):
+        return trajectory
+    signal, step = first_divergence(trajectory) or ("the state", len(trajectory.time) - 1)
+    raise Diverged(signal, step, float(trajectory.time[step]), trajectory)
+
+
 #: The steady-state initialiser (scenario ``initial: {steady_state: true}``): sim time it may take at
 #: most [s], and when a step counts as steady: no state moved by more than SETTLED_TOLERANCE relative
 #: (absolute below 1) for SETTLED_STEPS steps in a row -- a few ulps: a slow mode that still moves by
@@ -220,7 +252,8 @@ class BatchEngine:
         wall = time.perf_counter() - t0
         table = np.frombuffer(log, dtype=np.float64).reshape(n + 1, -1)
         signals = {name: table[:, column] for column, name in enumerate(signal_names())}
-        return Trajectory(self.scenario.name, self.scenario.timing.dt, step_times(self.scenario, n), signals, wall)
+        trajectory = Trajectory(self.scenario.name, self.scenario.timing.dt, step_times(self.scenario, n), signals, wall)
+        return check_finite(trajectory, (*plant.column.state, *vehicle.body.state))
 
 
 def step_times(scenario: Scenario, steps: int) -> np.ndarray:
@@ -229,14 +262,23 @@ def step_times(scenario: Scenario, steps: int) -> np.ndarray:
 
 
 def run_batch(scenario: Scenario, out: str | Path | None = None) -> Trajectory:
-    """Run a scenario in the batch engine; with ``out``, write trajectory.npz and summary.json there."""
-    traj = BatchEngine(scenario).run()
+    """Run a scenario in the batch engine; with ``out``, write trajectory.npz and run.json there.
+    A run that diverges writes them too (run.json's ``diverged`` says where), then raises :class:`Diverged`."""
+    diverged = None
+    try:
+        traj = BatchEngine(scenario).run()
+    except Diverged as exc:
+        diverged, traj = exc, exc.trajectory
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         traj.save(out / "trajectory.npz")
-        (out / "run.json").write_text(json.dumps({
-            "scenario": scenario.name, "scenario_file": str(scenario.path), "steps": len(traj.time) - 1,
-            "dt_s": scenario.timing.dt, "wall_time_s": traj.wall_time_s,
-            "real_time_factor": traj.real_time_factor}, indent=2))
+        summary = {"scenario": scenario.name, "scenario_file": str(scenario.path), "steps": len(traj.time) - 1,
+                   "dt_s": scenario.timing.dt, "wall_time_s": traj.wall_time_s,
+                   "real_time_factor": traj.real_time_factor}
+        if diverged is not None:
+            summary["diverged"] = {"signal": diverged.signal, "step": diverged.step, "time_s": diverged.time_s}
+        (out / "run.json").write_text(json.dumps(summary, indent=2))
+    if diverged is not None:
+        raise diverged
     return traj

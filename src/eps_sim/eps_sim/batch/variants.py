@@ -158,13 +158,16 @@ class VariantEngine:
         holders = [output_holder(part, name) for name, part in zip(PARTS, self.parts)]
         self._outputs = [(holder, output) for holder, cls in zip(holders, PART_CLASSES) for output in cls.OUTPUTS]
         self._outputs_names = signal_names()
+        self.diverged: list[int] = []
 
     def run(self, signals: Sequence[str] | None = None, log: np.ndarray | None = None) -> list[Trajectory]:
         """Run every variant; each trajectory holds ``signals`` (``part.output`` names, default
         all of them). ``log`` (optional): a float64 buffer of shape (signals, V, steps + 1) to log
         into (the trajectories are views of it, each signal of a variant contiguous: its analysis
         reads it several times), e.g. the last run's, whose memory is already mapped (a fresh one
-        costs a page fault per 4 KiB on its first write)."""
+        costs a page fault per 4 KiB on its first write). Afterwards ``diverged`` lists the variants
+        whose final state is not finite (NaN or inf; their run alone raises
+        :class:`~eps_sim.batch.engine.Diverged`, naming the step)."""
         scenario = self.scenarios[0]
         n = scenario.timing.steps
         count = len(self.scenarios)
@@ -204,6 +207,11 @@ class VariantEngine:
                 raise
             raise NotVectorisable(f"{type(exc).__name__}: {exc}") from exc
         wall = (time.perf_counter() - started) / count
+        _, _, plant, vehicle = parts
+        finite = np.ones(count, dtype=bool)
+        for value in (*plant.column.state, *vehicle.body.state):
+            finite &= np.isfinite(value)
+        self.diverged = [int(v) for v in np.flatnonzero(~finite)]
         t = step_times(scenario, n)
         return [Trajectory(s.name, s.timing.dt, t, {name: log[i, v] for i, name in enumerate(wanted)}, wall)
                 for v, s in enumerate(self.scenarios)]

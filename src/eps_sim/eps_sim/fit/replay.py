@@ -22,7 +22,7 @@ from typing import Mapping
 import numpy as np
 import yaml
 
-from ..batch.engine import BatchEngine, Trajectory
+from ..batch.engine import BatchEngine, Diverged, Trajectory
 from ..models import MINIMUM_SPEED
 from ..parts import ControllerPart, ReplayedCommand
 from ..scenario import InitialState, Scenario, load_scenario
@@ -80,7 +80,10 @@ class SegmentReplay:
     def run(self, base: Scenario) -> Trajectory:
         scenario = self.scenario(base)
         controller = ControllerPart if self.currents is None else partial(ReplayedCommand, currents=self.currents)
-        return BatchEngine(scenario, controller_part=controller).run(self.segment.steps)
+        try:
+            return BatchEngine(scenario, controller_part=controller).run(self.segment.steps)
+        except Diverged as exc:   # the fit's cost of a diverging candidate (solve.train_residuals)
+            return exc.trajectory
 
 
 def _leading(values: np.ndarray, lead: int) -> np.ndarray:

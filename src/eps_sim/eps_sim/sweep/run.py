@@ -225,7 +225,12 @@ def _run_group(group: list, metrics: Optional[tuple[str, ...]], how: dict[str, i
         _count(how, f"alone: not as arrays ({str(exc).splitlines()[0][:200]})", len(group))
         return [(i, *_run_alone(scenario, metrics)) for i, scenario in group]
     rows = []
-    for (i, scenario), trajectory in zip(group, trajectories):
+    diverged = set(engine.diverged)
+    for v, ((i, scenario), trajectory) in enumerate(zip(group, trajectories)):
+        if v in diverged:      # run alone, its Diverged names the signal and step: the row's status
+            rows.append((i, *_run_alone(scenario, metrics)))
+            _count(how, "alone: its state diverged in the array run")
+            continue
         try:
             rows.append((i, "ok", _metrics_of(trajectory, scenario, metrics)))
             _count(how, "as arrays")

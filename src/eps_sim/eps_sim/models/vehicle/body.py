@@ -382,7 +382,8 @@ class VehicleBody:
             self.phi, self.phi_dot = new[2], new[3]
         self.speed = self.speed_signal = speed
         self.road_wheel_angle = delta
-        rows = _per_variant(self._output_rows).reshape((len(LINEAR_OUTPUTS), n + 1) + variants)
+        rows = _per_variant(self._output_rows)   # its own variant axis: shared while the ZOH matrices differ
+        rows = rows.reshape((len(LINEAR_OUTPUTS), n + 1) + rows.shape[1:])
         outputs = np.einsum(_PRODUCT, rows, _stacked((*new, delta)))   # the rows over [state, delta]
         self.a_y, self.alpha_f, self.alpha_r, fyf, mzf, fyr, mzr = outputs
         self.F_yf = fyf
