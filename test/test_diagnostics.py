@@ -23,7 +23,7 @@ def test_rejection_values_name_topic_and_kind_and_sum_them():
     assert rejection_values({}) == {"rejected": "0"}
 
 
-def monitor(ros_node):
+def monitor(ros_node, qos=None):
     """Every DiagnosticStatus on /diagnostics by node name (``<node>: lockstep``)."""
     from rclpy.qos import QoSProfile
     seen = defaultdict(list)
@@ -32,7 +32,7 @@ def monitor(ros_node):
         for status in array.status:
             seen[status.name.removesuffix(": lockstep")].append(
                 (status.level, status.message, {kv.key: kv.value for kv in status.values}, status.hardware_id))
-    ros_node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_array, QoSProfile(depth=100))
+    ros_node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_array, qos or QoSProfile(depth=100))
     return seen
 
 
@@ -101,3 +101,31 @@ def test_a_rejected_input_is_a_warning_naming_topic_and_kind(ros_context, ros_no
     assert int(values.get("rejected/steering/joint_states/invalid", 0)) >= 1, sorted(values.items())
     assert values["rejected"] == values["rejected/steering/joint_states/invalid"], sorted(values.items())
 
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_namespaced_runs_statuses_carry_the_namespace_on_the_absolute_topic(ros_context, ros_node, ros_executor,
+                                                                              tmp_path):
+    """README: only /diagnostics stays absolute, and the status names carry the namespace
+    (``car1/sim_clock: lockstep``): a monitor at the root sees every node of a /car1 run so named."""
+    import subprocess
+    import sys
+
+    from eps_sim.lockstep import protocol
+    seen = monitor(ros_node, protocol.qos_lockstep_reader())   # transient local: a late match gets the last ones
+    ros_executor.add_node(ros_node)
+    # 30 s simulated: several seconds of wall time, statuses of each node after the monitor matched
+    variant = write_variant(DATA / "short_step.yaml", tmp_path, timing=dict(duration=30.0))
+    proc = subprocess.Popen([sys.executable, "-m", "eps_sim.cli", "-q", "run", str(variant), "--out",
+                             str(tmp_path / "run"), "--namespace", "/car1", "--wall-timeout", "100"],
+                            env=domain_env(ros_context.get_domain_id()), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < deadline:
+        ros_executor.spin_once(timeout_sec=0.1)
+    output = proc.communicate(timeout=30)[0]
+    assert proc.returncode == 0, output
+    assert {f"car1/{name}" for name in NODES} <= set(seen), sorted(seen)
+    assert not set(NODES) & set(seen), sorted(seen)          # no status without the namespace
+    assert any(message.startswith("step ") for _, message, _, _ in seen["car1/vehicle_body"]), seen["car1/vehicle_body"]
