@@ -208,3 +208,46 @@ def test_a_car_on_the_mf61_tyre_steers_as_the_linear_bicycle_of_its_cornering_st
     k_us = body.mass / l * (b / front - a / rear)
     gain = (yaw_rate[0.002] - yaw_rate[-0.002]) / 0.004
     assert gain == pytest.approx(u / (l + k_us * u * u), rel=2e-3)
+
+
+def test_on_arrays_of_variants_the_tyre_is_its_float_form_element_by_element() -> None:
+    """One statement for floats and arrays (eps_sim.batch.variants): small and large slip past the peak,
+    both signs, camber (F'_y at gamma = 0 evaluated again) and none (the shortcut), light to four times
+    nominal loads, a lifted axle, in one array call."""
+    import numpy as np
+
+    from eps_sim.models.ops import ARRAY
+    tyre = MagicFormula61AxleTyre(read_tir(TIR))
+    on_arrays = MagicFormula61AxleTyre(read_tir(TIR))
+    on_arrays._ops = ARRAY        # what array_copy does to the tyre of a sweep's variants
+    for cambers in ((0.0,), (0.0, 0.04, -0.3)):
+        cases = [(alpha, load, camber) for alpha in (0.0, 1e-4, -0.03, 0.12, -0.4, 1.2, -1.5)
+                 for load in (9000.0, 2500.0, 30000.0, 0.0, -100.0) for camber in cambers]
+        alphas, loads, camber_values = (np.array(column) for column in zip(*cases))
+        fy, mz = on_arrays.lateral(alphas, loads, camber_values)
+        for i, case in enumerate(cases):
+            assert (fy[i], mz[i]) == pytest.approx(tyre.lateral(*case), rel=1e-12, abs=1e-9), case
+        assert np.all(fy[loads <= 0.0] == 0.0) and np.all(mz[loads <= 0.0] == 0.0)
+
+
+def test_a_sweep_of_cars_on_the_mf61_tyre_runs_as_arrays_each_variant_its_single_run(tmp_path: Path) -> None:
+    import numpy as np
+
+    from eps_sim.batch.variants import VariantEngine
+    config = DATA.parents[1] / "config"
+    car = yaml.safe_load((config / "vehicles" / "seed000_luo2020.yaml").read_text())
+    car["tyres"]["magic_formula_file"] = str(TIR)
+    (tmp_path / "car.yaml").write_text(yaml.safe_dump(car, sort_keys=False))
+    data = yaml.safe_load((config / "scenarios" / "step_steer.yaml").read_text())
+    data.update(vehicle=str(tmp_path / "car.yaml"), controller=str(config / "controllers" / "column_eps_default.yaml"),
+                timing={"dt": 0.001, "duration": 3.0}, model={"dof": "roll3dof", "linear": False, "tyre_model": "magic_formula"})
+    (tmp_path / "scenario.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    scenarios = [load_scenario(tmp_path / "scenario.yaml", {"driver.manoeuvre.amplitude": a, "vehicle.body.mass": m})
+                 for a, m in ((0.5, 1200.0), (-2.0, 1500.0), (3.0, 1800.0))]
+    runs = VariantEngine(scenarios).run()
+    for scenario, run in zip(scenarios, runs):
+        single = BatchEngine(scenario).run()
+        for name, values in single.signals.items():
+            scale = float(np.nanmax(np.abs(values), initial=0.0))
+            assert np.allclose(run[name], values, rtol=0.0, atol=1e-12 * scale, equal_nan=True), name
+    assert float(np.max(np.abs(runs[2]["vehicle.alpha_f"]))) > 0.3        # past the force peak

@@ -11,9 +11,9 @@ math.cos...): within 1e-12 relative, tested.
 
 What the array copy cannot run raises on the first step, since numpy refuses to take an array
 of several variants as one truth value (``if x > 0``), as a float (``math.tanh``) or as an index:
-e.g. MF 6.1 tyres, a path-following driver, a speed that changes during the run, RK4 sub-step
-counts that differ (Coulomb friction, the nonlinear bodies), or a manoeuvre whose timing differs
-between the variants. (The nonlinear bodies on brush and MF 5.2 tyres do run as arrays.)
+e.g. a path-following driver, a speed that changes during the run, RK4 sub-step counts that
+differ (Coulomb friction, the nonlinear bodies), or a manoeuvre whose timing differs between the
+variants. (The nonlinear bodies on brush, MF 5.2 and MF 6.1 tyres do run as arrays.)
 :class:`VariantEngine` then reports :class:`NotVectorisable`; the sweep runs those variants one
 by one instead (eps_sim.sweep.run), so the table is the same either way.
 """

@@ -57,6 +57,7 @@ import math
 from dataclasses import dataclass
 
 from ...params.schema import quantity, section
+from ..ops import SCALAR
 from .magic_formula import (TIR_SECTIONS, MagicFormulaAligning, MagicFormulaCoefficients, MagicFormulaLateral,
                             MagicFormulaScaling, _coefficient, _scale)
 
@@ -138,10 +139,6 @@ TIR_SECTIONS_61: dict[str, tuple[str, type]] = {
 }
 
 
-def _sign(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
-
-
 class MagicFormula61AxleTyre:
     """MF 6.1 pure-lateral axle tyre: ``tyres_per_axle`` identical tyres sharing the axle load.
 
@@ -161,6 +158,7 @@ class MagicFormula61AxleTyre:
         operating = coefficients.operating
         self._dpi = (operating.INFLPRES - operating.NOMPRES) / operating.NOMPRES   # dp_i (4.E2b)
         self._lambda_mu_prime = _A_MU * scale.LMUY / (1.0 + (_A_MU - 1.0) * scale.LMUY)  # (4.E8)
+        self._ops = SCALAR  # floats; an array copy of the tyre (eps_sim.batch.variants) has ARRAY
 
     def tyre(self, alpha: float, fz: float, gamma: float) -> dict[str, float]:
         """One tyre in the file's ISO signs (alpha_iso, F_z > 0, gamma_iso): F_y0, M_z and the
@@ -171,46 +169,54 @@ class MagicFormula61AxleTyre:
         """(F_y0, K_ya, mu_y, B_y, C_y, D_y, E_y, alpha_y, S_Hy, S_Vy) of one tyre at gamma* = g (4.E19–4.E30)."""
         c = self.coefficients
         lat, scale = c.lateral, c.scaling
-        atan = math.atan
+        ops = self._ops
+        atan = ops.atan
         nominal = self._nominal_load
         dpi = self._dpi
         lambda_mu = self._lambda_mu_prime
         g2 = g * g
         stiffness = (lat.PKY1 * nominal * (1.0 + lat.PPY1 * dpi) * (1.0 - lat.PKY3 * abs(g))
-                     * math.sin(lat.PKY4 * atan((fz / nominal) / ((lat.PKY2 + lat.PKY5 * g2) * (1.0 + lat.PPY2 * dpi))))
+                     * ops.sin(lat.PKY4 * atan((fz / nominal) / ((lat.PKY2 + lat.PKY5 * g2) * (1.0 + lat.PPY2 * dpi))))
                      * scale.LKY)                                                          # K_ya (4.E25)
         camber_stiffness = fz * (lat.PKY6 + lat.PKY7 * dfz) * (1.0 + lat.PPY5 * dpi) * scale.LKYC   # K_yg0 (4.E30)
         shift_v_camber = fz * (lat.PVY3 + lat.PVY4 * dfz) * g * scale.LKYC * lambda_mu            # S_Vyg (4.E28)
         shift_v = fz * (lat.PVY1 + lat.PVY2 * dfz) * scale.LVY * lambda_mu + shift_v_camber        # S_Vy (4.E29)
+        stiffness_or_1 = ops.where(stiffness != 0.0, stiffness, 1.0)   # a quotient by K_ya = 0 is 0
         shift_h = ((lat.PHY1 + lat.PHY2 * dfz) * scale.LHY
-                   + ((camber_stiffness * g - shift_v_camber) / stiffness if stiffness != 0.0 else 0.0))  # (4.E27)
+                   + ops.where(stiffness != 0.0, (camber_stiffness * g - shift_v_camber) / stiffness_or_1, 0.0))  # (4.E27)
         alpha_y = alpha_star + shift_h                                                       # (4.E20)
         shape = lat.PCY1 * scale.LCY                                                         # C_y (4.E21)
         mu = ((lat.PDY1 + lat.PDY2 * dfz) * (1.0 + lat.PPY3 * dpi + lat.PPY4 * dpi * dpi)
               * (1.0 - lat.PDY3 * g2) * scale.LMUY)                                          # mu_y (4.E23)
         peak = mu * fz                                                                       # D_y (4.E22)
-        curvature = min(1.0, (lat.PEY1 + lat.PEY2 * dfz)
-                        * (1.0 + lat.PEY5 * g2 - (lat.PEY3 + lat.PEY4 * g) * _sign(alpha_y)) * scale.LEY)  # (4.E24)
-        factor = stiffness / (shape * peak) if shape * peak != 0.0 else 0.0                # B_y (4.E26)
+        sign_alpha_y = ops.where(alpha_y > 0.0, 1.0, ops.where(alpha_y < 0.0, -1.0, 0.0))
+        curvature = ((lat.PEY1 + lat.PEY2 * dfz)
+                     * (1.0 + lat.PEY5 * g2 - (lat.PEY3 + lat.PEY4 * g) * sign_alpha_y) * scale.LEY)  # (4.E24)
+        curvature = ops.where(curvature > 1.0, 1.0, curvature)                             # E_y <= 1
+        shape_times_peak = shape * peak
+        factor = ops.where(shape_times_peak != 0.0,                                          # B_y (4.E26)
+                           stiffness / ops.where(shape_times_peak != 0.0, shape_times_peak, 1.0), 0.0)
         x = factor * alpha_y
-        force = peak * math.sin(shape * atan(x - curvature * (x - atan(x)))) + shift_v      # F_y0 (4.E19)
+        force = peak * ops.sin(shape * atan(x - curvature * (x - atan(x)))) + shift_v       # F_y0 (4.E19)
         return force, stiffness, mu, factor, shape, peak, curvature, alpha_y, shift_h, shift_v
 
     def _evaluate(self, alpha: float, fz: float, gamma: float) -> tuple[float, float, float, float, float, float]:
         """(F_y0, M_z, K_ya, mu_y, t, M_zr) of one tyre in ISO signs (module docstring)."""
         c = self.coefficients
         alg, scale = c.aligning, c.scaling
-        atan = math.atan
+        ops = self._ops
+        atan = ops.atan
         nominal = self._nominal_load
         dpi = self._dpi
         dfz = (fz - nominal) / nominal                                                       # (4.E2a)
-        alpha_star = math.tan(alpha)                                                         # (4.E3)
-        gamma_star = math.sin(gamma)                                                         # (4.E4)
+        alpha_star = ops.tan(alpha)                                                          # (4.E3)
+        gamma_star = ops.sin(gamma)                                                          # (4.E4)
         force, stiffness, mu, factor, shape, _, _, _, shift_h, shift_v = \
             self._lateral_force(alpha_star, fz, dfz, gamma_star)
-        uncambered = force if gamma_star == 0.0 else self._lateral_force(alpha_star, fz, dfz, 0.0)[0]  # F'_y (4.E74)
+        uncambered = (self._lateral_force(alpha_star, fz, dfz, 0.0)[0] if ops.changed(gamma_star, 0.0)
+                      else force)                                                            # F'_y (4.E74)
         stiffness_over_friction = scale.LKY / scale.LMUY
-        cos_alpha = math.cos(alpha)
+        cos_alpha = ops.cos(alpha)
         radius = c.dimension.UNLOADED_RADIUS
         # pneumatic trail t (4.E33–4.E44)
         alpha_t = alpha_star + alg.QHZ1 + alg.QHZ2 * dfz + (alg.QHZ3 + alg.QHZ4 * dfz) * gamma_star
@@ -218,12 +224,14 @@ class MagicFormula61AxleTyre:
                    * (1.0 + alg.QBZ4 * gamma + alg.QBZ5 * abs(gamma)) * stiffness_over_friction)   # (A58)
         trail_d = (fz * (radius / nominal) * (alg.QDZ1 + alg.QDZ2 * dfz) * (1.0 - alg.PPZ1 * dpi)
                    * (1.0 + alg.QDZ3 * gamma + alg.QDZ4 * gamma * gamma) * scale.LTR)              # (A60)
-        trail_e = min(1.0, (alg.QEZ1 + alg.QEZ2 * dfz + alg.QEZ3 * dfz * dfz)
-                      * (1.0 + (alg.QEZ4 + alg.QEZ5 * gamma_star) * _TWO_OVER_PI * atan(trail_b * alg.QCZ1 * alpha_t)))
+        trail_e = ((alg.QEZ1 + alg.QEZ2 * dfz + alg.QEZ3 * dfz * dfz)
+                   * (1.0 + (alg.QEZ4 + alg.QEZ5 * gamma_star) * _TWO_OVER_PI * atan(trail_b * alg.QCZ1 * alpha_t)))
+        trail_e = ops.where(trail_e > 1.0, 1.0, trail_e)                                    # E_t <= 1
         xt = trail_b * alpha_t
-        trail = trail_d * math.cos(alg.QCZ1 * atan(xt - trail_e * (xt - atan(xt)))) * cos_alpha
+        trail = trail_d * ops.cos(alg.QCZ1 * atan(xt - trail_e * (xt - atan(xt)))) * cos_alpha
         # residual torque M_zr (4.E36–4.E47)
-        alpha_r = alpha_star + shift_h + (shift_v / stiffness if stiffness != 0.0 else 0.0)
+        alpha_r = alpha_star + shift_h + ops.where(stiffness != 0.0,
+                                                   shift_v / ops.where(stiffness != 0.0, stiffness, 1.0), 0.0)
         residual_b = alg.QBZ9 * stiffness_over_friction + alg.QBZ10 * factor * shape
         residual_d = (fz * radius
                       * ((alg.QDZ6 + alg.QDZ7 * dfz) * scale.LRES
@@ -231,15 +239,17 @@ class MagicFormula61AxleTyre:
                             + (alg.QDZ10 + alg.QDZ11 * dfz) * abs(gamma_star)) * gamma_star * scale.LKZC)
                       * scale.LMUY * cos_alpha)
         u = residual_b * alpha_r
-        residual = residual_d / math.sqrt(1.0 + u * u)                                       # D_r cos(atan(B_r alpha_r))
+        residual = residual_d / ops.sqrt(1.0 + u * u)                                        # D_r cos(atan(B_r alpha_r))
         return force, residual - trail * uncambered, stiffness, mu, trail, residual
 
     def lateral(self, slip_angle: float, vertical_load: float, camber: float = 0.0) -> tuple[float, float]:
-        """(F_y, M_z) of the axle; eps_sim signs in and out (magic_formula.py, "Sign convention")."""
-        if vertical_load <= 0.0:  # lifted axle
-            return 0.0, 0.0
-        force, moment, *_ = self._evaluate(-slip_angle, vertical_load * self._per_tyre, -camber)
-        count = self._count
+        """(F_y, M_z) of the axle; eps_sim signs in and out (magic_formula.py, "Sign convention").
+        Floats, or arrays of variants through ``ops`` (a lifted axle, F_z <= 0, has no force)."""
+        ops = self._ops
+        lifted = vertical_load <= 0.0
+        fz = ops.where(lifted, 0.0, vertical_load * self._per_tyre)
+        force, moment, *_ = self._evaluate(-slip_angle, fz, -camber)
+        count = ops.where(lifted, 0.0, self._count)
         return count * force, count * moment
 
     def cornering_stiffness(self, vertical_load: float) -> float:
