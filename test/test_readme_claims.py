@@ -424,3 +424,22 @@ def test_a_node_started_by_hand_takes_its_cpus_and_sched_batch_from_the_environm
         assert thread_placement(free.pid) == {(frozenset(SUITE_CPUS), False)}
     finally:
         stop_children([placed, free])
+
+
+def _collected(*marker: str) -> int:
+    """How many tests pytest collects in test/ (with ``-m`` ``marker``)."""
+    proc = subprocess.run([sys.executable, "-m", "pytest", "test", "--collect-only", "-q", "-p", "no:cacheprovider",
+                           "-p", "no:xdist", *(("-m", marker[0]) if marker else ())],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    last = proc.stdout.strip().splitlines()[-1]
+    found = re.match(r"(?:(\d+)/)?(\d+) tests? collected", last)
+    assert found, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return int(found.group(1) or found.group(2))
+
+
+def test_the_readmes_test_counts_are_the_suites():
+    """README's quick start and its `-m "not ros"` / `-m ros` sentence name the suite's sizes: the counts pytest collects."""
+    whole = int(re.search(r"the whole test suite \((\d+) tests,", README).group(1))
+    not_ros = int(re.search(r"toolkit: (\d+) tests in about", README).group(1))
+    ros = int(re.search(r"simulator runs, (\d+)\); `-m \"not slow\"`", README).group(1))
+    assert (whole, not_ros, ros) == (_collected(), _collected("not ros"), _collected("ros"))
