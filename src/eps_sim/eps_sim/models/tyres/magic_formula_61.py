@@ -57,6 +57,7 @@ import math
 from dataclasses import dataclass
 
 from ...params.schema import quantity, section
+from ..inline import scalar_inlined
 from ..ops import SCALAR
 from .magic_formula import (TIR_SECTIONS, MagicFormulaAligning, MagicFormulaCoefficients, MagicFormulaLateral,
                             MagicFormulaScaling, _coefficient, _scale)
@@ -165,6 +166,7 @@ class MagicFormula61AxleTyre:
         intermediate quantities MFeval reports (K_ya, mu_y, t, M_zr), by the module docstring's equations."""
         return dict(zip(("Fy", "Mz", "Kya", "muy", "t", "Mzr"), self._evaluate(alpha, fz, gamma)))
 
+    @scalar_inlined
     def _lateral_force(self, alpha_star: float, fz: float, dfz: float, g: float) -> tuple[float, ...]:
         """(F_y0, K_ya, mu_y, B_y, C_y, D_y, E_y, alpha_y, S_Hy, S_Vy) of one tyre at gamma* = g (4.E19–4.E30)."""
         c = self.coefficients
@@ -200,6 +202,7 @@ class MagicFormula61AxleTyre:
         force = peak * ops.sin(shape * atan(x - curvature * (x - atan(x)))) + shift_v       # F_y0 (4.E19)
         return force, stiffness, mu, factor, shape, peak, curvature, alpha_y, shift_h, shift_v
 
+    @scalar_inlined
     def _evaluate(self, alpha: float, fz: float, gamma: float) -> tuple[float, float, float, float, float, float]:
         """(F_y0, M_z, K_ya, mu_y, t, M_zr) of one tyre in ISO signs (module docstring)."""
         c = self.coefficients
@@ -242,6 +245,7 @@ class MagicFormula61AxleTyre:
         residual = residual_d / ops.sqrt(1.0 + u * u)                                        # D_r cos(atan(B_r alpha_r))
         return force, residual - trail * uncambered, stiffness, mu, trail, residual
 
+    @scalar_inlined
     def lateral(self, slip_angle: float, vertical_load: float, camber: float = 0.0) -> tuple[float, float]:
         """(F_y, M_z) of the axle; eps_sim signs in and out (magic_formula.py, "Sign convention").
         Floats, or arrays of variants through ``ops`` (a lifted axle, F_z <= 0, has no force)."""
