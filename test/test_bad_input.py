@@ -453,6 +453,17 @@ def test_eps_sim_batch_of_a_diverging_run_keeps_the_run_and_says_where_in_one_li
         assert saved["time"].shape == (1201,) and np.isnan(saved["vehicle__r"][1:]).all()
 
 
+def test_a_speed_too_large_for_the_linear_models_discretisation_is_the_one_diverged_line(tmp_path):
+    """u = 1e300 m/s (>= 0.1, accepted) makes e^(A dt) overflow: no numpy warnings, the run's one line."""
+    scenario_file = write_variant(paths.resolve(SCENARIO), tmp_path, file_name="fast.yaml", timing={"duration": 1.2})
+    data = read_yaml(scenario_file)
+    data["driver"]["speed"]["value"] = 1e300
+    scenario_file.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = tmp_path / "out"
+    assert_one_line(eps_sim("batch", str(scenario_file), "--out", str(out)),
+                    f"eps-sim: error: {scenario_file}: {DIVERGED} (the run is in {out / 'trajectory.npz'})")
+
+
 def test_a_gear_ratio_too_large_for_a_float_squared_is_one_line_not_a_traceback(tmp_path):
     """G_a = 1e300 (> 0, accepted) once raised OverflowError in G_a ** 2 past the CLI."""
     proc = eps_sim("batch", str(a_car_with(tmp_path, "steering", "motor_gear_ratio", 1e300)), "--out", str(tmp_path / "out"))

@@ -79,5 +79,6 @@ def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray,
     aug[:n, :n] = a
     aug[:n, n:] = b
     from scipy.linalg import expm   # here: scipy.linalg costs every node process ~0.35 s of start-up
-    phi = expm(aug * dt)
+    with np.errstate(over="ignore", invalid="ignore"):   # a model too stiff for floats: inf/NaN, which the run reports
+        phi = expm(aug * dt)
     return phi[:n, :n].copy(), phi[:n, n:].copy()
