@@ -303,6 +303,23 @@ def test_a_vehicle_file_of_another_format_is_refused(tmp_path, tag):
     assert load_vehicle(car).body.mass == read_yaml(paths.config_dir() / "vehicles" / "seed000_luo2020.yaml")["body"]["mass"]["value"]
 
 
+@pytest.mark.parametrize("section, value", [("model", []), ("lockstep", "fast"), ("record", 0), ("parameters", [1])])
+def test_a_section_that_is_not_a_mapping_is_refused_not_read_as_the_defaults(tmp_path, section, value):
+    """``model: []`` once ran with the default model (an empty list read as no section); null still means
+    the defaults."""
+    bad = write_variant(paths.resolve(SCENARIO), tmp_path, file_name="bad.yaml")
+    data = read_yaml(bad)
+    data[section] = value
+    bad.write_text(yaml.safe_dump(data, sort_keys=False))
+    expected = ("expected a mapping of parameter names to entries" if section == "parameters"
+                else f"expected a mapping, got {type(value).__name__} {value!r}")
+    with pytest.raises(ParameterError, match=f"^{re.escape(str(bad))}: {section}: {re.escape(expected)}$"):
+        load_scenario(bad)
+    data[section] = None
+    bad.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert load_scenario(bad).name == "step_steer"
+
+
 def test_a_duration_that_is_not_a_whole_number_of_steps_is_refused(tmp_path):
     bad = write_variant(paths.resolve(SCENARIO), tmp_path, timing={"duration": 1.0005})
     batch_refuses(bad, f"{bad}: timing.duration: 1.0005 s is not a whole number of steps of timing.dt = 0.001 s "

@@ -75,6 +75,17 @@ def test_the_ramp_down_scales_the_command_linearly_to_zero(tmp_path):
     assert np.all(current[START_STEP + 500:] == 0.0) and t[START_STEP + 500] == pytest.approx(2.501)
 
 
+@pytest.mark.parametrize("duration", [1e30, 1e300])
+def test_a_fault_lasting_far_past_the_run_is_the_permanent_one(tmp_path, duration):
+    """A duration beyond 2^52 steps once hung the run's set-up (the first step past the fault's end was
+    looked for one step at a time where (k - 1) dt no longer tells consecutive k apart)."""
+    fault = {"type": "assist_limit", "fraction": 0.3, "start": {"time": 2.0}}
+    lasting = run(with_faults(tmp_path, [{**fault, "duration": duration}], name="lasting.yaml"))
+    permanent = run(with_faults(tmp_path, [fault], name="permanent.yaml"))
+    assert all(np.array_equal(lasting[name], permanent[name], equal_nan=True) for name in permanent.signals)
+    assert lasting["plant.motor_current"][START_STEP] == pytest.approx(0.3 * received(lasting)[START_STEP])
+
+
 @pytest.mark.parametrize("fault, expected", [
     ({"type": "assist_limit", "fraction": 0.3}, lambda c: 0.3 * c),
     ({"type": "assist_wrong_sign"}, lambda c: -c),

@@ -575,3 +575,25 @@ def test_a_tyre_coefficient_of_a_car_without_magic_formula_tyres_is_one_line(sma
     printed = refusal(eps_sim("fit", str(spec), "--bag-dir", str(small_bags), "--out", str(tmp_path / "out")))
     assert "parameters.tyre.scaling.LKY: tyre.* names a Magic Formula coefficient, and this model's tyres are " \
            "'linear' (model.tyre_model)" in printed
+
+
+@pytest.mark.parametrize("key, value, reason", [
+    ("manoeuvres", ["step.yaml"], "manoeuvres: expected a mapping, got list"),
+    ("topics", "imu", "topics: expected a mapping, got str 'imu'"),
+    ("seed", "abc", "seed: must be a whole number >= 0 (got 'abc')"),
+    ("seed", float("nan"), "seed: must be a whole number >= 0 (got nan)"),
+    ("car", {"vehicle.body.mass": True}, "car: must map parameter names to numbers (SI)"),
+])
+def test_a_bad_known_answer_spec_is_one_error_naming_file_and_key(tmp_path, key, value, reason):
+    """The known-answer spec (scripts/record_known_answer.py): a value of the wrong type is a ParameterError
+    naming the key, not a TypeError or ValueError from deep inside the loader."""
+    import yaml
+    data = yaml.safe_load(SMALL_ANSWER.read_text())
+    data[key] = value
+    bad = SMALL_ANSWER.parent / f"._bad_{tmp_path.name}.yaml"     # beside the original: its relative paths hold
+    bad.write_text(yaml.safe_dump(data))
+    try:
+        with pytest.raises(ParameterError, match=f"^{re.escape(str(bad))}: {re.escape(reason)}"):
+            load_known_answer(bad)
+    finally:
+        bad.unlink()

@@ -148,6 +148,12 @@ def test_an_interrupted_sweep_resumes_with_what_is_missing(tmp_path):
      "sampling.n: must be an integer >= 1 (got 0)"),
     ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 2}\nmetric: all\n",
      "metric: unknown key"),
+    # more variants than a spec may hold (their values live in memory): refused before any is drawn
+    ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 1000000000000000000000000000000}\n",
+     "sampling.n: 1000000000000000000000000000000 variants is more than a spec may have (10000000); split the study"),
+    ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0, steps: 5000}, vehicle.body.yaw_inertia: "
+     "{low: 1.0, high: 2.0, steps: 5000}}\nsampling: {method: grid}\n",
+     "parameters: the grid has 25000000 variants, more than a spec may have (10000000)"),
 ])
 def test_a_bad_spec_is_one_line_naming_file_key_and_reason(tmp_path, body, line):
     spec = write_spec(tmp_path, body)

@@ -694,8 +694,9 @@ class VehicleFaults:
 
 
 def _first_step(t: float, dt: float) -> float:
-    """The first step k whose start t_(k-1) = (k - 1) dt is at or after ``t`` (inf for inf)."""
-    if math.isinf(t):
+    """The first step k whose start t_(k-1) = (k - 1) dt is at or after ``t`` (inf for inf, and for a
+    time 2^52 steps or more away: never reached, and past where (k - 1) dt tells consecutive k apart)."""
+    if not t / dt < 2.0 ** 52:
         return math.inf
     k = max(1, int(t / dt) + 1)
     while k > 1 and (k - 2) * dt >= t:

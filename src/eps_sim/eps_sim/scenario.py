@@ -234,18 +234,16 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
     controller_path = None
     if data.get("controller") not in (None, "none"):
         controller_path = referenced_file(_text(data, "controller", path), path, "controller")
-    model = load_section(ModelChoice, data.get("model", {}) or {}, path, "model.")
+    model = load_section(ModelChoice, _optional_mapping(data, "model", path), path, "model.")
     timing = load_section(Timing, data["timing"], path, "timing.")
     if abs(timing.dt_ns - timing.dt * 1e9) > 1e-3:
         raise ParameterError(path, "timing.dt", "must be a whole number of nanoseconds")
     _check_whole_steps(timing, path)
-    lockstep = load_section(LockstepOptions, data.get("lockstep", {}) or {}, path, "lockstep.")
+    lockstep = load_section(LockstepOptions, _optional_mapping(data, "lockstep", path), path, "lockstep.")
     driver = data["driver"]
     if not isinstance(driver, dict):
         raise ParameterError(path, "driver", "expected a mapping")
-    record = data.get("record", {}) or {}
-    if not isinstance(record, dict):
-        raise ParameterError(path, "record", "expected a mapping")
+    record = _optional_mapping(data, "record", path)
 
     initial = _load_initial(data.get("initial"), path)
     vehicle = load_vehicle(vehicle_path)
@@ -317,7 +315,8 @@ def _load_initial(section: Any, path: Path) -> InitialState:
         raise ParameterError(path, "initial.steady_state", f"must be true or false (got {steady!r})")
     states: dict[str, dict[str, float]] = {}
     for part in ("vehicle", "steering"):
-        given = section.get(part) or {}
+        given = section.get(part)
+        given = {} if given is None else given
         if not isinstance(given, Mapping):
             raise ParameterError(path, f"initial.{part}", "expected a mapping of state names to values (SI units)")
         states[part] = {}
@@ -397,11 +396,23 @@ def _with_overrides(scenario: Scenario, given: Mapping[str, Any], stated: Mappin
     return scenario, controller
 
 
+def _optional_mapping(data: Mapping[str, Any], key: str, path: Path) -> Mapping[str, Any]:
+    """The section ``key`` of the scenario: a mapping, {} when absent or null; anything else (a list,
+    a number, false) is an error naming it, not the defaults."""
+    value = data.get(key)
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ParameterError(path, key, f"expected a mapping, got {type(value).__name__} {value!r}")
+    return value
+
+
 def _stated_parameters(data: Mapping[str, Any], path: Path) -> dict[str, dict[str, Any]]:
     """The scenario's ``parameters``: dotted names under :data:`OVERRIDE_PREFIXES`, each a sourced
     entry ``{value, unit, source[, note]}`` that replaces the file's entry (its loader converts the
     unit and checks the value)."""
-    stated = data.get("parameters") or {}
+    stated = data.get("parameters")
+    stated = {} if stated is None else stated
     if not isinstance(stated, Mapping):
         raise ParameterError(path, "parameters", "expected a mapping of parameter names to entries")
     for name, entry in stated.items():

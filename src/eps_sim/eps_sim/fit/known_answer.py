@@ -11,6 +11,7 @@ its command line.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,6 +52,27 @@ class KnownAnswer:
     logger: tuple[LoggedQuantity, ...]
 
 
+def _mapping(data: dict, key: str, path: Path) -> dict:
+    value = data.get(key)
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ParameterError(path, key, f"expected a mapping, got {type(value).__name__} {value!r}")
+    return value
+
+
+def _number(value: Any, path: Path, key: str, low: float = -math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < low:
+        raise ParameterError(path, key, f"must be a finite number{f' >= {low:g}' if low > -math.inf else ''} (got {value!r})")
+    return float(value)
+
+
+def _whole(value: Any, path: Path, key: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2 ** 63 // 1_000_000_000:
+        raise ParameterError(path, key, f"must be a whole number >= 0 (got {value!r})")
+    return value
+
+
 def load_known_answer(path: str | Path) -> KnownAnswer:
     path = Path(path)
     data = read_mapping(path, KEYS)
@@ -59,24 +81,26 @@ def load_known_answer(path: str | Path) -> KnownAnswer:
     storage = data.get("storage", "mcap")
     if storage not in STORAGES:
         raise ParameterError(path, "storage", f"must be one of {', '.join(STORAGES)} (got {storage!r})")
-    car = data.get("car") or {}
-    if not isinstance(car, dict) or not all(isinstance(v, (int, float)) for v in car.values()):
+    car = _mapping(data, "car", path)
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in car.values()):
         raise ParameterError(path, "car", "must map parameter names to numbers (SI)")
     manoeuvres = {}
-    for name, file in (data.get("manoeuvres") or {}).items():
+    for name, file in _mapping(data, "manoeuvres", path).items():
         resolved = paths.resolve(str(file), path)
         if not resolved.is_file():
             raise ParameterError(path, f"manoeuvres.{name}", f"no such file: {file}")
         manoeuvres[str(name)] = resolved
     if not manoeuvres:
         raise ParameterError(path, "manoeuvres", "must name at least one scenario")
-    topics = dict(data.get("topics") or {})
+    topics = dict(_mapping(data, "topics", path))
+    if not all(isinstance(k, str) and isinstance(v, str) for k, v in topics.items()):
+        raise ParameterError(path, "topics", "must map topic names to message type names")
     logger = []
-    for name, entry in (data.get("logger") or {}).items():
+    for name, entry in _mapping(data, "logger", path).items():
         key = f"logger.{name}"
         if name not in QUANTITIES or not isinstance(entry, dict):
             raise ParameterError(path, key, "must be a quantity mapped to {topic, field, unit[, noise, offset]}")
-        if entry.get("topic") not in topics:
+        if not isinstance(entry.get("topic"), str) or entry["topic"] not in topics:
             raise ParameterError(path, f"{key}.topic", f"{entry.get('topic')!r} is not one of topics: {', '.join(topics)}")
         steps, why = parse_field(str(entry.get("field", "")))
         if why:
@@ -84,9 +108,12 @@ def load_known_answer(path: str | Path) -> KnownAnswer:
         factor = unit_factor(str(entry.get("unit")), QUANTITIES[name])
         if factor is None:
             raise ParameterError(path, f"{key}.unit", f"{entry.get('unit')!r} does not convert to {QUANTITIES[name].unit}")
-        logger.append(LoggedQuantity(name, entry["topic"], entry["field"], steps, entry["unit"], factor,
-                                     float(entry.get("noise", 0.0)), float(entry.get("offset", 0.0))))
-    return KnownAnswer(path, int(data.get("seed", 0)), storage, int(data.get("epoch", 1_700_000_000)) * 1_000_000_000,
+        noise = _number(entry.get("noise", 0.0), path, f"{key}.noise", low=0.0)
+        offset = _number(entry.get("offset", 0.0), path, f"{key}.offset")
+        logger.append(LoggedQuantity(name, entry["topic"], entry["field"], steps, entry["unit"], factor, noise, offset))
+    seed = _whole(data.get("seed", 0), path, "seed")
+    epoch = _whole(data.get("epoch", 1_700_000_000), path, "epoch")
+    return KnownAnswer(path, seed, storage, epoch * 1_000_000_000,
                        {k: float(v) for k, v in car.items()}, manoeuvres, topics, tuple(logger))
 
 

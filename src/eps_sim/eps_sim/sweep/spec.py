@@ -32,6 +32,9 @@ from ..scenario import OVERRIDE_PREFIXES
 FORMAT = "eps_sim/sweep/1"
 METHODS = ("grid", "random", "lhs")
 KEYS = {"format", "name", "description", "scenario", "duration", "parameters", "sampling", "metrics"}
+#: The most variants one spec may have: their parameter values are held in memory (a few hundred
+#: bytes each) and every one is a row of results.csv; a larger study is several specs.
+MOST_VARIANTS = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -143,12 +146,20 @@ def load_spec(path: str | Path) -> SweepSpec:
             raise ParameterError(path, "sampling.n", "a grid's size is the product of its parameters' values")
     elif isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ParameterError(path, "sampling.n", f"must be an integer >= 1 (got {n!r})")
+    elif n > MOST_VARIANTS:
+        raise ParameterError(path, "sampling.n", f"{n} variants is more than a spec may have ({MOST_VARIANTS}); "
+                                                 "split the study into several specs")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ParameterError(path, "sampling.seed", f"must be an integer >= 0 (got {seed!r})")
     params = data.get("parameters")
     if not isinstance(params, dict) or not params:
         raise ParameterError(path, "parameters", "must map at least one quantity to its values or range")
     parameters = tuple(_parameter(path, name, body, method) for name, body in params.items())
+    if method == "grid":
+        size = math.prod(len(p.values) if p.values is not None else p.steps for p in parameters)
+        if size > MOST_VARIANTS:
+            raise ParameterError(path, "parameters", f"the grid has {size} variants, more than a spec may have "
+                                                     f"({MOST_VARIANTS}); split the study into several specs")
     metrics = data.get("metrics", "all")
     if metrics == "all":
         metric_names = None
