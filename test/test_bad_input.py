@@ -563,3 +563,15 @@ def test_a_bad_scenario_parameter_names_the_scenario_file_and_key(tmp_path, para
     done = eps_sim("batch", str(path), "--out", str(out))
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1 and f"{path}: {key}: " in done.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize("option, value, line", [
+    ("--summary-speed", "nan", "--summary-speed must be a speed > 0 m/s (got nan)"),
+    ("--summary-speed", "0", "--summary-speed must be a speed > 0 m/s (got 0.0)"),
+    ("--speeds", "1:60:0", "--speeds: n must be >= 1 (got 0)"),
+])
+def test_eps_sim_stability_refuses_a_bad_option_value_in_one_line(tmp_path, option, value, line):
+    proc = eps_sim("stability", "--scenario", str(paths.resolve(SCENARIO)), "--no-plots", "--speeds", "5:40:4",
+                   option, value, "--out", str(tmp_path / "out"))
+    assert_one_line(proc, f"eps-sim stability: error: {line}")
+    assert not (tmp_path / "out").exists()

@@ -16,6 +16,7 @@ exact sampled lockstep (step ``--dt``) that the batch engine runs (docs/STABILIT
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import warnings
 from pathlib import Path
@@ -91,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
                                    operating_torque=args.operating_torque, boost_gain=args.boost_gain,
                                    method=args.method, tyre_model=args.tyre_model, subsystem=args.subsystem)
         speeds = parse_range(args.speeds, "--speeds")
+        if not (math.isfinite(args.summary_speed) and args.summary_speed > 0.0):
+            raise StabilityError(f"--summary-speed must be a speed > 0 m/s (got {args.summary_speed!r})")
         map_values: dict[str, list[float]] = {}
         for item in args.map_range or []:
             name, _, spec = item.partition("=")
