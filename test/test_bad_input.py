@@ -470,6 +470,23 @@ def test_eps_sim_batch_of_a_diverging_run_keeps_the_run_and_says_where_in_one_li
         assert saved["time"].shape == (1201,) and np.isnan(saved["vehicle__r"][1:]).all()
 
 
+def test_eps_sim_faults_of_a_diverging_car_is_one_line_from_its_worker_processes(tmp_path):
+    """The runs of `eps-sim faults` go through worker processes: a Diverged there is pickled back (once
+    it came back as 'a process in the process pool was terminated abruptly')."""
+    import pickle
+
+    from eps_sim.batch.errors import Diverged
+    again = pickle.loads(pickle.dumps(Diverged("vehicle.x", 1, 0.001, object(), "/a/b.yaml")))
+    assert (str(again), again.scenario_path, again.trajectory) == (DIVERGED, "/a/b.yaml", None)
+    scenario_file = a_car_with(tmp_path, "body", "gravity", 1e300)
+    data = read_yaml(scenario_file)
+    data["faults"] = [{"type": "assist_loss", "start": {"time": 0.5}}]
+    scenario_file.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = tmp_path / "out"
+    proc = eps_sim("faults", str(scenario_file), "--out", str(out))
+    assert_one_line(proc, f"eps-sim: error: {out / 'scenarios' / 'fault_free.yaml'}: {DIVERGED}")
+
+
 def test_a_speed_too_large_for_the_linear_models_discretisation_is_the_one_diverged_line(tmp_path):
     """u = 1e300 m/s (>= 0.1, accepted) makes e^(A dt) overflow: no numpy warnings, the run's one line."""
     scenario_file = write_variant(paths.resolve(SCENARIO), tmp_path, file_name="fast.yaml", timing={"duration": 1.2})

@@ -24,6 +24,7 @@ from typing import Callable
 
 from . import progress
 from .bag import CHUNK_COMPRESSIONS
+from .batch.errors import Diverged
 from .outdir import OutputDirError
 from .params.errors import ParameterError
 from .runner import COMPOSITIONS, EXIT_STATUSES, RunError
@@ -71,7 +72,7 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
-    from .batch.engine import Diverged, run_batch
+    from .batch.engine import run_batch
     from .outdir import check_out_dir
     from .scenario import load_scenario
     scenario = load_scenario(_scenario_path(args.scenario))
@@ -257,6 +258,9 @@ def main(argv: list[str] | None = None) -> int:
         return func(args)
     except (ParameterError, CliError, RunError) as exc:
         print(f"eps-sim: error: {exc}", file=sys.stderr)
+        return 2
+    except Diverged as exc:     # a run of any command (faults, fmvss126, report, ...) that went non-finite
+        print(f"eps-sim: error: {exc.scenario_path}: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("eps-sim: interrupted", file=sys.stderr)

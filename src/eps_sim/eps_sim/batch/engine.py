@@ -26,6 +26,7 @@ from ..parts import ControllerPart, DriverPart, PlantPart, VehiclePart
 from ..parts.wiring import OUTPUT_HOLDER, compile_gather
 from ..params.errors import ParameterError
 from ..scenario import Scenario
+from .errors import Diverged
 
 PARTS = ("driver", "controller", "plant", "vehicle")
 PART_CLASSES = (DriverPart, ControllerPart, PlantPart, VehiclePart)
@@ -100,16 +101,6 @@ class Trajectory:
         return cls(scenario=str(path), dt=float(t[1] - t[0]) if len(t) > 1 else 0.0, time=t, signals=signals)
 
 
-class Diverged(ArithmeticError):
-    """A run whose state is no longer finite (NaN or inf): the first signal that went, and when.
-    ``trajectory`` holds the whole run, the steps before it included."""
-
-    def __init__(self, signal: str, step: int, time_s: float, trajectory: Trajectory) -> None:
-        super().__init__(f"the run diverged: {signal} is not finite from t = {time_s:.6g} s (step {step}) on; "
-                         f"a parameter or input beyond the model's range, or a dt too large for it")
-        self.signal, self.step, self.time_s, self.trajectory = signal, step, time_s, trajectory
-
-
 def first_divergence(trajectory: Trajectory) -> tuple[str, int] | None:
     """(signal, step) of the first value that is not finite in a signal that was finite at step 0
     (signals with nothing to say, such as the handwheel torque of an angle-mode driver, are NaN
@@ -124,12 +115,12 @@ def first_divergence(trajectory: Trajectory) -> tuple[str, int] | None:
     return None if first is None else (first[1], first[0])
 
 
-def check_finite(trajectory: Trajectory, states: Any) -> Trajectory:
+def check_finite(trajectory: Trajectory, states: Any, scenario_path: Path | str = "<scenario>") -> Trajectory:
     """``trajectory``, or :class:`Diverged` if a value of the final ``states`` is not finite."""
     if all(math.isfinite(x) for x in states):
         return trajectory
     signal, step = first_divergence(trajectory) or ("the state", len(trajectory.time) - 1)
-    raise Diverged(signal, step, float(trajectory.time[step]), trajectory)
+    raise Diverged(signal, step, float(trajectory.time[step]), trajectory, scenario_path)
 
 
 #: The steady-state initialiser (scenario ``initial: {steady_state: true}``): sim time it may take at
@@ -253,7 +244,7 @@ class BatchEngine:
         table = np.frombuffer(log, dtype=np.float64).reshape(n + 1, -1)
         signals = {name: table[:, column] for column, name in enumerate(signal_names())}
         trajectory = Trajectory(self.scenario.name, self.scenario.timing.dt, step_times(self.scenario, n), signals, wall)
-        return check_finite(trajectory, (*plant.column.state, *vehicle.body.state))
+        return check_finite(trajectory, (*plant.column.state, *vehicle.body.state), self.scenario.path)
 
 
 def step_times(scenario: Scenario, steps: int) -> np.ndarray:
