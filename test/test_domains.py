@@ -101,6 +101,28 @@ def test_successive_reservations_move_on_to_another_id(tmp_path):
     assert first.domain_id != second.domain_id
 
 
+def test_an_id_another_process_just_released_is_passed_over_while_another_is_free(tmp_path):
+    """A run's processes may outlive its lease by a moment (their transient-local /clock still offered):
+    an id released less than QUIET_S ago goes out only when no other is free."""
+    holder = _holder(1, [7], tmp_path)               # another process holds 7, then gives it back
+    try:
+        assert _held_ids(holder) == [7]
+    finally:
+        _close([holder])
+    for _ in range(4):                               # whatever the cursor (it moves on each time)
+        lease = reserve_domain([7, 8], tmp_path)
+        assert lease.domain_id == 8                  # 7 was released just now
+        with reserve_domain([7, 8], tmp_path) as only:
+            assert only.domain_id == 7               # the only free one: handed out all the same
+        lease.release()
+        os.utime(tmp_path / "8.lock", (0, 0))        # (8 counts as long released again: 7 stays the recent one)
+    old = tmp_path / "7.lock"
+    os.utime(old, (old.stat().st_atime, old.stat().st_mtime - 3600))   # released an hour ago
+    for _ in range(3):                               # whatever the cursor: 7 is as good as 8 now
+        with reserve_domain([7, 8], tmp_path) as lease:
+            assert lease.domain_id in (7, 8)
+
+
 def test_the_callers_own_ros_domain_id_is_never_handed_out(tmp_path, monkeypatch):
     monkeypatch.setenv("ROS_DOMAIN_ID", "5")
     with reserve_domain([5, 6], tmp_path) as lease:

@@ -8,7 +8,8 @@ lock files to clean up. The descriptor is close-on-exec: a child process does no
 Ids come from :data:`DOMAIN_POOL`: the ids whose Fast DDS ports stay outside Linux's ephemeral port
 range (1–101 and 215–232; 0 is left out, it is the default domain a user's stray nodes run on), and
 never the caller's own ``ROS_DOMAIN_ID``. The search starts at a random place and moves on in each
-process, so an id just released is not handed out again at once while late DDS traffic may remain.
+process, and passes over an id another process released less than :data:`QUIET_S` ago while another
+is free, so an id just released is not handed out again at once while late DDS traffic may remain.
 
 Why not the ``ros-jazzy-domain-coordinator`` wheel (ament_cmake_ros' ``domain_coordinator``): it
 reserves an id by binding TCP port 32768+id, in the ephemeral range any outgoing connection may hold,
@@ -22,6 +23,7 @@ import errno
 import fcntl
 import os
 import random
+import time
 from pathlib import Path
 from types import TracebackType
 from typing import Iterable, Mapping, Optional, Sequence, Type
@@ -31,6 +33,10 @@ LOCK_DIR_ENV = "EPS_SIM_DOMAIN_LOCK_DIR"
 DEFAULT_LOCK_DIR = Path("/tmp/eps_sim_domains")
 
 _cursor = random.SystemRandom().randrange(len(DOMAIN_POOL))
+#: An id reserved or released less than this many seconds ago (its lock file's mtime) is handed out
+#: only when no other is free: a process of the run that held it may still be shutting down, its transient-local
+#: samples (a /clock) still offered to whoever joins the domain next.
+QUIET_S = 30.0
 
 
 class DomainReservationError(RuntimeError):
@@ -55,8 +61,13 @@ class DomainLease:
         return self._fd is not None
 
     def release(self) -> None:
-        """Give the id back (idempotent)."""
+        """Give the id back (idempotent); the lock file's mtime says when (see :data:`QUIET_S`; a holder
+        that dies without release leaves the time of its reservation)."""
         if self._fd is not None:
+            try:
+                os.utime(self.path)     # released now: other processes pass it over for QUIET_S
+            except OSError:
+                pass
             os.close(self._fd)  # closing the descriptor drops the flock
             self._fd = None
 
@@ -99,6 +110,10 @@ def _try_lock(domain_id: int, directory: Path) -> Optional[DomainLease]:
         if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
             return None
         raise
+    try:
+        os.utime(path)     # in use from now: a holder killed before release() leaves this time
+    except OSError:        # (another user's lock file)
+        pass
     return DomainLease(domain_id, fd, path)
 
 
@@ -120,6 +135,13 @@ def _env_domain() -> Optional[int]:
     return int(value) if value.isdigit() else None
 
 
+def _released_within(path: Path, now: float, seconds: float) -> bool:
+    try:
+        return now - path.stat().st_mtime < seconds
+    except OSError:
+        return False
+
+
 def reserve_domain(pool: Sequence[int] = DOMAIN_POOL, directory: Optional[Path] = None,
                    exclude: Iterable[int] = ()) -> DomainLease:
     """Reserve a ROS domain id no other process holds; :class:`DomainReservationError` if none is free.
@@ -134,14 +156,18 @@ def reserve_domain(pool: Sequence[int] = DOMAIN_POOL, directory: Optional[Path] 
     if env_id is not None:
         skip.add(env_id)
     n = len(pool)
-    for i in range(n):
-        index = (_cursor + i) % n
-        if pool[index] in skip:
-            continue
-        lease = _try_lock(pool[index], directory)
-        if lease is not None:
-            _cursor = index + 1
-            return lease
+    now = time.time()
+    for quiet_only in (True, False):       # ids released a while ago first, then any free one
+        for i in range(n):
+            index = (_cursor + i) % n
+            if pool[index] in skip:
+                continue
+            if quiet_only and _released_within(directory / f"{pool[index]}.lock", now, QUIET_S):
+                continue
+            lease = _try_lock(pool[index], directory)
+            if lease is not None:
+                _cursor = index + 1
+                return lease
     raise DomainReservationError(
         f"no free ROS domain id: all {n - len(skip & set(pool))} ids of the pool are reserved by other "
         f"processes (lock files in {directory}); end the other test runs or set {LOCK_DIR_ENV}")
