@@ -41,7 +41,7 @@ from .params.errors import ParameterError
 from .params.references import referenced_file
 from .params.schema import choice, flag, load_section, quantity
 from .params.vehicle import TYRE_MODELS, VehicleParams, load_vehicle, vehicle_from_mapping, with_magic_formula_file
-from .params.yamlfile import read_mapping, read_yaml
+from .params.yamlfile import optional_mapping, read_mapping, read_yaml
 
 T = TypeVar("T")
 
@@ -234,16 +234,16 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
     controller_path = None
     if data.get("controller") not in (None, "none"):
         controller_path = referenced_file(_text(data, "controller", path), path, "controller")
-    model = load_section(ModelChoice, _optional_mapping(data, "model", path), path, "model.")
+    model = load_section(ModelChoice, optional_mapping(data, "model", path), path, "model.")
     timing = load_section(Timing, data["timing"], path, "timing.")
     if abs(timing.dt_ns - timing.dt * 1e9) > 1e-3:
         raise ParameterError(path, "timing.dt", "must be a whole number of nanoseconds")
     _check_whole_steps(timing, path)
-    lockstep = load_section(LockstepOptions, _optional_mapping(data, "lockstep", path), path, "lockstep.")
+    lockstep = load_section(LockstepOptions, optional_mapping(data, "lockstep", path), path, "lockstep.")
     driver = data["driver"]
     if not isinstance(driver, dict):
         raise ParameterError(path, "driver", "expected a mapping")
-    record = _optional_mapping(data, "record", path)
+    record = optional_mapping(data, "record", path)
 
     initial = _load_initial(data.get("initial"), path)
     vehicle = load_vehicle(vehicle_path)
@@ -394,17 +394,6 @@ def _with_overrides(scenario: Scenario, given: Mapping[str, Any], stated: Mappin
             raise ParameterError(path, f"parameters.{exc.key}", exc.reason) from None
         raise
     return scenario, controller
-
-
-def _optional_mapping(data: Mapping[str, Any], key: str, path: Path) -> Mapping[str, Any]:
-    """The section ``key`` of the scenario: a mapping, {} when absent or null; anything else (a list,
-    a number, false) is an error naming it, not the defaults."""
-    value = data.get(key)
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        raise ParameterError(path, key, f"expected a mapping, got {type(value).__name__} {value!r}")
-    return value
 
 
 def _stated_parameters(data: Mapping[str, Any], path: Path) -> dict[str, dict[str, Any]]:

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import paths
 from ..params.errors import ParameterError
-from ..params.yamlfile import read_mapping
+from ..params.yamlfile import finite_number, optional_mapping, read_mapping
 from .signals import QUANTITIES, parse_field, unit_factor
 
 FORMAT = "eps_sim/known_answer/1"
@@ -52,21 +52,6 @@ class KnownAnswer:
     logger: tuple[LoggedQuantity, ...]
 
 
-def _mapping(data: dict, key: str, path: Path) -> dict:
-    value = data.get(key)
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise ParameterError(path, key, f"expected a mapping, got {type(value).__name__} {value!r}")
-    return value
-
-
-def _number(value: Any, path: Path, key: str, low: float = -math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < low:
-        raise ParameterError(path, key, f"must be a finite number{f' >= {low:g}' if low > -math.inf else ''} (got {value!r})")
-    return float(value)
-
-
 def _whole(value: Any, path: Path, key: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2 ** 63 // 1_000_000_000:
         raise ParameterError(path, key, f"must be a whole number >= 0 (got {value!r})")
@@ -81,22 +66,22 @@ def load_known_answer(path: str | Path) -> KnownAnswer:
     storage = data.get("storage", "mcap")
     if storage not in STORAGES:
         raise ParameterError(path, "storage", f"must be one of {', '.join(STORAGES)} (got {storage!r})")
-    car = _mapping(data, "car", path)
+    car = optional_mapping(data, "car", path)
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in car.values()):
         raise ParameterError(path, "car", "must map parameter names to numbers (SI)")
     manoeuvres = {}
-    for name, file in _mapping(data, "manoeuvres", path).items():
+    for name, file in optional_mapping(data, "manoeuvres", path).items():
         resolved = paths.resolve(str(file), path)
         if not resolved.is_file():
             raise ParameterError(path, f"manoeuvres.{name}", f"no such file: {file}")
         manoeuvres[str(name)] = resolved
     if not manoeuvres:
         raise ParameterError(path, "manoeuvres", "must name at least one scenario")
-    topics = dict(_mapping(data, "topics", path))
+    topics = dict(optional_mapping(data, "topics", path))
     if not all(isinstance(k, str) and isinstance(v, str) for k, v in topics.items()):
         raise ParameterError(path, "topics", "must map topic names to message type names")
     logger = []
-    for name, entry in _mapping(data, "logger", path).items():
+    for name, entry in optional_mapping(data, "logger", path).items():
         key = f"logger.{name}"
         if name not in QUANTITIES or not isinstance(entry, dict):
             raise ParameterError(path, key, "must be a quantity mapped to {topic, field, unit[, noise, offset]}")
@@ -108,8 +93,8 @@ def load_known_answer(path: str | Path) -> KnownAnswer:
         factor = unit_factor(str(entry.get("unit")), QUANTITIES[name])
         if factor is None:
             raise ParameterError(path, f"{key}.unit", f"{entry.get('unit')!r} does not convert to {QUANTITIES[name].unit}")
-        noise = _number(entry.get("noise", 0.0), path, f"{key}.noise", low=0.0)
-        offset = _number(entry.get("offset", 0.0), path, f"{key}.offset")
+        noise = finite_number(entry.get("noise", 0.0), path, f"{key}.noise", low=0.0)
+        offset = finite_number(entry.get("offset", 0.0), path, f"{key}.offset")
         logger.append(LoggedQuantity(name, entry["topic"], entry["field"], steps, entry["unit"], factor, noise, offset))
     seed = _whole(data.get("seed", 0), path, "seed")
     epoch = _whole(data.get("epoch", 1_700_000_000), path, "epoch")

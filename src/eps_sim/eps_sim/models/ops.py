@@ -49,6 +49,16 @@ class ScalarOps(_Operations):
         return low if value < low else (high if value > high else value)
 
     @staticmethod
+    def sign(value: Any) -> Any:
+        """1.0, -1.0 or 0.0 as ``value`` is positive, negative or neither (0 or NaN)."""
+        return 1.0 if value > 0.0 else (-1.0 if value < 0.0 else 0.0)
+
+    @staticmethod
+    def quotient_or_zero(numerator: Any, denominator: Any) -> Any:
+        """``numerator / denominator``, 0 where the denominator is 0 (a tyre's B = K / (C D) at D = 0)."""
+        return numerator / denominator if denominator != 0.0 else 0.0
+
+    @staticmethod
     def changed(value: Any, kept: Any) -> bool:
         """Whether ``value`` differs from the ``kept`` one a cache is for (NaN always differs)."""
         return value != kept
@@ -119,6 +129,15 @@ class ArrayOps(_Operations):
     def clip(value: Any, low: Any, high: Any) -> Any:
         # np.minimum / np.maximum propagate NaN, as the scalar form does
         return np.minimum(np.maximum(value, low), high)
+
+    @staticmethod
+    def sign(value: Any) -> Any:
+        return np.where(value > 0.0, 1.0, np.where(value < 0.0, -1.0, 0.0))   # (np.sign keeps NaN)
+
+    @staticmethod
+    def quotient_or_zero(numerator: Any, denominator: Any) -> Any:
+        nonzero = np.not_equal(denominator, 0.0)
+        return np.where(nonzero, numerator / np.where(nonzero, denominator, 1.0), 0.0)
 
     @staticmethod
     def changed(value: Any, kept: Any) -> bool:

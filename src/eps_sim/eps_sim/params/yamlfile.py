@@ -7,6 +7,7 @@ safe loader's). Every config file of eps_sim is read through it.
 from __future__ import annotations
 
 import functools
+import math
 import pickle
 import re
 from pathlib import Path
@@ -124,3 +125,22 @@ def read_mapping(path: str | Path, keys: set[str]) -> dict:
     if unknown:
         raise ParameterError(path, unknown[0], f"unknown key; known keys: {', '.join(sorted(keys))}")
     return data
+
+
+def optional_mapping(data: dict, key: str, path: str | Path) -> dict:
+    """The section ``key`` of a file's ``data``: a mapping, {} when absent or null; anything else (a
+    list, a number, false) is an error naming it, not the defaults."""
+    value = data.get(key)
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ParameterError(path, key, f"expected a mapping, got {type(value).__name__} {value!r}")
+    return value
+
+
+def finite_number(value: Any, path: str | Path, key: str, *, low: float = -math.inf) -> float:
+    """``value`` as a float: a finite number (not a bool), at least ``low``; else an error naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < low:
+        bound = f" >= {low:g}" if low > -math.inf else ""
+        raise ParameterError(path, key, f"must be a finite number{bound} (got {value!r})")
+    return float(value)

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import paths
 from ..params.errors import ParameterError
-from ..params.yamlfile import read_mapping
+from ..params.yamlfile import finite_number, read_mapping
 from ..scenario import OVERRIDE_PREFIXES
 
 FORMAT = "eps_sim/sweep/1"
@@ -83,12 +83,6 @@ class SweepSpec:
         return [{name: float(col[i]) for name, col in zip(names, columns)} for i in range(self.n)]
 
 
-def _number(path: Path, key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(path, key, f"must be a finite number (got {value!r})")
-    return float(value)
-
-
 def _parameter(path: Path, name: Any, body: Any, method: str) -> SweptParameter:
     key = f"parameters.{name}"
     if not isinstance(name, str) or not name.startswith(OVERRIDE_PREFIXES):
@@ -103,10 +97,10 @@ def _parameter(path: Path, name: Any, body: Any, method: str) -> SweptParameter:
             raise ParameterError(path, f"{key}.values", "must be a non-empty list of numbers")
         if method != "grid":
             raise ParameterError(path, f"{key}.values", f"explicit values need sampling method grid (not {method})")
-        return SweptParameter(name, values=tuple(_number(path, f"{key}.values", v) for v in values))
+        return SweptParameter(name, values=tuple(finite_number(v, path, f"{key}.values") for v in values))
     if "low" not in body or "high" not in body:
         raise ParameterError(path, key, "a range needs low and high")
-    low, high = _number(path, f"{key}.low", body["low"]), _number(path, f"{key}.high", body["high"])
+    low, high = finite_number(body["low"], path, f"{key}.low"), finite_number(body["high"], path, f"{key}.high")
     if not low < high:
         raise ParameterError(path, key, f"low ({low:g}) must be below high ({high:g})")
     steps = body.get("steps")
@@ -131,7 +125,7 @@ def load_spec(path: str | Path) -> SweepSpec:
         raise ParameterError(path, "scenario", f"no such file: {data['scenario']}")
     duration = data.get("duration")
     if duration is not None:
-        duration = _number(path, "duration", duration)
+        duration = finite_number(duration, path, "duration")
         if duration <= 0:
             raise ParameterError(path, "duration", f"must be > 0 s (got {duration:g})")
     sampling = data.get("sampling")

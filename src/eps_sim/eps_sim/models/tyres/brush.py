@@ -82,8 +82,7 @@ class BrushAxleTyre:
         theta = self._stiffness_over_3mu / ops.where(lifted, 1.0, vertical_load)  # C / (3 mu F_z)
         sideways = (slip_angle >= HALF_PI) | (slip_angle <= _MINUS_HALF_PI)      # |alpha| >= pi/2
         slip = ops.where(sideways, 0.0, ops.tan(slip_angle))  # sigma = tan(alpha)
-        z = ops.clip(ops.where(sideways, ops.where(ops.sin(slip_angle) > 0.0, 1.0,
-                                                   ops.where(ops.sin(slip_angle) < 0.0, -1.0, 0.0)),
+        z = ops.clip(ops.where(sideways, ops.sign(ops.sin(slip_angle)),
                                theta * (slip + self._camber_slip_per_rad * camber)), -1.0, 1.0)  # theta sigma_eff
         abs_z = abs(z)
         lateral_force = sliding_force * z * (3.0 - 3.0 * abs_z + z * z)  # mu F_z (3z - 3z|z| + z^3)

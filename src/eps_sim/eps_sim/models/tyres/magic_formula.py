@@ -373,7 +373,7 @@ class MagicFormulaAxleTyre:
 
         Floats, or arrays of variants through ``ops`` (eps_sim.batch.variants): the limits E <= 1 and
         the lifted axle (F_z <= 0: no force) are ``ops.where``; a quotient whose divisor is 0 (B_y at
-        D_y = 0, S_Vy / K_y at K_y = 0) is 0."""
+        D_y = 0, S_Vy / K_y at K_y = 0) is 0 (``ops.quotient_or_zero``)."""
         ops = self._ops
         atan = ops.atan
         lifted = vertical_load <= 0.0
@@ -385,15 +385,14 @@ class MagicFormulaAxleTyre:
         shift_h = self._shy_0 + self._shy_dfz * dfz + self._shy_gamma * gamma_y  # S_Hy
         alpha_y = alpha + shift_h
         peak = (self._mu_0 + self._mu_dfz * dfz) * (1.0 - self._mu_gamma2 * gamma_y * gamma_y) * fz  # D_y
-        sign_alpha_y = ops.where(alpha_y > 0.0, 1.0, ops.where(alpha_y < 0.0, -1.0, 0.0))
+        sign_alpha_y = ops.sign(alpha_y)
         curvature = ((self._ey_0 + self._ey_dfz * dfz)
                      * (1.0 - (self._ey_sign + self._ey_sign_gamma * gamma_y) * sign_alpha_y))  # E_y
         curvature = ops.where(curvature > 1.0, 1.0, curvature)  # E_y <= 1
         stiffness = (self._ky_peak * ops.sin(2.0 * atan(fz * self._ky_inv_load))
                      * (1.0 - self._ky_gamma * abs(gamma_y)))  # K_y
         shape_times_peak = self._cy * peak
-        stiffness_factor = ops.where(shape_times_peak != 0.0,  # B_y = K_y / (C_y D_y)
-                                     stiffness / ops.where(shape_times_peak != 0.0, shape_times_peak, 1.0), 0.0)
+        stiffness_factor = ops.quotient_or_zero(stiffness, shape_times_peak)  # B_y = K_y / (C_y D_y)
         shift_v = fz * (self._svy_0 + self._svy_dfz * dfz
                         + (self._svy_gamma + self._svy_gamma_dfz * dfz) * gamma_y)  # S_Vy
         x = stiffness_factor * alpha_y
@@ -411,8 +410,7 @@ class MagicFormulaAxleTyre:
         cos_alpha = ops.cos(alpha)
         xt = trail_b * alpha_t
         trail = trail_d * ops.cos(self._ct * atan(xt - trail_e * (xt - atan(xt)))) * cos_alpha  # t
-        alpha_r = alpha_y + ops.where(stiffness != 0.0,  # alpha + S_Hy + S_Vy/K_y
-                                      shift_v / ops.where(stiffness != 0.0, stiffness, 1.0), 0.0)
+        alpha_r = alpha_y + ops.quotient_or_zero(shift_v, stiffness)  # alpha + S_Hy + S_Vy/K_y
         residual_b = self._br_0 + self._br_bycy * stiffness_factor * self._cy  # B_r
         residual_d = fz * (self._dr_0 + self._dr_dfz * dfz
                            + (self._dr_gamma + self._dr_gamma_dfz * dfz) * gamma_z)  # D_r

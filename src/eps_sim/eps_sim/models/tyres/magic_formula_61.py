@@ -183,21 +183,19 @@ class MagicFormula61AxleTyre:
         camber_stiffness = fz * (lat.PKY6 + lat.PKY7 * dfz) * (1.0 + lat.PPY5 * dpi) * scale.LKYC   # K_yg0 (4.E30)
         shift_v_camber = fz * (lat.PVY3 + lat.PVY4 * dfz) * g * scale.LKYC * lambda_mu            # S_Vyg (4.E28)
         shift_v = fz * (lat.PVY1 + lat.PVY2 * dfz) * scale.LVY * lambda_mu + shift_v_camber        # S_Vy (4.E29)
-        stiffness_or_1 = ops.where(stiffness != 0.0, stiffness, 1.0)   # a quotient by K_ya = 0 is 0
         shift_h = ((lat.PHY1 + lat.PHY2 * dfz) * scale.LHY
-                   + ops.where(stiffness != 0.0, (camber_stiffness * g - shift_v_camber) / stiffness_or_1, 0.0))  # (4.E27)
+                   + ops.quotient_or_zero(camber_stiffness * g - shift_v_camber, stiffness))          # (4.E27)
         alpha_y = alpha_star + shift_h                                                       # (4.E20)
         shape = lat.PCY1 * scale.LCY                                                         # C_y (4.E21)
         mu = ((lat.PDY1 + lat.PDY2 * dfz) * (1.0 + lat.PPY3 * dpi + lat.PPY4 * dpi * dpi)
               * (1.0 - lat.PDY3 * g2) * scale.LMUY)                                          # mu_y (4.E23)
         peak = mu * fz                                                                       # D_y (4.E22)
-        sign_alpha_y = ops.where(alpha_y > 0.0, 1.0, ops.where(alpha_y < 0.0, -1.0, 0.0))
+        sign_alpha_y = ops.sign(alpha_y)
         curvature = ((lat.PEY1 + lat.PEY2 * dfz)
                      * (1.0 + lat.PEY5 * g2 - (lat.PEY3 + lat.PEY4 * g) * sign_alpha_y) * scale.LEY)  # (4.E24)
         curvature = ops.where(curvature > 1.0, 1.0, curvature)                             # E_y <= 1
         shape_times_peak = shape * peak
-        factor = ops.where(shape_times_peak != 0.0,                                          # B_y (4.E26)
-                           stiffness / ops.where(shape_times_peak != 0.0, shape_times_peak, 1.0), 0.0)
+        factor = ops.quotient_or_zero(stiffness, shape_times_peak)                          # B_y (4.E26)
         x = factor * alpha_y
         force = peak * ops.sin(shape * atan(x - curvature * (x - atan(x)))) + shift_v       # F_y0 (4.E19)
         return force, stiffness, mu, factor, shape, peak, curvature, alpha_y, shift_h, shift_v
@@ -233,8 +231,7 @@ class MagicFormula61AxleTyre:
         xt = trail_b * alpha_t
         trail = trail_d * ops.cos(alg.QCZ1 * atan(xt - trail_e * (xt - atan(xt)))) * cos_alpha
         # residual torque M_zr (4.E36–4.E47)
-        alpha_r = alpha_star + shift_h + ops.where(stiffness != 0.0,
-                                                   shift_v / ops.where(stiffness != 0.0, stiffness, 1.0), 0.0)
+        alpha_r = alpha_star + shift_h + ops.quotient_or_zero(shift_v, stiffness)
         residual_b = alg.QBZ9 * stiffness_over_friction + alg.QBZ10 * factor * shape
         residual_d = (fz * radius
                       * ((alg.QDZ6 + alg.QDZ7 * dfz) * scale.LRES
