@@ -133,16 +133,74 @@ def test_recorder_joins_the_lockstep_only_once_every_topic_is_subscribed(ros_con
         recorder.close()
 
 
+def test_a_recorder_held_at_a_step_while_the_clock_is_ahead_names_the_topic_it_lacks(ros_context, ros_node,
+                                                                                     tmp_path, capfd):
+    """sim_clock's stall names only /recorder/ack; the recorder itself says, every HELD_REPORT_S,
+    which topic lacks the next step, how many publishers it has and its newest step -- and says
+    nothing while /clock is not past that step (the lockstep then waits for a participant)."""
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    from eps_sim.lockstep import protocol
+    from eps_sim.recorder.node import HELD_REPORT_S, RecorderNode
+
+    topics = ["/eps_sim_test/held_a", "/eps_sim_test/held_b"]
+    params = [Parameter("scenario_file", value="scenarios/step_steer.yaml"),
+              Parameter("out", value=str(tmp_path / "bag")), Parameter("topics", value=topics)]
+    recorder = RecorderNode(context=ros_context, parameter_overrides=params)
+    pubs = [ros_node.create_publisher(Vector3Stamped, t, protocol.qos_lockstep_writer()) for t in topics]
+    clock = ros_node.create_publisher(Clock, "/clock", protocol.qos_clock_writer())
+    dt_ns = recorder.dt_ns
+
+    def publish(pub, step):
+        msg = Vector3Stamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(step * dt_ns, protocol.NS_PER_S)
+        pub.publish(msg)
+
+    def tick(step):
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(step * dt_ns, protocol.NS_PER_S)
+        clock.publish(msg)
+
+    def spin_for(seconds, until=lambda: False):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and not until():
+            recorder.loop.spin_once(0.02)
+    try:
+        spin_for(15.0, until=lambda: not recorder.pending and recorder.ack_pub is not None)
+        assert not recorder.pending
+        for step in range(4):
+            tick(step)
+            for pub in pubs:
+                publish(pub, step)
+        publish(pubs[0], 4)                       # step 4 of held_a only
+        tick(4)
+        spin_for(10.0, until=lambda: recorder.acked == 3 and recorder.recorded[topics[0]] == 4)
+        assert recorder.acked == 3 and recorder.recorded[topics[0]] == 4   # the barrier: all taken
+        spin_for(HELD_REPORT_S + 0.5)             # /clock at step 4: the lockstep waits, no report
+        assert "held at step" not in capfd.readouterr().err
+        for step in range(5, 8):
+            tick(step)
+            publish(pubs[0], step)
+        spin_for(HELD_REPORT_S + 0.5)
+        err = capfd.readouterr().err
+        assert "held at step 3 for" in err and "while /clock is at step 7" in err, err
+        assert "no sample of step 4 yet from /eps_sim_test/held_b (1 publisher(s), newest step 3)" in err, err
+        assert "held_a" not in err.split("held at step", 1)[1]
+    finally:
+        recorder.close()
+
+
 def test_a_stalled_recorder_holds_sim_clock_within_the_lag_and_loses_nothing(tmp_path):
-    """SIGSTOP the recorder mid-run for 2 s: sim_clock may run at most ACK_LAG_STEPS ahead of it, so it
-    waits (the run takes longer than the stop) and, once the recorder continues, the bag is complete."""
+    """SIGSTOP the recorder mid-run for 2 s, below the scenario's 3 s step timeout: sim_clock may run at
+    most ACK_LAG_STEPS ahead of it, so it waits (the run takes longer than the stop) and, once the
+    recorder continues, the bag is complete. Within the lag, all that is sent to the stopped recorder
+    fits its SHM port (SHM_PORT_QUEUE), so nothing waits for a reliable writer's repair (its next
+    heartbeat, up to 3 s later: with a lag of 200 this run timed out about every second time)."""
     from eps_sim.recorder.node import ACK_LAG_STEPS
-    # a stopped process's SHM queue overflows: the reliable writers repair it on their next heartbeat
-    # (Fast DDS default period 3 s), so give the step timeout room for that
-    text = (DATA / "short_step.yaml").read_text().replace("timeout: 3.0", "timeout: 15.0")
-    assert "timeout: 15.0" in text
-    (tmp_path / "scenario.yaml").write_text(text)
-    scenario = load_scenario(tmp_path / "scenario.yaml")
+    scenario = load_scenario(DATA / "short_step.yaml")
+    assert scenario.lockstep.timeout == 3.0
     steps = scenario.timing.steps
     assert steps > 3 * ACK_LAG_STEPS
 

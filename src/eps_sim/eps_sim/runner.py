@@ -289,6 +289,16 @@ def describe_exit(code: int) -> str:
     return f"killed by {signal.Signals(-code).name}" if code < 0 else f"exit {code}"
 
 
+def held_up_by_the_recorder(clock: NodeProcess, procs: Sequence[NodeProcess]) -> str:
+    """For sim_clock stalled on the recorder's ack: the recorder's last log lines (its "held at step"
+    report names the topics it lacks), unless they are in sim_clock's own log (one process)."""
+    from .recorder.node import ACK_TOPIC
+    if ACK_TOPIC not in clock.tail():
+        return ""
+    recorder = next((p for p in procs if p is not clock and (p.name == "recorder" or "recorder" in p.members)), None)
+    return f"\nrecorder log {recorder.log_path}:\n{recorder.tail()}" if recorder is not None else ""
+
+
 def node_failure(p: NodeProcess, code: int, when: str) -> tuple[int, str]:
     """(run exit status, message) for node ``p`` that ended with ``code``; ``when`` says when."""
     name = p.failed_node()
@@ -380,8 +390,8 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     stats_file = out / "sim_clock_stats.json"
     progress_file = out / "sim_clock_progress.json"
     bag = out / "bag"
-    environment = dict(os.environ if env is None else env)
-    environment.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from .nodes.common import process_defaults
+    environment = process_defaults(dict(os.environ if env is None else env))   # also for a user's node
     environment.setdefault("PYTHONUNBUFFERED", "1")
     procs: list[NodeProcess] = []
 
@@ -419,6 +429,8 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
                 p, code = integrity[0] if integrity else (clock, clock_code)
                 result.failed.append(p.failed_node())
                 result.returncode, result.message = node_failure(p, code, "failed" if p is clock else "exited early")
+                if p is clock and code == EXIT_LOCKSTEP_TIMEOUT:
+                    result.message += held_up_by_the_recorder(clock, procs)
                 break
             if clock_code == 0:
                 break

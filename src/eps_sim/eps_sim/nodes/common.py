@@ -20,7 +20,8 @@ import re
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Optional
+from pathlib import Path
+from typing import Any, Callable, Iterable, MutableMapping, Optional
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -39,6 +40,8 @@ from ..scenario import OVERRIDE_PREFIXES, Scenario, load_scenario
 _BIG = sys.float_info.max
 #: What a hand-started node discovers when ROS_AUTOMATIC_DISCOVERY_RANGE is unset.
 DEFAULT_DISCOVERY_RANGE = "LOCALHOST"
+#: the variable naming Fast DDS's XML profiles file, read once, when a process creates its first participant
+FASTDDS_PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
 #: longest a node may take to shut down after its run (close, destroy, rclpy shutdown) [s]:
 #: a shutdown stuck in the middleware prints every thread's stack to stderr (the node's log) and
 #: exits with status 1, so a hand-started or launched run never hangs at its end
@@ -257,14 +260,29 @@ def bad_ros_arguments(exc: Exception) -> StartupError:
     return StartupError(f"bad ROS arguments: {str(exc).split(', at /')[0]}")
 
 
+def fastdds_profiles_file() -> Path:
+    """The simulator's Fast DDS profiles (config/dds/fastdds_profiles.xml: why, in the file)."""
+    return paths.config_dir() / "dds" / "fastdds_profiles.xml"
+
+
+def process_defaults(environ: MutableMapping[str, str] = os.environ) -> MutableMapping[str, str]:
+    """What every simulator process (node, player, `eps-sim run` child) sets before its first ROS
+    participant, each only if the user has not: discovery on this host only (DEFAULT_DISCOVERY_RANGE)
+    and the simulator's Fast DDS profiles (:func:`fastdds_profiles_file`). Returns ``environ``."""
+    environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DEFAULT_DISCOVERY_RANGE)
+    if not environ.get(FASTDDS_PROFILES_VARIABLE):
+        environ[FASTDDS_PROFILES_VARIABLE] = str(fastdds_profiles_file())
+    return environ
+
+
 def run_node(factory: Callable[[], Any], args: Optional[list[str]] = None, label: str = "") -> int:
     """The ros2/examples main(): init, build, spin, handle Ctrl-C / external shutdown.
 
     A node started by hand discovers on this host only unless ROS_AUTOMATIC_DISCOVERY_RANGE says
-    otherwise. Any start-up error is one line on stderr and exit status 2, prefixed with the node's
+    otherwise, and uses the simulator's Fast DDS profiles unless given others (:func:`process_defaults`). Any start-up error is one line on stderr and exit status 2, prefixed with the node's
     name (the error's ``node``, else ``label``, else the factory's name).
     """
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DEFAULT_DISCOVERY_RANGE)
+    process_defaults()
     label = label or node_label(factory)
     node = None
     try:

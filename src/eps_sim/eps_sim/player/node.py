@@ -24,7 +24,7 @@ from rclpy.node import Node
 from ..lockstep import protocol
 from ..lockstep.coordinator import DiscoveryTimeout, LockstepTimeout
 from ..lockstep.loop import LeanLoop, StopReason
-from ..nodes.common import DEFAULT_DISCOVERY_RANGE
+from ..nodes.common import process_defaults
 from .cli import build_arg_parser, coerce_options
 from .core import BagPlayer
 from .plan import OPTION_NAMES, PlayerError, ReplayOptions, build_plan, open_bag
@@ -99,7 +99,7 @@ def run_player(explicit: Dict[str, Any], ros_argv: Optional[Sequence[str]] = Non
     except PlayerError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DEFAULT_DISCOVERY_RANGE)  # as every eps_sim node
+    process_defaults()    # as every eps_sim node
     rclpy.init(args=list(ros_argv) if ros_argv is not None else None)
     node = None
     try:

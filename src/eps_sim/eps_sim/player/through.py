@@ -175,10 +175,10 @@ def _why(process: subprocess.Popen, command: str, out: Path, detail: str) -> str
 
 def cmd_through(args) -> int:
     """``eps-sim replay BAG --through CMD ...``."""
-    from ..nodes.common import DEFAULT_DISCOVERY_RANGE
+    from ..nodes.common import process_defaults
     from ..procs import interrupt_on_sigterm
     interrupt_on_sigterm()       # SIGTERM as Ctrl-C: the node is stopped, one line, exit 130
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DEFAULT_DISCOVERY_RANGE)   # the node inherits it
+    process_defaults()    # as every eps_sim node; the node inherits it
     try:
         result = replay_through(args.bag, args.through, args.outputs or (), args.out or "out/replay_through",
                                 compare=args.compare,

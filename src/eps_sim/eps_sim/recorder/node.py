@@ -90,6 +90,8 @@ DEFAULT_FLUSH_MESSAGES = 2000
 DEFAULT_FLUSH_SECONDS = 0.5
 #: how often the log says which topics the recorder still waits for at start-up [s]
 WAITING_REPORT_S = 5.0
+#: how often the log says which topics a recorder held at one step lacks while /clock is ahead [s]
+HELD_REPORT_S = 2.0
 #: Topics never recorded: /clock is implied by the stamps (rosbag2 --use-sim-time style) and
 #: the recorder's own ack is bookkeeping.
 NEVER = {ACK_TOPIC, protocol.END_OF_RUN_TOPIC, "/rosout", "/parameter_events"}
@@ -171,6 +173,8 @@ class RecorderNode(Node):
         self._ack_layout = TimeReferenceLayout(frame_id="", source="recorder")
         self._ack_raw = self._ack_layout.encode(0, 0, 0, 0)
         self._waiting_since = time.monotonic()
+        #: (newest complete step, when it was reached, when last reported): :meth:`_report_held`
+        self._held = (-1, time.monotonic(), time.monotonic())
         #: wake-up prediction (lockstep): the loop entry of each topic of `topics`, and the
         #: topic whose sample completed the newest acked step
         self._entries: Dict[str, SubscriptionEntry] = {}
@@ -396,10 +400,32 @@ class RecorderNode(Node):
         except BagWriteError as exc:
             self.write_error = self.write_error or str(exc)
             self.loop.stop()
+        if self.acked >= 0:
+            self._report_held(time.monotonic())
         for topic in self.local:
             if topic not in self._watched and topic in self.recorded \
                     and self.count_publishers(protocol.ros_name(topic)) > 1:
                 self._watch(topic)
+
+    def _report_held(self, now: float) -> None:
+        """Every HELD_REPORT_S that the newest complete step stays the same while /clock is past the
+        next one, log the topics that lack it: sim_clock stalls once it is ACK_LAG_STEPS ahead, and
+        its timeout names only /recorder/ack; this line says which publisher's samples are missing."""
+        step, reached, reported = self._held
+        if step != self.acked:
+            self._held = (self.acked, now, now)
+            return
+        if now - reported < HELD_REPORT_S:
+            return
+        self._held = (step, reached, now)
+        clock_step = self.get_clock().now().nanoseconds // self.dt_ns
+        if clock_step <= step + 1:
+            return                       # the lockstep itself waits (for a participant): nothing is due
+        lacking = [f"{t} ({self.count_publishers(protocol.ros_name(t))} publisher(s), newest step "
+                   f"{self.recorded.get(t, -1)})" for t in self.wanted if self.recorded.get(t, -1) <= step]
+        self.get_logger().warning(
+            f"held at step {step} for {now - reached:.1f} s while /clock is at step {clock_step}: no sample "
+            f"of step {step + 1} yet from {', '.join(lacking) or 'no topic (all arrived: not acked?)'}")
 
     def _watch(self, topic: str) -> None:
         """A topic taken in-process has a second publisher: subscribe to it over DDS too. Our own

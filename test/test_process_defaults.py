@@ -1,0 +1,92 @@
+"""What every simulator process sets before its first ROS participant (nodes.common.process_defaults):
+discovery on this host only and the simulator's Fast DDS profiles, each unless the user set their own."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from eps_sim.nodes.common import (DEFAULT_DISCOVERY_RANGE, FASTDDS_PROFILES_VARIABLE, fastdds_profiles_file,
+                                  process_defaults)
+from eps_sim.runner import held_up_by_the_recorder, NodeProcess
+
+from helpers import isolated_env
+
+#: a process that takes the defaults, then creates a participant and a reliable publisher
+NODE = """
+import rclpy
+from rclpy.node import Node
+from std_msgs.msg import String
+from eps_sim.nodes.common import process_defaults
+process_defaults()
+rclpy.init()
+node = Node("process_defaults_probe")
+node.create_publisher(String, "probe", 10)
+print("participant up", flush=True)
+rclpy.shutdown()
+"""
+
+
+def test_an_unset_environment_gets_localhost_discovery_and_the_simulators_profiles():
+    env = process_defaults({})
+    assert env == {"ROS_AUTOMATIC_DISCOVERY_RANGE": DEFAULT_DISCOVERY_RANGE,
+                   FASTDDS_PROFILES_VARIABLE: str(fastdds_profiles_file())}
+    assert fastdds_profiles_file().is_file()
+
+
+@pytest.mark.parametrize("user", [{"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"},
+                                  {FASTDDS_PROFILES_VARIABLE: "/home/me/my_profiles.xml"}],
+                         ids=["discovery range", "profiles file"])
+def test_a_users_own_setting_wins(user):
+    env = process_defaults(dict(user))
+    for key, value in user.items():
+        assert env[key] == value
+
+
+def test_an_empty_profiles_variable_counts_as_unset():
+    assert process_defaults({FASTDDS_PROFILES_VARIABLE: ""})[FASTDDS_PROFILES_VARIABLE] == str(fastdds_profiles_file())
+
+
+def test_the_profiles_set_the_reliable_writers_heartbeat_period():
+    """The one setting the file exists for (why: in the file and in lockstep/README.md)."""
+    import xml.etree.ElementTree as ET
+    ns = {"dds": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    writer = ET.parse(fastdds_profiles_file()).getroot().find("dds:profiles/dds:data_writer", ns)
+    assert writer.get("is_default_profile") == "true"
+    period = writer.find("dds:times/dds:heartbeatPeriod", ns)
+    seconds = int(period.find("dds:sec", ns).text) + int(period.find("dds:nanosec", ns).text) * 1e-9
+    assert 0 < seconds <= 0.5          # well below Fast DDS's 3 s and the lockstep's 10 s timeout
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("profiles", ["ours", "broken"])
+def test_fast_dds_loads_the_profiles_without_an_error(tmp_path, profiles):
+    """Fast DDS reports a profiles file it cannot parse ("XMLPARSER Error"): ours has none, a broken one
+    (the control, given as the user's own: it wins over ours) does."""
+    env = {k: v for k, v in isolated_env().items() if k != FASTDDS_PROFILES_VARIABLE}
+    if profiles == "broken":
+        broken = tmp_path / "broken.xml"
+        broken.write_text('<?xml version="1.0"?><dds><profiles><data_writer profile_name="w" is_default_profile='
+                          '"true"><times><heartbeatPeriod><sec>soon</sec></heartbeatPeriod></times></data_writer>'
+                          '</profiles></dds>')
+        env[FASTDDS_PROFILES_VARIABLE] = str(broken)
+    proc = subprocess.run([sys.executable, "-c", NODE], env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "participant up" in proc.stdout, proc.stdout + proc.stderr
+    assert ("XMLPARSER" in proc.stdout + proc.stderr) == (profiles == "broken"), proc.stdout + proc.stderr
+
+
+def test_sim_clocks_stall_on_the_recorders_ack_quotes_the_recorders_log(tmp_path):
+    """The runner appends the recorder's last log lines (its "held at step" report) to sim_clock's
+    timeout naming /recorder/ack -- and only then."""
+    clock_log, recorder_log = tmp_path / "sim_clock.log", tmp_path / "recorder.log"
+    recorder_log.write_text("[WARN] [recorder]: held at step 280 for 2.0 s while /clock is at step 481: ...\n")
+    clock = NodeProcess("sim_clock", None, clock_log)
+    procs = [clock, NodeProcess("recorder", None, recorder_log)]
+    clock_log.write_text("[sim_clock] error: lockstep stalled at step 481: no sample stamped 481 after 10.0 s "
+                         "from /recorder/ack (1 publisher(s), cumulative: needs stamp >= step 281)\n")
+    quoted = held_up_by_the_recorder(clock, procs)
+    assert quoted.startswith(f"\nrecorder log {recorder_log}:") and "held at step 280" in quoted
+    clock_log.write_text("[sim_clock] error: lockstep stalled at step 481: no sample stamped 481 after 10.0 s "
+                         "from /vehicle/odom (1 publisher(s))\n")
+    assert held_up_by_the_recorder(clock, procs) == ""
