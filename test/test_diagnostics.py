@@ -104,6 +104,34 @@ def test_a_rejected_input_is_a_warning_naming_topic_and_kind(ros_context, ros_no
 
 
 @pytest.mark.ros
+def test_an_integrity_violation_is_an_error_naming_it_before_the_node_stops(ros_context, ros_node, ros_executor,
+                                                                          sim_nodes):
+    """vehicle_body as its own process (strict, the default) given a joint-state sample without the
+    steering's joints: its last status is ERROR, "lockstep integrity violation: ..." naming the topic,
+    and the process stops with exit status 4; before it, the same node said OK (the positive barrier)."""
+    from sensor_msgs.msg import JointState
+
+    from eps_sim.lockstep import protocol
+    seen = monitor(ros_node)
+    ros_executor.add_node(ros_node)
+    started = sim_nodes("scenarios/step_steer.yaml", names=["vehicle_body"])
+    deadline = time.monotonic() + 60
+    while not seen["vehicle_body"] and time.monotonic() < deadline:
+        ros_executor.spin_once(timeout_sec=0.1)
+    assert seen["vehicle_body"] and seen["vehicle_body"][-1][0] == DiagnosticStatus.OK, seen["vehicle_body"]
+    publisher = ros_node.create_publisher(JointState, topics.STEERING_JOINTS, protocol.qos_lockstep_writer())
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not any(level == DiagnosticStatus.ERROR for level, *_ in seen["vehicle_body"]):
+        publisher.publish(JointState())      # stamped 0, no joints
+        ros_executor.spin_once(timeout_sec=0.2)
+    errors = [s for s in seen["vehicle_body"] if s[0] == DiagnosticStatus.ERROR]
+    assert errors, seen["vehicle_body"]
+    level, message, values, _ = errors[0]
+    assert message.startswith("lockstep integrity violation:") and topics.STEERING_JOINTS in message, message
+    assert started.procs["vehicle_body"].wait(timeout=30) == protocol.EXIT_INTEGRITY
+
+
+@pytest.mark.ros
 @pytest.mark.slow
 def test_a_namespaced_runs_statuses_carry_the_namespace_on_the_absolute_topic(ros_context, ros_node, ros_executor,
                                                                               tmp_path):

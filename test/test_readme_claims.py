@@ -426,15 +426,15 @@ def test_a_node_started_by_hand_takes_its_cpus_and_sched_batch_from_the_environm
         stop_children([placed, free])
 
 
-def _collected(*marker: str) -> int:
-    """How many tests pytest collects in test/ (with ``-m`` ``marker``)."""
+def _collected_without_ros() -> tuple[int, int]:
+    """(tests, of which not marked ros) that pytest collects in test/: one collection with ``-m "not ros"``,
+    whose last line says both ("1437/1654 tests collected (217 deselected)")."""
     proc = subprocess.run([sys.executable, "-m", "pytest", "test", "--collect-only", "-q", "-p", "no:cacheprovider",
-                           "-p", "no:xdist", *(("-m", marker[0]) if marker else ())],
-                          cwd=REPO, capture_output=True, text=True, timeout=120)
+                           "-p", "no:xdist", "-m", "not ros"], cwd=REPO, capture_output=True, text=True, timeout=120)
     last = proc.stdout.strip().splitlines()[-1]
-    found = re.match(r"(?:(\d+)/)?(\d+) tests? collected", last)
+    found = re.match(r"(\d+)/(\d+) tests collected", last)
     assert found, proc.stdout[-2000:] + proc.stderr[-2000:]
-    return int(found.group(1) or found.group(2))
+    return int(found.group(2)), int(found.group(1))
 
 
 def test_the_readmes_test_counts_are_the_suites():
@@ -442,4 +442,5 @@ def test_the_readmes_test_counts_are_the_suites():
     whole = int(re.search(r"the whole test suite \((\d+) tests,", README).group(1))
     not_ros = int(re.search(r"toolkit: (\d+) tests in about", README).group(1))
     ros = int(re.search(r"simulator runs, (\d+)\); `-m \"not slow\"`", README).group(1))
-    assert (whole, not_ros, ros) == (_collected(), _collected("not ros"), _collected("ros"))
+    collected, collected_not_ros = _collected_without_ros()
+    assert (whole, not_ros, ros) == (collected, collected_not_ros, collected - collected_not_ros)
