@@ -36,6 +36,27 @@ def monitor(ros_node, qos=None):
     return seen
 
 
+def feed_malformed_joint_states(ros_node, ros_executor, seen, until_level):
+    """After vehicle_body's first status, which must be OK (the barrier), publish joint-state samples
+    without the steering's joints (stamped 0; again until one is taken) until it reports ``until_level``;
+    its first status at that level."""
+    from sensor_msgs.msg import JointState
+
+    from eps_sim.lockstep import protocol
+    deadline = time.monotonic() + 60
+    while not seen["vehicle_body"] and time.monotonic() < deadline:
+        ros_executor.spin_once(timeout_sec=0.1)
+    assert seen["vehicle_body"] and seen["vehicle_body"][-1][0] == DiagnosticStatus.OK, seen["vehicle_body"]
+    publisher = ros_node.create_publisher(JointState, topics.STEERING_JOINTS, protocol.qos_lockstep_writer())
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not any(level == until_level for level, *_ in seen["vehicle_body"]):
+        publisher.publish(JointState())
+        ros_executor.spin_once(timeout_sec=0.2)
+    found = [status for status in seen["vehicle_body"] if status[0] == until_level]
+    assert found, seen["vehicle_body"]
+    return found[0]
+
+
 @pytest.mark.ros
 @pytest.mark.slow
 def test_every_node_reports_its_lockstep_once_a_second(ros_context, ros_node, ros_executor, tmp_path):
@@ -81,26 +102,13 @@ def test_a_rejected_input_is_a_warning_naming_topic_and_kind(ros_context, ros_no
     steering's joints (a malformed input): WARN, "N input messages rejected", and
     rejected/steering/joint_states/invalid = N among its values; before them, the same node said OK (the
     positive barrier of the check)."""
-    from sensor_msgs.msg import JointState
-
-    from eps_sim.lockstep import protocol
     seen = monitor(ros_node)
     ros_executor.add_node(ros_node)
     sim_nodes("scenarios/step_steer.yaml", names=["vehicle_body"], mode="inprocess", parameters={"strict": False})
-    deadline = time.monotonic() + 60
-    while not seen["vehicle_body"] and time.monotonic() < deadline:
-        ros_executor.spin_once(timeout_sec=0.1)
-    assert seen["vehicle_body"] and seen["vehicle_body"][-1][0] == DiagnosticStatus.OK, seen["vehicle_body"]
-    publisher = ros_node.create_publisher(JointState, topics.STEERING_JOINTS, protocol.qos_lockstep_writer())
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not any(level == DiagnosticStatus.WARN for level, *_ in seen["vehicle_body"]):
-        publisher.publish(JointState())      # stamped 0, no joints (again until matched: each copy is counted)
-        ros_executor.spin_once(timeout_sec=0.2)
-    level, message, values, _ = next(s for s in seen["vehicle_body"] if s[0] == DiagnosticStatus.WARN)
+    level, message, values, _ = feed_malformed_joint_states(ros_node, ros_executor, seen, DiagnosticStatus.WARN)
     assert message.endswith(f"; {values['rejected']} input messages rejected"), message
     assert int(values.get("rejected/steering/joint_states/invalid", 0)) >= 1, sorted(values.items())
     assert values["rejected"] == values["rejected/steering/joint_states/invalid"], sorted(values.items())
-
 
 
 @pytest.mark.ros
@@ -109,24 +117,11 @@ def test_an_integrity_violation_is_an_error_naming_it_before_the_node_stops(ros_
     """vehicle_body as its own process (strict, the default) given a joint-state sample without the
     steering's joints: its last status is ERROR, "lockstep integrity violation: ..." naming the topic,
     and the process stops with exit status 4; before it, the same node said OK (the positive barrier)."""
-    from sensor_msgs.msg import JointState
-
     from eps_sim.lockstep import protocol
     seen = monitor(ros_node)
     ros_executor.add_node(ros_node)
     started = sim_nodes("scenarios/step_steer.yaml", names=["vehicle_body"])
-    deadline = time.monotonic() + 60
-    while not seen["vehicle_body"] and time.monotonic() < deadline:
-        ros_executor.spin_once(timeout_sec=0.1)
-    assert seen["vehicle_body"] and seen["vehicle_body"][-1][0] == DiagnosticStatus.OK, seen["vehicle_body"]
-    publisher = ros_node.create_publisher(JointState, topics.STEERING_JOINTS, protocol.qos_lockstep_writer())
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not any(level == DiagnosticStatus.ERROR for level, *_ in seen["vehicle_body"]):
-        publisher.publish(JointState())      # stamped 0, no joints
-        ros_executor.spin_once(timeout_sec=0.2)
-    errors = [s for s in seen["vehicle_body"] if s[0] == DiagnosticStatus.ERROR]
-    assert errors, seen["vehicle_body"]
-    level, message, values, _ = errors[0]
+    level, message, values, _ = feed_malformed_joint_states(ros_node, ros_executor, seen, DiagnosticStatus.ERROR)
     assert message.startswith("lockstep integrity violation:") and topics.STEERING_JOINTS in message, message
     assert started.procs["vehicle_body"].wait(timeout=30) == protocol.EXIT_INTEGRITY
 
