@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -30,6 +31,7 @@ pytestmark = pytest.mark.ros
 SCENARIO = Path(__file__).resolve().parent / "data" / "short_step.yaml"
 # short_step.yaml: handwheel angle 0 until 0.2 s, a step of rise time 0.15 s to 0.4 rad; 1 ms steps
 STEP_START, STEP_END, AMPLITUDE, DT_NS = 0.2, 0.35, 0.4, 1_000_000
+NS = 1_000_000_000
 SIM_TOPICS = ["/driver/speed_command", "/eps/motor_command", "/steering/joint_states", "/vehicle/odom"]
 
 
@@ -89,6 +91,48 @@ def test_a_capture_that_stays_behind_fails_naming_the_topic(sim_clock, topic_cap
     capture = topic_capture([(TwistStamped, "/nobody/publishes/this")])
     with pytest.raises(HarnessTimeout, match=r"capture behind step -1: /nobody/publishes/this at None"):
         sim_clock.catch_up(capture, timeout_s=0.2)
+
+
+def stamped(step: int) -> Header:
+    return Header(stamp=Time(sec=step * DT_NS // NS, nanosec=step * DT_NS % NS))
+
+
+def spin_until(ros_executor, done, timeout_s: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not done() and time.monotonic() < deadline:
+        ros_executor.spin_once(timeout_sec=0.05)
+
+
+def test_a_capture_keeps_what_a_transient_local_writer_sent_before_it_matched(ros_node, ros_executor,
+                                                                             topic_capture):
+    """Steps 0-4 are written before the capture exists (the extreme case of a reader that sees the
+    publisher before the writer sees the reader): a transient-local writer hands them over, each once,
+    in order, and the steps after them follow."""
+    from eps_sim.lockstep import protocol
+    publisher = ros_node.create_publisher(TwistStamped, "/capture/late", protocol.qos_lockstep_writer())
+    for step in range(5):
+        publisher.publish(TwistStamped(header=stamped(step)))
+    capture = topic_capture([(TwistStamped, "/capture/late")])
+    ros_executor.add_node(ros_node)
+    spin_until(ros_executor, lambda: len(capture["/capture/late"]) >= 5)
+    for step in range(5, 8):
+        publisher.publish(TwistStamped(header=stamped(step)))
+    spin_until(ros_executor, lambda: len(capture["/capture/late"]) >= 8)
+    spin_until(ros_executor, lambda: False, timeout_s=0.3)     # a copy from the second reader would come now
+    assert capture.stamps("/capture/late") == [step * DT_NS for step in range(8)]
+
+
+def test_a_capture_keeps_a_plain_volatile_publishers_messages(ros_node, ros_executor, topic_capture):
+    """A user's publisher with rclpy's default QoS (volatile) matches the capture's volatile reader."""
+    publisher = ros_node.create_publisher(TwistStamped, "/capture/volatile", 10)
+    capture = topic_capture([(TwistStamped, "/capture/volatile")])
+    ros_executor.add_node(ros_node)
+    spin_until(ros_executor, lambda: publisher.get_subscription_count() >= 1)
+    assert publisher.get_subscription_count() == 1      # the transient-local reader does not match it
+    for step in range(3):
+        publisher.publish(TwistStamped(header=stamped(step)))
+    spin_until(ros_executor, lambda: len(capture["/capture/volatile"]) >= 3)
+    assert capture.stamps("/capture/volatile") == [0, DT_NS, 2 * DT_NS]
 
 
 @pytest.mark.parametrize("kw, message", [

@@ -1,10 +1,12 @@
 """Capture topics during a test and hand the messages back (and optionally keep them as a bag)."""
 from __future__ import annotations
 
+from bisect import bisect_left
 from collections import defaultdict
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Optional
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 
@@ -13,12 +15,17 @@ from ..lockstep import protocol
 
 
 class TopicCapture:
-    """Subscribe (reliable, deep history) to ``topics`` and keep every message in order.
+    """Subscribe (reliable, deep history) to ``topics`` and keep every message in stamp order.
 
-    A message stamped no later than the newest one kept on the same topic is a repeat -- of the
-    lockstep's start-up handshake (participants re-send step 0 until everyone answered) or of a
-    repair (on a repeated tick they re-send their last two steps): it is counted in ``repeats``
-    and not kept, so ``messages[topic]`` holds one message per step.
+    Two readers per topic: a transient-local one, which gets what a transient-local writer (every
+    simulator node, scripts/external_eps_controller.py) wrote before that writer had matched it -- a
+    reader sees the publisher before the writer sees the reader, and a volatile reader alone lost such
+    a sample (CI: a controller's step-1 command, 1000 of 1001) -- and a volatile one, which matches a
+    plain (volatile) publisher too. A message both deliver is kept once. A message stamped no later
+    than the newest one the same reader delivered is a repeat -- of the lockstep's start-up handshake
+    (participants re-send step 0 until everyone answered) or of a repair (on a repeated tick they
+    re-send their last two steps): it is counted in ``repeats`` (per reader) and not kept, so
+    ``messages[topic]`` holds one message per step.
     """
 
     def __init__(self, node: Node, topics: Iterable[tuple[Any, str]]) -> None:
@@ -26,12 +33,17 @@ class TopicCapture:
         self.messages: Dict[str, List[Any]] = defaultdict(list)
         self.types: Dict[str, Any] = {}
         self.repeats: Dict[str, int] = defaultdict(int)
+        quiet = SubscriptionEventCallbacks(incompatible_qos=lambda event: None)   # a volatile writer: the other reader
         for msg_type, topic in topics:
             self.types[topic] = msg_type
-            node.create_subscription(msg_type, topic, self._make_callback(topic),
+            stamps: List[int] = []      # of messages[topic], ascending
+            node.create_subscription(msg_type, topic, self._make_callback(topic, stamps),
+                                     protocol.qos_recorder_reader(depth=10_000), event_callbacks=quiet)
+            node.create_subscription(msg_type, topic, self._make_callback(topic, stamps),
                                      protocol.qos_coordinator_reader(depth=10_000))
 
-    def _make_callback(self, topic: str):
+    def _make_callback(self, topic: str, stamps: List[int]):
+        """One reader's callback: its repeats counted, a stamp the other reader brought first dropped."""
         kept = self.messages[topic]
         newest = [-1]
 
@@ -42,7 +54,11 @@ class TopicCapture:
                 self.repeats[topic] += 1
                 return
             newest[0] = ns
-            kept.append(msg)
+            at = bisect_left(stamps, ns)
+            if at < len(stamps) and stamps[at] == ns:
+                return
+            stamps.insert(at, ns)
+            kept.insert(at, msg)
         return on_message
 
     def __getitem__(self, topic: str) -> List[Any]:
