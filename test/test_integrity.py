@@ -113,7 +113,7 @@ def test_without_a_foreign_publisher_the_same_scenario_passes_and_rejects_nothin
 
 
 #: each node as its own process (`processes`), and the one process of `single` (all nodes at once)
-VICTIMS = ("driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder", "composed")
+VICTIMS = ("driver_input", "eps_controller", "steering_plant", "vehicle_body", "recorder", "sim_clock", "composed")
 
 
 @pytest.fixture(scope="module")
