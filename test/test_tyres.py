@@ -351,12 +351,12 @@ def test_missing_file_is_a_parameter_error(tmp_path: Path) -> None:
 # ------------------------------------------------------------------------------ .tir reader
 
 
-def write_tir(coefficients: MagicFormulaCoefficients, path: Path, fittyp: int = 52) -> None:
+def write_tir(coefficients: MagicFormulaCoefficients, path: Path, fittyp: object = 6) -> None:
     sections = {"DIMENSION": coefficients.dimension, "VERTICAL": coefficients.vertical,
                 "SCALING_COEFFICIENTS": coefficients.scaling, "LATERAL_COEFFICIENTS": coefficients.lateral,
                 "ALIGNING_COEFFICIENTS": coefficients.aligning}
     lines = ["[MDI_HEADER]", "FILE_TYPE ='tir'", "$---------------------------------model", "[MODEL]",
-             f"FITTYP = {fittyp}   $Magic Formula version", "TYRESIDE = 'LEFT'", "[SHAPE]", "{radial width}",
+             *([f"FITTYP = {fittyp}   $Magic Formula version"] if fittyp is not None else []), "TYRESIDE = 'LEFT'", "[SHAPE]", "{radial width}",
              " 1.0    0.0"]
     for name, block in sections.items():
         lines.append(f"$------------------------------------------------{name.lower()}")
@@ -374,6 +374,25 @@ def test_read_tir_round_trip(tmp_path: Path, shipped: MagicFormulaCoefficients) 
     for part in ("dimension", "vertical", "scaling", "lateral", "aligning"):
         assert getattr(read, part) == getattr(shipped, part)
     assert read.name == "example"
+
+
+@pytest.mark.parametrize("fittyp", [6, 21, None], ids=["FITTYP 6", "FITTYP 21", "no FITTYP"])
+def test_read_tir_reads_an_mf52_file_by_its_fittyp_or_without_one(tmp_path: Path, shipped: MagicFormulaCoefficients,
+                                                                   fittyp) -> None:
+    path = tmp_path / "mf52.tir"
+    write_tir(shipped, path, fittyp=fittyp)
+    assert read_tir(path).lateral == shipped.lateral
+
+
+@pytest.mark.parametrize("fittyp, shown", [(52, "52"), (0, "0"), (5, "5"), ("'PAC2002'", "'PAC2002'")])
+def test_read_tir_refuses_an_unknown_fittyp_naming_it(tmp_path: Path, shipped: MagicFormulaCoefficients,
+                                                       fittyp, shown) -> None:
+    """MFeval knows 6 and 21 (MF 5.2), 61 and 62 (MF 6.x); any other value: which equations apply is unknown."""
+    path = tmp_path / "unknown.tir"
+    write_tir(shipped, path, fittyp=fittyp)
+    with pytest.raises(ParameterError, match=re.escape(f"{path}: MODEL.FITTYP: FITTYP {shown} is not a Magic Formula "
+                                                       "this reader implements (MF 5.2: FITTYP 6 or 21, and MF 6.1")):
+        read_tir(path)
 
 
 def test_read_tir_refuses_other_mf6_files_an_mf52_set_called_mf61_and_bad_values(

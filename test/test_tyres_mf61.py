@@ -176,7 +176,7 @@ def test_an_mf62_file_is_refused_naming_fittyp(tmp_path: Path) -> None:
     path = tmp_path / "mf62.tir"
     path.write_text(TIR.read_text().replace("FITTYP                   = 61", "FITTYP                   = 62"))
     with pytest.raises(ParameterError, match=r"MODEL\.FITTYP: FITTYP 62 is not a Magic Formula this reader "
-                                             r"implements \(MF 5\.2, and MF 6\.1: FITTYP 61\)"):
+                                             r"implements \(MF 5\.2: FITTYP 6 or 21, and MF 6\.1: FITTYP 61\)"):
         read_tir(path)
 
 

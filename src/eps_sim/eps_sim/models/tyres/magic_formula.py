@@ -234,6 +234,10 @@ def _tir_value(raw: str) -> float | str:
         return value
 
 
+#: the FITTYP values of an MF 5.2 (PAC2002) property file, as MFeval reads them (a file without FITTYP: MF 5.2 too)
+MF52_FITTYPS = (6.0, 21.0)
+
+
 def read_tir(path: str | Path) -> Any:
     """Read the pure-lateral coefficients from a text .tir property file: MF 5.2 / PAC2002
     (:class:`MagicFormulaCoefficients`), or MF 6.1 for FITTYP 61 (its [OPERATING_CONDITIONS] too:
@@ -242,7 +246,8 @@ def read_tir(path: str | Path) -> Any:
     Keeps the names this model uses from [DIMENSION], [VERTICAL], [SCALING_COEFFICIENTS],
     [LATERAL_COEFFICIENTS] and [ALIGNING_COEFFICIENTS] and ignores every other entry (longitudinal,
     combined slip, relaxation, ...). Values are validated as by :func:`load_magic_formula`; error
-    keys read ``SECTION.NAME``. Another MF 6.x file (FITTYP 62 ...) is refused: its equations differ.
+    keys read ``SECTION.NAME``. Any other FITTYP (MF 6.2: 62, an unknown value) is refused: its
+    equations differ, or nobody knows which apply.
     """
     p = Path(path)
     try:
@@ -272,12 +277,13 @@ def read_tir(path: str | Path) -> Any:
         entries.setdefault(current, {})[name] = _tir_value(rhs.split("$", 1)[0])
     fittyp = entries.get("MODEL", {}).get("FITTYP")
     coefficients_class, sections = MagicFormulaCoefficients, TIR_SECTIONS
-    if isinstance(fittyp, float) and fittyp == 61:
+    if fittyp == 61:
         from .magic_formula_61 import TIR_SECTIONS_61, MagicFormula61Coefficients
         coefficients_class, sections = MagicFormula61Coefficients, TIR_SECTIONS_61
-    elif isinstance(fittyp, float) and fittyp >= 60:
-        raise ParameterError(p, "MODEL.FITTYP", f"FITTYP {fittyp:g} is not a Magic Formula this reader implements "
-                                                f"(MF 5.2, and MF 6.1: FITTYP 61)")
+    elif fittyp is not None and fittyp not in MF52_FITTYPS:
+        shown = f"{fittyp:g}" if isinstance(fittyp, float) else repr(fittyp)
+        raise ParameterError(p, "MODEL.FITTYP", f"FITTYP {shown} is not a Magic Formula this reader implements "
+                                                f"(MF 5.2: FITTYP 6 or 21, and MF 6.1: FITTYP 61)")
     built: dict[str, Any] = {}
     for tir_section, (field_name, cls) in sections.items():
         names = {f.name for f in fields(cls)}
