@@ -467,6 +467,11 @@ def _server() -> subprocess.Popen:
     return _cli_server
 
 
+def eps_sim(*args, timeout: float = 300, env: Optional[dict] = None) -> subprocess.CompletedProcess:
+    """The ``eps-sim`` command with ``args`` (:func:`run_python_m` of eps_sim.cli): its streams and exit status."""
+    return run_python_m("eps_sim.cli", *args, timeout=timeout, env=env)
+
+
 def run_python_m(module: str, *args, timeout: float = 300, env: Optional[dict] = None,
                  cwd: Optional[Path] = None, input: Optional[str] = None) -> subprocess.CompletedProcess:
     """What ``subprocess.run([python, "-m", module, *args], capture_output=True, text=True, timeout=...)``

@@ -31,7 +31,7 @@ from eps_sim.params.yamlfile import read_yaml
 from eps_sim.report import runs
 from eps_sim.scenario import load_scenario, write_variant
 from eps_sim.testing.domains import DomainReservationError, reserve_domain
-from helpers import run_python_m
+from helpers import eps_sim, run_python_m
 
 SCENARIO = "scenarios/step_steer.yaml"
 NODES = {"driver_input": "eps_sim.nodes.driver_input", "eps_controller": "eps_sim.nodes.eps_controller",
@@ -62,10 +62,6 @@ def assert_one_line(proc: subprocess.CompletedProcess, line: str, status: int = 
     assert "Traceback" not in proc.stderr, proc.stderr
     assert proc.returncode == status, proc.stderr
     assert [x for x in proc.stderr.splitlines() if x.strip()] == [line]
-
-
-def eps_sim(*args: str) -> subprocess.CompletedProcess:
-    return run_python_m("eps_sim.cli", *args, timeout=120)
 
 
 def batch_refuses(scenario_file: Path, line: str, tmp_path: Path) -> None:

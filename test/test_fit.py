@@ -23,16 +23,12 @@ from eps_sim.fit.spec import load_spec
 from eps_sim.params.errors import ParameterError
 from eps_sim.params.vehicle import load_vehicle
 from eps_sim.scenario import load_scenario, write_variant
-from helpers import run_python_m
+from helpers import eps_sim
 
 DATA = Path(__file__).parent / "data"
 REPO = Path(__file__).resolve().parents[1]
 SMALL_SPEC = DATA / "fit_small.yaml"
 SMALL_ANSWER = DATA / "fit_small_recordings.yaml"
-
-
-def eps_sim(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    return run_python_m("eps_sim.cli", *args, timeout=timeout)
 
 
 def refusal(proc: subprocess.CompletedProcess) -> str:

@@ -13,7 +13,7 @@ import pytest
 from eps_sim.analysis.errors import AnalysisError
 from eps_sim.analysis.fmvss126 import a_from_sis, run_procedure, series_multiples
 from eps_sim.analysis.swd import DISPLACEMENT_LIMIT_M
-from helpers import run_python_m
+from helpers import eps_sim
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
@@ -80,8 +80,8 @@ def test_the_linear_car_passes_and_the_brush_tyred_car_without_esc_fails_at_larg
     assert all(r["pass"] for r in brush["runs"] if r["multiple_of_A"] < first["multiple_of_A"])
 
 
-def cli(*args: str) -> subprocess.CompletedProcess:
-    return run_python_m("eps_sim.cli", "fmvss126", *args, timeout=300)
+def cli(*args) -> subprocess.CompletedProcess:
+    return eps_sim("fmvss126", *args)
 
 
 @pytest.mark.slow

@@ -5,20 +5,15 @@ from __future__ import annotations
 import io
 import json
 import re
-import subprocess
 import sys
 
 import pytest
 
 from eps_sim import paths, progress
 from eps_sim.scenario import write_variant
-from helpers import DATA, isolated_env, run_python_m
+from helpers import DATA, eps_sim, isolated_env
 
 SCENARIO = str(paths.config_dir() / "scenarios" / "step_steer.yaml")
-
-
-def eps_sim(*args: str, env=None) -> subprocess.CompletedProcess:
-    return run_python_m("eps_sim.cli", *args, timeout=180, env=env)
 
 
 @pytest.mark.parametrize("where", ["before the command", "after it"])
