@@ -582,8 +582,7 @@ class PlantFaults:
             model = self._thermal_models.setdefault(
                 i, WindingTemperature(fault.params, self.nominal_steering.motor_resistance, self.dt))
             return lambda value, k, current: value * model.step(current)
-        stage = _power_stage(fault, self.schedule.starts[i], self.dt)
-        return lambda value, k, current: stage(value, k)
+        return _power_stage(fault, self.schedule.starts[i], self.dt)
 
     def _sensor_stage(self, i: int, fault: Fault, channel: int):
         """The transform ``(value, k) -> value`` of the i-th fault on a channel (0, 1) (module docstring, item 4)."""
@@ -622,21 +621,22 @@ def _composed(stages: list):
 
 
 def _power_stage(fault: Fault, start: float, dt: float):
-    """The power-stage transform ``(value, k) -> value`` of one fault that started at ``start`` [s]
-    (module docstring, item 2)."""
+    """The power-stage transform ``(value, k, current) -> value`` of one fault that started at ``start``
+    [s] (module docstring, item 2); ``current`` (the motor current of step k - 1) is read by the thermal
+    derating only (:meth:`PlantFaults._power_stage`)."""
     kind, params = fault.type, fault.params
     if kind == "assist_loss":
-        return lambda value, k: 0.0
+        return lambda value, k, current: 0.0
     if kind == "assist_ramp_down":
         ramp = params.ramp_time
-        return lambda value, k: value * max(0.0, 1.0 - ((k - 1) * dt - start) / ramp)
+        return lambda value, k, current: value * max(0.0, 1.0 - ((k - 1) * dt - start) / ramp)
     if kind == "assist_limit":
         fraction = params.fraction
-        return lambda value, k: value * fraction
+        return lambda value, k, current: value * fraction
     if kind == "assist_wrong_sign":
-        return lambda value, k: -value
+        return lambda value, k, current: -value
     limit = params.limit      # motor_current_limit
-    return lambda value, k: -limit if value < -limit else (limit if value > limit else value)
+    return lambda value, k, current: -limit if value < -limit else (limit if value > limit else value)
 
 
 def _changed_column(steering: SteeringParams, fault: Fault) -> SteeringParams:
