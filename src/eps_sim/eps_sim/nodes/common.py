@@ -279,8 +279,9 @@ def run_node(factory: Callable[[], Any], args: Optional[list[str]] = None, label
     """The ros2/examples main(): init, build, spin, handle Ctrl-C / external shutdown.
 
     A node started by hand discovers on this host only unless ROS_AUTOMATIC_DISCOVERY_RANGE says
-    otherwise, and uses the simulator's Fast DDS profiles unless given others (:func:`process_defaults`). Any start-up error is one line on stderr and exit status 2, prefixed with the node's
-    name (the error's ``node``, else ``label``, else the factory's name).
+    otherwise, and uses the simulator's Fast DDS profiles unless given others (:func:`process_defaults`).
+    Any start-up error is one line on stderr and exit status 2, prefixed with the node's name (the
+    error's ``node``, else ``label``, else the factory's name).
     """
     process_defaults()
     label = label or node_label(factory)
