@@ -355,9 +355,9 @@ def write_tir(coefficients: MagicFormulaCoefficients, path: Path, fittyp: object
     sections = {"DIMENSION": coefficients.dimension, "VERTICAL": coefficients.vertical,
                 "SCALING_COEFFICIENTS": coefficients.scaling, "LATERAL_COEFFICIENTS": coefficients.lateral,
                 "ALIGNING_COEFFICIENTS": coefficients.aligning}
-    lines = ["[MDI_HEADER]", "FILE_TYPE ='tir'", "$---------------------------------model", "[MODEL]",
-             *([f"FITTYP = {fittyp}   $Magic Formula version"] if fittyp is not None else []), "TYRESIDE = 'LEFT'", "[SHAPE]", "{radial width}",
-             " 1.0    0.0"]
+    version = [f"FITTYP = {fittyp}   $Magic Formula version"] if fittyp is not None else []
+    lines = ["[MDI_HEADER]", "FILE_TYPE ='tir'", "$---------------------------------model", "[MODEL]", *version,
+             "TYRESIDE = 'LEFT'", "[SHAPE]", "{radial width}", " 1.0    0.0"]
     for name, block in sections.items():
         lines.append(f"$------------------------------------------------{name.lower()}")
         lines.append(f"[{name}]")
