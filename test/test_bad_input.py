@@ -31,7 +31,7 @@ from eps_sim.params.yamlfile import read_yaml
 from eps_sim.report import runs
 from eps_sim.scenario import load_scenario, write_variant
 from eps_sim.testing.domains import DomainReservationError, reserve_domain
-from helpers import eps_sim, run_python_m
+from helpers import eps_sim, isolated_env, run_python_m
 
 SCENARIO = "scenarios/step_steer.yaml"
 NODES = {"driver_input": "eps_sim.nodes.driver_input", "eps_controller": "eps_sim.nodes.eps_controller",
@@ -464,6 +464,22 @@ def test_eps_sim_batch_of_a_diverging_run_keeps_the_run_and_says_where_in_one_li
     assert json.loads((out / "run.json").read_text())["diverged"] == {"signal": "vehicle.x", "step": 1, "time_s": 0.001}
     with np.load(out / "trajectory.npz") as saved:
         assert saved["time"].shape == (1201,) and np.isnan(saved["vehicle__r"][1:]).all()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("composition", ["single", "processes"])
+def test_eps_sim_run_of_a_diverging_car_fails_the_lockstep_naming_topic_step_and_publisher(tmp_path, composition):
+    """README ("Batch runs"): in `eps-sim run` the first non-finite sample fails the lockstep's integrity
+    check -- exit 4, one line naming the topic, the step and its publisher (vehicle_body) -- and the bag
+    is closed (test_eps_sim_batch_... above: the same car with a sane g runs)."""
+    scenario_file = a_car_with(tmp_path, "body", "gravity", 1e300)
+    out = tmp_path / "out"
+    proc = eps_sim("run", str(scenario_file), "--out", str(out), "--composition", composition, env=isolated_env())
+    assert proc.returncode == 4, proc.stdout + proc.stderr
+    line = next(line for line in proc.stderr.splitlines() if "lockstep integrity:" in line)
+    assert re.search(r"lockstep integrity: \w+: invalid sample on /vehicle/\S+ at step [12]: non-finite value", line), line
+    assert "1 publisher(s): /vehicle_body" in line and "Traceback" not in proc.stderr, proc.stderr
+    assert (out / "bag" / "metadata.yaml").is_file()
 
 
 def test_eps_sim_faults_of_a_diverging_car_is_one_line_from_its_worker_processes(tmp_path):
