@@ -195,9 +195,9 @@ def test_a_recorder_held_at_a_step_while_the_clock_is_ahead_names_the_topic_it_l
 def test_a_stalled_recorder_holds_sim_clock_within_the_lag_and_loses_nothing(tmp_path):
     """SIGSTOP the recorder mid-run for 2 s, below the scenario's 3 s step timeout: sim_clock may run at
     most ACK_LAG_STEPS ahead of it, so it waits (the run takes longer than the stop) and, once the
-    recorder continues, the bag is complete. Within the lag, all that is sent to the stopped recorder
-    fits its SHM port (SHM_PORT_QUEUE), so nothing waits for a reliable writer's repair (its next
-    heartbeat, up to 3 s later: with a lag of 200 this run timed out about every second time)."""
+    recorder continues, the bag is complete. What its SHM port dropped meanwhile comes back with the
+    writers' next heartbeat, every 100 ms (config/dds/fastdds_profiles.xml): with Fast DDS's 3 s the
+    repair alone could outlast the timeout (lockstep/README.md, "A stopped process")."""
     from eps_sim.recorder.node import ACK_LAG_STEPS
     scenario = load_scenario(DATA / "short_step.yaml")
     assert scenario.lockstep.timeout == 3.0
