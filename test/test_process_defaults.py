@@ -9,7 +9,7 @@ import pytest
 
 from eps_sim.nodes.common import (DEFAULT_DISCOVERY_RANGE, FASTDDS_PROFILES_VARIABLE, fastdds_profiles_file,
                                   process_defaults)
-from eps_sim.runner import held_up_by_the_recorder, NodeProcess
+from eps_sim.runner import NodeProcess, held_up_by
 
 from helpers import isolated_env
 
@@ -76,17 +76,24 @@ def test_fast_dds_loads_the_profiles_without_an_error(tmp_path, profiles):
     assert ("XMLPARSER" in proc.stdout + proc.stderr) == (profiles == "broken"), proc.stdout + proc.stderr
 
 
-def test_sim_clocks_stall_on_the_recorders_ack_quotes_the_recorders_log(tmp_path):
-    """The runner appends the recorder's last log lines (its "held at step" report) to sim_clock's
-    timeout naming /recorder/ack -- and only then."""
-    clock_log, recorder_log = tmp_path / "sim_clock.log", tmp_path / "recorder.log"
-    recorder_log.write_text("[WARN] [recorder]: held at step 280 for 2.0 s while /clock is at step 481: ...\n")
-    clock = NodeProcess("sim_clock", None, clock_log)
-    procs = [clock, NodeProcess("recorder", None, recorder_log)]
-    clock_log.write_text("[sim_clock] error: lockstep stalled at step 481: no sample stamped 481 after 10.0 s "
-                         "from /recorder/ack (1 publisher(s), cumulative: needs stamp >= step 281)\n")
-    quoted = held_up_by_the_recorder(clock, procs)
-    assert quoted.startswith(f"\nrecorder log {recorder_log}:") and "held at step 280" in quoted
-    clock_log.write_text("[sim_clock] error: lockstep stalled at step 481: no sample stamped 481 after 10.0 s "
-                         "from /vehicle/odom (1 publisher(s))\n")
-    assert held_up_by_the_recorder(clock, procs) == ""
+def test_sim_clocks_stall_quotes_the_log_of_each_process_publishing_a_missing_topic(tmp_path):
+    """The runner appends to sim_clock's timeout the last log lines of the recorder for /recorder/ack
+    (its "held at step" report) and of the node publishing any other missing topic -- and nothing for a
+    node in sim_clock's own process."""
+    logs = {name: tmp_path / f"{name}.log" for name in ("sim_clock", "recorder", "vehicle_body", "composed")}
+    logs["recorder"].write_text("[WARN] [recorder]: held at step 280 for 2.0 s while /clock is at step 481: ...\n")
+    logs["vehicle_body"].write_text("[INFO] [vehicle_body]: started: waiting for sim_clock's /clock (step 0)\n")
+    clock = NodeProcess("sim_clock", None, logs["sim_clock"])
+    procs = [clock, NodeProcess("recorder", None, logs["recorder"]), NodeProcess("vehicle_body", None, logs["vehicle_body"])]
+    logs["sim_clock"].write_text("[sim_clock] error: lockstep stalled at step 481 (t=0.481000 s): no sample stamped "
+                                 "481 after 10.042 s from /recorder/ack (1 publisher(s), cumulative: needs stamp >= "
+                                 "step 281)\n")
+    assert held_up_by(clock, procs) == f"\nrecorder log {logs['recorder']}:\n{logs['recorder'].read_text().strip()}"
+    logs["sim_clock"].write_text("[sim_clock] error: lockstep stalled at step 5 (t=0.005000 s): no sample stamped 5 "
+                                 "after 10.0 s from /vehicle/odom (1 publisher(s)), /recorder/ack (1 publisher(s))\n")
+    quoted = held_up_by(clock, procs)
+    assert quoted.index("\nvehicle_body log") < quoted.index("\nrecorder log") and "waiting for sim_clock" in quoted
+    logs["sim_clock"].write_text("[sim_clock] error: lockstep stalled at step 5 (t=0.005000 s): no sample stamped 5 "
+                                 "after 10.0 s from /vehicle/odom (1 publisher(s))\n")
+    composed = NodeProcess("composed", None, logs["sim_clock"], members=("sim_clock", "vehicle_body", "recorder"))
+    assert held_up_by(composed, [composed]) == ""       # one process: its log is sim_clock's

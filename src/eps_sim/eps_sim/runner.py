@@ -56,7 +56,8 @@ EXIT_STATUSES = (
     (str(EXIT_OK), "the scenario ran to its end"),
     (str(EXIT_NODE_FAILED), "a node failed (named, with its log)"),
     (str(EXIT_BAD_INPUT), "bad input: arguments, scenario or parameter files, output directory"),
-    (str(EXIT_LOCKSTEP_TIMEOUT), "lockstep timeout: a required topic missing for lockstep.timeout (sim_clock)"),
+    (str(EXIT_LOCKSTEP_TIMEOUT),
+     "lockstep timeout: a required topic missing for lockstep.timeout (sim_clock; with its publisher's log)"),
     (str(EXIT_INTEGRITY), "lockstep integrity violation: a foreign publisher, or rejected samples"),
     (str(EXIT_WALL_TIMEOUT), "--wall-timeout reached"),
     ("128+N", "stopped by signal N: 130 SIGINT, 143 SIGTERM, 129 SIGHUP"),
@@ -289,14 +290,21 @@ def describe_exit(code: int) -> str:
     return f"killed by {signal.Signals(-code).name}" if code < 0 else f"exit {code}"
 
 
-def held_up_by_the_recorder(clock: NodeProcess, procs: Sequence[NodeProcess]) -> str:
-    """For sim_clock stalled on the recorder's ack: the recorder's last log lines (its "held at step"
-    report names the topics it lacks), unless they are in sim_clock's own log (one process)."""
+def held_up_by(clock: NodeProcess, procs: Sequence[NodeProcess]) -> str:
+    """For sim_clock stalled on required topics: the last log lines of each process that publishes one
+    (the recorder for /recorder/ack: its "held at step" report names the topics it lacks), unless they
+    are in sim_clock's own log (one process)."""
+    from .nodes.topics import EVERY_TOPIC
     from .recorder.node import ACK_TOPIC
-    if ACK_TOPIC not in clock.tail():
-        return ""
-    recorder = next((p for p in procs if p is not clock and (p.name == "recorder" or "recorder" in p.members)), None)
-    return f"\nrecorder log {recorder.log_path}:\n{recorder.tail()}" if recorder is not None else ""
+    stall = next((line for line in reversed(clock.log_lines()) if "lockstep stalled at step" in line), "")
+    publisher_of = dict({t: node for t, _, node in EVERY_TOPIC}, **{ACK_TOPIC: "recorder"})
+    nodes = dict.fromkeys(publisher_of[t] for t in re.findall(r"(/[\w/]+) \(", stall) if t in publisher_of)
+    quoted = []
+    for node in nodes:
+        p = next((p for p in procs if p is not clock and (p.name == node or node in p.members)), None)
+        if p is not None:
+            quoted.append(f"\n{node} log {p.log_path}:\n{p.tail()}")
+    return "".join(quoted)
 
 
 def node_failure(p: NodeProcess, code: int, when: str) -> tuple[int, str]:
@@ -430,7 +438,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
                 result.failed.append(p.failed_node())
                 result.returncode, result.message = node_failure(p, code, "failed" if p is clock else "exited early")
                 if p is clock and code == EXIT_LOCKSTEP_TIMEOUT:
-                    result.message += held_up_by_the_recorder(clock, procs)
+                    result.message += held_up_by(clock, procs)
                 break
             if clock_code == 0:
                 break
