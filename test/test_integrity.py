@@ -19,7 +19,7 @@ import pytest
 from eps_sim.bag import read_messages
 from eps_sim.bag.errors import BagEmptyError
 from eps_sim.nodes import topics
-from eps_sim.runner import run_scenario
+from eps_sim.runner import EXIT_LOCKSTEP_TIMEOUT, run_scenario
 from eps_sim.scenario import load_scenario, write_variant
 from helpers import DATA, by_topic, isolated_env, start_foreign
 
@@ -159,3 +159,32 @@ def test_a_node_stopped_for_less_than_the_timeout_changes_nothing(reference, tmp
     assert got.keys() == expected.keys()
     for topic in expected:
         assert got[topic] == expected[topic], f"{topic} differs after {victim} was stopped for {pause_s:.1f} s"
+
+
+@pytest.mark.parametrize("victim, topic", [("vehicle_body", topics.ODOM), ("recorder", "/recorder/ack")])
+def test_a_node_stopped_for_longer_than_the_timeout_is_sim_clocks_timeout_quoting_that_nodes_log(tmp_path, victim,
+                                                                                                topic):
+    """Stopped (SIGSTOP) for good midway, `processes`: exit 3, sim_clock's stall naming the node's topic
+    and quoting the node's log -- not "recorder exited early": on its end-of-run signal the recorder
+    closes its bag and exits 0 while sim_clock still waits for that signal's acknowledgements."""
+    sc = load_scenario(write_variant(DATA / "short_step.yaml", tmp_path, timing={"duration": 3.0},
+                                     lockstep={"timeout": 2.0}))
+    out = tmp_path / "out"
+    procs = {}
+
+    def stop():
+        os.kill(procs[victim].pid, signal.SIGSTOP)
+    wait_then_stop = when_bag_grows(out, stop)
+
+    def hook(started):
+        procs.update(started)
+        wait_then_stop(started)
+    try:
+        result = run_scenario(sc, out, env=isolated_env(), wall_timeout_s=120, on_started=hook,
+                              composition="processes")
+    finally:
+        if victim in procs and procs[victim].poll() is None:
+            os.kill(procs[victim].pid, signal.SIGCONT)
+    assert result.returncode == EXIT_LOCKSTEP_TIMEOUT, result.message
+    assert result.failed == ["sim_clock"] and f"from {topic} (1 publisher(s)" in result.message, result.message
+    assert f"\n{victim} log {out / 'logs' / victim}.log:" in result.message, result.message

@@ -122,6 +122,10 @@ class SimClockNode(Node):
             reason = self.loop.spin()
         except (LockstepTimeout, DiscoveryTimeout) as exc:
             print(f"[sim_clock] error: {exc}", file=sys.stderr)
+            # the statistics first, as on every path that announces the end: the nodes stop (exit 0) on
+            # the end-of-run signal while sim_clock still waits for its acknowledgements, and a runner
+            # tells such a stop from an early exit by this file (eps_sim.runner)
+            self.write_stats()
             self.announce_end(DiagnosticStatus.ERROR, f"lockstep timeout: {exc}")
             raise SystemExit(EXIT_TIMEOUT) from None
         except LockstepIntegrityError as exc:
