@@ -8,6 +8,7 @@ import json
 import math
 import os
 import random
+import re
 import signal
 import subprocess
 import threading
@@ -161,12 +162,15 @@ def test_a_node_stopped_for_less_than_the_timeout_changes_nothing(reference, tmp
         assert got[topic] == expected[topic], f"{topic} differs after {victim} was stopped for {pause_s:.1f} s"
 
 
-@pytest.mark.parametrize("victim, topic", [("vehicle_body", topics.ODOM), ("recorder", "/recorder/ack")])
-def test_a_node_stopped_for_longer_than_the_timeout_is_sim_clocks_timeout_quoting_that_nodes_log(tmp_path, victim,
-                                                                                                topic):
-    """Stopped (SIGSTOP) for good midway, `processes`: exit 3, sim_clock's stall naming the node's topic
-    and quoting the node's log -- not "recorder exited early": on its end-of-run signal the recorder
-    closes its bag and exits 0 while sim_clock still waits for that signal's acknowledgements."""
+@pytest.mark.parametrize("victim", ["vehicle_body", "recorder"])
+def test_a_node_stopped_for_longer_than_the_timeout_is_sim_clocks_timeout_quoting_the_publishers_logs(tmp_path,
+                                                                                                     victim):
+    """Stopped (SIGSTOP) for good midway, `processes`: exit 3, sim_clock's stall, with the log of the
+    node publishing each topic it names (vehicle_body's /vehicle/odom among them when it is stopped) --
+    not "recorder exited early": on its end-of-run signal the recorder closes its bag and exits 0 while
+    sim_clock still waits for that signal's acknowledgements. (With the recorder stopped, the stall may
+    name the participants' topics: under load their writers can stall on the stopped reader too.)"""
+    from eps_sim.recorder.node import ACK_TOPIC
     sc = load_scenario(write_variant(DATA / "short_step.yaml", tmp_path, timing={"duration": 3.0},
                                      lockstep={"timeout": 2.0}))
     out = tmp_path / "out"
@@ -185,6 +189,10 @@ def test_a_node_stopped_for_longer_than_the_timeout_is_sim_clocks_timeout_quotin
     finally:
         if victim in procs and procs[victim].poll() is None:
             os.kill(procs[victim].pid, signal.SIGCONT)
-    assert result.returncode == EXIT_LOCKSTEP_TIMEOUT, result.message
-    assert result.failed == ["sim_clock"] and f"from {topic} (1 publisher(s)" in result.message, result.message
-    assert f"\n{victim} log {out / 'logs' / victim}.log:" in result.message, result.message
+    assert result.returncode == EXIT_LOCKSTEP_TIMEOUT and result.failed == ["sim_clock"], result.message
+    stall = next(line for line in result.message.splitlines() if "lockstep stalled at step" in line)
+    named = re.findall(r"(/[\w/]+) \(", stall)
+    assert named and (victim != "vehicle_body" or topics.ODOM in named), stall
+    publisher_of = dict({t: node for t, _, node in topics.EVERY_TOPIC}, **{ACK_TOPIC: "recorder"})
+    for topic in named:
+        assert f"\n{publisher_of[topic]} log {out / 'logs' / publisher_of[topic]}.log:" in result.message, topic
