@@ -2,6 +2,7 @@
 discovery on this host only and the simulator's Fast DDS profiles, each unless the user set their own."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -9,7 +10,7 @@ import pytest
 
 from eps_sim.nodes.common import (DEFAULT_DISCOVERY_RANGE, FASTDDS_PROFILES_VARIABLE, fastdds_profiles_file,
                                   process_defaults)
-from eps_sim.runner import NodeProcess, held_up_by
+from eps_sim.runner import NodeProcess, held_up_by, missing_topics
 
 from helpers import isolated_env
 
@@ -79,21 +80,20 @@ def test_fast_dds_loads_the_profiles_without_an_error(tmp_path, profiles):
 def test_sim_clocks_stall_quotes_the_log_of_each_process_publishing_a_missing_topic(tmp_path):
     """The runner appends to sim_clock's timeout the last log lines of the recorder for /recorder/ack
     (its "held at step" report) and of the node publishing any other missing topic -- and nothing for a
-    node in sim_clock's own process."""
+    node in sim_clock's own process. The missing topics come from sim_clock's statistics."""
     logs = {name: tmp_path / f"{name}.log" for name in ("sim_clock", "recorder", "vehicle_body", "composed")}
     logs["recorder"].write_text("[WARN] [recorder]: held at step 280 for 2.0 s while /clock is at step 481: ...\n")
     logs["vehicle_body"].write_text("[INFO] [vehicle_body]: started: waiting for sim_clock's /clock (step 0)\n")
     clock = NodeProcess("sim_clock", None, logs["sim_clock"])
     procs = [clock, NodeProcess("recorder", None, logs["recorder"]), NodeProcess("vehicle_body", None, logs["vehicle_body"])]
-    logs["sim_clock"].write_text("[sim_clock] error: lockstep stalled at step 481 (t=0.481000 s): no sample stamped "
-                                 "481 after 10.042 s from /recorder/ack (1 publisher(s), cumulative: needs stamp >= "
-                                 "step 281)\n")
-    assert held_up_by(clock, procs) == f"\nrecorder log {logs['recorder']}:\n{logs['recorder'].read_text().strip()}"
-    logs["sim_clock"].write_text("[sim_clock] error: lockstep stalled at step 5 (t=0.005000 s): no sample stamped 5 "
-                                 "after 10.0 s from /vehicle/odom (1 publisher(s)), /recorder/ack (1 publisher(s))\n")
-    quoted = held_up_by(clock, procs)
+    stats = tmp_path / "sim_clock_stats.json"
+    stats.write_text(json.dumps({"state": "failed", "missing": ["/recorder/ack"]}))
+    assert held_up_by(clock, procs, missing_topics(stats)) == \
+        f"\nrecorder log {logs['recorder']}:\n{logs['recorder'].read_text().strip()}"
+    stats.write_text(json.dumps({"state": "failed", "missing": ["/vehicle/odom", "/recorder/ack"]}))
+    quoted = held_up_by(clock, procs, missing_topics(stats))
     assert quoted.index("\nvehicle_body log") < quoted.index("\nrecorder log") and "waiting for sim_clock" in quoted
-    logs["sim_clock"].write_text("[sim_clock] error: lockstep stalled at step 5 (t=0.005000 s): no sample stamped 5 "
-                                 "after 10.0 s from /vehicle/odom (1 publisher(s))\n")
+    stats.write_text(json.dumps({"state": "done"}))
+    assert held_up_by(clock, procs, missing_topics(stats)) == "" == held_up_by(clock, procs, missing_topics(tmp_path / "none"))
     composed = NodeProcess("composed", None, logs["sim_clock"], members=("sim_clock", "vehicle_body", "recorder"))
-    assert held_up_by(composed, [composed]) == ""       # one process: its log is sim_clock's
+    assert held_up_by(composed, [composed], ["/vehicle/odom"]) == ""       # one process: its log is sim_clock's

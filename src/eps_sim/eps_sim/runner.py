@@ -290,21 +290,27 @@ def describe_exit(code: int) -> str:
     return f"killed by {signal.Signals(-code).name}" if code < 0 else f"exit {code}"
 
 
-def held_up_by(clock: NodeProcess, procs: Sequence[NodeProcess]) -> str:
-    """For sim_clock stalled on required topics: the last log lines of each process that publishes one
-    (the recorder for /recorder/ack: its "held at step" report names the topics it lacks), unless they
-    are in sim_clock's own log (one process)."""
+def held_up_by(clock: NodeProcess, procs: Sequence[NodeProcess], missing: Sequence[str]) -> str:
+    """For sim_clock stalled on the required topics ``missing``: the last log lines of each process that
+    publishes one (the recorder for /recorder/ack: its "held at step" report names the topics it lacks),
+    unless they are in sim_clock's own log (one process)."""
     from .nodes.topics import EVERY_TOPIC
     from .recorder.node import ACK_TOPIC
-    stall = next((line for line in reversed(clock.log_lines()) if "lockstep stalled at step" in line), "")
     publisher_of = dict({t: node for t, _, node in EVERY_TOPIC}, **{ACK_TOPIC: "recorder"})
-    nodes = dict.fromkeys(publisher_of[t] for t in re.findall(r"(/[\w/]+) \(", stall) if t in publisher_of)
     quoted = []
-    for node in nodes:
+    for node in dict.fromkeys(publisher_of[t] for t in missing if t in publisher_of):
         p = next((p for p in procs if p is not clock and (p.name == node or node in p.members)), None)
         if p is not None:
             quoted.append(f"\n{node} log {p.log_path}:\n{p.tail()}")
     return "".join(quoted)
+
+
+def missing_topics(stats_file: Path) -> list[str]:
+    """The required topics sim_clock's lockstep timeout waited for (its statistics' ``missing``)."""
+    try:
+        return list(json.loads(stats_file.read_text(encoding="utf-8")).get("missing", []))
+    except (OSError, ValueError, AttributeError):
+        return []
 
 
 def node_failure(p: NodeProcess, code: int, when: str) -> tuple[int, str]:
@@ -438,7 +444,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
                 result.failed.append(p.failed_node())
                 result.returncode, result.message = node_failure(p, code, "failed" if p is clock else "exited early")
                 if p is clock and code == EXIT_LOCKSTEP_TIMEOUT:
-                    result.message += held_up_by(clock, procs)
+                    result.message += held_up_by(clock, procs, missing_topics(stats_file))
                 break
             if clock_code == 0:
                 break

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 import sys
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
@@ -125,7 +125,7 @@ class SimClockNode(Node):
             # the statistics first, as on every path that announces the end: the nodes stop (exit 0) on
             # the end-of-run signal while sim_clock still waits for its acknowledgements, and a runner
             # tells such a stop from an early exit by this file (eps_sim.runner)
-            self.write_stats()
+            self.write_stats(missing=getattr(exc, "topics", []))
             self.announce_end(DiagnosticStatus.ERROR, f"lockstep timeout: {exc}")
             raise SystemExit(EXIT_TIMEOUT) from None
         except LockstepIntegrityError as exc:
@@ -157,11 +157,14 @@ class SimClockNode(Node):
         except Exception:  # noqa: BLE001 - e.g. rclpy already shut down by Ctrl-C: nobody to tell
             pass
 
-    def write_stats(self) -> None:
-        """Log the run's statistics and write them to ``stats_file`` (if given)."""
+    def write_stats(self, missing: Sequence[str] = ()) -> None:
+        """Log the run's statistics and write them to ``stats_file`` (if given); ``missing``: the
+        required topics a lockstep timeout waited for (``"missing"``, read by eps_sim.runner)."""
         stats = self.coordinator.stats()
         stats["placement"] = process_placement()
         stats["integrity"] = self.integrity
+        if missing:
+            stats["missing"] = list(missing)
         self.get_logger().info(f"done: {stats}")
         path = self.get_parameter("stats_file").value
         if path:
