@@ -523,7 +523,10 @@ class Recorder:
         self.k = 0
 
     def publish(self, until, timeout: float = 90.0) -> None:
+        """Publish from step 0 once the recorder is matched (no late join: no history replay)."""
         deadline = time.monotonic() + timeout
+        while self.pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
         while self.proc.poll() is None and not until() and time.monotonic() < deadline:
             self.msg.header.stamp.sec, self.msg.header.stamp.nanosec = divmod(self.k * 1_000_000, 1_000_000_000)
             self.msg.position[0] = float(self.k)
@@ -570,7 +573,7 @@ def test_recorder_on_a_full_disk_exits_with_one_line_and_leaves_a_recoverable_ba
         assert on_disk > 0 and on_disk % 20 == 0
         stamps = [t for _topic, t, _d in mcap_messages(readable(rec.bag, tmp_path / "fixed"))]
         assert len(stamps) == on_disk
-        assert stamps == list(range(stamps[0], stamps[0] + on_disk * 1_000_000, 1_000_000))   # no gap
+        assert sorted(stamps) == list(range(min(stamps), min(stamps) + on_disk * 1_000_000, 1_000_000))   # no gap
 
 
 @pytest.mark.ros
@@ -582,9 +585,6 @@ def test_recorder_whose_disk_fills_before_it_closes_says_the_bag_is_not_finalize
     import signal
     with SmallDisk(tmp_path / "disk", 1 << 20) as disk:
         rec = Recorder(ros_context, ros_node, disk, flush_messages=100_000, child_limit=1 << 20)
-        deadline = time.monotonic() + 30
-        while rec.pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            time.sleep(0.05)
         rec.publish(until=lambda: rec.k >= 50)                       # ~400 KB: all in the open chunk
         time.sleep(1.0)
         disk.fill(pid=rec.proc.pid)

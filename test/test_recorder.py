@@ -133,6 +133,50 @@ def test_recorder_joins_the_lockstep_only_once_every_topic_is_subscribed(ros_con
         recorder.close()
 
 
+def test_a_free_running_recorder_keeps_a_step_that_arrives_after_newer_ones_and_each_step_once(
+        ros_context, ros_node, tmp_path):
+    """Without lockstep the recorder keeps every step it has not recorded, in whatever order they
+    come (a late joiner's transient-local history can arrive after the first live samples), and
+    drops a repeat of a recorded step; the bag reads in stamp order."""
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import deserialize_message
+
+    from eps_sim.lockstep import protocol
+    from eps_sim.recorder.node import RecorderNode
+
+    topic = "/eps_sim_test/free_order"
+    params = [Parameter("scenario_file", value="scenarios/step_steer.yaml"), Parameter("lockstep", value=False),
+              Parameter("out", value=str(tmp_path / "bag")), Parameter("topics", value=[topic])]
+    recorder = RecorderNode(context=ros_context, parameter_overrides=params)
+    pub = ros_node.create_publisher(Vector3Stamped, topic, protocol.qos_lockstep_writer())
+    dt_ns = recorder.dt_ns
+
+    def publish(step, x):
+        msg = Vector3Stamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(step * dt_ns, protocol.NS_PER_S)
+        msg.vector.x = x
+        pub.publish(msg)
+
+    def spin_until(until, seconds=15.0):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and not until():
+            recorder.loop.spin_once(0.02)
+    try:
+        spin_until(lambda: pub.get_subscription_count() > 0)
+        publish(5, 5.0)
+        spin_until(lambda: recorder.counts[topic] == 1)
+        for step in (3, 4, 5, 0):                 # two older steps, a repeat of 5, an older one
+            publish(step, float(step) + (0.5 if step == 5 else 0.0))
+        spin_until(lambda: recorder.counts[topic] == 4)
+        spin_until(lambda: False, seconds=0.5)     # (the repeat of 5 would land meanwhile)
+        assert recorder.counts[topic] == 4 and recorder.recorded[topic] == 5
+    finally:
+        recorder.close()
+    got = [(t, deserialize_message(data, Vector3Stamped).vector.x) for _topic, t, _type, data in read_bag(tmp_path / "bag")]
+    assert got == [(0, 0.0), (3 * dt_ns, 3.0), (4 * dt_ns, 4.0), (5 * dt_ns, 5.0)]
+
+
 def test_a_recorder_held_at_a_step_while_the_clock_is_ahead_names_the_topic_it_lacks(ros_context, ros_node,
                                                                                      tmp_path, capfd):
     """sim_clock's stall names only /recorder/ack; the recorder itself says, every HELD_REPORT_S,

@@ -24,7 +24,10 @@ others are taken on that wake (like sim_clock, see eps_sim.lockstep.coordinator)
 The ack publisher is created only once every topic of ``topics`` has a publisher and is
 subscribed: sim_clock's discovery phase (which waits for a publisher of every required topic)
 thereby also waits for the recorder to be ready, however slow DDS discovery is at start-up.
-Repeated step-0 samples of the start-up handshake are recorded once. The topics of
+A sample at a step already recorded (a repeated step-0 sample of the start-up handshake) is
+recorded once; a step older than the newest recorded but not recorded yet is kept (a late
+joiner's transient-local history can arrive after live samples), within the last
+``protocol.MEMORY_STEPS`` steps, deeper than any writer's history. The topics of
 ``topic_regex`` are recorded as they come but are not part of the ack (they need not publish
 every step); ``topics`` must publish at every step.
 
@@ -286,9 +289,13 @@ class RecorderNode(Node):
             else:
                 step, rem = divmod(ns, dt_ns)
                 if not rem:
-                    if step <= recorded[topic]:
-                        return           # a handshake repeat of a sample already recorded
-                    recorded[topic] = step
+                    if memory.seen(step, raw) is not None:
+                        return           # a repeat of a step already recorded (a handshake repeat)
+                    # an older step not recorded yet is kept: a late joiner's transient-local history
+                    # can arrive after the first live samples (written out of order; readers sort)
+                    memory.take(step, raw)
+                    if step > recorded[topic]:
+                        recorded[topic] = step
             try:
                 write(topic, ns, raw)
             except BagWriteError as exc:
