@@ -63,8 +63,8 @@ def breakdown(spec, steps: int, count: int = 1000) -> None:
     """Milliseconds per variant of each phase of one array run of ``count`` variants, in this process."""
     from eps_sim.batch.variants import VariantEngine
     from eps_sim.sweep import run as sweep_run
-    from eps_sim.sweep.run import _one_blas_thread
-    _one_blas_thread()   # as in a sweep's worker
+    from eps_sim.models.integrators import one_blas_thread
+    one_blas_thread()   # as in a sweep's worker
     variants = dataclasses.replace(spec, n=max(spec.n, count)).variants()[:count]
     with tempfile.TemporaryDirectory() as tmp:
         base = str(sweep_run.base_scenario(spec, Path(tmp)))

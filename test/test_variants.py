@@ -89,6 +89,25 @@ def test_an_array_run_records_the_signals_asked_for_into_a_given_buffer():
         engine.run(signals=["vehicle.r", "vehicle.v"], log=np.empty((3, 2, 2)))
 
 
+def test_an_array_run_that_logs_no_pose_skips_it_and_every_logged_signal_is_the_same():
+    """The pose (x, y, psi) feeds no part of an open-loop run: unlogged, the linear body's array form
+    leaves it out; every signal logged is the same floats as in a run that logs everything."""
+    scenarios = [load_scenario(SCENARIOS / "step_steer.yaml", {"driver.speed.value": v}) for v in (20.0, 30.0)]
+    full = VariantEngine(scenarios).run()
+    engine = VariantEngine(scenarios)
+    some = ["vehicle.r", "vehicle.a_y", "vehicle.beta", "plant.torsion_bar_torque", "controller.assist_torque"]
+    runs = engine.run(signals=some)
+    body = engine.parts[3].body
+    assert not body.pose_wanted and np.all(np.asarray(body.x) == 0.0)      # skipped, left at the start
+    for run, reference in zip(runs, full):
+        for name in some:
+            assert np.array_equal(run[name], reference[name]), name
+    engine = VariantEngine(scenarios)
+    runs = engine.run(signals=["vehicle.y"])                                # logged: computed
+    assert engine.parts[3].body.pose_wanted
+    assert [run["vehicle.y"][-1] for run in runs] == [run["vehicle.y"][-1] for run in full] != [0.0, 0.0]
+
+
 @pytest.mark.parametrize("scenario, overrides, reason", [
     # the path-following driver reads the car's yaw through the pose's quaternion (parts/frames.py, on floats)
     ("iso3888_1_double_lane_change.yaml", {"vehicle.tyres.friction_coefficient": (0.5, 0.9)},

@@ -16,6 +16,10 @@ from pathlib import Path
 ENV_CONFIG_DIR = "EPS_SIM_CONFIG_DIR"
 
 
+#: The package's own data directory (resolved once: a sweep asks for config/ several times a variant).
+_PACKAGE_CONFIG = Path(__file__).resolve().parent / "config"
+
+
 class ConfigNotFoundError(FileNotFoundError):
     """No config/ tree could be found for eps_sim."""
 
@@ -28,7 +32,7 @@ def config_dir() -> Path:
         if not path.is_dir():
             raise ConfigNotFoundError(f"${ENV_CONFIG_DIR} = {env!r} is not a directory")
         return path
-    here = Path(__file__).resolve().parent / "config"
+    here = _PACKAGE_CONFIG
     if (here / "vehicles").is_dir():
         return here
     try:

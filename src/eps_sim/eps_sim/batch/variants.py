@@ -27,12 +27,15 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..models.ops import ARRAY, SCALAR
-from ..parts.wiring import compile_gather
+from ..parts.wiring import WIRING, compile_gather
 from ..scenario import Scenario
 from .engine import (PART_CLASSES, PARTS, Trajectory, build_parts, output_holder, signal_names, step_times,
                      unread_inputs)
 
 NUMBERS = (float, int, bool, np.floating, np.integer, np.bool_)
+#: The body's pose, as logged signals and as the vehicle outputs the wiring reads.
+POSE = {"vehicle.x", "vehicle.y", "vehicle.psi"}
+POSE_OUTPUTS = {"x", "y", "psi", "psi@quaternion"}
 #: Values compared, never copied: equal in every variant, or the variants cannot share a step.
 IMMUTABLE = (str, bytes, type(None), type, types.FunctionType, types.BuiltinFunctionType, types.ModuleType,
              PurePath, frozenset, range)
@@ -154,7 +157,11 @@ class VariantEngine:
             raise NotVectorisable("supervision (eps_sim.control.supervision): its monitors run on floats")
         self.parts = array_copy(variants) if len(variants) > 1 else variants[0]
         driver, controller, plant, _ = self.parts
-        self._gather = compile_gather(driver.mode, unread=unread_inputs(driver, controller, plant))
+        unread = unread_inputs(driver, controller, plant)
+        self._gather = compile_gather(driver.mode, unread=unread)
+        # the vehicle's outputs the gather copies into some part's input
+        self._vehicle_outputs_read = {attr for dst, slot, src, attr in WIRING
+                                      if src == "vehicle" and slot not in unread.get(dst, ())}
         holders = [output_holder(part, name) for name, part in zip(PARTS, self.parts)]
         self._outputs = [(holder, output) for holder, cls in zip(holders, PART_CLASSES) for output in cls.OUTPUTS]
         self._outputs_names = signal_names()
@@ -183,6 +190,8 @@ class VariantEngine:
         elif log.shape != shape or log.dtype != np.float64:
             raise ValueError(f"log buffer has shape {log.shape} {log.dtype}; needs {shape} float64")
         parts = self.parts
+        # the pose nobody reads is not computed (the body's array form): not logged, and no part's input
+        parts[3].body.pose_wanted = bool(POSE & set(wanted)) or bool(POSE_OUTPUTS & self._vehicle_outputs_read)
         steps = [part.step for part in parts]
         gather = self._gather
         # rows of STAGED_STEPS steps at a time in a small buffer, then into the log a cache line per

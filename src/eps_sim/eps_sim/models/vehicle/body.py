@@ -76,7 +76,7 @@ class VehicleBody:
         "dof", "linear", "dt", "speed", "speed_signal", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r",
         "F_yf", "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle", "road_wheel_angle",
         "x", "y", "psi", "_vehicle", "_roll", "_model", "_cache", "_selected_speed", "_coefficients",
-        "_substeps", "_rk4_step", "_step_impl", "_l", "_tm", "_output_rows", "_ops",
+        "_substeps", "_rk4_step", "_step_impl", "_l", "_tm", "_output_rows", "_ops", "pose_wanted",
     )
     #: Per-speed caches, which an array copy of bodies (eps_sim.batch.variants) starts empty.
     FRESH_IN_ARRAY_COPY = ("_cache",)
@@ -92,6 +92,9 @@ class VehicleBody:
         self.linear = bool(linear)
         self.dt = float(dt)
         self._ops = SCALAR  # floats; eps_sim.batch.variants gives an array copy ARRAY (linear models)
+        #: False: the array form of the linear bodies leaves x, y, psi as they are (an array run that
+        #: neither logs them nor feeds them to a part: eps_sim.batch.variants); the other outputs are the same
+        self.pose_wanted = True
         self._vehicle = vehicle
         body, kin = vehicle.body, vehicle.kinematics
         self._roll = roll_parameters(vehicle) if dof == "roll3dof" else None
@@ -372,11 +375,12 @@ class VehicleBody:
         pd, inv_u = coefficients[n * n + 2 * n], coefficients[n * n + 2 * n + 1]
         old = _stacked(self.state)                                      # (n, variants)
         new = np.einsum(_PRODUCT, ad, old) + bd * delta                   # x' = Ad x + Bd delta
-        psi = self.psi
-        for j in range(n):
-            psi = psi + psi_row[j] * old[j]
-        psi = psi + pd * delta
-        self._advance_pose(psi, old[0], new[0], speed)
+        if self.pose_wanted:
+            psi = self.psi
+            for j in range(n):
+                psi = psi + psi_row[j] * old[j]
+            psi = psi + pd * delta
+            self._advance_pose(psi, old[0], new[0], speed)
         self.v, self.r = new[0], new[1]
         if n == 4:
             self.phi, self.phi_dot = new[2], new[3]
