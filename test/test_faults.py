@@ -170,6 +170,31 @@ def test_dropped_commands_hold_the_last_one_and_are_the_same_under_the_same_seed
     assert np.array_equal(current[:START_STEP], command[:START_STEP])
 
 
+@pytest.mark.parametrize("steps_drawn_ahead", [4000, 1])
+def test_the_lost_frames_are_the_steps_whose_seeded_draw_is_below_the_probability(steps_drawn_ahead):
+    """Two overlapping drop faults: step k's frame is lost where either fault acts and its k-th draw of
+    PCG64(seed) is below its probability; the same whether the draws were made ahead for the run or are
+    drawn on as the run goes (a node that does not know its run's length)."""
+    from eps_sim.faults import make_fault, plant_faults
+    faults = (make_fault("command_drop", 0.5, 2.0, probability=0.3, seed=11),
+              make_fault("command_drop", 1.5, None, probability=0.1, seed=12))
+    steering = load_scenario(REPO / "config" / "scenarios" / "step_steer.yaml").vehicle.steering
+    bus = plant_faults(faults, 0.001, steering, steps_drawn_ahead)
+    received = np.arange(1.0, 4001.0)              # step k's command: k (never repeated)
+    delivered = []
+    for k in range(1, 4001):
+        if k >= bus.schedule.next_change:
+            bus.enter(k, (0.0, 0.0))
+        delivered.append(bus.command(k, received[k - 1], 0.0))
+    draws = [np.random.Generator(np.random.PCG64(seed)).random(4000) for seed in (11, 12)]
+    k = np.arange(1, 4001)
+    lost = ((k >= 501) & (k < 2501) & (draws[0] < 0.3)) | ((k >= 1501) & (draws[1] < 0.1))
+    delivered = np.array(delivered)
+    assert np.array_equal(delivered[~lost], received[~lost])
+    held = np.flatnonzero(lost)
+    assert np.array_equal(delivered[held], delivered[held - 1]) and 400 < len(held) < 1200
+
+
 # ------------------------------------------------------------------ the torque sensor
 def true_torque(trajectory, scenario) -> np.ndarray:
     """The torsion-bar torque K_s (theta_h - theta_c) of each step, from the column's angles."""
