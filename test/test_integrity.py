@@ -49,13 +49,15 @@ def when_bag_grows(out: Path, action, min_bytes: int = 50_000):
 
 
 # what the first reader to see the foreign sample calls it: a sample stamped ahead or with a NaN
-# may land on a step already taken (the foreign node's own /clock reader lags), a duplicate then
+# may land on a step already taken (the foreign node's own /clock reader lags), a duplicate then; one
+# that reaches sim_clock before the controller's own completes the step, and the controller, ticked
+# ahead of its output, names its output's second publisher ("foreign")
 @pytest.mark.parametrize("args, kinds, midway", [
-    (("motor", "same"), {"duplicate"}, False),          # a leftover controller: stamped k*dt on /clock k
-    (("motor", "same"), {"duplicate"}, True),           # ... started in a second terminal during the run
-    (("motor", "ahead"), {"future", "duplicate"}, True),  # stamped a few steps ahead
+    (("motor", "same"), {"duplicate", "foreign"}, False),  # a leftover controller: stamped k*dt on /clock k
+    (("motor", "same"), {"duplicate", "foreign"}, True),   # ... started in a second terminal during the run
+    (("motor", "ahead"), {"future", "duplicate", "foreign"}, True),  # stamped a few steps ahead
     (("motor", "offgrid"), {"off_grid"}, True),
-    (("motor", "nan"), {"invalid", "duplicate"}, True),
+    (("motor", "nan"), {"invalid", "duplicate", "foreign"}, True),
     (("motor", "far"), {"future"}, True),               # 10^6 steps ahead: named as such, not as a stalled ack
     (("clock",), {"foreign tick"}, True),               # a second /clock publisher
 ])

@@ -952,8 +952,9 @@ def test_local_delivery_judges_a_foreign_publishers_samples_as_over_dds(ros):
 
 def test_a_tick_ahead_names_a_second_publisher_of_the_participants_output(ros):
     """sim_clock moves on when the sample it waits for comes -- also from a second, foreign publisher of a
-    participant's output; the participant then sees a tick ahead of it, and its error names that publisher
-    (not only sim_clock's /clock)."""
+    participant's output; the participant then sees a tick ahead of it, and its error is that publisher's,
+    on that topic (a foreign publisher of a participant's output is named so whichever of the two samples
+    reached sim_clock first), not a foreign tick."""
     tb = ros.t("/b/out")
     drv = ros.node("driver")
     clock_pub = drv.create_publisher(Clock, ros.clock, protocol.qos_lockstep_writer())
@@ -972,7 +973,7 @@ def test_a_tick_ahead_names_a_second_publisher_of_the_participants_output(ros):
     spin_until(ros, lambda: b.steps_computed == 1)
     clock_pub.publish(Clock(clock=protocol.step_to_stamp(5)))          # ahead of step 1
     with pytest.raises(protocol.LockstepIntegrityError,
-                       match=re.escape(f"foreign tick sample on {ros.clock} at step 1: stamped step 5")) as err:
+                       match=re.escape(f"foreign sample on {tb} at step 1: tick 5 came before this node published "
+                                       f"step 1: sim_clock took the sample of a second publisher")) as err:
         ros.loop.spin(timeout_s=5.0)
-    text = str(err.value)
-    assert "ahead of step 1" in text and f"{tb} has a second publisher" in text and "foreign_b" in text, text
+    assert err.value.topic == tb and "foreign_b" in err.value.publishers, str(err.value)

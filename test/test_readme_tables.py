@@ -73,7 +73,7 @@ def test_a_table_is_found_under_its_heading(heading):
 
 def test_the_lockstep_defaults_the_readme_gives_are_the_scenarios():
     """"`lockstep.repair_after` (default 0.1 s)", "`lockstep.startup_timeout` (default 30 s)", "over the
-    last 1024 steps", best_effort transport, `cpu: auto` and `single` composition: as README says them."""
+    last 1024 steps", best_effort transport, `cpu: none` and `single` composition: as README says them."""
     from eps_sim.lockstep.protocol import MEMORY_STEPS
     from eps_sim.scenario import LockstepOptions
     defaults = LockstepOptions()
@@ -82,6 +82,6 @@ def test_the_lockstep_defaults_the_readme_gives_are_the_scenarios():
         assert given, key
         assert getattr(defaults, key) == float(given.group(1)), key
     assert int(re.search(r"each sample it took over the\s+last (\d+) steps", README).group(1)) == MEMORY_STEPS
-    assert (defaults.transport, defaults.cpu, defaults.composition) == ("best_effort", "auto", "single")
+    assert (defaults.transport, defaults.cpu, defaults.composition) == ("best_effort", "none", "single")
     assert "`lockstep.transport: best_effort`, the default" in README
-    assert "The default, `single`," in README and "`cpu: auto` (default)" in README
+    assert "The default, `single`," in README and "`cpu: none` (default)" in README

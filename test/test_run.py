@@ -39,20 +39,23 @@ def step_runs(tmp_path_factory):
     return scenario, runs, BatchEngine(scenario).run()
 
 
-def test_the_lockstep_shares_one_cpu_and_the_recorder_gets_the_others(step_runs, tmp_path):
-    """lockstep.cpu: auto (the default): sim_clock and the participants on the launcher's last
-    CPU under SCHED_BATCH, the recorder elsewhere; a variable set by the user wins."""
+def test_the_lockstep_runs_where_the_os_puts_it_or_on_one_cpu_with_the_recorder_elsewhere(step_runs, tmp_path):
+    """lockstep.cpu: none (the default): the OS places every process, sim_clock and the participants under
+    SCHED_BATCH; cpu: auto: sim_clock and the participants on the launcher's last CPU, the recorder on the
+    others; a variable set by the user wins."""
     import json
     from eps_sim.runner import placement
     scenario, runs, _ = step_runs
-    cpus = list(SUITE_CPUS)
     ran = json.loads((runs[0] / "run.json").read_text())["sim_clock"]["placement"]
-    if len(cpus) >= 2:
-        assert ran == {"cpus": cpus[-1:], "sched_batch": True}
-    assert placement("vehicle_body", scenario, [0, 1], {}) == {"EPS_SIM_CPUS": "1", "EPS_SIM_SCHED_BATCH": "1"}
-    assert placement("recorder", scenario, [0, 1, 2], {}) == {"EPS_SIM_CPUS": "0,1"}
-    assert placement("sim_clock", scenario, [0], {}) == {"EPS_SIM_SCHED_BATCH": "1"}
-    assert placement("sim_clock", scenario, [0, 1], {"EPS_SIM_CPUS": "0", "EPS_SIM_SCHED_BATCH": "0"}) == {}
+    assert ran["sched_batch"] is True and set(ran["cpus"]) <= set(SUITE_CPUS)
+    assert placement("vehicle_body", scenario, [0, 1], {}) == {"EPS_SIM_SCHED_BATCH": "1"}
+    assert placement("recorder", scenario, [0, 1, 2], {}) == {}
+    pinned = load_scenario(write_variant(DATA / "short_step.yaml", tmp_path, file_name="auto.yaml",
+                                         lockstep=dict(cpu="auto")))
+    assert placement("vehicle_body", pinned, [0, 1], {}) == {"EPS_SIM_CPUS": "1", "EPS_SIM_SCHED_BATCH": "1"}
+    assert placement("recorder", pinned, [0, 1, 2], {}) == {"EPS_SIM_CPUS": "0,1"}
+    assert placement("sim_clock", pinned, [0], {}) == {"EPS_SIM_SCHED_BATCH": "1"}
+    assert placement("sim_clock", pinned, [0, 1], {"EPS_SIM_CPUS": "0", "EPS_SIM_SCHED_BATCH": "0"}) == {}
     manual = load_scenario(write_variant(DATA / "short_step.yaml", tmp_path,
                                          lockstep=dict(cpu="none", sched_batch=False)))
     assert placement("sim_clock", manual, [0, 1], {}) == {}
@@ -108,7 +111,7 @@ def test_two_runs_give_identical_bags(step_runs):
 
 def test_the_reliable_transport_without_placement_gives_the_same_bag(step_runs, tmp_path):
     """lockstep.transport: reliable (no repair: for participants that cannot answer repeated
-    ticks), cpu: none, sched_batch: false -- the same bag byte for byte as the defaults."""
+    ticks), sched_batch: false -- the same bag byte for byte as the defaults."""
     _, runs, _ = step_runs
     variant = write_variant(DATA / "short_step.yaml", tmp_path, lockstep=dict(
         transport="reliable", cpu="none", sched_batch=False))

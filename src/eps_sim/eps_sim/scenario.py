@@ -12,7 +12,7 @@ same file, so a run is reproducible from it alone. Format::
     timing: {dt: 0.001, duration: 6.0}
     driver: {mode: angle, speed: {...}, manoeuvre: {...}}     # see eps_sim.driver
     lockstep: {timeout: 10.0, startup_timeout: 30.0, on_timeout: error,     # the defaults
-               transport: best_effort, repair_after: 0.1, cpu: auto, sched_batch: true,
+               transport: best_effort, repair_after: 0.1, cpu: none, sched_batch: true,
                composition: single}
     initial: {steady_state: true}      # optional; or states: {vehicle: {r: 0.1}, steering: {theta_c: 0.2}}
 
@@ -103,10 +103,10 @@ class LockstepOptions:
         "(again every repair_after while it stays incomplete)", gt=0, default=0.1)
     cpu: str = choice(
         ("auto", "none"),
-        "eps-sim run: 'auto' puts sim_clock and every participant on ONE CPU (the last one the launcher may use) "
-        "and the recorder on the others, when there are at least two (composition single: the one process on "
-        "that CPU); 'none' leaves placement to the OS scheduler. The environment variable EPS_SIM_CPUS (a CPU "
-        "list), if set, wins", default="auto")
+        "eps-sim run: 'none' leaves placement to the OS scheduler; 'auto' puts sim_clock and every participant "
+        "on ONE CPU (the last one the launcher may use) and the recorder on the others, when there are at least "
+        "two (composition single: the one process on that CPU). The environment variable EPS_SIM_CPUS (a CPU "
+        "list), if set, wins", default="none")
     sched_batch: bool = flag(
         "eps-sim run: run sim_clock and the participants under SCHED_BATCH (no wake-up preemption: a publish "
         "is not interrupted by the reader it wakes). Faster on a machine the simulator has to itself, slower "

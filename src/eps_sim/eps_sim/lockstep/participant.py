@@ -436,14 +436,16 @@ class LockstepParticipant:
         if self.strict:
             self._violation(self.clock_topic, "foreign tick", s, detail)
 
-    def _second_publishers(self) -> str:
-        """For a tick ahead of this participant: its outputs that have another publisher on the graph,
-        whose sample sim_clock may have taken as this participant's (failure path only)."""
+    def _name_second_publisher(self, s: int) -> None:
+        """For tick ``s`` ahead of this participant: if one of its outputs has a second publisher on the
+        graph, the violation is that publisher's (its sample completed step next_k at sim_clock before
+        this node's own), on that topic -- whichever reached sim_clock first, the run fails naming it."""
         node = self.node
-        found = [f"; {p.topic} has a second publisher, whose sample sim_clock may have counted as this "
-                 f"node's: {protocol.describe_publishers(node, p.topic)}"
-                 for p in self._publishers if node.count_publishers(protocol.ros_name(p.topic)) > 1]
-        return "".join(found)
+        for p in self._publishers:
+            if node.count_publishers(protocol.ros_name(p.topic)) > 1:
+                self._violation(p.topic, "foreign", -1,
+                                f"tick {s} came before this node published step {self.next_k}: sim_clock took "
+                                f"the sample of a second publisher of {p.topic} as this node's")
 
     def _on_end_of_run(self, msg) -> None:
         """sim_clock ended the run: stop the loop (or call ``on_end``); ignored before the first
@@ -476,9 +478,10 @@ class LockstepParticipant:
         if self.check_future and self.mode == "lockstep" and s > self.next_k:
             # sim_clock publishes tick k+1 only once this participant's output of its next step
             # (next_k) is in: a newer tick is not sim_clock's -- or sim_clock counted another
-            # publisher's sample of one of this participant's outputs
-            self._reject_tick(s, f"ahead of step {self.next_k}, which this node has not computed yet"
-                              + self._second_publishers())
+            # publisher's sample of one of this participant's outputs (then named as that)
+            if self.strict:
+                self._name_second_publisher(s)
+            self._reject_tick(s, f"ahead of step {self.next_k}, which this node has not computed yet")
             return
         if s == 0 and self.repair and not self._inputs_matched():
             self.deferred += 1                      # answered on a later /clock 0 (handshake repeats it)
