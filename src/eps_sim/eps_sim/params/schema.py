@@ -234,6 +234,15 @@ def iter_quantities(cls_or_obj: Any, prefix: str = "") -> Iterator[tuple[Quantit
 
 def to_plain(obj: Any) -> Any:
     """A parameter set as plain YAML-able data (bare SI numbers), e.g. for bag metadata."""
-    if is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_plain(getattr(obj, f.name)) for f in fields(obj)}
-    return obj
+    names = _FIELD_NAMES.get(type(obj))
+    if names is None:
+        names = _FIELD_NAMES[type(obj)] = tuple(f.name for f in fields(obj)) \
+            if is_dataclass(obj) and not isinstance(obj, type) else False
+    if names is False:
+        return obj
+    return {name: to_plain(getattr(obj, name)) for name in names}
+
+
+#: The field names of each dataclass :func:`to_plain` met (False for any other type): a sweep's analysis
+#: converts every variant's vehicle, and looking the fields up each time (29 us a vehicle) was 14 % of it.
+_FIELD_NAMES: dict[type, Any] = {}
