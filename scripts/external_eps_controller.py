@@ -23,6 +23,7 @@ as the built-in nodes do. Its topic names are relative, like the simulator's: wi
 """
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -107,12 +108,17 @@ class ExternalEpsController(Node):
 def main(args=None):
     rclpy.init(args=args)
     node = ExternalEpsController()
+    # rclpy's events executor (rclpy.experimental, Jazzy): a third less time a step than rclpy.spin_once,
+    # which adds the node to the global executor and removes it again on every call (README, "Speed")
+    executor = EventsExecutor()
+    executor.add_node(node)
     try:
         while rclpy.ok() and not node.ended:
-            rclpy.spin_once(node)
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
 
