@@ -26,6 +26,8 @@ from eps_sim.sweep.run import run_sweep
 from eps_sim.sweep.spec import load_spec
 
 REPO = Path(__file__).resolve().parents[1]
+#: single runs of the batch engine in each round, interleaved with the sweeps; the figure is their median
+SINGLE_RUNS = 7
 
 
 def main() -> None:
@@ -41,7 +43,8 @@ def main() -> None:
     batch, sweep = [], []
     for _ in range(a.repeat):
         scenario = load_scenario(spec.scenario)
-        batch.append(BatchEngine(scenario).run().wall_time_s / scenario.timing.steps)
+        # the single run: SINGLE_RUNS a round (36 ms each: one alone swings with the machine by +-25 %)
+        batch += [BatchEngine(scenario).run().wall_time_s / scenario.timing.steps for _ in range(SINGLE_RUNS)]
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             summary = run_sweep(spec, Path(tmp), jobs=a.jobs, progress=False)
