@@ -33,9 +33,8 @@ from .engine import (PART_CLASSES, PARTS, Trajectory, build_parts, output_holder
                      unread_inputs)
 
 NUMBERS = (float, int, bool, np.floating, np.integer, np.bool_)
-#: The body's pose, as logged signals and as the vehicle outputs the wiring reads.
-POSE = {"vehicle.x", "vehicle.y", "vehicle.psi"}
-POSE_OUTPUTS = {"x", "y", "psi", "psi@quaternion"}
+#: The body's pose: the vehicle outputs its array form may leave out when nobody reads them.
+POSE = ("x", "y", "psi")
 #: Values compared, never copied: equal in every variant, or the variants cannot share a step.
 IMMUTABLE = (str, bytes, type(None), type, types.FunctionType, types.BuiltinFunctionType, types.ModuleType,
              PurePath, frozenset, range)
@@ -159,8 +158,8 @@ class VariantEngine:
         driver, controller, plant, _ = self.parts
         unread = unread_inputs(driver, controller, plant)
         self._gather = compile_gather(driver.mode, unread=unread)
-        # the vehicle's outputs the gather copies into some part's input
-        self._vehicle_outputs_read = {attr for dst, slot, src, attr in WIRING
+        # the vehicle's outputs the gather copies into some part's input (``psi@quaternion`` reads psi)
+        self._vehicle_outputs_read = {attr.split("@")[0] for dst, slot, src, attr in WIRING
                                       if src == "vehicle" and slot not in unread.get(dst, ())}
         holders = [output_holder(part, name) for name, part in zip(PARTS, self.parts)]
         self._outputs = [(holder, output) for holder, cls in zip(holders, PART_CLASSES) for output in cls.OUTPUTS]
@@ -191,7 +190,8 @@ class VariantEngine:
             raise ValueError(f"log buffer has shape {log.shape} {log.dtype}; needs {shape} float64")
         parts = self.parts
         # the pose nobody reads is not computed (the body's array form): not logged, and no part's input
-        parts[3].body.pose_wanted = bool(POSE & set(wanted)) or bool(POSE_OUTPUTS & self._vehicle_outputs_read)
+        parts[3].body.pose_wanted = any(output in self._vehicle_outputs_read or f"vehicle.{output}" in wanted
+                                        for output in POSE)
         steps = [part.step for part in parts]
         gather = self._gather
         # rows of STAGED_STEPS steps at a time in a small buffer, then into the log a cache line per
