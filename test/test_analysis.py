@@ -414,7 +414,7 @@ def test_bag_fields_map_to_trajectory_names(tmp_path):
     }
     for name, values in expected.items():
         np.testing.assert_allclose(run[name], values, atol=1e-12, err_msg=name)
-    assert run.interpolated == {"vehicle.a_y": 1}          # the missing step is interpolated and counted
+    assert run.interpolated == {"vehicle.a_x": 1, "vehicle.a_y": 1}   # the missing step: interpolated, counted
     assert run.scenario["name"] == "analysis_step_short" and manoeuvre_info(run).type == "step"
 
 

@@ -132,9 +132,11 @@ SETTLED_TOLERANCE = 1e-15
 SETTLED_STEPS = 10
 
 
-def unread_inputs(driver: DriverPart, controller: ControllerPart, plant: PlantPart) -> dict[str, tuple[str, ...]]:
+def unread_inputs(driver: DriverPart, controller: ControllerPart, plant: PlantPart,
+                  vehicle: VehiclePart) -> dict[str, tuple[str, ...]]:
     """The input slots each part's step never reads (the gather leaves them out: eps_sim.parts.wiring)."""
-    return {"driver": driver.unread_inputs, "controller": controller.unread_inputs, "plant": plant.unread_inputs}
+    return {"driver": driver.unread_inputs, "controller": controller.unread_inputs, "plant": plant.unread_inputs,
+            "vehicle": vehicle.unread_inputs}
 
 
 def build_parts(scenario: Scenario, controller_part: Callable[[Scenario], ControllerPart] = ControllerPart,
@@ -179,8 +181,9 @@ def settle(scenario: Scenario, driver: DriverPart, controller: ControllerPart, p
     inputs of t = 0, as the fixed point of the run's own step (docs/MODEL.md §8.4). The parts' outputs
     are then those of that state, the step-0 outputs of the run. Returns the steps it took; a model
     that does not settle within SETTLE_LIMIT_S is a ParameterError of ``initial.steady_state``."""
-    gather = compile_gather(driver.mode, unread=unread_inputs(driver, controller, plant))
+    gather = compile_gather(driver.mode, unread=unread_inputs(driver, controller, plant, vehicle))
     column, body = plant.column, vehicle.body
+    held_speed = body.speed    # the longitudinal DOF: the steady turn is that of the initial speed, held
     limit = int(round(SETTLE_LIMIT_S / scenario.timing.dt))
     previous = (*column.state, *body.state)
     calm = 0
@@ -189,6 +192,8 @@ def settle(scenario: Scenario, driver: DriverPart, controller: ControllerPart, p
         controller.step(0)     # step 0 again and again: the inputs of t = 0 held (no fault, no schedule acts)
         plant.step(0)
         vehicle.step(0)
+        if vehicle.longitudinal is not None:
+            body.speed = body.speed_signal = held_speed
         state = (*column.state, *body.state)
         moved = max((abs(a - b) / max(1.0, abs(a)) for a, b in zip(state, previous)), default=0.0)
         if not math.isfinite(moved):
@@ -216,7 +221,7 @@ class BatchEngine:
         self.scenario = scenario
         self.driver, self.controller, self.plant, self.vehicle = build_parts(scenario, controller_part)
         parts = (self.driver, self.controller, self.plant, self.vehicle)
-        self._gather = compile_gather(self.driver.mode, unread=unread_inputs(self.driver, self.controller, self.plant))
+        self._gather = compile_gather(self.driver.mode, unread=unread_inputs(self.driver, self.controller, self.plant, self.vehicle))
         self._row_size, self._record = row_recorder(parts)
 
     def run(self, steps: int | None = None) -> Trajectory:

@@ -154,9 +154,12 @@ class VariantEngine:
         variants = [build_parts(s) for s in self.scenarios]
         if any(controller.supervisor is not None for _, controller, _, _ in variants):
             raise NotVectorisable("supervision (eps_sim.control.supervision): its monitors run on floats")
+        if any(vehicle.longitudinal is not None for _, _, _, vehicle in variants):
+            raise NotVectorisable("the longitudinal DOF (driver.longitudinal): each variant's speed is its own "
+                                  "state, and the models' set-up per speed runs on floats")
         self.parts = array_copy(variants) if len(variants) > 1 else variants[0]
-        driver, controller, plant, _ = self.parts
-        unread = unread_inputs(driver, controller, plant)
+        driver, controller, plant, vehicle = self.parts
+        unread = unread_inputs(driver, controller, plant, vehicle)
         self._gather = compile_gather(driver.mode, unread=unread)
         # the vehicle's outputs the gather copies into some part's input (``psi@quaternion`` reads psi)
         self._vehicle_outputs_read = {attr.split("@")[0] for dst, slot, src, attr in WIRING

@@ -11,6 +11,7 @@ torque; the column model computes the angle). Format::
       input: handwheel               # handwheel (default) | road_wheel: see below
       rate_limit: {value: 6.98, unit: rad/s}   # optional, angle mode: a steering robot's top rate
       speed: {type: constant, value: {value: 22.222, unit: m/s}}   # eps_sim.driver.speed
+      longitudinal: {input: force, type: constant, value: -2000.0}  # optional: eps_sim.driver.longitudinal
       manoeuvre: {type: step, amplitude: {value: 0.5236, unit: rad}, start_time: 1.0}
       # or, instead of manoeuvre:
       # path: {type: double_lane_change, vehicle_width: 1.8, wheelbase: 2.6, start_x: 30.0}
@@ -47,12 +48,13 @@ from ..params.schema import load_section, quantity
 from ..params.yamlfile import memoised_build
 from .lane_change import DoubleLaneChangeCourse, DoubleLaneChangeParams, PathFollowingDriver, make_path_params
 from .manoeuvres import MODE_UNITS, Manoeuvre, make_manoeuvre
+from .longitudinal import LongitudinalCommand, make_longitudinal_command
 from .speed import ConstantSpeed, ConstantSpeedParams, SpeedProfile, make_speed_profile
 
 MODES = ("angle", "torque")
 #: where the manoeuvre's angle applies (``driver.input``): the handwheel, or the road wheels (rigid steering)
 INPUTS = ("handwheel", "road_wheel")
-DRIVER_KEYS = ("input", "manoeuvre", "mode", "path", "rate_limit", "speed")
+DRIVER_KEYS = ("input", "longitudinal", "manoeuvre", "mode", "path", "rate_limit", "speed")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -72,6 +74,8 @@ class DriverConfig:
     path: DoubleLaneChangeParams | None = None
     input: str = "handwheel"
     rate_limit: RateLimitParams | None = None
+    #: the longitudinal DOF's command (eps_sim.driver.longitudinal); None: the speed profile is the speed
+    longitudinal: LongitudinalCommand | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -117,6 +121,9 @@ def make_driver_config(mapping: Mapping[str, Any], file: str = "<mapping>", *,
     if has_manoeuvre == has_path:
         raise ParameterError(file, where, "give exactly one of 'manoeuvre' (open loop) and 'path' (closed loop)")
     speed = make_speed_profile(mapping["speed"], file, prefix=f"{prefix}speed.")
+    longitudinal = None
+    if mapping.get("longitudinal") is not None:
+        longitudinal = make_longitudinal_command(mapping["longitudinal"], file, prefix=f"{prefix}longitudinal.")
     rate_limit = None
     if mapping.get("rate_limit") is not None:
         if mode != "angle" or not has_manoeuvre:
@@ -126,9 +133,10 @@ def make_driver_config(mapping: Mapping[str, Any], file: str = "<mapping>", *,
         rate_limit = load_section(RateLimitParams, {"value": mapping["rate_limit"]}, file, f"{prefix}rate_limit.")
     if has_manoeuvre:
         manoeuvre = make_manoeuvre(mapping["manoeuvre"], file, mode, prefix=f"{prefix}manoeuvre.")
-        return DriverConfig(mode=mode, speed=speed, manoeuvre=manoeuvre, input=steering_input, rate_limit=rate_limit)
+        return DriverConfig(mode=mode, speed=speed, manoeuvre=manoeuvre, input=steering_input, rate_limit=rate_limit,
+                            longitudinal=longitudinal)
     path = make_path_params(mapping["path"], file, prefix=f"{prefix}path.")
-    return DriverConfig(mode=mode, speed=speed, path=path, input=steering_input)
+    return DriverConfig(mode=mode, speed=speed, path=path, input=steering_input, longitudinal=longitudinal)
 
 
 def parameter_sets(config: DriverConfig) -> dict[str, Any]:
@@ -145,6 +153,8 @@ def parameter_sets(config: DriverConfig) -> dict[str, Any]:
         sets["path"] = config.path
     if config.rate_limit is not None:
         sets["rate_limit"] = config.rate_limit
+    if config.longitudinal is not None and config.longitudinal.params is not None:
+        sets["longitudinal"] = config.longitudinal.params
     return sets
 
 

@@ -95,6 +95,7 @@ def topic_layouts(handwheel_mode: str) -> dict[str, cdr.Layout]:
         topics.TORQUE_SENSOR_2: joint_state(("torsion_bar",), fields=("effort",)),
         topics.SPEED_SIGNAL: cdr.TwistStampedLayout(base),
         topics.VEHICLE_FAULTS: joint_state(topics.FAULT_NAMES, fields=("position",)),
+        topics.LONGITUDINAL_COMMAND: cdr.WrenchStampedLayout(base),
     }
     assert set(layouts) == {t for t, _, _ in topics.EVERY_TOPIC}, "a topic of EVERY_TOPIC has no layout here"
     return layouts
@@ -118,6 +119,10 @@ def handwheel_command(mode: str) -> TopicCodec:
 
 def speed_command() -> TopicCodec:
     return codec(topics.SPEED_COMMAND)
+
+
+def longitudinal_command() -> TopicCodec:
+    return codec(topics.LONGITUDINAL_COMMAND)
 
 
 def motor_command() -> TopicCodec:

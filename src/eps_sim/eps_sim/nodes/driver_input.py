@@ -2,8 +2,9 @@
 
 Open-loop manoeuvres need no inputs; the closed-loop driver (``path:``) reads /vehicle/odom and
 /steering/joint_states stamped k-1. Outputs (stamped k): /driver/handwheel_command (angle mode:
-position and velocity; torque mode: effort), then /driver/speed_command (the topic sim_clock
-waits for). ``ros2 run eps_sim driver_input``.
+position and velocity; torque mode: effort), /driver/longitudinal_command (a driver with a
+longitudinal command: force.x, the longitudinal DOF), then /driver/speed_command (the topic
+sim_clock waits for). ``ros2 run eps_sim driver_input``.
 """
 from __future__ import annotations
 
@@ -29,6 +30,11 @@ class DriverInputNode(ParticipantNode):
         self.speed = Publication(codecs.speed_command(), "driver",   # the forward speed alone
                                  zeros("linear_y", "linear_z", "angular_x", "angular_y", "angular_z"))
         self.pub_handwheel = self.raw_output(self.handwheel.codec)
+        self.longitudinal = None            # the longitudinal DOF's force command, when the driver has one
+        if self.part.longitudinal is not None:
+            self.longitudinal = Publication(codecs.longitudinal_command(), "driver",
+                                            zeros("force_y", "force_z", "torque_x", "torque_y", "torque_z"))
+            self.pub_longitudinal = self.raw_output(self.longitudinal.codec)
         self.pub_speed = self.raw_output(self.speed.codec)  # last: the topic sim_clock waits for
 
     def compute(self, k: int, inputs: List[Any]) -> None:
@@ -38,6 +44,8 @@ class DriverInputNode(ParticipantNode):
             part.step(k)
         sec, nsec = self.lockstep.stamp_sec_nsec
         self.pub_handwheel.publish_serialized(self.handwheel.encode(sec, nsec, part))
+        if self.longitudinal is not None:
+            self.pub_longitudinal.publish_serialized(self.longitudinal.encode(sec, nsec, part))
         self.pub_speed.publish_serialized(self.speed.encode(sec, nsec, part))
 
 

@@ -21,6 +21,7 @@ TF = "/tf"   # tf2_msgs/TFMessage odom -> base_link, where tf2_msgs is installed
 # driver_input
 HANDWHEEL_COMMAND = "/driver/handwheel_command"   # JointState [handwheel]: angle mode pos/vel, torque mode effort
 SPEED_COMMAND = "/driver/speed_command"           # TwistStamped: twist.linear.x = speed [m/s]
+LONGITUDINAL_COMMAND = "/driver/longitudinal_command"  # WrenchStamped base_link: force.x = F_x [N] (longitudinal DOF)
 # eps_controller
 MOTOR_COMMAND = "/eps/motor_command"              # JointState [assist_motor]: effort = current [A] or voltage [V]
 ASSIST_TORQUE = "/eps/assist_torque"              # JointState ASSIST_COMPONENTS: effort = column torque [N*m]
@@ -35,7 +36,7 @@ ODOM = "/vehicle/odom"                            # Odometry odom -> base_link
 IMU = "/vehicle/imu"                              # Imu base_link
 SPEED_SIGNAL = "/vehicle/speed_signal"            # TwistStamped: twist.linear.x = vehicle-speed signal [m/s]
 VEHICLE_FAULTS = "/vehicle/faults"                # JointState [active_faults]: position = active vehicle faults' bit mask
-FRONT_AXLE_WRENCH = "/vehicle/front_axle/wrench"  # WrenchStamped front_axle: force.y F_yf, force.z F_zf, torque.z M_zf
+FRONT_AXLE_WRENCH = "/vehicle/front_axle/wrench"  # WrenchStamped front_axle: force.x F_xf, force.y F_yf, force.z F_zf, torque.z M_zf
 REAR_AXLE_WRENCH = "/vehicle/rear_axle/wrench"    # WrenchStamped rear_axle
 STEERING_AXIS_MOMENT = "/vehicle/steering_axis_moment"  # WrenchStamped front_axle: torque.z M_sa, force.y F_yf
 SLIP = "/vehicle/slip"                            # JointState SLIP_NAMES: position = alpha_f, alpha_r, beta [rad]
@@ -66,13 +67,14 @@ BASE_FRAME = "base_link"
 #: ``(part, output, topic, field)``; a field is named as in the topic's CDR layout
 #: (eps_sim.nodes.cdr: ``position_column`` is the column joint's position). With the wiring table
 #: (eps_sim.parts.wiring) this gives every node's inputs and outputs (eps_sim.nodes.exchange).
-#: Fields no output carries (the orientations, the axle loads, the moment the plant was given as
+#: Fields no output carries (the orientations, the moment the plant was given as
 #: effort_road_wheel) the nodes compute and name themselves.
 CARRIERS: tuple[tuple[str, str, str, str], ...] = (
     ("driver", "handwheel_angle", HANDWHEEL_COMMAND, "position_handwheel"),   # angle mode
     ("driver", "handwheel_rate", HANDWHEEL_COMMAND, "velocity_handwheel"),    # angle mode
     ("driver", "handwheel_torque", HANDWHEEL_COMMAND, "effort_handwheel"),    # torque mode
     ("driver", "speed", SPEED_COMMAND, "linear_x"),
+    ("driver", "longitudinal_force", LONGITUDINAL_COMMAND, "force_x"),
     ("controller", "motor_command", MOTOR_COMMAND, "effort_assist_motor"),
     ("controller", "assist_torque", ASSIST_TORQUE, "effort_assist_total"),
     ("controller", "boost_component", ASSIST_TORQUE, "effort_boost"),
@@ -107,10 +109,15 @@ CARRIERS: tuple[tuple[str, str, str, str], ...] = (
     ("vehicle", "r", ODOM, "angular_z"),
     ("vehicle", "phi_dot", IMU, "angular_velocity_x"),
     ("vehicle", "r", IMU, "angular_velocity_z"),
+    ("vehicle", "a_x", IMU, "linear_acceleration_x"),
     ("vehicle", "a_y", IMU, "linear_acceleration_y"),
+    ("vehicle", "F_xf", FRONT_AXLE_WRENCH, "force_x"),
     ("vehicle", "F_yf", FRONT_AXLE_WRENCH, "force_y"),
+    ("vehicle", "F_zf", FRONT_AXLE_WRENCH, "force_z"),
     ("vehicle", "M_zf", FRONT_AXLE_WRENCH, "torque_z"),
+    ("vehicle", "F_xr", REAR_AXLE_WRENCH, "force_x"),
     ("vehicle", "F_yr", REAR_AXLE_WRENCH, "force_y"),
+    ("vehicle", "F_zr", REAR_AXLE_WRENCH, "force_z"),
     ("vehicle", "M_zr", REAR_AXLE_WRENCH, "torque_z"),
     ("vehicle", "F_yf", STEERING_AXIS_MOMENT, "force_y"),
     ("vehicle", "steering_axis_moment", STEERING_AXIS_MOMENT, "torque_z"),
@@ -163,19 +170,24 @@ SPEED_SIGNAL_TOPICS: tuple[tuple[str, str, str], ...] = ((SPEED_SIGNAL, TWIST_ST
 #: The topics a run adds when its scenario has tyre or speed-signal faults (the vehicle_body publishes their
 #: bit mask every step, as the steering_plant the EPS faults' on /eps/faults).
 VEHICLE_FAULT_TOPICS: tuple[tuple[str, str, str], ...] = ((VEHICLE_FAULTS, JOINT_STATE, "vehicle_body"),)
+#: The topics a run adds when its driver commands a longitudinal force (the longitudinal DOF: the driver_input
+#: publishes it every step, before /driver/speed_command; the vehicle_body reads it instead of the speed).
+LONGITUDINAL_TOPICS: tuple[tuple[str, str, str], ...] = ((LONGITUDINAL_COMMAND, WRENCH_STAMPED, "driver_input"),)
 #: Every topic the simulator can publish (the type of each: the recorder, the bag readers, the layouts).
 EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS + STATUS_TOPICS + SECOND_CHANNEL_TOPICS + SPEED_SIGNAL_TOPICS \
-    + VEHICLE_FAULT_TOPICS
+    + VEHICLE_FAULT_TOPICS + LONGITUDINAL_TOPICS
 
 
 def recorded_topics(with_faults: bool, with_status: bool = False, with_second_channel: bool = False,
-                    with_speed_signal: bool = False, with_vehicle_faults: bool = False) -> list[str]:
+                    with_speed_signal: bool = False, with_vehicle_faults: bool = False,
+                    with_longitudinal: bool = False) -> list[str]:
     """The recorder's default topics: ALL_TOPICS, FAULT_TOPICS for a scenario with EPS faults,
     STATUS_TOPICS for a controller with supervision, SECOND_CHANNEL_TOPICS for a channel check,
-    SPEED_SIGNAL_TOPICS for vehicle-speed signal faults, VEHICLE_FAULT_TOPICS for any vehicle faults."""
+    SPEED_SIGNAL_TOPICS for vehicle-speed signal faults, VEHICLE_FAULT_TOPICS for any vehicle faults,
+    LONGITUDINAL_TOPICS for a driver with a longitudinal command."""
     table = ALL_TOPICS + (FAULT_TOPICS if with_faults else ()) + (STATUS_TOPICS if with_status else ()) \
         + (SECOND_CHANNEL_TOPICS if with_second_channel else ()) + (SPEED_SIGNAL_TOPICS if with_speed_signal else ()) \
-        + (VEHICLE_FAULT_TOPICS if with_vehicle_faults else ())
+        + (VEHICLE_FAULT_TOPICS if with_vehicle_faults else ()) + (LONGITUDINAL_TOPICS if with_longitudinal else ())
     return [t for t, _, _ in table]
 
 
@@ -184,12 +196,15 @@ def run_topics(scenario, builtin_controller: bool = True) -> list[str]:
     ``builtin_controller`` False (an external controller in its place): no /eps/status, which only the
     built-in controller is sure to publish."""
     from ..control.supervision import checks_two_channels
+    from ..driver import make_driver_config
     from ..faults import has_eps_faults, has_speed_signal_faults, has_vehicle_faults
     supervision = scenario.controller_params().supervision
     return recorded_topics(with_faults=has_eps_faults(scenario.faults),
                            with_status=builtin_controller and supervision is not None,
                            with_second_channel=checks_two_channels(supervision),
                            with_speed_signal=has_speed_signal_faults(scenario.faults),
-                           with_vehicle_faults=has_vehicle_faults(scenario.faults))
+                           with_vehicle_faults=has_vehicle_faults(scenario.faults),
+                           with_longitudinal=make_driver_config(scenario.driver, str(scenario.path)).longitudinal
+                           is not None)
 
 __all__ = [name for name in dir() if name.isupper()] + ["recorded_topics", "run_topics"]

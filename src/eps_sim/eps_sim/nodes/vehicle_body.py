@@ -1,6 +1,7 @@
 """vehicle_body: the 2-DOF or 3-DOF vehicle with its tyres, as a lockstep participant.
 
-Inputs (stamped k-1): /steering/joint_states (road_wheel position = delta), /driver/speed_command.
+Inputs (stamped k-1): /steering/joint_states (road_wheel position = delta), /driver/speed_command
+(/driver/longitudinal_command instead with the longitudinal DOF: the speed is then the body's state).
 Outputs (stamped k): /vehicle/imu, axle wrenches, steering-axis moment, slip, understeer,
 /vehicle/speed_signal and /vehicle/faults (a scenario with such faults: eps_sim.faults), and
 last /vehicle/odom (the topic sim_clock waits for); odom -> base_link on /tf every ``tf_period`` steps
@@ -32,7 +33,7 @@ TF_QOS = QoSProfile(depth=100)
 
 #: The parameter sets the body uses: the car but its steering, and the driver's speed (the initial speed).
 PARAMETER_SETS = ("vehicle.body", "vehicle.tyres", "vehicle.roll_kinematics", "vehicle.suspension", "vehicle.roll",
-                  "driver.speed")
+                  "vehicle.longitudinal", "driver.speed")
 
 
 class VehicleBodyNode(ParticipantNode):
@@ -42,22 +43,23 @@ class VehicleBodyNode(ParticipantNode):
         declare_parameter_sets(self, scenario, PARAMETER_SETS + owned_prefixes(scenario.faults, VEHICLE_FAULTS))
         _, _, _, self.part = build_parts(scenario)          # (in the scenario's initial state)
         self.body = self.part.body
-        front_load, rear_load = scenario.vehicle.body.static_axle_loads()
         self.tf_period = declare_int(self, "tf_period", 10, 0, 1_000_000,
                                      "publish odom -> base_link on /tf every `tf_period` steps (0: never; "
                                      "needs tf2_msgs)")
-        taken = (codecs.steering_joints(), codecs.speed_command())
-        self.inputs = InputSlots("vehicle", taken, handwheel_mode="")
+        unread = self.part.unread_inputs
+        taken = (codecs.steering_joints(),
+                 codecs.speed_command() if "speed" not in unread else codecs.longitudinal_command())
+        self.inputs = InputSlots("vehicle", taken, handwheel_mode="", unread=unread)
         self.start([self.raw_input(codec) for codec in taken])
         orientation = ("orientation_x", "orientation_y", "orientation_z", "orientation_w")
-        # no pitch, no longitudinal dynamics (prescribed speed), a flat road: those fields are 0
-        imu_fixed = {**zeros("angular_velocity_y", "linear_acceleration_x"),
+        # no pitch, a flat road: those fields are 0 (a_x is 0 too with a prescribed speed)
+        imu_fixed = {**zeros("angular_velocity_y"),
                      "linear_acceleration_z": scenario.vehicle.body.gravity}   # specific force: +g at rest, z up
         self.imu = Publication(codecs.vehicle_imu(), "vehicle", imu_fixed, named=orientation)
-        wrench_fixed = zeros("force_x", "torque_x", "torque_y")
-        self.front = Publication(codecs.axle_wrench(True), "vehicle", {**wrench_fixed, "force_z": front_load})
-        self.rear = Publication(codecs.axle_wrench(False), "vehicle", {**wrench_fixed, "force_z": rear_load})
-        self.moment = Publication(codecs.steering_axis_moment(), "vehicle", {**wrench_fixed, "force_z": 0.0})
+        wrench_fixed = zeros("torque_x", "torque_y")
+        self.front = Publication(codecs.axle_wrench(True), "vehicle", wrench_fixed)
+        self.rear = Publication(codecs.axle_wrench(False), "vehicle", wrench_fixed)
+        self.moment = Publication(codecs.steering_axis_moment(), "vehicle", {**wrench_fixed, **zeros("force_x", "force_z")})
         self.slip = Publication(codecs.slip(), "vehicle")
         self.understeer = Publication(codecs.understeer(), "vehicle", named=("position_kinematic_steer_angle",))   # l r/u
         self.odom = Publication(codecs.odom(), "vehicle", zeros("position_z", "linear_z", "angular_y"),

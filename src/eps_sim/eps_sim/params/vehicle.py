@@ -220,6 +220,24 @@ class SteeringParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+class LongitudinalParams:
+    """The longitudinal degree of freedom's car data (a scenario with ``driver.longitudinal``;
+    docs/MODEL.md §3.5): how the drive and brake forces split between the axles and the driving
+    resistances. Every entry is optional; without the section the car has no resistances and
+    front-wheel drive."""
+
+    drive_front_fraction: float = quantity("1", "share of a drive force (F_x > 0) on the front axle: 1 front-, "
+                                                "0 rear-wheel drive", ge=0, le=1, default=1.0)
+    brake_front_fraction: float = quantity("1", "share of a brake force (F_x < 0) on the front axle (the brake "
+                                                "balance)", ge=0, le=1, default=0.7)
+    rolling_resistance_coefficient: float = quantity("1", "f_r: rolling resistance f_r M g against the motion",
+                                                     ge=0, default=0.0)
+    drag_area: float = quantity("m^2", "C_d A: aerodynamic drag 0.5 rho C_d A u^2, acting at the CG height",
+                                ge=0, default=0.0)
+    air_density: float = quantity("kg/m^3", "rho of the air", gt=0, default=1.204)
+
+
+@dataclass(frozen=True, kw_only=True)
 class VehicleParams:
     """A whole car as one parameter set."""
 
@@ -231,6 +249,8 @@ class VehicleParams:
     suspension: SuspensionParams = section(SuspensionParams, "suspension inputs for roll", optional=True)
     roll: RollParams = section(RollParams, "roll stiffness and damping given directly", optional=True)
     steering: SteeringParams = section(SteeringParams, "column EPS mechanics and motor")
+    longitudinal: LongitudinalParams = section(LongitudinalParams, "drive/brake split and driving resistances "
+                                                                   "(the longitudinal DOF)", optional=True)
 
     def validate(self) -> None:
         if self.suspension is None and self.roll is None:
@@ -294,7 +314,7 @@ def with_magic_formula_file(vehicle: VehicleParams, origin: Path, *, required: b
 
 
 __all__ = [
-    "TYRE_MODELS", "SimpleMagicFormulaParams", "AxleTyreParams", "BodyParams", "ParameterError", "RollKinematicsParams", "RollParams",
+    "TYRE_MODELS", "SimpleMagicFormulaParams", "AxleTyreParams", "BodyParams", "LongitudinalParams", "ParameterError", "RollKinematicsParams", "RollParams",
     "SteeringParams", "SuspensionParams", "VEHICLE_FORMAT", "VehicleParams", "load_vehicle", "vehicle_from_mapping",
     "with_magic_formula_file",
 ]

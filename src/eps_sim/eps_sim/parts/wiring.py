@@ -43,6 +43,7 @@ WIRING: tuple[tuple[str, str, str, str], ...] = (
     ("plant", "lateral_acceleration", "vehicle", "a_y"),      # a fault's conditional start only
     ("vehicle", "road_wheel_angle", "plant", "road_wheel_angle"),
     ("vehicle", "speed", "driver", "speed"),
+    ("vehicle", "longitudinal_force", "driver", "longitudinal_force"),    # the longitudinal DOF only
 )
 
 

@@ -36,5 +36,10 @@ class AxleTyre(Protocol):
         """dF_y/dalpha at alpha = 0, camber 0, in N/rad."""
         ...
 
+    def friction_limit(self, vertical_load: float) -> float:
+        """The most horizontal force the axle passes (N; math.inf: none, the linear tyre), the radius of
+        its friction ellipse under a longitudinal force (eps_sim.models.vehicle.longitudinal)."""
+        ...
+
 
 __all__ = ["AxleTyre", "HALF_PI"]

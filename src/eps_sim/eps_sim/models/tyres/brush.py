@@ -95,6 +95,10 @@ class BrushAxleTyre:
         """C_alpha (N/rad) for a loaded axle, 0 for a lifted one (no force at all)."""
         return self._cornering_stiffness if vertical_load > 0.0 else 0.0
 
+    def friction_limit(self, vertical_load: float) -> float:
+        """mu F_z (N): the most horizontal force the axle passes, in any direction; 0 lifted."""
+        return self._ops.where(vertical_load <= 0.0, 0.0, self._friction_coefficient * vertical_load)
+
     def sliding_slip_angle(self, vertical_load: float, camber: float = 0.0) -> float:
         """Smallest alpha >= 0 (rad) of full sliding: tan(alpha) = 3 mu F_z / C_alpha - C_gamma gamma / C_alpha.
 

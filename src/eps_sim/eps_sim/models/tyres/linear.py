@@ -7,6 +7,8 @@ Load-independent, valid only at small slip angles (001 §1.2).
 """
 from __future__ import annotations
 
+import math
+
 
 class LinearAxleTyre:
     """Linear axle tyre: constant cornering and camber stiffness, constant pneumatic trail."""
@@ -36,6 +38,10 @@ class LinearAxleTyre:
     def cornering_stiffness(self, vertical_load: float) -> float:
         """C_alpha, N/rad, at any load."""
         return self._cornering_stiffness
+
+    def friction_limit(self, vertical_load: float) -> float:
+        """math.inf: a linear tyre has no friction limit (eps_sim.models.vehicle.longitudinal)."""
+        return math.inf
 
     def __repr__(self) -> str:
         return (f"LinearAxleTyre(cornering_stiffness={self._cornering_stiffness!r}, "

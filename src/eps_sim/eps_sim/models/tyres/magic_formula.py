@@ -453,6 +453,15 @@ class MagicFormulaAxleTyre:
                      * dphi_dx * stiffness_factor)
         return -self._count * slope_iso
 
+    def friction_limit(self, vertical_load: float) -> float:
+        """The lateral peak D_y = mu_y F_z of the axle at zero camber (N), the friction ellipse's radius
+        (eps_sim.models.vehicle.longitudinal: the file's longitudinal coefficients are not read); 0 lifted."""
+        ops = self._ops
+        lifted = vertical_load <= 0.0
+        fz = ops.where(lifted, 0.0, vertical_load * self._per_tyre)
+        dfz = (fz - self._nominal_load) * self._inv_nominal_load
+        return self._count * abs(self._mu_0 + self._mu_dfz * dfz) * fz
+
     def __repr__(self) -> str:
         return f"MagicFormulaAxleTyre({self.coefficients.name!r}, tyres_per_axle={self.tyres_per_axle})"
 

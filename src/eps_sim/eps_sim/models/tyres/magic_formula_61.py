@@ -269,6 +269,16 @@ class MagicFormula61AxleTyre:
                      * (1.0 - curvature * x * x / (1.0 + x * x)) * factor)
         return -self._count * slope_iso
 
+    def friction_limit(self, vertical_load: float) -> float:
+        """The lateral peak D_y = mu_y F_z of the axle at zero camber (4.E22–4.E23, N), the friction
+        ellipse's radius (eps_sim.models.vehicle.longitudinal); 0 lifted."""
+        ops = self._ops
+        lifted = vertical_load <= 0.0
+        fz = ops.where(lifted, 0.0, vertical_load * self._per_tyre)
+        dfz = (fz - self._nominal_load) / self._nominal_load
+        _, _, mu, *_ = self._lateral_force(0.0, fz, dfz, 0.0)
+        return self._count * abs(mu) * fz
+
     def __repr__(self) -> str:
         return f"MagicFormula61AxleTyre({self.coefficients.name!r}, tyres_per_axle={self.tyres_per_axle})"
 

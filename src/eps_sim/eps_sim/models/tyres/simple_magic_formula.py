@@ -40,6 +40,10 @@ class SimpleMagicFormulaAxleTyre:
         """B C D F_z (N/rad): dF_y/dalpha at alpha = 0."""
         return self.B * self.C * self.D * max(vertical_load, 0.0)
 
+    def friction_limit(self, vertical_load: float) -> float:
+        """D F_z (N): the peak of the slip force, the friction ellipse's radius; 0 lifted."""
+        return self.D * max(vertical_load, 0.0)
+
     def __repr__(self) -> str:
         return f"SimpleMagicFormulaAxleTyre(B={self.B!r}, C={self.C!r}, D={self.D!r}, E={self.E!r})"
 

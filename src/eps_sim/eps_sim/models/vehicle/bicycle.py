@@ -22,6 +22,7 @@ import numpy as np
 from ...params.vehicle import AxleTyreParams, BodyParams
 from ..ops import DUAL, SCALAR, jacobian
 from ..tyres.base import AxleTyre  # lateral(alpha, F_z, gamma) -> (F_y, M_z); cornering_stiffness(F_z)
+from .longitudinal import LongitudinalModel, combined_axle, longitudinal_loads, speed_rate
 
 
 def require_positive_speed(speed: float) -> None:
@@ -99,7 +100,8 @@ def bicycle_linear_dynamics(x: Sequence[float], u: Sequence[float], body: BodyPa
 class NonlinearBicycle:
     """Constants of the nonlinear bicycle: the ``p`` of :func:`bicycle_nonlinear_dynamics`.
 
-    Vertical axle loads are the static ones (no longitudinal load transfer; speed is prescribed).
+    Vertical axle loads are the static ones while the speed is prescribed; with the longitudinal DOF
+    (``longitudinal``) they carry its load transfer.
     """
 
     mass: float
@@ -110,16 +112,19 @@ class NonlinearBicycle:
     rear_tyre: AxleTyre
     front_axle_load: float
     rear_axle_load: float
+    #: the longitudinal DOF's constants (eps_sim.models.vehicle.longitudinal), for a ``force`` of :func:`bicycle_rates`
+    longitudinal: LongitudinalModel | None = None
 
     @classmethod
-    def from_body(cls, body: BodyParams, front_tyre: AxleTyre, rear_tyre: AxleTyre) -> "NonlinearBicycle":
+    def from_body(cls, body: BodyParams, front_tyre: AxleTyre, rear_tyre: AxleTyre,
+                  longitudinal: LongitudinalModel | None = None) -> "NonlinearBicycle":
         front_load, rear_load = body.static_axle_loads()
         return cls(body.mass, body.yaw_inertia, body.cg_to_front_axle, body.cg_to_rear_axle,
-                   front_tyre, rear_tyre, front_load, rear_load)
+                   front_tyre, rear_tyre, front_load, rear_load, longitudinal)
 
 
 def bicycle_rates(v: float, r: float, delta: float, speed: float, p: NonlinearBicycle, ops: Any = SCALAR,
-                  ) -> tuple[float, float, float, float, float, float, float, float, float]:
+                  force: Any = None) -> tuple[float, ...]:
     """Nonlinear bicycle, plain floats: (v', r', a_y, alpha_f, alpha_r, F_yf, M_zf, F_yr, M_zr).
 
     alpha_f = delta - atan2(v + a r, u), alpha_r = -atan2(v - b r, u) (000 eq. 13–14 without the
@@ -127,16 +132,33 @@ def bicycle_rates(v: float, r: float, delta: float, speed: float, p: NonlinearBi
     sees F_yf cos(delta) laterally and a F_yf cos(delta) in yaw (000 eq. 9–10). Its longitudinal
     component F_yf sin(delta) is absorbed by the prescribed speed. a_y = v' + u r. ``ops``
     (eps_sim.models.ops): floats, arrays of variants, or Duals (:func:`bicycle_linearisation`).
+
+    ``force`` (the longitudinal DOF, eps_sim.models.vehicle.longitudinal; needs ``p.longitudinal``):
+    the commanded total longitudinal force F_x (N). The axle loads then carry its load transfer, the
+    tyres its share by the friction ellipse, the body F_xf sin(delta) laterally and in yaw as well,
+    and the result has six more entries: (u', a_x, F_xf, F_xr, F_zf, F_zr).
     """
     alpha_f = delta - ops.atan2(v + p.cg_to_front_axle * r, speed)
     alpha_r = -ops.atan2(v - p.cg_to_rear_axle * r, speed)
-    fyf, mzf = p.front_tyre.lateral(alpha_f, p.front_axle_load, 0.0)
-    fyr, mzr = p.rear_tyre.lateral(alpha_r, p.rear_axle_load, 0.0)
-    fyf_body = fyf * ops.cos(delta)
+    if force is None:          # prescribed speed: static axle loads, no longitudinal force
+        fyf, mzf = p.front_tyre.lateral(alpha_f, p.front_axle_load, 0.0)
+        fyr, mzr = p.rear_tyre.lateral(alpha_r, p.rear_axle_load, 0.0)
+        fyf_body = fyf * ops.cos(delta)
+    else:
+        lon = p.longitudinal
+        fzf, fzr, fxf_command, fxr_command, resistance = longitudinal_loads(force, speed, lon, ops)
+        fyf, mzf, fxf = combined_axle(p.front_tyre, alpha_f, fzf, 0.0, fxf_command, ops)
+        fyr, mzr, fxr = combined_axle(p.rear_tyre, alpha_r, fzr, 0.0, fxr_command, ops)
+        cos_delta, sin_delta = ops.cos(delta), ops.sin(delta)
+        fyf_body = fyf * cos_delta + fxf * sin_delta
     lateral_acceleration = (fyf_body + fyr) / p.mass                               # 000 eq. 9
     r_dot = (p.cg_to_front_axle * fyf_body - p.cg_to_rear_axle * fyr) / p.yaw_inertia  # 000 eq. 10
+    if force is None:
+        return (lateral_acceleration - speed * r, r_dot, lateral_acceleration,
+                alpha_f, alpha_r, fyf, mzf, fyr, mzr)
+    u_dot, a_x = speed_rate(fxf * cos_delta - fyf * sin_delta + fxr, resistance, v, r, lon)
     return (lateral_acceleration - speed * r, r_dot, lateral_acceleration,
-            alpha_f, alpha_r, fyf, mzf, fyr, mzr)
+            alpha_f, alpha_r, fyf, mzf, fyr, mzr, u_dot, a_x, fxf, fxr, fzf, fzr)
 
 
 def bicycle_nonlinear_dynamics(x: Sequence[float], u: Sequence[float], p: NonlinearBicycle) -> np.ndarray:

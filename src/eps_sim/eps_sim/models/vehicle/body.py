@@ -31,6 +31,7 @@ from ..ops import SCALAR
 from ..inline import scalar_inlined, unrolled
 from ..suspension import roll_parameters
 from .bicycle import AxleTyre, NonlinearBicycle, bicycle_linearisation, bicycle_rates
+from .longitudinal import LongitudinalModel, longitudinal_loads, speed_rate
 from .roll3dof import NonlinearRoll3dof, roll3dof_linearisation, roll3dof_rates
 
 
@@ -59,7 +60,14 @@ class VehicleBody:
     ``a_y`` = v' + u r (post-step state, held input), ``alpha_f``, ``alpha_r`` (axle slip angles),
     ``F_yf``, ``F_yr`` (axle lateral forces in the wheel frames), ``M_zf``, ``M_zr`` (axle aligning
     moments), ``steering_axis_moment`` = M_zf - t_m F_yf (z up; negative = restoring in a left
-    turn), ``understeer_angle`` = delta - l r / u, ``road_wheel_angle``, ``x``, ``y``, ``psi``.
+    turn), ``understeer_angle`` = delta - l r / u, ``road_wheel_angle``, ``x``, ``y``, ``psi``; ``F_zf``,
+    ``F_zr`` (axle loads: the static ones with a prescribed speed), ``F_xf``, ``F_xr`` (axle longitudinal
+    forces) and ``a_x`` = u' - v r (0 with a prescribed speed).
+
+    ``longitudinal`` (eps_sim.models.vehicle.longitudinal; default None: the speed is the driver's,
+    prescribed): the speed is a state, and :meth:`step`'s second argument is the commanded total
+    longitudinal force F_x (N) instead of the speed. The speed starts at :attr:`speed` (set it before
+    the first step).
 
     Linear models take their coefficients from ``vehicle.tyres`` (the seed's axle stiffnesses;
     aligning moments M_z = -t_p C alpha as :class:`~eps_sim.models.tyres.LinearAxleTyre`) and
@@ -77,13 +85,14 @@ class VehicleBody:
         "F_yf", "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle", "road_wheel_angle",
         "x", "y", "psi", "_vehicle", "_roll", "_model", "_cache", "_selected_speed", "_coefficients",
         "_substeps", "_rk4_step", "_step_impl", "_l", "_tm", "_output_rows", "_ops", "pose_wanted",
+        "a_x", "F_xf", "F_xr", "F_zf", "F_zr", "_longitudinal", "_static_loads", "_linear_lateral_step",
     )
     #: Per-speed caches, which an array copy of bodies (eps_sim.batch.variants) starts empty.
     FRESH_IN_ARRAY_COPY = ("_cache",)
 
     def __init__(self, vehicle: VehicleParams, dof: str = "bicycle", linear: bool = True,
                  front_tyre: AxleTyre | None = None, rear_tyre: AxleTyre | None = None,
-                 dt: float = 0.001) -> None:
+                 dt: float = 0.001, longitudinal: LongitudinalModel | None = None) -> None:
         if dof not in DOFS:
             raise ValueError(f"dof must be one of {DOFS} (got {dof!r})")
         if not (dt > 0.0 and math.isfinite(dt)):
@@ -96,15 +105,18 @@ class VehicleBody:
         #: neither logs them nor feeds them to a part: eps_sim.batch.variants); the other outputs are the same
         self.pose_wanted = True
         self._vehicle = vehicle
+        self._longitudinal = longitudinal
         body, kin = vehicle.body, vehicle.kinematics
+        self._static_loads = body.static_axle_loads()
         self._roll = roll_parameters(vehicle) if dof == "roll3dof" else None
         self._l, self._tm = body.wheelbase, vehicle.tyres.front_mechanical_trail
         self._cache: dict[float, tuple] = {}
         self._coefficients: tuple[float, ...] = ()
         self._output_rows: tuple[float, ...] = ()
         self._substeps = 1
-        # RK4 of the nonlinear models' [v, r, psi] or [v, r, phi, phi_dot, psi], for that length
-        self._rk4_step = unrolled(rk4_sequence_step, 3 if dof == "bicycle" else 5)
+        # RK4 of the nonlinear models' [v, r, psi] or [v, r, phi, phi_dot, psi] (with the longitudinal
+        # DOF [v, r, u, psi] or [v, r, phi, phi_dot, u, psi]), for that length
+        self._rk4_step = unrolled(rk4_sequence_step, (3 if dof == "bicycle" else 5) + (longitudinal is not None))
         self._selected_speed = math.nan
         self._model: NonlinearBicycle | NonlinearRoll3dof | None = None
         if not self.linear:
@@ -112,10 +124,10 @@ class VehicleBody:
                 raise ValueError("a nonlinear vehicle body needs front_tyre and rear_tyre "
                                  "(eps_sim.models.tyres.make_axle_tyres)")
             if dof == "bicycle":
-                self._model = NonlinearBicycle.from_body(body, front_tyre, rear_tyre)
+                self._model = NonlinearBicycle.from_body(body, front_tyre, rear_tyre, longitudinal)
             else:
                 assert self._roll is not None
-                self._model = NonlinearRoll3dof.from_parts(body, kin, self._roll, front_tyre, rear_tyre)
+                self._model = NonlinearRoll3dof.from_parts(body, kin, self._roll, front_tyre, rear_tyre, longitudinal)
         steppers: dict[tuple[str, bool], Callable[[float, float], None]] = {
             ("bicycle", True): self._step_linear_bicycle,
             ("roll3dof", True): self._step_linear_roll3dof,
@@ -123,6 +135,9 @@ class VehicleBody:
             ("roll3dof", False): self._step_nonlinear_roll3dof,
         }
         self._step_impl = steppers[(dof, self.linear)]
+        self._linear_lateral_step = self._step_impl   # (the longitudinal DOF's linear step wraps it)
+        if longitudinal is not None:
+            self._step_impl = self._step_linear_longitudinal if self.linear else self._step_nonlinear_longitudinal
         self.speed = self.speed_signal = math.nan
         self.reset()
 
@@ -142,7 +157,7 @@ class VehicleBody:
     #: The state and outputs a parameter change keeps (:meth:`change_parameters`).
     KEPT_OVER_A_PARAMETER_CHANGE = ("speed", "speed_signal", "v", "r", "phi", "phi_dot", "beta", "a_y", "alpha_f", "alpha_r", "F_yf",
                                     "F_yr", "M_zf", "M_zr", "steering_axis_moment", "understeer_angle",
-                                    "road_wheel_angle", "x", "y", "psi")
+                                    "road_wheel_angle", "x", "y", "psi", "a_x", "F_xf", "F_xr", "F_zf", "F_zr")
 
     def change_parameters(self, vehicle: VehicleParams, front_tyre: AxleTyre | None = None,
                           rear_tyre: AxleTyre | None = None) -> None:
@@ -151,7 +166,7 @@ class VehicleBody:
         parameters, the state and the outputs (those of the step that ended) are kept. Same model and
         dt. Callers that hold :attr:`stepper` take it again."""
         kept = {name: getattr(self, name) for name in self.KEPT_OVER_A_PARAMETER_CHANGE}
-        VehicleBody.__init__(self, vehicle, self.dof, self.linear, front_tyre, rear_tyre, self.dt)
+        VehicleBody.__init__(self, vehicle, self.dof, self.linear, front_tyre, rear_tyre, self.dt, self._longitudinal)
         for name, value in kept.items():
             setattr(self, name, value)
 
@@ -173,6 +188,8 @@ class VehicleBody:
         self.beta = self.a_y = self.alpha_f = self.alpha_r = 0.0
         self.F_yf = self.F_yr = self.M_zf = self.M_zr = 0.0
         self.steering_axis_moment = self.understeer_angle = self.road_wheel_angle = 0.0
+        self.a_x = self.F_xf = self.F_xr = 0.0
+        self.F_zf, self.F_zr = self._static_loads
 
     def derive_outputs(self, road_wheel_angle: float, speed: float) -> None:
         """Set the per-step outputs from the current state with ``road_wheel_angle`` and ``speed``, as a
@@ -194,7 +211,8 @@ class VehicleBody:
         self._set_outputs(delta, speed, *outputs)
 
     def step(self, road_wheel_angle: float, speed: float) -> None:
-        """Advance by dt with ``road_wheel_angle`` (rad, +left) and ``speed`` (m/s) held (ZOH)."""
+        """Advance by dt with ``road_wheel_angle`` (rad, +left) and ``speed`` (m/s) held (ZOH); with the
+        longitudinal DOF the second argument is the commanded longitudinal force F_x (N), held."""
         self._step_impl(road_wheel_angle, speed)
 
     def prepare(self, speed: float) -> None:
@@ -449,6 +467,70 @@ class VehicleBody:
         self.road_wheel_angle = delta
         out = roll3dof_rates(v, r, phi, phi_dot, delta, speed, p, ops)  # type: ignore[arg-type]
         self._set_outputs(delta, speed, *out[4:11])
+
+    def _step_nonlinear_longitudinal(self, delta: float, force: float) -> None:
+        """The nonlinear models with the speed a state (eps_sim.models.vehicle.longitudinal): RK4 of
+        [v, r, (phi, phi_dot,) u, psi] with the road-wheel angle and the longitudinal force held; the
+        sub-step count is the one of the step's starting speed."""
+        ops = self._ops
+        speed0 = self.speed
+        if ops.changed(speed0, self._selected_speed):
+            self._select_speed(speed0)
+        p = self._model
+        bicycle = self.dof == "bicycle"
+        if bicycle:
+            def rates(s: float, x: Sequence[float]) -> list[float]:   # [v', r', u', psi']
+                out = bicycle_rates(x[0], x[1], delta, x[2], p, ops, force)  # type: ignore[arg-type]
+                return [out[0], out[1], out[9], x[1]]
+            state = [self.v, self.r, speed0, self.psi]
+        else:
+            def rates(s: float, x: Sequence[float]) -> list[float]:   # [v', r', phi', phi'', u', psi']
+                out = roll3dof_rates(x[0], x[1], x[2], x[3], delta, x[4], p, ops, force)  # type: ignore[arg-type]
+                return [out[0], out[1], out[2], out[3], out[12], x[1]]
+            state = [self.v, self.r, self.phi, self.phi_dot, speed0, self.psi]
+        v0 = self.v
+        h = self.dt / self._substeps
+        rk4_step = self._rk4_step
+        for i in range(self._substeps):
+            state = rk4_step(rates, i * h, state, h)
+        speed = state[-2]
+        if not speed >= self.MINIMUM_SPEED:
+            raise ValueError(f"the car has slowed to {speed!r} m/s (the longitudinal force {force!r} N): the lateral "
+                             f"models divide by u, standstill (< {self.MINIMUM_SPEED} m/s) is not modelled")
+        self._advance_pose(state[-1], v0, state[0], 0.5 * (speed0 + speed))
+        self.v, self.r = state[0], state[1]
+        if bicycle:
+            out = bicycle_rates(self.v, self.r, delta, speed, p, ops, force)  # type: ignore[arg-type]
+            lateral, longitudinal = out[2:9], out[10:]
+        else:
+            self.phi, self.phi_dot = state[2], state[3]
+            out = roll3dof_rates(self.v, self.r, self.phi, self.phi_dot, delta, speed, p, ops, force)  # type: ignore[arg-type]
+            lateral, longitudinal = out[4:11], out[13:]
+        self.speed = self.speed_signal = speed
+        self.road_wheel_angle = delta
+        self._set_outputs(delta, speed, *lateral)
+        self.a_x, self.F_xf, self.F_xr, self.F_zf, self.F_zr = longitudinal
+
+    def _step_linear_longitudinal(self, delta: float, force: float) -> None:
+        """The linear models with the speed a state: the lateral step of the linear model at the step's
+        starting speed u_k (its exact ZOH, recomputed as u changes), then u' = (F_x - F_res(u))/M + v r
+        by Heun's rule (the linear tyres take F_x whole: no friction limit; F_y sin(delta) is second order)."""
+        lon = self._longitudinal
+        speed0 = self.speed
+        v0, r0 = self.v, self.r
+        self._linear_lateral_step(delta, speed0)
+        fzf, fzr, fxf, fxr, resistance = longitudinal_loads(force, speed0, lon, self._ops)
+        rate0, _ = speed_rate(force, resistance, v0, r0, lon)
+        predicted = speed0 + self.dt * rate0
+        rate1, _ = speed_rate(force, longitudinal_loads(force, predicted, lon, self._ops)[4], self.v, self.r, lon)
+        speed = speed0 + 0.5 * self.dt * (rate0 + rate1)
+        if not speed >= self.MINIMUM_SPEED:
+            raise ValueError(f"the car has slowed to {speed!r} m/s (the longitudinal force {force!r} N): the lateral "
+                             f"models divide by u, standstill (< {self.MINIMUM_SPEED} m/s) is not modelled")
+        resistance = longitudinal_loads(force, speed, lon, self._ops)[4]
+        _, self.a_x = speed_rate(force, resistance, self.v, self.r, lon)
+        self.speed = self.speed_signal = speed
+        self.F_xf, self.F_xr, self.F_zf, self.F_zr = fxf, fxr, fzf, fzr
 
     def _set_outputs(self, delta: float, speed: float, a_y: float, alpha_f: float, alpha_r: float, fyf: float,
                      mzf: float, fyr: float, mzr: float) -> None:

@@ -40,6 +40,7 @@ import numpy as np
 from ...params.vehicle import AxleTyreParams, BodyParams, RollKinematicsParams, RollParams
 from ..ops import DUAL, SCALAR, jacobian
 from .bicycle import AxleTyre, linear_axle_tyres, require_positive_speed
+from .longitudinal import LongitudinalModel, combined_axle, longitudinal_loads, speed_rate
 
 
 #: The outputs of :func:`roll3dof_rates` after the four rates, in its order.
@@ -111,6 +112,8 @@ class NonlinearRoll3dof:
     rear_tyre: AxleTyre
     front_axle_load: float
     rear_axle_load: float
+    #: the longitudinal DOF's constants (eps_sim.models.vehicle.longitudinal), for a ``force`` of :func:`roll3dof_rates`
+    longitudinal: LongitudinalModel | None = None
     # derived, for roll3dof_rates: the negated coefficients of 000 eq. 27, 31, 32 (negation is exact)
     rear_steer_per_roll: float = field(init=False, repr=False, compare=False)     # -K_SBR,r
     front_camber_per_roll: float = field(init=False, repr=False, compare=False)   # -K_CBR,f
@@ -123,18 +126,20 @@ class NonlinearRoll3dof:
 
     @classmethod
     def from_parts(cls, body: BodyParams, kinematics: RollKinematicsParams, roll: RollParams,
-                   front_tyre: AxleTyre, rear_tyre: AxleTyre) -> "NonlinearRoll3dof":
+                   front_tyre: AxleTyre, rear_tyre: AxleTyre,
+                   longitudinal: LongitudinalModel | None = None) -> "NonlinearRoll3dof":
         front_load, rear_load = body.static_axle_loads()
         k = kinematics
         return cls(body.mass, body.yaw_inertia, body.cg_to_front_axle, body.cg_to_rear_axle,
                    body.sprung_mass * body.roll_arm, body.sprung_mass * body.gravity * body.roll_arm,
                    body.roll_inertia, roll.roll_stiffness, roll.roll_damping,
                    k.roll_steer_front, k.roll_steer_rear, k.roll_camber_front, k.roll_camber_rear,
-                   k.roll_lateral_front, k.roll_lateral_rear, front_tyre, rear_tyre, front_load, rear_load)
+                   k.roll_lateral_front, k.roll_lateral_rear, front_tyre, rear_tyre, front_load, rear_load,
+                   longitudinal)
 
 
 def roll3dof_rates(v: float, r: float, phi: float, phi_dot: float, delta: float, speed: float,
-                   p: NonlinearRoll3dof, ops: Any = SCALAR) -> tuple[float, ...]:
+                   p: NonlinearRoll3dof, ops: Any = SCALAR, force: Any = None) -> tuple[float, ...]:
     """Nonlinear 3-DOF, plain floats.
 
     Returns (v', r', phi', phi'', a_y, alpha_f, alpha_r, F_yf, M_zf, F_yr, M_zr, delta_f,total).
@@ -143,22 +148,41 @@ def roll3dof_rates(v: float, r: float, phi: float, phi_dot: float, delta: float,
     I_sx phi'' + C_t phi' + K_t phi - m_s g h' sin(phi) = m_s h' a_y cos(phi), which is
     000 eq. 23 (ISO sign) for small phi. ``ops`` (eps_sim.models.ops): floats, arrays of
     variants, or Duals (:func:`roll3dof_linearisation`).
+
+    ``force``: the longitudinal DOF's commanded force, as for eps_sim.models.vehicle.bicycle_rates
+    (F_x sin(delta_total) of each axle on the body too); six more entries (u', a_x, F_xf, F_xr, F_zf, F_zr).
     """
     front_steer = delta - p.roll_steer_front * phi                                     # 000 eq. 26
     rear_steer = p.rear_steer_per_roll * phi                                           # 000 eq. 31
     alpha_f = front_steer - ops.atan2(v + p.cg_to_front_axle * r - p.roll_lateral_front * phi_dot, speed)  # eq. 25
     alpha_r = rear_steer - ops.atan2(v - p.cg_to_rear_axle * r - p.roll_lateral_rear * phi_dot, speed)    # eq. 30
-    fyf, mzf = p.front_tyre.lateral(alpha_f, p.front_axle_load, p.front_camber_per_roll * phi)  # eq. 24, 27
-    fyr, mzr = p.rear_tyre.lateral(alpha_r, p.rear_axle_load, p.rear_camber_per_roll * phi)    # eq. 29, 32
-    fyf_body = fyf * ops.cos(front_steer)
-    fyr_body = fyr * ops.cos(rear_steer)
+    front_camber, rear_camber = p.front_camber_per_roll * phi, p.rear_camber_per_roll * phi             # eq. 27, 32
+    if force is None:          # prescribed speed: static axle loads, no longitudinal force
+        fyf, mzf = p.front_tyre.lateral(alpha_f, p.front_axle_load, front_camber)  # eq. 24
+        fyr, mzr = p.rear_tyre.lateral(alpha_r, p.rear_axle_load, rear_camber)     # eq. 29
+        fyf_body = fyf * ops.cos(front_steer)
+        fyr_body = fyr * ops.cos(rear_steer)
+    else:
+        lon = p.longitudinal
+        fzf, fzr, fxf_command, fxr_command, resistance = longitudinal_loads(force, speed, lon, ops)
+        fyf, mzf, fxf = combined_axle(p.front_tyre, alpha_f, fzf, front_camber, fxf_command, ops)
+        fyr, mzr, fxr = combined_axle(p.rear_tyre, alpha_r, fzr, rear_camber, fxr_command, ops)
+        cos_front, sin_front = ops.cos(front_steer), ops.sin(front_steer)
+        cos_rear, sin_rear = ops.cos(rear_steer), ops.sin(rear_steer)
+        fyf_body = fyf * cos_front + fxf * sin_front
+        fyr_body = fyr * cos_rear + fxr * sin_rear
     lateral_acceleration = (fyf_body + fyr_body) / p.mass                              # 000 eq. 21
     r_dot = (p.cg_to_front_axle * fyf_body - p.cg_to_rear_axle * fyr_body) / p.yaw_inertia  # 000 eq. 22
     phi_ddot = (p.sprung_mass_roll_arm * lateral_acceleration * ops.cos(phi)
                 + p.overturning_stiffness * ops.sin(phi)
                 - p.roll_stiffness * phi - p.roll_damping * phi_dot) / p.roll_inertia  # 000 eq. 23
+    if force is None:
+        return (lateral_acceleration - speed * r, r_dot, phi_dot, phi_ddot, lateral_acceleration,
+                alpha_f, alpha_r, fyf, mzf, fyr, mzr, front_steer)
+    u_dot, a_x = speed_rate(fxf * cos_front - fyf * sin_front + fxr * cos_rear - fyr * sin_rear,
+                            resistance, v, r, lon)
     return (lateral_acceleration - speed * r, r_dot, phi_dot, phi_ddot, lateral_acceleration,
-            alpha_f, alpha_r, fyf, mzf, fyr, mzr, front_steer)
+            alpha_f, alpha_r, fyf, mzf, fyr, mzr, front_steer, u_dot, a_x, fxf, fxr, fzf, fzr)
 
 
 def roll3dof_nonlinear_dynamics(x: Sequence[float], u: Sequence[float], p: NonlinearRoll3dof) -> np.ndarray:
