@@ -251,3 +251,78 @@ def test_a_sweep_of_cars_on_the_mf61_tyre_runs_as_arrays_each_variant_its_single
             scale = float(np.nanmax(np.abs(values), initial=0.0))
             assert np.allclose(run[name], values, rtol=0.0, atol=1e-12 * scale, equal_nan=True), name
     assert float(np.max(np.abs(runs[2]["vehicle.alpha_f"]))) > 0.3        # past the force peak
+
+
+COMBINED = json.loads((TYRES / "mfeval61_combined_reference.json").read_text())["points"]
+
+
+def test_combined_slip_forces_slip_stiffness_and_friction_are_mfevals(sample) -> None:
+    """F_x = G_xa F_x0 and F_y = G_yk F_y0 + S_Vyk (Pacejka 2012, 4.E9-4.E18, 4.E50-4.E67) against MFeval.jl's
+    combined-slip points: braking and driving slip to 0.4, slip angles to 0.29 rad, camber, pressure."""
+    assert sum(p["kappa"] != 0.0 and p["alpha"] != 0.0 for p in COMBINED) >= 10
+    assert sum(p["kappa"] != 0.0 and p["gamma"] != 0.0 for p in COMBINED) >= 5
+    peak = {q: max(abs(p[q]) for p in COMBINED) for q in ("Fx", "Fy")}
+    for point in COMBINED:
+        ours = at_pressure(sample, point["pressure"]).tyre_combined(point["alpha"], point["kappa"], point["fz"],
+                                                                    point["gamma"])
+        for quantity in ("Fx", "Fy"):
+            assert abs(ours[quantity] - point[quantity]) < 1e-10 * peak[quantity], (quantity, point, ours)
+        assert ours["Kxk"] == pytest.approx(point["Kxk"], rel=1e-13) and ours["mux"] == pytest.approx(point["mux"], rel=1e-13)
+
+
+def test_the_slip_of_a_commanded_force_gives_that_force_and_beyond_the_peak_the_peaks(sample) -> None:
+    """longitudinal_slip_for inverts F_x(kappa) of combined slip: for forces up to near the peak, both signs,
+    with slip angle and camber, F_x at the slip found is the force asked for; beyond the peak the tyre gives
+    its peak force, no more, and the axle form shares the force among its two tyres."""
+    tyre = MagicFormula61AxleTyre(sample)
+    fz = 4000.0
+    for alpha, gamma in ((0.0, 0.0), (0.08, 0.02), (-0.15, -0.03)):
+        top = tyre.tyre_combined(alpha, tyre.longitudinal_slip_for(1e6, alpha, fz, gamma), fz, gamma)["Fx"]
+        bottom = tyre.tyre_combined(alpha, tyre.longitudinal_slip_for(-1e6, alpha, fz, gamma), fz, gamma)["Fx"]
+        assert 0.5 * fz < top and bottom < -0.5 * fz                  # the peaks: about mu_x F_z G_xa
+        for share in (-0.95, -0.5, -0.05, 0.0, 0.3, 0.9):
+            force = share * (top if share > 0 else -bottom)
+            kappa = tyre.longitudinal_slip_for(force, alpha, fz, gamma)
+            assert tyre.tyre_combined(alpha, kappa, fz, gamma)["Fx"] == pytest.approx(force, abs=1e-6), (alpha, force)
+        assert tyre.tyre_combined(alpha, tyre.longitudinal_slip_for(3 * top, alpha, fz, gamma), fz, gamma)["Fx"] == top
+    fy, mz, fx = tyre.combined(-0.08, 2 * fz, -0.02, -3000.0)           # eps_sim signs, the axle of two tyres
+    single = tyre.tyre_combined(0.08, tyre.longitudinal_slip_for(-1500.0, 0.08, fz, 0.02), fz, 0.02)
+    assert fx == pytest.approx(-3000.0, abs=1e-5) and fy == pytest.approx(2 * single["Fy"], rel=1e-12)
+    assert abs(fy) < abs(tyre.lateral(-0.08, 2 * fz, -0.02)[0])           # braking takes lateral force
+    assert tyre.combined(0.1, 0.0, 0.0, -3000.0) == (0.0, 0.0, 0.0)       # a lifted axle
+
+
+def test_a_car_on_the_mf61_tyre_brakes_at_the_command_and_loses_side_force_by_its_combined_slip(tmp_path: Path) -> None:
+    """Through the vehicle file and the longitudinal DOF: a straight brake at -4 m/s^2 on the MF 6.1 tyre is
+    -4 m/s^2 (the tyres give the commanded force at their slip); one beyond what they pass is their peak."""
+    car = yaml.safe_load((DATA.parents[1] / "config" / "vehicles" / "seed000_luo2020.yaml").read_text())
+    car["tyres"].update(model="magic_formula", magic_formula_file=str(TIR))
+    (tmp_path / "car.yaml").write_text(yaml.safe_dump(car, sort_keys=False))
+    runs = {}
+    for a in (-4.0, -30.0):
+        data = yaml.safe_load((DATA / "short_longitudinal.yaml").read_text())
+        data.update(vehicle=str(tmp_path / "car.yaml"), model={"dof": "bicycle", "linear": False, "tyre_model": "magic_formula"})
+        data["driver"]["longitudinal"] = {"input": "acceleration", "type": "constant", "value": a}
+        data["driver"]["manoeuvre"]["amplitude"] = 0.0
+        path = tmp_path / f"brake_{-a:g}.yaml"
+        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        runs[a] = BatchEngine(load_scenario(path)).run(steps=200)
+    import numpy as np
+    assert np.allclose(runs[-4.0]["vehicle.a_x"][1:], -4.0, rtol=0, atol=1e-7)   # the ~0.1 N drift of F_y0 aside
+    assert -13.0 < runs[-30.0]["vehicle.a_x"][-1] < -9.0                        # about mu_x g (mu_x ~ 1.1)
+
+
+def test_a_tir_with_longitudinal_coefficients_but_not_all_of_them_is_one_error(tmp_path: Path) -> None:
+    text = TIR.read_text()
+    broken = tmp_path / "no_pcx1.tir"
+    broken.write_text(re.sub(r"(?m)^PCX1 .*\n", "", text))
+    with pytest.raises(ParameterError, match=r"no_pcx1.tir: LONGITUDINAL_COEFFICIENTS\.PCX1: missing"):
+        read_tir(broken)
+    no_combined = tmp_path / "no_rby.tir"
+    no_combined.write_text(re.sub(r"(?m)^R[BCEHV]Y\d .*\n", "", text))
+    with pytest.raises((ParameterError, ValueError), match=r"combined slip needs \[LONGITUDINAL_COEFFICIENTS\] and the RBY1"):
+        read_tir(no_combined)
+    lateral_only = tmp_path / "lateral_only.tir"
+    lateral_only.write_text(re.sub(r"(?ms)^\[LONGITUDINAL_COEFFICIENTS\].*?(?=^\$)", "",
+                                   re.sub(r"(?m)^R[BCEHV]Y\d .*\n", "", text)))
+    assert read_tir(lateral_only).longitudinal is None and not MagicFormula61AxleTyre(read_tir(lateral_only)).has_combined_slip

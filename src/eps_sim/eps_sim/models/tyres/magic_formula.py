@@ -215,13 +215,13 @@ def load_magic_formula(path: str | Path) -> Any:
     return load_section(coefficients_class, data, path)
 
 
-#: .tir section -> (our section field, its dataclass).
+#: our section field -> (its .tir section, its dataclass); two fields may read one .tir section.
 TIR_SECTIONS: dict[str, tuple[str, type]] = {
-    "DIMENSION": ("dimension", MagicFormulaDimension),
-    "VERTICAL": ("vertical", MagicFormulaVertical),
-    "SCALING_COEFFICIENTS": ("scaling", MagicFormulaScaling),
-    "LATERAL_COEFFICIENTS": ("lateral", MagicFormulaLateral),
-    "ALIGNING_COEFFICIENTS": ("aligning", MagicFormulaAligning),
+    "dimension": ("DIMENSION", MagicFormulaDimension),
+    "vertical": ("VERTICAL", MagicFormulaVertical),
+    "scaling": ("SCALING_COEFFICIENTS", MagicFormulaScaling),
+    "lateral": ("LATERAL_COEFFICIENTS", MagicFormulaLateral),
+    "aligning": ("ALIGNING_COEFFICIENTS", MagicFormulaAligning),
 }
 
 
@@ -244,8 +244,9 @@ def read_tir(path: str | Path) -> Any:
     eps_sim.models.tyres.magic_formula_61.MagicFormula61Coefficients).
 
     Keeps the names this model uses from [DIMENSION], [VERTICAL], [SCALING_COEFFICIENTS],
-    [LATERAL_COEFFICIENTS] and [ALIGNING_COEFFICIENTS] and ignores every other entry (longitudinal,
-    combined slip, relaxation, ...). Values are validated as by :func:`load_magic_formula`; error
+    [LATERAL_COEFFICIENTS] and [ALIGNING_COEFFICIENTS] (an MF 6.1 file's [LONGITUDINAL_COEFFICIENTS] and
+    combined-slip coefficients too, where it has them) and ignores every other entry (MF 5.2's
+    longitudinal and combined slip, relaxation, ...). Values are validated as by :func:`load_magic_formula`; error
     keys read ``SECTION.NAME``. Any other FITTYP (MF 6.2: 62, an unknown value) is refused: its
     equations differ, or nobody knows which apply.
     """
@@ -285,9 +286,12 @@ def read_tir(path: str | Path) -> Any:
         raise ParameterError(p, "MODEL.FITTYP", f"FITTYP {shown} is not a Magic Formula this reader implements "
                                                 f"(MF 5.2: FITTYP 6 or 21, and MF 6.1: FITTYP 61)")
     built: dict[str, Any] = {}
-    for tir_section, (field_name, cls) in sections.items():
+    optional = {f.name for f in fields(coefficients_class) if f.default is None}
+    for field_name, (tir_section, cls) in sections.items():
         names = {f.name for f in fields(cls)}
         values = {k: v for k, v in entries.get(tir_section, {}).items() if k in names}
+        if field_name in optional and field_name != "scaling" and not values:
+            continue      # a set the file does not have (MF 6.1 longitudinal, combined slip): left out
         built[field_name] = load_section(cls, values, p, f"{tir_section}.")
     return coefficients_class(name=p.stem, source=f"read from {p.name}", **built)
 

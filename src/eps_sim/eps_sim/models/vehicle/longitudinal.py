@@ -14,14 +14,20 @@ drive, - brake; an acceleration command a is F_x = M a). Equations (ISO 8855 bod
     M (u' - v r) = F_xf cos(delta_f) - F_yf sin(delta_f) + F_xr cos(delta_r) - F_yr sin(delta_r) - F_res
 
 The friction ellipse (Wong, "Theory of Ground Vehicles", ch. 1; as the derating xi of Hindiyeh &
-Gerdes 2014 for the brush tyre): a tyre carrying F_x keeps the share sqrt(1 - (F_x/F_x,max)^2) of
-its pure lateral force (and of its aligning moment). The axle's friction limit mu F_z is the tyre model's ``friction_limit`` (brush: mu F_z;
-Magic Formula: the lateral peak D_y at zero camber, the longitudinal coefficients of a file not
-being read; the linear tyre has none, so it is neither clipped nor derated). The load transfer uses
-the commanded ground force (F_x - f_r M g), held to what the tyres can pass at all, F_max = the sum of the
-axles' friction limits at their static loads (mu M g for a load-independent mu; a command beyond it
-transfers as much load as the car can brake or drive with, not more), not the axles' clipped forces
-or the drag components F_y sin(delta) (second order in the steer angle), so the loads need no iteration.
+Gerdes 2014 for the brush tyre): a tyre carrying F_x keeps the share sqrt(1 - (F_x/F_x,max)^2) of its
+pure lateral force (and of its aligning moment). The axle's friction limit mu F_z is the tyre model's
+``friction_limit`` (brush: mu F_z; Magic Formula: the lateral peak D_y at zero camber; the linear tyre
+has none, so it is neither clipped nor derated). A Magic Formula 6.1 file with
+[LONGITUDINAL_COEFFICIENTS] (and the combined-slip RBY..RVY of its lateral section) has its own
+combined slip instead: each tyre runs at the longitudinal slip kappa that gives its share of F_x,
+F_x = G_xa F_x0(kappa), and F_y = G_yk F_y0 + S_Vyk (Pacejka 2012, 4.E50-4.E67;
+eps_sim.models.tyres.magic_formula_61).
+
+The load transfer uses the commanded ground force (F_x - f_r M g), held to what the tyres can pass at
+all, F_max = the sum of the axles' friction limits at their static loads (mu M g for a
+load-independent mu; a command beyond it transfers as much load as the car can brake or drive with,
+not more), not the axles' clipped forces or the drag components F_y sin(delta) (second order in the
+steer angle), so the loads need no iteration.
 
 ``LongitudinalModel`` holds the constants; :func:`longitudinal_loads` and :func:`combined_axle` are
 the steps every consumer uses (eps_sim.models.vehicle.bicycle, roll3dof, body).
@@ -80,8 +86,11 @@ def longitudinal_loads(force: Any, speed: Any, p: LongitudinalModel, ops: Any = 
 
 def combined_axle(tyre: Any, slip_angle: Any, vertical_load: Any, camber: Any, force_command: Any,
                   ops: Any = SCALAR) -> tuple[Any, Any, Any]:
-    """(F_y, M_z, F_x) of an axle carrying the longitudinal ``force_command``: F_x held to the axle's
-    friction limit, F_y and M_z the pure-slip ones times the friction ellipse's share (module docstring)."""
+    """(F_y, M_z, F_x) of an axle carrying the longitudinal ``force_command``: the tyre's own combined slip
+    where it has one (an MF 6.1 file with its longitudinal coefficients: ``tyre.combined``), else F_x held
+    to the axle's friction limit and F_y, M_z the pure-slip ones times the friction ellipse's share."""
+    if getattr(tyre, "has_combined_slip", False):
+        return tyre.combined(slip_angle, vertical_load, camber, force_command)
     lateral_force, aligning_moment = tyre.lateral(slip_angle, vertical_load, camber)
     limit = tyre.friction_limit(vertical_load)
     if limit is math.inf:        # the linear tyre: no friction limit, no derating
