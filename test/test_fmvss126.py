@@ -98,3 +98,19 @@ def test_the_command_writes_the_result_and_exits_with_the_verdict(tmp_path, proc
     missing = cli(tmp_path / "nope.yaml", "--out", tmp_path / "x")
     assert missing.returncode == 2 and missing.stderr.strip().splitlines() == [
         f"eps-sim fmvss126: error: {tmp_path / 'nope.yaml'}: no such file"]
+
+
+@pytest.mark.slow
+def test_a_coasting_scenario_holds_80_kmh_in_the_sis_and_coasts_through_each_sine_with_dwell(tmp_path, procedures):
+    """The linear car with a zero longitudinal force (the throttle released, S7.9; the longitudinal DOF): its
+    SIS and so A are those of the prescribed 80 km/h, bit for bit; every SWD run slows by the tyres' drag,
+    more the larger its amplitude, and ends below 80 km/h; the prescribed car's runs end at 80 km/h."""
+    from eps_sim.scenario import write_variant
+    path, prescribed = procedures["linear"]
+    coasting = run_procedure(write_variant(path, tmp_path, file_name="coasting.yaml",
+                                           driver={"longitudinal": {"input": "force", "type": "constant", "value": 0.0}}))
+    assert coasting["sis_A_deg"] == prescribed["sis_A_deg"] and coasting["A_deg"] == prescribed["A_deg"]
+    assert all(r["speed_at_end_m_s"] == pytest.approx(80 / 3.6, abs=1e-12) for r in prescribed["runs"])
+    ends = [r["speed_at_end_m_s"] for r in coasting["runs"] if r["direction"] == "left"]
+    assert all(end < 80 / 3.6 - 0.05 for end in ends) and ends == sorted(ends, reverse=True)
+    assert coasting["pass"] and len(coasting["runs"]) == len(prescribed["runs"])

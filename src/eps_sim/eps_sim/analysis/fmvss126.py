@@ -14,6 +14,12 @@
 
 The runs are batch-engine runs of the given scenario's car, controller, model and step (its driver
 replaced); the ROS nodes give the same bits (test_run.py). ``eps-sim fmvss126 SCENARIO --out DIR``.
+
+Speed: the SIS holds 80 km/h (S7.6: a constant speed). The SWD runs keep a ``driver.longitudinal``
+command of the scenario, so that one of ``{input: force, type: constant, value: 0}`` (or a negative
+force: engine braking) coasts from 80 km/h as the standard's runs do once the throttle is released
+(S7.9), the speed decaying with the tyres' drag through the manoeuvre (the longitudinal DOF,
+docs/MODEL.md §3.5); without one the speed stays 80 km/h. Each run reports its speed at the end.
 """
 from __future__ import annotations
 
@@ -70,14 +76,15 @@ def a_from_sis(angle: np.ndarray, a_y: np.ndarray, gravity: float) -> float:
     return float(intercept + slope * A_LEVEL_G)
 
 
-def _run(base: Path, directory: Path, name: str, manoeuvre: dict, duration: float):
-    """The batch run of ``base`` with this manoeuvre at 80 km/h (angle mode): its RunSignals."""
+def _run(base: Path, directory: Path, name: str, manoeuvre: dict, duration: float, hold_speed: bool = False):
+    """The batch run of ``base`` with this manoeuvre from 80 km/h (angle mode): its RunSignals. ``hold_speed``:
+    without the scenario's longitudinal command (the speed stays 80 km/h)."""
     from ..batch.engine import BatchEngine
     from ..scenario import load_scenario, write_variant
     from .signals import from_trajectory
-    path = write_variant(base, directory, file_name=f"{name}.yaml", timing={"duration": duration},
-                         driver={"mode": "angle", "input": "handwheel", "speed": {"type": "constant", "value": SPEED},
-                                 "manoeuvre": manoeuvre})
+    driver = {"mode": "angle", "input": "handwheel", "speed": {"type": "constant", "value": SPEED},
+              "manoeuvre": manoeuvre, **({"longitudinal": None} if hold_speed else {})}
+    path = write_variant(base, directory, file_name=f"{name}.yaml", timing={"duration": duration}, driver=driver)
     scenario = load_scenario(path)
     return scenario, from_trajectory(BatchEngine(scenario).run(), scenario=scenario)
 
@@ -92,7 +99,8 @@ def run_procedure(scenario_file: str | Path) -> dict[str, Any]:
         for direction in ("left", "right"):
             scenario, run = _run(base, directory, f"sis_{direction}", {
                 "type": "slowly_increasing", "rate": SIS_RATE, "direction": direction,
-                "max_amplitude": SIS_RATE * (SIS_DURATION_S - SIS_START_S), "start_time": SIS_START_S}, SIS_DURATION_S)
+                "max_amplitude": SIS_RATE * (SIS_DURATION_S - SIS_START_S), "start_time": SIS_START_S}, SIS_DURATION_S,
+                hold_speed=True)
             gravity = scenario.vehicle.body.gravity
             angle, a_y = run.require("plant.theta_h", "vehicle.a_y", purpose="the FMVSS 126 SIS")
             sis[direction] = a_from_sis(angle, a_y, gravity)
@@ -112,6 +120,7 @@ def run_procedure(scenario_file: str | Path) -> dict[str, Any]:
                              "yaw_rate_ratio_1_00s": m["yaw_rate_ratio_1_00s"],
                              "yaw_rate_ratio_1_75s": m["yaw_rate_ratio_1_75s"],
                              "lateral_displacement_1_07s_m": m["lateral_displacement_1_07s_m"],
+                             "speed_at_end_m_s": float(run.require("vehicle.speed", purpose="the run's speed")[0][-1]),
                              "lateral_stability_pass": stable, "responsiveness_pass": responsive,
                              "pass": stable and responsive is not False})
     failed = [f"{r['multiple_of_A']:g} A ({r['amplitude_deg']:.1f} deg) {r['direction']}" for r in runs if not r["pass"]]
