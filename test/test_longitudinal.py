@@ -240,3 +240,19 @@ def test_the_shipped_iso_7975_braking_in_a_turn_holds_its_turn_then_brakes_with_
     front = scenario.vehicle.body.static_axle_loads()[0]
     np.testing.assert_allclose(run["vehicle.F_zf"][1200:], front + 1200.0, rtol=1e-12)
     assert r[2000] / r[999] > 1.02
+
+
+@pytest.mark.parametrize("longitudinal, why", [
+    (None, "the speed is the driver's input (driver.speed), not a state, without a driver.longitudinal command"),
+    ({"input": "force", "type": "constant", "value": 0.0}, "the longitudinal DOF starts at the driver's speed at t = 0"),
+])
+def test_an_initial_speed_is_one_error_pointing_at_the_driver_speed(tmp_path, longitudinal, why):
+    """One fact in one place: the speed at t = 0 is driver.speed's, with or without the longitudinal DOF."""
+    path = scenario_file(tmp_path, ("bicycle", True), longitudinal)
+    data = yaml.safe_load(path.read_text())
+    if longitudinal is None:
+        del data["driver"]["longitudinal"]
+    data["initial"] = {"vehicle": {"speed": 15.0, "r": 0.1}}
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ParameterError, match=re.escape("initial.vehicle.speed: ") + ".*" + re.escape(why)):
+        load_scenario(path)

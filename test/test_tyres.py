@@ -188,7 +188,8 @@ def test_shipped_file_loads(shipped: MagicFormulaCoefficients) -> None:
     assert shipped.dimension.UNLOADED_RADIUS == 0.313
     assert shipped.lateral.PKY1 == -14.95 and shipped.lateral.PDY1 == 0.990
     assert shipped.aligning.QBZ1 == 8.964 and shipped.aligning.QDZ4 == 13.05
-    assert dataclasses.astuple(shipped.scaling) == (1.0,) * 11
+    assert dataclasses.astuple(shipped.scaling) == (1.0,) * 21       # 11 lateral, 10 longitudinal / combined
+    assert shipped.longitudinal is None and shipped.combined is None  # the file has pure side slip only
 
 
 @pytest.mark.parametrize("alpha", [0.01, 0.05, 0.15, -0.3], ids=lambda a: f"alpha={a:g}")
@@ -590,3 +591,66 @@ def test_an_override_of_a_per_tyre_file_is_per_tyre(tmp_path):
 def test_a_stiffness_basis_other_than_tyre_or_axle_is_one_clear_error(tmp_path):
     with pytest.raises(ParameterError, match=r"per_tyre\.yaml: tyres\.per.*(axle|tyre)"):
         load_vehicle(per_tyre_vehicle(tmp_path, per="wheel"))
+
+
+# ------------------------------------------------------- MF 5.2 longitudinal and combined slip
+
+#: Longitudinal and combined-slip coefficients for the tests of the MF 5.2 path: MFeval's sample MF 6.1 tyre's
+#: (test/data/tyres/MagicFormula61_Parameters.tir) without its 6.1-only terms; not a published MF 5.2 set, so
+#: the checks below are the equations' own closed forms.
+LONGITUDINAL_52 = dict(PCX1=1.5482, PDX1=1.1632, PDX2=-0.11154, PDX3=0.94173, PEX1=0.27, PEX2=0.011693, PEX3=0.053303,
+                       PEX4=0.59223, PKX1=32.9102, PKX2=12.7911, PKX3=-0.11254, PHX1=-0.0017527, PHX2=0.00068824,
+                       PVX1=0.068079, PVX2=0.0023429, RBX1=18.3369, RBX2=18.2559, RCX1=0.96372, REX1=-1.2699,
+                       REX2=-0.14323, RHX1=0.0037359)
+COMBINED_52 = dict(RBY1=25.972, RBY2=-16.0345, RBY3=-0.012821, RCY1=0.93848, REY1=0.47225, REY2=0.089042,
+                   RHY1=-0.0062355, RHY2=0.0044985, RVY1=0.013748, RVY2=0.012074, RVY3=0.47896, RVY4=-97.0538,
+                   RVY5=-1.7992, RVY6=-27.5155)
+
+
+@pytest.fixture(scope="module")
+def combined_52(tmp_path_factory) -> MagicFormulaAxleTyre:
+    """The shipped MF 5.2 file with the longitudinal and combined-slip sections added (through its loader)."""
+    data = yaml.safe_load(MF_FILE.read_text())
+    data.update(longitudinal=dict(LONGITUDINAL_52), combined=dict(COMBINED_52))
+    path = tmp_path_factory.mktemp("mf52") / "combined.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return MagicFormulaAxleTyre(load_magic_formula(path))
+
+
+def test_mf52_pure_longitudinal_slip_has_its_closed_form_shift_slope_and_peak(combined_52) -> None:
+    """At alpha = 0 (G_xa = 1): F_x0(-S_Hx) = S_Vx, dF_x0/dkappa there = K_xk = B_x C_x D_x (4.E15-16), and the
+    peak over kappa is D_x + S_Vx = mu_x F_z + S_Vx (4.E12)."""
+    lon, fz = combined_52.coefficients.longitudinal, 4000.0
+    dfz = (fz - 4000.0) / 4000.0
+    shift_h, shift_v = lon.PHX1 + lon.PHX2 * dfz, fz * (lon.PVX1 + lon.PVX2 * dfz)
+    fx = lambda kappa: combined_52.tyre_combined(0.0, kappa, fz, 0.0)["Fx"]   # noqa: E731
+    assert fx(-shift_h) == pytest.approx(shift_v, abs=1e-9)
+    stiffness = fz * lon.PKX1                                           # K_xk at df_z = 0
+    h = 1e-7
+    assert (fx(-shift_h + h) - fx(-shift_h - h)) / (2 * h) == pytest.approx(stiffness, rel=1e-6)
+    kappas = np.linspace(0.0, 0.5, 20001)
+    assert max(fx(k) for k in kappas) == pytest.approx(lon.PDX1 * fz + shift_v, rel=1e-7)
+
+
+def test_mf52_combined_slip_is_pure_lateral_at_zero_slip_and_takes_side_force_when_braking(combined_52) -> None:
+    """kappa = 0: G_yk = 1 and S_Vyk = 0, so F_y is the pure F_y0 exactly; braking at the slip of a commanded
+    force gives that force and less side force; the axle form through the vehicle's signs."""
+    fz = 4000.0
+    for alpha in (0.02, -0.1, 0.2):
+        pure = combined_52.lateral(-alpha, 2 * fz, 0.0)[0] / 2          # eps_sim signs: alpha_iso = -slip
+        assert combined_52.tyre_combined(alpha, 0.0, fz, 0.0)["Fy"] == pure
+        most = combined_52.tyre_combined(alpha, combined_52.longitudinal_slip_for(-1e6, alpha, fz, 0.0), fz, 0.0)["Fx"]
+        kappa = combined_52.longitudinal_slip_for(0.6 * most, alpha, fz, 0.0)     # 60 % of what it can brake
+        braked = combined_52.tyre_combined(alpha, kappa, fz, 0.0)
+        assert braked["Fx"] == pytest.approx(0.6 * most, abs=1e-6) and abs(braked["Fy"]) < abs(pure)
+    fy, mz, fx = combined_52.combined(0.05, 2 * fz, 0.0, -5000.0)
+    assert fx == pytest.approx(-5000.0, abs=1e-5) and 0.0 < fy < combined_52.lateral(0.05, 2 * fz, 0.0)[0]
+
+
+def test_an_mf52_file_with_longitudinal_coefficients_but_no_combined_ones_is_one_error(tmp_path: Path) -> None:
+    data = yaml.safe_load(MF_FILE.read_text())
+    data["longitudinal"] = dict(LONGITUDINAL_52)
+    path = tmp_path / "half.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ParameterError, match="combined slip needs .LONGITUDINAL_COEFFICIENTS. and the RBY1"):
+        load_magic_formula(path)

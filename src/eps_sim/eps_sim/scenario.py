@@ -342,6 +342,11 @@ def _check_initial_fits_the_model(scenario: Scenario, controller: AssistParams) 
     from .models.vehicle.body import STATE_NAMES
     body_states = STATE_NAMES[scenario.model.dof]
     for name in initial.vehicle:
+        if name == "speed":        # an input (prescribed), or with the longitudinal DOF a state started by driver.speed
+            why = ("the longitudinal DOF starts at the driver's speed at t = 0: give it as driver.speed"
+                   if driver.longitudinal is not None else
+                   "the speed is the driver's input (driver.speed), not a state, without a driver.longitudinal command")
+            raise ParameterError(path, "initial.vehicle.speed", why)
         if name not in body_states + POSE_NAMES:
             raise ParameterError(path, f"initial.vehicle.{name}", f"not a state of the {scenario.model.dof} body "
                                  f"(states: {', '.join(body_states + POSE_NAMES)})")

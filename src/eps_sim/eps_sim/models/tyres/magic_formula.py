@@ -57,6 +57,7 @@ from ...params.schema import load_section, quantity, section, text
 from ...params.yamlfile import read_yaml
 from ..inline import scalar_inlined
 from ..ops import SCALAR
+from .combined_slip import CombinedSlipInputs, CombinedSlipTyre, check_pair
 
 #: The ``format`` tag of a Magic Formula coefficient YAML file.
 MAGIC_FORMULA_FORMAT = "eps_sim/magic_formula/1"
@@ -103,6 +104,16 @@ class MagicFormulaScaling:
     LTR: float = _scale("scale factor of peak of pneumatic trail", ge=0)
     LRES: float = _scale("scale factor for offset of residual torque", ge=0)
     LGAZ: float = _scale("scale factor of camber for M_z", ge=0)
+    LCX: float = _scale("scale factor of F_x shape factor", gt=0)
+    LMUX: float = _scale("scale factor of F_x peak friction coefficient", gt=0)
+    LEX: float = _scale("scale factor of F_x curvature factor", ge=0)
+    LKX: float = _scale("scale factor of F_x slip stiffness", gt=0)
+    LHX: float = _scale("scale factor of F_x horizontal shift", ge=0)
+    LVX: float = _scale("scale factor of F_x vertical shift", ge=0)
+    LGAX: float = _scale("scale factor of camber for F_x (MF 5.2)", ge=0)
+    LXAL: float = _scale("scale factor of alpha influence on F_x (combined slip)", ge=0)
+    LYKA: float = _scale("scale factor of kappa influence on F_y (combined slip)", ge=0)
+    LVYKA: float = _scale("scale factor of kappa-induced F_y (combined slip)", ge=0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -175,6 +186,56 @@ class MagicFormulaAligning:
 
 
 @dataclass(frozen=True, kw_only=True)
+class MagicFormulaLongitudinal:
+    """[LONGITUDINAL_COEFFICIENTS] of a .tir file: pure longitudinal slip (4.E9–4.E18) and the combined-slip
+    weighting of F_x (4.E50–4.E57); optional (without it a car's longitudinal force derates F_y by the
+    friction ellipse, eps_sim.models.vehicle.longitudinal)."""
+
+    PCX1: float = _coefficient("shape factor C_fx for longitudinal force", gt=0)
+    PDX1: float = _coefficient("longitudinal friction mu_x at F_z0")
+    PDX2: float = _coefficient("variation of friction mu_x with load")
+    PDX3: float = _coefficient("variation of friction mu_x with camber squared")
+    PEX1: float = _coefficient("longitudinal curvature E_fx at F_z0")
+    PEX2: float = _coefficient("variation of curvature E_fx with load")
+    PEX3: float = _coefficient("variation of curvature E_fx with load squared")
+    PEX4: float = _coefficient("factor in curvature E_fx while driving")
+    PKX1: float = _coefficient("longitudinal slip stiffness K_fx/F_z at F_z0")
+    PKX2: float = _coefficient("variation of slip stiffness K_fx/F_z with load")
+    PKX3: float = _coefficient("exponent in slip stiffness K_fx/F_z with load")
+    PHX1: float = _coefficient("horizontal shift S_hx at F_z0")
+    PHX2: float = _coefficient("variation of shift S_hx with load")
+    PVX1: float = _coefficient("vertical shift S_vx/F_z at F_z0")
+    PVX2: float = _coefficient("variation of shift S_vx/F_z with load")
+    RBX1: float = _coefficient("slope factor for combined slip F_x reduction")
+    RBX2: float = _coefficient("variation of slope F_x reduction with kappa")
+    RCX1: float = _coefficient("shape factor for combined slip F_x reduction")
+    REX1: float = _coefficient("curvature factor of combined F_x")
+    REX2: float = _coefficient("curvature factor of combined F_x with load")
+    RHX1: float = _coefficient("shift factor for combined slip F_x reduction")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MagicFormulaCombinedLateral:
+    """The combined-slip coefficients of F_y in [LATERAL_COEFFICIENTS] (4.E58–4.E67); optional, read with
+    [LONGITUDINAL_COEFFICIENTS]."""
+
+    RBY1: float = _coefficient("slope factor for combined F_y reduction")
+    RBY2: float = _coefficient("variation of slope F_y reduction with alpha")
+    RBY3: float = _coefficient("shift term for alpha in slope F_y reduction")
+    RCY1: float = _coefficient("shape factor for combined F_y reduction")
+    REY1: float = _coefficient("curvature factor of combined F_y")
+    REY2: float = _coefficient("curvature factor of combined F_y with load")
+    RHY1: float = _coefficient("shift factor for combined F_y reduction")
+    RHY2: float = _coefficient("shift factor for combined F_y reduction with load")
+    RVY1: float = _coefficient("kappa-induced side force S_vyk/(mu_y F_z) at F_z0")
+    RVY2: float = _coefficient("variation of S_vyk/(mu_y F_z) with load")
+    RVY3: float = _coefficient("variation of S_vyk/(mu_y F_z) with camber")
+    RVY4: float = _coefficient("variation of S_vyk/(mu_y F_z) with alpha")
+    RVY5: float = _coefficient("variation of S_vyk/(mu_y F_z) with kappa")
+    RVY6: float = _coefficient("variation of S_vyk/(mu_y F_z) with atan(kappa)")
+
+
+@dataclass(frozen=True, kw_only=True)
 class MagicFormulaCoefficients:
     """One tyre's MF 5.2 pure-lateral coefficient set, named and grouped as in a .tir file."""
 
@@ -186,11 +247,17 @@ class MagicFormulaCoefficients:
                                            optional=True)
     lateral: MagicFormulaLateral = section(MagicFormulaLateral, "[LATERAL_COEFFICIENTS]")
     aligning: MagicFormulaAligning = section(MagicFormulaAligning, "[ALIGNING_COEFFICIENTS]")
+    longitudinal: MagicFormulaLongitudinal = section(
+        MagicFormulaLongitudinal, "[LONGITUDINAL_COEFFICIENTS]: pure and combined longitudinal slip", optional=True)
+    combined: MagicFormulaCombinedLateral = section(
+        MagicFormulaCombinedLateral, "combined-slip F_y (RBY*, RCY1, REY*, RHY*, RVY* of [LATERAL_COEFFICIENTS])",
+        optional=True)
 
     def __post_init__(self) -> None:
         if self.scaling is None:  # an absent scaling section means all factors 1 (of this set's scaling class)
             scaling_class = next(f.metadata["cls"] for f in fields(self) if f.name == "scaling")
             object.__setattr__(self, "scaling", scaling_class())
+        check_pair(self.longitudinal, self.combined)
 
 
 def load_magic_formula(path: str | Path) -> Any:
@@ -222,6 +289,8 @@ TIR_SECTIONS: dict[str, tuple[str, type]] = {
     "scaling": ("SCALING_COEFFICIENTS", MagicFormulaScaling),
     "lateral": ("LATERAL_COEFFICIENTS", MagicFormulaLateral),
     "aligning": ("ALIGNING_COEFFICIENTS", MagicFormulaAligning),
+    "longitudinal": ("LONGITUDINAL_COEFFICIENTS", MagicFormulaLongitudinal),
+    "combined": ("LATERAL_COEFFICIENTS", MagicFormulaCombinedLateral),
 }
 
 
@@ -244,9 +313,9 @@ def read_tir(path: str | Path) -> Any:
     eps_sim.models.tyres.magic_formula_61.MagicFormula61Coefficients).
 
     Keeps the names this model uses from [DIMENSION], [VERTICAL], [SCALING_COEFFICIENTS],
-    [LATERAL_COEFFICIENTS] and [ALIGNING_COEFFICIENTS] (an MF 6.1 file's [LONGITUDINAL_COEFFICIENTS] and
-    combined-slip coefficients too, where it has them) and ignores every other entry (MF 5.2's
-    longitudinal and combined slip, relaxation, ...). Values are validated as by :func:`load_magic_formula`; error
+    [LATERAL_COEFFICIENTS] and [ALIGNING_COEFFICIENTS], and [LONGITUDINAL_COEFFICIENTS] with the
+    combined-slip coefficients of the lateral section where the file has them, and ignores every other
+    entry (relaxation, overturning, rolling, ...). Values are validated as by :func:`load_magic_formula`; error
     keys read ``SECTION.NAME``. Any other FITTYP (MF 6.2: 62, an unknown value) is refused: its
     equations differ, or nobody knows which apply.
     """
@@ -304,7 +373,7 @@ def load_tyre_coefficients(path: str | Path) -> MagicFormulaCoefficients:
 _TWO_OVER_PI = 2.0 / math.pi
 
 
-class MagicFormulaAxleTyre:
+class MagicFormulaAxleTyre(CombinedSlipTyre):
     """MF 5.2 pure-lateral axle tyre: ``tyres_per_axle`` identical tyres sharing the axle load.
 
     ``lateral`` maps eps_sim's slip angle and camber onto the file's ISO tyre signs (module
@@ -457,9 +526,24 @@ class MagicFormulaAxleTyre:
                      * dphi_dx * stiffness_factor)
         return -self._count * slope_iso
 
+    def _combined_inputs(self, alpha: float, gamma: float) -> CombinedSlipInputs:
+        """MF 5.2's (PAC2002's) inputs of the shared combined-slip equations (eps_sim.models.tyres.combined_slip):
+        the angles themselves, gamma_x = gamma LGAX in mu_x, gamma_y = gamma LGAY in D_Vyk, no pressure."""
+        scale = self.coefficients.scaling
+        return CombinedSlipInputs(alpha=alpha, gamma_mu=gamma * scale.LGAX, gamma_weights=0.0,
+                                  gamma_induced=gamma * scale.LGAY, pressure=(0.0, 0.0), mu_prime_scale=scale.LMUX)
+
+    def _pure_lateral(self, alpha: float, fz: float, gamma: float) -> tuple[float, float, float]:
+        """(F_y0, M_z0, mu_y) of one tyre, ISO signs: :meth:`lateral` of one tyre (its eps_sim signs turned)."""
+        force, moment = self.lateral(-alpha, fz * self._count, -gamma)
+        dfz = (fz - self._nominal_load) * self._inv_nominal_load
+        gamma_y = gamma * self._gamma_y_scale
+        mu = (self._mu_0 + self._mu_dfz * dfz) * (1.0 - self._mu_gamma2 * gamma_y * gamma_y)
+        return force * self._per_tyre, moment * self._per_tyre, mu
+
     def friction_limit(self, vertical_load: float) -> float:
         """The lateral peak D_y = mu_y F_z of the axle at zero camber (N), the friction ellipse's radius
-        (eps_sim.models.vehicle.longitudinal: the file's longitudinal coefficients are not read); 0 lifted."""
+        (eps_sim.models.vehicle.longitudinal); 0 lifted."""
         ops = self._ops
         lifted = vertical_load <= 0.0
         fz = ops.where(lifted, 0.0, vertical_load * self._per_tyre)
@@ -472,6 +556,7 @@ class MagicFormulaAxleTyre:
 
 __all__ = [
     "MAGIC_FORMULA_FORMAT", "MagicFormulaAligning", "MagicFormulaAxleTyre", "MagicFormulaCoefficients",
+    "MagicFormulaCombinedLateral", "MagicFormulaLongitudinal",
     "MagicFormulaDimension", "MagicFormulaLateral", "MagicFormulaScaling", "MagicFormulaVertical",
     "load_magic_formula", "load_tyre_coefficients", "read_tir",
 ]

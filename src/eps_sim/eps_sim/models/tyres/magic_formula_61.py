@@ -69,8 +69,9 @@ from typing import Any
 from ...params.schema import quantity, section
 from ..inline import scalar_inlined
 from ..ops import SCALAR
-from .magic_formula import (TIR_SECTIONS, MagicFormulaAligning, MagicFormulaCoefficients, MagicFormulaLateral,
-                            MagicFormulaScaling, _coefficient, _scale)
+from .combined_slip import CombinedSlipInputs, CombinedSlipTyre
+from .magic_formula import (TIR_SECTIONS, MagicFormulaAligning, MagicFormulaCoefficients, MagicFormulaCombinedLateral,
+                            MagicFormulaLateral, MagicFormulaLongitudinal, MagicFormulaScaling, _coefficient, _scale)
 
 #: The ``format`` tag of an MF 6.1 coefficient YAML file (the sections and names of a .tir file).
 MAGIC_FORMULA_61_FORMAT = "eps_sim/magic_formula_61/1"
@@ -95,15 +96,6 @@ class MagicFormula61Scaling(MagicFormulaScaling):
 
     LKYC: float = _scale("scale factor of camber stiffness K_y,gamma", ge=0)
     LKZC: float = _scale("scale factor of camber moment stiffness K_z,gamma", ge=0)
-    LCX: float = _scale("scale factor of F_x shape factor", gt=0)
-    LMUX: float = _scale("scale factor of F_x peak friction coefficient", gt=0)
-    LEX: float = _scale("scale factor of F_x curvature factor", ge=0)
-    LKX: float = _scale("scale factor of F_x slip stiffness", gt=0)
-    LHX: float = _scale("scale factor of F_x horizontal shift", ge=0)
-    LVX: float = _scale("scale factor of F_x vertical shift", ge=0)
-    LXAL: float = _scale("scale factor of alpha influence on F_x (combined slip)", ge=0)
-    LYKA: float = _scale("scale factor of kappa influence on F_y (combined slip)", ge=0)
-    LVYKA: float = _scale("scale factor of kappa-induced F_y (combined slip)", ge=0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -137,59 +129,21 @@ class MagicFormula61Aligning(MagicFormulaAligning):
 
 
 @dataclass(frozen=True, kw_only=True)
-class MagicFormula61Longitudinal:
-    """[LONGITUDINAL_COEFFICIENTS] of an MF 6.1 file: pure longitudinal slip (4.E9–4.E18) and the
-    combined-slip weighting of F_x (4.E50–4.E57); optional (without it a car's longitudinal force
-    derates F_y by the friction ellipse, eps_sim.models.vehicle.longitudinal)."""
+class MagicFormula61Longitudinal(MagicFormulaLongitudinal):
+    """[LONGITUDINAL_COEFFICIENTS] of an MF 6.1 file: MF 5.2's with the pressure terms and RBX3."""
 
-    PCX1: float = _coefficient("shape factor C_fx for longitudinal force", gt=0)
-    PDX1: float = _coefficient("longitudinal friction mu_x at F_z0")
-    PDX2: float = _coefficient("variation of friction mu_x with load")
-    PDX3: float = _coefficient("variation of friction mu_x with camber squared")
-    PEX1: float = _coefficient("longitudinal curvature E_fx at F_z0")
-    PEX2: float = _coefficient("variation of curvature E_fx with load")
-    PEX3: float = _coefficient("variation of curvature E_fx with load squared")
-    PEX4: float = _coefficient("factor in curvature E_fx while driving")
-    PKX1: float = _coefficient("longitudinal slip stiffness K_fx/F_z at F_z0")
-    PKX2: float = _coefficient("variation of slip stiffness K_fx/F_z with load")
-    PKX3: float = _coefficient("exponent in slip stiffness K_fx/F_z with load")
-    PHX1: float = _coefficient("horizontal shift S_hx at F_z0")
-    PHX2: float = _coefficient("variation of shift S_hx with load")
-    PVX1: float = _coefficient("vertical shift S_vx/F_z at F_z0")
-    PVX2: float = _coefficient("variation of shift S_vx/F_z with load")
     PPX1: float = _coefficient("linear pressure effect on slip stiffness")
     PPX2: float = _coefficient("quadratic pressure effect on slip stiffness")
     PPX3: float = _coefficient("linear pressure effect on longitudinal friction")
     PPX4: float = _coefficient("quadratic pressure effect on longitudinal friction")
-    RBX1: float = _coefficient("slope factor for combined slip F_x reduction")
-    RBX2: float = _coefficient("variation of slope F_x reduction with kappa")
     RBX3: float = _coefficient("influence of camber on stiffness for F_x combined")
-    RCX1: float = _coefficient("shape factor for combined slip F_x reduction")
-    REX1: float = _coefficient("curvature factor of combined F_x")
-    REX2: float = _coefficient("curvature factor of combined F_x with load")
-    RHX1: float = _coefficient("shift factor for combined slip F_x reduction")
 
 
 @dataclass(frozen=True, kw_only=True)
-class MagicFormula61CombinedLateral:
-    """The combined-slip coefficients of F_y in [LATERAL_COEFFICIENTS] of an MF 6.1 file (4.E58–4.E67);
-    optional, read with [LONGITUDINAL_COEFFICIENTS]."""
+class MagicFormula61CombinedLateral(MagicFormulaCombinedLateral):
+    """The combined-slip coefficients of F_y of an MF 6.1 file: MF 5.2's with RBY4."""
 
-    RBY1: float = _coefficient("slope factor for combined F_y reduction")
-    RBY2: float = _coefficient("variation of slope F_y reduction with alpha")
-    RBY3: float = _coefficient("shift term for alpha in slope F_y reduction")
     RBY4: float = _coefficient("influence of camber on stiffness of F_y combined")
-    RCY1: float = _coefficient("shape factor for combined F_y reduction")
-    REY1: float = _coefficient("curvature factor of combined F_y")
-    REY2: float = _coefficient("curvature factor of combined F_y with load")
-    RHY1: float = _coefficient("shift factor for combined F_y reduction")
-    RHY2: float = _coefficient("shift factor for combined F_y reduction with load")
-    RVY1: float = _coefficient("kappa-induced side force S_vyk/(mu_y F_z) at F_z0")
-    RVY2: float = _coefficient("variation of S_vyk/(mu_y F_z) with load")
-    RVY3: float = _coefficient("variation of S_vyk/(mu_y F_z) with camber")
-    RVY4: float = _coefficient("variation of S_vyk/(mu_y F_z) with alpha")
-    RVY5: float = _coefficient("variation of S_vyk/(mu_y F_z) with kappa")
-    RVY6: float = _coefficient("variation of S_vyk/(mu_y F_z) with atan(kappa)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -208,40 +162,6 @@ class MagicFormula61Coefficients(MagicFormulaCoefficients):
         MagicFormula61CombinedLateral, "combined-slip F_y (RBY*, RCY1, REY*, RHY*, RVY* of [LATERAL_COEFFICIENTS])",
         optional=True)
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if (self.longitudinal is None) != (self.combined is None):
-            given = "[LONGITUDINAL_COEFFICIENTS]" if self.longitudinal is not None else "RBY1 ... RVY6"
-            raise ValueError(f"combined slip needs [LONGITUDINAL_COEFFICIENTS] and the RBY1 ... RVY6 of "
-                             f"[LATERAL_COEFFICIENTS] together; the file gives only {given}")
-
-
-def _peak_slip(direction: float, curve: tuple[float, ...]) -> float:
-    """|kappa| of the pure longitudinal curve's peak on the side ``direction`` (+1 drive, -1 brake), at most 1:
-    C_x atan(phi) = pi/2 with phi = B_x kappa_x - E_x (B_x kappa_x - atan(B_x kappa_x)); 1 when C_x <= 1 (no
-    peak). ``curve``: MagicFormula61AxleTyre._longitudinal_curve's constants."""
-    factor, shape, _, e_drive, e_brake, _, shift_h = curve[:7]
-    if shape <= 1.0 or factor == 0.0:
-        return 1.0
-    curvature = e_drive if direction > 0.0 else e_brake
-    target = direction * math.tan(0.5 * math.pi / shape)
-    y = target
-    for _ in range(50):          # Newton on (1 - E) y + E atan(y) = target: increasing in y for E <= 1
-        step = ((1.0 - curvature) * y + curvature * math.atan(y) - target) / (
-            (1.0 - curvature) + curvature / (1.0 + y * y))
-        y -= step
-        if abs(step) < 1e-15 * max(1.0, abs(y)):
-            break
-    return min(abs(y / factor - shift_h), 1.0)
-
-
-def _weight(factor: float, shape: float, curvature: float, slip: float, shift: float) -> float:
-    """A combined-slip weighting function, cos(C atan(B s - E (B s - atan(B s)))) at s = slip + shift over
-    its value at s = shift (G_xa of 4.E51–4.E53, G_yk of 4.E59–4.E61)."""
-    def curve(z: float) -> float:
-        bz = factor * z
-        return math.cos(shape * math.atan(bz - curvature * (bz - math.atan(bz))))
-    return curve(slip + shift) / curve(shift)
 
 
 #: our section field -> (its .tir section, its dataclass) of an MF 6.1 file (magic_formula.read_tir).
@@ -257,7 +177,7 @@ TIR_SECTIONS_61: dict[str, tuple[str, type]] = {
 }
 
 
-class MagicFormula61AxleTyre:
+class MagicFormula61AxleTyre(CombinedSlipTyre):
     """MF 6.1 pure-lateral axle tyre: ``tyres_per_axle`` identical tyres sharing the axle load.
 
     ``lateral`` maps eps_sim's slip angle and camber onto the file's ISO tyre signs (magic_formula.py),
@@ -387,131 +307,18 @@ class MagicFormula61AxleTyre:
         return -self._count * slope_iso
 
     # ------------------------------------------------------------ longitudinal and combined slip
-    @property
-    def has_combined_slip(self) -> bool:
-        """Whether the file has [LONGITUDINAL_COEFFICIENTS] and the combined-slip F_y coefficients."""
-        return self.coefficients.longitudinal is not None
+    def _combined_inputs(self, alpha: float, gamma: float) -> CombinedSlipInputs:
+        """MF 6.1's inputs of the shared combined-slip equations (eps_sim.models.tyres.combined_slip)."""
+        scale = self.coefficients.scaling
+        gamma_star = math.sin(gamma)                                                         # (4.E4)
+        return CombinedSlipInputs(alpha=math.tan(alpha), gamma_mu=gamma, gamma_weights=gamma_star,
+                                  gamma_induced=gamma_star, pressure=(self._dpi, 1.0),
+                                  mu_prime_scale=_A_MU * scale.LMUX / (1.0 + (_A_MU - 1.0) * scale.LMUX))  # (4.E8)
 
-    def _longitudinal_curve(self, fz: float, dfz: float, gamma: float) -> tuple[float, ...]:
-        """(B_x, C_x, D_x, E_x for kappa_x > 0, E_x for kappa_x < 0, E_x at kappa_x = 0, S_Hx, S_Vx, K_xk, mu_x) of
-        one tyre's pure longitudinal slip (4.E9–4.E18), at the inclination ``gamma`` itself in mu_x (4.E13, as
-        MFeval; not gamma* = sin(gamma))."""
-        c = self.coefficients
-        lon, scale = c.longitudinal, c.scaling
-        dpi = self._dpi
-        lambda_mu_prime = _A_MU * scale.LMUX / (1.0 + (_A_MU - 1.0) * scale.LMUX)             # (4.E8)
-        shift_h = (lon.PHX1 + lon.PHX2 * dfz) * scale.LHX                                     # S_Hx (4.E17)
-        shape = lon.PCX1 * scale.LCX                                                          # C_x (4.E11)
-        mu = ((lon.PDX1 + lon.PDX2 * dfz) * (1.0 + lon.PPX3 * dpi + lon.PPX4 * dpi * dpi)
-              * (1.0 - lon.PDX3 * gamma * gamma) * scale.LMUX)                                # mu_x (4.E13)
-        peak = mu * fz                                                                        # D_x (4.E12)
-        stiffness = (fz * (lon.PKX1 + lon.PKX2 * dfz) * math.exp(lon.PKX3 * dfz)
-                     * (1.0 + lon.PPX1 * dpi + lon.PPX2 * dpi * dpi) * scale.LKX)             # K_xk (4.E15)
-        factor = stiffness / (shape * peak) if shape * peak != 0.0 else 0.0                   # B_x (4.E16)
-        shift_v = fz * (lon.PVX1 + lon.PVX2 * dfz) * scale.LVX * lambda_mu_prime              # S_Vx (4.E18)
-        base = (lon.PEX1 + lon.PEX2 * dfz + lon.PEX3 * dfz * dfz) * scale.LEX
-        curvatures = [min(base * (1.0 - lon.PEX4 * sign), 1.0) for sign in (1.0, -1.0, 0.0)]  # E_x <= 1 (4.E14)
-        return (factor, shape, peak, *curvatures, shift_h, shift_v, stiffness, mu)
-
-    def _longitudinal_force_of(self, alpha_star: float, fz: float, dfz: float, gamma: float,
-                               gamma_star: float) -> tuple[Any, tuple[float, ...]]:
-        """(F_x(kappa), the pure curve's constants): one tyre's combined-slip longitudinal force as a function
-        of kappa, F_x = G_xa F_x0 (4.E9, 4.E50–4.E57), ISO signs, with what does not depend on kappa worked out once."""
-        curve = self._longitudinal_curve(fz, dfz, gamma)
-        factor, shape, peak, e_drive, e_brake, e_zero, shift_h, shift_v = curve[:8]
-        lon = self.coefficients.longitudinal
-        weight_factor = (lon.RBX1 + lon.RBX3 * gamma_star * gamma_star) * self.coefficients.scaling.LXAL
-        weight_slope = lon.RBX2
-        weight_shape, weight_shift = lon.RCX1, lon.RHX1
-        weight_curvature = min(lon.REX1 + lon.REX2 * dfz, 1.0)                                # E_xa (4.E56)
-        slip = alpha_star + weight_shift                                                      # alpha_S (4.E53)
-        atan, cos, sin = math.atan, math.cos, math.sin
-
-        def force(kappa: float) -> float:
-            kappa_x = kappa + shift_h                                                         # (4.E10)
-            curvature = e_drive if kappa_x > 0.0 else (e_brake if kappa_x < 0.0 else e_zero)
-            x = factor * kappa_x
-            pure = peak * sin(shape * atan(x - curvature * (x - atan(x)))) + shift_v          # F_x0 (4.E9)
-            b = weight_factor * cos(atan(weight_slope * kappa))                               # B_xa (4.E54)
-            bs, b0 = b * slip, b * weight_shift
-            weight = (cos(weight_shape * atan(bs - weight_curvature * (bs - atan(bs))))
-                      / cos(weight_shape * atan(b0 - weight_curvature * (b0 - atan(b0)))))   # G_xa (4.E51–52)
-            return weight * pure                                                              # (4.E50)
-        return force, curve
-
-    def _lateral_weight(self, alpha_star: float, kappa: float, dfz: float, gamma_star: float) -> float:
-        """G_yk: the combined-slip weighting of F_y (4.E59–4.E65)."""
-        c = self.coefficients
-        com = c.combined
-        factor = ((com.RBY1 + com.RBY4 * gamma_star * gamma_star)
-                  * math.cos(math.atan(com.RBY2 * (alpha_star - com.RBY3))) * c.scaling.LYKA)  # B_yk (4.E62)
-        return _weight(factor, com.RCY1, min(com.REY1 + com.REY2 * dfz, 1.0), kappa, com.RHY1 + com.RHY2 * dfz)
-
-    def tyre_combined(self, alpha: float, kappa: float, fz: float, gamma: float) -> dict[str, float]:
-        """One tyre in combined slip, the file's ISO signs (alpha_iso, longitudinal slip kappa, F_z > 0,
-        gamma_iso): F_x = G_xa F_x0 (4.E50), F_y = G_yk F_y0 + S_Vyk (4.E58), K_xk and mu_x, as MFeval names them."""
-        c = self.coefficients
-        com, scale = c.combined, c.scaling
-        nominal = self._nominal_load
-        dfz = (fz - nominal) / nominal
-        alpha_star, gamma_star = math.tan(alpha), math.sin(gamma)
-        longitudinal_force, curve = self._longitudinal_force_of(alpha_star, fz, dfz, gamma, gamma_star)
-        fy0, _, _, mu_y, _, _ = self._evaluate(alpha, fz, gamma)
-        weight_y = self._lateral_weight(alpha_star, kappa, dfz, gamma_star)
-        induced_peak = (mu_y * fz * (com.RVY1 + com.RVY2 * dfz + com.RVY3 * gamma_star)
-                        * math.cos(math.atan(com.RVY4 * alpha_star)))                           # D_Vyk (4.E67)
-        induced = induced_peak * math.sin(com.RVY5 * math.atan(com.RVY6 * kappa)) * scale.LVYKA  # S_Vyk (4.E66)
-        return {"Fx": longitudinal_force(kappa), "Fy": weight_y * fy0 + induced, "Kxk": curve[8], "mux": curve[9],
-                "Gyk": weight_y}
-
-    def longitudinal_slip_for(self, force: float, alpha: float, fz: float, gamma: float) -> float:
-        """The longitudinal slip kappa at which one tyre (ISO signs) gives the longitudinal force ``force``
-        in combined slip, or the slip of the pure curve's peak of that sign when ``force`` is beyond what
-        the tyre passes there (the force is then that peak's): Illinois regula falsi between kappa = 0
-        and the peak, to 1e-13 in kappa (docs/MODEL.md §3.5)."""
-        nominal = self._nominal_load
-        dfz = (fz - nominal) / nominal
-        longitudinal_force, curve = self._longitudinal_force_of(math.tan(alpha), fz, dfz, gamma, math.sin(gamma))
-        at = lambda kappa: longitudinal_force(kappa) - force   # noqa: E731
-        residual_0 = at(0.0)
-        if residual_0 == 0.0:
-            return 0.0
-        direction = 1.0 if residual_0 < 0.0 else -1.0          # more drive (kappa > 0) or more brake
-        end = direction * _peak_slip(direction, curve)
-        residual_end = at(end)
-        if (residual_end < 0.0) == (residual_0 < 0.0):         # beyond the peak: the most it passes
-            return end
-        low, high, f_low, f_high, side = 0.0, end, residual_0, residual_end, 0
-        for _ in range(100):
-            kappa = (low * f_high - high * f_low) / (f_high - f_low)
-            value = at(kappa)
-            if value == 0.0 or abs(high - low) < 1e-13:
-                return kappa
-            if (value < 0.0) == (f_low < 0.0):
-                low, f_low = kappa, value
-                if side == -1:
-                    f_high *= 0.5
-                side = -1
-            else:
-                high, f_high = kappa, value
-                if side == 1:
-                    f_low *= 0.5
-                side = 1
-        return kappa
-
-    def combined(self, slip_angle: float, vertical_load: float, camber: float, force_command: float
-                 ) -> tuple[float, float, float]:
-        """(F_y, M_z, F_x) of the axle carrying ``force_command`` (N, + forward; eps_sim signs): each tyre at
-        the longitudinal slip that gives its share (:meth:`longitudinal_slip_for`), F_y = G_yk F_y0 + S_Vyk of
-        the file, M_z = G_yk M_z,pure (the combined M_z's s F_x and equivalent slips are not modelled); 0 lifted."""
-        if vertical_load <= 0.0:
-            return 0.0, 0.0, 0.0
-        fz = vertical_load * self._per_tyre
-        alpha, gamma = -slip_angle, -camber
-        kappa = self.longitudinal_slip_for(force_command * self._per_tyre, alpha, fz, gamma)
-        tyre = self.tyre_combined(alpha, kappa, fz, gamma)
-        _, moment, *_ = self._evaluate(alpha, fz, gamma)
-        return self._count * tyre["Fy"], self._count * tyre["Gyk"] * moment, self._count * tyre["Fx"]
+    def _pure_lateral(self, alpha: float, fz: float, gamma: float) -> tuple[float, float, float]:
+        """(F_y0, M_z, mu_y) of one tyre, ISO signs."""
+        force, moment, _, mu, _, _ = self._evaluate(alpha, fz, gamma)
+        return force, moment, mu
 
     def friction_limit(self, vertical_load: float) -> float:
         """The lateral peak D_y = mu_y F_z of the axle at zero camber (4.E22–4.E23, N), the friction

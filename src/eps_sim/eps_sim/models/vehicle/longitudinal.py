@@ -17,11 +17,11 @@ The friction ellipse (Wong, "Theory of Ground Vehicles", ch. 1; as the derating 
 Gerdes 2014 for the brush tyre): a tyre carrying F_x keeps the share sqrt(1 - (F_x/F_x,max)^2) of its
 pure lateral force (and of its aligning moment). The axle's friction limit mu F_z is the tyre model's
 ``friction_limit`` (brush: mu F_z; Magic Formula: the lateral peak D_y at zero camber; the linear tyre
-has none, so it is neither clipped nor derated). A Magic Formula 6.1 file with
+has none, so it is neither clipped nor derated). A Magic Formula file (5.2 or 6.1) with
 [LONGITUDINAL_COEFFICIENTS] (and the combined-slip RBY..RVY of its lateral section) has its own
 combined slip instead: each tyre runs at the longitudinal slip kappa that gives its share of F_x,
 F_x = G_xa F_x0(kappa), and F_y = G_yk F_y0 + S_Vyk (Pacejka 2012, 4.E50-4.E67;
-eps_sim.models.tyres.magic_formula_61).
+eps_sim.models.tyres.combined_slip).
 
 The load transfer uses the commanded ground force (F_x - f_r M g), held to what the tyres can pass at
 all, F_max = the sum of the axles' friction limits at their static loads (mu M g for a
@@ -87,7 +87,7 @@ def longitudinal_loads(force: Any, speed: Any, p: LongitudinalModel, ops: Any = 
 def combined_axle(tyre: Any, slip_angle: Any, vertical_load: Any, camber: Any, force_command: Any,
                   ops: Any = SCALAR) -> tuple[Any, Any, Any]:
     """(F_y, M_z, F_x) of an axle carrying the longitudinal ``force_command``: the tyre's own combined slip
-    where it has one (an MF 6.1 file with its longitudinal coefficients: ``tyre.combined``), else F_x held
+    where it has one (a Magic Formula file with its longitudinal coefficients: ``tyre.combined``), else F_x held
     to the axle's friction limit and F_y, M_z the pure-slip ones times the friction ellipse's share."""
     if getattr(tyre, "has_combined_slip", False):
         return tyre.combined(slip_angle, vertical_load, camber, force_command)
