@@ -229,6 +229,37 @@ def test_the_torque_sensor_reads_the_faulted_torque_and_the_controller_gets_that
     np.testing.assert_array_equal(commands, faulted["controller.motor_command"][1:START_STEP + 1100])
 
 
+def _normal(seed: int) -> np.ndarray:
+    return np.random.Generator(np.random.PCG64(seed)).standard_normal(6000)
+
+
+@pytest.mark.parametrize("faults, reading", [
+    ([{"type": "torque_sensor_noise", "std": 0.25, "seed": 5}, {"type": "torque_sensor_offset", "offset": 0.7}],
+     lambda torque, k: torque[k] + 0.7 + 0.25 * _normal(5)[k - 1]),
+    ([{"type": "torque_sensor_noise", "std": 0.25, "seed": 5}, {"type": "torque_sensor_gain", "gain": -0.5}],
+     lambda torque, k: -0.5 * (torque[k] + 0.25 * _normal(5)[k - 1])),
+    ([{"type": "torque_sensor_gain", "gain": 2.0}, {"type": "torque_sensor_offset", "offset": -0.3}],
+     lambda torque, k: 2.0 * torque[k] - 0.3),
+    ([{"type": "torque_sensor_stuck"}, {"type": "torque_sensor_noise", "std": 0.1, "seed": 2}],
+     lambda torque, k: torque[START_STEP - 1] + 0.1 * _normal(2)[k - 1]),
+    ([{"type": "torque_sensor_noise", "std": 0.1, "seed": 2}, {"type": "torque_sensor_dropout"}],
+     lambda torque, k: np.zeros(len(k))),
+    ([{"type": "torque_sensor_noise", "std": 0.1, "seed": 2}, {"type": "torque_sensor_noise", "std": 0.3, "seed": 7}],
+     lambda torque, k: torque[k] + 0.1 * _normal(2)[k - 1] + 0.3 * _normal(7)[k - 1]),
+], ids=["noise-offset", "noise-gain", "gain-offset", "stuck-noise", "noise-dropout", "two-noises"])
+def test_a_channels_sensor_faults_act_in_the_order_listed(tmp_path, faults, reading):
+    """Several sensor faults on one channel: each maps what the ones before it give (module docstring, item 4:
+    one affine map G T + C + sum of w n_k), as the hand composition in the listed order."""
+    path = with_faults(tmp_path, [{**fault, "start": {"time": 2.0}, "duration": 1.0} for fault in faults],
+                       driver=WEAVE, initial=None)
+    scenario = load_scenario(path)
+    faulted = BatchEngine(scenario).run()
+    torque, reported = true_torque(faulted, scenario), faulted["plant.torsion_bar_torque"]
+    k = np.arange(START_STEP, START_STEP + 1000)
+    np.testing.assert_allclose(reported[k], reading(torque, k), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(reported[START_STEP + 1000:], torque[START_STEP + 1000:], rtol=1e-12, atol=1e-12)
+
+
 def test_seeded_sensor_noise_is_the_same_under_the_same_seed_whatever_the_start(tmp_path):
     """The k-th draw belongs to step k: a later start uses the same numbers for the same steps."""
     noise = {"type": "torque_sensor_noise", "std": 0.2, "seed": 9}

@@ -37,7 +37,10 @@ start <= t_(k-1) < start + duration. In the plant's step k (in this order):
    listed: ``torque_sensor_offset`` (``offset`` N*m added), ``torque_sensor_gain`` (``gain``
    times), ``torque_sensor_noise`` (``std`` N*m times a seeded standard normal, one draw per step
    from step 1 as for the drops), ``torque_sensor_stuck`` (the reading of the step before the fault
-   started, held), ``torque_sensor_dropout`` (0 N*m: the signal lost).
+   started, held), ``torque_sensor_dropout`` (0 N*m: the signal lost). Each is an affine map of the
+   torque (offset: T + o; gain: g T; noise: T + std n_k; stuck: held; dropout: 0), so a channel's faults
+   compose into one, reading = G T + C + the sum of w_j n_j,k, which the plant evaluates in one call
+   (:func:`sensor_reading`).
 
 The vehicle's step k uses ``cornering_stiffness_drop`` (``axle`` front | rear, ``fraction`` f in (0,
 1]: that axle's cornering stiffness times f, a tyre losing pressure; the friction limit unchanged),
@@ -513,8 +516,8 @@ class PlantFaults:
         self.delivered = 0.0
         #: no bus or power-stage work this step: the command as received (and no delay to keep history for)
         self.passthrough = self._history is None
-        #: the sensor channels' transforms ``(torque, k) -> reading`` of the steps from the last :meth:`enter`
-        #: (None: no sensor fault acts; a channel's None: it reads the torque)
+        #: the sensor channels' readings ``(torque, k) -> value`` (:func:`sensor_reading`) of the steps from
+        #: the last :meth:`enter` (None: no sensor fault acts; a channel's None: it reads the torque)
         self.sensed: Optional[tuple] = None
         self._reading = (0.0, 0.0)          # the channels' readings of the step before the last enter
         self._held: dict[tuple[int, int], float] = {}   # a stuck channel's reading, by (fault, channel)
@@ -544,8 +547,8 @@ class PlantFaults:
             del self._held[key]                    # a stuck fault that ended: stuck anew if it comes again
         for i in [i for i in self._thermal_models if i not in dict(active)]:
             del self._thermal_models[i]            # (a derating that ended: its winding model starts anew)
-        channels = tuple(_composed([self._sensor_stage(i, f, channel) for i, f in active
-                                    if f.type in SENSOR_FAULTS and f.params.channel in (str(channel + 1), "both")])
+        channels = tuple(sensor_reading([self._sensor_stage(i, f, channel) for i, f in active
+                                         if f.type in SENSOR_FAULTS and f.params.channel in (str(channel + 1), "both")])
                          for channel in (0, 1))
         self.sensed = None if channels == (None, None) else channels
         steering = self.nominal_steering
@@ -584,40 +587,58 @@ class PlantFaults:
             return lambda value, k, current: value * model.step(current)
         return _power_stage(fault, self.schedule.starts[i], self.dt)
 
-    def _sensor_stage(self, i: int, fault: Fault, channel: int):
-        """The transform ``(value, k) -> value`` of the i-th fault on a channel (0, 1) (module docstring, item 4)."""
+    def _sensor_stage(self, i: int, fault: Fault, channel: int) -> tuple:
+        """The i-th fault on a channel (0, 1) as the affine map ``(gain, offset, noise)`` of the torque:
+        reading = gain T + offset, plus the noise's std times its seeded draw of the step (noise: (std,
+        its :class:`_Draws`) or None) (module docstring, item 4)."""
         kind, params = fault.type, fault.params
         if kind == "torque_sensor_offset":
-            offset = params.offset
-            return lambda value, k: value + offset
+            return 1.0, params.offset, None
         if kind == "torque_sensor_gain":
-            gain = params.gain
-            return lambda value, k: gain * value
+            return params.gain, 0.0, None
         if kind == "torque_sensor_noise":
-            std, draws = params.std, self._draws[i]
-            values = draws.values
-
-            def noisy(value: float, k: int) -> float:
-                return value + std * (values[k - 1] if k <= len(values) else draws(k))
-            return noisy
+            return 1.0, 0.0, (params.std, self._draws[i])
         if kind == "torque_sensor_stuck":
-            held = self._held.setdefault((i, channel), self._reading[channel])
-            return lambda value, k: held
-        return lambda value, k: 0.0          # torque_sensor_dropout
+            return 0.0, self._held.setdefault((i, channel), self._reading[channel]), None
+        return 0.0, 0.0, None                    # torque_sensor_dropout
 
 
-def _composed(stages: list):
-    """One transform ``(value, k) -> value`` doing ``stages`` in order (None for none)."""
+def sensor_reading(stages: list):
+    """One torque-sensor channel's faults, the stages ``(gain, offset, noise)`` in order, composed into one
+    affine map (module docstring, item 4): a stage after the others maps what they give, g (G T + C + sum
+    of w n) + o. Returns the channel's reading ``(torque, k) -> value`` as one closure of the few forms
+    (a constant; G T + C; with one noise w n_k added), or None for no stage."""
     if not stages:
         return None
-    if len(stages) == 1:
-        return stages[0]
+    gain, offset, noises = 1.0, 0.0, ()
+    for stage_gain, stage_offset, noise in stages:
+        gain, offset = stage_gain * gain, stage_gain * offset + stage_offset
+        noises = tuple((stage_gain * weight, draws) for weight, draws in noises if stage_gain != 0.0)
+        if noise is not None:
+            noises += (noise,)
+    if gain == 0.0:
+        base = lambda torque, k: offset            # noqa: E731 - stuck or lost, perhaps with noise added
+    elif gain == 1.0:
+        base = (lambda torque, k: torque) if offset == 0.0 else (lambda torque, k: torque + offset)   # noqa: E731
+    else:
+        base = lambda torque, k: gain * torque + offset   # noqa: E731
+    if not noises:
+        return base
+    if len(noises) == 1:                   # the usual case, one closure: T + w n_k, T + C + w n_k, ...
+        (weight, draws), = noises
+        values = draws.values              # extended in place when a run outlasts the draws made ahead
+        if gain == 1.0 and offset == 0.0:
+            return lambda torque, k: torque + weight * (values[k - 1] if k <= len(values) else draws(k))
+        if gain == 1.0:
+            return lambda torque, k: torque + offset + weight * (values[k - 1] if k <= len(values) else draws(k))
+        return lambda torque, k: base(torque, k) + weight * (values[k - 1] if k <= len(values) else draws(k))
 
-    def composed(value: float, k: int) -> float:
-        for stage in stages:
-            value = stage(value, k)
+    def summed(torque: float, k: int) -> float:
+        value = base(torque, k)
+        for weight, draws in noises:
+            value = value + weight * draws(k)
         return value
-    return composed
+    return summed
 
 
 def _power_stage(fault: Fault, start: float, dt: float):
