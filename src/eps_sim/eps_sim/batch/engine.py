@@ -202,6 +202,8 @@ def settle(scenario: Scenario, driver: DriverPart, controller: ControllerPart, p
         previous = state
         if calm >= SETTLED_STEPS:
             body.x = body.y = body.psi = 0.0
+            if vehicle.longitudinal is not None:      # the outputs of that state at the held speed
+                body.derive_outputs(body.road_wheel_angle, held_speed)
             return k
     raise ParameterError(scenario.path, "initial.steady_state",
                          f"the model does not settle with the inputs of t = 0 held (within {SETTLE_LIMIT_S:g} s "

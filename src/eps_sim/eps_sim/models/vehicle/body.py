@@ -514,7 +514,8 @@ class VehicleBody:
     def _step_linear_longitudinal(self, delta: float, force: float) -> None:
         """The linear models with the speed a state: the lateral step of the linear model at the step's
         starting speed u_k (its exact ZOH, recomputed as u changes), then u' = (F_x - F_res(u))/M + v r
-        by Heun's rule (the linear tyres take F_x whole: no friction limit; F_y sin(delta) is second order)."""
+        by Heun's rule (the linear tyres take F_x whole: no friction limit; F_y sin(delta) is second order);
+        the outputs are those of the end state at the new speed u_k+1."""
         lon = self._longitudinal
         speed0 = self.speed
         v0, r0 = self.v, self.r
@@ -529,7 +530,9 @@ class VehicleBody:
                              f"models divide by u, standstill (< {self.MINIMUM_SPEED} m/s) is not modelled")
         resistance = longitudinal_loads(force, speed, lon, self._ops)[4]
         _, self.a_x = speed_rate(force, resistance, self.v, self.r, lon)
-        self.speed = self.speed_signal = speed
+        # the step's outputs at its end state, the new speed with them (that speed's linear model, set up
+        # here, is the next step's: no step sets up two)
+        self.derive_outputs(delta, speed)
         self.F_xf, self.F_xr, self.F_zf, self.F_zr = fxf, fxr, fzf, fzr
 
     def _set_outputs(self, delta: float, speed: float, a_y: float, alpha_f: float, alpha_r: float, fyf: float,
