@@ -269,6 +269,10 @@ def test_sim_clock_services_pause_resume_step_and_set_paused_over_ros(
         stepping could have gone on meanwhile), and neither /clock nor driver_input went past k."""
         spin_until(ros_executor, lambda: clock.step == k and speed.steps[-1:] == [k], 20,
                    lambda: f"step {k} (clock {clock.step}, speed command {speed.steps[-1:]})", alive)
+        # at step 0 the handshake may still be ending in sim_clock when the test sees the step-0 command
+        # (it repeats /clock 0 until it has every required topic): count the statuses from its end
+        spin_until(ros_executor, lambda: bool(status) and status[-1][3]["state"] == "running", 20,
+                   lambda: f"a status of the running sim_clock (last: {status[-1:]})", alive)
         before = len(status)
         spin_until(ros_executor, lambda: len(status) >= before + 2, 20, lambda: "2 statuses of sim_clock", alive)
         for _, _, _, values in status[before:]:
