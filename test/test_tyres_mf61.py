@@ -320,7 +320,8 @@ def test_a_tir_with_longitudinal_coefficients_but_not_all_of_them_is_one_error(t
         read_tir(broken)
     no_combined = tmp_path / "no_rby.tir"
     no_combined.write_text(re.sub(r"(?m)^R[BCEHV]Y\d .*\n", "", text))
-    with pytest.raises((ParameterError, ValueError), match=r"combined slip needs \[LONGITUDINAL_COEFFICIENTS\] and the RBY1"):
+    with pytest.raises(ParameterError, match=r"no_rby.tir: LONGITUDINAL_COEFFICIENTS: combined slip needs "
+                                             r"\[LONGITUDINAL_COEFFICIENTS\] and the RBY1"):
         read_tir(no_combined)
     lateral_only = tmp_path / "lateral_only.tir"
     lateral_only.write_text(re.sub(r"(?ms)^\[LONGITUDINAL_COEFFICIENTS\].*?(?=^\$)", "",

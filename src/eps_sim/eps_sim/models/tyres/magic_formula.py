@@ -362,7 +362,10 @@ def read_tir(path: str | Path) -> Any:
         if field_name in optional and field_name != "scaling" and not values:
             continue      # a set the file does not have (MF 6.1 longitudinal, combined slip): left out
         built[field_name] = load_section(cls, values, p, f"{tir_section}.")
-    return coefficients_class(name=p.stem, source=f"read from {p.name}", **built)
+    try:
+        return coefficients_class(name=p.stem, source=f"read from {p.name}", **built)
+    except ValueError as exc:          # a check across sections (the longitudinal and combined-slip sets)
+        raise ParameterError(p, "LONGITUDINAL_COEFFICIENTS", str(exc)) from None
 
 
 def load_tyre_coefficients(path: str | Path) -> MagicFormulaCoefficients:
