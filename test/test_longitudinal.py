@@ -256,3 +256,17 @@ def test_an_initial_speed_is_one_error_pointing_at_the_driver_speed(tmp_path, lo
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(ParameterError, match=re.escape("initial.vehicle.speed: ") + ".*" + re.escape(why)):
         load_scenario(path)
+
+
+def test_analyze_reports_the_speed_change_over_a_constant_steer_runs_tail(tmp_path):
+    """A constant steer while braking is no steady point: `analyze`'s steady_state_point says by how much the
+    speed moved over its tail (the ISO 7975 scenario: -4 m/s^2 for 0.5 s, about -2 m/s); 0 at a prescribed speed."""
+    from eps_sim import paths
+    from eps_sim.analysis.signals import from_trajectory
+    from eps_sim.analysis.steady_state import steady_point_metrics
+    scenario = load_scenario(paths.config_dir() / "scenarios" / "iso7975_braking_in_a_turn.yaml")
+    braking = steady_point_metrics(from_trajectory(BatchEngine(scenario).run(), scenario=scenario), 0.5)
+    assert braking["speed_change_over_tail_mps"] == pytest.approx(-2.0, abs=0.1)
+    prescribed = load_scenario(DATA / "short_road_wheel_step.yaml")
+    steady = steady_point_metrics(from_trajectory(BatchEngine(prescribed).run(), scenario=prescribed), 0.5)
+    assert steady["speed_change_over_tail_mps"] == 0.0

@@ -190,4 +190,7 @@ def steady_point_metrics(run: RunSignals, tail_s: float = 0.5) -> dict[str, Any]
     delta: Optional[float] = out.get("road_wheel_angle_rad")
     if delta:
         out["yaw_rate_gain_road_wheel_1_s"] = out["yaw_rate_rad_s"] / delta
+    if "vehicle.speed" in run:       # 0 at a prescribed speed; a longitudinal command's run is no steady point
+        speed, tail = run.signals["vehicle.speed"], t >= t[-1] - tail_s
+        out["speed_change_over_tail_mps"] = float(speed[tail][-1] - speed[tail][0])
     return out
