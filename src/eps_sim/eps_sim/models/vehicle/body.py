@@ -30,9 +30,14 @@ from ..integrators import rk4_sequence_step, zoh_discretise
 from ..ops import SCALAR
 from ..inline import scalar_inlined, unrolled
 from ..suspension import roll_parameters
-from .bicycle import AxleTyre, NonlinearBicycle, bicycle_linearisation, bicycle_rates
+from .bicycle import BICYCLE_OUTPUTS, AxleTyre, NonlinearBicycle, bicycle_linearisation, bicycle_rates
 from .longitudinal import LongitudinalModel, longitudinal_loads, speed_rate
-from .roll3dof import NonlinearRoll3dof, roll3dof_linearisation, roll3dof_rates
+from .roll3dof import ROLL3DOF_OUTPUTS, NonlinearRoll3dof, roll3dof_linearisation, roll3dof_rates
+
+#: Where the rates functions' results with a longitudinal force put u' (then a_x, F_xf, F_xr, F_zf, F_zr):
+#: after the state's rates and the outputs
+BICYCLE_SPEED_RATE = 2 + len(BICYCLE_OUTPUTS)
+ROLL3DOF_SPEED_RATE = 4 + len(ROLL3DOF_OUTPUTS)
 
 
 def planar_kinematics(psi: float, speed: float, v: float, r: float, ops: Any = SCALAR) -> tuple[float, float, float]:
@@ -481,12 +486,12 @@ class VehicleBody:
         if bicycle:
             def rates(s: float, x: Sequence[float]) -> list[float]:   # [v', r', u', psi']
                 out = bicycle_rates(x[0], x[1], delta, x[2], p, ops, force)  # type: ignore[arg-type]
-                return [out[0], out[1], out[9], x[1]]
+                return [out[0], out[1], out[BICYCLE_SPEED_RATE], x[1]]
             state = [self.v, self.r, speed0, self.psi]
         else:
             def rates(s: float, x: Sequence[float]) -> list[float]:   # [v', r', phi', phi'', u', psi']
                 out = roll3dof_rates(x[0], x[1], x[2], x[3], delta, x[4], p, ops, force)  # type: ignore[arg-type]
-                return [out[0], out[1], out[2], out[3], out[12], x[1]]
+                return [out[0], out[1], out[2], out[3], out[ROLL3DOF_SPEED_RATE], x[1]]
             state = [self.v, self.r, self.phi, self.phi_dot, speed0, self.psi]
         v0 = self.v
         h = self.dt / self._substeps
@@ -501,11 +506,11 @@ class VehicleBody:
         self.v, self.r = state[0], state[1]
         if bicycle:
             out = bicycle_rates(self.v, self.r, delta, speed, p, ops, force)  # type: ignore[arg-type]
-            lateral, longitudinal = out[2:9], out[10:]
+            lateral, longitudinal = out[2:BICYCLE_SPEED_RATE], out[BICYCLE_SPEED_RATE + 1:]
         else:
             self.phi, self.phi_dot = state[2], state[3]
             out = roll3dof_rates(self.v, self.r, self.phi, self.phi_dot, delta, speed, p, ops, force)  # type: ignore[arg-type]
-            lateral, longitudinal = out[4:11], out[13:]
+            lateral, longitudinal = out[4:4 + len(LINEAR_OUTPUTS)], out[ROLL3DOF_SPEED_RATE + 1:]
         self.speed = self.speed_signal = speed
         self.road_wheel_angle = delta
         self._set_outputs(delta, speed, *lateral)
