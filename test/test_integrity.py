@@ -69,10 +69,12 @@ def test_a_foreign_publisher_fails_the_run_naming_topic_step_and_publisher(tmp_p
     if not midway:
         foreign.append(start_foreign(env, *args))
     try:
-        # every node its own process: a 4 s run then lasts long enough for the foreign node to join it
+        # every node its own process. One that joins midway starts once the bag grows and needs seconds to
+        # start and be discovered on a busy machine (CI39: a 4 s run at 0.3x real time ended before its
+        # first tick came): 30 s of sim time, which a run that names it ends long before
         # (test_composition has the same in the one process of `single`, over 10 s of sim time)
-        result = run_scenario(scenario(tmp_path, 4.0), out, env=env, wall_timeout_s=120, on_started=hook,
-                              composition="processes")
+        result = run_scenario(scenario(tmp_path, 30.0 if midway else 4.0), out, env=env, wall_timeout_s=120,
+                              on_started=hook, composition="processes")
     finally:
         for proc in foreign:
             proc.terminate()
