@@ -64,7 +64,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 from ...params.schema import quantity, section
 from ..inline import scalar_inlined
@@ -335,4 +334,4 @@ class MagicFormula61AxleTyre(CombinedSlipTyre):
 
 
 __all__ = ["MAGIC_FORMULA_61_FORMAT", "TIR_SECTIONS_61", "MagicFormula61Aligning", "MagicFormula61AxleTyre", "MagicFormula61Coefficients", "MagicFormula61Lateral",
-           "MagicFormula61Operating", "MagicFormula61Scaling"]
+           "MagicFormula61Operating", "MagicFormula61Scaling", "MagicFormula61Longitudinal", "MagicFormula61CombinedLateral"]

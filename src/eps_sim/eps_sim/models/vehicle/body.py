@@ -31,7 +31,7 @@ from ..ops import SCALAR
 from ..inline import scalar_inlined, unrolled
 from ..suspension import roll_parameters
 from .bicycle import BICYCLE_OUTPUTS, AxleTyre, NonlinearBicycle, bicycle_linearisation, bicycle_rates
-from .longitudinal import LongitudinalModel, longitudinal_loads, speed_rate
+from .longitudinal import LongitudinalModel, driving_resistance, longitudinal_loads, speed_rate
 from .roll3dof import ROLL3DOF_OUTPUTS, NonlinearRoll3dof, roll3dof_linearisation, roll3dof_rates
 
 #: Where the rates functions' results with a longitudinal force put u' (then a_x, F_xf, F_xr, F_zf, F_zr):
@@ -528,13 +528,12 @@ class VehicleBody:
         fzf, fzr, fxf, fxr, resistance = longitudinal_loads(force, speed0, lon, self._ops)
         rate0, _ = speed_rate(force, resistance, v0, r0, lon)
         predicted = speed0 + self.dt * rate0
-        rate1, _ = speed_rate(force, longitudinal_loads(force, predicted, lon, self._ops)[4], self.v, self.r, lon)
+        rate1, _ = speed_rate(force, driving_resistance(predicted, lon), self.v, self.r, lon)
         speed = speed0 + 0.5 * self.dt * (rate0 + rate1)
         if not speed >= self.MINIMUM_SPEED:
             raise ValueError(f"the car has slowed to {speed!r} m/s (the longitudinal force {force!r} N): the lateral "
                              f"models divide by u, standstill (< {self.MINIMUM_SPEED} m/s) is not modelled")
-        resistance = longitudinal_loads(force, speed, lon, self._ops)[4]
-        _, self.a_x = speed_rate(force, resistance, self.v, self.r, lon)
+        _, self.a_x = speed_rate(force, driving_resistance(speed, lon), self.v, self.r, lon)
         # the step's outputs at its end state, the new speed with them (that speed's linear model, set up
         # here, is the next step's: no step sets up two)
         self.derive_outputs(delta, speed)

@@ -79,9 +79,13 @@ def longitudinal_loads(force: Any, speed: Any, p: LongitudinalModel, ops: Any = 
     front_force = front_fraction * force
     ground_force = ops.clip(force - p.rolling_resistance, -p.transfer_force_limit, p.transfer_force_limit)
     transfer = p.transfer_per_force * ground_force                        # dF_z = h (F_x - f_r M g) / l
-    resistance = p.rolling_resistance + p.drag_per_speed_squared * speed * speed
     return (p.front_static_load - transfer, p.rear_static_load + transfer, front_force, force - front_force,
-            resistance)
+            driving_resistance(speed, p))
+
+
+def driving_resistance(speed: Any, p: LongitudinalModel) -> Any:
+    """F_res = f_r M g + 0.5 rho C_d A u^2 (N), against the motion."""
+    return p.rolling_resistance + p.drag_per_speed_squared * speed * speed
 
 
 def combined_axle(tyre: Any, slip_angle: Any, vertical_load: Any, camber: Any, force_command: Any,
@@ -107,4 +111,4 @@ def speed_rate(longitudinal_body_force: Any, resistance: Any, v: Any, r: Any, p:
     return longitudinal_acceleration + v * r, longitudinal_acceleration
 
 
-__all__ = ["LongitudinalModel", "combined_axle", "longitudinal_loads", "speed_rate"]
+__all__ = ["LongitudinalModel", "combined_axle", "driving_resistance", "longitudinal_loads", "speed_rate"]
