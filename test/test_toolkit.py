@@ -96,6 +96,73 @@ def test_two_tests_do_not_see_each_others_topics():
         nb.destroy_node()
 
 
+#: A participant of another process on the domain of argv[1]: the names of the nodes it sees once it
+#: has seen those of argv[2:] (nodes alive there: the positive barrier that discovery ran), within 10 s.
+_PROBE = """
+import json, sys, time
+from rclpy.node import Node
+from eps_sim.testing.harness import isolated_context
+with isolated_context(int(sys.argv[1])) as ctx:
+    probe = Node("probe", context=ctx)
+    deadline = time.monotonic() + 10.0
+    names = set()
+    while not set(sys.argv[2:]) <= names and time.monotonic() < deadline:
+        time.sleep(0.1)
+        names = {n for n, _ns in probe.get_node_names_and_namespaces()}
+    time.sleep(1.0)          # one more look, a second later
+    print(json.dumps(sorted(n for n, _ns in probe.get_node_names_and_namespaces())))
+"""
+
+
+def _node_names_seen(domain: int, *barrier: str) -> set[str]:
+    import json
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-c", _PROBE, str(domain), *barrier], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    names = set(json.loads(proc.stdout)) - {"probe"}
+    assert set(barrier) <= names, f"another process on domain {domain} never saw {barrier}: it saw {names}"
+    return names
+
+
+def _left_alive(ctx, name: str) -> Node:
+    """A node in a reference cycle, its handles pinned by a LeanLoop whose spin froze it (gc.freeze)."""
+    from eps_sim.lockstep.loop import LeanLoop
+    node = Node(name, context=ctx)
+    loop = LeanLoop(node)
+    loop.add_subscription(node, Header, "/left_alive", lambda message: None, 10)
+    node.cycle = (node, loop)
+    loop.spin(timeout_s=0.05)
+    return node
+
+
+@pytest.mark.ros
+def test_a_node_still_alive_when_its_isolated_context_ends_is_gone_from_the_domain():
+    """A test's node that it neither destroys nor whose loop it closes, and still references, must not
+    outlive the test's context: the next test to reserve the domain would see it on its graph and take
+    its transient-local samples. The control, the same node on a context only shut down, stays (and is
+    the barrier: once another process sees it, it would see the other too)."""
+    import rclpy
+    kept = []
+    with isolated_context() as ctx:
+        domain = ctx.get_domain_id()
+        kept.append(_left_alive(ctx, "left_alive"))
+        control_ctx = rclpy.Context()
+        rclpy.init(context=control_ctx, domain_id=domain)
+        kept.append(_left_alive(control_ctx, "control"))
+        rclpy.try_shutdown(context=control_ctx)
+        _node_names_seen(domain, "left_alive", "control")
+    try:
+        with reserve_domain([domain]):
+            seen_after = _node_names_seen(domain, "control")
+        assert seen_after == {"control"}, seen_after
+        assert kept[0].context is ctx       # referenced all along: destroyed, not collected
+    finally:
+        kept[1].cycle[1].close()
+        kept[1].destroy_node()
+
+
 INNER_TEST = '''
 import os, time
 from pathlib import Path

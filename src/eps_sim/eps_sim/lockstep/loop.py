@@ -49,7 +49,8 @@ destroyed so that it does not cost a second DDS reader per node.
 Process-level knobs (all opt-in except the first):
 
 * ``gc_freeze=True`` (default): ``gc.freeze()`` at ``spin`` -- collections triggered by the
-  per-step message objects never traverse the start-up heap.
+  per-step message objects never traverse the start-up heap; ``close()`` unfreezes it (garbage
+  frozen with it, e.g. an earlier test's node in a reference cycle, is collectable again).
 * CPU affinity (``cpus=`` / ``EPS_SIM_CPUS=1``): pins ALL threads of the process (main and DDS
   threads).  ``eps-sim run`` (scenario ``lockstep.cpu: auto``) gives sim_clock and every
   participant the same ONE CPU: a wake-up across vCPUs costs ~50 us on the VM this was measured
@@ -790,6 +791,8 @@ class LeanLoop:
         if self._closed:
             return
         self._closed = True
+        if self._gc_freeze:
+            gc.unfreeze()   # what spin() froze is collectable again (a process that goes on: a test run)
         self._pins.close()
         self._ws = None
         self._local_queue.clear()

@@ -8,6 +8,7 @@ deadline that fails with a message naming what did not arrive (no hanging tests)
 """
 from __future__ import annotations
 
+import gc
 import os
 import threading
 import time
@@ -64,8 +65,35 @@ def isolated_context(domain_id: Optional[int] = None) -> Iterator[rclpy.context.
         yield ctx
     finally:
         rclpy.try_shutdown(context=ctx)
+        destroy_nodes_of(ctx)
         if lease is not None:
             lease.release()
+
+
+def destroy_nodes_of(ctx: rclpy.context.Context) -> int:
+    """Destroy every node still alive on ``ctx`` (after its shutdown), closing the LeanLoops still open
+    on it first; returns how many nodes.
+
+    A node outlives its context's shutdown: its DDS participant goes on answering discovery and
+    offering its transient-local samples until the node is destroyed or garbage-collected. A test's
+    nodes are still its locals when its ``with isolated_context()`` ends, a node in a reference cycle
+    (its callbacks bound to an object that holds it) waits for the cyclic collector, and one that a
+    ``gc.freeze()`` caught (LeanLoop's start of ``spin``) waits forever. The next test that reserved
+    the domain then saw it: a node on its graph, a sample on its topics it never sent.
+    """
+    gc.unfreeze()       # frozen objects are invisible to get_referrers (and never collected)
+    holders = gc.get_referrers(ctx)
+    holders += [owner for d in holders if isinstance(d, dict) for owner in gc.get_referrers(d)]
+    for loop in {id(h): h for h in holders if isinstance(h, LeanLoop)}.values():
+        loop.close()    # a loop left open holds its nodes' handles in use: they could not be destroyed
+    destroyed = 0
+    for node in {id(h): h for h in holders if isinstance(h, Node) and h.context is ctx}.values():
+        try:
+            node.destroy_node()
+            destroyed += 1
+        except Exception:  # noqa: BLE001 - destroyed already, or its handle gone: nothing left to do
+            pass
+    return destroyed
 
 
 def stamped(msg: Any, k: int, dt_ns: int) -> Any:
