@@ -20,7 +20,9 @@ Each variant is run ``--repeat`` times, the variants interleaved round by round 
 each time); the first, best and median
 wall time of ``BatchEngine.run``'s step loop (gather, the four parts' steps and the logging, as
 ``Trajectory.wall_time_s``) are reported per step, with the real-time factor at the scenario's
-dt. Wall times on a shared machine vary a lot; compare best-of-N figures. A benchmark, not a test:
+dt, and (when ``default`` runs too) the median over the rounds of each variant's time over the
+default's of the same round: a fault's cost per step. Wall times on a shared machine vary a lot;
+compare best-of-N figures and those ratios. A benchmark, not a test:
 
     .venv/bin/python scripts/bench_batch.py
     .venv/bin/python scripts/bench_batch.py --repeat 20 --variant default
@@ -85,9 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--save", metavar="DIR", help="write each variant's trajectory to DIR/<variant>.npz")
     args = parser.parse_args(argv)
     base = load_scenario(args.scenario)
-    print(f"{'variant':<10} {'steps':>6} {'first us/step':>14} {'best us/step':>13} {'median us/step':>15} "
-          f"{'best RTF':>9} {'median RTF':>11}")
     chosen = args.variant or VARIANTS
+    paired = "default" in chosen
+    print(f"{'variant':<10} {'steps':>6} {'first us/step':>14} {'best us/step':>13} {'median us/step':>15} "
+          f"{'best RTF':>9} {'median RTF':>11}" + (f" {'/ default':>10}" if paired else ""))
     scenarios = {variant: make_variant(base, variant) for variant in chosen}
     walls: dict[str, list[float]] = {variant: [] for variant in chosen}
     last = {}
@@ -100,8 +103,12 @@ def main(argv: list[str] | None = None) -> int:
         steps = len(traj.time) - 1
         sim_time = steps * scenario.timing.dt
         best, median = min(walls_of), statistics.median(walls_of)
+        # the median over the rounds of this variant's time over the default's in the same round: the
+        # machine's drift (+-25 %) moves both runs of a round alike, so this ratio scatters far less
+        ratio = statistics.median(v / d for v, d in zip(walls_of, walls["default"])) if paired else None
         print(f"{variant:<10} {steps:>6} {walls_of[0] / steps * 1e6:>14.2f} {best / steps * 1e6:>13.2f} "
-              f"{median / steps * 1e6:>15.2f} {sim_time / best:>8.0f}x {sim_time / median:>10.0f}x")
+              f"{median / steps * 1e6:>15.2f} {sim_time / best:>8.0f}x {sim_time / median:>10.0f}x"
+              + (f" {ratio:>10.3f}" if paired else ""))
         if args.save:
             os.makedirs(args.save, exist_ok=True)
             traj.save(os.path.join(args.save, f"{variant}.npz"))

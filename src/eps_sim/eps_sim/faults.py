@@ -280,6 +280,24 @@ class Condition:
             return lambda previous, value: value < level
         return lambda previous, value: previous < level <= value or previous > level >= value
 
+    def watcher(self, read: Callable[[], float], earliest: float) -> Callable[[int], bool]:
+        """:meth:`test` as a step's check, ``holds(k)``: ``read()`` gives v_(k-1) at step k's start (called
+        once a step, from step 1 on: a crossing keeps v_(k-2)); the start may be step k >= ``earliest``.
+        A step's one call: :meth:`FaultSchedule.watch` runs it in every step until the start."""
+        level = self.level
+        if self.kind == "above":
+            return lambda k: read() > level and k >= earliest
+        if self.kind == "below":
+            return lambda k: read() < level and k >= earliest
+        previous = math.nan
+
+        def crossed(k: int) -> bool:
+            nonlocal previous
+            value = read()
+            before, previous = previous, value
+            return (before < level <= value or before > level >= value) and k >= earliest
+        return crossed
+
 
 @dataclass(frozen=True)
 class Fault:
@@ -407,12 +425,12 @@ class FaultSchedule:
         self.starts = [f.start if m and f.condition is None else math.nan for f, m in zip(self.faults, mine)]
         self._spans = [(_first_step(f.start, dt), _first_step(f.end, dt)) if m and f.condition is None
                        else (math.inf, math.inf) for f, m in zip(self.faults, mine)]
-        #: (index, condition, earliest step, reader of its signal, its test) of the conditional starts still
-        #: to come; the readers come from the part (:meth:`read_conditions_with`)
-        self._pending: list[tuple[int, Condition, float, Callable[[], float], Callable[[float, float], bool]]] = [
-            (i, f.condition, _first_step(f.start, dt), _unbound, f.condition.test())
-            for i, (f, m) in enumerate(zip(self.faults, mine)) if m and f.condition is not None]
-        self._previous = dict.fromkeys([entry[0] for entry in self._pending], math.nan)
+        #: (index, condition, earliest step) of the conditional starts still to come
+        self._conditional = [(i, f.condition, _first_step(f.start, dt))
+                             for i, (f, m) in enumerate(zip(self.faults, mine)) if m and f.condition is not None]
+        #: (index, holds(k)) of each conditional start still to come, once its signal is bound by the part
+        #: (:meth:`read_conditions_with`)
+        self._pending: list[tuple[int, Callable[[int], bool]]] = [(i, _unbound) for i, _, _ in self._conditional]
         #: whether :meth:`watch` is to be called (a conditional start is still to come)
         self.watching = bool(self._pending)
         #: the next step whose active set is to be found (:meth:`enter` is due at it)
@@ -423,19 +441,16 @@ class FaultSchedule:
     def read_conditions_with(self, reader: Callable[[str], Callable[[], float]]) -> None:
         """Bind each pending condition's signal: ``reader(signal)`` gives a function of no arguments that
         returns the signal's present value on the part (at step k's start: its value of step k - 1)."""
-        self._pending = [(i, condition, earliest, reader(condition.signal), test)
-                         for i, condition, earliest, _, test in self._pending]
+        self._pending = [(i, condition.watcher(reader(condition.signal), earliest))
+                         for i, condition, earliest in self._conditional]
 
     def watch(self, k: int) -> None:
         """Step k's check of the conditional starts still to come, on their signals' values of step k - 1
         (:meth:`read_conditions_with`). A start that holds makes k its first step."""
         started = []
-        previous_values = self._previous
         for entry in self._pending:
-            i, _, earliest, read, test = entry
-            value = read()
-            previous, previous_values[i] = previous_values[i], value
-            if k >= earliest and test(previous, value):
+            if entry[1](k):
+                i = entry[0]
                 start = (k - 1) * self.dt
                 self.starts[i] = start
                 self._spans[i] = (k, _first_step(start + self.faults[i].duration, self.dt))
