@@ -149,6 +149,8 @@ def main() -> None:
     ap.add_argument("--faults", action="store_true",
                     help="also run single and processes with the recorder on the scenario with a delayed, lossy "
                          "bus and a limited power stage from 0.5 s (eps_sim.faults; as bench_batch.py's faults)")
+    ap.add_argument("--only", action="append", metavar="NAME",
+                    help="run only this configuration (as printed, e.g. 'single + recorder'; repeatable)")
     ap.add_argument("--json", help="also write the figures to this file")
     a = ap.parse_args()
     scenario = load_scenario(a.scenario)
@@ -183,6 +185,11 @@ def main() -> None:
             faulted = tmp / f"faulted_{composition}.yaml"
             faulted.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
             configs[f"{composition} + recorder, faulted"] = (load_scenario(faulted), True, False)
+    if a.only:
+        unknown = sorted(set(a.only) - set(configs))
+        if unknown:
+            ap.error(f"no configuration {unknown[0]!r} (with these options: {', '.join(configs)})")
+        configs = {name: config for name, config in configs.items() if name in a.only}
     # interleaved rounds: the machine is shared and its speed drifts, so each round runs every
     # configuration once and the figures are medians (and best) over the rounds
     runs: dict[str, list] = {name: [] for name in configs}
@@ -208,6 +215,13 @@ def main() -> None:
         if "messages_per_s" in rs[0]:
             figures["recorder_messages_per_s"] = statistics.median(r["messages_per_s"] for r in rs)
             line += f"   recorder {figures['recorder_messages_per_s']:,.0f} msg/s"
+        unfaulted = name.removesuffix(", faulted")
+        if unfaulted != name and unfaulted in configs:
+            # the faults' cost: the median over the rounds of the faulted run's step over the unfaulted
+            # one's of the same round (the machine's drift moves both alike)
+            figures["over_unfaulted"] = statistics.median(
+                f["us_per_step"] / u["us_per_step"] for f, u in zip(rs, runs[unfaulted]))
+            line += f"   {figures['over_unfaulted']:.3f}x the unfaulted run's step"
         print(line)
         if a.breakdown:
             figures["breakdown"] = {}
