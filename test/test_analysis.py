@@ -422,6 +422,23 @@ def cli(*args: str) -> subprocess.CompletedProcess:
     return run_python_m("eps_sim.analysis.cli", *args, timeout=120)
 
 
+def test_analyze_says_on_one_line_when_a_bag_lacks_steps_and_not_otherwise(tmp_path):
+    """A bag with lost samples (a recovered one, a foreign recorder's) is analysed on filled-in steps:
+    the command says so on stderr, naming the signal that lacks most; a whole bag gets no warning."""
+    whole = cli(str(write_bag(tmp_path / "whole", 400, scenario_text=STEP_SCENARIO)), "--out", str(tmp_path / "a"),
+                "--no-plots", "--manoeuvre", "none")
+    assert whole.returncode == 0 and whole.stderr == "", whole.stderr
+    gap = {("/vehicle/imu", k) for k in range(100, 130)} | {("/vehicle/odom", 200)}
+    holed = cli(str(write_bag(tmp_path / "holed", 400, scenario_text=STEP_SCENARIO, skip=gap)),
+                "--out", str(tmp_path / "b"), "--no-plots", "--manoeuvre", "none")
+    assert holed.returncode == 0, holed.stderr
+    warning = holed.stderr.strip().splitlines()
+    assert len(warning) == 1 and warning[0].startswith("eps-sim analyze: warning: "), holed.stderr
+    assert "lack steps of the run (vehicle.a_" in warning[0] and ": 30 of 400)" in warning[0], warning[0]
+    gaps = json.loads((tmp_path / "b" / "metrics.json").read_text())["interpolated_samples"]
+    assert gaps["vehicle.a_y"] == 30 and gaps["vehicle.speed"] == 1
+
+
 def assert_clean_error(proc: subprocess.CompletedProcess, *fragments: str) -> None:
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()

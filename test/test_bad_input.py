@@ -285,6 +285,24 @@ def test_scientific_notation_is_a_number_in_every_yaml_file(tmp_path):
     assert "mass: 1e3\n" in copy.read_text() and load_vehicle(copy).body.mass == 1000.0
 
 
+@pytest.mark.parametrize("content, where, reason", [
+    (b"\x00\x01garbage", "<file>", "unacceptable character #x0000: control characters are not allowed"),
+    (b"a: [1, 2\n", "line 2", "did not find expected ',' or ']'"),
+    (b"a: 1\n b: 2\n", "line 2", "mapping values are not allowed"),
+], ids=["binary", "unclosed_list", "bad_indent"])
+def test_a_file_that_is_no_yaml_is_one_line_naming_file_and_place(tmp_path, content, where, reason):
+    """PyYAML's own message spans lines (it quotes the source); the refusal is one line, as every other."""
+    path = tmp_path / "scenario.yaml"
+    path.write_bytes(content)
+    with pytest.raises(ParameterError) as refused:
+        read_yaml(path)
+    assert "\n" not in str(refused.value)
+    assert str(refused.value).startswith(f"{path}: {where}: invalid YAML: {reason}"), str(refused.value)
+    proc = eps_sim("batch", str(path), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert proc.stderr.startswith(f"eps-sim: error: {path}: {where}: invalid YAML: {reason}"), proc.stderr
+
+
 @pytest.mark.parametrize("tag", ["eps_sim/controller/1", "eps_sim/vehicle/2", None, 1])
 def test_a_vehicle_file_of_another_format_is_refused(tmp_path, tag):
     vehicle = read_yaml(paths.config_dir() / "vehicles" / "seed000_luo2020.yaml")

@@ -49,6 +49,12 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         message = " ".join(str(exc).split())
         print(f"eps-sim analyze: error: {message}", file=sys.stderr)
         return 2
+    gaps = doc.get("interpolated_samples") or {}
+    if gaps:        # a recovered bag, a foreign one with lost samples: its metrics rest on filled-in steps
+        worst = max(gaps, key=gaps.get)
+        print(f"eps-sim analyze: warning: {len(gaps)} signal(s) lack steps of the run ({worst}: {gaps[worst]} of "
+              f"{doc['steps'] + 1}), filled in linearly; the metrics use them (metrics.json: interpolated_samples)",
+              file=sys.stderr)
     print(_summary(doc))
     print(f"-> {args.out}/metrics.json" + (f" and {len(doc['plots'])} plot(s)" if doc["plots"] else ""))
     return 0

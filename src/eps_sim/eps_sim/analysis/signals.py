@@ -29,7 +29,7 @@ from ..bag import BagError, bag_summary, read_messages
 from ..nodes import topics
 from ..nodes.cdr import JointStateLayout
 from ..nodes.codecs import topic_layouts
-from ..params.yamlfile import parse_yaml
+from ..params.yamlfile import parse_yaml, yaml_error_text
 from ..parts.frames import roll_from_quaternion, yaw_from_quaternion
 from .errors import AnalysisError
 
@@ -179,7 +179,7 @@ def _parse_scenario(text: str, where: str) -> dict[str, Any]:
     try:
         data = parse_yaml(text)  # 1e9 is a number, as in every config file
     except yaml.YAMLError as exc:
-        raise AnalysisError(f"{where}: the scenario is not valid YAML ({exc})") from None
+        raise AnalysisError(f"{where}: the scenario is not valid YAML ({yaml_error_text(exc)})") from None
     if not isinstance(data, dict):
         raise AnalysisError(f"{where}: the scenario is not a YAML mapping")
     return data

@@ -185,7 +185,10 @@ def read_metadata(bag_dir: Path) -> BagMetadata:
     where = str(path)
     try:
         doc = yaml.load(path.read_text(encoding="utf-8"), Loader=_yaml.LOADER)
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+    except yaml.YAMLError as exc:
+        from ..params.yamlfile import yaml_error_text
+        raise BagError(f"{where}: unreadable: invalid YAML: {yaml_error_text(exc)}") from None
+    except (OSError, UnicodeDecodeError) as exc:
         raise BagError(f"{where}: unreadable: {exc}") from None
     return metadata_from_info(_get(doc, "rosbag2_bagfile_information", dict, where), where)
 

@@ -71,6 +71,17 @@ def _parse_cached(text: str) -> Any:
     return pickle.loads(kept)  # noqa: S301 - our own pickle of parsed YAML, never read from outside
 
 
+def yaml_error_text(exc: yaml.YAMLError, with_line: bool = True) -> str:
+    """What a YAML parser refused, on one line: the problem and (``with_line``) where, e.g. "did not find
+    expected ',' or ']' (line 2, column 1)" (PyYAML's own text spans several lines, quoting the source)."""
+    problem = getattr(exc, "problem", None)
+    if problem is None:          # a reader error (a control character, bad UTF-8): its text has the position
+        return " ".join(str(exc).split())
+    mark = getattr(exc, "problem_mark", None)
+    where = f" (line {mark.line + 1}, column {mark.column + 1})" if with_line and mark is not None else ""
+    return " ".join(f"{problem}{where}".split())
+
+
 def read_yaml(path: str | Path) -> Any:
     """Load a YAML file; a missing, unreadable or malformed file is a :class:`ParameterError`."""
     p = Path(path)
@@ -87,7 +98,7 @@ def read_yaml(path: str | Path) -> Any:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "<file>"
-        raise ParameterError(p, where, f"invalid YAML: {getattr(exc, 'problem', exc)}") from None
+        raise ParameterError(p, where, f"invalid YAML: {yaml_error_text(exc, with_line=False)}") from None
     if data is None:
         raise ParameterError(p, "<file>", "file is empty")
     return data
