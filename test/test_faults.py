@@ -605,6 +605,46 @@ def test_eps_sim_faults_measures_each_fault_against_the_fault_free_run(tmp_path,
     assert all((tmp_path / "out" / f"{f['name']}.png").stat().st_size > 10_000 for f in doc["faults"])
 
 
+def test_eps_sim_faults_writes_one_page_of_the_table_the_criterion_the_verdicts_and_the_plots(tmp_path):
+    """faults.md: a row a fault with faults.json's figures, the criterion's classes from its file, each
+    fault's steering-limit verdicts, and a link to each plot it wrote; a supervised run's safe state too."""
+    import json
+    import re
+    from eps_sim import paths
+    from eps_sim.analysis.controllability import load_criterion
+    faults = [{"type": "assist_loss", "start": {"time": 2.0}},
+              {"type": "assist_limit", "start": {"time": 1.0}, "duration": 1.5, "fraction": 0.5}]
+    out = tmp_path / "out"
+    proc = faults_cli(with_faults(tmp_path, faults), "--out", out)
+    assert proc.returncode == 0 and f"{out / 'faults.md'}" in proc.stdout, proc.stderr
+    page = (out / "faults.md").read_text(encoding="utf-8")
+    doc = json.loads((out / "faults.json").read_text())
+    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in page.splitlines()
+            if line.startswith("| 0_") or line.startswith("| 1_")}
+    assert sorted(rows) == ["0_assist_loss", "1_assist_limit"], page
+    for result in doc["faults"]:
+        row, m = rows[result["name"]], result["metrics"]
+        assert float(row[3]) == pytest.approx(m["handwheel_torque_step_Nm"], abs=5e-4)
+        assert [float(v) for v in row[6].split(" / ")] == pytest.approx(
+            [d["lateral_position_m"] for d in m["deviations"]], abs=5e-4)
+        assert row[8] == ("pass" if m["steering_limits"]["passed"] else "FAIL")
+        assert row[9].rstrip(" |") == result["controllability"]["class"]
+        assert f"![{result['name']}]({result['name']}.png)" in page and (out / f"{result['name']}.png").is_file()
+    criterion = load_criterion(doc["controllability_criterion"])
+    for name in ("C0", "C1", "C2"):
+        limits = getattr(criterion, name)
+        assert f"| {name} | ≤ {limits.lateral_deviation:g} | ≤ {limits.handwheel_torque_step:g} |" in page
+    verdicts = re.findall(r"^- (lateral acceleration|lateral jerk|override effort): .*: (pass|\*\*FAIL\*\*)$", page,
+                          re.MULTILINE)
+    assert len(verdicts) == 6, page                        # three limits a fault
+    supervised = tmp_path / "supervised"
+    proc = faults_cli(paths.config_dir() / "scenarios" / "supervised_assist_loss.yaml", "--out", supervised)
+    assert proc.returncode == 0, proc.stderr
+    safe = json.loads((supervised / "faults.json").read_text())["faults"][0]["metrics"]["time_to_safe_state_s"]
+    row = next(line for line in (supervised / "faults.md").read_text().splitlines() if line.startswith("| 0_"))
+    assert safe is not None and row.split(" | ")[7] == f"{safe:.3f}", row
+
+
 def test_eps_sim_faults_refuses_a_scenario_without_faults_and_a_bad_out(tmp_path):
     plain = with_faults(tmp_path, None)
     proc = faults_cli(plain, "--out", tmp_path / "out")

@@ -17,7 +17,8 @@ its start t_f on, against the fault-free run of the same scenario:
   override effort; eps_sim.analysis.steering_limits).
 
 Out (``DIR``): ``faults.json`` (the scenario, each fault with its definition and metrics), ``faults.csv``
-(one row a fault) and ``<i>_<type>.png`` (handwheel torque, motor current, yaw rate and lateral position
+(one row a fault), ``faults.md`` (the page: the table, the criterion, each fault's verdicts and plot) and
+``<i>_<type>.png`` (handwheel torque, motor current, yaw rate and lateral position
 of the faulted run over the fault-free one). A fault matrix (``--start-times``, ``--speeds``): every fault
 at each start time, everything at each constant speed, one result a combination and one plot a fault
 (``<i>_<type>_matrix.png``). Each result has a controllability class (C0-C3) by a stated proxy criterion
@@ -246,7 +247,70 @@ def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Option
                "controllability_criterion": str(criterion_file)}
     (out / "faults.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     _write_table(results, out / "faults.csv")
+    (out / "faults.md").write_text(fault_page(summary, criterion), encoding="utf-8")
     return summary
+
+
+def _figure(value: Optional[float], digits: int = 3) -> str:
+    return "-" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:.{digits}f}"
+
+
+def fault_page(summary: dict[str, Any], criterion: Any) -> str:
+    """``faults.md``: the page of an ``eps-sim faults`` run, from its summary (what ``faults.json`` holds):
+    one table of every result, the controllability criterion with its limits, and per fault its
+    definition, the verdicts of the limits on automated steering and its plot over the fault-free run."""
+    matrix = summary["matrix"]
+    lines = [f"# Faults of {Path(summary['scenario']).name}", "",
+             f"`eps-sim faults {summary['scenario']}` ({summary['engine']} engine): the scenario without its "
+             f"faults and with each one alone; every figure is the faulted run against the fault-free one, from "
+             f"the fault's start t_f (eps_sim.analysis.fault_reaction).", "",
+             "| result | start [s] | speed [m/s] | handwheel-torque step [N·m] | max dT_h/dt [N·m/s] | "
+             "yaw-rate deviation 0.5 / 1 / 2 s [deg/s] | lateral deviation 0.5 / 1 / 2 s [m] | "
+             "safe state after [s] | steering limits | class |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in summary["faults"]:
+        speed = "-" if r["speed_m_s"] is None else f"{r['speed_m_s']:g}"
+        m = r["metrics"]
+        if m is None:
+            lines.append(f"| {r['name']} | not started (its condition never held) | {speed} | | | | | | | |")
+            continue
+        yaw = " / ".join(_figure(d["yaw_rate_deg_s"]) for d in m["deviations"])
+        lateral = " / ".join(_figure(d["lateral_position_m"]) for d in m["deviations"])
+        limits = "pass" if m["steering_limits"]["passed"] else "FAIL"
+        lines.append(f"| {r['name']} | {m['start_s']:g} | {speed} | {_figure(m['handwheel_torque_step_Nm'])} | "
+                     f"{_figure(m['handwheel_torque_rate_max_Nm_s'], 1)} | {yaw} | {lateral} | "
+                     f"{_figure(m.get('time_to_safe_state_s'))} | {limits} | {r['controllability']['class']} |")
+    lines += ["", f"Controllability: `{criterion.name}` ({summary['controllability_criterion']}): "
+              f"{criterion.description}. A class holds when the lateral deviation within 2 s and the "
+              f"handwheel-torque step are both at most its limits; the first that holds is the result's, "
+              f"none: C3.", "", "| class | lateral deviation [m] | handwheel-torque step [N·m] |",
+              "| --- | --- | --- |"]
+    lines += [f"| {name} | ≤ {getattr(criterion, name).lateral_deviation:g} | "
+              f"≤ {getattr(criterion, name).handwheel_torque_step:g} |" for name in ("C0", "C1", "C2")]
+    lines += ["| C3 | more | more |", ""]
+    if matrix is not None:
+        lines += ["## The matrix", "", f"Start times {matrix['start_times_s'] or 'as defined'} s, speeds "
+                  f"{matrix['speeds_m_s'] or 'as defined'} m/s.", ""]
+        lines += [f"![{Path(plot).stem}]({Path(plot).name})" for plot in matrix["plots"] if plot]
+        lines.append("")
+    for r in summary["faults"]:
+        lines += [f"## {r['name']}", "", f"`{json.dumps(r['definition'])}`", ""]
+        m = r["metrics"]
+        if m is None:
+            lines += ["Not started: its condition never held in the run.", ""]
+            continue
+        for name, check in m["steering_limits"].items():
+            if isinstance(check, dict):
+                verdict = ("pass" if check["passed"] else "**FAIL**") if check.get("checked", True) \
+                    else f"not checked ({check.get('why', '')})"
+                value = check.get("value")
+                lines.append(f"- {name.replace('_', ' ')}: {_figure(value)} {check.get('unit', '')} at "
+                             f"{_figure(check.get('at_s'))} s, limit {check.get('limit', '-')} "
+                             f"({check.get('source', '')}): {verdict}")
+        lines.append("")
+        if r["plot"]:
+            lines += [f"![{r['name']}]({Path(r['plot']).name})", ""]
+    return "\n".join(lines)
 
 
 def _limits_after(start: float, time: np.ndarray, faulted: dict[str, np.ndarray], radius: float
@@ -371,7 +435,7 @@ def cmd_faults(args: argparse.Namespace) -> int:
               "fault-free run" + (f"; safe state {m['time_to_safe_state_s'] * 1000:.0f} ms after the start"
                                   if m.get("time_to_safe_state_s") is not None else "")
               + f"; {r['controllability']['class']} ({r['controllability']['criterion']})")
-    print(f"  wrote {out / 'faults.json'}, {out / 'faults.csv'}")
+    print(f"  wrote {out / 'faults.json'}, {out / 'faults.csv'}, {out / 'faults.md'}")
     return 0
 
 
@@ -392,7 +456,7 @@ def add_faults_parser(subparsers) -> argparse.ArgumentParser:
                               description=__doc__.split("\n\n")[0],
                               epilog="exit status: 0 done, 2 bad input (one line names it)")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario with a faults: section (eps_sim.faults)")
-    p.add_argument("--out", required=True, help="output directory (faults.json, faults.csv, one plot a fault)")
+    p.add_argument("--out", required=True, help="output directory (faults.json, faults.csv, the page faults.md, one plot a fault)")
     p.add_argument("--ros", action="store_true", help="run through the simulator (eps-sim run) instead of the "
                                                       "batch engine")
     p.add_argument("--start-times", type=_numbers, metavar="T1,T2,...",
