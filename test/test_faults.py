@@ -645,6 +645,71 @@ def test_eps_sim_faults_writes_one_page_of_the_table_the_criterion_the_verdicts_
     assert safe is not None and row.split(" | ")[7] == f"{safe:.3f}", row
 
 
+def analyze_cli(*args) -> subprocess.CompletedProcess:
+    return run_python_m("eps_sim.cli", "analyze", *args, timeout=300)
+
+
+def test_analyze_finds_each_fault_of_a_run_and_against_the_fault_free_run_gives_the_figures_of_eps_sim_faults(
+        tmp_path):
+    """eps-sim analyze of a faulted run: when each fault acted (a timed one with its end, a conditional one
+    at the step its condition held, one whose condition never held) and the torque step the driver felt
+    against the torque before it (by hand); with --fault-free the figures and class of eps-sim faults,
+    equal; --fault-free for a run without faults is one line."""
+    import json
+    faults = [{"type": "assist_loss", "start": {"time": 2.0}, "duration": 1.0},
+              {"type": "assist_limit", "start": {"when": "vehicle.a_y", "above": 50.0}, "fraction": 0.5}]
+    path = with_faults(tmp_path, faults)
+    assert faults_cli(path, "--out", tmp_path / "faults").returncode == 0
+    expected = json.loads((tmp_path / "faults" / "faults.json").read_text())["faults"]
+    for name, scenario in (("faulted", path), ("free", tmp_path / "faults" / "scenarios" / "fault_free.yaml")):
+        assert run_python_m("eps_sim.cli", "batch", scenario, "--out", tmp_path / name).returncode == 0
+    faulted, free = tmp_path / "faulted" / "trajectory.npz", tmp_path / "free" / "trajectory.npz"
+    alone = analyze_cli(faulted, "--out", tmp_path / "alone")
+    assert alone.returncode == 0, alone.stderr
+    assert "faults: 0 assist_loss from 2 s to 3 s: handwheel torque step 3.3" in alone.stdout, alone.stdout
+    assert "faults: 1 assist_limit: not started" in alone.stdout
+    found = json.loads((tmp_path / "alone" / "metrics.json").read_text())["metrics"]["faults"]["faults"]
+    assert [(f["start_s"], f["end_s"], f["started"]) for f in found] == [(2.0, 3.0, True), (None, None, False)]
+    torque = run(path)["plant.handwheel_torque"]
+    assert found[0]["handwheel_torque_step_Nm"] == pytest.approx(np.max(np.abs(torque[2000:4001] - torque[1999])),
+                                                                 rel=1e-12)
+    assert "faults.png" in json.loads((tmp_path / "alone" / "metrics.json").read_text())["plots"]
+    against = analyze_cli(faulted, "--fault-free", free, "--out", tmp_path / "against")
+    assert against.returncode == 0, against.stderr
+    got = json.loads((tmp_path / "against" / "metrics.json").read_text())["metrics"]["faults"]["faults"][0]
+    want = expected[0]["metrics"]
+    for key in ("handwheel_torque_step_Nm", "handwheel_torque_rate_max_Nm_s", "deviations"):
+        assert got[key] == want[key], key
+    assert got["controllability"]["class"] == expected[0]["controllability"]["class"]
+    assert f"C{got['controllability']['class'][-1]} (lane_margin)" in against.stdout
+    refused = analyze_cli(free, "--fault-free", free, "--out", tmp_path / "refused")
+    assert refused.returncode == 2 and refused.stderr.count("\n") == 1 and "the run has no faults" in refused.stderr
+
+
+@pytest.mark.ros
+def test_analyze_of_a_recorded_faulted_run_reads_the_faults_from_the_bag_as_the_batch_engine_measures_them(tmp_path):
+    """The bags of a faulted and a fault-free eps-sim run: the faults' spans from /eps/faults, and the
+    figures against the fault-free bag equal those eps-sim faults measures in the batch engine."""
+    import json
+    from helpers import isolated_env
+    faults = [{"type": "assist_loss", "start": {"time": 2.0}, "duration": 1.0}]
+    path = with_faults(tmp_path, faults)
+    assert faults_cli(path, "--out", tmp_path / "faults").returncode == 0
+    want = json.loads((tmp_path / "faults" / "faults.json").read_text())["faults"][0]["metrics"]
+    env = isolated_env()
+    for name, scenario in (("faulted", path), ("free", tmp_path / "faults" / "scenarios" / "fault_free.yaml")):
+        proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "-q", "run", str(scenario), "--out",
+                               str(tmp_path / name)], capture_output=True, text=True, env=env, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+    proc = analyze_cli(tmp_path / "faulted" / "bag", "--fault-free", tmp_path / "free" / "bag", "--out",
+                       tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads((tmp_path / "out" / "metrics.json").read_text())["metrics"]["faults"]["faults"][0]
+    assert (got["from"], got["start_s"], got["end_s"]) == ("bag", 2.0, 3.0)
+    for key in ("handwheel_torque_step_Nm", "handwheel_torque_rate_max_Nm_s", "deviations"):
+        assert got[key] == want[key], key
+
+
 def test_eps_sim_faults_refuses_a_scenario_without_faults_and_a_bad_out(tmp_path):
     plain = with_faults(tmp_path, None)
     proc = faults_cli(plain, "--out", tmp_path / "out")

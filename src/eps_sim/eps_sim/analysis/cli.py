@@ -22,6 +22,25 @@ def _summary(doc: dict) -> str:
     lines = [f"{doc['scenario']}: {doc['manoeuvre']} ({doc['standard']}), {doc['steps']} steps of "
              f"{doc['dt_s'] * 1e3:g} ms"]
     for family, values in doc["metrics"].items():
+        if family == "faults":
+            for f in values["faults"]:
+                name = f"{f['fault']} {f['type'] or 'fault'}"
+                if not f["started"]:
+                    lines.append(f"  faults: {name}: not started")
+                    continue
+                line = (f"  faults: {name} from {f['start_s']:g} s" + ("" if f["end_s"] is None else
+                        f" to {f['end_s']:g} s") + f": handwheel torque step {f['handwheel_torque_step_Nm']:.3f} N*m "
+                        f"(rate up to {f['handwheel_torque_rate_max_Nm_s']:.1f} N*m/s) against "
+                        f"{f['handwheel_torque_step_against']}")
+                if "deviations" in f:
+                    last = f["deviations"][-1]
+                    line += (f"; within {last['window_s']:g} s: yaw rate {last['yaw_rate_deg_s']:.3f} deg/s, "
+                             f"lateral position {last['lateral_position_m']:.3f} m off it; "
+                             f"{f['controllability']['class']} ({f['controllability']['criterion']})")
+                if f.get("time_to_safe_state_s") is not None:
+                    line += f"; safe state {f['time_to_safe_state_s'] * 1000:.0f} ms after the start"
+                lines.append(line)
+            continue
         if family == "steering_limits":
             lines.append(f"  {family}: " + ("PASS" if values["passed"] else "FAIL") + "; " + "; ".join(
                 (f"{k} {v['value']:.3g} {v['unit']} (limit {v['limit']:g}, {v['source']}): "
@@ -44,7 +63,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from .metrics import analyze
     try:
         doc = analyze(args.run, args.out, manoeuvre=args.manoeuvre, scenario=args.scenario,
-                      make_plots=not args.no_plots, steering_limits=args.steering_limits)
+                      make_plots=not args.no_plots, steering_limits=args.steering_limits,
+                      fault_free=args.fault_free, controllability=args.controllability)
     except (AnalysisError, BagError, ParameterError) as exc:
         message = " ".join(str(exc).split())
         print(f"eps-sim analyze: error: {message}", file=sys.stderr)
@@ -75,6 +95,12 @@ def add_analyze_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--steering-limits", action="store_true",
                    help="also the verdicts of the limits on automated steering: lateral acceleration, jerk, "
                         "override effort (ISO 11270, UN R79)")
+    p.add_argument("--fault-free", metavar="RUN", default=None,
+                   help="the same scenario's run without its faults (bag or trajectory.npz): each fault's "
+                        "deviations from it and its controllability class, as eps-sim faults")
+    p.add_argument("--controllability", metavar="FILE", default=None,
+                   help="with --fault-free: the criterion of the classes (default: "
+                        "config/controllability/lane_margin.yaml)")
     p.set_defaults(func=cmd_analyze)
     return p
 

@@ -62,21 +62,8 @@ def reaction(free: dict[str, np.ndarray], faulted: dict[str, np.ndarray], time: 
     def window(seconds: float) -> slice:
         return slice(first, min(len(time), first + int(round(seconds / dt)) + 1))
 
-    feel = window(FEEL_WINDOW_S)
-    torque, torque_free = faulted["plant.handwheel_torque"], free["plant.handwheel_torque"]
-    rate = np.abs(np.diff(torque[max(first - 1, 0):feel.stop])) / dt
-    out: dict[str, Any] = {
-        "start_s": start,
-        "handwheel_torque_step_Nm": float(np.max(np.abs(torque[feel] - torque_free[feel]))),
-        "handwheel_torque_rate_max_Nm_s": float(np.max(rate)) if rate.size else 0.0,
-        "handwheel_torque_before_Nm": float(torque[max(first - 1, 0)]),
-        "handwheel_torque_end_of_window_Nm": float(torque[feel.stop - 1]),
-        "deviations": [],
-    }
-    state = faulted.get(SUPERVISION_STATE)
-    if state is not None:     # the controller's supervision: when it reached its safe state
-        safe = np.flatnonzero(state[first:] == SAFE_STATE)
-        out["time_to_safe_state_s"] = round(float(time[first + safe[0]] - start), 9) if safe.size else None
+    out = driver_feel(faulted, time, start, free["plant.handwheel_torque"])
+    out["deviations"] = []
     for seconds in WINDOWS_S:
         w = window(seconds)
         out["deviations"].append({
@@ -85,6 +72,113 @@ def reaction(free: dict[str, np.ndarray], faulted: dict[str, np.ndarray], time: 
             "lateral_position_m": float(np.max(np.abs(faulted["vehicle.y"][w] - free["vehicle.y"][w]))),
         })
     return out
+
+
+def driver_feel(faulted: dict[str, np.ndarray], time: np.ndarray, start: float,
+                torque_free: Optional[np.ndarray] = None) -> dict[str, Any]:
+    """What the driver feels from ``start`` on (module docstring): the handwheel-torque step, max |T_h -
+    T_h,free| over the 2 s window (without a fault-free run: against the torque of the sample before the
+    start, held), the largest |dT_h/dt|, the torque before and at the window's end; with supervision the
+    time to its safe state."""
+    first = int(np.argmax(time >= start - 1e-12))
+    dt = float(time[1] - time[0])
+    stop = min(len(time), first + int(round(FEEL_WINDOW_S / dt)) + 1)
+    torque = faulted["plant.handwheel_torque"]
+    before = float(torque[max(first - 1, 0)])
+    reference = before if torque_free is None else torque_free[first:stop]
+    rate = np.abs(np.diff(torque[max(first - 1, 0):stop])) / dt
+    out: dict[str, Any] = {
+        "start_s": start,
+        "handwheel_torque_step_Nm": float(np.max(np.abs(torque[first:stop] - reference))),
+        "handwheel_torque_rate_max_Nm_s": float(np.max(rate)) if rate.size else 0.0,
+        "handwheel_torque_before_Nm": before,
+        "handwheel_torque_end_of_window_Nm": float(torque[stop - 1]),
+    }
+    state = faulted.get(SUPERVISION_STATE)
+    if state is not None:     # the controller's supervision: when it reached its safe state
+        safe = np.flatnonzero(state[first:] == SAFE_STATE)
+        out["time_to_safe_state_s"] = round(float(time[first + safe[0]] - start), 9) if safe.size else None
+    return out
+
+
+#: The recorded bit masks of the active faults (bit i: the scenario's faults[i]), by the part that owns them.
+MASKS = ("plant.active_faults", "vehicle.active_faults")
+
+
+def recorded_faults(run: Any) -> list[dict[str, Any]]:
+    """The faults of a recorded run (eps_sim.analysis.signals.RunSignals) and when each acted: ``[{fault,
+    type, start_s, end_s}]``, end None: to the run's end; start None: it never did. From the bag's masks
+    (/eps/faults, /vehicle/faults: bit i active in step k means faults[i] acted over [t_k-1, t_k]) where
+    the run has them, else from the fault definitions of the scenario it carries (a trajectory.npz)."""
+    definitions = (run.scenario or {}).get("faults") or []
+    masks = [run.signals[name] for name in MASKS if name in run.signals]
+    time = run.time
+    if masks:
+        bits = np.bitwise_or.reduce([m.astype(np.int64) for m in masks])
+        found = []
+        for i in range(max(len(definitions), int(bits.max()).bit_length())):
+            steps = np.flatnonzero((bits >> i) & 1)
+            kind = definitions[i].get("type") if i < len(definitions) and isinstance(definitions[i], dict) else None
+            if steps.size == 0:
+                found.append({"fault": i, "type": kind, "start_s": None, "end_s": None, "from": "bag"})
+                continue
+            first, last = int(steps[0]), int(steps[-1])
+            found.append({"fault": i, "type": kind, "start_s": float(time[max(first - 1, 0)]),
+                          "end_s": None if last == len(time) - 1 else float(time[last]), "from": "bag"})
+        return found
+    if not definitions:
+        return []
+    from ..faults import load_faults
+    from ..params.errors import ParameterError
+    try:          # (the analysis needs when, not whether the run's controller allows it: any motor mode)
+        faults = load_faults(definitions, Path(run.scenario_path or run.source), float(time[-1]) + run.dt, "current")
+    except ParameterError as exc:
+        from .errors import AnalysisError
+        raise AnalysisError(f"the run's faults: {exc}") from None
+    found = []
+    for i, fault in enumerate(faults):
+        start = started_at(fault, time, run.signals) if fault.condition is None or \
+            fault.condition.signal in run.signals else None
+        end = None if start is None or math.isinf(fault.duration) or start + fault.duration >= time[-1] \
+            else start + fault.duration
+        found.append({"fault": i, "type": fault.type, "start_s": start, "end_s": end, "from": "scenario"})
+    return found
+
+
+def fault_metrics(run: Any, reference: Any = None, criterion_file: Optional[Path] = None) -> dict[str, Any]:
+    """``eps-sim analyze``'s family ``faults``: each fault of the recorded ``run`` (:func:`recorded_faults`),
+    what the driver feels from its start (:func:`driver_feel`) and, given the ``reference`` (the fault-free
+    run of the same scenario, on the same time base), the figures of ``eps-sim faults`` (:func:`reaction`)
+    with the controllability class (``criterion_file``, default lane_margin)."""
+    from .. import paths
+    from .controllability import classify, load_criterion
+    from .errors import AnalysisError
+    if reference is not None:
+        if len(reference.time) != len(run.time) or abs(reference.dt - run.dt) > 1e-12:
+            raise AnalysisError(f"{reference.source}: the fault-free run has {len(reference.time) - 1} steps of "
+                                f"{reference.dt * 1e3:g} ms, the run {len(run.time) - 1} of {run.dt * 1e3:g} ms: "
+                                f"not the same scenario")
+        missing = [name for name in NEEDED if name not in reference or name not in run]
+        if missing:
+            raise AnalysisError(f"the fault-free run or the run lacks {missing[0]} (the fault reaction needs "
+                                f"{', '.join(NEEDED)})")
+    criterion_file = Path(criterion_file) if criterion_file is not None else \
+        paths.config_dir() / "controllability" / "lane_margin.yaml"
+    criterion = load_criterion(criterion_file) if reference is not None else None
+    results = []
+    for entry in recorded_faults(run):
+        start = entry["start_s"]
+        if start is None:
+            results.append({**entry, "started": False})
+            continue
+        if reference is None:
+            results.append({**entry, "started": True, **driver_feel(run.signals, run.time, start),
+                            "handwheel_torque_step_against": "the torque before the start"})
+            continue
+        metrics = reaction(reference.signals, run.signals, run.time, start)
+        results.append({**entry, "started": True, **metrics, "handwheel_torque_step_against": "the fault-free run",
+                        "controllability": classify(metrics, criterion, str(criterion_file))})
+    return {"faults": results, "fault_free_run": None if reference is None else reference.source}
 
 
 def fault_entry_variants(path: Path) -> tuple[Any, list[dict[str, Any]]]:
@@ -400,6 +494,37 @@ def _plot(time: np.ndarray, free: dict, faulted: dict, fault: Any, start: float,
     axes[-1].set_xlabel("time [s]")
     ends = "permanent" if math.isinf(fault.duration) else f"until {start + fault.duration:g} s"
     fig.suptitle(f"{fault.type} from {start:g} s ({ends}) against the fault-free run", fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
+
+
+def plot_faults(run: Any, faults: list[dict[str, Any]], reference: Any, path: Path) -> str:
+    """``faults.png`` of ``eps-sim analyze``: handwheel torque, yaw rate and lateral position of the run
+    (over the fault-free one, if given), each fault's span shaded and named."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = [(name, label, scale) for name, label, scale in (
+        ("plant.handwheel_torque", "handwheel torque [N·m]", 1.0), ("vehicle.r", "yaw rate [deg/s]", 180.0 / math.pi),
+        ("vehicle.y", "lateral position [m]", 1.0)) if name in run]
+    fig, axes = plt.subplots(max(len(rows), 1), 1, figsize=(7.5, 2.2 * max(len(rows), 1) + 0.8), sharex=True,
+                             constrained_layout=True, squeeze=False)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, (name, label, scale) in zip(axes[:, 0], rows):
+        if reference is not None and name in reference:
+            ax.plot(reference.time, reference[name] * scale, color="0.55", label="fault-free")
+        ax.plot(run.time, run[name] * scale, color="tab:red", label="run")
+        for n, fault in enumerate(f for f in faults if f["start_s"] is not None):
+            end = run.time[-1] if fault["end_s"] is None else fault["end_s"]
+            ax.axvspan(fault["start_s"], end, color=colours[n % len(colours)], alpha=0.15,
+                       label=f"{fault['fault']}: {fault['type'] or 'fault'}")
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc="best")
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(f"{run.name}: the faults" + (" against the fault-free run" if reference is not None else ""),
+                 fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path.name

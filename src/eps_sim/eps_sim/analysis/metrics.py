@@ -21,6 +21,7 @@ from . import plots
 from ._numeric import window
 from .eps import eps_metrics
 from .errors import AnalysisError
+from .fault_reaction import fault_metrics, plot_faults
 from .frequency import FrequencyResponse, frequency_response_metrics
 from .lane_change import lane_change_metrics
 from .manoeuvre import ManoeuvreInfo, manoeuvre_info
@@ -70,11 +71,16 @@ def compute_metrics(run: RunSignals, info: ManoeuvreInfo) -> tuple[dict[str, Any
 
 
 def analyze(path: str | Path, out: Optional[str | Path] = None, *, manoeuvre: Optional[str] = None,
-            scenario: Optional[str | Path] = None, make_plots: bool = True, steering_limits: bool = False
+            scenario: Optional[str | Path] = None, make_plots: bool = True, steering_limits: bool = False,
+            fault_free: Optional[str | Path] = None, controllability: Optional[str | Path] = None
             ) -> dict[str, Any]:
     """Analyse the run at ``path``; with ``out``, write ``metrics.json`` and the PNGs there.
     ``steering_limits``: also the verdicts of :mod:`.steering_limits` (ISO 11270, UN R79), family
-    ``steering_limits``.
+    ``steering_limits``. A run with faults (eps_sim.faults: the bag's /eps/faults and /vehicle/faults,
+    or the scenario's ``faults:``) gets the family ``faults`` (:func:`.fault_reaction.fault_metrics`):
+    when each acted and what the driver felt; with ``fault_free`` (the same scenario's run without
+    them) the figures of ``eps-sim faults`` too, deviations and controllability class (criterion file
+    ``controllability``).
 
     Returns the metrics document: source, scenario, manoeuvre, standard, time base, and
     ``metrics`` = {family: {...}} (keys carry their units). Raises AnalysisError / BagError.
@@ -88,14 +94,24 @@ def analyze(path: str | Path, out: Optional[str | Path] = None, *, manoeuvre: Op
         metrics, responses = compute_metrics(run, info)
         if steering_limits:
             metrics["steering_limits"] = steering_limit_metrics(run)
+        reference = None
+        if fault_free is not None:
+            reference = load_signals(fault_free)
+        faults = fault_metrics(run, reference, Path(controllability) if controllability is not None else None)
+        if faults["faults"]:
+            metrics["faults"] = faults
+        elif reference is not None:
+            raise AnalysisError(f"{run.source}: --fault-free given, but the run has no faults (no /eps/faults "
+                                f"or /vehicle/faults, no faults: in its scenario)")
         shown.update(1)
         if out is not None and make_plots:
             shown.set_postfix_str("plots", refresh=True)
-        return _write(run, info, metrics, responses, out, make_plots, lambda: shown.update(1))
+        return _write(run, info, metrics, responses, out, make_plots, lambda: shown.update(1), reference)
 
 
 def _write(run: RunSignals, info: ManoeuvreInfo, metrics: dict[str, Any], responses: dict[str, FrequencyResponse],
-           out: Optional[str | Path], make_plots: bool, plotted: Callable[[], Any]) -> dict[str, Any]:
+           out: Optional[str | Path], make_plots: bool, plotted: Callable[[], Any],
+           reference: Optional[RunSignals] = None) -> dict[str, Any]:
     """analyze's document, and with ``out`` its files (``plotted`` is called when the plots are done)."""
     doc: dict[str, Any] = {
         "source": run.source, "source_kind": run.kind, "scenario": run.name, "scenario_file": run.scenario_path,
@@ -112,6 +128,8 @@ def _write(run: RunSignals, info: ManoeuvreInfo, metrics: dict[str, Any], respon
             raise AnalysisError(f"{out}: cannot create the output directory ({exc.strerror or exc})") from None
         if make_plots:
             doc["plots"] = [p.name for p in write_plots(run, info, metrics, responses, out)]
+            if "faults" in metrics:
+                doc["plots"].append(plot_faults(run, metrics["faults"]["faults"], reference, out / "faults.png"))
             plotted()
         (out / "metrics.json").write_text(json.dumps(to_json(doc), indent=2, allow_nan=False))
     return to_json(doc)
