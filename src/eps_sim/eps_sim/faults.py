@@ -558,6 +558,7 @@ class PlantFaults:
         self._drops = tuple((self._draws[i], f.params.probability) for i, f in active if f.type == "command_drop")
         self._stages = tuple(self._power_stage(i, f) for i, f in active if f.type in POWER_STAGE_FAULTS)
         self.passthrough = self._history is None and not self._drops and not self._stages
+        self.command = self._composed_command()
         for key in [key for key in self._held if key[0] not in dict(active)]:
             del self._held[key]                    # a stuck fault that ended: stuck anew if it comes again
         for i in [i for i in self._thermal_models if i not in dict(active)]:
@@ -577,21 +578,30 @@ class PlantFaults:
     def command(self, k: int, received: float, current: float) -> float:
         """The command the plant's step k uses, the bus's received one being ``received`` (the plant
         calls it unless :attr:`passthrough`); ``current``: the motor current of step k - 1 (what a
-        thermal derating heats by)."""
-        history = self._history
-        if history is not None:
-            history.append(received)
-        value = received
-        if self._delay is not None:
-            value = history[-1 - self._delay]
-        for draws, probability in self._drops:
-            values = draws.values
-            if (values[k - 1] if k <= len(values) else draws(k)) < probability:
-                value = self.delivered           # the frame is lost: the power stage keeps the last one
-        self.delivered = value
-        for stage in self._stages:
-            value = stage(value, k, current)
-        return value
+        thermal derating heats by). (:meth:`enter` replaces it by the same steps composed for the faults
+        active from then on: :meth:`_composed_command`.)"""
+        return self._composed_command()(k, received, current)
+
+    def _composed_command(self) -> Callable[[int, float, float], float]:
+        """:meth:`command` for the faults active from the last :meth:`enter`, as one closure: the bus's
+        history kept (a delay fault in the section), the delayed command taken, each lost frame (its
+        draw below its probability) keeping the last delivered command, then the power stage's
+        transforms in order. Only the steps of the active faults are in it."""
+        history, delay, stages, faults = self._history, self._delay, self._stages, self
+        drops = tuple((draws.values, draws, probability) for draws, probability in self._drops)
+
+        def command(k: int, received: float, current: float) -> float:
+            if history is not None:
+                history.append(received)
+            value = received if delay is None else history[-1 - delay]
+            for values, draws, probability in drops:
+                if (values[k - 1] if k <= len(values) else draws(k)) < probability:
+                    value = faults.delivered           # the frame is lost: the power stage keeps the last one
+            faults.delivered = value
+            for stage in stages:
+                value = stage(value, k, current)
+            return value
+        return command
 
     def _power_stage(self, i: int, fault: Fault):
         """The power-stage transform ``(value, k, current) -> value`` of the i-th fault (module docstring,
