@@ -148,6 +148,11 @@ def test_an_interrupted_sweep_resumes_with_what_is_missing(tmp_path):
      "sampling.n: must be an integer >= 1 (got 0)"),
     ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 2}\nmetric: all\n",
      "metric: unknown key"),
+    # a misspelt metric would be a column of NaN: refused, against the base scenario's own metrics
+    ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 2}\n"
+     "metrics: [eps.motor_current_max_abs_A, step_steer.yaw_rate_response_time_s]\n",
+     "metrics: 'step_steer.yaw_rate_response_time_s' is no metric of step_steer.yaml; did you mean "
+     "step_steer.yaw_rate.response_time_s?"),
     # more variants than a spec may hold (their values live in memory): refused before any is drawn
     ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 1000000000000000000000000000000}\n",
      "sampling.n: 1000000000000000000000000000000 variants is more than a spec may have (10000000); split the study"),
@@ -162,6 +167,16 @@ def test_a_bad_spec_is_one_line_naming_file_key_and_reason(tmp_path, body, line)
     assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"eps-sim sweep: error: {spec}: ")
     assert line in done.stderr, done.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_a_list_of_metrics_keeps_those_columns_only(tmp_path):
+    spec = write_spec(tmp_path, LHS + "metrics: [step_steer.yaw_rate.response_time_s, eps.motor_current_max_abs_A]\n")
+    done = sweep(spec, "--out", tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    rows = list(csv.DictReader(open(tmp_path / "out" / "results.csv", encoding="utf-8")))
+    assert list(rows[0]) == ["variant", "vehicle.steering.torsion_bar_stiffness", "driver.speed.value", "status",
+                             "eps.motor_current_max_abs_A", "step_steer.yaw_rate.response_time_s"]
+    assert all(r["status"] == "ok" and 0.05 < float(r["step_steer.yaw_rate.response_time_s"]) < 0.5 for r in rows)
 
 
 def test_exporting_a_variant_the_sweep_does_not_have_is_one_line(tmp_path):

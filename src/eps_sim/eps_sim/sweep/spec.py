@@ -8,7 +8,7 @@
       vehicle.steering.torsion_bar_stiffness: {low: 80.0, high: 200.0}      # a range (random, lhs; grid: `steps` points)
       driver.speed.value: {values: [15.0, 22.2, 30.0]}                     # explicit values (grid only)
     sampling: {method: lhs, n: 1000, seed: 1}  # grid | random | lhs (scipy.stats.qmc.LatinHypercube)
-    metrics: all                              # or a list of metric names, e.g. step_steer.yaw_rate_response_time_s
+    metrics: all                              # or a list of metric names, e.g. step_steer.yaw_rate.response_time_s
 
 Variants are numbered 0..N-1 in the order the sampling gives them; the same spec gives the same
 variants (the seed), so a variant id names one scenario for good (``eps-sim sweep --export``).
@@ -192,3 +192,45 @@ def check_spec(spec: SweepSpec) -> None:
             hint = f"; did you mean {near[0]}?" if near else ""
             raise ParameterError(spec.path, f"parameters.{p.name}",
                                  f"not a quantity of {spec.scenario.name}{hint}")
+    if spec.metrics is not None:
+        _check_metric_names(spec)
+
+
+def _check_metric_names(spec: SweepSpec) -> None:
+    """Each metric the spec keeps is one the analysis gives for the base scenario (run once, as a
+    variant with no change): a misspelt name would be a column of NaN. A name under a metric the base
+    leaves empty (null: e.g. no cone down in a lane change) is accepted: a variant may give it."""
+    import difflib
+    import tempfile
+
+    from ..analysis.errors import AnalysisError
+    from ..analysis.manoeuvre import manoeuvre_info
+    from ..analysis.metrics import compute_metrics
+    from ..analysis.signals import from_trajectory
+    from ..batch.engine import BatchEngine, Diverged
+    from ..scenario import load_scenario
+    from .run import base_scenario, flatten
+    with tempfile.TemporaryDirectory(prefix="eps_sim_sweep_") as tmp:
+        scenario = load_scenario(base_scenario(spec, Path(tmp)))
+        try:
+            run = from_trajectory(BatchEngine(scenario).run(), scenario=scenario)
+            nested = compute_metrics(run, manoeuvre_info(run))[0]
+        except (Diverged, AnalysisError):   # the base itself fails: its variants' rows say why
+            return
+    known = flatten(nested)
+
+    def empty(metrics: dict, prefix: str = "") -> list[str]:
+        found = []
+        for key, value in metrics.items():
+            if value is None:
+                found.append(f"{prefix}{key}.")
+            elif isinstance(value, dict):
+                found += empty(value, f"{prefix}{key}.")
+        return found
+    optional = empty(nested)
+    for name in spec.metrics:
+        if name not in known and not any(name.startswith(prefix) for prefix in optional):
+            near = difflib.get_close_matches(name, list(known), n=1)
+            hint = f"; did you mean {near[0]}?" if near else ""
+            raise ParameterError(spec.path, "metrics", f"{name!r} is no metric of {spec.scenario.name}{hint} "
+                                                       f"(its metrics: those of results.csv with metrics: all)")
