@@ -686,6 +686,27 @@ def test_analyze_finds_each_fault_of_a_run_and_against_the_fault_free_run_gives_
     assert refused.returncode == 2 and refused.stderr.count("\n") == 1 and "the run has no faults" in refused.stderr
 
 
+def test_the_spans_of_a_recordings_faults_are_read_from_its_masks_bit_by_bit():
+    """Bit i of /eps/faults or /vehicle/faults set in step k: faults[i] acted over [t_k-1, t_k]. A plant fault
+    from step 101 to 200 and a vehicle fault from step 151 to the end, in a recording without the
+    handwheel torque: the spans, and no torque figures (not a KeyError)."""
+    from eps_sim.analysis.fault_reaction import fault_metrics
+    from eps_sim.analysis.signals import RunSignals
+    time = np.arange(301) * 1e-3
+    plant, vehicle = np.zeros(301), np.zeros(301)
+    plant[101:201] = 1.0                       # bit 0
+    vehicle[151:] = 2.0                        # bit 1
+    run = RunSignals(source="recording", kind="bag", time=time, dt=1e-3,
+                     signals={"plant.active_faults": plant, "vehicle.active_faults": vehicle},
+                     scenario={"faults": [{"type": "assist_loss"}, {"type": "cornering_stiffness_drop"},
+                                          {"type": "assist_limit"}]})
+    found = fault_metrics(run)["faults"]
+    assert [(f["fault"], f["type"], f["start_s"], f["end_s"], f["started"]) for f in found] == [
+        (0, "assist_loss", 0.1, 0.2, True), (1, "cornering_stiffness_drop", 0.15, None, True),
+        (2, "assist_limit", None, None, False)]
+    assert "handwheel_torque_step_Nm" not in found[0] and found[0]["handwheel_torque_step_against"] is None
+
+
 @pytest.mark.ros
 def test_analyze_of_a_recorded_faulted_run_reads_the_faults_from_the_bag_as_the_batch_engine_measures_them(tmp_path):
     """The bags of a faulted and a fault-free eps-sim run: the faults' spans from /eps/faults, and the

@@ -28,10 +28,12 @@ def _summary(doc: dict) -> str:
                 if not f["started"]:
                     lines.append(f"  faults: {name}: not started")
                     continue
-                line = (f"  faults: {name} from {f['start_s']:g} s" + ("" if f["end_s"] is None else
-                        f" to {f['end_s']:g} s") + f": handwheel torque step {f['handwheel_torque_step_Nm']:.3f} N*m "
-                        f"(rate up to {f['handwheel_torque_rate_max_Nm_s']:.1f} N*m/s) against "
-                        f"{f['handwheel_torque_step_against']}")
+                line = f"  faults: {name} from {f['start_s']:g} s" + ("" if f["end_s"] is None else
+                                                                      f" to {f['end_s']:g} s")
+                if "handwheel_torque_step_Nm" in f:      # (a recording without the handwheel torque: the span only)
+                    line += (f": handwheel torque step {f['handwheel_torque_step_Nm']:.3f} N*m (rate up to "
+                             f"{f['handwheel_torque_rate_max_Nm_s']:.1f} N*m/s) against "
+                             f"{f['handwheel_torque_step_against']}")
                 if "deviations" in f:
                     last = f["deviations"][-1]
                     line += (f"; within {last['window_s']:g} s: yaw rate {last['yaw_rate_deg_s']:.3f} deg/s, "

@@ -101,6 +101,12 @@ def driver_feel(faulted: dict[str, np.ndarray], time: np.ndarray, start: float,
     return out
 
 
+def default_criterion_file() -> Path:
+    """The controllability criterion used when none is given: config/controllability/lane_margin.yaml."""
+    from .. import paths
+    return paths.config_dir() / "controllability" / "lane_margin.yaml"
+
+
 #: The recorded bit masks of the active faults (bit i: the scenario's faults[i]), by the part that owns them.
 MASKS = ("plant.active_faults", "vehicle.active_faults")
 
@@ -150,7 +156,6 @@ def fault_metrics(run: Any, reference: Any = None, criterion_file: Optional[Path
     what the driver feels from its start (:func:`driver_feel`) and, given the ``reference`` (the fault-free
     run of the same scenario, on the same time base), the figures of ``eps-sim faults`` (:func:`reaction`)
     with the controllability class (``criterion_file``, default lane_margin)."""
-    from .. import paths
     from .controllability import classify, load_criterion
     from .errors import AnalysisError
     if reference is not None:
@@ -162,8 +167,7 @@ def fault_metrics(run: Any, reference: Any = None, criterion_file: Optional[Path
         if missing:
             raise AnalysisError(f"the fault-free run or the run lacks {missing[0]} (the fault reaction needs "
                                 f"{', '.join(NEEDED)})")
-    criterion_file = Path(criterion_file) if criterion_file is not None else \
-        paths.config_dir() / "controllability" / "lane_margin.yaml"
+    criterion_file = Path(criterion_file) if criterion_file is not None else default_criterion_file()
     criterion = load_criterion(criterion_file) if reference is not None else None
     results = []
     for entry in recorded_faults(run):
@@ -172,8 +176,9 @@ def fault_metrics(run: Any, reference: Any = None, criterion_file: Optional[Path
             results.append({**entry, "started": False})
             continue
         if reference is None:
-            results.append({**entry, "started": True, **driver_feel(run.signals, run.time, start),
-                            "handwheel_torque_step_against": "the torque before the start"})
+            felt = driver_feel(run.signals, run.time, start) if "plant.handwheel_torque" in run else {}
+            results.append({**entry, "started": True, **felt,
+                            "handwheel_torque_step_against": "the torque before the start" if felt else None})
             continue
         metrics = reaction(reference.signals, run.signals, run.time, start)
         results.append({**entry, "started": True, **metrics, "handwheel_torque_step_against": "the fault-free run",
@@ -280,11 +285,9 @@ def run_faults(scenario: Path, out: Path, ros: bool = False, start_times: Option
     (eps_sim.analysis.controllability; default config/controllability/lane_margin.yaml). The batch runs
     go to ``jobs`` worker processes (default: every CPU this process may use; 1: this process) or to the Dask cluster at
     ``scheduler`` (the sweep's workers, eps_sim.sweep.run); the results do not depend on where they ran."""
-    from .. import paths
     from ..scenario import load_scenario
     from .controllability import classify, load_criterion
-    criterion_file = Path(controllability) if controllability is not None else \
-        paths.config_dir() / "controllability" / "lane_margin.yaml"
+    criterion_file = Path(controllability) if controllability is not None else default_criterion_file()
     criterion = load_criterion(criterion_file)
     loaded = load_scenario(scenario)                 # checks the whole file, faults included
     if not loaded.faults:
