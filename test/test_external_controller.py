@@ -50,3 +50,59 @@ def test_external_controller_replaces_the_builtin_one_and_assists(tmp_path, name
     manual = type(scenario)(**{**scenario.__dict__, "controller_path": None})
     torsion_manual = BatchEngine(manual).run()["plant.torsion_bar_torque"]
     assert sig["plant.torsion_bar_torque"][-1] < 0.5 * torsion_manual[-1]
+
+
+#: The example controller, publishing a status stamped as each command (what a controller with its own
+#: supervision would put on /eps/status, in its layout: eps_sim.nodes.topics.STATUS_NAMES).
+WITH_STATUS = """
+import importlib.util, sys
+spec = importlib.util.spec_from_file_location("external_eps_controller", {script!r})
+example = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(example)
+from sensor_msgs.msg import JointState
+
+
+class WithStatus(example.ExternalEpsController):
+    def __init__(self):
+        super().__init__()
+        status = self.create_publisher(JointState, "eps/status", example.QOS)
+        send = self.pub.publish
+
+        def publish(command):
+            send(command)
+            step = (command.header.stamp.sec * example.NS + command.header.stamp.nanosec) // self.dt_ns
+            out = JointState(name={names!r}, position=[0.0, 0.0, 1.0, 25.0 + step])
+            out.header.stamp = command.header.stamp
+            status.publish(out)
+        self.pub.publish = publish
+
+
+example.ExternalEpsController = WithStatus
+example.main(sys.argv)
+"""
+
+
+@pytest.mark.ros
+def test_an_external_controllers_own_status_on_eps_status_is_recorded(tmp_path):
+    """README: an external controller may publish its own status on /eps/status. eps-sim's plan records it
+    as it comes (not acked: the recorder cannot know it will come), so the bag and its analysis have it."""
+    script = tmp_path / "with_status.py"
+    script.write_text(WITH_STATUS.format(script=str(SCRIPT), names=list(topics.STATUS_NAMES)))
+    scenario = load_scenario(DATA / "short_step.yaml")
+    result = run_scenario(scenario, tmp_path / "run", participants=("driver_input", "steering_plant", "vehicle_body"),
+                          extra_nodes=[("external_eps_controller", [sys.executable, str(script)])],
+                          extra_required=[topics.MOTOR_COMMAND], env=isolated_env(), wall_timeout_s=120)
+    assert result.returncode == 0, result.message
+    from eps_sim.analysis.signals import load_signals
+    sig = load_signals(tmp_path / "run" / "bag")
+    n = scenario.timing.steps + 1
+    assert "/eps/status" in sig.topics and "/eps/assist_torque" not in sig.topics
+    temperature = sig["controller.winding_temperature"]
+    # every step's status is in the bag, the values its own; the last one may miss the bag's close (the
+    # recorder does not wait for it)
+    from eps_sim.bag import read_messages
+    steps = [(m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec) // scenario.timing.dt_ns
+             for _, _, m in read_messages(tmp_path / "run" / "bag", [topics.STATUS])]
+    assert steps in (list(range(n)), list(range(n - 1))), steps[-3:]
+    assert np.array_equal(temperature[:-1], 25.0 + np.arange(n - 1)), temperature[-5:]
+    assert np.all(sig["controller.supervision_state"] == 0.0) and np.all(sig["controller.assist_scale"] == 1.0)

@@ -236,6 +236,8 @@ def test_the_recorder_waits_for_eps_status_only_when_the_built_in_controller_pub
     (recorder,) = [p for p in plan.processes if p.name == "recorder"]
     (listed,) = [a for a in recorder.arguments if a.startswith("topics:=")]
     assert "/eps/status" not in listed and "/eps/faults" in listed and "/steering/torque_sensor_2" in listed
+    assert "/eps/assist_torque" not in listed and "/eps/motor_command" in listed     # the rule asks the command only
+    assert "topic_regex:=^(/eps/assist_torque|/eps/status)$" in recorder.arguments   # recorded if they come
     builtin = run_plan(scenario, tmp_path / "out", composition="processes")
     (recorder,) = [p for p in builtin.processes if p.name == "recorder"]
     assert not [a for a in recorder.arguments if a.startswith("topics:=")]        # its default: run_topics

@@ -205,9 +205,13 @@ def run_plan(scenario: Scenario, out: Path, *, participants: Sequence[str] = PAR
         from .recorder.node import ACK_STRIDE    # (its ack is required with a lag: see required_topics)
         rec = [f"out:={out / 'bag'}", "overwrite:=false", own_stats("recorder"), f"ack_stride:={ACK_STRIDE}",
                f"compression:={compression}"]
-        if record_topics is None and "eps_controller" not in participants:   # an external controller instead
-            from .nodes.topics import run_topics
-            record_topics = run_topics(scenario, builtin_controller=False)
+        if "eps_controller" not in participants:      # an external controller instead
+            from .nodes.topics import CONTROLLER_TELEMETRY, run_topics
+            if record_topics is None:
+                record_topics = run_topics(scenario, builtin_controller=False)
+            # its own assist torque and status, if it publishes them, are recorded as they come (not
+            # acked: the recorder cannot know that they will come)
+            rec.append(f"topic_regex:=^({'|'.join(map(re.escape, CONTROLLER_TELEMETRY))})$")
         if record_topics is not None:
             rec.append(f"topics:={yaml_list(record_topics)}")
         builtin.append(("recorder", rec))

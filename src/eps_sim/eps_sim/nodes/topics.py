@@ -176,6 +176,10 @@ LONGITUDINAL_TOPICS: tuple[tuple[str, str, str], ...] = ((LONGITUDINAL_COMMAND, 
 #: Every topic the simulator can publish (the type of each: the recorder, the bag readers, the layouts).
 EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS + STATUS_TOPICS + SECOND_CHANNEL_TOPICS + SPEED_SIGNAL_TOPICS \
     + VEHICLE_FAULT_TOPICS + LONGITUDINAL_TOPICS
+#: The built-in controller's topics besides its command (the assist torque and its components, the
+#: supervision's status): an external controller in its place may publish them, and need not.
+CONTROLLER_TELEMETRY = tuple(t for t, _, publisher in EVERY_TOPIC if publisher == "eps_controller"
+                             and t != MOTOR_COMMAND)
 
 
 def recorded_topics(with_faults: bool, with_status: bool = False, with_second_channel: bool = False,
@@ -193,18 +197,20 @@ def recorded_topics(with_faults: bool, with_status: bool = False, with_second_ch
 
 def run_topics(scenario, builtin_controller: bool = True) -> list[str]:
     """The topics a run of ``scenario`` (eps_sim.scenario.Scenario) has every step: the recorder's default.
-    ``builtin_controller`` False (an external controller in its place): no /eps/status, which only the
-    built-in controller is sure to publish."""
+    ``builtin_controller`` False (an external controller in its place): of the built-in controller's
+    topics only /eps/motor_command, the one the lockstep rule asks of any controller; its telemetry
+    (:data:`CONTROLLER_TELEMETRY`) only the built-in one is sure to publish."""
     from ..control.supervision import checks_two_channels
     from ..driver import make_driver_config
     from ..faults import has_eps_faults, has_speed_signal_faults, has_vehicle_faults
     supervision = scenario.controller_params().supervision
-    return recorded_topics(with_faults=has_eps_faults(scenario.faults),
-                           with_status=builtin_controller and supervision is not None,
-                           with_second_channel=checks_two_channels(supervision),
-                           with_speed_signal=has_speed_signal_faults(scenario.faults),
-                           with_vehicle_faults=has_vehicle_faults(scenario.faults),
-                           with_longitudinal=make_driver_config(scenario.driver, str(scenario.path)).longitudinal
-                           is not None)
+    names = recorded_topics(with_faults=has_eps_faults(scenario.faults),
+                            with_status=supervision is not None,
+                            with_second_channel=checks_two_channels(supervision),
+                            with_speed_signal=has_speed_signal_faults(scenario.faults),
+                            with_vehicle_faults=has_vehicle_faults(scenario.faults),
+                            with_longitudinal=make_driver_config(scenario.driver, str(scenario.path)).longitudinal
+                            is not None)
+    return names if builtin_controller else [t for t in names if t not in CONTROLLER_TELEMETRY]
 
 __all__ = [name for name in dir() if name.isupper()] + ["recorded_topics", "run_topics"]
