@@ -243,3 +243,31 @@ def test_hung_participant_times_out_naming_topic_and_step(tmp_path):
     assert result.returncode == 3, result.message          # lockstep timeout (sim_clock), not just non-zero
     assert "sim_clock" in result.failed
     assert topics.MOTOR_COMMAND in result.message
+
+
+@pytest.mark.parametrize("replaced, required, waited, optional", [
+    ("eps_controller", [topics.MOTOR_COMMAND], [topics.MOTOR_COMMAND], ["/eps/assist_torque", "/eps/status"]),
+    ("vehicle_body", [topics.ODOM, f"{topics.STEERING_AXIS_MOMENT}:lag=1"], [topics.ODOM, topics.STEERING_AXIS_MOMENT],
+     ["/vehicle/imu", "/vehicle/slip", "/vehicle/understeer"]),
+], ids=["external_controller", "own_vehicle_model"])
+def test_a_replaced_nodes_topics_are_waited_for_only_where_required_of_its_stand_in(tmp_path, replaced, required,
+                                                                                    waited, optional):
+    """A user's node in place of a built-in one: the recorder waits (lossless, acked) for the topics sim_clock
+    requires of it, and takes the built-in node's other topics as they come if the stand-in publishes them;
+    waiting for those made a run stall at discovery when the stand-in did not (the built-in controller's
+    /eps/assist_torque)."""
+    import re
+    import yaml
+    from eps_sim.runner import PARTICIPANTS, run_plan
+    scenario = load_scenario(DATA / "short_step.yaml")
+    plan = run_plan(scenario, tmp_path, participants=[p for p in PARTICIPANTS if p != replaced],
+                    extra_required=required, composition="processes")
+    (recorder,) = [p for p in plan.processes if p.name == "recorder"]
+    listed = yaml.safe_load(next(a for a in recorder.arguments if a.startswith("topics:="))[len("topics:="):])
+    regex = next(a for a in recorder.arguments if a.startswith("topic_regex:="))[len("topic_regex:="):]
+    others = [t for t, _, publisher in topics.ALL_TOPICS if publisher != replaced]
+    assert set(listed) == set(others) | set(waited)
+    assert all(re.search(regex, t) for t in optional) and not any(re.search(regex, t) for t in listed)
+    whole = run_plan(scenario, tmp_path, composition="processes")
+    (recorder,) = [p for p in whole.processes if p.name == "recorder"]
+    assert not [a for a in recorder.arguments if a.startswith(("topics:=", "topic_regex:="))]

@@ -232,7 +232,7 @@ def test_the_recorder_waits_for_eps_status_only_when_the_built_in_controller_pub
     scenario = load_scenario(scenario_file(tmp_path, [{"type": "assist_loss", "start": {"time": 2.0}}]))
     assert {"/eps/status", "/eps/faults", "/steering/torque_sensor_2"} <= set(topics.run_topics(scenario))
     plan = run_plan(scenario, tmp_path / "out", participants=("driver_input", "steering_plant", "vehicle_body"),
-                    composition="processes")
+                    extra_required=[topics.MOTOR_COMMAND], composition="processes")     # as the launch file does
     (recorder,) = [p for p in plan.processes if p.name == "recorder"]
     (listed,) = [a for a in recorder.arguments if a.startswith("topics:=")]
     assert "/eps/status" not in listed and "/eps/faults" in listed and "/steering/torque_sensor_2" in listed

@@ -205,13 +205,17 @@ def run_plan(scenario: Scenario, out: Path, *, participants: Sequence[str] = PAR
         from .recorder.node import ACK_STRIDE    # (its ack is required with a lag: see required_topics)
         rec = [f"out:={out / 'bag'}", "overwrite:=false", own_stats("recorder"), f"ack_stride:={ACK_STRIDE}",
                f"compression:={compression}"]
-        if "eps_controller" not in participants:      # an external controller instead
-            from .nodes.topics import CONTROLLER_TELEMETRY, run_topics
+        replaced = [name for name in PARTICIPANTS if name not in participants]    # e.g. an external controller
+        if replaced:
+            from .nodes.topics import optional_topics, run_topics
+            required = {topic.split(":")[0] for topic in extra_required}            # (a ":lag=N" suffix off)
             if record_topics is None:
-                record_topics = run_topics(scenario, builtin_controller=False)
-            # its own assist torque and status, if it publishes them, are recorded as they come (not
-            # acked: the recorder cannot know that they will come)
-            rec.append(f"topic_regex:=^({'|'.join(map(re.escape, CONTROLLER_TELEMETRY))})$")
+                record_topics = run_topics(scenario, replaced, required)
+            # what the stand-ins publish beyond what is required of them (an external controller's own
+            # assist torque and status) is recorded as it comes: not acked, the recorder cannot know it will
+            optional = optional_topics(replaced, required)
+            if optional:
+                rec.append(f"topic_regex:=^({'|'.join(map(re.escape, optional))})$")
         if record_topics is not None:
             rec.append(f"topics:={yaml_list(record_topics)}")
         builtin.append(("recorder", rec))

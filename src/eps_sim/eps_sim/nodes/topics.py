@@ -8,6 +8,8 @@ message that fails one is rejected and counted by the receiving node, never appl
 """
 from __future__ import annotations
 
+from typing import Collection
+
 JOINT_STATE = "sensor_msgs/msg/JointState"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
@@ -176,10 +178,6 @@ LONGITUDINAL_TOPICS: tuple[tuple[str, str, str], ...] = ((LONGITUDINAL_COMMAND, 
 #: Every topic the simulator can publish (the type of each: the recorder, the bag readers, the layouts).
 EVERY_TOPIC = ALL_TOPICS + FAULT_TOPICS + STATUS_TOPICS + SECOND_CHANNEL_TOPICS + SPEED_SIGNAL_TOPICS \
     + VEHICLE_FAULT_TOPICS + LONGITUDINAL_TOPICS
-#: The built-in controller's topics besides its command (the assist torque and its components, the
-#: supervision's status): an external controller in its place may publish them, and need not.
-CONTROLLER_TELEMETRY = tuple(t for t, _, publisher in EVERY_TOPIC if publisher == "eps_controller"
-                             and t != MOTOR_COMMAND)
 
 
 def recorded_topics(with_faults: bool, with_status: bool = False, with_second_channel: bool = False,
@@ -195,11 +193,11 @@ def recorded_topics(with_faults: bool, with_status: bool = False, with_second_ch
     return [t for t, _, _ in table]
 
 
-def run_topics(scenario, builtin_controller: bool = True) -> list[str]:
+def run_topics(scenario, replaced: Collection[str] = (), required: Collection[str] = ()) -> list[str]:
     """The topics a run of ``scenario`` (eps_sim.scenario.Scenario) has every step: the recorder's default.
-    ``builtin_controller`` False (an external controller in its place): of the built-in controller's
-    topics only /eps/motor_command, the one the lockstep rule asks of any controller; its telemetry
-    (:data:`CONTROLLER_TELEMETRY`) only the built-in one is sure to publish."""
+    ``replaced``: built-in nodes a user's node stands in for (an external controller for eps_controller):
+    of their topics only those ``required`` of the stand-in (sim_clock's list, e.g. /eps/motor_command);
+    the others (:func:`optional_topics`) only the built-in node is sure to publish."""
     from ..control.supervision import checks_two_channels
     from ..driver import make_driver_config
     from ..faults import has_eps_faults, has_speed_signal_faults, has_vehicle_faults
@@ -211,6 +209,13 @@ def run_topics(scenario, builtin_controller: bool = True) -> list[str]:
                             with_vehicle_faults=has_vehicle_faults(scenario.faults),
                             with_longitudinal=make_driver_config(scenario.driver, str(scenario.path)).longitudinal
                             is not None)
-    return names if builtin_controller else [t for t in names if t not in CONTROLLER_TELEMETRY]
+    optional = optional_topics(replaced, required)
+    return [t for t in names if t not in optional]
 
-__all__ = [name for name in dir() if name.isupper()] + ["recorded_topics", "run_topics"]
+
+def optional_topics(replaced: Collection[str], required: Collection[str] = ()) -> tuple[str, ...]:
+    """The topics of the built-in nodes ``replaced`` that are not ``required`` of their stand-ins (an
+    external controller's assist torque and status): recorded if they come, not waited for."""
+    return tuple(t for t, _, publisher in EVERY_TOPIC if publisher in replaced and t not in required)
+
+__all__ = [name for name in dir() if name.isupper()] + ["optional_topics", "recorded_topics", "run_topics"]
