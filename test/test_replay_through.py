@@ -5,15 +5,18 @@ from __future__ import annotations
 import filecmp
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
+from rclpy.node import Node
 
 from helpers import isolated_env, start_foreign
 
 from eps_sim.bag import read_messages
 from eps_sim.runner import run_scenario
 from eps_sim.scenario import load_scenario, write_variant
+from eps_sim.testing.harness import isolated_context
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -60,6 +63,14 @@ def test_a_foreign_publisher_of_an_output_fails_the_replay_naming_it(tmp_path):
     assert run_scenario(long_drive, tmp_path / "drive", env=env, wall_timeout_s=120).returncode == 0
     foreign = start_foreign(env, "motor", "nan")
     try:
+        # the leftover is on the graph before the replay starts (a node still starting up is not a leftover):
+        # CI45, at the end of a busy suite, had the whole replay over before it was discovered
+        with isolated_context(int(env["ROS_DOMAIN_ID"])) as ctx:
+            probe = Node("probe", context=ctx)
+            deadline = time.monotonic() + 20.0
+            while probe.count_publishers(OUTPUT) == 0 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert probe.count_publishers(OUTPUT) == 1, "the foreign publisher never appeared on the graph"
         proc = replay(str(tmp_path / "drive" / "bag"), "--through", CONTROLLER, "--outputs", OUTPUT,
                       "--out", str(tmp_path / "a"), env=env)
     finally:
