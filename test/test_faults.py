@@ -684,6 +684,12 @@ def test_analyze_finds_each_fault_of_a_run_and_against_the_fault_free_run_gives_
     assert f"C{got['controllability']['class'][-1]} (lane_margin)" in against.stdout
     refused = analyze_cli(free, "--fault-free", free, "--out", tmp_path / "refused")
     assert refused.returncode == 2 and refused.stderr.count("\n") == 1 and "the run has no faults" in refused.stderr
+    refused = analyze_cli(faulted, "--fault-free", faulted, "--out", tmp_path / "refused")
+    assert refused.returncode == 2 and refused.stderr.count("\n") == 1, refused.stderr
+    assert "not a fault-free run: its fault 0 (assist_loss) acted from 2 s" in refused.stderr
+    refused = analyze_cli(faulted, "--controllability", tmp_path / "faults" / "faults.json", "--out", tmp_path / "refused")
+    assert refused.returncode == 2 and "give --fault-free RUN too" in refused.stderr, refused.stderr
+    assert not (tmp_path / "refused").exists()
 
 
 def test_the_spans_of_a_recordings_faults_are_read_from_its_masks_bit_by_bit():

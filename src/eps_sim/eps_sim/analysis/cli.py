@@ -63,6 +63,10 @@ def _summary(doc: dict) -> str:
 
 def cmd_analyze(args: argparse.Namespace) -> int:
     from .metrics import analyze
+    if args.controllability is not None and args.fault_free is None:
+        print("eps-sim analyze: error: --controllability classes the deviations from the fault-free run: "
+              "give --fault-free RUN too", file=sys.stderr)
+        return 2
     try:
         doc = analyze(args.run, args.out, manoeuvre=args.manoeuvre, scenario=args.scenario,
                       make_plots=not args.no_plots, steering_limits=args.steering_limits,

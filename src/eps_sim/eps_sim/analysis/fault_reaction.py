@@ -167,6 +167,10 @@ def fault_metrics(run: Any, reference: Any = None, criterion_file: Optional[Path
         if missing:
             raise AnalysisError(f"the fault-free run or the run lacks {missing[0]} (the fault reaction needs "
                                 f"{', '.join(NEEDED)})")
+        acted = [f for f in recorded_faults(reference) if f["start_s"] is not None]
+        if acted:
+            raise AnalysisError(f"{reference.source}: not a fault-free run: its fault {acted[0]['fault']} "
+                                f"({acted[0]['type'] or 'fault'}) acted from {acted[0]['start_s']:g} s")
     criterion_file = Path(criterion_file) if criterion_file is not None else default_criterion_file()
     criterion = load_criterion(criterion_file) if reference is not None else None
     results = []
