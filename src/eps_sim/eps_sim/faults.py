@@ -270,20 +270,11 @@ class Condition:
     kind: str
     level: float
 
-    def test(self) -> Callable[[float, float], bool]:
-        """Whether the condition holds, as a function of (v_(k-2), v_(k-1)) with the level bound
-        (v_(k-2) is nan at step 1)."""
-        level = self.level
-        if self.kind == "above":
-            return lambda previous, value: value > level
-        if self.kind == "below":
-            return lambda previous, value: value < level
-        return lambda previous, value: previous < level <= value or previous > level >= value
-
     def watcher(self, read: Callable[[], float], earliest: float) -> Callable[[int], bool]:
-        """:meth:`test` as a step's check, ``holds(k)``: ``read()`` gives v_(k-1) at step k's start (called
-        once a step, from step 1 on: a crossing keeps v_(k-2)); the start may be step k >= ``earliest``.
-        A step's one call: :meth:`FaultSchedule.watch` runs it in every step until the start."""
+        """Step k's check, ``holds(k)``: whether the condition holds on v_(k-1), which ``read()`` gives at
+        step k's start (called exactly once a step, from step 1 on: a crossing keeps v_(k-2), nan at step
+        1), for a step k >= ``earliest``. :meth:`FaultSchedule.watch` runs it in every step until the
+        start, :func:`first_started_step` on a recorded run."""
         level = self.level
         if self.kind == "above":
             return lambda k: read() > level and k >= earliest
@@ -477,15 +468,9 @@ def first_started_step(fault: Fault, values: Sequence[float], dt: float) -> Opti
     ``values`` at steps 0, 1, ... (a recorded run: the same rule as :meth:`FaultSchedule.watch`), or None."""
     condition = fault.condition
     assert condition is not None
-    earliest = _first_step(fault.start, dt)
-    test = condition.test()
-    previous = math.nan
-    for k in range(1, len(values)):
-        value = float(values[k - 1])
-        if k >= earliest and test(previous, value):
-            return k
-        previous = value
-    return None
+    samples = iter(values)
+    holds = condition.watcher(lambda: float(next(samples)), _first_step(fault.start, dt))
+    return next((k for k in range(1, len(values)) if holds(k)), None)
 
 
 class _Draws:
@@ -540,6 +525,10 @@ class PlantFaults:
         self._drops: tuple = ()
         self._stages: tuple = ()
         self._thermal_models: dict[int, WindingTemperature] = {}   # a thermal derating's winding, by fault
+        #: the command the plant's step k uses, ``command(k, received, current)``: the bus's received one
+        #: being ``received`` (the plant calls it unless :attr:`passthrough`), ``current`` the motor current
+        #: of step k - 1 (what a thermal derating heats by); composed anew at each :meth:`enter`
+        self.command = self._composed_command()
 
     @property
     def active_faults(self) -> float:
@@ -575,15 +564,8 @@ class PlantFaults:
         self.steering = steering
         return changed
 
-    def command(self, k: int, received: float, current: float) -> float:
-        """The command the plant's step k uses, the bus's received one being ``received`` (the plant
-        calls it unless :attr:`passthrough`); ``current``: the motor current of step k - 1 (what a
-        thermal derating heats by). (:meth:`enter` replaces it by the same steps composed for the faults
-        active from then on: :meth:`_composed_command`.)"""
-        return self._composed_command()(k, received, current)
-
     def _composed_command(self) -> Callable[[int, float, float], float]:
-        """:meth:`command` for the faults active from the last :meth:`enter`, as one closure: the bus's
+        """:attr:`command` for the faults active from the last :meth:`enter`, as one closure: the bus's
         history kept (a delay fault in the section), the delayed command taken, each lost frame (its
         draw below its probability) keeping the last delivered command, then the power stage's
         transforms in order. Only the steps of the active faults are in it."""

@@ -208,7 +208,8 @@ def run_plan(scenario: Scenario, out: Path, *, participants: Sequence[str] = PAR
         replaced = [name for name in PARTICIPANTS if name not in participants]    # e.g. an external controller
         if replaced:
             from .nodes.topics import optional_topics, run_topics
-            required = {topic.split(":")[0] for topic in extra_required}            # (a ":lag=N" suffix off)
+            from .lockstep.protocol import parse_required
+            required = set(parse_required(extra_required)[0])
             if record_topics is None:
                 record_topics = run_topics(scenario, replaced, required)
             # what the stand-ins publish beyond what is required of them (an external controller's own

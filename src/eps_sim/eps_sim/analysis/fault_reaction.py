@@ -57,21 +57,21 @@ def reaction(free: dict[str, np.ndarray], faulted: dict[str, np.ndarray], time: 
     if not after.any():
         raise ValueError(f"the fault starts at {start:g} s, after the run's last sample ({time[-1]:g} s)")
     first = int(np.argmax(after))
-    dt = float(time[1] - time[0])
-
-    def window(seconds: float) -> slice:
-        return slice(first, min(len(time), first + int(round(seconds / dt)) + 1))
-
     out = driver_feel(faulted, time, start, free["plant.handwheel_torque"])
     out["deviations"] = []
     for seconds in WINDOWS_S:
-        w = window(seconds)
+        w = _window(time, first, seconds)
         out["deviations"].append({
             "window_s": round(float(time[w.stop - 1] - time[first]), 9),
             "yaw_rate_deg_s": math.degrees(float(np.max(np.abs(faulted["vehicle.r"][w] - free["vehicle.r"][w])))),
             "lateral_position_m": float(np.max(np.abs(faulted["vehicle.y"][w] - free["vehicle.y"][w]))),
         })
     return out
+
+
+def _window(time: np.ndarray, first: int, seconds: float) -> slice:
+    """The samples from index ``first`` over ``seconds`` (both ends in), cut at the run's end."""
+    return slice(first, min(len(time), first + int(round(seconds / float(time[1] - time[0]))) + 1))
 
 
 def driver_feel(faulted: dict[str, np.ndarray], time: np.ndarray, start: float,
@@ -82,7 +82,7 @@ def driver_feel(faulted: dict[str, np.ndarray], time: np.ndarray, start: float,
     time to its safe state."""
     first = int(np.argmax(time >= start - 1e-12))
     dt = float(time[1] - time[0])
-    stop = min(len(time), first + int(round(FEEL_WINDOW_S / dt)) + 1)
+    stop = _window(time, first, FEEL_WINDOW_S).stop
     torque = faulted["plant.handwheel_torque"]
     before = float(torque[max(first - 1, 0)])
     reference = before if torque_free is None else torque_free[first:stop]

@@ -153,14 +153,21 @@ class _Recorded(dict):
         return dict.get(self, name, default)
 
 
-def _metrics_of(trajectory: Any, scenario: Any, metrics: Optional[tuple[str, ...]], track: bool = False) -> dict:
+def analysis_of(trajectory: Any, scenario: Any, track: Optional[bool] = None) -> dict[str, Any]:
+    """A variant's metrics as ``eps-sim analyze`` gives them ({family: {...}}), on its trajectory with its
+    scenario's driver and vehicle; ``track`` (not None): through :class:`_Recorded` (see there)."""
     from ..analysis.manoeuvre import manoeuvre_info
     from ..analysis.metrics import compute_metrics
     from ..analysis.signals import from_trajectory
     from ..batch.engine import signal_names
-    run = from_trajectory(trajectory, scenario=scenario)   # the variant's driver and vehicle
-    run.signals = _Recorded(run.signals, frozenset(signal_names()), track)
-    values = flatten(compute_metrics(run, manoeuvre_info(run))[0])
+    run = from_trajectory(trajectory, scenario=scenario)
+    if track is not None:
+        run.signals = _Recorded(run.signals, frozenset(signal_names()), track)
+    return compute_metrics(run, manoeuvre_info(run))[0]
+
+
+def _metrics_of(trajectory: Any, scenario: Any, metrics: Optional[tuple[str, ...]], track: bool = False) -> dict:
+    values = flatten(analysis_of(trajectory, scenario, track))
     if metrics is not None:
         values = {name: values.get(name, math.nan) for name in metrics}
     return values

@@ -204,17 +204,13 @@ def _check_metric_names(spec: SweepSpec) -> None:
     import tempfile
 
     from ..analysis.errors import AnalysisError
-    from ..analysis.manoeuvre import manoeuvre_info
-    from ..analysis.metrics import compute_metrics
-    from ..analysis.signals import from_trajectory
     from ..batch.engine import BatchEngine, Diverged
     from ..scenario import load_scenario
-    from .run import base_scenario, flatten
+    from .run import analysis_of, base_scenario, flatten
     with tempfile.TemporaryDirectory(prefix="eps_sim_sweep_") as tmp:
         scenario = load_scenario(base_scenario(spec, Path(tmp)))
         try:
-            run = from_trajectory(BatchEngine(scenario).run(), scenario=scenario)
-            nested = compute_metrics(run, manoeuvre_info(run))[0]
+            nested = analysis_of(BatchEngine(scenario).run(), scenario)
         except (Diverged, AnalysisError):   # the base itself fails: its variants' rows say why
             return
     known = flatten(nested)

@@ -70,9 +70,9 @@ def isolated_context(domain_id: Optional[int] = None) -> Iterator[rclpy.context.
             lease.release()
 
 
-def destroy_nodes_of(ctx: rclpy.context.Context) -> int:
+def destroy_nodes_of(ctx: rclpy.context.Context) -> None:
     """Destroy every node still alive on ``ctx`` (after its shutdown), closing the LeanLoops still open
-    on it first; returns how many nodes.
+    on it first.
 
     A node outlives its context's shutdown: its DDS participant goes on answering discovery and
     offering its transient-local samples until the node is destroyed or garbage-collected. A test's
@@ -86,14 +86,11 @@ def destroy_nodes_of(ctx: rclpy.context.Context) -> int:
     holders += [owner for d in holders if isinstance(d, dict) for owner in gc.get_referrers(d)]
     for loop in {id(h): h for h in holders if isinstance(h, LeanLoop)}.values():
         loop.close()    # a loop left open holds its nodes' handles in use: they could not be destroyed
-    destroyed = 0
     for node in {id(h): h for h in holders if isinstance(h, Node) and h.context is ctx}.values():
         try:
             node.destroy_node()
-            destroyed += 1
         except Exception:  # noqa: BLE001 - destroyed already, or its handle gone: nothing left to do
             pass
-    return destroyed
 
 
 def stamped(msg: Any, k: int, dt_ns: int) -> Any:
