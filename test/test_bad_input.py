@@ -616,6 +616,8 @@ def test_a_bad_scenario_parameter_names_the_scenario_file_and_key(tmp_path, para
     ("--summary-speed", "nan", "--summary-speed must be a speed > 0 m/s (got nan)"),
     ("--summary-speed", "0", "--summary-speed must be a speed > 0 m/s (got 0.0)"),
     ("--speeds", "1:60:0", "--speeds: n must be >= 1 (got 0)"),
+    ("--speeds", "40:5:4", "--speeds must rise: start < stop (got '40:5:4')"),
+    ("--speeds", "20:20:3", "--speeds must rise: start < stop (got '20:20:3')"),
 ])
 def test_eps_sim_stability_refuses_a_bad_option_value_in_one_line(tmp_path, option, value, line):
     proc = eps_sim("stability", "--scenario", str(paths.resolve(SCENARIO)), "--no-plots", "--speeds", "5:40:4",

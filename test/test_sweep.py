@@ -110,7 +110,9 @@ sampling: {method: grid}
     done = sweep(spec, "--out", tmp_path / "out")
     assert done.returncode == 0, done.stderr
     table = rows(tmp_path / "out" / "results.csv")
-    assert table[0]["status"].startswith("invalid: ") and "torsion_bar_stiffness: must be > 0" in table[0]["status"]
+    assert table[0]["status"].startswith("invalid: the variant's values over ") and \
+        "seed000_luo2020.yaml: vehicle.steering.torsion_bar_stiffness: must be > 0" in table[0]["status"], table[0]
+    assert "ROS parameters" not in table[0]["status"]
     assert table[1]["status"] == "ok" and float(table[1]["step_steer.yaw_rate.steady_state_rad_s"]) > 0
 
 

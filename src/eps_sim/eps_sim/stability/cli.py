@@ -92,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
                                    operating_torque=args.operating_torque, boost_gain=args.boost_gain,
                                    method=args.method, tyre_model=args.tyre_model, subsystem=args.subsystem)
         speeds = parse_range(args.speeds, "--speeds")
+        if any(b <= a for a, b in zip(speeds, speeds[1:])):   # the intervals and crossings read the grid upwards
+            raise StabilityError(f"--speeds must rise: start < stop (got {args.speeds!r})")
         if not (math.isfinite(args.summary_speed) and args.summary_speed > 0.0):
             raise StabilityError(f"--summary-speed must be a speed > 0 m/s (got {args.summary_speed!r})")
         map_values: dict[str, list[float]] = {}
@@ -134,7 +136,7 @@ def add_stability_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
     p.add_argument("--controller", metavar="FILE|none", default=None,
                    help="controller file, or none for manual steering (default: the scenario's, else none)")
     p.add_argument("--dof", choices=DOFS, default=None, help="vehicle model (default: the scenario's, else bicycle)")
-    p.add_argument("--speeds", default="1:60:60", metavar="START:STOP:N", help="speeds in m/s (default %(default)s)")
+    p.add_argument("--speeds", default="1:60:60", metavar="START:STOP:N", help="rising speeds in m/s (default %(default)s)")
     p.add_argument("--subsystem", choices=SUBSYSTEMS, default="coupled",
                    help="coupled: steering and vehicle together; vehicle: the car with its steering locked "
                         "(road-wheel angle 0); steering: the column and EPS without road load, which hands-free "

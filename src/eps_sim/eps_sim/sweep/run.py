@@ -30,6 +30,7 @@ from typing import Any, Optional
 import numpy as np
 
 from .. import __version__
+from ..params import overrides
 from ..params.errors import ParameterError
 from ..models.integrators import one_blas_thread
 from ..procs import usable_cpus
@@ -74,7 +75,12 @@ def run_variant(base: str, overrides: dict[str, float], metrics: Optional[tuple[
 
 
 def _invalid(exc: ParameterError) -> str:
-    return f"invalid: {' '.join(str(exc).split())}"
+    """The row's status: the file, key and reason; a value the spec gave is the variant's, not a ROS
+    parameter (the loaders' name for an override: eps_sim.params.overrides.SOURCE)."""
+    source = exc.file.replace(f"{overrides.SOURCE} over ", "the variant's values over ", 1)
+    if source == overrides.SOURCE:
+        source = "the variant's values"
+    return f"invalid: {' '.join(f'{source}: {exc.key}: {exc.reason}'.split())}"
 
 
 def _failed(exc: Exception) -> str:
