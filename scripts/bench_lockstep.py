@@ -13,12 +13,13 @@ Configurations, each without and with the recorder (lossless, all topics):
   place of eps_controller, with the recorder (a user's controller joining over DDS);
 * the batch engine: the same models and coupling in one process, no ROS.
 
-Per configuration: µs per step and real-time factor of the stepping, the start-up (command to
-step 1) and the whole command's real-time factor (sim seconds / wall seconds, start-up included);
-and, with ``--breakdown``, where each process's share of a step goes: its own Python in
+Per configuration: µs per step and real-time factor of the stepping; and, with ``--breakdown``, where each process's share of a step goes: its own Python in
 ``compute`` (physics, encoding, publishing: its CPU time, from the nodes' statistics), the rest of its user CPU
 (the lean loop, rclpy, Fast DDS), kernel CPU, and the wall time it spent waiting -- from
-/proc/<pid>/stat sampled during the stepping only. A benchmark, not a test: numbers depend on
+/proc/<pid>/stat sampled during the stepping only. Then the command as a user types it, ``eps-sim run``
+(recorder on) of the scenario cut to 2.5 s, in each composition measured: its start-up (from the
+command's own start, interpreter and imports included, to step 1) and its whole-run real-time factor
+(sim seconds / wall seconds of the command), from its run.json. A benchmark, not a test: numbers depend on
 the machine (2 cores here); rounds are interleaved and the figures are medians.
 
     .venv/bin/python scripts/bench_lockstep.py --repeat 5 --skeleton --compare --breakdown
@@ -29,6 +30,7 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -125,6 +127,24 @@ def lockstep(scenario, record: bool, breakdown: bool, external: bool = False, ex
         return stats
 
 
+#: s: the scenario of the command's start-up and whole-run figures (issue 11's "2.5 s scenario")
+COMMAND_DURATION_S = 2.5
+
+
+def command(scenario_path: Path, composition: str) -> dict:
+    """run.json of ``eps-sim run SCENARIO --composition C`` in a process of its own, as typed."""
+    exe = Path(sys.executable).with_name("eps-sim")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "eps_sim.cli"]
+    with tempfile.TemporaryDirectory() as tmp, reserve_domain() as lease:
+        out = Path(tmp) / "out"
+        proc = subprocess.run(cmd + ["run", str(scenario_path), "--out", str(out), "--composition", composition, "-q"],
+                              env=dict(os.environ, **domain_env(lease.domain_id)), capture_output=True, text=True,
+                              timeout=600)
+        if proc.returncode != 0:
+            raise SystemExit(f"eps-sim run failed: {proc.stderr.strip()}")
+        return json.loads((out / "run.json").read_text(encoding="utf-8"))
+
+
 def skeleton(steps: int) -> Optional[float]:
     """us/step of the bare-rclpy floor (../shared/bench/lockstep_skeleton.py, 4 processes), if present."""
     sys.path.insert(0, str(REPO / "scripts"))
@@ -194,9 +214,13 @@ def main() -> None:
     # configuration once and the figures are medians (and best) over the rounds
     runs: dict[str, list] = {name: [] for name in configs}
     runs["skeleton"] = []
+    short = write_variant(scenario.path, tmp, timing=dict(duration=COMMAND_DURATION_S))
+    commands: dict[str, list] = {c: [] for c in ("single", "processes") if f"{c} + recorder" in configs}
     for _ in range(a.repeat):
         for name, (sc, record, external) in configs.items():
             runs[name].append(lockstep(sc, record, a.breakdown, external, extra_env.get(name)))
+        for composition, done in commands.items():
+            done.append(command(short, composition))
         if a.skeleton:
             us = skeleton(3000)
             if us is not None:
@@ -207,11 +231,8 @@ def main() -> None:
         rs = runs[name]
         us_all = [r["us_per_step"] for r in rs]
         us = statistics.median(us_all)
-        figures = {"us_per_step": us, "rtf": dt_us / us, "best_rtf": dt_us / min(us_all),
-                   "startup_s": statistics.median(r["startup_s"] for r in rs),
-                   "whole_run_rtf": statistics.median(r["real_time_factor"] for r in rs)}
-        line = (f"{name + ':':<40} {us:7.1f} us/step   RTF {figures['rtf']:5.2f}x (best {figures['best_rtf']:.2f}x)   "
-                f"start-up {figures['startup_s']:4.1f} s   whole run {figures['whole_run_rtf']:.2f}x")
+        figures = {"us_per_step": us, "rtf": dt_us / us, "best_rtf": dt_us / min(us_all)}
+        line = f"{name + ':':<40} {us:7.1f} us/step   RTF {figures['rtf']:5.2f}x (best {figures['best_rtf']:.2f}x)"
         if "messages_per_s" in rs[0]:
             figures["recorder_messages_per_s"] = statistics.median(r["messages_per_s"] for r in rs)
             line += f"   recorder {figures['recorder_messages_per_s']:,.0f} msg/s"
@@ -232,6 +253,14 @@ def main() -> None:
                 print(f"    {proc:<16} own Python {parts['compute']:6.1f}   loop/rclpy/DDS {parts['loop_rclpy_dds']:6.1f}"
                       f"   kernel {parts['kernel']:6.1f}   waiting {parts['waiting']:6.1f}   us/step")
         out["configurations"][name] = figures
+    out["command"] = {}
+    for composition, done in commands.items():
+        figures = {"startup_s": statistics.median(r["startup_s"] for r in done),
+                   "whole_run_rtf": statistics.median(r["real_time_factor"] for r in done),
+                   "wall_s": statistics.median(r["wall_s"] for r in done)}
+        out["command"][composition] = figures
+        print(f"{f'eps-sim run, {COMMAND_DURATION_S:g} s, {composition}:':<40} start-up {figures['startup_s']:4.2f} s "
+              f"(the command to step 1)   whole run {figures['wall_s']:4.2f} s = {figures['whole_run_rtf']:.2f}x real time")
     if runs["skeleton"]:
         us = statistics.median(runs["skeleton"])
         out["skeleton_us_per_step"] = us

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from eps_sim.batch.engine import BatchEngine
-from eps_sim.scenario import load_scenario
+from eps_sim.scenario import ScenarioFile, load_scenario
 from eps_sim.sweep.run import run_sweep
 from eps_sim.sweep.spec import load_spec
 
@@ -73,7 +73,8 @@ def breakdown(spec, steps: int, count: int = 1000) -> None:
         base = str(sweep_run.base_scenario(spec, Path(tmp)))
         sweep_run.run_chunk(base, list(enumerate(variants[:60])), spec.metrics)   # learn the signals, warm up
         t0 = time.perf_counter()
-        scenarios = [load_scenario(base, v) for v in variants]
+        base_file = ScenarioFile(base)
+        scenarios = [base_file.load(v) for v in variants]
         t1 = time.perf_counter()
         engine = VariantEngine(scenarios)
         t2 = time.perf_counter()

@@ -199,7 +199,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run every node, and so every topic, in this ROS namespace (e.g. /car1: "
                         "/car1/clock, /car1/vehicle/odom), so that simulators run side by side in one "
                         "domain; the bag names the topics as at the root (default: %(default)s)")
-    p.set_defaults(func=cmd_run)
+    # the command only starts and watches the nodes (each limits its own BLAS): not scipy's ~0.3 s of import
+    p.set_defaults(func=cmd_run, limit_blas=False)
 
     from .layouts import FORMATS
     p = sub.add_parser("layout", help="write a PlotJuggler or Foxglove layout of the simulator's topics")
@@ -247,8 +248,9 @@ def add_verbosity_options(parser: argparse.ArgumentParser, default: object) -> N
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from .models.integrators import one_blas_thread
-    one_blas_thread()
+    if getattr(args, "limit_blas", True):
+        from .models.integrators import one_blas_thread
+        one_blas_thread()
     func: Callable[[argparse.Namespace], int] = args.func
     progress.set_verbosity(args.verbosity)
     try:

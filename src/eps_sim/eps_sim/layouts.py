@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from typing import Optional, Sequence
-from xml.sax.saxutils import quoteattr
 
 from .nodes import topics
 
@@ -92,6 +91,7 @@ def panels(extra: Sequence[str] = ()) -> list[tuple[str, list[Signal], Optional[
 
 def plotjuggler_layout(extra: Sequence[str] = ()) -> str:
     """A PlotJuggler layout: one tab, one plot a panel, stacked (File -> Load layout)."""
+    from xml.sax.saxutils import quoteattr   # here: it imports urllib, which the CLI's parser need not
     shown = panels(extra)
     areas = []
     for title, signals, x in shown:

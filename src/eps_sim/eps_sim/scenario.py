@@ -220,63 +220,80 @@ def load_scenario(path: str | Path, parameter_overrides: Mapping[str, Any] | Non
     ``parameters`` (the same names, each a sourced entry as in the vehicle files: ``{value, unit,
     source, note}``) are applied the same way, under ``parameter_overrides``.
     """
-    path = Path(path)
-    data = read_mapping(path, TOP_LEVEL_KEYS)
-    fmt = data.get("format", SCENARIO_FORMAT)
-    if fmt != SCENARIO_FORMAT:
-        raise ParameterError(path, "format", f"unsupported format {fmt!r}, expected {SCENARIO_FORMAT!r}")
-    for key in ("name", "vehicle", "timing", "driver"):
-        if key not in data:
-            raise ParameterError(path, key, "missing")
-    stated = _stated_parameters(data, path)
-    given = {**stated, **dict(parameter_overrides or {})}
-    vehicle_path = referenced_file(_text(data, "vehicle", path), path, "vehicle")
-    controller_path = None
-    if data.get("controller") not in (None, "none"):
-        controller_path = referenced_file(_text(data, "controller", path), path, "controller")
-    model = load_section(ModelChoice, optional_mapping(data, "model", path), path, "model.")
-    timing = load_section(Timing, data["timing"], path, "timing.")
-    if abs(timing.dt_ns - timing.dt * 1e9) > 1e-3:
-        raise ParameterError(path, "timing.dt", "must be a whole number of nanoseconds")
-    _check_whole_steps(timing, path)
-    lockstep = load_section(LockstepOptions, optional_mapping(data, "lockstep", path), path, "lockstep.")
-    driver = data["driver"]
-    if not isinstance(driver, dict):
-        raise ParameterError(path, "driver", "expected a mapping")
-    record = optional_mapping(data, "record", path)
+    return ScenarioFile(path).load(parameter_overrides)
 
-    initial = _load_initial(data.get("initial"), path)
-    vehicle = load_vehicle(vehicle_path)
-    scenario = Scenario(path=path, name=_text(data, "name", path), description=str(data.get("description", "")),
-                        vehicle_path=vehicle_path, vehicle=vehicle, controller_path=controller_path, model=model,
-                        timing=timing, driver=driver, lockstep=lockstep, record=record, raw=data, initial=initial)
-    controller = load_assist_params(scenario.controller_file)
-    plain_driver = make_driver_config(driver, str(path))
-    parameter_sets = {"vehicle.": VehicleParams, "controller.": AssistParams,
-                      **{f"driver.{name}.": type(params) for name, params in driver_parameter_sets(plain_driver).items()}}
-    plain_faults: tuple = ()
-    if data.get("faults") is not None:        # the file's faults first: an error of the file names the file
-        from .faults import load_faults, parameter_classes
-        plain_faults = load_faults(data["faults"], path, timing.duration, controller.output)
-        parameter_sets.update(parameter_classes(plain_faults))
-    try:
-        overrides.check_names(stated, parameter_sets)
-    except ParameterError as exc:
-        raise ParameterError(path, f"parameters.{exc.key}", exc.reason) from None
-    overrides.check_names(given, parameter_sets)
-    if given:
-        scenario, controller = _with_overrides(scenario, given, stated, parameter_overrides or {})
-    if scenario.tyre_model == "magic_formula":
-        scenario = dataclasses.replace(scenario, vehicle=with_magic_formula_file(scenario.vehicle, vehicle_path,
-                                                                                 required=True))
-    _check_controller_fits_steering(scenario, controller)
-    _check_manoeuvre_starts_in_time(scenario)
-    _check_initial_fits_the_model(scenario, controller)
-    if plain_faults:
-        faults = _faults_with_overrides(data["faults"], scenario, controller.output, given, stated,
-                                        parameter_overrides or {})
-        scenario = dataclasses.replace(scenario, faults=faults or plain_faults)
-    return scenario
+
+class ScenarioFile:
+    """A scenario file read and checked once (with the files it names), and its scenario under any
+    parameter overrides: ``ScenarioFile(path).load(overrides)`` is :func:`load_scenario`'s result, and
+    a sweep's task loads its many variants from one (the files are not read and checked again)."""
+
+    def __init__(self, path: str | Path) -> None:
+        path = Path(path)
+        data = read_mapping(path, TOP_LEVEL_KEYS)
+        fmt = data.get("format", SCENARIO_FORMAT)
+        if fmt != SCENARIO_FORMAT:
+            raise ParameterError(path, "format", f"unsupported format {fmt!r}, expected {SCENARIO_FORMAT!r}")
+        for key in ("name", "vehicle", "timing", "driver"):
+            if key not in data:
+                raise ParameterError(path, key, "missing")
+        stated = _stated_parameters(data, path)
+        vehicle_path = referenced_file(_text(data, "vehicle", path), path, "vehicle")
+        controller_path = None
+        if data.get("controller") not in (None, "none"):
+            controller_path = referenced_file(_text(data, "controller", path), path, "controller")
+        model = load_section(ModelChoice, optional_mapping(data, "model", path), path, "model.")
+        timing = load_section(Timing, data["timing"], path, "timing.")
+        if abs(timing.dt_ns - timing.dt * 1e9) > 1e-3:
+            raise ParameterError(path, "timing.dt", "must be a whole number of nanoseconds")
+        _check_whole_steps(timing, path)
+        lockstep = load_section(LockstepOptions, optional_mapping(data, "lockstep", path), path, "lockstep.")
+        driver = data["driver"]
+        if not isinstance(driver, dict):
+            raise ParameterError(path, "driver", "expected a mapping")
+        record = optional_mapping(data, "record", path)
+
+        initial = _load_initial(data.get("initial"), path)
+        vehicle = load_vehicle(vehicle_path)
+        scenario = Scenario(path=path, name=_text(data, "name", path), description=str(data.get("description", "")),
+                            vehicle_path=vehicle_path, vehicle=vehicle, controller_path=controller_path, model=model,
+                            timing=timing, driver=driver, lockstep=lockstep, record=record, raw=data, initial=initial)
+        controller = load_assist_params(scenario.controller_file)
+        plain_driver = make_driver_config(driver, str(path))
+        parameter_sets = {"vehicle.": VehicleParams, "controller.": AssistParams,
+                          **{f"driver.{name}.": type(params)
+                             for name, params in driver_parameter_sets(plain_driver).items()}}
+        plain_faults: tuple = ()
+        if data.get("faults") is not None:        # the file's faults first: an error of the file names the file
+            from .faults import load_faults, parameter_classes
+            plain_faults = load_faults(data["faults"], path, timing.duration, controller.output)
+            parameter_sets.update(parameter_classes(plain_faults))
+        try:
+            overrides.check_names(stated, parameter_sets)
+        except ParameterError as exc:
+            raise ParameterError(path, f"parameters.{exc.key}", exc.reason) from None
+        self.path, self.data, self.stated = path, data, stated
+        self.scenario, self.controller, self.plain_faults = scenario, controller, plain_faults
+        self.parameter_sets = parameter_sets
+
+    def load(self, parameter_overrides: Mapping[str, Any] | None = None) -> Scenario:
+        """The scenario with ``parameter_overrides`` (see :func:`load_scenario`)."""
+        scenario, controller, stated = self.scenario, self.controller, self.stated
+        given = {**stated, **dict(parameter_overrides or {})}
+        overrides.check_names(given, self.parameter_sets)
+        if given:
+            scenario, controller = _with_overrides(scenario, given, stated, parameter_overrides or {})
+        if scenario.tyre_model == "magic_formula":
+            scenario = dataclasses.replace(scenario, vehicle=with_magic_formula_file(
+                scenario.vehicle, scenario.vehicle_path, required=True))
+        _check_controller_fits_steering(scenario, controller)
+        _check_manoeuvre_starts_in_time(scenario)
+        _check_initial_fits_the_model(scenario, controller)
+        if self.plain_faults:
+            faults = _faults_with_overrides(self.data["faults"], scenario, controller.output, given, stated,
+                                            parameter_overrides or {})
+            scenario = dataclasses.replace(scenario, faults=faults or self.plain_faults)
+        return scenario
 
 
 def _faults_with_overrides(section: list, scenario: Scenario, motor_mode: str, given: Mapping[str, Any],

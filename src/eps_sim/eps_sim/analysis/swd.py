@@ -17,13 +17,14 @@ From the measured steering-wheel angle δ_H (initial direction = the sign of its
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._numeric import crossing_time, value_at
 from .errors import AnalysisError
-from .signals import RunSignals
+if TYPE_CHECKING:   # (the CLI's parser imports this module: not the signal layer, ~0.07 s)
+    from .signals import RunSignals
 
 BOS_ANGLE = math.radians(5.0)
 #: time after COS [s] -> (key suffix, FMVSS 126 limit of the ratio)

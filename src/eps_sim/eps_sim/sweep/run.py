@@ -188,13 +188,17 @@ def run_chunk(base: str, chunk: list[tuple[int, dict[str, float]]],
     variant whose analysis needs a signal the run did not record, run alone. The rows are the
     same either way (tested). ``how`` (optional) counts the variants by how they ran: ``as
     arrays``, or ``alone: <why>``."""
-    from ..scenario import load_scenario
+    from ..scenario import ScenarioFile
     how = {} if how is None else how
     rows: list[tuple[int, str, dict]] = []
     loaded = []
-    for i, overrides in chunk:
+    try:
+        base_file = ScenarioFile(base)          # read and checked once for the task
+    except ParameterError as exc:
+        return [(i, _invalid(exc), {}) for i, _ in chunk]
+    for i, values in chunk:
         try:
-            loaded.append((i, load_scenario(base, overrides)))
+            loaded.append((i, base_file.load(values)))
         except ParameterError as exc:
             rows.append((i, _invalid(exc), {}))
     if loaded and not _READ:   # learn what the analysis reads from the first variant, run alone
