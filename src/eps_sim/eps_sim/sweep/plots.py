@@ -63,9 +63,12 @@ def plot_sweep(rows: list[dict], parameters: list[str], kept: tuple[str, ...] | 
         return result
     x, y = columns(rows, parameters), columns(rows, metrics)
     # a fixed layout: constrained layout measured every tick label of the grid again, 1.5 s of a
-    # 10 000-variant sweep's 2.2 s of plotting
+    # 10 000-variant sweep's 2.2 s of plotting. A column is one parameter, a row one metric: shared axes
+    # (comparable panels, labels on the outer ones) and four ticks a side -- each tick is an object drawn,
+    # and the default 6-9 were most of what was left (1.0 -> 0.77 s for 16 panels of 10 000 points)
     width, height = 3.2 * len(parameters), 2.4 * len(metrics)     # inches; the margins below in inches too
-    fig, axes = plt.subplots(len(metrics), len(parameters), figsize=(width, height), squeeze=False,
+    fig, axes = plt.subplots(len(metrics), len(parameters), figsize=(width, height), squeeze=False, sharex="col",
+                             sharey="row",
                              gridspec_kw={"left": 0.85 / width, "right": 1 - 0.15 / width, "bottom": 0.5 / height,
                                           "top": 1 - 0.45 / height, "wspace": 0.3, "hspace": 0.3})
     for i, metric in enumerate(metrics):
@@ -75,6 +78,7 @@ def plot_sweep(rows: list[dict], parameters: list[str], kept: tuple[str, ...] | 
             ax.set_xlabel(param if i == len(metrics) - 1 else "", fontsize=7)
             ax.set_ylabel(metric if j == 0 else "", fontsize=7)
             ax.tick_params(labelsize=7)
+            ax.locator_params(nbins=4)
     fig.suptitle(f"each metric over each parameter ({len(x)} variants)", fontsize=9)
     fig.savefig(out / "metrics_over_parameters.png", dpi=110)
     plt.close(fig)
