@@ -2,6 +2,7 @@
 the inputs of t = 0 (eps_sim.scenario, eps_sim.batch.engine.build_parts), checked against the closed
 form of the linear bicycle (seed 000 eq. 20) and the ROS run."""
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -151,3 +152,57 @@ def test_a_ros_run_starts_in_the_same_steady_state_as_the_batch_engine(tmp_path)
     for name in ("vehicle.r", "vehicle.v", "vehicle.a_y", "plant.road_wheel_angle"):
         assert np.array_equal(recorded.signals[name], traj.signals[name]), name
     assert recorded.signals["vehicle.r"][0] != 0.0
+
+
+def _steady_coupled(tmp_path):
+    path = write_variant(paths.config_dir() / "scenarios" / "step_steer.yaml", tmp_path, file_name="steady.yaml",
+                         driver={"manoeuvre": {"type": "constant", "value": 0.5}})
+    data = yaml.safe_load(path.read_text())
+    data["initial"] = {"steady_state": True}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _given_column_and_body(tmp_path):
+    path = write_variant(paths.config_dir() / "scenarios" / "step_steer.yaml", tmp_path, file_name="given.yaml")
+    data = yaml.safe_load(path.read_text())
+    data["initial"] = {"steering": {"theta_c": 0.05, "omega_c": 0.1}, "vehicle": {"v": 0.3, "r": 0.2}}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("scenario_file", [
+    lambda tmp_path: paths.config_dir() / "scenarios" / "step_steer.yaml",
+    _given_column_and_body,
+    _steady_coupled,
+], ids=["at rest", "given column and body states", "steady state"])
+@pytest.mark.parametrize("upto", ["driver", "controller", "plant"])
+def test_a_nodes_own_part_built_alone_is_the_part_of_the_whole_build(tmp_path, scenario_file, upto):
+    """build_parts(upto=...) (what the driver's, controller's and plant's nodes start from) gives each
+    part it builds in the very state and outputs of the whole build's, None for the rest -- except
+    in a steady state, which settles all four together."""
+    from eps_sim.batch.engine import PART_CLASSES, PARTS, build_parts, output_holder
+    scenario = load_scenario(scenario_file(tmp_path))
+    whole, alone = build_parts(scenario), build_parts(scenario, upto=upto)
+    built = len(PARTS) if scenario.initial.steady_state else PARTS.index(upto) + 1
+    assert [part is not None for part in alone] == [i < built for i in range(len(PARTS))]
+    for name, cls, expected, got in zip(PARTS, PART_CLASSES, whole, alone):
+        if got is None:
+            continue
+        for output in cls.OUTPUTS:      # bit for bit (an output a mode does not have is NaN in both)
+            want, have = getattr(output_holder(expected, name), output), getattr(output_holder(got, name), output)
+            assert np.array_equal(want, have, equal_nan=True), (name, output, want, have)
+    if alone[2] is not None:
+        assert list(alone[2].column.state) == list(whole[2].column.state)
+        assert any(alone[2].column.state) == bool(scenario.initial.steering or scenario.initial.steady_state)
+
+
+def test_the_driver_and_controller_built_alone_need_no_scipy():
+    """Their nodes build no ZOH matrix: scipy's import (~0.3 s of CPU) is not paid by them at a run's start."""
+    code = ("import sys; from eps_sim.batch.engine import build_parts; from eps_sim.scenario import load_scenario; "
+            "s = load_scenario(sys.argv[1]); build_parts(s, upto='controller'); print('scipy.linalg' in sys.modules); "
+            "build_parts(s, upto='plant'); print('scipy.linalg' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code, str(paths.config_dir() / "scenarios" / "step_steer.yaml")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False", "True"]      # the plant's column is a ZOH of its own

@@ -140,18 +140,24 @@ def unread_inputs(driver: DriverPart, controller: ControllerPart, plant: PlantPa
 
 
 def build_parts(scenario: Scenario, controller_part: Callable[[Scenario], ControllerPart] = ControllerPart,
-                ) -> tuple[DriverPart, ControllerPart, PlantPart, VehiclePart]:
+                upto: str = PARTS[-1]) -> tuple[DriverPart, ControllerPart, PlantPart, VehiclePart]:
     """The four parts of a scenario at step 0, in the order of PARTS, in the scenario's initial
     state (eps_sim.scenario ``initial``): every node and the batch engine start from these.
-    ``controller_part``: what builds the controller (eps_sim.fit.replay: a recording's motor current)."""
+    ``controller_part``: what builds the controller (eps_sim.fit.replay: a recording's motor current).
+    ``upto``: only the parts up to this one (a node's own), None for the others: a part's construction
+    and initial state use only the parts before it in PARTS, except a steady state, for which all four
+    are built (they settle together). The driver's and controller's nodes then build no ZOH matrices
+    and import no scipy (about 0.3 s of CPU each, at the start of a run in which every node competes
+    for two CPUs)."""
+    built = len(PARTS) if scenario.initial.steady_state else PARTS.index(upto) + 1
     driver = DriverPart(scenario)
-    controller = controller_part(scenario)
-    plant = PlantPart(scenario, handwheel_mode=driver.mode, motor_mode=controller.output_mode)
-    vehicle = VehiclePart(scenario, initial_speed=driver.speed)
+    controller = controller_part(scenario) if built > 1 else None
+    plant = PlantPart(scenario, handwheel_mode=driver.mode, motor_mode=controller.output_mode) if built > 2 else None
+    vehicle = VehiclePart(scenario, initial_speed=driver.speed) if built > 3 else None
     initial = scenario.initial
-    if initial.steering:
+    if initial.steering and plant is not None:
         _start_column_in(plant, driver, initial.steering)
-    if initial.vehicle:
+    if initial.vehicle and vehicle is not None:
         body = vehicle.body
         given = initial.vehicle
         body.reset([given.get(name, 0.0) for name in body.state_names],
@@ -162,7 +168,8 @@ def build_parts(scenario: Scenario, controller_part: Callable[[Scenario], Contro
         plant.faults = vehicle.faults = controller.supervisor = None   # the steady state of the fault-free car
         settle(scenario, driver, controller, plant, vehicle)
         plant.faults, vehicle.faults, controller.supervisor = kept
-    controller.start_supervision()
+    if controller is not None:
+        controller.start_supervision()
     return driver, controller, plant, vehicle
 
 

@@ -21,7 +21,7 @@ class DriverInputNode(ParticipantNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("driver_input", **kwargs)
         declare_parameter_sets(self, self.scenario, ("vehicle.steering", "driver"))
-        self.part, _, _, _ = build_parts(self.scenario)     # (in the scenario's initial state)
+        self.part, _, _, _ = build_parts(self.scenario, upto="driver")   # (in the initial state)
         self.closed_loop = self.part.driver.config.closed_loop
         taken = (codecs.odom(), codecs.steering_joints()) if self.closed_loop else ()
         self.inputs = InputSlots("driver", taken, self.part.mode, unread=self.part.unread_inputs)

@@ -24,7 +24,7 @@ class EpsControllerNode(ParticipantNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("eps_controller", **kwargs)
         declare_parameter_sets(self, self.scenario, ("vehicle.steering", "controller"))
-        _, self.part, _, _ = build_parts(self.scenario)     # (in the scenario's initial state)
+        _, self.part, _, _ = build_parts(self.scenario, upto="controller")   # (in the initial state)
         declare_checked(self, "output", self.part.output_mode, read_only(
             "information: the controller file's motor command, current | voltage"))
         unread = self.part.unread_inputs

@@ -26,7 +26,7 @@ class SteeringPlantNode(ParticipantNode):
         scenario = self.scenario
         declare_parameter_sets(self, scenario, ("vehicle.steering", *owned_prefixes(scenario.faults, PLANT_FAULTS)))
         self.handwheel_mode = make_driver_config(scenario.driver, str(scenario.path)).mode
-        _, _, self.part, _ = build_parts(scenario)          # (in the scenario's initial state)
+        _, _, self.part, _ = build_parts(scenario, upto="plant")   # (in the initial state)
         self.column = self.part.column
         taken = (codecs.handwheel_command(self.handwheel_mode), codecs.motor_command(), codecs.steering_axis_moment())
         if "lateral_acceleration" not in self.part.unread_inputs:     # a fault's conditional start reads a_y
