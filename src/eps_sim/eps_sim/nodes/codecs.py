@@ -11,6 +11,7 @@ importing this module needs no ROS (rclpy is imported by the fallback).
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Optional
 
@@ -74,7 +75,14 @@ def handwheel_fields(mode: str) -> tuple[str, ...]:
 
 def topic_layouts(handwheel_mode: str) -> dict[str, cdr.Layout]:
     """The layout of every simulator topic (topics.EVERY_TOPIC), by name: the one statement of each
-    topic's joint names, arrays and frames. ROS-free (the bag analysis reads recordings with it)."""
+    topic's joint names, arrays and frames. ROS-free (the bag analysis reads recordings with it).
+    Built once a mode in a process (a layout is immutable; each codec of a node asks for them all,
+    and a `single` run's nodes asked 40 times: 760 layouts generated at its start)."""
+    return dict(_topic_layouts(handwheel_mode))
+
+
+@functools.lru_cache(maxsize=None)
+def _topic_layouts(handwheel_mode: str) -> dict[str, cdr.Layout]:
     joint_state, base = cdr.JointStateLayout, topics.BASE_FRAME
     layouts = {
         topics.HANDWHEEL_COMMAND: joint_state(topics.HANDWHEEL_JOINT, fields=handwheel_fields(handwheel_mode)),
