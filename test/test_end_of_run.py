@@ -80,3 +80,32 @@ def test_a_node_stuck_in_its_shutdown_exits_with_its_stack_instead_of_hanging():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
     assert done.returncode == 1 and time.monotonic() - t0 < 20
     assert "in close" in done.stderr and "Timeout" in done.stderr, done.stderr
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("ends, status", [("spin", 0), ("a start-up error", 2)])
+def test_a_node_process_ends_once_closed_with_its_output_whole_and_no_interpreter_teardown(ends, status):
+    """run_node with the process's own command line (args None) ends the process once the node is
+    closed and ROS shut down (exit_process): the status is the node's, 200 kB written to a piped,
+    block-buffered stdout all arrive, and the interpreter's teardown (here an atexit hook) never runs."""
+    code = textwrap.dedent(f"""
+        import atexit, sys
+        from eps_sim.nodes import common
+        from eps_sim.params.errors import ParameterError
+        atexit.register(lambda: print("TEARDOWN RAN", file=sys.stderr))
+        class Node:
+            def __init__(self):
+                sys.stdout.write("x" * 200_000)
+                if {ends == "a start-up error"!r}:
+                    raise ParameterError("probe.yaml", "key", "refused")
+            def spin(self): pass
+            def close(self): print("closed", file=sys.stderr)
+        common.run_node(Node)
+        print("NOT REACHED", file=sys.stderr)
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                          env=isolated_env())
+    assert done.returncode == status, done.stderr
+    assert done.stdout == "x" * 200_000
+    assert "TEARDOWN RAN" not in done.stderr and "NOT REACHED" not in done.stderr, done.stderr
+    assert ("probe.yaml: key: refused" in done.stderr) == (status == 2), done.stderr

@@ -282,7 +282,32 @@ def run_node(factory: Callable[[], Any], args: Optional[list[str]] = None, label
     otherwise, and uses the simulator's Fast DDS profiles unless given others (:func:`process_defaults`).
     Any start-up error is one line on stderr and exit status 2, prefixed with the node's name (the
     error's ``node``, else ``label``, else the factory's name).
+
+    ``args`` None (the process's own command line: a console script, ``ros2 run``, ``python -m``):
+    once the node is closed and ROS shut down, the process ends there with its status
+    (:func:`exit_process`); given ``args`` (a caller's), the status is returned.
     """
+    code = _run_node(factory, args, label)
+    if args is None:
+        exit_process(code)
+    return code
+
+
+def exit_process(code: int) -> None:
+    """End this process now with ``code``: stdout and stderr flushed, the interpreter's teardown
+    skipped. Called once everything the process writes is written and closed (its bag, statistics and
+    log; ROS shut down, its shared-memory segments removed): the teardown only freed memory, module by
+    module (about 0.2 s of CPU), and a library's exit then slept 0.1 s -- a third of a short run's
+    shut-down, in each of its processes."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):   # a closed or gone stream: nothing left to write to it
+            pass
+    os._exit(code)
+
+
+def _run_node(factory: Callable[[], Any], args: Optional[list[str]], label: str) -> int:
     process_defaults()
     label = label or node_label(factory)
     node = None
