@@ -271,3 +271,19 @@ def test_a_replaced_nodes_topics_are_waited_for_only_where_required_of_its_stand
     whole = run_plan(scenario, tmp_path, composition="processes")
     (recorder,) = [p for p in whole.processes if p.name == "recorder"]
     assert not [a for a in recorder.arguments if a.startswith(("topics:=", "topic_regex:="))]
+
+
+@pytest.mark.parametrize("given, expected", [
+    ({"PYTHONDONTWRITEBYTECODE": "1"}, {"PYTHONPYCACHEPREFIX": str(Path(sys.prefix) / "pycache")}),
+    ({"PYTHONDONTWRITEBYTECODE": "1", "PYTHONPYCACHEPREFIX": "/elsewhere"},
+     {"PYTHONDONTWRITEBYTECODE": "1", "PYTHONPYCACHEPREFIX": "/elsewhere"}),
+    ({}, {}),
+], ids=["told not to write beside the sources", "a cache of the user's own", "nothing said"])
+def test_a_runs_processes_cache_their_compiled_modules_in_the_venv_unless_told_where(given, expected):
+    """cache_bytecode_in_venv: never beside the sources, never over the user's own cache (this suite runs
+    from .venv, which it may write to)."""
+    from eps_sim.runner import cache_bytecode_in_venv
+    assert sys.prefix != sys.base_prefix
+    environ = dict(given, HOME="/root")
+    cache_bytecode_in_venv(environ)
+    assert environ == dict(expected, HOME="/root")

@@ -415,6 +415,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     bag = out / "bag"
     from .nodes.common import process_defaults
     environment = process_defaults(dict(os.environ if env is None else env))   # also for a user's node
+    cache_bytecode_in_venv(environment)
     environment.setdefault("PYTHONUNBUFFERED", "1")
     procs: list[NodeProcess] = []
 
@@ -510,6 +511,20 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
         "rejections": summary.rejections, "integrity": summary.integrity,
         "stats_errors": node_stats.errors})
     return result
+
+
+def cache_bytecode_in_venv(environ: dict) -> None:
+    """For a run's processes: when the environment says not to write compiled modules beside the
+    sources (PYTHONDONTWRITEBYTECODE) and names no cache for them, and eps_sim runs from a virtual
+    environment it may write to, they are cached in that environment (``<venv>/pycache``, as
+    scripts/test does) -- else every process compiles eps_sim's modules again at its start (measured
+    on 2026-12-25: 0.15 s more start-up for a `single` run, 0.7 s for a `processes` run)."""
+    if not environ.get("PYTHONDONTWRITEBYTECODE") or environ.get("PYTHONPYCACHEPREFIX"):
+        return
+    if sys.prefix == sys.base_prefix or not os.access(sys.prefix, os.W_OK):
+        return
+    del environ["PYTHONDONTWRITEBYTECODE"]
+    environ["PYTHONPYCACHEPREFIX"] = str(Path(sys.prefix) / "pycache")
 
 
 def await_own_exit(procs: Sequence[NodeProcess], timeout_s: float) -> None:
