@@ -199,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run every node, and so every topic, in this ROS namespace (e.g. /car1: "
                         "/car1/clock, /car1/vehicle/odom), so that simulators run side by side in one "
                         "domain; the bag names the topics as at the root (default: %(default)s)")
-    # the command only starts and watches the nodes (each limits its own BLAS): not scipy's ~0.3 s of import
+    # the command only starts and watches the nodes (each limits its own BLAS): no scipy import to limit it
     p.set_defaults(func=cmd_run, limit_blas=False)
 
     from .layouts import FORMATS

@@ -517,8 +517,8 @@ def cache_bytecode_in_venv(environ: dict) -> None:
     """For a run's processes: when the environment says not to write compiled modules beside the
     sources (PYTHONDONTWRITEBYTECODE) and names no cache for them, and eps_sim runs from a virtual
     environment it may write to, they are cached in that environment (``<venv>/pycache``, as
-    scripts/test does) -- else every process compiles eps_sim's modules again at its start (measured
-    on 2026-12-25: 0.15 s more start-up for a `single` run, 0.7 s for a `processes` run)."""
+    scripts/test does) -- else every process compiles eps_sim's modules again at its start (README
+    "Speed")."""
     if not environ.get("PYTHONDONTWRITEBYTECODE") or environ.get("PYTHONPYCACHEPREFIX"):
         return
     if sys.prefix == sys.base_prefix or not os.access(sys.prefix, os.W_OK):

@@ -23,7 +23,7 @@ import numpy as np
 
 from ._numeric import crossing_time, value_at
 from .errors import AnalysisError
-if TYPE_CHECKING:   # (the CLI's parser imports this module: not the signal layer, ~0.07 s)
+if TYPE_CHECKING:   # (the CLI's parser imports this module, and need not import the signal layer)
     from .signals import RunSignals
 
 BOS_ANGLE = math.radians(5.0)

@@ -18,7 +18,7 @@ import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Optional
 
 import numpy as np
 
@@ -140,15 +140,16 @@ def unread_inputs(driver: DriverPart, controller: ControllerPart, plant: PlantPa
 
 
 def build_parts(scenario: Scenario, controller_part: Callable[[Scenario], ControllerPart] = ControllerPart,
-                upto: str = PARTS[-1]) -> tuple[DriverPart, ControllerPart, PlantPart, VehiclePart]:
+                upto: str = PARTS[-1]) -> tuple[DriverPart, Optional[ControllerPart], Optional[PlantPart],
+                                                Optional[VehiclePart]]:
     """The four parts of a scenario at step 0, in the order of PARTS, in the scenario's initial
     state (eps_sim.scenario ``initial``): every node and the batch engine start from these.
     ``controller_part``: what builds the controller (eps_sim.fit.replay: a recording's motor current).
     ``upto``: only the parts up to this one (a node's own), None for the others: a part's construction
     and initial state use only the parts before it in PARTS, except a steady state, for which all four
     are built (they settle together). The driver's and controller's nodes then build no ZOH matrices
-    and import no scipy (about 0.3 s of CPU each, at the start of a run in which every node competes
-    for two CPUs)."""
+    and import no scipy, at the start of a run in which every node competes for the CPUs (README
+    "Speed")."""
     built = len(PARTS) if scenario.initial.steady_state else PARTS.index(upto) + 1
     driver = DriverPart(scenario)
     controller = controller_part(scenario) if built > 1 else None

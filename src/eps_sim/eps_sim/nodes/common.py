@@ -297,8 +297,8 @@ def exit_process(code: int) -> None:
     """End this process now with ``code``: stdout and stderr flushed, the interpreter's teardown
     skipped. Called once everything the process writes is written and closed (its bag, statistics and
     log; ROS shut down, its shared-memory segments removed): the teardown only freed memory, module by
-    module (about 0.2 s of CPU), and a library's exit then slept 0.1 s -- a third of a short run's
-    shut-down, in each of its processes."""
+    module, and a library's exit then slept -- a good part of a short run's shut-down, in each of its
+    processes (README "Speed")."""
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -65,7 +65,7 @@ def plot_sweep(rows: list[dict], parameters: list[str], kept: tuple[str, ...] | 
     # a fixed layout: constrained layout measured every tick label of the grid again, 1.5 s of a
     # 10 000-variant sweep's 2.2 s of plotting. A column is one parameter, a row one metric: shared axes
     # (comparable panels, labels on the outer ones) and four ticks a side -- each tick is an object drawn,
-    # and the default 6-9 were most of what was left (1.0 -> 0.77 s for 16 panels of 10 000 points)
+    # and the default 6-9 were most of what was left (docs/SWEEPS.md)
     width, height = 3.2 * len(parameters), 2.4 * len(metrics)     # inches; the margins below in inches too
     fig, axes = plt.subplots(len(metrics), len(parameters), figsize=(width, height), squeeze=False, sharex="col",
                              sharey="row",
