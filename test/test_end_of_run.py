@@ -109,3 +109,22 @@ def test_a_node_process_ends_once_closed_with_its_output_whole_and_no_interprete
     assert done.stdout == "x" * 200_000
     assert "TEARDOWN RAN" not in done.stderr and "NOT REACHED" not in done.stderr, done.stderr
     assert ("probe.yaml: key: refused" in done.stderr) == (status == 2), done.stderr
+
+
+@pytest.mark.ros
+def test_a_node_process_under_a_tracer_ends_through_the_interpreters_teardown():
+    """A coverage measurement, tracer or profiler writes its results at exit: the process then ends
+    normally (its atexit hooks run), with the same status."""
+    code = textwrap.dedent("""
+        import atexit, sys
+        from eps_sim.nodes import common
+        atexit.register(lambda: print("TEARDOWN RAN", file=sys.stderr))
+        sys.settrace(lambda *a: None)
+        class Node:
+            def spin(self): pass
+            def close(self): pass
+        raise SystemExit(common.run_node(Node))
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                          env=isolated_env())
+    assert done.returncode == 0 and "TEARDOWN RAN" in done.stderr, done.stderr

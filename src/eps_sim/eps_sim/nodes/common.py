@@ -285,12 +285,18 @@ def run_node(factory: Callable[[], Any], args: Optional[list[str]] = None, label
 
     ``args`` None (the process's own command line: a console script, ``ros2 run``, ``python -m``):
     once the node is closed and ROS shut down, the process ends there with its status
-    (:func:`exit_process`); given ``args`` (a caller's), the status is returned.
+    (:func:`exit_process`), unless something watches it that writes at the interpreter's exit (a
+    coverage measurement, a tracer or a profiler); given ``args`` (a caller's), the status is returned.
     """
     code = _run_node(factory, args, label)
-    if args is None:
+    if args is None and not _watched():
         exit_process(code)
     return code
+
+
+def _watched() -> bool:
+    """Whether a tool that writes its results at the interpreter's exit watches this process."""
+    return sys.gettrace() is not None or sys.getprofile() is not None or "coverage" in sys.modules
 
 
 def exit_process(code: int) -> None:
