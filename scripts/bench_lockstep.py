@@ -13,7 +13,8 @@ Configurations, each without and with the recorder (lossless, all topics):
   place of eps_controller, with the recorder (a user's controller joining over DDS);
 * the batch engine: the same models and coupling in one process, no ROS.
 
-Per configuration: µs per step and real-time factor of the stepping; and, with ``--breakdown``, where each process's share of a step goes: its own Python in
+Per configuration: µs per step and real-time factor of the stepping; and, with ``--breakdown``,
+where each process's share of a step goes: its own Python in
 ``compute`` (physics, encoding, publishing: its CPU time, from the nodes' statistics), the rest of its user CPU
 (the lean loop, rclpy, Fast DDS), kernel CPU, and the wall time it spent waiting -- from
 /proc/<pid>/stat sampled during the stepping only. Then the command as a user types it, ``eps-sim run``
