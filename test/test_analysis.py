@@ -532,3 +532,19 @@ def test_recorded_step_steer_analysis_equals_the_batch_engine(tmp_path):
                if topic in every_run} - {"driver.handwheel_torque"}  # angle mode
     assert carried <= set(run.signals), carried - set(run.signals)     # every carried output read, and
     assert carried - set(traj.signals) == {"vehicle.road_wheel_angle"}   # the rest compared above (the body's copy of its input)
+
+
+@pytest.mark.parametrize("seconds", [0.0, 1e-13, 0.001, 0.5, 0.5 + 1e-10, 3.0, 1e9, -1.0],
+                         ids=["zero", "under-a-sample", "one-step", "half-second", "just-over", "whole", "huge",
+                              "negative"])
+@pytest.mark.parametrize("strided", [False, True], ids=["contiguous", "strided"])
+def test_a_tail_mean_is_the_mean_of_the_samples_in_its_window(seconds, strided):
+    """tail_mean (every steady value of the analysis): the mean of the samples with t >= t_end - seconds
+    (1e-12 s of slack), at least the last one, bit for bit as numpy's mean of those samples."""
+    from eps_sim.analysis._numeric import tail_mean
+    t = np.arange(3001) * 1e-3
+    values = np.random.default_rng(7).standard_normal(2 * t.size) * 1e3 + 5.0
+    y = values[::2] if strided else values[:t.size]
+    inside = t >= t[-1] - seconds + 1e-12
+    expected = float(np.mean(y[inside])) if inside.any() else float(y[-1])
+    assert tail_mean(t, y, seconds) == expected

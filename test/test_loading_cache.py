@@ -58,3 +58,18 @@ def test_a_driver_section_is_checked_again_when_it_differs():
         make_driver_config(driver, "a.yaml")
     with pytest.raises(ParameterError, match=r"a\.yaml: driver\.speed"):
         make_driver_config(driver, "a.yaml")
+
+
+def test_a_section_of_a_file_is_checked_once_for_the_same_data_and_again_when_it_differs():
+    """Two variants that change the steering share the checked body section of the file (the same
+    object) and get their own steering; a refused value in the changed section is refused every time."""
+    scenario = REPO / "config" / "scenarios" / "step_steer.yaml"
+    stiffer = load_scenario(scenario, {"vehicle.steering.torsion_bar_stiffness": 150.0}).vehicle
+    softer = load_scenario(scenario, {"vehicle.steering.torsion_bar_stiffness": 90.0}).vehicle
+    assert stiffer.body is softer.body and stiffer.roll is softer.roll
+    assert (stiffer.steering.torsion_bar_stiffness, softer.steering.torsion_bar_stiffness) == (150.0, 90.0)
+    assert load_scenario(scenario).vehicle.steering.torsion_bar_stiffness == \
+        read_yaml(load_scenario(scenario).vehicle_path)["steering"]["torsion_bar_stiffness"]["value"]
+    for _ in range(2):
+        with pytest.raises(ParameterError, match=r"vehicle\.steering\.torsion_bar_stiffness.*-1"):
+            load_scenario(scenario, {"vehicle.steering.torsion_bar_stiffness": -1.0})

@@ -225,6 +225,51 @@ def test_a_sweep_of_enough_variants_draws_a_heat_map(tmp_path):
     assert "heatmap.png" in summary["plots"] and (tmp_path / "out" / "heatmap.png").stat().st_size > 10_000
 
 
+def test_the_figures_the_workers_draw_are_the_ones_one_process_draws(tmp_path, monkeypatch):
+    """A local sweep's workers draw its figures while the parent writes the table: the same PNG files,
+    byte for byte, and the same sensitivities as plot_sweep on the sweep's rows in one process."""
+    from eps_sim.sweep import run as sweep_run
+    from eps_sim.sweep.plots import plot_sweep
+    given = {}
+
+    def keep(table, parameters, kept, out):
+        given.update(table=table, parameters=parameters, kept=kept)
+        return figure_tasks(table, parameters, kept, out)
+    figure_tasks = sweep_run.figure_tasks
+    monkeypatch.setattr(sweep_run, "figure_tasks", keep)
+    spec = load_spec(write_spec(tmp_path, LHS.replace("n: 5", "n: 16")))
+    summary = sweep_run.run_sweep(spec, tmp_path / "out", jobs=2, progress=False)
+    here = tmp_path / "here"
+    here.mkdir()
+    alone = plot_sweep(given["table"], given["parameters"], given["kept"], here)
+    assert summary["plots"] == alone["plots"] == ["metrics_over_parameters.png", "heatmap.png", "sensitivity.png"]
+    assert summary["sensitivity"] == alone["sensitivity"]
+    for name in alone["plots"]:
+        assert (tmp_path / "out" / name).read_bytes() == (here / name).read_bytes(), name
+
+
+def test_a_logs_buffer_is_in_small_pages_and_kept_for_the_next_run():
+    """The array runs' log (sweep.run._log_buffer): writable float64 memory, reused while it is large enough,
+    and (Linux) excluded from transparent huge pages (docs/SWEEPS.md: their first touch cost a second)."""
+    from eps_sim.sweep.run import _log_buffer
+    log = _log_buffer((3, 4, 1000))
+    log[:] = 1.0
+    assert log.dtype == np.float64 and log.shape == (3, 4, 1000) and log.sum() == 12000.0
+    assert _log_buffer((2, 4, 1000)).ctypes.data == log.ctypes.data        # the same memory again
+    smaps = Path("/proc/self/smaps")
+    if not smaps.exists():
+        pytest.skip("no /proc/self/smaps to read the mapping's flags from")
+    address, flags = log.ctypes.data, None
+    for line in smaps.read_text().splitlines():
+        head = line.split()[0]
+        if "-" in head and not head.endswith(":"):
+            low, high = (int(x, 16) for x in head.split("-"))
+            inside = low <= address < high
+        elif inside and line.startswith("VmFlags:"):
+            flags = line.split()[1:]
+    assert flags is not None and "nh" in flags, flags     # nh: MADV_NOHUGEPAGE
+
+
 def test_a_sweep_on_a_dask_cluster_gives_the_table_of_the_local_run(tmp_path):
     """`--scheduler ADDRESS` (here a LocalCluster of two worker processes) runs the variants in tasks of
     16 on the cluster: the same results.csv, byte for byte, as the worker processes of this machine."""

@@ -28,9 +28,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable, Mapping, TypeVar
+from typing import Any, Callable, TypeVar
 
 from . import paths
 from .control.assist import (INERTIA_GAIN_KEY, AssistParams, assist_params_from_mapping,

@@ -75,10 +75,9 @@ def window(t: np.ndarray, start: Optional[float] = None, end: Optional[float] = 
 
 def tail_mean(t: np.ndarray, y: np.ndarray, seconds: float) -> float:
     """Mean of the last ``seconds`` of the record (at least one sample)."""
-    mask = t >= t[-1] - seconds + 1e-12
-    if not mask.any():
-        mask[-1] = True
-    return float(np.mean(y[mask]))
+    # the samples with t >= t_end - seconds: a suffix of the rising time base, found by bisection
+    start = min(int(np.searchsorted(t, t[-1] - seconds + 1e-12, side="left")), len(t) - 1)
+    return float(np.mean(np.ascontiguousarray(y[start:])))
 
 
 def refined_peak(t: np.ndarray, y: np.ndarray, i: int) -> tuple[float, float]:

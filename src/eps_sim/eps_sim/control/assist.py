@@ -31,9 +31,10 @@ The core is ROS-free: a node wraps :class:`AssistController`, the batch engine c
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from ..models.ops import SCALAR
 from ..models.inline import scalar_inlined

@@ -17,9 +17,10 @@ subtract) and the speed half of its bilinear lookup for the last speed it saw.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 from ..models.ops import SCALAR
 from ..models.inline import scalar_inlined

@@ -39,8 +39,9 @@ angle and rate are the driver's intended (desired, rate-limited) handwheel angle
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable
 
 from ..models.ops import SCALAR
 from ..params.errors import ParameterError

@@ -75,8 +75,9 @@ preview (t_p = 0.5 s, tau = 0 keep a kinematic car's whole width inside) and set
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar, Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from ..params.errors import ParameterError
 from ..params.schema import choice, load_section, quantity

@@ -16,8 +16,9 @@ the car accelerates at a exactly). Two forms, as the speed profile (eps_sim.driv
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from ..params.errors import ParameterError
 from ..params.schema import Bounds, load_section, quantity

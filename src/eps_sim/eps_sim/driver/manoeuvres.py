@@ -45,8 +45,9 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar
 
 from ..params.errors import ParameterError
 from ..params.schema import Bounds, choice, load_section, parse_quantity, quantity

@@ -19,11 +19,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
+from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields, is_dataclass
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Iterator
 
 from .errors import ParameterError
+from .yamlfile import memoised_build
 
 #: Keys allowed in the mapping form of a quantity entry besides ``value``.
 DOC_KEYS = frozenset({"unit", "source", "note", "chosen", "standard_error"})
@@ -175,7 +177,7 @@ def load_section(cls: type[T], data: Any, file: Path | str, prefix: str = "") ->
         elif kind == "section":
             if raw is None and not _is_required(f):
                 continue
-            values[name] = load_section(f.metadata["cls"], raw, file, f"{key}.")
+            values[name] = _nested_section(raw, file, cls=f.metadata["cls"], prefix=f"{key}.")
         else:  # a plain field without schema metadata: a programming error, not a user error
             raise TypeError(f"{cls.__name__}.{name} has no schema metadata")
     try:
@@ -195,6 +197,20 @@ def load_section(cls: type[T], data: Any, file: Path | str, prefix: str = "") ->
         except ValueError as exc:
             raise ParameterError(file, where, str(exc)) from None
     return obj
+
+
+@memoised_build
+def _nested_section_memoised(data: Any, file: Path | str, *, cls: type, prefix: str) -> Any:
+    return load_section(cls, data, file, prefix)
+
+
+def _nested_section(data: Any, file: Path | str, *, cls: type, prefix: str) -> Any:
+    """A section inside a section: checked once for the same data (a sweep's variants change one
+    or two sections of a file and share the others), if its class is immutable (frozen)."""
+    params = getattr(cls, "__dataclass_params__", None)
+    if params is not None and params.frozen:
+        return _nested_section_memoised(data, file, cls=cls, prefix=prefix)
+    return load_section(cls, data, file, prefix)
 
 
 class CrossFieldError(ValueError):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
@@ -22,11 +23,17 @@ MAX_PLOTTED = 4
 
 def plotted_metrics(rows: list[dict], parameters: list[str], kept: tuple[str, ...] | None) -> list[str]:
     """The metrics to draw: the spec's list (first four), else :data:`KEY_METRICS` that the rows have."""
-    have = {k for r in rows if r["status"] == "ok" for k, v in r.items()
-            if k not in parameters and k not in ("variant", "status") and isinstance(v, float) and math.isfinite(v)}
+    ok = [r for r in rows if r["status"] == "ok"]
+
+    def finite_somewhere(metric: str) -> bool:
+        return any(isinstance(v, float) and math.isfinite(v) for v in (r.get(metric) for r in ok))
     wanted = kept if kept is not None else KEY_METRICS
-    chosen = [m for m in wanted if m in have][:MAX_PLOTTED]
-    return chosen or sorted(have)[:MAX_PLOTTED]
+    chosen = [m for m in wanted if m not in parameters and m not in ("variant", "status")
+              and finite_somewhere(m)][:MAX_PLOTTED]
+    if chosen:
+        return chosen
+    return sorted({k for r in ok for k, v in r.items() if k not in parameters and k not in ("variant", "status")
+                   and isinstance(v, float) and math.isfinite(v)})[:MAX_PLOTTED]
 
 
 def columns(rows: list[dict], names: list[str]) -> np.ndarray:
@@ -51,17 +58,44 @@ def sensitivities(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return coef
 
 
+def figure_tasks(rows: list[dict], parameters: list[str], kept: tuple[str, ...] | None,
+                 out: Path) -> tuple[list[tuple[Callable[..., str], tuple]], dict]:
+    """The sweep's figures as independent tasks ``(function, args)``, each drawing one PNG into ``out``
+    and returning its file name (so that worker processes can draw them side by side), and the
+    summary's ``{"sensitivity": {metric: {param: SRC}}}``, computed here."""
+    metrics = plotted_metrics(rows, parameters, kept)
+    if not metrics:
+        return [], {"sensitivity": {}}
+    x, y = columns(rows, parameters), columns(rows, metrics)
+    src = {m: dict(zip(parameters, (float(v) for v in sensitivities(x, y[:, i])))) for i, m in enumerate(metrics)}
+    tasks: list[tuple[Callable[..., str], tuple]] = [(draw_grid, (x, y, parameters, metrics, out))]
+    if len(parameters) >= 2 and len(x) >= 16:
+        tasks.append((draw_heatmap, (x, y, parameters, metrics, out)))
+    tasks.append((draw_sensitivity, (src, parameters, metrics, out)))
+    return tasks, {"sensitivity": src}
+
+
 def plot_sweep(rows: list[dict], parameters: list[str], kept: tuple[str, ...] | None, out: Path) -> dict:
-    """Write the PNGs into ``out``; returns {"plots": [file names], "sensitivity": {metric: {param: SRC}}}."""
+    """Write the PNGs into ``out`` here; returns {"plots": [file names], "sensitivity": {metric: {param: SRC}}}."""
+    tasks, result = figure_tasks(rows, parameters, kept, out)
+    return {"plots": [function(*args) for function, args in tasks], **result}
+
+
+def _pyplot() -> Any:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    return plt
 
-    metrics = plotted_metrics(rows, parameters, kept)
-    result: dict = {"plots": [], "sensitivity": {}}
-    if not metrics:
-        return result
-    x, y = columns(rows, parameters), columns(rows, metrics)
+
+def prepare_pyplot() -> None:
+    """Import the plotting library now (a worker's warm-up before it draws)."""
+    _pyplot()
+
+
+def draw_grid(x: np.ndarray, y: np.ndarray, parameters: list[str], metrics: list[str], out: Path) -> str:
+    """Each metric (row) over each parameter (column): ``metrics_over_parameters.png``."""
+    plt = _pyplot()
     # a fixed layout: constrained layout measured every tick label of the grid again, 1.5 s of a
     # 10 000-variant sweep's 2.2 s of plotting. A column is one parameter, a row one metric: shared axes
     # (comparable panels, labels on the outer ones) and four ticks a side -- each tick is an object drawn,
@@ -82,25 +116,32 @@ def plot_sweep(rows: list[dict], parameters: list[str], kept: tuple[str, ...] | 
     fig.suptitle(f"each metric over each parameter ({len(x)} variants)", fontsize=9)
     fig.savefig(out / "metrics_over_parameters.png", dpi=110)
     plt.close(fig)
-    result["plots"].append("metrics_over_parameters.png")
-    if len(parameters) >= 2 and len(x) >= 16:
-        bins = max(4, min(20, int(math.sqrt(len(x) / 2))))
-        finite = np.isfinite(y[:, 0])
-        total, xe, ye = np.histogram2d(x[finite, 0], x[finite, 1], bins=bins, weights=y[finite, 0])
-        count, _, _ = np.histogram2d(x[finite, 0], x[finite, 1], bins=[xe, ye])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mean = total / count
-        fig, ax = plt.subplots(figsize=(5.4, 4.2), constrained_layout=True)
-        image = ax.pcolormesh(xe, ye, mean.T, shading="flat")
-        fig.colorbar(image, ax=ax, label=metrics[0])
-        ax.set_xlabel(parameters[0])
-        ax.set_ylabel(parameters[1])
-        ax.set_title("mean per cell (the other parameters vary within it)", fontsize=8)
-        fig.savefig(out / "heatmap.png", dpi=110)
-        plt.close(fig)
-        result["plots"].append("heatmap.png")
-    src = {m: dict(zip(parameters, (float(v) for v in sensitivities(x, y[:, i])))) for i, m in enumerate(metrics)}
-    result["sensitivity"] = src
+    return "metrics_over_parameters.png"
+
+
+def draw_heatmap(x: np.ndarray, y: np.ndarray, parameters: list[str], metrics: list[str], out: Path) -> str:
+    """The first metric's mean over the first two parameters' cells: ``heatmap.png``."""
+    plt = _pyplot()
+    bins = max(4, min(20, int(math.sqrt(len(x) / 2))))
+    finite = np.isfinite(y[:, 0])
+    total, xe, ye = np.histogram2d(x[finite, 0], x[finite, 1], bins=bins, weights=y[finite, 0])
+    count, _, _ = np.histogram2d(x[finite, 0], x[finite, 1], bins=[xe, ye])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = total / count
+    fig, ax = plt.subplots(figsize=(5.4, 4.2), constrained_layout=True)
+    image = ax.pcolormesh(xe, ye, mean.T, shading="flat")
+    fig.colorbar(image, ax=ax, label=metrics[0])
+    ax.set_xlabel(parameters[0])
+    ax.set_ylabel(parameters[1])
+    ax.set_title("mean per cell (the other parameters vary within it)", fontsize=8)
+    fig.savefig(out / "heatmap.png", dpi=110)
+    plt.close(fig)
+    return "heatmap.png"
+
+
+def draw_sensitivity(src: dict[str, dict[str, float]], parameters: list[str], metrics: list[str], out: Path) -> str:
+    """The sensitivities, a group of bars per parameter: ``sensitivity.png``."""
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(parameters), 3.6), constrained_layout=True)
     width = 0.8 / len(metrics)
     for i, m in enumerate(metrics):
@@ -111,5 +152,4 @@ def plot_sweep(rows: list[dict], parameters: list[str], kept: tuple[str, ...] | 
     ax.legend(fontsize=7)
     fig.savefig(out / "sensitivity.png", dpi=110)
     plt.close(fig)
-    result["plots"].append("sensitivity.png")
-    return result
+    return "sensitivity.png"

@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import mmap
 import os
 import signal
 import threading
@@ -35,6 +36,7 @@ from ..params.errors import ParameterError
 from ..models.integrators import one_blas_thread
 from ..procs import usable_cpus
 from ..scenario import write_variant
+from .plots import figure_tasks, prepare_pyplot
 from .spec import SweepSpec
 
 PARTIAL = "results.partial.jsonl"
@@ -121,8 +123,23 @@ def _log_buffer(shape: tuple[int, ...]) -> np.ndarray:
     size = int(np.prod(shape))
     buffer = getattr(_BUFFERS, "log", None)
     if buffer is None or buffer.size < size:
-        buffer = _BUFFERS.log = np.empty(size)
+        buffer = _BUFFERS.log = _small_page_array(size)
     return buffer[:size].reshape(shape)
+
+
+def _small_page_array(size: int) -> np.ndarray:
+    """``size`` float64 in memory of 4 KiB pages where the system can tell (Linux), else numpy's own.
+
+    numpy asks for transparent huge pages for a large array; in a virtual machine whose host takes
+    back the memory the guest frees, a fresh huge page can cost milliseconds to fault in, and the
+    log's first run then took about a second longer than in small pages, with the later runs no faster
+    (docs/SWEEPS.md)."""
+    try:
+        memory = mmap.mmap(-1, size * 8, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+        memory.madvise(mmap.MADV_NOHUGEPAGE)
+    except (AttributeError, OSError, ValueError):
+        return np.empty(size)
+    return np.frombuffer(memory, dtype=np.float64, count=size)
 
 
 class _NotRecorded(Exception):
@@ -376,6 +393,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
     cancelled = False
     with open(out / PARTIAL, "a", encoding="utf-8") as partial:
         pending: dict[Any, int] = {}
+        warmed = False
         how: dict[str, int] = {}
         size = chunk_size(len(todo), jobs)
         chunks = (todo[k:k + size] for k in range(0, len(todo), size))
@@ -384,6 +402,12 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
                 while len(pending) < runner.slots:
                     chunk = next(chunks, None)
                     if chunk is None:
+                        if not warmed and isinstance(runner, LocalWorkers):
+                            # queued behind the last chunks: a worker that runs dry imports the plotting
+                            # library while the others finish (it draws the figures next, _write_results)
+                            for _ in range(jobs):
+                                runner.submit(prepare_pyplot)
+                        warmed = True
                         break
                     pending[runner.submit(run_task, base, [(i, variants[i]) for i in chunk], spec.metrics)] = len(chunk)
                 if not pending:
@@ -400,6 +424,8 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
                         if bar is not None:
                             bar.update(1)
                     partial.flush()
+            table = [done[i] for i in sorted(done)]
+            figures = _write_results(spec, table, out, runner)
         except KeyboardInterrupt:
             cancelled = True
             for future in pending:
@@ -409,10 +435,6 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
             runner.close(cancelled)
             if bar is not None:
                 bar.close()
-    table = [done[i] for i in sorted(done)]
-    write_table(spec, table, out / RESULTS)
-    from .plots import plot_sweep
-    figures = plot_sweep(table, [p.name for p in spec.parameters], spec.metrics, out)
     summary = {"spec": str(spec.path), "spec_text": spec.path.read_text(encoding="utf-8"),
                "eps_sim_version": __version__, "variants": len(variants),
                "ok": sum(r["status"] == "ok" for r in done.values()),
@@ -423,6 +445,17 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
     (out / "sweep.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     (out / PARTIAL).unlink(missing_ok=True)
     return summary
+
+
+def _write_results(spec: SweepSpec, table: list[dict], out: Path, runner: Any) -> dict:
+    """``results.csv`` and the figures (:mod:`.plots`); returns the summary's ``plots`` and
+    ``sensitivity``. Local workers, idle by now, draw the figures side by side while this process
+    writes the table; with a cluster this process draws them (its workers may not share this file system)."""
+    tasks, figures = figure_tasks(table, [p.name for p in spec.parameters], spec.metrics, out)
+    drawing = [runner.submit(function, *args) for function, args in tasks] if isinstance(runner, LocalWorkers) else None
+    write_table(spec, table, out / RESULTS)
+    names = [future.result() for future in drawing] if drawing is not None else [f(*args) for f, args in tasks]
+    return {"plots": names, **figures}
 
 
 def write_table(spec: SweepSpec, rows: list[dict], path: Path) -> None:
