@@ -6,7 +6,10 @@
 Runs the first VARIANTS variants of config/sweeps/step_steer_10k.yaml (the same spec with a smaller
 n: the same sampling, fewer rows) through ``eps-sim sweep``'s engine, and the default scenario through
 the batch engine alone, interleaved; prints medians, the ratio, how the variants ran and the peak
-memory of the sweep's processes. ``--breakdown``: where a variant's time goes, measured in this
+memory of the sweep's processes. Each measurement of a round runs in a fresh interpreter (the sweep's
+workers are forks of it): a Python process's speed here depends on where its memory was laid out at
+its start (address space layout randomisation; the single run takes 4.4 or 7.2 us a step by process,
+steady within one, docs/SWEEPS.md), so one process's figures say little about the next one's. ``--breakdown``: where a variant's time goes, measured in this
 process on one array run of 1000 variants (loading its scenario, building its parts and the array
 copy, the array run, the analysis). A benchmark, not a test: the figures depend on the machine.
 """
@@ -14,8 +17,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import resource
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -37,29 +43,61 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=None)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--breakdown", action="store_true")
+    ap.add_argument("--measure", choices=("single", "sweep"), help=argparse.SUPPRESS)   # one round's part, in a child
     a = ap.parse_args()
     spec = dataclasses.replace(load_spec(a.spec), n=a.variants)
     steps = load_scenario(spec.scenario).timing.steps if spec.duration is None else round(spec.duration * 1000)
-    batch, sweep = [], []
+    if a.measure:
+        print(json.dumps(measure_single(spec) if a.measure == "single" else measure_sweep(spec, a.jobs)))
+        return
+    singles, sweeps = [], []
     for _ in range(a.repeat):
-        scenario = load_scenario(spec.scenario)
-        # the single run: SINGLE_RUNS a round (36 ms each: one alone swings with the machine by +-25 %)
-        batch += [BatchEngine(scenario).run().wall_time_s / scenario.timing.steps for _ in range(SINGLE_RUNS)]
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            summary = run_sweep(spec, Path(tmp), jobs=a.jobs, progress=False)
-            sweep.append(time.perf_counter() - t0)
-    single = 1.0 / statistics.median(batch)
-    rate = a.variants * steps / statistics.median(sweep)
-    peak_mib = max(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss,
-                   resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) / 1024
-    print(f"single-run batch engine: {single:12,.0f} steps/s ({1e6 / single:.2f} us/step)")
-    print(f"sweep, {a.variants} variants x {steps} steps on {summary['jobs']} worker(s): {rate:12,.0f} variant-steps/s "
-          f"({statistics.median(sweep):.1f} s, analysis included) = {rate / single:.2f}x the single run; "
-          f"{summary['ok']} ok; peak memory of a process {peak_mib:.0f} MiB")
-    print(f"how the variants ran: {summary['how_run']}")
+        singles.append(in_fresh_process(a, "single"))
+        sweeps.append(in_fresh_process(a, "sweep"))
+    per_step = [r["s_per_step"] for r in singles]
+    single = 1.0 / statistics.median(per_step)
+    wall = statistics.median(r["wall_s"] for r in sweeps)
+    rate = a.variants * steps / wall
+    last = sweeps[-1]
+    walls = ", ".join(f"{r['wall_s']:.1f}" for r in sweeps)
+    print(f"single-run batch engine: {single:12,.0f} steps/s ({1e6 / single:.2f} us/step; by process "
+          f"{', '.join(f'{1e6 * x:.2f}' for x in per_step)})")
+    print(f"sweep, {a.variants} variants x {steps} steps on {last['jobs']} worker(s): {rate:12,.0f} variant-steps/s "
+          f"({wall:.1f} s, analysis included; by process {walls}) "
+          f"= {rate / single:.2f}x the single run; {last['ok']} ok; peak memory of a process "
+          f"{max(r['peak_mib'] for r in sweeps):.0f} MiB")
+    print(f"how the variants ran: {last['how_run']}")
     if a.breakdown:
         breakdown(spec, steps)
+
+
+def in_fresh_process(a: argparse.Namespace, what: str) -> dict:
+    """One measurement (:func:`measure_single` or :func:`measure_sweep`) in a new interpreter."""
+    command = [sys.executable, __file__, "--spec", a.spec, "--variants", str(a.variants), "--measure", what]
+    if a.jobs is not None:
+        command += ["--jobs", str(a.jobs)]
+    done = subprocess.run(command, capture_output=True, text=True, check=True)
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def measure_single(spec) -> dict:
+    """The single-run batch engine on the spec's scenario: the median of SINGLE_RUNS runs (36 ms each:
+    one alone swings with the machine by +-25 %)."""
+    scenario = load_scenario(spec.scenario)
+    runs = [BatchEngine(scenario).run().wall_time_s / scenario.timing.steps for _ in range(SINGLE_RUNS)]
+    return {"s_per_step": statistics.median(runs)}
+
+
+def measure_sweep(spec, jobs) -> dict:
+    """One sweep of ``spec`` through ``eps-sim sweep``'s engine: its wall time, summary and peak memory."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        summary = run_sweep(spec, Path(tmp), jobs=jobs, progress=False)
+        wall = time.perf_counter() - t0
+    peak_mib = max(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss,
+                   resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) / 1024
+    return {"wall_s": wall, "jobs": summary["jobs"], "ok": summary["ok"], "how_run": summary["how_run"],
+            "peak_mib": peak_mib}
 
 
 def breakdown(spec, steps: int, count: int = 1000) -> None:

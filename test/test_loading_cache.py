@@ -73,3 +73,22 @@ def test_a_section_of_a_file_is_checked_once_for_the_same_data_and_again_when_it
     for _ in range(2):
         with pytest.raises(ParameterError, match=r"vehicle\.steering\.torsion_bar_stiffness.*-1"):
             load_scenario(scenario, {"vehicle.steering.torsion_bar_stiffness": -1.0})
+
+
+def test_a_scenario_file_loads_its_variants_from_the_files_as_it_read_them(tmp_path):
+    """ScenarioFile (a sweep's task) reads the vehicle file once: a variant loaded after the file was
+    edited has the values read at the start; load_scenario, a new read, has the edited ones."""
+    import yaml
+    from eps_sim.scenario import ScenarioFile
+    shutil.copy(VEHICLE, tmp_path / "car.yaml")
+    data = read_yaml(REPO / "config" / "scenarios" / "step_steer.yaml")
+    data["vehicle"] = "car.yaml"
+    data["controller"] = str(REPO / "config" / "controllers" / "column_eps_default.yaml")
+    (tmp_path / "run.yaml").write_text(yaml.safe_dump(data), encoding="utf-8")
+    task = ScenarioFile(tmp_path / "run.yaml")
+    car = tmp_path / "car.yaml"
+    car.write_text(car.read_text(encoding="utf-8").replace("value: 1000.0, unit: kg", "value: 1250.0, unit: kg", 1),
+                   encoding="utf-8")
+    change = {"vehicle.steering.torsion_bar_stiffness": 150.0}
+    assert task.load(change).vehicle.body.mass == 1000.0
+    assert load_scenario(tmp_path / "run.yaml", change).vehicle.body.mass == 1250.0

@@ -41,7 +41,7 @@ from .params import overrides
 from .params.errors import ParameterError
 from .params.references import referenced_file
 from .params.schema import choice, flag, load_section, quantity
-from .params.vehicle import TYRE_MODELS, VehicleParams, load_vehicle, vehicle_from_mapping, with_magic_formula_file
+from .params.vehicle import TYRE_MODELS, VehicleParams, vehicle_from_mapping, with_magic_formula_file
 from .params.yamlfile import optional_mapping, read_mapping, read_yaml
 
 T = TypeVar("T")
@@ -255,7 +255,8 @@ class ScenarioFile:
         record = optional_mapping(data, "record", path)
 
         initial = _load_initial(data.get("initial"), path)
-        vehicle = load_vehicle(vehicle_path)
+        vehicle_data = read_yaml(vehicle_path)      # kept (only read): each variant's overrides apply to it
+        vehicle = vehicle_from_mapping(vehicle_data, vehicle_path)
         scenario = Scenario(path=path, name=_text(data, "name", path), description=str(data.get("description", "")),
                             vehicle_path=vehicle_path, vehicle=vehicle, controller_path=controller_path, model=model,
                             timing=timing, driver=driver, lockstep=lockstep, record=record, raw=data, initial=initial)
@@ -273,7 +274,7 @@ class ScenarioFile:
             overrides.check_names(stated, parameter_sets)
         except ParameterError as exc:
             raise ParameterError(path, f"parameters.{exc.key}", exc.reason) from None
-        self.path, self.data, self.stated = path, data, stated
+        self.path, self.data, self.stated, self.vehicle_data = path, data, stated, vehicle_data
         self.scenario, self.controller, self.plain_faults = scenario, controller, plain_faults
         self.parameter_sets = parameter_sets
 
@@ -283,7 +284,8 @@ class ScenarioFile:
         given = {**stated, **dict(parameter_overrides or {})}
         overrides.check_names(given, self.parameter_sets)
         if given:
-            scenario, controller = _with_overrides(scenario, given, stated, parameter_overrides or {})
+            scenario, controller = _with_overrides(scenario, controller, self.vehicle_data, given, stated,
+                                                   parameter_overrides or {})
         if scenario.tyre_model == "magic_formula":
             scenario = dataclasses.replace(scenario, vehicle=with_magic_formula_file(
                 scenario.vehicle, scenario.vehicle_path, required=True))
@@ -395,23 +397,25 @@ def _load_overridden_file(build: Callable[[Any, Path], T], file: Path, updates: 
     return overrides.load_overridden(build, data, file, updates, name_prefix, name_prefix)
 
 
-def _with_overrides(scenario: Scenario, given: Mapping[str, Any], stated: Mapping[str, Any],
+def _with_overrides(scenario: Scenario, controller: AssistParams, vehicle_data: Mapping[str, Any],
+                    given: Mapping[str, Any], stated: Mapping[str, Any],
                     from_caller: Mapping[str, Any]) -> tuple[Scenario, AssistParams]:
-    """The scenario with ``given`` applied, and its controller (see :func:`load_scenario`); a value
-    the scenario's own ``parameters`` stated (not the caller's) that a loader refuses names the
-    scenario file."""
+    """The scenario with ``given`` applied, and its controller (see :func:`load_scenario`), from the
+    file's ``scenario``, ``controller`` and the data of its vehicle file (only read); a value the
+    scenario's own ``parameters`` stated (not the caller's) that a loader refuses names the scenario file."""
     vehicle_path, path, vehicle, driver = scenario.vehicle_path, scenario.path, scenario.vehicle, scenario.driver
     try:
         vehicle_updates = overrides.under(given, "vehicle.")
         if vehicle_updates:
-            vehicle = overrides.load_overridden(vehicle_from_mapping, read_yaml(vehicle_path), vehicle_path,
+            vehicle = overrides.load_overridden(vehicle_from_mapping, vehicle_data, vehicle_path,
                                                 vehicle_updates, "vehicle.", "vehicle.")
         driver_updates = overrides.under(given, "driver.")
         overrides.load_overridden(lambda d, f: make_driver_config(d, str(f)), driver, path, driver_updates,
                                   "", "driver.")
         driver = overrides.apply(driver, driver_updates)
         scenario = dataclasses.replace(scenario, vehicle=vehicle, driver=driver, overrides=given)
-        controller = scenario.controller_params()
+        if overrides.under(given, "controller."):
+            controller = scenario.controller_params()
     except ParameterError as exc:
         if exc.key in stated and exc.key not in from_caller:
             raise ParameterError(path, f"parameters.{exc.key}", exc.reason) from None
