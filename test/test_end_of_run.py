@@ -64,22 +64,40 @@ def test_when_a_participant_dies_the_others_stop_on_the_failed_runs_end(tmp_path
     assert sum(len(v) for v in by_topic(tmp_path / "run" / "bag").values()) > 0
 
 
-def test_a_node_stuck_in_its_shutdown_exits_with_its_stack_instead_of_hanging():
-    """run_node's shutdown watchdog: close() blocked (as in a middleware that never lets go) ends
-    after SHUTDOWN_GRACE_S with every thread's stack on stderr and exit status 1."""
-    code = textwrap.dedent("""
-        import time
-        from eps_sim.nodes import common
-        common.SHUTDOWN_GRACE_S = 1.0
-        class Stuck:
-            def spin(self): pass
-            def close(self): time.sleep(60)
-        raise SystemExit(common.run_node(Stuck, []))
-    """)
+STUCK_NODE = """
+    import time
+    from eps_sim.nodes import common
+    common.SHUTDOWN_GRACE_S = 1.0
+    class Stuck:
+        def spin(self):
+            if {fails!r}:
+                raise SystemExit(4)
+        def destroy_node(self):
+            time.sleep(60)             # a participant deletion that never returns
+        def close(self):
+            if {where!r} == "its own work":
+                time.sleep(60)
+            common.release_ros(self)
+    raise SystemExit(common.run_node(Stuck, []))
+"""
+
+
+@pytest.mark.parametrize("where, fails, status, line", [
+    ("its own work", False, 1, "error: its shutdown did not end within 1 s"),
+    ("the middleware", False, 0, "warning: its ROS shutdown (the middleware) did not end within 1 s"),
+    ("the middleware", True, 4, "warning: its ROS shutdown (the middleware) did not end within 1 s"),
+], ids=["in-its-own-work", "in-the-middleware-after-its-work", "in-the-middleware-after-a-failure"])
+def test_a_node_stuck_in_its_shutdown_exits_with_its_stack_instead_of_hanging(where, fails, status, line):
+    """run_node's shutdown watchdog: a close() blocked (here a sleep) ends after SHUTDOWN_GRACE_S with
+    every thread's stack on stderr. Stuck in its own work (the bag, the statistics): status 1. Stuck
+    only in destroying its ROS entities (release_ros: Fast DDS's participant deletion, seen to hang):
+    the node's own status and a warning, since everything it had to write is written."""
+    code = textwrap.dedent(STUCK_NODE.format(where=where, fails=fails))
     t0 = time.monotonic()
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
-    assert done.returncode == 1 and time.monotonic() - t0 < 20
-    assert "in close" in done.stderr and "Timeout" in done.stderr, done.stderr
+    assert done.returncode == status and time.monotonic() - t0 < 20, done.stderr
+    assert f"[stuck] {line}" in done.stderr, done.stderr
+    assert ("in close" if where == "its own work" else "in destroy_node") in done.stderr, done.stderr
 
 
 @pytest.mark.ros

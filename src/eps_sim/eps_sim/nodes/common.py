@@ -18,6 +18,7 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,8 +44,8 @@ DEFAULT_DISCOVERY_RANGE = "LOCALHOST"
 #: the variable naming Fast DDS's XML profiles file, read once, when a process creates its first participant
 FASTDDS_PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
 #: longest a node may take to shut down after its run (close, destroy, rclpy shutdown) [s]:
-#: a shutdown stuck in the middleware prints every thread's stack to stderr (the node's log) and
-#: exits with status 1, so a hand-started or launched run never hangs at its end
+#: a shutdown stuck prints every thread's stack to stderr (the node's log) and ends the process, so
+#: a hand-started or launched run never hangs at its end (see :func:`_run_node`)
 SHUTDOWN_GRACE_S = 10.0
 
 
@@ -313,10 +314,44 @@ def exit_process(code: int) -> None:
     os._exit(code)
 
 
+#: Set once this process's node has done all its own work and only its ROS entities are left to
+#: destroy (:func:`release_ros`): a shutdown stuck after that changes no result.
+_ONLY_ROS_LEFT = threading.Event()
+
+
+def release_ros(node: Node) -> None:
+    """The end of a node's ``close()``, after its own work (its bag, statistics, last messages):
+    destroy its ROS entities. Fast DDS's deletion of a participant can block for ever (seen here
+    once in a few hundred runs, in ``destroy_node``); a node stuck there past SHUTDOWN_GRACE_S ends
+    with its own status and a warning, since everything it had to write is written."""
+    _ONLY_ROS_LEFT.set()
+    node.destroy_node()
+
+
+def _shutdown_watchdog(label: str, status: list[int]) -> threading.Timer:
+    """Ends the process SHUTDOWN_GRACE_S from now with every thread's stack on stderr: with the
+    node's status (``status[0]``) and a warning if only ROS was left to shut down, else with status 1."""
+    def expire() -> None:
+        only_ros_left = _ONLY_ROS_LEFT.is_set()
+        try:
+            faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+            if only_ros_left:
+                print(f"[{label}] warning: its ROS shutdown (the middleware) did not end within "
+                      f"{SHUTDOWN_GRACE_S:g} s after the node's work was done: ended there", file=sys.stderr)
+            else:
+                print(f"[{label}] error: its shutdown did not end within {SHUTDOWN_GRACE_S:g} s", file=sys.stderr)
+        finally:
+            exit_process(status[0] if only_ros_left else 1)
+    timer = threading.Timer(SHUTDOWN_GRACE_S, expire)
+    timer.daemon = True
+    return timer
+
+
 def _run_node(factory: Callable[[], Any], args: Optional[list[str]], label: str) -> int:
     process_defaults()
     label = label or node_label(factory)
     node = None
+    status = [0]           # the node's outcome, for the shutdown watchdog
     try:
         check_params_files(sys.argv if args is None else args)
         try:
@@ -328,18 +363,24 @@ def _run_node(factory: Callable[[], Any], args: Optional[list[str]], label: str)
         return 0
     except (StartupError, ParameterError) as exc:
         print(f"[{getattr(exc, 'node', '') or label}] error: {exc}", file=sys.stderr)
+        status[0] = 2
         return 2
     except ParameterException as exc:   # rclpy's own check of a -p override (e.g. use_sim_time:=1)
         print(f"[{label}] error: {exc}", file=sys.stderr)
+        status[0] = 2
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
+    except SystemExit as exc:          # a node's own failure status (e.g. a lockstep integrity violation)
+        status[0] = exc.code if isinstance(exc.code, int) else 1
+        raise
     finally:
-        faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S, exit=True)
+        watchdog = _shutdown_watchdog(label, status)
+        watchdog.start()
         if node is not None:
             try:
                 node.close()
             except Exception:  # noqa: BLE001 - best effort at shutdown
                 pass
         rclpy.try_shutdown()
-        faulthandler.cancel_dump_traceback_later()
+        watchdog.cancel()

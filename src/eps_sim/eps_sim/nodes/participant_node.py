@@ -13,7 +13,7 @@ from ..lockstep.loop import LeanLoop
 from ..lockstep.participant import InputSpec, LockstepParticipant
 from ..scenario import Scenario
 from .common import (NodeDiagnostics, Status, StepRate, declare_checked, declare_int, declare_scenario, lean_loop,
-                     read_only, rejection_values)
+                     read_only, rejection_values, release_ros)
 
 
 #: how often a participant that has not started stepping says in its log what it waits for [wall s]
@@ -147,7 +147,7 @@ class ParticipantNode(Node):
             except Exception:  # noqa: BLE001 - the context may already be down
                 pass
         self.loop.close()
-        self.destroy_node()
+        release_ros(self)
 
 
 def header_frame(msg: Any, frame: str) -> Any:

@@ -26,7 +26,7 @@ from ..lockstep.protocol import EXIT_INTEGRITY, LockstepIntegrityError
 from ..progress import describe_lockstep
 from . import topics
 from .common import (NodeDiagnostics, StartupError, Status, StepRate, declare_checked, declare_in_range,
-                     declare_scenario, lean_loop, read_only, rejection_values, run_node)
+                     declare_scenario, lean_loop, read_only, rejection_values, release_ros, run_node)
 
 DEFAULT_REQUIRED = [topics.PARTICIPANT_TOPICS[n] for n in ("driver_input", "eps_controller", "steering_plant",
                                                           "vehicle_body")]
@@ -174,7 +174,7 @@ class SimClockNode(Node):
 
     def close(self) -> None:
         self.loop.close()
-        self.destroy_node()
+        release_ros(self)
 
 
 def process_placement() -> dict:

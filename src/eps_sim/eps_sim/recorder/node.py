@@ -69,7 +69,7 @@ from ..lockstep.loop import LeanLoop, SubscriptionEntry
 from ..nodes import codecs, topics
 from ..nodes.cdr import TimeReferenceLayout
 from ..nodes.common import (NodeDiagnostics, StartupError, Status, declare_checked, declare_int, declare_scenario,
-                            lean_loop, read_only, rejection_values, run_node)
+                            lean_loop, read_only, rejection_values, release_ros, run_node)
 from ..driver.driver import make_driver_config
 from ..params.schema import to_plain
 
@@ -507,6 +507,7 @@ class RecorderNode(Node):
             print(f"[recorder] cannot write parameter 'stats_file' = {path!r}: {exc.strerror}", file=sys.stderr)
 
     def close(self) -> None:
+        finalized = False
         try:
             try:
                 meta = self.writer.close()
@@ -521,9 +522,13 @@ class RecorderNode(Node):
                 raise SystemExit(2) from None
             print(f"[recorder] wrote {self.writer.path}: {meta.message_count} messages on "
                   f"{len(self.counts)} topics ({self.loop.wakes} wake-ups)", file=sys.stderr)
+            finalized = True
         finally:
             self.loop.close()
-            self.destroy_node()
+            if finalized:
+                release_ros(self)     # the bag is whole: a stuck middleware after this changes nothing
+            else:
+                self.destroy_node()
 
 
 def stop_on_sigint(loop: LeanLoop) -> None:
