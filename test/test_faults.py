@@ -881,3 +881,22 @@ def test_one_shipped_example_per_fault_type_and_each_changes_the_run(tmp_path):
         figures = reaction({n: fault_free[n] for n in NEEDED}, {n: faulted[n] for n in NEEDED}, faulted.time, start)
         assert figures["handwheel_torque_step_Nm"] > 0.01, path.name
     assert set(kinds) == set(FAULT_TYPES)
+
+
+def test_a_worker_killed_during_the_fault_runs_is_one_error(tmp_path, monkeypatch):
+    """A batch worker of `eps-sim faults --jobs 2` killed (kill -9, the OOM killer) takes the pool with it:
+    one error saying so and how to go on (the CLI prints RuntimeErrors on one line, exit 2), no traceback."""
+    import functools
+    import os
+    import signal as signals
+    from eps_sim.analysis import fault_reaction
+    short = write_variant(ASSIST_LOSS, tmp_path, file_name="assist_loss_short.yaml", timing={"duration": 3.0})
+    run = fault_reaction.batch_signals
+
+    @functools.wraps(run)
+    def dies(path, needed):
+        os.kill(os.getpid(), signals.SIGKILL)
+    monkeypatch.setattr(fault_reaction, "batch_signals", dies)
+    with pytest.raises(RuntimeError, match=r"^a worker process died \(killed, or out of memory\) before the runs were "
+                                           r"done: run again \(--jobs 1 runs them in this process\)$"):
+        fault_reaction.run_faults(short, tmp_path / "out", jobs=2)

@@ -91,3 +91,34 @@ def test_quick_report_through_the_ros_nodes(tmp_path):
     assert by_fig[3]["ratio_steady_3dof_to_2dof"] < 0.95 and by_fig[4]["ratio_steady_3dof_to_2dof"] < 0.95
     assert by_fig[7]["verdict"] == "does not hold"
     assert "Fig. 7" in proc.stdout and "report.html" in proc.stdout
+
+
+def test_a_worker_killed_during_the_reports_runs_is_one_error(tmp_path, monkeypatch):
+    """A run's worker process of `eps-sim report` killed (kill -9, the OOM killer) breaks the pool: the
+    report stops with one ReportError saying so (the CLI's one line, exit 2), not a traceback. The
+    pool here is a stand-in whose futures fail as a broken ProcessPoolExecutor's do."""
+    import contextlib
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+    from eps_sim.report import runs
+
+    class BrokenPool:
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def submit(self, *args):
+            future = Future()
+            future.set_exception(BrokenProcessPool("A process in the process pool was terminated abruptly"))
+            return future
+    monkeypatch.setattr(runs, "ProcessPoolExecutor", BrokenPool)
+    monkeypatch.setattr(runs, "run_domains", lambda n: contextlib.nullcontext(list(range(1, n + 1))))
+    specs = [runs.RunSpec("a", "step_steer.yaml", "step"), runs.RunSpec("b", "step_steer.yaml", "step")]
+    with pytest.raises(runs.ReportError, match=r"^a worker process died \(killed, or out of memory\) with 2 run\(s\) "
+                                               r"unfinished: run the report again$"):
+        runs.run_all(specs, {s.name: tmp_path / "x.yaml" for s in specs}, tmp_path, jobs=2)

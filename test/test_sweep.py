@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import subprocess
 import sys
 import time
@@ -246,6 +247,36 @@ def test_the_figures_the_workers_draw_are_the_ones_one_process_draws(tmp_path, m
     assert summary["sensitivity"] == alone["sensitivity"]
     for name in alone["plots"]:
         assert (tmp_path / "out" / name).read_bytes() == (here / name).read_bytes(), name
+
+
+def test_a_worker_killed_mid_sweep_is_one_error_and_resume_finishes_the_table(tmp_path, monkeypatch):
+    """A worker process killed during a sweep (kill -9, the kernel's OOM killer) takes the pool with it:
+    run_sweep raises one SweepError saying how many variants are kept and how to resume (the CLI prints
+    it on one line, exit 2); --resume then runs the rest, and the table is that of an unbroken sweep."""
+    import functools
+    import os
+    import signal as signals
+    from eps_sim.sweep import run as sweep_run
+    spec = load_spec(write_spec(tmp_path, LHS.replace("n: 5", "n: 120")))
+    sweep_run.run_sweep(spec, tmp_path / "whole", jobs=2, progress=False)
+    task = sweep_run.run_task
+
+    @functools.wraps(task)
+    def dies_on_variant_60(base, chunk, metrics):
+        if any(i == 60 for i, _ in chunk):
+            os.kill(os.getpid(), signals.SIGKILL)
+        return task(base, chunk, metrics)
+    monkeypatch.setattr(sweep_run, "run_task", dies_on_variant_60)
+    with pytest.raises(sweep_run.SweepError, match=r"a worker process died .* the (\d+) of 120 finished are kept in "
+                                                   r".*--resume") as error:
+        sweep_run.run_sweep(spec, tmp_path / "broken", jobs=2, progress=False)
+    kept = int(re.search(r"the (\d+) of 120", str(error.value)).group(1))
+    partial = (tmp_path / "broken" / sweep_run.PARTIAL).read_text().splitlines()
+    assert len(partial) == kept < 120
+    assert all(json.loads(line)["variant"] != 60 for line in partial)
+    monkeypatch.setattr(sweep_run, "run_task", task)
+    sweep_run.run_sweep(spec, tmp_path / "broken", jobs=2, resume=True, progress=False)
+    assert (tmp_path / "broken" / "results.csv").read_bytes() == (tmp_path / "whole" / "results.csv").read_bytes()
 
 
 def test_a_logs_buffer_is_in_small_pages_and_kept_for_the_next_run():

@@ -31,6 +31,7 @@ import csv
 import json
 import math
 import sys
+from concurrent.futures import BrokenExecutor
 from pathlib import Path
 from typing import Any, Optional
 
@@ -257,7 +258,11 @@ def _run_all(runs: list[tuple[Any, Path, tuple[str, ...]]], ros: bool, jobs: Opt
     finished = False
     try:
         futures = [runner.submit(batch_signals, str(scenario.path), needed) for scenario, _, needed in runs]
-        results = [future.result() for future in futures]
+        try:
+            results = [future.result() for future in futures]
+        except BrokenExecutor:   # a worker process killed (by a user, or out of memory): the pool with it
+            raise RuntimeError("a worker process died (killed, or out of memory) before the runs were done: "
+                               "run again (--jobs 1 runs them in this process)") from None
         finished = True
         return results
     finally:

@@ -18,7 +18,7 @@ import copy
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import BrokenExecutor, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -185,9 +185,13 @@ def _attempt(specs: Sequence[RunSpec], scenarios: dict[str, Path], out: Path, jo
             futures = {pool.submit(_run_ros, str(scenarios[s.name]), str(out / s.name), dom, wall_timeout_s): s.name
                        for s, dom in zip(specs, ids)}
             done = {}
-            for future in as_completed(futures):
-                done[futures[future]] = future.result()
-                on_done(futures[future])
+            try:
+                for future in as_completed(futures):
+                    done[futures[future]] = future.result()
+                    on_done(futures[future])
+            except BrokenExecutor:   # a worker process killed (by a user, or out of memory): the pool with it
+                raise ReportError(f"a worker process died (killed, or out of memory) with {len(futures) - len(done)} "
+                                  f"run(s) unfinished: run the report again") from None
             return done
 
 

@@ -24,7 +24,7 @@ import os
 import signal
 import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any, Optional
 
@@ -431,6 +431,10 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
             for future in pending:
                 future.cancel()
             raise
+        except BrokenExecutor:   # a worker process killed (by a user, or out of memory): the rest of the pool with it
+            raise SweepError(f"a worker process died (killed, or out of memory) with variants still to run: "
+                             f"the {len(done)} of {len(variants)} finished are kept in {out / PARTIAL}; run the rest "
+                             f"with: eps-sim sweep {spec.path} --out {out} --resume") from None
         finally:
             runner.close(cancelled)
             if bar is not None:
@@ -454,7 +458,12 @@ def _write_results(spec: SweepSpec, table: list[dict], out: Path, runner: Any) -
     tasks, figures = figure_tasks(table, [p.name for p in spec.parameters], spec.metrics, out)
     drawing = [runner.submit(function, *args) for function, args in tasks] if isinstance(runner, LocalWorkers) else None
     write_table(spec, table, out / RESULTS)
-    names = [future.result() for future in drawing] if drawing is not None else [f(*args) for f, args in tasks]
+    try:
+        names = [future.result() for future in drawing] if drawing is not None else None
+    except BrokenExecutor:       # a worker died drawing: this process draws them
+        names = None
+    if names is None:
+        names = [function(*args) for function, args in tasks]
     return {"plots": names, **figures}
 
 
