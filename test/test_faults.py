@@ -900,3 +900,31 @@ def test_a_worker_killed_during_the_fault_runs_is_one_error(tmp_path, monkeypatc
     with pytest.raises(RuntimeError, match=r"^a worker process died \(killed, or out of memory\) before the runs were "
                                            r"done: run again \(--jobs 1 runs them in this process\)$"):
         fault_reaction.run_faults(short, tmp_path / "out", jobs=2)
+
+
+def test_a_dask_scheduler_lost_during_the_fault_runs_is_one_error(tmp_path, monkeypatch):
+    """`eps-sim faults --scheduler` whose scheduler is lost (its futures cancelled, as distributed's client
+    cancels them when the connection goes): one error naming the scheduler (the CLI's one line, exit 2).
+    The cluster here is a stand-in whose futures fail that way."""
+    from concurrent.futures import CancelledError, Future
+    from eps_sim.analysis import fault_reaction
+    from eps_sim.sweep import run as sweep_run
+
+    class LostScheduler:
+        LOST = sweep_run.DaskWorkers.LOST
+
+        def __init__(self, address, timeout_s):
+            self.jobs = 2
+
+        def submit(self, *args):
+            future = Future()
+            future.set_exception(CancelledError("scheduler-connection-lost"))
+            return future
+
+        def close(self, cancel):
+            pass
+    monkeypatch.setattr(sweep_run, "DaskWorkers", LostScheduler)
+    short = write_variant(ASSIST_LOSS, tmp_path, file_name="assist_loss_short.yaml", timing={"duration": 3.0})
+    with pytest.raises(RuntimeError, match=r"^--scheduler tcp://10\.0\.0\.1:8786: the scheduler was lost before the "
+                                           r"runs were done: run again$"):
+        fault_reaction.run_faults(short, tmp_path / "out", scheduler="tcp://10.0.0.1:8786")

@@ -279,6 +279,38 @@ def test_a_worker_killed_mid_sweep_is_one_error_and_resume_finishes_the_table(tm
     assert (tmp_path / "broken" / "results.csv").read_bytes() == (tmp_path / "whole" / "results.csv").read_bytes()
 
 
+def test_a_dask_scheduler_lost_mid_sweep_is_one_error_and_the_finished_variants_are_kept(tmp_path):
+    """The cluster's scheduler gone during a sweep (killed, its machine down; here its LocalCluster closed
+    from another thread once the first task's rows are in): one SweepError naming the scheduler, how many
+    variants are kept and how to resume, instead of the client's tracebacks; the kept rows are whole."""
+    import threading
+    distributed = pytest.importorskip("distributed")
+    from eps_sim.sweep import run as sweep_run
+    spec = load_spec(write_spec(tmp_path, LHS.replace("n: 5", "n: 2000")))
+    partial = tmp_path / "out" / sweep_run.PARTIAL
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+
+    def close_when_rows_arrive():
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (partial.exists() and partial.read_text().strip()):
+            time.sleep(0.05)
+        cluster.close()
+    closer = threading.Thread(target=close_when_rows_arrive)
+    closer.start()
+    try:
+        with pytest.raises(sweep_run.SweepError, match=r"^--scheduler tcp://.*: the scheduler was lost with variants "
+                                                       r"still to run .*: the (\d+) of 2000 finished are kept in .*"
+                                                       r"--resume --scheduler ADDRESS$") as error:
+            sweep_run.run_sweep(spec, tmp_path / "out", scheduler=cluster.scheduler_address, scheduler_timeout_s=2.0,
+                                progress=False)
+    finally:
+        closer.join()
+        cluster.close()
+    kept = int(re.search(r"the (\d+) of 2000", str(error.value)).group(1))
+    rows = [json.loads(line) for line in partial.read_text().splitlines()]
+    assert 0 < len(rows) == kept < 2000 and all(row["status"] == "ok" for row in rows)
+
+
 def test_a_logs_buffer_is_in_small_pages_and_kept_for_the_next_run():
     """The array runs' log (sweep.run._log_buffer): writable float64 memory, reused while it is large enough,
     and (Linux) excluded from transparent huge pages (docs/SWEEPS.md: their first touch cost a second)."""

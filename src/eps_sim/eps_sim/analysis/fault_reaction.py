@@ -263,6 +263,11 @@ def _run_all(runs: list[tuple[Any, Path, tuple[str, ...]]], ros: bool, jobs: Opt
         except BrokenExecutor:   # a worker process killed (by a user, or out of memory): the pool with it
             raise RuntimeError("a worker process died (killed, or out of memory) before the runs were done: "
                                "run again (--jobs 1 runs them in this process)") from None
+        except DaskWorkers.LOST:
+            if not isinstance(runner, DaskWorkers):
+                raise
+            raise RuntimeError(f"--scheduler {scheduler}: the scheduler was lost before the runs were done: "
+                               f"run again") from None
         finished = True
         return results
     finally:

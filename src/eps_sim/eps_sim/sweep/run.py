@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
 import mmap
 import os
 import signal
 import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any, Optional
 
@@ -350,12 +351,22 @@ class DaskWorkers:
     """A Dask distributed cluster at ``address``. Its workers need eps_sim and the scenario's files
     at the same paths (a shared file system, the same image)."""
 
+    #: What the client's calls raise when the scheduler is gone mid-sweep (killed, its machine down):
+    #: the futures cancelled ("scheduler-connection-lost") or the connection closed.
+    LOST = (CancelledError, OSError, TimeoutError)
+
     def __init__(self, address: str, timeout_s: float):
+        self.address, self.timeout_s = address, timeout_s
         try:
             from distributed import Client
             self.client = Client(address, timeout=f"{timeout_s}s")
         except (OSError, TimeoutError, ValueError, ImportError) as exc:
             raise SweepError(f"--scheduler {address}: {' '.join(str(exc).split()) or type(exc).__name__}") from None
+        # the client's own log of a lost scheduler is tracebacks on stderr; the sweep says it in one line
+        self._levels = {name: logging.getLogger(name).level for name in
+                        ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]}
+        for name in self._levels:
+            logging.getLogger(name).setLevel(logging.CRITICAL)
         self.jobs = max(1, sum(self.client.nthreads().values()))
         self.slots = 2 * self.jobs
 
@@ -368,7 +379,13 @@ class DaskWorkers:
         return dask_wait(list(futures), return_when="FIRST_COMPLETED").done
 
     def close(self, cancel: bool) -> None:
-        self.client.close()
+        try:
+            self.client.close(timeout=self.timeout_s)
+        except self.LOST:
+            pass                 # a scheduler already gone: nothing to close there
+        finally:
+            for name, level in self._levels.items():
+                logging.getLogger(name).setLevel(level)
 
 
 def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume: bool = False,
@@ -435,6 +452,15 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
             raise SweepError(f"a worker process died (killed, or out of memory) with variants still to run: "
                              f"the {len(done)} of {len(variants)} finished are kept in {out / PARTIAL}; run the rest "
                              f"with: eps-sim sweep {spec.path} --out {out} --resume") from None
+        except DaskWorkers.LOST as exc:
+            if not isinstance(runner, DaskWorkers):
+                raise
+            why = "its tasks cancelled: the connection lost" if isinstance(exc, CancelledError) else \
+                " ".join(str(exc).split()) or type(exc).__name__
+            raise SweepError(f"--scheduler {runner.address}: the scheduler was lost with variants still to run "
+                             f"({why}): the {len(done)} of "
+                             f"{len(variants)} finished are kept in {out / PARTIAL}; run the rest with: eps-sim sweep "
+                             f"{spec.path} --out {out} --resume --scheduler ADDRESS") from None
         finally:
             runner.close(cancelled)
             if bar is not None:
