@@ -491,6 +491,7 @@ parameters:
 sampling: {{method: grid}}
 """, encoding="utf-8")
     monkeypatch.setattr(sweep_run, "FEWEST_PER_RUN", 2)
+    monkeypatch.setattr(sweep_run, "_READ", set())   # this process's earlier sweeps may have learnt another analysis
     spec = load_spec(path)
     base = str(sweep_run.base_scenario(spec, tmp_path))
     variants = spec.variants()
