@@ -135,6 +135,33 @@ def test_an_interrupted_sweep_resumes_with_what_is_missing(tmp_path):
     assert not (out / "results.partial.jsonl").exists()
 
 
+KEPT_TWO = LHS.replace("sampling:", "metrics: [eps.motor_current_max_abs_A, eps.assist_share_at_peak_load]\nsampling:")
+
+
+@pytest.mark.parametrize("other_body, line", [
+    (KEPT_TWO.replace("seed: 3", "seed: 4"),
+     r"variant 0 has vehicle\.steering\.torsion_bar_stiffness = \S+ there and \S+ in \S+other\.yaml: rows of another"),
+    (KEPT_TWO.replace(", eps.assist_share_at_peak_load", ""),
+     r"variant 0 keeps other metrics than \S+other\.yaml \(eps\.assist_share_at_peak_load\): rows of another"),
+], ids=["other-values", "other-metrics"])
+def test_resuming_from_the_rows_of_another_spec_is_one_line_and_changes_nothing(tmp_path, other_body, line):
+    """--resume into a directory whose results.partial.jsonl holds rows of another sweep (other values,
+    other metrics kept) would mix two sweeps in one table: one line naming the file, the variant and
+    what differs, exit 2; the rows stay as they were."""
+    from eps_sim.sweep import run as sweep_run
+    first = load_spec(write_spec(tmp_path, KEPT_TWO))
+    variants = first.variants()
+    written = "".join(json.dumps({"variant": i, **variants[i], "status": "ok", **{m: 1.0 for m in first.metrics}}) + "\n"
+                      for i in (0, 1))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / sweep_run.PARTIAL).write_text(written, encoding="utf-8")
+    done = sweep(write_spec(tmp_path, other_body, name="other.yaml"), "--out", out, "--resume")
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert re.search(r"^eps-sim sweep: error: \S+results\.partial\.jsonl: " + line, done.stderr), done.stderr
+    assert (out / sweep_run.PARTIAL).read_text(encoding="utf-8") == written
+
+
 @pytest.mark.parametrize("body, line", [
     ("parameters: {vehicle.steering.torsion_bar_stifness: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 2}\n",
      "parameters.vehicle.steering.torsion_bar_stifness: not a quantity of step_steer.yaml; did you mean "

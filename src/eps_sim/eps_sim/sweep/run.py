@@ -299,6 +299,22 @@ def read_partial(out: Path, variants: int) -> dict[int, dict]:
     return rows
 
 
+def _check_same_spec(done: dict[int, dict], variants: list[dict], spec: SweepSpec, out: Path) -> None:
+    """Refuse (:class:`SweepError`) to resume from rows of another spec: a variant's parameter values, or
+    the metrics kept, that differ from this spec's (the table would mix two sweeps)."""
+    for i, row in sorted(done.items()):
+        for name, value in variants[i].items():
+            if row.get(name) != value:
+                raise SweepError(f"{out / PARTIAL}: variant {i} has {name} = {row.get(name)!r} there and {value!r} "
+                                 f"in {spec.path}: rows of another sweep; resume with its spec, or give another --out")
+        if spec.metrics is not None and row["status"] == "ok":
+            kept = set(row) - set(variants[i]) - {"variant", "status"}
+            if kept != set(spec.metrics):
+                other = sorted(kept ^ set(spec.metrics))[0]
+                raise SweepError(f"{out / PARTIAL}: variant {i} keeps other metrics than {spec.path} ({other}): rows "
+                                 f"of another sweep; resume with its spec, or give another --out")
+
+
 class SweepError(RuntimeError):
     """The sweep cannot run (e.g. no Dask scheduler at the address given): one line, exit 2."""
 
@@ -399,6 +415,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
     out.mkdir(parents=True, exist_ok=True)
     variants = spec.variants()
     done = read_partial(out, len(variants)) if resume else {}
+    _check_same_spec(done, variants, spec, out)
     if not resume:
         (out / PARTIAL).unlink(missing_ok=True)
     base = str(base_scenario(spec, out))
