@@ -414,3 +414,15 @@ def test_the_whole_command_is_timed_from_its_process_start():
     code = "import time; from eps_sim.cli import process_start_unix; time.sleep(0.5); print(process_start_unix())"
     started = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
     assert before - 0.05 <= started <= before + 0.5       # the spawn, not the call after the sleep
+
+
+@pytest.mark.parametrize("name, make, why", [("a_file", a_file, "exists and is not a directory"),
+                                             ("below_a_file", lambda tmp: a_file(tmp) / "out", "f is not a directory")],
+                         ids=["a_file", "below_a_file"])
+def test_a_bad_quickstart_out_is_one_line_exit_2_and_changes_nothing(name, make, why, tmp_path, capsys):
+    """eps-sim quickstart --out a file (or a path below one): one line, exit 2, before any node starts."""
+    out = make(tmp_path)
+    before = tree(tmp_path)
+    code, lines = cli_error(["quickstart", "--out", str(out)], capsys)
+    assert code == 2 and len(lines) == 1 and lines[0].startswith(f"eps-sim: error: --out {out}: ") and why in lines[0], lines
+    assert tree(tmp_path) == before

@@ -209,6 +209,24 @@ def test_a_list_of_metrics_keeps_those_columns_only(tmp_path):
     assert all(r["status"] == "ok" and 0.05 < float(r["step_steer.yaw_rate.response_time_s"]) < 0.5 for r in rows)
 
 
+@pytest.mark.parametrize("args, line", [
+    (("--out", "{file}"), "--out {file}: exists and is not a directory"),
+    (("--out", "{file}/sub"), "--out {file}/sub: cannot be created, {file} is not a directory"),
+    (("--export", "0", "--out", "{dir}"), "--out {dir}: is a directory (the exported scenario is a file: give its name)"),
+    (("--export", "0", "--out", "{file}/v0.yaml"), "--out {file}: exists and is not a directory"),
+], ids=["out-a-file", "out-under-a-file", "export-to-a-directory", "export-under-a-file"])
+def test_an_out_the_sweep_cannot_write_is_one_line(tmp_path, args, line):
+    """A file where the sweep's directory must be (or its parent), a directory where the exported
+    scenario's file must be: one line naming --out and why, exit 2, nothing written."""
+    spec = write_spec(tmp_path, LHS)
+    (tmp_path / "a_file").write_text("mine", encoding="utf-8")
+    (tmp_path / "a_dir").mkdir()
+    names = {"file": tmp_path / "a_file", "dir": tmp_path / "a_dir"}
+    done = sweep(spec, *(a.format(**names) for a in args))
+    assert done.returncode == 2 and done.stderr == f"eps-sim sweep: error: {line.format(**names)}\n", done.stderr
+    assert (tmp_path / "a_file").read_text(encoding="utf-8") == "mine" and not any((tmp_path / "a_dir").iterdir())
+
+
 def test_exporting_a_variant_the_sweep_does_not_have_is_one_line(tmp_path):
     done = sweep(write_spec(tmp_path, LHS), "--export", 5, "--out", tmp_path / "x.yaml")
     assert done.returncode == 2 and "--export: no variant 5 (the sweep has 0..4)" in done.stderr

@@ -67,7 +67,10 @@ def run_epilog() -> str:
 
 def cmd_quickstart(args: argparse.Namespace) -> int:
     from .quickstart import run_quickstart
-    run_quickstart(_scenario_path(args.scenario), Path(args.out))
+    try:
+        run_quickstart(_scenario_path(args.scenario), Path(args.out))
+    except OutputDirError as exc:
+        raise CliError(f"--out {exc}") from None
     return 0
 
 

@@ -15,9 +15,11 @@ from typing import Any
 import yaml
 
 from .. import paths
+from ..outdir import OutputDirError, check_out_dir
 from ..params.errors import ParameterError
 from ..params.yamlfile import read_yaml
 from ..scenario import Scenario, load_scenario
+from .run import SweepError
 from .spec import SweepSpec
 
 
@@ -79,15 +81,23 @@ def export_variant(spec: SweepSpec, variant: int, out_file: Path) -> list[Path]:
                 copies[kind] = read_yaml(files[kind])
                 _absolute_references(copies[kind], files[kind])
             _set(copies[kind], rest.split("."), value, _unit(reference, name), source)
-    out_file.parent.mkdir(parents=True, exist_ok=True)
     written = []
-    for kind, content in copies.items():
-        copy = out_file.with_name(f"{out_file.stem}_{kind}.yaml")
-        copy.write_text(yaml.safe_dump(content, sort_keys=False), encoding="utf-8")
-        data[kind] = copy.name
-        written.append(copy)
-    data["description"] = f"{data.get('description', '')} -- {source}".strip(" -")
-    out_file.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    try:        # a directory where the file must be, a file where its directory must be, no right to write: one line
+        if out_file.is_dir():
+            raise OutputDirError(f"{out_file}: is a directory (the exported scenario is a file: give its name)")
+        check_out_dir(out_file.parent)
+        out_file.parent.mkdir(parents=True, exist_ok=True)
+        for kind, content in copies.items():
+            copy = out_file.with_name(f"{out_file.stem}_{kind}.yaml")
+            copy.write_text(yaml.safe_dump(content, sort_keys=False), encoding="utf-8")
+            data[kind] = copy.name
+            written.append(copy)
+        data["description"] = f"{data.get('description', '')} -- {source}".strip(" -")
+        out_file.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    except OutputDirError as exc:
+        raise SweepError(f"--out {exc}") from None
+    except OSError as exc:
+        raise SweepError(f"--out {out_file}: cannot be written ({exc.strerror})") from None
     written.insert(0, out_file)
     exported = load_scenario(out_file)
     duration = reference.timing.duration if spec.duration is None else spec.duration

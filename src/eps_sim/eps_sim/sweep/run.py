@@ -35,6 +35,7 @@ from .. import __version__
 from ..params import overrides
 from ..params.errors import ParameterError
 from ..models.integrators import one_blas_thread
+from ..outdir import OutputDirError, check_out_dir
 from ..procs import usable_cpus
 from ..scenario import write_variant
 from .plots import figure_tasks, prepare_pyplot
@@ -412,7 +413,13 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
     worker processes here). KeyboardInterrupt leaves the finished variants in ``out`` (see the
     module doc) and propagates."""
     scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        check_out_dir(out)          # a file where the directory must be, or no right to write: one line
+        out.mkdir(parents=True, exist_ok=True)
+    except OutputDirError as exc:
+        raise SweepError(f"--out {exc}") from None
+    except OSError as exc:
+        raise SweepError(f"--out {out}: cannot be created ({exc.strerror})") from None
     variants = spec.variants()
     done = read_partial(out, len(variants)) if resume else {}
     _check_same_spec(done, variants, spec, out)
