@@ -426,3 +426,18 @@ def test_a_bad_quickstart_out_is_one_line_exit_2_and_changes_nothing(name, make,
     code, lines = cli_error(["quickstart", "--out", str(out)], capsys)
     assert code == 2 and len(lines) == 1 and lines[0].startswith(f"eps-sim: error: --out {out}: ") and why in lines[0], lines
     assert tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("argv", [["report", "--quick"], ["stability", "--scenario", str(SHORT)]],
+                         ids=["report", "stability"])
+@pytest.mark.parametrize("name, make, why", [("a_file", a_file, "exists and is not a directory"),
+                                             ("below_a_file", lambda tmp: a_file(tmp) / "out", "f is not a directory")],
+                         ids=["a_file", "below_a_file"])
+def test_a_bad_report_or_stability_out_is_one_line_exit_2(argv, name, make, why, tmp_path, capsys):
+    """eps-sim report / stability --out a file (or below one): one line naming --out, exit 2, before
+    any run or analysis (report's was a traceback, stability's an errno after the whole analysis)."""
+    out = make(tmp_path)
+    before = tree(tmp_path)
+    code, lines = cli_error([*argv, "--out", str(out)], capsys)
+    assert code == 2 and len(lines) == 1 and f"error: --out {out}: " in lines[0] and why in lines[0], lines
+    assert tree(tmp_path) == before

@@ -17,15 +17,22 @@ from ..params.errors import ParameterError
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..outdir import OutputDirError, check_out_dir
     from .build import run_report
     from .runs import ReportError, user_domain    # here: they import rclpy
     try:
+        check_out_dir(Path(args.out))   # a file where the directory must be: one line before any run
         if args.engine == "ros":
             user_domain()  # a bad ROS_DOMAIN_ID stops the report before it writes anything
         doc = run_report(args.out, quick=args.quick, engine=args.engine, jobs=args.jobs,
                          sensitivity=not args.no_sensitivity)
     except (ReportError, AnalysisError, BagError, ParameterError) as exc:
         print(f"eps-sim report: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    except OutputDirError as exc:
+        print(f"eps-sim report: error: --out {exc}", file=sys.stderr)
         return 2
     print(f"Fig. 1: {doc['fig1']['verdict']}")
     for c in doc["claims"]:

@@ -26,6 +26,7 @@ import numpy as np
 
 from .. import paths
 from ..control import AssistParams, load_assist_params
+from ..outdir import OutputDirError, check_out_dir
 from ..params.errors import ParameterError
 from ..params.vehicle import VehicleParams, load_vehicle
 from .errors import StabilityError
@@ -87,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
     """The `stability` sub-command (see the module docstring)."""
     try:
         vehicle, controller, dof, dt = _inputs(args)
+        check_out_dir(Path(args.out))    # a file where the directory must be: said before the analysis runs
         options = StabilityOptions(dof=dof, handwheel=args.handwheel, delay=args.delay, controller_dt=dt,
                                    delay_steps=args.delay_steps, pade_order=args.pade_order,
                                    operating_torque=args.operating_torque, boost_gain=args.boost_gain,
@@ -117,6 +119,9 @@ def run(args: argparse.Namespace) -> int:
         files.append(out / "summary.txt")
         if not args.no_plots:
             files += report.write_plots(out)
+    except OutputDirError as exc:
+        print(f"eps-sim stability: error: --out {exc}", file=sys.stderr)
+        return 2
     except (StabilityError, ParameterError, OSError) as exc:
         print(f"eps-sim stability: error: {exc}", file=sys.stderr)
         return 2
