@@ -441,3 +441,12 @@ def test_a_bad_report_or_stability_out_is_one_line_exit_2(argv, name, make, why,
     code, lines = cli_error([*argv, "--out", str(out)], capsys)
     assert code == 2 and len(lines) == 1 and f"error: --out {out}: " in lines[0] and why in lines[0], lines
     assert tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("jobs", ["0", "-3", "abc"])
+def test_a_bad_report_jobs_count_is_one_line(jobs, tmp_path, capsys):
+    """eps-sim report --jobs 0 (or below, or not a number) took the default, or one run at a time, in
+    silence: refused on one line as every other command's --jobs is."""
+    code, lines = cli_error(["report", "--quick", "--out", str(tmp_path / "out"), "--jobs", jobs], capsys)
+    assert code == 2 and lines[-1].startswith("eps-sim report: error: argument --jobs: must be an integer >= 1 (got ")
+    assert not (tmp_path / "out").exists()

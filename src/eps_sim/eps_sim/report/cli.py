@@ -44,6 +44,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def add_report_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``report``; returns its parser."""
+    from ..sweep.cli import positive_int
     p = subparsers.add_parser("report", help="reproduce seed 000's Figs. 1-8 from recorded runs (HTML)",
                               description="Run the seed-000 scenarios through the ROS nodes with the recorder, "
                                           "analyse the bags and write report.html with Fig. 1 (yaw-rate gain vs "
@@ -53,7 +54,7 @@ def add_report_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="shorter runs, 4 speeds for Fig. 1, no 3-DOF sweep")
     p.add_argument("--engine", choices=("ros", "batch"), default="ros",
                    help="ros: every node its own process, recorded bags (default); batch: no ROS")
-    p.add_argument("--jobs", type=int, default=None,
+    p.add_argument("--jobs", type=positive_int, default=None,
                    help="runs at once, each on a reserved ROS domain (default: the number of CPUs); with "
                         "ROS_DOMAIN_ID set, every run uses that domain, one at a time")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the roll-kinematics sensitivity table")
