@@ -356,6 +356,34 @@ def test_a_dask_scheduler_lost_mid_sweep_is_one_error_and_the_finished_variants_
     assert 0 < len(rows) == kept < 2000 and all(row["status"] == "ok" for row in rows)
 
 
+def test_a_scheduler_without_workers_says_the_tasks_wait_and_they_run_when_one_joins(tmp_path, capfd):
+    """--scheduler of a cluster with no workers (a bare `dask scheduler`, an adaptive cluster before it
+    scales): one line on stderr that the tasks wait for workers, instead of silence; a worker that
+    joins then runs them, and the table is the local run's."""
+    import threading
+    distributed = pytest.importorskip("distributed")
+    from eps_sim.sweep import run as sweep_run
+    spec = load_spec(write_spec(tmp_path, LHS))
+    sweep_run.run_sweep(spec, tmp_path / "local", jobs=1, progress=False)
+    said: list[str] = []
+    with distributed.LocalCluster(n_workers=0, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        def join_when_told():
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and not said:
+                said.extend(line for line in capfd.readouterr().err.splitlines() if "has no workers yet" in line)
+                time.sleep(0.05)
+            cluster.scale(1)
+        joiner = threading.Thread(target=join_when_told)
+        joiner.start()
+        try:
+            sweep_run.run_sweep(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
+        finally:
+            joiner.join()
+    assert said == [f"eps-sim sweep: the scheduler at {cluster.scheduler_address} has no workers yet: the tasks wait "
+                    f"for them (dask worker {cluster.scheduler_address}; Ctrl-C stops)"]
+    assert (tmp_path / "dask" / "results.csv").read_bytes() == (tmp_path / "local" / "results.csv").read_bytes()
+
+
 def test_a_logs_buffer_is_in_small_pages_and_kept_for_the_next_run():
     """The array runs' log (sweep.run._log_buffer): writable float64 memory, reused while it is large enough,
     and (Linux) excluded from transparent huge pages (docs/SWEEPS.md: their first touch cost a second)."""

@@ -23,6 +23,7 @@ import math
 import mmap
 import os
 import signal
+import sys
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, ProcessPoolExecutor, wait
@@ -384,7 +385,11 @@ class DaskWorkers:
                         ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]}
         for name in self._levels:
             logging.getLogger(name).setLevel(logging.CRITICAL)
-        self.jobs = max(1, sum(self.client.nthreads().values()))
+        threads = sum(self.client.nthreads().values())
+        if not threads:   # an adaptive cluster starts workers for the tasks it is given; a bare scheduler never will
+            print(f"eps-sim sweep: the scheduler at {address} has no workers yet: the tasks wait for them "
+                  f"(dask worker {address}; Ctrl-C stops)", file=sys.stderr)
+        self.jobs = max(1, threads)
         self.slots = 2 * self.jobs
 
     def submit(self, function, *args):
