@@ -100,6 +100,27 @@ def test_a_node_stuck_in_its_shutdown_exits_with_its_stack_instead_of_hanging(wh
     assert ("in close" if where == "its own work" else "in destroy_node") in done.stderr, done.stderr
 
 
+def test_a_second_node_of_a_process_stuck_in_its_own_work_still_exits_1():
+    """The watchdog's "only ROS left" is each node's own: a process that ran one node to its end (its ROS
+    released) and then a second that is stuck in its own work ends that one with status 1."""
+    code = textwrap.dedent("""
+        import time
+        from eps_sim.nodes import common
+        common.SHUTDOWN_GRACE_S = 1.0
+        class Done:
+            def spin(self): pass
+            def destroy_node(self): pass
+            def close(self): common.release_ros(self)
+        class Stuck:
+            def spin(self): pass
+            def close(self): time.sleep(60)
+        assert common.run_node(Done, []) == 0
+        raise SystemExit(common.run_node(Stuck, []))
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 1 and "[stuck] error: its shutdown did not end within 1 s" in done.stderr, done.stderr
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize("ends, status", [("spin", 0), ("a start-up error", 2)])
 def test_a_node_process_ends_once_closed_with_its_output_whole_and_no_interpreter_teardown(ends, status):

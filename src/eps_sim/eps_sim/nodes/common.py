@@ -352,6 +352,7 @@ def _run_node(factory: Callable[[], Any], args: Optional[list[str]], label: str)
     label = label or node_label(factory)
     node = None
     status = [0]           # the node's outcome, for the shutdown watchdog
+    _ONLY_ROS_LEFT.clear()   # (a process may run nodes one after another: each is watched anew)
     try:
         check_params_files(sys.argv if args is None else args)
         try:
