@@ -122,6 +122,31 @@ def test_a_second_node_of_a_process_stuck_in_its_own_work_still_exits_1():
 
 
 @pytest.mark.ros
+def test_the_bag_player_stuck_in_the_middleware_at_its_end_ends_with_its_status():
+    """The bag player (eps-sim replay, bag_player) has run_node's watchdog too: its ROS shutdown stuck
+    (here a destroy_node that never returns) ends the process after SHUTDOWN_GRACE_S with the player's
+    own status and the warning, instead of hanging."""
+    code = textwrap.dedent("""
+        import time
+        from eps_sim.nodes import common
+        from eps_sim.player import node as player
+        common.SHUTDOWN_GRACE_S = 1.0
+        class Player:
+            def __init__(self, explicit): pass
+            def spin(self): return 0
+            def destroy_node(self): time.sleep(60)
+            close = player.BagPlayerNode.close
+            loop = type("Loop", (), {"close": lambda self: None})()
+        player.BagPlayerNode = Player
+        raise SystemExit(player.run_player({}, ros_argv=[]))
+    """)
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=isolated_env())
+    assert done.returncode == 0 and time.monotonic() - t0 < 30, done.stderr
+    assert "[bag_player] warning: its ROS shutdown (the middleware) did not end within 1 s" in done.stderr, done.stderr
+
+
+@pytest.mark.ros
 @pytest.mark.parametrize("ends, status", [("spin", 0), ("a start-up error", 2)])
 def test_a_node_process_ends_once_closed_with_its_output_whole_and_no_interpreter_teardown(ends, status):
     """run_node with the process's own command line (args None) ends the process once the node is

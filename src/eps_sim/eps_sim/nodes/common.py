@@ -328,9 +328,12 @@ def release_ros(node: Node) -> None:
     node.destroy_node()
 
 
-def _shutdown_watchdog(label: str, status: list[int]) -> threading.Timer:
-    """Ends the process SHUTDOWN_GRACE_S from now with every thread's stack on stderr: with the
-    node's status (``status[0]``) and a warning if only ROS was left to shut down, else with status 1."""
+def shutdown_watchdog(label: str, status: list[int]) -> threading.Timer:
+    """A timer (start it as the shutdown begins, cancel it once ROS is shut down) that ends the process
+    SHUTDOWN_GRACE_S later with every thread's stack on stderr: with the node's status (``status[0]``)
+    and a warning if only ROS was left to shut down (:func:`release_ros`), else with status 1."""
+    _ONLY_ROS_LEFT.clear()
+
     def expire() -> None:
         only_ros_left = _ONLY_ROS_LEFT.is_set()
         try:
@@ -352,7 +355,6 @@ def _run_node(factory: Callable[[], Any], args: Optional[list[str]], label: str)
     label = label or node_label(factory)
     node = None
     status = [0]           # the node's outcome, for the shutdown watchdog
-    _ONLY_ROS_LEFT.clear()   # (a process may run nodes one after another: each is watched anew)
     try:
         check_params_files(sys.argv if args is None else args)
         try:
@@ -376,7 +378,7 @@ def _run_node(factory: Callable[[], Any], args: Optional[list[str]], label: str)
         status[0] = exc.code if isinstance(exc.code, int) else 1
         raise
     finally:
-        watchdog = _shutdown_watchdog(label, status)
+        watchdog = shutdown_watchdog(label, status)
         watchdog.start()
         if node is not None:
             try:

@@ -24,7 +24,7 @@ from rclpy.node import Node
 from ..lockstep import protocol
 from ..lockstep.coordinator import DiscoveryTimeout, LockstepTimeout
 from ..lockstep.loop import LeanLoop, StopReason
-from ..nodes.common import process_defaults
+from ..nodes.common import process_defaults, release_ros, shutdown_watchdog
 from .cli import build_arg_parser, coerce_options
 from .core import BagPlayer
 from .plan import OPTION_NAMES, PlayerError, ReplayOptions, build_plan, open_bag
@@ -81,7 +81,7 @@ class BagPlayerNode(Node):
 
     def close(self) -> None:
         self.loop.close()
-        self.destroy_node()
+        release_ros(self)
 
 
 def _precheck(explicit: Dict[str, Any]) -> None:
@@ -102,21 +102,27 @@ def run_player(explicit: Dict[str, Any], ros_argv: Optional[Sequence[str]] = Non
     process_defaults()    # as every eps_sim node
     rclpy.init(args=list(ros_argv) if ros_argv is not None else None)
     node = None
+    status = [EXIT_OK]     # the player's outcome, for the shutdown watchdog (as run_node's)
     try:
         node = BagPlayerNode(explicit)
-        return node.spin()
+        status[0] = node.spin()
+        return status[0]
     except PlayerError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
+        status[0] = EXIT_USAGE
         return EXIT_USAGE
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_OK
     finally:
+        watchdog = shutdown_watchdog(prog, status)   # a shutdown stuck in the middleware ends, not hangs
+        watchdog.start()
         if node is not None:
             try:
                 node.close()
             except Exception:  # noqa: BLE001 - best effort at shutdown
                 pass
         rclpy.try_shutdown()
+        watchdog.cancel()
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:
