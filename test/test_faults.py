@@ -911,7 +911,7 @@ def test_a_dask_scheduler_lost_during_the_fault_runs_is_one_error(tmp_path, monk
     from eps_sim.sweep import run as sweep_run
 
     class LostScheduler:
-        LOST = sweep_run.DaskWorkers.LOST
+        LOST = (CancelledError,)         # what its futures raise, as DaskWorkers.LOST holds
 
         def __init__(self, address, timeout_s):
             self.jobs = 2

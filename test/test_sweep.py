@@ -577,14 +577,10 @@ sampling: {{method: grid}}
         assert got[i][1] == "ok" and got[i][1:] == run_variant(base, variants[i], spec.metrics)
 
 
-def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):
-    """SIGINT (Ctrl-C) while tasks run: exit 130 at once (the running tasks are stopped, not waited
-    for), the finished rows stay in results.partial.jsonl, the message names --resume, and the resumed
-    sweep's table is the uninterrupted one's."""
-    import os
-    import signal
-    import time
-    spec = write_spec(tmp_path, LHS.replace("n: 5", "n: 200"))    # four tasks of 50 on two workers
+def sweep_until_a_row_is_in(tmp_path: Path) -> tuple[Path, Path, subprocess.Popen, Path]:
+    """(spec, out, the running `eps-sim sweep` process, its partial file) once its first task's rows are in:
+    200 variants, four tasks of 50 on two workers."""
+    spec = write_spec(tmp_path, LHS.replace("n: 5", "n: 200"))
     out = tmp_path / "cut"
     proc = subprocess.Popen([sys.executable, "-m", "eps_sim.cli", "sweep", str(spec), "--out", str(out), "--jobs", "2"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -593,6 +589,17 @@ def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):
     while time.monotonic() < deadline and not (partial.exists() and partial.read_text().count("\n") >= 1):
         time.sleep(0.05)
     assert partial.exists(), "no task finished within 120 s"
+    return spec, out, proc, partial
+
+
+def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):
+    """SIGINT (Ctrl-C) while tasks run: exit 130 at once (the running tasks are stopped, not waited
+    for), the finished rows stay in results.partial.jsonl, the message names --resume, and the resumed
+    sweep's table is the uninterrupted one's."""
+    import os
+    import signal
+    import time
+    spec, out, proc, partial = sweep_until_a_row_is_in(tmp_path)
     os.kill(proc.pid, signal.SIGINT)
     t0 = time.monotonic()
     _, stderr = proc.communicate(timeout=60)
@@ -604,6 +611,32 @@ def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):
     assert sweep(spec, "--out", out, "--resume", "--quiet").returncode == 0
     assert sweep(spec, "--out", tmp_path / "full", "--quiet").returncode == 0
     assert (out / "results.csv").read_bytes() == (tmp_path / "full" / "results.csv").read_bytes()
+
+
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGKILL"])
+def test_a_sweep_terminated_or_killed_halfway_leaves_no_worker_and_keeps_its_rows(tmp_path, how):
+    """SIGTERM (a timeout, a job scheduler) is Ctrl-C's path: one line naming --resume, exit 130. SIGKILL
+    of the sweep's process ends its workers too (they die with their parent), instead of leaving two
+    processes computing on. Either way the finished rows stay for --resume."""
+    import os
+    import signal
+    spec, out, proc, partial = sweep_until_a_row_is_in(tmp_path)
+    workers = [int(pid) for pid in subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
+                                                   text=True).stdout.split()]
+    assert workers
+    os.kill(proc.pid, getattr(signal, how))
+    _, stderr = proc.communicate(timeout=60)
+    if how == "SIGTERM":
+        assert proc.returncode == 130 and stderr.strip().splitlines() == [
+            f"eps-sim sweep: interrupted; the finished variants are kept in {out}; go on with: "
+            f"eps-sim sweep {spec} --out {out} --resume"], stderr
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(os.path.exists(f"/proc/{pid}") for pid in workers):
+        time.sleep(0.05)
+    assert not any(os.path.exists(f"/proc/{pid}") for pid in workers), workers
+    assert 1 <= len(partial.read_text().splitlines()) < 200
 
 
 def test_stopping_the_workers_while_one_sends_a_result_does_not_hang(tmp_path):

@@ -31,7 +31,6 @@ import csv
 import json
 import math
 import sys
-from concurrent.futures import BrokenExecutor
 from pathlib import Path
 from typing import Any, Optional
 
@@ -260,12 +259,10 @@ def _run_all(runs: list[tuple[Any, Path, tuple[str, ...]]], ros: bool, jobs: Opt
         futures = [runner.submit(batch_signals, str(scenario.path), needed) for scenario, _, needed in runs]
         try:
             results = [future.result() for future in futures]
-        except BrokenExecutor:   # a worker process killed (by a user, or out of memory): the pool with it
-            raise RuntimeError("a worker process died (killed, or out of memory) before the runs were done: "
-                               "run again (--jobs 1 runs them in this process)") from None
-        except DaskWorkers.LOST:
-            if not isinstance(runner, DaskWorkers):
-                raise
+        except runner.LOST:   # a worker process killed (by a user, or out of memory), a scheduler gone
+            if isinstance(runner, LocalWorkers):
+                raise RuntimeError("a worker process died (killed, or out of memory) before the runs were done: "
+                                   "run again (--jobs 1 runs them in this process)") from None
             raise RuntimeError(f"--scheduler {scheduler}: the scheduler was lost before the runs were done: "
                                f"run again") from None
         finished = True

@@ -19,7 +19,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             written = export_variant(spec, args.export, Path(args.out))
             print(f"variant {args.export} of {spec.name} -> {', '.join(str(p) for p in written)}")
             return 0
+        from ..procs import interrupt_on_sigterm
         from .run import RESULTS, run_sweep
+        interrupt_on_sigterm()      # SIGTERM (timeout, a job scheduler) as Ctrl-C: the rows kept, how to resume
         out = Path(args.out)
         try:
             summary = run_sweep(spec, out, jobs=args.jobs, resume=args.resume, progress=True,

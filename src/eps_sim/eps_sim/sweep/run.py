@@ -37,7 +37,7 @@ from ..params import overrides
 from ..params.errors import ParameterError
 from ..models.integrators import one_blas_thread
 from ..outdir import OutputDirError, check_out_dir
-from ..procs import usable_cpus
+from ..procs import die_with_parent, usable_cpus
 from ..scenario import write_variant
 from .plots import figure_tasks, prepare_pyplot
 from .spec import SweepSpec
@@ -280,8 +280,9 @@ def _run_group(group: list, metrics: Optional[tuple[str, ...]], how: dict[str, i
     return rows
 
 
-def _ignore_sigint() -> None:
+def _start_worker(parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
+    die_with_parent(parent)                         # a killed sweep leaves no worker computing on
 
 
 def read_partial(out: Path, variants: int) -> dict[int, dict]:
@@ -333,7 +334,9 @@ class LocalWorkers:
 
     def __init__(self, jobs: Optional[int]):
         self.jobs = max(1, jobs or usable_cpus())
-        self.pool = ProcessPoolExecutor(max_workers=self.jobs, initializer=_ignore_sigint)
+        self.pool = ProcessPoolExecutor(max_workers=self.jobs, initializer=_start_worker, initargs=(os.getpid(),))
+        #: what a task's result raises when a worker process was killed: the whole pool is broken
+        self.LOST = (BrokenExecutor,)
         self.slots = self.jobs * IN_FLIGHT_PER_JOB
 
     def submit(self, function, *args):
@@ -369,17 +372,18 @@ class DaskWorkers:
     """A Dask distributed cluster at ``address``. Its workers need eps_sim and the scenario's files
     at the same paths (a shared file system, the same image)."""
 
-    #: What the client's calls raise when the scheduler is gone mid-sweep (killed, its machine down):
-    #: the futures cancelled ("scheduler-connection-lost") or the connection closed.
-    LOST = (CancelledError, OSError, TimeoutError)
-
     def __init__(self, address: str, timeout_s: float):
         self.address, self.timeout_s = address, timeout_s
         try:
             from distributed import Client
+            from distributed.comm.core import CommClosedError
             self.client = Client(address, timeout=f"{timeout_s}s")
         except (OSError, TimeoutError, ValueError, ImportError) as exc:
             raise SweepError(f"--scheduler {address}: {' '.join(str(exc).split()) or type(exc).__name__}") from None
+        #: what the client's calls raise when the scheduler is gone mid-sweep (killed, its machine down):
+        #: the futures cancelled ("scheduler-connection-lost") or the connection closed (not any OSError:
+        #: a full disk under the partial results is no lost scheduler)
+        self.LOST = (CancelledError, CommClosedError, TimeoutError)
         # the client's own log of a lost scheduler is tracebacks on stderr; the sweep says it in one line
         self._levels = {name: logging.getLogger(name).level for name in
                         ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]}
@@ -477,19 +481,16 @@ def run_sweep(spec: SweepSpec, out: Path, *, jobs: Optional[int] = None, resume:
             for future in pending:
                 future.cancel()
             raise
-        except BrokenExecutor:   # a worker process killed (by a user, or out of memory): the rest of the pool with it
-            raise SweepError(f"a worker process died (killed, or out of memory) with variants still to run: "
-                             f"the {len(done)} of {len(variants)} finished are kept in {out / PARTIAL}; run the rest "
-                             f"with: eps-sim sweep {spec.path} --out {out} --resume") from None
-        except DaskWorkers.LOST as exc:
-            if not isinstance(runner, DaskWorkers):
-                raise
+        except runner.LOST as exc:   # a worker process killed (by a user, or out of memory), a scheduler gone
+            kept = (f"the {len(done)} of {len(variants)} finished are kept in {out / PARTIAL}; run the rest with: "
+                    f"eps-sim sweep {spec.path} --out {out} --resume")
+            if isinstance(runner, LocalWorkers):
+                raise SweepError(f"a worker process died (killed, or out of memory) with variants still to run: "
+                                 f"{kept}") from None
             why = "its tasks cancelled: the connection lost" if isinstance(exc, CancelledError) else \
                 " ".join(str(exc).split()) or type(exc).__name__
             raise SweepError(f"--scheduler {runner.address}: the scheduler was lost with variants still to run "
-                             f"({why}): the {len(done)} of "
-                             f"{len(variants)} finished are kept in {out / PARTIAL}; run the rest with: eps-sim sweep "
-                             f"{spec.path} --out {out} --resume --scheduler ADDRESS") from None
+                             f"({why}): {kept} --scheduler ADDRESS") from None
         finally:
             runner.close(cancelled)
             if bar is not None:
