@@ -287,8 +287,14 @@ def start_foreign(env: dict, *args: str) -> subprocess.Popen:
     """test/data/foreign_publisher.py with ``args`` on ``env``'s domain, once it says it is up."""
     proc = subprocess.Popen([sys.executable, str(FOREIGN), *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    assert proc.stdout.readline().strip() == "foreign publisher up"
-    return proc
+    said = []
+    # lines before it may be the middleware's log (e.g. Fast DDS's "RTPS_TRANSPORT_SHM Error ... open_and_lock_file
+    # failed" on a loaded machine, after which it goes on over UDP); what comes after is not read
+    for line in proc.stdout:
+        if line.strip() == "foreign publisher up":
+            return proc
+        said.append(line)
+    raise AssertionError(f"the foreign publisher ended before it was up: {''.join(said)}")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -122,6 +122,30 @@ def test_a_second_node_of_a_process_stuck_in_its_own_work_still_exits_1():
 
 
 @pytest.mark.ros
+def test_sim_clock_stuck_announcing_the_end_of_its_run_ends_with_its_status_instead_of_hanging():
+    """sim_clock's end-of-run signal and the wait for its acknowledgements are bounded too: a wait that
+    never returns in the middleware (seen once on a loaded machine, sim_clock's statistics written and
+    every node stopped, the run then held until its wall-clock timeout) ends sim_clock after
+    SHUTDOWN_GRACE_S with its own status (here the timeout's 3) and the warning, and every stack."""
+    code = textwrap.dedent(f"""
+        import time
+        from rclpy.publisher import Publisher
+        from eps_sim.nodes import common, sim_clock
+        common.SHUTDOWN_GRACE_S = 1.0
+        Publisher.wait_for_all_acked = lambda self, timeout=None: time.sleep(60)   # never returns
+        raise SystemExit(sim_clock.main(["--ros-args", "-p", "scenario_file:={DATA / 'short_step.yaml'}",
+                                         "-p", "discovery_timeout:=0.5", "-p", "required_topics:=['/nobody']"]))
+    """)
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30, env=isolated_env())
+    assert done.returncode == 3 and time.monotonic() - t0 < 20, done.stderr
+    assert "[sim_clock] error: " in done.stderr and "/nobody" in done.stderr, done.stderr
+    assert ("[sim_clock] warning: its end-of-run signal (the middleware) did not end within 1 s after the node's "
+            "work was done: ended there") in done.stderr, done.stderr
+    assert "in announce_end" in done.stderr, done.stderr
+
+
+@pytest.mark.ros
 def test_the_bag_player_stuck_in_the_middleware_at_its_end_ends_with_its_status():
     """The bag player (eps-sim replay, bag_player) has run_node's watchdog too: its ROS shutdown stuck
     (here a destroy_node that never returns) ends the process after SHUTDOWN_GRACE_S with the player's

@@ -104,7 +104,11 @@ def test_a_run_past_its_wall_timeout_exits_124_with_every_node_stopped_and_the_b
         nodes = running_nodes(runner, out / "bag")
         output = runner.communicate(timeout=90)[0].decode()      # (stdout and stderr)
     assert runner.returncode == 124, output
-    assert "wall-clock timeout after 8.0 s" in output
+    assert "wall-clock timeout after 8.0 s; still running: " in output
+    # the nodes still running are named, and each wrote where it was (every thread's stack) into its log
+    assert set(output.split("still running: ", 1)[1].split(" (", 1)[0].split(", ")) == set(NODES), output
+    for name in NODES:
+        assert "most recent call first" in (out / "logs" / f"{name}.log").read_text(), name
     assert alive(nodes) == {}, f"left running: {[cmdline(p) for p in alive(nodes)]}"
     assert_bag_closed_and_readable(out / "bag")
     assert json.loads((out / "run.json").read_text())["returncode"] == 124

@@ -602,8 +602,8 @@ def test_ctrl_c_keeps_the_finished_variants_and_says_how_to_go_on(tmp_path):
     spec, out, proc, partial = sweep_until_a_row_is_in(tmp_path)
     os.kill(proc.pid, signal.SIGINT)
     t0 = time.monotonic()
-    _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (stdout, stderr)
     assert time.monotonic() - t0 < 10
     assert f"eps-sim sweep {spec} --out {out} --resume" in stderr and "Traceback" not in stderr
     kept = partial.read_text().splitlines()

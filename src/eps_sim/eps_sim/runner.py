@@ -59,7 +59,7 @@ EXIT_STATUSES = (
     (str(EXIT_LOCKSTEP_TIMEOUT),
      "lockstep timeout: a required topic missing for lockstep.timeout (sim_clock; with its publisher's log)"),
     (str(EXIT_INTEGRITY), "lockstep integrity violation: a foreign publisher, or rejected samples"),
-    (str(EXIT_WALL_TIMEOUT), "--wall-timeout reached"),
+    (str(EXIT_WALL_TIMEOUT), "--wall-timeout reached (the nodes still running named; their stacks in their logs)"),
     ("128+N", "stopped by signal N: 130 SIGINT, 143 SIGTERM, 129 SIGHUP"),
 )
 #: signals that stop a run cleanly (every node stopped, the bag closed)
@@ -467,7 +467,9 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
                 result.returncode, result.message = node_failure(p, code, "exited early")
                 break
             if deadline is not None and time.monotonic() > deadline:
-                result.returncode, result.message = EXIT_WALL_TIMEOUT, f"wall-clock timeout after {wall_timeout_s} s"
+                result.returncode = EXIT_WALL_TIMEOUT
+                result.message = f"wall-clock timeout after {wall_timeout_s} s" + still_running(
+                    procs, own={process.name for process in plan.processes})
                 break
             if on_progress is not None:
                 progress_seen = report_progress(progress_file, on_progress, progress_seen)
@@ -562,6 +564,29 @@ def whole_run_timing(clock_stats: dict, dt_ns: int, began_unix: float, ended_uni
     if "stepping_began_unix" in clock_stats:
         timing["startup_s"] = round(clock_stats["stepping_began_unix"] - began_unix, 3)
     return timing
+
+
+#: how long the nodes still running at a wall-clock timeout get to write their stacks [s]
+STACKS_GRACE_S = 0.5
+
+
+def still_running(procs: Sequence[NodeProcess], own: set[str]) -> str:
+    """``"; still running: a, b (...)"`` for the processes alive at a wall-clock timeout ("" if none).
+    The simulator's own (``own``) are first asked for every thread's stack (SIGUSR1: run_node has
+    faulthandler write it to the node's log), so the log shows where each one is stuck."""
+    alive = [p for p in procs if p.popen.poll() is None]
+    if not alive:
+        return ""
+    asked = [p for p in alive if p.name in own and hasattr(signal, "SIGUSR1")]
+    for p in asked:
+        try:
+            os.kill(p.popen.pid, signal.SIGUSR1)
+        except OSError:
+            pass                  # gone meanwhile
+    if asked:
+        time.sleep(STACKS_GRACE_S)
+    stacks = f" (their stacks in {asked[0].log_path.parent}/<name>.log)" if asked else ""
+    return f"; still running: {', '.join(p.name for p in alive)}{stacks}"
 
 
 def stop_all(procs: Sequence[NodeProcess]) -> None:

@@ -13,16 +13,18 @@ Every parameter is read-only: nothing here can be applied to a running lockstep.
 """
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import math
 import os
 import re
+import signal
 import sys
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, MutableMapping, Optional
+from typing import Any, Callable, Iterable, Iterator, MutableMapping, Optional
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -328,10 +330,28 @@ def release_ros(node: Node) -> None:
     node.destroy_node()
 
 
-def shutdown_watchdog(label: str, status: list[int]) -> threading.Timer:
+@contextlib.contextmanager
+def bounded_in_middleware(label: str, status: int, what: str, work_done: bool) -> Iterator[None]:
+    """Run the block (a last exchange in the middleware, e.g. sim_clock's end-of-run signal and its
+    acknowledgements) under a :func:`shutdown_watchdog` of its own: stuck past SHUTDOWN_GRACE_S (a
+    Fast DDS call that never returns), the process ends with every thread's stack and ``status``
+    and a warning naming ``what`` if ``work_done`` (everything the process had to write is written),
+    else with status 1."""
+    watchdog = shutdown_watchdog(label, [status], what)
+    if work_done:
+        _ONLY_ROS_LEFT.set()
+    watchdog.start()
+    try:
+        yield
+    finally:
+        watchdog.cancel()
+
+
+def shutdown_watchdog(label: str, status: list[int], what: str = "its ROS shutdown") -> threading.Timer:
     """A timer (start it as the shutdown begins, cancel it once ROS is shut down) that ends the process
     SHUTDOWN_GRACE_S later with every thread's stack on stderr: with the node's status (``status[0]``)
-    and a warning if only ROS was left to shut down (:func:`release_ros`), else with status 1."""
+    and a warning if only ROS was left to shut down (:func:`release_ros`), else with status 1.
+    ``what``: what the messages say did not end."""
     _ONLY_ROS_LEFT.clear()
 
     def expire() -> None:
@@ -339,10 +359,11 @@ def shutdown_watchdog(label: str, status: list[int]) -> threading.Timer:
         try:
             faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
             if only_ros_left:
-                print(f"[{label}] warning: its ROS shutdown (the middleware) did not end within "
+                print(f"[{label}] warning: {what} (the middleware) did not end within "
                       f"{SHUTDOWN_GRACE_S:g} s after the node's work was done: ended there", file=sys.stderr)
             else:
-                print(f"[{label}] error: its shutdown did not end within {SHUTDOWN_GRACE_S:g} s", file=sys.stderr)
+                what_ended = "its shutdown" if what == "its ROS shutdown" else what
+                print(f"[{label}] error: {what_ended} did not end within {SHUTDOWN_GRACE_S:g} s", file=sys.stderr)
         finally:
             exit_process(status[0] if only_ros_left else 1)
     timer = threading.Timer(SHUTDOWN_GRACE_S, expire)
@@ -352,6 +373,9 @@ def shutdown_watchdog(label: str, status: list[int]) -> threading.Timer:
 
 def _run_node(factory: Callable[[], Any], args: Optional[list[str]], label: str) -> int:
     process_defaults()
+    if hasattr(signal, "SIGUSR1"):
+        # SIGUSR1: every thread's stack on stderr (eps-sim run asks a node still running at its wall-clock timeout)
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     label = label or node_label(factory)
     node = None
     status = [0]           # the node's outcome, for the shutdown watchdog

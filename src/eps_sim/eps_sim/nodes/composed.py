@@ -132,10 +132,11 @@ class Composed:
                 node.write_stats()
         clock: Optional[SimClockNode] = self.nodes.get("sim_clock")
         if clock is not None:        # the end-of-run signal, for the participants of other processes
+            # (the recorder's bag is closed after this: a stuck signal is no finished run, status 1)
             if failure:
-                clock.announce_end(DiagnosticStatus.ERROR, failure)
+                clock.announce_end(DiagnosticStatus.ERROR, failure, status, work_done=False)
             else:
-                clock.announce_completion(str(reason))
+                clock.announce_completion(str(reason), work_done=False)
         if status:
             raise SystemExit(status)
         if recorder is not None and recorder.write_error:

@@ -25,8 +25,9 @@ from ..lockstep.loop import LeanLoop
 from ..lockstep.protocol import EXIT_INTEGRITY, LockstepIntegrityError
 from ..progress import describe_lockstep
 from . import topics
-from .common import (NodeDiagnostics, StartupError, Status, StepRate, declare_checked, declare_in_range,
-                     declare_scenario, lean_loop, read_only, rejection_values, release_ros, run_node)
+from .common import (NodeDiagnostics, StartupError, Status, StepRate, bounded_in_middleware, declare_checked,
+                     declare_in_range, declare_scenario, lean_loop, read_only, rejection_values, release_ros,
+                     run_node)
 
 DEFAULT_REQUIRED = [topics.PARTICIPANT_TOPICS[n] for n in ("driver_input", "eps_controller", "steering_plant",
                                                           "vehicle_body")]
@@ -126,7 +127,7 @@ class SimClockNode(Node):
             # the end-of-run signal while sim_clock still waits for its acknowledgements, and a runner
             # tells such a stop from an early exit by this file (eps_sim.runner)
             self.write_stats(missing=getattr(exc, "topics", []))
-            self.announce_end(DiagnosticStatus.ERROR, f"lockstep timeout: {exc}")
+            self.announce_end(DiagnosticStatus.ERROR, f"lockstep timeout: {exc}", EXIT_TIMEOUT)
             raise SystemExit(EXIT_TIMEOUT) from None
         except LockstepIntegrityError as exc:
             self.integrity.append(str(exc))
@@ -134,28 +135,36 @@ class SimClockNode(Node):
             reason = "integrity"
         self.write_stats()
         if self.integrity:
-            self.announce_end(DiagnosticStatus.ERROR, f"lockstep integrity violation: {self.integrity[0]}")
+            self.announce_end(DiagnosticStatus.ERROR, f"lockstep integrity violation: {self.integrity[0]}",
+                              EXIT_INTEGRITY)
             raise SystemExit(EXIT_INTEGRITY)
         self.announce_completion(reason)
         return reason
 
-    def announce_completion(self, reason: str) -> None:
+    def announce_completion(self, reason: str, work_done: bool = True) -> None:
         """The end-of-run signal of a run that ended without an error: done, or stopped early."""
         if self.coordinator.done:
-            self.announce_end(DiagnosticStatus.OK, "done")
+            self.announce_end(DiagnosticStatus.OK, "done", 0, work_done)
         else:
-            self.announce_end(DiagnosticStatus.WARN, f"stopped ({reason}) at step {self.coordinator.completed}")
+            self.announce_end(DiagnosticStatus.WARN, f"stopped ({reason}) at step {self.coordinator.completed}", 0,
+                              work_done)
 
-    def announce_end(self, level: bytes, message: str) -> None:
+    def announce_end(self, level: bytes, message: str, status: int, work_done: bool = True) -> None:
         """The end-of-run signal (eps_sim.lockstep.protocol): publish it, wait for its readers'
-        acknowledgements (at most END_OF_RUN_ACK_S; the context may already be shut down)."""
+        acknowledgements (at most END_OF_RUN_ACK_S; the context may already be shut down). A publish
+        or wait stuck in the middleware (seen once under a heavily loaded machine: the statistics
+        written, the nodes stopped, sim_clock alive until the run's wall-clock timeout) ends the process
+        after SHUTDOWN_GRACE_S (:func:`~eps_sim.nodes.common.bounded_in_middleware`): with ``status``
+        and a warning if ``work_done`` (the process has nothing else to write), else with status 1."""
         from rclpy.duration import Duration
-        try:
-            self._end_of_run.publish(protocol.end_of_run_message(
-                level, message, self.coordinator.completed, self.scenario.timing.steps, self.scenario.timing.dt_ns))
-            self._end_of_run.wait_for_all_acked(Duration(nanoseconds=int(protocol.END_OF_RUN_ACK_S * 1e9)))
-        except Exception:  # noqa: BLE001 - e.g. rclpy already shut down by Ctrl-C: nobody to tell
-            pass
+        with bounded_in_middleware("sim_clock", status, "its end-of-run signal", work_done):
+            try:
+                self._end_of_run.publish(protocol.end_of_run_message(
+                    level, message, self.coordinator.completed, self.scenario.timing.steps,
+                    self.scenario.timing.dt_ns))
+                self._end_of_run.wait_for_all_acked(Duration(nanoseconds=int(protocol.END_OF_RUN_ACK_S * 1e9)))
+            except Exception:  # noqa: BLE001 - e.g. rclpy already shut down by Ctrl-C: nobody to tell
+                pass
 
     def write_stats(self, missing: Sequence[str] = ()) -> None:
         """Log the run's statistics and write them to ``stats_file`` (if given); ``missing``: the
