@@ -2,6 +2,7 @@
 when the scenario ends, and when the run fails."""
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -100,6 +101,29 @@ def test_a_node_stuck_in_its_shutdown_exits_with_its_stack_instead_of_hanging(wh
     assert ("in close" if where == "its own work" else "in destroy_node") in done.stderr, done.stderr
 
 
+def test_a_node_stuck_holding_the_interpreters_lock_at_its_end_still_exits():
+    """A destroy_node blocked without releasing the interpreter's lock (as rclpy's is, inside Fast DDS:
+    here libc's sleep called through ctypes.PyDLL, which keeps the lock), where the watchdog's timer
+    cannot run: faulthandler's backstop ends the process SHUTDOWN_BACKSTOP_S later, status 1, with the
+    stacks (a sim_clock stuck so lived until its run's wall-clock timeout)."""
+    code = textwrap.dedent("""
+        import ctypes
+        from eps_sim.nodes import common
+        common.SHUTDOWN_GRACE_S = 1.0
+        common.SHUTDOWN_BACKSTOP_S = 1.0
+        class Stuck:
+            def spin(self): pass
+            def destroy_node(self):
+                ctypes.PyDLL(None).sleep(60)      # blocks holding the interpreter's lock
+            def close(self): common.release_ros(self)
+        raise SystemExit(common.run_node(Stuck, []))
+    """)
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 1 and time.monotonic() - t0 < 20, done.stderr
+    assert "Timeout (0:00:02)!" in done.stderr and "in destroy_node" in done.stderr, done.stderr
+
+
 def test_a_second_node_of_a_process_stuck_in_its_own_work_still_exits_1():
     """The watchdog's "only ROS left" is each node's own: a process that ran one node to its end (its ROS
     released) and then a second that is stuck in its own work ends that one with status 1."""
@@ -119,6 +143,66 @@ def test_a_second_node_of_a_process_stuck_in_its_own_work_still_exits_1():
     """)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
     assert done.returncode == 1 and "[stuck] error: its shutdown did not end within 1 s" in done.stderr, done.stderr
+
+
+def test_a_composed_process_whose_recorder_is_stuck_closing_its_bag_exits_1_not_as_a_finished_run():
+    """In one process (composition single) the recorder closes its bag before any node destroys its ROS
+    entities: a bag close that never ends (a stuck disk) is the process's own work, status 1 and the
+    error, not the middleware's warning with status 0 (sim_clock, built last, used to be closed first)."""
+    code = textwrap.dedent("""
+        import time
+        from eps_sim.nodes import common, composed
+        common.SHUTDOWN_GRACE_S = 1.0
+        class Done:
+            def destroy_node(self): pass
+            def close(self): common.release_ros(self)
+        class StuckBag:
+            def destroy_node(self): pass
+            def close(self):
+                time.sleep(60)         # the bag's close never ends
+                common.release_ros(self)
+        class Process(composed.Composed):
+            def __init__(self):
+                self.nodes = {"driver_input": Done(), "recorder": StuckBag(), "sim_clock": Done()}
+            def spin(self): pass
+        raise SystemExit(common.run_node(Process, [], label="composed"))
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 1, done.stderr
+    assert "[composed] error: its shutdown did not end within 1 s" in done.stderr, done.stderr
+
+
+@pytest.mark.ros
+def test_a_sim_clock_stuck_in_the_middleware_after_a_whole_run_is_stopped_and_the_run_ends_well(tmp_path, monkeypatch):
+    """`processes`: sim_clock done (its statistics written), every other node ended well (the bag
+    closed), sim_clock stuck in destroy_node holding the interpreter's lock (where its own watchdog's
+    timer cannot run; seen in CI): the runner stops it SHUTDOWN_GRACE_S + SHUTDOWN_BACKSTOP_S / 2 later,
+    with its stack in its log, and the run ends well with a warning instead of waiting for sim_clock."""
+    from eps_sim.nodes import common
+    from eps_sim.runner import run_scenario
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(textwrap.dedent("""
+        import os, sys
+        if os.path.basename(sys.argv[0]) == "sim_clock":
+            import ctypes
+            import rclpy.node
+            def destroy_node(self):
+                ctypes.PyDLL(None).sleep(120)    # Fast DDS's participant deletion, holding the lock
+            rclpy.node.Node.destroy_node = destroy_node
+    """))
+    monkeypatch.setattr(common, "SHUTDOWN_GRACE_S", 1.0)      # the runner's wait: 1 + 5 / 2 s
+    env = dict(isolated_env(), PYTHONPATH=str(hook))
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    result = run_scenario(load_scenario(DATA / "short_step.yaml"), out, env=env, wall_timeout_s=100,
+                          composition="processes")
+    assert result.returncode == 0 and time.monotonic() - t0 < 60, result.message
+    assert len(result.warnings) == 1 and "sim_clock had not exited 3.5 s after the run's end" in result.warnings[0] \
+        and "still running: sim_clock" in result.warnings[0], result.warnings
+    assert "in destroy_node" in (out / "logs" / "sim_clock.log").read_text()     # its stack, asked for
+    assert json.loads((out / "run.json").read_text())["warnings"] == result.warnings
+    assert len(by_topic(out / "bag")["/vehicle/odom"]) == 1001                  # the whole run
 
 
 @pytest.mark.ros

@@ -132,6 +132,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if result.returncode != 0:
         _report(f"eps-sim run: {result.message}", sys.stderr)
         return result.returncode
+    for warning in result.warnings:
+        _report(f"eps-sim run: warning: {warning}", sys.stderr)
     s = result.stats
     where = "every node its own process" if composition == "processes" else "every node in one process"
     t = result.timing

@@ -118,6 +118,7 @@ class RunResult:
     nodes: dict = field(default_factory=dict)       # OUT/stats/<node>.json by node name
     stopped_by: Optional[int] = None                 # the signal that stopped the run
     timing: dict = field(default_factory=dict)       # the whole run's wall/sim seconds (whole_run_timing)
+    warnings: list[str] = field(default_factory=list)   # of a run that ended well (the CLI prints them)
 
 
 def executable(name: str) -> list[str]:
@@ -413,7 +414,11 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     stats_file = out / "sim_clock_stats.json"
     progress_file = out / "sim_clock_progress.json"
     bag = out / "bag"
+    from .nodes import common
     from .nodes.common import process_defaults
+    # how long sim_clock may take to exit once its run is done and every other node has ended well:
+    # past its own shutdown watchdog's time, before that watchdog's backstop (eps_sim.nodes.common)
+    clock_exit_grace_s = common.SHUTDOWN_GRACE_S + common.SHUTDOWN_BACKSTOP_S / 2
     environment = process_defaults(dict(os.environ if env is None else env))   # also for a user's node
     cache_bytecode_in_venv(environment)
     environment.setdefault("PYTHONUNBUFFERED", "1")
@@ -445,6 +450,7 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
             on_started({p.name: p.popen for p in procs})
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
         progress_seen: Optional[int] = None
+        done_at: Optional[float] = None
         while stop.received is None:
             exited = [(p, code) for p in procs if (code := p.popen.poll()) is not None]
             integrity = [(p, code) for p, code in exited if code == EXIT_INTEGRITY]
@@ -466,6 +472,18 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
                 result.failed.append(p.failed_node())
                 result.returncode, result.message = node_failure(p, code, "exited early")
                 break
+            if clock is not None and clock.name == "sim_clock" and clock_code is None \
+                    and all(p.popen.returncode == 0 for p in procs if p is not clock) and run_done(stats_file):
+                # every other node has ended well (the recorder with its bag closed): sim_clock has
+                # nothing left to do but to exit; stuck in the middleware (Fast DDS's participant
+                # deletion, holding the interpreter's lock where its own watchdog cannot run) it is
+                # stopped below, and the run's results are whole
+                done_at = done_at if done_at is not None else time.monotonic()
+                if time.monotonic() - done_at > clock_exit_grace_s:
+                    result.warnings.append(
+                        f"sim_clock had not exited {clock_exit_grace_s:g} s after the run's end (every other "
+                        f"node had; the results are whole): stopped" + still_running([clock], own={clock.name}))
+                    break
             if deadline is not None and time.monotonic() > deadline:
                 result.returncode = EXIT_WALL_TIMEOUT
                 result.message = f"wall-clock timeout after {wall_timeout_s} s" + still_running(
@@ -509,7 +527,8 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
         "scenario": scenario.name, "scenario_file": str(scenario.path), "composition": composition,
         "namespace": namespace,
         **result.timing, "returncode": result.returncode,
-        "failed": result.failed, "message": result.message, "sim_clock": result.stats, "nodes": result.nodes,
+        "failed": result.failed, "message": result.message, "warnings": result.warnings,
+        "sim_clock": result.stats, "nodes": result.nodes,
         "rejections": summary.rejections, "integrity": summary.integrity,
         "stats_errors": node_stats.errors})
     return result
@@ -527,6 +546,15 @@ def cache_bytecode_in_venv(environ: dict) -> None:
         return
     del environ["PYTHONDONTWRITEBYTECODE"]
     environ["PYTHONPYCACHEPREFIX"] = str(Path(sys.prefix) / "pycache")
+
+
+def run_done(stats_file: Path) -> bool:
+    """Whether sim_clock's statistics say its run is done, without an integrity violation."""
+    try:
+        stats = json.loads(stats_file.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(stats, dict) and stats.get("state") == "done" and not stats.get("integrity")
 
 
 def await_own_exit(procs: Sequence[NodeProcess], timeout_s: float) -> None:

@@ -49,6 +49,8 @@ FASTDDS_PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
 #: a shutdown stuck prints every thread's stack to stderr (the node's log) and ends the process, so
 #: a hand-started or launched run never hangs at its end (see :func:`_run_node`)
 SHUTDOWN_GRACE_S = 10.0
+#: s after SHUTDOWN_GRACE_S: when a shutdown stuck holding the interpreter's lock is ended (ShutdownWatchdog)
+SHUTDOWN_BACKSTOP_S = 5.0
 
 
 class StartupError(RuntimeError):
@@ -347,11 +349,32 @@ def bounded_in_middleware(label: str, status: int, what: str, work_done: bool) -
         watchdog.cancel()
 
 
-def shutdown_watchdog(label: str, status: list[int], what: str = "its ROS shutdown") -> threading.Timer:
+class ShutdownWatchdog:
+    """:func:`shutdown_watchdog`'s timer, and its backstop: a thread of Python cannot run while the
+    stuck call holds the interpreter's lock (rclpy's ``destroy_node``, blocked in Fast DDS's
+    participant deletion, does: seen in a run whose sim_clock then lived until its wall-clock
+    timeout, its watchdog never firing). So faulthandler's own thread, which needs no Python, dumps
+    every thread's stack and ends the process with status 1 SHUTDOWN_BACKSTOP_S after the timer's
+    time, if the timer could not."""
+
+    def __init__(self, timer: threading.Timer) -> None:
+        self.timer = timer
+
+    def start(self) -> None:
+        faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S + SHUTDOWN_BACKSTOP_S, exit=True)
+        self.timer.start()
+
+    def cancel(self) -> None:
+        self.timer.cancel()
+        faulthandler.cancel_dump_traceback_later()
+
+
+def shutdown_watchdog(label: str, status: list[int], what: str = "its ROS shutdown") -> ShutdownWatchdog:
     """A timer (start it as the shutdown begins, cancel it once ROS is shut down) that ends the process
     SHUTDOWN_GRACE_S later with every thread's stack on stderr: with the node's status (``status[0]``)
     and a warning if only ROS was left to shut down (:func:`release_ros`), else with status 1.
-    ``what``: what the messages say did not end."""
+    ``what``: what the messages say did not end. (Stuck holding the interpreter's lock, where no
+    timer of Python can run: status 1 and the stacks SHUTDOWN_BACKSTOP_S later, :class:`ShutdownWatchdog`.)"""
     _ONLY_ROS_LEFT.clear()
 
     def expire() -> None:
@@ -368,7 +391,7 @@ def shutdown_watchdog(label: str, status: list[int], what: str = "its ROS shutdo
             exit_process(status[0] if only_ros_left else 1)
     timer = threading.Timer(SHUTDOWN_GRACE_S, expire)
     timer.daemon = True
-    return timer
+    return ShutdownWatchdog(timer)
 
 
 def _run_node(factory: Callable[[], Any], args: Optional[list[str]], label: str) -> int:

@@ -143,10 +143,15 @@ class Composed:
             raise StartupError(f"bag write failed: {recorder.write_error}", node="recorder")
 
     def close(self) -> None:
-        """Close every node, the last built first (the recorder closes its bag); a node's SystemExit
-        (the recorder's unfinalized bag: 2) is raised once all are closed."""
+        """Close every node: the recorder first (it closes its bag, the one work left at the close),
+        then the others, the last built first; a node's SystemExit (the recorder's unfinalized bag: 2)
+        is raised once all are closed. (Each close ends in destroying the node's ROS entities, after
+        which run_node's watchdog counts a stuck shutdown as the middleware's, no result changed: the
+        bag must be closed before the first of them.)"""
         failure: Optional[SystemExit] = None
-        for node in reversed(list(self.nodes.values())):
+        recorder = self.nodes.get("recorder")
+        others = [node for node in reversed(list(self.nodes.values())) if node is not recorder]
+        for node in ([recorder] if recorder is not None else []) + others:
             try:
                 node.close()
             except SystemExit as exc:
