@@ -173,18 +173,20 @@ def test_a_composed_process_whose_recorder_is_stuck_closing_its_bag_exits_1_not_
 
 
 @pytest.mark.ros
-def test_a_sim_clock_stuck_in_the_middleware_after_a_whole_run_is_stopped_and_the_run_ends_well(tmp_path, monkeypatch):
-    """`processes`: sim_clock done (its statistics written), every other node ended well (the bag
-    closed), sim_clock stuck in destroy_node holding the interpreter's lock (where its own watchdog's
-    timer cannot run; seen in CI): the runner stops it SHUTDOWN_GRACE_S + SHUTDOWN_BACKSTOP_S / 2 later,
-    with its stack in its log, and the run ends well with a warning instead of waiting for sim_clock."""
+@pytest.mark.parametrize("composition, process", [("processes", "sim_clock"), ("single", "composed")])
+def test_a_process_stuck_in_the_middleware_after_a_whole_run_is_stopped_and_the_run_ends_well(
+        tmp_path, monkeypatch, composition, process):
+    """sim_clock done (its statistics written), every other process ended well and the bag closed, and the
+    last process (sim_clock, or the one process of `single`) stuck in destroy_node holding the interpreter's
+    lock, where its own watchdog's timer cannot run (seen in CI): the runner stops it SHUTDOWN_GRACE_S +
+    SHUTDOWN_BACKSTOP_S / 2 later, with its stack in its log, and the run ends well with a warning."""
     from eps_sim.nodes import common
     from eps_sim.runner import run_scenario
     hook = tmp_path / "hook"
     hook.mkdir()
-    (hook / "sitecustomize.py").write_text(textwrap.dedent("""
+    (hook / "sitecustomize.py").write_text(textwrap.dedent(f"""
         import os, sys
-        if os.path.basename(sys.argv[0]) == "sim_clock":
+        if os.path.basename(sys.argv[0]) == {process!r}:
             import ctypes
             import rclpy.node
             def destroy_node(self):
@@ -196,13 +198,13 @@ def test_a_sim_clock_stuck_in_the_middleware_after_a_whole_run_is_stopped_and_th
     out = tmp_path / "out"
     t0 = time.monotonic()
     result = run_scenario(load_scenario(DATA / "short_step.yaml"), out, env=env, wall_timeout_s=100,
-                          composition="processes")
+                          composition=composition)
     assert result.returncode == 0 and time.monotonic() - t0 < 60, result.message
-    assert len(result.warnings) == 1 and "sim_clock had not exited 3.5 s after the run's end" in result.warnings[0] \
-        and "still running: sim_clock" in result.warnings[0], result.warnings
-    assert "in destroy_node" in (out / "logs" / "sim_clock.log").read_text()     # its stack, asked for
+    assert len(result.warnings) == 1 and f"{process} had not exited 3.5 s after the run's end" in result.warnings[0] \
+        and f"still running: {process}" in result.warnings[0], result.warnings
+    assert "in destroy_node" in (out / "logs" / f"{process}.log").read_text()   # its stack, asked for
     assert json.loads((out / "run.json").read_text())["warnings"] == result.warnings
-    assert len(by_topic(out / "bag")["/vehicle/odom"]) == 1001                  # the whole run
+    assert len(by_topic(out / "bag")["/vehicle/odom"]) == 1001                   # the whole run
 
 
 @pytest.mark.ros

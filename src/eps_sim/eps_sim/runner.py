@@ -30,6 +30,7 @@ from typing import Callable, Mapping, Optional, Sequence
 
 from . import paths
 from .bag import CHUNK_COMPRESSIONS
+from .bag.metadata import FILENAME as BAG_METADATA
 from .lockstep.protocol import END_OF_RUN_ACK_S
 from .nodestats import read_node_stats, summarise
 from .outdir import prepare_run_dir
@@ -472,17 +473,20 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
                 result.failed.append(p.failed_node())
                 result.returncode, result.message = node_failure(p, code, "exited early")
                 break
-            if clock is not None and clock.name == "sim_clock" and clock_code is None \
-                    and all(p.popen.returncode == 0 for p in procs if p is not clock) and run_done(stats_file):
-                # every other node has ended well (the recorder with its bag closed): sim_clock has
-                # nothing left to do but to exit; stuck in the middleware (Fast DDS's participant
-                # deletion, holding the interpreter's lock where its own watchdog cannot run) it is
-                # stopped below, and the run's results are whole
+            if clock is not None and clock_code is None and run_done(stats_file) \
+                    and all(p.popen.returncode == 0 for p in procs if p is not clock) \
+                    and (clock.name != COMPOSED or not record or (bag / BAG_METADATA).exists()):
+                # the run is done and its results whole: every other process has ended well (in
+                # `processes` the recorder with its bag closed; in `single` the bag is closed by the
+                # process itself, before its nodes release ROS). Left to the process: to exit. Stuck in
+                # the middleware (Fast DDS's participant deletion, holding the interpreter's lock where
+                # its own watchdog cannot run), it is stopped below
                 done_at = done_at if done_at is not None else time.monotonic()
                 if time.monotonic() - done_at > clock_exit_grace_s:
                     result.warnings.append(
-                        f"sim_clock had not exited {clock_exit_grace_s:g} s after the run's end (every other "
-                        f"node had; the results are whole): stopped" + still_running([clock], own={clock.name}))
+                        f"{clock.name} had not exited {clock_exit_grace_s:g} s after the run's end (every other "
+                        f"node had, the bag closed: the results are whole): stopped"
+                        + still_running([clock], own={clock.name}))
                     break
             if deadline is not None and time.monotonic() > deadline:
                 result.returncode = EXIT_WALL_TIMEOUT
