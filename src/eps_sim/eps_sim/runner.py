@@ -416,11 +416,10 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
     progress_file = out / "sim_clock_progress.json"
     bag = out / "bag"
     from .nodes import common
-    from .nodes.common import process_defaults
     # how long sim_clock may take to exit once its run is done and every other node has ended well:
     # past its own shutdown watchdog's time, before that watchdog's backstop (eps_sim.nodes.common)
     clock_exit_grace_s = common.SHUTDOWN_GRACE_S + common.SHUTDOWN_BACKSTOP_S / 2
-    environment = process_defaults(dict(os.environ if env is None else env))   # also for a user's node
+    environment = common.process_defaults(dict(os.environ if env is None else env))   # also for a user's node
     cache_bytecode_in_venv(environment)
     environment.setdefault("PYTHONUNBUFFERED", "1")
     procs: list[NodeProcess] = []
@@ -473,9 +472,10 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
                 result.failed.append(p.failed_node())
                 result.returncode, result.message = node_failure(p, code, "exited early")
                 break
-            if clock is not None and clock_code is None and run_done(stats_file) \
+            if clock is not None and clock_code is None \
                     and all(p.popen.returncode == 0 for p in procs if p is not clock) \
-                    and (clock.name != COMPOSED or not record or (bag / BAG_METADATA).exists()):
+                    and (clock.name != COMPOSED or not record or (bag / BAG_METADATA).exists()) \
+                    and run_done(stats_file):
                 # the run is done and its results whole: every other process has ended well (in
                 # `processes` the recorder with its bag closed; in `single` the bag is closed by the
                 # process itself, before its nodes release ROS). Left to the process: to exit. Stuck in

@@ -369,11 +369,11 @@ class ShutdownWatchdog:
         faulthandler.cancel_dump_traceback_later()
 
 
-def shutdown_watchdog(label: str, status: list[int], what: str = "its ROS shutdown") -> ShutdownWatchdog:
+def shutdown_watchdog(label: str, status: list[int], what: Optional[str] = None) -> ShutdownWatchdog:
     """A timer (start it as the shutdown begins, cancel it once ROS is shut down) that ends the process
     SHUTDOWN_GRACE_S later with every thread's stack on stderr: with the node's status (``status[0]``)
     and a warning if only ROS was left to shut down (:func:`release_ros`), else with status 1.
-    ``what``: what the messages say did not end. (Stuck holding the interpreter's lock, where no
+    ``what``: what the messages say did not end (default: the shutdown). (Stuck holding the interpreter's lock, where no
     timer of Python can run: status 1 and the stacks SHUTDOWN_BACKSTOP_S later, :class:`ShutdownWatchdog`.)"""
     _ONLY_ROS_LEFT.clear()
 
@@ -382,11 +382,11 @@ def shutdown_watchdog(label: str, status: list[int], what: str = "its ROS shutdo
         try:
             faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
             if only_ros_left:
-                print(f"[{label}] warning: {what} (the middleware) did not end within "
+                print(f"[{label}] warning: {what or 'its ROS shutdown'} (the middleware) did not end within "
                       f"{SHUTDOWN_GRACE_S:g} s after the node's work was done: ended there", file=sys.stderr)
             else:
-                what_ended = "its shutdown" if what == "its ROS shutdown" else what
-                print(f"[{label}] error: {what_ended} did not end within {SHUTDOWN_GRACE_S:g} s", file=sys.stderr)
+                print(f"[{label}] error: {what or 'its shutdown'} did not end within {SHUTDOWN_GRACE_S:g} s",
+                      file=sys.stderr)
         finally:
             exit_process(status[0] if only_ros_left else 1)
     timer = threading.Timer(SHUTDOWN_GRACE_S, expire)
