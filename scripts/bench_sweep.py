@@ -7,9 +7,8 @@ Runs the first VARIANTS variants of config/sweeps/step_steer_10k.yaml (the same 
 n: the same sampling, fewer rows) through ``eps-sim sweep``'s engine, and the default scenario through
 the batch engine alone, interleaved; prints medians, the ratio, how the variants ran and the peak
 memory of the sweep's processes. Each measurement of a round runs in a fresh interpreter (the sweep's
-workers are forks of it): a Python process's speed here depends on where its memory was laid out at
-its start (address space layout randomisation; the single run takes 4.4 or 7.2 us a step by process,
-steady within one, docs/SWEEPS.md), so one process's figures say little about the next one's. ``--breakdown``: where a variant's time goes, measured in this
+workers are forks of it), and the rounds interleave: the machine's speed switches under a run
+(docs/SWEEPS.md), so a figure is worth only its median against the baseline measured in the same minutes. ``--breakdown``: where a variant's time goes, measured in this
 process on one array run of 1000 variants (loading its scenario, building its parts and the array
 copy, the array run, the analysis). A benchmark, not a test: the figures depend on the machine.
 """

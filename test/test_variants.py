@@ -242,3 +242,60 @@ def test_the_exact_derivatives_of_the_dual_operations():
         [w / math.cos(x * w) ** 2, 0.0, x / math.cos(x * w) ** 2],
     ]
     assert np.allclose(jacobian(f, point), expected, rtol=1e-14, atol=1e-15)
+
+
+def test_the_dual_operations_on_arrays_of_variants_are_each_variants_own():
+    """ARRAY_DUAL (numpy's functions) on constants that are arrays over variants: J[i, j, variant] is the
+    Jacobian of each variant with DUAL (math's functions), to numpy's rounding of the functions; a
+    function no variant changes is broadcast."""
+    from eps_sim.models.ops import ARRAY_DUAL, DUAL, jacobian
+    constants = np.array([0.5, 1.5, -2.0, 3.25])
+
+    def f(ops, c):
+        return lambda z: [ops.atan2(z[1], z[0]) * c, ops.cos(z[0] * c) - ops.sin(z[2]) / z[0],
+                          ops.tanh(z[2] - z[1]) + c, 5.0, ops.tan(z[0] * z[2]) * ops.sqrt(c * c), ops.atan(z[1] / c)]
+    point = (0.3, -1.2, 0.7)
+    together = jacobian(f(ARRAY_DUAL, constants), point)
+    assert together.shape == (6, 3, 4)
+    for v, c in enumerate(constants):
+        assert np.allclose(together[..., v], jacobian(f(DUAL, float(c)), point), rtol=1e-15, atol=1e-300)
+    assert not np.array_equal(together[..., 0], together[..., 1])
+
+
+def test_a_stack_of_systems_is_discretised_as_each_one_alone():
+    from eps_sim.models.integrators import zoh_discretise
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(40, 5, 5)) * rng.choice([1e-3, 1.0, 30.0], size=(40, 1, 1))
+    b = rng.normal(size=(40, 5, 2))
+    ad, bd = zoh_discretise(a, b, 1e-3)
+    assert ad.shape == (40, 5, 5) and bd.shape == (40, 5, 2)
+    for k in range(40):
+        alone = zoh_discretise(a[k], b[k], 1e-3)
+        assert np.array_equal(ad[k], alone[0]) and np.array_equal(bd[k], alone[1])
+    with pytest.raises(ValueError, match=r"shape mismatch: A \(40, 5, 5\), B \(39, 5, 2\)"):
+        zoh_discretise(a, b[1:], 1e-3)
+
+
+@pytest.mark.parametrize("dof", ["roll3dof", "bicycle"])
+def test_the_linear_bodies_of_many_variants_are_linearised_together_each_as_alone(dof, tmp_path):
+    """A VariantEngine's parts are built with the bodies' prepare() deferred and their linearisations done
+    in one array evaluation (VehicleBody.prepare_together): each body's ZOH matrices and output rows are,
+    bit for bit, those it gets alone; a body that selected a speed in between keeps its own."""
+    from eps_sim.models.vehicle.body import VehicleBody, preparation_deferred
+    path = write_variant(SCENARIOS / "step_steer.yaml", tmp_path, model={"dof": dof, "linear": True})
+    values = [{"driver.speed.value": u, "vehicle.tyres.front_cornering_stiffness": c, "vehicle.body.mass": m}
+              for u, c, m in ((15.0, 40000.0, 1200.0), (25.0, 50000.0, 1400.0), (35.0, 60000.0, 1500.0),
+                              (35.0, 60000.0, 1500.0), (20.0, 45000.0, 1300.0))]
+    scenarios = [load_scenario(path, v) for v in values]
+    with preparation_deferred() as pending:
+        bodies = [build_parts(s)[3].body for s in scenarios]
+    assert [body for body, _ in pending] == bodies and [speed for _, speed in pending] == [15.0, 25.0, 35.0, 35.0, 20.0]
+    assert all(not body._cache and body._coefficients == () for body in bodies)     # noted, not done
+    bodies[4]._select_speed(30.0)                                                     # selected in between
+    VehicleBody.prepare_together(pending, array_copy)
+    for body, scenario in zip(bodies[:4], scenarios):
+        alone = build_parts(scenario)[3].body
+        assert (body._coefficients, body._output_rows) == (alone._coefficients, alone._output_rows)
+        assert body._selected_speed == alone._selected_speed and body._cache == alone._cache
+    assert bodies[4]._selected_speed == 30.0 and list(bodies[4]._cache) == [30.0]
+    assert bodies[0]._coefficients != bodies[1]._coefficients

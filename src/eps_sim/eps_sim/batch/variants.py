@@ -27,6 +27,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..models.ops import ARRAY, SCALAR
+from ..models.vehicle.body import VehicleBody, preparation_deferred
 from ..parts.wiring import WIRING, compile_gather
 from ..scenario import Scenario
 from .engine import (PART_CLASSES, PARTS, Trajectory, build_parts, output_holder, signal_names, step_times,
@@ -151,7 +152,9 @@ class VariantEngine:
         if len(timings) != 1:
             raise NotVectorisable("the variants differ in dt or duration")
         self.steps = self.scenarios[0].timing.steps
-        variants = [build_parts(s) for s in self.scenarios]
+        with preparation_deferred() as pending:   # the linear bodies' linearisations: all at once, below
+            variants = [build_parts(s) for s in self.scenarios]
+        VehicleBody.prepare_together(pending, array_copy)
         if any(controller.supervisor is not None for _, controller, _, _ in variants):
             raise NotVectorisable("supervision (eps_sim.control.supervision): its monitors run on floats")
         if any(vehicle.longitudinal is not None for _, _, _, vehicle in variants):

@@ -65,20 +65,22 @@ def one_blas_thread() -> None:
 
 
 def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact ZOH discretisation: ``Ad = e^{A dt}``, ``Bd = (∫_0^dt e^{A s} ds) B``."""
+    """Exact ZOH discretisation: ``Ad = e^{A dt}``, ``Bd = (∫_0^dt e^{A s} ds) B``; ``a`` (..., n, n) and
+    ``b`` (..., n, m) or (..., n) may be stacks of systems (scipy's expm of a stack: each system's own
+    matrices, the same floats as one at a time)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    if b.ndim == 1:
-        b = b[:, None]
-    n, m = a.shape[0], b.shape[1]
-    if a.shape != (n, n) or b.shape[0] != n:
+    if b.ndim == a.ndim - 1:
+        b = b[..., None]
+    if a.ndim < 2 or b.ndim != a.ndim or a.shape[-2] != a.shape[-1] or b.shape[:-1] != a.shape[:-1]:
         raise ValueError(f"shape mismatch: A {a.shape}, B {b.shape}")
+    n, m = a.shape[-1], b.shape[-1]
     if not dt > 0:
         raise ValueError(f"dt must be > 0 s (got {dt!r})")
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n] = a
-    aug[:n, n:] = b
+    aug = np.zeros(a.shape[:-2] + (n + m, n + m))
+    aug[..., :n, :n] = a
+    aug[..., :n, n:] = b
     from scipy.linalg import expm   # here: scipy.linalg costs every node process ~0.35 s of start-up
     with np.errstate(over="ignore", invalid="ignore"):   # a model too stiff for floats: inf/NaN, which the run reports
         phi = expm(aug * dt)
-    return phi[:n, :n].copy(), phi[:n, n:].copy()
+    return phi[..., :n, :n].copy(), phi[..., :n, n:].copy()

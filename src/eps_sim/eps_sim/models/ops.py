@@ -11,6 +11,7 @@ code wrote before (the same floats, bit for bit); the array forms are their nump
 from __future__ import annotations
 
 import math
+import types
 from bisect import bisect_right
 from typing import Any, Callable, Sequence
 
@@ -186,6 +187,8 @@ class Dual:
     running from the nonlinear one (:func:`jacobian`). Comparisons use the value."""
 
     __slots__ = ("value", "slope")
+    #: numpy defers to the Dual's operators (an array times a Dual is a Dual of arrays, not an array of Duals)
+    __array_ufunc__ = None
 
     def __init__(self, value: float, slope: float = 0.0) -> None:
         self.value = value
@@ -241,61 +244,75 @@ class Dual:
 
 
 class DualOps(ScalarOps):
-    """Duals (:class:`Dual`): the scalar forms, with the derivative carried along."""
+    """Duals (:class:`Dual`): the scalar forms, with the derivative carried along. ``functions``: the
+    elementary functions of the values, math's (:data:`DUAL`: floats) or numpy's (:data:`ARRAY_DUAL`:
+    values that are arrays over variants, e.g. the linearisations of many variants' bodies at once,
+    eps_sim.batch.variants; the same floats, element by element)."""
 
-    @staticmethod
-    def cos(x: Any) -> Any:
-        x = Dual._of(x)
-        return Dual(math.cos(x.value), -math.sin(x.value) * x.slope)
+    def __init__(self, functions: Any = math) -> None:
+        super().__init__()
+        self.__dict__.update(_dual_rules(functions))
 
-    @staticmethod
-    def sin(x: Any) -> Any:
-        x = Dual._of(x)
-        return Dual(math.sin(x.value), math.cos(x.value) * x.slope)
 
-    @staticmethod
-    def tan(x: Any) -> Any:
+def _dual_rules(f: Any) -> dict[str, Callable[..., Dual]]:
+    """The derivative rules of the elementary functions, for the value functions of ``f``."""
+
+    def cos(x: Any) -> Dual:
         x = Dual._of(x)
-        t = math.tan(x.value)
+        return Dual(f.cos(x.value), -f.sin(x.value) * x.slope)
+
+    def sin(x: Any) -> Dual:
+        x = Dual._of(x)
+        return Dual(f.sin(x.value), f.cos(x.value) * x.slope)
+
+    def tan(x: Any) -> Dual:
+        x = Dual._of(x)
+        t = f.tan(x.value)
         return Dual(t, (1.0 + t * t) * x.slope)
 
-    @staticmethod
-    def tanh(x: Any) -> Any:
+    def tanh(x: Any) -> Dual:
         x = Dual._of(x)
-        t = math.tanh(x.value)
+        t = f.tanh(x.value)
         return Dual(t, (1.0 - t * t) * x.slope)
 
-    @staticmethod
-    def atan(x: Any) -> Any:
+    def atan(x: Any) -> Dual:
         x = Dual._of(x)
-        return Dual(math.atan(x.value), x.slope / (1.0 + x.value * x.value))
+        return Dual(f.atan(x.value), x.slope / (1.0 + x.value * x.value))
 
-    @staticmethod
-    def sqrt(x: Any) -> Any:
+    def sqrt(x: Any) -> Dual:
         x = Dual._of(x)
-        root = math.sqrt(x.value)
+        root = f.sqrt(x.value)
         return Dual(root, 0.5 * x.slope / root)
 
-    @staticmethod
-    def atan2(y: Any, x: Any) -> Any:
+    def atan2(y: Any, x: Any) -> Dual:
         y, x = Dual._of(y), Dual._of(x)
-        return Dual(math.atan2(y.value, x.value),
+        return Dual(f.atan2(y.value, x.value),
                     (x.value * y.slope - y.value * x.slope) / (x.value * x.value + y.value * y.value))
+
+    return {"cos": cos, "sin": sin, "tan": tan, "tanh": tanh, "atan": atan, "sqrt": sqrt, "atan2": atan2}
+
+
+#: numpy's functions under math's names (for :data:`ARRAY_DUAL`)
+_NUMPY_FUNCTIONS = types.SimpleNamespace(cos=np.cos, sin=np.sin, tan=np.tan, tanh=np.tanh, atan=np.arctan,
+                                         sqrt=np.sqrt, atan2=np.arctan2)
 
 
 SCALAR = ScalarOps()
 ARRAY = ArrayOps()
 DUAL = DualOps()
+ARRAY_DUAL = DualOps(_NUMPY_FUNCTIONS)
 
 
 def jacobian(f: Callable[[Sequence[Any]], Sequence[Any]], point: Sequence[float]) -> np.ndarray:
     """d f_i / d z_j at ``point``, exactly (to rounding), of ``f(z)`` written with :data:`DUAL`'s
-    operations: one evaluation per direction j."""
-    columns = []
+    operations: one evaluation per direction j. ``f`` written with :data:`ARRAY_DUAL`'s on constants
+    that are arrays over variants: J[i, j, variant] (an entry all variants share is broadcast)."""
+    slopes = []
     for j in range(len(point)):
         outputs = f([Dual(float(z), 1.0 if i == j else 0.0) for i, z in enumerate(point)])
-        columns.append([y.slope if isinstance(y, Dual) else 0.0 for y in outputs])
-    return np.array(columns, dtype=float).T
+        slopes += [y.slope if isinstance(y, Dual) else 0.0 for y in outputs]
+    stacked = np.array(np.broadcast_arrays(*slopes), dtype=float)       # (directions * outputs, ...)
+    return stacked.reshape((len(point), -1) + stacked.shape[1:]).swapaxes(0, 1)
 
 
-__all__ = ["ARRAY", "DUAL", "SCALAR", "ArrayOps", "Dual", "DualOps", "ScalarOps", "jacobian"]
+__all__ = ["ARRAY", "ARRAY_DUAL", "DUAL", "SCALAR", "ArrayOps", "Dual", "DualOps", "ScalarOps", "jacobian"]

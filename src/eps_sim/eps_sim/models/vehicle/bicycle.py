@@ -43,7 +43,11 @@ def linear_axle_tyres(tyres: AxleTyreParams) -> tuple[AxleTyre, AxleTyre]:
             LinearAxleTyre(tyres.rear_cornering_stiffness, tyres.rear_camber_stiffness, tyres.pneumatic_trail))
 
 
-def bicycle_linearisation(body: BodyParams, tyres: AxleTyreParams, speed: float) -> tuple[np.ndarray, np.ndarray]:
+#: The rows of the linearisations (:func:`bicycle_linearisation`, :func:`bicycle_jacobian`)
+BICYCLE_LINEAR_ROWS = ("v_dot", "r_dot") + BICYCLE_OUTPUTS
+
+
+def bicycle_linearisation(body: BodyParams, tyres: AxleTyreParams, speed: float) -> tuple[np.ndarray, tuple[str, ...]]:
     """The linear bicycle at ``speed``: the exact derivatives of :func:`bicycle_rates` with the
     linear axle tyres (000 eq. 11–12) at straight running (v = r = delta = 0).
 
@@ -51,9 +55,13 @@ def bicycle_linearisation(body: BodyParams, tyres: AxleTyreParams, speed: float)
     e.g. J[0] = [-(C_F + C_R)/(u M), -((a C_F - b C_R)/(u M) + u), C_F/M] (000 eq. 15).
     """
     require_positive_speed(speed)
-    p = NonlinearBicycle.from_body(body, *linear_axle_tyres(tyres))
-    jacobian_matrix = jacobian(lambda z: bicycle_rates(z[0], z[1], z[2], speed, p, DUAL), (0.0, 0.0, 0.0))
-    return jacobian_matrix, ("v_dot", "r_dot") + BICYCLE_OUTPUTS
+    return bicycle_jacobian(NonlinearBicycle.from_body(body, *linear_axle_tyres(tyres)), speed), BICYCLE_LINEAR_ROWS
+
+
+def bicycle_jacobian(p: "NonlinearBicycle", speed: Any, ops: Any = DUAL) -> np.ndarray:
+    """J of :func:`bicycle_linearisation` for the constants ``p`` (linear axle tyres); with ``ops``
+    ARRAY_DUAL (eps_sim.models.ops), ``p`` and ``speed`` may hold arrays over variants: J[row, column, variant]."""
+    return jacobian(lambda z: bicycle_rates(z[0], z[1], z[2], speed, p, ops), (0.0, 0.0, 0.0))
 
 
 def bicycle_matrices(body: BodyParams, tyres: AxleTyreParams, speed: float) -> tuple[np.ndarray, np.ndarray]:
@@ -170,7 +178,8 @@ def bicycle_nonlinear_dynamics(x: Sequence[float], u: Sequence[float], p: Nonlin
 
 
 __all__ = [
-    "AxleTyre", "BICYCLE_OUTPUTS", "NonlinearBicycle", "bicycle_linear_dynamics", "bicycle_linearisation",
+    "AxleTyre", "BICYCLE_LINEAR_ROWS", "BICYCLE_OUTPUTS", "NonlinearBicycle", "bicycle_jacobian", "bicycle_linear_dynamics",
+    "bicycle_linearisation",
     "bicycle_matrices", "linear_axle_tyres", "bicycle_matrices_beta",
     "bicycle_nonlinear_dynamics", "bicycle_rates", "require_positive_speed",
 ]

@@ -11,7 +11,7 @@ with the road-wheel angle and the speed held over the step (zero-order hold):
   substeps that |lambda| h <= 1 for the fastest linearised mode (1 substep at normal speeds).
 
 Every variant states no physics of its own: the linear models are the exact linearisation of
-the nonlinear rates functions at straight running (bicycle_linearisation, roll3dof_linearisation)
+the nonlinear rates functions at straight running (bicycle_jacobian, roll3dof_jacobian)
 executed as ZOH matrices and output rows; the nonlinear ones call the rates functions.
 
 x and y are advanced by the midpoint rule on psi and v (second order: local error O(dt^3); about
@@ -20,19 +20,23 @@ x and y are advanced by the midpoint rule on psi and v (second order: local erro
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Sequence
+from contextlib import contextmanager
+from contextvars import ContextVar
+from typing import Any, Callable, Iterator, Optional, Sequence
 
 import numpy as np
 
 from ...params.vehicle import VehicleParams
 from .. import MINIMUM_SPEED
 from ..integrators import rk4_sequence_step, zoh_discretise
-from ..ops import SCALAR
+from ..ops import ARRAY_DUAL, DUAL, SCALAR
 from ..inline import scalar_inlined, unrolled
 from ..suspension import roll_parameters
-from .bicycle import BICYCLE_OUTPUTS, AxleTyre, NonlinearBicycle, bicycle_linearisation, bicycle_rates
+from .bicycle import (BICYCLE_LINEAR_ROWS, BICYCLE_OUTPUTS, AxleTyre, NonlinearBicycle, bicycle_jacobian,
+                      bicycle_rates, linear_axle_tyres)
 from .longitudinal import LongitudinalModel, driving_resistance, longitudinal_loads, speed_rate
-from .roll3dof import ROLL3DOF_OUTPUTS, NonlinearRoll3dof, roll3dof_linearisation, roll3dof_rates
+from .roll3dof import (ROLL3DOF_LINEAR_ROWS, ROLL3DOF_OUTPUTS, NonlinearRoll3dof, roll3dof_jacobian,
+                       roll3dof_linear_constants, roll3dof_rates)
 
 #: Where the rates functions' results with a longitudinal force put u' (then a_x, F_xf, F_xr, F_zf, F_zr):
 #: after the state's rates and the outputs
@@ -54,6 +58,24 @@ DOFS = ("bicycle", "roll3dof")
 STATE_NAMES = {"bicycle": ("v", "r"), "roll3dof": ("v", "r", "phi", "phi_dot")}
 #: The outputs of the linear models, each a row of the linearisation over [state, delta].
 LINEAR_OUTPUTS = ("a_y", "alpha_f", "alpha_r", "F_yf", "M_zf", "F_yr", "M_zr")
+
+
+#: While :func:`preparation_deferred` runs: the (body, speed) of each linear body's prepare(), not yet done
+_DEFERRED: ContextVar[Optional[list]] = ContextVar("eps_sim_deferred_body_preparation", default=None)
+
+
+@contextmanager
+def preparation_deferred() -> Iterator[list]:
+    """Within it, a linear body's :meth:`VehicleBody.prepare` notes (body, speed) in the list it yields
+    instead of linearising, for a caller that then does them together
+    (:meth:`VehicleBody.prepare_together`: eps_sim.batch.variants, a sweep's variants in one array
+    evaluation). Per thread (a context variable): a worker's tasks in threads do not share it."""
+    pending: list = []
+    token = _DEFERRED.set(pending)
+    try:
+        yield pending
+    finally:
+        _DEFERRED.reset(token)
 
 
 class VehicleBody:
@@ -223,9 +245,35 @@ class VehicleBody:
     def prepare(self, speed: float) -> None:
         """Do the set-up for ``speed`` now (the linear models' discretisation at that speed, the
         nonlinear ones' RK4 sub-step count), so that the first step at it does none; no effect on
-        the results. A speed the models refuse is left for :meth:`step` to report."""
+        the results. A speed the models refuse is left for :meth:`step` to report. Under
+        :func:`preparation_deferred` a linear body only notes it."""
         if speed >= self.MINIMUM_SPEED and speed != self._selected_speed:
-            self._select_speed(speed)
+            deferred = _DEFERRED.get()
+            if deferred is not None and self.linear:
+                deferred.append((self, float(speed)))
+            else:
+                self._select_speed(speed)
+
+    @staticmethod
+    def prepare_together(pending: Sequence[tuple["VehicleBody", float]], arrays_of: Callable[[list], Any]) -> None:
+        """The deferred :meth:`prepare` of ``pending`` (:func:`preparation_deferred`): the linearisations
+        of the bodies of one configuration (dof, dt) in one evaluation of the one statement on arrays
+        over them (``arrays_of``: eps_sim.batch.variants.array_copy, the constants of many bodies as
+        one with arrays), then each body's ZOH matrices as a single prepare() gives them (the same
+        floats: element-wise IEEE arithmetic, scipy's expm of a stack). A body that has selected a
+        speed since (a start in a given state, a steady state) keeps its own."""
+        groups: dict[tuple[str, float], list[tuple[VehicleBody, float]]] = {}
+        for body, speed in pending:
+            if body._selected_speed != body._selected_speed:      # NaN: nothing selected since
+                groups.setdefault((body.dof, body.dt), []).append((body, speed))
+        for members in groups.values():
+            bodies = [body for body, _ in members]
+            speeds = np.array([speed for _, speed in members])
+            first = bodies[0]
+            jacobians = first._linear_jacobian(arrays_of([body._linear_constants() for body in bodies]), speeds,
+                                               ARRAY_DUAL)
+            for (body, speed), linear in zip(members, first._coefficients_of(jacobians, speeds)):
+                body._select_linear(speed, linear)
 
     @property
     def stepper(self) -> Callable[[float, float], None]:
@@ -242,35 +290,61 @@ class VehicleBody:
         if self.linear:
             linear = self._cache.get(speed)
             if linear is None:
-                if len(self._cache) >= self.CACHE_SIZE:
-                    self._cache.clear()
                 linear = self._linear_coefficients(speed)
-                self._cache[speed] = linear
-            self._coefficients, self._output_rows = linear
+            self._select_linear(speed, linear)
         else:
             self._substeps = self._rk4_substeps(speed)
+            self._selected_speed = speed
+
+    def _select_linear(self, speed: float, linear: tuple[tuple[float, ...], tuple[float, ...]]) -> None:
+        """Select (and keep) the linear model ``linear`` (:meth:`_linear_coefficients`) at ``speed``."""
+        if speed not in self._cache:
+            if len(self._cache) >= self.CACHE_SIZE:
+                self._cache.clear()
+            self._cache[speed] = linear
+        self._coefficients, self._output_rows = linear
         self._selected_speed = speed
 
-    def _linear_coefficients(self, speed: float) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]:
+    def _linear_coefficients(self, speed: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """The linear model at ``speed``, from the linearisation of the one statement of the body
-        (:func:`~.bicycle.bicycle_linearisation`, :func:`~.roll3dof.roll3dof_linearisation`):
-        (the exact ZOH of the state augmented with psi' = r, flattened: Ad, Bd, the psi row, then 1/u;
-        the rows of a_y, alpha_f, alpha_r, F_yf, M_zf, F_yr, M_zr over [state, delta], flattened)."""
+        (:func:`~.bicycle.bicycle_jacobian`, :func:`~.roll3dof.roll3dof_jacobian`): see :meth:`_coefficients_of`."""
+        return self._coefficients_of(self._linear_jacobian(self._linear_constants(), speed, DUAL), np.array([speed]))[0]
+
+    def _linear_constants(self) -> NonlinearBicycle | NonlinearRoll3dof:
+        """The constants of the rates function with the linear axle tyres of the vehicle file."""
         body, tyres = self._vehicle.body, self._vehicle.tyres
         if self.dof == "bicycle":
-            jacobian_matrix, names = bicycle_linearisation(body, tyres, speed)
-        else:
-            assert self._roll is not None
-            jacobian_matrix, names = roll3dof_linearisation(body, tyres, self._vehicle.kinematics, self._roll, speed)
+            return NonlinearBicycle.from_body(body, *linear_axle_tyres(tyres))
+        assert self._roll is not None
+        return roll3dof_linear_constants(body, tyres, self._vehicle.kinematics, self._roll)
+
+    def _linear_jacobian(self, constants: Any, speed: Any, ops: Any) -> np.ndarray:
+        """J (rows :data:`BICYCLE_LINEAR_ROWS` or :data:`ROLL3DOF_LINEAR_ROWS`, columns [state, delta]) at
+        straight running; with ARRAY_DUAL on constants and speeds over variants, J[row, column, variant]."""
+        if self.dof == "bicycle":
+            return bicycle_jacobian(constants, speed, ops)
+        return roll3dof_jacobian(constants, speed, ops)
+
+    def _coefficients_of(self, jacobians: np.ndarray, speeds: np.ndarray) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
+        """For each variant of ``jacobians`` (J[row, column, variant], :meth:`_linear_jacobian`) at its
+        speed: (the exact ZOH of the state augmented with psi' = r, flattened: Ad, Bd, the psi row, then
+        1/u; the rows of a_y, alpha_f, alpha_r, F_yf, M_zf, F_yr, M_zr over [state, delta], flattened)."""
+        names = BICYCLE_LINEAR_ROWS if self.dof == "bicycle" else ROLL3DOF_LINEAR_ROWS
         n = len(self.state_names)
-        a_matrix, b_vector = jacobian_matrix[:n, :n], jacobian_matrix[:n, n]
-        augmented = np.zeros((n + 1, n + 1))    # append psi' = r
-        augmented[:n, :n] = a_matrix
-        augmented[n, 1] = 1.0
-        ad, bd = zoh_discretise(augmented, np.append(b_vector, 0.0), self.dt)
-        step = tuple(float(x) for x in [*ad[:n, :n].ravel(), *bd[:n, 0], *ad[n, :n], bd[n, 0], 1.0 / speed])
-        rows = tuple(float(x) for name in LINEAR_OUTPUTS for x in jacobian_matrix[names.index(name)])
-        return step, rows
+        count = len(speeds)
+        if jacobians.ndim == 2:
+            jacobians = jacobians[..., None]
+        stack = np.moveaxis(np.broadcast_to(jacobians, jacobians.shape[:2] + (count,)), -1, 0)   # (variant, row, column)
+        augmented = np.zeros((count, n + 1, n + 1))    # append psi' = r
+        augmented[:, :n, :n] = stack[:, :n, :n]
+        augmented[:, n, 1] = 1.0
+        inputs = np.zeros((count, n + 1, 1))
+        inputs[:, :n, 0] = stack[:, :n, n]
+        ad, bd = zoh_discretise(augmented, inputs, self.dt)
+        steps = np.concatenate((ad[:, :n, :n].reshape(count, -1), bd[:, :n, 0], ad[:, n, :n], bd[:, n],
+                                (1.0 / speeds)[:, None]), axis=1)
+        rows = stack[:, [names.index(name) for name in LINEAR_OUTPUTS]].reshape(count, -1)
+        return [(tuple(step), tuple(row)) for step, row in zip(steps.tolist(), rows.tolist())]
 
     def _rk4_substeps(self, speed: float) -> int:
         """RK4 substeps so that |lambda| h <= 1 for a bound on the linearised eigenvalues."""
@@ -571,4 +645,4 @@ def _stacked(values: Sequence[Any]) -> np.ndarray:
         return np.array(np.broadcast_arrays(*values))
 
 
-__all__ = ["DOFS", "STATE_NAMES", "VehicleBody", "planar_kinematics"]
+__all__ = ["DOFS", "STATE_NAMES", "VehicleBody", "planar_kinematics", "preparation_deferred"]

@@ -47,6 +47,10 @@ from .longitudinal import LongitudinalModel, combined_axle, longitudinal_loads, 
 ROLL3DOF_OUTPUTS = ("a_y", "alpha_f", "alpha_r", "F_yf", "M_zf", "F_yr", "M_zr", "front_steer")
 
 
+#: The rows of the linearisations (:func:`roll3dof_linearisation`, :func:`roll3dof_jacobian`)
+ROLL3DOF_LINEAR_ROWS = ("v_dot", "r_dot", "phi_dot", "phi_ddot") + ROLL3DOF_OUTPUTS
+
+
 def roll3dof_linearisation(body: BodyParams, tyres: AxleTyreParams, kinematics: RollKinematicsParams,
                            roll: RollParams, speed: float) -> tuple[np.ndarray, tuple[str, ...]]:
     """The linear 3-DOF model at ``speed``: the exact derivatives of :func:`roll3dof_rates` with the
@@ -56,9 +60,19 @@ def roll3dof_linearisation(body: BodyParams, tyres: AxleTyreParams, kinematics: 
     ``v, r, phi, phi_dot, delta``.
     """
     require_positive_speed(speed)
-    p = NonlinearRoll3dof.from_parts(body, kinematics, roll, *linear_axle_tyres(tyres))
-    jacobian_matrix = jacobian(lambda z: roll3dof_rates(z[0], z[1], z[2], z[3], z[4], speed, p, DUAL), (0.0,) * 5)
-    return jacobian_matrix, ("v_dot", "r_dot", "phi_dot", "phi_ddot") + ROLL3DOF_OUTPUTS
+    return roll3dof_jacobian(roll3dof_linear_constants(body, tyres, kinematics, roll), speed), ROLL3DOF_LINEAR_ROWS
+
+
+def roll3dof_linear_constants(body: BodyParams, tyres: AxleTyreParams, kinematics: RollKinematicsParams,
+                              roll: RollParams) -> "NonlinearRoll3dof":
+    """The constants of :func:`roll3dof_rates` with the linear axle tyres of the vehicle file."""
+    return NonlinearRoll3dof.from_parts(body, kinematics, roll, *linear_axle_tyres(tyres))
+
+
+def roll3dof_jacobian(p: "NonlinearRoll3dof", speed: Any, ops: Any = DUAL) -> np.ndarray:
+    """J of :func:`roll3dof_linearisation` for the constants ``p``; with ``ops`` ARRAY_DUAL
+    (eps_sim.models.ops), ``p`` and ``speed`` may hold arrays over variants: J[row, column, variant]."""
+    return jacobian(lambda z: roll3dof_rates(z[0], z[1], z[2], z[3], z[4], speed, p, ops), (0.0,) * 5)
 
 
 def roll3dof_matrices(body: BodyParams, tyres: AxleTyreParams, kinematics: RollKinematicsParams,
@@ -194,6 +208,7 @@ def roll3dof_nonlinear_dynamics(x: Sequence[float], u: Sequence[float], p: Nonli
 
 
 __all__ = [
-    "NonlinearRoll3dof", "ROLL3DOF_OUTPUTS", "roll3dof_linear_dynamics", "roll3dof_linearisation", "roll3dof_matrices", "roll3dof_nonlinear_dynamics",
+    "NonlinearRoll3dof", "ROLL3DOF_LINEAR_ROWS", "ROLL3DOF_OUTPUTS", "roll3dof_jacobian", "roll3dof_linear_constants",
+    "roll3dof_linear_dynamics", "roll3dof_linearisation", "roll3dof_matrices", "roll3dof_nonlinear_dynamics",
     "roll3dof_rates", "steady_roll_angle",
 ]
