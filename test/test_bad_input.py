@@ -303,6 +303,29 @@ def test_a_file_that_is_no_yaml_is_one_line_naming_file_and_place(tmp_path, cont
     assert proc.stderr.startswith(f"eps-sim: error: {path}: {where}: invalid YAML: {reason}"), proc.stderr
 
 
+def test_a_key_written_twice_is_refused_naming_both_lines_where_a_merge_may_override(tmp_path):
+    """PyYAML keeps the last of two equal keys, silently: an edit of the first would be read as if it
+    never happened. Refused on one line naming the file, both lines and the key; ``<<: *defaults``
+    (a merge, the way YAML overrides) stays allowed."""
+    original = (paths.config_dir() / "vehicles" / "seed000_luo2020.yaml").read_text().splitlines(keepends=True)
+    first = next(n for n, line in enumerate(original) if line.lstrip().startswith("torsion_bar_stiffness:"))
+    car = tmp_path / "car.yaml"
+    car.write_text("".join(original[:first + 1] + ["  torsion_bar_stiffness: {value: 150.0, unit: \"N*m/rad\"}\n"]
+                           + original[first + 1:]))
+    reason = f"line {first + 2}: invalid YAML: the key 'torsion_bar_stiffness' appears twice (first on line {first + 1})"
+    with pytest.raises(ParameterError, match=f"^{re.escape(str(car))}: {re.escape(reason)}$"):
+        load_vehicle(car)
+    scenario = write_variant(paths.resolve(SCENARIO), tmp_path, file_name="twice.yaml")
+    data = read_yaml(scenario)
+    data["vehicle"] = str(car)
+    scenario.write_text(yaml.safe_dump(data, sort_keys=False))
+    proc = eps_sim("batch", str(scenario), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2 and proc.stderr == f"eps-sim: error: {car}: {reason}\n", proc.stderr
+    merged = tmp_path / "merged.yaml"
+    merged.write_text("defaults: &defaults {a: 1.0, b: 2.0}\nused:\n  <<: *defaults\n  b: 3.0\n")
+    assert read_yaml(merged)["used"] == {"a": 1.0, "b": 3.0}
+
+
 @pytest.mark.parametrize("tag", ["eps_sim/controller/1", "eps_sim/vehicle/2", None, 1])
 def test_a_vehicle_file_of_another_format_is_refused(tmp_path, tag):
     vehicle = read_yaml(paths.config_dir() / "vehicles" / "seed000_luo2020.yaml")

@@ -20,6 +20,7 @@ from .errors import ParameterError
 T = TypeVar("T")
 
 FLOAT_TAG = "tag:yaml.org,2002:float"
+MERGE_TAG = "tag:yaml.org,2002:merge"
 #: YAML 1.2 floats (a dot or an exponent, the exponent's sign optional), YAML 1.1's sexagesimal
 #: and special values; a plain integer never matches (the int resolver takes it).
 FLOAT_PATTERN = re.compile(r"""^(?:
@@ -37,7 +38,25 @@ _SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 class NumberLoader(_SAFE_LOADER):
-    """The safe loader with YAML 1.2's floats (``1e9``, ``1.5E-3``, ``-2e+5``)."""
+    """The safe loader with YAML 1.2's floats (``1e9``, ``1.5E-3``, ``-2e+5``), refusing a key written
+    twice in one mapping (YAML forbids it; PyYAML would keep the last value, silently: a value edited
+    in one place and still set below would be read as if the edit never happened)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        first_at: dict[Any, yaml.Mark] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == MERGE_TAG:      # ``<<: *anchor``: the anchored keys are defaults, overridable
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = first_at.setdefault(key, key_node.start_mark)
+            except TypeError:                  # an unhashable key: the safe constructor refuses it
+                continue
+            if first is not key_node.start_mark:
+                raise yaml.constructor.ConstructorError(
+                    "while constructing a mapping", node.start_mark,
+                    f"the key {key!r} appears twice (first on line {first.line + 1})", key_node.start_mark)
+        return super().construct_mapping(node, deep=deep)
 
 
 NumberLoader.yaml_implicit_resolvers = {
