@@ -326,6 +326,37 @@ def test_a_key_written_twice_is_refused_naming_both_lines_where_a_merge_may_over
     assert read_yaml(merged)["used"] == {"a": 1.0, "b": 3.0}
 
 
+def test_a_run_of_more_steps_than_a_run_may_have_is_refused_naming_the_timing(tmp_path):
+    """6 s in steps of 1 ns (every value in range) were 6e9 steps: the batch engine's log allocation
+    failed with a MemoryError traceback. A run has at most MOST_STEPS (an hour at 1 kHz); that many pass."""
+    from eps_sim.scenario import MOST_STEPS, load_scenario
+    refused = write_variant(paths.resolve(SCENARIO), tmp_path, file_name="fine.yaml",
+                            timing={"dt": 1e-9, "duration": 6.0})
+    proc = eps_sim("batch", str(refused), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2 and proc.stderr == (
+        f"eps-sim: error: {refused}: timing: 6 s in steps of 1e-09 s is 6e+09 steps; a run has at most "
+        f"{MOST_STEPS} (an hour at 1 kHz)\n"), proc.stderr
+    most = write_variant(paths.resolve(SCENARIO), tmp_path, file_name="most.yaml", timing={"dt": 1e-5, "duration": 36.0})
+    assert load_scenario(most).timing.steps == MOST_STEPS
+
+
+def test_a_batch_run_whose_log_does_not_fit_in_memory_is_one_line(tmp_path):
+    """The longest run's log (3.6e6 steps, about 1.5 GiB) in a process limited to 1 GiB of address space
+    (about 0.8 GiB suffice for eps-sim batch of the default scenario): one line naming the size, exit 2."""
+    import resource
+    longest = write_variant(paths.resolve(SCENARIO), tmp_path, file_name="longest.yaml",
+                            timing={"dt": 1e-5, "duration": 36.0})
+    limit = 2 ** 30
+
+    def limited() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    proc = subprocess.run([sys.executable, "-m", "eps_sim.cli", "batch", str(longest), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=120, preexec_fn=limited)
+    assert proc.returncode == 2 and re.fullmatch(
+        r"eps-sim: error: out of memory: the run's log of 3600001 steps x \d+ bytes \(1\.\d GiB\) does not fit "
+        r"in memory\n", proc.stderr), proc.stderr
+
+
 @pytest.mark.parametrize("tag", ["eps_sim/controller/1", "eps_sim/vehicle/2", None, 1])
 def test_a_vehicle_file_of_another_format_is_refused(tmp_path, tag):
     vehicle = read_yaml(paths.config_dir() / "vehicles" / "seed000_luo2020.yaml")

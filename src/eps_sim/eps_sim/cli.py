@@ -272,6 +272,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("eps-sim: interrupted", file=sys.stderr)
         return 130
+    except MemoryError as exc:  # what was asked of this machine is too much (a run too long, a sweep too large)
+        print(f"eps-sim: error: out of memory: {exc or 'an allocation failed'}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

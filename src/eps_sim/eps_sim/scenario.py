@@ -442,12 +442,21 @@ def _stated_parameters(data: Mapping[str, Any], path: Path) -> dict[str, dict[st
     return dict(stated)
 
 
+#: The most steps a run may have: an hour at 1 kHz (the longest duration at the default dt); a finer dt
+#: then means a shorter run (the batch engine's log of the longest run is about 1.3 GB).
+MOST_STEPS = 3_600_000
+
+
 def _check_whole_steps(timing: Timing, path: Path) -> None:
-    """The duration must be a whole number of steps (within 1e-9 relative): no silent rounding."""
+    """The duration must be a whole number of steps (within 1e-9 relative): no silent rounding; and at
+    most :data:`MOST_STEPS` of them."""
     steps = timing.duration / timing.dt
     if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * steps:
         raise ParameterError(path, "timing.duration", f"{timing.duration:g} s is not a whole number of steps of "
                                                       f"timing.dt = {timing.dt:g} s ({steps:.6g} steps)")
+    if round(steps) > MOST_STEPS:
+        raise ParameterError(path, "timing", f"{timing.duration:g} s in steps of {timing.dt:g} s is {steps:.6g} "
+                                             f"steps; a run has at most {MOST_STEPS} (an hour at 1 kHz)")
 
 
 def _refuse(scenario: Scenario, file: Path, key: str, reason: str, name: str, *prefixes: str) -> ParameterError:

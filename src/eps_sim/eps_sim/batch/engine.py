@@ -239,7 +239,11 @@ class BatchEngine:
         n = self.scenario.timing.steps if steps is None else steps
         parts = (self.driver, self.controller, self.plant, self.vehicle)
         row_size = self._row_size
-        log = bytearray(row_size * (n + 1))  # rows 0..n, allocated (and zeroed) before the clock starts
+        try:
+            log = bytearray(row_size * (n + 1))  # rows 0..n, allocated (and zeroed) before the clock starts
+        except MemoryError:
+            raise MemoryError(f"the run's log of {n + 1} steps x {row_size} bytes "
+                              f"({row_size * (n + 1) / 2 ** 30:.1f} GiB) does not fit in memory") from None
         record = self._record
         gather = self._gather
         driver, controller, plant, vehicle = parts
