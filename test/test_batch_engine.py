@@ -147,3 +147,67 @@ def test_boost_lookup_at_a_nan_speed_or_torque_is_nan():
     assert math.isnan(curve.assist_torque(2.0, math.nan))
     assert math.isnan(curve.assist_torque(math.nan, 10.0))
     assert curve.assist_torque(2.0, 10.0) == pytest.approx((10.0 + 2.0) / 2)  # and it still works after
+
+
+def _ramped(dof: str) -> Scenario:
+    """The default step steer (a 1 kHz sine of handwheel angle instead of the step) on a speed table that
+    ramps 10 -> 30 m/s, holds, drops to 12.5 and ramps to 40 m/s: a new speed at most steps."""
+    scenario = load_scenario(CONFIG / "scenarios" / "step_steer.yaml")
+    times = [k * 0.01 for k in range(601)]
+    return dataclasses.replace(scenario, model=dataclasses.replace(scenario.model, dof=dof), driver={
+        "mode": "angle", "speed": {"type": "table", "time": [0.0, 1.0, 2.0, 2.5, 6.0], "speed": [10.0, 30.0, 30.0, 12.5, 40.0]},
+        "manoeuvre": {"type": "table", "time": times, "value": [0.3 * math.sin(0.2 * k) for k in range(601)]}})
+
+
+@pytest.mark.parametrize("dof", ["roll3dof", "bicycle"])
+def test_a_linear_body_under_a_changing_speed_is_prepared_ahead_and_runs_the_same_floats(dof, monkeypatch):
+    """A prescribed speed that changes at most steps cost the linear body one linearisation (and expm) a
+    step, ~50x a step at constant speed: VehiclePart prepares the next PREPARED_STEPS steps' speeds at
+    once (Driver.commanded_speeds, VehicleBody.prepare_speeds). The run's every signal is, bit for bit,
+    the run without it, and no step linearises alone."""
+    from eps_sim.models.vehicle.body import VehicleBody
+    from eps_sim.parts.vehicle_part import VehiclePart
+    scenario = _ramped(dof)
+    alone = BatchEngine(scenario)
+    alone.vehicle.step = VehiclePart.step.__get__(alone.vehicle)          # the plain step: one speed at a time
+    expected = alone.run()
+    one_at_a_time = []
+    linearise = VehicleBody._linear_coefficients
+    monkeypatch.setattr(VehicleBody, "_linear_coefficients",
+                        lambda body, speed: one_at_a_time.append(speed) or linearise(body, speed))
+    engine = BatchEngine(scenario)
+    assert engine.vehicle.step.__func__ is VehiclePart._step_prepared
+    got = engine.run()
+    assert one_at_a_time == [10.0]                                          # the initial prepare() only
+    assert len(set(expected.signals["vehicle.speed"])) > 3000
+    for name, values in expected.signals.items():
+        assert np.array_equal(got.signals[name], values, equal_nan=True), name
+
+
+def test_the_driver_commands_the_speeds_it_forecasts():
+    scenario = _ramped("roll3dof")
+    engine = BatchEngine(scenario)
+    forecast = engine.driver.driver.commanded_speeds(-1, 3001)           # steps 0 .. 2999 (no step before 0)
+    assert list(engine.run(2999).signals["driver.speed"]) == forecast
+    constant = BatchEngine(load_scenario(CONFIG / "scenarios" / "step_steer.yaml"))
+    assert constant.driver.driver.commanded_speeds(0, 10) is None
+    assert constant.vehicle.step.__func__ is type(constant.vehicle).step
+
+
+def test_a_body_prepared_for_many_speeds_keeps_each_ones_own_matrices(seed000):
+    from eps_sim.models.vehicle.body import VehicleBody
+    for dof in ("roll3dof", "bicycle"):
+        body = VehicleBody(seed000, dof, True, dt=0.001)
+        body.prepare(20.0)
+        speeds = [5.0, 20.0, 33.3, math.nan, 0.05, 33.3, 47.125, -3.0]
+        body.prepare_speeds(speeds)
+        assert body._selected_speed == 20.0
+        assert list(body._cache) == [20.0, 5.0, 33.3, 47.125]                 # refused speeds left to step()
+        for speed in (5.0, 33.3, 47.125):
+            assert body._cache[speed] == VehicleBody(seed000, dof, True, dt=0.001)._linear_coefficients(speed)
+        full = VehicleBody(seed000, dof, True, dt=0.001)
+        full.prepare_speeds([10.0 + k * 1e-3 for k in range(VehicleBody.CACHE_SIZE - 1)])
+        full.prepare_speeds([10.0, 9.0])                                      # 10.0 kept: one new speed fits
+        assert len(full._cache) == VehicleBody.CACHE_SIZE and 9.0 in full._cache
+        full.prepare_speeds([8.0, 10.5])                                      # no room: these two alone
+        assert list(full._cache) == [8.0, 10.5]

@@ -154,7 +154,8 @@ def build_parts(scenario: Scenario, controller_part: Callable[[Scenario], Contro
     driver = DriverPart(scenario)
     controller = controller_part(scenario) if built > 1 else None
     plant = PlantPart(scenario, handwheel_mode=driver.mode, motor_mode=controller.output_mode) if built > 2 else None
-    vehicle = VehiclePart(scenario, initial_speed=driver.speed) if built > 3 else None
+    vehicle = VehiclePart(scenario, initial_speed=driver.speed,
+                          speed_forecast=driver.driver.commanded_speeds) if built > 3 else None
     initial = scenario.initial
     if initial.steering and plant is not None:
         _start_column_in(plant, driver, initial.steering)

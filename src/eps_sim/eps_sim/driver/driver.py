@@ -253,6 +253,15 @@ class Driver:
                 self._next_angle = math.nan                         # the angle commanded for step k+1
                 self.step_into = self._step_angle_rate_limited
 
+    def commanded_speeds(self, first: int, count: int) -> list[float] | None:
+        """The ``speed`` this driver commands at steps ``first`` .. ``first + count - 1`` (from step 0), known
+        in advance (the speed is prescribed, u(t = k dt) as every step computes it); None for a
+        constant speed (nothing to foresee). A vehicle body prepares its per-speed set-up for them
+        ahead (eps_sim.parts.VehiclePart)."""
+        if self._speed_is_constant:
+            return None
+        return [self._speed(k * self.dt) for k in range(max(first, 0), first + count)]
+
     @property
     def manoeuvre(self) -> Manoeuvre | None:
         return self.config.manoeuvre

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 from functools import partial
+from typing import Callable, Optional
 
 from .. import paths
 from ..faults import vehicle_faults
@@ -51,8 +52,14 @@ class VehiclePart:
                "a_x", "F_xf", "F_xr", "F_zf", "F_zr")
     #: What a conditional start of a tyre fault can name: the vehicle's outputs.
     CONDITION_SIGNALS = tuple(f"vehicle.{output}" for output in OUTPUTS)
+    #: Steps of a prescribed speed a linear body is prepared for at a time (:meth:`_step_prepared`)
+    PREPARED_STEPS = 1024
 
-    def __init__(self, scenario: Scenario, initial_speed: float) -> None:
+    def __init__(self, scenario: Scenario, initial_speed: float,
+                 speed_forecast: Optional[Callable[[int, int], Optional[list[float]]]] = None) -> None:
+        """``speed_forecast(first, count)``: the driver's speed commands of those steps, or None
+        (eps_sim.driver.Driver.commanded_speeds): a linear body then prepares the ZOH matrices of the
+        coming steps' speeds ahead, many at a time (no effect on the results)."""
         self._vehicle, self._tyre_model = scenario.vehicle, scenario.tyre_model
         front, rear = build_tyres(scenario.vehicle, scenario.tyre_model)
         #: the longitudinal DOF (the driver commands a force; the speed is the body's state), or None
@@ -74,6 +81,11 @@ class VehiclePart:
         if self.faults is not None:
             self.faults.schedule.read_conditions_with(self.condition_reader)
             self.step = self._step_faulted          # type: ignore[method-assign]  (the plain one has no checks)
+        elif (self.body.linear and self.longitudinal is None and speed_forecast is not None
+              and speed_forecast(0, 1) is not None):
+            self._speed_forecast = speed_forecast
+            self._prepared_until = 0
+            self.step = self._step_prepared         # type: ignore[method-assign]
 
     @property
     def unread_inputs(self) -> tuple[str, ...]:
@@ -84,6 +96,16 @@ class VehiclePart:
     def step(self, k: int) -> None:
         """Step k: the body over [t_k-1, t_k] with the road-wheel angle and speed of step k-1 held (a
         scenario with vehicle faults steps :meth:`_step_faulted` instead)."""
+        self._body_step(self.road_wheel_angle, self.speed)
+
+    def _step_prepared(self, k: int) -> None:
+        """:meth:`step` with a prescribed speed that changes: the body prepared ahead for the speeds of the
+        next PREPARED_STEPS steps (one evaluation on arrays over them, VehicleBody.prepare_speeds), where
+        a speed new at every step (a ramp, a recorded drive) cost a linearisation a step."""
+        if k >= self._prepared_until:
+            # the speed of step k is the driver's command of step k - 1
+            self.body.prepare_speeds(self._speed_forecast(k - 1, self.PREPARED_STEPS))
+            self._prepared_until = k + self.PREPARED_STEPS - 1
         self._body_step(self.road_wheel_angle, self.speed)
 
     def _step_longitudinal(self, k: int) -> None:

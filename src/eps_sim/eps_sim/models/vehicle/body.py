@@ -6,7 +6,8 @@ with the road-wheel angle and the speed held over the step (zero-order hold):
 
 * linear: exact ZOH discretisation (``zoh_discretise``) of the model augmented with psi' = r,
   cached per speed value (recomputed when the speed changes; the cache is cleared past
-  :attr:`VehicleBody.CACHE_SIZE` speeds);
+  :attr:`VehicleBody.CACHE_SIZE` speeds; the speeds a prescribed speed will take can be prepared
+  ahead, many at once: :meth:`VehicleBody.prepare_speeds`);
 * nonlinear: classic RK4 (``rk4_sequence_step``) of the rates functions, with enough equal
   substeps that |lambda| h <= 1 for the fastest linearised mode (1 substep at normal speeds).
 
@@ -274,6 +275,25 @@ class VehicleBody:
                                                ARRAY_DUAL)
             for (body, speed), linear in zip(members, first._coefficients_of(jacobians, speeds)):
                 body._select_linear(speed, linear)
+
+    def prepare_speeds(self, speeds: Sequence[float]) -> None:
+        """Prepare a linear body for each of ``speeds`` it does not keep yet (those a prescribed speed
+        will take: eps_sim.parts.VehiclePart), in one evaluation of its linearisation on an array of
+        them and one expm of the stack: the same floats as :meth:`prepare` one speed at a time (tested),
+        kept in the per-speed cache; the selected speed is unchanged. No effect on the results; a
+        speed the models refuse is left for :meth:`step` to report."""
+        if not self.linear:
+            return
+        wanted = [speed for speed in dict.fromkeys(map(float, speeds)) if speed >= self.MINIMUM_SPEED]
+        new = [speed for speed in wanted if speed not in self._cache]
+        if not new:
+            return
+        if len(self._cache) + len(new) > self.CACHE_SIZE:   # no room: keep these speeds alone
+            self._cache.clear()
+            new = wanted[:self.CACHE_SIZE]
+        at = np.array(new)
+        linearised = self._coefficients_of(self._linear_jacobian(self._linear_constants(), at, ARRAY_DUAL), at)
+        self._cache.update(zip(new, linearised))
 
     @property
     def stepper(self) -> Callable[[float, float], None]:
