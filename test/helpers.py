@@ -7,6 +7,7 @@ import math
 import os
 import subprocess
 import sys
+import threading
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -510,3 +511,17 @@ def run_python_m(module: str, *args, timeout: float = 300, env: Optional[dict] =
         if status is None:
             raise subprocess.TimeoutExpired(argv, timeout, output=out, stderr=err)
         return subprocess.CompletedProcess(argv, os.waitstatus_to_exitcode(status), out, err)
+
+
+def when_bag_grows(out: Path, action, min_bytes: int = 50_000):
+    """``on_started`` hook: run ``action()`` in a thread once the bag's first chunks are on disk
+    (the lockstep is then well under way)."""
+    def hook(_procs):
+        def wait_then_act():
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 60 and not any(
+                    f.stat().st_size > min_bytes for f in (out / "bag").glob("*.mcap")):
+                time.sleep(0.005)
+            action()
+        threading.Thread(target=wait_then_act, daemon=True).start()
+    return hook

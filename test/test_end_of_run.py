@@ -16,7 +16,7 @@ from eps_sim.lockstep import protocol
 from eps_sim.nodes import topics
 from eps_sim.runner import PARTICIPANTS
 from eps_sim.scenario import load_scenario, write_variant
-from helpers import DATA, by_topic, isolated_env, log_tails, start_by_hand, wait_all
+from helpers import DATA, by_topic, isolated_env, log_tails, start_by_hand, wait_all, when_bag_grows
 
 
 def test_the_end_of_run_message_reads_back():
@@ -302,3 +302,71 @@ def test_a_node_process_under_a_tracer_ends_through_the_interpreters_teardown():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                           env=isolated_env())
     assert done.returncode == 0 and "TEARDOWN RAN" in done.stderr, done.stderr
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("composition, process", [("processes", "sim_clock"), ("single", "composed")])
+def test_sim_clock_stuck_mid_run_holding_the_interpreters_lock_is_named_with_its_stack(tmp_path, composition, process):
+    """sim_clock (or the composed process) stuck in a call mid-run -- here its tick publish, blocked in
+    libc holding the interpreter's lock, as Fast DDS's calls can be: nothing of its own can time out, and
+    a run without --wall-timeout waited for ever. Its loop writes its progress file every second; unchanged
+    for lockstep.timeout + HANG_MARGIN_S (the process not stopped by a signal), the run fails: exit 3, the
+    process named, its stack in its log, the bag closed with the steps before."""
+    from eps_sim.runner import HANG_MARGIN_S, run_scenario
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(textwrap.dedent(f"""
+        import os, sys
+        if os.path.basename(sys.argv[0]) == {process!r}:
+            import ctypes
+            from eps_sim.lockstep import coordinator
+            publish = coordinator.Coordinator._publish_tick
+            def stuck_at_400(self, k):
+                if k == 400:
+                    ctypes.PyDLL(None).sleep(120)       # a middleware call that never returns
+                publish(self, k)
+            coordinator.Coordinator._publish_tick = stuck_at_400
+    """))
+    scenario = load_scenario(write_variant(DATA / "short_step.yaml", tmp_path, lockstep={"timeout": 1.0}))
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    result = run_scenario(scenario, out, env=dict(isolated_env(), PYTHONPATH=str(hook)), wall_timeout_s=100,
+                          composition=composition)
+    assert result.returncode == 3 and result.failed == [process], result.message
+    assert re.match(rf"{process} hung: its loop has not run for \d+ s \(its progress file unchanged, the process not "
+                    rf"stopped by a signal; lockstep.timeout 1 s\): stuck in a call; still running: {process}",
+                    result.message), result.message
+    assert 1.0 + HANG_MARGIN_S < time.monotonic() - t0 < 60
+    assert "in stuck_at_400" in (out / "logs" / f"{process}.log").read_text()      # its stack, asked for
+    assert len(by_topic(out / "bag")["/vehicle/odom"]) >= 400                   # the steps before, kept
+
+
+@pytest.mark.ros
+def test_sim_clock_stopped_by_a_signal_for_longer_than_its_hang_limit_is_a_pause_not_a_hang(tmp_path):
+    """SIGSTOP of sim_clock (a user's pause, a debugger) for longer than lockstep.timeout + HANG_MARGIN_S
+    stops its loop too, but the process is in state T: the run waits, and on SIGCONT it ends as if never
+    paused, the same bag as a run without the pause. (Before, sim_clock resumed counting the pause as its
+    participants' delay and failed the run: "lockstep stalled ... no sample stamped 162 after 8.030 s".)"""
+    import os
+    import signal
+    from eps_sim.runner import HANG_MARGIN_S, run_scenario
+    scenario = load_scenario(write_variant(DATA / "short_step.yaml", tmp_path, lockstep={"timeout": 1.0}))
+    reference = run_scenario(scenario, tmp_path / "reference", env=isolated_env(), wall_timeout_s=100,
+                             composition="processes")
+    assert reference.returncode == 0, reference.message
+    procs = {}
+
+    def pause():
+        pid = procs["sim_clock"].pid
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(1.0 + HANG_MARGIN_S + 2.0)
+        os.kill(pid, signal.SIGCONT)
+    wait_then_pause = when_bag_grows(tmp_path / "out", pause)
+
+    def hook(started):
+        procs.update(started)
+        wait_then_pause(started)
+    result = run_scenario(scenario, tmp_path / "out", env=isolated_env(), wall_timeout_s=100, on_started=hook,
+                          composition="processes")
+    assert result.returncode == 0, result.message
+    assert by_topic(tmp_path / "out" / "bag") == by_topic(tmp_path / "reference" / "bag")

@@ -22,7 +22,7 @@ from eps_sim.bag.errors import BagEmptyError
 from eps_sim.nodes import topics
 from eps_sim.runner import EXIT_LOCKSTEP_TIMEOUT, run_scenario
 from eps_sim.scenario import load_scenario, write_variant
-from helpers import DATA, by_topic, isolated_env, start_foreign
+from helpers import DATA, by_topic, isolated_env, start_foreign, when_bag_grows
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -32,20 +32,6 @@ EXIT_INTEGRITY = 4
 def scenario(tmp_path: Path, duration: float):
     return load_scenario(write_variant(DATA / "short_step.yaml", tmp_path, timing={"duration": duration},
                                        lockstep={"timeout": 10.0}))
-
-
-def when_bag_grows(out: Path, action, min_bytes: int = 50_000):
-    """``on_started`` hook: run ``action()`` in a thread once the bag's first chunks are on disk
-    (the lockstep is then well under way)."""
-    def hook(_procs):
-        def wait_then_act():
-            t0 = time.monotonic()
-            while time.monotonic() - t0 < 60 and not any(
-                    f.stat().st_size > min_bytes for f in (out / "bag").glob("*.mcap")):
-                time.sleep(0.005)
-            action()
-        threading.Thread(target=wait_then_act, daemon=True).start()
-    return hook
 
 
 # what the first reader to see the foreign sample calls it: a sample stamped ahead or with a NaN

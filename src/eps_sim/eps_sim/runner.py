@@ -58,11 +58,16 @@ EXIT_STATUSES = (
     (str(EXIT_NODE_FAILED), "a node failed (named, with its log)"),
     (str(EXIT_BAD_INPUT), "bad input: arguments, scenario or parameter files, output directory"),
     (str(EXIT_LOCKSTEP_TIMEOUT),
-     "lockstep timeout: a required topic missing for lockstep.timeout (sim_clock; with its publisher's log)"),
+     "lockstep timeout: a required topic missing for lockstep.timeout (sim_clock; with its publisher's log), "
+     "or sim_clock hung (its loop not run for longer: named, with its stacks)"),
     (str(EXIT_INTEGRITY), "lockstep integrity violation: a foreign publisher, or rejected samples"),
     (str(EXIT_WALL_TIMEOUT), "--wall-timeout reached (the nodes still running named; their stacks in their logs)"),
     ("128+N", "stopped by signal N: 130 SIGINT, 143 SIGTERM, 129 SIGHUP"),
 )
+#: s beyond lockstep.timeout that sim_clock's progress file (written every second by its loop) may stay
+#: unchanged, the process not stopped by a signal, before the run counts sim_clock as hung: stuck in a
+#: call (of the middleware, holding the interpreter's lock) where nothing of its own can time out
+HANG_MARGIN_S = 5.0
 #: signals that stop a run cleanly (every node stopped, the bag closed)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: what a run writes into OUT (all of it is replaced by an overwrite)
@@ -448,6 +453,9 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
             clock = start(process.name, executable(process.executable) + process.arguments, process.members)
         if clock is not None and on_started is not None:
             on_started({p.name: p.popen for p in procs})
+        # (lockstep.on_timeout: wait asks to wait for ever, a debugger's breakpoint in sim_clock among it)
+        watch = LoopWatch(clock, progress_file) if clock is not None and scenario.lockstep.on_timeout == "error" else None
+        hang_limit_s = scenario.lockstep.timeout + HANG_MARGIN_S
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
         progress_seen: Optional[int] = None
         done_at: Optional[float] = None
@@ -487,6 +495,17 @@ def _run(scenario: Scenario, out: Path, stop: StopSignals, *, participants: Sequ
                         f"{clock.name} had not exited {clock_exit_grace_s:g} s after the run's end (every other "
                         f"node had, the bag closed: the results are whole): stopped"
                         + still_running([clock], own={clock.name}))
+                    break
+            if watch is not None and clock_code is None and not stats_file.exists():
+                # (its statistics written, its run has ended: its shutdown watchdog bounds the rest)
+                idle_s = watch.idle_s()
+                if idle_s is not None and idle_s > hang_limit_s:
+                    result.failed.append(clock.failed_node())
+                    result.returncode = EXIT_LOCKSTEP_TIMEOUT
+                    result.message = (f"{clock.name} hung: its loop has not run for {idle_s:.0f} s (its progress file "
+                                      f"unchanged, the process not stopped by a signal; lockstep.timeout "
+                                      f"{scenario.lockstep.timeout:g} s): stuck in a call"
+                                      + still_running([clock], own={clock.name}))
                     break
             if deadline is not None and time.monotonic() > deadline:
                 result.returncode = EXIT_WALL_TIMEOUT
@@ -600,6 +619,31 @@ def whole_run_timing(clock_stats: dict, dt_ns: int, began_unix: float, ended_uni
 
 #: how long the nodes still running at a wall-clock timeout get to write their stacks [s]
 STACKS_GRACE_S = 0.5
+
+
+class LoopWatch:
+    """How long sim_clock's loop has not run: wall seconds since it last wrote its progress file (every
+    PROGRESS_PERIOD_S) or since the process was last seen stopped by a signal or a debugger (state T
+    or t in /proc: a pause, which the lockstep survives, not a hang; after its SIGCONT the loop gets
+    the whole limit to write again)."""
+
+    def __init__(self, clock: NodeProcess, progress_file: Path) -> None:
+        self.pid, self.progress_file = clock.popen.pid, progress_file
+        self.stopped_at = 0.0
+
+    def idle_s(self) -> Optional[float]:
+        """None while the progress file is not written yet (start-up) or the process is stopped."""
+        now = time.time()
+        try:
+            written = self.progress_file.stat().st_mtime
+            with open(f"/proc/{self.pid}/stat", "rb") as f:
+                state = f.read().rsplit(b")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            return None
+        if state in (b"T", b"t"):
+            self.stopped_at = now
+            return None
+        return now - max(written, self.stopped_at)
 
 
 def still_running(procs: Sequence[NodeProcess], own: set[str]) -> str:

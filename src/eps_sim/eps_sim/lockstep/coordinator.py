@@ -52,6 +52,9 @@ from .loop import LeanLoop, LocalWriter
 
 __all__ = ["Coordinator", "LockstepTimeout", "TimeoutReport", "DiscoveryTimeout"]
 
+#: s: a gap this long between two watchdog checks (due every <= 50 ms) means sim_clock itself did not run
+#: (stopped by a signal or a debugger, a frozen VM, stuck in a call): that time is not counted as waiting
+AWAY_S = 1.0
 #: wake on the predicted last topic only (see _arm_acks); EPS_SIM_LOCKSTEP_PASSIVE=0: off
 PREDICT_LAST = os.environ.get("EPS_SIM_LOCKSTEP_PASSIVE", "1") not in ("0", "false", "no")
 
@@ -309,6 +312,8 @@ class Coordinator:
         if self.repair:
             period = min(period, self._repair_ns / 2e9)
         self._watchdog = self.loop.add_periodic(period, self._check_timeout)
+        self._watch_period_ns = int(period * 1e9)
+        self._t_watch = time.monotonic_ns()
         self._hook = self.loop.add_periodic(self.handshake_period_s, self._repeat_tick0)
         self.required.begin(0)
         self._publish_tick(0)
@@ -388,11 +393,18 @@ class Coordinator:
 
     # ------------------------------------------------------------------ watchdog
     def _check_timeout(self) -> None:
+        now = time.monotonic_ns()
+        away_ns = now - self._t_watch - self._watch_period_ns
+        self._t_watch = now
+        if away_ns > AWAY_S * 1e9:
+            # sim_clock was not running (a SIGSTOP of it, a debugger): what it waits for may be here, not yet
+            # taken, and its participants are not to blame for that time; the wait counts from its return
+            self._t_tick += away_ns
         if self.state not in ("handshake", "running") or self._waiting_release:
             return
         if self.required.complete:
             return
-        waited_ns = time.monotonic_ns() - self._t_tick
+        waited_ns = now - self._t_tick
         # repair: repeat the tick of a step held up by a participant (not by a lagging recorder ack)
         if self.repair and self.state == "running" and waited_ns >= (self._repeats + 1) * self._repair_ns \
                 and self.required.held_by_exact_topic():

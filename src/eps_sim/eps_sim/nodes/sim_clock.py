@@ -79,13 +79,17 @@ class SimClockNode(Node):
         self.diagnostics = NodeDiagnostics(self, self.loop, self.status, self.rejections, period_s=PROGRESS_PERIOD_S)
         self._end_of_run = self.create_publisher(DiagnosticStatus, protocol.ros_name(protocol.END_OF_RUN_TOPIC),
                                                  protocol.qos_end_of_run())
+        # the progress file from the start, then every PROGRESS_PERIOD_S while the loop runs: eps-sim run
+        # tells a loop that stopped running (stuck in a call) by it (eps_sim.runner.LoopWatch)
+        self.report_progress(log=False)
 
-    def report_progress(self) -> dict:
-        """Log where the lockstep is at INFO (what it waits for, the step, the real-time factor over
-        the last period) and write it to ``progress_file`` (if given, replaced atomically)."""
+    def report_progress(self, log: bool = True) -> dict:
+        """Log (``log``) where the lockstep is at INFO (what it waits for, the step, the real-time factor
+        over the last period) and write it to ``progress_file`` (if given, replaced atomically)."""
         progress = self.coordinator.progress()
         progress["real_time_factor"] = self._rate(progress["step"])
-        self.get_logger().info(describe_lockstep(progress))
+        if log:
+            self.get_logger().info(describe_lockstep(progress))
         if self._progress_file:
             import json
             temporary = f"{self._progress_file}.tmp"
