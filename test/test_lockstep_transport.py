@@ -977,3 +977,44 @@ def test_a_tick_ahead_names_a_second_publisher_of_the_participants_output(ros):
                                        f"step 1: sim_clock took the sample of a second publisher")) as err:
         ros.loop.spin(timeout_s=5.0)
     assert err.value.topic == tb and "foreign_b" in err.value.publishers, str(err.value)
+
+
+@pytest.fixture
+def clock_jumps(monkeypatch):
+    """``jump(s, after_s)``: every monotonic clock reading of this process leaps ``s`` ahead ``after_s``
+    from now, as a process stopped (SIGSTOP, a debugger) for ``s`` sees it on its return."""
+    import threading
+    real, real_s = time.monotonic_ns, time.monotonic
+    offset = [0]
+    monkeypatch.setattr(time, "monotonic_ns", lambda: real() + offset[0])
+    monkeypatch.setattr(time, "monotonic", lambda: real_s() + offset[0] / 1e9)
+
+    def jump(s: float, after_s: float) -> None:
+        threading.Timer(after_s, lambda: offset.__setitem__(0, int(s * 1e9))).start()
+    return jump
+
+
+def test_time_sim_clock_did_not_run_is_not_counted_against_discovery(ros, clock_jumps):
+    """Stopped for 5 s 0.2 s into its wait for a publisher (discovery timeout 0.6 s), sim_clock times out
+    after 0.6 s of its own running (0.4 more after its return), not at once on its return."""
+    tn = ros.t("/nobody/out")
+    Coordinator(ros.node("sim_clock"), ros.loop, [tn], dt_ns=DT, discovery_timeout_s=0.6, clock_topic=ros.clock)
+    clock_jumps(5.0, after_s=0.2)
+    t0 = time.perf_counter()
+    with pytest.raises(DiscoveryTimeout, match=tn):
+        ros.loop.spin(timeout_s=20.0)
+    assert time.perf_counter() - t0 > 0.5
+
+
+def test_time_sim_clock_did_not_run_is_not_counted_against_a_step(ros, clock_jumps):
+    """Stopped for 5 s while it waits for a step (timeout 0.4 s): the report counts only the time it ran."""
+    ta, tg = ros.t("/a/out"), ros.t("/ghost/out")
+    make_participant(ros, "a", [], lambda k, v: k)
+    ros.node("ghost").create_publisher(Vector3Stamped, tg, protocol.qos_lockstep_writer())   # never answers
+    Coordinator(ros.node("sim_clock"), ros.loop, [ta, tg], dt_ns=DT, timeout_s=0.4, handshake_timeout_s=0.4,
+                on_timeout="error", clock_topic=ros.clock)
+    spin_until(ros, lambda: ros.node("sim_clock").count_publishers(tg) >= 1)
+    clock_jumps(5.0, after_s=0.1)
+    with pytest.raises(LockstepTimeout, match=r"lockstep stalled at step 0") as ei:
+        ros.loop.spin(timeout_s=20.0)
+    assert 0.4 <= ei.value.report.waited_s < 2.0, ei.value.report.waited_s

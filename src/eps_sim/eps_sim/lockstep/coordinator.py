@@ -55,6 +55,13 @@ __all__ = ["Coordinator", "LockstepTimeout", "TimeoutReport", "DiscoveryTimeout"
 #: s: a gap this long between two watchdog checks (due every <= 50 ms) means sim_clock itself did not run
 #: (stopped by a signal or a debugger, a frozen VM, stuck in a call): that time is not counted as waiting
 AWAY_S = 1.0
+
+
+def _away_ns(last_ns: int, now_ns: int, period_ns: int) -> int:
+    """How late (ns) a periodic check due every ``period_ns`` comes when it is over AWAY_S late (the
+    process did not run meanwhile), else 0."""
+    late_ns = now_ns - last_ns - period_ns
+    return late_ns if late_ns > AWAY_S * 1e9 else 0
 #: wake on the predicted last topic only (see _arm_acks); EPS_SIM_LOCKSTEP_PASSIVE=0: off
 PREDICT_LAST = os.environ.get("EPS_SIM_LOCKSTEP_PASSIVE", "1") not in ("0", "false", "no")
 
@@ -201,7 +208,8 @@ class Coordinator:
         self._t_last = None
         self.timeouts = 0
         self.ticks_published = 0
-        self._discovery_t0 = time.monotonic()
+        self._discovery_t0 = self._t_discover = time.monotonic_ns()
+        self._discovery_period_ns = int(discovery_period_s * 1e9)
         self._undiscovered: List[str] = list(topics)   # required topics without a matched publisher yet
         self._hook = loop.add_periodic(discovery_period_s, self._discover, first_delay_s=0.0)
         self._watchdog = None
@@ -290,8 +298,11 @@ class Coordinator:
             elif self._subs[t].sub.get_publisher_count() < 1:
                 missing.append(t)
         self._undiscovered = missing
+        now = time.monotonic_ns()
+        self._discovery_t0 += _away_ns(self._t_discover, now, self._discovery_period_ns)   # (not counted: see AWAY_S)
+        self._t_discover = now
         if missing:
-            if time.monotonic() - self._discovery_t0 > self.discovery_timeout_s:
+            if now - self._discovery_t0 > self.discovery_timeout_s * 1e9:
                 raise DiscoveryTimeout(
                     f"required topics without a matched publisher after "
                     f"{self.discovery_timeout_s:.1f} s: {', '.join(missing)}")
@@ -394,12 +405,10 @@ class Coordinator:
     # ------------------------------------------------------------------ watchdog
     def _check_timeout(self) -> None:
         now = time.monotonic_ns()
-        away_ns = now - self._t_watch - self._watch_period_ns
+        # sim_clock not running (a SIGSTOP of it, a debugger): what it waits for may be here, not yet taken,
+        # and its participants are not to blame for that time; the wait counts from its return
+        self._t_tick += _away_ns(self._t_watch, now, self._watch_period_ns)
         self._t_watch = now
-        if away_ns > AWAY_S * 1e9:
-            # sim_clock was not running (a SIGSTOP of it, a debugger): what it waits for may be here, not yet
-            # taken, and its participants are not to blame for that time; the wait counts from its return
-            self._t_tick += away_ns
         if self.state not in ("handshake", "running") or self._waiting_release:
             return
         if self.required.complete:
