@@ -370,3 +370,32 @@ def test_sim_clock_stopped_by_a_signal_for_longer_than_its_hang_limit_is_a_pause
                           composition="processes")
     assert result.returncode == 0, result.message
     assert by_topic(tmp_path / "out" / "bag") == by_topic(tmp_path / "reference" / "bag")
+
+
+def test_the_runners_watch_of_sim_clock_counts_only_time_both_ran(tmp_path, monkeypatch):
+    """LoopWatch on the runner's monotonic clock: idle from the last change of the progress file; reset
+    when the file changes, and when the runner itself did not run (a gap of over AWAY_S between its polls:
+    a suspended machine, a stopped eps-sim run), which a wall-clock comparison would count as sim_clock's."""
+    import os
+    from types import SimpleNamespace
+    from eps_sim.lockstep.protocol import AWAY_S
+    from eps_sim.runner import LoopWatch
+    now = [1000.0]
+    monkeypatch.setattr(time, "monotonic", lambda: now[0])
+    progress = tmp_path / "sim_clock_progress.json"
+    watch = LoopWatch(SimpleNamespace(popen=SimpleNamespace(pid=os.getpid())), progress)
+    assert watch.idle_s() is None                       # not written yet: start-up
+    progress.write_text("{}")
+
+    def poll_for(seconds):
+        for _ in range(int(seconds / 0.05)):
+            now[0] += 0.05
+            idle = watch.idle_s()
+        return idle
+    assert poll_for(0.5) == pytest.approx(0.45)         # first seen at the first poll
+    assert poll_for(8.0) == pytest.approx(8.45)         # unchanged: idle grows
+    os.utime(progress, ns=(0, progress.stat().st_mtime_ns + 1))
+    assert poll_for(0.2) == pytest.approx(0.15)         # changed: from its change
+    now[0] += 3600.0                                    # the runner away for an hour (the machine suspended)
+    assert watch.idle_s() == 0.0 and AWAY_S < 3600.0
+    assert poll_for(1.0) == pytest.approx(1.0)

@@ -31,7 +31,7 @@ from typing import Callable, Mapping, Optional, Sequence
 from . import paths
 from .bag import CHUNK_COMPRESSIONS
 from .bag.metadata import FILENAME as BAG_METADATA
-from .lockstep.protocol import END_OF_RUN_ACK_S
+from .lockstep.protocol import AWAY_S, END_OF_RUN_ACK_S
 from .nodestats import read_node_stats, summarise
 from .outdir import prepare_run_dir
 from .procs import spawn_child, stop_children
@@ -622,28 +622,33 @@ STACKS_GRACE_S = 0.5
 
 
 class LoopWatch:
-    """How long sim_clock's loop has not run: wall seconds since it last wrote its progress file (every
-    PROGRESS_PERIOD_S) or since the process was last seen stopped by a signal or a debugger (state T
-    or t in /proc: a pause, which the lockstep survives, not a hang; after its SIGCONT the loop gets
-    the whole limit to write again)."""
+    """How long sim_clock's loop has not run, on this process's monotonic clock: seconds since its
+    progress file (written every PROGRESS_PERIOD_S while the loop runs) was last seen to change, or
+    the process last seen stopped by a signal or a debugger (state T or t in /proc: a pause, which the
+    lockstep survives, not a hang), or this process itself last came back from not running (a gap
+    of over AWAY_S between its polls: it cannot tell what happened meanwhile). No wall-clock reading
+    is compared, so a suspended machine or a clock step counts as nothing."""
 
     def __init__(self, clock: NodeProcess, progress_file: Path) -> None:
         self.pid, self.progress_file = clock.popen.pid, progress_file
-        self.stopped_at = 0.0
+        self.written: Optional[int] = None
+        self.since = self.polled = time.monotonic()
 
     def idle_s(self) -> Optional[float]:
         """None while the progress file is not written yet (start-up) or the process is stopped."""
-        now = time.time()
+        now = time.monotonic()
+        if now - self.polled > AWAY_S:
+            self.since = now
+        self.polled = now
         try:
-            written = self.progress_file.stat().st_mtime
+            written = self.progress_file.stat().st_mtime_ns
             with open(f"/proc/{self.pid}/stat", "rb") as f:
                 state = f.read().rsplit(b")", 1)[1].split()[0]
         except (OSError, IndexError):
             return None
-        if state in (b"T", b"t"):
-            self.stopped_at = now
-            return None
-        return now - max(written, self.stopped_at)
+        if written != self.written or state in (b"T", b"t"):
+            self.written, self.since = written, now
+        return None if state in (b"T", b"t") else now - self.since
 
 
 def still_running(procs: Sequence[NodeProcess], own: set[str]) -> str:

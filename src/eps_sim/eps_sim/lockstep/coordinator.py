@@ -52,16 +52,11 @@ from .loop import LeanLoop, LocalWriter
 
 __all__ = ["Coordinator", "LockstepTimeout", "TimeoutReport", "DiscoveryTimeout"]
 
-#: s: a gap this long between two watchdog checks (due every <= 50 ms) means sim_clock itself did not run
-#: (stopped by a signal or a debugger, a frozen VM, stuck in a call): that time is not counted as waiting
-AWAY_S = 1.0
-
-
 def _away_ns(last_ns: int, now_ns: int, period_ns: int) -> int:
-    """How late (ns) a periodic check due every ``period_ns`` comes when it is over AWAY_S late (the
-    process did not run meanwhile), else 0."""
+    """How late (ns) a periodic check due every ``period_ns`` comes when it is over protocol.AWAY_S late
+    (the process did not run meanwhile), else 0."""
     late_ns = now_ns - last_ns - period_ns
-    return late_ns if late_ns > AWAY_S * 1e9 else 0
+    return late_ns if late_ns > protocol.AWAY_S * 1e9 else 0
 #: wake on the predicted last topic only (see _arm_acks); EPS_SIM_LOCKSTEP_PASSIVE=0: off
 PREDICT_LAST = os.environ.get("EPS_SIM_LOCKSTEP_PASSIVE", "1") not in ("0", "false", "no")
 
@@ -299,7 +294,7 @@ class Coordinator:
                 missing.append(t)
         self._undiscovered = missing
         now = time.monotonic_ns()
-        self._discovery_t0 += _away_ns(self._t_discover, now, self._discovery_period_ns)   # (not counted: see AWAY_S)
+        self._discovery_t0 += _away_ns(self._t_discover, now, self._discovery_period_ns)   # (not counted: see protocol.AWAY_S)
         self._t_discover = now
         if missing:
             if now - self._discovery_t0 > self.discovery_timeout_s * 1e9:

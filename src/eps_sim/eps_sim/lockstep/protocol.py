@@ -51,6 +51,10 @@ CLOCK_TOPIC = "/clock"
 END_OF_RUN_TOPIC = "/sim_clock/end_of_run"
 #: how long sim_clock waits for the end-of-run signal to be acknowledged by every reader [s]
 END_OF_RUN_ACK_S = 2.0
+#: s: a gap this long between two checks of a periodic watch (each due every <= 50 ms) means its process
+#: did not run meanwhile (stopped by a signal or a debugger, a frozen VM, stuck in a call): that time
+#: counts as no one's waiting (sim_clock's timeouts, eps_sim.runner's watch of sim_clock)
+AWAY_S = 1.0
 
 
 def ros_name(topic: str) -> str:
