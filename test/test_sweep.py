@@ -176,6 +176,10 @@ def test_resuming_from_the_rows_of_another_spec_is_one_line_and_changes_nothing(
      "parameters.vehicle.body.mass.values: explicit values need sampling method grid"),
     ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 0}\n",
      "sampling.n: must be an integer >= 1 (got 0)"),
+    ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 2.5e0}\n",
+     "sampling.n: must be an integer >= 1 (got 2.5)"),
+    ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 1e12}\n",
+     "sampling.n: 1000000000000 variants is more than a spec may have (10000000)"),
     ("parameters: {vehicle.body.mass: {low: 1.0, high: 2.0}}\nsampling: {method: lhs, n: 2}\nmetric: all\n",
      "metric: unknown key"),
     # a misspelt metric would be a column of NaN: refused, against the base scenario's own metrics
@@ -197,6 +201,17 @@ def test_a_bad_spec_is_one_line_naming_file_key_and_reason(tmp_path, body, line)
     assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"eps-sim sweep: error: {spec}: ")
     assert line in done.stderr, done.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_counts_written_in_scientific_notation_are_the_whole_numbers_they_read(tmp_path):
+    """``n: 1e4`` as a person writes it (YAML reads a float): the same spec as ``n: 10000``; and so a
+    grid's ``steps`` and the ``seed``."""
+    plain = load_spec(write_spec(tmp_path, LHS, "plain.yaml"))
+    written = load_spec(write_spec(tmp_path, LHS.replace("n: 5, seed: 3", "n: 5e0, seed: 3.0"), "written.yaml"))
+    assert (written.n, written.seed) == (5, 3) and type(written.n) is int and written.variants() == plain.variants()
+    grid = load_spec(write_spec(tmp_path, "parameters: {vehicle.body.mass: {low: 1.0, high: 2.0, steps: 3e0}}\n"
+                                          "sampling: {method: grid}\n", "grid.yaml"))
+    assert [v["vehicle.body.mass"] for v in grid.variants()] == [1.0, 1.5, 2.0]
 
 
 def test_a_list_of_metrics_keeps_those_columns_only(tmp_path):

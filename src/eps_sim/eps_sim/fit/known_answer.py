@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import paths
 from ..params.errors import ParameterError
-from ..params.yamlfile import finite_number, optional_mapping, read_mapping
+from ..params.yamlfile import finite_number, optional_mapping, read_mapping, whole_number
 from .signals import QUANTITIES, parse_field, unit_factor
 
 FORMAT = "eps_sim/known_answer/1"
@@ -53,9 +53,10 @@ class KnownAnswer:
 
 
 def _whole(value: Any, path: Path, key: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2 ** 63 // 1_000_000_000:
+    whole = whole_number(value)
+    if whole is None or not 0 <= whole < 2 ** 63 // 1_000_000_000:
         raise ParameterError(path, key, f"must be a whole number >= 0 (got {value!r})")
-    return value
+    return whole
 
 
 def load_known_answer(path: str | Path) -> KnownAnswer:

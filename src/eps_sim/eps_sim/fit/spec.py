@@ -39,7 +39,7 @@ from typing import Any, Optional
 
 from .. import paths
 from ..params.errors import ParameterError
-from ..params.yamlfile import read_mapping
+from ..params.yamlfile import read_mapping, whole_number
 from .signals import HANDWHEEL_INPUTS, INPUTS, QUANTITIES, parse_field, unit_factor, units_of
 
 FORMAT = "eps_sim/fit/1"
@@ -139,9 +139,10 @@ def _number(path: Path, key: str, value: Any, *, positive: bool = False, non_neg
 
 
 def _integer(path: Path, key: str, value: Any, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+    whole = whole_number(value)
+    if whole is None or whole < low:
         raise ParameterError(path, key, f"must be an integer >= {low} (got {value!r})")
-    return value
+    return whole
 
 
 def _mapping(path: Path, key: str, value: Any, allowed: set[str]) -> dict:

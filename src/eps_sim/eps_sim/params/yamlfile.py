@@ -168,6 +168,18 @@ def optional_mapping(data: dict, key: str, path: str | Path) -> dict:
     return value
 
 
+def whole_number(value: Any) -> int | None:
+    """``value`` as an int if it is a whole number as a person writes one (``5000``, ``1e4``, ``2.0``:
+    YAML reads the last two as floats), else None (a bool, a fraction, NaN or inf, a string)."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return None
+
+
 def finite_number(value: Any, path: str | Path, key: str, *, low: float = -math.inf) -> float:
     """``value`` as a float: a finite number (not a bool), at least ``low``; else an error naming ``key``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < low:

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import paths
 from ..params.errors import ParameterError
-from ..params.yamlfile import finite_number, read_mapping
+from ..params.yamlfile import finite_number, read_mapping, whole_number
 from ..scenario import OVERRIDE_PREFIXES
 
 FORMAT = "eps_sim/sweep/1"
@@ -105,8 +105,10 @@ def _parameter(path: Path, name: Any, body: Any, method: str) -> SweptParameter:
         raise ParameterError(path, key, f"low ({low:g}) must be below high ({high:g})")
     steps = body.get("steps")
     if method == "grid":
-        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2:
+        whole = whole_number(steps)
+        if whole is None or whole < 2:
             raise ParameterError(path, f"{key}.steps", f"a grid over a range needs steps: an integer >= 2 (got {steps!r})")
+        steps = whole
     elif steps is not None:
         raise ParameterError(path, f"{key}.steps", f"steps is for sampling method grid (not {method})")
     return SweptParameter(name, low=low, high=high, steps=steps)
@@ -134,17 +136,18 @@ def load_spec(path: str | Path) -> SweepSpec:
     method = sampling.get("method")
     if method not in METHODS:
         raise ParameterError(path, "sampling.method", f"must be one of {', '.join(METHODS)} (got {method!r})")
-    n, seed = sampling.get("n"), sampling.get("seed", 0)
+    given_n, given_seed = sampling.get("n"), sampling.get("seed", 0)
+    n, seed = whole_number(given_n), whole_number(given_seed)
     if method == "grid":
-        if n is not None:
+        if given_n is not None:
             raise ParameterError(path, "sampling.n", "a grid's size is the product of its parameters' values")
-    elif isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ParameterError(path, "sampling.n", f"must be an integer >= 1 (got {n!r})")
+    elif n is None or n < 1:
+        raise ParameterError(path, "sampling.n", f"must be an integer >= 1 (got {given_n!r})")
     elif n > MOST_VARIANTS:
         raise ParameterError(path, "sampling.n", f"{n} variants is more than a spec may have ({MOST_VARIANTS}); "
                                                  "split the study into several specs")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ParameterError(path, "sampling.seed", f"must be an integer >= 0 (got {seed!r})")
+    if seed is None or seed < 0:
+        raise ParameterError(path, "sampling.seed", f"must be an integer >= 0 (got {given_seed!r})")
     params = data.get("parameters")
     if not isinstance(params, dict) or not params:
         raise ParameterError(path, "parameters", "must map at least one quantity to its values or range")
