@@ -270,10 +270,8 @@ class VehicleBody:
         for members in groups.values():
             bodies = [body for body, _ in members]
             speeds = np.array([speed for _, speed in members])
-            first = bodies[0]
-            jacobians = first._linear_jacobian(arrays_of([body._linear_constants() for body in bodies]), speeds,
-                                               ARRAY_DUAL)
-            for (body, speed), linear in zip(members, first._coefficients_of(jacobians, speeds)):
+            linearised = bodies[0]._linearised_at(arrays_of([body._linear_constants() for body in bodies]), speeds)
+            for (body, speed), linear in zip(members, linearised):
                 body._select_linear(speed, linear)
 
     def prepare_speeds(self, speeds: Sequence[float]) -> None:
@@ -291,9 +289,7 @@ class VehicleBody:
         if len(self._cache) + len(new) > self.CACHE_SIZE:   # no room: keep these speeds alone
             self._cache.clear()
             new = wanted[:self.CACHE_SIZE]
-        at = np.array(new)
-        linearised = self._coefficients_of(self._linear_jacobian(self._linear_constants(), at, ARRAY_DUAL), at)
-        self._cache.update(zip(new, linearised))
+        self._cache.update(zip(new, self._linearised_at(self._linear_constants(), np.array(new))))
 
     @property
     def stepper(self) -> Callable[[float, float], None]:
@@ -329,6 +325,11 @@ class VehicleBody:
         """The linear model at ``speed``, from the linearisation of the one statement of the body
         (:func:`~.bicycle.bicycle_jacobian`, :func:`~.roll3dof.roll3dof_jacobian`): see :meth:`_coefficients_of`."""
         return self._coefficients_of(self._linear_jacobian(self._linear_constants(), speed, DUAL), np.array([speed]))[0]
+
+    def _linearised_at(self, constants: Any, speeds: np.ndarray) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
+        """:meth:`_linear_coefficients` of each variant at each of ``speeds`` in one evaluation on arrays
+        (ARRAY_DUAL): ``constants`` of one body, or of many as one with arrays (one per speed)."""
+        return self._coefficients_of(self._linear_jacobian(constants, speeds, ARRAY_DUAL), speeds)
 
     def _linear_constants(self) -> NonlinearBicycle | NonlinearRoll3dof:
         """The constants of the rates function with the linear axle tyres of the vehicle file."""
